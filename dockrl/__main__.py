@@ -1,0 +1,5 @@
+"""``python -m dockrl`` is the ``dockrl`` command."""
+
+from dockrl.cli import main
+
+main()

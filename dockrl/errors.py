@@ -1,0 +1,103 @@
+"""The one error hierarchy of dockrl.
+
+Library code raises a subclass of :class:`DockrlError` with a one-line message
+that names the file and the field at fault; the CLI catches
+:class:`DockrlError`, prints that line and exits with a non-zero code.
+Anything else escaping is a bug in dockrl.
+
+Raise in the style ``msg = f"{path}: ..."; raise XError(msg) from err``.
+"""
+
+from __future__ import annotations
+
+
+class DockrlError(Exception):
+    """Base of every error dockrl raises on purpose."""
+
+
+# --- data at rest -----------------------------------------------------------
+class DatasetError(DockrlError):
+    """A LeRobot dataset cannot be read or written."""
+
+
+class DatasetVersionError(DatasetError):
+    """The dataset's codebase_version is not one dockrl reads (v3.0)."""
+
+
+class DatasetConsistencyError(DatasetError):
+    """The dataset's metadata disagrees with its files (totals, rows, paths)."""
+
+
+class FeatureError(DatasetError):
+    """A frame or feature does not match the declared features."""
+
+
+class VideoError(DatasetError):
+    """Encoding or decoding a video failed."""
+
+
+class SourceError(DockrlError):
+    """An input recording (MCAP) cannot be read."""
+
+
+class McapFormatError(SourceError):
+    """Not an MCAP file, empty, truncated or corrupt."""
+
+
+class TopicMapError(SourceError):
+    """The topic map is malformed or does not match a recording."""
+
+
+class SyncError(SourceError):
+    """Topics cannot be joined into frames (clock, ages, monotonic times)."""
+
+
+class SpecError(DockrlError):
+    """A discretization or augmentation spec is malformed or does not fit the data."""
+
+
+class HubError(DockrlError):
+    """The versioned dataset hub cannot do what was asked."""
+
+
+class RevisionNotFoundError(HubError):
+    """No repo, branch, tag or revision of that name."""
+
+
+class HubLockError(HubError):
+    """The hub is locked by another process for longer than the timeout."""
+
+
+class HubCorruptError(HubError):
+    """Stored content does not match its hash."""
+
+
+# --- learning ---------------------------------------------------------------
+class TrainingError(DockrlError):
+    """Training data or hyperparameters are unusable."""
+
+
+class PolicyError(DockrlError):
+    """A policy artifact cannot be saved, loaded or applied."""
+
+
+# --- evaluation -------------------------------------------------------------
+class EvaluationError(DockrlError):
+    """An environment or an evaluation run was configured wrongly."""
+
+
+class PerceptionError(EvaluationError):
+    """The perception pipeline got unusable input."""
+
+
+# --- pipeline ---------------------------------------------------------------
+class PipelineError(DockrlError):
+    """A pipeline or stage configuration is wrong, or a stage failed."""
+
+
+class ConfigError(PipelineError):
+    """A configuration file (TOML) is malformed; names file and key."""
+
+
+class ExecutorError(PipelineError):
+    """A worker pool or Ray cluster could not run the work."""

@@ -1,0 +1,2 @@
+"""Evaluation: environments (grid world, docking simulator, perception), rollouts,
+metrics, plots and reports."""

@@ -1,0 +1,2 @@
+"""The stages as transformations between dataset revisions, the refinement
+loop, and the runner."""

@@ -1,0 +1,1 @@
+"""Click commands, one module per ``dockrl <stage>``; loaded lazily by dockrl.cli."""

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Build the lerobot 0.4.4 reference environment used by the interop tests.
+#
+# lerobot is the reference *reader* in tests, never a runtime dependency of
+# dockrl. lerobot 0.4.4 pins torch<2.11, which would pull a multi-GB CUDA
+# build, so the recipe installs a CPU torch first and lerobot without deps.
+# Usage: bash scripts/setup-lerobot-env.sh [VENV_DIR]   (default .venv-lerobot)
+set -euo pipefail
+venv=${1:-.venv-lerobot}
+py=${PYTHON:-python3}
+
+if [ -x "$venv/bin/python" ] && "$venv/bin/python" -c "import lerobot, torchcodec" 2>/dev/null; then
+  echo "lerobot env: $venv is ready"
+  exit 0
+fi
+
+# torchcodec 0.13 decodes through the system's FFmpeg 5.1 libraries.
+if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+  if ! dpkg -s libavcodec59 >/dev/null 2>&1; then
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libavcodec59 libavformat59 \
+      libavutil57 libswscale6 libswresample4 libavdevice59 libavfilter8 >/dev/null
+  fi
+fi
+
+"$py" -m venv "$venv"
+pip="$venv/bin/python -m pip"
+$pip install -q --upgrade pip
+$pip install -q torch==2.13.0
+$pip install -q --no-deps lerobot==0.4.4
+$pip install -q torchvision==0.28.0 torchcodec==0.13.0 "datasets>=4,<5" \
+  "huggingface-hub>=0.34.2,<0.36" "av>=15,<16" pillow "accelerate>=1.10,<2" "numpy<2.3"
+# lerobot's own runtime imports that --no-deps skipped.
+$pip install -q "draccus==0.10.0" jsonlines packaging "pyarrow>=21" pandas einops \
+  "imageio[ffmpeg]" termcolor "deepdiff" "rerun-sdk" 2>/dev/null || true
+echo "lerobot env: $venv built"
