@@ -1,0 +1,1 @@
+"""The docking simulator: pybullet world, ArUco perception, simulated tele-operator."""
