@@ -90,6 +90,10 @@ class PerceptionError(EvaluationError):
     """The perception pipeline got unusable input."""
 
 
+class ReportError(EvaluationError):
+    """A report (tables, figures) is malformed or cannot be written."""
+
+
 # --- pipeline ---------------------------------------------------------------
 class PipelineError(DockrlError):
     """A pipeline or stage configuration is wrong, or a stage failed."""
