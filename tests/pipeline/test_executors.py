@@ -39,3 +39,23 @@ def test_unknown_executor_and_bad_workers():
         make_executor("spark")
     with pytest.raises(ExecutorError, match="workers must be >= 1"):
         LocalExecutor(0)
+
+
+def test_ray_local_instance_gives_identical_results():
+    ray = pytest.importorskip("ray") if not _require_ray() else __import__("ray")
+    from dockrl.pipeline.executors import RayExecutor
+
+    items = list(range(9))
+    with RayExecutor(workers=2) as ex:
+        got = ex.map(_square, items)
+        with pytest.raises(SpecError, match="item 2: bad"):
+            ex.map(_fail, [1, 2, 3])
+    assert got == LocalExecutor(2).map(_square, items)
+    assert not ray.is_initialized()
+
+
+def _require_ray() -> bool:
+    """CI installs the ray extra; there a missing Ray is a failure, not a skip."""
+    import os
+
+    return os.environ.get("DOCKRL_REQUIRE_INTEROP") == "1"
