@@ -44,6 +44,10 @@ class McapFormatError(SourceError):
     """Not an MCAP file, empty, truncated or corrupt."""
 
 
+class EncodingError(SourceError):
+    """A message encoding, schema or image encoding that dockrl cannot decode."""
+
+
 class TopicMapError(SourceError):
     """The topic map is malformed or does not match a recording."""
 
