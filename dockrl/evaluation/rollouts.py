@@ -1,0 +1,388 @@
+"""Policy rollouts in simulation: ``evaluate_policy`` in the style of Stable-Baselines3.
+
+Episode *i* of a run with seed *S* gets its own random streams from
+``numpy.random.SeedSequence(S).spawn(n)[i]`` (the env reset seed and the
+policy's tie-breaking generator), so the outcome of every episode, and hence
+the whole result, does not depend on how many worker processes ran it.
+
+The environment is given as an id (``dock-forward``, ``dock-backward``,
+``gridworld`` or a registered gymnasium id) or as a picklable zero-argument
+factory; each worker process builds it once and resets it per episode.
+
+>>> EnvSpec.resolve("dock-forward").env_id
+'dockrl/DockForward-v0'
+>>> [s.generate_state(1)[0] for s in episode_seeds(3, 2)] == [
+...     s.generate_state(1)[0] for s in episode_seeds(3, 4)[:2]]
+True
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import multiprocessing
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dockrl.errors import EvaluationError
+from dockrl.evaluation.metrics import step_stats, wilson_interval
+
+#: CLI short names -> gymnasium ids (registered by dockrl.evaluation.envs).
+ENV_IDS: dict[str, str] = {
+    "gridworld": "dockrl/GridWorld-v0",
+    "dock-forward": "dockrl/DockForward-v0",
+    "dock-backward": "dockrl/DockBackward-v0",
+}
+
+#: Modules whose import registers the dockrl gymnasium ids.
+_REGISTERING_MODULES = ("dockrl.evaluation.envs",)
+
+OUTCOMES = ("success", "false_positive", "aborted")
+
+
+class ActingPolicy(Protocol):
+    """What a rollout needs of a policy (``dockrl.training.policy.Policy`` fits)."""
+
+    def act(
+        self,
+        state: NDArray[np.floating[Any]],
+        *,
+        greedy: bool = True,
+        rng: np.random.Generator | None = None,
+    ) -> int: ...
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """A picklable environment factory: a gymnasium id and its keyword arguments."""
+
+    env_id: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def resolve(cls, env: str, **kwargs: Any) -> EnvSpec:
+        """Map a CLI short name (``dock-forward``) or a gymnasium id to a spec."""
+        return cls(ENV_IDS.get(env, env), dict(kwargs))
+
+    def __call__(self) -> Any:
+        import gymnasium
+
+        for module in _REGISTERING_MODULES:
+            try:
+                importlib.import_module(module)
+            except ModuleNotFoundError as err:  # pragma: no cover - partial build
+                if err.name != module:
+                    raise
+        try:
+            return gymnasium.make(self.env_id, **self.kwargs)
+        except gymnasium.error.Error as err:
+            known = ", ".join(sorted(ENV_IDS))
+            msg = f"env: {self.env_id}: cannot make it ({err}); known: {known}"
+            raise EvaluationError(msg) from err
+
+
+@dataclass
+class EpisodeRecord:
+    """One evaluated episode: outcome, step count and the trajectory.
+
+    ``true_poses`` and ``perceived`` have one row per visited state (steps + 1
+    rows: the start and the state after every action); ``actions`` holds the
+    action names, one per step.
+    """
+
+    index: int
+    seed: int
+    outcome: str
+    steps: int
+    start: list[float]
+    true_poses: list[list[float]] = field(default_factory=list)
+    perceived: list[list[float | None]] = field(default_factory=list)
+    actions: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "index": self.index,
+            "seed": self.seed,
+            "outcome": self.outcome,
+            "steps": self.steps,
+            "start": self.start,
+            "true_poses": self.true_poses,
+            "perceived": self.perceived,
+            "actions": self.actions,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> EpisodeRecord:
+        return cls(**data)
+
+
+@dataclass
+class EvaluationResult:
+    """Outcome counts, step statistics on success and per-episode records."""
+
+    episodes: list[EpisodeRecord]
+    env_id: str = ""
+
+    @property
+    def n_episodes(self) -> int:
+        return len(self.episodes)
+
+    def count(self, outcome: str) -> int:
+        """Number of episodes that ended with ``outcome``."""
+        return sum(1 for e in self.episodes if e.outcome == outcome)
+
+    @property
+    def success_steps(self) -> list[int]:
+        return [e.steps for e in self.episodes if e.outcome == "success"]
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON summary (keys of ``dockrl evaluate --json``).
+
+        ``*_ci`` are 95% Wilson intervals of the rates; ``ci95_steps_success``
+        is the half-width of the 95% CI of the mean steps on success.
+        """
+        n = self.n_episodes
+        out: dict[str, Any] = {"env": self.env_id, "episodes": n}
+        for name in OUTCOMES:
+            k = self.count(name)
+            out[name] = k
+            out[f"{name}_rate"] = k / n if n else math.nan
+            out[f"{name}_ci"] = list(wilson_interval(k, n))
+        stats = step_stats(self.success_steps)
+        out["mean_steps_success"] = stats.mean
+        out["std_steps_success"] = stats.std
+        out["ci95_steps_success"] = stats.ci95
+        return out
+
+    def save_trajectories(self, path: str | Path) -> Path:
+        """Write one JSON object per episode (JSON lines); NaN is written as null."""
+        target = Path(path)
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            with target.open("w", encoding="utf-8") as fh:
+                for ep in self.episodes:
+                    fh.write(json.dumps(ep.to_dict()) + "\n")
+        except OSError as err:
+            msg = f"{target}: cannot write trajectories: {err.strerror}"
+            raise EvaluationError(msg) from err
+        return target
+
+
+def load_trajectories(path: str | Path) -> list[EpisodeRecord]:
+    """Read what :meth:`EvaluationResult.save_trajectories` wrote."""
+    source = Path(path)
+    try:
+        lines = source.read_text(encoding="utf-8").splitlines()
+    except OSError as err:
+        msg = f"{source}: cannot read trajectories: {err.strerror}"
+        raise EvaluationError(msg) from err
+    records = []
+    for lineno, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            records.append(EpisodeRecord.from_dict(json.loads(line)))
+        except (json.JSONDecodeError, TypeError) as err:
+            msg = f"{source}: line {lineno}: not an episode record ({err})"
+            raise EvaluationError(msg) from err
+    return records
+
+
+def episode_seeds(seed: int | None, n: int) -> list[np.random.SeedSequence]:
+    """Per-episode seed sequences; episode i's depends only on (seed, i)."""
+    return list(np.random.SeedSequence(seed).spawn(n))
+
+
+def _floats(values: Iterable[Any]) -> list[float | None]:
+    out: list[float | None] = []
+    for v in np.asarray(values, dtype=np.float64).reshape(-1):
+        out.append(None if math.isnan(v) else float(v))
+    return out
+
+
+def _pose(info: dict[str, Any], obs: Any) -> list[float]:
+    pose = info.get("true_pose")
+    if pose is None:  # grid world: the observation is the true cell
+        pose = obs
+    return [float(v) for v in np.asarray(pose, dtype=np.float64).reshape(-1)]
+
+
+def _action_names(env: Any) -> list[str] | None:
+    names = getattr(env.unwrapped, "action_names", None)
+    return list(names) if names is not None else None
+
+
+def _outcome(terminated: bool, info: dict[str, Any]) -> str:
+    outcome = info.get("outcome")
+    if outcome is None:
+        return "success" if terminated else "aborted"
+    if outcome not in OUTCOMES:
+        msg = f"env: info.outcome: unknown outcome {outcome!r} (expected one of {OUTCOMES})"
+        raise EvaluationError(msg)
+    return str(outcome)
+
+
+def run_episode(
+    env: Any,
+    policy: ActingPolicy,
+    index: int,
+    seed_seq: np.random.SeedSequence,
+    *,
+    start: Sequence[float] | None = None,
+    max_steps: int | None = None,
+    record_trajectory: bool = True,
+) -> EpisodeRecord:
+    """Roll out one episode greedily; the env's reset seed and the policy's
+    generator both come from ``seed_seq``."""
+    env_seed, policy_seed = (int(s) for s in seed_seq.generate_state(2))
+    rng = np.random.default_rng(policy_seed)
+    options = {"start_pose": list(start)} if start is not None else None
+    obs, info = env.reset(seed=env_seed, options=options)
+    env_names = _action_names(env)
+    pol_names = getattr(policy, "action_names", None)
+    remap: list[int] | None = None
+    if env_names is not None and pol_names is not None and list(pol_names) != env_names:
+        missing = [a for a in pol_names if a not in env_names]
+        if missing:
+            msg = f"policy: action_names: {missing} are not actions of the env ({env_names})"
+            raise EvaluationError(msg)
+        remap = [env_names.index(a) for a in pol_names]
+    names = env_names if env_names is not None else (list(pol_names) if pol_names else None)
+    record = EpisodeRecord(
+        index=index, seed=env_seed, outcome="aborted", steps=0, start=_pose(info, obs)
+    )
+    if record_trajectory:
+        record.true_poses.append(record.start)
+        record.perceived.append(_floats(obs))
+    steps = 0
+    while True:
+        a = int(policy.act(np.asarray(obs, dtype=np.float64), greedy=True, rng=rng))
+        env_a = remap[a] if remap is not None else a
+        obs, _reward, terminated, truncated, info = env.step(env_a)
+        steps += 1
+        if record_trajectory:
+            record.actions.append(names[env_a] if names else str(env_a))
+            record.true_poses.append(_pose(info, obs))
+            record.perceived.append(_floats(obs))
+        if terminated or truncated:
+            record.outcome = _outcome(bool(terminated), info)
+            break
+        if max_steps is not None and steps >= max_steps:
+            record.outcome = "aborted"
+            break
+    record.steps = steps
+    return record
+
+
+# --- worker processes --------------------------------------------------------------
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(
+    factory: Callable[[], Any], policy: ActingPolicy, max_steps: int | None, record: bool
+) -> None:
+    _WORKER.update(env=factory(), policy=policy, max_steps=max_steps, record=record)
+
+
+def _worker_episode(
+    index: int, seed_seq: np.random.SeedSequence, start: Sequence[float] | None
+) -> EpisodeRecord:
+    return run_episode(
+        _WORKER["env"],
+        _WORKER["policy"],
+        index,
+        seed_seq,
+        start=start,
+        max_steps=_WORKER["max_steps"],
+        record_trajectory=_WORKER["record"],
+    )
+
+
+def evaluate_policy(
+    policy: ActingPolicy,
+    env: str | Callable[[], Any],
+    n_eval_episodes: int,
+    *,
+    seed: int | None,
+    workers: int = 1,
+    starts: Sequence[Sequence[float]] | None = None,
+    record_trajectories: bool = True,
+    max_steps: int | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    progress: Callable[[EpisodeRecord], None] | None = None,
+) -> EvaluationResult:
+    """Evaluate ``policy`` for ``n_eval_episodes`` episodes (greedy actions).
+
+    ``env`` is an id (see :data:`ENV_IDS`) or a picklable factory;
+    ``env_kwargs`` go to ``gymnasium.make`` for ids. ``starts`` (one pose per
+    episode, cycled when shorter) fixes the start poses, passed to
+    ``env.reset(options={"start_pose": ...})``. With ``workers > 1`` episodes
+    run in a spawn-context process pool (policy and factory must pickle);
+    the result is identical to ``workers=1``. ``progress`` is called in this
+    process with each finished episode.
+    """
+    if n_eval_episodes < 0:
+        msg = f"evaluate_policy: n_eval_episodes: must be >= 0, got {n_eval_episodes}"
+        raise EvaluationError(msg)
+    if workers < 1:
+        msg = f"evaluate_policy: workers: must be >= 1, got {workers}"
+        raise EvaluationError(msg)
+    if starts is not None and len(starts) == 0:
+        msg = "evaluate_policy: starts: empty list of start poses"
+        raise EvaluationError(msg)
+    if isinstance(env, str):
+        factory: Callable[[], Any] = EnvSpec.resolve(env, **(env_kwargs or {}))
+        env_id = factory.env_id  # type: ignore[attr-defined]
+    else:
+        factory = env
+        env_id = str(getattr(env, "env_id", getattr(env, "__name__", type(env).__name__)))
+    seqs = episode_seeds(seed, n_eval_episodes)
+    start_of = [
+        list(starts[i % len(starts)]) if starts is not None else None
+        for i in range(n_eval_episodes)
+    ]
+    records: list[EpisodeRecord] = []
+    workers = min(workers, max(1, n_eval_episodes))
+    if workers == 1:
+        env_obj = factory()
+        try:
+            for i in range(n_eval_episodes):
+                rec = run_episode(
+                    env_obj,
+                    policy,
+                    i,
+                    seqs[i],
+                    start=start_of[i],
+                    max_steps=max_steps,
+                    record_trajectory=record_trajectories,
+                )
+                records.append(rec)
+                if progress is not None:
+                    progress(rec)
+        finally:
+            env_obj.close()
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=ctx,
+            initializer=_init_worker,
+            initargs=(factory, policy, max_steps, record_trajectories),
+        ) as pool:
+            futures = [
+                pool.submit(_worker_episode, i, seqs[i], start_of[i])
+                for i in range(n_eval_episodes)
+            ]
+            for fut in futures:
+                rec = fut.result()
+                records.append(rec)
+                if progress is not None:
+                    progress(rec)
+    return EvaluationResult(records, env_id=env_id)
