@@ -1,0 +1,748 @@
+"""The versioned, content-addressed dataset hub (``dockrl hub …``).
+
+A hub is a directory (``--hub DIR``, else ``$DOCKRL_HUB``, else
+``$XDG_CACHE_HOME/dockrl/hub`` or ``~/.cache/dockrl/hub``)::
+
+    hub.json                         format marker
+    lock                             flock'ed by every writer
+    objects/ab/cdef…                 file contents by sha256, read-only
+    repos/<org>/<name>/revisions/<id>.json   immutable revision manifests
+    repos/<org>/<name>/refs/heads/<branch>   branch head (a revision id)
+    repos/<org>/<name>/refs/tags/<tag>       tag (a revision id, never moves)
+    checkouts/<id>/                  cached read-only checkouts (materialize)
+    tmp/                             in-flight writes (cleaned under the lock)
+
+A revision id is the sha256 of its canonical manifest: every file's path,
+sha256 and size, plus the lineage (parents, stage, parameters, input hashes,
+dockrl version, time, message). The hub writes the lineage into the stored
+``meta/dockrl.json`` under ``"lineage"``. A commit writes objects, then the
+manifest, then moves refs, all under the lock: a crash at any point leaves
+the previous state intact (at most unreferenced objects, which ``gc``
+removes).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import time
+import uuid
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from dockrl import __version__
+from dockrl.datasets.hub_lock import HubLock
+from dockrl.datasets.hub_objects import (
+    FileEntry,
+    ObjectStore,
+    is_sha256,
+    sha256_file,
+    write_atomic,
+)
+from dockrl.errors import DatasetError, HubCorruptError, HubError, RevisionNotFoundError
+
+ENV_HUB = "DOCKRL_HUB"
+#: ``"<point>:<marker file>"``: the committer writes the marker and sleeps at
+#: ``point`` (``objects`` or ``revision``). Used by the crash tests only.
+ENV_PAUSE = "DOCKRL_HUB_PAUSE"
+FORMAT = 1
+DEFAULT_BRANCH = "main"
+META_SIDECAR = "meta/dockrl.json"
+MIN_PREFIX = 4
+
+_NAME = r"[A-Za-z0-9][A-Za-z0-9._-]*"
+_REPO_RE = re.compile(rf"^{_NAME}/{_NAME}$")
+_NAME_RE = re.compile(rf"^{_NAME}$")
+
+Progress = Callable[[int, int], None]
+
+
+def default_root() -> Path:
+    """The hub directory used when none is given: ``$DOCKRL_HUB`` or the user cache."""
+    env = os.environ.get(ENV_HUB)
+    if env:
+        return Path(env).expanduser()
+    cache = os.environ.get("XDG_CACHE_HOME")
+    base = Path(cache).expanduser() if cache else Path.home() / ".cache"
+    return base / "dockrl" / "hub"
+
+
+def parse_ref(spec: str) -> tuple[str, str | None]:
+    """Split ``org/name[@rev]`` into the repo and the revision part.
+
+    >>> parse_ref("lab/dock@v1")
+    ('lab/dock', 'v1')
+    >>> parse_ref("lab/dock")
+    ('lab/dock', None)
+    """
+    repo, sep, rev = spec.partition("@")
+    check_repo_name(repo)
+    if sep and not rev:
+        msg = f"{spec}: revision: empty after '@'"
+        raise RevisionNotFoundError(msg)
+    return repo, (rev if sep else None)
+
+
+def check_repo_name(repo: str) -> str:
+    """Return ``repo`` if it is ``org/name`` (letters, digits, ``._-``); else HubError.
+
+    >>> check_repo_name("lab/dock-forward")
+    'lab/dock-forward'
+    """
+    if not _REPO_RE.match(repo) or ".." in repo:
+        msg = f"{repo}: repo: not of the form org/name (letters, digits, '.', '_', '-')"
+        raise HubError(msg)
+    return repo
+
+
+def _check_name(name: str, kind: str) -> str:
+    if not _NAME_RE.match(name) or ".." in name or is_sha256(name):
+        msg = f"{name}: {kind}: invalid name (letters, digits, '.', '_', '-'; not a hash)"
+        raise HubError(msg)
+    return name
+
+
+def canonical_json(obj: Any) -> bytes:
+    """The canonical JSON bytes hashed for revision ids.
+
+    >>> canonical_json({"b": 1, "a": [1.5, None]})
+    b'{"a":[1.5,null],"b":1}'
+    """
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=True).encode()
+
+
+@dataclass(frozen=True)
+class Revision:
+    """One immutable dataset state of a repo."""
+
+    id: str
+    repo: str
+    parents: tuple[str, ...]
+    message: str
+    stage: str | None
+    params: dict[str, Any]
+    inputs: Any
+    dockrl_version: str
+    time: str
+    branch: str
+    tree: str
+    files: dict[str, FileEntry] = field(repr=False)
+
+    @property
+    def short(self) -> str:
+        """The first 12 hex digits of the id."""
+        return self.id[:12]
+
+    @property
+    def spec(self) -> str:
+        """``org/name@<id>``: a reference that always resolves to this revision."""
+        return f"{self.repo}@{self.id}"
+
+    @property
+    def size(self) -> int:
+        """Total bytes of the revision's files."""
+        return sum(e.size for e in self.files.values())
+
+    def lineage(self) -> dict[str, Any]:
+        """The lineage record (what ``meta/dockrl.json["lineage"]`` holds)."""
+        return {
+            "repo": self.repo,
+            "branch": self.branch,
+            "parents": list(self.parents),
+            "message": self.message,
+            "stage": self.stage,
+            "params": self.params,
+            "inputs": self.inputs,
+            "dockrl_version": self.dockrl_version,
+            "time": self.time,
+        }
+
+    def to_dict(self, *, files: bool = False) -> dict[str, Any]:
+        """A JSON-ready dict (id, lineage, tree; ``files`` on request)."""
+        out: dict[str, Any] = {"id": self.id, **self.lineage(), "tree": self.tree}
+        out["num_files"] = len(self.files)
+        out["size"] = self.size
+        if files:
+            out["files"] = {p: {"sha256": e.sha256, "size": e.size} for p, e in self.files.items()}
+        return out
+
+    @classmethod
+    def from_manifest(cls, rev_id: str, data: Mapping[str, Any]) -> Revision:
+        """Build from a parsed manifest (KeyError/TypeError on a malformed one)."""
+        return cls(
+            id=rev_id,
+            repo=str(data["repo"]),
+            parents=tuple(str(p) for p in data["parents"]),
+            message=str(data["message"]),
+            stage=data["stage"],
+            params=dict(data["params"]),
+            inputs=data["inputs"],
+            dockrl_version=str(data["dockrl_version"]),
+            time=str(data["time"]),
+            branch=str(data["branch"]),
+            tree=str(data["tree"]),
+            files={
+                str(p): FileEntry(str(e["sha256"]), int(e["size"]))
+                for p, e in data["files"].items()
+            },
+        )
+
+
+@dataclass
+class VerifyReport:
+    """What :meth:`Hub.verify` checked and what it found wrong."""
+
+    revisions: int = 0
+    objects: int = 0
+    bytes: int = 0
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """True when nothing is corrupt or missing."""
+        return not self.problems
+
+
+@dataclass
+class GcReport:
+    """What :meth:`Hub.gc` removed."""
+
+    objects_removed: int = 0
+    revisions_removed: int = 0
+    checkouts_removed: int = 0
+    bytes_freed: int = 0
+
+
+def _json_value(value: Any, where: str) -> Any:
+    try:
+        return json.loads(canonical_json(value))
+    except (TypeError, ValueError) as err:
+        msg = f"{where}: not JSON-serializable ({err})"
+        raise HubError(msg) from err
+
+
+def _list_files(src: Path, exclude: Sequence[str]) -> list[str]:
+    out = []
+    for path in src.rglob("*"):
+        if not path.is_file():
+            continue
+        rel = path.relative_to(src).as_posix()
+        if any(Path(rel).match(pat) or rel.startswith(pat.rstrip("*")) for pat in exclude):
+            continue
+        out.append(rel)
+    return sorted(out)
+
+
+def _read_sidecar(src: Path) -> dict[str, Any] | None:
+    path = src / META_SIDECAR
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        msg = f"{path}: json: cannot parse ({err})"
+        raise HubError(msg) from err
+    if not isinstance(data, dict):
+        msg = f"{path}: top level: expected a JSON object, got {type(data).__name__}"
+        raise HubError(msg)
+    data.pop("lineage", None)
+    return data
+
+
+def check_dataset_dir(src: Path) -> Path:
+    """Return ``src`` if it is a directory with ``meta/info.json``; else HubError."""
+    info = src / "meta" / "info.json"
+    if not src.is_dir():
+        msg = f"{src}: directory: does not exist"
+        raise HubError(msg)
+    if not info.is_file():
+        msg = f"{src}: meta/info.json: missing, not a LeRobot dataset"
+        raise HubError(msg)
+    return src
+
+
+class Hub:
+    """A local versioned dataset store; see the module docstring for the layout."""
+
+    def __init__(self, root: Path | str | None = None, *, lock_timeout: float = 60.0) -> None:
+        self.root = Path(root).expanduser() if root is not None else default_root()
+        self.lock = HubLock(self.root / "lock", timeout=lock_timeout)
+        self.objects = ObjectStore(self.root / "objects", self.root / "tmp")
+
+    # --- paths --------------------------------------------------------------
+    def _repo_dir(self, repo: str) -> Path:
+        return self.root / "repos" / check_repo_name(repo)
+
+    def _rev_path(self, repo: str, rev_id: str) -> Path:
+        return self._repo_dir(repo) / "revisions" / f"{rev_id}.json"
+
+    def _ref_path(self, repo: str, kind: str, name: str) -> Path:
+        return self._repo_dir(repo) / "refs" / kind / name
+
+    def _init(self) -> None:
+        self.root.mkdir(parents=True, exist_ok=True)
+        marker = self.root / "hub.json"
+        if not marker.exists():
+            write_atomic(marker, canonical_json({"format": FORMAT}), self.root / "tmp")
+
+    def _clean_tmp(self) -> None:
+        # Only under the lock: anything in tmp/ belongs to a dead writer.
+        tmp = self.root / "tmp"
+        if self.lock.held and tmp.is_dir():
+            for child in tmp.iterdir():
+                if child.is_dir() and not child.is_symlink():
+                    _force_rmtree(child)
+                else:
+                    child.unlink(missing_ok=True)
+
+    # --- listing ------------------------------------------------------------
+    def repos(self) -> list[str]:
+        """Every repo in the hub, sorted."""
+        base = self.root / "repos"
+        if not base.is_dir():
+            return []
+        return sorted(f"{o.name}/{n.name}" for o in base.iterdir() for n in o.iterdir())
+
+    def _refs(self, repo: str, kind: str) -> dict[str, str]:
+        base = self._repo_dir(repo) / "refs" / kind
+        if not base.is_dir():
+            return {}
+        return {p.name: p.read_text(encoding="utf-8").strip() for p in sorted(base.iterdir())}
+
+    def branches(self, repo: str) -> dict[str, str]:
+        """Branch name → head revision id."""
+        return self._refs(repo, "heads")
+
+    def tags(self, repo: str) -> dict[str, str]:
+        """Tag name → revision id."""
+        return self._refs(repo, "tags")
+
+    def refs_by_revision(self, repo: str) -> dict[str, list[str]]:
+        """Revision id → the branch and tag names pointing at it (tags as ``tag:x``)."""
+        out: dict[str, list[str]] = {}
+        for name, rev in self.branches(repo).items():
+            out.setdefault(rev, []).append(name)
+        for name, rev in self.tags(repo).items():
+            out.setdefault(rev, []).append(f"tag:{name}")
+        return out
+
+    def _revision_ids(self, repo: str) -> list[str]:
+        base = self._repo_dir(repo) / "revisions"
+        if not base.is_dir():
+            return []
+        return sorted(p.stem for p in base.glob("*.json"))
+
+    # --- reading revisions --------------------------------------------------
+    def load(self, repo: str, rev_id: str) -> Revision:
+        """The revision ``rev_id`` of ``repo`` (HubCorruptError if its manifest is bad)."""
+        path = self._rev_path(repo, rev_id)
+        try:
+            raw = path.read_bytes()
+        except FileNotFoundError as err:
+            msg = f"{repo}@{rev_id}: revision: not found in hub {self.root}"
+            raise RevisionNotFoundError(msg) from err
+        actual = sha256_file(path)[0]
+        if actual != rev_id:
+            msg = f"{path}: sha256: manifest hashes to {actual[:12]}…, not its name"
+            raise HubCorruptError(msg)
+        try:
+            return Revision.from_manifest(rev_id, json.loads(raw))
+        except (ValueError, KeyError, TypeError, AttributeError) as err:
+            msg = f"{path}: manifest: malformed ({err})"
+            raise HubCorruptError(msg) from err
+
+    def resolve(self, spec: str) -> Revision:
+        """Resolve ``org/name[@branch|@tag|@id|@id-prefix]`` (default branch ``main``)."""
+        repo, rev = parse_ref(spec)
+        if not self._repo_dir(repo).is_dir():
+            msg = f"{spec}: repo: no repo {repo!r} in hub {self.root}"
+            raise RevisionNotFoundError(msg)
+        return self.load(repo, self._resolve_id(repo, rev or DEFAULT_BRANCH, spec))
+
+    def _resolve_id(self, repo: str, rev: str, spec: str) -> str:
+        for kind in ("heads", "tags"):
+            if _NAME_RE.match(rev) and ".." not in rev:
+                ref = self._ref_path(repo, kind, rev)
+                if ref.is_file():
+                    return ref.read_text(encoding="utf-8").strip()
+        lowered = rev.lower()
+        if len(lowered) >= MIN_PREFIX and all(c in "0123456789abcdef" for c in lowered):
+            matches = [r for r in self._revision_ids(repo) if r.startswith(lowered)]
+            if len(matches) == 1:
+                return matches[0]
+            if len(matches) > 1:
+                msg = f"{spec}: revision: prefix {rev!r} is ambiguous ({len(matches)} revisions)"
+                raise RevisionNotFoundError(msg)
+        msg = f"{spec}: revision: no branch, tag or revision {rev!r} in repo {repo!r}"
+        raise RevisionNotFoundError(msg)
+
+    def show(self, ref: str) -> Revision:
+        """The revision ``ref`` names (same as :meth:`resolve`)."""
+        return self.resolve(ref)
+
+    def log(self, repo_or_ref: str, *, limit: int | None = None) -> list[Revision]:
+        """Ancestors of a ref (or of every branch and tag of a repo), newest first."""
+        repo, rev = parse_ref(repo_or_ref)
+        if rev is not None:
+            starts = [self.resolve(repo_or_ref).id]
+        else:
+            if not self._repo_dir(repo).is_dir():
+                msg = f"{repo_or_ref}: repo: no repo {repo!r} in hub {self.root}"
+                raise RevisionNotFoundError(msg)
+            starts = sorted({*self.branches(repo).values(), *self.tags(repo).values()})
+        seen: dict[str, Revision] = {}
+        stack = list(starts)
+        while stack:
+            rev_id = stack.pop()
+            if rev_id in seen or not self._rev_path(repo, rev_id).is_file():
+                continue
+            seen[rev_id] = self.load(repo, rev_id)
+            stack.extend(seen[rev_id].parents)
+        ordered = sorted(seen.values(), key=lambda r: (r.time, r.id), reverse=True)
+        return ordered[:limit] if limit is not None else ordered
+
+    def _is_ancestor(self, repo: str, ancestor: str, of: Iterable[str]) -> bool:
+        stack, seen = list(of), set()
+        while stack:
+            rev_id = stack.pop()
+            if rev_id == ancestor:
+                return True
+            if rev_id in seen or not self._rev_path(repo, rev_id).is_file():
+                continue
+            seen.add(rev_id)
+            stack.extend(self.load(repo, rev_id).parents)
+        return False
+
+    # --- writing ------------------------------------------------------------
+    def commit(
+        self,
+        repo: str,
+        src_dir: Path | str,
+        *,
+        message: str,
+        branch: str = DEFAULT_BRANCH,
+        parents: Sequence[str] | None = None,
+        stage: str | None = None,
+        params: Mapping[str, Any] | None = None,
+        inputs: Mapping[str, str] | Sequence[str] | None = None,
+        tags: Sequence[str] = (),
+        exclude: Sequence[str] = (),
+        allow_empty: bool = False,
+        force: bool = False,
+        progress: Progress | None = None,
+    ) -> Revision:
+        """Store ``src_dir`` as a new revision of ``repo`` on ``branch`` and return it.
+
+        ``parents`` (refs or ids within the repo) default to the branch head.
+        The branch must then still reach its old head (no revision becomes
+        unreachable) unless ``force``. If nothing changed against the head
+        (same files, stage, params and inputs) the head is returned instead
+        of a new revision, unless ``allow_empty``. ``exclude``: glob patterns
+        of relative paths to leave out.
+        """
+        check_repo_name(repo)
+        _check_name(branch, "branch")
+        for name in tags:
+            _check_name(name, "tag")
+        src = check_dataset_dir(Path(src_dir))
+        params_v = _json_value(dict(params or {}), f"{repo}: params")
+        if inputs is None or isinstance(inputs, Mapping):
+            inputs_v = _json_value(dict(inputs) if inputs else None, f"{repo}: inputs")
+        else:
+            inputs_v = _json_value(list(inputs), f"{repo}: inputs")
+        sidecar = _read_sidecar(src)
+        paths = [p for p in _list_files(src, exclude) if p != META_SIDECAR]
+        self._init()
+        with self.lock:
+            self._clean_tmp()
+            head = self.branches(repo).get(branch)
+            if parents is None:
+                parent_ids = [head] if head else []
+            else:
+                parent_ids = [self._resolve_id(repo, p, f"{repo}@{p}") for p in parents]
+                for p in parent_ids:
+                    self.load(repo, p)
+                if head and not force and not self._is_ancestor(repo, head, parent_ids):
+                    msg = (
+                        f"{repo}@{branch}: parents: the head {head[:12]} is not an ancestor "
+                        "of the given parents; it would become unreachable (use force)"
+                    )
+                    raise HubError(msg)
+            for name in tags:
+                existing = self.tags(repo).get(name)
+                if existing is not None:
+                    msg = f"{repo}@{name}: tag: already exists (on {existing[:12]})"
+                    raise HubError(msg)
+            files: dict[str, FileEntry] = {}
+            for i, rel in enumerate(paths):
+                files[rel], _ = self.objects.put(src / rel)
+                if progress is not None:
+                    progress(i + 1, len(paths))
+                if i == 0:
+                    _pause("objects")
+            tree_src = {p: [e.sha256, e.size] for p, e in files.items()}
+            if sidecar is not None:
+                tree_src[META_SIDECAR] = [_sha_bytes(canonical_json(sidecar)), -1]
+            tree = _sha_bytes(canonical_json(tree_src))
+            if head and not allow_empty and parent_ids == [head]:
+                prev = self.load(repo, head)
+                same = (prev.tree, prev.stage, prev.params, prev.inputs)
+                if same == (tree, stage, params_v, inputs_v):
+                    self._write_tags(repo, tags, prev.id)
+                    return prev
+            lineage = {
+                "repo": repo,
+                "branch": branch,
+                "parents": parent_ids,
+                "message": message,
+                "stage": stage,
+                "params": params_v,
+                "inputs": inputs_v,
+                "dockrl_version": __version__,
+                "time": datetime.now(UTC).isoformat(timespec="microseconds"),
+            }
+            meta = {**(sidecar or {}), "lineage": lineage}
+            files[META_SIDECAR] = self._put_bytes(
+                (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode()
+            )
+            files = dict(sorted(files.items()))
+            manifest = {
+                "format": FORMAT,
+                **lineage,
+                "tree": tree,
+                "files": {p: {"sha256": e.sha256, "size": e.size} for p, e in files.items()},
+            }
+            raw = canonical_json(manifest)
+            rev_id = _sha_bytes(raw)
+            write_atomic(self._rev_path(repo, rev_id), raw, self.root / "tmp", mode=0o444)
+            _pause("revision")
+            self._write_ref(repo, "heads", branch, rev_id)
+            self._write_tags(repo, tags, rev_id)
+            return self.load(repo, rev_id)
+
+    def _put_bytes(self, data: bytes) -> FileEntry:
+        tmp_dir = self.root / "tmp"
+        tmp_dir.mkdir(parents=True, exist_ok=True)
+        tmp = tmp_dir / f"{uuid.uuid4().hex}.src"
+        try:
+            tmp.write_bytes(data)
+            entry, _ = self.objects.put(tmp)
+        finally:
+            tmp.unlink(missing_ok=True)
+        return entry
+
+    def _write_ref(self, repo: str, kind: str, name: str, rev_id: str) -> None:
+        data = f"{rev_id}\n".encode()
+        write_atomic(self._ref_path(repo, kind, name), data, self.root / "tmp")
+
+    def _write_tags(self, repo: str, tags: Sequence[str], rev_id: str) -> None:
+        for name in tags:
+            self._write_ref(repo, "tags", name, rev_id)
+
+    def tag(self, ref: str, name: str) -> Revision:
+        """Tag the revision ``ref`` as ``name`` (tags never move: HubError if taken)."""
+        _check_name(name, "tag")
+        with self.lock:
+            rev = self.resolve(ref)
+            existing = self.tags(rev.repo).get(name)
+            if existing is not None and existing != rev.id:
+                msg = f"{rev.repo}@{name}: tag: already exists (on {existing[:12]})"
+                raise HubError(msg)
+            self._write_ref(rev.repo, "tags", name, rev.id)
+            return rev
+
+    def create_branch(self, ref: str, name: str) -> Revision:
+        """Create branch ``name`` at the revision ``ref`` (HubError if it exists)."""
+        _check_name(name, "branch")
+        with self.lock:
+            rev = self.resolve(ref)
+            if name in self.branches(rev.repo):
+                msg = f"{rev.repo}@{name}: branch: already exists"
+                raise HubError(msg)
+            self._write_ref(rev.repo, "heads", name, rev.id)
+            return rev
+
+    # --- checkouts ----------------------------------------------------------
+    def _populate(self, rev: Revision, dest: Path, *, link: bool, mode: int) -> None:
+        for rel, entry in rev.files.items():
+            target = dest / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            what = f"{rev.repo}@{rev.short}:{rel}"
+            if link:
+                obj = self.objects.check(entry, what)
+                try:
+                    os.link(obj, target)
+                    continue
+                except OSError:
+                    pass
+            self.objects.copy_to(entry, target, what, mode=mode)
+
+    def checkout(self, ref: str, dest_dir: Path | str, *, link: bool = False) -> Path:
+        """Write the revision ``ref`` as a plain LeRobot v3.0 directory at ``dest_dir``.
+
+        Files are copies (writable) or, with ``link``, hardlinks to the
+        read-only objects (fast, no extra space; replace files, do not edit
+        them in place). ``dest_dir`` must not exist or be empty; it appears
+        complete or not at all.
+        """
+        rev = self.resolve(ref)
+        dest = Path(dest_dir)
+        if dest.exists() and (not dest.is_dir() or any(dest.iterdir())):
+            msg = f"{dest}: destination: exists and is not an empty directory"
+            raise HubError(msg)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp = dest.parent / f".{dest.name}.tmp-{uuid.uuid4().hex[:8]}"
+        try:
+            tmp.mkdir()
+            self._populate(rev, tmp, link=link, mode=0o644)
+            if dest.exists():
+                dest.rmdir()
+            os.replace(tmp, dest)
+        finally:
+            if tmp.exists():
+                _force_rmtree(tmp)
+        return dest
+
+    def materialize(self, ref: str) -> Path:
+        """A cached read-only checkout of ``ref`` under the hub, for stages to read."""
+        rev = self.resolve(ref)
+        path = self.root / "checkouts" / rev.id
+        if path.is_dir():
+            return path
+        with self.lock:
+            if path.is_dir():
+                return path
+            tmp = self.root / "tmp" / f"{uuid.uuid4().hex}.checkout"
+            tmp.mkdir(parents=True)
+            try:
+                self._populate(rev, tmp, link=True, mode=0o444)
+                path.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(tmp, path)
+            finally:
+                if tmp.exists():
+                    _force_rmtree(tmp)
+        return path
+
+    # --- integrity ----------------------------------------------------------
+    def verify(self, repo: str | None = None, *, progress: Progress | None = None) -> VerifyReport:
+        """Re-hash every manifest and object (of ``repo`` or of all repos)."""
+        report = VerifyReport()
+        repos = [repo] if repo is not None else self.repos()
+        if repo is not None and not self._repo_dir(repo).is_dir():
+            msg = f"{repo}: repo: no repo {repo!r} in hub {self.root}"
+            raise RevisionNotFoundError(msg)
+        checked: dict[str, str | None] = {}
+        for name in repos:
+            ids = set(self._revision_ids(name))
+            for kind in ("heads", "tags"):
+                for ref, rev_id in self._refs(name, kind).items():
+                    if rev_id not in ids:
+                        report.problems.append(f"{name}: refs/{kind}/{ref}: missing {rev_id[:12]}")
+            revs = sorted(ids)
+            for i, rev_id in enumerate(revs):
+                try:
+                    rev = self.load(name, rev_id)
+                except HubError as err:
+                    report.problems.append(str(err))
+                    continue
+                report.revisions += 1
+                report.problems.extend(
+                    f"{name}@{rev_id[:12]}: parent: missing {p[:12]}"
+                    for p in rev.parents
+                    if p not in ids
+                )
+                for rel, entry in rev.files.items():
+                    if entry.sha256 not in checked:
+                        try:
+                            self.objects.check(entry, f"{name}@{rev.short}:{rel}")
+                            checked[entry.sha256] = None
+                            report.objects += 1
+                            report.bytes += entry.size
+                        except HubCorruptError as err:
+                            checked[entry.sha256] = str(err)
+                    problem = checked[entry.sha256]
+                    if problem is not None:
+                        report.problems.append(f"{name}@{rev.short}:{rel}: {problem}")
+                if progress is not None:
+                    progress(i + 1, len(revs))
+        return report
+
+    def gc(self) -> GcReport:
+        """Remove objects, revisions and checkouts unreachable from any branch or tag."""
+        report = GcReport()
+        with self.lock:
+            self._clean_tmp()
+            keep_revs: set[str] = set()
+            keep_objs: set[str] = set()
+            for name in self.repos():
+                reachable = {r.id: r for r in self.log(name)}
+                keep_revs.update(reachable)
+                for rev in reachable.values():
+                    keep_objs.update(e.sha256 for e in rev.files.values())
+                for rev_id in self._revision_ids(name):
+                    if rev_id not in reachable:
+                        path = self._rev_path(name, rev_id)
+                        report.bytes_freed += path.stat().st_size
+                        path.unlink()
+                        report.revisions_removed += 1
+            for sha, path in list(self.objects.iter_all()):
+                if sha not in keep_objs:
+                    report.bytes_freed += path.stat().st_size
+                    path.unlink()
+                    report.objects_removed += 1
+            checkouts = self.root / "checkouts"
+            if checkouts.is_dir():
+                for co in checkouts.iterdir():
+                    if co.name not in keep_revs:
+                        _force_rmtree(co)
+                        report.checkouts_removed += 1
+        return report
+
+
+def _sha_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _force_rmtree(path: Path) -> None:
+    """Remove a tree even when its files and directories are read-only."""
+    for root, dirs, _ in os.walk(path):
+        for d in dirs:
+            (Path(root) / d).chmod(0o755)
+    path.chmod(0o755)
+    shutil.rmtree(path)
+
+
+def _pause(point: str) -> None:
+    spec = os.environ.get(ENV_PAUSE, "")
+    at, _, marker = spec.partition(":")
+    if at != point or not marker:
+        return
+    Path(marker).write_text(str(os.getpid()), encoding="utf-8")
+    time.sleep(600)
+
+
+def resolve_dataset(spec: str | Path, hub: Hub | None = None) -> Path:
+    """A dataset directory from a path or a hub reference ``org/name[@rev]``.
+
+    An existing directory wins (it must hold ``meta/info.json``); otherwise
+    the spec is resolved in ``hub`` (default: :class:`Hub` ``()``) and
+    materialized read-only.
+    """
+    path = Path(spec).expanduser()
+    if path.is_dir():
+        if not (path / "meta" / "info.json").is_file():
+            msg = f"{path}: meta/info.json: missing, not a LeRobot dataset"
+            raise DatasetError(msg)
+        return path
+    text = str(spec)
+    repo = text.partition("@")[0]
+    if not _REPO_RE.match(repo):
+        msg = f"{text}: dataset: no such directory, and not a hub reference org/name[@rev]"
+        raise DatasetError(msg)
+    return (hub or Hub()).materialize(text)
