@@ -37,7 +37,7 @@ import itertools
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dockrl.datasets.action_map import ActionMap, finite_float, spec_error
 from dockrl.errors import SpecError
 
 #: Out-of-range policies a variable may use.
@@ -65,10 +66,6 @@ _VARIABLE_KEYS = {
     "absent_flag",
     "unit",
 }
-
-
-def _fail(where: str, field_name: str, what: str) -> SpecError:
-    return SpecError(f"{where}: {field_name}: {what}")
 
 
 @dataclass(frozen=True)
@@ -126,31 +123,31 @@ class VariableSpec:
         """Validate one ``[[variables]]`` table; ``where`` prefixes error messages."""
         name = raw.get("name")
         if not isinstance(name, str) or not name:
-            raise _fail(where, "name", "must be a non-empty string")
+            raise spec_error(where, "name", "must be a non-empty string")
         unknown = sorted(set(raw) - _VARIABLE_KEYS)
         if unknown:
-            raise _fail(where, unknown[0], f"unknown key (allowed: {sorted(_VARIABLE_KEYS)})")
+            raise spec_error(where, unknown[0], f"unknown key (allowed: {sorted(_VARIABLE_KEYS)})")
         feature = raw.get("feature", "observation.state")
         if not isinstance(feature, str) or not feature:
-            raise _fail(where, "feature", "must be a non-empty string")
+            raise spec_error(where, "feature", "must be a non-empty string")
         component = raw.get("component", name)
         if not isinstance(component, str) or not component:
-            raise _fail(where, "component", "must be a non-empty string")
+            raise spec_error(where, "component", "must be a non-empty string")
         policy = raw.get("out_of_range", "clip")
         if policy not in OUT_OF_RANGE_POLICIES:
-            raise _fail(where, "out_of_range", f"{policy!r} is not one of {OUT_OF_RANGE_POLICIES}")
+            raise spec_error(where, "out_of_range", f"{policy!r} not in {OUT_OF_RANGE_POLICIES}")
         absent = raw.get("absent", False)
         if not isinstance(absent, bool):
-            raise _fail(where, "absent", "must be true or false")
+            raise spec_error(where, "absent", "must be true or false")
         integer = raw.get("integer", False)
         if not isinstance(integer, bool):
-            raise _fail(where, "integer", "must be true or false")
+            raise spec_error(where, "integer", "must be true or false")
         unit = raw.get("unit")
         if unit is not None and not isinstance(unit, str):
-            raise _fail(where, "unit", "must be a string")
+            raise spec_error(where, "unit", "must be a string")
         flag = _parse_flag(raw.get("absent_flag"), where)
         if flag is not None and not absent:
-            raise _fail(where, "absent_flag", "needs absent = true")
+            raise spec_error(where, "absent_flag", "needs absent = true")
         lo, hi, edges, bins = _parse_bins(raw, integer, where)
         return cls(
             name=name,
@@ -188,26 +185,15 @@ class VariableSpec:
         return out
 
 
-def _as_float(value: Any, where: str, field_name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise _fail(where, field_name, f"must be a number, got {value!r}")
-    out = float(value)
-    if not math.isfinite(out):
-        raise _fail(
-            where, field_name, f"must be finite (infinite bounds cannot be binned), got {value!r}"
-        )
-    return out
-
-
 def _parse_flag(raw: Any, where: str) -> AbsentFlag | None:
     if raw is None:
         return None
     if not isinstance(raw, Mapping) or not isinstance(raw.get("feature"), str):
-        raise _fail(where, "absent_flag", "must be a table with a string 'feature'")
+        raise spec_error(where, "absent_flag", "must be a table with a string 'feature'")
     component = raw.get("component")
     if component is not None and not isinstance(component, str):
-        raise _fail(where, "absent_flag.component", "must be a string")
-    when = _as_float(raw.get("absent_when", 0.0), where, "absent_flag.absent_when")
+        raise spec_error(where, "absent_flag.component", "must be a string")
+    when = finite_float(raw.get("absent_when", 0.0), where, "absent_flag.absent_when")
     return AbsentFlag(feature=raw["feature"], component=component, absent_when=when)
 
 
@@ -218,44 +204,44 @@ def _parse_bins(
     lo = hi = math.nan
     if rng is not None:
         if not isinstance(rng, Sequence) or isinstance(rng, str) or len(rng) != 2:
-            raise _fail(where, "range", f"must be [lo, hi], got {rng!r}")
-        lo = _as_float(rng[0], where, "range")
-        hi = _as_float(rng[1], where, "range")
+            raise spec_error(where, "range", f"must be [lo, hi], got {rng!r}")
+        lo = finite_float(rng[0], where, "range")
+        hi = finite_float(rng[1], where, "range")
         if lo >= hi:
-            raise _fail(where, "range", f"needs lo < hi, got [{lo}, {hi}]")
+            raise spec_error(where, "range", f"needs lo < hi, got [{lo}, {hi}]")
     bins = raw.get("bins")
     if integer:
         if rng is None:
-            raise _fail(where, "range", "an integer variable needs range = [lo, hi]")
+            raise spec_error(where, "range", "an integer variable needs range = [lo, hi]")
         if bins is not None:
-            raise _fail(where, "bins", "an integer variable has one bin per integer; omit bins")
+            raise spec_error(where, "bins", "integer variables get one bin per integer; omit bins")
         if lo != int(lo) or hi != int(hi):
-            raise _fail(
+            raise spec_error(
                 where, "range", f"an integer variable needs integer bounds, got [{lo}, {hi}]"
             )
         n = int(hi - lo) + 1
         edges = tuple(float(e) for e in np.arange(n + 1, dtype=np.float64) + lo - 0.5)
         return lo, hi, edges, n
     if bins is None:
-        raise _fail(where, "bins", "missing (a count or a list of increasing edges)")
+        raise spec_error(where, "bins", "missing (a count or a list of increasing edges)")
     if isinstance(bins, bool):
-        raise _fail(where, "bins", f"must be a count or a list of edges, got {bins!r}")
+        raise spec_error(where, "bins", f"must be a count or a list of edges, got {bins!r}")
     if isinstance(bins, int):
         if bins < 1:
-            raise _fail(where, "bins", f"needs at least 1 bin, got {bins}")
+            raise spec_error(where, "bins", f"needs at least 1 bin, got {bins}")
         if rng is None:
-            raise _fail(where, "range", "a bin count needs range = [lo, hi]")
+            raise spec_error(where, "range", "a bin count needs range = [lo, hi]")
         edges = tuple(float(e) for e in np.linspace(lo, hi, bins + 1))
         return lo, hi, edges, bins
     if not isinstance(bins, Sequence) or isinstance(bins, str):
-        raise _fail(where, "bins", f"must be a count or a list of edges, got {bins!r}")
-    edge_list = tuple(_as_float(e, where, "bins") for e in bins)
+        raise spec_error(where, "bins", f"must be a count or a list of edges, got {bins!r}")
+    edge_list = tuple(finite_float(e, where, "bins") for e in bins)
     if len(edge_list) < 2:
-        raise _fail(where, "bins", "explicit edges need at least 2 values")
+        raise spec_error(where, "bins", "explicit edges need at least 2 values")
     if any(b <= a for a, b in itertools.pairwise(edge_list)):
-        raise _fail(where, "bins", f"edges must be strictly increasing, got {list(edge_list)}")
+        raise spec_error(where, "bins", f"edges must be strictly increasing, got {list(edge_list)}")
     if rng is not None and (edge_list[0] != lo or edge_list[-1] != hi):
-        raise _fail(
+        raise spec_error(
             where, "bins", f"edges span [{edge_list[0]}, {edge_list[-1]}] but range is [{lo}, {hi}]"
         )
     return edge_list[0], edge_list[-1], edge_list, edge_list
@@ -273,19 +259,19 @@ class DiscretizerSpec:
         """Validate ``{"variables": [...], "name": ...}`` (other keys are ignored)."""
         variables = raw.get("variables")
         if not isinstance(variables, Sequence) or isinstance(variables, str) or not variables:
-            raise _fail(where, "variables", "must be a non-empty list of tables")
+            raise spec_error(where, "variables", "must be a non-empty list of tables")
         parsed: list[VariableSpec] = []
         for i, var in enumerate(variables):
             if not isinstance(var, Mapping):
-                raise _fail(where, f"variables[{i}]", "must be a table")
+                raise spec_error(where, f"variables[{i}]", "must be a table")
             parsed.append(VariableSpec.from_dict(var, f"{where}: variables[{i}]"))
         names = [v.name for v in parsed]
         dupes = sorted({n for n in names if names.count(n) > 1})
         if dupes:
-            raise _fail(where, "variables", f"duplicate variable name {dupes[0]!r}")
+            raise spec_error(where, "variables", f"duplicate variable name {dupes[0]!r}")
         name = raw.get("name")
         if name is not None and not isinstance(name, str):
-            raise _fail(where, "name", "must be a string")
+            raise spec_error(where, "name", "must be a string")
         return cls(variables=tuple(parsed), name=name)
 
     @classmethod
@@ -359,15 +345,26 @@ class Discretizer:
 
     @classmethod
     def integer_grid(
-        cls, ranges: Mapping[str, tuple[int, int]], feature: str = "observation.state"
+        cls,
+        ranges: Mapping[str, tuple[int, int]],
+        feature: str = "observation.state",
+        out_of_range: str = "error",
     ) -> Discretizer:
         """One bin per integer of each inclusive range (the grid world's cells).
+
+        Equals the ``gridworld-25`` preset's variables for ``{"x": (0, 24), "y": (0, 24)}``.
 
         >>> Discretizer.integer_grid({"x": (0, 4), "y": (1, 3)}).shape
         (5, 3)
         """
         variables = [
-            {"name": n, "feature": feature, "range": [lo, hi], "integer": True}
+            {
+                "name": n,
+                "feature": feature,
+                "range": [lo, hi],
+                "integer": True,
+                "out_of_range": out_of_range,
+            }
             for n, (lo, hi) in ranges.items()
         ]
         return cls.from_dict({"variables": variables}, "<integer_grid>")
@@ -460,9 +457,9 @@ class Discretizer:
             col = arr[..., j]
             nan = np.isnan(col)
             if var.out_of_range == "error" and np.any(bad[..., j]):
-                first = col[bad[..., j]].flat[0]
+                first = float(col[bad[..., j]].flat[0])
                 msg = (
-                    f"discretizer: {var.name}: value {first!r} outside [{var.lo}, {var.hi}]"
+                    f"discretizer: {var.name}: value {first} outside [{var.lo}, {var.hi}]"
                     " (out_of_range = 'error')"
                 )
                 raise SpecError(msg)
@@ -541,166 +538,6 @@ class Discretizer:
 
 
 @dataclass(frozen=True)
-class ActionMap:
-    """Action names <-> indices; optional aliases and continuous-command prototypes.
-
-    >>> am = ActionMap(("F", "B", "L", "R", "TL", "TR"), aliases={"forward": "F"})
-    >>> am.indices(["L", "forward", "TR"]).tolist()
-    [2, 0, 5]
-    >>> protos = {"F": (1.0, 0.0), "L": (0.0, 1.0)}
-    >>> ActionMap(("F", "L"), prototypes=protos).nearest([[0.9, 0.2]]).tolist()
-    [0]
-    """
-
-    names: tuple[str, ...]
-    aliases: Mapping[str, str] = field(default_factory=dict)
-    prototypes: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
-    feature: str = "action"
-
-    def __post_init__(self) -> None:
-        where = "actions"
-        if not self.names or len(set(self.names)) != len(self.names):
-            raise _fail(where, "names", f"must be non-empty and unique, got {list(self.names)}")
-        for alias, target in self.aliases.items():
-            if target not in self.names:
-                raise _fail(where, f"aliases.{alias}", f"{target!r} is not an action name")
-        dims = {len(v) for v in self.prototypes.values()}
-        if len(dims) > 1:
-            raise _fail(where, "prototypes", "all prototypes need the same length")
-        for name in self.prototypes:
-            if name not in self.names:
-                raise _fail(where, f"prototypes.{name}", "is not an action name")
-
-    @property
-    def n_actions(self) -> int:
-        """Number of actions."""
-        return len(self.names)
-
-    def index(self, label: str) -> int:
-        """Index of one action name or alias."""
-        name = self.aliases.get(label, label)
-        try:
-            return self.names.index(name)
-        except ValueError as err:
-            msg = f"actions: {label!r}: not in the action map {list(self.names)}"
-            raise SpecError(msg) from err
-
-    def indices(self, labels: Sequence[str] | NDArray[Any]) -> NDArray[np.int64]:
-        """Indices of a sequence of action names or aliases."""
-        return np.array([self.index(str(label)) for label in labels], dtype=np.int64)
-
-    def from_dataset_indices(
-        self, values: ArrayLike, dataset_names: Sequence[str] | None, where: str = "action"
-    ) -> NDArray[np.int64]:
-        """Map a dataset's integer actions to this map's indices.
-
-        When ``dataset_names`` lists every action (length > 1), values index
-        it and are mapped by name; otherwise (None or one component name like
-        ``["action_index"]``) values are taken as this map's indices.
-
-        >>> ActionMap(("F", "B")).from_dataset_indices([0, 1, 1], ["B", "F"]).tolist()
-        [1, 0, 0]
-        """
-        vals = np.asarray(values).reshape(-1)
-        if vals.size and not np.all(np.equal(np.mod(vals, 1), 0)):
-            msg = f"{where}: actions must be integers, got {vals[:3].tolist()}"
-            raise SpecError(msg)
-        ints = vals.astype(np.int64)
-        if dataset_names is not None and len(dataset_names) > 1:
-            table = self.indices(list(dataset_names))
-            if ints.size and (ints.min() < 0 or ints.max() >= len(table)):
-                msg = (
-                    f"{where}: action index {int(ints.max())} outside the dataset's"
-                    f" names {list(dataset_names)}"
-                )
-                raise SpecError(msg)
-            return table[ints]
-        if ints.size and (ints.min() < 0 or ints.max() >= self.n_actions):
-            bad = int(ints.min()) if ints.min() < 0 else int(ints.max())
-            msg = f"{where}: action index {bad} outside the action map {list(self.names)}"
-            raise SpecError(msg)
-        return ints
-
-    def nearest(self, commands: ArrayLike) -> NDArray[np.int64]:
-        """Index of the nearest prototype (Euclidean) of each command vector ``(..., k)``."""
-        if not self.prototypes:
-            msg = "actions: prototypes: none configured for continuous commands"
-            raise SpecError(msg)
-        names = list(self.prototypes)
-        protos = np.array([self.prototypes[n] for n in names], dtype=np.float64)
-        cmd = np.asarray(commands, dtype=np.float64)
-        if cmd.ndim == 0 or cmd.shape[-1] != protos.shape[1]:
-            msg = (
-                f"actions: prototypes: commands need {protos.shape[1]} components,"
-                f" got shape {cmd.shape}"
-            )
-            raise SpecError(msg)
-        dist = np.sum((cmd[..., None, :] - protos) ** 2, axis=-1)
-        order = np.array([self.names.index(n) for n in names], dtype=np.int64)
-        return np.asarray(order[np.argmin(dist, axis=-1)], dtype=np.int64)
-
-    def swap_table(self, pairs: Sequence[Sequence[str]], where: str = "swap") -> NDArray[np.int64]:
-        """Permutation of indices exchanging each pair of names (e.g. L<->R).
-
-        >>> ActionMap(("F", "L", "R")).swap_table([["L", "R"]]).tolist()
-        [0, 2, 1]
-        """
-        table = np.arange(self.n_actions, dtype=np.int64)
-        for pair in pairs:
-            if len(pair) != 2:
-                msg = f"{where}: {list(pair)}: needs exactly two action names"
-                raise SpecError(msg)
-            a, b = (self._checked(p, where) for p in pair)
-            table[a], table[b] = b, a
-        return table
-
-    def _checked(self, name: str, where: str) -> int:
-        if name not in self.names:
-            msg = f"{where}: {name!r}: not in the action map {list(self.names)}"
-            raise SpecError(msg)
-        return self.names.index(name)
-
-    @classmethod
-    def from_dict(cls, raw: Mapping[str, Any], where: str = "<spec>") -> ActionMap:
-        """Validate an ``[actions]`` table: names; optional aliases, prototypes, feature."""
-        names = raw.get("names")
-        if (
-            not isinstance(names, Sequence)
-            or isinstance(names, str)
-            or not all(isinstance(n, str) for n in names)
-        ):
-            raise _fail(where, "actions.names", "must be a list of strings")
-        aliases = raw.get("aliases", {})
-        prototypes = raw.get("prototypes", {})
-        if not isinstance(aliases, Mapping) or not all(
-            isinstance(v, str) for v in aliases.values()
-        ):
-            raise _fail(where, "actions.aliases", "must map labels to action names")
-        if not isinstance(prototypes, Mapping):
-            raise _fail(where, "actions.prototypes", "must map action names to vectors")
-        protos = {
-            str(k): tuple(_as_float(x, where, f"actions.prototypes.{k}") for x in v)
-            for k, v in prototypes.items()
-        }
-        feature = raw.get("feature", "action")
-        if not isinstance(feature, str):
-            raise _fail(where, "actions.feature", "must be a string")
-        try:
-            return cls(tuple(names), dict(aliases), protos, feature)
-        except SpecError as err:
-            raise SpecError(f"{where}: {err}") from err
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain dict; ``from_dict(to_dict())`` rebuilds the map."""
-        out: dict[str, Any] = {"names": list(self.names), "feature": self.feature}
-        if self.aliases:
-            out["aliases"] = dict(self.aliases)
-        if self.prototypes:
-            out["prototypes"] = {k: list(v) for k, v in self.prototypes.items()}
-        return out
-
-
-@dataclass(frozen=True)
 class SpecBundle:
     """What a spec file holds: discretizer, action map, the raw ``[augment]`` table."""
 
@@ -720,11 +557,11 @@ class SpecBundle:
         disc = Discretizer(DiscretizerSpec.from_dict(raw, where))
         actions_raw = raw.get("actions")
         if not isinstance(actions_raw, Mapping):
-            raise _fail(where, "actions", "missing [actions] table with names = [...]")
+            raise spec_error(where, "actions", "missing [actions] table with names = [...]")
         actions = ActionMap.from_dict(actions_raw, where)
         augment = raw.get("augment", {})
         if not isinstance(augment, Mapping):
-            raise _fail(where, "augment", "must be a table")
+            raise spec_error(where, "augment", "must be a table")
         return cls(disc, actions, dict(augment), where)
 
     def to_dict(self) -> dict[str, Any]:
