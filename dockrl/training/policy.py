@@ -1,0 +1,276 @@
+"""The policy artifact: a directory with ``config.json`` and ``weights.npz``.
+
+``config.json`` holds everything needed to act again: the discretizer spec
+dict, the action names, the algorithm (``sarsa`` | ``sarsa-lambda`` |
+``bc``), the state activation, the hyperparameters, how it was trained and
+the source dataset (path and revision or content hash). ``weights.npz``
+holds ``weights`` ``(n_actions, n_states)`` float64 (for ``bc`` the teacher
+action counts).
+
+:meth:`Policy.act` takes the *continuous* state, discretizes it with the
+stored spec and picks an action: greedily (largest net activation ``h``,
+ties to the lowest action index, so greedy acting is deterministic and
+ignores ``rng``) or by the softmax of Eq. 3 (``greedy=False``; draws from
+``rng``, or from a generator owned by the policy when ``rng`` is None).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from dockrl.errors import DockrlError, PolicyError
+from dockrl.training.activation import activation_from_dict
+from dockrl.training.baselines import TabularBC
+from dockrl.training.sarsa import SupervisedSarsa, select_actions
+from dockrl.training.sarsa_lambda import SarsaLambda
+
+FORMAT = "dockrl.policy"
+FORMAT_VERSION = 1
+CONFIG = "config.json"
+WEIGHTS = "weights.npz"
+
+
+class Model(Protocol):
+    """What a policy needs of a learner (SupervisedSarsa, SarsaLambda, TabularBC)."""
+
+    algorithm: str
+    weights: NDArray[np.float64]
+    n_actions: int
+
+    def q_values(self, bins: ArrayLike) -> NDArray[np.float64]: ...
+
+    def act(
+        self, bins: ArrayLike, greedy: bool = True, rng: np.random.Generator | None = None
+    ) -> int: ...
+
+    def hyperparameters(self) -> dict[str, Any]: ...
+
+
+def _build_sarsa(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
+    act = activation_from_dict(cfg["activation"])
+    hp = cfg.get("hyperparameters", {})
+    return SupervisedSarsa(
+        act.n_states,
+        weights.shape[0],
+        act,
+        hp.get("gamma", 0.65),
+        hp.get("epsilon", 0.5),
+        hp.get("beta", 500.0),
+        weights,
+    )
+
+
+def _build_sarsa_lambda(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
+    act = activation_from_dict(cfg["activation"])
+    hp = cfg.get("hyperparameters", {})
+    return SarsaLambda(
+        act.n_states,
+        weights.shape[0],
+        act,
+        hp.get("gamma", 0.65),
+        hp.get("epsilon", 0.5),
+        hp.get("beta", 500.0),
+        weights,
+        hp.get("lambda", 0.9),
+        hp.get("trace_tol", 1e-6),
+    )
+
+
+def _build_bc(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
+    return TabularBC(cfg["shape"], weights.shape[0], weights)
+
+
+#: algorithm name -> builder from (config, weights)
+BUILDERS = {"sarsa": _build_sarsa, "sarsa-lambda": _build_sarsa_lambda, "bc": _build_bc}
+
+
+@dataclass
+class Policy:
+    """A trained policy bound to its discretizer spec and action names."""
+
+    model: Model
+    discretizer_spec: dict[str, Any]
+    action_names: list[str]
+    training: dict[str, Any] = field(default_factory=dict)
+    source: dict[str, Any] = field(default_factory=dict)
+    _discretizer: Any = field(default=None, init=False, repr=False)
+    _rng: np.random.Generator | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if len(self.action_names) != self.model.n_actions:
+            msg = (
+                f"policy: actions: {len(self.action_names)} names for "
+                f"{self.model.n_actions} action units"
+            )
+            raise PolicyError(msg)
+
+    @property
+    def algorithm(self) -> str:
+        return self.model.algorithm
+
+    @property
+    def discretizer(self) -> Any:
+        """The :class:`dockrl.datasets.discretize.Discretizer` of the stored spec."""
+        if self._discretizer is None:
+            from dockrl.datasets.discretize import Discretizer
+
+            self._discretizer = Discretizer.from_dict(self.discretizer_spec, "policy")
+        return self._discretizer
+
+    @property
+    def weights(self) -> NDArray[np.float64]:
+        return self.model.weights
+
+    def bins(self, state: ArrayLike) -> NDArray[np.int64]:
+        """Discretize one continuous state (NaN = absent where the spec allows it)."""
+        try:
+            out: NDArray[np.int64] = self.discretizer.digitize(np.asarray(state, dtype=np.float64))
+        except DockrlError as err:
+            msg = f"policy: state: {err}"
+            raise PolicyError(msg) from err
+        return out
+
+    def q_values(self, state: ArrayLike) -> NDArray[np.float64]:
+        """Net activations of the action units at a continuous state."""
+        return self.model.q_values(self.bins(state))
+
+    def act_bins(
+        self, bins: ArrayLike, *, greedy: bool = True, rng: np.random.Generator | None = None
+    ) -> int:
+        """Action index for discretized bins ``(n,)``."""
+        if not greedy and rng is None:
+            if self._rng is None:
+                self._rng = np.random.default_rng()
+            rng = self._rng
+        return self.model.act(bins, greedy=greedy, rng=rng)
+
+    def act(
+        self,
+        state: NDArray[np.floating[Any]] | ArrayLike,
+        *,
+        greedy: bool = True,
+        rng: np.random.Generator | None = None,
+    ) -> int:
+        """Action index for one continuous state ``(n,)``."""
+        return self.act_bins(self.bins(state), greedy=greedy, rng=rng)
+
+    def act_batch(
+        self, states: ArrayLike, *, greedy: bool = True, rng: np.random.Generator | None = None
+    ) -> NDArray[np.int64]:
+        """Actions for continuous states ``(B, n)`` (SARSA models vectorized)."""
+        bins = self.bins(states)
+        if isinstance(self.model, SupervisedSarsa):
+            h = self.model.q_batch(bins)
+            gen = rng if rng is not None or greedy else np.random.default_rng()
+            return select_actions(h, greedy=greedy, beta=self.model.beta, rng=gen)
+        return np.array([self.act_bins(b, greedy=greedy, rng=rng) for b in bins], dtype=np.int64)
+
+    # --- persistence ----------------------------------------------------------
+    def config(self) -> dict[str, Any]:
+        """The ``config.json`` content."""
+        activation = getattr(self.model, "activation", None)
+        return {
+            "format": FORMAT,
+            "version": FORMAT_VERSION,
+            "algorithm": self.model.algorithm,
+            "discretizer": self.discretizer_spec,
+            "actions": list(self.action_names),
+            "shape": list(_model_shape(self.model)),
+            "activation": activation.to_dict() if activation is not None else None,
+            "hyperparameters": self.model.hyperparameters(),
+            "training": self.training,
+            "source": self.source,
+        }
+
+    def save(self, directory: str | Path) -> Path:
+        """Write ``config.json`` and ``weights.npz`` into ``directory`` (created)."""
+        out = Path(directory)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            text = json.dumps(_jsonable(self.config()), indent=2, sort_keys=True)
+            (out / CONFIG).write_text(text + "\n", encoding="utf-8")
+            np.savez_compressed(out / WEIGHTS, weights=self.model.weights)
+        except OSError as err:
+            msg = f"{out}: cannot write policy: {err}"
+            raise PolicyError(msg) from err
+        return out
+
+    @classmethod
+    def load(cls, directory: str | Path) -> Policy:
+        """Read a policy written by :meth:`save`."""
+        root = Path(directory)
+        cfg_path = root / CONFIG
+        try:
+            cfg = json.loads(cfg_path.read_text(encoding="utf-8"))
+        except FileNotFoundError as err:
+            msg = f"{cfg_path}: missing (not a policy directory)"
+            raise PolicyError(msg) from err
+        except (OSError, json.JSONDecodeError) as err:
+            msg = f"{cfg_path}: unreadable JSON: {err}"
+            raise PolicyError(msg) from err
+        if not isinstance(cfg, dict) or cfg.get("format") != FORMAT:
+            msg = f"{cfg_path}: format: expected {FORMAT!r}"
+            raise PolicyError(msg)
+        if cfg.get("version") != FORMAT_VERSION:
+            msg = f"{cfg_path}: version: expected {FORMAT_VERSION}, got {cfg.get('version')!r}"
+            raise PolicyError(msg)
+        builder = BUILDERS.get(cfg.get("algorithm", ""))
+        if builder is None:
+            got = cfg.get("algorithm")
+            msg = f"{cfg_path}: algorithm: expected one of {sorted(BUILDERS)}, got {got!r}"
+            raise PolicyError(msg)
+        w_path = root / WEIGHTS
+        try:
+            with np.load(w_path) as npz:
+                weights = np.asarray(npz["weights"], dtype=np.float64)
+        except (OSError, KeyError, ValueError) as err:
+            msg = f"{w_path}: weights: cannot read: {err}"
+            raise PolicyError(msg) from err
+        for key in ("discretizer", "actions", "shape"):
+            if key not in cfg:
+                msg = f"{cfg_path}: {key}: missing"
+                raise PolicyError(msg)
+        n_states = math.prod(int(v) for v in cfg["shape"])
+        if weights.ndim != 2 or weights.shape[1] != n_states:
+            msg = f"{w_path}: weights: shape {weights.shape} does not fit {n_states} states"
+            raise PolicyError(msg)
+        try:
+            model = builder(cfg, weights)
+        except (DockrlError, KeyError, TypeError) as err:
+            msg = f"{cfg_path}: {err}"
+            raise PolicyError(msg) from err
+        return cls(
+            model,
+            dict(cfg["discretizer"]),
+            list(cfg["actions"]),
+            dict(cfg.get("training", {})),
+            dict(cfg.get("source", {})),
+        )
+
+
+def _model_shape(model: Model) -> tuple[int, ...]:
+    activation = getattr(model, "activation", None)
+    shape: tuple[int, ...] = activation.shape if activation is not None else model.shape  # type: ignore[attr-defined]
+    return shape
+
+
+def _jsonable(obj: Any) -> Any:
+    """Make numpy scalars and tuples JSON-friendly (recursively).
+
+    >>> _jsonable({"a": (np.int64(1), np.float64(0.5))})
+    {'a': [1, 0.5]}
+    """
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
