@@ -1,0 +1,340 @@
+"""Read MCAP recordings through the official readers and decoders.
+
+:class:`McapSource` opens one file, checks that it is a complete MCAP
+(magic at both ends, readable summary) and streams its messages in file
+order (one chunk in memory at a time) as :class:`SourceMessage` objects that
+decode lazily: ROS 2 ``cdr`` (mcap-ros2-support), ``protobuf``
+(mcap-protobuf-support) and ``json`` messages. Every failure of the reader
+or a decoder becomes a one-line :class:`~dockrl.errors.McapFormatError` or
+:class:`~dockrl.errors.EncodingError` naming the file and topic.
+
+:func:`get_field` reads dotted field paths alike from ROS 2 objects,
+protobuf messages and JSON dicts; :func:`decode_image` turns an image
+message (raw rgb8/bgr8/mono8 or compressed jpeg/png) into RGB uint8.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dockrl.errors import EncodingError, McapFormatError, TopicMapError
+
+MAGIC = b"\x89MCAP0\r\n"
+_MISSING = object()
+
+
+class JsonDecoderFactory:
+    """An mcap ``DecoderFactory`` for ``json`` messages (schema ``jsonschema`` or none)."""
+
+    def decoder_for(self, message_encoding: str, schema: Any) -> Callable[[bytes], Any] | None:
+        """``json.loads`` for ``json`` messages, else None."""
+        if message_encoding != "json":
+            return None
+        if schema is not None and schema.encoding not in ("jsonschema", ""):
+            return None
+        return _json_loads
+
+
+def _json_loads(data: bytes) -> Any:
+    return json.loads(bytes(data).decode("utf-8"))
+
+
+def _decoder_factories() -> list[Any]:
+    from mcap_protobuf.decoder import DecoderFactory as ProtobufFactory
+    from mcap_ros2.decoder import DecoderFactory as Ros2Factory
+
+    return [Ros2Factory(), ProtobufFactory(), JsonDecoderFactory()]
+
+
+@dataclass(frozen=True)
+class ChannelInfo:
+    """What the summary says about one topic."""
+
+    topic: str
+    message_encoding: str
+    schema_name: str
+    schema_encoding: str
+    message_count: int | None
+
+
+class SourceMessage:
+    """One message: ``topic``, ``log_time`` (ns) and a lazily decoded payload."""
+
+    __slots__ = ("_decoded", "_decoder", "data", "log_time", "path", "topic")
+
+    def __init__(
+        self, path: str, topic: str, log_time: int, data: bytes, decoder: Callable[[bytes], Any]
+    ) -> None:
+        self.path = path
+        self.topic = topic
+        self.log_time = log_time
+        self.data = data
+        self._decoder = decoder
+        self._decoded: Any = _MISSING
+
+    def decode(self) -> Any:
+        """The decoded message (cached); a corrupt payload raises McapFormatError."""
+        if self._decoded is _MISSING:
+            try:
+                self._decoded = self._decoder(self.data)
+            except Exception as err:  # any decoder failure is corrupt input
+                msg = (
+                    f"{self.path}: topic {self.topic}: cannot decode the message at "
+                    f"log_time {self.log_time}: {type(err).__name__}: {err}"
+                )
+                raise McapFormatError(msg) from err
+        return self._decoded
+
+
+def _check_file(path: Path, stream: IO[bytes]) -> int:
+    """Size of the file after checking that it is a complete MCAP."""
+    size = stream.seek(0, 2)
+    if size == 0:
+        msg = f"{path}: empty file (not an MCAP recording)"
+        raise McapFormatError(msg)
+    stream.seek(0)
+    if stream.read(len(MAGIC)) != MAGIC:
+        msg = f"{path}: not an MCAP file (bad magic)"
+        raise McapFormatError(msg)
+    stream.seek(max(0, size - len(MAGIC)))
+    if size < 2 * len(MAGIC) or stream.read(len(MAGIC)) != MAGIC:
+        msg = f"{path}: truncated MCAP file (no closing magic; was the recording finished?)"
+        raise McapFormatError(msg)
+    stream.seek(0)
+    return size
+
+
+class McapSource:
+    """One MCAP recording; a context manager that closes the file.
+
+    ``channels`` (topic → :class:`ChannelInfo`) comes from the summary (or a
+    scan of the file when it has none); :meth:`iter_messages` streams the
+    messages of some topics in file order.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        from mcap.reader import SeekingReader
+
+        self.path = Path(path)
+        try:
+            self._stream: IO[bytes] = self.path.open("rb")
+        except OSError as err:
+            msg = f"{self.path}: cannot open: {err.strerror or err}"
+            raise McapFormatError(msg) from err
+        try:
+            size = _check_file(self.path, self._stream)
+            self._reader = self._guard(
+                lambda: SeekingReader(self._stream, validate_crcs=True, record_size_limit=size),
+                "cannot read header",
+            )
+            self._summary = self._guard(self._reader.get_summary, "cannot read summary")
+            self.channels = self._guard(self._read_channels, "cannot read channels")
+        except BaseException:
+            self._stream.close()
+            raise
+        self._factories = _decoder_factories()
+        self._decoders: dict[int, Callable[[bytes], Any]] = {}
+
+    def _guard(self, fn: Callable[[], Any], what: str) -> Any:
+        try:
+            return fn()
+        except McapFormatError:
+            raise
+        except Exception as err:  # the reader raises many types on corrupt input
+            msg = f"{self.path}: corrupt MCAP: {what}: {type(err).__name__}: {err}"
+            raise McapFormatError(msg) from err
+
+    def _read_channels(self) -> dict[str, ChannelInfo]:
+        out: dict[str, ChannelInfo] = {}
+        if self._summary is not None and self._summary.chunk_indexes:
+            stats = self._summary.statistics
+            counts = stats.channel_message_counts if stats is not None else {}
+            for cid, ch in self._summary.channels.items():
+                schema = self._summary.schemas.get(ch.schema_id)
+                out[ch.topic] = ChannelInfo(
+                    ch.topic,
+                    ch.message_encoding,
+                    schema.name if schema is not None else "",
+                    schema.encoding if schema is not None else "",
+                    counts.get(cid) if stats is not None else None,
+                )
+            return out
+        # No index: scan linearly (no decoding) to learn the topics.
+        for schema, ch, _ in self._reader.iter_messages(log_time_order=False):
+            if ch.topic not in out:
+                out[ch.topic] = ChannelInfo(
+                    ch.topic,
+                    ch.message_encoding,
+                    schema.name if schema is not None else "",
+                    schema.encoding if schema is not None else "",
+                    None,
+                )
+        return out
+
+    def require_topics(self, topics: Iterable[str]) -> None:
+        """Raise TopicMapError naming the first mapped topic the recording lacks."""
+        for topic in sorted(topics):
+            if topic not in self.channels:
+                msg = (
+                    f"{self.path}: topic {topic}: mapped in the topic map but not in the "
+                    f"recording (topics: {sorted(self.channels)})"
+                )
+                raise TopicMapError(msg)
+
+    def _decoder(self, schema: Any, channel: Any) -> Callable[[bytes], Any]:
+        cached = self._decoders.get(channel.id)
+        if cached is not None:
+            return cached
+        decoder: Callable[[bytes], Any] | None = None
+        for factory in self._factories:
+            try:
+                decoder = factory.decoder_for(channel.message_encoding, schema)
+            except Exception as err:  # a schema the decoder cannot parse
+                msg = (
+                    f"{self.path}: topic {channel.topic}: cannot use schema "
+                    f"{getattr(schema, 'name', None)!r}: {type(err).__name__}: {err}"
+                )
+                raise EncodingError(msg) from err
+            if decoder is not None:
+                break
+        if decoder is None:
+            schema_desc = (
+                "no schema" if schema is None else f"schema {schema.name!r} ({schema.encoding!r})"
+            )
+            msg = (
+                f"{self.path}: topic {channel.topic}: unknown message encoding "
+                f"{channel.message_encoding!r} with {schema_desc} (supported: cdr/ros2msg, "
+                "protobuf, json)"
+            )
+            raise EncodingError(msg)
+        self._decoders[channel.id] = decoder
+        return decoder
+
+    def iter_messages(self, topics: Iterable[str]) -> Iterator[SourceMessage]:
+        """Messages of ``topics`` in file order (log-time order is checked by the sync)."""
+        wanted = set(topics)
+        it = iter(self._reader.iter_messages(topics=sorted(wanted), log_time_order=False))
+        path = str(self.path)
+        while True:
+            try:
+                item = next(it)
+            except StopIteration:
+                return
+            except Exception as err:  # corrupt chunk, CRC mismatch, bad record ...
+                msg = f"{self.path}: corrupt MCAP: {type(err).__name__}: {err}"
+                raise McapFormatError(msg) from err
+            schema, channel, message = item
+            yield SourceMessage(
+                path, channel.topic, message.log_time, message.data, self._decoder(schema, channel)
+            )
+
+    def close(self) -> None:
+        """Close the file."""
+        self._stream.close()
+
+    def __enter__(self) -> McapSource:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def get_field(obj: Any, path: str) -> Any:
+    """The value at a dotted ``path`` of a decoded message (attribute or key).
+
+    Raises ``LookupError`` naming the missing part.
+
+    >>> get_field({"pose": {"x": 1.5}}, "pose.x")
+    1.5
+    >>> get_field({"pose": {}}, "pose.x")
+    Traceback (most recent call last):
+    ...
+    LookupError: x
+    """
+    value = obj
+    for part in path.split("."):
+        if isinstance(value, dict):
+            value = value.get(part, _MISSING)
+        else:
+            value = getattr(value, part, _MISSING)
+        if value is _MISSING:
+            raise LookupError(part)
+    return value
+
+
+def _field(msg: Any, name: str) -> Any:
+    try:
+        return get_field(msg, name)
+    except LookupError:
+        return None
+
+
+def _bytes(data: Any) -> bytes:
+    if isinstance(data, str):  # JSON: base64 (foxglove's convention)
+        return base64.b64decode(data, validate=True)
+    if isinstance(data, (bytes, bytearray, memoryview)):
+        return bytes(data)
+    return bytes(bytearray(data))  # a list of ints
+
+
+def _raw_image(msg: Any) -> NDArray[np.uint8]:
+    width, height = int(_field(msg, "width")), int(_field(msg, "height"))
+    encoding = str(_field(msg, "encoding")).lower()
+    channels = {"rgb8": 3, "bgr8": 3, "mono8": 1}.get(encoding)
+    if channels is None:
+        msg_ = f"image encoding {encoding!r} (supported: rgb8, bgr8, mono8)"
+        raise EncodingError(msg_)
+    data = _bytes(_field(msg, "data"))
+    step = int(_field(msg, "step") or width * channels)
+    if width <= 0 or height <= 0 or step < width * channels or len(data) < step * height:
+        need = step * height
+        msg_ = (
+            f"{width}x{height} {encoding} image, step {step}: needs {need} bytes, got {len(data)}"
+        )
+        raise EncodingError(msg_)
+    buf = np.frombuffer(data, dtype=np.uint8, count=step * height).reshape(height, step)
+    img = buf[:, : width * channels].reshape(height, width, channels)
+    if encoding == "rgb8":
+        return np.ascontiguousarray(img)
+    import cv2
+
+    code = cv2.COLOR_BGR2RGB if encoding == "bgr8" else cv2.COLOR_GRAY2RGB
+    return np.asarray(cv2.cvtColor(img, code), dtype=np.uint8)
+
+
+def _compressed_image(msg: Any) -> NDArray[np.uint8]:
+    import cv2
+
+    fmt = str(_field(msg, "format")).lower()
+    if not any(k in fmt for k in ("jpeg", "jpg", "png")):
+        msg_ = f"compressed image format {fmt!r} (supported: jpeg, png)"
+        raise EncodingError(msg_)
+    data = np.frombuffer(_bytes(_field(msg, "data")), dtype=np.uint8)
+    bgr = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    if bgr is None:
+        msg_ = f"cannot decode the {fmt} image ({data.size} bytes)"
+        raise EncodingError(msg_)
+    return np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
+
+
+def decode_image(message: SourceMessage) -> NDArray[np.uint8]:
+    """The RGB uint8 (H, W, 3) image of an image message, or EncodingError."""
+    msg = message.decode()
+    try:
+        if _field(msg, "format") is not None and _field(msg, "encoding") is None:
+            return _compressed_image(msg)
+        if _field(msg, "encoding") is not None and _field(msg, "width") is not None:
+            return _raw_image(msg)
+        text = "not an image message (needs width/height/encoding/data or format/data)"
+        raise EncodingError(text)
+    except (EncodingError, ValueError, TypeError) as err:
+        text = f"{message.path}: topic {message.topic}: log_time {message.log_time}: {err}"
+        raise EncodingError(text) from err

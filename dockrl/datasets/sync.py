@@ -1,0 +1,359 @@
+"""As-of topic joining: a streaming merge of one recording's messages into frames.
+
+:func:`sync_frames` consumes the messages of one file in file order (log
+times must not decrease) and yields :class:`SyncedFrame` and
+:class:`EpisodeEnd` events. It holds only the latest message of every
+joined topic and one pending frame, so memory does not grow with the
+recording's length. The rules (``docs/topic-map.md``):
+
+* frame times are the clock topic's messages, or ``start + k / rate_hz``;
+* every other topic joins as of the frame time: its latest message with
+  ``log_time <= t`` (never a later one), no older than its ``max_age``;
+  otherwise the frame is dropped and counted (``missing:<topic>``,
+  ``stale:<topic>``, ``no_episode``);
+* ``next.reward[t]`` sums the reward messages in ``(t, t_next_kept]``;
+* success is the latest success message at the episode's end.
+
+>>> percentile_ns([10, 20, 30, 40], 50)
+25.0
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dockrl.datasets.mcap_source import SourceMessage, get_field
+from dockrl.datasets.topic_map import NS, TopicMap
+from dockrl.errors import SourceError, SyncError, TopicMapError
+
+
+@dataclass
+class SyncedFrame:
+    """One frame: state, action, the camera messages (undecoded) and next.* values."""
+
+    episode: int
+    time_ns: int
+    state: NDArray[np.float32]
+    action: NDArray[Any]
+    images: dict[str, SourceMessage]
+    task: str
+    reward: float = 0.0
+    done: bool = False
+    success: bool = False
+
+
+@dataclass(frozen=True)
+class EpisodeEnd:
+    """The end of an episode of a file (``episode`` counts from 0 within the file)."""
+
+    episode: int
+    frames: int
+    success: bool | None
+    task: str
+
+
+@dataclass
+class SyncStats:
+    """Counts of one file's sync, for the ingest report."""
+
+    episodes: int = 0
+    frames: int = 0
+    dropped: Counter[str] = field(default_factory=Counter)
+    ages_ns: dict[str, list[int]] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary: ages as p50/p95 in seconds."""
+        return {
+            "episodes": self.episodes,
+            "frames": self.frames,
+            "dropped": dict(sorted(self.dropped.items())),
+            "sync_age_s": {
+                topic: {
+                    "p50": percentile_ns(ages, 50) / NS,
+                    "p95": percentile_ns(ages, 95) / NS,
+                }
+                for topic, ages in sorted(self.ages_ns.items())
+                if ages
+            },
+            "warnings": list(self.warnings),
+        }
+
+
+def percentile_ns(values: list[int], q: float) -> float:
+    """Linear-interpolated percentile of integer nanoseconds (numpy's default)."""
+    return float(np.percentile(np.asarray(values, dtype=np.float64), q))
+
+
+def _truthy(value: Any) -> bool:
+    if isinstance(value, str):
+        return value.strip().lower() in ("1", "true", "yes", "docked", "success")
+    return bool(value)
+
+
+class _Sync:
+    """The state machine behind :func:`sync_frames` (one file)."""
+
+    def __init__(self, tmap: TopicMap, path: str, stats: SyncStats) -> None:
+        self.tm = tmap
+        self.path = path
+        self.stats = stats
+        self.latest: dict[str, SourceMessage] = {}
+        # (topic, max age, reason label) of the topics a frame requires.
+        req: list[tuple[str, int]] = [(tmap.state.topic, tmap.state.max_age_ns)]
+        if not tmap.action_is_clock:
+            req.append((tmap.action.topic, tmap.action.max_age_ns))
+        req.extend((c.topic, c.max_age_ns) for c in tmap.cameras)
+        self.required = req
+        for topic, _ in req:
+            stats.ages_ns.setdefault(topic, [])
+        self.episode = -1 if tmap.split == "marker" else 0
+        self.episode_open = tmap.split == "file"
+        self.episode_start: int | None = None
+        self.episode_frames = 0
+        self.task: str | None = None
+        self.pending: SyncedFrame | None = None
+        self.candidates: list[tuple[int, SourceMessage | None]] = []
+        self.next_tick: int | None = None
+        self.tick_k = 0
+        self.last_time: int | None = None
+        self.reward_lost = 0
+
+    # -- values ------------------------------------------------------------
+    def _value(self, msg: SourceMessage, path: str) -> Any:
+        try:
+            return get_field(msg.decode(), path)
+        except LookupError as err:
+            text = f"{self.path}: topic {msg.topic}: field {path}: not in the message"
+            raise TopicMapError(text) from err
+
+    def _number(self, msg: SourceMessage, path: str) -> float:
+        value = self._value(msg, path)
+        if isinstance(value, str) or not isinstance(value, (int, float, np.number, bool)):
+            text = f"{self.path}: topic {msg.topic}: field {path}: expected a number, got {value!r}"
+            raise SourceError(text)
+        return float(value)
+
+    def _vector(self, msg: SourceMessage, path: str, n: int) -> NDArray[np.float64]:
+        value = self._value(msg, path)
+        try:
+            arr = np.asarray(list(value), dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            text = f"{self.path}: topic {msg.topic}: field {path}: expected numbers, got {value!r}"
+            raise SourceError(text) from err
+        if arr.shape != (n,):
+            text = (
+                f"{self.path}: topic {msg.topic}: field {path}: expected {n} values, got {arr.size}"
+            )
+            raise SourceError(text)
+        return arr
+
+    def _state(self, msg: SourceMessage) -> NDArray[np.float32]:
+        st = self.tm.state
+        if st.fields is not None:
+            arr = np.array([self._number(msg, f) for f in st.fields], dtype=np.float64)
+        else:
+            arr = self._vector(msg, st.field or "data", len(st.names))
+        bad = np.isinf(arr) if st.allow_nan else ~np.isfinite(arr)
+        if bad.any():
+            name = st.names[int(np.flatnonzero(bad)[0])]
+            text = (
+                f"{self.path}: topic {msg.topic}: field {name}: {arr[bad][0]} in the state at "
+                f"log_time {msg.log_time} (set [state] allow_nan = true for absent values)"
+            )
+            raise SourceError(text)
+        return arr.astype(np.float32)
+
+    def _action(self, msg: SourceMessage) -> NDArray[Any]:
+        am = self.tm.action
+        if am.vector:
+            arr = self._vector(msg, am.field, len(am.names))
+            if not np.isfinite(arr).all():
+                text = f"{self.path}: topic {msg.topic}: field {am.field}: non-finite action {arr}"
+                raise SourceError(text)
+            return arr.astype(np.float32)
+        value = self._value(msg, am.field)
+        if isinstance(value, str):
+            if value not in am.names:
+                text = (
+                    f"{self.path}: topic {msg.topic}: field {am.field}: unknown action label "
+                    f"{value!r} (names: {list(am.names)})"
+                )
+                raise SourceError(text)
+            return np.array([am.names.index(value)], dtype=np.int64)
+        if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+            if not 0 <= int(value) < len(am.names):
+                text = (
+                    f"{self.path}: topic {msg.topic}: field {am.field}: action index {value} "
+                    f"out of range 0..{len(am.names) - 1}"
+                )
+                raise SourceError(text)
+            return np.array([int(value)], dtype=np.int64)
+        where = f"{self.path}: topic {msg.topic}: field {am.field}"
+        text = f"{where}: expected a label or index, got {value!r}"
+        raise SourceError(text)
+
+    def _task(self, t: int) -> str:
+        if self.tm.task is not None:
+            return self.tm.task
+        src = self.tm.task_source
+        assert src is not None  # parse_topic_map sets one of task / task_source
+        msg = self.latest.get(src.topic)
+        if msg is None:
+            text = f"{self.path}: topic {src.topic}: no task message at or before log_time {t}"
+            raise SyncError(text)
+        value = self._value(msg, src.field)
+        if not isinstance(value, str) or not value:
+            where = f"{self.path}: topic {src.topic}: field {src.field}"
+            text = f"{where}: expected a task string, got {value!r}"
+            raise SourceError(text)
+        return value
+
+    # -- frames -------------------------------------------------------------
+    def _resolve(self, t: int, clock_msg: SourceMessage | None) -> Iterator[SyncedFrame]:
+        if not self.episode_open:
+            self.stats.dropped["no_episode"] += 1
+            return
+        for topic, max_age in self.required:
+            msg = self.latest.get(topic)
+            if msg is None:
+                self.stats.dropped[f"missing:{topic}"] += 1
+                return
+            if t - msg.log_time > max_age:
+                self.stats.dropped[f"stale:{topic}"] += 1
+                return
+        for topic, _ in self.required:
+            self.stats.ages_ns[topic].append(t - self.latest[topic].log_time)
+        state = self._state(self.latest[self.tm.state.topic])
+        action_msg = clock_msg if self.tm.action_is_clock else self.latest[self.tm.action.topic]
+        assert action_msg is not None  # the clock topic always supplies its message
+        action = self._action(action_msg)
+        if self.task is None:
+            self.task = self._task(t)
+        images = {c.name: self.latest[c.topic] for c in self.tm.cameras}
+        frame = SyncedFrame(self.episode, t, state, action, images, self.task)
+        self.episode_frames += 1
+        if self.pending is not None:
+            yield self.pending
+        self.pending = frame
+
+    def _resolve_before(self, t: int, inclusive: bool) -> Iterator[SyncedFrame]:
+        """Resolve the frame times before ``t`` (or at ``t`` when inclusive)."""
+        if self.tm.rate_hz is not None:
+            while self.next_tick is not None and (
+                self.next_tick < t or (inclusive and self.next_tick == t)
+            ):
+                yield from self._resolve(self.next_tick, None)
+                self.tick_k += 1
+                assert self.episode_start is not None
+                self.next_tick = self.episode_start + round(self.tick_k * NS / self.tm.rate_hz)
+            return
+        keep: list[tuple[int, SourceMessage | None]] = []
+        for ct, cmsg in self.candidates:
+            if ct < t or (inclusive and ct == t):
+                yield from self._resolve(ct, cmsg)
+            else:
+                keep.append((ct, cmsg))
+        self.candidates = keep
+
+    def _start_episode(self, t: int) -> None:
+        self.episode += 1
+        self.episode_open = True
+        self.episode_start = t
+        self.episode_frames = 0
+        self.task = None
+        if self.tm.success is not None:
+            self.latest.pop(self.tm.success.topic, None)
+        if self.tm.rate_hz is not None:
+            self.tick_k = 0
+            self.next_tick = t
+
+    def _end_episode(self) -> Iterator[SyncedFrame | EpisodeEnd]:
+        if not self.episode_open:
+            return
+        if self.pending is None:
+            text = (
+                f"{self.path}: episode {self.episode} (from log_time {self.episode_start}): "
+                f"empty episode, no frame left (dropped: {dict(self.stats.dropped) or 'none'})"
+            )
+            raise SyncError(text)
+        success: bool | None = None
+        if self.tm.success is not None:
+            smsg = self.latest.get(self.tm.success.topic)
+            success = smsg is not None and _truthy(self._value(smsg, self.tm.success.field))
+        last = self.pending
+        last.done = True
+        last.success = bool(success)
+        if self.tm.reward is None:
+            last.reward = 1.0 if success else 0.0
+        self.pending = None
+        yield last
+        self.stats.episodes += 1
+        self.stats.frames += self.episode_frames
+        yield EpisodeEnd(self.episode, self.episode_frames, success, last.task)
+        self.episode_open = False
+
+    def feed(self, msg: SourceMessage) -> Iterator[SyncedFrame | EpisodeEnd]:
+        t = msg.log_time
+        if self.last_time is not None and t < self.last_time:
+            text = (
+                f"{self.path}: topic {msg.topic}: log_time {t} is before the previous "
+                f"message's {self.last_time} (log times must not decrease)"
+            )
+            raise SyncError(text)
+        if self.last_time is None and self.tm.split == "file":
+            self.episode_start = t
+            if self.tm.rate_hz is not None:
+                self.next_tick = t
+        self.last_time = t
+        yield from self._resolve_before(t, inclusive=False)
+        topic = msg.topic
+        if topic == self.tm.marker_topic:
+            yield from self._end_episode()
+            self._start_episode(t)
+        if self.tm.reward is not None and topic == self.tm.reward.topic:
+            value = self._number(msg, self.tm.reward.field)
+            if self.pending is not None and self.episode_open:
+                self.pending.reward += value
+            else:
+                self.reward_lost += 1
+        if topic == self.tm.clock_topic:
+            self.candidates.append((t, msg))
+        self.latest[topic] = msg
+
+    def finish(self) -> Iterator[SyncedFrame | EpisodeEnd]:
+        if self.last_time is None:
+            text = f"{self.path}: no message on the mapped topics"
+            raise SyncError(text)
+        yield from self._resolve_before(self.last_time, inclusive=True)
+        if self.tm.split == "marker" and self.episode < 0:
+            text = f"{self.path}: topic {self.tm.marker_topic}: no episode marker in the recording"
+            raise SyncError(text)
+        yield from self._end_episode()
+        if self.reward_lost:
+            self.stats.warnings.append(
+                f"{self.reward_lost} reward message(s) before an episode's first frame ignored"
+            )
+
+
+def sync_frames(
+    messages: Iterable[SourceMessage], tmap: TopicMap, path: str, stats: SyncStats | None = None
+) -> Iterator[SyncedFrame | EpisodeEnd]:
+    """Join one file's messages (file order) into frames and episode ends.
+
+    ``stats`` (if given) is filled as the iterator advances: episodes,
+    frames, dropped frames by reason, per-topic sync ages and warnings.
+    """
+    sync = _Sync(tmap, path, stats if stats is not None else SyncStats())
+    for msg in messages:
+        yield from sync.feed(msg)
+    yield from sync.finish()
+
+
+__all__ = ["EpisodeEnd", "SyncStats", "SyncedFrame", "percentile_ns", "sync_frames"]

@@ -1,0 +1,291 @@
+"""Build MCAP fixtures with the official writers (ROS 2, protobuf, JSON).
+
+A recording is a list of :class:`Msg` (topic, log time, kind, payload);
+``docking_messages`` makes the usual tele-operation scenario and the
+``write_*`` functions serialize a list with one of the official writers.
+Kinds: ``state`` (dict of floats), ``action`` (str label), ``bool``,
+``float``, ``image`` (RGB uint8 array, written raw) and ``jpeg`` / ``png``
+(compressed), ``vector`` (list of floats).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+T0 = 1_767_225_600 * 1_000_000_000
+MS = 1_000_000
+STATE_NAMES = ("d", "phi", "alpha")
+ACTIONS = ("F", "B", "L", "R", "TL", "TR")
+
+TOPICS = {
+    "state": "/perception/state",
+    "action": "/teleop/action",
+    "image": "/camera/head/image_raw",
+    "docked": "/docked",
+    "reward": "/reward",
+    "episode": "/episode",
+    "vector": "/state_vec",
+}
+
+
+@dataclass(frozen=True)
+class Msg:
+    topic: str
+    log_time: int
+    kind: str
+    value: Any
+
+
+def frame_image(k: int, h: int = 16, w: int = 24) -> np.ndarray:
+    """A deterministic RGB test image for step k (distinct colour per channel)."""
+    img = np.zeros((h, w, 3), dtype=np.uint8)
+    img[..., 0] = (10 * k) % 256
+    img[..., 1] = np.arange(w, dtype=np.uint8)[None, :] * 5
+    img[..., 2] = 200
+    return img
+
+
+def docking_messages(
+    steps: int = 5,
+    *,
+    period_ns: int = 100 * MS,
+    start: int = T0,
+    camera: tuple[int, int] | None = (16, 24),
+    image_kind: str = "image",
+    state: Callable[[int], Sequence[float]] | None = None,
+    actions: Callable[[int], str] | None = None,
+    docked: bool | None = True,
+    reward: bool = False,
+    markers: Sequence[int] = (),
+) -> list[Msg]:
+    """One tele-operation recording: per step image < state < action < docked.
+
+    Step k at ``start + k * period``: image at +0, state at +1 ms, action at
+    +2 ms, docked (False until the last step) at +3 ms, reward at +3 ms.
+    ``markers``: steps before which an ``/episode`` marker is written.
+    """
+    state = state or (lambda k: (100.0 - 10 * k, 0.1 * k, -0.05 * k))
+    actions = actions or (lambda k: ACTIONS[k % len(ACTIONS)])
+    out: list[Msg] = []
+    for k in range(steps):
+        t = start + k * period_ns
+        if k in markers:
+            out.append(Msg(TOPICS["episode"], t, "string", f"ep{k}"))
+        if camera is not None:
+            out.append(Msg(TOPICS["image"], t, image_kind, frame_image(k, *camera)))
+        values = state(k)
+        out.append(
+            Msg(TOPICS["state"], t + MS, "state", dict(zip(STATE_NAMES, values, strict=True)))
+        )
+        out.append(Msg(TOPICS["action"], t + 2 * MS, "action", actions(k)))
+        if docked is not None:
+            out.append(Msg(TOPICS["docked"], t + 3 * MS, "bool", docked and k == steps - 1))
+        if reward:
+            out.append(Msg(TOPICS["reward"], t + 3 * MS, "float", 0.5 * k))
+    return out
+
+
+# --- ROS 2 ------------------------------------------------------------------
+_SEP = "=" * 80
+_TIME = "int32 sec\nuint32 nanosec\n"
+_HEADER = "builtin_interfaces/Time stamp\nstring frame_id\n"
+_DEPS = f"{_SEP}\nMSG: std_msgs/Header\n{_HEADER}{_SEP}\nMSG: builtin_interfaces/Time\n{_TIME}"
+ROS2_DEFS = {
+    "state": (
+        "dockrl_msgs/msg/State",
+        "std_msgs/Header header\n" + "".join(f"float64 {n}\n" for n in STATE_NAMES) + _DEPS,
+    ),
+    "action": ("std_msgs/msg/String", "string data\n"),
+    "string": ("std_msgs/msg/String", "string data\n"),
+    "bool": ("std_msgs/msg/Bool", "bool data\n"),
+    "float": ("std_msgs/msg/Float32", "float32 data\n"),
+    "vector": ("std_msgs/msg/Float64MultiArrayLite", "float64[] data\n"),
+    "image": (
+        "sensor_msgs/msg/Image",
+        "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\n"
+        "uint8 is_bigendian\nuint32 step\nuint8[] data\n" + _DEPS,
+    ),
+    "jpeg": (
+        "sensor_msgs/msg/CompressedImage",
+        "std_msgs/Header header\nstring format\nuint8[] data\n" + _DEPS,
+    ),
+}
+ROS2_DEFS["png"] = ROS2_DEFS["jpeg"]
+ROS2_DEFS["bgr8"] = ROS2_DEFS["mono8"] = ROS2_DEFS["image"]
+
+
+def _stamp(t: int) -> dict[str, int]:
+    return {"sec": t // 1_000_000_000, "nanosec": t % 1_000_000_000}
+
+
+def _compress(img: np.ndarray, ext: str) -> bytes:
+    ok, buf = cv2.imencode(f".{ext}", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    assert ok
+    return bytes(buf.tobytes())
+
+
+def _raw_fields(kind: str, img: np.ndarray) -> dict[str, Any]:
+    h, w, _ = img.shape
+    if kind == "bgr8":
+        return {
+            "height": h,
+            "width": w,
+            "encoding": "bgr8",
+            "step": 3 * w,
+            "data": img[..., ::-1].tobytes(),
+        }
+    if kind == "mono8":
+        gray = img[..., 0]
+        return {"height": h, "width": w, "encoding": "mono8", "step": w, "data": gray.tobytes()}
+    return {"height": h, "width": w, "encoding": "rgb8", "step": 3 * w, "data": img.tobytes()}
+
+
+def _ros2_payload(m: Msg) -> dict[str, Any]:
+    header = {"stamp": _stamp(m.log_time), "frame_id": "cam"}
+    if m.kind == "state":
+        return {"header": header, **{k: float(v) for k, v in m.value.items()}}
+    if m.kind in ("image", "bgr8", "mono8"):
+        return {"header": header, "is_bigendian": 0, **_raw_fields(m.kind, m.value)}
+    if m.kind in ("jpeg", "png"):
+        return {"header": header, "format": m.kind, "data": _compress(m.value, m.kind)}
+    if m.kind == "vector":
+        return {"data": [float(v) for v in m.value]}
+    return {"data": m.value}
+
+
+def write_ros2(path: Path, messages: Sequence[Msg], **writer_kw: Any) -> Path:
+    """Write with mcap-ros2-support's Writer."""
+    from mcap_ros2.writer import Writer
+
+    with path.open("wb") as f:
+        writer = Writer(f, **writer_kw)
+        schemas: dict[str, Any] = {}
+        for m in messages:
+            name, text = ROS2_DEFS[m.kind]
+            if name not in schemas:
+                schemas[name] = writer.register_msgdef(name, text)
+            writer.write_message(m.topic, schemas[name], _ros2_payload(m), log_time=m.log_time)
+        writer.finish()
+    return path
+
+
+# --- protobuf ---------------------------------------------------------------
+def _proto_payload(m: Msg) -> Any:
+    from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+    from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+    from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+    from google.protobuf import wrappers_pb2
+
+    if m.kind == "state":  # d, phi, alpha -> x, y, z
+        x, y, z = (float(v) for v in m.value.values())
+        return Vector3(x=x, y=y, z=z)
+    if m.kind in ("image", "bgr8", "mono8"):
+        return RawImage(**_raw_fields(m.kind, m.value))
+    if m.kind in ("jpeg", "png"):
+        return CompressedImage(format=m.kind, data=_compress(m.value, m.kind))
+    if m.kind in ("action", "string"):
+        return wrappers_pb2.StringValue(value=m.value)
+    if m.kind == "bool":
+        return wrappers_pb2.BoolValue(value=m.value)
+    if m.kind == "float":
+        return wrappers_pb2.FloatValue(value=m.value)
+    raise ValueError(m.kind)
+
+
+def write_protobuf(path: Path, messages: Sequence[Msg]) -> Path:
+    """Write with mcap-protobuf-support's Writer (foxglove + wrapper schemas)."""
+    from mcap_protobuf.writer import Writer
+
+    with path.open("wb") as f, Writer(f) as writer:
+        for m in messages:
+            writer.write_message(
+                m.topic, _proto_payload(m), log_time=m.log_time, publish_time=m.log_time
+            )
+    return path
+
+
+# --- JSON -------------------------------------------------------------------
+def _json_payload(m: Msg) -> dict[str, Any]:
+    if m.kind == "state":
+        return {k: float(v) for k, v in m.value.items()}
+    if m.kind in ("image", "bgr8", "mono8"):
+        fields = _raw_fields(m.kind, m.value)
+        return {**fields, "data": base64.b64encode(fields["data"]).decode()}
+    if m.kind in ("jpeg", "png"):
+        return {"format": m.kind, "data": base64.b64encode(_compress(m.value, m.kind)).decode()}
+    if m.kind == "vector":
+        return {"data": [float(v) for v in m.value]}
+    return {"data": m.value}
+
+
+def write_json(path: Path, messages: Sequence[Msg], *, message_encoding: str = "json") -> Path:
+    """Write with mcap's Writer, JSON messages with jsonschema schemas."""
+    from mcap.writer import Writer
+
+    with path.open("wb") as f:
+        writer = Writer(f)
+        writer.start()
+        channels: dict[str, int] = {}
+        for m in messages:
+            if m.topic not in channels:
+                sid = writer.register_schema(
+                    name=m.kind, encoding="jsonschema", data=json.dumps({"type": "object"}).encode()
+                )
+                channels[m.topic] = writer.register_channel(
+                    topic=m.topic, message_encoding=message_encoding, schema_id=sid
+                )
+            writer.add_message(
+                channel_id=channels[m.topic],
+                log_time=m.log_time,
+                data=json.dumps(_json_payload(m)).encode(),
+                publish_time=m.log_time,
+            )
+        writer.finish()
+    return path
+
+
+WRITERS = {"ros2": write_ros2, "protobuf": write_protobuf, "json": write_json}
+
+
+#: Topic maps for the three writers (same scenario, same topics).
+def topic_map_toml(
+    flavor: str = "ros2",
+    *,
+    camera: bool = True,
+    clock: str = 'topic = "/teleop/action"',
+    extra: str = "",
+    state_max_age: float = 0.5,
+    success: bool = True,
+) -> str:
+    """The TOML topic map of a ``docking_messages`` recording in ``flavor``."""
+    fields = '["x", "y", "z"]' if flavor == "protobuf" else '["d", "phi", "alpha"]'
+    action_field = "value" if flavor == "protobuf" else "data"
+    flag_field = action_field
+    text = f"""
+fps = 10
+task = "dock forward"
+robot_type = "nao"
+[clock]
+{clock}
+[state]
+topic = "/perception/state"
+fields = {fields}
+max_age = {state_max_age}
+[action]
+topic = "/teleop/action"
+field = "{action_field}"
+names = ["F", "B", "L", "R", "TL", "TR"]
+"""
+    if camera:
+        text += '[cameras.head]\ntopic = "/camera/head/image_raw"\nmax_age = 0.2\n'
+    if success:
+        text += f'[success]\ntopic = "/docked"\nfield = "{flag_field}"\n'
+    return text + extra
