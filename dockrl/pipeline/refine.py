@@ -107,7 +107,8 @@ class RefineStages:
       reference gives the discretizer spec)
     - ``merge(base, addition, out_dir) -> dataset``
     - ``summarize(dataset) -> DatasetSummary``
-    - ``commit(dataset, repo_suffix, tag, parent_revision, lineage) -> revision``
+    - ``commit(dataset, arm, tag, parent_revision, lineage) -> revision`` (the
+      store decides where each arm's revisions go; ``tag`` is ``iteration-<k>``)
     """
 
     train: Callable[[Path, Path, int], Path]
@@ -476,8 +477,7 @@ class Refiner:
                 },
                 "inputs": [str(f) for f in files],
             }
-            suffix = "" if arm == TARGETED else f"-{arm}"
-            rev = self.stages.commit(merged, suffix, f"iteration-{k}", st["revision"], lineage)
+            rev = self.stages.commit(merged, arm, f"iteration-{k}", st["revision"], lineage)
             st.update(dataset=str(merged), revision=rev, demos=int(st["demos"]) + len(files))
         self.state.update(iteration=k, pending=None, status="running")
         self._save()

@@ -81,7 +81,8 @@ class FakeWorld:
         cells = {tuple(c) for c in np.floor(s * 5).astype(int).tolist()}
         return DatasetSummary(len(s), 10 * len(s), len(cells) / 25)
 
-    def commit(self, dataset: Path, suffix: str, tag: str, parent, lineage) -> str:
+    def commit(self, dataset: Path, arm: str, tag: str, parent, lineage) -> str:
+        suffix = "" if arm == TARGETED else f"-{arm}"
         self.commits.append((suffix, tag, parent, lineage))
         return f"rev{len(self.commits)}{suffix}"
 
