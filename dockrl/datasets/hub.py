@@ -23,6 +23,7 @@ removes).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -30,11 +31,11 @@ import re
 import shutil
 import time
 import uuid
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dockrl import __version__
 from dockrl.datasets.hub_lock import HubLock
@@ -46,6 +47,9 @@ from dockrl.datasets.hub_objects import (
     write_atomic,
 )
 from dockrl.errors import DatasetError, HubCorruptError, HubError, RevisionNotFoundError
+
+if TYPE_CHECKING:
+    from dockrl.datasets.hub_diff import DatasetDiff
 
 ENV_HUB = "DOCKRL_HUB"
 #: ``"<point>:<marker file>"``: the committer writes the marker and sleeps at
@@ -285,21 +289,23 @@ class Hub:
     def _ref_path(self, repo: str, kind: str, name: str) -> Path:
         return self._repo_dir(repo) / "refs" / kind / name
 
-    def _init(self) -> None:
+    @contextlib.contextmanager
+    def _writing(self) -> Iterator[None]:
+        """Hold the writer lock; on first entry, init the hub and clear dead writers' tmp/."""
         self.root.mkdir(parents=True, exist_ok=True)
-        marker = self.root / "hub.json"
-        if not marker.exists():
-            write_atomic(marker, canonical_json({"format": FORMAT}), self.root / "tmp")
-
-    def _clean_tmp(self) -> None:
-        # Only under the lock: anything in tmp/ belongs to a dead writer.
-        tmp = self.root / "tmp"
-        if self.lock.held and tmp.is_dir():
-            for child in tmp.iterdir():
-                if child.is_dir() and not child.is_symlink():
-                    _force_rmtree(child)
-                else:
-                    child.unlink(missing_ok=True)
+        with self.lock:
+            if self.lock.depth == 1:
+                tmp = self.root / "tmp"
+                if tmp.is_dir():  # anything here belongs to a dead writer
+                    for child in tmp.iterdir():
+                        if child.is_dir() and not child.is_symlink():
+                            _force_rmtree(child)
+                        else:
+                            child.unlink(missing_ok=True)
+                marker = self.root / "hub.json"
+                if not marker.exists():
+                    write_atomic(marker, canonical_json({"format": FORMAT}), tmp)
+            yield
 
     # --- listing ------------------------------------------------------------
     def repos(self) -> list[str]:
@@ -458,9 +464,7 @@ class Hub:
             inputs_v = _json_value(list(inputs), f"{repo}: inputs")
         sidecar = _read_sidecar(src)
         paths = [p for p in _list_files(src, exclude) if p != META_SIDECAR]
-        self._init()
-        with self.lock:
-            self._clean_tmp()
+        with self._writing():
             head = self.branches(repo).get(branch)
             if parents is None:
                 parent_ids = [head] if head else []
@@ -548,7 +552,7 @@ class Hub:
     def tag(self, ref: str, name: str) -> Revision:
         """Tag the revision ``ref`` as ``name`` (tags never move: HubError if taken)."""
         _check_name(name, "tag")
-        with self.lock:
+        with self._writing():
             rev = self.resolve(ref)
             existing = self.tags(rev.repo).get(name)
             if existing is not None and existing != rev.id:
@@ -560,7 +564,7 @@ class Hub:
     def create_branch(self, ref: str, name: str) -> Revision:
         """Create branch ``name`` at the revision ``ref`` (HubError if it exists)."""
         _check_name(name, "branch")
-        with self.lock:
+        with self._writing():
             rev = self.resolve(ref)
             if name in self.branches(rev.repo):
                 msg = f"{rev.repo}@{name}: branch: already exists"
@@ -615,7 +619,7 @@ class Hub:
         path = self.root / "checkouts" / rev.id
         if path.is_dir():
             return path
-        with self.lock:
+        with self._writing():
             if path.is_dir():
                 return path
             tmp = self.root / "tmp" / f"{uuid.uuid4().hex}.checkout"
@@ -628,6 +632,22 @@ class Hub:
                 if tmp.exists():
                     _force_rmtree(tmp)
         return path
+
+    # --- comparing ----------------------------------------------------------
+    def diff(self, a: str | Path, b: str | Path) -> DatasetDiff:
+        """Compare two datasets, each a hub ref ``org/name[@rev]`` or a directory."""
+        from dockrl.datasets.hub_diff import diff_datasets
+
+        sides: list[tuple[Path, str, dict[str, FileEntry] | None]] = []
+        for spec in (a, b):
+            path = Path(spec).expanduser()
+            if path.is_dir():
+                sides.append((check_dataset_dir(path), str(path), None))
+            else:
+                rev = self.resolve(str(spec))
+                sides.append((self.materialize(rev.spec), f"{rev.repo}@{rev.short}", rev.files))
+        (ra, la, fa), (rb, lb, fb) = sides
+        return diff_datasets(ra, rb, a_label=la, b_label=lb, a_files=fa, b_files=fb)
 
     # --- integrity ----------------------------------------------------------
     def verify(self, repo: str | None = None, *, progress: Progress | None = None) -> VerifyReport:
@@ -676,8 +696,7 @@ class Hub:
     def gc(self) -> GcReport:
         """Remove objects, revisions and checkouts unreachable from any branch or tag."""
         report = GcReport()
-        with self.lock:
-            self._clean_tmp()
+        with self._writing():
             keep_revs: set[str] = set()
             keep_objs: set[str] = set()
             for name in self.repos():

@@ -43,6 +43,11 @@ class HubLock:
         """True while this object holds the lock."""
         return self._depth > 0
 
+    @property
+    def depth(self) -> int:
+        """How many nested ``with`` blocks hold the lock (0 when free)."""
+        return self._depth
+
     def _holder(self) -> str:
         try:
             text = self.path.read_text(encoding="utf-8").strip()
