@@ -1,0 +1,400 @@
+"""Gymnasium environments of the two docking tasks: ``DockForwardEnv``, ``DockBackwardEnv``.
+
+One step is one of the paper's discrete actions ``["F","B","L","R","TL","TR"]``
+executed with actuation noise; the observation is the *perceived* state
+(float32): forward ``(d, phi, alpha)``, backward ``(size_left, size_right,
+head_pan)`` with :data:`~dockrl.evaluation.docking.perception.ABSENT`
+(-1.0) for an undetected marker.
+
+An episode ends when
+
+* the perceived state passes the goal test (the discretizer's goal cell):
+  outcome ``"success"`` (reward 1) when the true pose is within the goal
+  tolerance, else ``"false_positive"``;
+* the robot collides with the station, leaves the workspace or has not seen
+  the markers for ``max_lost_steps`` steps: ``"aborted"`` (terminated);
+* the step budget ``max_steps`` runs out: ``"aborted"`` (truncated).
+
+``info`` always has ``true_pose`` (x, y, yaw), ``perceived_goal``,
+``step``, ``visible`` (detected marker ids), ``head_pan`` (true pan of the
+camera, rad) and ``actuation`` (what the last move did: ``nominal`` |
+``stand`` | ``turn`` | ``opposite``); at the end also ``outcome`` and
+``abort_reason`` (``collision`` | ``workspace`` | ``landmark_lost`` |
+``max_steps``, or None). With ``record_images=True`` it has ``image`` (the
+camera frame, uint8 H×W×3).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from dockrl.errors import EvaluationError
+from dockrl.evaluation.docking.analytic import AnalyticModel, AnalyticPerception
+from dockrl.evaluation.docking.camera import CameraModel
+from dockrl.evaluation.docking.perception import (
+    ABSENT,
+    BACKWARD_NAMES,
+    FORWARD_NAMES,
+    GoalTest,
+    Perception,
+    PerceptionNoise,
+    apply_noise,
+    backward_goal,
+    backward_state,
+    forward_goal,
+    forward_state,
+    track_head,
+)
+from dockrl.evaluation.docking.robot import (
+    ACTIONS,
+    ActuationNoise,
+    Pose,
+    action_index,
+    body_move,
+    noisy_displacement,
+    wrap_angle,
+)
+from dockrl.evaluation.docking.scenario import BACKWARD, FORWARD, Scenario
+
+ObsArray = NDArray[np.float32]
+
+
+def _make_analytic(camera: CameraModel, model: AnalyticModel | None) -> Perception:
+    return AnalyticPerception(camera, model)
+
+
+def _make_rendered(camera: CameraModel, model: AnalyticModel | None) -> Perception:
+    from dockrl.evaluation.docking.aruco import RenderedPerception
+
+    perception: Perception = RenderedPerception(camera)
+    return perception
+
+
+#: perception mode -> factory(camera, analytic model)
+PERCEPTION_MODES: dict[str, Callable[[CameraModel, AnalyticModel | None], Perception]] = {
+    "analytic": _make_analytic,
+    "rendered": _make_rendered,
+}
+
+
+def _coerce_noise(value: Any, cls: type[Any], field: str) -> Any:
+    if value is None:
+        return cls()
+    if isinstance(value, cls):
+        return value
+    if value is False:
+        return cls(**dict.fromkeys(cls.__dataclass_fields__, 0.0))
+    if isinstance(value, Mapping):
+        unknown = sorted(set(value) - set(cls.__dataclass_fields__))
+        if unknown:
+            known = sorted(cls.__dataclass_fields__)
+            msg = f"{field}: {unknown[0]}: unknown noise parameter (known: {known})"
+            raise EvaluationError(msg)
+        return cls(**{k: float(v) for k, v in value.items()})
+    msg = f"{field}: expected {cls.__name__}, a dict, False or None, got {type(value).__name__}"
+    raise EvaluationError(msg)
+
+
+def parse_pose(value: Any, field: str = "options.pose") -> Pose:
+    """A start pose ``(x, y, yaw)`` from user input; raises :class:`EvaluationError`.
+
+    >>> parse_pose([0.4, 0.0, 3.0])
+    (0.4, 0.0, 3.0)
+    """
+    try:
+        vals = [float(v) for v in value]
+    except (TypeError, ValueError) as err:
+        msg = f"{field}: expected (x, y, yaw) numbers, got {value!r}"
+        raise EvaluationError(msg) from err
+    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+        msg = f"{field}: expected 3 finite numbers (x, y, yaw), got {value!r}"
+        raise EvaluationError(msg)
+    return (vals[0], vals[1], wrap_angle(vals[2]))
+
+
+class DockEnv(gym.Env[ObsArray, np.int64]):
+    """Common machinery of the docking envs (see the module docstring)."""
+
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012
+    scenario: ClassVar[Scenario]
+    state_names: ClassVar[tuple[str, ...]]
+    action_names: ClassVar[tuple[str, ...]] = ACTIONS
+
+    def __init__(
+        self,
+        *,
+        perception: str = "analytic",
+        render_size: tuple[int, int] = (320, 240),
+        noise: ActuationNoise | Mapping[str, float] | bool | None = None,
+        perception_noise: PerceptionNoise | Mapping[str, float] | bool | None = None,
+        analytic_model: AnalyticModel | None = None,
+        max_steps: int = 200,
+        max_lost_steps: int = 5,
+        goal_test: GoalTest | None = None,
+        render_mode: str | None = None,
+        record_images: bool = False,
+    ) -> None:
+        if perception not in PERCEPTION_MODES:
+            msg = f"perception: unknown mode {perception!r} (known: {sorted(PERCEPTION_MODES)})"
+            raise EvaluationError(msg)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            msg = f"render_mode: unsupported {render_mode!r} (supported: rgb_array or None)"
+            raise EvaluationError(msg)
+        for name, value, low in (
+            ("max_steps", max_steps, 1),
+            ("max_lost_steps", max_lost_steps, 1),
+        ):
+            if not isinstance(value, int) or isinstance(value, bool) or value < low:
+                msg = f"{name}: must be an integer >= {low}, got {value!r}"
+                raise EvaluationError(msg)
+        try:
+            width, height = (int(v) for v in render_size)
+        except (TypeError, ValueError) as err:
+            msg = f"render_size: expected (width, height), got {render_size!r}"
+            raise EvaluationError(msg) from err
+        self.camera = CameraModel(width=width, height=height)
+        self.perception_mode = perception
+        self.actuation_noise: ActuationNoise = _coerce_noise(noise, ActuationNoise, "noise")
+        self.perception_noise: PerceptionNoise = _coerce_noise(
+            perception_noise, PerceptionNoise, "perception_noise"
+        )
+        self.max_steps = max_steps
+        self.max_lost_steps = max_lost_steps
+        self.goal_test: GoalTest = goal_test or self.default_goal_test()
+        self.render_mode = render_mode
+        self.record_images = record_images
+        self._perception = PERCEPTION_MODES[perception](self.camera, analytic_model)
+        self._analytic = AnalyticPerception(self.camera, analytic_model)
+        self._world: Any = None
+        self.action_space = gym.spaces.Discrete(len(ACTIONS))
+        self.box: gym.spaces.Box = self._obs_space()
+        self.observation_space = self.box  # type: ignore[assignment]
+        self.pose: Pose = self.scenario.goal_pose
+        self.head_pan = 0.0
+        self.steps = 0
+        self._lost = 0
+        self._fresh = False
+        self._last_obs = np.zeros(3, dtype=np.float32)
+        self._image: NDArray[np.uint8] | None = None
+
+    # --- per-task hooks --------------------------------------------------
+    def default_goal_test(self) -> GoalTest:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def _obs_space(self) -> gym.spaces.Box:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def _state(
+        self, det: dict[int, NDArray[np.float64]], measured_pan: float
+    ) -> tuple[NDArray[Any] | None, bool]:
+        """``(state or None, markers seen)``; None keeps the last observation."""
+        raise NotImplementedError  # pragma: no cover - overridden
+
+    # --- gymnasium API -----------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[ObsArray, dict[str, Any]]:
+        """Start an episode at ``options["pose"]`` or at a random start pose."""
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"pose"})
+        if unknown:
+            msg = f"options: {unknown[0]}: unknown reset option (known: ['pose'])"
+            raise EvaluationError(msg)
+        if "pose" in options:
+            self.pose = parse_pose(options["pose"])
+        else:
+            self.pose = self._sample_start()
+        self.steps = 0
+        self._lost = 0
+        self._last_obs = self._fallback_obs()
+        obs, visible = self._perceive()
+        info = self._info(visible, "nominal")
+        return obs, info
+
+    def step(self, action: Any) -> tuple[ObsArray, float, bool, bool, dict[str, Any]]:
+        """Execute one action; see the module docstring for the outcomes."""
+        a = action_index(action)
+        (fwd, left, turn), mode = noisy_displacement(
+            ACTIONS[a], self.actuation_noise, self.np_random
+        )
+        self.pose = body_move(self.pose, fwd, left, turn)
+        self.steps += 1
+        obs, visible = self._perceive()
+        info = self._info(visible, mode)
+        outcome: str | None = None
+        reason: str | None = None
+        if self.scenario.collides(self.pose):
+            outcome, reason = "aborted", "collision"
+        elif not self.scenario.in_workspace(self.pose):
+            outcome, reason = "aborted", "workspace"
+        elif self._lost >= self.max_lost_steps:
+            outcome, reason = "aborted", "landmark_lost"
+        elif info["perceived_goal"]:
+            outcome = "success" if self.scenario.at_goal(self.pose) else "false_positive"
+        truncated = outcome is None and self.steps >= self.max_steps
+        if truncated:
+            outcome, reason = "aborted", "max_steps"
+        if outcome is not None:
+            info["outcome"] = outcome
+            info["abort_reason"] = reason
+        reward = 1.0 if outcome == "success" else 0.0
+        terminated = outcome is not None and not truncated
+        return obs, reward, terminated, truncated, info
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """The current camera frame (rgb_array mode), rendered with pybullet."""
+        if self.render_mode != "rgb_array":
+            return None
+        if self._image is None:
+            self._image = self._render_image()
+        return self._image
+
+    def close(self) -> None:
+        """Release the pybullet client(s)."""
+        for obj in (self._world, getattr(self._perception, "world", None)):
+            if obj is not None:
+                obj.close()
+        self._world = None
+        close = getattr(self._perception, "close", None)
+        if close is not None:
+            close()
+
+    # --- internals ---------------------------------------------------------
+    def _sample_start(self) -> Pose:
+        rng = self.np_random
+        for _ in range(200):
+            pose = self.scenario.sample_start(rng)
+            if self.scenario.collides(pose) or not self.scenario.in_workspace(pose):
+                continue
+            pan = (
+                track_head(pose, self.perception_noise, None)[0]
+                if self.scenario.head_tracking
+                else 0.0
+            )
+            seen = self._analytic.visible(pose, pan)
+            if 1 in seen and 2 in seen:
+                return pose
+        msg = f"{self.scenario.name}: start: no visible start pose in 200 samples"
+        raise EvaluationError(msg)  # pragma: no cover
+
+    def _fallback_obs(self) -> ObsArray:
+        """Noise-free state at the current pose (used before any detection)."""
+        pan = (
+            track_head(self.pose, self.perception_noise, None)[0]
+            if self.scenario.head_tracking
+            else 0.0
+        )
+        det = self._analytic.visible(self.pose, pan)
+        state, _ = self._state(det, pan)
+        if state is None:
+            return np.zeros(3, dtype=np.float32)
+        return self._clip(state)
+
+    def _clip(self, state: NDArray[Any]) -> ObsArray:
+        space = self.box
+        return np.clip(np.asarray(state, dtype=np.float32), space.low, space.high)
+
+    def _perceive(self) -> tuple[ObsArray, list[int]]:
+        rng = self.np_random
+        if self.scenario.head_tracking:
+            actual, measured = track_head(self.pose, self.perception_noise, rng)
+        else:
+            actual = measured = 0.0
+        self.head_pan = actual
+        self._image = None
+        if self.record_images or self.perception_mode == "rendered":
+            self._image = self._render_image()
+        det = self._perception.detect(self.pose, actual, rng)
+        det = apply_noise(det, self.perception_noise, self.camera, rng)
+        state, seen = self._state(det, measured)
+        self._lost = 0 if seen else self._lost + 1
+        self._fresh = state is not None
+        if state is not None:
+            self._last_obs = self._clip(state)
+        return self._last_obs.copy(), sorted(det)
+
+    def _render_image(self) -> NDArray[np.uint8]:
+        world = getattr(self._perception, "world", None)
+        if world is None:
+            if self._world is None:
+                from dockrl.evaluation.docking.world import DockWorld
+
+                self._world = DockWorld(self.camera)
+            world = self._world
+        image: NDArray[np.uint8] = world.render(self.pose, self.head_pan)
+        return image
+
+    def _info(self, visible: list[int], mode: str) -> dict[str, Any]:
+        info: dict[str, Any] = {
+            "true_pose": tuple(float(v) for v in self.pose),
+            "perceived_goal": bool(self._fresh and self.goal_test(self._last_obs)),
+            "step": self.steps,
+            "visible": visible,
+            "head_pan": float(self.head_pan),
+            "actuation": mode,
+        }
+        if self.record_images and self._image is not None:
+            info["image"] = self._image
+        return info
+
+
+class DockForwardEnv(DockEnv):
+    """Forward docking for grasping: observation ``(d, phi, alpha)``, head fixed.
+
+    When a small marker is not detected the observation repeats the last
+    perceived state (the goal test is not applied to a stale state).
+    """
+
+    scenario = FORWARD
+    state_names = FORWARD_NAMES
+
+    def default_goal_test(self) -> GoalTest:
+        return forward_goal
+
+    def _obs_space(self) -> gym.spaces.Box:
+        return gym.spaces.Box(
+            low=np.array([0.0, -100.0, -math.pi / 2], dtype=np.float32),
+            high=np.array([1000.0, 100.0, math.pi / 2], dtype=np.float32),
+            dtype=np.float32,
+        )
+
+    def _state(
+        self, det: dict[int, NDArray[np.float64]], measured_pan: float
+    ) -> tuple[NDArray[Any] | None, bool]:
+        state = forward_state(det, self.camera)
+        return state, state is not None
+
+
+class DockBackwardEnv(DockEnv):
+    """Backward docking for recharging: ``(size_left, size_right, head_pan)``.
+
+    The head tracks the markers; an undetected marker reads
+    :data:`~dockrl.evaluation.docking.perception.ABSENT` (-1.0). Both
+    missing for ``max_lost_steps`` steps aborts the episode.
+    """
+
+    scenario = BACKWARD
+    state_names = BACKWARD_NAMES
+
+    def default_goal_test(self) -> GoalTest:
+        return backward_goal
+
+    def _obs_space(self) -> gym.spaces.Box:
+        return gym.spaces.Box(
+            low=np.array([ABSENT, ABSENT, -math.pi], dtype=np.float32),
+            high=np.array([1000.0, 1000.0, math.pi], dtype=np.float32),
+            dtype=np.float32,
+        )
+
+    def _state(
+        self, det: dict[int, NDArray[np.float64]], measured_pan: float
+    ) -> tuple[NDArray[Any] | None, bool]:
+        state = backward_state(det, self.camera, measured_pan)
+        return state, bool(state[0] != ABSENT or state[1] != ABSENT)

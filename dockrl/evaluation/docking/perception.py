@@ -1,0 +1,244 @@
+"""The paper's state variables from marker detections (shared by both perception modes).
+
+A *detection* maps an ArUco id to its four image corners (4, 2) in OpenCV
+order (top-left, top-right, bottom-right, bottom-left). Both the rendered
+perception (pybullet image + ``cv2.aruco``) and the analytic one (pinhole
+projection of the corners + a fitted noise model) produce detections; the
+functions here turn them into states, so the two modes differ only in how
+the corners come about.
+
+* A marker's perceived distance (cm) is the pinhole model on its apparent
+  height: ``f * size / h`` with ``h`` the mean length of its two vertical
+  edges (robust to the horizontal foreshortening when seen at an angle).
+* Forward docking ``(d, phi, alpha)``: ``d`` the mean perceived distance of
+  the two small markers, ``phi = d_left - d_right`` (cm), ``alpha`` the
+  horizontal angle (rad, left positive) of the midpoint of the two markers'
+  centres from the optical axis. Needs both markers.
+* Backward docking ``(size_left, size_right, head_pan)``: each small
+  marker's perceived distance (cm) or :data:`ABSENT` when it is not
+  detected, and the measured head pan (rad, left positive).
+
+>>> marker_distance_cm(np.array([[0, 0], [20, 0], [20, 20], [0, 20]], float), 0.03, 200.0)
+30.0
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dockrl.errors import EvaluationError, PerceptionError
+from dockrl.evaluation.docking.camera import CameraModel
+from dockrl.evaluation.docking.robot import Pose
+from dockrl.evaluation.docking.scenario import LEFT_ID, MARKERS, RIGHT_ID, Marker
+
+#: Observation value of an undetected marker in backward docking (the
+#: regular range of perceived distances is > 0). ``to_nan`` maps it to NaN.
+ABSENT = -1.0
+
+Detections = dict[int, NDArray[np.float64]]
+StateVec = NDArray[np.float64]
+
+FORWARD_NAMES = ("d", "phi", "alpha")
+BACKWARD_NAMES = ("size_left", "size_right", "head_pan")
+
+
+@dataclass(frozen=True)
+class PerceptionNoise:
+    """Perception noise common to both modes (the real robot's, not the renderer's).
+
+    ``corner_px``: σ of Gaussian noise added to every detected corner (px at
+    320 px image width; scaled with the width); ``miss_prob``: probability
+    that a detected marker is dropped; ``pan_track_deg``: σ of the head
+    tracker's error (the markers are not exactly centred); ``pan_encoder_deg``:
+    σ of the head-pan reading's error (the motor error of Section 6).
+    """
+
+    corner_px: float = 0.5
+    miss_prob: float = 0.02
+    pan_track_deg: float = 2.0
+    pan_encoder_deg: float = 1.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not math.isfinite(value) or value < 0:
+                msg = f"PerceptionNoise: {f.name}: must be a finite number >= 0, got {value!r}"
+                raise EvaluationError(msg)
+        if self.miss_prob > 1:
+            msg = f"PerceptionNoise: miss_prob: must be <= 1, got {self.miss_prob}"
+            raise EvaluationError(msg)
+
+    def to_dict(self) -> dict[str, float]:
+        """Plain dict (for info / metadata)."""
+        return asdict(self)
+
+
+NO_PERCEPTION_NOISE = PerceptionNoise(0.0, 0.0, 0.0, 0.0)
+
+
+class Perception(Protocol):
+    """Anything that yields marker detections for a camera pose."""
+
+    camera: CameraModel
+
+    def detect(self, pose: Pose, pan: float, rng: np.random.Generator | None) -> Detections:
+        """Corners of the markers seen from ``pose`` with the head at ``pan``."""
+        ...
+
+
+def marker_distance_cm(corners: NDArray[np.float64], size_m: float, focal_px: float) -> float:
+    """Perceived distance (cm) of a marker of side ``size_m`` from its image corners."""
+    c = np.asarray(corners, dtype=np.float64)
+    if c.shape != (4, 2) or not np.all(np.isfinite(c)):
+        msg = f"detection: corners: need a finite (4, 2) array, got shape {c.shape}"
+        raise PerceptionError(msg)
+    left_edge = float(np.linalg.norm(c[3] - c[0]))
+    right_edge = float(np.linalg.norm(c[2] - c[1]))
+    height = 0.5 * (left_edge + right_edge)
+    if height <= 0:
+        msg = "detection: corners: degenerate marker (zero height)"
+        raise PerceptionError(msg)
+    return focal_px * size_m * 100.0 / height
+
+
+def _marker(marker_id: int, markers: tuple[Marker, ...]) -> Marker:
+    for m in markers:
+        if m.marker_id == marker_id:
+            return m
+    msg = f"markers: no marker with id {marker_id}"  # pragma: no cover - constant tables
+    raise PerceptionError(msg)
+
+
+def forward_state(
+    det: Mapping[int, NDArray[np.float64]],
+    camera: CameraModel,
+    markers: tuple[Marker, ...] = MARKERS,
+) -> StateVec | None:
+    """``(d, phi, alpha)`` or None when either small marker is missing."""
+    if LEFT_ID not in det or RIGHT_ID not in det:
+        return None
+    f = camera.focal_px
+    dl = marker_distance_cm(det[LEFT_ID], _marker(LEFT_ID, markers).size, f)
+    dr = marker_distance_cm(det[RIGHT_ID], _marker(RIGHT_ID, markers).size, f)
+    u = 0.5 * (float(np.mean(det[LEFT_ID][:, 0])) + float(np.mean(det[RIGHT_ID][:, 0])))
+    return np.array([0.5 * (dl + dr), dl - dr, camera.bearing(u)])
+
+
+def backward_state(
+    det: Mapping[int, NDArray[np.float64]],
+    camera: CameraModel,
+    head_pan: float,
+    markers: tuple[Marker, ...] = MARKERS,
+) -> StateVec:
+    """``(size_left, size_right, head_pan)`` with :data:`ABSENT` for a missing marker."""
+    f = camera.focal_px
+    out = [ABSENT, ABSENT, float(head_pan)]
+    for slot, mid in enumerate((LEFT_ID, RIGHT_ID)):
+        if mid in det:
+            out[slot] = marker_distance_cm(det[mid], _marker(mid, markers).size, f)
+    return np.array(out)
+
+
+def to_nan(obs: NDArray[Any]) -> NDArray[np.float64]:
+    """Backward observation with :data:`ABSENT` replaced by NaN (the dataset convention).
+
+    >>> to_nan(np.array([-1.0, 20.0, 1.5])).tolist()
+    [nan, 20.0, 1.5]
+    """
+    out = np.array(obs, dtype=np.float64)
+    out[..., :2][out[..., :2] == ABSENT] = np.nan
+    return out
+
+
+def apply_noise(
+    det: Detections, noise: PerceptionNoise, camera: CameraModel, rng: np.random.Generator
+) -> Detections:
+    """The real robot's perception noise on top of a detection (drops, corner jitter)."""
+    out: Detections = {}
+    sigma = noise.corner_px * camera.width / 320.0
+    for mid in sorted(det):
+        if noise.miss_prob > 0 and rng.random() < noise.miss_prob:
+            continue
+        c = np.asarray(det[mid], dtype=np.float64)
+        out[mid] = c + sigma * rng.standard_normal(c.shape) if sigma > 0 else c.copy()
+    return out
+
+
+# --- goal tests on the perceived state ---------------------------------------
+#: Forward goal cell (defaults; pass the discretizer's own test with ``goal_test=``).
+FORWARD_GOAL_D = (13.5, 16.5)
+FORWARD_GOAL_PHI = 1.0
+FORWARD_GOAL_ALPHA = 0.07
+#: Backward goal cell: both markers seen as close as the first size bin, head ~90°.
+BACKWARD_GOAL_SIZE_MAX = 15.5
+BACKWARD_GOAL_PAN = (math.radians(84.0), math.radians(96.0))
+
+
+def forward_goal(state: NDArray[Any]) -> bool:
+    """Default forward goal test on a perceived ``(d, phi, alpha)``.
+
+    >>> forward_goal(np.array([15.2, 0.3, 0.01])), forward_goal(np.array([18.0, 0.0, 0.0]))
+    (True, False)
+    """
+    d, phi, alpha = (float(v) for v in state[:3])
+    lo, hi = FORWARD_GOAL_D
+    return lo <= d <= hi and abs(phi) <= FORWARD_GOAL_PHI and abs(alpha) <= FORWARD_GOAL_ALPHA
+
+
+def backward_goal(state: NDArray[Any]) -> bool:
+    """Default backward goal test on a perceived ``(size_left, size_right, head_pan)``.
+
+    >>> backward_goal(np.array([14.0, 14.5, math.pi / 2]))
+    True
+    >>> backward_goal(np.array([-1.0, 14.0, 1.57]))
+    False
+    """
+    sl, sr, pan = (float(v) for v in state[:3])
+    present = sl != ABSENT and sr != ABSENT and math.isfinite(sl) and math.isfinite(sr)
+    lo, hi = BACKWARD_GOAL_PAN
+    return (
+        present
+        and sl <= BACKWARD_GOAL_SIZE_MAX
+        and sr <= BACKWARD_GOAL_SIZE_MAX
+        and lo <= pan <= hi
+    )
+
+
+GoalTest = Callable[[NDArray[Any]], bool]
+
+
+# --- head tracking (backward docking) ----------------------------------------
+#: The NAO's HeadYaw joint limits (rad).
+HEAD_PAN_LIMIT = math.radians(119.5)
+
+
+def markers_bearing(pose: Pose, markers: tuple[Marker, ...] = MARKERS) -> float:
+    """Bearing (rad, left positive) of the small markers' midpoint relative to the heading."""
+    left, right = _marker(LEFT_ID, markers), _marker(RIGHT_ID, markers)
+    cy = 0.5 * (left.y + right.y)
+    ang = math.atan2(cy - pose[1], 0.0 - pose[0]) - pose[2]
+    return (ang + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def track_head(
+    pose: Pose, noise: PerceptionNoise, rng: np.random.Generator | None
+) -> tuple[float, float]:
+    """Head pan after the tracker re-centred the markers: ``(actual, measured)`` (rad).
+
+    ``actual`` (where the camera points) is the markers' bearing plus the
+    tracking error, clipped to the joint limits; ``measured`` (the state
+    variable) adds the encoder error.
+    """
+    target = markers_bearing(pose)
+    track = enc = 0.0
+    if rng is not None:
+        track = math.radians(noise.pan_track_deg) * float(rng.standard_normal())
+        enc = math.radians(noise.pan_encoder_deg) * float(rng.standard_normal())
+    actual = max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, target + track))
+    return actual, actual + enc

@@ -1,0 +1,192 @@
+"""Docking geometry and outcome tests (pure numpy): station, markers, goals, workspace.
+
+World frame: metres, z up. The station's marker panel is the plane x = 0
+facing +x; the markers' centre line is at y = 0 at camera height. Seen from
+the front, the *left* small marker (ArUco id 1) is at y < 0 and the *right*
+one (id 2) at y > 0; the big marker (id 0) is above them (only the coarse
+approach, which is not simulated, would use it).
+
+* Forward docking (grasping): the robot faces the panel; goal: camera 15 cm
+  in front of the panel, centred, facing it -- pose ``(0.15, 0, pi)``.
+* Backward docking (recharging): the robot stands with its left shoulder
+  to the panel (yaw pi/2, head turned ~90° left to look at the markers) and
+  backs onto the charging contacts on the block behind it; contact pose
+  ``(0.14, 0, pi/2)``.
+
+>>> FORWARD.goal_pose
+(0.15, 0.0, 3.141592653589793)
+>>> FORWARD.at_goal((0.155, -0.01, math.pi - 0.05))
+True
+>>> FORWARD.at_goal((0.175, 0.0, math.pi))
+False
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dockrl.evaluation.docking.robot import Pose, wrap_angle
+
+
+@dataclass(frozen=True)
+class Marker:
+    """One square ArUco marker on the panel plane x = 0, facing +x."""
+
+    marker_id: int
+    y: float
+    z: float
+    size: float
+
+    def corners(self) -> NDArray[np.float64]:
+        """World corners (4, 3) in ArUco order: top-left, top-right, bottom-right,
+        bottom-left as seen from the front (the viewer's right is +y)."""
+        h = self.size / 2.0
+        return np.array(
+            [
+                [0.0, self.y - h, self.z + h],
+                [0.0, self.y + h, self.z + h],
+                [0.0, self.y + h, self.z - h],
+                [0.0, self.y - h, self.z - h],
+            ]
+        )
+
+    @property
+    def centre(self) -> NDArray[np.float64]:
+        """World centre (3,)."""
+        return np.array([0.0, self.y, self.z])
+
+
+@dataclass(frozen=True)
+class Box2D:
+    """An axis-aligned obstacle footprint ``[x0, x1] x [y0, y1]`` (m)."""
+
+    x0: float
+    x1: float
+    y0: float
+    y1: float
+
+    def distance(self, x: float, y: float) -> float:
+        """Distance from a point to the box (0 inside).
+
+        >>> Box2D(0, 1, 0, 1).distance(2.0, 0.5)
+        1.0
+        """
+        dx = max(self.x0 - x, 0.0, x - self.x1)
+        dy = max(self.y0 - y, 0.0, y - self.y1)
+        return math.hypot(dx, dy)
+
+
+#: Camera mount height (m); the markers' centres are at this height.
+CAMERA_HEIGHT = 0.30
+SMALL_MARKER = 0.03
+BIG_MARKER = 0.08
+MARKER_HALF_SPACING = 0.05
+
+MARKERS: tuple[Marker, ...] = (
+    Marker(0, 0.0, CAMERA_HEIGHT + 0.075, BIG_MARKER),
+    Marker(1, -MARKER_HALF_SPACING, CAMERA_HEIGHT, SMALL_MARKER),
+    Marker(2, MARKER_HALF_SPACING, CAMERA_HEIGHT, SMALL_MARKER),
+)
+#: Ids of the two small markers used for precise docking: (left, right).
+LEFT_ID, RIGHT_ID = 1, 2
+
+#: The marker panel (and the station body behind it).
+PANEL = Box2D(-0.10, 0.0, -0.25, 0.25)
+#: The charging block behind the robot at the backward contact pose.
+CHARGER = Box2D(0.04, 0.24, -0.30, -0.085)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Geometry constants, goal tolerance, workspace and start distribution of one task.
+
+    ``at_goal(pose)`` is the *true* success test. ``start_*`` describe the
+    random start poses (about 40 cm from the markers, where the paper's
+    coarse approach hands over): camera distance to the markers' centre in
+    ``start_distance``,
+    the direction (rad) of the start position seen from the markers' centre in
+    ``start_direction``, then the yaw: ``nominal_yaw`` (``None``: facing the
+    markers' centre) plus a uniform jitter of ``start_yaw_jitter``.
+    """
+
+    name: str
+    goal_pose: Pose
+    tol_xy: tuple[float, float]
+    tol_yaw: float
+    robot_radius: float
+    obstacles: tuple[Box2D, ...]
+    workspace: tuple[float, float, float, float]
+    start_distance: tuple[float, float]
+    start_direction: tuple[float, float]
+    start_yaw_jitter: float
+    nominal_yaw: float | None
+    head_tracking: bool
+    markers: tuple[Marker, ...] = field(default=MARKERS)
+
+    def pose_error(self, pose: Pose) -> tuple[float, float, float]:
+        """(dx, dy, dyaw) of ``pose`` from the goal pose (world axes)."""
+        gx, gy, gyaw = self.goal_pose
+        return (pose[0] - gx, pose[1] - gy, wrap_angle(pose[2] - gyaw))
+
+    def at_goal(self, pose: Pose) -> bool:
+        """True when ``pose`` is within the goal / contact tolerance."""
+        dx, dy, dyaw = self.pose_error(pose)
+        return abs(dx) <= self.tol_xy[0] and abs(dy) <= self.tol_xy[1] and abs(dyaw) <= self.tol_yaw
+
+    def collides(self, pose: Pose) -> bool:
+        """True when the robot's footprint (a disc) overlaps an obstacle."""
+        return any(b.distance(pose[0], pose[1]) < self.robot_radius for b in self.obstacles)
+
+    def in_workspace(self, pose: Pose) -> bool:
+        """True inside the workspace rectangle ``(x0, x1, y0, y1)``."""
+        x0, x1, y0, y1 = self.workspace
+        return x0 <= pose[0] <= x1 and y0 <= pose[1] <= y1
+
+    def sample_start(self, rng: np.random.Generator) -> Pose:
+        """A random start pose (not checked for visibility; the env retries)."""
+        dist = float(rng.uniform(*self.start_distance))
+        direction = float(rng.uniform(*self.start_direction))
+        # the robot stands at `dist` from the markers' centre, seen from `direction`
+        x, y = dist * math.cos(direction), dist * math.sin(direction)
+        base = direction + math.pi if self.nominal_yaw is None else self.nominal_yaw
+        yaw = base + float(rng.uniform(-self.start_yaw_jitter, self.start_yaw_jitter))
+        return (x, y, wrap_angle(yaw))
+
+
+#: Forward docking for grasping: head fixed, goal 15 cm in front of the panel.
+FORWARD = Scenario(
+    name="forward",
+    goal_pose=(0.15, 0.0, math.pi),
+    tol_xy=(0.02, 0.015),
+    tol_yaw=math.radians(6.0),
+    robot_radius=0.10,
+    obstacles=(PANEL,),
+    workspace=(0.0, 0.65, -0.35, 0.35),
+    start_distance=(0.37, 0.43),
+    start_direction=(math.radians(-15.0), math.radians(15.0)),
+    start_yaw_jitter=math.radians(10.0),
+    nominal_yaw=None,
+    head_tracking=False,
+)
+
+#: Backward docking for recharging: left shoulder to the panel, back onto the charger.
+BACKWARD = Scenario(
+    name="backward",
+    goal_pose=(0.14, 0.0, math.pi / 2),
+    tol_xy=(0.02, 0.015),
+    tol_yaw=math.radians(10.0),
+    robot_radius=0.07,
+    obstacles=(PANEL, CHARGER),
+    workspace=(0.0, 0.65, -0.30, 0.45),
+    start_distance=(0.36, 0.42),
+    start_direction=(math.radians(-10.0), math.radians(20.0)),
+    start_yaw_jitter=math.radians(10.0),
+    nominal_yaw=math.pi / 2,
+    head_tracking=True,
+)
+
+SCENARIOS: dict[str, Scenario] = {"forward": FORWARD, "backward": BACKWARD}

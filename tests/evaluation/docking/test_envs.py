@@ -1,0 +1,186 @@
+"""Tests of dockrl.evaluation.docking.envs: the gymnasium docking environments."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from dockrl.errors import EvaluationError
+from dockrl.evaluation.docking.analytic import AnalyticModel
+from dockrl.evaluation.docking.envs import DockBackwardEnv, DockEnv, DockForwardEnv, parse_pose
+from dockrl.evaluation.docking.perception import ABSENT
+from dockrl.evaluation.docking.robot import ACTIONS
+from dockrl.evaluation.docking.scenario import BACKWARD, FORWARD
+
+EXACT = {"noise": False, "perception_noise": False, "analytic_model": AnalyticModel(corner_px=0.0)}
+
+
+@pytest.mark.parametrize("cls", [DockForwardEnv, DockBackwardEnv])
+def test_check_env_analytic(cls: type[DockEnv]) -> None:
+    check_env(cls(), skip_render_check=True)
+
+
+@pytest.mark.parametrize("cls", [DockForwardEnv, DockBackwardEnv])
+def test_random_starts_are_about_40cm_away_and_see_the_markers(cls: type[DockEnv]) -> None:
+    env = cls(perception_noise={"miss_prob": 0.0})
+    for seed in range(20):
+        obs, info = env.reset(seed=seed)
+        x, y, _ = info["true_pose"]
+        assert 0.35 <= math.hypot(x, y) <= 0.44
+        assert {1, 2} <= set(info["visible"])
+        assert env.observation_space.contains(obs)
+        assert not info["perceived_goal"]
+
+
+def test_reset_is_reproducible_by_seed() -> None:
+    env = DockForwardEnv()
+    a = [env.reset(seed=3)[0]] + [env.step(i % 6)[0] for i in range(5)]
+    b = [env.reset(seed=3)[0]] + [env.step(i % 6)[0] for i in range(5)]
+    np.testing.assert_array_equal(np.array(a), np.array(b))
+
+
+def test_forward_state_at_the_goal_pose() -> None:
+    env = DockForwardEnv(**EXACT)
+    obs, info = env.reset(options={"pose": FORWARD.goal_pose})
+    assert obs == pytest.approx([15.0, 0.0, 0.0], abs=1e-3)
+    assert info["perceived_goal"]
+    assert FORWARD.pose_error(info["true_pose"]) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+
+
+def test_forward_state_signs() -> None:
+    env = DockForwardEnv(**EXACT)
+    # standing to the robot's right of the markers (y > 0 when facing -x): markers on the left
+    obs, _ = env.reset(options={"pose": (0.30, 0.05, math.pi)})
+    assert obs[2] > 0.1 and obs[1] == pytest.approx(0.0, abs=1e-3)
+    # yawed left (counter-clockwise): the panel's left side recedes along the axis -> phi > 0
+    obs, _ = env.reset(options={"pose": (0.30, 0.0, math.pi + 0.2)})
+    assert obs[1] == pytest.approx(10.0 * math.sin(0.2), abs=0.05)
+    assert obs[0] == pytest.approx(30.0 * math.cos(0.2), abs=0.3)
+
+
+def test_forward_step_f_reaches_goal_with_reward() -> None:
+    env = DockForwardEnv(**EXACT)
+    env.reset(options={"pose": (0.175, 0.0, math.pi)})
+    _, reward, terminated, truncated, info = env.step(ACTIONS.index("F"))
+    assert info["true_pose"][0] == pytest.approx(0.15)
+    assert (reward, terminated, truncated, info["outcome"], info["abort_reason"]) == (
+        1.0,
+        True,
+        False,
+        "success",
+        None,
+    )
+
+
+def test_false_positive_when_perceived_goal_but_pose_off() -> None:
+    # a goal test that always fires turns any non-goal pose into a false positive
+    env = DockForwardEnv(**EXACT, goal_test=lambda s: True)
+    env.reset(options={"pose": (0.30, 0.0, math.pi)})
+    _, reward, terminated, _, info = env.step(0)
+    assert (reward, terminated, info["outcome"]) == (0.0, True, "false_positive")
+
+
+def test_collision_aborts() -> None:
+    env = DockForwardEnv(**EXACT, goal_test=lambda s: False)
+    env.reset(options={"pose": (0.12, 0.0, math.pi)})
+    _, reward, terminated, _, info = env.step(ACTIONS.index("F"))
+    assert (reward, terminated, info["outcome"], info["abort_reason"]) == (
+        0.0,
+        True,
+        "aborted",
+        "collision",
+    )
+
+
+def test_leaving_the_workspace_aborts() -> None:
+    env = DockForwardEnv(**EXACT)
+    env.reset(options={"pose": (0.64, 0.0, math.pi)})
+    _, _, terminated, _, info = env.step(ACTIONS.index("B"))
+    assert terminated and info["abort_reason"] == "workspace"
+
+
+def test_losing_the_markers_holds_the_state_then_aborts() -> None:
+    env = DockForwardEnv(**EXACT, max_lost_steps=2)
+    env.reset(options={"pose": (0.40, 0.0, math.pi)})
+    seen = []
+    for _ in range(10):  # turning left until the markers leave the field of view
+        obs, _, terminated, _, info = env.step(ACTIONS.index("TL"))
+        seen.append((obs, {1, 2} <= set(info["visible"])))
+        if terminated:
+            break
+    assert info["abort_reason"] == "landmark_lost"
+    first_lost = [s for _, s in seen].index(False)
+    assert len(seen) == first_lost + 2  # aborted on the 2nd step without the markers
+    np.testing.assert_array_equal(seen[-1][0], seen[first_lost - 1][0])  # state held
+    assert not info["perceived_goal"]
+
+
+def test_step_budget_truncates() -> None:
+    env = DockForwardEnv(**EXACT, max_steps=4)
+    env.reset(options={"pose": (0.40, 0.0, math.pi)})
+    results = [env.step(ACTIONS.index(a)) for a in ("L", "R", "L", "R")]
+    assert [r[3] for r in results] == [False, False, False, True]
+    assert results[-1][4]["outcome"] == "aborted" and results[-1][4]["abort_reason"] == "max_steps"
+    assert not results[-1][2]
+
+
+def test_backward_at_contact_pose_and_absent_sentinel() -> None:
+    env = DockBackwardEnv(**EXACT)
+    obs, info = env.reset(options={"pose": BACKWARD.goal_pose})
+    assert obs == pytest.approx([14.0, 14.0, math.pi / 2], abs=0.05)
+    assert info["perceived_goal"]
+    # facing away from the panel: the head saturates at its joint limit, markers lost
+    obs, info = env.reset(options={"pose": (0.30, 0.0, 0.0)})
+    assert obs[0] == ABSENT and obs[1] == ABSENT
+    assert env.observation_space.contains(obs)
+
+
+def test_backward_head_tracks_the_markers() -> None:
+    env = DockBackwardEnv(
+        noise=False, perception_noise={"pan_track_deg": 0.0, "pan_encoder_deg": 0.0}
+    )
+    _, info = env.reset(options={"pose": (0.35, 0.10, math.pi / 2)})
+    expected = math.atan2(-0.10, -0.35) - math.pi / 2
+    assert info["head_pan"] == pytest.approx(expected % (2 * math.pi), abs=1e-9)
+
+
+def test_backward_expert_route_docks() -> None:
+    env = DockBackwardEnv(**EXACT)
+    env.reset(options={"pose": (0.24, 0.05, math.pi / 2)})
+    for a in ["L"] * 4 + ["B"] * 2:
+        _, reward, terminated, _, info = env.step(ACTIONS.index(a))
+        if terminated:
+            break
+    assert info["outcome"] == "success" and reward == 1.0
+    assert info["true_pose"] == pytest.approx((0.14, 0.0, math.pi / 2), abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"perception": "magic"}, "perception: unknown mode 'magic'"),
+        ({"max_steps": 0}, "max_steps: must be an integer >= 1"),
+        ({"render_mode": "human"}, "render_mode: unsupported 'human'"),
+        ({"render_size": (8, 8)}, "render_size: must be within"),
+        ({"render_size": "big"}, "render_size: expected"),
+        ({"noise": {"bogus": 1}}, "noise: bogus: unknown noise parameter"),
+        ({"perception_noise": 3}, "perception_noise: expected PerceptionNoise"),
+    ],
+)
+def test_bad_config_raises(kwargs: dict[str, object], match: str) -> None:
+    with pytest.raises(EvaluationError, match=match):
+        DockForwardEnv(**kwargs)  # type: ignore[arg-type]
+
+
+def test_bad_reset_options_raise() -> None:
+    env = DockForwardEnv()
+    with pytest.raises(EvaluationError, match=r"options\.pose: expected 3 finite numbers"):
+        env.reset(options={"pose": (0.1, 0.2)})
+    with pytest.raises(EvaluationError, match=r"options\.pose: expected"):
+        env.reset(options={"pose": "here"})
+    with pytest.raises(EvaluationError, match="options: start: unknown reset option"):
+        env.reset(options={"start": 1})
+    assert parse_pose((1, 2, 3 * math.pi)) == pytest.approx((1.0, 2.0, -math.pi))
