@@ -8,7 +8,7 @@ convention). The default is the NAO's camera (47.64° vertical).
 
 >>> cam = CameraModel(width=320, height=240)
 >>> round(cam.focal_px, 2), round(math.degrees(cam.hfov), 1)
-(272.05, 60.9)
+(271.82, 61.0)
 >>> u, v = cam.project(np.array([[1.0, 0.0, 0.3]]), (0.0, 0.0, 0.0))[0]
 >>> float(u), float(v)
 (159.5, 119.5)
