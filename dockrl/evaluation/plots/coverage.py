@@ -100,12 +100,13 @@ def _axis_label(discretizer: Discretizer, j: int) -> str:
 
 
 def _set_ticks(ax: Any, axis: str, labels: list[str]) -> None:
-    step = max(1, len(labels) // 8)
+    step = max(1, -(-len(labels) // 6))
     pos = list(range(0, len(labels), step))
     if labels and labels[-1] == "absent" and pos[-1] != len(labels) - 1:
         pos.append(len(labels) - 1)
     getattr(ax, f"set_{axis}ticks")(pos)
-    getattr(ax, f"set_{axis}ticklabels")([labels[p] for p in pos], fontsize=7)
+    rotation = 45 if axis == "x" else 0
+    getattr(ax, f"set_{axis}ticklabels")([labels[p] for p in pos], fontsize=7, rotation=rotation)
 
 
 def coverage_figure(
