@@ -188,4 +188,5 @@ def start_to_pose(scenario: Any, start: Sequence[float]) -> tuple[float, float, 
 def poses_to_starts(scenario: Any, poses: NDArray[np.floating]) -> NDArray[np.float64]:
     """Row-wise :func:`pose_to_start`, shape (n, 3)."""
     arr = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
-    return np.array([pose_to_start(scenario, p.tolist()) for p in arr], dtype=np.float64).reshape(-1, 3)
+    rows = [pose_to_start(scenario, p.tolist()) for p in arr]
+    return np.array(rows, dtype=np.float64).reshape(-1, 3)
