@@ -214,6 +214,32 @@ def _pose(info: dict[str, Any], obs: Any) -> list[float]:
     return [float(v) for v in np.asarray(pose, dtype=np.float64).reshape(-1)]
 
 
+def _identity(obs: Any) -> Any:
+    return obs
+
+
+def _state_fn(env: Any) -> Callable[[Any], Any]:
+    """How an observation of ``env`` becomes the state a policy was trained on.
+
+    An env may define ``to_state(obs)``; the backward docking env's
+    ABSENT marker value (-1) becomes NaN, the dataset's absent convention.
+    """
+    fn = getattr(env.unwrapped, "to_state", None)
+    if callable(fn):
+        return fn  # type: ignore[no-any-return]
+    names = tuple(getattr(env.unwrapped, "state_names", ()))
+    if names == ("size_left", "size_right", "head_pan"):
+        from dockrl.evaluation.docking.perception import to_nan
+
+        return to_nan
+    return _identity
+
+
+def observation_to_state(env: Any, obs: Any) -> NDArray[np.float64]:
+    """The state a policy sees for observation ``obs`` of ``env``."""
+    return np.asarray(_state_fn(env)(obs), dtype=np.float64)
+
+
 def _action_names(env: Any) -> list[str] | None:
     names = getattr(env.unwrapped, "action_names", None)
     return list(names) if names is not None else None
@@ -238,13 +264,16 @@ def run_episode(
     start: Sequence[float] | None = None,
     max_steps: int | None = None,
     record_trajectory: bool = True,
+    greedy: bool = False,
 ) -> EpisodeRecord:
-    """Roll out one episode greedily; the env's reset seed and the policy's
-    generator both come from ``seed_seq``."""
+    """Roll out one episode; the env's reset seed and the policy's generator
+    both come from ``seed_seq``. The policy sees the dataset's state
+    convention (NaN for an absent marker, see :func:`observation_to_state`)."""
     env_seed, policy_seed = (int(s) for s in seed_seq.generate_state(2))
     rng = np.random.default_rng(policy_seed)
-    options = {"start_pose": list(start)} if start is not None else None
+    options = {"pose": list(start)} if start is not None else None
     obs, info = env.reset(seed=env_seed, options=options)
+    to_state = _state_fn(env)
     env_names = _action_names(env)
     pol_names = getattr(policy, "action_names", None)
     remap: list[int] | None = None
@@ -260,17 +289,18 @@ def run_episode(
     )
     if record_trajectory:
         record.true_poses.append(record.start)
-        record.perceived.append(_floats(obs))
+        record.perceived.append(_floats(to_state(obs)))
     steps = 0
     while True:
-        a = int(policy.act(np.asarray(obs, dtype=np.float64), greedy=True, rng=rng))
+        state = np.asarray(to_state(obs), dtype=np.float64)
+        a = int(policy.act(state, greedy=greedy, rng=rng))
         env_a = remap[a] if remap is not None else a
         obs, _reward, terminated, truncated, info = env.step(env_a)
         steps += 1
         if record_trajectory:
             record.actions.append(names[env_a] if names else str(env_a))
             record.true_poses.append(_pose(info, obs))
-            record.perceived.append(_floats(obs))
+            record.perceived.append(_floats(to_state(obs)))
         if terminated or truncated:
             record.outcome = _outcome(bool(terminated), info)
             break
@@ -286,9 +316,13 @@ _WORKER: dict[str, Any] = {}
 
 
 def _init_worker(
-    factory: Callable[[], Any], policy: ActingPolicy, max_steps: int | None, record: bool
+    factory: Callable[[], Any],
+    policy: ActingPolicy,
+    max_steps: int | None,
+    record: bool,
+    greedy: bool,
 ) -> None:
-    _WORKER.update(env=factory(), policy=policy, max_steps=max_steps, record=record)
+    _WORKER.update(env=factory(), policy=policy, max_steps=max_steps, record=record, greedy=greedy)
 
 
 def _worker_episode(
@@ -302,6 +336,7 @@ def _worker_episode(
         start=start,
         max_steps=_WORKER["max_steps"],
         record_trajectory=_WORKER["record"],
+        greedy=_WORKER["greedy"],
     )
 
 
@@ -317,13 +352,18 @@ def evaluate_policy(
     max_steps: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
     progress: Callable[[EpisodeRecord], None] | None = None,
+    greedy: bool = False,
 ) -> EvaluationResult:
-    """Evaluate ``policy`` for ``n_eval_episodes`` episodes (greedy actions).
+    """Evaluate ``policy`` for ``n_eval_episodes`` episodes.
+
+    Actions follow the paper's testing: the policy's softmax (Eq. 3, β=500,
+    near-greedy where it learnt something, uniform where it learnt nothing);
+    ``greedy=True`` takes the arg-max instead (SB3's ``deterministic``).
 
     ``env`` is an id (see :data:`ENV_IDS`) or a picklable factory;
     ``env_kwargs`` go to ``gymnasium.make`` for ids. ``starts`` (one pose per
     episode, cycled when shorter) fixes the start poses, passed to
-    ``env.reset(options={"start_pose": ...})``. With ``workers > 1`` episodes
+    ``env.reset(options={"pose": ...})``. With ``workers > 1`` episodes
     run in a spawn-context process pool (policy and factory must pickle);
     the result is identical to ``workers=1``. ``progress`` is called in this
     process with each finished episode.
@@ -362,6 +402,7 @@ def evaluate_policy(
                     start=start_of[i],
                     max_steps=max_steps,
                     record_trajectory=record_trajectories,
+                    greedy=greedy,
                 )
                 records.append(rec)
                 if progress is not None:
@@ -374,7 +415,7 @@ def evaluate_policy(
             max_workers=workers,
             mp_context=ctx,
             initializer=_init_worker,
-            initargs=(factory, policy, max_steps, record_trajectories),
+            initargs=(factory, policy, max_steps, record_trajectories, greedy),
         ) as pool:
             futures = [
                 pool.submit(_worker_episode, i, seqs[i], start_of[i])

@@ -38,8 +38,8 @@ class LineEnv:
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
         self.rng = np.random.default_rng(seed)
-        if options and "start_pose" in options:
-            self.x = int(options["start_pose"][0])
+        if options and "pose" in options:
+            self.x = int(options["pose"][0])
         else:
             self.x = int(self.rng.integers(0, 5))
         return self._obs(), {"true_pose": [float(self.x), 0.0, 0.0]}
@@ -210,3 +210,54 @@ def test_env_spec_resolves_short_names() -> None:
     assert EnvSpec.resolve("dockrl/X-v0", perception="rendered").kwargs == {
         "perception": "rendered"
     }
+
+
+class RecordingRandomPolicy:
+    """Uniformly random actions from the rollout's generator; remembers what it saw."""
+
+    action_names = ("F", "B", "L", "R", "TL", "TR")
+
+    def __init__(self) -> None:
+        self.seen: list[np.ndarray] = []
+
+    def act(self, state: Any, *, greedy: bool = True, rng: Any = None) -> int:
+        self.seen.append(np.array(state))
+        return int(rng.integers(0, 6))
+
+
+def test_real_backward_env_absent_is_nan_and_workers_agree() -> None:
+    pol = RecordingRandomPolicy()
+    one = evaluate_policy(pol, "dock-backward", 4, seed=11, max_steps=25)
+    two = evaluate_policy(
+        RecordingRandomPolicy(), "dock-backward", 4, seed=11, max_steps=25, workers=2
+    )
+    assert _outcomes(one) == _outcomes(two)
+    assert one.env_id == "dockrl/DockBackward-v0"
+    seen = np.array(pol.seen)
+    assert seen.shape[1] == 3
+    assert not (seen[:, :2] == -1.0).any()  # ABSENT never reaches the policy
+    for ep in one.episodes:
+        assert len(ep.true_poses[0]) == 3 and len(ep.actions) == ep.steps
+        assert ep.outcome in ("success", "false_positive", "aborted")
+
+
+def test_real_forward_env_start_pose() -> None:
+    res = evaluate_policy(
+        RecordingRandomPolicy(),
+        "dock-forward",
+        2,
+        seed=0,
+        starts=[[0.4, 0.0, 3.14159]],
+        max_steps=3,
+    )
+    assert [round(e.start[0], 6) for e in res.episodes] == [0.4, 0.4]
+
+
+def test_observation_to_state_maps_absent_to_nan() -> None:
+    from dockrl.evaluation.docking.envs import DockBackwardEnv, DockForwardEnv
+    from dockrl.evaluation.rollouts import observation_to_state
+
+    back = observation_to_state(DockBackwardEnv(), np.array([-1.0, 20.0, 1.5]))
+    assert np.isnan(back[0]) and back[1:].tolist() == [20.0, 1.5]
+    fwd = observation_to_state(DockForwardEnv(), np.array([-1.0, 2.0, 0.1]))
+    assert fwd.tolist() == [-1.0, 2.0, 0.1]
