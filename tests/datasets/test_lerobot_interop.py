@@ -1,0 +1,170 @@
+"""Interop with the real lerobot 0.4.4 (runs tests/interop_scripts/lerobot_probe.py).
+
+(a) datasets written by dockrl (video and image mode) load with
+``LeRobotDataset`` with equal state/action/timestamps/task text and frames
+close to the source; (b) datasets lerobot itself creates read correctly in
+dockrl. One probe process does all the lerobot work (torch imports once).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from dockrl.datasets.info import Feature
+from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.video import VideoConfig
+from dockrl.datasets.writer import DatasetWriter
+
+pytestmark = pytest.mark.interop
+
+PROBE = Path(__file__).resolve().parent.parent / "interop_scripts" / "lerobot_probe.py"
+H, W, FPS = 48, 64, 5
+LENGTHS = (6, 7, 9)
+TASKS = ("dock forward", "dock forward from the left")
+VIDEO_MAE = 6.0  # mean abs error (0..255) allowed after AV1 crf 30
+
+
+def source_image(e: int, k: int) -> np.ndarray:
+    """A smooth gradient plus a moving square: compressible but frame-distinct."""
+    img = np.zeros((H, W, 3), dtype=np.uint8)
+    img[..., 0] = (15 * k + 40 * e) % 200
+    img[..., 2] = np.linspace(0, 200, W, dtype=np.uint8)[None, :]
+    img[8:24, 8 + 2 * k : 24 + 2 * k, 1] = 230
+    return img
+
+
+def source_frames() -> list[tuple[dict[str, np.ndarray], str]]:
+    out = []
+    for e, n in enumerate(LENGTHS):
+        frames: dict[str, Any] = {
+            "observation.state": np.stack(
+                [np.array([40 - 2.5 * k, 0.1 * e, -0.05 * k], np.float32) for k in range(n)]
+            ),
+            "action": np.array([[k % 6] for k in range(n)], np.int64),
+            "next.reward": np.array([[float(k == n - 1)] for k in range(n)], np.float32),
+            "next.done": np.array([[k == n - 1] for k in range(n)], bool),
+            "observation.images.head": np.stack([source_image(e, k) for k in range(n)]),
+        }
+        out.append((frames, TASKS[e % 2]))
+    return out
+
+
+def write_dockrl(root: Path, mode: str) -> Path:
+    features = {
+        "observation.state": Feature("float32", (3,), ["d", "phi", "alpha"]),
+        "action": Feature("int64", (1,), ["action_index"]),
+        "next.reward": Feature("float32", (1,)),
+        "next.done": Feature("bool", (1,)),
+        "observation.images.head": Feature("video", (H, W, 3), ["height", "width", "channels"]),
+    }
+    with DatasetWriter(
+        root,
+        fps=FPS,
+        features=features,
+        robot_type="dockrl_test",
+        use_videos=mode == "video",
+        video=VideoConfig(preset=12),
+    ) as writer:
+        for frames, task in source_frames():
+            for t in range(len(frames["action"])):
+                writer.add_frame({k: v[t] for k, v in frames.items()}, task)
+            writer.save_episode()
+    return root
+
+
+@pytest.fixture(scope="module")
+def probe_run(lerobot_py: str, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    base = tmp_path_factory.mktemp("interop")
+    jobs = []
+    for mode in ("video", "image"):
+        write_dockrl(base / f"dockrl-{mode}", mode)
+        jobs.append(["load", str(base / f"dockrl-{mode}"), str(base / f"loaded-{mode}")])
+        jobs.append(["create", str(base / f"lerobot-{mode}"), mode, str(base / f"made-{mode}")])
+    (base / "jobs.json").write_text(json.dumps(jobs))
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(base / "hf-home")}
+    proc = subprocess.run(
+        [lerobot_py, str(PROBE), "batch", str(base / "jobs.json")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+        check=False,
+    )
+    if proc.returncode != 0:
+        pytest.fail(f"lerobot probe failed:\n{proc.stderr[-4000:]}")
+    return base
+
+
+@pytest.mark.parametrize("mode", ["video", "image"])
+def test_lerobot_loads_dockrl_dataset(probe_run: Path, mode: str) -> None:
+    got = np.load(probe_run / f"loaded-{mode}" / "frames.npz")
+    meta = json.loads((probe_run / f"loaded-{mode}" / "meta.json").read_text())
+    src = source_frames()
+    n_total = sum(LENGTHS)
+    assert meta["num_frames"] == n_total
+    assert meta["num_episodes"] == len(LENGTHS)
+    assert meta["task_table"] == list(TASKS)
+    assert meta["tasks"] == [task for (f, task) in src for _ in range(len(f["action"]))]
+    assert (meta["video_keys"] == ["observation.images.head"]) == (mode == "video")
+    state = np.concatenate([f["observation.state"] for f, _ in src])
+    np.testing.assert_array_equal(got["observation.state"], state)
+    action = np.concatenate([f["action"] for f, _ in src]).reshape(-1)
+    np.testing.assert_array_equal(got["action"].reshape(-1), action)
+    assert got["action"].dtype == np.int64
+    done = np.concatenate([f["next.done"] for f, _ in src]).reshape(-1)
+    np.testing.assert_array_equal(got["next.done"].reshape(-1), done)
+    assert got["next.done"].dtype == np.bool_
+    reward = np.concatenate([f["next.reward"] for f, _ in src]).reshape(-1)
+    np.testing.assert_array_equal(got["next.reward"].reshape(-1), reward)
+    ts = np.concatenate([np.arange(n) / FPS for n in LENGTHS])
+    np.testing.assert_allclose(got["timestamp"].reshape(-1), ts, atol=1e-6)
+    np.testing.assert_array_equal(
+        got["episode_index"].reshape(-1), np.repeat(np.arange(len(LENGTHS)), LENGTHS)
+    )
+    images = np.concatenate([f["observation.images.head"] for f, _ in src])
+    mae = np.abs(got["observation.images.head"].astype(float) - images).mean(axis=(1, 2, 3))
+    if mode == "image":
+        assert mae.max() == 0.0
+    else:
+        assert mae.max() < VIDEO_MAE, mae
+        # every decoded frame is nearest to its own source frame (no off-by-one)
+        dist = np.abs(
+            got["observation.images.head"][:, None].astype(float) - images[None].astype(float)
+        ).mean(axis=(2, 3, 4))
+        np.testing.assert_array_equal(dist.argmin(axis=1), np.arange(n_total))
+
+
+@pytest.mark.parametrize("mode", ["video", "image"])
+def test_dockrl_reads_lerobot_created_dataset(probe_run: Path, mode: str) -> None:
+    expected = np.load(probe_run / f"made-{mode}" / "expected.npz")
+    exp_meta = json.loads((probe_run / f"made-{mode}" / "expected.json").read_text())
+    reader = DatasetReader(probe_run / f"lerobot-{mode}")
+    assert [e.length for e in reader.episodes] == exp_meta["lengths"]
+    assert reader.info.robot_type == "probe_bot"
+    assert reader.info.features["observation.images.head"].dtype == mode
+    episodes = list(reader.iter_episodes())
+    frames = {k: np.concatenate([ep.frames[k] for ep in episodes]) for k in episodes[0].frames}
+    np.testing.assert_array_equal(frames["observation.state"], expected["observation.state"])
+    np.testing.assert_array_equal(frames["action"], expected["action"])
+    assert frames["action"].dtype == np.int64
+    np.testing.assert_array_equal(frames["next.done"], expected["next.done"])
+    assert frames["next.done"].dtype == np.bool_
+    np.testing.assert_array_equal(frames["next.reward"], expected["next.reward"])
+    tasks = [ep.task for ep in episodes for _ in range(ep.length)]
+    assert tasks == exp_meta["tasks"]
+    err = np.abs(
+        frames["observation.images.head"].astype(float) - expected["observation.images.head"]
+    )
+    if mode == "image":
+        assert err.max() == 0.0
+    else:
+        assert err.mean(axis=(1, 2, 3)).max() < VIDEO_MAE
+    # lerobot's own stats load in dockrl with the full stat set
+    assert set(reader.stats["observation.state"]) >= {"min", "max", "mean", "std", "q01", "q99"}
