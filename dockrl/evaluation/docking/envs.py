@@ -3,8 +3,7 @@
 One step is one of the paper's discrete actions ``["F","B","L","R","TL","TR"]``
 executed with actuation noise; the observation is the *perceived* state
 (float32): forward ``(d, phi, alpha)``, backward ``(size_left, size_right,
-head_pan)`` with :data:`~dockrl.evaluation.docking.perception.ABSENT`
-(-1.0) for an undetected marker.
+head_pan)`` with NaN for an undetected marker (see :class:`DockBackwardEnv`).
 
 An episode ends when
 
@@ -38,7 +37,6 @@ from dockrl.errors import EvaluationError
 from dockrl.evaluation.docking.analytic import AnalyticModel, AnalyticPerception
 from dockrl.evaluation.docking.camera import CameraModel
 from dockrl.evaluation.docking.perception import (
-    ABSENT,
     BACKWARD_NAMES,
     FORWARD_NAMES,
     GoalTest,
@@ -372,29 +370,74 @@ class DockForwardEnv(DockEnv):
         return state, state is not None
 
 
+class MaybeAbsentBox(gym.spaces.Box):
+    """A Box whose ``absent`` components may also be NaN (an undetected landmark).
+
+    >>> box = MaybeAbsentBox(np.zeros(2, np.float32), np.ones(2, np.float32), absent=(0,))
+    >>> box.contains(np.array([np.nan, 0.5], np.float32))
+    True
+    >>> box.contains(np.array([0.5, np.nan], np.float32))
+    False
+    """
+
+    def __init__(
+        self, low: NDArray[np.float32], high: NDArray[np.float32], absent: tuple[int, ...]
+    ) -> None:
+        super().__init__(low=low, high=high, dtype=np.float32)
+        self.absent = tuple(absent)
+
+    def contains(self, x: Any) -> bool:
+        """Box membership with NaN allowed in the ``absent`` components."""
+        if not isinstance(x, np.ndarray) or x.shape != self.shape:
+            return bool(super().contains(x))
+        filled = np.array(x, dtype=self.dtype, copy=True)
+        idx = list(self.absent)
+        filled[idx] = np.where(np.isnan(filled[idx]), self.low[idx], filled[idx])
+        return bool(super().contains(filled))
+
+
 class DockBackwardEnv(DockEnv):
     """Backward docking for recharging: ``(size_left, size_right, head_pan)``.
 
-    The head tracks the markers; an undetected marker reads
-    :data:`~dockrl.evaluation.docking.perception.ABSENT` (-1.0). Both
-    missing for ``max_lost_steps`` steps aborts the episode.
+    The head tracks the markers; an undetected marker reads NaN (the dataset
+    convention; the observation space is a :class:`MaybeAbsentBox`), or
+    ``absent_value`` when given (e.g.
+    :data:`~dockrl.evaluation.docking.perception.ABSENT_SENTINEL` = -1.0 for
+    consumers that cannot take NaN; then the space is a plain Box). Both
+    markers missing for ``max_lost_steps`` steps aborts the episode.
     """
 
     scenario = BACKWARD
     state_names = BACKWARD_NAMES
 
+    def __init__(self, *, absent_value: float = math.nan, **kwargs: Any) -> None:
+        try:
+            value = float(absent_value)
+        except (TypeError, ValueError) as err:
+            msg = f"absent_value: expected a number or NaN, got {absent_value!r}"
+            raise EvaluationError(msg) from err
+        if math.isinf(value) or value > 0:
+            msg = f"absent_value: must be NaN or a number <= 0, got {absent_value!r}"
+            raise EvaluationError(msg)
+        self.absent_value = value
+        super().__init__(**kwargs)
+
     def default_goal_test(self) -> GoalTest:
         return backward_goal
 
     def _obs_space(self) -> gym.spaces.Box:
-        return gym.spaces.Box(
-            low=np.array([ABSENT, ABSENT, -math.pi], dtype=np.float32),
-            high=np.array([1000.0, 1000.0, math.pi], dtype=np.float32),
-            dtype=np.float32,
-        )
+        high = np.array([1000.0, 1000.0, math.pi], dtype=np.float32)
+        if math.isnan(self.absent_value):
+            low = np.array([0.0, 0.0, -math.pi], dtype=np.float32)
+            return MaybeAbsentBox(low, high, absent=(0, 1))
+        low = np.array([self.absent_value, self.absent_value, -math.pi], dtype=np.float32)
+        return gym.spaces.Box(low=low, high=high, dtype=np.float32)
 
     def _state(
         self, det: dict[int, NDArray[np.float64]], measured_pan: float
     ) -> tuple[NDArray[Any] | None, bool]:
         state = backward_state(det, self.camera, measured_pan)
-        return state, bool(state[0] != ABSENT or state[1] != ABSENT)
+        seen = bool(np.isfinite(state[:2]).any())
+        if not math.isnan(self.absent_value):
+            state[:2] = np.where(np.isnan(state[:2]), self.absent_value, state[:2])
+        return state, seen

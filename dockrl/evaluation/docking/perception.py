@@ -15,8 +15,9 @@ the corners come about.
   horizontal angle (rad, left positive) of the midpoint of the two markers'
   centres from the optical axis. Needs both markers.
 * Backward docking ``(size_left, size_right, head_pan)``: each small
-  marker's perceived distance (cm) or :data:`ABSENT` when it is not
-  detected, and the measured head pan (rad, left positive).
+  marker's perceived distance (cm) or NaN when it is not detected (the
+  dataset convention: the discretizer maps NaN to the *absent* value), and
+  the measured head pan (rad, left positive).
 
 >>> marker_distance_cm(np.array([[0, 0], [20, 0], [20, 20], [0, 20]], float), 0.03, 200.0)
 30.0
@@ -37,9 +38,10 @@ from dockrl.evaluation.docking.camera import CameraModel
 from dockrl.evaluation.docking.robot import Pose
 from dockrl.evaluation.docking.scenario import LEFT_ID, MARKERS, RIGHT_ID, Marker
 
-#: Observation value of an undetected marker in backward docking (the
-#: regular range of perceived distances is > 0). ``to_nan`` maps it to NaN.
-ABSENT = -1.0
+#: Optional sentinel for an undetected marker (``DockBackwardEnv(absent_value=...)``)
+#: for consumers that cannot take NaN; the regular range of distances is > 0.
+#: ``to_nan`` maps it back to NaN.
+ABSENT_SENTINEL = -1.0
 
 Detections = dict[int, NDArray[np.float64]]
 StateVec = NDArray[np.float64]
@@ -136,23 +138,24 @@ def backward_state(
     head_pan: float,
     markers: tuple[Marker, ...] = MARKERS,
 ) -> StateVec:
-    """``(size_left, size_right, head_pan)`` with :data:`ABSENT` for a missing marker."""
+    """``(size_left, size_right, head_pan)`` with NaN for a missing marker."""
     f = camera.focal_px
-    out = [ABSENT, ABSENT, float(head_pan)]
+    out = [math.nan, math.nan, float(head_pan)]
     for slot, mid in enumerate((LEFT_ID, RIGHT_ID)):
         if mid in det:
             out[slot] = marker_distance_cm(det[mid], _marker(mid, markers).size, f)
     return np.array(out)
 
 
-def to_nan(obs: NDArray[Any]) -> NDArray[np.float64]:
-    """Backward observation with :data:`ABSENT` replaced by NaN (the dataset convention).
+def to_nan(obs: NDArray[Any], sentinel: float = ABSENT_SENTINEL) -> NDArray[np.float64]:
+    """Backward observation with the absent ``sentinel`` replaced by NaN.
 
     >>> to_nan(np.array([-1.0, 20.0, 1.5])).tolist()
     [nan, 20.0, 1.5]
     """
     out = np.array(obs, dtype=np.float64)
-    out[..., :2][out[..., :2] == ABSENT] = np.nan
+    sizes = out[..., :2]
+    sizes[sizes == sentinel] = np.nan
     return out
 
 
@@ -196,11 +199,11 @@ def backward_goal(state: NDArray[Any]) -> bool:
 
     >>> backward_goal(np.array([14.0, 14.5, math.pi / 2]))
     True
-    >>> backward_goal(np.array([-1.0, 14.0, 1.57]))
+    >>> backward_goal(np.array([np.nan, 14.0, 1.57]))
     False
     """
     sl, sr, pan = (float(v) for v in state[:3])
-    present = sl != ABSENT and sr != ABSENT and math.isfinite(sl) and math.isfinite(sr)
+    present = sl > 0 and sr > 0 and math.isfinite(sl) and math.isfinite(sr)
     lo, hi = BACKWARD_GOAL_PAN
     return (
         present

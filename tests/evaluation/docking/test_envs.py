@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 from dockrl.errors import EvaluationError
 from dockrl.evaluation.docking.analytic import AnalyticModel
 from dockrl.evaluation.docking.envs import DockBackwardEnv, DockEnv, DockForwardEnv, parse_pose
-from dockrl.evaluation.docking.perception import ABSENT
+from dockrl.evaluation.docking.perception import ABSENT_SENTINEL, to_nan
 from dockrl.evaluation.docking.robot import ACTIONS
 from dockrl.evaluation.docking.scenario import BACKWARD, FORWARD
 
@@ -134,8 +134,29 @@ def test_backward_at_contact_pose_and_absent_sentinel() -> None:
     assert info["perceived_goal"]
     # facing away from the panel: the head saturates at its joint limit, markers lost
     obs, info = env.reset(options={"pose": (0.30, 0.0, 0.0)})
-    assert obs[0] == ABSENT and obs[1] == ABSENT
+    assert np.isnan(obs[:2]).all() and np.isfinite(obs[2])
     assert env.observation_space.contains(obs)
+    assert not info["perceived_goal"] and info["visible"] == []
+    # the sentinel variant for NaN-averse consumers
+    env = DockBackwardEnv(**EXACT, absent_value=ABSENT_SENTINEL)
+    obs, _ = env.reset(options={"pose": (0.30, 0.0, 0.0)})
+    assert obs[:2].tolist() == [ABSENT_SENTINEL, ABSENT_SENTINEL]
+    assert env.observation_space.contains(obs)
+    assert np.isnan(to_nan(obs)[:2]).all()
+
+
+def test_backward_one_marker_absent() -> None:
+    env = DockBackwardEnv(**EXACT)
+    # close to the panel, the left marker is seen too obliquely to be detected
+    obs, info = env.reset(options={"pose": (0.08, 0.16, math.pi / 2)})
+    assert info["visible"] == [2]
+    assert np.isnan(obs[0]) and 10.0 < obs[1] < 15.0
+
+
+@pytest.mark.parametrize("bad", ["x", 1.0, math.inf])
+def test_backward_bad_absent_value(bad: object) -> None:
+    with pytest.raises(EvaluationError, match="absent_value: "):
+        DockBackwardEnv(absent_value=bad)  # type: ignore[arg-type]
 
 
 def test_backward_head_tracks_the_markers() -> None:
