@@ -1,0 +1,258 @@
+"""Tests of dockrl.datasets.mcap_source: reading, decoding, images, bad files, fuzz."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from dockrl.datasets.mcap_source import McapSource, SourceMessage, decode_image, get_field
+from dockrl.errors import DockrlError, EncodingError, McapFormatError, TopicMapError
+from tests.mcap_builders import (
+    STATE_NAMES,
+    TOPICS,
+    WRITERS,
+    Msg,
+    docking_messages,
+    frame_image,
+    write_json,
+    write_ros2,
+)
+
+
+def _messages(src: McapSource, topic: str) -> list[SourceMessage]:
+    return list(src.iter_messages([topic]))
+
+
+@pytest.mark.parametrize("flavor", sorted(WRITERS))
+def test_channels_and_messages_in_file_order(tmp_path: Path, flavor: str) -> None:
+    path = WRITERS[flavor](tmp_path / "r.mcap", docking_messages(4))
+    with McapSource(path) as src:
+        assert set(src.channels) == {TOPICS[k] for k in ("image", "state", "action", "docked")}
+        assert src.channels[TOPICS["state"]].message_count == 4
+        enc = src.channels[TOPICS["action"]].message_encoding
+        assert enc == {"ros2": "cdr", "protobuf": "protobuf", "json": "json"}[flavor]
+        msgs = list(src.iter_messages([TOPICS["state"], TOPICS["action"]]))
+    assert [m.topic for m in msgs[:2]] == [TOPICS["state"], TOPICS["action"]]
+    times = [m.log_time for m in msgs]
+    assert times == sorted(times) and len(msgs) == 8
+    field = "x" if flavor == "protobuf" else "d"
+    assert get_field(msgs[2].decode(), field) == pytest.approx(90.0)
+    action_field = "value" if flavor == "protobuf" else "data"
+    assert get_field(msgs[3].decode(), action_field) == "B"
+
+
+@pytest.mark.parametrize("flavor", sorted(WRITERS))
+@pytest.mark.parametrize("kind", ["image", "bgr8", "mono8", "png", "jpeg"])
+def test_decode_image_every_encoding(tmp_path: Path, flavor: str, kind: str) -> None:
+    path = WRITERS[flavor](tmp_path / "r.mcap", docking_messages(3, image_kind=kind))
+    with McapSource(path) as src:
+        img = decode_image(_messages(src, TOPICS["image"])[2])
+    want = frame_image(2)
+    if kind == "mono8":
+        want = np.repeat(want[..., :1], 3, axis=2)
+    assert img.dtype == np.uint8 and img.shape == (16, 24, 3)
+    tol = 12 if kind == "jpeg" else 0
+    assert np.abs(img.astype(int) - want.astype(int)).max() <= tol
+
+
+def test_decoded_message_is_cached(tmp_path: Path) -> None:
+    path = write_ros2(tmp_path / "r.mcap", docking_messages(1))
+    with McapSource(path) as src:
+        msg = _messages(src, TOPICS["state"])[0]
+        assert msg.decode() is msg.decode()
+
+
+def test_get_field_dotted_paths() -> None:
+    assert get_field({"a": {"b": {"c": 3}}}, "a.b.c") == 3
+    with pytest.raises(LookupError, match="b"):
+        get_field({"a": {}}, "a.b")
+
+
+# --- bad files ----------------------------------------------------------------
+def test_empty_file(tmp_path: Path) -> None:
+    (tmp_path / "e.mcap").write_bytes(b"")
+    with pytest.raises(McapFormatError, match=r"e\.mcap: empty file"):
+        McapSource(tmp_path / "e.mcap")
+
+
+def test_not_an_mcap_file(tmp_path: Path) -> None:
+    (tmp_path / "t.mcap").write_text("just some text, not a recording\n")
+    with pytest.raises(McapFormatError, match=r"t\.mcap: not an MCAP file"):
+        McapSource(tmp_path / "t.mcap")
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(McapFormatError, match=r"gone\.mcap: cannot open"):
+        McapSource(tmp_path / "gone.mcap")
+
+
+def test_truncated_file(tmp_path: Path) -> None:
+    path = write_ros2(tmp_path / "r.mcap", docking_messages(5))
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) * 2 // 3])
+    with pytest.raises(McapFormatError, match=r"r\.mcap: truncated MCAP file"):
+        McapSource(path)
+
+
+def test_corrupt_chunk_is_a_format_error(tmp_path: Path) -> None:
+    path = write_ros2(tmp_path / "r.mcap", docking_messages(5))
+    data = bytearray(path.read_bytes())
+    mid = len(data) // 3
+    data[mid : mid + 64] = bytes(64)
+    path.write_bytes(bytes(data))
+    with pytest.raises(McapFormatError, match=r"r\.mcap: corrupt MCAP"):
+        with McapSource(path) as src:
+            list(src.iter_messages(src.channels))
+
+
+def _json_with_encoding(path: Path, message_encoding: str) -> Path:
+    msgs = [Msg(TOPICS["state"], 1, "state", dict.fromkeys(STATE_NAMES, 1.0))]
+    return write_json(path, msgs, message_encoding=message_encoding)
+
+
+def test_unknown_message_encoding(tmp_path: Path) -> None:
+    path = _json_with_encoding(tmp_path / "u.mcap", "msgpack")
+    with (
+        McapSource(path) as src,
+        pytest.raises(
+            EncodingError,
+            match=r"u\.mcap: topic /perception/state: unknown message encoding 'msgpack'",
+        ),
+    ):
+        list(src.iter_messages([TOPICS["state"]]))
+
+
+def test_unparsable_schema(tmp_path: Path) -> None:
+    from mcap.writer import Writer
+
+    path = tmp_path / "s.mcap"
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2")
+        sid = w.register_schema("bad_msgs/msg/X", "ros2msg", b"not a [ valid } msgdef ###")
+        cid = w.register_channel("/x", "cdr", sid)
+        w.add_message(cid, log_time=1, data=b"\x00\x01\x00\x00", publish_time=1)
+        w.finish()
+    with (
+        McapSource(path) as src,
+        pytest.raises(
+            EncodingError, match=r"s\.mcap: topic /x: cannot use schema 'bad_msgs/msg/X'"
+        ),
+    ):
+        list(src.iter_messages(["/x"]))
+
+
+def test_corrupt_payload_names_topic(tmp_path: Path) -> None:
+    from mcap.writer import Writer
+
+    path = tmp_path / "p.mcap"
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("s", "jsonschema", json.dumps({"type": "object"}).encode())
+        cid = w.register_channel("/j", "json", sid)
+        w.add_message(cid, log_time=5, data=b"{not json", publish_time=5)
+        w.finish()
+    with McapSource(path) as src:
+        msg = _messages(src, "/j")[0]
+    with pytest.raises(McapFormatError, match=r"p\.mcap: topic /j: cannot decode the message"):
+        msg.decode()
+
+
+def test_require_topics_names_missing_topic(tmp_path: Path) -> None:
+    path = write_ros2(tmp_path / "r.mcap", docking_messages(2, camera=None))
+    with (
+        McapSource(path) as src,
+        pytest.raises(
+            TopicMapError, match=r"r\.mcap: topic /camera/head/image_raw: mapped .* not in the rec"
+        ),
+    ):
+        src.require_topics([TOPICS["state"], TOPICS["image"]])
+
+
+def test_bad_images_are_encoding_errors(tmp_path: Path) -> None:
+    msgs = [
+        Msg("/a", 1, "float", 1.0),  # not an image at all
+        Msg("/b", 2, "image", frame_image(0)),
+    ]
+    path = write_json(tmp_path / "i.mcap", msgs)
+    with McapSource(path) as src:
+        not_image, image = list(src.iter_messages(["/a", "/b"]))
+    with pytest.raises(EncodingError, match=r"i\.mcap: topic /a: log_time 1: not an image"):
+        decode_image(not_image)
+    decoded = image.decode()
+    decoded["encoding"] = "yuv422"
+    with pytest.raises(EncodingError, match=r"topic /b: .*image encoding 'yuv422'"):
+        decode_image(image)
+    decoded["encoding"] = "rgb8"
+    decoded["data"] = decoded["data"][:40]
+    with pytest.raises(EncodingError, match=r"topic /b: .*needs 1152 bytes"):
+        decode_image(image)
+    decoded.clear()
+    decoded.update(format="jpeg", data="AAAA")
+    with pytest.raises(EncodingError, match=r"topic /b: .*cannot decode the jpeg image"):
+        decode_image(image)
+    decoded.update(format="webm")
+    with pytest.raises(EncodingError, match=r"compressed image format 'webm'"):
+        decode_image(image)
+
+
+# --- fuzz -----------------------------------------------------------------------
+_FUZZ_SEED: dict[str, bytes] = {}
+
+
+def _seed_bytes(tmp: Path) -> bytes:
+    if "b" not in _FUZZ_SEED:
+        path = write_ros2(tmp / "seed.mcap", docking_messages(6, camera=(4, 6)), chunk_size=2048)
+        _FUZZ_SEED["b"] = path.read_bytes()
+    return _FUZZ_SEED["b"]
+
+
+def _read_everything(path: Path) -> None:
+    with McapSource(path) as src:
+        for msg in src.iter_messages(src.channels):
+            msg.decode()
+            if msg.topic == TOPICS["image"]:
+                decode_image(msg)
+
+
+corruption = st.one_of(
+    st.tuples(st.just("truncate"), st.floats(0.0, 1.0), st.integers(0, 255)),
+    st.tuples(st.just("flip"), st.floats(0.0, 1.0), st.integers(1, 255)),
+    st.tuples(st.just("splice"), st.floats(0.0, 1.0), st.floats(0.0, 1.0)),
+)
+
+
+@settings(
+    max_examples=100,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+    derandomize=True,
+)
+@given(ops=st.lists(corruption, min_size=1, max_size=3))
+def test_fuzz_corrupted_bytes_raise_only_dockrl_errors(
+    tmp_path: Path, ops: list[tuple[str, float, float]]
+) -> None:
+    data = bytearray(_seed_bytes(tmp_path))
+    for op, a, b in ops:
+        pos = int(a * (len(data) - 1)) if data else 0
+        if op == "truncate":
+            data = data[:pos]
+        elif op == "flip" and data:
+            data[pos] ^= int(b)
+        elif op == "splice" and data:  # copy a block of the file over another place
+            src = int(float(b) * (len(data) - 1))
+            block = data[src : src + 512]
+            data[pos : pos + len(block)] = block
+    path = tmp_path / "fuzz.mcap"
+    path.write_bytes(bytes(data))
+    try:
+        _read_everything(path)
+    except DockrlError as err:
+        assert str(err).startswith(str(path)), err
+        assert "\n" not in str(err)

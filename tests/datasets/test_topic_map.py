@@ -1,0 +1,150 @@
+"""Tests of dockrl.datasets.topic_map: parsing and one error per bad key."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from dockrl.datasets.topic_map import load_topic_map, parse_topic_map
+from dockrl.errors import TopicMapError
+from tests.mcap_builders import topic_map_toml
+
+FULL = """
+fps = 10
+task = "dock forward"
+robot_type = "nao"
+[episodes]
+split = "marker"
+topic = "/episode"
+[clock]
+topic = "/teleop/action"
+[state]
+topic = "/perception/state"
+fields = ["pose.d", "phi", "alpha"]
+max_age = 0.5
+[action]
+topic = "/teleop/action"
+field = "data"
+names = ["F", "B", "L", "R", "TL", "TR"]
+[cameras.head]
+topic = "/camera/head/image_raw"
+max_age = 0.2
+[reward]
+topic = "/reward"
+[success]
+topic = "/docked"
+field = "data"
+"""
+
+
+def base() -> dict[str, Any]:
+    return tomllib.loads(topic_map_toml("ros2"))
+
+
+def test_full_map_parses_every_section() -> None:
+    tm = parse_topic_map(tomllib.loads(FULL), "m.toml")
+    assert tm.fps == 10 and tm.task == "dock forward" and tm.robot_type == "nao"
+    assert (tm.split, tm.marker_topic) == ("marker", "/episode")
+    assert tm.clock_topic == "/teleop/action" and tm.rate_hz is None and tm.action_is_clock
+    assert tm.state.names == ("d", "phi", "alpha")
+    assert tm.state.fields == ("pose.d", "phi", "alpha")
+    assert tm.state.max_age_ns == 500_000_000
+    assert tm.action.names[4] == "TL" and not tm.action.vector
+    assert [(c.name, c.topic, c.max_age_ns, c.key) for c in tm.cameras] == [
+        ("head", "/camera/head/image_raw", 200_000_000, "observation.images.head")
+    ]
+    assert tm.reward is not None and (tm.reward.topic, tm.reward.field) == ("/reward", "data")
+    assert tm.success is not None and tm.success.topic == "/docked"
+    assert tm.topics() == {
+        "/episode",
+        "/teleop/action",
+        "/perception/state",
+        "/camera/head/image_raw",
+        "/reward",
+        "/docked",
+    }
+    assert tm.to_dict()["state"]["max_age"] == 0.5
+
+
+def test_vector_state_rate_clock_and_task_topic() -> None:
+    data = base()
+    data["clock"] = {"rate_hz": 30}
+    data["state"] = {"topic": "/s", "field": "data", "names": ["x", "y"], "allow_nan": True}
+    data["task"] = {"topic": "/task"}
+    data["action"]["vector"] = True
+    tm = parse_topic_map(data)
+    assert tm.rate_hz == 30.0 and tm.clock_topic is None and not tm.action_is_clock
+    assert tm.state.field == "data" and tm.state.names == ("x", "y") and tm.state.allow_nan
+    assert tm.task is None and tm.task_source is not None and tm.task_source.field == "data"
+    assert tm.action.vector and tm.action.max_age_ns == 1_000_000_000
+    assert "/task" in tm.topics()
+
+
+def test_load_topic_map_from_file(tmp_path: Path) -> None:
+    p = tmp_path / "m.toml"
+    p.write_text(FULL)
+    tm = load_topic_map(p)
+    assert tm.source == str(p) and tm.split == "marker"
+
+
+def _edit(fn: Any) -> dict[str, Any]:
+    data = base()
+    fn(data)
+    return data
+
+
+BAD: list[tuple[str, Any, str]] = [
+    ("no fps", lambda d: d.pop("fps"), r"m\.toml: fps: missing"),
+    ("fps float", lambda d: d.update(fps=2.5), r"fps: expected int"),
+    ("fps zero", lambda d: d.update(fps=0), r"fps: must be in 1\.\.1000"),
+    ("unknown key", lambda d: d.update(colour=1), r"colour: unknown key"),
+    ("no task", lambda d: d.pop("task"), r"task: missing"),
+    ("empty task", lambda d: d.update(task=""), r"task: empty task string"),
+    ("no clock", lambda d: d.pop("clock"), r"clock: missing"),
+    ("both clocks", lambda d: d["clock"].update(rate_hz=10), r"clock: give exactly one"),
+    ("bad rate", lambda d: d.update(clock={"rate_hz": -1}), r"clock\.rate_hz: must be in"),
+    ("no state", lambda d: d.pop("state"), r"state: missing"),
+    ("no action", lambda d: d.pop("action"), r"action: missing"),
+    ("state both", lambda d: d["state"].update(field="data"), r"state: give exactly one"),
+    ("state names+fields", lambda d: d["state"].update(names=["a"]), r"state\.names: only"),
+    ("dup fields", lambda d: d["state"].update(fields=["a.x", "b.x"]), r"state\.fields: comp"),
+    ("empty names", lambda d: d["action"].update(names=[]), r"action\.names: expected a non"),
+    ("dup names", lambda d: d["action"].update(names=["F", "F"]), r"action\.names: duplicate"),
+    ("neg age", lambda d: d["state"].update(max_age=-1), r"state\.max_age: must be >= 0"),
+    ("state topic", lambda d: d["state"].update(topic=""), r"state\.topic: empty topic"),
+    ("action no topic", lambda d: d["action"].pop("topic"), r"action\.topic: missing"),
+    ("bad split", lambda d: d.update(episodes={"split": "day"}), r"episodes\.split: expected"),
+    ("marker no topic", lambda d: d.update(episodes={"split": "marker"}), r"episodes\.topic: m"),
+    (
+        "file with topic",
+        lambda d: d.update(episodes={"split": "file", "topic": "/e"}),
+        r"episodes\.topic: only with",
+    ),
+    ("camera name", lambda d: d.update(cameras={"a b": {"topic": "/c"}}), r"cameras\.a b: cam"),
+    ("camera key", lambda d: d["cameras"]["head"].update(fps=3), r"cameras\.head\.fps: unknown"),
+    ("cameras type", lambda d: d.update(cameras=3), r"cameras: expected a table"),
+    ("reward table", lambda d: d.update(reward="x"), r"reward: expected a table"),
+    ("bool as int", lambda d: d.update(fps=True), r"fps: expected int"),
+]
+
+
+@pytest.mark.parametrize(("label", "edit", "match"), BAD, ids=[b[0] for b in BAD])
+def test_bad_topic_maps_name_the_key(label: str, edit: Any, match: str) -> None:
+    with pytest.raises(TopicMapError, match=match):
+        parse_topic_map(_edit(edit), "m.toml")
+
+
+def test_load_errors_name_the_file(tmp_path: Path) -> None:
+    with pytest.raises(TopicMapError, match=r"nope\.toml: no such topic map file"):
+        load_topic_map(tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("fps = = 3")
+    with pytest.raises(TopicMapError, match=r"bad\.toml: invalid TOML"):
+        load_topic_map(bad)
+    not_text = tmp_path / "bin.toml"
+    not_text.write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(TopicMapError, match=r"bin\.toml: cannot read topic map"):
+        load_topic_map(not_text)
