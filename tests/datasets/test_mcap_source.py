@@ -106,8 +106,7 @@ def test_corrupt_chunk_is_a_format_error(tmp_path: Path) -> None:
     data[mid : mid + 64] = bytes(64)
     path.write_bytes(bytes(data))
     with pytest.raises(McapFormatError, match=r"r\.mcap: corrupt MCAP"):
-        with McapSource(path) as src:
-            list(src.iter_messages(src.channels))
+        _read_everything(path)
 
 
 def _json_with_encoding(path: Path, message_encoding: str) -> Path:
