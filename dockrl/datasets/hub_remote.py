@@ -12,6 +12,7 @@ so the calls can be checked offline; ``HF_HUB_OFFLINE`` gives a one-line
 from __future__ import annotations
 
 import contextlib
+import importlib
 import json
 import os
 import shutil
@@ -75,10 +76,11 @@ def _remote_errors() -> tuple[type[BaseException], ...]:
         cls = getattr(errors, name, None)
         if isinstance(cls, type) and issubclass(cls, BaseException):
             found.append(cls)
-    with contextlib.suppress(ImportError):
-        import httpx
-
-        found.append(httpx.HTTPError)
+    for http in ("httpx", "httpx2"):  # the HTTP client huggingface_hub uses
+        with contextlib.suppress(ImportError):
+            cls = getattr(importlib.import_module(http), "HTTPError", None)
+            if isinstance(cls, type) and issubclass(cls, BaseException):
+                found.append(cls)
     return tuple(found)
 
 
