@@ -9,10 +9,24 @@ set -euo pipefail
 venv=${1:-.venv-lerobot}
 py=${PYTHON:-python3}
 
-if [ -x "$venv/bin/python" ] && "$venv/bin/python" -c "import lerobot, torchcodec" 2>/dev/null; then
+# What the interop probe needs: torchvision only imports once its custom ops
+# have schemas (CPU torch 2.13 vs torchvision 0.28), then LeRobotDataset.
+check_env() {
+  "$venv/bin/python" - <<'PY' 2>/dev/null
+import torch
+lib = torch.library.Library("torchvision", "DEF")
+lib.define("nms(Tensor dets, Tensor scores, float iou_threshold) -> Tensor")
+lib.define("qnms(Tensor dets, Tensor scores, float iou_threshold) -> Tensor")
+import torchcodec  # noqa: F401
+from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: F401
+PY
+}
+
+if [ -x "$venv/bin/python" ] && check_env; then
   echo "lerobot env: $venv is ready"
   exit 0
 fi
+start=$(date +%s)
 
 # torchcodec 0.13 decodes through the system's FFmpeg 5.1 libraries.
 if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
@@ -33,4 +47,8 @@ $pip install -q torchvision==0.28.0 torchcodec==0.13.0 "datasets>=4,<5" \
 # lerobot's own runtime imports that --no-deps skipped.
 $pip install -q "draccus==0.10.0" jsonlines packaging "pyarrow>=21" pandas einops \
   "imageio[ffmpeg]" termcolor "deepdiff" "rerun-sdk" 2>/dev/null || true
-echo "lerobot env: $venv built"
+if ! check_env; then
+  echo "lerobot env: $venv was built but LeRobotDataset does not import" >&2
+  exit 1
+fi
+echo "lerobot env: $venv built in $(( $(date +%s) - start )) s"

@@ -1,0 +1,103 @@
+"""PyAV encode/decode: lerobot's codec settings, concatenated episodes, errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dockrl.datasets.video import VideoConfig, VideoEncoder, decode_frames, probe_video_info
+from dockrl.errors import VideoError
+
+H, W, FPS = 32, 48, 4
+LEROBOT_MP4 = (
+    Path(__file__).resolve().parent.parent
+    / "fixtures/lerobot-0.4.4-written/video/videos/observation.images.head/chunk-000/file-000.mp4"
+)
+
+
+def frame(k: int) -> np.ndarray:
+    img = np.zeros((H, W, 3), dtype=np.uint8)
+    img[..., 0] = 12 * k
+    img[4:14, 2 + 2 * k : 12 + 2 * k, 1] = 240
+    return img
+
+
+def encode(path: Path, n: int, config: VideoConfig) -> VideoEncoder:
+    enc = VideoEncoder(path, width=W, height=H, fps=FPS, config=config)
+    for k in range(n):
+        enc.add(frame(k))
+    enc.close()
+    return enc
+
+
+@pytest.mark.parametrize(
+    ("config", "codec"),
+    [(VideoConfig(), "av1"), (VideoConfig(codec="libx264", preset="ultrafast"), "h264")],
+)
+def test_round_trip_is_close_and_info_is_lerobots(
+    tmp_path: Path, config: VideoConfig, codec: str
+) -> None:
+    enc = encode(tmp_path / "v.mp4", 12, config)
+    assert enc.frames == 12 and enc.size_in_mb > 0
+    out = decode_frames(tmp_path / "v.mp4", from_timestamp=0.0, num_frames=12, fps=FPS)
+    src = np.stack([frame(k) for k in range(12)])
+    assert out.shape == src.shape and out.dtype == np.uint8
+    assert np.abs(out.astype(float) - src).mean() < 6.0
+    info = probe_video_info(tmp_path / "v.mp4")
+    assert info == {
+        "video.height": H,
+        "video.width": W,
+        "video.codec": codec,
+        "video.pix_fmt": "yuv420p",
+        "video.is_depth_map": False,
+        "video.fps": FPS,
+        "video.channels": 3,
+        "has_audio": False,
+    }
+
+
+def test_decode_from_the_middle_returns_that_episode(tmp_path: Path) -> None:
+    encode(tmp_path / "v.mp4", 12, VideoConfig())
+    src = np.stack([frame(k) for k in range(12)])
+    out = decode_frames(tmp_path / "v.mp4", from_timestamp=7 / FPS, num_frames=3, fps=FPS)
+    dist = np.abs(out[:, None].astype(float) - src[None].astype(float)).mean(axis=(2, 3, 4))
+    assert dist.argmin(axis=1).tolist() == [7, 8, 9]
+
+
+def test_decodes_lerobot_written_av1() -> None:
+    out = decode_frames(LEROBOT_MP4, from_timestamp=4.0, num_frames=10, fps=2)
+    # episode 1, frame k: red = 20 k, green square at columns 10+k..20+k
+    assert abs(int(out[3, 0, 0, 0]) - 60) <= 3
+    assert out[3, 15, 14, 1] > 200 and out[3, 15, 5, 1] < 30
+
+
+def test_config_options_and_bad_codec() -> None:
+    assert VideoConfig(g=None, crf=None, preset=None).options() == {}
+    with pytest.raises(VideoError, match=r"video\.codec: 'mpeg2' is not one of"):
+        VideoConfig(codec="mpeg2")
+
+
+def test_bad_frames_name_the_file(tmp_path: Path) -> None:
+    enc = VideoEncoder(tmp_path / "v.mp4", width=W, height=H, fps=FPS, config=VideoConfig())
+    with pytest.raises(VideoError, match=r"v\.mp4: expected an image of shape \(32, 48, 3\)"):
+        enc.add(np.zeros((H, W), np.uint8))
+    with pytest.raises(VideoError, match=r"v\.mp4: expected uint8 pixels, got float64"):
+        enc.add(np.zeros((H, W, 3)))
+    enc.abort()
+
+
+def test_decode_errors(tmp_path: Path) -> None:
+    with pytest.raises(VideoError, match=r"nope\.mp4: video file not found"):
+        decode_frames(tmp_path / "nope.mp4", from_timestamp=0, num_frames=1, fps=FPS)
+    (tmp_path / "junk.mp4").write_bytes(b"not a video at all")
+    with pytest.raises(VideoError, match=r"junk\.mp4: cannot decode video"):
+        decode_frames(tmp_path / "junk.mp4", from_timestamp=0, num_frames=1, fps=FPS)
+    with pytest.raises(VideoError, match=r"junk\.mp4: cannot read video stream info"):
+        probe_video_info(tmp_path / "junk.mp4")
+    encode(tmp_path / "v.mp4", 4, VideoConfig())
+    with pytest.raises(
+        VideoError, match=r"v\.mp4: expected 6 frames from t=0\.5000s, the file has only 2"
+    ):
+        decode_frames(tmp_path / "v.mp4", from_timestamp=0.5, num_frames=6, fps=FPS)
