@@ -5,7 +5,8 @@ A recording is a list of :class:`Msg` (topic, log time, kind, payload);
 ``write_*`` functions serialize a list with one of the official writers.
 Kinds: ``state`` (dict of floats), ``action`` (str label), ``bool``,
 ``float``, ``image`` (RGB uint8 array, written raw) and ``jpeg`` / ``png``
-(compressed), ``vector`` (list of floats).
+(compressed), ``vector`` (list of floats), and for JSON only ``dict`` (the
+payload as given).
 """
 
 from __future__ import annotations
@@ -214,6 +215,8 @@ def write_protobuf(path: Path, messages: Sequence[Msg]) -> Path:
 
 # --- JSON -------------------------------------------------------------------
 def _json_payload(m: Msg) -> dict[str, Any]:
+    if m.kind == "dict":  # a payload given as is
+        return dict(m.value)
     if m.kind == "state":
         return {k: float(v) for k, v in m.value.items()}
     if m.kind in ("image", "bgr8", "mono8"):

@@ -1,0 +1,72 @@
+"""Tests of the `dockrl ingest` command (click CliRunner through dockrl.cli.app)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from click.testing import CliRunner
+
+from dockrl.cli import app, main
+from dockrl.datasets.reader import DatasetReader
+from tests.mcap_builders import docking_messages, topic_map_toml, write_ros2
+
+
+def _setup(tmp_path: Path) -> tuple[Path, Path]:
+    rec = tmp_path / "recs"
+    rec.mkdir()
+    write_ros2(rec / "a.mcap", docking_messages(4))
+    write_ros2(rec / "b.mcap", docking_messages(3))
+    tm = tmp_path / "map.toml"
+    tm.write_text(topic_map_toml("ros2"))
+    return rec, tm
+
+
+def test_ingest_command_writes_dataset_and_report(tmp_path: Path) -> None:
+    rec, tm = _setup(tmp_path)
+    out, report = tmp_path / "ds", tmp_path / "rep.json"
+    args = [
+        "ingest", str(rec), "--topic-map", str(tm), "--out", str(out), "--report", str(report),
+        "--workers", "2", "--image-mode",
+    ]  # fmt: skip
+    result = CliRunner().invoke(app, args, catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    assert f"dataset: {out} (2 episodes, 7 frames, 0 file(s) skipped)" in result.output
+    assert f"report: {report}" in result.output
+    reader = DatasetReader(out)
+    assert [e.length for e in reader.episodes] == [4, 3]
+    assert reader.info.features["observation.images.head"].dtype == "image"
+    data = json.loads(report.read_text())
+    assert [Path(f["path"]).name for f in data["files"]] == ["a.mcap", "b.mcap"]
+
+
+def test_ingest_command_skip_reports_bad_file(tmp_path: Path) -> None:
+    rec, tm = _setup(tmp_path)
+    (rec / "c.mcap").write_text("garbage")
+    out = tmp_path / "ds"
+    args = ["ingest", str(rec), "--topic-map", str(tm), "--out", str(out), "--on-error", "skip",
+            "--video-codec", "libx264", "--workers", "0"]  # fmt: skip
+    result = CliRunner().invoke(app, args, catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    assert "1 file(s) skipped" in result.output
+    report = json.loads((tmp_path / "ds.ingest-report.json").read_text())
+    assert report["files"][2]["status"] == "skipped"
+    assert "not an MCAP file" in report["files"][2]["error"]
+    assert DatasetReader(out).info.features["observation.images.head"].dtype == "video"
+
+
+def test_ingest_command_bad_file_is_one_line_error(tmp_path: Path, capsys: object) -> None:
+    rec, tm = _setup(tmp_path)
+    (rec / "c.mcap").write_bytes(b"")
+    out = tmp_path / "ds"
+    try:
+        main(["ingest", str(rec), "--topic-map", str(tm), "--out", str(out), "--workers", "0"])
+    except SystemExit as exit_:
+        assert exit_.code == 1
+    else:  # pragma: no cover
+        raise AssertionError("expected exit 1")
+    err = capsys.readouterr().err  # type: ignore[attr-defined]
+    assert err.strip().splitlines() == [
+        f"dockrl: error: {rec / 'c.mcap'}: empty file (not an MCAP recording)"
+    ]
+    assert not out.exists()
