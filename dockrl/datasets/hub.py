@@ -24,6 +24,7 @@ removes).
 from __future__ import annotations
 
 import contextlib
+import fnmatch
 import hashlib
 import json
 import os
@@ -237,7 +238,7 @@ def _list_files(src: Path, exclude: Sequence[str]) -> list[str]:
         if not path.is_file():
             continue
         rel = path.relative_to(src).as_posix()
-        if any(Path(rel).match(pat) or rel.startswith(pat.rstrip("*")) for pat in exclude):
+        if any(fnmatch.fnmatchcase(rel, pat) for pat in exclude):
             continue
         out.append(rel)
     return sorted(out)
@@ -450,7 +451,7 @@ class Hub:
         unreachable) unless ``force``. If nothing changed against the head
         (same files, stage, params and inputs) the head is returned instead
         of a new revision, unless ``allow_empty``. ``exclude``: glob patterns
-        of relative paths to leave out.
+        (``fnmatch``, ``*`` crosses ``/``) of relative paths to leave out.
         """
         check_repo_name(repo)
         _check_name(branch, "branch")
@@ -679,13 +680,10 @@ class Hub:
                 )
                 for rel, entry in rev.files.items():
                     if entry.sha256 not in checked:
-                        try:
-                            self.objects.check(entry, f"{name}@{rev.short}:{rel}")
-                            checked[entry.sha256] = None
+                        checked[entry.sha256] = self.objects.problem(entry)
+                        if checked[entry.sha256] is None:
                             report.objects += 1
                             report.bytes += entry.size
-                        except HubCorruptError as err:
-                            checked[entry.sha256] = str(err)
                     problem = checked[entry.sha256]
                     if problem is not None:
                         report.problems.append(f"{name}@{rev.short}:{rel}: {problem}")

@@ -127,17 +127,25 @@ class ObjectStore:
             tmp.unlink(missing_ok=True)
         return entry, True
 
-    def check(self, entry: FileEntry, what: str) -> Path:
-        """Re-hash the object of ``entry``; raise HubCorruptError naming ``what`` if bad."""
+    def problem(self, entry: FileEntry) -> str | None:
+        """Why the object of ``entry`` is bad (missing, wrong content), or None if good."""
         path = self.path(entry.sha256)
         try:
             sha, size = sha256_file(path)
-        except FileNotFoundError as err:
-            msg = f"{path}: object: missing (needed by {what})"
-            raise HubCorruptError(msg) from err
+        except FileNotFoundError:
+            return f"{path}: object: missing"
         if sha != entry.sha256 or size != entry.size:
-            raise HubCorruptError(_mismatch(path, sha, size, what))
-        return path
+            return f"{path}: sha256: content hashes to {sha[:12]}… ({size} B), not its name"
+        return None
+
+    def check(self, entry: FileEntry, what: str) -> Path:
+        """Re-hash the object of ``entry``; raise HubCorruptError naming ``what`` if bad."""
+        problem = self.problem(entry)
+        if problem is not None:
+            verb = "needed" if problem.endswith("missing") else "used"
+            msg = f"{problem} ({verb} by {what})"
+            raise HubCorruptError(msg)
+        return self.path(entry.sha256)
 
     def copy_to(self, entry: FileEntry, dest: Path, what: str, *, mode: int) -> None:
         """Copy the object to ``dest`` hashing on the way; HubCorruptError if it is bad."""
