@@ -214,6 +214,12 @@ def _column(binding: Binding, disc: Discretizer, name: str) -> tuple[str, int]:
 
 def _action_permutation(binding: Binding, mirror: MirrorSpec) -> NDArray[np.int64]:
     """Permutation of the dataset's own action values that swaps the mirror's pairs."""
+    if binding.action_mode != "index":
+        msg = (
+            f"{binding.bundle.source}: augment.mirror: mirroring continuous action commands"
+            " is not supported (map them to discrete actions first)"
+        )
+        raise SpecError(msg)
     actions = binding.bundle.actions
     swap = actions.swap_table(mirror.swap)
     names = binding.dataset_action_names
@@ -236,12 +242,6 @@ def _action_permutation(binding: Binding, mirror: MirrorSpec) -> NDArray[np.int6
 
 def mirror_frames(frames: Frames, binding: Binding, mirror: MirrorSpec) -> Frames:
     """The mirrored episode (continuous columns, actions, images); an involution."""
-    if binding.action_mode != "index":
-        msg = (
-            f"{binding.bundle.source}: augment.mirror: mirroring continuous action commands"
-            " is not supported (map them to discrete actions first)"
-        )
-        raise SpecError(msg)
     disc = binding.discretizer
     out = dict(frames)
     touched: dict[str, NDArray[Any]] = {}
