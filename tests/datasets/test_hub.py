@@ -424,3 +424,44 @@ def test_kill_9_mid_commit_leaves_the_hub_consistent(hub: Hub, tmp_path: Path, p
     hub.gc()
     assert hub.verify().ok
     assert [r.message for r in hub.log("lab/dock")] == ["next", "base"]
+
+
+# --- the real lerobot reads hub checkouts -------------------------------------------
+@pytest.mark.interop
+def test_lerobot_loads_hub_checkouts(
+    hub: Hub, tmp_path: Path, lerobot_py: str, fixtures_dir: Path
+) -> None:
+    import numpy as np
+
+    src = fixtures_dir / "lerobot-0.4.4-written" / "video"
+    rev = hub.commit("lab/video", src, message="lerobot-written, AV1 video")
+    roots = {
+        "copy": hub.checkout(rev.spec, tmp_path / "copy"),
+        "link": hub.checkout(rev.spec, tmp_path / "link", link=True),
+        "cache": hub.materialize(rev.spec),
+    }
+    jobs = [["load", str(root), str(tmp_path / f"out-{name}")] for name, root in roots.items()]
+    (tmp_path / "jobs.json").write_text(json.dumps(jobs))
+    probe = Path(__file__).resolve().parent.parent / "interop_scripts" / "lerobot_probe.py"
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(tmp_path / "hf-home")}
+    proc = subprocess.run(
+        [lerobot_py, str(probe), "batch", str(tmp_path / "jobs.json")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    frames = {}
+    for name in roots:
+        meta = json.loads((tmp_path / f"out-{name}" / "meta.json").read_text())
+        assert (meta["num_frames"], meta["num_episodes"]) == (30, 3)
+        frames[name] = np.load(tmp_path / f"out-{name}" / "frames.npz")
+    state = frames["copy"]["observation.state"]
+    k = frames["copy"]["frame_index"].reshape(-1)
+    np.testing.assert_allclose(state[:, 0], 40 - 2.5 * k)
+    for name in ("link", "cache"):
+        for key in frames["copy"].files:
+            np.testing.assert_array_equal(frames[name][key], frames["copy"][key])
+    assert hub.verify().ok  # lerobot wrote nothing into the read-only checkouts
