@@ -56,7 +56,7 @@ def source_frames() -> list[tuple[dict[str, np.ndarray], str]]:
     return out
 
 
-def write_dockrl(root: Path, mode: str) -> Path:
+def write_dockrl(root: Path, mode: str, **kwargs: Any) -> Path:
     features = {
         "observation.state": Feature("float32", (3,), ["d", "phi", "alpha"]),
         "action": Feature("int64", (1,), ["action_index"]),
@@ -71,6 +71,7 @@ def write_dockrl(root: Path, mode: str) -> Path:
         robot_type="dockrl_test",
         use_videos=mode == "video",
         video=VideoConfig(preset=12),
+        **kwargs,
     ) as writer:
         for frames, task in source_frames():
             for t in range(len(frames["action"])):
@@ -87,6 +88,10 @@ def probe_run(lerobot_py: str, tmp_path_factory: pytest.TempPathFactory) -> Path
         write_dockrl(base / f"dockrl-{mode}", mode)
         jobs.append(["load", str(base / f"dockrl-{mode}"), str(base / f"loaded-{mode}")])
         jobs.append(["create", str(base / f"lerobot-{mode}"), mode, str(base / f"made-{mode}")])
+    # every episode in its own data and video file, two files per chunk directory
+    rolled = {"data_files_size_in_mb": 0, "video_files_size_in_mb": 0, "chunks_size": 2}
+    write_dockrl(base / "dockrl-rolled", "video", **rolled)
+    jobs.append(["load", str(base / "dockrl-rolled"), str(base / "loaded-rolled")])
     (base / "jobs.json").write_text(json.dumps(jobs))
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(base / "hf-home")}
     proc = subprocess.run(
@@ -102,10 +107,14 @@ def probe_run(lerobot_py: str, tmp_path_factory: pytest.TempPathFactory) -> Path
     return base
 
 
-@pytest.mark.parametrize("mode", ["video", "image"])
+@pytest.mark.parametrize("mode", ["video", "image", "rolled"])
 def test_lerobot_loads_dockrl_dataset(probe_run: Path, mode: str) -> None:
     got = np.load(probe_run / f"loaded-{mode}" / "frames.npz")
     meta = json.loads((probe_run / f"loaded-{mode}" / "meta.json").read_text())
+    if mode == "rolled":
+        assert (probe_run / "dockrl-rolled/data/chunk-001/file-000.parquet").is_file()
+        mode = "video"
+    assert set(meta["stats_keys"]) >= {"observation.state", "action", "observation.images.head"}
     src = source_frames()
     n_total = sum(LENGTHS)
     assert meta["num_frames"] == n_total
