@@ -479,11 +479,7 @@ class Hub:
                         "of the given parents; it would become unreachable (use force)"
                     )
                     raise HubError(msg)
-            for name in tags:
-                existing = self.tags(repo).get(name)
-                if existing is not None:
-                    msg = f"{repo}@{name}: tag: already exists (on {existing[:12]})"
-                    raise HubError(msg)
+            self._check_tags(repo, tags, head)
             files: dict[str, FileEntry] = {}
             for i, rel in enumerate(paths):
                 files[rel], _ = self.objects.put(src / rel)
@@ -525,6 +521,7 @@ class Hub:
             }
             raw = canonical_json(manifest)
             rev_id = _sha_bytes(raw)
+            self._check_tags(repo, tags, rev_id)
             write_atomic(self._rev_path(repo, rev_id), raw, self.root / "tmp", mode=0o444)
             _pause("revision")
             self._write_ref(repo, "heads", branch, rev_id)
@@ -545,6 +542,18 @@ class Hub:
     def _write_ref(self, repo: str, kind: str, name: str, rev_id: str) -> None:
         data = f"{rev_id}\n".encode()
         write_atomic(self._ref_path(repo, kind, name), data, self.root / "tmp")
+
+    def _check_tags(self, repo: str, tags: Sequence[str], rev_id: str | None) -> None:
+        """HubError if a tag exists on another revision than ``rev_id`` (tags never move).
+
+        Checked first against the branch head (the only existing revision a
+        commit can end at), then against the new id before anything refers to it.
+        """
+        for name in tags:
+            existing = self.tags(repo).get(name)
+            if existing is not None and existing != rev_id:
+                msg = f"{repo}@{name}: tag: already exists (on {existing[:12]})"
+                raise HubError(msg)
 
     def _write_tags(self, repo: str, tags: Sequence[str], rev_id: str) -> None:
         for name in tags:

@@ -465,3 +465,13 @@ def test_lerobot_loads_hub_checkouts(
         for key in frames["copy"].files:
             np.testing.assert_array_equal(frames[name][key], frames["copy"][key])
     assert hub.verify().ok  # lerobot wrote nothing into the read-only checkouts
+
+
+def test_recommit_with_the_same_tag_is_idempotent(hub: Hub, tmp_path: Path) -> None:
+    src = make_dataset(tmp_path / "ds")
+    first = hub.commit("lab/dock", src, message="a", stage="s", tags=["it1"])
+    assert hub.commit("lab/dock", src, message="a", stage="s", tags=["it1"]).id == first.id
+    with pytest.raises(HubError, match=r"lab/dock@it1: tag: already exists \(on " + first.short):
+        hub.commit("lab/dock", src, message="a", stage="other", tags=["it1"])
+    assert hub.branches("lab/dock") == {"main": first.id}
+    assert [r.id for r in hub.log("lab/dock")] == [first.id]
