@@ -276,3 +276,51 @@ def test_load_demonstration_arrays(tmp_path: Path) -> None:
     assert [d.episode_index for d in load_demonstration_arrays(out, include_augmented=False)] == [0]
     with pytest.raises(SpecError, match=r"observation\.state_bins: column missing"):
         load_demonstration_arrays(src)
+
+
+PROBE = Path(__file__).resolve().parent.parent / "interop_scripts" / "lerobot_probe.py"
+
+
+@pytest.mark.interop
+def test_discretized_and_augmented_datasets_load_in_lerobot(
+    lerobot_py: str, tmp_path: Path
+) -> None:
+    import os
+    import subprocess
+
+    from dockrl.pipeline.augment import augment_dataset
+
+    src = copy_fixture("video", tmp_path)
+    disc = tmp_path / "disc"
+    discretize_dataset(src, disc, "dock-forward", coverage=False)
+    aug = tmp_path / "aug"
+    augment_dataset(disc, aug, mirror=True)
+    jobs = [["load", str(root), str(tmp_path / f"loaded-{root.name}")] for root in (disc, aug)]
+    (tmp_path / "jobs.json").write_text(json.dumps(jobs))
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(tmp_path / "hf-home")}
+    proc = subprocess.run(
+        [lerobot_py, str(PROBE), "batch", str(tmp_path / "jobs.json")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    for root in (disc, aug):
+        got = np.load(tmp_path / f"loaded-{root.name}" / "frames.npz")
+        meta = json.loads((tmp_path / f"loaded-{root.name}" / "meta.json").read_text())
+        reader = DatasetReader(root)
+        assert meta["num_episodes"] == reader.num_episodes
+        assert meta["video_keys"] == ["observation.images.head"]
+        for key in (STATE_BINS, STATE_INDEX, ACTION_INDEX, "observation.state"):
+            want = _frames(root, key)
+            np.testing.assert_array_equal(got[key].reshape(want.shape), want, err_msg=key)
+        assert got[STATE_BINS].dtype == np.int64 and got[ACTION_INDEX].dtype == np.int64
+        assert (
+            np.abs(
+                got["observation.images.head"].astype(float)
+                - _frames(root, "observation.images.head").astype(float)
+            ).mean()
+            < 6.0
+        )
