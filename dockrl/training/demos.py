@@ -114,7 +114,8 @@ def demos_from_columns(
     b = np.asarray(bins)
     if b.ndim == 1:
         b = b.reshape(-1, 1)
-    a = np.asarray(actions).reshape(len(ep), -1)
+    a = np.asarray(actions)
+    a = a.reshape(len(a), -1) if a.ndim else a.reshape(1, 1)
     r = np.asarray(rewards, dtype=np.float64).reshape(-1)
     if a.shape[1] != 1:
         msg = f"{source}: action_index: expected one value per frame, got shape {a.shape}"

@@ -1,0 +1,252 @@
+"""The ``train`` stage: a discretized LeRobot dataset -> a policy directory.
+
+Reads ``observation.state_bins``, ``action_index`` and ``next.reward`` per
+episode, the discretizer spec (``meta/dockrl.json["discretizer"]``) and the
+action names (``meta/dockrl.json["actions"]``, else the ``action``
+feature's names), trains supervised SARSA (single or Gaussian activation),
+SARSA(λ) or the tabular behaviour-cloning baseline, and writes the policy
+(``config.json`` + ``weights.npz``) and ``fields.png`` (the receptive field
+of the most demonstrated action, Fig. 7 style) into ``out``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dockrl.errors import DockrlError, TrainingError
+from dockrl.training.activation import Activation, GaussianActivation, SingleActivation
+from dockrl.training.baselines import TabularBC
+from dockrl.training.demos import Demonstration, demos_from_columns
+from dockrl.training.policy import Policy
+from dockrl.training.sarsa import SupervisedSarsa
+from dockrl.training.sarsa_lambda import SarsaLambda
+
+COLUMNS = ("episode_index", "observation.state_bins", "action_index", "next.reward")
+FIELDS_PNG = "fields.png"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Hyperparameters of one training run (paper defaults)."""
+
+    algorithm: str = "sarsa"  # sarsa | sarsa-lambda | bc
+    activation: str = "gaussian"  # gaussian | single
+    sigma: float | tuple[float, ...] = 0.85
+    radius: float | None = 3.0
+    trials: int = 300
+    order: str = "cyclic"  # cyclic | shuffled
+    seed: int | None = None
+    gamma: float = 0.65
+    epsilon: float = 0.5
+    beta: float = 500.0
+    lam: float = 0.9
+    exclude_augmented: bool = False
+
+
+@dataclass
+class TrainingData:
+    """Demonstrations of a dataset with its discretizer spec and action names."""
+
+    demos: list[Demonstration]
+    discretizer_spec: dict[str, Any]
+    shape: tuple[int, ...]
+    absent_bin: tuple[int | None, ...]
+    names: tuple[str, ...]
+    action_names: list[str]
+    source: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class TrainResult:
+    policy: Policy
+    out: Path
+    fields_png: Path | None
+    frames: int
+    episodes: int
+
+
+def _action_names(reader: Any, meta: dict[str, Any], root: Path) -> list[str]:
+    names = meta.get("actions")
+    if isinstance(names, dict):  # an ActionMap dict
+        names = names.get("names")
+    if not names:
+        feat = reader.features.get("action")
+        names = getattr(feat, "names", None) if feat is not None else None
+    if not names or not all(isinstance(n, str) for n in names):
+        msg = f"{root}: meta/dockrl.json: actions: missing (list of action names)"
+        raise TrainingError(msg)
+    return list(names)
+
+
+def load_training_data(root: str | Path, *, exclude_augmented: bool = False) -> TrainingData:
+    """Demonstrations and metadata of a discretized dataset (see module doc)."""
+    from dockrl.datasets.discretize import Discretizer
+    from dockrl.datasets.reader import DatasetReader
+
+    root = Path(root)
+    reader = DatasetReader(root)
+    meta = reader.metadata
+    spec = meta.get("discretizer")
+    if not isinstance(spec, dict):
+        msg = f"{root}: meta/dockrl.json: discretizer: missing (run dockrl discretize first)"
+        raise TrainingError(msg)
+    try:
+        disc = Discretizer.from_dict(spec, f"{root}: discretizer")
+    except DockrlError as err:
+        msg = f"{root}: meta/dockrl.json: discretizer: {err}"
+        raise TrainingError(msg) from err
+    missing = [c for c in COLUMNS if c not in reader.features]
+    if missing:
+        msg = f"{root}: {missing[0]}: missing column (run dockrl discretize first)"
+        raise TrainingError(msg)
+    table = reader.table(list(COLUMNS))
+    cols = {c: table.column(c).to_pylist() for c in COLUMNS}
+    ep = np.asarray(cols["episode_index"], dtype=np.int64)
+    bins = np.asarray(cols["observation.state_bins"], dtype=np.int64)
+    actions = np.asarray(cols["action_index"], dtype=np.int64).reshape(len(ep), -1)
+    rewards = np.asarray(cols["next.reward"], dtype=np.float64).reshape(len(ep), -1)[:, 0]
+    if exclude_augmented:
+        episodes_meta = meta.get("episodes", {})
+        augmented = {
+            int(k) for k, v in episodes_meta.items() if isinstance(v, dict) and v.get("augmented")
+        }
+        keep = ~np.isin(ep, list(augmented))
+        ep, bins, actions, rewards = ep[keep], bins[keep], actions[keep], rewards[keep]
+    if len(ep) == 0:
+        msg = f"{root}: episodes: no frames left to train on"
+        raise TrainingError(msg)
+    demos = demos_from_columns(ep, bins, actions, rewards, source=str(root))
+    digest = hashlib.sha256()
+    for arr in (ep, bins, actions, rewards):
+        digest.update(np.ascontiguousarray(arr).tobytes())
+    digest.update(json.dumps(spec, sort_keys=True).encode())
+    source: dict[str, Any] = {
+        "dataset": str(root),
+        "content_hash": "sha256:" + digest.hexdigest(),
+        "episodes": [d.episode_index for d in demos],
+        "frames": len(ep),
+        "exclude_augmented": exclude_augmented,
+    }
+    lineage = meta.get("lineage")
+    if isinstance(lineage, dict) and lineage.get("revision"):
+        source["revision"] = lineage["revision"]
+    return TrainingData(
+        demos, dict(spec), disc.shape, disc.absent_bin, disc.names,
+        _action_names(reader, meta, root), source,
+    )  # fmt: skip
+
+
+def parse_sigma(text: str) -> float | tuple[float, ...]:
+    """``"0.85"`` or one value per state variable, ``"0.85,0.85,1.2"``.
+
+    >>> parse_sigma("0.85"), parse_sigma("1, 2")
+    (0.85, (1.0, 2.0))
+    """
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError as err:
+        msg = f"train: --sigma: expected numbers separated by commas, got {text!r}"
+        raise TrainingError(msg) from err
+    return values[0] if len(values) == 1 else values
+
+
+def _single(shape: tuple[int, ...], cfg: TrainConfig, absent: Sequence[int | None]) -> Activation:
+    return SingleActivation(shape)
+
+
+def _gaussian(shape: tuple[int, ...], cfg: TrainConfig, absent: Sequence[int | None]) -> Activation:
+    return GaussianActivation(shape, cfg.sigma, cfg.radius, absent)
+
+
+#: activation name -> builder
+ACTIVATIONS: dict[str, Callable[[tuple[int, ...], TrainConfig, Sequence[int | None]], Activation]]
+ACTIVATIONS = {"single": _single, "gaussian": _gaussian}
+
+
+def _fit_sarsa(data: TrainingData, cfg: TrainConfig, act: Activation, cb: Any) -> Any:
+    m = SupervisedSarsa(act.n_states, len(data.action_names), act, cfg.gamma, cfg.epsilon, cfg.beta)
+    m.fit(data.demos, cfg.trials, cfg.order, cfg.seed, cb)
+    return m
+
+
+def _fit_sarsa_lambda(data: TrainingData, cfg: TrainConfig, act: Activation, cb: Any) -> Any:
+    m = SarsaLambda(
+        act.n_states, len(data.action_names), act, cfg.gamma, cfg.epsilon, cfg.beta, lam=cfg.lam
+    )
+    m.fit(data.demos, cfg.trials, cfg.order, cfg.seed, cb)
+    return m
+
+
+def _fit_bc(data: TrainingData, cfg: TrainConfig, act: Activation, cb: Any) -> Any:
+    m = TabularBC(data.shape, len(data.action_names)).fit(data.demos)
+    if cb is not None:
+        cb(1, 1)
+    return m
+
+
+#: algorithm name -> trainer
+ALGORITHMS = {"sarsa": _fit_sarsa, "sarsa-lambda": _fit_sarsa_lambda, "bc": _fit_bc}
+
+
+def fit_policy(
+    data: TrainingData, cfg: TrainConfig, progress: Callable[[int, int], Any] | None = None
+) -> Policy:
+    """Train on loaded data; returns the (unsaved) policy."""
+    trainer = ALGORITHMS.get(cfg.algorithm)
+    if trainer is None:
+        msg = f"train: algorithm: expected one of {sorted(ALGORITHMS)}, got {cfg.algorithm!r}"
+        raise TrainingError(msg)
+    builder = ACTIVATIONS.get(cfg.activation)
+    if builder is None:
+        msg = f"train: activation: expected one of {sorted(ACTIVATIONS)}, got {cfg.activation!r}"
+        raise TrainingError(msg)
+    act = builder(data.shape, cfg, data.absent_bin)
+    model = trainer(data, cfg, act, progress)
+    training = {k: v for k, v in asdict(cfg).items() if k not in ("gamma", "epsilon", "beta")}
+    training["frames"] = sum(len(d) for d in data.demos)
+    training["episodes"] = len(data.demos)
+    return Policy(model, data.discretizer_spec, data.action_names, training, data.source)
+
+
+def write_fields_png(policy: Policy, data: TrainingData, out: Path) -> Path | None:
+    """Fig. 7-style receptive field of the most demonstrated action (None for 1-D states)."""
+    from dockrl.evaluation.plots.receptive_field import plot_receptive_fields
+
+    if len(data.shape) < 2:
+        return None
+    counts = np.bincount(
+        np.concatenate([d.actions for d in data.demos]), minlength=len(data.action_names)
+    )
+    action = int(np.argmax(counts))
+    path = out / FIELDS_PNG
+    plot_receptive_fields(
+        policy.weights, data.shape, action, names=data.names,
+        action_name=data.action_names[action], absent_bin=data.absent_bin,
+        title=f"{policy.algorithm} ({policy.training.get('activation')}): "
+        f"receptive field of {data.action_names[action]}",
+        out=path,
+    )  # fmt: skip
+    return path
+
+
+def train_policy(
+    dataset: str | Path,
+    out: str | Path,
+    cfg: TrainConfig | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+) -> TrainResult:
+    """Train on a discretized dataset and write the policy and ``fields.png`` to ``out``."""
+    cfg = cfg or TrainConfig()
+    data = load_training_data(dataset, exclude_augmented=cfg.exclude_augmented)
+    policy = fit_policy(data, cfg, progress)
+    out_dir = policy.save(out)
+    png = write_fields_png(policy, data, out_dir)
+    frames = sum(len(d) for d in data.demos)
+    return TrainResult(policy, out_dir, png, frames, len(data.demos))
