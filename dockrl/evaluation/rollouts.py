@@ -46,6 +46,9 @@ _REGISTERING_MODULES = ("dockrl.evaluation.envs",)
 
 OUTCOMES = ("success", "false_positive", "aborted")
 
+#: gymnasium id -> the reset option naming the start pose (default ``"pose"``).
+START_OPTION: dict[str, str] = {"dockrl/GridWorld-v0": "start_pose"}
+
 
 class ActingPolicy(Protocol):
     """What a rollout needs of a policy (``dockrl.training.policy.Policy`` fits)."""
@@ -271,7 +274,9 @@ def run_episode(
     convention (NaN for an absent marker, see :func:`observation_to_state`)."""
     env_seed, policy_seed = (int(s) for s in seed_seq.generate_state(2))
     rng = np.random.default_rng(policy_seed)
-    options = {"pose": list(start)} if start is not None else None
+    spec = getattr(env, "spec", None)
+    key = START_OPTION.get(getattr(spec, "id", ""), "pose")
+    options = {key: list(start)} if start is not None else None
     obs, info = env.reset(seed=env_seed, options=options)
     to_state = _state_fn(env)
     env_names = _action_names(env)
