@@ -25,203 +25,63 @@ from __future__ import annotations
 
 import contextlib
 import fnmatch
-import hashlib
 import json
 import os
-import re
 import shutil
 import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from dockrl import __version__
 from dockrl.datasets.hub_lock import HubLock
-from dockrl.datasets.hub_objects import (
-    FileEntry,
-    ObjectStore,
-    is_sha256,
-    sha256_file,
-    write_atomic,
+from dockrl.datasets.hub_model import (
+    DEFAULT_BRANCH,
+    ENV_HUB,
+    FORMAT,
+    NAME_RE,
+    REPO_RE,
+    GcReport,
+    Revision,
+    VerifyReport,
+    canonical_json,
+    check_name,
+    check_repo_name,
+    default_root,
+    parse_ref,
+    sha_bytes,
 )
+from dockrl.datasets.hub_objects import FileEntry, ObjectStore, sha256_file, write_atomic
 from dockrl.errors import DatasetError, HubCorruptError, HubError, RevisionNotFoundError
 
 if TYPE_CHECKING:
     from dockrl.datasets.hub_diff import DatasetDiff
 
-ENV_HUB = "DOCKRL_HUB"
 #: ``"<point>:<marker file>"``: the committer writes the marker and sleeps at
 #: ``point`` (``objects`` or ``revision``). Used by the crash tests only.
 ENV_PAUSE = "DOCKRL_HUB_PAUSE"
-FORMAT = 1
-DEFAULT_BRANCH = "main"
 META_SIDECAR = "meta/dockrl.json"
 MIN_PREFIX = 4
 
-_NAME = r"[A-Za-z0-9][A-Za-z0-9._-]*"
-_REPO_RE = re.compile(rf"^{_NAME}/{_NAME}$")
-_NAME_RE = re.compile(rf"^{_NAME}$")
-
 Progress = Callable[[int, int], None]
 
-
-def default_root() -> Path:
-    """The hub directory used when none is given: ``$DOCKRL_HUB`` or the user cache."""
-    env = os.environ.get(ENV_HUB)
-    if env:
-        return Path(env).expanduser()
-    cache = os.environ.get("XDG_CACHE_HOME")
-    base = Path(cache).expanduser() if cache else Path.home() / ".cache"
-    return base / "dockrl" / "hub"
-
-
-def parse_ref(spec: str) -> tuple[str, str | None]:
-    """Split ``org/name[@rev]`` into the repo and the revision part.
-
-    >>> parse_ref("lab/dock@v1")
-    ('lab/dock', 'v1')
-    >>> parse_ref("lab/dock")
-    ('lab/dock', None)
-    """
-    repo, sep, rev = spec.partition("@")
-    check_repo_name(repo)
-    if sep and not rev:
-        msg = f"{spec}: revision: empty after '@'"
-        raise RevisionNotFoundError(msg)
-    return repo, (rev if sep else None)
-
-
-def check_repo_name(repo: str) -> str:
-    """Return ``repo`` if it is ``org/name`` (letters, digits, ``._-``); else HubError.
-
-    >>> check_repo_name("lab/dock-forward")
-    'lab/dock-forward'
-    """
-    if not _REPO_RE.match(repo) or ".." in repo:
-        msg = f"{repo}: repo: not of the form org/name (letters, digits, '.', '_', '-')"
-        raise HubError(msg)
-    return repo
-
-
-def _check_name(name: str, kind: str) -> str:
-    if not _NAME_RE.match(name) or ".." in name or is_sha256(name):
-        msg = f"{name}: {kind}: invalid name (letters, digits, '.', '_', '-'; not a hash)"
-        raise HubError(msg)
-    return name
-
-
-def canonical_json(obj: Any) -> bytes:
-    """The canonical JSON bytes hashed for revision ids.
-
-    >>> canonical_json({"b": 1, "a": [1.5, None]})
-    b'{"a":[1.5,null],"b":1}'
-    """
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=True).encode()
-
-
-@dataclass(frozen=True)
-class Revision:
-    """One immutable dataset state of a repo."""
-
-    id: str
-    repo: str
-    parents: tuple[str, ...]
-    message: str
-    stage: str | None
-    params: dict[str, Any]
-    inputs: Any
-    dockrl_version: str
-    time: str
-    branch: str
-    tree: str
-    files: dict[str, FileEntry] = field(repr=False)
-
-    @property
-    def short(self) -> str:
-        """The first 12 hex digits of the id."""
-        return self.id[:12]
-
-    @property
-    def spec(self) -> str:
-        """``org/name@<id>``: a reference that always resolves to this revision."""
-        return f"{self.repo}@{self.id}"
-
-    @property
-    def size(self) -> int:
-        """Total bytes of the revision's files."""
-        return sum(e.size for e in self.files.values())
-
-    def lineage(self) -> dict[str, Any]:
-        """The lineage record (what ``meta/dockrl.json["lineage"]`` holds)."""
-        return {
-            "repo": self.repo,
-            "branch": self.branch,
-            "parents": list(self.parents),
-            "message": self.message,
-            "stage": self.stage,
-            "params": self.params,
-            "inputs": self.inputs,
-            "dockrl_version": self.dockrl_version,
-            "time": self.time,
-        }
-
-    def to_dict(self, *, files: bool = False) -> dict[str, Any]:
-        """A JSON-ready dict (id, lineage, tree; ``files`` on request)."""
-        out: dict[str, Any] = {"id": self.id, **self.lineage(), "tree": self.tree}
-        out["num_files"] = len(self.files)
-        out["size"] = self.size
-        if files:
-            out["files"] = {p: {"sha256": e.sha256, "size": e.size} for p, e in self.files.items()}
-        return out
-
-    @classmethod
-    def from_manifest(cls, rev_id: str, data: Mapping[str, Any]) -> Revision:
-        """Build from a parsed manifest (KeyError/TypeError on a malformed one)."""
-        return cls(
-            id=rev_id,
-            repo=str(data["repo"]),
-            parents=tuple(str(p) for p in data["parents"]),
-            message=str(data["message"]),
-            stage=data["stage"],
-            params=dict(data["params"]),
-            inputs=data["inputs"],
-            dockrl_version=str(data["dockrl_version"]),
-            time=str(data["time"]),
-            branch=str(data["branch"]),
-            tree=str(data["tree"]),
-            files={
-                str(p): FileEntry(str(e["sha256"]), int(e["size"]))
-                for p, e in data["files"].items()
-            },
-        )
-
-
-@dataclass
-class VerifyReport:
-    """What :meth:`Hub.verify` checked and what it found wrong."""
-
-    revisions: int = 0
-    objects: int = 0
-    bytes: int = 0
-    problems: list[str] = field(default_factory=list)
-
-    @property
-    def ok(self) -> bool:
-        """True when nothing is corrupt or missing."""
-        return not self.problems
-
-
-@dataclass
-class GcReport:
-    """What :meth:`Hub.gc` removed."""
-
-    objects_removed: int = 0
-    revisions_removed: int = 0
-    checkouts_removed: int = 0
-    bytes_freed: int = 0
+__all__ = [
+    "DEFAULT_BRANCH",
+    "ENV_HUB",
+    "ENV_PAUSE",
+    "FileEntry",
+    "GcReport",
+    "Hub",
+    "Revision",
+    "VerifyReport",
+    "check_dataset_dir",
+    "check_repo_name",
+    "default_root",
+    "parse_ref",
+    "resolve_dataset",
+]
 
 
 def _json_value(value: Any, where: str) -> Any:
@@ -374,7 +234,7 @@ class Hub:
 
     def _resolve_id(self, repo: str, rev: str, spec: str) -> str:
         for kind in ("heads", "tags"):
-            if _NAME_RE.match(rev) and ".." not in rev:
+            if NAME_RE.match(rev) and ".." not in rev:
                 ref = self._ref_path(repo, kind, rev)
                 if ref.is_file():
                     return ref.read_text(encoding="utf-8").strip()
@@ -454,9 +314,9 @@ class Hub:
         (``fnmatch``, ``*`` crosses ``/``) of relative paths to leave out.
         """
         check_repo_name(repo)
-        _check_name(branch, "branch")
+        check_name(branch, "branch")
         for name in tags:
-            _check_name(name, "tag")
+            check_name(name, "tag")
         src = check_dataset_dir(Path(src_dir))
         params_v = _json_value(dict(params or {}), f"{repo}: params")
         if inputs is None or isinstance(inputs, Mapping):
@@ -489,8 +349,8 @@ class Hub:
                     _pause("objects")
             tree_src = {p: [e.sha256, e.size] for p, e in files.items()}
             if sidecar is not None:
-                tree_src[META_SIDECAR] = [_sha_bytes(canonical_json(sidecar)), -1]
-            tree = _sha_bytes(canonical_json(tree_src))
+                tree_src[META_SIDECAR] = [sha_bytes(canonical_json(sidecar)), -1]
+            tree = sha_bytes(canonical_json(tree_src))
             if head and not allow_empty and parent_ids == [head]:
                 prev = self.load(repo, head)
                 same = (prev.tree, prev.stage, prev.params, prev.inputs)
@@ -520,7 +380,7 @@ class Hub:
                 "files": {p: {"sha256": e.sha256, "size": e.size} for p, e in files.items()},
             }
             raw = canonical_json(manifest)
-            rev_id = _sha_bytes(raw)
+            rev_id = sha_bytes(raw)
             self._check_tags(repo, tags, rev_id)
             write_atomic(self._rev_path(repo, rev_id), raw, self.root / "tmp", mode=0o444)
             _pause("revision")
@@ -561,7 +421,7 @@ class Hub:
 
     def tag(self, ref: str, name: str) -> Revision:
         """Tag the revision ``ref`` as ``name`` (tags never move: HubError if taken)."""
-        _check_name(name, "tag")
+        check_name(name, "tag")
         with self._writing():
             rev = self.resolve(ref)
             existing = self.tags(rev.repo).get(name)
@@ -573,7 +433,7 @@ class Hub:
 
     def create_branch(self, ref: str, name: str) -> Revision:
         """Create branch ``name`` at the revision ``ref`` (HubError if it exists)."""
-        _check_name(name, "branch")
+        check_name(name, "branch")
         with self._writing():
             rev = self.resolve(ref)
             if name in self.branches(rev.repo):
@@ -731,10 +591,6 @@ class Hub:
         return report
 
 
-def _sha_bytes(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
 def _force_rmtree(path: Path) -> None:
     """Remove a tree even when its files and directories are read-only."""
     for root, dirs, _ in os.walk(path):
@@ -768,7 +624,7 @@ def resolve_dataset(spec: str | Path, hub: Hub | None = None) -> Path:
         return path
     text = str(spec)
     repo = text.partition("@")[0]
-    if not _REPO_RE.match(repo):
+    if not REPO_RE.match(repo):
         msg = f"{text}: dataset: no such directory, and not a hub reference org/name[@rev]"
         raise DatasetError(msg)
     return (hub or Hub()).materialize(text)
