@@ -130,7 +130,7 @@ class McapSource:
             msg = f"{self.path}: cannot open: {err.strerror or err}"
             raise McapFormatError(msg) from err
         try:
-            size = _check_file(self.path, self._stream)
+            size = self._size = _check_file(self.path, self._stream)
             self._reader = self._guard(
                 lambda: SeekingReader(self._stream, validate_crcs=True, record_size_limit=size),
                 "cannot read header",
@@ -220,8 +220,14 @@ class McapSource:
 
     def iter_messages(self, topics: Iterable[str]) -> Iterator[SourceMessage]:
         """Messages of ``topics`` in file order (log-time order is checked by the sync)."""
-        wanted = set(topics)
-        it = iter(self._reader.iter_messages(topics=sorted(wanted), log_time_order=False))
+        from mcap.reader import NonSeekingReader
+
+        # A linear pass, one chunk in memory at a time. (The seeking reader's
+        # file-order mode reads every chunk before yielding the first message.)
+        self._stream.seek(0)
+        linear = NonSeekingReader(self._stream, validate_crcs=True, record_size_limit=self._size)
+        wanted = sorted(set(topics))
+        it = iter(linear.iter_messages(topics=wanted, log_time_order=False))
         path = str(self.path)
         while True:
             try:

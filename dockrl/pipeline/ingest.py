@@ -1,20 +1,19 @@
 """The ingest stage: MCAP recordings → one LeRobot v3.0 dataset.
 
-Two passes over the input files (in input order):
+One streaming pass over the input files, in input order: each file is
+opened (mapped topics checked), its messages joined into frames by the
+as-of sync, the camera images decoded, and the frames streamed into one
+:class:`~dockrl.datasets.writer.DatasetWriter` episode by episode. With
+``workers >= 1`` the reading and decoding run in worker processes (file *i*
+on worker *i mod N*, bounded queues) while this process encodes the video,
+so decoding and encoding overlap; episodes keep input order, so the dataset
+is identical whatever ``workers``. ``workers=0`` runs all in this process.
 
-1. **scan** (parallel over files, a process pool): open each MCAP, check the
-   mapped topics, decode every non-image message, run the as-of sync and
-   collect the file's report (episodes, frames, drops, sync ages). Bad files
-   fail the run here, before anything is written (or are skipped with
-   ``on_error="skip"``). The first image of each camera gives its size.
-2. **write**: stream each good file's frames (images decoded) into one
-   :class:`~dockrl.datasets.writer.DatasetWriter`, episode by episode. With
-   ``workers >= 1`` the decoding runs in worker processes (file *i* on worker
-   *i mod N*) while this process encodes, and episodes keep input order, so
-   the dataset is identical whatever ``workers``. ``workers=0`` runs
-   everything in this process.
-
-The writer is atomic: on any error no dataset appears at ``out``.
+Errors: the writer is atomic, so with ``on_error="fail"`` the first bad file
+fails the run and nothing appears at ``out``. With ``on_error="skip"`` a bad
+file is left out and its reason goes to the report; if some of its frames
+had already reached the writer, the write is restarted without it (only
+then is work repeated).
 """
 
 from __future__ import annotations
@@ -24,8 +23,7 @@ import multiprocessing as mp
 import queue as queue_mod
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,26 +35,15 @@ from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
 
-#: Progress callback: (phase "scan" | "write", files done, files total, path).
+#: Progress callback: (phase "write", files done, files total, path).
 Progress = Callable[[str, int, int, str], None]
 ON_ERROR = ("fail", "skip")
-_QUEUE_FRAMES = 16
 #: Encoder preset per codec (SVT-AV1 presets are numbers, x264's names).
 CODEC_PRESETS: dict[str, int | str] = {"libsvtav1": 12, "libx264": "veryfast"}
+_QUEUE_EVENTS = 8
 
-
-@dataclass
-class FileScan:
-    """The scan of one input file (picklable, crosses process boundaries)."""
-
-    path: str
-    stats: dict[str, Any] = field(default_factory=dict)
-    shapes: dict[str, tuple[int, int, int]] = field(default_factory=dict)
-    error: DockrlError | None = None
-
-    @property
-    def ok(self) -> bool:
-        return self.error is None
+#: ("frame", (frame dict, task)) | ("end", EpisodeEnd) | ("stats", dict) | ("error", DockrlError)
+Event = tuple[str, Any]
 
 
 @dataclass(frozen=True)
@@ -94,31 +81,10 @@ def expand_inputs(inputs: Sequence[str | Path]) -> list[Path]:
     return out
 
 
-def _open(path: str, tmap: TopicMap) -> McapSource:
-    src = McapSource(path)
-    try:
-        src.require_topics(tmap.topics())
-    except BaseException:
-        src.close()
-        raise
-    return src
-
-
-def _mp_context() -> Any:
-    """``fork`` where available (fast start, no re-import of ``__main__``), else ``spawn``.
-
-    Worker processes start before the writer opens any encoder, so no
-    encoder thread is forked.
-    """
-    methods = mp.get_all_start_methods()
-    return mp.get_context("fork" if "fork" in methods else "spawn")
-
-
 class _ImageCache:
-    """Decode each camera message once, check the size against the dataset's."""
+    """Decode each camera message once (consecutive frames may share an image)."""
 
-    def __init__(self, shapes: dict[str, tuple[int, int, int]] | None) -> None:
-        self.shapes = shapes
+    def __init__(self) -> None:
         self.last: dict[str, tuple[SourceMessage, NDArray[np.uint8]]] = {}
 
     def get(self, name: str, msg: SourceMessage) -> NDArray[np.uint8]:
@@ -126,33 +92,8 @@ class _ImageCache:
         if hit is not None and hit[0] is msg:
             return hit[1]
         img = decode_image(msg)
-        if self.shapes is not None and img.shape != self.shapes[name]:
-            msg_ = (
-                f"{msg.path}: topic {msg.topic}: image size {list(img.shape)} at log_time "
-                f"{msg.log_time} differs from the dataset's {list(self.shapes[name])}"
-            )
-            raise EncodingError(msg_)
         self.last[name] = (msg, img)
         return img
-
-
-def scan_file(path: str, tmap: TopicMap) -> FileScan:
-    """Validate one file completely except image pixels (first one per camera)."""
-    scan = FileScan(path)
-    stats = SyncStats()
-    try:
-        with _open(path, tmap) as src:
-            cache = _ImageCache(None)
-            for event in sync_frames(src.iter_messages(tmap.topics()), tmap, path, stats):
-                if isinstance(event, SyncedFrame):
-                    for name, msg in event.images.items():
-                        if name not in scan.shapes:
-                            img = cache.get(name, msg)
-                            scan.shapes[name] = (img.shape[0], img.shape[1], img.shape[2])
-    except DockrlError as err:
-        scan.error = err
-    scan.stats = stats.to_dict()
-    return scan
 
 
 def frame_dict(frame: SyncedFrame, tmap: TopicMap, images: _ImageCache) -> dict[str, Any]:
@@ -170,82 +111,71 @@ def frame_dict(frame: SyncedFrame, tmap: TopicMap, images: _ImageCache) -> dict[
     return out
 
 
-Event = tuple[str, Any]
+def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
+    """The events of one file; its errors come as a last ``("error", err)`` event."""
+    stats = SyncStats()
+    try:
+        with McapSource(path) as src:
+            src.require_topics(tmap.topics())
+            images = _ImageCache()
+            for event in sync_frames(src.iter_messages(tmap.topics()), tmap, path, stats):
+                if isinstance(event, EpisodeEnd):
+                    yield "end", event
+                else:
+                    yield "frame", (frame_dict(event, tmap, images), event.task)
+    except DockrlError as err:
+        yield "error", err
+        return
+    yield "stats", stats.to_dict()
 
 
-def iter_file_events(
-    path: str, tmap: TopicMap, shapes: dict[str, tuple[int, int, int]]
-) -> Iterator[Event]:
-    """``("frame", (frame dict, task))`` and ``("end", EpisodeEnd)`` of one file."""
-    images = _ImageCache(shapes)
-    with _open(path, tmap) as src:
-        for event in sync_frames(src.iter_messages(tmap.topics()), tmap, path):
-            if isinstance(event, EpisodeEnd):
-                yield "end", event
-            else:
-                yield "frame", (frame_dict(event, tmap, images), event.task)
-
-
-def _producer(
-    jobs: list[tuple[int, str]],
-    tmap: TopicMap,
-    shapes: dict[str, tuple[int, int, int]],
-    out: Any,
-) -> None:
-    """Worker process: stream the events of its files into ``out`` (a bounded queue)."""
-    for index, path in jobs:
+def _producer(jobs: list[str], tmap: TopicMap, out: Any) -> None:
+    """Worker process: put the events of its files, in order, into ``out``."""
+    for path in jobs:
         try:
-            for kind, payload in iter_file_events(path, tmap, shapes):
-                out.put((index, kind, payload))
-            out.put((index, "done", None))
-        except DockrlError as err:
-            out.put((index, "error", err))
-            return
-        except Exception as err:  # a bug must still reach the parent
-            out.put((index, "error", PipelineError(f"{path}: worker failed: {err!r}")))
-            return
+            for event in file_events(path, tmap):
+                out.put(event)
+        except Exception as err:  # a bug must still reach the parent as one line
+            out.put(("error", PipelineError(f"{path}: ingest worker failed: {err!r}")))
+        out.put(("done", None))
+
+
+def _mp_context() -> Any:
+    """``fork`` where available (fast start, no re-import of ``__main__``), else ``spawn``.
+
+    Workers start before the writer opens an encoder, so no encoder thread is forked.
+    """
+    methods = mp.get_all_start_methods()
+    return mp.get_context("fork" if "fork" in methods else "spawn")
 
 
 class _Workers:
-    """N producer processes; file i's events come from worker i mod N, in order."""
+    """N producer processes; the events of file i come from worker i mod N, in order."""
 
-    def __init__(
-        self,
-        paths: list[str],
-        tmap: TopicMap,
-        shapes: dict[str, tuple[int, int, int]],
-        n: int,
-    ) -> None:
+    def __init__(self, paths: list[str], tmap: TopicMap, n: int) -> None:
         ctx = _mp_context()
         self.n = max(1, min(n, len(paths)))
-        self.queues = [ctx.Queue(maxsize=_QUEUE_FRAMES) for _ in range(self.n)]
+        self.queues = [ctx.Queue(maxsize=_QUEUE_EVENTS) for _ in range(self.n)]
         self.procs = []
         for k in range(self.n):
-            jobs = [(i, p) for i, p in enumerate(paths) if i % self.n == k]
-            proc = ctx.Process(
-                target=_producer, args=(jobs, tmap, shapes, self.queues[k]), daemon=True
-            )
+            jobs = [p for i, p in enumerate(paths) if i % self.n == k]
+            proc = ctx.Process(target=_producer, args=(jobs, tmap, self.queues[k]), daemon=True)
             proc.start()
             self.procs.append(proc)
 
-    def events(self, index: int) -> Iterator[Event]:
-        q = self.queues[index % self.n]
-        proc = self.procs[index % self.n]
+    def events(self, position: int) -> Iterator[Event]:
+        """The events of the file at ``position``; the caller drains each file fully."""
+        k = position % self.n
         while True:
             try:
-                got, kind, payload = q.get(timeout=1.0)
+                kind, payload = self.queues[k].get(timeout=1.0)
             except queue_mod.Empty:
-                if not proc.is_alive() and q.empty():
-                    msg = f"ingest worker {index % self.n} died (exit code {proc.exitcode})"
+                if not self.procs[k].is_alive():
+                    msg = f"ingest worker {k} died (exit code {self.procs[k].exitcode})"
                     raise PipelineError(msg) from None
                 continue
-            if got != index:  # pragma: no cover - protocol invariant
-                msg = f"ingest worker sent file {got} while file {index} was expected"
-                raise PipelineError(msg)
             if kind == "done":
                 return
-            if kind == "error":
-                raise payload
             yield kind, payload
 
     def close(self) -> None:
@@ -258,31 +188,23 @@ class _Workers:
             q.cancel_join_thread()
 
 
-def _scan_all(
-    paths: list[str], tmap: TopicMap, workers: int, progress: Progress | None
-) -> list[FileScan]:
-    total = len(paths)
-    if workers <= 1 or total == 1:
-        scans = []
-        for i, p in enumerate(paths):
-            scans.append(scan_file(p, tmap))
-            if progress is not None:
-                progress("scan", i + 1, total, p)
-        return scans
-    ctx = _mp_context()
-    with ProcessPoolExecutor(max_workers=min(workers, total), mp_context=ctx) as pool:
-        futures = [pool.submit(scan_file, p, tmap) for p in paths]
-        scans = []
-        for i, fut in enumerate(futures):
-            scans.append(fut.result())
-            if progress is not None:
-                progress("scan", i + 1, total, paths[i])
-        return scans
+class _Restart(Exception):
+    """Internal: a skipped file had frames in the writer; write again without it."""
 
 
-def _features(
-    tmap: TopicMap, shapes: dict[str, tuple[int, int, int]], image_mode: bool
-) -> dict[str, Any]:
+@dataclass
+class _Options:
+    tmap: TopicMap
+    out: Path
+    workers: int
+    skip: bool
+    video: Any
+    image_mode: bool
+    overwrite: bool
+    progress: Progress | None
+
+
+def _features(tmap: TopicMap, frame: dict[str, Any], image_mode: bool) -> dict[str, Any]:
     from dockrl.datasets.info import Feature
 
     act = tmap.action
@@ -297,43 +219,115 @@ def _features(
     if tmap.success is not None:
         feats["next.success"] = Feature("bool", (1,))
     for cam in tmap.cameras:
+        shape = tuple(int(s) for s in frame[cam.key].shape)
         feats[cam.key] = Feature(
-            "image" if image_mode else "video", shapes[cam.name], ["height", "width", "channels"]
+            "image" if image_mode else "video", shape, ["height", "width", "channels"]
         )
     return feats
 
 
-def _check_shapes(scans: list[FileScan], tmap: TopicMap) -> dict[str, tuple[int, int, int]]:
-    """The image size of every camera; a file disagreeing with the first gets an error."""
-    ref: dict[str, tuple[tuple[int, int, int], str]] = {}
-    for scan in scans:
-        if not scan.ok:
-            continue
-        for cam in tmap.cameras:
-            shape = scan.shapes.get(cam.name)
-            if shape is None:
-                continue
-            if cam.name not in ref:
-                ref[cam.name] = (shape, scan.path)
-            elif shape != ref[cam.name][0]:
-                first_shape, first = ref[cam.name]
+class _Attempt:
+    """One write of the active files into a fresh writer."""
+
+    def __init__(self, opt: _Options, paths: list[str], errors: dict[str, DockrlError]) -> None:
+        self.opt = opt
+        self.paths = paths
+        self.errors = errors
+        self.writer: Any = None
+        self.shapes_from = ""
+        self.stats: dict[str, dict[str, Any]] = {}
+        self.episodes: dict[str, list[int]] = {p: [] for p in paths}
+        self.meta_episodes: dict[str, dict[str, Any]] = {}
+
+    def _open_writer(self, frame: dict[str, Any], path: str) -> None:
+        from dockrl.datasets.writer import DatasetWriter
+
+        opt = self.opt
+        self.writer = DatasetWriter(
+            opt.out,
+            fps=opt.tmap.fps,
+            features=_features(opt.tmap, frame, opt.image_mode),
+            robot_type=opt.tmap.robot_type,
+            video=opt.video,
+            use_videos=not opt.image_mode,
+            overwrite=opt.overwrite,
+        )
+        self.shapes_from = path
+
+    def _check_images(self, frame: dict[str, Any], path: str) -> None:
+        for cam in self.opt.tmap.cameras:
+            want = self.writer.features[cam.key].shape
+            got = frame[cam.key].shape
+            if tuple(got) != tuple(want):
                 msg = (
-                    f"{scan.path}: topic {cam.topic}: image size {list(shape)} differs from "
-                    f"{list(first_shape)} in {first}"
+                    f"{path}: topic {cam.topic}: image size {list(got)} differs from "
+                    f"{list(want)} in {self.shapes_from}"
                 )
-                scan.error = EncodingError(msg)
-                break
-    return {name: shape for name, (shape, _) in ref.items()}
+                raise EncodingError(msg)
+
+    def _fail(self, path: str, err: DockrlError, touched: bool) -> None:
+        if not self.opt.skip:
+            raise err
+        self.errors[path] = err
+        if touched:
+            raise _Restart
+
+    def _file(self, path: str, events: Iterator[Event]) -> None:
+        touched = failed = False
+        for kind, payload in events:
+            if failed:
+                continue  # drain the rest of a skipped file's events
+            if kind == "error":
+                self._fail(path, payload, touched)
+                failed = True
+            elif kind == "stats":
+                self.stats[path] = payload
+            elif kind == "end":
+                idx = self.writer.save_episode()
+                self.episodes[path].append(idx)
+                self.meta_episodes[str(idx)] = {
+                    "source_file": path,
+                    "file_episode": payload.episode,
+                }
+            else:
+                frame, task = payload
+                if self.writer is None:
+                    self._open_writer(frame, path)
+                try:
+                    self._check_images(frame, path)
+                except EncodingError as err:
+                    self._fail(path, err, touched)
+                    failed = True
+                    continue
+                self.writer.add_frame(frame, task)
+                touched = True
+
+    def run(self) -> None:
+        opt = self.opt
+        pool = _Workers(self.paths, opt.tmap, opt.workers) if opt.workers >= 1 else None
+        try:
+            for pos, path in enumerate(self.paths):
+                events = pool.events(pos) if pool is not None else file_events(path, opt.tmap)
+                self._file(path, events)
+                if opt.progress is not None:
+                    opt.progress("write", pos + 1, len(self.paths), path)
+        except BaseException:
+            if self.writer is not None:
+                self.writer.abort()
+            raise
+        finally:
+            if pool is not None:
+                pool.close()
 
 
-def _file_report(scan: FileScan, episodes: list[int]) -> dict[str, Any]:
-    entry: dict[str, Any] = {"path": scan.path, "status": "ok" if scan.ok else "skipped"}
-    entry.update(scan.stats)
-    if not scan.ok:
-        entry["error"] = str(scan.error)
-        entry["episodes"] = 0
-        entry["frames"] = 0
-    entry["episode_indices"] = episodes
+def _file_report(path: str, attempt: _Attempt, errors: dict[str, DockrlError]) -> dict[str, Any]:
+    entry: dict[str, Any] = {"path": path, "status": "skipped" if path in errors else "ok"}
+    if path in errors:
+        entry.update(episodes=0, frames=0, dropped={}, sync_age_s={}, warnings=[])
+        entry["error"] = str(errors[path])
+    else:
+        entry.update(attempt.stats[path])
+    entry["episode_indices"] = attempt.episodes.get(path, [])
     return entry
 
 
@@ -356,6 +350,18 @@ def default_report_path(out: Path) -> Path:
     return out.parent / f"{out.name}.ingest-report.json"
 
 
+def _check_args(on_error: str, workers: int, video_codec: str) -> None:
+    if on_error not in ON_ERROR:
+        msg = f"on_error: expected one of {list(ON_ERROR)}, got {on_error!r}"
+        raise PipelineError(msg)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        msg = f"workers: expected an integer >= 0, got {workers!r}"
+        raise PipelineError(msg)
+    if video_codec not in CODEC_PRESETS:
+        msg = f"video_codec: expected one of {sorted(CODEC_PRESETS)}, got {video_codec!r}"
+        raise PipelineError(msg)
+
+
 def ingest(
     inputs: Sequence[str | Path],
     topic_map: TopicMap | str | Path,
@@ -371,80 +377,52 @@ def ingest(
 ) -> IngestResult:
     """Ingest MCAP ``inputs`` (files or directories) into a dataset at ``out``.
 
-    ``workers``: processes for scanning and decoding (0 = this process);
-    ``on_error``: ``"fail"`` (first bad file fails the run, nothing written)
-    or ``"skip"`` (bad files left out, with their reason in the report).
+    ``workers``: decoding processes (0 = this process); ``on_error``:
+    ``"fail"`` (the first bad file fails the run, nothing is written) or
+    ``"skip"`` (bad files left out, with their reason in the report).
+    Returns the dataset path, the report path and the report.
     """
     from dockrl.datasets.video import VideoConfig
-    from dockrl.datasets.writer import DatasetWriter
 
-    if on_error not in ON_ERROR:
-        msg = f"on_error: expected one of {list(ON_ERROR)}, got {on_error!r}"
-        raise PipelineError(msg)
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
-        msg = f"workers: expected an integer >= 0, got {workers!r}"
-        raise PipelineError(msg)
+    _check_args(on_error, workers, video_codec)
     tmap = topic_map if isinstance(topic_map, TopicMap) else load_topic_map(topic_map)
     out = Path(out)
     report_file = Path(report_path) if report_path is not None else default_report_path(out)
     paths = [str(p) for p in expand_inputs(inputs)]
-    if video_codec not in CODEC_PRESETS:
-        msg = f"video_codec: expected one of {sorted(CODEC_PRESETS)}, got {video_codec!r}"
-        raise PipelineError(msg)
-    video = VideoConfig(codec=video_codec, preset=CODEC_PRESETS[video_codec])
-
-    scans = _scan_all(paths, tmap, workers, progress)
-    shapes = _check_shapes(scans, tmap)
-    for scan in scans:
-        if not scan.ok and on_error == "fail":
-            assert scan.error is not None
-            raise scan.error
-    good = [s for s in scans if s.ok]
-    if not good:
-        first = scans[0].error
-        msg = f"{scans[0].path}: no input file could be ingested (first error: {first})"
+    opt = _Options(
+        tmap=tmap,
+        out=out,
+        workers=workers,
+        skip=on_error == "skip",
+        video=VideoConfig(codec=video_codec, preset=CODEC_PRESETS[video_codec]),
+        image_mode=image_mode,
+        overwrite=overwrite,
+        progress=progress,
+    )
+    errors: dict[str, DockrlError] = {}
+    while True:
+        attempt = _Attempt(opt, [p for p in paths if p not in errors], errors)
+        try:
+            attempt.run()
+            break
+        except _Restart:
+            continue
+    if attempt.writer is None:
+        first = errors[paths[0]]
+        msg = f"{paths[0]}: no input file could be ingested (first error: {first})"
         raise SourceError(msg)
-
-    good_paths = [s.path for s in good]
-    episodes_of: dict[str, list[int]] = {p: [] for p in paths}
-    meta_episodes: dict[str, dict[str, Any]] = {}
-    pool = _Workers(good_paths, tmap, shapes, workers) if workers >= 1 else None
+    files = [_file_report(p, attempt, errors) for p in paths]
+    summary = _summary(files)
+    writer = attempt.writer
     try:
-        with DatasetWriter(
-            out,
-            fps=tmap.fps,
-            features=_features(tmap, shapes, image_mode),
-            robot_type=tmap.robot_type,
-            video=video,
-            use_videos=not image_mode,
-            overwrite=overwrite,
-        ) as writer:
-            for i, path in enumerate(good_paths):
-                events = (
-                    pool.events(i) if pool is not None else iter_file_events(path, tmap, shapes)
-                )
-                for kind, payload in events:
-                    if kind == "frame":
-                        writer.add_frame(payload[0], payload[1])
-                    else:
-                        idx = writer.save_episode()
-                        episodes_of[path].append(idx)
-                        meta_episodes[str(idx)] = {
-                            "source_file": path,
-                            "file_episode": payload.episode,
-                        }
-                if progress is not None:
-                    progress("write", i + 1, len(good_paths), path)
-            files = [_file_report(s, episodes_of[s.path]) for s in scans]
-            summary = _summary(files)
-            if not tmap.action.vector:
-                writer.set_metadata("actions", list(tmap.action.names))
-            writer.set_metadata("episodes", meta_episodes)
-            writer.set_metadata("ingest", {"topic_map": tmap.to_dict(), "report": summary})
-            writer.finalize()
-    finally:
-        if pool is not None:
-            pool.close()
+        if not tmap.action.vector:
+            writer.set_metadata("actions", list(tmap.action.names))
+        writer.set_metadata("episodes", attempt.meta_episodes)
+        writer.set_metadata("ingest", {"topic_map": tmap.to_dict(), "report": summary})
+        writer.finalize()
+    except BaseException:
+        writer.abort()
+        raise
     report = {"dataset": str(out), "topic_map": tmap.source, "summary": summary, "files": files}
     report_file.parent.mkdir(parents=True, exist_ok=True)
     report_file.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")

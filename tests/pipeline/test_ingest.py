@@ -246,13 +246,24 @@ def test_skip_leaves_bad_file_out_with_reason(
     assert DatasetReader(res.dataset).metadata["episodes"]["0"]["source_file"] == str(good)
 
 
-def test_undecodable_image_fails_whole_run(tmp_path: Path) -> None:
+def test_undecodable_image_fails_or_is_skipped_after_restart(tmp_path: Path) -> None:
     _bad_image(tmp_path / "bad.mcap")
+    good = write_json(tmp_path / "good.mcap", docking_messages(3, image_kind="jpeg"))
     tm = _map(tmp_path, "json")
-    for workers in (0, 1):
+    inputs = [good, tmp_path / "bad.mcap", good.with_name("good2.mcap")]
+    write_json(inputs[2], docking_messages(2, image_kind="jpeg"))
+    for workers in (0, 2):
         with pytest.raises(EncodingError, match=r"bad\.mcap: topic /camera/head/image_raw: .*jpeg"):
-            ingest([tmp_path / "bad.mcap"], tm, tmp_path / "ds", workers=workers, on_error="skip")
-        assert not (tmp_path / "ds").exists()
+            ingest(inputs, tm, tmp_path / f"ds{workers}", workers=workers)
+        assert not (tmp_path / f"ds{workers}").exists()
+        # the bad image is the file's last frame: its first frames were written, so the
+        # write restarts without the file
+        res = ingest(inputs, tm, tmp_path / f"ds{workers}", workers=workers, on_error="skip")
+        reader = DatasetReader(res.dataset)
+        assert [e.length for e in reader.episodes] == [3, 2]
+        assert [f["status"] for f in res.report["files"]] == ["ok", "skipped", "ok"]
+        assert [f["episode_indices"] for f in res.report["files"]] == [[0], [], [1]]
+        assert reader.metadata["episodes"]["1"]["source_file"] == str(inputs[2])
 
 
 def test_image_size_must_agree_across_files(tmp_path: Path) -> None:
