@@ -8,7 +8,7 @@ them (docs/topic-map.md). Only successful demonstrations are kept unless
 ``keep_failed``; the report (``teleop_report.json``) says how many were
 discarded and why.
 
-Episode *i* uses the seed ``SeedSequence(seed).spawn(n)[i]`` and the file
+Attempt *i* uses the seed ``SeedSequence(seed).spawn(n)[i]`` and the file
 ``episode_{i:04d}.mcap`` (numbered by attempt, so a discarded attempt
 leaves a gap, never a renumbering).
 
@@ -189,6 +189,17 @@ class TeleopReport:
         }
 
 
+def attempt_seed(root: np.random.SeedSequence, i: int) -> int:
+    """The env seed of attempt ``i`` (the i-th child of ``root``, as ``root.spawn``).
+
+    >>> root = np.random.SeedSequence(5)
+    >>> attempt_seed(root, 1) == int(root.spawn(2)[1].generate_state(1)[0])
+    True
+    """
+    child = np.random.SeedSequence(root.entropy, spawn_key=(*root.spawn_key, i))
+    return int(child.generate_state(1)[0])
+
+
 def _make_env(env: str, perception: str) -> Any:
     from dockrl.evaluation.docking import envs as docking_envs
 
@@ -225,13 +236,16 @@ def record_demonstrations(
     suboptimal_prob: float = 0.1,
     keep_failed: bool = False,
     max_steps: int = 80,
+    until_kept: bool = False,
     progress: Callable[[int, TeleopEpisode], None] | None = None,
 ) -> TeleopReport:
     """Tele-operate ``n_episodes`` episodes of ``env`` and write them to ``out_dir``.
 
     ``starts`` fixes the start poses (cycled; ``n_episodes=None`` means one
-    episode per start). Returns the report; files already in ``out_dir``
-    with the same names are overwritten.
+    episode per start). With ``until_kept`` it keeps attempting until
+    ``n_episodes`` demonstrations are kept (at most ``3 n + 10`` attempts).
+    Returns the report; files already in ``out_dir`` with the same names
+    are overwritten.
     """
     task = _task(env)
     if perception not in PERCEPTIONS:
@@ -263,10 +277,13 @@ def record_demonstrations(
     operator = ExpertOperator(sim.scenario, noise=noise, hfov=sim.camera.hfov)
     report = TeleopReport(env=env, out_dir=out, attempts=n_episodes)
     outcomes: Counter[str] = Counter()
-    seqs = np.random.SeedSequence(seed).spawn(n_episodes)
+    root = np.random.SeedSequence(seed)
+    max_attempts = 3 * n_episodes + 10 if until_kept else n_episodes
     try:
-        for i in range(n_episodes):
-            ep_seed = int(seqs[i].generate_state(1)[0])
+        i = -1
+        while i + 1 < max_attempts and not (until_kept and report.kept >= n_episodes):
+            i += 1
+            ep_seed = attempt_seed(root, i)
             start = starts[i % len(starts)] if starts is not None else None
             ep = teleoperate(sim, operator, seed=ep_seed, start=start, max_steps=max_steps)
             key = ep.outcome if ep.abort_reason is None else f"{ep.outcome}:{ep.abort_reason}"
@@ -296,6 +313,7 @@ def record_demonstrations(
                 progress(i, ep)
     finally:
         sim.close()
+    report.attempts = i + 1
     report.outcomes = dict(sorted(outcomes.items()))
     try:
         report.topic_map.write_text(

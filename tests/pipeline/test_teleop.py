@@ -121,3 +121,15 @@ def test_bad_inputs(tmp_path: Path) -> None:
         load_starts(bad)
     with pytest.raises(PipelineError, match=r"nope.json: cannot read start poses"):
         load_starts(tmp_path / "nope.json")
+
+
+def test_until_kept_attempts_until_enough_demos(tmp_path: Path) -> None:
+    rep = record_demonstrations(
+        "dock-forward", 3, tmp_path / "d", seed=2, max_steps=13, until_kept=True
+    )
+    assert rep.kept == 3 and rep.discarded >= 1  # 13 steps are too few for some starts
+    assert rep.attempts == rep.kept + rep.discarded == len(rep.episodes)
+    plain = record_demonstrations("dock-forward", 3, tmp_path / "e", seed=2, max_steps=13)
+    assert plain.attempts == 3 and plain.kept < 3
+    # the same attempts are the same episodes
+    assert [e["seed"] for e in plain.episodes] == [e["seed"] for e in rep.episodes[:3]]
