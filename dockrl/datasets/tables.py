@@ -86,7 +86,10 @@ def encode_png(image: NDArray) -> bytes:
     """PNG bytes of an (H, W, 3) uint8 RGB image."""
     import cv2
 
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image[..., ::-1]))
+    # zlib level 1 with the default strategy: as fast as OpenCV's default
+    # (RLE) and several times smaller on camera-like images.
+    params = [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image[..., ::-1]), params)
     if not ok:  # pragma: no cover - OpenCV failure
         msg = "PNG encoding failed"
         raise FeatureError(msg)
