@@ -276,6 +276,8 @@ class DatasetInfo:
 
 def _int_field(data: dict[str, Any], key: str, where: str, default: int | None = None) -> int:
     value = data.get(key, default)
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)  # some hub datasets store "fps": 30.0
     if isinstance(value, bool) or not isinstance(value, int):
         msg = f"{where}: {key}: expected an integer, got {value!r}"
         raise DatasetError(msg)

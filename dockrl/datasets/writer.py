@@ -12,6 +12,7 @@
 0
 >>> sorted(p.name for p in (root / "meta").iterdir())
 ['episodes', 'info.json', 'stats.json', 'tasks.parquet']
+>>> import shutil; shutil.rmtree(root.parent)
 
 Everything is written under a hidden sibling directory ``.{name}.tmp-XXXX``
 and moved to ``root`` by :meth:`DatasetWriter.finalize` (called on a clean

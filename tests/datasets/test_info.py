@@ -91,6 +91,7 @@ def test_missing_and_invalid_info(tmp_path: Path) -> None:
 def test_bad_fields_name_the_field(tmp_path: Path) -> None:
     with pytest.raises(DatasetError, match=r"info\.json: fps: expected an integer"):
         load_info(_copy_with(tmp_path / "a", fps="fast"))
+    assert load_info(_copy_with(tmp_path / "f", fps=2.0)).fps == 2
     with pytest.raises(DatasetError, match=r"info\.json: fps: must be positive"):
         load_info(_copy_with(tmp_path / "b", fps=0))
     with pytest.raises(DatasetError, match=r"info\.json: features: expected a non-empty object"):
