@@ -38,6 +38,7 @@ from dockrl.datasets.discretize import Discretizer, SpecBundle, load_spec
 from dockrl.datasets.info import DEFAULT_FEATURE_NAMES, Feature
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.tables import column_to_numpy
+from dockrl.datasets.video import CODEC_NAMES, VideoConfig
 from dockrl.datasets.writer import DatasetWriter
 from dockrl.errors import DatasetError, SpecError
 from dockrl.evaluation.plots.coverage import coverage_counts
@@ -251,6 +252,7 @@ def write_frames_dataset(
         fps=reader.info.fps,
         features=features,
         robot_type=reader.info.robot_type,
+        video=source_video_config(reader),
         overwrite=overwrite,
     ) as writer:
         keys = [k for k in features if k not in skip]
@@ -261,6 +263,16 @@ def write_frames_dataset(
         for key, value in metadata().items():
             writer.set_metadata(key, value)
         return writer.finalize()
+
+
+def source_video_config(reader: DatasetReader) -> VideoConfig:
+    """Re-encode videos with the source's codec (H.264 stays H.264, else AV1)."""
+    by_name = {name: lib for lib, name in CODEC_NAMES.items()}
+    for key in reader.info.video_keys:
+        info = reader.info.features[key].info or {}
+        if by_name.get(str(info.get("video.codec"))) == "libx264":
+            return VideoConfig(codec="libx264", preset="veryfast", crf=23)
+    return VideoConfig()
 
 
 def check_output(source: Path, out: Path, overwrite: bool) -> None:

@@ -324,3 +324,30 @@ def test_discretized_and_augmented_datasets_load_in_lerobot(
             ).mean()
             < 6.0
         )
+
+
+def test_h264_source_is_reencoded_as_h264(tmp_path: Path) -> None:
+    from dockrl.datasets.video import VideoConfig
+    from dockrl.datasets.writer import write_dataset
+    from tests.pipeline.discretize_support import H, W, image
+
+    feats = {
+        "observation.state": Feature("float32", (3,), ["d", "phi", "alpha"]),
+        "action": Feature("int64", (1,), ["action_index"]),
+        "observation.images.head": Feature("video", (H, W, 3), ["height", "width", "channels"]),
+    }
+    cols = {
+        "observation.state": ramp(4).astype(np.float32),
+        "action": np.zeros((4, 1), np.int64),
+        "observation.images.head": np.stack([image(0, k) for k in range(4)]),
+    }
+    src = write_dataset(
+        tmp_path / "src",
+        [(cols, "t")],
+        fps=5,
+        features=feats,
+        video=VideoConfig(codec="libx264", preset="ultrafast"),
+    )
+    discretize_dataset(src, tmp_path / "out", "dock-forward", coverage=False)
+    info = DatasetReader(tmp_path / "out").info.features["observation.images.head"].info
+    assert info is not None and info["video.codec"] == "h264"
