@@ -152,21 +152,26 @@ class Hub:
 
     @contextlib.contextmanager
     def _writing(self) -> Iterator[None]:
-        """Hold the writer lock; on first entry, init the hub and clear dead writers' tmp/."""
-        self.root.mkdir(parents=True, exist_ok=True)
-        with self.lock:
-            if self.lock.depth == 1:
-                tmp = self.root / "tmp"
-                if tmp.is_dir():  # anything here belongs to a dead writer
-                    for child in tmp.iterdir():
-                        if child.is_dir() and not child.is_symlink():
-                            _force_rmtree(child)
-                        else:
-                            child.unlink(missing_ok=True)
-                marker = self.root / "hub.json"
-                if not marker.exists():
-                    write_atomic(marker, canonical_json({"format": FORMAT}), tmp)
-            yield
+        """Hold the writer lock; on first entry, init the hub and clear dead writers' tmp/.
+
+        An OSError inside (disk full, permissions) becomes a one-line HubError;
+        refs move last, so nothing stored before is affected.
+        """
+        with _io_errors(self.root):
+            self.root.mkdir(parents=True, exist_ok=True)
+            with self.lock:
+                if self.lock.depth == 1:
+                    tmp = self.root / "tmp"
+                    if tmp.is_dir():  # anything here belongs to a dead writer
+                        for child in tmp.iterdir():
+                            if child.is_dir() and not child.is_symlink():
+                                _force_rmtree(child)
+                            else:
+                                child.unlink(missing_ok=True)
+                    marker = self.root / "hub.json"
+                    if not marker.exists():
+                        write_atomic(marker, canonical_json({"format": FORMAT}), tmp)
+                yield
 
     # --- listing ------------------------------------------------------------
     def repos(self) -> list[str]:
@@ -470,17 +475,18 @@ class Hub:
         if dest.exists() and (not dest.is_dir() or any(dest.iterdir())):
             msg = f"{dest}: destination: exists and is not an empty directory"
             raise HubError(msg)
-        dest.parent.mkdir(parents=True, exist_ok=True)
         tmp = dest.parent / f".{dest.name}.tmp-{uuid.uuid4().hex[:8]}"
-        try:
-            tmp.mkdir()
-            self._populate(rev, tmp, link=link, mode=0o644)
-            if dest.exists():
-                dest.rmdir()
-            os.replace(tmp, dest)
-        finally:
-            if tmp.exists():
-                _force_rmtree(tmp)
+        with _io_errors(dest):
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                tmp.mkdir()
+                self._populate(rev, tmp, link=link, mode=0o644)
+                if dest.exists():
+                    dest.rmdir()
+                os.replace(tmp, dest)
+            finally:
+                if tmp.exists():
+                    _force_rmtree(tmp)
         return dest
 
     def materialize(self, ref: str) -> Path:
@@ -589,6 +595,17 @@ class Hub:
                         _force_rmtree(co)
                         report.checkouts_removed += 1
         return report
+
+
+@contextlib.contextmanager
+def _io_errors(where: Path) -> Iterator[None]:
+    """Re-raise an OSError as HubError naming the file (or ``where``)."""
+    try:
+        yield
+    except OSError as err:
+        name = err.filename if err.filename is not None else where
+        msg = f"{name}: io: {err.strerror or err}"
+        raise HubError(msg) from err
 
 
 def _force_rmtree(path: Path) -> None:

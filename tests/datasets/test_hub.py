@@ -475,3 +475,35 @@ def test_recommit_with_the_same_tag_is_idempotent(hub: Hub, tmp_path: Path) -> N
         hub.commit("lab/dock", src, message="a", stage="other", tags=["it1"])
     assert hub.branches("lab/dock") == {"main": first.id}
     assert [r.id for r in hub.log("lab/dock")] == [first.id]
+
+
+def test_io_errors_are_one_line_and_leave_the_hub_intact(
+    hub: Hub, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import errno
+
+    from dockrl.datasets.hub_objects import ObjectStore
+
+    src = make_dataset(tmp_path / "ds")
+    base = hub.commit("lab/dock", src, message="base")
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(HubError, match=r"afile: io: File exists"):
+        Hub(tmp_path / "afile").commit("lab/dock", src, message="m")
+    with pytest.raises(HubError, match=r"afile: io: "):
+        hub.checkout(base.spec, tmp_path / "afile" / "co")
+    real_put = ObjectStore.put
+    calls = []
+
+    def full_disk(self: ObjectStore, path: Path) -> object:
+        calls.append(path)
+        if len(calls) > 1:
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        return real_put(self, path)
+
+    monkeypatch.setattr(ObjectStore, "put", full_disk)
+    (src / "meta" / "stats.json").write_text('{"changed": 1}')
+    with pytest.raises(HubError, match=r"io: No space left on device"):
+        hub.commit("lab/dock", src, message="fails")
+    monkeypatch.undo()
+    assert hub.branches("lab/dock") == {"main": base.id} and hub.verify().ok
+    assert hub.commit("lab/dock", src, message="works").parents == (base.id,)
