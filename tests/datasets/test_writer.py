@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from dockrl.datasets.info import Feature
 from dockrl.datasets.reader import DatasetReader
@@ -279,3 +281,36 @@ def test_constructor_errors(tmp_path: Path) -> None:
     with pytest.raises(DatasetError, match=r"chunks_size: must be positive"):
         DatasetWriter(tmp_path / "ds", fps=2, features=SMALL, chunks_size=0)
     assert list(tmp_path.iterdir()) == []
+
+
+@settings(
+    max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    lengths=st.lists(st.integers(1, 6), min_size=1, max_size=4),
+    dtype=st.sampled_from(["float32", "float64", "int64", "int32", "bool"]),
+    width=st.integers(1, 4),
+    seed=st.integers(0, 2**16),
+)
+def test_round_trip_any_numeric_feature(
+    tmp_path_factory: pytest.TempPathFactory, lengths: list[int], dtype: str, width: int, seed: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    feats = {"x": Feature(dtype, (width,)), "cam": Feature("image", (2, 3, 3))}
+    episodes = []
+    for n in lengths:
+        x = (rng.normal(size=(n, width)) * 10).astype(dtype)
+        cam = rng.integers(0, 256, size=(n, 2, 3, 3), dtype=np.uint8)
+        episodes.append(({"x": x, "cam": cam}, f"task {n % 2}"))
+    root = write_dataset(tmp_path_factory.mktemp("rt") / "ds", episodes, fps=3, features=feats)
+    reader = DatasetReader(root)
+    assert reader.num_frames == sum(lengths)
+    stats = json.loads((root / "meta/stats.json").read_text())
+    full = np.concatenate([cols["x"] for cols, _ in episodes]).astype(np.float64)
+    np.testing.assert_allclose(stats["x"]["q10"], np.quantile(full, 0.1, axis=0))
+    for (cols, task), ep in zip(episodes, reader.iter_episodes(), strict=True):
+        assert ep.task == task
+        assert ep.frames["x"].dtype == np.dtype(dtype)
+        np.testing.assert_array_equal(ep.frames["x"], cols["x"])
+        np.testing.assert_array_equal(ep.frames["cam"], cols["cam"])
+        np.testing.assert_allclose(ep.frames["timestamp"][:, 0], np.arange(len(cols["x"])) / 3)
