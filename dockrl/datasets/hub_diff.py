@@ -74,6 +74,18 @@ class DatasetDiff:
     new_states: int | None = None
 
     @property
+    def coverage_delta(self) -> float | None:
+        """``b``'s coverage fraction minus ``a``'s (None unless both are known).
+
+        >>> d = DatasetDiff("a", "b", coverage_a=Coverage(5, 20), coverage_b=Coverage(8, 20))
+        >>> round(d.coverage_delta, 6)
+        0.15
+        """
+        fa = self.coverage_a.fraction if self.coverage_a is not None else None
+        fb = self.coverage_b.fraction if self.coverage_b is not None else None
+        return None if fa is None or fb is None else fb - fa
+
+    @property
     def identical(self) -> bool:
         """True when no file differs."""
         return not (self.files_added or self.files_removed or self.files_changed)
@@ -84,6 +96,7 @@ class DatasetDiff:
         for key in ("coverage_a", "coverage_b"):
             cov = getattr(self, key)
             out[key] = None if cov is None else {**asdict(cov), "fraction": cov.fraction}
+        out["coverage_delta"] = self.coverage_delta
         return out
 
 

@@ -230,6 +230,8 @@ def diff_cmd(ctx: click.Context, a: str, b: str, as_json: bool) -> None:
         if cov is not None:
             frac = f" of {cov.n_states} = {cov.fraction:.2%}" if cov.fraction is not None else ""
             click.echo(f"coverage {label}: {cov.distinct} states{frac}")
+    if d.coverage_delta is not None:
+        click.echo(f"coverage delta: {d.coverage_delta:+.2%}")
     if d.new_states is not None:
         click.echo(f"new states in b: {d.new_states}")
     if d.identical:

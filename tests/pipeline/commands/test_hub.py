@@ -117,10 +117,11 @@ def test_diff_prints_episodes_stats_and_coverage(tmp_path: Path) -> None:
     assert (
         "coverage a: 2 states of 25 = 8.00%" in out and "coverage b: 5 states of 25 = 20.00%" in out
     )
-    assert "new states in b: 3" in out
+    assert "coverage delta: +12.00%" in out and "new states in b: 3" in out
     assert "stats observation.state: mean [+1.3, +2.6]  max [+2, +4]  count [+3]" in out
     data = json.loads(_run(hub, "diff", "lab/g@a", str(b), "--json").output)
     assert data["episodes_added"] == [1] and data["coverage_b"]["fraction"] == pytest.approx(0.2)
+    assert data["coverage_delta"] == pytest.approx(0.12)
 
 
 def test_verify_and_gc(tmp_path: Path) -> None:
