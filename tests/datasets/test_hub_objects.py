@@ -70,3 +70,22 @@ def test_write_atomic_replaces_whole_files(tmp_path: Path) -> None:
     write_atomic(target, b"two", tmp_path / "tmp", mode=0o444)
     assert target.read_bytes() == b"two" and target.stat().st_mode & 0o777 == 0o444
     assert not any((tmp_path / "tmp").iterdir())
+
+
+def test_a_file_changing_during_put_is_refused(
+    store: ObjectStore, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import dockrl.datasets.hub_objects as objects
+    from dockrl.errors import HubError
+
+    src = tmp_path / "a"
+    src.write_bytes(b"after")
+    # the first hash saw other content than the copy reads
+    monkeypatch.setattr(
+        objects, "sha256_file", lambda p: (hashlib.sha256(b"before").hexdigest(), 6)
+    )
+    with pytest.raises(
+        HubError, match=r"a: content: the file changed while it was being committed"
+    ):
+        store.put(src)
+    assert list(store.iter_all()) == [] and not any((tmp_path / "tmp").iterdir())
