@@ -22,7 +22,8 @@ and infinite bounds are rejected; unlike it the flat index is row-major
 [3.0, 4.0]
 
 Bin ``i`` of a variable is ``[e_i, e_{i+1})``; the last bin also holds
-``hi``. Under ``clip`` a value outside ``[lo, hi]`` goes to the first or
+``hi`` (integer variables span ``[lo - 0.5, hi + 0.5]``, so a value rounds
+to its cell). Under ``clip`` a value outside that span goes to the first or
 last bin; under ``error`` :meth:`Discretizer.transform` raises
 :class:`~dockrl.errors.SpecError`; under ``drop`` ``transform`` clips (a
 running policy cannot skip a frame) and :meth:`Discretizer.keep_mask`
@@ -319,8 +320,9 @@ class Discretizer:
     def __init__(self, spec: DiscretizerSpec) -> None:
         self.spec = spec
         self._inner = [np.asarray(v.edges[1:-1], dtype=np.float64) for v in spec.variables]
-        self._lo = np.array([v.lo for v in spec.variables], dtype=np.float64)
-        self._hi = np.array([v.hi for v in spec.variables], dtype=np.float64)
+        # in range = inside the outer edges ([lo, hi]; [lo - 0.5, hi + 0.5] for integers)
+        self._lo = np.array([v.edges[0] for v in spec.variables], dtype=np.float64)
+        self._hi = np.array([v.edges[-1] for v in spec.variables], dtype=np.float64)
         self._n_bins = np.array([v.n_bins for v in spec.variables], dtype=np.int64)
         self._centers = [
             np.asarray(v.edges, dtype=np.float64)[:-1] + np.diff(np.asarray(v.edges)) / 2.0
@@ -459,7 +461,8 @@ class Discretizer:
             if var.out_of_range == "error" and np.any(bad[..., j]):
                 first = float(col[bad[..., j]].flat[0])
                 msg = (
-                    f"discretizer: {var.name}: value {first} outside [{var.lo}, {var.hi}]"
+                    f"discretizer: {var.name}: value {first} outside"
+                    f" [{var.edges[0]}, {var.edges[-1]}]"
                     " (out_of_range = 'error')"
                 )
                 raise SpecError(msg)

@@ -165,8 +165,10 @@ def test_integer_grid_centres_are_the_integers() -> None:
     assert np.array_equal(disc.centers(bins), cells.astype(float))
     preset = load_preset("gridworld-25").discretizer
     assert disc.to_dict()["variables"] == preset.to_dict()["variables"]
-    with pytest.raises(SpecError, match=r"x: value 25\.0 outside"):
+    with pytest.raises(SpecError, match=r"x: value 25\.0 outside \[-0\.5, 24\.5\]"):
         disc.transform(np.array([25.0, 0.0]))
+    # within half a cell of the border rounds to the border cell
+    assert disc.transform(np.array([-0.4, 24.45]))[0].tolist() == [0, 24]
 
 
 def test_unravel_inverts_ravel() -> None:
