@@ -20,6 +20,7 @@ reaches the goal (a move into a wall forever, or a cycle).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -225,6 +226,31 @@ def action_cdf(q: NDArray[np.float64], mode: str, beta: float) -> NDArray[np.flo
     return cdf
 
 
+def transition_table(world: GridWorld) -> tuple[IntArray, BoolArray, BoolArray]:
+    """``next[state, action]``, ``terminal[state]`` and ``success[state]``.
+
+    One extra state (index ``n_states``) stands for "ended at a wall"
+    (``wall="end"``).
+
+    >>> nxt, terminal, success = transition_table(GridWorld(size=2, goal=(1, 1)))
+    >>> nxt[0].tolist(), terminal.tolist()
+    ([1, 0, 0, 2], [False, False, False, True, True])
+    """
+    n = world.n_states
+    cells = np.stack([np.arange(n) // world.size, np.arange(n) % world.size], axis=-1)
+    nxt = np.empty((n, 4), dtype=np.int64)
+    for a in range(4):
+        moved, hit = world.move(cells, np.full(n, a, dtype=np.int64))
+        nxt[:, a] = world.index(moved)
+        if world.wall == "end":
+            nxt[hit, a] = n
+    terminal = np.zeros(n + 1, dtype=bool)
+    terminal[[world.goal_index, n]] = True
+    success = np.zeros(n + 1, dtype=bool)
+    success[world.goal_index] = True
+    return nxt, terminal, success
+
+
 def evaluate_q(
     q: NDArray[np.float64],
     world: GridWorld,
@@ -242,42 +268,88 @@ def evaluate_q(
     samples Eq. 3 with ``beta``. Episodes end at the goal,
     at a wall (``wall="end"``) or after ``max_steps`` steps (``capped``).
     """
+    gen = rng if rng is not None else np.random.default_rng(0)
+    return evaluate_q_groups(q, world, [starts], [gen], mode=mode, beta=beta, max_steps=max_steps)[
+        0
+    ]
+
+
+def evaluate_q_groups(
+    q: NDArray[np.float64],
+    world: GridWorld,
+    starts: Sequence[IntArray],
+    rngs: Sequence[np.random.Generator],
+    *,
+    mode: str = "softmax",
+    beta: float = 500.0,
+    max_steps: int = 10_000,
+    block: int = 256,
+) -> list[GridEvaluation]:
+    """:func:`evaluate_q` for several groups (e.g. seeds) stepped together.
+
+    Group *k* draws its random numbers from ``rngs[k]`` only (in blocks of
+    ``block`` steps for its live episodes), so its results do not depend on
+    the other groups.
+    """
     _check_q(q, world)
     if max_steps < 1:
         msg = f"gridworld: max_steps: need >= 1, got {max_steps}"
         raise EvaluationError(msg)
-    starts = np.asarray(starts, dtype=np.int64).reshape(-1, 2)
-    n = len(starts)
-    gen = rng if rng is not None else np.random.default_rng(0)
-    cdf = action_cdf(q, mode, beta)
+    if len(starts) != len(rngs):
+        msg = f"gridworld: rngs: {len(rngs)} generators for {len(starts)} groups"
+        raise EvaluationError(msg)
+    groups = [np.asarray(st, dtype=np.int64).reshape(-1, 2) for st in starts]
+    for st in groups:
+        if st.size and (st.min() < 0 or st.max() >= world.size):
+            msg = f"gridworld: starts: cells outside the {world.size} x {world.size} grid"
+            raise EvaluationError(msg)
+    sizes = [len(st) for st in groups]
+    all_starts = np.concatenate(groups) if groups else np.zeros((0, 2), dtype=np.int64)
+    group_of = np.repeat(np.arange(len(groups)), sizes)
+    n = len(all_starts)
+    nxt, terminal, success = transition_table(world)
+    s = world.index(all_starts)
     steps = np.zeros(n, dtype=np.int64)
-    reached = np.zeros(n, dtype=bool)
-    ids = np.arange(n)
-    pos = starts.copy()
-    s = world.index(pos)
-    alive = s != world.goal_index
-    reached[~alive] = True
-    ids, pos, s = ids[alive], pos[alive], s[alive]
-    agent_steps = 0
+    reached = s == world.goal_index
+    ids = np.flatnonzero(~reached)
+    s = s[ids]
+    greedy = mode == "greedy"
+    if greedy:
+        det = np.append(nxt[np.arange(world.n_states), np.argmax(q, axis=0)], world.n_states)
+    else:
+        cdf = action_cdf(q, mode, beta)
+        buf = np.empty((n, block))
     for t in range(1, max_steps + 1):
         if ids.size == 0:
             break
-        u = gen.random(ids.size)
-        a = (u[:, None] >= cdf[s]).sum(axis=1)
-        pos, hit = world.move(pos, a)
-        s = world.index(pos)
-        agent_steps += ids.size
-        done_goal = s == world.goal_index
-        done = done_goal | hit if world.wall == "end" else done_goal
+        if greedy:
+            s = det[s]
+        else:
+            col = (t - 1) % block
+            if col == 0:
+                g = group_of[ids]
+                for k in np.unique(g):
+                    rows = ids[g == k]
+                    buf[rows] = rngs[k].random((rows.size, block))
+            u = buf[ids, col]
+            s = nxt[s, (u[:, None] >= cdf[s]).sum(axis=1)]
+        done = terminal[s]
         if done.any():
             steps[ids[done]] = t
-            reached[ids[done_goal]] = True
+            reached[ids[done & success[s]]] = True
             keep = ~done
-            ids, pos, s = ids[keep], pos[keep], s[keep]
+            ids, s = ids[keep], s[keep]
     capped = np.zeros(n, dtype=bool)
     capped[ids] = True
     steps[ids] = max_steps
-    return GridEvaluation(steps, reached, capped, starts, agent_steps)
+    out = []
+    bounds = np.cumsum([0, *sizes])
+    for k in range(len(groups)):
+        sl = slice(bounds[k], bounds[k + 1])
+        out.append(
+            GridEvaluation(steps[sl], reached[sl], capped[sl], groups[k], int(steps[sl].sum()))
+        )
+    return out
 
 
 @dataclass

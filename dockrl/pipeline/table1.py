@@ -32,7 +32,7 @@ from dockrl.evaluation.gridworld import (
     MOVES,
     TEST_MODES,
     GridWorld,
-    evaluate_q,
+    evaluate_q_groups,
     greedy_analysis,
 )
 from dockrl.evaluation.metrics import step_stats
@@ -251,26 +251,36 @@ def reproduce_table1(
         per_mode: dict[str, list[NDArray[np.int64]]] = {m: [] for m in modes}
         capped = {m: 0 for m in modes}
         traps: list[int] = []
-        q_cache: NDArray[np.float64] | None = None
-        for k, ss in enumerate(seed_seqs):
-            if q_cache is None or cfg.order != "cyclic":
+        tables: list[NDArray[np.float64]] = []
+        for ss in seed_seqs:
+            if not tables or cfg.order != "cyclic":  # cyclic replay is deterministic
                 tcfg = TrainConfig(
                     activation=act, sigma=cfg.sigma, radius=cfg.radius, trials=cfg.trials,
                     order=cfg.order, seed=int(ss.generate_state(1)[0]), gamma=cfg.gamma,
                     epsilon=cfg.epsilon, beta=cfg.beta,
                 )  # fmt: skip
                 model = fit_policy(data, tcfg).model
-                q_cache = model.q_table()  # type: ignore[attr-defined]
-                traps.append(greedy_analysis(q_cache, world).trap_states)
-            rng = np.random.default_rng(ss.spawn(1)[0])
-            for mode in modes:
-                res = evaluate_q(
-                    q_cache, world, starts[k], mode=mode, beta=cfg.beta,
-                    max_steps=cfg.max_steps, rng=rng,
+                q = model.q_table()  # type: ignore[attr-defined]
+                traps.append(greedy_analysis(q, world).trap_states)
+            tables.append(q)
+        note(f"testing {act} activation ({cfg.seeds} seeds x {cfg.n_test} starts)")
+        for m_i, mode in enumerate(modes):
+            rngs = [np.random.default_rng(ss.spawn(m_i + 2)[m_i + 1]) for ss in seed_seqs]
+            if cfg.order == "cyclic":
+                results = evaluate_q_groups(
+                    tables[0], world, starts, rngs, mode=mode, beta=cfg.beta,
+                    max_steps=cfg.max_steps,
                 )  # fmt: skip
-                per_mode[mode].append(res.steps)
-                capped[mode] += res.n_capped
-            note(f"{act}: seed {k + 1}/{cfg.seeds} tested")
+            else:
+                results = [
+                    evaluate_q_groups(
+                        tables[k], world, [starts[k]], [rngs[k]], mode=mode, beta=cfg.beta,
+                        max_steps=cfg.max_steps,
+                    )[0]
+                    for k in range(cfg.seeds)
+                ]  # fmt: skip
+            per_mode[mode] = [r.steps for r in results]
+            capped[mode] = sum(r.n_capped for r in results)
         primary = cfg.primary_mode
         extra: dict[str, Any] = {
             "mode": primary,
@@ -284,15 +294,12 @@ def reproduce_table1(
     rows["teleop"] = _row([lengths] * cfg.seeds, {"mode": "demonstrations"})
     note("random policy")
     zeros = np.zeros((4, world.n_states))
-    rand_steps = []
-    rand_capped = 0
-    for k, ss in enumerate(seed_seqs):
-        rng = np.random.default_rng(ss.spawn(2)[1])
-        res = evaluate_q(
-            zeros, world, starts[k], mode="softmax", beta=cfg.beta, max_steps=cfg.max_steps, rng=rng
-        )
-        rand_steps.append(res.steps)
-        rand_capped += res.n_capped
+    rngs = [np.random.default_rng(ss.spawn(1)[0]) for ss in seed_seqs]
+    results = evaluate_q_groups(
+        zeros, world, starts, rngs, mode="softmax", beta=cfg.beta, max_steps=cfg.max_steps
+    )
+    rand_steps = [r.steps for r in results]
+    rand_capped = sum(r.n_capped for r in results)
     rows["random"] = _row(rand_steps, {"mode": "softmax (untrained)", "capped": rand_capped})
     return Table1Result(cfg, rows, dataset_info)
 
