@@ -139,6 +139,23 @@ def commit_cmd(
     click.echo(rev.id)
 
 
+@group.command(name="ls")
+@click.argument("repo", required=False)
+@click.pass_context
+def ls_cmd(ctx: click.Context, repo: str | None) -> None:
+    """List repos (with their branches), or the branches and tags of REPO."""
+    hub = _hub(ctx)
+    if repo is None:
+        for name in hub.repos():
+            heads = ", ".join(f"{b}@{r[:12]}" for b, r in hub.branches(name).items())
+            click.echo(f"{name}  {heads}")
+        return
+    hub.log(repo, limit=1)  # raises RevisionNotFoundError for an unknown repo
+    for kind, refs in (("branch", hub.branches(repo)), ("tag", hub.tags(repo))):
+        for name, rev_id in refs.items():
+            click.echo(f"{kind:<6} {name:<24} {rev_id[:12]}")
+
+
 @group.command(name="log")
 @click.argument("ref")
 @click.option("-n", "--limit", type=int, default=None, help="Show at most N revisions.")

@@ -202,3 +202,27 @@ def test_push_and_pull_through_the_cli(tmp_path: Path, monkeypatch: pytest.Monke
     out = _run(hub, "push", "lab/p", "--repo-id", "me/p2").output
     assert f"https://huggingface.co/datasets/me/p2/tree/{rev.id}" in out
     assert [c[0] for c in api.calls][1:3] == ["create_repo", "upload_folder"]
+
+
+def test_ls_lists_repos_branches_and_tags(tmp_path: Path) -> None:
+    hub = tmp_path / "hub"
+    _run(
+        hub,
+        "commit",
+        str(make_dataset(tmp_path / "a")),
+        "--repo",
+        "lab/a",
+        "-m",
+        "a",
+        "--tag",
+        "t1",
+    )
+    _run(hub, "commit", str(make_dataset(tmp_path / "b")), "--repo", "lab/b", "-m", "b")
+    heads = {r: Hub(hub).branches(r)["main"][:12] for r in ("lab/a", "lab/b")}
+    assert _run(hub, "ls").output.splitlines() == [
+        f"lab/a  main@{heads['lab/a']}",
+        f"lab/b  main@{heads['lab/b']}",
+    ]
+    lines = [line.split() for line in _run(hub, "ls", "lab/a").output.splitlines()]
+    assert lines == [["branch", "main", heads["lab/a"]], ["tag", "t1", heads["lab/a"]]]
+    assert isinstance(_fails(hub, "ls", "lab/zz"), RevisionNotFoundError)
