@@ -411,6 +411,18 @@ class Discretizer:
         """Per variable: all ``n_bins + 1`` edges."""
         return tuple(np.asarray(v.edges, dtype=np.float64) for v in self.spec.variables)
 
+    def space(self, *, flat: bool = False) -> Any:
+        """The Gymnasium space of the bins: ``MultiDiscrete(shape)`` or ``Discrete(n_states)``.
+
+        >>> Discretizer.integer_grid({"x": (0, 24), "y": (0, 24)}).space(flat=True)
+        Discrete(625)
+        """
+        from gymnasium import spaces
+
+        if flat:
+            return spaces.Discrete(self.n_states)
+        return spaces.MultiDiscrete(np.asarray(self.shape, dtype=np.int64))
+
     def __repr__(self) -> str:
         return f"Discretizer(names={self.names}, shape={self.shape})"
 

@@ -298,3 +298,11 @@ def test_variable_index() -> None:
     assert disc.variable_index("alpha") == 2
     with pytest.raises(SpecError, match="'beta': not a variable"):
         disc.variable_index("beta")
+
+
+def test_gymnasium_spaces_contain_transform_output() -> None:
+    disc = load_preset("dock-backward").discretizer
+    bins, index = disc.transform(np.array([np.nan, 20.0, 1.5]))
+    assert disc.space().contains(bins)
+    assert disc.space(flat=True).contains(int(index))
+    assert disc.space().nvec.tolist() == [11, 11, 15]
