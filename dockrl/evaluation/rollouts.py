@@ -108,12 +108,14 @@ class EpisodeRecord:
     true_poses: list[list[float]] = field(default_factory=list)
     perceived: list[list[float | None]] = field(default_factory=list)
     actions: list[str] = field(default_factory=list)
+    abort_reason: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "index": self.index,
             "seed": self.seed,
             "outcome": self.outcome,
+            "abort_reason": self.abort_reason,
             "steps": self.steps,
             "start": self.start,
             "true_poses": self.true_poses,
@@ -158,6 +160,12 @@ class EvaluationResult:
             out[name] = k
             out[f"{name}_rate"] = k / n if n else math.nan
             out[f"{name}_ci"] = list(wilson_interval(k, n))
+        reasons: dict[str, int] = {}
+        for e in self.episodes:
+            if e.outcome == "aborted":
+                key = e.abort_reason or "unknown"
+                reasons[key] = reasons.get(key, 0) + 1
+        out["abort_reasons"] = dict(sorted(reasons.items()))
         stats = step_stats(self.success_steps)
         out["mean_steps_success"] = stats.mean
         out["std_steps_success"] = stats.std
@@ -308,9 +316,13 @@ def run_episode(
             record.perceived.append(_floats(to_state(obs)))
         if terminated or truncated:
             record.outcome = _outcome(bool(terminated), info)
+            reason = info.get("abort_reason")
+            if reason is None and record.outcome == "aborted":
+                reason = "max_steps" if truncated else None
+            record.abort_reason = reason
             break
         if max_steps is not None and steps >= max_steps:
-            record.outcome = "aborted"
+            record.outcome, record.abort_reason = "aborted", "max_steps"
             break
     record.steps = steps
     return record

@@ -32,6 +32,7 @@ from dockrl.errors import EvaluationError, PipelineError
 from dockrl.evaluation.docking.recorder import EpisodeRecorder, Topics
 from dockrl.evaluation.docking.robot import ACTIONS, Pose
 from dockrl.evaluation.docking.teleop import (
+    END_MODES,
     ExpertOperator,
     OperatorNoise,
     TeleopEpisode,
@@ -200,11 +201,12 @@ def attempt_seed(root: np.random.SeedSequence, i: int) -> int:
     return int(child.generate_state(1)[0])
 
 
-def _make_env(env: str, perception: str) -> Any:
+def _make_env(env: str, perception: str, end_on: str) -> Any:
     from dockrl.evaluation.docking import envs as docking_envs
 
     cls = getattr(docking_envs, _task(env).env_class)
-    return cls(perception=perception, goal_test=never_goal, record_images=perception == "rendered")
+    goal = never_goal if end_on == "operator" else None
+    return cls(perception=perception, goal_test=goal, record_images=perception == "rendered")
 
 
 def _write_episode(path: Path, task: TeleopTask, ep: TeleopEpisode, meta: dict[str, Any]) -> None:
@@ -237,6 +239,7 @@ def record_demonstrations(
     keep_failed: bool = False,
     max_steps: int = 80,
     until_kept: bool = False,
+    end_on: str = "perception",
     progress: Callable[[int, TeleopEpisode], None] | None = None,
 ) -> TeleopReport:
     """Tele-operate ``n_episodes`` episodes of ``env`` and write them to ``out_dir``.
@@ -273,7 +276,10 @@ def record_demonstrations(
     except OSError as err:
         msg = f"{out}: cannot create output directory: {err.strerror}"
         raise PipelineError(msg) from err
-    sim = _make_env(env, perception)
+    if end_on not in END_MODES:
+        msg = f"teleop-sim: --end-on: expected one of {', '.join(END_MODES)}, got {end_on!r}"
+        raise PipelineError(msg)
+    sim = _make_env(env, perception, end_on)
     operator = ExpertOperator(sim.scenario, noise=noise, hfov=sim.camera.hfov)
     report = TeleopReport(env=env, out_dir=out, attempts=n_episodes)
     outcomes: Counter[str] = Counter()
@@ -285,7 +291,9 @@ def record_demonstrations(
             i += 1
             ep_seed = attempt_seed(root, i)
             start = starts[i % len(starts)] if starts is not None else None
-            ep = teleoperate(sim, operator, seed=ep_seed, start=start, max_steps=max_steps)
+            ep = teleoperate(
+                sim, operator, seed=ep_seed, start=start, max_steps=max_steps, end_on=end_on
+            )
             key = ep.outcome if ep.abort_reason is None else f"{ep.outcome}:{ep.abort_reason}"
             outcomes[key] += 1
             report.suboptimal_actions += ep.suboptimal
@@ -302,7 +310,9 @@ def record_demonstrations(
             if ep.success or keep_failed:
                 path = out / f"episode_{i:04d}.mcap"
                 meta = {k: v for k, v in entry.items() if k != "file"}
-                meta.update(env=env, perception=perception, suboptimal_prob=suboptimal_prob)
+                meta.update(
+                    env=env, perception=perception, suboptimal_prob=suboptimal_prob, end_on=end_on
+                )
                 _write_episode(path, task, ep, meta)
                 report.files.append(path)
                 entry["file"] = path.name

@@ -182,6 +182,10 @@ class TeleopEpisode:
         return self.outcome == "success"
 
 
+#: How a tele-operated episode ends (see :func:`teleoperate`).
+END_MODES = ("perception", "operator")
+
+
 def never_goal(state: Any) -> bool:
     """Goal test that never fires: the operator, not the perception, ends a demo."""
     return False
@@ -195,15 +199,24 @@ def teleoperate(
     start: Pose | None = None,
     max_steps: int = 80,
     state_fn: Any = None,
+    end_on: str = "perception",
 ) -> TeleopEpisode:
-    """Drive ``env`` (a docking env, goal test :func:`never_goal`) with ``operator``.
+    """Drive the docking ``env`` with ``operator``.
 
     Frame *t* holds the state perceived before action *t*, the action and the
-    true pose then; the episode ends ``success`` when the true pose is
-    within the goal tolerance after an action, ``aborted`` when the env
-    aborts (collision, workspace, markers lost) or after ``max_steps``.
-    ``state_fn`` maps an observation to the logged state (e.g. ABSENT -> NaN).
+    true pose then. ``end_on="perception"``: the episode ends when the
+    robot's own goal test fires (as it will when the policy acts), with the
+    env's outcome -- ``success`` when the true pose is docked, else
+    ``false_positive``; the operator keeps steering on the true pose until
+    then. ``end_on="operator"``: it ends ``success`` as soon as the true pose
+    is within the goal tolerance (give the env the goal test
+    :func:`never_goal`). Either way ``aborted`` when the env aborts
+    (collision, workspace, markers lost) or after ``max_steps``.
+    ``state_fn`` maps an observation to the logged state.
     """
+    if end_on not in END_MODES:
+        msg = f"teleoperate: end_on: expected one of {END_MODES}, got {end_on!r}"
+        raise EvaluationError(msg)
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
     options = {"pose": list(start)} if start is not None else None
     obs, info = env.reset(seed=seed, options=options)
@@ -225,10 +238,10 @@ def teleoperate(
         if terminated or truncated:
             episode.outcome = str(info.get("outcome", "aborted"))
             episode.abort_reason = info.get("abort_reason")
-            if episode.outcome != "aborted":  # a perceived-goal end is not the operator's
+            if end_on == "operator" and episode.outcome != "aborted":
                 episode.outcome, episode.abort_reason = "aborted", "env_terminated"
             break
-        if scenario.at_goal(pose):
+        if end_on == "operator" and scenario.at_goal(pose):
             episode.outcome, episode.abort_reason = "success", None
             break
     episode.true_poses.append(pose)

@@ -43,6 +43,14 @@ import click
     show_default=True,
     help="Probability that the operator presses a suboptimal key.",
 )
+@click.option(
+    "--end-on",
+    type=click.Choice(["perception", "operator"]),
+    default="perception",
+    show_default=True,
+    help="perception: a demo ends when the robot's goal test fires (as at test time); "
+    "operator: as soon as the true pose is docked.",
+)
 @click.option("--keep-failed", is_flag=True, help="Also keep unsuccessful demonstrations.")
 @click.option(
     "--max-steps", type=click.IntRange(min=1), default=80, show_default=True, help="Per episode."
@@ -55,6 +63,7 @@ def command(
     perception: str,
     starts: Path | None,
     operator_noise: float,
+    end_on: str,
     keep_failed: bool,
     max_steps: int,
 ) -> None:
@@ -84,6 +93,7 @@ def command(
             suboptimal_prob=operator_noise,
             keep_failed=keep_failed,
             max_steps=max_steps,
+            end_on=end_on,
             progress=progress,
         )
     summary = report.to_dict()

@@ -89,7 +89,7 @@ def test_teleoperated_episodes_succeed_with_paper_like_lengths(
 ) -> None:
     env = cls(goal_test=never_goal)
     op = ExpertOperator(env.scenario)
-    eps = [teleoperate(env, op, seed=s) for s in range(12)]
+    eps = [teleoperate(env, op, seed=s, end_on="operator") for s in range(12)]
     ok = [e for e in eps if e.success]
     assert len(ok) >= 10
     assert lo <= np.mean([e.steps for e in ok]) <= hi
@@ -104,8 +104,8 @@ def test_teleoperated_episodes_succeed_with_paper_like_lengths(
 def test_teleoperate_is_deterministic_and_honours_start() -> None:
     env = DockForwardEnv(goal_test=never_goal)
     op = ExpertOperator(env.scenario)
-    a = teleoperate(env, op, seed=3, start=(0.38, 0.02, math.pi))
-    b = teleoperate(env, op, seed=3, start=(0.38, 0.02, math.pi))
+    a = teleoperate(env, op, seed=3, start=(0.38, 0.02, math.pi), end_on="operator")
+    b = teleoperate(env, op, seed=3, start=(0.38, 0.02, math.pi), end_on="operator")
     assert a.actions == b.actions and a.true_poses == b.true_poses
     assert a.start[:2] == pytest.approx((0.38, 0.02))
     assert abs(abs(a.start[2]) - math.pi) < 1e-9
@@ -115,6 +115,19 @@ def test_teleoperate_max_steps_aborts() -> None:
     env = DockForwardEnv(goal_test=never_goal)
     ep = teleoperate(env, ExpertOperator(env.scenario), seed=0, max_steps=2)
     assert (ep.outcome, ep.abort_reason, ep.steps) == ("aborted", "max_steps", 2)
+
+
+def test_perception_end_uses_the_robots_goal_test() -> None:
+    env = DockForwardEnv()
+    op = ExpertOperator(env.scenario)
+    eps = [teleoperate(env, op, seed=s) for s in range(10)]
+    assert {e.outcome for e in eps} <= {"success", "false_positive", "aborted"}
+    ok = [e for e in eps if e.success]
+    assert len(ok) >= 6
+    for e in ok:  # ended by the perceived goal, with the true pose docked
+        assert env.scenario.at_goal(e.true_poses[-1])
+    with pytest.raises(EvaluationError, match=r"teleoperate: end_on: expected one of"):
+        teleoperate(env, op, seed=0, end_on="never")
 
 
 def test_bad_operator_settings() -> None:
