@@ -130,3 +130,22 @@ def test_errors() -> None:
     env.reset(seed=0)
     with pytest.raises(EvaluationError, match=r"action: 7 not in 0..3"):
         env.step(7)
+
+
+def test_groups_do_not_depend_on_each_other() -> None:
+    from dockrl.evaluation.gridworld import evaluate_q_groups
+
+    world = GridWorld(size=6, goal=(5, 5))
+    q = np.zeros((4, 36))
+    a, b = (
+        world.random_starts(50, np.random.default_rng(0)),
+        world.random_starts(70, np.random.default_rng(1)),
+    )
+    both = evaluate_q_groups(
+        q, world, [a, b], [np.random.default_rng(5), np.random.default_rng(6)], block=16
+    )
+    alone = evaluate_q_groups(q, world, [b], [np.random.default_rng(6)], block=16)
+    np.testing.assert_array_equal(both[1].steps, alone[0].steps)
+    assert both[0].agent_steps == int(both[0].steps.sum())
+    with pytest.raises(EvaluationError, match="rngs: 1 generators for 2 groups"):
+        evaluate_q_groups(q, world, [a, b], [np.random.default_rng(0)])
