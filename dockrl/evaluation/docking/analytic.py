@@ -4,11 +4,14 @@ It stands in for rendering + ArUco detection in large sweeps (thousands of
 episodes per second instead of ~80 frames/s). The model of the renderer and
 detector (see docs/simulator.md for how it was fitted):
 
-* a marker is detected when it is in front of the camera, all its corners
-  lie at least ``margin_px`` inside the image, its apparent height is at
-  least ``min_height_px`` (at 320 px width; scaled with the width) and the
-  angle between its normal and the viewing ray is at most
-  ``max_view_deg``;
+* a marker can be detected when it is in front of the camera, all its
+  corners lie at least ``margin_frac`` × its apparent height inside the
+  image (the quiet zone must be visible) and the angle between its normal
+  and the viewing ray is at most ``max_view_deg``;
+* its smaller apparent side (width or height, px at 320 px image width;
+  scaled with the width) decides: below ``min_side_px`` never detected, at
+  or above ``sure_side_px`` always, in between with probability
+  ``p_marginal`` (without a random generator: when at least half-way);
 * each detected corner gets Gaussian noise of σ ``corner_px`` (the
   rasterisation and corner-refinement error of the rendered pipeline).
 """
@@ -16,7 +19,7 @@ detector (see docs/simulator.md for how it was fitted):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -31,17 +34,28 @@ from dockrl.evaluation.docking.scenario import MARKERS, Marker
 class AnalyticModel:
     """Detection limits and corner noise of the rendered pipeline (fitted)."""
 
-    corner_px: float = 0.35
-    min_height_px: float = 9.0
-    margin_px: float = 1.0
-    max_view_deg: float = 70.0
+    corner_px: float = 0.5
+    min_side_px: float = 5.0
+    sure_side_px: float = 12.0
+    p_marginal: float = 0.45
+    margin_frac: float = 0.05
+    max_view_deg: float = 80.0
 
     def __post_init__(self) -> None:
-        for name in ("corner_px", "min_height_px", "margin_px", "max_view_deg"):
-            value = getattr(self, name)
+        for f in fields(self):
+            value = getattr(self, f.name)
             if not math.isfinite(value) or value < 0:
-                msg = f"AnalyticModel: {name}: must be a finite number >= 0, got {value!r}"
+                msg = f"AnalyticModel: {f.name}: must be a finite number >= 0, got {value!r}"
                 raise EvaluationError(msg)
+        if self.p_marginal > 1:
+            msg = f"AnalyticModel: p_marginal: must be <= 1, got {self.p_marginal}"
+            raise EvaluationError(msg)
+        if self.sure_side_px < self.min_side_px:
+            msg = (
+                f"AnalyticModel: sure_side_px: must be >= min_side_px ({self.min_side_px}), "
+                f"got {self.sure_side_px}"
+            )
+            raise EvaluationError(msg)
 
 
 class AnalyticPerception:
@@ -65,8 +79,8 @@ class AnalyticPerception:
         self.markers = markers
         self._corners = [m.corners() for m in markers]
 
-    def visible(self, pose: Pose, pan: float) -> Detections:
-        """Noise-free corners of the markers the detector would find."""
+    def visible(self, pose: Pose, pan: float, rng: np.random.Generator | None = None) -> Detections:
+        """Noise-free corners of the markers the detector finds (marginal ones by ``rng``)."""
         cam = self.camera
         model = self.model
         scale = cam.width / 320.0
@@ -86,7 +100,9 @@ class AnalyticPerception:
             px = cam.project(corners, pose, pan)
             if not np.all(np.isfinite(px)):
                 continue
-            m = model.margin_px
+            height = 0.5 * (np.linalg.norm(px[3] - px[0]) + np.linalg.norm(px[2] - px[1]))
+            width = 0.5 * (np.linalg.norm(px[1] - px[0]) + np.linalg.norm(px[2] - px[3]))
+            m = model.margin_frac * height
             if (
                 px[:, 0].min() < m
                 or px[:, 1].min() < m
@@ -94,15 +110,21 @@ class AnalyticPerception:
                 or px[:, 1].max() > cam.height - 1 - m
             ):
                 continue
-            height = 0.5 * (np.linalg.norm(px[3] - px[0]) + np.linalg.norm(px[2] - px[1]))
-            if height < model.min_height_px * scale:
+            side = min(height, width) / scale
+            if side < model.min_side_px:
                 continue
+            if side < model.sure_side_px:
+                if rng is None:
+                    if side < 0.5 * (model.min_side_px + model.sure_side_px):
+                        continue
+                elif rng.random() >= model.p_marginal:
+                    continue
             out[marker.marker_id] = px
         return out
 
     def detect(self, pose: Pose, pan: float, rng: np.random.Generator | None) -> Detections:
         """Visible markers' corners with the fitted corner noise (none without ``rng``)."""
-        det = self.visible(pose, pan)
+        det = self.visible(pose, pan, rng)
         sigma = self.model.corner_px * self.camera.width / 320.0
         if rng is None or sigma == 0:
             return det

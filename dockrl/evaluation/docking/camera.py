@@ -4,14 +4,18 @@ The camera sits above the pose point at ``height`` metres, its optical
 axis horizontal along ``yaw + pan``. Pixel coordinates follow OpenCV: the
 centre of the top-left pixel is (0, 0), u grows right, v grows down.
 Square pixels; ``vfov_deg`` is the vertical field of view (pybullet's
-convention). The default is the NAO's camera (47.64° vertical).
+convention). The default is the NAO's camera (47.64° vertical). The
+principal point is "calibrated" against the pybullet tiny renderer: its
+images put the optical axis half a pixel right of and above the ideal
+centre ``((W - 1) / 2, (H - 1) / 2)`` (measured with ArUco corners; see
+docs/simulator.md), hence ``pp_offset = (0.5, -0.5)``.
 
 >>> cam = CameraModel(width=320, height=240)
 >>> round(cam.focal_px, 2), round(math.degrees(cam.hfov), 1)
 (271.82, 61.0)
 >>> u, v = cam.project(np.array([[1.0, 0.0, 0.3]]), (0.0, 0.0, 0.0))[0]
 >>> float(u), float(v)
-(159.5, 119.5)
+(160.0, 119.0)
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ class CameraModel:
     mount_height: float = 0.30
     near: float = 0.01
     far: float = 5.0
+    pp_offset: tuple[float, float] = (0.5, -0.5)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.width, int) and isinstance(self.height, int)):
@@ -60,12 +65,12 @@ class CameraModel:
     @property
     def cx(self) -> float:
         """Principal point u (pixel-centre convention)."""
-        return self.width / 2.0 - 0.5
+        return self.width / 2.0 - 0.5 + self.pp_offset[0]
 
     @property
     def cy(self) -> float:
         """Principal point v (pixel-centre convention)."""
-        return self.height / 2.0 - 0.5
+        return self.height / 2.0 - 0.5 + self.pp_offset[1]
 
     @property
     def hfov(self) -> float:
@@ -103,7 +108,7 @@ class CameraModel:
     def bearing(self, u: float) -> float:
         """Horizontal angle (rad) of pixel column ``u`` from the optical axis, left positive.
 
-        >>> CameraModel().bearing(159.5)
+        >>> CameraModel().bearing(160.0)
         0.0
         """
         return math.atan((self.cx - u) / self.focal_px)

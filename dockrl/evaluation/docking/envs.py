@@ -255,11 +255,10 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         return self._image
 
     def close(self) -> None:
-        """Release the pybullet client(s)."""
-        for obj in (self._world, getattr(self._perception, "world", None)):
-            if obj is not None:
-                obj.close()
-        self._world = None
+        """Release the pybullet client(s) (idempotent)."""
+        if self._world is not None:
+            self._world.close()
+            self._world = None
         close = getattr(self._perception, "close", None)
         if close is not None:
             close()
@@ -307,9 +306,11 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
             actual = measured = 0.0
         self.head_pan = actual
         self._image = None
-        if self.record_images or self.perception_mode == "rendered":
-            self._image = self._render_image()
         det = self._perception.detect(self.pose, actual, rng)
+        if self.perception_mode == "rendered":
+            self._image = getattr(self._perception, "last_image", None)
+        elif self.record_images:
+            self._image = self._render_image()
         det = apply_noise(det, self.perception_noise, self.camera, rng)
         state, seen = self._state(det, measured)
         self._lost = 0 if seen else self._lost + 1

@@ -179,6 +179,37 @@ def test_backward_expert_route_docks() -> None:
     assert info["true_pose"] == pytest.approx((0.14, 0.0, math.pi / 2), abs=1e-9)
 
 
+def test_record_images_in_info_and_render() -> None:
+    env = DockForwardEnv(render_size=(64, 48), record_images=True, render_mode="rgb_array")
+    _, info = env.reset(seed=0)
+    assert info["image"].shape == (48, 64, 3) and info["image"].dtype == np.uint8
+    frame = env.render()
+    assert frame is not None and frame.shape == (48, 64, 3) and frame.std() > 1.0
+    env.close()
+
+
+@pytest.mark.parametrize("cls", [DockForwardEnv, DockBackwardEnv])
+def test_check_env_rendered(cls: type[DockEnv]) -> None:
+    # no random marker drops: check_env compares observations with allclose (NaN != NaN)
+    env = cls(perception="rendered", render_size=(320, 240), perception_noise={"miss_prob": 0.0})
+    check_env(env, skip_render_check=True)
+    env.close()
+
+
+def test_rendered_episode_sees_what_analytic_sees() -> None:
+    env_r = DockForwardEnv(perception="rendered", **EXACT)
+    env_a = DockForwardEnv(**EXACT)
+    for env in (env_r, env_a):
+        env.reset(options={"pose": (0.35, 0.02, math.pi)})
+    for a in ("F", "F", "R", "TL", "F"):
+        obs_r, *_, info_r = env_r.step(ACTIONS.index(a))
+        obs_a, *_, info_a = env_a.step(ACTIONS.index(a))
+        assert info_r["true_pose"] == info_a["true_pose"]
+        # phi is the difference of two ~20 px marker heights: ~1 px = 1.5 cm of aliasing
+        assert obs_r == pytest.approx(obs_a, rel=0.07, abs=2.0)
+    env_r.close()
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [

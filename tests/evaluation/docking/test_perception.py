@@ -1,0 +1,120 @@
+"""Tests of dockrl.evaluation.docking.perception: state variables, goal tests, head."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dockrl.errors import EvaluationError, PerceptionError
+from dockrl.evaluation.docking.camera import CameraModel
+from dockrl.evaluation.docking.perception import (
+    HEAD_PAN_LIMIT,
+    NO_PERCEPTION_NOISE,
+    PerceptionNoise,
+    apply_noise,
+    backward_goal,
+    backward_state,
+    forward_goal,
+    forward_state,
+    marker_distance_cm,
+    markers_bearing,
+    to_nan,
+    track_head,
+)
+
+
+def _square(u: float, v: float, side: float) -> np.ndarray:
+    return np.array([[u, v], [u + side, v], [u + side, v + side], [u, v + side]])
+
+
+def test_marker_distance_uses_the_vertical_edges() -> None:
+    # a marker squeezed horizontally (seen at an angle) keeps its distance
+    wide = _square(0, 0, 20)
+    narrow = wide.copy()
+    narrow[1:3, 0] = 10
+    assert marker_distance_cm(wide, 0.03, 200.0) == pytest.approx(30.0)
+    assert marker_distance_cm(narrow, 0.03, 200.0) == pytest.approx(30.0)
+
+
+def test_forward_state_from_detections() -> None:
+    cam = CameraModel()
+    f = cam.focal_px
+    # left marker at 30 cm (height f*3/30 px), right at 20 cm; centred about u = cx - 10
+    hl, hr = f * 3 / 30, f * 3 / 20
+    det = {1: _square(cam.cx - 40, 100, hl), 2: _square(cam.cx + 20, 100, hr)}
+    uc = 0.5 * ((cam.cx - 40 + hl / 2) + (cam.cx + 20 + hr / 2))
+    d, phi, alpha = forward_state(det, cam)
+    assert (d, phi) == pytest.approx((25.0, 10.0))
+    assert alpha == pytest.approx(math.atan((cam.cx - uc) / f))
+    assert forward_state({1: det[1]}, cam) is None
+
+
+def test_backward_state_absent_is_nan() -> None:
+    cam = CameraModel()
+    det = {2: _square(100, 100, cam.focal_px * 3 / 25)}
+    s = backward_state(det, cam, 1.5)
+    assert math.isnan(s[0]) and s[1] == pytest.approx(25.0) and s[2] == 1.5
+
+
+def test_bad_corners_raise() -> None:
+    with pytest.raises(PerceptionError, match="corners: need a finite"):
+        marker_distance_cm(np.zeros((3, 2)), 0.03, 200.0)
+    with pytest.raises(PerceptionError, match="degenerate marker"):
+        marker_distance_cm(np.zeros((4, 2)), 0.03, 200.0)
+
+
+def test_goal_tests() -> None:
+    assert forward_goal(np.array([15.0, 0.0, 0.0]))
+    assert not forward_goal(np.array([17.0, 0.0, 0.0]))
+    assert not forward_goal(np.array([15.0, 1.5, 0.0]))
+    assert not forward_goal(np.array([15.0, 0.0, 0.1]))
+    assert backward_goal(np.array([14.0, 14.0, math.radians(90)]))
+    assert not backward_goal(np.array([14.0, 14.0, math.radians(100)]))
+    assert not backward_goal(np.array([14.0, 18.0, math.radians(90)]))
+    assert not backward_goal(np.array([np.nan, 14.0, math.radians(90)]))
+    assert not backward_goal(np.array([-1.0, 14.0, math.radians(90)]))
+
+
+def test_to_nan() -> None:
+    out = to_nan(np.array([[-1.0, 3.0, -1.0], [2.0, -1.0, 0.5]]))
+    assert np.isnan(out[0, 0]) and np.isnan(out[1, 1]) and out[0, 2] == -1.0
+
+
+def test_apply_noise_drops_and_jitters() -> None:
+    cam = CameraModel()
+    det = {1: _square(10, 10, 20), 2: _square(50, 10, 20)}
+    rng = np.random.default_rng(0)
+    assert apply_noise(det, PerceptionNoise(corner_px=0, miss_prob=1.0), cam, rng) == {}
+    same = apply_noise(det, NO_PERCEPTION_NOISE, cam, rng)
+    assert all(np.array_equal(same[k], det[k]) for k in det)
+    jit = [
+        apply_noise(det, PerceptionNoise(corner_px=0.5, miss_prob=0), cam, rng)[1]
+        for _ in range(500)
+    ]
+    assert (np.array(jit) - det[1]).std() == pytest.approx(0.5, rel=0.1)
+
+
+def test_head_tracking() -> None:
+    pose = (0.3, 0.1, math.pi / 2)
+    actual, measured = track_head(pose, NO_PERCEPTION_NOISE, None)
+    assert actual == measured == pytest.approx(markers_bearing(pose))
+    assert actual == pytest.approx(math.atan2(-0.1, -0.3) + 2 * math.pi - math.pi / 2)
+    assert markers_bearing((0.3, 0.0, math.pi / 2)) == pytest.approx(math.pi / 2)
+    # beyond the joint limit the head saturates
+    assert abs(track_head((0.3, 0.0, 0.0), NO_PERCEPTION_NOISE, None)[0]) == pytest.approx(
+        HEAD_PAN_LIMIT
+    )
+    rng = np.random.default_rng(1)
+    noise = PerceptionNoise(pan_track_deg=2.0, pan_encoder_deg=1.0)
+    samples = np.array([track_head((0.3, 0.0, math.pi / 2), noise, rng) for _ in range(2000)])
+    assert math.degrees(samples[:, 0].std()) == pytest.approx(2.0, rel=0.1)
+    assert math.degrees((samples[:, 1] - samples[:, 0]).std()) == pytest.approx(1.0, rel=0.1)
+
+
+def test_bad_perception_noise_raises() -> None:
+    with pytest.raises(EvaluationError, match="corner_px: must be a finite"):
+        PerceptionNoise(corner_px=-1)
+    with pytest.raises(EvaluationError, match="miss_prob: must be <= 1"):
+        PerceptionNoise(miss_prob=2)
