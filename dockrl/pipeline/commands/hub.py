@@ -89,7 +89,13 @@ def _summary(rev: Revision, refs: list[str] | None = None) -> str:
     default=None,
     help="Hub directory (default: $DOCKRL_HUB, else ~/.cache/dockrl/hub).",
 )
-@click.option("--lock-timeout", type=float, default=60.0, show_default=True, help="Seconds to wait for another writer.")
+@click.option(
+    "--lock-timeout",
+    type=float,
+    default=60.0,
+    show_default=True,
+    help="Seconds to wait for another writer.",
+)
 @click.pass_context
 def group(ctx: click.Context, hub_dir: Path | None, lock_timeout: float) -> None:
     """Versioned, content-addressed LeRobot datasets: org/name[@branch|@tag|@revision]."""
