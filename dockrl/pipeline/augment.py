@@ -1,6 +1,7 @@
 """The ``augment`` stage: mirrored and perception-noise copies of episodes, with provenance.
 
-Configured by the spec's ``[augment]`` table (presets carry it for docking)::
+Configured by the spec's ``[augment]`` table (``dock-forward`` carries a mirror; backward
+docking has none -- the panel is on the robot's left -- only noise)::
 
     [augment.mirror]                  # the left-right symmetry of docking
     negate = ["phi", "alpha"]         # variables whose sign flips

@@ -90,8 +90,15 @@ def test_forward_preset_ranges() -> None:
 
 def test_presets_carry_mirror_for_docking() -> None:
     assert load_preset("dock-forward").augment["mirror"]["negate"] == ["phi", "alpha"]
-    assert ["L", "R"] in load_preset("dock-backward").augment["mirror"]["swap"]
+    assert load_preset("dock-forward").augment["mirror"]["swap"] == [["L", "R"], ["TL", "TR"]]
+    # backward docking has no left-right symmetry (panel on the robot's left)
+    assert "mirror" not in load_preset("dock-backward").augment
     assert "mirror" not in load_preset("gridworld-25").augment
+    assert set(load_preset("dock-backward").augment["noise"]["sigma"]) == {
+        "size_left",
+        "size_right",
+        "head_pan",
+    }
 
 
 def test_load_spec_accepts_preset_name_and_unknown_preset_fails() -> None:

@@ -56,8 +56,16 @@ def test_mirror_twice_is_identity(discretized: Path) -> None:
         np.testing.assert_array_equal(twice[key], value, err_msg=key)
 
 
-def test_backward_mirror_swaps_markers_and_reflects_pan_and_is_involution() -> None:
-    bundle = load_preset("dock-backward")
+def test_mirror_swaps_components_and_reflects_and_is_involution() -> None:
+    raw = load_preset("dock-backward").to_dict()
+    raw["augment"] = {
+        "mirror": {
+            "swap_components": [["size_left", "size_right"]],
+            "reflect": {"head_pan": math.radians(95.0)},
+            "swap": [["L", "R"], ["TL", "TR"]],
+        }
+    }
+    bundle = SpecBundle.from_dict(raw)
     feats = {
         "observation.state": Feature("float32", (3,), ["size_left", "size_right", "head_pan"]),
         "action": Feature("int64", (1,), ["action_index"]),
