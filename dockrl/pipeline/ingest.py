@@ -41,6 +41,8 @@ ON_ERROR = ("fail", "skip")
 #: Encoder preset per codec (SVT-AV1 presets are numbers, x264's names).
 CODEC_PRESETS: dict[str, int | str] = {"libsvtav1": 12, "libx264": "veryfast"}
 _QUEUE_EVENTS = 8
+#: workers=1 reads in a thread of this process rather than a worker process.
+THREAD_READER = True
 
 #: ("frame", (frame dict, task)) | ("end", EpisodeEnd) | ("stats", dict) | ("error", DockrlError)
 Event = tuple[str, Any]
@@ -188,6 +190,51 @@ class _Workers:
             q.cancel_join_thread()
 
 
+class _Thread:
+    """One producer thread in this process (no pickling; the decoders release the GIL)."""
+
+    def __init__(self, paths: list[str], tmap: TopicMap) -> None:
+        import threading
+
+        self.queue: queue_mod.Queue[Event] = queue_mod.Queue(maxsize=_QUEUE_EVENTS)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(
+            target=self._run, args=(paths, tmap), daemon=True, name="dockrl-ingest-reader"
+        )
+        self.thread.start()
+
+    def _run(self, paths: list[str], tmap: TopicMap) -> None:
+        for path in paths:
+            try:
+                for event in file_events(path, tmap):
+                    if not self._put(event):
+                        return
+            except Exception as err:  # a bug must still reach the consumer as one line
+                self._put(("error", PipelineError(f"{path}: ingest reader failed: {err!r}")))
+            if not self._put(("done", None)):
+                return
+
+    def _put(self, event: Event) -> bool:
+        while not self.stop.is_set():
+            try:
+                self.queue.put(event, timeout=0.1)
+                return True
+            except queue_mod.Full:
+                continue
+        return False
+
+    def events(self, position: int) -> Iterator[Event]:
+        while True:
+            kind, payload = self.queue.get()
+            if kind == "done":
+                return
+            yield kind, payload
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(timeout=5)
+
+
 class _Restart(Exception):
     """Internal: a skipped file had frames in the writer; write again without it."""
 
@@ -304,7 +351,11 @@ class _Attempt:
 
     def run(self) -> None:
         opt = self.opt
-        pool = _Workers(self.paths, opt.tmap, opt.workers) if opt.workers >= 1 else None
+        pool: _Workers | _Thread | None = None
+        if opt.workers == 1 and THREAD_READER:
+            pool = _Thread(self.paths, opt.tmap)
+        elif opt.workers >= 1:
+            pool = _Workers(self.paths, opt.tmap, opt.workers)
         try:
             for pos, path in enumerate(self.paths):
                 events = pool.events(pos) if pool is not None else file_events(path, opt.tmap)
