@@ -77,49 +77,44 @@ class AnalyticPerception:
         self.camera = camera
         self.model = model or AnalyticModel()
         self.markers = markers
-        self._corners = [m.corners() for m in markers]
+        self._ids = [m.marker_id for m in markers]
+        self._all_corners = np.concatenate([m.corners() for m in markers])  # (4M, 3)
+        self._centres = np.array([m.centre for m in markers])
+        self._cos_max_view = math.cos(math.radians(self.model.max_view_deg))
 
     def visible(self, pose: Pose, pan: float, rng: np.random.Generator | None = None) -> Detections:
         """Noise-free corners of the markers the detector finds (marginal ones by ``rng``)."""
         cam = self.camera
         model = self.model
-        scale = cam.width / 320.0
-        heading = pose[2] + pan
         eye = cam.eye(pose)
+        heading = pose[2] + pan
+        px = cam.project(self._all_corners, pose, pan).reshape(-1, 4, 2)
+        rays = self._centres - eye  # (M, 3)
+        norms = np.sqrt((rays * rays).sum(axis=1))
+        # the panel faces +x: the camera must be in front, the view not too oblique
+        cos_view = np.clip(-rays[:, 0] / norms, -1.0, 1.0)
+        ahead = math.cos(heading) * rays[:, 0] + math.sin(heading) * rays[:, 1]
+        ok = (rays[:, 0] < 0) & (cos_view >= self._cos_max_view) & (ahead > cam.near)
+        ok &= np.isfinite(px).all(axis=(1, 2))
+        edges = np.sqrt((np.diff(px[:, [0, 3, 1, 2, 0, 1, 3, 2]], axis=1)[:, ::2] ** 2).sum(axis=2))
+        height = 0.5 * (edges[:, 0] + edges[:, 1])  # left, right vertical edges
+        width = 0.5 * (edges[:, 2] + edges[:, 3])  # top, bottom edges
+        margin = model.margin_frac * height
+        with np.errstate(invalid="ignore"):
+            ok &= (px[:, :, 0].min(axis=1) >= margin) & (px[:, :, 1].min(axis=1) >= margin)
+            ok &= px[:, :, 0].max(axis=1) <= cam.width - 1 - margin
+            ok &= px[:, :, 1].max(axis=1) <= cam.height - 1 - margin
+            side = np.minimum(height, width) * (320.0 / cam.width)
+            ok &= side >= model.min_side_px
         out: Detections = {}
-        for marker, corners in zip(self.markers, self._corners, strict=True):
-            ray = marker.centre - eye
-            if ray[0] >= 0:  # behind the panel plane (x = 0, facing +x)
-                continue
-            # viewing angle between the marker normal (+x) and the ray to the camera
-            view = math.degrees(math.acos(min(1.0, -ray[0] / float(np.linalg.norm(ray)))))
-            if view > model.max_view_deg:
-                continue
-            if math.cos(heading) * ray[0] + math.sin(heading) * ray[1] <= cam.near:
-                continue
-            px = cam.project(corners, pose, pan)
-            if not np.all(np.isfinite(px)):
-                continue
-            height = 0.5 * (np.linalg.norm(px[3] - px[0]) + np.linalg.norm(px[2] - px[1]))
-            width = 0.5 * (np.linalg.norm(px[1] - px[0]) + np.linalg.norm(px[2] - px[3]))
-            m = model.margin_frac * height
-            if (
-                px[:, 0].min() < m
-                or px[:, 1].min() < m
-                or px[:, 0].max() > cam.width - 1 - m
-                or px[:, 1].max() > cam.height - 1 - m
-            ):
-                continue
-            side = min(height, width) / scale
-            if side < model.min_side_px:
-                continue
-            if side < model.sure_side_px:
+        for k in np.flatnonzero(ok):
+            if side[k] < model.sure_side_px:
                 if rng is None:
-                    if side < 0.5 * (model.min_side_px + model.sure_side_px):
+                    if side[k] < 0.5 * (model.min_side_px + model.sure_side_px):
                         continue
                 elif rng.random() >= model.p_marginal:
                     continue
-            out[marker.marker_id] = px
+            out[self._ids[k]] = px[k]
         return out
 
     def detect(self, pose: Pose, pan: float, rng: np.random.Generator | None) -> Detections:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,7 +58,7 @@ class CameraModel:
             msg = f"CameraModel: vfov_deg: must be in (1, 170), got {self.vfov_deg}"
             raise EvaluationError(msg)
 
-    @property
+    @cached_property
     def focal_px(self) -> float:
         """Focal length in pixels (same for u and v)."""
         return (self.height / 2.0) / math.tan(math.radians(self.vfov_deg) / 2.0)
