@@ -217,10 +217,19 @@ def fit_policy(
 
 def write_fields_png(policy: Policy, data: TrainingData, out: Path) -> Path | None:
     """Fig. 7-style receptive field of the most demonstrated action (None for 1-D states)."""
-    from dockrl.evaluation.plots.receptive_field import plot_receptive_fields
+    from dockrl.datasets.discretize import Discretizer
+    from dockrl.evaluation.plots.receptive_field import default_fixed_bins, plot_receptive_fields
 
     if len(data.shape) < 2:
         return None
+    fixed_bins: list[int] | None = None
+    labels: list[str] | None = None
+    if len(data.shape) >= 3:  # panels at fixed values of the third variable, labelled
+        fixed_bins = default_fixed_bins(data.shape[2], data.absent_bin[2])
+        disc = Discretizer.from_dict(data.discretizer_spec)
+        probe = np.zeros((len(fixed_bins), len(data.shape)), dtype=np.int64)
+        probe[:, 2] = fixed_bins
+        labels = [f"{v:.3g}" for v in disc.centers(probe)[:, 2]]
     counts = np.bincount(
         np.concatenate([d.actions for d in data.demos]), minlength=len(data.action_names)
     )
@@ -229,6 +238,7 @@ def write_fields_png(policy: Policy, data: TrainingData, out: Path) -> Path | No
     plot_receptive_fields(
         policy.weights, data.shape, action, names=data.names,
         action_name=data.action_names[action], absent_bin=data.absent_bin,
+        fixed_bins=fixed_bins, fixed_labels=labels,
         title=f"{policy.algorithm} ({policy.training.get('activation')}): "
         f"receptive field of {data.action_names[action]}",
         out=path,

@@ -109,3 +109,38 @@ def test_missing_column(tmp_path: Path) -> None:
         w.finalize()
     with pytest.raises(TrainingError, match=r"observation\.state_bins: missing column"):
         load_training_data(root)
+
+
+def test_three_variable_dataset_with_absent_values(tmp_path: Path) -> None:
+    from dockrl.datasets.info import Feature
+
+    spec = {
+        "variables": [
+            {"name": "size", "range": [13.0, 40.0], "bins": 10, "absent": True},
+            {"name": "size_r", "range": [13.0, 40.0], "bins": 10, "absent": True},
+            {"name": "pan", "range": [-0.5, 0.5], "bins": 5},
+        ]
+    }
+    feats = {
+        "observation.state_bins": Feature("int64", (3,)),
+        "action_index": Feature("int64", (1,)),
+        "next.reward": Feature("float32", (1,)),
+    }
+    root = tmp_path / "dock"
+    with DatasetWriter(root, fps=1, features=feats) as w:
+        w.set_metadata("discretizer", spec)
+        w.set_metadata("actions", ["F", "B", "L", "R", "TL", "TR"])
+        for bins, a, r in [([10, 3, 2], 4, 0.0), ([5, 5, 2], 0, 0.0), ([8, 8, 2], 0, 1.0)]:
+            w.add_frame(
+                {"observation.state_bins": bins, "action_index": a, "next.reward": r}, task="t"
+            )
+        w.save_episode()
+        w.finalize()
+    result = train_policy(root, tmp_path / "pol", TrainConfig(trials=30))
+    assert result.fields_png is not None and result.fields_png.exists()
+    pol = result.policy
+    assert pol.act(np.array([np.nan, 22.0, 0.0])) == 4  # left landmark lost: turn
+    assert pol.act(np.array([35.0, 35.0, 0.0])) == 0
+    # the absent bin is a state of its own: no F weight leaks into it from present states
+    w_f = pol.weights[0].reshape(11, 11, 5)
+    assert np.all(w_f[10] == 0.0) and np.all(w_f[:, 10] == 0.0)

@@ -129,3 +129,14 @@ def test_errors() -> None:
         m.fit([bad])
     with pytest.raises(TrainingError, match="weights: expected shape"):
         SupervisedSarsa(3, 2, act, weights=np.zeros((3, 3)))
+
+
+def test_million_states_update_is_local() -> None:
+    act = GaussianActivation((100, 100, 100), 0.85)
+    m = SupervisedSarsa(10**6, 6, act)
+    demo = Demonstration(np.array([[50, 50, 50], [50, 50, 51]]), np.array([0, 0]), [0.0, 1.0])
+    m.fit([demo], trials=5)
+    touched = np.flatnonzero(m.weights[0])
+    assert 0 < len(touched) <= 2 * len(act.offsets)
+    assert np.all(m.weights[1:] == 0.0)
+    assert m.act([50, 50, 51]) == 0
