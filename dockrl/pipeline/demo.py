@@ -135,6 +135,7 @@ def run_demo(
     executor: str = "local",
     seed: int = 0,
     force: tuple[str, ...] = (),
+    settings: DemoSettings | None = None,
     on_event: Callable[[str, StageOutcome], None] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> DemoResult:
@@ -142,7 +143,8 @@ def run_demo(
     from dockrl.pipeline import stages
 
     del stages  # registers the stage kinds
-    settings = DemoSettings.quick() if quick else DemoSettings()
+    if settings is None:
+        settings = DemoSettings.quick() if quick else DemoSettings()
     out.mkdir(parents=True, exist_ok=True)
     toml_path = out / "pipeline.toml"
     toml_path.write_text(pipeline_toml(settings, workers=workers, executor=executor, seed=seed))
