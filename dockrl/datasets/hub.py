@@ -346,8 +346,11 @@ class Hub:
                     raise HubError(msg)
             self._check_tags(repo, tags, head)
             files: dict[str, FileEntry] = {}
+            before = self.load(repo, parent_ids[0]).files if parent_ids else {}
             for i, rel in enumerate(paths):
-                files[rel], _ = self.objects.put(src / rel)
+                old = before.get(rel)
+                same_size = old is not None and old.size == (src / rel).stat().st_size
+                files[rel], _ = self.objects.put(src / rel, likely_stored=same_size)
                 if progress is not None:
                     progress(i + 1, len(paths))
                 if i == 0:

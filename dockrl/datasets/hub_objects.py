@@ -96,29 +96,42 @@ class ObjectStore:
         except OSError:
             return False
 
-    def put(self, src: Path) -> tuple[FileEntry, bool]:
+    def put(self, src: Path, *, likely_stored: bool = True) -> tuple[FileEntry, bool]:
         """Store the file ``src``; return its entry and whether bytes were written.
 
-        Hashes first and skips the copy when the object is already stored
-        (the common case when a dataset changes a little between revisions).
+        ``likely_stored`` (the file probably is unchanged since the parent
+        revision): hash first and skip the copy when the object exists, else
+        copy to a temp file while hashing in one pass. Either way the object
+        holds exactly the bytes that were hashed.
         """
-        sha, size = sha256_file(src)
-        entry = FileEntry(sha, size)
-        if self.has(entry):
-            return entry, False
+        if likely_stored:
+            sha, size = sha256_file(src)
+            entry = FileEntry(sha, size)
+            if self.has(entry):
+                return entry, False
+            return self._copy_in(src, expect=sha)
+        return self._copy_in(src, expect=None)
+
+    def _copy_in(self, src: Path, *, expect: str | None) -> tuple[FileEntry, bool]:
         self.tmp_dir.mkdir(parents=True, exist_ok=True)
         tmp = self.tmp_dir / f"{uuid.uuid4().hex}.obj"
         try:
             digest = hashlib.sha256()
+            size = 0
             with src.open("rb") as f, tmp.open("wb") as out:
                 while block := f.read(CHUNK):
                     digest.update(block)
+                    size += len(block)
                     out.write(block)
                 out.flush()
                 os.fsync(out.fileno())
-            if digest.hexdigest() != sha:
+            sha = digest.hexdigest()
+            if expect is not None and sha != expect:
                 msg = f"{src}: content: the file changed while it was being committed"
                 raise HubError(msg)
+            entry = FileEntry(sha, size)
+            if self.has(entry):
+                return entry, False
             tmp.chmod(READ_ONLY)
             dest = self.path(sha)
             dest.parent.mkdir(parents=True, exist_ok=True)

@@ -494,11 +494,11 @@ def test_io_errors_are_one_line_and_leave_the_hub_intact(
     real_put = ObjectStore.put
     calls = []
 
-    def full_disk(self: ObjectStore, path: Path) -> object:
+    def full_disk(self: ObjectStore, path: Path, **kwargs: bool) -> object:
         calls.append(path)
         if len(calls) > 1:
             raise OSError(errno.ENOSPC, "No space left on device", str(path))
-        return real_put(self, path)
+        return real_put(self, path, **kwargs)
 
     monkeypatch.setattr(ObjectStore, "put", full_disk)
     (src / "meta" / "stats.json").write_text('{"changed": 1}')

@@ -89,3 +89,13 @@ def test_a_file_changing_during_put_is_refused(
     ):
         store.put(src)
     assert list(store.iter_all()) == [] and not any((tmp_path / "tmp").iterdir())
+
+
+def test_one_pass_put_of_likely_new_files(store: ObjectStore, tmp_path: Path) -> None:
+    a = tmp_path / "a"
+    a.write_bytes(b"fresh")
+    entry, wrote = store.put(a, likely_stored=False)
+    assert wrote and entry == FileEntry(hashlib.sha256(b"fresh").hexdigest(), 5)
+    assert store.put(a, likely_stored=False) == (entry, False)  # already there: temp dropped
+    assert store.path(entry.sha256).read_bytes() == b"fresh"
+    assert not any((tmp_path / "tmp").iterdir())
