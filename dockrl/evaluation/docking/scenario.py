@@ -157,12 +157,16 @@ class Scenario:
         return (x, y, wrap_angle(yaw))
 
 
-#: Forward docking for grasping: head fixed, goal 15 cm in front of the panel.
+#: Forward docking for grasping: head fixed, goal 15 cm in front of the panel,
+#: within 2 cm in depth, one sidestep (2.5 cm) laterally and 8° in yaw. The
+#: lateral / yaw tolerance is wider than the perceived goal cell because
+#: (d, phi, alpha) cannot tell a small lateral offset from a compensating
+#: yaw (alpha ~ 0 when facing the markers from 2 cm aside).
 FORWARD = Scenario(
     name="forward",
     goal_pose=(0.15, 0.0, math.pi),
-    tol_xy=(0.02, 0.015),
-    tol_yaw=math.radians(6.0),
+    tol_xy=(0.02, 0.025),
+    tol_yaw=math.radians(8.0),
     robot_radius=0.10,
     obstacles=(PANEL,),
     workspace=(0.0, 0.65, -0.35, 0.35),
