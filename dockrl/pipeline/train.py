@@ -229,7 +229,7 @@ def write_fields_png(policy: Policy, data: TrainingData, out: Path) -> Path | No
         disc = Discretizer.from_dict(data.discretizer_spec)
         probe = np.zeros((len(fixed_bins), len(data.shape)), dtype=np.int64)
         probe[:, 2] = fixed_bins
-        labels = [f"{v:.3g}" for v in disc.centers(probe)[:, 2]]
+        labels = [f"{0.0 if abs(v) < 1e-9 else v:.3g}" for v in disc.centers(probe)[:, 2]]
     counts = np.bincount(
         np.concatenate([d.actions for d in data.demos]), minlength=len(data.action_names)
     )

@@ -27,15 +27,15 @@ def default_fixed_bins(size: int, absent: int | None, n: int = 4) -> list[int]:
     """Up to ``n`` evenly spread regular bins of a variable (its absent bin excluded).
 
     >>> default_fixed_bins(10, None)
-    [2, 4, 5, 7]
+    [0, 3, 6, 9]
     >>> default_fixed_bins(3, 2)
     [0, 1]
     """
     regular = [b for b in range(size) if b != absent]
     if len(regular) <= n:
         return regular
-    picks = np.linspace(0, len(regular) - 1, n + 2)[1:-1]
-    return [regular[round(float(p))] for p in picks]
+    picks = np.unique(np.round(np.linspace(0, len(regular) - 1, n)).astype(int))
+    return [regular[int(p)] for p in picks]
 
 
 def receptive_field_slices(
@@ -128,7 +128,10 @@ def plot_receptive_fields(
     fixed = fixed_axis if fixed_axis is not None else (others[0] if others else None)
     vmax = max(float(np.abs(p).max()) for p in panels) or 1.0
     cmap = plt.get_cmap("RdBu").with_extremes(bad="white")
-    fig, axs = plt.subplots(1, len(panels), figsize=(3.2 * len(panels) + 0.8, 3.4), squeeze=False)
+    fig, axs = plt.subplots(
+        1, len(panels), figsize=(3.2 * len(panels) + 0.8, 3.4), squeeze=False,
+        constrained_layout=True,
+    )  # fmt: skip
     image = None
     for k, (ax, panel) in enumerate(zip(axs[0], panels, strict=True)):
         masked = np.ma.masked_where(panel.T == 0.0, panel.T)
