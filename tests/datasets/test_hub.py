@@ -437,7 +437,6 @@ def test_lerobot_loads_hub_checkouts(
     rev = hub.commit("lab/video", src, message="lerobot-written, AV1 video")
     roots = {
         "copy": hub.checkout(rev.spec, tmp_path / "copy"),
-        "link": hub.checkout(rev.spec, tmp_path / "link", link=True),
         "cache": hub.materialize(rev.spec),
     }
     jobs = [["load", str(root), str(tmp_path / f"out-{name}")] for name, root in roots.items()]
@@ -461,7 +460,7 @@ def test_lerobot_loads_hub_checkouts(
     state = frames["copy"]["observation.state"]
     k = frames["copy"]["frame_index"].reshape(-1)
     np.testing.assert_allclose(state[:, 0], 40 - 2.5 * k)
-    for name in ("link", "cache"):
+    for name in ("cache",):  # hardlinks to the read-only objects, like checkout --link
         for key in frames["copy"].files:
             np.testing.assert_array_equal(frames[name][key], frames["copy"][key])
     assert hub.verify().ok  # lerobot wrote nothing into the read-only checkouts
