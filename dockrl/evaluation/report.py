@@ -59,8 +59,10 @@ class Figure:
         import matplotlib.pyplot as plt
 
         buf = io.BytesIO()
+        # a figure with a layout engine is already tight; "tight" would draw it twice
+        has_layout = getattr(fig, "get_layout_engine", lambda: None)() is not None
         try:
-            fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+            fig.savefig(buf, format="png", dpi=dpi, bbox_inches=None if has_layout else "tight")
         finally:
             plt.close(fig)
         return cls(name=name, caption=caption, png=buf.getvalue())

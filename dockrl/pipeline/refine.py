@@ -219,6 +219,11 @@ class RefineResult:
     config: RefineConfig
     request_file: Path | None = None
 
+    def path(self, value: str) -> Path:
+        """A row's ``policy`` / ``dataset`` entry as a path (relative ones are in ``out_dir``)."""
+        p = Path(value)
+        return p if p.is_absolute() else self.out_dir / p
+
     def arm_rows(self, arm: str) -> list[dict[str, Any]]:
         """The rows of one arm, by iteration."""
         return [r for r in self.rows if r["arm"] == arm]
@@ -234,6 +239,14 @@ class RefineResult:
         if not path.exists():
             return None
         return np.asarray(_read_json(path)["starts"], dtype=np.float64)
+
+
+def _relative(path: Path, root: Path) -> str:
+    """``path`` relative to ``root`` when inside it (rows stay valid if DIR moves)."""
+    try:
+        return str(path.resolve().relative_to(root.resolve()))
+    except ValueError:
+        return str(path)
 
 
 def _iter_dir(out: Path, arm: str, iteration: int) -> Path:
@@ -346,8 +359,10 @@ class Refiner:
                 self.progress(f"{arm}: recording {len(starts)} demonstrations (iteration {k + 1})")
                 rec_dir = _iter_dir(self.out, arm, k + 1) / "recordings"
                 seed = derive_seed(cfg.seed, k + 1, self.arms.index(arm), 7)
-                by_arm[arm] = self.stages.collect(starts, rec_dir, seed)
-            self._add(by_arm, pending)
+                by_arm[arm] = list(self.stages.collect(starts, rec_dir, seed))
+            # a simulated operator may fail from some starts: every arm keeps the same count
+            n_kept = min(len(files) for files in by_arm.values())
+            self._add({arm: files[:n_kept] for arm, files in by_arm.items()}, pending)
 
     def _evaluate(self, k: int) -> dict[str, EpisodeOutcomes]:
         """Train and evaluate every arm at iteration ``k`` (shared when revisions agree)."""
@@ -369,9 +384,10 @@ class Refiner:
                 done[st["revision"]] = (policy, res)
             _write_json(d / "evaluation.json", {**res.to_dict(), "seed": eval_seed})
             summary = self.stages.summarize(Path(st["dataset"]))
+            rel = _relative(Path(policy), self.out)
             rows.append(
-                evaluation_row(arm, k, st["revision"], st["demos"], summary, res, policy)
-                | {"eval_seed": eval_seed, "dataset": st["dataset"]}
+                evaluation_row(arm, k, st["revision"], st["demos"], summary, res, rel)
+                | {"eval_seed": eval_seed, "dataset": _relative(Path(st["dataset"]), self.out)}
             )
             out[arm] = res
         self.state["rows"] = rows
@@ -458,6 +474,9 @@ class Refiner:
         base = Path(self.state["base"]["dataset"])
         for arm, files in by_arm.items():
             st = self.state["arms"][arm]
+            if not files:
+                self.progress(f"{arm}: no demonstrations recorded (iteration {k})")
+                continue
             d = _iter_dir(self.out, arm, k)
             self.progress(f"{arm}: ingesting {len(files)} recordings (iteration {k})")
             raw = self.stages.ingest(files, base, d / "ingested")

@@ -129,7 +129,7 @@ class SimStages:
     trials: int = 300
     perception: str = "analytic"
     workers: int = 1
-    operator_noise: float = 0.0
+    operator_noise: float = 0.1
 
     def train(self, dataset: Path, out: Path, seed: int) -> Path:
         """Supervised SARSA on ``dataset``; returns the policy directory."""
@@ -161,19 +161,19 @@ class SimStages:
 
     def collect(self, starts: NDArray[np.float64], out: Path, seed: int) -> list[Path]:
         """The simulated tele-operator records one MCAP per requested start."""
-        from dockrl.pipeline.teleop import record_demos
+        from dockrl.pipeline.teleop import record_demonstrations
 
         poses = [start_to_pose(self.scenario, s) for s in np.asarray(starts).tolist()]
-        return list(
-            record_demos(
-                self.env,
-                out,
-                starts=poses,
-                seed=seed,
-                perception=self.perception,
-                noise=self.operator_noise,
-            )
+        report = record_demonstrations(
+            self.env,
+            None,
+            out,
+            seed=seed,
+            perception=self.perception,
+            starts=poses,
+            suboptimal_prob=self.operator_noise,
         )
+        return list(report.files)
 
 
 def build_sim_refiner(
@@ -229,14 +229,14 @@ def coverage_section(result: RefineResult) -> list[Section]:
     from dockrl.pipeline.coverage import dataset_state_indices
 
     figures = []
-    for label, row in _before_after(result):
-        index, disc = dataset_state_indices(row["dataset"])
+    for label, row in _before_after(result)[:2]:  # base and the targeted arm's last revision
+        index, disc = dataset_state_indices(result.path(row["dataset"]))
         when = "base" if row["iteration"] == 0 else f"{label} iteration {row['iteration']}"
         fig = coverage_figure(
             coverage_counts(index, disc), disc, title=f"{row['revision']} ({when})"
         )
         caption = f"State coverage of dataset {row['revision']} ({when})"
-        figures.append(Figure.from_matplotlib(fig, f"coverage-{label}", caption))
+        figures.append(Figure.from_matplotlib(fig, f"coverage-{label}", caption, dpi=72))
     return [Section("State coverage", figures=figures)]
 
 
@@ -247,7 +247,7 @@ def fields_section(result: RefineResult) -> list[Section]:
 
     figures = []
     for label, row in _before_after(result):
-        policy = Policy.load(row["policy"])
+        policy = Policy.load(result.path(row["policy"]))
         disc = policy.discretizer
         names = list(policy.action_names)
         action = names.index("F") if "F" in names else 0

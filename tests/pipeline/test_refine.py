@@ -26,8 +26,9 @@ WS = Workspace(("x", "y"), (0.0, 0.0), (1.0, 1.0))
 
 
 class FakeWorld:
-    def __init__(self, radius: float = 0.25) -> None:
+    def __init__(self, radius: float = 0.25, fail_above: float = 2.0) -> None:
         self.radius = radius
+        self.fail_above = fail_above  # the operator cannot demonstrate from x > fail_above
         self.commits: list[tuple[str, str, str | None, dict]] = []
         self.eval_seeds: list[int] = []
         self.trained: list[Path] = []
@@ -62,6 +63,8 @@ class FakeWorld:
         out.mkdir(parents=True, exist_ok=True)
         files = []
         for i, s in enumerate(starts):
+            if s[0] > self.fail_above:
+                continue
             f = out / f"demo-{i}.mcap"
             f.write_text(json.dumps(list(s)))
             files.append(f)
@@ -234,3 +237,16 @@ def test_bad_config_and_inputs_raise(tmp_path):
     (out / "state.json").write_text("{broken")
     with pytest.raises(PipelineError, match=r"state.json: line 1: invalid JSON"):
         load_config(out)
+
+
+def test_arms_keep_equal_demo_counts_when_the_operator_fails_some_starts(tmp_path):
+    world = FakeWorld(radius=0.01, fail_above=0.5)
+    cfg = RefineConfig(iterations=2, demos_per_iteration=6, eval_episodes=20, cells=(2, 2))
+    result = Refiner(world.stages(), cfg, tmp_path / "out").run(_base(tmp_path, [[0.1, 0.1]]), "r0")
+    t, c = result.arm_rows(TARGETED), result.arm_rows(CONTROL)
+    assert [r["demos_added"] for r in t] == [r["demos_added"] for r in c]
+    assert t[-1]["demos_added"] < 12  # some starts could not be demonstrated
+    recorded = [len(x[3]["inputs"]) for x in world.commits]
+    assert recorded[0::2] == recorded[1::2]
+    assert result.arm_rows(TARGETED)[1]["policy"] == "arms/targeted/iteration-1/policy"
+    assert result.path(t[1]["policy"]).is_dir()

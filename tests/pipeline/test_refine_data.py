@@ -110,7 +110,8 @@ def test_hub_store_commits_arms_on_branches_with_tags_and_lineage(tmp_path):
     lineage_json = json.loads((hub.materialize(t1) / "meta" / "dockrl.json").read_text())
     assert lineage_json["lineage"]["stage"] == "refine"
     with pytest.raises(HubError, match=r"iteration-1: tag: already exists"):
-        store.commit(ds1, TARGETED, "iteration-1", t1, lineage)
+        ds2 = _dataset(tmp_path / "it2", [[[3, 3]]])
+        store.commit(ds2, TARGETED, "iteration-1", t1, lineage)
     # a hub ref of another repo is copied into the refine repo
     other = HubStore(hub, "lab/copy")
     local2, spec2 = other.base(t1)

@@ -50,12 +50,14 @@ def success_vs_iteration(
         msg = "success plot: arms: need at least one evaluated iteration"
         raise ReportError(msg)
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    for name, points in arms.items():
+    dodge = 0.04 * (np.arange(len(arms)) - (len(arms) - 1) / 2)
+    for (name, points), dx in zip(arms.items(), dodge, strict=True):
         if not points:
             continue
-        it = np.array([p.iteration for p in points])
+        it = np.array([p.iteration for p in points]) + dx
         rate = np.array([p.rate for p in points])
         err = np.array([[p.rate - p.low for p in points], [p.high - p.rate for p in points]])
+        err = np.maximum(err, 0.0)  # rounding can put a Wilson bound a hair past the rate
         ax.errorbar(it, rate, yerr=err, marker="o", capsize=4, label=name)
     if target is not None:
         ax.axhline(target, color="grey", linestyle="--", linewidth=1, label=f"target {target:g}")
@@ -63,7 +65,7 @@ def success_vs_iteration(
     ax.set_ylabel("success rate (95% Wilson interval)")
     ax.set_ylim(-0.02, 1.02)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.legend(loc="lower right")
+    ax.legend(loc="best", fontsize=8)
     ax.set_title(title, fontsize=8)
     fig.tight_layout()
     return fig
