@@ -26,7 +26,7 @@ the corners come about.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
 from typing import Any, Protocol
 
@@ -214,6 +214,37 @@ def backward_goal(state: NDArray[Any]) -> bool:
 
 
 GoalTest = Callable[[NDArray[Any]], bool]
+
+
+class CellGoalTest:
+    """Goal test "the perceived state falls in one of ``cells``" of a discretizer.
+
+    ``discretizer`` is a :class:`dockrl.datasets.discretize.Discretizer` (or
+    anything with ``digitize(states) -> bins``); ``cells`` are per-variable
+    bin tuples. Use it to make an env end exactly on the discretizer's goal
+    cell(s), e.g. the cells the demonstrations were rewarded in.
+
+    >>> from dockrl.datasets.discretize import Discretizer
+    >>> disc = Discretizer.from_preset("dock-forward")
+    >>> test = CellGoalTest(disc, [(0, 6, 4), (0, 7, 5)])
+    >>> test(np.array([15.5, -0.5, -0.03])), test(np.array([15.5, 0.5, -0.03]))
+    (True, False)
+    """
+
+    def __init__(self, discretizer: Any, cells: Iterable[Sequence[int]]) -> None:
+        self.discretizer = discretizer
+        self.cells = frozenset(tuple(int(b) for b in c) for c in cells)
+        if not self.cells:
+            msg = "goal_test: cells: need at least one goal cell"
+            raise EvaluationError(msg)
+        n = len(next(iter(self.cells)))
+        if any(len(c) != n for c in self.cells):
+            msg = "goal_test: cells: all cells need the same number of bins"
+            raise EvaluationError(msg)
+
+    def __call__(self, state: NDArray[Any]) -> bool:
+        bins = self.discretizer.digitize(np.asarray(state, dtype=np.float64)[None, :])
+        return tuple(int(b) for b in np.asarray(bins)[0]) in self.cells
 
 
 # --- head tracking (backward docking) ----------------------------------------

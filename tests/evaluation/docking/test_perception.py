@@ -118,3 +118,19 @@ def test_bad_perception_noise_raises() -> None:
         PerceptionNoise(corner_px=-1)
     with pytest.raises(EvaluationError, match="miss_prob: must be <= 1"):
         PerceptionNoise(miss_prob=2)
+
+
+def test_cell_goal_test_with_the_preset_discretizer() -> None:
+    from dockrl.datasets.discretize import Discretizer
+    from dockrl.evaluation.docking.perception import CellGoalTest
+
+    disc = Discretizer.from_preset("dock-backward")
+    goal = CellGoalTest(disc, [(0, 0, 6)])
+    pan = disc.centers(np.array([0, 0, 6]))[2]
+    assert goal(np.array([14.0, 14.0, pan]))
+    assert not goal(np.array([np.nan, 14.0, pan]))  # absent marker -> absent bin
+    assert not goal(np.array([14.0, 20.0, pan]))
+    with pytest.raises(EvaluationError, match="cells: need at least one goal cell"):
+        CellGoalTest(disc, [])
+    with pytest.raises(EvaluationError, match="cells: all cells need the same number"):
+        CellGoalTest(disc, [(0, 0, 6), (0, 0)])
