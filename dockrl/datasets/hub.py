@@ -335,7 +335,7 @@ class Hub:
             if parents is None:
                 parent_ids = [head] if head else []
             else:
-                parent_ids = [self._resolve_id(repo, p, f"{repo}@{p}") for p in parents]
+                parent_ids = [self._parent_id(repo, p) for p in parents]
                 for p in parent_ids:
                     self.load(repo, p)
                 if head and not force and not self._is_ancestor(repo, head, parent_ids):
@@ -395,6 +395,16 @@ class Hub:
             self._write_ref(repo, "heads", branch, rev_id)
             self._write_tags(repo, tags, rev_id)
             return self.load(repo, rev_id)
+
+    def _parent_id(self, repo: str, ref: str) -> str:
+        """A parent given as a ref within ``repo`` or as ``org/name@rev`` of the same repo."""
+        if "@" in ref:
+            other, rev = parse_ref(ref)
+            if other != repo:
+                msg = f"{ref}: parents: not a revision of {repo} (parents stay within a repo)"
+                raise HubError(msg)
+            return self._resolve_id(repo, rev or DEFAULT_BRANCH, ref)
+        return self._resolve_id(repo, ref, f"{repo}@{ref}")
 
     def _put_bytes(self, data: bytes) -> FileEntry:
         tmp_dir = self.root / "tmp"

@@ -506,3 +506,23 @@ def test_io_errors_are_one_line_and_leave_the_hub_intact(
     monkeypatch.undo()
     assert hub.branches("lab/dock") == {"main": base.id} and hub.verify().ok
     assert hub.commit("lab/dock", src, message="works").parents == (base.id,)
+
+
+def test_parents_may_be_full_refs_of_the_same_repo(hub: Hub, tmp_path: Path) -> None:
+    a = hub.commit("lab/dock", make_dataset(tmp_path / "a"), message="a")
+    b = hub.commit(
+        "lab/dock", make_dataset(tmp_path / "b", offset=1), message="b", parents=[a.spec]
+    )
+    assert b.parents == (a.id,)
+    other = hub.commit("lab/other", make_dataset(tmp_path / "o"), message="o")
+    with pytest.raises(
+        HubError, match=rf"lab/other@{other.id}: parents: not a revision of lab/dock"
+    ):
+        hub.commit(
+            "lab/dock", make_dataset(tmp_path / "c", offset=2), message="c", parents=[other.spec]
+        )
+    with pytest.raises(RevisionNotFoundError, match=r"lab/dock@nope: revision: no branch, tag"):
+        hub.commit(
+            "lab/dock", make_dataset(tmp_path / "d", offset=3), message="d", parents=["nope"]
+        )
+    assert hub.branches("lab/dock") == {"main": b.id}
