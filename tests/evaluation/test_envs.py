@@ -35,3 +35,10 @@ def test_make_docking_envs_with_kwargs() -> None:
                 break
         assert "outcome" in info
         env.close()
+
+
+def test_make_gridworld_resolves_its_entry_point() -> None:
+    env = gym.make("dockrl/GridWorld-v0")
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    env.close()
