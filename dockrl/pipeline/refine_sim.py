@@ -133,10 +133,11 @@ class SimStages:
 
     def train(self, dataset: Path, out: Path, seed: int) -> Path:
         """Supervised SARSA on ``dataset``; returns the policy directory."""
-        from dockrl.pipeline.train import TrainConfig, train_policy
+        from dockrl.pipeline.train import TrainConfig, fit_policy, load_training_data
 
+        # fit + save, without train_policy's fields.png (the report draws the fields it needs)
         cfg = TrainConfig(activation=self.activation, trials=self.trials, seed=seed)
-        return Path(train_policy(dataset, out, cfg).out)
+        return Path(fit_policy(load_training_data(dataset), cfg).save(out))
 
     def evaluate(self, policy: Path, n: int, seed: int) -> EpisodeOutcomes:
         """Greedy rollouts from random starts; starts as start parameters."""
