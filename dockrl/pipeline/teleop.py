@@ -240,6 +240,7 @@ def record_demonstrations(
     max_steps: int = 80,
     until_kept: bool = False,
     end_on: str = "perception",
+    overwrite: bool = False,
     progress: Callable[[int, TeleopEpisode], None] | None = None,
 ) -> TeleopReport:
     """Tele-operate ``n_episodes`` episodes of ``env`` and write them to ``out_dir``.
@@ -247,8 +248,9 @@ def record_demonstrations(
     ``starts`` fixes the start poses (cycled; ``n_episodes=None`` means one
     episode per start). With ``until_kept`` it keeps attempting until
     ``n_episodes`` demonstrations are kept (at most ``3 n + 10`` attempts).
-    Returns the report; files already in ``out_dir`` with the same names
-    are overwritten.
+    An ``out_dir`` that already holds ``.mcap`` files is refused (an
+    ``ingest`` of the directory would mix them in) unless ``overwrite``,
+    which deletes them first. Returns the report.
     """
     task = _task(env)
     if perception not in PERCEPTIONS:
@@ -273,8 +275,17 @@ def record_demonstrations(
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
+        stale = sorted(out.glob("*.mcap"))
+        if stale and not overwrite:
+            msg = (
+                f"{out}: already holds {len(stale)} MCAP files (e.g. {stale[0].name}); "
+                "use another directory or --overwrite"
+            )
+            raise PipelineError(msg)
+        for old in stale:
+            old.unlink()
     except OSError as err:
-        msg = f"{out}: cannot create output directory: {err.strerror}"
+        msg = f"{out}: cannot prepare output directory: {err.strerror}"
         raise PipelineError(msg) from err
     if end_on not in END_MODES:
         msg = f"teleop-sim: --end-on: expected one of {', '.join(END_MODES)}, got {end_on!r}"

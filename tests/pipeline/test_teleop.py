@@ -133,3 +133,13 @@ def test_until_kept_attempts_until_enough_demos(tmp_path: Path) -> None:
     assert plain.attempts == 3 and plain.kept < 3
     # the same attempts are the same episodes
     assert [e["seed"] for e in plain.episodes] == [e["seed"] for e in rep.episodes[:3]]
+
+
+def test_refuses_directory_with_mcap_files_unless_overwrite(tmp_path: Path) -> None:
+    out = tmp_path / "d"
+    first = record_demonstrations("dock-forward", 3, out, seed=0)
+    with pytest.raises(PipelineError, match=r"d: already holds \d+ MCAP files"):
+        record_demonstrations("dock-forward", 1, out, seed=0)
+    again = record_demonstrations("dock-forward", 1, out, seed=0, overwrite=True)
+    assert sorted(p.name for p in out.glob("*.mcap")) == [p.name for p in again.files]
+    assert len(first.files) >= 2 > len(again.files)

@@ -52,6 +52,7 @@ import click
     "operator: as soon as the true pose is docked.",
 )
 @click.option("--keep-failed", is_flag=True, help="Also keep unsuccessful demonstrations.")
+@click.option("--overwrite", is_flag=True, help="Delete MCAP files already in --out first.")
 @click.option(
     "--max-steps", type=click.IntRange(min=1), default=80, show_default=True, help="Per episode."
 )
@@ -65,6 +66,7 @@ def command(
     operator_noise: float,
     end_on: str,
     keep_failed: bool,
+    overwrite: bool,
     max_steps: int,
 ) -> None:
     """Record simulated tele-operated docking demonstrations, one MCAP file per episode."""
@@ -94,6 +96,7 @@ def command(
             keep_failed=keep_failed,
             max_steps=max_steps,
             end_on=end_on,
+            overwrite=overwrite,
             progress=progress,
         )
     summary = report.to_dict()
