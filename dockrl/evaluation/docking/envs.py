@@ -82,7 +82,7 @@ PERCEPTION_MODES: dict[str, Callable[[CameraModel, AnalyticModel | None], Percep
 
 
 def _coerce_noise(value: Any, cls: type[Any], field: str) -> Any:
-    if value is None:
+    if value is None or value is True:
         return cls()
     if isinstance(value, cls):
         return value
@@ -95,7 +95,7 @@ def _coerce_noise(value: Any, cls: type[Any], field: str) -> Any:
             msg = f"{field}: {unknown[0]}: unknown noise parameter (known: {known})"
             raise EvaluationError(msg)
         return cls(**{k: float(v) for k, v in value.items()})
-    msg = f"{field}: expected {cls.__name__}, a dict, False or None, got {type(value).__name__}"
+    msg = f"{field}: expected {cls.__name__}, a dict, a bool or None, got {type(value).__name__}"
     raise EvaluationError(msg)
 
 
@@ -178,6 +178,8 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         self.steps = 0
         self._lost = 0
         self._fresh = False
+        self._act_rng = np.random.default_rng()
+        self._perc_rng = np.random.default_rng()
         self._last_obs = np.zeros(3, dtype=np.float32)
         self._image: NDArray[np.uint8] | None = None
 
@@ -200,6 +202,11 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
     ) -> tuple[ObsArray, dict[str, Any]]:
         """Start an episode at ``options["pose"]`` or at a random start pose."""
         super().reset(seed=seed)
+        # separate streams: the same seed and actions give the same true poses
+        # whatever the perception mode consumes
+        act_seed, perc_seed = (int(v) for v in self.np_random.integers(0, 2**63 - 1, size=2))
+        self._act_rng = np.random.default_rng(act_seed)
+        self._perc_rng = np.random.default_rng(perc_seed)
         options = dict(options or {})
         unknown = sorted(set(options) - {"pose"})
         if unknown:
@@ -220,7 +227,7 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         """Execute one action; see the module docstring for the outcomes."""
         a = action_index(action)
         (fwd, left, turn), mode = noisy_displacement(
-            ACTIONS[a], self.actuation_noise, self.np_random
+            ACTIONS[a], self.actuation_noise, self._act_rng
         )
         self.pose = body_move(self.pose, fwd, left, turn)
         self.steps += 1
@@ -299,7 +306,7 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         return np.clip(np.asarray(state, dtype=np.float32), space.low, space.high)
 
     def _perceive(self) -> tuple[ObsArray, list[int]]:
-        rng = self.np_random
+        rng = self._perc_rng
         if self.scenario.head_tracking:
             actual, measured = track_head(self.pose, self.perception_noise, rng)
         else:

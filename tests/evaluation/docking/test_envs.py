@@ -196,6 +196,19 @@ def test_check_env_rendered(cls: type[DockEnv]) -> None:
     env.close()
 
 
+def test_true_poses_do_not_depend_on_the_perception_mode() -> None:
+    envs = [DockForwardEnv(perception=m) for m in ("analytic", "rendered")]
+    poses = []
+    for env in envs:
+        _, info = env.reset(seed=11)
+        track = [info["true_pose"]]
+        for a in (2, 0, 3, 4, 0):
+            track.append(env.step(a)[4]["true_pose"])
+        poses.append(track)
+        env.close()
+    assert poses[0] == poses[1]
+
+
 def test_rendered_episode_sees_what_analytic_sees() -> None:
     env_r = DockForwardEnv(perception="rendered", **EXACT)
     env_a = DockForwardEnv(**EXACT)
