@@ -9,6 +9,11 @@ frames), and a 4x longer one. Each figure is measured in a fresh subprocess
 * ``encode``: PyAV-encode the same frames with the same codec settings;
 * ``ingest``: ``dockrl.pipeline.ingest.ingest`` (frames clocked by the camera).
 
+Also printed: CPU seconds (user + sys, process and children) of each, so the
+overlap can be judged on a busy machine: with two idle cores ingest's wall
+time can approach max(decode, encode) only if its CPU time is close to
+decode + encode.
+
 Prints ratio = ingest / max(decode, encode) (target <= 1.25), ingest frames/s
 and the peak RSS for the 1x and 4x recordings (target: flat). The last line
 is one JSON object with all figures.
@@ -164,6 +169,11 @@ def child(argv: list[str]) -> None:
     else:
         info = _ingest(mcap, argv[2], int(argv[3]), Path(argv[4]))
     info["seconds"] = time.perf_counter() - t
+    me, kids = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
+    )
+    info["cpu_s"] = me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
     info["rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     info["children_rss_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(json.dumps(info))
@@ -204,6 +214,9 @@ def main() -> None:
     print(f"raw encode  {enc['seconds']:7.2f} s  ({args.codec}, {n1} frames)")
     print(f"ingest      {ing['seconds']:7.2f} s  ({ing['frames']} frames, workers={args.workers})")
     print(f"ratio ingest / max(decode, encode) = {ratio:.2f}  (target <= 1.25)")
+    cpu_ratio = ing["cpu_s"] / (dec["cpu_s"] + enc["cpu_s"])
+    print(f"CPU seconds: decode {dec['cpu_s']:.2f}, encode {enc['cpu_s']:.2f}, "
+          f"ingest {ing['cpu_s']:.2f} (ingest / (decode + encode) = {cpu_ratio:.2f})")  # fmt: skip
     print(f"ingest {fps:.1f} frames/s")
     print(f"peak RSS 1x {peak1:.0f} MB, {args.long_factor}x {peak4:.0f} MB "
           f"(ratio {peak4 / peak1:.2f}; main {ing['rss_mb']:.0f}/{ing4['rss_mb']:.0f} MB, "
@@ -212,7 +225,9 @@ def main() -> None:
         "frames": n1, "codec": args.codec, "workers": args.workers,
         "decode_s": round(dec["seconds"], 3), "encode_s": round(enc["seconds"], 3),
         "ingest_s": round(ing["seconds"], 3), "ratio": round(ratio, 3),
-        "ingest_fps": round(fps, 1), "ingest_long_s": round(ing4["seconds"], 3),
+        "ingest_fps": round(fps, 1), "cpu_decode_s": round(dec["cpu_s"], 2),
+        "cpu_encode_s": round(enc["cpu_s"], 2), "cpu_ingest_s": round(ing["cpu_s"], 2),
+        "cpu_ratio": round(cpu_ratio, 3), "ingest_long_s": round(ing4["seconds"], 3),
         "peak_rss_mb_1x": round(peak1, 1), "peak_rss_mb_4x": round(peak4, 1),
         "rss_ratio_4x_1x": round(peak4 / peak1, 3),
     }))  # fmt: skip

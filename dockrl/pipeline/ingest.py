@@ -397,7 +397,11 @@ def _summary(files: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def default_report_path(out: Path) -> Path:
-    """``DIR.ingest-report.json`` beside the dataset directory."""
+    """``DIR.ingest-report.json`` beside the dataset directory.
+
+    >>> default_report_path(Path("data/demos")).as_posix()
+    'data/demos.ingest-report.json'
+    """
     return out.parent / f"{out.name}.ingest-report.json"
 
 

@@ -3,13 +3,18 @@
 from __future__ import annotations
 
 import json
+import re
+import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.topic_map import parse_topic_map
 from dockrl.errors import (
     DockrlError,
     EncodingError,
@@ -19,7 +24,7 @@ from dockrl.errors import (
     SyncError,
     TopicMapError,
 )
-from dockrl.pipeline.ingest import default_report_path, expand_inputs, ingest
+from dockrl.pipeline.ingest import default_report_path, expand_inputs, file_events, ingest
 from tests.mcap_builders import (
     WRITERS,
     Msg,
@@ -238,8 +243,6 @@ def test_skip_leaves_bad_file_out_with_reason(
     assert DatasetReader(res.dataset).num_episodes == 1
     bad_entry, good_entry = res.report["files"]
     assert bad_entry["status"] == "skipped" and good_entry["status"] == "ok"
-    import re
-
     assert re.search(match, bad_entry["error"])
     assert bad_entry["episode_indices"] == [] and good_entry["episode_indices"] == [0]
     assert res.report["summary"]["files_skipped"] == 1
@@ -293,3 +296,46 @@ def test_bad_parameters(tmp_path: Path) -> None:
         ingest([f], tm, tmp_path / "ds", video_codec="mjpeg")
     with pytest.raises(TopicMapError, match=r"missing\.toml: no such topic map"):
         ingest([f], tmp_path / "missing.toml", tmp_path / "ds")
+
+
+# --- fuzz: corrupted recordings through the whole read path ------------------------
+_SEED: dict[str, bytes] = {}
+
+corruption = st.tuples(
+    st.sampled_from(["truncate", "flip", "splice"]), st.floats(0, 1), st.floats(0, 1)
+)
+
+
+@settings(
+    max_examples=40,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+    derandomize=True,
+)
+@given(ops=st.lists(corruption, min_size=1, max_size=3))
+def test_fuzz_file_events_yield_only_dockrl_errors(
+    tmp_path: Path, ops: list[tuple[str, float, float]]
+) -> None:
+    if "b" not in _SEED:
+        msgs = docking_messages(5, camera=(4, 6), image_kind="png")
+        _SEED["b"] = write_ros2(tmp_path / "seed.mcap", msgs, chunk_size=1024).read_bytes()
+    data = bytearray(_SEED["b"])
+    for op, a, b in ops:
+        if not data:
+            break
+        pos = int(a * (len(data) - 1))
+        if op == "truncate":
+            data = data[:pos]
+        elif op == "flip":
+            data[pos] ^= 1 + int(b * 254)
+        else:
+            src = int(b * (len(data) - 1))
+            block = data[src : src + 256]
+            data[pos : pos + len(block)] = block
+    path = tmp_path / "fuzz.mcap"
+    path.write_bytes(bytes(data))
+    tm = parse_topic_map(tomllib.loads(topic_map_toml("ros2")), "map")
+    for kind, payload in file_events(str(path), tm):
+        if kind == "error":
+            assert isinstance(payload, DockrlError) and "\n" not in str(payload)
+            assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
