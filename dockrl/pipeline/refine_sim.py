@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -290,14 +290,37 @@ def run_refine(
     tag_prefix: str = "",
     progress: Callable[[str], None] | None = None,
 ) -> tuple[RefineResult, ReportPaths]:
-    """Run (or with ``recordings`` resume) a refine run and write its report."""
+    """Run (or with ``recordings`` resume) a refine run and write its report.
+
+    On resume the run's own settings (env, activation, operator, perception,
+    trials, repo, tag prefix and the loop config) come from ``DIR/state.json``;
+    the arguments given again are ignored.
+    """
     from dockrl.datasets.hub import Hub
 
-    hub_obj = hub if isinstance(hub, Hub) else Hub(hub)
-    store = HubStore(hub_obj, repo or default_repo(dataset), tag_prefix=tag_prefix)
     out = Path(out_dir)
     if recordings:
         config = load_config(out)
+        saved = dict(config.params.get("run", {}))
+        env = saved.get("env", env)
+        activation = saved.get("activation", activation)
+        operator = saved.get("operator", operator)
+        perception = saved.get("perception", perception)
+        trials = int(saved.get("trials", trials))
+        repo = saved.get("repo", repo)
+        tag_prefix = saved.get("tag_prefix", tag_prefix)
+    hub_obj = hub if isinstance(hub, Hub) else Hub(hub)
+    store = HubStore(hub_obj, repo or default_repo(dataset), tag_prefix=tag_prefix)
+    run = {
+        "env": env,
+        "activation": activation,
+        "operator": operator,
+        "perception": perception,
+        "trials": trials,
+        "repo": store.repo,
+        "tag_prefix": tag_prefix,
+    }
+    config = replace(config, params={**config.params, "run": run})
     refiner, workspace = build_sim_refiner(
         env,
         out,

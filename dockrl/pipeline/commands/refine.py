@@ -99,7 +99,6 @@ def command(
         seed=seed,
         control=control,
         cells=_cells(cells),
-        params={"env": env, "activation": activation, "trials": trials},
     )
     console = Console(stderr=True)
     with console.status("refine: starting") as status:

@@ -101,7 +101,9 @@ def test_refine_with_a_human_operator_requests_then_adds_recordings(base, tmp_pa
         named = f.with_name(f"iteration-1-targeted-{len(files):02d}.mcap")
         f.rename(named)
         files.append(str(named))
-    res = runner.invoke(app, [*args, "--add", *files], catch_exceptions=False)
+    # the run's settings come from DIR/state.json: repeat only dataset, env, out, hub
+    again = ["refine", str(base), "--env", "dock-forward", "--out", str(out), "--hub", str(hub_dir)]
+    res = runner.invoke(app, [*again, "--add", *files], catch_exceptions=False)
     assert res.exit_code == 0, res.output
     assert "stopped: iteration budget 1 used" in res.output
     data = json.loads((out / "report.json").read_text())
@@ -110,6 +112,7 @@ def test_refine_with_a_human_operator_requests_then_adds_recordings(base, tmp_pa
     assert rows[1]["demos_added"] == len(files)
     rev = Hub(hub_dir).resolve("lab/dock@iteration-1")
     assert sorted(rev.inputs) == sorted(Path(f).name for f in files)
+    assert rev.params["run"]["operator"] == "human" and rev.params["run"]["trials"] == 30
 
 
 def test_refine_errors_are_one_line(base, tmp_path):
