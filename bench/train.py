@@ -133,7 +133,8 @@ def updates_per_s() -> float:
     return rep.updates / (time.perf_counter() - t0)
 
 
-def update_cost_us(shape: tuple[int, int, int], frames: int = 3000) -> float:
+def update_cost_us(shape: tuple[int, int, int], frames: int = 2000, trials: int = 10) -> float:
+    """Mean seconds per update of ``fit`` (activation encoding amortized over the trials)."""
     rng = np.random.default_rng(0)
     lo = np.array([min(3, s // 2) for s in shape])
     hi = np.array(shape) - lo
@@ -145,8 +146,8 @@ def update_cost_us(shape: tuple[int, int, int], frames: int = 3000) -> float:
     m = SupervisedSarsa(int(np.prod(shape)), 6, GaussianActivation(shape, 0.85))
     m.fit([demo], trials=1)  # warm up (pages of W)
     t0 = time.perf_counter()
-    m.fit([demo], trials=3)
-    return (time.perf_counter() - t0) / (3 * frames) * 1e6
+    m.fit([demo], trials=trials)
+    return (time.perf_counter() - t0) / (trials * frames) * 1e6
 
 
 def agent_steps_per_s() -> float:
