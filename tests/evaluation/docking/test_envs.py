@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from dockrl.errors import EvaluationError
 from dockrl.evaluation.docking.analytic import AnalyticModel
@@ -249,3 +251,34 @@ def test_bad_reset_options_raise() -> None:
     with pytest.raises(EvaluationError, match="options: start: unknown reset option"):
         env.reset(options={"start": 1})
     assert parse_pose((1, 2, 3 * math.pi)) == pytest.approx((1.0, 2.0, -math.pi))
+
+
+@given(
+    x=st.floats(0.16, 0.45),
+    y=st.floats(-0.08, 0.08),
+    dyaw=st.floats(-0.2, 0.2),
+)
+@settings(max_examples=30, deadline=None)
+def test_forward_state_is_mirror_symmetric(x: float, y: float, dyaw: float) -> None:
+    """Mirroring the world (y -> -y, yaw -> -yaw) negates phi and alpha, keeps d:
+    the `dock-forward` preset's mirror augmentation relies on it."""
+    env = DockForwardEnv(**EXACT)
+    obs, info = env.reset(options={"pose": (x, y, math.pi + dyaw)})
+    mirrored, info_m = env.reset(options={"pose": (x, -y, -(math.pi + dyaw))})
+    if {1, 2} <= set(info["visible"]):
+        assert {1, 2} <= set(info_m["visible"])
+        assert mirrored == pytest.approx([obs[0], -obs[1], -obs[2]], abs=1e-4)
+
+
+def test_forward_action_mirror() -> None:
+    """L/R and TL/TR are mirror images under y -> -y (the augmentation's swap)."""
+    from dockrl.evaluation.docking.robot import apply_action
+
+    p = (0.3, 0.04, math.pi - 0.1)
+    mp = (0.3, -0.04, -(math.pi - 0.1))
+    for a, b in (("L", "R"), ("TL", "TR"), ("F", "F")):
+        x, y, yaw = apply_action(p, a)
+        mx, my, myaw = apply_action(mp, b)
+        assert (mx, my) == pytest.approx((x, -y))
+        assert math.cos(myaw) == pytest.approx(math.cos(yaw))
+        assert math.sin(myaw) == pytest.approx(-math.sin(yaw))
