@@ -46,6 +46,9 @@ _REGISTERING_MODULES = ("dockrl.evaluation.envs",)
 
 OUTCOMES = ("success", "false_positive", "aborted")
 
+#: How the policy picks actions at test time (see :func:`select_action`).
+SELECTIONS = ("greedy-random", "greedy", "softmax")
+
 #: gymnasium id -> the reset option naming the start pose (default ``"pose"``).
 START_OPTION: dict[str, str] = {"dockrl/GridWorld-v0": "start_pose"}
 
@@ -225,6 +228,28 @@ def _pose(info: dict[str, Any], obs: Any) -> list[float]:
     return [float(v) for v in np.asarray(pose, dtype=np.float64).reshape(-1)]
 
 
+def select_action(
+    policy: ActingPolicy, state: NDArray[np.float64], selection: str, rng: np.random.Generator
+) -> int:
+    """One action of ``policy`` in ``state``.
+
+    ``greedy-random``: the largest net activation (``policy.q_values``), ties
+    broken uniformly with ``rng`` -- an unlearnt state (all zero) acts at
+    random; ``greedy``: ``policy.act(greedy=True)`` (the policy's own
+    tie rule); ``softmax``: ``policy.act(greedy=False)``, Eq. 3 with the
+    policy's β (near-uniform where the learnt values are tiny, e.g. far from
+    the goal with γ = 0.65). Policies without ``q_values`` act greedily.
+    """
+    if selection == "greedy-random":
+        q_values = getattr(policy, "q_values", None)
+        if q_values is not None:
+            q = np.asarray(q_values(state), dtype=np.float64).reshape(-1)
+            best = np.flatnonzero(q == q.max())
+            return int(best[0] if len(best) == 1 else best[int(rng.integers(len(best)))])
+        return int(policy.act(state, greedy=True, rng=rng))
+    return int(policy.act(state, greedy=selection == "greedy", rng=rng))
+
+
 def _identity(obs: Any) -> Any:
     return obs
 
@@ -275,7 +300,7 @@ def run_episode(
     start: Sequence[float] | None = None,
     max_steps: int | None = None,
     record_trajectory: bool = True,
-    greedy: bool = False,
+    selection: str = "greedy-random",
 ) -> EpisodeRecord:
     """Roll out one episode; the env's reset seed and the policy's generator
     both come from ``seed_seq``. The policy sees the dataset's state
@@ -306,7 +331,7 @@ def run_episode(
     steps = 0
     while True:
         state = np.asarray(to_state(obs), dtype=np.float64)
-        a = int(policy.act(state, greedy=greedy, rng=rng))
+        a = select_action(policy, state, selection, rng)
         env_a = remap[a] if remap is not None else a
         obs, _reward, terminated, truncated, info = env.step(env_a)
         steps += 1
@@ -337,9 +362,11 @@ def _init_worker(
     policy: ActingPolicy,
     max_steps: int | None,
     record: bool,
-    greedy: bool,
+    selection: str,
 ) -> None:
-    _WORKER.update(env=factory(), policy=policy, max_steps=max_steps, record=record, greedy=greedy)
+    _WORKER.update(
+        env=factory(), policy=policy, max_steps=max_steps, record=record, selection=selection
+    )
 
 
 def _worker_episode(
@@ -353,7 +380,7 @@ def _worker_episode(
         start=start,
         max_steps=_WORKER["max_steps"],
         record_trajectory=_WORKER["record"],
-        greedy=_WORKER["greedy"],
+        selection=_WORKER["selection"],
     )
 
 
@@ -369,13 +396,14 @@ def evaluate_policy(
     max_steps: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
     progress: Callable[[EpisodeRecord], None] | None = None,
-    greedy: bool = False,
+    selection: str = "greedy-random",
 ) -> EvaluationResult:
     """Evaluate ``policy`` for ``n_eval_episodes`` episodes.
 
-    Actions follow the paper's testing: the policy's softmax (Eq. 3, β=500,
-    near-greedy where it learnt something, uniform where it learnt nothing);
-    ``greedy=True`` takes the arg-max instead (SB3's ``deterministic``).
+    ``selection`` (:data:`SELECTIONS`, see :func:`select_action`): by
+    default the arg-max with ties broken at random, so the policy acts on
+    what it learnt and randomly where it learnt nothing, as the paper
+    describes its tests.
 
     ``env`` is an id (see :data:`ENV_IDS`) or a picklable factory;
     ``env_kwargs`` go to ``gymnasium.make`` for ids. ``starts`` (one pose per
@@ -390,6 +418,9 @@ def evaluate_policy(
         raise EvaluationError(msg)
     if workers < 1:
         msg = f"evaluate_policy: workers: must be >= 1, got {workers}"
+        raise EvaluationError(msg)
+    if selection not in SELECTIONS:
+        msg = f"evaluate_policy: selection: expected one of {SELECTIONS}, got {selection!r}"
         raise EvaluationError(msg)
     if starts is not None and len(starts) == 0:
         msg = "evaluate_policy: starts: empty list of start poses"
@@ -419,7 +450,7 @@ def evaluate_policy(
                     start=start_of[i],
                     max_steps=max_steps,
                     record_trajectory=record_trajectories,
-                    greedy=greedy,
+                    selection=selection,
                 )
                 records.append(rec)
                 if progress is not None:
@@ -432,7 +463,7 @@ def evaluate_policy(
             max_workers=workers,
             mp_context=ctx,
             initializer=_init_worker,
-            initargs=(factory, policy, max_steps, record_trajectories, greedy),
+            initargs=(factory, policy, max_steps, record_trajectories, selection),
         ) as pool:
             futures = [
                 pool.submit(_worker_episode, i, seqs[i], start_of[i])

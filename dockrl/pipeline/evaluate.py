@@ -148,7 +148,8 @@ def evaluate(
     plot_episodes: Sequence[int] = (),
     out_dir: str | Path | None = None,
     json_path: str | Path | None = None,
-    greedy: bool = False,
+    selection: str = "greedy-random",
+    greedy: bool | None = None,
     starts: Sequence[Sequence[float]] | None = None,
     max_steps: int | None = None,
     progress: Callable[[EpisodeRecord], None] | None = None,
@@ -156,7 +157,12 @@ def evaluate(
     """Evaluate a policy (a directory or a loaded policy) on ``env`` and write the outputs.
 
     ``plot_episodes`` needs ``out_dir``; indices must be < ``n_episodes``.
+    ``selection``: see :func:`dockrl.evaluation.rollouts.select_action`;
+    ``greedy=True`` is a shorthand for ``selection="greedy"`` (``False`` keeps
+    ``selection``).
     """
+    if greedy:
+        selection = "greedy"
     if env not in ENV_IDS:
         msg = f"--env: unknown env {env!r} (known: {', '.join(sorted(ENV_IDS))})"
         raise PipelineError(msg)
@@ -180,14 +186,14 @@ def evaluate(
         max_steps=max_steps,
         env_kwargs=kwargs,
         progress=progress,
-        greedy=greedy,
+        selection=selection,
     )
     summary = result.summary()
     summary.update(
         policy=str(policy) if isinstance(policy, str | Path) else type(policy).__name__,
         seed=seed,
         perception=perception if env in DOCKING_ENVS else None,
-        action_selection="greedy" if greedy else "softmax",
+        action_selection=selection,
     )
     output = EvaluateOutput(result, summary)
     if out_dir is not None:

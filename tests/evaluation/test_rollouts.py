@@ -261,3 +261,39 @@ def test_observation_to_state_maps_absent_to_nan() -> None:
     assert np.isnan(back[0]) and back[1:].tolist() == [20.0, 1.5]
     fwd = observation_to_state(DockForwardEnv(), np.array([-1.0, 2.0, 0.1]))
     assert fwd.tolist() == [-1.0, 2.0, 0.1]
+
+
+class QPolicy:
+    """Fixed net activations; act() by the policy's own rules (ties -> lowest index)."""
+
+    action_names = ("F", "B", "TL")
+
+    def __init__(self, q: list[float]) -> None:
+        self.q = np.array(q)
+
+    def q_values(self, state: Any) -> np.ndarray:
+        return self.q
+
+    def act(self, state: Any, *, greedy: bool = True, rng: Any = None) -> int:
+        if greedy:
+            return int(np.argmax(self.q))
+        return int(rng.integers(0, 3))
+
+
+def test_select_action_modes() -> None:
+    from dockrl.evaluation.rollouts import select_action
+
+    rng = np.random.default_rng(0)
+    s = np.zeros(1)
+    tied = QPolicy([0.0, 0.0, 0.0])
+    picks = {select_action(tied, s, "greedy-random", rng) for _ in range(60)}
+    assert picks == {0, 1, 2}  # unlearnt state: random
+    assert {select_action(tied, s, "greedy", rng) for _ in range(20)} == {0}
+    two = QPolicy([0.0, 0.3, 0.3])
+    assert {select_action(two, s, "greedy-random", rng) for _ in range(40)} == {1, 2}
+    assert {
+        select_action(QPolicy([0.0, 0.0, 0.2]), s, "greedy-random", rng) for _ in range(10)
+    } == {2}
+    assert len({select_action(tied, s, "softmax", rng) for _ in range(60)}) == 3
+    with pytest.raises(EvaluationError, match=r"selection: expected one of"):
+        evaluate_policy(NoisyPolicy(), make_line_env, 1, seed=0, selection="best")

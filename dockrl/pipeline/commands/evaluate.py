@@ -69,7 +69,14 @@ def format_summary(s: dict[str, Any]) -> list[str]:
     default=None,
     help="Directory for summary.json, trajectories.jsonl and fig8_episode_<i>.png.",
 )
-@click.option("--greedy", is_flag=True, help="Arg-max actions instead of the softmax (Eq. 3).")
+@click.option(
+    "--selection",
+    type=click.Choice(["greedy-random", "greedy", "softmax"]),
+    default="greedy-random",
+    show_default=True,
+    help="Arg-max with random ties (random where nothing was learnt), arg-max with the "
+    "policy's tie rule, or the softmax of Eq. 3.",
+)
 @click.option(
     "--max-steps", type=click.IntRange(min=1), default=None, help="Abort episodes after this."
 )
@@ -83,7 +90,7 @@ def command(
     perception: str,
     plot_episodes: str,
     out_dir: Path | None,
-    greedy: bool,
+    selection: str,
     max_steps: int | None,
 ) -> None:
     """Evaluate the policy directory POLICY for --episodes test trials in simulation."""
@@ -111,7 +118,7 @@ def command(
             plot_episodes=plots,
             out_dir=out_dir,
             json_path=json_path,
-            greedy=greedy,
+            selection=selection,
             max_steps=max_steps,
             progress=progress,
         )
