@@ -16,6 +16,8 @@ message (raw rgb8/bgr8/mono8 or compressed jpeg/png) into RGB uint8.
 from __future__ import annotations
 
 import base64
+import contextlib
+import io
 import json
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -196,7 +198,12 @@ class McapSource:
         decoder: Callable[[bytes], Any] | None = None
         for factory in self._factories:
             try:
-                decoder = factory.decoder_for(channel.message_encoding, schema)
+                # the ros2msg parser prints its complaints; keep them out of the CLI output
+                with (
+                    contextlib.redirect_stdout(io.StringIO()),
+                    contextlib.redirect_stderr(io.StringIO()),
+                ):
+                    decoder = factory.decoder_for(channel.message_encoding, schema)
             except Exception as err:  # a schema the decoder cannot parse
                 msg = (
                     f"{self.path}: topic {channel.topic}: cannot use schema "

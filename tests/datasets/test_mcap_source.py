@@ -126,7 +126,7 @@ def test_unknown_message_encoding(tmp_path: Path) -> None:
         list(src.iter_messages([TOPICS["state"]]))
 
 
-def test_unparsable_schema(tmp_path: Path) -> None:
+def test_unparsable_schema(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
     from mcap.writer import Writer
 
     path = tmp_path / "s.mcap"
@@ -144,6 +144,8 @@ def test_unparsable_schema(tmp_path: Path) -> None:
         ),
     ):
         list(src.iter_messages(["/x"]))
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""  # the parser's own prints are swallowed
 
 
 def test_corrupt_payload_names_topic(tmp_path: Path) -> None:
@@ -202,14 +204,19 @@ def test_bad_images_are_encoding_errors(tmp_path: Path) -> None:
 
 
 # --- fuzz -----------------------------------------------------------------------
-_FUZZ_SEED: dict[str, bytes] = {}
+_FUZZ_SEED: dict[bool, bytes] = {}
 
 
-def _seed_bytes(tmp: Path) -> bytes:
-    if "b" not in _FUZZ_SEED:
-        path = write_ros2(tmp / "seed.mcap", docking_messages(6, camera=(4, 6)), chunk_size=2048)
-        _FUZZ_SEED["b"] = path.read_bytes()
-    return _FUZZ_SEED["b"]
+def _seed_bytes(tmp: Path, plain: bool) -> bytes:
+    """A small recording; ``plain``: no compression and no CRCs, so flips reach the decoders."""
+    if plain not in _FUZZ_SEED:
+        from mcap.writer import CompressionType
+
+        kw = {"compression": CompressionType.NONE, "enable_crcs": False} if plain else {}
+        msgs = docking_messages(6, camera=(4, 6))
+        path = write_ros2(tmp / "seed.mcap", msgs, chunk_size=2048, **kw)
+        _FUZZ_SEED[plain] = path.read_bytes()
+    return _FUZZ_SEED[plain]
 
 
 def _read_everything(path: Path) -> None:
@@ -233,11 +240,11 @@ corruption = st.one_of(
     suppress_health_check=[HealthCheck.function_scoped_fixture],
     derandomize=True,
 )
-@given(ops=st.lists(corruption, min_size=1, max_size=3))
+@given(plain=st.booleans(), ops=st.lists(corruption, min_size=1, max_size=3))
 def test_fuzz_corrupted_bytes_raise_only_dockrl_errors(
-    tmp_path: Path, ops: list[tuple[str, float, float]]
+    tmp_path: Path, plain: bool, ops: list[tuple[str, float, float]]
 ) -> None:
-    data = bytearray(_seed_bytes(tmp_path))
+    data = bytearray(_seed_bytes(tmp_path, plain))
     for op, a, b in ops:
         pos = int(a * (len(data) - 1)) if data else 0
         if op == "truncate":
