@@ -282,3 +282,25 @@ def test_forward_action_mirror() -> None:
         assert (mx, my) == pytest.approx((x, -y))
         assert math.cos(myaw) == pytest.approx(math.cos(yaw))
         assert math.sin(myaw) == pytest.approx(-math.sin(yaw))
+
+
+def test_backward_mirror_symmetry() -> None:
+    """The backward scene's marker geometry is symmetric under (x, y, yaw) ->
+    (x, -y, pi - yaw): sizes swap, head_pan -> pi - pan (about 90°), and the
+    actions map F<->B, TL<->TR with L, R unchanged (the charging block behind
+    the contact pose is not symmetric)."""
+    from dockrl.evaluation.docking.robot import apply_action
+
+    env = DockBackwardEnv(**EXACT)
+
+    def mirror(p: tuple[float, float, float]) -> tuple[float, float, float]:
+        return (p[0], -p[1], math.pi - p[2])
+
+    p = (0.30, 0.08, math.pi / 2 + 0.1)
+    s, _ = env.reset(options={"pose": p})
+    sm, _ = env.reset(options={"pose": mirror(p)})
+    assert sm == pytest.approx([s[1], s[0], math.pi - s[2]], abs=1e-4)
+    swap = {"F": "B", "B": "F", "L": "L", "R": "R", "TL": "TR", "TR": "TL"}
+    for a, b in swap.items():
+        q, qm = mirror(apply_action(p, a)), apply_action(mirror(p), b)
+        assert qm[:2] == pytest.approx(q[:2]) and math.cos(qm[2] - q[2]) == pytest.approx(1.0)
