@@ -1,5 +1,7 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from dockrl.errors import PipelineError
 from dockrl.pipeline.failure_regions import (
@@ -95,3 +97,26 @@ def test_bad_inputs_raise_one_line_errors():
         allocate(np.ones(3, dtype=np.int64), -1)
     with pytest.raises(PipelineError, match=r"workspace: .*need names, low, high"):
         Workspace.from_dict({"names": ["x"]})
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    counts=st.lists(st.integers(0, 20), min_size=1, max_size=12),
+    k=st.integers(0, 30),
+)
+def test_allocate_gives_exactly_k_to_failure_cells_roughly_proportionally(counts, k):
+    arr = np.array(counts, dtype=np.int64)
+    plan = allocate(arr, k)
+    if arr.sum() == 0 or k == 0:
+        assert plan == {}
+        return
+    assert sum(plan.values()) == k
+    for (j,), n in plan.items():
+        assert arr[j] > 0
+        assert abs(n - arr[j] / arr.sum() * k) < 1.0 + 1e-9  # largest remainder: within one
+    # a denser cell never gets fewer demonstrations than a sparser one
+    got = [plan.get((j,), 0) for j in range(len(arr))]
+    for a in range(len(arr)):
+        for b in range(len(arr)):
+            if arr[a] > arr[b]:
+                assert got[a] >= got[b]
