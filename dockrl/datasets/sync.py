@@ -32,6 +32,9 @@ from dockrl.datasets.mcap_source import SourceMessage, get_field
 from dockrl.datasets.topic_map import NS, TopicMap
 from dockrl.errors import SourceError, SyncError, TopicMapError
 
+#: Fraction of dropped frames above which the report warns.
+DROP_WARNING = 0.2
+
 
 @dataclass
 class SyncedFrame:
@@ -339,6 +342,13 @@ class _Sync:
         if self.reward_lost:
             self.stats.warnings.append(
                 f"{self.reward_lost} reward message(s) before an episode's first frame ignored"
+            )
+        dropped = sum(self.stats.dropped.values())
+        if dropped > DROP_WARNING * (dropped + self.stats.frames):
+            worst, count = self.stats.dropped.most_common(1)[0]
+            self.stats.warnings.append(
+                f"{dropped} of {dropped + self.stats.frames} frames dropped "
+                f"(most: {worst} x{count}); check the max_age values"
             )
 
 

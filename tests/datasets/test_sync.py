@@ -51,6 +51,7 @@ def st(t: int, d: float) -> Msg:
 
 def test_docking_recording_frames(tmp_path: Path) -> None:
     frames, ends, stats = run(tmp_path, docking_messages(5), tmap())
+    assert stats.warnings == []
     assert [int(f.action[0]) for f in frames] == [0, 1, 2, 3, 4]
     np.testing.assert_allclose(frames[2].state, [80.0, 0.2, -0.1], rtol=1e-6)
     assert frames[2].state.dtype == np.float32 and frames[0].action.dtype == np.int64
@@ -90,6 +91,9 @@ def test_stale_and_missing_frames_are_dropped_by_reason(tmp_path: Path) -> None:
     frames, ends, stats = run(tmp_path, msgs, tmap(camera=False, success=False))
     assert [int(f.action[0]) for f in frames] == [2, 4]
     assert stats.dropped == {f"missing:{S}": 1, f"stale:{S}": 1}
+    assert stats.warnings == [
+        f"2 of 4 frames dropped (most: missing:{S} x1); check the max_age values"
+    ]
     assert ends[0].frames == 2 and stats.to_dict()["dropped"] == {
         f"missing:{S}": 1,
         f"stale:{S}": 1,
@@ -265,3 +269,11 @@ def test_no_messages_is_an_error(tmp_path: Path) -> None:
     tm = tmap(camera=False)
     with pytest.raises(SyncError, match=r"x\.mcap: no message on the mapped topics"):
         list(sync_frames(iter([]), tm, "x.mcap"))
+
+
+def test_reward_before_first_frame_is_a_warning(tmp_path: Path) -> None:
+    msgs = [Msg(TOPICS["reward"], T0 - 1, "float", 2.0), *docking_messages(2, camera=None)]
+    extra = '[reward]\ntopic = "/reward"\n'
+    frames, _, stats = run(tmp_path, msgs, tmap(extra, camera=False, success=False))
+    assert [f.reward for f in frames] == [0.0, 0.0]
+    assert stats.warnings == ["1 reward message(s) before an episode's first frame ignored"]
