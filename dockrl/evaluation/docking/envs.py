@@ -117,7 +117,13 @@ def parse_pose(value: Any, field: str = "options.pose") -> Pose:
 
 
 class DockEnv(gym.Env[ObsArray, np.int64]):
-    """Common machinery of the docking envs (see the module docstring)."""
+    """Common machinery of the docking envs (see the module docstring).
+
+    ``noise`` / ``perception_noise``: None or True = the defaults, False = none,
+    a dict overrides fields. ``perception_noise=False`` (without an explicit
+    ``analytic_model``) also makes the analytic perception exact (no fitted
+    renderer noise); the rendered mode keeps its own pixel aliasing.
+    """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012
     scenario: ClassVar[Scenario]
@@ -167,6 +173,11 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         self.goal_test: GoalTest = goal_test or self.default_goal_test()
         self.render_mode = render_mode
         self.record_images = record_images
+        # perception_noise=False without an explicit analytic model: exact analytic
+        # perception (no fitted corner noise, deterministic marginal detections)
+        self._exact = perception_noise is False and analytic_model is None
+        if self._exact:
+            analytic_model = AnalyticModel(corner_px=0.0)
         self._perception = PERCEPTION_MODES[perception](self.camera, analytic_model)
         self._analytic = AnalyticPerception(self.camera, analytic_model)
         self._world: Any = None
@@ -313,7 +324,7 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
             actual = measured = 0.0
         self.head_pan = actual
         self._image = None
-        det = self._perception.detect(self.pose, actual, rng)
+        det = self._perception.detect(self.pose, actual, None if self._exact else rng)
         if self.perception_mode == "rendered":
             self._image = getattr(self._perception, "last_image", None)
         elif self.record_images:

@@ -304,3 +304,15 @@ def test_backward_mirror_symmetry() -> None:
     for a, b in swap.items():
         q, qm = mirror(apply_action(p, a)), apply_action(mirror(p), b)
         assert qm[:2] == pytest.approx(q[:2]) and math.cos(qm[2] - q[2]) == pytest.approx(1.0)
+
+
+def test_perception_noise_false_is_exact_in_analytic_mode() -> None:
+    env = DockForwardEnv(noise=False, perception_noise=False)
+    a = [env.reset(seed=s, options={"pose": (0.30, 0.02, math.pi)})[0] for s in range(5)]
+    assert all(np.array_equal(a[0], x) for x in a)
+    exact = DockForwardEnv(**EXACT).reset(options={"pose": (0.30, 0.02, math.pi)})[0]
+    np.testing.assert_array_equal(a[0], exact)
+    # the fitted renderer noise stays when the model is given explicitly
+    env = DockForwardEnv(noise=False, perception_noise=False, analytic_model=AnalyticModel())
+    b = [env.reset(seed=s, options={"pose": (0.30, 0.02, math.pi)})[0] for s in range(5)]
+    assert len({x.tobytes() for x in b}) == 5
