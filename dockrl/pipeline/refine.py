@@ -21,6 +21,7 @@ takes the operator's recordings and continues. All progress is kept in
 from __future__ import annotations
 
 import json
+import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -241,6 +242,15 @@ class RefineResult:
         return np.asarray(_read_json(path)["starts"], dtype=np.float64)
 
 
+def _fresh(path: Path) -> Path:
+    """``path`` with any leftover of an interrupted run removed (only under DIR/arms)."""
+    if path.is_dir():
+        shutil.rmtree(path)
+    elif path.exists():
+        path.unlink()
+    return path
+
+
 def _relative(path: Path, root: Path) -> str:
     """``path`` relative to ``root`` when inside it (rows stay valid if DIR moves)."""
     try:
@@ -296,10 +306,14 @@ class Refiner:
 
     # --- public entry points ------------------------------------------------
     def run(self, dataset: Path | str, revision: str) -> RefineResult:
-        """Start from ``dataset`` (a local directory of ``revision``) and loop."""
+        """Start from ``dataset`` (a local directory of ``revision``) and loop.
+
+        If ``out_dir`` holds the same run (same base revision and config), it
+        continues where it stopped: an interrupted run goes on, a finished one
+        returns its result, one waiting for demonstrations returns the request.
+        """
         if (self.out / STATE_FILE).exists():
-            msg = f"{self.out / STATE_FILE}: a refine run exists here; use --add or a new --out"
-            raise PipelineError(msg)
+            return self._continue(revision)
         base = Path(dataset)
         self.state = {
             "config": self.config.to_dict(),
@@ -315,6 +329,28 @@ class Refiner:
             },
         }
         self._save()
+        return self._loop()
+
+    def _continue(self, revision: str) -> RefineResult:
+        path = self.out / STATE_FILE
+        state = _read_json(path)
+        same = (
+            state.get("base", {}).get("revision") == revision
+            and state.get("config") == self.config.to_dict()
+        )
+        if not same:
+            msg = f"{path}: a different refine run (base or settings) exists here; use a new --out"
+            raise PipelineError(msg)
+        self.state = state
+        if state.get("status") == "done":
+            return self._result()
+        if state.get("status") == "awaiting_demos":
+            result = self._result()
+            result.request_file = (
+                self.out / "requests" / f"iteration-{state['pending']['iteration']}.json"
+            )
+            return result
+        self.progress(f"continuing the interrupted run in {self.out}")
         return self._loop()
 
     def resume(self, recordings: Sequence[Path]) -> RefineResult:
@@ -337,29 +373,41 @@ class Refiner:
     def _loop(self) -> RefineResult:
         cfg = self.config
         while True:
-            k = int(self.state["iteration"])
-            evals = self._evaluate(k)
-            reason = self._stop_reason(k, evals[TARGETED])
-            if reason:
-                self.state.update(status="done", stop_reason=reason, pending=None)
+            pending = self.state.get("pending")
+            if pending is None:  # evaluate the current iteration, then request demos
+                k = int(self.state["iteration"])
+                evals = self._evaluate(k)
+                reason = self._stop_reason(k, evals[TARGETED])
+                if reason:
+                    self.state.update(status="done", stop_reason=reason, pending=None)
+                    self._save()
+                    return self._result()
+                requests = self._requests(k, self._next_batch_size(), evals[TARGETED])
+                pending = {
+                    "iteration": k + 1,
+                    "requests": {a: s.tolist() for a, s in requests.items()},
+                    "added": [],
+                }
+                self.state["pending"] = pending
+                if self.stages.collect is None:
+                    path = self._write_request(pending)
+                    self.state["status"] = "awaiting_demos"
+                    self._save()
+                    result = self._result()
+                    result.request_file = path
+                    return result
                 self._save()
-                return self._result()
-            n_new = self._next_batch_size()
-            requests = self._requests(k, n_new, evals[TARGETED])
-            pending = {"iteration": k + 1, "requests": {a: s.tolist() for a, s in requests.items()}}
-            if self.stages.collect is None:
-                path = self._write_request(pending)
-                self.state.update(status="awaiting_demos", pending=pending)
-                self._save()
-                result = self._result()
-                result.request_file = path
-                return result
+            if self.stages.collect is None:  # pragma: no cover - resume() handles this state
+                msg = f"{self.out / STATE_FILE}: demonstrations are pending; use --add"
+                raise PipelineError(msg)
+            k1 = int(pending["iteration"])
             by_arm = {}
-            for arm, starts in requests.items():
-                self.progress(f"{arm}: recording {len(starts)} demonstrations (iteration {k + 1})")
-                rec_dir = _iter_dir(self.out, arm, k + 1) / "recordings"
-                seed = derive_seed(cfg.seed, k + 1, self.arms.index(arm), 7)
-                by_arm[arm] = list(self.stages.collect(starts, rec_dir, seed))
+            for arm, starts in pending["requests"].items():
+                self.progress(f"{arm}: recording {len(starts)} demonstrations (iteration {k1})")
+                rec_dir = _fresh(_iter_dir(self.out, arm, k1) / "recordings")
+                seed = derive_seed(cfg.seed, k1, self.arms.index(arm), 7)
+                poses = np.asarray(starts, dtype=np.float64)
+                by_arm[arm] = list(self.stages.collect(poses, rec_dir, seed))
             # a simulated operator may fail from some starts: every arm keeps the same count
             n_kept = min(len(files) for files in by_arm.values())
             self._add({arm: files[:n_kept] for arm, files in by_arm.items()}, pending)
@@ -378,7 +426,8 @@ class Refiner:
                 policy, res = done[st["revision"]]
             else:
                 self.progress(f"{arm}: training on {st['revision']} (iteration {k})")
-                policy = str(self.stages.train(Path(st["dataset"]), d / "policy", cfg.seed))
+                policy_dir = _fresh(d / "policy")
+                policy = str(self.stages.train(Path(st["dataset"]), policy_dir, cfg.seed))
                 self.progress(f"{arm}: evaluating {cfg.eval_episodes} episodes (iteration {k})")
                 res = self.stages.evaluate(Path(policy), cfg.eval_episodes, eval_seed)
                 done[st["revision"]] = (policy, res)
@@ -472,16 +521,19 @@ class Refiner:
         """Ingest, discretize, merge and commit each arm's new demonstrations."""
         k = int(pending["iteration"])
         base = Path(self.state["base"]["dataset"])
+        added = pending.setdefault("added", [])
         for arm, files in by_arm.items():
             st = self.state["arms"][arm]
+            if arm in added:  # committed before an interruption
+                continue
             if not files:
                 self.progress(f"{arm}: no demonstrations recorded (iteration {k})")
                 continue
             d = _iter_dir(self.out, arm, k)
             self.progress(f"{arm}: ingesting {len(files)} recordings (iteration {k})")
-            raw = self.stages.ingest(files, base, d / "ingested")
-            disc = self.stages.discretize(raw, base, d / "discretized")
-            merged = self.stages.merge(Path(st["dataset"]), disc, d / "dataset")
+            raw = self.stages.ingest(files, base, _fresh(d / "ingested"))
+            disc = self.stages.discretize(raw, base, _fresh(d / "discretized"))
+            merged = self.stages.merge(Path(st["dataset"]), disc, _fresh(d / "dataset"))
             lineage = {
                 "parent": st["revision"],
                 "stage": "refine",
@@ -498,6 +550,8 @@ class Refiner:
             }
             rev = self.stages.commit(merged, arm, f"iteration-{k}", st["revision"], lineage)
             st.update(dataset=str(merged), revision=rev, demos=int(st["demos"]) + len(files))
+            added.append(arm)
+            self._save()
         self.state.update(iteration=k, pending=None, status="running")
         self._save()
 

@@ -203,9 +203,12 @@ def test_human_operator_gets_a_request_file_then_add_continues(tmp_path):
         f.parent.mkdir(exist_ok=True)
         f.write_text(json.dumps([r["start"]["x"], r["start"]["y"]]))
         files.append(f)
-    # a second `run` in the same directory is refused
-    with pytest.raises(PipelineError, match=r"state.json: a refine run exists here"):
-        Refiner(world.stages(human=True), cfg, out).run(tmp_path / "base", "r0")
+    # running the same command again shows the pending request; other settings are refused
+    again = Refiner(world.stages(human=True), cfg, out).run(tmp_path / "base", "r0")
+    assert again.status == "awaiting_demos" and again.request_file == result.request_file
+    other = RefineConfig(iterations=2, demos_per_iteration=2, eval_episodes=6, cells=(2, 2))
+    with pytest.raises(PipelineError, match=r"state.json: a different refine run .* exists here"):
+        Refiner(world.stages(human=True), other, out).run(tmp_path / "base", "r0")
     # missing control recordings are refused
     with pytest.raises(PipelineError, match=r"--add: control: no recordings for this arm"):
         Refiner(world.stages(human=True), load_config(out), out).resume(files[:2])
@@ -250,3 +253,34 @@ def test_arms_keep_equal_demo_counts_when_the_operator_fails_some_starts(tmp_pat
     assert recorded[0::2] == recorded[1::2]
     assert result.arm_rows(TARGETED)[1]["policy"] == "arms/targeted/iteration-1/policy"
     assert result.path(t[1]["policy"]).is_dir()
+
+
+def test_an_interrupted_run_continues_where_it_stopped(tmp_path):
+    cfg = RefineConfig(iterations=2, demos_per_iteration=2, eval_episodes=10, cells=(2, 2))
+    ref = Refiner(FakeWorld(radius=0.2).stages(), cfg, tmp_path / "ref").run(
+        _base(tmp_path, [[0.1, 0.1]]), "r0"
+    )
+
+    world = FakeWorld(radius=0.2)
+    calls = {"n": 0}
+    real_ingest = world.ingest
+
+    def flaky_ingest(files, reference, out):
+        calls["n"] += 1
+        if calls["n"] == 4:  # iteration 2, control arm: after the targeted arm was committed
+            raise KeyboardInterrupt
+        return real_ingest(files, reference, out)
+
+    stages = world.stages()
+    stages.ingest = flaky_ingest
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        Refiner(stages, cfg, out).run(tmp_path / "base", "r0")
+    assert len(world.commits) == 3
+    done = Refiner(stages, cfg, out).run(tmp_path / "base", "r0")
+    assert done.status == "done"
+    assert [c[1] for c in world.commits] == ["iteration-1"] * 2 + ["iteration-2"] * 2
+    key = ("arm", "iteration", "demos_added", "episodes", "success", "eval_seed")
+    assert [[r[k] for k in key] for r in done.rows] == [[r[k] for k in key] for r in ref.rows]
+    finished = Refiner(stages, cfg, out).run(tmp_path / "base", "r0")
+    assert finished.rows == done.rows and len(world.commits) == 4
