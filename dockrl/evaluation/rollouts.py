@@ -369,19 +369,22 @@ def _init_worker(
     )
 
 
-def _worker_episode(
-    index: int, seed_seq: np.random.SeedSequence, start: Sequence[float] | None
-) -> EpisodeRecord:
-    return run_episode(
-        _WORKER["env"],
-        _WORKER["policy"],
-        index,
-        seed_seq,
-        start=start,
-        max_steps=_WORKER["max_steps"],
-        record_trajectory=_WORKER["record"],
-        selection=_WORKER["selection"],
-    )
+def _worker_chunk(
+    items: list[tuple[int, np.random.SeedSequence, Sequence[float] | None]],
+) -> list[EpisodeRecord]:
+    return [
+        run_episode(
+            _WORKER["env"],
+            _WORKER["policy"],
+            index,
+            seed_seq,
+            start=start,
+            max_steps=_WORKER["max_steps"],
+            record_trajectory=_WORKER["record"],
+            selection=_WORKER["selection"],
+        )
+        for index, seed_seq, start in items
+    ]
 
 
 def evaluate_policy(
@@ -465,13 +468,18 @@ def evaluate_policy(
             initializer=_init_worker,
             initargs=(factory, policy, max_steps, record_trajectories, selection),
         ) as pool:
+            # chunks of consecutive episodes (a few per worker) amortise the IPC
+            size = max(1, math.ceil(n_eval_episodes / (4 * workers)))
             futures = [
-                pool.submit(_worker_episode, i, seqs[i], start_of[i])
-                for i in range(n_eval_episodes)
+                pool.submit(
+                    _worker_chunk,
+                    [(i, seqs[i], start_of[i]) for i in range(lo, min(lo + size, n_eval_episodes))],
+                )
+                for lo in range(0, n_eval_episodes, size)
             ]
             for fut in futures:
-                rec = fut.result()
-                records.append(rec)
-                if progress is not None:
-                    progress(rec)
+                for rec in fut.result():
+                    records.append(rec)
+                    if progress is not None:
+                        progress(rec)
     return EvaluationResult(records, env_id=env_id)
