@@ -242,16 +242,23 @@ def coverage_section(result: RefineResult) -> list[Section]:
 
 
 def fields_section(result: RefineResult) -> list[Section]:
-    """Receptive fields of the F unit (Fig. 7) before (base) and after (last of each arm)."""
+    """Receptive fields (Fig. 7) before (base) and after (last of each arm) of one action unit.
+
+    The unit is the base policy's most excited one (largest sum of positive
+    weights: the most demonstrated action, ``F`` for forward docking), the
+    same in every figure.
+    """
     from dockrl.evaluation.plots.receptive_field import plot_receptive_fields
     from dockrl.training.policy import Policy
 
     figures = []
-    for label, row in _before_after(result):
+    picks = _before_after(result)
+    base_w = np.asarray(Policy.load(result.path(picks[0][1]["policy"])).weights)
+    action = int(np.argmax(np.clip(base_w.reshape(base_w.shape[0], -1), 0, None).sum(axis=1)))
+    for label, row in picks:
         policy = Policy.load(result.path(row["policy"]))
         disc = policy.discretizer
         names = list(policy.action_names)
-        action = names.index("F") if "F" in names else 0
         when = "before" if row["iteration"] == 0 else f"after, {label} iteration {row['iteration']}"
         where = f"policy {row['policy']} trained on {row['revision']}"
         fig = plot_receptive_fields(
