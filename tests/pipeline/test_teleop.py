@@ -143,3 +143,20 @@ def test_refuses_directory_with_mcap_files_unless_overwrite(tmp_path: Path) -> N
     again = record_demonstrations("dock-forward", 1, out, seed=0, overwrite=True)
     assert sorted(p.name for p in out.glob("*.mcap")) == [p.name for p in again.files]
     assert len(first.files) >= 2 > len(again.files)
+
+
+def test_rendered_perception_logs_rgb8_images(tmp_path: Path) -> None:
+    rep = record_demonstrations(
+        "dock-forward", 1, tmp_path / "r", perception="rendered", max_steps=2, keep_failed=True
+    )
+    msgs = [
+        m for m in read_ros2_messages(str(rep.files[0])) if m.channel.topic == "/camera/image_raw"
+    ]
+    assert len(msgs) == 2
+    img = msgs[0].ros_msg
+    assert (img.encoding, img.height, img.width, img.step) == ("rgb8", 240, 320, 960)
+    pixels = np.frombuffer(bytes(img.data), np.uint8).reshape(240, 320, 3)
+    assert pixels.std() > 5  # a real rendered frame, not a blank
+    assert (
+        tomllib.loads(rep.topic_map.read_text())["cameras"]["head"]["topic"] == "/camera/image_raw"
+    )
