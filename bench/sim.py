@@ -13,7 +13,7 @@ Measures in one run (same machine load):
 Ratios are against ``teleop_analytic`` (steps/s) and ``evaluate_w1``
 (episodes/s) measured in the same run. Last line: one JSON object.
 
-    .venv/bin/python bench/sim.py [--episodes 40] [--rendered-episodes 4] [--eval-episodes 200]
+    .venv/bin/python bench/sim.py [--episodes 40] [--rendered-episodes 4] [--eval-episodes 1000]
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--episodes", type=int, default=40, help="analytic tele-op episodes")
     ap.add_argument("--rendered-episodes", type=int, default=4)
-    ap.add_argument("--eval-episodes", type=int, default=200)
+    ap.add_argument("--eval-episodes", type=int, default=1000)
     args = ap.parse_args()
 
     analytic, n_a = _teleop_rate("analytic", args.episodes)
