@@ -112,6 +112,9 @@ class EpisodeRecord:
     perceived: list[list[float | None]] = field(default_factory=list)
     actions: list[str] = field(default_factory=list)
     abort_reason: str | None = None
+    #: Perceived poses (x, y, yaw) reconstructed from ``perceived`` (filled by
+    #: ``dockrl.pipeline.evaluate``; the grid world perceives its true cell).
+    perceived_poses: list[list[float | None]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -124,6 +127,7 @@ class EpisodeRecord:
             "true_poses": self.true_poses,
             "perceived": self.perceived,
             "actions": self.actions,
+            "perceived_poses": self.perceived_poses,
         }
 
     @classmethod

@@ -87,6 +87,17 @@ def _landmarks(env_id: str) -> list[tuple[float, float]]:
     return [(0.0, m.y) for m in MARKERS if m.marker_id in (LEFT_ID, RIGHT_ID)]
 
 
+def add_perceived_poses(record: EpisodeRecord, env_id: str) -> None:
+    """Fill ``record.perceived_poses`` (docking: reconstructed; grid world: the true cells)."""
+    from dockrl.evaluation.plots.trajectory import PERCEIVED_POSE
+
+    to_pose = PERCEIVED_POSE.get(env_id)
+    if to_pose is None:
+        record.perceived_poses = [list(p) for p in record.true_poses]
+    else:
+        record.perceived_poses = [to_pose(s) for s in record.perceived]
+
+
 def plot_episode(record: EpisodeRecord, env_id: str, path: Path, *, title: str = "") -> Path:
     """Fig. 8 of one evaluated episode (perceived poses reconstructed from the states)."""
     from dockrl.evaluation.plots.trajectory import (
@@ -95,9 +106,10 @@ def plot_episode(record: EpisodeRecord, env_id: str, path: Path, *, title: str =
         trajectory_figure,
     )
 
-    to_pose = PERCEIVED_POSE.get(env_id)
-    grid = to_pose is None
-    perceived = None if grid else [to_pose(s) for s in record.perceived]  # type: ignore[misc]
+    grid = env_id not in PERCEIVED_POSE
+    if not record.perceived_poses:
+        add_perceived_poses(record, env_id)
+    perceived = None if grid else record.perceived_poses
     fig = trajectory_figure(
         record.true_poses,
         perceived,
@@ -200,6 +212,8 @@ def evaluate(
         out = Path(out_dir)
         output.out_dir = out
         write_json(out / SUMMARY, summary)
+        for rec in result.episodes:
+            add_perceived_poses(rec, result.env_id)
         result.save_trajectories(out / TRAJECTORIES)
         for i in plot_episodes:
             rec = result.episodes[i]

@@ -50,6 +50,9 @@ def test_forward_always_F_outputs(tmp_path: Path) -> None:
     recs = load_trajectories(tmp_path / "ev" / "trajectories.jsonl")
     assert len(recs) == 4
     assert all(set(r.actions) == {"F"} for r in recs)
+    for r in recs:  # perceived poses reconstructed, one per state, near the true ones at start
+        assert len(r.perceived_poses) == len(r.perceived) == r.steps + 1
+        assert abs(r.perceived_poses[0][0] - r.true_poses[0][0]) < 0.05
     assert [r.outcome for r in recs] == [e.outcome for e in out.result.episodes]
     # walking straight at the panel never docks from the side; it collides or loses the markers
     assert s["aborted"] == sum(r.outcome == "aborted" for r in recs)
@@ -68,6 +71,8 @@ def test_gridworld_always_up(tmp_path: Path) -> None:
         assert (rec.outcome == "success") == (x0 == 12)
         if rec.outcome == "success":
             assert rec.steps == 24 - y0
+    recs = load_trajectories(tmp_path / "ev" / "trajectories.jsonl")
+    assert all(r.perceived_poses == r.true_poses for r in recs)
     assert out.summary["perception"] is None
     assert out.plots[0].exists()
 

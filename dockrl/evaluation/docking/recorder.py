@@ -27,7 +27,6 @@ float64 d
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -266,12 +265,3 @@ class EpisodeRecorder:
         self.close()
         if exc_type is not None:
             self.path.unlink(missing_ok=True)
-
-
-def nan_to_none(values: Sequence[float]) -> list[float | None]:
-    """JSON-friendly copy: NaN becomes None.
-
-    >>> nan_to_none([1.0, float("nan")])
-    [1.0, None]
-    """
-    return [None if math.isnan(v) else float(v) for v in values]
