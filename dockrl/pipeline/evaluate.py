@@ -51,6 +51,27 @@ def parse_episode_list(text: str | None) -> list[int]:
     return out
 
 
+def load_start_list(path: str | Path) -> list[list[float]]:
+    """Start poses for evaluation: a JSON list of number lists (docking ``[x, y, yaw]``,
+    grid world ``[x, y]``); the env validates each pose."""
+    source = Path(path)
+    try:
+        data = json.loads(source.read_text(encoding="utf-8"))
+    except OSError as err:
+        msg = f"{source}: cannot read start poses: {err.strerror}"
+        raise PipelineError(msg) from err
+    except json.JSONDecodeError as err:
+        msg = f"{source}: not JSON: {err.msg} (line {err.lineno})"
+        raise PipelineError(msg) from err
+    ok = isinstance(data, list) and data and all(isinstance(p, list) and p for p in data)
+    if not ok or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for p in data for v in p
+    ):
+        msg = f"{source}: starts: expected a non-empty JSON list of number lists"
+        raise PipelineError(msg)
+    return [[float(v) for v in p] for p in data]
+
+
 def env_kwargs(env: str, perception: str) -> dict[str, Any]:
     """gymnasium.make keyword arguments of ``env`` for a perception mode."""
     if perception not in PERCEPTIONS:

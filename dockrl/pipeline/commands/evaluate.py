@@ -80,6 +80,12 @@ def format_summary(s: dict[str, Any]) -> list[str]:
 @click.option(
     "--max-steps", type=click.IntRange(min=1), default=None, help="Abort episodes after this."
 )
+@click.option(
+    "--starts",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="JSON list of start poses [x, y, yaw] (docking) or [x, y] (grid), cycled.",
+)
 def command(
     policy: Path,
     env: str,
@@ -92,14 +98,16 @@ def command(
     out_dir: Path | None,
     selection: str,
     max_steps: int | None,
+    starts: Path | None,
 ) -> None:
     """Evaluate the policy directory POLICY for --episodes test trials in simulation."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     from dockrl.evaluation.rollouts import EpisodeRecord
-    from dockrl.pipeline.evaluate import evaluate, parse_episode_list
+    from dockrl.pipeline.evaluate import evaluate, load_start_list, parse_episode_list
 
     plots = parse_episode_list(plot_episodes)
+    start_poses = load_start_list(starts) if starts is not None else None
     with Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), transient=True
     ) as bar:
@@ -120,6 +128,7 @@ def command(
             json_path=json_path,
             selection=selection,
             max_steps=max_steps,
+            starts=start_poses,
             progress=progress,
         )
     for line in format_summary(out.summary):

@@ -43,3 +43,33 @@ def test_evaluate_bad_plot_list_is_one_line_error(
     assert exc.value.code == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["dockrl: error: --plot-episodes: 'a' is not an episode index"]
+
+
+def test_evaluate_starts_file(tmp_path: Path) -> None:
+    pol = constant_policy("dock-forward", "F", tmp_path / "pol")
+    starts = tmp_path / "starts.json"
+    starts.write_text(json.dumps([[0.40, 0.0, 3.14159], [0.35, 0.05, 3.0]]))
+    res = CliRunner().invoke(
+        app,
+        ["evaluate", str(pol), "--env", "dock-forward", "--episodes", "3", "--starts",
+         str(starts), "--out", str(tmp_path / "ev")],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    lines = (tmp_path / "ev" / "trajectories.jsonl").read_text().splitlines()
+    got = [json.loads(x)["start"][:2] for x in lines]
+    assert [[round(v, 6) for v in p] for p in got] == [[0.4, 0.0], [0.35, 0.05], [0.4, 0.0]]
+
+
+def test_evaluate_bad_starts_file(tmp_path: Path) -> None:
+    from dockrl.errors import PipelineError
+    from dockrl.pipeline.evaluate import load_start_list
+
+    bad = tmp_path / "s.json"
+    bad.write_text('[["a"]]')
+    with pytest.raises(PipelineError, match=r"s.json: starts: expected a non-empty JSON list"):
+        load_start_list(bad)
+    bad.write_text("[")
+    with pytest.raises(PipelineError, match=r"s.json: not JSON"):
+        load_start_list(bad)
+    with pytest.raises(PipelineError, match=r"nope.json: cannot read start poses"):
+        load_start_list(tmp_path / "nope.json")
