@@ -37,7 +37,7 @@ class DemoSettings:
     eval_episodes: int = 100
     refine_eval_episodes: int = 40
     demos_per_iteration: int = 6
-    teleop_perception: str = "analytic"
+    teleop_perception: str = "rendered"
     eval_perception: str = "analytic"
 
     @classmethod

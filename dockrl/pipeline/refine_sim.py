@@ -113,6 +113,15 @@ def discretize_like(dataset: Path, reference: Path, out: Path) -> Path:
     return Path(discretize_dataset(dataset, out, bundle, coverage=False).output)
 
 
+def _has_cameras(dataset: str | Path, hub: Any) -> bool:
+    """Whether the base dataset has image/video features (recordings need a camera)."""
+    from dockrl.datasets.hub import resolve_dataset
+    from dockrl.datasets.reader import DatasetReader
+
+    info = DatasetReader(resolve_dataset(str(dataset), hub=hub)).info
+    return any(f.dtype in ("video", "image") for f in info.features.values())
+
+
 def _reference_meta_opt(reference: Path, key: str) -> Any:
     from dockrl.datasets.reader import DatasetReader
 
@@ -130,6 +139,9 @@ class SimStages:
     perception: str = "analytic"
     workers: int = 1
     operator_noise: float = 0.1
+    #: perception the tele-operator records with; "rendered" when the base
+    #: dataset has camera features (its topic map then needs camera topics)
+    record_perception: str | None = None
 
     def train(self, dataset: Path, out: Path, seed: int) -> Path:
         """Supervised SARSA on ``dataset``; returns the policy directory."""
@@ -170,7 +182,7 @@ class SimStages:
             None,
             out,
             seed=seed,
-            perception=self.perception,
+            perception=self.record_perception or self.perception,
             starts=poses,
             suboptimal_prob=self.operator_noise,
         )
@@ -188,13 +200,16 @@ def build_sim_refiner(
     perception: str = "analytic",
     workers: int = 1,
     trials: int = 300,
+    record_perception: str | None = None,
 ) -> tuple[Refiner, Workspace]:
     """A refiner over the docking simulator (see the module docstring)."""
     if operator not in OPERATORS:
         msg = f"--operator: {operator}: expected one of {list(OPERATORS)}"
         raise PipelineError(msg)
     scenario = _scenario(env)
-    sim = SimStages(env, scenario, activation, trials, perception, workers)
+    sim = SimStages(
+        env, scenario, activation, trials, perception, workers, record_perception=record_perception
+    )
     workspace = start_workspace(scenario)
     stages = RefineStages(
         train=sim.train,
@@ -338,6 +353,7 @@ def run_refine(
         perception=perception,
         workers=workers,
         trials=trials,
+        record_perception="rendered" if _has_cameras(dataset, hub_obj) else None,
     )
     if progress is not None:
         refiner.progress = progress
