@@ -189,13 +189,15 @@ def reproduce_docking(
     work_dir: str | Path | None = None,
     selection: str = "greedy-random",
     demos: int | None = None,
+    operator_noise: float = 0.1,
     stage: Stage | None = None,
 ) -> TableResult:
     """Run a table's protocol end to end; see the module docstring.
 
     ``work_dir`` keeps every artifact (MCAP, datasets, policies, evaluation
     outputs); without it a temporary directory is used and removed.
-    ``demos`` overrides the number of demonstrations (tests, studies).
+    ``demos`` overrides the number of demonstrations (tests, studies);
+    ``operator_noise`` is the operator's suboptimal-key probability.
     """
     proto = PROTOCOLS.get(table)
     if proto is None:
@@ -213,8 +215,9 @@ def reproduce_docking(
     root = Path(tempfile.mkdtemp(prefix=f"dockrl-{table}-")) if temp else Path(work_dir)  # type: ignore[arg-type]
     try:
         result = _run(
-            proto, root, n_test, n_demos, seed, perception, workers, selection, stage, not temp
-        )
+            proto, root, n_test, n_demos, seed, perception, workers, selection, stage, not temp,
+            operator_noise,
+        )  # fmt: skip
     finally:
         if temp:
             shutil.rmtree(root, ignore_errors=True)
@@ -233,6 +236,7 @@ def _run(
     selection: str,
     stage: Stage | None,
     keep: bool,
+    operator_noise: float,
 ) -> TableResult:
     from dockrl.pipeline.discretize import discretize_dataset
     from dockrl.pipeline.evaluate import evaluate
@@ -255,7 +259,7 @@ def _run(
     say(f"tele-operating {n_demos} demonstrations ({proto.env})")
     rep = record_demonstrations(
         proto.env, n_demos, root / "mcap", seed=teleop_seed, perception=perception,
-        until_kept=True, overwrite=True,
+        until_kept=True, overwrite=True, suboptimal_prob=operator_noise,
     )  # fmt: skip
     if rep.kept == 0:
         msg = f"reproduce {proto.table}: no successful demonstration in {rep.attempts} attempts"

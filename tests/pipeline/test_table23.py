@@ -50,3 +50,10 @@ def test_bad_arguments() -> None:
         reproduce_docking("table2", test_trials=0)
     with pytest.raises(PipelineError, match=r"reproduce table3: demos: must be >= 1"):
         reproduce_docking("table3", demos=0)
+
+
+def test_operator_noise_reaches_the_demonstrations() -> None:
+    res = reproduce_docking("table3", demos=2, test_trials=1, seed=0, operator_noise=0.0)
+    assert res.demos["suboptimal_actions"] == 0
+    noisy = reproduce_docking("table3", demos=2, test_trials=1, seed=0, operator_noise=0.9)
+    assert noisy.demos["suboptimal_actions"] > 0

@@ -40,6 +40,13 @@ def _options(fn: Any) -> Any:
                 help="Override the number of demonstrations (default: the paper's).",
             ),
             click.option(
+                "--operator-noise",
+                type=float,
+                default=0.1,
+                show_default=True,
+                help="Probability that the simulated operator presses a suboptimal key.",
+            ),
+            click.option(
                 "--out",
                 "work_dir",
                 type=click.Path(path_type=Path),
