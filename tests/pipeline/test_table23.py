@@ -55,5 +55,5 @@ def test_bad_arguments() -> None:
 def test_operator_noise_reaches_the_demonstrations() -> None:
     res = reproduce_docking("table3", demos=2, test_trials=1, seed=0, operator_noise=0.0)
     assert res.demos["suboptimal_actions"] == 0
-    noisy = reproduce_docking("table3", demos=2, test_trials=1, seed=0, operator_noise=0.9)
+    noisy = reproduce_docking("table3", demos=2, test_trials=1, seed=0, operator_noise=0.5)
     assert noisy.demos["suboptimal_actions"] > 0
