@@ -14,9 +14,10 @@ turning over the unreliable sidesteps; backward docking uses sidesteps as
 its main actions, as in the paper). With probability ``suboptimal_prob``
 the operator instead presses another admissible key (operator noise).
 
-The operator decides when the robot is docked (true pose within the goal
-tolerance), as on the real robot where the operator gives the reward; so a
-tele-operated episode never ends on the *perceived* goal test.
+By default a demonstration ends when the robot's own perceived goal test
+fires, as it will when the learnt policy acts (the operator keeps steering
+until then; the env judges success or false positive from the true pose);
+``end_on="operator"`` ends it as soon as the true pose is docked instead.
 
 >>> from dockrl.evaluation.docking.scenario import FORWARD
 >>> op = ExpertOperator(FORWARD, noise=OperatorNoise(0.0))
