@@ -391,6 +391,43 @@ def _worker_chunk(
     ]
 
 
+@dataclass(frozen=True)
+class EpisodeChunk:
+    """A self-contained batch of episodes for an external executor (e.g. Ray)."""
+
+    factory: Callable[[], Any]
+    policy: ActingPolicy
+    items: list[tuple[int, np.random.SeedSequence, Sequence[float] | None]]
+    max_steps: int | None
+    record: bool
+    selection: str
+
+
+def run_chunk(chunk: EpisodeChunk) -> list[EpisodeRecord]:
+    """Run one :class:`EpisodeChunk` in a fresh env (module level: picklable)."""
+    env = chunk.factory()
+    try:
+        return [
+            run_episode(
+                env,
+                chunk.policy,
+                index,
+                seed_seq,
+                start=start,
+                max_steps=chunk.max_steps,
+                record_trajectory=chunk.record,
+                selection=chunk.selection,
+            )
+            for index, seed_seq, start in chunk.items
+        ]
+    finally:
+        env.close()
+
+
+#: ``mapper(fn, items) -> results in input order``, e.g. an executor's ``map``.
+Mapper = Callable[[Callable[[EpisodeChunk], list[EpisodeRecord]], list[EpisodeChunk]], list[Any]]
+
+
 def evaluate_policy(
     policy: ActingPolicy,
     env: str | Callable[[], Any],
@@ -404,6 +441,7 @@ def evaluate_policy(
     env_kwargs: dict[str, Any] | None = None,
     progress: Callable[[EpisodeRecord], None] | None = None,
     selection: str = "greedy-random",
+    mapper: Mapper | None = None,
 ) -> EvaluationResult:
     """Evaluate ``policy`` for ``n_eval_episodes`` episodes.
 
@@ -418,7 +456,9 @@ def evaluate_policy(
     ``env.reset(options={"pose": ...})``. With ``workers > 1`` episodes
     run in a spawn-context process pool (policy and factory must pickle);
     the result is identical to ``workers=1``. ``progress`` is called in this
-    process with each finished episode.
+    process with each finished episode. ``mapper`` (an executor's ordered
+    ``map``, e.g. Ray's) runs chunks of episodes instead of the local pool;
+    ``workers`` then only sets the chunking. Results are the same either way.
     """
     if n_eval_episodes < 0:
         msg = f"evaluate_policy: n_eval_episodes: must be >= 0, got {n_eval_episodes}"
@@ -445,7 +485,25 @@ def evaluate_policy(
     ]
     records: list[EpisodeRecord] = []
     workers = min(workers, max(1, n_eval_episodes))
-    if workers == 1:
+    if mapper is not None:
+        size = max(1, math.ceil(n_eval_episodes / (4 * workers)))
+        chunks = [
+            EpisodeChunk(
+                factory,
+                policy,
+                [(i, seqs[i], start_of[i]) for i in range(lo, min(lo + size, n_eval_episodes))],
+                max_steps,
+                record_trajectories,
+                selection,
+            )
+            for lo in range(0, n_eval_episodes, size)
+        ]
+        for chunk_records in mapper(run_chunk, chunks):
+            for rec in chunk_records:
+                records.append(rec)
+                if progress is not None:
+                    progress(rec)
+    elif workers == 1:
         env_obj = factory()
         try:
             for i in range(n_eval_episodes):

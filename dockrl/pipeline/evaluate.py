@@ -170,6 +170,36 @@ def load_policy(policy_dir: str | Path) -> Any:
     return Policy.load(policy_dir)
 
 
+def _run(
+    pol: Any,
+    env: str,
+    n_episodes: int,
+    seed: int | None,
+    workers: int,
+    starts: Sequence[Sequence[float]] | None,
+    out_dir: str | Path | None,
+    max_steps: int | None,
+    kwargs: dict[str, Any],
+    progress: Callable[[EpisodeRecord], None] | None,
+    selection: str,
+    ex: Any,
+) -> Any:
+    return evaluate_policy(
+        pol,
+        env,
+        n_episodes,
+        seed=seed,
+        workers=workers,
+        starts=starts,
+        record_trajectories=out_dir is not None,
+        max_steps=max_steps,
+        env_kwargs=kwargs,
+        progress=progress,
+        selection=selection,
+        mapper=ex.map if ex is not None else None,
+    )
+
+
 def evaluate(
     policy: str | Path | Any,
     env: str,
@@ -186,8 +216,14 @@ def evaluate(
     starts: Sequence[Sequence[float]] | None = None,
     max_steps: int | None = None,
     progress: Callable[[EpisodeRecord], None] | None = None,
+    executor: str = "local",
+    address: str | None = None,
 ) -> EvaluateOutput:
     """Evaluate a policy (a directory or a loaded policy) on ``env`` and write the outputs.
+
+    ``executor="ray"`` runs the episodes as Ray tasks (``address`` of an
+    existing cluster, or a local instance); the results are identical to the
+    local pool's.
 
     ``plot_episodes`` needs ``out_dir``; indices must be < ``n_episodes``.
     ``selection``: see :func:`dockrl.evaluation.rollouts.select_action`;
@@ -208,19 +244,27 @@ def evaluate(
         msg = "--plot-episodes: needs --out DIR for the PNG files"
         raise PipelineError(msg)
     pol = load_policy(policy) if isinstance(policy, str | Path) else policy
-    result = evaluate_policy(
-        pol,
-        env,
-        n_episodes,
-        seed=seed,
-        workers=workers,
-        starts=starts,
-        record_trajectories=out_dir is not None,
-        max_steps=max_steps,
-        env_kwargs=kwargs,
-        progress=progress,
-        selection=selection,
-    )
+    from dockrl.pipeline.executors import RayExecutor, make_executor
+
+    ex = make_executor(executor, workers=workers, address=address) if executor != "local" else None
+    try:
+        result = _run(
+            pol,
+            env,
+            n_episodes,
+            seed,
+            workers,
+            starts,
+            out_dir,
+            max_steps,
+            kwargs,
+            progress,
+            selection,
+            ex,
+        )
+    finally:
+        if isinstance(ex, RayExecutor):
+            ex.shutdown()
     summary = result.summary()
     summary.update(
         policy=str(policy) if isinstance(policy, str | Path) else type(policy).__name__,

@@ -106,3 +106,13 @@ def test_bad_arguments(tmp_path: Path) -> None:
 
     with pytest.raises(PolicyError, match=r"config.json: missing"):
         evaluate(tmp_path / "nope", "dock-forward", 1)
+
+
+def test_ray_executor_gives_the_local_results(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    pol = constant_policy("dock-forward", "F", tmp_path / "pol")
+    local = evaluate(pol, "dock-forward", 6, seed=11, workers=1)
+    ray = evaluate(pol, "dock-forward", 6, seed=11, workers=2, executor="ray")
+    key = [(e.start, e.outcome, e.steps) for e in local.result.episodes]
+    assert key == [(e.start, e.outcome, e.steps) for e in ray.result.episodes]
+    assert ray.summary["episodes"] == 6

@@ -86,6 +86,14 @@ def format_summary(s: dict[str, Any]) -> list[str]:
     default=None,
     help="JSON list of start poses [x, y, yaw] (docking) or [x, y] (grid), cycled.",
 )
+@click.option(
+    "--executor",
+    type=click.Choice(["local", "ray"]),
+    default="local",
+    show_default=True,
+    help="Run episodes on the local process pool or as Ray tasks.",
+)
+@click.option("--address", default=None, help="Ray cluster address (default: a local instance).")
 def command(
     policy: Path,
     env: str,
@@ -99,8 +107,10 @@ def command(
     selection: str,
     max_steps: int | None,
     starts: Path | None,
+    executor: str,
+    address: str | None,
 ) -> None:
-    """Evaluate the policy directory POLICY for --episodes test trials in simulation."""
+    """Evaluate POLICY (a policy directory) for --episodes test trials in simulation."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     from dockrl.evaluation.rollouts import EpisodeRecord
@@ -130,6 +140,8 @@ def command(
             max_steps=max_steps,
             starts=start_poses,
             progress=progress,
+            executor=executor,
+            address=address,
         )
     for line in format_summary(out.summary):
         click.echo(line)
