@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from dockrl.datasets.hub import resolve_dataset
 from dockrl.pipeline.commands.discretize import SPEC_HELP, progress_bar
 
 
@@ -36,6 +37,7 @@ def command(
     overwrite: bool,
 ) -> None:
     """Mirror / perception-noise augmentation of DATASET with provenance (source untouched)."""
+    dataset = resolve_dataset(dataset)  # a directory or a hub ref org/name[@rev]
     from dockrl.pipeline.augment import augment_dataset
 
     with progress_bar("augment episodes") as progress:

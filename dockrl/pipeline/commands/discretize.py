@@ -8,6 +8,8 @@ from pathlib import Path
 
 import click
 
+from dockrl.datasets.hub import resolve_dataset
+
 
 @contextmanager
 def progress_bar(label: str) -> Iterator[Callable[[int, int], None]]:
@@ -36,6 +38,7 @@ SPEC_HELP = "Spec TOML file or preset name (gridworld-25, dock-forward, dock-bac
 @click.option("--overwrite", is_flag=True, help="Replace an existing dataset at --out.")
 def command(dataset: Path, spec: str, out: Path, no_coverage: bool, overwrite: bool) -> None:
     """Add observation.state_bins, observation.state_index and action_index to DATASET."""
+    dataset = resolve_dataset(dataset)  # a directory or a hub ref org/name[@rev]
     from dockrl.pipeline.discretize import discretize_dataset
 
     with progress_bar("discretize episodes") as progress:
@@ -57,6 +60,7 @@ def command(dataset: Path, spec: str, out: Path, no_coverage: bool, overwrite: b
 @click.option("--spec", default=None, help=SPEC_HELP + " Needed unless DATASET is discretized.")
 def coverage_command(dataset: Path, out: Path, spec: str | None) -> None:
     """State-space coverage of DATASET: coverage.json and coverage.png in --out."""
+    dataset = resolve_dataset(dataset)  # a directory or a hub ref org/name[@rev]
     from dockrl.pipeline.coverage import coverage_report
 
     report = coverage_report(dataset, out, spec)

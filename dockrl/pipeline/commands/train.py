@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from dockrl.datasets.hub import resolve_dataset
+
 
 @click.command(name="train")
 @click.argument("dataset", type=click.Path(path_type=Path))
@@ -50,6 +52,7 @@ def command(
     exclude_augmented: bool,
 ) -> None:
     """Train a policy by replaying the demonstrations of DATASET (a discretized dataset)."""
+    dataset = resolve_dataset(dataset)  # a directory or a hub ref org/name[@rev]
     from rich.progress import Progress
 
     from dockrl.pipeline.train import TrainConfig, parse_sigma, train_policy
