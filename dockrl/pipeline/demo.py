@@ -145,6 +145,7 @@ def run_demo(
     del stages  # registers the stage kinds
     if settings is None:
         settings = DemoSettings.quick() if quick else DemoSettings()
+    out = out.resolve()
     out.mkdir(parents=True, exist_ok=True)
     toml_path = out / "pipeline.toml"
     toml_path.write_text(pipeline_toml(settings, workers=workers, executor=executor, seed=seed))

@@ -164,7 +164,7 @@ def parse_pipeline(raw: Mapping[str, Any], path: Path) -> PipelineSpec:
             raise ConfigError(msg)
         seen.add(name)
         stages.append(StageSpec(name=name, kind=str(kind), input=inputs, params=params))
-    base = path.parent
+    base = path.resolve().parent  # absolute: stages may change directory or nest paths
     workdir = Path(head.get("workdir", f"{head.get('name', path.stem)}-run"))
     hub = head.get("hub")
     workers = head.get("workers", 1)
@@ -284,7 +284,7 @@ class Runner:
             return out.output, out.revision or _fingerprint(out)
         path = Path(ref)
         if not path.is_absolute():
-            path = self.spec.path.parent / path
+            path = self.spec.path.resolve().parent / path
         if path.exists():
             return path, tree_hash(path)
         if "/" in ref and not ref.startswith((".", "/")):

@@ -61,3 +61,13 @@ def test_demo_end_to_end_then_fully_cached(tmp_path):
     assert 'src="http' not in html
     second = run_demo(out, settings=TINY)
     assert [o.status for o in second.outcomes] == ["cached"] * 8
+
+
+def test_demo_with_a_relative_out_dir(tmp_path, monkeypatch):
+    # the README's `dockrl demo` writes to ./dockrl-demo: paths must not nest or break
+    monkeypatch.chdir(tmp_path)
+    from pathlib import Path
+
+    res = run_demo(Path("rel-demo"), settings=TINY)
+    assert res.dataset.resolve() == (tmp_path / "rel-demo" / "dataset").resolve()
+    assert DatasetReader(res.dataset).num_episodes == TINY.demos + TINY.demos_per_iteration
