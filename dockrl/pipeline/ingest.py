@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from dockrl.datasets.mcap_source import McapSource, SourceMessage, decode_image
 from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.topic_map import TopicMap, load_topic_map
-from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
+from dockrl.errors import DatasetError, DockrlError, EncodingError, PipelineError, SourceError
 
 #: Progress callback: (phase "write", files done, files total, path).
 Progress = Callable[[str, int, int, str], None]
@@ -43,6 +43,8 @@ CODEC_PRESETS: dict[str, int | str] = {"libsvtav1": 12, "libx264": "veryfast"}
 _QUEUE_EVENTS = 8
 #: workers=1 reads in a thread of this process rather than a worker process.
 THREAD_READER = True
+#: Seconds without any event from a worker process before the run fails.
+WORKER_IDLE_TIMEOUT = 600
 
 #: ("frame", (frame dict, task)) | ("end", EpisodeEnd) | ("stats", dict) | ("error", DockrlError)
 Event = tuple[str, Any]
@@ -143,12 +145,18 @@ def _producer(jobs: list[str], tmap: TopicMap, out: Any) -> None:
 
 
 def _mp_context() -> Any:
-    """``fork`` where available (fast start, no re-import of ``__main__``), else ``spawn``.
+    """``forkserver`` (children forked from a clean single-threaded server that has
+    this module preloaded: fast, and no lock or thread pool of this process — PyAV,
+    OpenCV, reader threads — is inherited), else ``spawn``.
 
-    Workers start before the writer opens an encoder, so no encoder thread is forked.
+    Like ``spawn``, it imports the caller's ``__main__``: scripts calling
+    :func:`ingest` with ``workers >= 2`` need the ``if __name__ == "__main__"`` guard.
     """
-    methods = mp.get_all_start_methods()
-    return mp.get_context("fork" if "fork" in methods else "spawn")
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload([__name__])
+        return ctx
+    return mp.get_context("spawn")
 
 
 class _Workers:
@@ -168,6 +176,7 @@ class _Workers:
     def events(self, position: int) -> Iterator[Event]:
         """The events of the file at ``position``; the caller drains each file fully."""
         k = position % self.n
+        idle = 0
         while True:
             try:
                 kind, payload = self.queues[k].get(timeout=1.0)
@@ -175,7 +184,12 @@ class _Workers:
                 if not self.procs[k].is_alive():
                     msg = f"ingest worker {k} died (exit code {self.procs[k].exitcode})"
                     raise PipelineError(msg) from None
+                idle += 1
+                if idle >= WORKER_IDLE_TIMEOUT:
+                    msg = f"ingest worker {k} sent nothing for {idle} s (hung?)"
+                    raise PipelineError(msg) from None
                 continue
+            idle = 0
             if kind == "done":
                 return
             yield kind, payload
@@ -444,6 +458,9 @@ def ingest(
     out = Path(out)
     report_file = Path(report_path) if report_path is not None else default_report_path(out)
     paths = [str(p) for p in expand_inputs(inputs)]
+    if not overwrite and out.exists() and (not out.is_dir() or any(out.iterdir())):
+        msg = f"{out}: already exists (pass overwrite=True / --overwrite to replace it)"
+        raise DatasetError(msg)
     opt = _Options(
         tmap=tmap,
         out=out,

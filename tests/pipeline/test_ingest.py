@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.topic_map import parse_topic_map
 from dockrl.errors import (
+    DatasetError,
     DockrlError,
     EncodingError,
     McapFormatError,
@@ -339,3 +340,16 @@ def test_fuzz_file_events_yield_only_dockrl_errors(
         if kind == "error":
             assert isinstance(payload, DockrlError) and "\n" not in str(payload)
             assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
+
+
+def test_existing_output_needs_overwrite(tmp_path: Path) -> None:
+    f = write_json(tmp_path / "a.mcap", docking_messages(2))
+    tm = _map(tmp_path, "json")
+    (tmp_path / "ds").mkdir()
+    (tmp_path / "ds" / "keep.txt").write_text("x")
+    with pytest.raises(DatasetError, match=r"ds: already exists \(pass overwrite=True"):
+        ingest([f], tm, tmp_path / "ds", workers=0)
+    assert (tmp_path / "ds" / "keep.txt").exists()
+    res = ingest([f], tm, tmp_path / "ds", workers=0, overwrite=True, image_mode=True)
+    assert DatasetReader(res.dataset).num_frames == 2
+    assert not (tmp_path / "ds" / "keep.txt").exists()
