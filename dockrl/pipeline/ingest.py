@@ -239,7 +239,13 @@ class _Thread:
 
     def events(self, position: int) -> Iterator[Event]:
         while True:
-            kind, payload = self.queue.get()
+            try:
+                kind, payload = self.queue.get(timeout=1.0)
+            except queue_mod.Empty:
+                if not self.thread.is_alive():
+                    msg = "ingest reader thread stopped without finishing its files"
+                    raise PipelineError(msg) from None
+                continue
             if kind == "done":
                 return
             yield kind, payload
