@@ -12,7 +12,8 @@ frames), and a 4x longer one. Each figure is measured in a fresh subprocess
 Also printed: CPU seconds (user + sys, process and children) of each, so the
 overlap can be judged on a busy machine: with two idle cores ingest's wall
 time can approach max(decode, encode) only if its CPU time is close to
-decode + encode.
+decode + encode. With ``--workers >= 2`` the reader processes are children
+of the forkserver, so their CPU and RSS are not in these figures (main only).
 
 Prints ratio = ingest / max(decode, encode) (target <= 1.25), ingest frames/s
 and the peak RSS for the 1x and 4x recordings (target: flat). The last line
