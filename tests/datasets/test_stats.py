@@ -140,3 +140,17 @@ def test_empty_inputs_raise() -> None:
         ImageHistogram().stats()
     with pytest.raises(ValueError, match="no episodes"):
         pool_moments([])
+
+
+def test_image_histogram_counts_equal_numpy_bincount_for_strided_input():
+    import numpy as np
+
+    from dockrl.datasets.stats import ImageHistogram
+
+    rng = np.random.default_rng(7)
+    img = rng.integers(0, 256, (40, 64, 3), dtype=np.uint8)[:, ::2]  # non-contiguous view
+    h = ImageHistogram()
+    h.add(img)
+    want = np.stack([np.bincount(img[..., c].ravel(), minlength=256) for c in range(3)])
+    assert (h.counts == want).all()
+    assert h.frames == 1
