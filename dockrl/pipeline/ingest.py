@@ -255,6 +255,58 @@ class _Thread:
         self.thread.join(timeout=5)
 
 
+def file_events_list(path: str, tmap: TopicMap) -> list[Event]:
+    """All events of one file, for executors that return whole results (Ray)."""
+    try:
+        return list(file_events(path, tmap))
+    except DockrlError as err:
+        return [("error", err)]
+    except Exception as err:  # a bug must still reach the consumer as one line
+        return [("error", PipelineError(f"{path}: ingest reader failed: {err!r}"))]
+
+
+class _Remote:
+    """Files decoded as Ray tasks, at most ``n`` in flight, consumed in input order.
+
+    Each task returns one file's events (its frames with decoded images), so
+    memory holds at most ``n`` files' frames; the writer stays in this process.
+    """
+
+    def __init__(self, paths: list[str], tmap: TopicMap, n: int, address: str | None) -> None:
+        import ray
+
+        from dockrl.pipeline.executors import RayExecutor
+
+        self.executor = RayExecutor(workers=max(1, n), address=address)
+        self.task = ray.remote(file_events_list)
+        self.paths = paths
+        self.tmap = ray.put(tmap)
+        self.pending: dict[int, Any] = {}
+        self.next = 0
+        for _ in range(max(1, n)):
+            self._submit()
+
+    def _submit(self) -> None:
+        if self.next < len(self.paths):
+            self.pending[self.next] = self.task.remote(self.paths[self.next], self.tmap)
+            self.next += 1
+
+    def events(self, position: int) -> Iterator[Event]:
+        import ray
+
+        ref = self.pending.pop(position)
+        self._submit()
+        try:
+            events: list[Event] = ray.get(ref)
+        except ray.exceptions.RayError as err:
+            msg = f"{self.paths[position]}: ingest task failed on Ray: {str(err).splitlines()[0]}"
+            raise PipelineError(msg) from err
+        yield from events
+
+    def close(self) -> None:
+        self.executor.shutdown()
+
+
 class _Restart(Exception):
     """Internal: a skipped file had frames in the writer; write again without it."""
 
@@ -269,6 +321,8 @@ class _Options:
     image_mode: bool
     overwrite: bool
     progress: Progress | None
+    executor: str = "local"
+    address: str | None = None
 
 
 def _features(tmap: TopicMap, frame: dict[str, Any], image_mode: bool) -> dict[str, Any]:
@@ -371,8 +425,10 @@ class _Attempt:
 
     def run(self) -> None:
         opt = self.opt
-        pool: _Workers | _Thread | None = None
-        if opt.workers == 1 and THREAD_READER:
+        pool: _Workers | _Thread | _Remote | None = None
+        if opt.executor == "ray":
+            pool = _Remote(self.paths, opt.tmap, opt.workers, opt.address)
+        elif opt.workers == 1 and THREAD_READER:
             pool = _Thread(self.paths, opt.tmap)
         elif opt.workers >= 1:
             pool = _Workers(self.paths, opt.tmap, opt.workers)
@@ -449,10 +505,15 @@ def ingest(
     image_mode: bool = False,
     overwrite: bool = False,
     progress: Progress | None = None,
+    executor: str = "local",
+    address: str | None = None,
 ) -> IngestResult:
     """Ingest MCAP ``inputs`` (files or directories) into a dataset at ``out``.
 
-    ``workers``: decoding processes (0 = this process); ``on_error``:
+    ``workers``: decoding processes (0 = this process); with
+    ``executor="ray"`` the files are decoded as Ray tasks instead (``workers``
+    in flight, on the cluster at ``address`` or a local instance), with the
+    same dataset as a result; ``on_error``:
     ``"fail"`` (the first bad file fails the run, nothing is written) or
     ``"skip"`` (bad files left out, with their reason in the report).
     Returns the dataset path, the report path and the report.
@@ -476,7 +537,12 @@ def ingest(
         image_mode=image_mode,
         overwrite=overwrite,
         progress=progress,
+        executor=executor,
+        address=address,
     )
+    if executor not in ("local", "ray"):
+        msg = f"executor: unknown executor {executor!r} (choose from local, ray)"
+        raise PipelineError(msg)
     errors: dict[str, DockrlError] = {}
     while True:
         attempt = _Attempt(opt, [p for p in paths if p not in errors], errors)

@@ -107,6 +107,8 @@ def ingest_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
         on_error=str(p["on_error"]),
         report_path=out.parent / "ingest-report.json",
         video_codec=str(p["video_codec"]),
+        executor=ctx.executor_name,
+        address=ctx.address,
     )
     # keep the report beside the dataset, inside the stage output
     shutil.move(str(result.report_path), str(out / "meta" / "ingest-report.json"))
@@ -205,6 +207,8 @@ def evaluate_stage(ctx: StageContext, inputs: list[Path], params: Params, out: P
         out_dir=out,
         json_path=out / "evaluation.json",
         greedy=bool(p["greedy"]),
+        executor=ctx.executor_name,
+        address=ctx.address,
     )
     keys = ("episodes", "success", "false_positive", "aborted", "mean_steps_success")
     return {k: res.summary.get(k) for k in keys}

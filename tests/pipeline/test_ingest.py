@@ -127,6 +127,26 @@ def test_results_identical_whatever_workers(tmp_path: Path) -> None:
         np.testing.assert_array_equal(a, b)
 
 
+def test_ray_executor_writes_the_same_dataset(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    files = _recordings(tmp_path, "json", (3, 2, 4))
+    local = ingest(files, _map(tmp_path, "json"), tmp_path / "local", workers=0, image_mode=True)
+    ray = ingest(
+        files,
+        _map(tmp_path, "json"),
+        tmp_path / "ray",
+        workers=2,
+        image_mode=True,
+        executor="ray",
+    )
+    a, b = DatasetReader(local.dataset), DatasetReader(ray.dataset)
+    assert a.table().equals(b.table())
+    assert a.metadata["episodes"] == b.metadata["episodes"]
+    with pytest.raises(PipelineError, match="unknown executor 'dask'"):
+        ingest(files, _map(tmp_path, "json"), tmp_path / "x", executor="dask")
+    assert not (tmp_path / "x").exists()
+
+
 def test_directory_inputs_are_sorted(tmp_path: Path) -> None:
     d = tmp_path / "recs"
     (d / "sub").mkdir(parents=True)

@@ -46,6 +46,14 @@ import click
 )
 @click.option("--image-mode", is_flag=True, help="Store images as PNG in the parquet, not video.")
 @click.option("--overwrite", is_flag=True, help="Replace an existing dataset at --out.")
+@click.option(
+    "--executor",
+    type=click.Choice(["local", "ray"]),
+    default="local",
+    show_default=True,
+    help="Decode files in local worker processes or as Ray tasks (--workers in flight).",
+)
+@click.option("--address", default=None, help="Ray cluster address (default: a local instance).")
 def command(
     inputs: tuple[Path, ...],
     topic_map: Path,
@@ -56,6 +64,8 @@ def command(
     video_codec: str,
     image_mode: bool,
     overwrite: bool,
+    executor: str,
+    address: str | None,
 ) -> None:
     """Ingest MCAP files or directories INPUTS into one LeRobot v3.0 dataset."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
@@ -83,6 +93,8 @@ def command(
             image_mode=image_mode,
             overwrite=overwrite,
             progress=progress,
+            executor=executor,
+            address=address,
         )
     summary = result.report["summary"]
     click.echo(
