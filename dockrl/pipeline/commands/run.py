@@ -11,6 +11,14 @@ from rich.table import Table
 from dockrl.pipeline.runner import Runner, StageOutcome, load_pipeline
 
 
+def _short(path: Path) -> str:
+    """``path`` relative to the current directory when it is below it."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def outcomes_table(outcomes: list[StageOutcome], title: str) -> Table:
     """The summary table printed at the end of a run (or a dry run)."""
     table = Table(title=title)
@@ -23,7 +31,7 @@ def outcomes_table(outcomes: list[StageOutcome], title: str) -> Table:
             o.status,
             f"{o.seconds:.1f}" if o.status == "ran" else "",
             (o.revision or "")[:12],
-            str(o.output),
+            _short(o.output),
         )
     return table
 
