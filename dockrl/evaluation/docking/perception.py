@@ -174,24 +174,41 @@ def apply_noise(
 
 
 # --- goal tests on the perceived state ---------------------------------------
-#: Forward goal cell (defaults; pass the discretizer's own test with ``goal_test=``).
-FORWARD_GOAL_D = (13.5, 16.5)
+# The defaults are exactly the goal cells of the ``dock-forward`` / ``dock-backward``
+# presets (bins are half-open [lo + k w, lo + (k + 1) w), out-of-range values
+# clip into the end bins), the cells the demonstrations are rewarded in -- the
+# paper's agent is rewarded in its goal state. ``tests/.../test_perception.py``
+# checks them against ``CellGoalTest`` on the presets.
+#: Forward: d bin 0 of 14 over [15, 45] cm (everything below 15 clips into it).
+FORWARD_GOAL_D_MAX = 15.0 + 30.0 / 14.0
+#: Forward: phi bins 6-7 of 14 over [-7, 7] cm: [-1, 1).
 FORWARD_GOAL_PHI = 1.0
+#: Forward: alpha bins 4-5 of 10 over [-0.35, 0.35] rad: [-0.07, 0.07).
 FORWARD_GOAL_ALPHA = 0.07
-#: Backward goal cell: both markers seen as close as the first size bin, head ~90°.
-BACKWARD_GOAL_SIZE_MAX = 15.5
-BACKWARD_GOAL_PAN = (math.radians(84.0), math.radians(96.0))
+#: Backward: both sizes in bin 0 of 10 over [13, 40] cm: below 15.7 cm.
+BACKWARD_GOAL_SIZE_MAX = 13.0 + 2.7
+#: Backward: head pan bins 4-7 of 15 over [70, 120] deg: [83.3, 96.7) deg.
+BACKWARD_GOAL_PAN = (math.radians(70.0 + 4 * 50.0 / 15.0), math.radians(70.0 + 8 * 50.0 / 15.0))
+
+
+def _in(lo: float, value: float, hi: float) -> bool:
+    """Half-open bin membership ``lo <= value < hi`` (with a 1e-9 guard for the float
+    edges of the preset's bins)."""
+    return lo - 1e-9 <= value < hi - 1e-9
 
 
 def forward_goal(state: NDArray[Any]) -> bool:
-    """Default forward goal test on a perceived ``(d, phi, alpha)``.
+    """Default forward goal test on a perceived ``(d, phi, alpha)``: the preset's goal cells.
 
     >>> forward_goal(np.array([15.2, 0.3, 0.01])), forward_goal(np.array([18.0, 0.0, 0.0]))
     (True, False)
     """
     d, phi, alpha = (float(v) for v in state[:3])
-    lo, hi = FORWARD_GOAL_D
-    return lo <= d <= hi and abs(phi) <= FORWARD_GOAL_PHI and abs(alpha) <= FORWARD_GOAL_ALPHA
+    return (
+        d < FORWARD_GOAL_D_MAX - 1e-9
+        and _in(-FORWARD_GOAL_PHI, phi, FORWARD_GOAL_PHI)
+        and _in(-FORWARD_GOAL_ALPHA, alpha, FORWARD_GOAL_ALPHA)
+    )
 
 
 def backward_goal(state: NDArray[Any]) -> bool:
@@ -205,12 +222,8 @@ def backward_goal(state: NDArray[Any]) -> bool:
     sl, sr, pan = (float(v) for v in state[:3])
     present = sl > 0 and sr > 0 and math.isfinite(sl) and math.isfinite(sr)
     lo, hi = BACKWARD_GOAL_PAN
-    return (
-        present
-        and sl <= BACKWARD_GOAL_SIZE_MAX
-        and sr <= BACKWARD_GOAL_SIZE_MAX
-        and lo <= pan <= hi
-    )
+    limit = BACKWARD_GOAL_SIZE_MAX - 1e-9
+    return present and sl < limit and sr < limit and _in(lo, pan, hi)
 
 
 GoalTest = Callable[[NDArray[Any]], bool]

@@ -84,7 +84,14 @@ class Box2D:
 CAMERA_HEIGHT = 0.30
 SMALL_MARKER = 0.03
 BIG_MARKER = 0.08
-MARKER_HALF_SPACING = 0.05
+#: Half the centre-to-centre spacing of the two small markers (m). 7 cm
+#: spacing keeps both markers (with their quiet zones) inside the NAO's 61°
+#: horizontal field of view at the forward goal (15 cm) for yaw errors up to
+#: about ±9°, i.e. over the whole goal tolerance; with 10 cm spacing a 5° yaw
+#: at the goal already pushed the outer marker out of view. It also makes the
+#: forward goal cell |phi| <= 1 cm (phi ~ 7 cm * sin(yaw)) mean |yaw| <= 8.2°,
+#: the goal's yaw tolerance.
+MARKER_HALF_SPACING = 0.035
 
 MARKERS: tuple[Marker, ...] = (
     Marker(0, 0.0, CAMERA_HEIGHT + 0.075, BIG_MARKER),
@@ -157,6 +164,13 @@ class Scenario:
         return (x, y, wrap_angle(yaw))
 
 
+#: Yaw jitter of the start poses around the nominal heading: the paper's
+#: hand-over leaves the robot *facing* the landmarks (forward) / with "its
+#: left shoulder as well as its face oriented towards the landmark"
+#: (backward), an alignment done with the same 9° turns, whose residual is
+#: within half a turn step (±4.5°); ±5° allows a little turn noise on top.
+START_YAW_JITTER = math.radians(5.0)
+
 #: Forward docking for grasping: head fixed, goal 15 cm in front of the panel,
 #: within 2 cm in depth, one sidestep (2.5 cm) laterally and 8° in yaw. The
 #: lateral / yaw tolerance is wider than the perceived goal cell because
@@ -172,7 +186,7 @@ FORWARD = Scenario(
     workspace=(0.0, 0.65, -0.35, 0.35),
     start_distance=(0.37, 0.43),
     start_direction=(math.radians(-15.0), math.radians(15.0)),
-    start_yaw_jitter=math.radians(10.0),
+    start_yaw_jitter=START_YAW_JITTER,
     nominal_yaw=None,
     head_tracking=False,
 )
@@ -188,7 +202,7 @@ BACKWARD = Scenario(
     workspace=(0.0, 0.65, -0.30, 0.45),
     start_distance=(0.36, 0.42),
     start_direction=(math.radians(-10.0), math.radians(20.0)),
-    start_yaw_jitter=math.radians(10.0),
+    start_yaw_jitter=START_YAW_JITTER,
     nominal_yaw=math.pi / 2,
     head_tracking=True,
 )

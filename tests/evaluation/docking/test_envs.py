@@ -15,7 +15,7 @@ from dockrl.evaluation.docking.analytic import AnalyticModel
 from dockrl.evaluation.docking.envs import DockBackwardEnv, DockEnv, DockForwardEnv, parse_pose
 from dockrl.evaluation.docking.perception import ABSENT_SENTINEL, to_nan
 from dockrl.evaluation.docking.robot import ACTIONS
-from dockrl.evaluation.docking.scenario import BACKWARD, FORWARD
+from dockrl.evaluation.docking.scenario import BACKWARD, FORWARD, MARKER_HALF_SPACING
 
 EXACT = {"noise": False, "perception_noise": False, "analytic_model": AnalyticModel(corner_px=0.0)}
 
@@ -59,7 +59,8 @@ def test_forward_state_signs() -> None:
     assert obs[2] > 0.1 and obs[1] == pytest.approx(0.0, abs=1e-3)
     # yawed left (counter-clockwise): the panel's left side recedes along the axis -> phi > 0
     obs, _ = env.reset(options={"pose": (0.30, 0.0, math.pi + 0.2)})
-    assert obs[1] == pytest.approx(10.0 * math.sin(0.2), abs=0.05)
+    spacing_cm = 200.0 * MARKER_HALF_SPACING
+    assert obs[1] == pytest.approx(spacing_cm * math.sin(0.2), abs=0.05)
     assert obs[0] == pytest.approx(30.0 * math.cos(0.2), abs=0.3)
 
 
@@ -150,7 +151,7 @@ def test_backward_at_contact_pose_and_absent_sentinel() -> None:
 def test_backward_one_marker_absent() -> None:
     env = DockBackwardEnv(**EXACT)
     # close to the panel, the left marker is seen too obliquely to be detected
-    obs, info = env.reset(options={"pose": (0.08, 0.16, math.pi / 2)})
+    obs, info = env.reset(options={"pose": (0.08, 0.14, math.pi / 2)})
     assert info["visible"] == [2]
     assert np.isnan(obs[0]) and 10.0 < obs[1] < 15.0
 

@@ -12,6 +12,7 @@ from dockrl.evaluation.docking.camera import CameraModel
 from dockrl.evaluation.docking.perception import (
     HEAD_PAN_LIMIT,
     NO_PERCEPTION_NOISE,
+    CellGoalTest,
     PerceptionNoise,
     apply_noise,
     backward_goal,
@@ -67,7 +68,8 @@ def test_bad_corners_raise() -> None:
 
 def test_goal_tests() -> None:
     assert forward_goal(np.array([15.0, 0.0, 0.0]))
-    assert not forward_goal(np.array([17.0, 0.0, 0.0]))
+    assert forward_goal(np.array([17.0, 0.0, 0.0]))  # d bin 0 is [15, 17.14) + clipped
+    assert not forward_goal(np.array([17.5, 0.0, 0.0]))
     assert not forward_goal(np.array([15.0, 1.5, 0.0]))
     assert not forward_goal(np.array([15.0, 0.0, 0.1]))
     assert backward_goal(np.array([14.0, 14.0, math.radians(90)]))
@@ -118,6 +120,38 @@ def test_bad_perception_noise_raises() -> None:
         PerceptionNoise(corner_px=-1)
     with pytest.raises(EvaluationError, match="miss_prob: must be <= 1"):
         PerceptionNoise(miss_prob=2)
+
+
+@pytest.mark.parametrize(
+    ("preset", "goal", "cells", "low", "high"),
+    [
+        (
+            "dock-forward",
+            forward_goal,
+            [(0, p, a) for p in (6, 7) for a in (4, 5)],
+            [10.0, -2.0, -0.12],
+            [20.0, 2.0, 0.12],
+        ),
+        (
+            "dock-backward",
+            backward_goal,
+            [(0, 0, p) for p in (4, 5, 6, 7)],
+            [11.0, 11.0, math.radians(78.0)],
+            [18.0, 18.0, math.radians(102.0)],
+        ),
+    ],
+)
+def test_default_goal_tests_are_the_presets_goal_cells(
+    preset: str, goal: object, cells: list[tuple[int, ...]], low: list[float], high: list[float]
+) -> None:
+    from dockrl.datasets.discretize import Discretizer
+
+    cell_test = CellGoalTest(Discretizer.from_preset(preset), cells)
+    states = np.random.default_rng(0).uniform(low, high, size=(3000, 3))
+    mine = [goal(s) for s in states]  # type: ignore[operator]
+    ref = [cell_test(s) for s in states]
+    assert mine == ref
+    assert 200 < sum(ref) < 2800  # both sides of every edge are sampled
 
 
 def test_cell_goal_test_with_the_preset_discretizer() -> None:

@@ -45,8 +45,8 @@ def test_expert_turns_toward_goal_heading_and_steps_sideways() -> None:
     # at the goal depth, 2 cm to the side: sidestep (facing -x, the robot's right is +y)
     assert ACTIONS[op.best_action((0.15, -0.02, math.pi))] == "R"
     assert ACTIONS[op.best_action((0.15, 0.02, math.pi))] == "L"
-    # 5 cm to the side the right marker is out of view: turn toward it first
-    assert ACTIONS[op.best_action((0.15, -0.05, math.pi))] == "TR"
+    # 7 cm to the side a sidestep would lose the right marker: turn toward it first
+    assert ACTIONS[op.best_action((0.15, -0.07, math.pi))] == "TR"
 
 
 def test_expert_never_picks_a_move_into_the_charger() -> None:
