@@ -39,6 +39,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--recordings", type=int, default=32)
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--no-ray", action="store_true", help="Skip the Ray executor.")
+    ap.add_argument(
+        "--perception",
+        default="rendered",
+        choices=["rendered", "analytic"],
+        help="Recordings with camera images (rendered: real decode work) or state only.",
+    )
     args = ap.parse_args(argv)
 
     from dockrl.pipeline.discretize import discretize_dataset
@@ -53,9 +59,25 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rec = work / "recordings"
         t0 = time.perf_counter()
-        record_demonstrations("dock-forward", args.recordings, rec, seed=0, until_kept=True)
+        record_demonstrations(
+            "dock-forward",
+            args.recordings,
+            rec,
+            seed=0,
+            until_kept=True,
+            perception=args.perception,
+        )
         print(f"recorded {args.recordings} MCAP files in {time.perf_counter() - t0:.1f} s")
         tmap = rec / "topic_map.toml"
+
+        if "ray" in executors:
+            # one local Ray instance for all Ray runs; its start-up is reported apart
+            import ray
+
+            t0 = time.perf_counter()
+            ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+            out["ray_startup_s"] = round(time.perf_counter() - t0, 3)
+            print(f"ray start-up               {out['ray_startup_s']:8.2f} s (not in the runs)")
 
         digests: dict[str, str] = {}
         for ex in executors:
