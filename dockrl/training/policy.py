@@ -53,10 +53,13 @@ class Model(Protocol):
     def hyperparameters(self) -> dict[str, Any]: ...
 
 
-def _build_sarsa(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
+def _sarsa_args(
+    cfg: dict[str, Any], weights: NDArray[np.float64]
+) -> tuple[tuple[Any, ...], dict[str, Any]]:
+    """Positional arguments shared by the SARSA learners, and the hyperparameters."""
     act = activation_from_dict(cfg["activation"])
     hp = cfg.get("hyperparameters", {})
-    return SupervisedSarsa(
+    args = (
         act.n_states,
         weights.shape[0],
         act,
@@ -65,22 +68,17 @@ def _build_sarsa(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
         hp.get("beta", 500.0),
         weights,
     )
+    return args, hp
+
+
+def _build_sarsa(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
+    args, _ = _sarsa_args(cfg, weights)
+    return SupervisedSarsa(*args)
 
 
 def _build_sarsa_lambda(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
-    act = activation_from_dict(cfg["activation"])
-    hp = cfg.get("hyperparameters", {})
-    return SarsaLambda(
-        act.n_states,
-        weights.shape[0],
-        act,
-        hp.get("gamma", 0.65),
-        hp.get("epsilon", 0.5),
-        hp.get("beta", 500.0),
-        weights,
-        hp.get("lambda", 0.9),
-        hp.get("trace_tol", 1e-6),
-    )
+    args, hp = _sarsa_args(cfg, weights)
+    return SarsaLambda(*args, hp.get("lambda", 0.9), hp.get("trace_tol", 1e-6))
 
 
 def _build_bc(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
