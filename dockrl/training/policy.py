@@ -78,7 +78,7 @@ def _build_sarsa(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
 
 def _build_sarsa_lambda(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
     args, hp = _sarsa_args(cfg, weights)
-    return SarsaLambda(*args, hp.get("lambda", 0.9), hp.get("trace_tol", 1e-6))
+    return SarsaLambda(*args, lam=hp.get("lambda", 0.9), trace_tol=hp.get("trace_tol", 1e-6))
 
 
 def _build_bc(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
