@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dockrl.errors import DockrlError, PolicyError
-from dockrl.training.activation import activation_from_dict
+from dockrl.training.activation import Activation, activation_from_dict
 from dockrl.training.baselines import TabularBC
 from dockrl.training.sarsa import SupervisedSarsa, select_actions
 from dockrl.training.sarsa_lambda import SarsaLambda
@@ -55,17 +55,17 @@ class Model(Protocol):
 
 def _sarsa_args(
     cfg: dict[str, Any], weights: NDArray[np.float64]
-) -> tuple[tuple[Any, ...], dict[str, Any]]:
+) -> tuple[tuple[int, int, Activation, float, float, float, NDArray[np.float64]], dict[str, Any]]:
     """Positional arguments shared by the SARSA learners, and the hyperparameters."""
     act = activation_from_dict(cfg["activation"])
     hp = cfg.get("hyperparameters", {})
     args = (
         act.n_states,
-        weights.shape[0],
+        int(weights.shape[0]),
         act,
-        hp.get("gamma", 0.65),
-        hp.get("epsilon", 0.5),
-        hp.get("beta", 500.0),
+        float(hp.get("gamma", 0.65)),
+        float(hp.get("epsilon", 0.5)),
+        float(hp.get("beta", 500.0)),
         weights,
     )
     return args, hp
