@@ -171,16 +171,21 @@ class Scenario:
 #: within half a turn step (±4.5°); ±5° allows a little turn noise on top.
 START_YAW_JITTER = math.radians(5.0)
 
-#: Forward docking for grasping: head fixed, goal 15 cm in front of the panel,
-#: within 2 cm in depth, one sidestep (2.5 cm) laterally and 8° in yaw. The
-#: lateral / yaw tolerance is wider than the perceived goal cell because
-#: (d, phi, alpha) cannot tell a small lateral offset from a compensating
-#: yaw (alpha ~ 0 when facing the markers from 2 cm aside).
+#: Forward docking for grasping: head fixed, goal 15 cm in front of the panel.
+#: The true tolerance is the noise-free image of the preset's goal cell (d bin
+#: 0, phi bins 6-7, alpha bins 4-5), measured by sampling exact poses
+#: (``tests/evaluation/docking/test_envs.py``): depth up to +2.18 cm (d < 17.14),
+#: lateral up to 3.46 cm (alpha's ±4° window plus a compensating yaw --
+#: (d, phi, alpha) cannot tell a small lateral offset from a yaw), yaw up to
+#: 8.2° (|phi| < 1 cm with 7 cm marker spacing). The paper's Table 3 has no
+#: false-positive column: reaching the perceived goal cell is success there;
+#: here a false positive is a perceived goal that noise put outside the cell's
+#: true region.
 FORWARD = Scenario(
     name="forward",
     goal_pose=(0.15, 0.0, math.pi),
-    tol_xy=(0.02, 0.025),
-    tol_yaw=math.radians(8.0),
+    tol_xy=(0.022, 0.035),
+    tol_yaw=math.radians(8.5),
     robot_radius=0.10,
     obstacles=(PANEL,),
     workspace=(0.0, 0.65, -0.35, 0.35),

@@ -64,6 +64,30 @@ def test_forward_state_signs() -> None:
     assert obs[0] == pytest.approx(30.0 * math.cos(0.2), abs=0.3)
 
 
+def test_forward_tolerance_covers_the_goal_cell() -> None:
+    """Every exact pose whose noise-free state is in the goal cell is docked (no false
+    positive without noise), and the tolerance is not much wider than that region."""
+    env = DockForwardEnv(**EXACT)
+    rng = np.random.default_rng(1)
+    inside = []
+    for _ in range(3000):
+        pose = (
+            rng.uniform(0.128, 0.19),
+            rng.uniform(-0.05, 0.05),
+            math.pi + rng.uniform(-0.2, 0.2),
+        )
+        _, info = env.reset(options={"pose": pose})
+        if info["perceived_goal"]:
+            inside.append(FORWARD.pose_error(pose))
+            assert FORWARD.at_goal(pose), pose
+    err = np.abs(np.array(inside))
+    assert len(inside) > 50
+    # the cell reaches the tolerance's edges (within 20 %)
+    assert err[:, 0].max() > 0.8 * FORWARD.tol_xy[0]
+    assert err[:, 1].max() > 0.8 * FORWARD.tol_xy[1]
+    assert err[:, 2].max() > 0.8 * FORWARD.tol_yaw
+
+
 def test_forward_step_f_reaches_goal_with_reward() -> None:
     env = DockForwardEnv(**EXACT)
     env.reset(options={"pose": (0.175, 0.0, math.pi)})

@@ -29,10 +29,11 @@ def test_goal_pose_is_valid(scenario: object) -> None:
 
 def test_forward_tolerances() -> None:
     gx, gy, gyaw = FORWARD.goal_pose
-    assert FORWARD.at_goal((gx + 0.019, gy - 0.024, gyaw + math.radians(7.9)))
-    assert not FORWARD.at_goal((gx + 0.021, gy, gyaw))
-    assert not FORWARD.at_goal((gx, gy + 0.026, gyaw))
-    assert not FORWARD.at_goal((gx, gy, gyaw - math.radians(8.1)))
+    # the noise-free image of the dock-forward goal cell (see test_envs.py)
+    assert FORWARD.at_goal((gx + 0.021, gy - 0.034, gyaw + math.radians(8.4)))
+    assert not FORWARD.at_goal((gx + 0.023, gy, gyaw))
+    assert not FORWARD.at_goal((gx, gy + 0.036, gyaw))
+    assert not FORWARD.at_goal((gx, gy, gyaw - math.radians(8.6)))
     # yaw wraps: pi and -pi are the same heading
     assert FORWARD.at_goal((gx, gy, -math.pi))
 
