@@ -242,11 +242,15 @@ def record_demonstrations(
     end_on: str = "perception",
     overwrite: bool = False,
     progress: Callable[[int, TeleopEpisode], None] | None = None,
+    tries_per_start: int = 3,
 ) -> TeleopReport:
     """Tele-operate ``n_episodes`` episodes of ``env`` and write them to ``out_dir``.
 
     ``starts`` fixes the start poses (cycled; ``n_episodes=None`` means one
-    episode per start). With ``until_kept`` it keeps attempting until
+    episode per start); a discarded attempt is redone from the same start
+    (new seed) up to ``tries_per_start`` attempts in all, as an operator asked
+    for a demonstration from a given pose would (not with ``keep_failed`` or
+    ``until_kept``). With ``until_kept`` it keeps attempting until
     ``n_episodes`` demonstrations are kept (at most ``3 n + 10`` attempts).
     An ``out_dir`` that already holds ``.mcap`` files is refused (an
     ``ingest`` of the directory would mix them in) unless ``overwrite``,
@@ -296,12 +300,22 @@ def record_demonstrations(
     outcomes: Counter[str] = Counter()
     root = np.random.SeedSequence(seed)
     max_attempts = 3 * n_episodes + 10 if until_kept else n_episodes
+    retry = starts is not None and not (until_kept or keep_failed)
+    if retry:
+        if not isinstance(tries_per_start, int) or tries_per_start < 1:
+            msg = f"teleop-sim: tries_per_start: must be an integer >= 1, got {tries_per_start!r}"
+            raise PipelineError(msg)
+        max_attempts = tries_per_start * n_episodes
+    k = tries = 0  # current start (retry mode) and attempts made from it
     try:
         i = -1
         while i + 1 < max_attempts and not (until_kept and report.kept >= n_episodes):
+            if retry and k >= n_episodes:
+                break
             i += 1
             ep_seed = attempt_seed(root, i)
-            start = starts[i % len(starts)] if starts is not None else None
+            slot = k if retry else i
+            start = starts[slot % len(starts)] if starts is not None else None
             ep = teleoperate(
                 sim, operator, seed=ep_seed, start=start, max_steps=max_steps, end_on=end_on
             )
@@ -330,6 +344,9 @@ def record_demonstrations(
                 if ep.success:
                     report.steps_kept.append(ep.steps)
             report.episodes.append(entry)
+            tries += 1
+            if ep.success or tries >= tries_per_start:
+                k, tries = k + 1, 0
             if progress is not None:
                 progress(i, ep)
     finally:

@@ -86,6 +86,24 @@ def test_starts_file(tmp_path: Path) -> None:
     assert got[0][:2] == pytest.approx([0.40, 0.02]) and got[1][:2] == pytest.approx([0.38, -0.03])
 
 
+def test_failed_demo_from_a_start_is_redone_from_the_same_start(tmp_path: Path) -> None:
+    pose = [(0.40, 0.02, math.pi)]
+    # 2 steps never dock: three attempts from the one start, all discarded
+    rep = record_demonstrations("dock-forward", None, tmp_path / "a", starts=pose, max_steps=2)
+    assert rep.attempts == 3 and rep.kept == 0
+    assert [e["start"][:2] for e in rep.episodes] == [pytest.approx([0.40, 0.02])] * 3
+    assert len({e["seed"] for e in rep.episodes}) == 3
+    once = record_demonstrations(
+        "dock-forward", None, tmp_path / "b", starts=pose, max_steps=2, tries_per_start=1
+    )
+    assert once.attempts == 1
+    # a successful demo moves on to the next start at once
+    ok = record_demonstrations("dock-forward", None, tmp_path / "c", starts=pose * 2, seed=0)
+    assert ok.attempts == ok.kept == 2
+    with pytest.raises(PipelineError, match=r"tries_per_start: must be an integer >= 1, got 0"):
+        record_demonstrations("dock-forward", None, tmp_path / "e", starts=pose, tries_per_start=0)
+
+
 def test_keep_failed_keeps_aborted_demos(tmp_path: Path) -> None:
     rep = record_demonstrations(
         "dock-forward", 2, tmp_path / "d", seed=0, max_steps=2, keep_failed=True
