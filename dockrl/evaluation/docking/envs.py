@@ -10,8 +10,9 @@ An episode ends when
 * the perceived state passes the goal test (the discretizer's goal cell):
   outcome ``"success"`` (reward 1) when the true pose is within the goal
   tolerance, else ``"false_positive"``;
-* the robot collides with the station, leaves the workspace or has not seen
-  the markers for ``max_lost_steps`` steps: ``"aborted"`` (terminated);
+* the robot collides with the station or leaves the workspace (the paper's
+  abort criteria), or -- only when ``max_lost_steps`` is given -- has not
+  seen the markers for that many steps: ``"aborted"`` (terminated);
 * the step budget ``max_steps`` runs out: ``"aborted"`` (truncated).
 
 ``info`` always has ``true_pose`` (x, y, yaw), ``perceived_goal``,
@@ -139,7 +140,7 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         perception_noise: PerceptionNoise | Mapping[str, float] | bool | None = None,
         analytic_model: AnalyticModel | None = None,
         max_steps: int = 200,
-        max_lost_steps: int = 5,
+        max_lost_steps: int | None = None,
         goal_test: GoalTest | None = None,
         render_mode: str | None = None,
         record_images: bool = False,
@@ -150,10 +151,10 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             msg = f"render_mode: unsupported {render_mode!r} (supported: rgb_array or None)"
             raise EvaluationError(msg)
-        for name, value, low in (
-            ("max_steps", max_steps, 1),
-            ("max_lost_steps", max_lost_steps, 1),
-        ):
+        checks: list[tuple[str, Any, int]] = [("max_steps", max_steps, 1)]
+        if max_lost_steps is not None:
+            checks.append(("max_lost_steps", max_lost_steps, 1))
+        for name, value, low in checks:
             if not isinstance(value, int) or isinstance(value, bool) or value < low:
                 msg = f"{name}: must be an integer >= {low}, got {value!r}"
                 raise EvaluationError(msg)
@@ -250,7 +251,7 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
             outcome, reason = "aborted", "collision"
         elif not self.scenario.in_workspace(self.pose):
             outcome, reason = "aborted", "workspace"
-        elif self._lost >= self.max_lost_steps:
+        elif self.max_lost_steps is not None and self._lost >= self.max_lost_steps:
             outcome, reason = "aborted", "landmark_lost"
         elif info["perceived_goal"]:
             outcome = "success" if self.scenario.at_goal(self.pose) else "false_positive"
@@ -422,8 +423,8 @@ class DockBackwardEnv(DockEnv):
     convention; the observation space is a :class:`MaybeAbsentBox`), or
     ``absent_value`` when given (e.g.
     :data:`~dockrl.evaluation.docking.perception.ABSENT_SENTINEL` = -1.0 for
-    consumers that cannot take NaN; then the space is a plain Box). Both
-    markers missing for ``max_lost_steps`` steps aborts the episode.
+    consumers that cannot take NaN; then the space is a plain Box). With
+    ``max_lost_steps``, both markers missing for that many steps aborts.
     """
 
     scenario = BACKWARD

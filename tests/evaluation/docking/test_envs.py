@@ -145,6 +145,21 @@ def test_losing_the_markers_holds_the_state_then_aborts() -> None:
     assert not info["perceived_goal"]
 
 
+def test_losing_the_markers_does_not_abort_by_default() -> None:
+    # the paper aborts only on leaving the workspace or colliding (and its
+    # single-activation successes take 71 +- 59 steps, with markers lost on the way)
+    env = DockForwardEnv(**EXACT)
+    env.reset(options={"pose": (0.40, 0.0, math.pi)})
+    for _ in range(12):  # 108 deg of turning: the markers are long out of view
+        _, _, terminated, truncated, info = env.step(ACTIONS.index("TL"))
+        assert not (terminated or truncated)
+    assert not {1, 2} <= set(info["visible"])
+    env.step(ACTIONS.index("TR"))  # turning back finds them again
+    for _ in range(11):
+        _, _, terminated, _, info = env.step(ACTIONS.index("TR"))
+    assert not terminated and {1, 2} <= set(info["visible"])
+
+
 def test_step_budget_truncates() -> None:
     env = DockForwardEnv(**EXACT, max_steps=4)
     env.reset(options={"pose": (0.40, 0.0, math.pi)})
@@ -255,6 +270,7 @@ def test_rendered_episode_sees_what_analytic_sees() -> None:
     [
         ({"perception": "magic"}, "perception: unknown mode 'magic'"),
         ({"max_steps": 0}, "max_steps: must be an integer >= 1"),
+        ({"max_lost_steps": 0}, "max_lost_steps: must be an integer >= 1"),
         ({"render_mode": "human"}, "render_mode: unsupported 'human'"),
         ({"render_size": (8, 8)}, "render_size: must be within"),
         ({"render_size": "big"}, "render_size: expected"),
