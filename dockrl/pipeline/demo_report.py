@@ -134,9 +134,11 @@ def write_demo_report(
     """Write ``out/report.{md,html,json}``."""
     rec = by_name["recordings"].summary
     ing = by_name["ingested"].summary
+    mean_steps = rec.get("mean_steps")
+    steps = f"{mean_steps:.1f}" if isinstance(mean_steps, int | float) else "?"
     intro = (
         f"Simulated tele-operation recorded {rec.get('files')} forward-docking demonstrations "
-        f"({rec.get('mean_steps')} steps on average) as MCAP; ingest made a LeRobot v3.0 "
+        f"({steps} steps on average) as MCAP; ingest made a LeRobot v3.0 "
         f"dataset of {ing.get('episodes')} episodes / {ing.get('frames')} frames "
         f"(revision {(by_name['ingested'].revision or '')[:12]}), discretized with the "
         "paper's forward-docking state space (14 x 14 x 10 = 1960 cells). "
