@@ -78,8 +78,9 @@ class DockWorld:
     def __init__(
         self, camera: CameraModel, markers: tuple[Marker, ...] = MARKERS, scene: str = "plate"
     ) -> None:
-        import pybullet as pb
+        from dockrl.evaluation.docking.pybullet_quiet import import_pybullet
 
+        pb = import_pybullet()
         if scene not in SCENES:
             msg = f"scene: unknown scene {scene!r} (known: {sorted(SCENES)})"
             raise EvaluationError(msg)
