@@ -24,7 +24,7 @@ def import_pybullet() -> ModuleType:
         with open(os.devnull, "w") as null:
             os.dup2(null.fileno(), 1)
             try:
-                import pybullet
+                import pybullet  # noqa: F401  (imported for sys.modules)
             finally:
                 with contextlib.suppress(OSError):
                     os.dup2(saved, 1)
