@@ -52,7 +52,9 @@ def test_forward_always_F_outputs(tmp_path: Path) -> None:
     assert all(set(r.actions) == {"F"} for r in recs)
     for r in recs:  # perceived poses reconstructed, one per state, near the true ones at start
         assert len(r.perceived_poses) == len(r.perceived) == r.steps + 1
-        assert abs(r.perceived_poses[0][0] - r.true_poses[0][0]) < 0.05
+        # the perceived heading comes from phi over the 7 cm marker spacing, so at 40 cm a
+        # 1 cm phi error moves the reconstructed pose by several cm
+        assert abs(r.perceived_poses[0][0] - r.true_poses[0][0]) < 0.10
     assert [r.outcome for r in recs] == [e.outcome for e in out.result.episodes]
     # walking straight at the panel never docks from the side; it collides or loses the markers
     assert s["aborted"] == sum(r.outcome == "aborted" for r in recs)
