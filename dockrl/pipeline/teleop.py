@@ -124,26 +124,15 @@ def topic_map_toml(env: str, *, images: bool, topics: Topics | None = None) -> s
 
 def load_starts(path: str | Path) -> list[Pose]:
     """Start poses from a JSON file: a list of ``[x, y, yaw]`` (m, m, rad)."""
-    source = Path(path)
-    try:
-        data = json.loads(source.read_text(encoding="utf-8"))
-    except OSError as err:
-        msg = f"{source}: cannot read start poses: {err.strerror}"
-        raise PipelineError(msg) from err
-    except json.JSONDecodeError as err:
-        msg = f"{source}: not JSON: {err.msg} (line {err.lineno})"
-        raise PipelineError(msg) from err
-    if not isinstance(data, list) or not data:
-        msg = f"{source}: starts: expected a non-empty JSON list of [x, y, yaw]"
-        raise PipelineError(msg)
     from dockrl.evaluation.docking.envs import parse_pose
+    from dockrl.pipeline.evaluate import load_start_list
 
     poses = []
-    for i, item in enumerate(data):
+    for i, item in enumerate(load_start_list(path)):
         try:
             poses.append(parse_pose(item, field=f"starts[{i}]"))
         except EvaluationError as err:
-            msg = f"{source}: {err}"
+            msg = f"{path}: {err}"
             raise PipelineError(msg) from err
     return poses
 
