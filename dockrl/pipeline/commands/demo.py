@@ -20,7 +20,7 @@ from dockrl.pipeline.runner import StageOutcome
     show_default=True,
     help="Output directory (re-running re-uses finished stages).",
 )
-@click.option("--quick", is_flag=True, help="Fewer demos, trials and test episodes (~1 min).")
+@click.option("--quick", is_flag=True, help="Fewer demos, trials and test episodes (~20 s).")
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True)
 @click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
