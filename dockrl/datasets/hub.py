@@ -24,10 +24,8 @@ removes).
 from __future__ import annotations
 
 import contextlib
-import fnmatch
 import json
 import os
-import shutil
 import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -36,6 +34,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from dockrl import __version__
+from dockrl.datasets.hub_files import (
+    META_SIDECAR,
+    check_dataset_dir,
+    force_rmtree,
+    io_errors,
+    json_value,
+    list_files,
+    read_sidecar,
+)
 from dockrl.datasets.hub_lock import HubLock
 from dockrl.datasets.hub_model import (
     DEFAULT_BRANCH,
@@ -62,7 +69,6 @@ if TYPE_CHECKING:
 #: ``"<point>:<marker file>"``: the committer writes the marker and sleeps at
 #: ``point`` (``objects`` or ``revision``). Used by the crash tests only.
 ENV_PAUSE = "DOCKRL_HUB_PAUSE"
-META_SIDECAR = "meta/dockrl.json"
 MIN_PREFIX = 4
 
 Progress = Callable[[int, int], None]
@@ -82,54 +88,6 @@ __all__ = [
     "parse_ref",
     "resolve_dataset",
 ]
-
-
-def _json_value(value: Any, where: str) -> Any:
-    try:
-        return json.loads(canonical_json(value))
-    except (TypeError, ValueError) as err:
-        msg = f"{where}: not JSON-serializable ({err})"
-        raise HubError(msg) from err
-
-
-def _list_files(src: Path, exclude: Sequence[str]) -> list[str]:
-    out = []
-    for path in src.rglob("*"):
-        if not path.is_file():
-            continue
-        rel = path.relative_to(src).as_posix()
-        if any(fnmatch.fnmatchcase(rel, pat) for pat in exclude):
-            continue
-        out.append(rel)
-    return sorted(out)
-
-
-def _read_sidecar(src: Path) -> dict[str, Any] | None:
-    path = src / META_SIDECAR
-    if not path.is_file():
-        return None
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as err:
-        msg = f"{path}: json: cannot parse ({err})"
-        raise HubError(msg) from err
-    if not isinstance(data, dict):
-        msg = f"{path}: top level: expected a JSON object, got {type(data).__name__}"
-        raise HubError(msg)
-    data.pop("lineage", None)
-    return data
-
-
-def check_dataset_dir(src: Path) -> Path:
-    """Return ``src`` if it is a directory with ``meta/info.json``; else HubError."""
-    info = src / "meta" / "info.json"
-    if not src.is_dir():
-        msg = f"{src}: directory: does not exist"
-        raise HubError(msg)
-    if not info.is_file():
-        msg = f"{src}: meta/info.json: missing, not a LeRobot dataset"
-        raise HubError(msg)
-    return src
 
 
 class Hub:
@@ -157,7 +115,7 @@ class Hub:
         An OSError inside (disk full, permissions) becomes a one-line HubError;
         refs move last, so nothing stored before is affected.
         """
-        with _io_errors(self.root):
+        with io_errors(self.root):
             self.root.mkdir(parents=True, exist_ok=True)
             with self.lock:
                 if self.lock.depth == 1:
@@ -165,7 +123,7 @@ class Hub:
                     if tmp.is_dir():  # anything here belongs to a dead writer
                         for child in tmp.iterdir():
                             if child.is_dir() and not child.is_symlink():
-                                _force_rmtree(child)
+                                force_rmtree(child)
                             else:
                                 child.unlink(missing_ok=True)
                     marker = self.root / "hub.json"
@@ -323,13 +281,13 @@ class Hub:
         for name in tags:
             check_name(name, "tag")
         src = check_dataset_dir(Path(src_dir))
-        params_v = _json_value(dict(params or {}), f"{repo}: params")
+        params_v = json_value(dict(params or {}), f"{repo}: params")
         if inputs is None or isinstance(inputs, Mapping):
-            inputs_v = _json_value(dict(inputs) if inputs else None, f"{repo}: inputs")
+            inputs_v = json_value(dict(inputs) if inputs else None, f"{repo}: inputs")
         else:
-            inputs_v = _json_value(list(inputs), f"{repo}: inputs")
-        sidecar = _read_sidecar(src)
-        paths = [p for p in _list_files(src, exclude) if p != META_SIDECAR]
+            inputs_v = json_value(list(inputs), f"{repo}: inputs")
+        sidecar = read_sidecar(src)
+        paths = [p for p in list_files(src, exclude) if p != META_SIDECAR]
         with self._writing():
             head = self.branches(repo).get(branch)
             if parents is None:
@@ -489,7 +447,7 @@ class Hub:
             msg = f"{dest}: destination: exists and is not an empty directory"
             raise HubError(msg)
         tmp = dest.parent / f".{dest.name}.tmp-{uuid.uuid4().hex[:8]}"
-        with _io_errors(dest):
+        with io_errors(dest):
             dest.parent.mkdir(parents=True, exist_ok=True)
             try:
                 tmp.mkdir()
@@ -499,7 +457,7 @@ class Hub:
                 os.replace(tmp, dest)
             finally:
                 if tmp.exists():
-                    _force_rmtree(tmp)
+                    force_rmtree(tmp)
         return dest
 
     def materialize(self, ref: str) -> Path:
@@ -519,7 +477,7 @@ class Hub:
                 os.replace(tmp, path)
             finally:
                 if tmp.exists():
-                    _force_rmtree(tmp)
+                    force_rmtree(tmp)
         return path
 
     # --- comparing ----------------------------------------------------------
@@ -605,29 +563,9 @@ class Hub:
             if checkouts.is_dir():
                 for co in checkouts.iterdir():
                     if co.name not in keep_revs:
-                        _force_rmtree(co)
+                        force_rmtree(co)
                         report.checkouts_removed += 1
         return report
-
-
-@contextlib.contextmanager
-def _io_errors(where: Path) -> Iterator[None]:
-    """Re-raise an OSError as HubError naming the file (or ``where``)."""
-    try:
-        yield
-    except OSError as err:
-        name = err.filename if err.filename is not None else where
-        msg = f"{name}: io: {err.strerror or err}"
-        raise HubError(msg) from err
-
-
-def _force_rmtree(path: Path) -> None:
-    """Remove a tree even when its files and directories are read-only."""
-    for root, dirs, _ in os.walk(path):
-        for d in dirs:
-            (Path(root) / d).chmod(0o755)
-    path.chmod(0o755)
-    shutil.rmtree(path)
 
 
 def _pause(point: str) -> None:
