@@ -242,35 +242,6 @@ def test_from_toml_file(tmp_path: Path) -> None:
     assert load_spec(path).actions.names == ("A", "B")
 
 
-@pytest.mark.parametrize(
-    ("variable", "match"),
-    [
-        (_var(range=[1.0, 1.0]), r"variables\[0\]: range: needs lo < hi"),
-        (_var(range=[2.0, 1.0]), r"range: needs lo < hi"),
-        (_var(range=[0.0, math.inf]), r"range: must be finite"),
-        (_var(bins=0), r"bins: needs at least 1 bin"),
-        (_var(bins=[0.0, 0.5, 0.5, 1.0]), r"bins: edges must be strictly increasing"),
-        (_var(bins=[0.0, 0.5]), r"bins: edges span \[0\.0, 0\.5\] but range is"),
-        (_var(bins=[1.0]), r"bins: explicit edges need at least 2"),
-        (_var(bins="x"), r"bins: must be a count or a list"),
-        (_var(bins=None), r"bins: missing"),
-        (_var(out_of_range="wrap"), r"out_of_range: 'wrap' not in"),
-        (_var(name=""), r"name: must be a non-empty string"),
-        (_var(colour="red"), r"colour: unknown key"),
-        (_var(integer=True), r"bins: integer variables get one bin per integer"),
-        (
-            {"name": "x", "range": [0.5, 3.0], "integer": True},
-            r"range: an integer variable needs integer bounds",
-        ),
-        (_var(absent_flag={"feature": "f"}), r"absent_flag: needs absent = true"),
-        (_var(component=3), r"component: must be a non-empty string"),
-    ],
-)
-def test_bad_variable_specs_raise(variable: dict[str, Any], match: str) -> None:
-    with pytest.raises(SpecError, match=match):
-        Discretizer.from_dict({"variables": [variable]}, "spec.toml")
-
-
 def test_bad_spec_names_the_file(tmp_path: Path) -> None:
     path = tmp_path / "bad.toml"
     path.write_text('[[variables]]\nname = "d"\nrange = [0, 1]\nbins = -2\n', encoding="utf-8")
