@@ -124,6 +124,7 @@ def commit_cmd(
     allow_empty: bool,
 ) -> None:
     """Store the dataset directory SRC as a new revision of --repo."""
+    parsed = _parse_params(params)  # a bad --param fails before any hashing starts
     hub = _hub(ctx)
     head = hub.branches(repo).get(branch)
     with _progress("hashing files") as progress:
@@ -134,7 +135,7 @@ def commit_cmd(
             branch=branch,
             tags=tags,
             stage=stage,
-            params=_parse_params(params),
+            params=parsed,
             allow_empty=allow_empty,
             progress=progress,
         )

@@ -226,3 +226,13 @@ def test_ls_lists_repos_branches_and_tags(tmp_path: Path) -> None:
     lines = [line.split() for line in _run(hub, "ls", "lab/a").output.splitlines()]
     assert lines == [["branch", "main", heads["lab/a"]], ["tag", "t1", heads["lab/a"]]]
     assert isinstance(_fails(hub, "ls", "lab/zz"), RevisionNotFoundError)
+
+
+def test_bad_param_fails_before_hashing(tmp_path: Path) -> None:
+    hub = tmp_path / "hub"
+    src = str(make_dataset(tmp_path / "a"))
+    bad = _run(hub, "commit", src, "--repo", "lab/d", "-m", "x", "--param", "nokey", ok=False)
+    assert bad.exit_code == 1 and "hashing files" not in bad.output
+    assert not (hub / "repos" / "lab" / "d").exists()
+    good = _run(hub, "commit", src, "--repo", "lab/d", "-m", "x", "--param", "k=1")
+    assert "hashing files" in good.output
