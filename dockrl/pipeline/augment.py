@@ -183,12 +183,12 @@ def _explicit_sigma(text: str) -> dict[str, float]:
     sigma: dict[str, float] = {}
     for part in text.split(","):
         name, sep, value = part.partition("=")
+        msg = f"--noise: {part!r}: expected NAME=SIGMA[,NAME=SIGMA...] or a number"
+        if not sep:
+            raise SpecError(msg)
         try:
-            if not sep:
-                raise ValueError(part)
             sigma[name.strip()] = float(value)
         except ValueError as err:
-            msg = f"--noise: {part!r}: expected NAME=SIGMA[,NAME=SIGMA...] or a number"
             raise SpecError(msg) from err
     return sigma
 

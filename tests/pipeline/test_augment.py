@@ -192,6 +192,8 @@ def test_parse_noise() -> None:
     assert parse_noise(bundle, None) == {}
     with pytest.raises(SpecError, match=r"--noise: 'd:1': expected NAME=SIGMA"):
         parse_noise(bundle, "d:1")
+    with pytest.raises(SpecError, match=r"--noise: 'd=x': expected NAME=SIGMA"):
+        parse_noise(bundle, "d=x")
     with pytest.raises(SpecError, match=r"--noise\.sigma: 'beta': not a variable"):
         parse_noise(bundle, "beta=1")
     with pytest.raises(SpecError, match=r"--noise\.sigma\.d: must be a finite number >= 0"):
