@@ -12,7 +12,6 @@ files only.
 from __future__ import annotations
 
 import hashlib
-import json
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -24,6 +23,7 @@ import pyarrow.parquet as pq
 
 from dockrl.datasets.discretize import Discretizer
 from dockrl.datasets.hub_objects import FileEntry, sha256_file
+from dockrl.datasets.jsonio import read_json_object
 from dockrl.errors import HubError
 
 STATE_INDEX = "observation.state_index"
@@ -113,15 +113,7 @@ def tree_files(root: Path) -> dict[str, FileEntry]:
 def _read_json(path: Path) -> dict[str, Any]:
     if not path.is_file():
         return {}
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as err:
-        msg = f"{path}: json: cannot parse ({err})"
-        raise HubError(msg) from err
-    if not isinstance(data, dict):
-        msg = f"{path}: top level: expected a JSON object"
-        raise HubError(msg)
-    return data
+    return read_json_object(path, HubError)
 
 
 def read_data(root: Path) -> pa.Table | None:

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.datasets.hub_model import canonical_json
+from dockrl.datasets.jsonio import read_json_object
 from dockrl.errors import HubError
 
 META_SIDECAR = "meta/dockrl.json"
@@ -50,14 +51,7 @@ def read_sidecar(src: Path) -> dict[str, Any] | None:
     path = src / META_SIDECAR
     if not path.is_file():
         return None
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as err:
-        msg = f"{path}: json: cannot parse ({err})"
-        raise HubError(msg) from err
-    if not isinstance(data, dict):
-        msg = f"{path}: top level: expected a JSON object, got {type(data).__name__}"
-        raise HubError(msg)
+    data = read_json_object(path, HubError)
     data.pop("lineage", None)
     return data
 

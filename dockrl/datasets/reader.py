@@ -13,7 +13,6 @@ state (T, n), action (T, 1), images/videos (T, H, W, 3) uint8.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -34,6 +33,7 @@ from dockrl.datasets.info import (
     DatasetInfo,
     load_info,
 )
+from dockrl.datasets.jsonio import read_json_object
 from dockrl.datasets.stats import Stats, load_stats
 from dockrl.datasets.tables import column_to_numpy, read_parquet, read_tasks, stats_from_row
 from dockrl.datasets.video import decode_frames
@@ -228,15 +228,7 @@ class DatasetReader:
         path = self.root / SIDECAR_PATH
         if not path.exists():
             return {}
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as err:
-            msg = f"{path}: cannot read dockrl metadata: {err}"
-            raise DatasetError(msg) from err
-        if not isinstance(data, dict):
-            msg = f"{path}: expected a JSON object"
-            raise DatasetError(msg)
-        return data
+        return read_json_object(path, DatasetError)
 
     @cached_property
     def stats(self) -> dict[str, Stats]:

@@ -7,11 +7,11 @@ the run directory alone.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from dockrl.datasets.jsonio import read_json_object
 from dockrl.errors import PipelineError
 from dockrl.evaluation.report import Figure, Report, ReportPaths, Section, Table, write_report
 from dockrl.pipeline.runner import StageOutcome
@@ -38,15 +38,7 @@ COLUMNS = (
 
 
 def _read_json(path: Path) -> dict[str, Any]:
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as err:
-        msg = f"{path}: cannot read stage output: {err}"
-        raise PipelineError(msg) from err
-    if not isinstance(data, dict):
-        msg = f"{path}: expected a JSON object"
-        raise PipelineError(msg)
-    return data
+    return read_json_object(path, PipelineError)
 
 
 def _png(path: Path, name: str, caption: str) -> Figure | None:

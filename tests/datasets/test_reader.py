@@ -155,8 +155,8 @@ def test_episode_index_gaps_are_inconsistent(tmp_path: Path) -> None:
 def test_dockrl_metadata_sidecar_errors(tmp_path: Path) -> None:
     root = write_fixture_like(tmp_path / "ds", visual="image", lengths=(2,))
     (root / "meta/dockrl.json").write_text("[1, 2]")
-    with pytest.raises(DatasetError, match=r"dockrl\.json: expected a JSON object"):
+    with pytest.raises(DatasetError, match=r"dockrl\.json: top level: expected a JSON object, got"):
         _ = DatasetReader(root).metadata
     (root / "meta/dockrl.json").write_text("{")
-    with pytest.raises(DatasetError, match=r"dockrl\.json: cannot read dockrl metadata"):
+    with pytest.raises(DatasetError, match=r"dockrl\.json: json: cannot parse"):
         _ = DatasetReader(root).metadata
