@@ -218,6 +218,20 @@ def episode_seeds(seed: int | None, n: int) -> list[np.random.SeedSequence]:
     return list(np.random.SeedSequence(seed).spawn(n))
 
 
+def child_sequence(root: np.random.SeedSequence, i: int) -> np.random.SeedSequence:
+    """Child ``i`` of ``root`` (what a fresh ``root.spawn(i + 1)[i]`` gives), statelessly.
+
+    ``SeedSequence.spawn`` counts the children it has handed out, so calling it
+    twice gives different children; this depends on ``(root, i)`` only.
+
+    >>> root = np.random.SeedSequence(5)
+    >>> child = child_sequence(root, 1)
+    >>> child.spawn_key == root.spawn(2)[1].spawn_key == child_sequence(root, 1).spawn_key
+    True
+    """
+    return np.random.SeedSequence(root.entropy, spawn_key=(*root.spawn_key, i))
+
+
 def _floats(values: Iterable[Any]) -> list[float | None]:
     out: list[float | None] = []
     for v in np.asarray(values, dtype=np.float64).reshape(-1):

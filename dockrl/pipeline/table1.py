@@ -36,6 +36,7 @@ from dockrl.evaluation.gridworld import (
     greedy_analysis,
 )
 from dockrl.evaluation.metrics import step_stats
+from dockrl.evaluation.rollouts import child_sequence
 from dockrl.pipeline.train import TrainConfig, fit_policy, load_training_data
 
 #: The paper's Table 1 (mean steps, STD, 95% CI).
@@ -265,7 +266,8 @@ def reproduce_table1(
             tables.append(q)
         note(f"testing {act} activation ({cfg.seeds} seeds x {cfg.n_test} starts)")
         for m_i, mode in enumerate(modes):
-            rngs = [np.random.default_rng(ss.spawn(m_i + 2)[m_i + 1]) for ss in seed_seqs]
+            # child m_i + 1 of each seed: the same test stream for both activations
+            rngs = [np.random.default_rng(child_sequence(ss, m_i + 1)) for ss in seed_seqs]
             if cfg.order == "cyclic":
                 results = evaluate_q_groups(
                     tables[0], world, starts, rngs, mode=mode, beta=cfg.beta,
@@ -294,7 +296,7 @@ def reproduce_table1(
     rows["teleop"] = _row([lengths] * cfg.seeds, {"mode": "demonstrations"})
     note("random policy")
     zeros = np.zeros((4, world.n_states))
-    rngs = [np.random.default_rng(ss.spawn(1)[0]) for ss in seed_seqs]
+    rngs = [np.random.default_rng(child_sequence(ss, 0)) for ss in seed_seqs]
     results = evaluate_q_groups(
         zeros, world, starts, rngs, mode="softmax", beta=cfg.beta, max_steps=cfg.max_steps
     )

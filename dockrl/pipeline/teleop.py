@@ -39,6 +39,7 @@ from dockrl.evaluation.docking.teleop import (
     never_goal,
     teleoperate,
 )
+from dockrl.evaluation.rollouts import child_sequence
 
 #: Simulated time between two action commands (s); the dataset's fps is its inverse.
 STEP_PERIOD_S = 0.5
@@ -186,8 +187,7 @@ def attempt_seed(root: np.random.SeedSequence, i: int) -> int:
     >>> attempt_seed(root, 1) == int(root.spawn(2)[1].generate_state(1)[0])
     True
     """
-    child = np.random.SeedSequence(root.entropy, spawn_key=(*root.spawn_key, i))
-    return int(child.generate_state(1)[0])
+    return int(child_sequence(root, i).generate_state(1)[0])
 
 
 def _make_env(env: str, perception: str, end_on: str) -> Any:

@@ -52,3 +52,14 @@ def test_errors() -> None:
         reproduce_table1(Table1Config(routes=(((0, 0), (0, 3)),), seeds=1, n_test=2))
     with pytest.raises(EvaluationError, match="primary_mode"):
         reproduce_table1(Table1Config(primary_mode="best"))
+
+
+def test_both_activations_share_the_test_streams() -> None:
+    # sigma = 0: the Gaussian is a delta, so both arms learn the same Q; with
+    # common random numbers per seed and mode their test episodes are identical
+    result = reproduce_table1(Table1Config(seeds=2, trials=30, n_test=20, sigma=0.0))
+    single, gaussian = result.rows["single"], result.rows["gaussian"]
+    for mode in ("greedy", "softmax"):
+        assert gaussian[mode]["mean_steps"] == single[mode]["mean_steps"]
+    assert gaussian["mean_steps"] == single["mean_steps"]
+    assert gaussian["std"] == single["std"]
