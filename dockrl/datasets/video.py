@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import queue
+import threading
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -74,8 +76,22 @@ def _check_frame(image: npt.ArrayLike, width: int, height: int, where: str) -> n
     return np.ascontiguousarray(arr)
 
 
+#: Frames handed to the encoder thread that it has not taken yet.
+ENCODER_QUEUE_FRAMES = 4
+_EOS = object()
+
+
 class VideoEncoder:
-    """Append RGB uint8 frames to one MP4 file; call :meth:`close` at the end."""
+    """Append RGB uint8 frames to one MP4 file; call :meth:`close` at the end.
+
+    The frames are encoded by a dedicated thread (PyAV releases the GIL in
+    the encoder), fed through a queue of :data:`ENCODER_QUEUE_FRAMES`, so the
+    caller's per-frame work overlaps the encoder's. :meth:`add` converts the
+    array to a video frame (a copy) before it returns, so the caller may
+    reuse its buffer; frames are encoded in the order they were added, so the
+    file is the same as with a synchronous encoder. An encoder error is
+    raised by the next :meth:`add` or by :meth:`close`.
+    """
 
     def __init__(
         self, path: str | Path, *, width: int, height: int, fps: int, config: VideoConfig
@@ -100,30 +116,103 @@ class VideoEncoder:
             msg = f"{self.path}: cannot open {config.codec} encoder ({width}x{height}): {err}"
             raise VideoError(msg) from err
         self._closed = False
+        self._error: VideoError | None = None
+        self._discard = threading.Event()
+        self._queue: queue.Queue[Any] = queue.Queue(maxsize=ENCODER_QUEUE_FRAMES)
+        self._thread = threading.Thread(
+            target=self._run, daemon=True, name=f"dockrl-video-{self.path.name}"
+        )
+        self._thread.start()
 
+    # --- encoder thread -------------------------------------------------------
     def _mux(self, packets: Any) -> None:
         for packet in packets:
             self.bytes_muxed += packet.size
             self._container.mux(packet)
 
-    def add(self, image: npt.ArrayLike) -> None:
-        """Encode one (H, W, 3) uint8 RGB frame at time ``frames / fps``."""
+    def _run(self) -> None:
+        """Encode queued frames until EOS; after an error, only drain the queue."""
         import av
 
+        encoded = 0
+        while True:
+            item = self._queue.get()
+            try:
+                if item is _EOS:
+                    if encoded and self._error is None:
+                        self._flush(mux=not self._discard.is_set())
+                    return
+                if self._error is None and not self._discard.is_set():
+                    try:
+                        self._mux(self._stream.encode(item))
+                    except av.FFmpegError as err:
+                        msg = f"{self.path}: encoding frame {encoded} failed: {err}"
+                        self._error = VideoError(msg)
+                    except Exception as err:  # a bug still reaches the caller as one line
+                        msg = f"{self.path}: encoding frame {encoded} failed: {err!r}"
+                        self._error = VideoError(msg)
+                    encoded += 1
+            finally:
+                self._queue.task_done()
+
+    def _flush(self, *, mux: bool) -> None:
+        """Send end-of-stream (SVT-AV1 complains when deinitialised without it)."""
+        import av
+
+        try:
+            packets = self._stream.encode(None)
+            if mux:
+                self._mux(packets)
+        except av.FFmpegError as err:
+            if mux:
+                msg = f"{self.path}: finishing the video failed: {err}"
+                self._error = VideoError(msg)
+        except Exception as err:  # pragma: no cover - a bug, reported as one line
+            self._error = VideoError(f"{self.path}: finishing the video failed: {err!r}")
+
+    def _put(self, item: Any) -> None:
+        while True:
+            if self._error is not None:
+                raise self._error
+            if not self._thread.is_alive():  # pragma: no cover - the thread only ends at EOS
+                msg = f"{self.path}: the encoder thread stopped"
+                raise VideoError(msg)
+            try:
+                self._queue.put(item, timeout=0.1)
+                return
+            except queue.Full:
+                continue
+
+    # --- caller ------------------------------------------------------------------
+    def add(self, image: npt.ArrayLike) -> None:
+        """Queue one (H, W, 3) uint8 RGB frame, to be shown at ``frames / fps``."""
+        import av
+
+        if self._closed:
+            msg = f"{self.path}: encoder is closed"
+            raise VideoError(msg)
         arr = _check_frame(image, self.width, self.height, str(self.path))
         frame = av.VideoFrame.from_ndarray(arr, format="rgb24")
         frame.pts = self.frames
         frame.time_base = Fraction(1, self.fps)
-        try:
-            self._mux(self._stream.encode(frame))
-        except av.FFmpegError as err:
-            msg = f"{self.path}: encoding frame {self.frames} failed: {err}"
-            raise VideoError(msg) from err
+        self._put(frame)
         self.frames += 1
+
+    def wait(self) -> None:
+        """Block until every queued frame went through the encoder (raises its error)."""
+        if not self._closed:
+            self._queue.join()
+        if self._error is not None:
+            raise self._error
 
     @property
     def size_in_mb(self) -> float:
-        """Bytes written so far (what was muxed, or on disk if larger), in MB."""
+        """Bytes written so far (what was muxed, or on disk if larger), in MB.
+
+        Waits for the queued frames first; packets still inside the codec
+        (its look-ahead) are not counted, as with a synchronous encoder.
+        """
+        self.wait()
         on_disk = self.path.stat().st_size if self.path.exists() else 0
         return max(on_disk, self.bytes_muxed) / (1024 * 1024)
 
@@ -134,19 +223,34 @@ class VideoEncoder:
         if self._closed:
             return
         self._closed = True
+        self._queue.put(_EOS)
+        self._thread.join()
+        if self._error is not None:
+            with contextlib.suppress(Exception):
+                self._container.close()
+            raise self._error
         try:
-            if self.frames:
-                self._mux(self._stream.encode(None))
             self._container.close()
         except av.FFmpegError as err:
             msg = f"{self.path}: finishing the video failed: {err}"
             raise VideoError(msg) from err
 
     def abort(self) -> None:
-        """Close without caring about errors (the file will be discarded)."""
+        """Stop without caring about errors (the file will be discarded).
+
+        Queued frames are dropped; the codec still gets its end-of-stream so
+        the encoder shuts down cleanly, and the thread is joined.
+        """
         if self._closed:
             return
         self._closed = True
+        self._discard.set()
+        with contextlib.suppress(Exception):
+            while True:  # make room for EOS without blocking on a full queue
+                self._queue.get_nowait()
+                self._queue.task_done()
+        self._queue.put(_EOS)
+        self._thread.join(timeout=30)
         with contextlib.suppress(Exception):
             self._container.close()
 

@@ -266,16 +266,16 @@ class DatasetWriter:
             self._start_episode_videos()
         for key, value in values.items():
             feat = self._user[key]
-            if feat.is_visual:
-                self._ep_hist[key].add(value)
-            if feat.is_video:
+            if feat.is_video:  # queued first: the encoder thread works during the histogram
                 encoder = self._slots[key].encoder
                 if encoder is None:  # pragma: no cover - opened by _start_episode_videos
                     raise DatasetError(f"{self.root}: {key}: no open video file")
                 encoder.add(value)
-            elif feat.dtype == "image":
+            if feat.is_visual:
+                self._ep_hist[key].add(value)
+            if feat.dtype == "image":
                 self._buf[key].append(encode_png(value))
-            else:
+            elif not feat.is_video:
                 self._buf[key].append(value)
         ts = frame.get("timestamp")
         k = len(self._buf_tasks)

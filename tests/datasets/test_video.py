@@ -101,3 +101,49 @@ def test_decode_errors(tmp_path: Path) -> None:
         VideoError, match=r"v\.mp4: expected 6 frames from t=0\.5000s, the file has only 2"
     ):
         decode_frames(tmp_path / "v.mp4", from_timestamp=0.5, num_frames=6, fps=FPS)
+
+
+def test_a_reused_buffer_is_encoded_as_it_was_when_added(tmp_path: Path) -> None:
+    # frames go to the encoder thread; add() must copy, so the caller may reuse its array
+    encode(tmp_path / "fresh.mp4", 6, VideoConfig())
+    enc = VideoEncoder(tmp_path / "reused.mp4", width=W, height=H, fps=FPS, config=VideoConfig())
+    buf = np.empty((H, W, 3), dtype=np.uint8)
+    for k in range(6):
+        buf[...] = frame(k)
+        enc.add(buf)
+    buf[...] = 0
+    enc.close()
+    fresh = decode_frames(tmp_path / "fresh.mp4", from_timestamp=0, num_frames=6, fps=FPS)
+    reused = decode_frames(tmp_path / "reused.mp4", from_timestamp=0, num_frames=6, fps=FPS)
+    assert np.array_equal(fresh, reused)
+    assert enc.frames == 6 and not enc._thread.is_alive()
+
+
+class _FailingStream:
+    def encode(self, frame: object) -> list[object]:
+        import av
+
+        raise av.FFmpegError(22, "boom")
+
+
+def test_an_encoder_thread_error_reaches_the_caller(tmp_path: Path) -> None:
+    enc = VideoEncoder(tmp_path / "v.mp4", width=W, height=H, fps=FPS, config=VideoConfig())
+    enc._stream = _FailingStream()
+    enc.add(frame(0))
+    with pytest.raises(VideoError, match=r"v\.mp4: encoding frame 0 failed: .*boom"):
+        for k in range(1, 20):  # raised by a later add (the thread reports asynchronously) ...
+            enc.add(frame(k))
+        enc.close()  # ... or at the latest by close
+    enc.abort()
+    assert not enc._thread.is_alive()
+
+
+def test_abort_joins_the_thread_and_refuses_more_frames(tmp_path: Path) -> None:
+    enc = VideoEncoder(tmp_path / "v.mp4", width=W, height=H, fps=FPS, config=VideoConfig())
+    for k in range(5):
+        enc.add(frame(k))
+    enc.abort()
+    assert not enc._thread.is_alive()
+    with pytest.raises(VideoError, match=r"v\.mp4: encoder is closed"):
+        enc.add(frame(0))
+    enc.close()  # idempotent after abort
