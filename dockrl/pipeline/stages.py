@@ -3,7 +3,8 @@
 Each adapter maps a ``[[stage]]`` table's keys onto one stage function of
 ``dockrl.pipeline`` and returns a small JSON-able summary. Unknown keys are
 an error naming the stage and key, so a typo never silently falls back to a
-default. Importing this module registers the kinds with the runner.
+default, and a value of the wrong type (``episodes = "9"``) is one too.
+Importing this module registers the kinds with the runner.
 
 Kinds and their keys (defaults in brackets):
 
@@ -37,13 +38,52 @@ from dockrl.pipeline.runner import StageContext, StageKind, register_stage
 Params = dict[str, Any]
 
 
-def _take(ctx: StageContext, params: Params, allowed: dict[str, Any]) -> Params:
-    """``allowed`` (key -> default) filled from ``params``; unknown keys are an error."""
+#: TOML types a key accepts, by the type of its default (a None default: anything).
+_ACCEPTS: dict[type, tuple[type, ...]] = {
+    bool: (bool,),
+    int: (int,),
+    float: (int, float),
+    str: (str,),
+    list: (list,),
+}
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _check_type(ctx: StageContext, key: str, value: Any, default: Any, number_list: bool) -> None:
+    """ConfigError naming the stage and key when ``value`` has not the default's type."""
+    accepted = _ACCEPTS.get(type(default))
+    if default is None or accepted is None:
+        return
+    ok = isinstance(value, accepted) and (bool in accepted or not isinstance(value, bool))
+    if number_list and isinstance(value, list):
+        ok = bool(value) and all(_is_number(v) for v in value)
+    if not ok:
+        want = " or ".join(a.__name__ for a in accepted) + (" or list of numbers" * number_list)
+        msg = f"stage {ctx.name!r}: {key}: expected {want}, got {type(value).__name__} {value!r}"
+        raise ConfigError(msg)
+
+
+def _take(
+    ctx: StageContext,
+    params: Params,
+    allowed: dict[str, Any],
+    number_lists: tuple[str, ...] = (),
+) -> Params:
+    """``allowed`` (key -> default) filled from ``params``; unknown keys are an error.
+
+    A given value must have its default's type (an int where a float is
+    expected is fine; ``number_lists`` keys also take a list of numbers).
+    """
     unknown = set(params) - set(allowed)
     if unknown:
         keys = ", ".join(sorted(unknown))
         msg = f"stage {ctx.name!r}: unknown key(s) {keys} (allowed: {', '.join(sorted(allowed))})"
         raise ConfigError(msg)
+    for key, value in params.items():
+        _check_type(ctx, key, value, allowed[key], key in number_lists)
     return {k: params.get(k, v) for k, v in allowed.items()}
 
 
@@ -164,6 +204,7 @@ def train_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path
             "seed": ctx.seed,
             "exclude_augmented": False,
         },
+        number_lists=("sigma",),
     )
     sigma = p["sigma"]
     cfg = TrainConfig(

@@ -38,3 +38,29 @@ def test_ingest_needs_a_topic_map(tmp_path):
 def test_single_input_stages_reject_two_inputs(tmp_path):
     with pytest.raises(ConfigError, match="needs exactly one input, got 2"):
         stages.discretize_stage(_ctx(), [tmp_path, tmp_path], {"spec": "x"}, tmp_path / "o")
+
+
+@pytest.mark.parametrize(
+    ("fn", "params", "match"),
+    [
+        (stages.teleop_stage, {"episodes": "a"}, r"stage 's': episodes: expected int, got str 'a'"),
+        (stages.teleop_stage, {"episodes": True}, r"episodes: expected int, got bool True"),
+        (stages.teleop_stage, {"suboptimal_prob": "x"}, r"suboptimal_prob: expected int or float"),
+        (stages.evaluate_stage, {"greedy": 1}, r"greedy: expected bool, got int 1"),
+        (stages.evaluate_stage, {"plot_episodes": 0}, r"plot_episodes: expected list, got int"),
+        (stages.train_stage, {"sigma": "wide"}, r"sigma: expected int or float or list of numbers"),
+        (stages.train_stage, {"sigma": [0.5, "x"]}, r"sigma: expected .*, got list \[0\.5, 'x'\]"),
+        (stages.refine_stage, {"env": 3}, r"env: expected str, got int 3"),
+    ],
+)
+def test_mistyped_stage_keys_are_named(tmp_path, fn, params, match):
+    with pytest.raises(ConfigError, match=match):
+        fn(_ctx(), [tmp_path], params, tmp_path / "out")
+
+
+def test_well_typed_values_pass_the_check():
+    ctx = _ctx()
+    allowed = {"sigma": 0.85, "trials": 300, "spec": None}
+    p = stages._take(ctx, {"sigma": [1, 0.5], "trials": 3, "spec": 2}, allowed, ("sigma",))
+    assert p == {"sigma": [1, 0.5], "trials": 3, "spec": 2}
+    assert stages._take(ctx, {"sigma": 1}, allowed)["sigma"] == 1  # an int is a float
