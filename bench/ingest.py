@@ -15,7 +15,9 @@ time can approach max(decode, encode) only if its CPU time is close to
 decode + encode. With ``--workers >= 2`` the reader processes are children
 of the forkserver, so their CPU and RSS are not in these figures (main only).
 
-Prints ratio = ingest / max(decode, encode) (target <= 1.25), ingest frames/s
+Prints ratio = ingest / max(decode, encode) (target <= 1.25), the lower bound
+CPU-time / cores puts on ingest's wall time (and the CPU budget the target
+leaves on this machine), ingest frames/s
 and the peak RSS for the 1x and 4x recordings (target: flat). The last line
 is one JSON object with all figures.
 
@@ -26,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -142,7 +145,7 @@ def _encode(mcap: Path, codec: str, n_frames: int, out: Path) -> dict[str, Any]:
     pool = [frame(k) for k in range(60)]
     t = time.perf_counter()
     with av.open(str(out), "w") as container:
-        stream = container.add_stream(codec, rate=FPS, options=cfg.options())
+        stream: Any = container.add_stream(codec, rate=FPS, options=cfg.options())
         stream.width, stream.height, stream.pix_fmt = W, H, cfg.pix_fmt
         for k in range(n_frames):
             vf = av.VideoFrame.from_ndarray(pool[k % len(pool)], format="rgb24")
@@ -218,6 +221,15 @@ def main() -> None:
     cpu_ratio = ing["cpu_s"] / (dec["cpu_s"] + enc["cpu_s"])
     print(f"CPU seconds: decode {dec['cpu_s']:.2f}, encode {enc['cpu_s']:.2f}, "
           f"ingest {ing['cpu_s']:.2f} (ingest / (decode + encode) = {cpu_ratio:.2f})")  # fmt: skip
+    # On a CPU-bound machine wall >= CPU / cores: the target needs ingest's CPU time
+    # to fit in 1.25 * floor * cores, which decode + encode alone nearly fill.
+    cores = len(os.sched_getaffinity(0))
+    cpu_floor_s = ing["cpu_s"] / cores
+    budget = 1.25 * floor * cores
+    print(f"{cores} cores: ingest wall >= CPU / cores = {cpu_floor_s:.2f} s "
+          f"(ratio >= {cpu_floor_s / floor:.2f}; cores busy {ing['cpu_s'] / ing['seconds']:.2f}); "
+          f"ratio 1.25 needs ingest CPU <= {budget:.2f} s, decode + encode alone "
+          f"{dec['cpu_s'] + enc['cpu_s']:.2f} s")  # fmt: skip
     print(f"ingest {fps:.1f} frames/s")
     print(f"peak RSS 1x {peak1:.0f} MB, {args.long_factor}x {peak4:.0f} MB "
           f"(ratio {peak4 / peak1:.2f}; main {ing['rss_mb']:.0f}/{ing4['rss_mb']:.0f} MB, "
@@ -228,7 +240,9 @@ def main() -> None:
         "ingest_s": round(ing["seconds"], 3), "ratio": round(ratio, 3),
         "ingest_fps": round(fps, 1), "cpu_decode_s": round(dec["cpu_s"], 2),
         "cpu_encode_s": round(enc["cpu_s"], 2), "cpu_ingest_s": round(ing["cpu_s"], 2),
-        "cpu_ratio": round(cpu_ratio, 3), "ingest_long_s": round(ing4["seconds"], 3),
+        "cpu_ratio": round(cpu_ratio, 3), "cores": cores,
+        "ratio_cpu_bound": round(cpu_floor_s / floor, 3),
+        "cpu_budget_for_target_s": round(budget, 2), "ingest_long_s": round(ing4["seconds"], 3),
         "peak_rss_mb_1x": round(peak1, 1), "peak_rss_mb_4x": round(peak4, 1),
         "rss_ratio_4x_1x": round(peak4 / peak1, 3),
     }))  # fmt: skip
