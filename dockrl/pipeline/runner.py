@@ -377,7 +377,8 @@ class Runner:
             summary = kind.fn(ctx, inputs, dict(st.params), tmp_out)
         except DockrlError as err:
             shutil.rmtree(tmp_root, ignore_errors=True)
-            msg = f"stage {st.name!r} ({st.kind}): {err}"
+            detail = str(err).removeprefix(f"stage {st.name!r}: ")  # stages.py names it too
+            msg = f"{self.spec.path}: stage {st.name!r} ({st.kind}): {detail}"
             raise PipelineError(msg) from err
         except BaseException:
             shutil.rmtree(tmp_root, ignore_errors=True)

@@ -85,7 +85,7 @@ def test_force_reruns_stage_but_unchanged_output_keeps_downstream_cached(tmp_pat
 
 def test_failed_stage_leaves_no_output_and_resume_skips_finished(tmp_path):
     spec = R.load_pipeline(_write(tmp_path, PIPE.replace('text = "B"', 'text = "B"\nfail = true')))
-    with pytest.raises(PipelineError, match="stage 'b' \\(fake\\): boom"):
+    with pytest.raises(PipelineError, match=r"pipe\.toml: stage 'b' \(fake\): boom$"):
         R.Runner(spec).run()
     assert not (tmp_path / "run" / "b").exists()
     assert not list((tmp_path / "run").glob(".tmp-*"))
@@ -149,3 +149,15 @@ def test_path_input_is_content_hashed(tmp_path):
     (src / "value.txt").write_text("T")
     assert R.Runner(spec).run()[0].status == "ran"
     assert (tmp_path / "run" / "a" / "value.txt").read_text() == "xT"
+
+
+def test_stage_errors_name_the_pipeline_file_and_the_stage_once(tmp_path):
+    import dockrl.pipeline.stages  # noqa: F401  (registers the built-in kinds)
+
+    body = '[pipeline]\nname = "p"\nworkdir = "run"\n[[stage]]\nname = "demos"\n'
+    spec = R.load_pipeline(_write(tmp_path, body + 'kind = "teleop-sim"\nepisodes = "a"\n'))
+    with pytest.raises(PipelineError) as info:
+        R.Runner(spec).run()
+    assert str(info.value) == (
+        f"{tmp_path / 'pipe.toml'}: stage 'demos' (teleop-sim): episodes: expected int, got str 'a'"
+    )
