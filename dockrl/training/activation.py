@@ -137,10 +137,16 @@ class GaussianActivation:
     ) -> None:
         self.shape = _check_shape(shape)
         n = len(self.shape)
-        sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (n,)).copy()
-        if sig.shape != (n,) or not np.all(np.isfinite(sig)) or np.any(sig < 0):
+        raw = np.asarray(sigma, dtype=np.float64)
+        if (
+            raw.ndim > 1
+            or raw.size not in (1, n)
+            or not np.all(np.isfinite(raw))
+            or np.any(raw < 0)
+        ):
             msg = f"activation: sigma: need {n} finite values >= 0, got {sigma!r}"
             raise TrainingError(msg)
+        sig = np.broadcast_to(raw, (n,)).copy()
         if radius is not None and not (math.isfinite(radius) and radius > 0):
             msg = f"activation: radius: need a finite value > 0 or None, got {radius!r}"
             raise TrainingError(msg)

@@ -113,6 +113,13 @@ def test_round_trip_dict() -> None:
 def test_errors() -> None:
     with pytest.raises(TrainingError, match="sigma: need 2 finite values"):
         GaussianActivation((5, 5), sigma=-1.0)
+    with pytest.raises(
+        TrainingError, match=r"sigma: need 2 finite values >= 0, got \(0\.5, 0\.5, 0\.5\)"
+    ):
+        GaussianActivation((5, 5), sigma=(0.5, 0.5, 0.5))
+    with pytest.raises(TrainingError, match="sigma: need 2 finite values"):
+        GaussianActivation((5, 5), sigma=[[0.5, 0.5]])
+    assert GaussianActivation((5, 5), sigma=[0.5]).sigma.tolist() == [0.5, 0.5]
     with pytest.raises(TrainingError, match="radius"):
         GaussianActivation((5, 5), radius=0.0)
     with pytest.raises(TrainingError, match=r"absent_bin\[0\]: 7 outside"):
