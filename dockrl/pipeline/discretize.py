@@ -42,7 +42,7 @@ from dockrl.datasets.video import CODEC_NAMES, VideoConfig
 from dockrl.datasets.writer import DatasetWriter
 from dockrl.errors import DatasetError, SpecError
 from dockrl.evaluation.plots.coverage import coverage_counts
-from dockrl.training.demos import Demonstration
+from dockrl.training.demos import Demonstration, demos_from_columns
 
 STATE_BINS = "observation.state_bins"
 STATE_INDEX = "observation.state_index"
@@ -417,23 +417,17 @@ def load_demonstration_arrays(
     table = reader.table(cols)
     arr = {c: column_to_numpy(table.column(c), feats[c], f"{reader.root}: {c}") for c in cols}
     ep = arr["episode_index"].reshape(-1)
-    order = np.lexsort((arr["frame_index"].reshape(-1), ep))
+    order = np.lexsort((arr["frame_index"].reshape(-1), ep))  # frames in order
+    demos = demos_from_columns(
+        ep[order],
+        arr[STATE_BINS][order].astype(np.int64),
+        arr[ACTION_INDEX][order].astype(np.int64),
+        arr["next.reward"][order],
+        source=str(reader.root),
+    )
+    if include_augmented:
+        return demos
     provenance = reader.metadata.get("episodes", {})
-    out = []
-    ep_sorted = ep[order]
-    cuts = np.flatnonzero(np.diff(ep_sorted)) + 1
-    for chunk in np.split(order, cuts):
-        if not len(chunk):
-            continue
-        e = int(ep[chunk[0]])
-        if not include_augmented and provenance.get(str(e), {}).get("augmented", False):
-            continue
-        out.append(
-            Demonstration(
-                arr[STATE_BINS][chunk].astype(np.int64),
-                arr[ACTION_INDEX][chunk].reshape(-1).astype(np.int64),
-                arr["next.reward"][chunk].reshape(-1).astype(np.float64),
-                e,
-            )
-        )
-    return out
+    return [
+        d for d in demos if not provenance.get(str(d.episode_index), {}).get("augmented", False)
+    ]
