@@ -342,12 +342,14 @@ def record_demonstrations(
         sim.close()
     report.attempts = i + 1
     report.outcomes = dict(sorted(outcomes.items()))
+    from dockrl.pipeline.evaluate import write_json
+
     try:
         report.topic_map.write_text(
             topic_map_toml(env, images=perception == "rendered"), encoding="utf-8"
         )
-        (out / REPORT).write_text(json.dumps(report.to_dict(), indent=2) + "\n", encoding="utf-8")
     except OSError as err:
-        msg = f"{out}: cannot write the topic map / report: {err.strerror}"
+        msg = f"{report.topic_map}: cannot write the topic map: {err.strerror}"
         raise PipelineError(msg) from err
+    write_json(out / REPORT, report.to_dict())  # NaN (nothing kept) as null
     return report

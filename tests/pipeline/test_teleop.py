@@ -178,3 +178,12 @@ def test_rendered_perception_logs_rgb8_images(tmp_path: Path) -> None:
     assert (
         tomllib.loads(rep.topic_map.read_text())["cameras"]["head"]["topic"] == "/camera/image_raw"
     )
+
+
+def test_report_is_strict_json_when_nothing_is_kept(tmp_path: Path) -> None:
+    rep = record_demonstrations("dock-forward", 1, tmp_path / "d", starts=[(9.0, 9.0, 0.0)])
+    assert rep.kept == 0 and rep.attempts == 3  # outside the workspace, tried 3 times
+    text = (tmp_path / "d" / "teleop_report.json").read_text()
+    report = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in the report"))
+    assert report["mean_steps_kept"] is None and report["std_steps_kept"] is None
+    assert report["outcomes"] == {"aborted:workspace": 3}

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
@@ -49,6 +48,6 @@ def command(
         result = reproduce_table1(cfg, workdir=workdir, progress=status.update)
     click.echo(format_table1(result))
     if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(result.to_dict(), indent=2) + "\n", encoding="utf-8")
-        click.echo(f"json: {json_path}")
+        from dockrl.pipeline.evaluate import write_json
+
+        click.echo(f"json: {write_json(json_path, result.to_dict())}")

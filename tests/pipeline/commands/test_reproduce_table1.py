@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
 from click.testing import CliRunner
 
 from dockrl.cli import app
@@ -16,7 +17,8 @@ def test_reproduce_table1_json(tmp_path: Path) -> None:
     res = CliRunner().invoke(app, [*args, "--json", str(path), "--workdir", str(tmp_path / "w")])
     assert res.exit_code == 0, res.output
     assert "Single".lower() in res.output.lower() and "86.74" in res.output
-    out = json.loads(path.read_text())
+    out = json.loads(path.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in JSON"))
+    assert out["paper"]["random"]["std"] is None  # the paper gives none: null, not NaN
     for key in ("single", "gaussian", "teleop", "random"):
         assert set(out[key]) >= {"mean_steps", "std", "ci95"}
     assert out["gaussian"]["mean_steps"] < out["random"]["mean_steps"]
