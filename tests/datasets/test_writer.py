@@ -314,3 +314,40 @@ def test_round_trip_any_numeric_feature(
         np.testing.assert_array_equal(ep.frames["x"], cols["x"])
         np.testing.assert_array_equal(ep.frames["cam"], cols["cam"])
         np.testing.assert_allclose(ep.frames["timestamp"][:, 0], np.arange(len(cols["x"])) / 3)
+
+
+def _video_dataset(root: Path, fail_at: int | None = None) -> None:
+    feats = {**SMALL, "cam": Feature("video", (16, 24, 3))}
+    rng = np.random.default_rng(7)
+    with DatasetWriter(root, fps=10, features=feats) as w:
+        for ep, n in enumerate((5, 3)):
+            for k in range(n):
+                if fail_at == ep * 10 + k:
+                    raise RuntimeError("stop here")
+                img = rng.integers(0, 256, (16, 24, 3), dtype=np.uint8)
+                w.add_frame({**_frame(k), "cam": img}, "t")
+            w.save_episode()
+
+
+def _encoder_threads() -> list[str]:
+    import threading
+
+    return [t.name for t in threading.enumerate() if t.name.startswith("dockrl-video")]
+
+
+def test_threaded_video_encoding_is_reproducible_and_aborts_cleanly(tmp_path: Path) -> None:
+    # frames are encoded by a thread; the files must not depend on its timing
+    _video_dataset(tmp_path / "a")
+    _video_dataset(tmp_path / "b")
+    for rel in (
+        "videos/cam/chunk-000/file-000.mp4",
+        "meta/stats.json",
+        "data/chunk-000/file-000.parquet",
+    ):
+        assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel
+    assert _encoder_threads() == []
+    with pytest.raises(RuntimeError, match="stop here"):
+        _video_dataset(tmp_path / "c", fail_at=11)  # in the second episode
+    assert not (tmp_path / "c").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]
+    assert _encoder_threads() == []
