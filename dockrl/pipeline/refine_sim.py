@@ -122,6 +122,18 @@ def _has_cameras(dataset: str | Path, hub: Any) -> bool:
     return any(f.dtype in ("video", "image") for f in info.features.values())
 
 
+def _check_actions(dataset: str | Path, hub: Any, env: str) -> None:
+    """PipelineError before any work when the dataset's actions are not the env's."""
+    from dockrl.datasets.hub import resolve_dataset
+    from dockrl.datasets.reader import DatasetReader
+    from dockrl.evaluation.docking.robot import ACTIONS
+
+    names = DatasetReader(resolve_dataset(str(dataset), hub=hub)).metadata.get("actions")
+    if isinstance(names, list) and names != list(ACTIONS):
+        msg = f"{dataset}: meta/dockrl.json: actions: {names} are not the {env} actions {ACTIONS}"
+        raise PipelineError(msg)
+
+
 def _reference_meta_opt(reference: Path, key: str) -> Any:
     from dockrl.datasets.reader import DatasetReader
 
@@ -360,6 +372,7 @@ def run_refine(
     if recordings:
         result = refiner.resume(list(recordings))
     else:
+        _check_actions(dataset, hub_obj, env)
         local, spec = store.base(dataset)
         result = refiner.run(local, spec)
     meta = {"dataset": str(dataset), "env": env, "repo": store.repo, "activation": activation}

@@ -131,3 +131,16 @@ def test_refine_errors_are_one_line(base, tmp_path):
     assert exc.value.code == 1
     res = runner.invoke(app, _args(base, tmp_path / "o2", tmp_path / "h", "--add", "x.mcap"))
     assert "state.json: missing" in str(res.exception)
+
+
+def test_refine_rejects_a_dataset_of_other_actions_before_any_work(tmp_path):
+    from dockrl.pipeline.table1 import Table1Config, write_teleop_dataset
+
+    grid = write_teleop_dataset(tmp_path / "grid", Table1Config())
+    res = CliRunner().invoke(app, _args(grid, tmp_path / "o", tmp_path / "h"))
+    assert res.exit_code == 1
+    assert str(res.exception) == (
+        f"{grid}: meta/dockrl.json: actions: ['UP', 'DOWN', 'LEFT', 'RIGHT'] are not the "
+        "dock-forward actions ('F', 'B', 'L', 'R', 'TL', 'TR')"
+    )
+    assert not (tmp_path / "h" / "repos").exists()  # nothing committed, nothing trained
