@@ -252,11 +252,14 @@ def _fresh(path: Path) -> Path:
 
 
 def _relative(path: Path, root: Path) -> str:
-    """``path`` relative to ``root`` when inside it (rows stay valid if DIR moves)."""
+    """``path`` relative to ``root`` when inside it (rows stay valid if DIR moves), else absolute.
+
+    (A relative path outside ``root`` would be read back as inside it.)
+    """
     try:
         return str(path.resolve().relative_to(root.resolve()))
     except ValueError:
-        return str(path)
+        return str(path.resolve())
 
 
 def _iter_dir(out: Path, arm: str, iteration: int) -> Path:
@@ -314,7 +317,7 @@ class Refiner:
         """
         if (self.out / STATE_FILE).exists():
             return self._continue(revision)
-        base = Path(dataset)
+        base = Path(dataset).resolve()  # the state must not depend on the working directory
         self.state = {
             "config": self.config.to_dict(),
             "workspace": self.stages.workspace.to_dict(),

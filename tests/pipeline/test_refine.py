@@ -284,3 +284,14 @@ def test_an_interrupted_run_continues_where_it_stopped(tmp_path):
     assert [[r[k] for k in key] for r in done.rows] == [[r[k] for k in key] for r in ref.rows]
     finished = Refiner(stages, cfg, out).run(tmp_path / "base", "r0")
     assert finished.rows == done.rows and len(world.commits) == 4
+
+
+def test_a_relative_base_path_outside_out_dir_resolves_in_rows_and_state(tmp_path, monkeypatch):
+    _base(tmp_path, [[0.5, 0.5]])
+    monkeypatch.chdir(tmp_path)
+    cfg = RefineConfig(iterations=0, demos_per_iteration=1, eval_episodes=4)
+    result = Refiner(FakeWorld(radius=2.0).stages(), cfg, Path("out")).run(Path("base"), "r0")
+    base_row = result.arm_rows(TARGETED)[0]
+    assert result.path(base_row["dataset"]) == tmp_path / "base"  # not out/base
+    state = json.loads((tmp_path / "out" / "state.json").read_text())
+    assert state["base"]["dataset"] == str(tmp_path / "base")
