@@ -43,7 +43,7 @@ def _cells(text: str) -> tuple[int, ...]:
     help="sim: the simulated tele-operator records; human: write requests and stop.",
 )
 @click.option("--perception", type=click.Choice(["analytic", "rendered"]), default="analytic")
-@click.option("--workers", type=int, default=1, show_default=True)
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True)
 @click.option("--tag-prefix", default="", help="Prefix of the hub tags and branches.")
 @click.option(
     "--add",

@@ -125,6 +125,8 @@ def test_refine_errors_are_one_line(base, tmp_path):
     assert "--cells: '4,x': expected comma-separated integers" in str(res.exception)
     res = runner.invoke(app, _args(base, tmp_path / "o", tmp_path / "h", "--target-success", "2"))
     assert "refine: target_success: out of range" in str(res.exception)
+    res = runner.invoke(app, _args(base, tmp_path / "o", tmp_path / "h", "--workers", "0"))
+    assert res.exit_code == 2 and "Invalid value for '--workers'" in res.output  # before any work
     missing = tmp_path / "nope"
     with pytest.raises(SystemExit) as exc:
         main(_args(missing, tmp_path / "o", tmp_path / "h")[:])
