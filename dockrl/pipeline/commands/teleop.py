@@ -100,10 +100,10 @@ def command(
             progress=progress,
         )
     summary = report.to_dict()
+    mean = f"mean {summary['mean_steps_kept']:.1f} steps" if report.kept else "none kept"
     click.echo(
         f"{report.kept} of {report.attempts} demonstrations kept, {report.discarded} discarded "
-        f"({', '.join(f'{k}: {v}' for k, v in report.outcomes.items())}); "
-        f"mean {summary['mean_steps_kept']:.1f} steps"
+        f"({', '.join(f'{k}: {v}' for k, v in report.outcomes.items())}); {mean}"
     )
     click.echo(f"MCAP files: {report.out_dir}")
     click.echo(f"topic map:  {report.topic_map}")

@@ -54,3 +54,13 @@ def test_teleop_sim_bad_starts_is_one_line_error(
     assert exc.value.code == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "starts.json: starts[0]: expected 3 finite numbers" in err[0]
+
+
+def test_teleop_sim_with_nothing_kept_says_so(tmp_path: Path) -> None:
+    starts = tmp_path / "far.json"
+    starts.write_text("[[9.0, 9.0, 0.0]]")
+    args = ["teleop-sim", "--env", "dock-forward", "--out", str(tmp_path / "d")]
+    res = CliRunner().invoke(app, [*args, "--starts", str(starts)])
+    assert res.exit_code == 0, res.output
+    assert "0 of 3 demonstrations kept, 3 discarded (aborted:workspace: 3); none kept" in res.output
+    assert "nan" not in res.output
