@@ -46,12 +46,11 @@ from dockrl.pipeline.discretize import (
     Frames,
     Progress,
     bind_spec,
-    carried_metadata,
     check_output,
     discrete_features,
     discretize_frames,
     frame_tasks,
-    spec_metadata,
+    output_metadata,
     write_frames_dataset,
 )
 
@@ -406,9 +405,6 @@ def augment_dataset(
                 progress(ep.index + 1, reader.num_episodes)
 
     def metadata() -> dict[str, Any]:
-        if result.n_episodes == 0:
-            msg = f"{src}: every frame was dropped by the out_of_range = 'drop' policy"
-            raise SpecError(msg)
         summary = {
             "source": str(src),
             "mirror": mirror_spec.to_dict() if mirror_spec else None,
@@ -416,14 +412,8 @@ def augment_dataset(
             "dropped_frames": result.dropped_frames,
             "transforms": result.transforms,
         }
-        return (
-            carried_metadata(reader)
-            | spec_metadata(bundle)
-            | {
-                "augment_run": summary,
-                "episodes": episodes_meta,
-            }
-        )
+        run = ("augment_run", summary)
+        return output_metadata(reader, bundle, src, result.n_episodes, run, episodes_meta)
 
     features = discrete_features(reader.info.features, bundle)
     write_frames_dataset(dst, reader, features, produce(), metadata, overwrite=overwrite)

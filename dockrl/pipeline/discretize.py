@@ -300,6 +300,26 @@ def spec_metadata(bundle: SpecBundle) -> dict[str, Any]:
     }
 
 
+def output_metadata(
+    reader: DatasetReader,
+    bundle: SpecBundle,
+    src: Path,
+    n_episodes: int,
+    run: tuple[str, dict[str, Any]],
+    episodes: dict[str, Any],
+) -> dict[str, Any]:
+    """The sidecar a discretize / augment stage writes: the source's, the spec, ``run``.
+
+    ``run`` is ``(key, summary)`` of the stage; SpecError naming ``src`` when
+    no episode is left (every frame dropped).
+    """
+    if n_episodes == 0:
+        msg = f"{src}: every frame was dropped by the out_of_range = 'drop' policy"
+        raise SpecError(msg)
+    key, summary = run
+    return carried_metadata(reader) | spec_metadata(bundle) | {key: summary, "episodes": episodes}
+
+
 @dataclass
 class DiscretizeResult:
     """What :func:`discretize_dataset` wrote."""
@@ -362,23 +382,14 @@ def discretize_dataset(
             yield kept, [t for t, k in zip(tasks, keep, strict=True) if k]
 
     def metadata() -> dict[str, Any]:
-        if result.n_episodes == 0:
-            msg = f"{src}: every frame was dropped by the out_of_range = 'drop' policy"
-            raise SpecError(msg)
         summary = {
             "source": str(src),
             "spec": bundle.source,
             "dropped_frames": result.dropped_frames,
             "dropped_episodes": result.dropped_episodes,
         }
-        return (
-            carried_metadata(reader)
-            | spec_metadata(bundle)
-            | {
-                "discretize": summary,
-                "episodes": episodes_meta,
-            }
-        )
+        run = ("discretize", summary)
+        return output_metadata(reader, bundle, src, result.n_episodes, run, episodes_meta)
 
     features = discrete_features(reader.info.features, bundle)
     write_frames_dataset(dst, reader, features, produce(), metadata, overwrite=overwrite)

@@ -20,6 +20,7 @@ from dockrl.pipeline.discretize import (
     discretize_dataset,
     drop_frames,
     load_demonstration_arrays,
+    output_metadata,
 )
 from tests.pipeline.discretize_support import DOCK, copy_fixture, forward_dataset, ramp, tree_hashes
 
@@ -351,3 +352,20 @@ def test_h264_source_is_reencoded_as_h264(tmp_path: Path) -> None:
     discretize_dataset(src, tmp_path / "out", "dock-forward", coverage=False)
     info = DatasetReader(tmp_path / "out").info.features["observation.images.head"].info
     assert info is not None and info["video.codec"] == "h264"
+
+
+def test_output_metadata_keeps_the_source_sidecar_and_rewrites_its_own_keys() -> None:
+    from types import SimpleNamespace
+
+    from dockrl.datasets.discretize import load_preset
+
+    bundle = load_preset("dock-forward")
+    source = {"ingest": {"x": 1}, "discretizer": "old", "episodes": {"0": {"old": 1}}}
+    reader = SimpleNamespace(metadata=source)
+    meta = output_metadata(reader, bundle, Path("src"), 2, ("augment_run", {"n": 2}), {"0": {}})  # type: ignore[arg-type]
+    assert meta["ingest"] == {"x": 1} and meta["augment_run"] == {"n": 2}
+    assert meta["episodes"] == {"0": {}}
+    assert meta["discretizer"] == bundle.discretizer.to_dict()
+    assert meta["actions"] == ["F", "B", "L", "R", "TL", "TR"]
+    with pytest.raises(SpecError, match=r"^src: every frame was dropped"):
+        output_metadata(reader, bundle, Path("src"), 0, ("discretize", {}), {})  # type: ignore[arg-type]
