@@ -31,6 +31,7 @@ from dockrl.errors import (
     RevisionNotFoundError,
 )
 from tests.datasets.test_hub_support import make_dataset
+from tests.lerobot_batch import run_probe_batch
 
 
 @pytest.fixture
@@ -440,18 +441,7 @@ def test_lerobot_loads_hub_checkouts(
         "cache": hub.materialize(rev.spec),
     }
     jobs = [["load", str(root), str(tmp_path / f"out-{name}")] for name, root in roots.items()]
-    (tmp_path / "jobs.json").write_text(json.dumps(jobs))
-    probe = Path(__file__).resolve().parent.parent / "interop_scripts" / "lerobot_probe.py"
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(tmp_path / "hf-home")}
-    proc = subprocess.run(
-        [lerobot_py, str(probe), "batch", str(tmp_path / "jobs.json")],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
-        check=False,
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    run_probe_batch(lerobot_py, jobs, tmp_path, timeout=300)
     frames = {}
     for name in roots:
         meta = json.loads((tmp_path / f"out-{name}" / "meta.json").read_text())

@@ -9,8 +9,6 @@ dockrl. One probe process does all the lerobot work (torch imports once).
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 from pathlib import Path
 from typing import Any
 
@@ -21,10 +19,10 @@ from dockrl.datasets.info import Feature
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.video import VideoConfig
 from dockrl.datasets.writer import DatasetWriter
+from tests.lerobot_batch import run_probe_batch
 
 pytestmark = pytest.mark.interop
 
-PROBE = Path(__file__).resolve().parent.parent / "interop_scripts" / "lerobot_probe.py"
 H, W, FPS = 48, 64, 5
 LENGTHS = (6, 7, 9)
 TASKS = ("dock forward", "dock forward from the left")
@@ -92,18 +90,7 @@ def probe_run(lerobot_py: str, tmp_path_factory: pytest.TempPathFactory) -> Path
     rolled = {"data_files_size_in_mb": 0, "video_files_size_in_mb": 0, "chunks_size": 2}
     write_dockrl(base / "dockrl-rolled", "video", **rolled)
     jobs.append(["load", str(base / "dockrl-rolled"), str(base / "loaded-rolled")])
-    (base / "jobs.json").write_text(json.dumps(jobs))
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(base / "hf-home")}
-    proc = subprocess.run(
-        [lerobot_py, str(PROBE), "batch", str(base / "jobs.json")],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=600,
-        check=False,
-    )
-    if proc.returncode != 0:
-        pytest.fail(f"lerobot probe failed:\n{proc.stderr[-4000:]}")
+    run_probe_batch(lerobot_py, jobs, base)
     return base
 
 

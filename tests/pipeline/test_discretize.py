@@ -22,6 +22,7 @@ from dockrl.pipeline.discretize import (
     load_demonstration_arrays,
     output_metadata,
 )
+from tests.lerobot_batch import run_probe_batch
 from tests.pipeline.discretize_support import DOCK, copy_fixture, forward_dataset, ramp, tree_hashes
 
 
@@ -279,15 +280,10 @@ def test_load_demonstration_arrays(tmp_path: Path) -> None:
         load_demonstration_arrays(src)
 
 
-PROBE = Path(__file__).resolve().parent.parent / "interop_scripts" / "lerobot_probe.py"
-
-
 @pytest.mark.interop
 def test_discretized_and_augmented_datasets_load_in_lerobot(
     lerobot_py: str, tmp_path: Path
 ) -> None:
-    import os
-    import subprocess
 
     from dockrl.pipeline.augment import augment_dataset
 
@@ -297,17 +293,7 @@ def test_discretized_and_augmented_datasets_load_in_lerobot(
     aug = tmp_path / "aug"
     augment_dataset(disc, aug, mirror=True)
     jobs = [["load", str(root), str(tmp_path / f"loaded-{root.name}")] for root in (disc, aug)]
-    (tmp_path / "jobs.json").write_text(json.dumps(jobs))
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(tmp_path / "hf-home")}
-    proc = subprocess.run(
-        [lerobot_py, str(PROBE), "batch", str(tmp_path / "jobs.json")],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=600,
-        check=False,
-    )
-    assert proc.returncode == 0, proc.stderr[-4000:]
+    run_probe_batch(lerobot_py, jobs, tmp_path)
     for root in (disc, aug):
         got = np.load(tmp_path / f"loaded-{root.name}" / "frames.npz")
         meta = json.loads((tmp_path / f"loaded-{root.name}" / "meta.json").read_text())
