@@ -29,7 +29,7 @@ from dockrl.datasets.discretize import Discretizer, load_preset
 from dockrl.datasets.info import Feature
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.writer import write_dataset
-from dockrl.pipeline.discretize import discretize_dataset
+from dockrl.pipeline.stages.discretize import discretize_dataset
 
 
 def loop_baseline(disc: Discretizer, states: np.ndarray) -> np.ndarray:

@@ -33,7 +33,7 @@ import numpy as np
 from dockrl.evaluation.docking.envs import DockBackwardEnv, DockForwardEnv
 from dockrl.evaluation.docking.scenario import SCENARIOS
 from dockrl.evaluation.docking.teleop import ExpertOperator, OperatorNoise
-from dockrl.pipeline.table23 import PROTOCOLS, reproduce_docking
+from dockrl.experiments.table23 import PROTOCOLS, reproduce_docking
 from dockrl.training.policy import Policy
 
 ENVS = {"dock-forward": DockForwardEnv, "dock-backward": DockBackwardEnv}

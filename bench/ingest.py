@@ -7,7 +7,7 @@ frames), and a 4x longer one. Each figure is measured in a fresh subprocess
 
 * ``decode``: iterate every decoded message (mcap reader + ROS 2 decoder);
 * ``encode``: PyAV-encode the same frames with the same codec settings;
-* ``ingest``: ``dockrl.pipeline.ingest.ingest`` (frames clocked by the camera).
+* ``ingest``: ``dockrl.pipeline.stages.ingest.ingest`` (frames clocked by the camera).
 
 Also printed: CPU seconds (user + sys, process and children) of each, so the
 overlap can be judged on a busy machine: with two idle cores ingest's wall
@@ -139,7 +139,7 @@ def _encode(mcap: Path, codec: str, n_frames: int, out: Path) -> dict[str, Any]:
     import av
 
     from dockrl.datasets.video import VideoConfig
-    from dockrl.pipeline.ingest import CODEC_PRESETS
+    from dockrl.pipeline.stages.ingest import CODEC_PRESETS
 
     cfg = VideoConfig(codec=codec, preset=CODEC_PRESETS[codec])
     pool = [frame(k) for k in range(60)]
@@ -155,7 +155,7 @@ def _encode(mcap: Path, codec: str, n_frames: int, out: Path) -> dict[str, Any]:
 
 
 def _ingest(mcap: Path, codec: str, workers: int, out: Path) -> dict[str, Any]:
-    from dockrl.pipeline.ingest import ingest
+    from dockrl.pipeline.stages.ingest import ingest
 
     tm = out.parent / "bench-map.toml"
     tm.write_text(TOPIC_MAP)

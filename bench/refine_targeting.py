@@ -21,11 +21,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from dockrl.pipeline.discretize import discretize_dataset
-from dockrl.pipeline.ingest import ingest
-from dockrl.pipeline.refine import CONTROL, TARGETED, RefineConfig
-from dockrl.pipeline.refine_sim import run_refine
-from dockrl.pipeline.teleop import record_demonstrations
+from dockrl.pipeline.refine.loop import CONTROL, TARGETED, RefineConfig
+from dockrl.pipeline.refine.sim import run_refine
+from dockrl.pipeline.stages.discretize import discretize_dataset
+from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.teleop import record_demonstrations
 
 
 def main() -> None:

@@ -47,11 +47,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
 
-    from dockrl.pipeline.discretize import discretize_dataset
-    from dockrl.pipeline.evaluate import evaluate
-    from dockrl.pipeline.ingest import ingest
-    from dockrl.pipeline.teleop import record_demonstrations
-    from dockrl.pipeline.train import TrainConfig, train_policy
+    from dockrl.pipeline.stages.discretize import discretize_dataset
+    from dockrl.pipeline.stages.evaluate import evaluate
+    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
     executors = ["local"] if args.no_ray else ["local", "ray"]
     work = Path(tempfile.mkdtemp(prefix="dockrl-scale-"))

@@ -1,6 +1,6 @@
 """The ``dockrl`` command line: one subcommand per pipeline stage.
 
-Subcommands live in ``dockrl.pipeline.commands.<module>`` and are imported
+Subcommands live in ``dockrl.commands.<module>`` and are imported
 only when invoked, so ``dockrl --help`` stays fast (pybullet, OpenCV and
 PyAV are not loaded for it). Every :class:`~dockrl.errors.DockrlError` is
 printed as one line on stderr with exit code 1; a Ctrl-C exits with 130.
@@ -17,7 +17,7 @@ import click
 from dockrl import __version__
 from dockrl.errors import DockrlError
 
-#: name -> (module under dockrl.pipeline.commands, attribute, one-line help).
+#: name -> (module under dockrl.commands, attribute, one-line help).
 #: Register a new stage here; its module defines a click command or group.
 SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "ingest": ("ingest", "command", "MCAP recordings -> LeRobot v3.0 dataset."),
@@ -47,14 +47,14 @@ class LazyGroup(click.Group):
             return None
         module_name, attr, _ = entry
         try:
-            module = importlib.import_module(f"dockrl.pipeline.commands.{module_name}")
+            module = importlib.import_module(f"dockrl.commands.{module_name}")
         except ModuleNotFoundError as err:
-            if err.name != f"dockrl.pipeline.commands.{module_name}":
+            if err.name != f"dockrl.commands.{module_name}":
                 raise
             return _unavailable(cmd_name)
         command = getattr(module, attr)
         if not isinstance(command, click.Command):  # pragma: no cover - programming error
-            msg = f"dockrl.pipeline.commands.{module_name}.{attr} is not a click command"
+            msg = f"dockrl.commands.{module_name}.{attr} is not a click command"
             raise TypeError(msg)
         return command
 

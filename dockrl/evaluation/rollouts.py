@@ -113,7 +113,7 @@ class EpisodeRecord:
     actions: list[str] = field(default_factory=list)
     abort_reason: str | None = None
     #: Perceived poses (x, y, yaw) reconstructed from ``perceived`` (filled by
-    #: ``dockrl.pipeline.evaluate``; the grid world perceives its true cell).
+    #: ``dockrl.pipeline.stages.evaluate``; the grid world perceives its true cell).
     perceived_poses: list[list[float | None]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:

@@ -1,0 +1,153 @@
+"""``dockrl evaluate``: a policy in simulation -> outcome counts, steps, CIs, Fig. 8 (thin CLI)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import click
+
+
+def format_summary(s: dict[str, Any]) -> list[str]:
+    """Human-readable lines of an evaluation summary.
+
+    >>> format_summary({"episodes": 2, "success": 1, "success_ci": [0.09, 0.91],
+    ...     "false_positive": 0, "false_positive_ci": [0.0, 0.66], "aborted": 1,
+    ...     "aborted_ci": [0.09, 0.91], "mean_steps_success": 12.0,
+    ...     "std_steps_success": 0.0, "ci95_steps_success": 0.0})[0]
+    'success         1 / 2  (50.0%, 95% CI 9.0-91.0%)'
+    """
+    n = s["episodes"]
+    lines = []
+    for key in ("success", "false_positive", "aborted"):
+        k = s[key]
+        lo, hi = s[f"{key}_ci"]
+        rate = 100.0 * k / n if n else math.nan
+        lines.append(f"{key:<15} {k} / {n}  ({rate:.1f}%, 95% CI {100 * lo:.1f}-{100 * hi:.1f}%)")
+    mean = s["mean_steps_success"]
+    if mean is not None and math.isfinite(mean):
+        lines.append(
+            f"steps on success: {mean:.2f} ± {s['std_steps_success']:.2f} (STD), "
+            f"95% CI ± {s['ci95_steps_success']:.2f}"
+        )
+    else:
+        lines.append("steps on success: n/a (no success)")
+    reasons = s.get("abort_reasons") or {}
+    if reasons:
+        lines.append("aborted by: " + ", ".join(f"{k} {v}" for k, v in reasons.items()))
+    return lines
+
+
+@click.command(name="evaluate")
+@click.argument("policy", type=click.Path(path_type=Path))
+@click.option(
+    "--env",
+    "env",
+    required=True,
+    type=click.Choice(["dock-forward", "dock-backward", "gridworld"]),
+)
+@click.option("--episodes", required=True, type=click.IntRange(min=1), help="Test trials.")
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--json", "json_path", type=click.Path(path_type=Path), default=None)
+@click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1))
+@click.option(
+    "--perception",
+    type=click.Choice(["analytic", "rendered"]),
+    default="analytic",
+    show_default=True,
+)
+@click.option(
+    "--plot-episodes",
+    default="",
+    help="Comma-separated episode indices to draw as Fig. 8 PNGs (needs --out).",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Directory for summary.json, trajectories.jsonl and fig8_episode_<i>.png.",
+)
+@click.option(
+    "--selection",
+    type=click.Choice(["greedy-random", "greedy", "softmax"]),
+    default="greedy-random",
+    show_default=True,
+    help="Arg-max with random ties (random where nothing was learnt), arg-max with the "
+    "policy's tie rule, or the softmax of Eq. 3.",
+)
+@click.option(
+    "--max-steps", type=click.IntRange(min=1), default=None, help="Abort episodes after this."
+)
+@click.option(
+    "--starts",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="JSON list of start poses [x, y, yaw] (docking) or [x, y] (grid), cycled.",
+)
+@click.option(
+    "--executor",
+    type=click.Choice(["local", "ray"]),
+    default="local",
+    show_default=True,
+    help="Run episodes on the local process pool or as Ray tasks.",
+)
+@click.option("--address", default=None, help="Ray cluster address (default: a local instance).")
+def command(
+    policy: Path,
+    env: str,
+    episodes: int,
+    seed: int,
+    json_path: Path | None,
+    workers: int,
+    perception: str,
+    plot_episodes: str,
+    out_dir: Path | None,
+    selection: str,
+    max_steps: int | None,
+    starts: Path | None,
+    executor: str,
+    address: str | None,
+) -> None:
+    """Evaluate POLICY (a policy directory) for --episodes test trials in simulation."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    from dockrl.evaluation.rollouts import EpisodeRecord
+    from dockrl.pipeline.stages.evaluate import evaluate, load_start_list, parse_episode_list
+
+    plots = parse_episode_list(plot_episodes)
+    start_poses = load_start_list(starts) if starts is not None else None
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), transient=True
+    ) as bar:
+        task = bar.add_task("evaluating", total=episodes)
+
+        def progress(rec: EpisodeRecord) -> None:
+            bar.update(task, advance=1, description=f"episode {rec.index}: {rec.outcome}")
+
+        out = evaluate(
+            policy,
+            env,
+            episodes,
+            seed=seed,
+            workers=workers,
+            perception=perception,
+            plot_episodes=plots,
+            out_dir=out_dir,
+            json_path=json_path,
+            selection=selection,
+            max_steps=max_steps,
+            starts=start_poses,
+            progress=progress,
+            executor=executor,
+            address=address,
+        )
+    for line in format_summary(out.summary):
+        click.echo(line)
+    if out.json_path is not None:
+        click.echo(f"summary JSON: {out.json_path}")
+    if out.out_dir is not None:
+        click.echo(f"trajectories: {out.trajectories}")
+        for p in out.plots:
+            click.echo(f"Fig. 8:       {p}")

@@ -1,0 +1,104 @@
+"""``dockrl ingest``: MCAP recordings → a LeRobot v3.0 dataset (thin CLI)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+
+
+@click.command(name="ingest")
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "--topic-map",
+    "topic_map",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="TOML topic map (docs/topic-map.md).",
+)
+@click.option("--out", required=True, type=click.Path(path_type=Path), help="Dataset directory.")
+@click.option(
+    "--workers",
+    default=1,
+    show_default=True,
+    type=click.IntRange(min=0),
+    help="Decoding processes (0 = all in this process).",
+)
+@click.option(
+    "--on-error",
+    type=click.Choice(["fail", "skip"]),
+    default="fail",
+    show_default=True,
+    help="fail: a bad file stops the run, nothing is written; skip: leave it out.",
+)
+@click.option(
+    "--report",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Ingest report JSON (default: DIR.ingest-report.json beside the dataset).",
+)
+@click.option(
+    "--video-codec",
+    type=click.Choice(["libsvtav1", "libx264"]),
+    default="libsvtav1",
+    show_default=True,
+)
+@click.option("--image-mode", is_flag=True, help="Store images as PNG in the parquet, not video.")
+@click.option("--overwrite", is_flag=True, help="Replace an existing dataset at --out.")
+@click.option(
+    "--executor",
+    type=click.Choice(["local", "ray"]),
+    default="local",
+    show_default=True,
+    help="Decode files in local worker processes or as Ray tasks (--workers in flight).",
+)
+@click.option("--address", default=None, help="Ray cluster address (default: a local instance).")
+def command(
+    inputs: tuple[Path, ...],
+    topic_map: Path,
+    out: Path,
+    workers: int,
+    on_error: str,
+    report: Path | None,
+    video_codec: str,
+    image_mode: bool,
+    overwrite: bool,
+    executor: str,
+    address: str | None,
+) -> None:
+    """Ingest MCAP files or directories INPUTS into one LeRobot v3.0 dataset."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    from dockrl.pipeline.stages.ingest import ingest
+
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), transient=True
+    ) as bar:
+        tasks: dict[str, Any] = {}
+
+        def progress(phase: str, done: int, total: int, path: str) -> None:
+            if phase not in tasks:
+                tasks[phase] = bar.add_task(f"{phase} files", total=total)
+            bar.update(tasks[phase], completed=done, description=f"{phase} {Path(path).name}")
+
+        result = ingest(
+            list(inputs),
+            topic_map,
+            out,
+            workers=workers,
+            on_error=on_error,
+            report_path=report,
+            video_codec=video_codec,
+            image_mode=image_mode,
+            overwrite=overwrite,
+            progress=progress,
+            executor=executor,
+            address=address,
+        )
+    summary = result.report["summary"]
+    click.echo(
+        f"dataset: {result.dataset} ({summary['episodes']} episodes, {summary['frames']} frames"
+        f", {summary['files_skipped']} file(s) skipped)"
+    )
+    click.echo(f"report: {result.report_path}")

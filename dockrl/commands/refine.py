@@ -1,0 +1,140 @@
+"""``dockrl refine``: the incremental refinement loop with its retrain report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from dockrl.errors import PipelineError
+
+
+def _cells(text: str) -> tuple[int, ...]:
+    try:
+        cells = tuple(int(v) for v in text.split(","))
+    except ValueError as err:
+        msg = f"--cells: {text!r}: expected comma-separated integers, e.g. 4,4,3"
+        raise PipelineError(msg) from err
+    return cells
+
+
+@click.command(name="refine")
+@click.argument("dataset")
+@click.argument("more_recordings", nargs=-1, type=click.Path(path_type=Path))
+@click.option("--env", type=click.Choice(["dock-forward", "dock-backward"]), required=True)
+@click.option("--iterations", type=int, default=3, show_default=True, help="Iteration budget.")
+@click.option("--demos-per-iteration", type=int, default=5, show_default=True)
+@click.option("--max-demos", type=int, default=None, help="Demonstration budget (per arm).")
+@click.option("--eval-episodes", type=int, default=20, show_default=True)
+@click.option("--target-success", type=float, default=0.9, show_default=True)
+@click.option("--out", "out", type=click.Path(path_type=Path), required=True)
+@click.option("--hub", "hub", type=click.Path(path_type=Path), default=None)
+@click.option("--repo", default=None, help="Hub repo org/name (default: the dataset's).")
+@click.option("--activation", type=click.Choice(["gaussian", "single"]), default="gaussian")
+@click.option("--trials", type=int, default=300, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--control/--no-control", default=True, show_default=True)
+@click.option("--cells", default="4,4,3", show_default=True, help="Failure grid cells.")
+@click.option(
+    "--operator",
+    type=click.Choice(["sim", "human"]),
+    default="sim",
+    show_default=True,
+    help="sim: the simulated tele-operator records; human: write requests and stop.",
+)
+@click.option("--perception", type=click.Choice(["analytic", "rendered"]), default="analytic")
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True)
+@click.option("--tag-prefix", default="", help="Prefix of the hub tags and branches.")
+@click.option(
+    "--add",
+    "add",
+    multiple=True,
+    type=click.Path(path_type=Path),
+    help="Recordings (MCAP) answering requests/iteration-k.json; continues the run in --out.",
+)
+def command(
+    dataset: str,
+    more_recordings: tuple[Path, ...],
+    env: str,
+    iterations: int,
+    demos_per_iteration: int,
+    max_demos: int | None,
+    eval_episodes: int,
+    target_success: float,
+    out: Path,
+    hub: Path | None,
+    repo: str | None,
+    activation: str,
+    trials: int,
+    seed: int,
+    control: bool,
+    cells: str,
+    operator: str,
+    perception: str,
+    workers: int,
+    tag_prefix: str,
+    add: tuple[Path, ...],
+) -> None:
+    """Train, evaluate, ask for demonstrations where the policy fails, retrain.
+
+    DATASET is a discretized dataset directory or a hub ref org/name[@rev].
+    Writes DIR/report.{md,html,json}; with --operator human writes
+    DIR/requests/iteration-k.json and stops until `--add FILE...`.
+    """
+    from rich.console import Console
+
+    from dockrl.pipeline.refine.loop import RefineConfig
+    from dockrl.pipeline.refine.sim import run_refine
+
+    if more_recordings and not add:
+        msg = f"{more_recordings[0]}: unexpected argument (recordings go after --add)"
+        raise PipelineError(msg)
+    recordings = [*add, *more_recordings]
+    config = RefineConfig(
+        iterations=iterations,
+        demos_per_iteration=demos_per_iteration,
+        eval_episodes=eval_episodes,
+        target_success=target_success,
+        max_demos=max_demos,
+        seed=seed,
+        control=control,
+        cells=_cells(cells),
+    )
+    console = Console(stderr=True)
+    with console.status("refine: starting") as status:
+
+        def progress(message: str) -> None:
+            status.update(f"refine: {message}")
+            console.log(message)
+
+        result, paths = run_refine(
+            dataset,
+            env,
+            out,
+            config,
+            hub=hub,
+            repo=repo,
+            activation=activation,
+            operator=operator,
+            perception=perception,
+            workers=workers,
+            trials=trials,
+            recordings=recordings,
+            tag_prefix=tag_prefix,
+            progress=progress,
+        )
+    for row in result.rows:
+        lo, hi = row["success_ci"]
+        click.echo(
+            f"{row['arm']:>8} iteration {row['iteration']}: {row['revision']} "
+            f"success {row['success']}/{row['n_eval']} [{lo:.2f}, {hi:.2f}] "
+            f"demos +{row['demos_added']}"
+        )
+    if result.request_file is not None:
+        click.echo(f"requested demonstrations: {result.request_file}")
+        click.echo(
+            f"record them, then: dockrl refine {dataset} --env {env} --out {out} --add FILE..."
+        )
+    else:
+        click.echo(f"stopped: {result.stop_reason}")
+    click.echo(f"report: {paths.markdown} {paths.html} {paths.json}")

@@ -1,0 +1,53 @@
+"""``dockrl reproduce table1``: the grid-world experiment of the paper's Table 1."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+
+@click.command(name="table1")
+@click.option("--seeds", default=10, show_default=True, type=click.IntRange(min=1))
+@click.option("--json", "json_path", default=None, type=click.Path(path_type=Path))
+@click.option("--trials", default=300, show_default=True, type=click.IntRange(min=0))
+@click.option("--n-test", default=100, show_default=True, type=click.IntRange(min=2))
+@click.option("--max-steps", default=50_000, show_default=True, type=click.IntRange(min=1))
+@click.option(
+    "--mode",
+    type=click.Choice(["greedy-random", "greedy", "softmax"]),
+    default="greedy-random",
+    show_default=True,
+    help="Test mode of the main rows (all modes are reported).",
+)
+@click.option("--goal", default="12,24", show_default=True, help="Goal cell x,y.")
+@click.option("--wall", type=click.Choice(["stay", "end"]), default="stay", show_default=True)
+@click.option("--workdir", default=None, type=click.Path(path_type=Path), help="Keep the dataset.")
+def command(
+    seeds: int,
+    json_path: Path | None,
+    trials: int,
+    n_test: int,
+    max_steps: int,
+    mode: str,
+    goal: str,
+    wall: str,
+    workdir: Path | None,
+) -> None:
+    """Grid world 25 x 25: single vs Gaussian activation vs tele-operation vs random."""
+    from rich.console import Console
+
+    from dockrl.experiments.table1 import Table1Config, format_table1, parse_goal, reproduce_table1
+
+    cfg = Table1Config(
+        seeds=seeds, trials=trials, n_test=n_test, max_steps=max_steps, primary_mode=mode,
+        goal=parse_goal(goal), wall=wall,
+    )  # fmt: skip
+    console = Console(stderr=True)
+    with console.status("table1") as status:
+        result = reproduce_table1(cfg, workdir=workdir, progress=status.update)
+    click.echo(format_table1(result))
+    if json_path is not None:
+        from dockrl.pipeline.stages.evaluate import write_json
+
+        click.echo(f"json: {write_json(json_path, result.to_dict())}")

@@ -1,0 +1,110 @@
+"""``dockrl teleop-sim``: simulated tele-operated demonstrations as MCAP (thin CLI)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+
+@click.command(name="teleop-sim")
+@click.option(
+    "--env",
+    "env",
+    required=True,
+    type=click.Choice(["dock-forward", "dock-backward"]),
+    help="Docking task to demonstrate.",
+)
+@click.option(
+    "--episodes",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Episodes to tele-operate (default with --starts: one per start pose).",
+)
+@click.option("--out", required=True, type=click.Path(path_type=Path), help="Output directory.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the whole run.")
+@click.option(
+    "--perception",
+    type=click.Choice(["analytic", "rendered"]),
+    default="analytic",
+    show_default=True,
+    help="rendered: pybullet camera + ArUco, and camera images in the MCAP.",
+)
+@click.option(
+    "--starts",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="JSON list of start poses [x, y, yaw] (m, m, rad), cycled over the episodes.",
+)
+@click.option(
+    "--operator-noise",
+    type=float,
+    default=0.1,
+    show_default=True,
+    help="Probability that the operator presses a suboptimal key.",
+)
+@click.option(
+    "--end-on",
+    type=click.Choice(["perception", "operator"]),
+    default="perception",
+    show_default=True,
+    help="perception: a demo ends when the robot's goal test fires (as at test time); "
+    "operator: as soon as the true pose is docked.",
+)
+@click.option("--keep-failed", is_flag=True, help="Also keep unsuccessful demonstrations.")
+@click.option("--overwrite", is_flag=True, help="Delete MCAP files already in --out first.")
+@click.option(
+    "--max-steps", type=click.IntRange(min=1), default=80, show_default=True, help="Per episode."
+)
+def command(
+    env: str,
+    episodes: int | None,
+    out: Path,
+    seed: int,
+    perception: str,
+    starts: Path | None,
+    operator_noise: float,
+    end_on: str,
+    keep_failed: bool,
+    overwrite: bool,
+    max_steps: int,
+) -> None:
+    """Record simulated tele-operated docking demonstrations, one MCAP file per episode."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    from dockrl.evaluation.docking.teleop import TeleopEpisode
+    from dockrl.pipeline.stages.teleop import load_starts, record_demonstrations
+
+    poses = load_starts(starts) if starts is not None else None
+    total = episodes if episodes is not None else (len(poses) if poses else 0)
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), transient=True
+    ) as bar:
+        task = bar.add_task("tele-operating", total=total)
+
+        def progress(i: int, ep: TeleopEpisode) -> None:
+            bar.update(task, advance=1, description=f"episode {i}: {ep.outcome}")
+
+        report = record_demonstrations(
+            env,
+            episodes,
+            out,
+            seed=seed,
+            perception=perception,
+            starts=poses,
+            suboptimal_prob=operator_noise,
+            keep_failed=keep_failed,
+            max_steps=max_steps,
+            end_on=end_on,
+            overwrite=overwrite,
+            progress=progress,
+        )
+    summary = report.to_dict()
+    mean = f"mean {summary['mean_steps_kept']:.1f} steps" if report.kept else "none kept"
+    click.echo(
+        f"{report.kept} of {report.attempts} demonstrations kept, {report.discarded} discarded "
+        f"({', '.join(f'{k}: {v}' for k, v in report.outcomes.items())}); {mean}"
+    )
+    click.echo(f"MCAP files: {report.out_dir}")
+    click.echo(f"topic map:  {report.topic_map}")
+    click.echo(f"report:     {report.out_dir / 'teleop_report.json'}")

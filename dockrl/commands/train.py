@@ -1,0 +1,75 @@
+"""``dockrl train``: supervised SARSA on a discretized dataset -> policy directory."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from dockrl.datasets.hub import resolve_dataset
+
+
+@click.command(name="train")
+@click.argument("dataset", type=click.Path(path_type=Path))
+@click.option("--out", required=True, type=click.Path(path_type=Path), help="Policy directory.")
+@click.option(
+    "--algorithm",
+    type=click.Choice(["sarsa", "sarsa-lambda", "bc"]),
+    default="sarsa",
+    show_default=True,
+)
+@click.option(
+    "--activation", type=click.Choice(["gaussian", "single"]), default="gaussian", show_default=True
+)
+@click.option(
+    "--sigma", default="0.85", show_default=True, help="Cells; one value or one per variable."
+)
+@click.option("--radius", default=3.0, show_default=True, type=float, help="Kernel cut, in σ.")
+@click.option("--trials", default=300, show_default=True, type=click.IntRange(min=0))
+@click.option(
+    "--order", type=click.Choice(["cyclic", "shuffled"]), default="cyclic", show_default=True
+)
+@click.option("--seed", default=None, type=int, help="Seed of the shuffled order.")
+@click.option("--gamma", default=0.65, show_default=True, type=float)
+@click.option("--epsilon", default=0.5, show_default=True, type=float)
+@click.option("--beta", default=500.0, show_default=True, type=float)
+@click.option("--lambda", "lam", default=0.9, show_default=True, type=float, help="SARSA(λ) trace.")
+@click.option("--exclude-augmented", is_flag=True, help="Train on the original episodes only.")
+def command(
+    dataset: Path,
+    out: Path,
+    algorithm: str,
+    activation: str,
+    sigma: str,
+    radius: float,
+    trials: int,
+    order: str,
+    seed: int | None,
+    gamma: float,
+    epsilon: float,
+    beta: float,
+    lam: float,
+    exclude_augmented: bool,
+) -> None:
+    """Train a policy by replaying the demonstrations of DATASET (a discretized dataset)."""
+    dataset = resolve_dataset(dataset)  # a directory or a hub ref org/name[@rev]
+    from rich.progress import Progress
+
+    from dockrl.pipeline.stages.train import TrainConfig, parse_sigma, train_policy
+
+    cfg = TrainConfig(
+        algorithm=algorithm, activation=activation, sigma=parse_sigma(sigma), radius=radius,
+        trials=trials, order=order, seed=seed, gamma=gamma, epsilon=epsilon, beta=beta, lam=lam,
+        exclude_augmented=exclude_augmented,
+    )  # fmt: skip
+    with Progress(transient=True) as bar:
+        task = bar.add_task("training trials", total=max(trials, 1))
+        result = train_policy(
+            dataset, out, cfg, progress=lambda done, total: bar.update(task, completed=done)
+        )
+    click.echo(
+        f"policy: {result.out} ({result.policy.algorithm}, {activation} activation, "
+        f"{trials} trials over {result.episodes} episodes / {result.frames} frames)"
+    )
+    if result.fields_png is not None:
+        click.echo(f"receptive field: {result.fields_png}")

@@ -1,1 +1,0 @@
-"""Click commands, one module per ``dockrl <stage>``; loaded lazily by dockrl.cli."""

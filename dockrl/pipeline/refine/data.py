@@ -1,0 +1,192 @@
+"""Dataset plumbing of the refinement loop: merge, summarize, hub commits, start spaces.
+
+- :func:`merge_datasets` appends the episodes of one dataset to another
+  (same features) into a new dataset, carrying ``meta/dockrl.json``
+  (discretizer, actions, per-episode provenance re-indexed).
+- :func:`summarize_dataset` gives episodes, frames and state coverage.
+- :class:`HubStore` commits each arm's revisions to a :class:`~dockrl.datasets.hub.Hub`
+  (targeted arm on branch ``refine-targeted`` tagged ``iteration-<k>``,
+  control on ``refine-control`` tagged ``control-iteration-<k>``).
+- :func:`start_workspace` / :func:`pose_to_start` / :func:`start_to_pose`
+  describe docking start poses by the scenario's own start parameters
+  (distance to the markers, direction seen from them, yaw offset from
+  facing them), so a coarse grid over them is a grid over the region where
+  episodes start, and uniform sampling matches the simulator's.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dockrl.errors import DockrlError, PipelineError
+from dockrl.pipeline.refine.failure_regions import Workspace
+from dockrl.pipeline.refine.loop import TARGETED, DatasetSummary
+
+_DEFAULTS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> Path:
+    """A new dataset at ``out``: the episodes of ``base`` then those of ``addition``.
+
+    The features must agree (the addition was ingested and discretized like
+    the base). ``meta/dockrl.json`` is the base's, with the addition's
+    ``episodes`` provenance appended under the new episode indices.
+    """
+    from dockrl.datasets.reader import DatasetReader
+    from dockrl.datasets.writer import DatasetWriter
+
+    rb, ra = DatasetReader(base), DatasetReader(addition)
+    fb = {k: f.to_dict() for k, f in rb.info.features.items() if k not in _DEFAULTS}
+    fa = {k: f.to_dict() for k, f in ra.info.features.items() if k not in _DEFAULTS}
+    for key in sorted(set(fb) | set(fa)):
+        if fb.get(key, {}).get("dtype") != fa.get(key, {}).get("dtype") or fb.get(key, {}).get(
+            "shape"
+        ) != fa.get(key, {}).get("shape"):
+            msg = f"{addition}: features.{key}: does not match the base dataset {base}"
+            raise PipelineError(msg)
+    meta = {k: v for k, v in rb.metadata.items() if k != "lineage"}
+    episodes_meta: dict[str, Any] = dict(meta.get("episodes") or {})
+    user = [k for k in rb.info.features if k not in _DEFAULTS]
+    uses_video = any(rb.info.features[k].is_video for k in user)
+    with DatasetWriter(
+        out,
+        fps=rb.info.fps,
+        features=rb.info.features,
+        robot_type=rb.info.robot_type,
+        use_videos=uses_video,
+    ) as writer:
+        for reader, is_addition in ((rb, False), (ra, True)):
+            extra = reader.metadata.get("episodes") or {}
+            for ep in reader.iter_episodes():
+                idx = ep.frames["task_index"].reshape(-1)
+                for t in range(ep.length):
+                    frame = {k: ep.frames[k][t] for k in user}
+                    writer.add_frame(frame, task=reader.tasks[int(idx[t])])
+                new = writer.save_episode()
+                if is_addition:
+                    episodes_meta[str(new)] = {**extra.get(str(ep.index), {}), "refine": True}
+        for key, value in meta.items():
+            writer.set_metadata(key, value)
+        if episodes_meta:
+            writer.set_metadata("episodes", episodes_meta)
+    return Path(out)
+
+
+def summarize_dataset(dataset: Path | str) -> DatasetSummary:
+    """Episodes, frames and the fraction of discrete states visited (discretized datasets)."""
+    from dockrl.datasets.reader import DatasetReader
+    from dockrl.evaluation.plots.coverage import coverage_counts, coverage_summary
+    from dockrl.pipeline.stages.coverage import dataset_state_indices
+
+    reader = DatasetReader(dataset)
+    try:
+        index, disc = dataset_state_indices(dataset)
+        coverage = float(coverage_summary(coverage_counts(index, disc), disc)["fraction_visited"])
+    except DockrlError:
+        coverage = math.nan
+    return DatasetSummary(reader.num_episodes, reader.num_frames, coverage)
+
+
+@dataclass
+class HubStore:
+    """Commits refine revisions of each arm to a hub repo (see the module docstring)."""
+
+    hub: Any
+    repo: str
+    tag_prefix: str = ""
+
+    def commit(
+        self, dataset: Path, arm: str, tag: str, parent: str | None, lineage: dict[str, Any]
+    ) -> str:
+        """Commit ``dataset`` as a child of ``parent``; returns ``org/name@<short id>``."""
+        name = tag if arm == TARGETED else f"{arm}-{tag}"
+        parents = [parent.partition("@")[2] or parent] if parent else None
+        rev = self.hub.commit(
+            self.repo,
+            dataset,
+            message=f"refine {arm} {tag}",
+            branch=f"{self.tag_prefix}refine-{arm}",
+            parents=parents,
+            stage="refine",
+            params=lineage.get("params"),
+            inputs=[Path(p).name for p in lineage.get("inputs", [])],
+            tags=[f"{self.tag_prefix}{name}"],
+        )
+        return f"{rev.repo}@{rev.short}"
+
+    def base(self, dataset: Path | str) -> tuple[Path, str]:
+        """Resolve the base dataset (directory or hub ref) to (local dir, revision spec).
+
+        A directory is committed to ``repo`` first (the head is reused when
+        nothing changed); a ref of another repo is copied into ``repo``.
+        """
+        from dockrl.datasets.hub import resolve_dataset
+
+        text = str(dataset)
+        path = Path(text).expanduser()
+        if path.is_dir():
+            local = resolve_dataset(path, self.hub)
+            rev = self.hub.commit(self.repo, local, message="refine base", stage="refine-base")
+            return local, f"{rev.repo}@{rev.short}"
+        rev = self.hub.resolve(text)
+        local = self.hub.materialize(text)
+        if rev.repo != self.repo:
+            rev = self.hub.commit(self.repo, local, message=f"refine base from {rev.spec}")
+        return Path(local), f"{rev.repo}@{rev.short}"
+
+
+def start_workspace(scenario: Any) -> Workspace:
+    """(distance m, direction rad, yaw offset rad) box of the scenario's random starts."""
+    j = float(scenario.start_yaw_jitter)
+    return Workspace(
+        names=("distance", "direction", "yaw_offset"),
+        low=(float(scenario.start_distance[0]), float(scenario.start_direction[0]), -j),
+        high=(float(scenario.start_distance[1]), float(scenario.start_direction[1]), j),
+    )
+
+
+def _nominal_yaw(scenario: Any, direction: float) -> float:
+    return direction + math.pi if scenario.nominal_yaw is None else float(scenario.nominal_yaw)
+
+
+def pose_to_start(scenario: Any, pose: Sequence[float]) -> tuple[float, float, float]:
+    """A pose (x, y, yaw) as start parameters (distance, direction, yaw offset).
+
+    >>> from dockrl.evaluation.docking.scenario import FORWARD
+    >>> [round(v, 6) for v in pose_to_start(FORWARD, (0.4, 0.0, math.pi - 0.1))]
+    [0.4, 0.0, -0.1]
+    """
+    x, y, yaw = float(pose[0]), float(pose[1]), float(pose[2])
+    direction = math.atan2(y, x)
+    return (math.hypot(x, y), direction, _wrap(yaw - _nominal_yaw(scenario, direction)))
+
+
+def start_to_pose(scenario: Any, start: Sequence[float]) -> tuple[float, float, float]:
+    """Inverse of :func:`pose_to_start` (yaw wrapped to [-pi, pi)).
+
+    >>> from dockrl.evaluation.docking.scenario import BACKWARD
+    >>> p = start_to_pose(BACKWARD, (0.4, 0.1, 0.05))
+    >>> [round(v, 6) for v in pose_to_start(BACKWARD, p)]
+    [0.4, 0.1, 0.05]
+    """
+    dist, direction, off = (float(v) for v in start)
+    yaw = _wrap(_nominal_yaw(scenario, direction) + off)
+    return (dist * math.cos(direction), dist * math.sin(direction), yaw)
+
+
+def poses_to_starts(scenario: Any, poses: NDArray[np.floating]) -> NDArray[np.float64]:
+    """Row-wise :func:`pose_to_start`, shape (n, 3)."""
+    arr = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+    rows = [pose_to_start(scenario, p.tolist()) for p in arr]
+    return np.array(rows, dtype=np.float64).reshape(-1, 3)

@@ -1,0 +1,314 @@
+"""The built-in stage kinds of ``dockrl run`` pipelines.
+
+Each adapter maps a ``[[stage]]`` table's keys onto one stage function of
+``dockrl.pipeline`` and returns a small JSON-able summary. Unknown keys are
+an error naming the stage and key, so a typo never silently falls back to a
+default, and a value of the wrong type (``episodes = "9"``) is one too.
+Importing this module registers the kinds with the runner.
+
+Kinds and their keys (defaults in brackets):
+
+- ``teleop-sim``: env [dock-forward], episodes [9], seed [pipeline seed],
+  perception [analytic], suboptimal_prob [0.1], max_steps [80]
+- ``ingest``: input = a directory of MCAP files with ``topic_map.toml``
+  (what ``teleop-sim`` writes) or topic_map = PATH; on_error [fail],
+  video_codec [libsvtav1]
+- ``discretize``: spec [required: a preset name or a TOML path]
+- ``augment``: mirror [false], noise, copies [1], seed, spec
+- ``train``: activation [gaussian], sigma [0.85], trials [300], order
+  [cyclic], algorithm [sarsa], seed, exclude_augmented [false]
+- ``evaluate``: input = a policy stage; env [dock-forward], episodes [50],
+  seed, perception [analytic], greedy [false], plot_episodes [[0]]
+- ``refine``: input = a discretized dataset stage; env, iterations [1],
+  demos_per_iteration [5], eval_episodes [20], target_success [0.9],
+  activation [gaussian], trials [300], control [true], perception
+  [analytic], seed
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from dockrl.errors import ConfigError
+from dockrl.pipeline.run.runner import StageContext, StageKind, register_stage
+
+Params = dict[str, Any]
+
+
+#: TOML types a key accepts, by the type of its default (a None default: anything).
+_ACCEPTS: dict[type, tuple[type, ...]] = {
+    bool: (bool,),
+    int: (int,),
+    float: (int, float),
+    str: (str,),
+    list: (list,),
+}
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _check_type(ctx: StageContext, key: str, value: Any, default: Any, number_list: bool) -> None:
+    """ConfigError naming the stage and key when ``value`` has not the default's type."""
+    accepted = _ACCEPTS.get(type(default))
+    if default is None or accepted is None:
+        return
+    ok = isinstance(value, accepted) and (bool in accepted or not isinstance(value, bool))
+    if number_list and isinstance(value, list):
+        ok = bool(value) and all(_is_number(v) for v in value)
+    if not ok:
+        want = " or ".join(a.__name__ for a in accepted) + (" or list of numbers" * number_list)
+        msg = f"stage {ctx.name!r}: {key}: expected {want}, got {type(value).__name__} {value!r}"
+        raise ConfigError(msg)
+
+
+def _take(
+    ctx: StageContext,
+    params: Params,
+    allowed: dict[str, Any],
+    number_lists: tuple[str, ...] = (),
+) -> Params:
+    """``allowed`` (key -> default) filled from ``params``; unknown keys are an error.
+
+    A given value must have its default's type (an int where a float is
+    expected is fine; ``number_lists`` keys also take a list of numbers).
+    """
+    unknown = set(params) - set(allowed)
+    if unknown:
+        keys = ", ".join(sorted(unknown))
+        msg = f"stage {ctx.name!r}: unknown key(s) {keys} (allowed: {', '.join(sorted(allowed))})"
+        raise ConfigError(msg)
+    for key, value in params.items():
+        _check_type(ctx, key, value, allowed[key], key in number_lists)
+    return {k: params.get(k, v) for k, v in allowed.items()}
+
+
+def _one_input(ctx: StageContext, inputs: list[Path]) -> Path:
+    if len(inputs) != 1:
+        msg = f"stage {ctx.name!r}: needs exactly one input, got {len(inputs)}"
+        raise ConfigError(msg)
+    return inputs[0]
+
+
+def teleop_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
+    from dockrl.pipeline.stages.teleop import record_demonstrations
+
+    p = _take(
+        ctx,
+        params,
+        {
+            "env": "dock-forward",
+            "episodes": 9,
+            "seed": ctx.seed,
+            "perception": "analytic",
+            "suboptimal_prob": 0.1,
+            "max_steps": 80,
+        },
+    )
+    ctx.progress(f"{ctx.name}: tele-operating {p['episodes']} {p['env']} demonstrations")
+    report = record_demonstrations(
+        p["env"],
+        int(p["episodes"]),
+        out,
+        seed=int(p["seed"]),
+        perception=str(p["perception"]),
+        suboptimal_prob=float(p["suboptimal_prob"]),
+        max_steps=int(p["max_steps"]),
+        until_kept=True,
+    )
+    return {
+        "files": len(report.files),
+        "attempts": report.attempts,
+        "mean_steps": (sum(report.steps_kept) / len(report.steps_kept))
+        if report.steps_kept
+        else None,
+    }
+
+
+def ingest_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
+    from dockrl.pipeline.stages.ingest import ingest
+
+    src = _one_input(ctx, inputs)
+    p = _take(ctx, params, {"topic_map": None, "on_error": "fail", "video_codec": "libsvtav1"})
+    tmap = Path(p["topic_map"]) if p["topic_map"] else src / "topic_map.toml"
+    if not tmap.exists():
+        msg = f"stage {ctx.name!r}: topic_map: {tmap} does not exist"
+        raise ConfigError(msg)
+    ctx.progress(f"{ctx.name}: ingesting {src}")
+    result = ingest(
+        [src],
+        tmap,
+        out,
+        workers=ctx.workers,
+        on_error=str(p["on_error"]),
+        report_path=out.parent / "ingest-report.json",
+        video_codec=str(p["video_codec"]),
+        executor=ctx.executor_name,
+        address=ctx.address,
+    )
+    # keep the report beside the dataset, inside the stage output
+    shutil.move(str(result.report_path), str(out / "meta" / "ingest-report.json"))
+    totals = result.report.get("summary", {})
+    return {k: totals.get(k) for k in ("episodes", "frames", "dropped", "files_skipped")}
+
+
+def discretize_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
+    from dockrl.pipeline.stages.discretize import discretize_dataset
+
+    p = _take(ctx, params, {"spec": None})
+    if not p["spec"]:
+        msg = f"stage {ctx.name!r}: spec: required (a preset name or a TOML path)"
+        raise ConfigError(msg)
+    ctx.progress(f"{ctx.name}: discretizing with {p['spec']}")
+    res = discretize_dataset(_one_input(ctx, inputs), out, str(p["spec"]), coverage=False)
+    return {"episodes": res.n_episodes, "frames": res.n_frames, "dropped": res.dropped_frames}
+
+
+def augment_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
+    from dockrl.pipeline.stages.augment import augment_dataset
+
+    p = _take(
+        ctx,
+        params,
+        {"mirror": False, "noise": None, "copies": 1, "seed": ctx.seed, "spec": None},
+    )
+    res = augment_dataset(
+        _one_input(ctx, inputs),
+        out,
+        spec=p["spec"],
+        mirror=bool(p["mirror"]),
+        noise=p["noise"],
+        copies=int(p["copies"]),
+        seed=int(p["seed"]),
+    )
+    return {k: v for k, v in vars(res).items() if isinstance(v, int | float | str)}
+
+
+def train_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
+    from dockrl.pipeline.stages.train import TrainConfig, train_policy
+
+    defaults = TrainConfig()
+    p = _take(
+        ctx,
+        params,
+        {
+            "activation": defaults.activation,
+            "sigma": defaults.sigma,
+            "trials": defaults.trials,
+            "order": defaults.order,
+            "algorithm": defaults.algorithm,
+            "seed": ctx.seed,
+            "exclude_augmented": False,
+        },
+        number_lists=("sigma",),
+    )
+    sigma = p["sigma"]
+    cfg = TrainConfig(
+        algorithm=str(p["algorithm"]),
+        activation=str(p["activation"]),
+        sigma=tuple(float(s) for s in sigma) if isinstance(sigma, list) else float(sigma),
+        trials=int(p["trials"]),
+        order=str(p["order"]),
+        seed=int(p["seed"]),
+        exclude_augmented=bool(p["exclude_augmented"]),
+    )
+    ctx.progress(f"{ctx.name}: training {cfg.activation} for {cfg.trials} trials")
+    res = train_policy(_one_input(ctx, inputs), out, cfg)
+    return {"episodes": res.episodes, "frames": res.frames, "activation": cfg.activation}
+
+
+def evaluate_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
+    from dockrl.pipeline.stages.evaluate import evaluate
+
+    p = _take(
+        ctx,
+        params,
+        {
+            "env": "dock-forward",
+            "episodes": 50,
+            "seed": ctx.seed,
+            "perception": "analytic",
+            "greedy": False,
+            "plot_episodes": [0],
+        },
+    )
+    ctx.progress(f"{ctx.name}: evaluating {p['episodes']} episodes on {p['env']}")
+    res = evaluate(
+        _one_input(ctx, inputs),
+        str(p["env"]),
+        int(p["episodes"]),
+        seed=int(p["seed"]),
+        workers=ctx.workers,
+        perception=str(p["perception"]),
+        plot_episodes=list(p["plot_episodes"]),
+        out_dir=out,
+        json_path=out / "evaluation.json",
+        greedy=bool(p["greedy"]),
+        executor=ctx.executor_name,
+        address=ctx.address,
+    )
+    keys = ("episodes", "success", "false_positive", "aborted", "mean_steps_success")
+    return {k: res.summary.get(k) for k in keys}
+
+
+def refine_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
+    from dockrl.pipeline.refine.loop import RefineConfig
+    from dockrl.pipeline.refine.sim import run_refine
+
+    p = _take(
+        ctx,
+        params,
+        {
+            "env": "dock-forward",
+            "iterations": 1,
+            "demos_per_iteration": 5,
+            "eval_episodes": 20,
+            "target_success": 0.9,
+            "activation": "gaussian",
+            "trials": 300,
+            "control": True,
+            "perception": "analytic",
+            "seed": ctx.seed,
+        },
+    )
+    cfg = RefineConfig(
+        iterations=int(p["iterations"]),
+        demos_per_iteration=int(p["demos_per_iteration"]),
+        eval_episodes=int(p["eval_episodes"]),
+        target_success=float(p["target_success"]),
+        seed=int(p["seed"]),
+        control=bool(p["control"]),
+    )
+    result, paths = run_refine(
+        _one_input(ctx, inputs),
+        str(p["env"]),
+        out,
+        cfg,
+        hub=ctx.hub_root,
+        repo=ctx.repo,
+        activation=str(p["activation"]),
+        perception=str(p["perception"]),
+        workers=ctx.workers,
+        trials=int(p["trials"]),
+        tag_prefix=f"{ctx.name}-",
+        progress=ctx.progress,
+    )
+    return {"status": result.status, "stop_reason": result.stop_reason, "report": str(paths.html)}
+
+
+_KINDS: dict[str, tuple[Callable[..., Params], bool, str]] = {
+    "teleop-sim": (teleop_stage, False, "Simulated tele-operation -> MCAP files + topic map."),
+    "ingest": (ingest_stage, True, "MCAP recordings -> LeRobot v3.0 dataset."),
+    "discretize": (discretize_stage, True, "Add discrete state/action columns."),
+    "augment": (augment_stage, True, "Mirror / noise augmentation."),
+    "train": (train_stage, False, "Supervised SARSA -> policy directory."),
+    "evaluate": (evaluate_stage, False, "Policy in simulation -> evaluation.json + plots."),
+    "refine": (refine_stage, False, "Refinement loop -> report.{md,html,json}."),
+}
+
+for _name, (_fn, _dataset, _help) in _KINDS.items():
+    register_stage(_name, StageKind(fn=_fn, dataset=_dataset, help=_help))

@@ -1,0 +1,419 @@
+"""The ``augment`` stage: mirrored and perception-noise copies of episodes, with provenance.
+
+Configured by the spec's ``[augment]`` table (``dock-forward`` carries a mirror; backward
+docking has none -- the panel is on the robot's left -- only noise)::
+
+    [augment.mirror]                  # the left-right symmetry of docking
+    negate = ["phi", "alpha"]         # variables whose sign flips
+    reflect = { head_pan = 1.658 }    # x -> 2 c - x about a centre c
+    swap_components = [["size_left", "size_right"]]   # variables that exchange
+    swap = [["L", "R"], ["TL", "TR"]] # action pairs that exchange
+    images = true                     # flip camera images horizontally (default)
+
+    [augment.noise]
+    sigma = { d = 0.5, phi = 0.3, alpha = 0.01 }   # per variable, its units
+
+Variable names refer to the spec's variables; the transforms act on the
+source's continuous feature components, and every episode is re-discretized
+afterwards (so the output always has the discrete columns, and the drop
+rule of :mod:`dockrl.pipeline.stages.discretize` applies to noisy states).
+
+Output episodes, per source episode *e* in order: the original (``augmented
+false``), its mirror (``--mirror``), ``K`` noisy copies of the original and,
+with ``--mirror``, ``K`` of the mirror (``--noise``, ``--copies K``). Each
+records ``source_episode``, ``transform`` (``identity`` | ``mirror`` |
+``noise`` | ``mirror+noise``), ``params`` (sigma, seed, copy) and
+``augmented`` in ``meta/dockrl.json["episodes"]``. Noise of copy *k* of
+episode *e* is drawn from ``default_rng([seed, e, k, mirrored])``, so results
+do not depend on order or workers. The source dataset is only read.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dockrl.datasets.discretize import Discretizer, SpecBundle, load_spec
+from dockrl.datasets.reader import DatasetReader
+from dockrl.errors import SpecError
+from dockrl.pipeline.stages.binding import Binding, bind_spec
+from dockrl.pipeline.stages.discretize import (
+    Frames,
+    Progress,
+    check_output,
+    discrete_features,
+    discretize_frames,
+    frame_tasks,
+    output_metadata,
+    write_frames_dataset,
+)
+
+_MIRROR_KEYS = {"negate", "reflect", "swap_components", "swap", "images"}
+
+
+@dataclass(frozen=True)
+class MirrorSpec:
+    """The left-right mirror: variables negated / reflected / exchanged, actions swapped."""
+
+    negate: tuple[str, ...] = ()
+    reflect: Mapping[str, float] = field(default_factory=dict)
+    swap_components: tuple[tuple[str, str], ...] = ()
+    swap: tuple[tuple[str, str], ...] = ()
+    images: bool = True
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready parameters (recorded in the provenance)."""
+        return {
+            "negate": list(self.negate),
+            "reflect": dict(self.reflect),
+            "swap_components": [list(p) for p in self.swap_components],
+            "swap": [list(p) for p in self.swap],
+            "images": self.images,
+        }
+
+
+def _names(value: Any, where: str) -> tuple[str, ...]:
+    if not isinstance(value, Sequence) or isinstance(value, str):
+        msg = f"{where}: must be a list of names"
+        raise SpecError(msg)
+    if not all(isinstance(v, str) for v in value):
+        msg = f"{where}: must be a list of names"
+        raise SpecError(msg)
+    return tuple(value)
+
+
+def _pairs(value: Any, where: str) -> tuple[tuple[str, str], ...]:
+    if not isinstance(value, Sequence) or isinstance(value, str):
+        msg = f"{where}: must be a list of [a, b] pairs"
+        raise SpecError(msg)
+    out = []
+    for pair in value:
+        names = _names(pair, where)
+        if len(names) != 2:
+            msg = f"{where}: {list(names)}: needs exactly two names"
+            raise SpecError(msg)
+        out.append((names[0], names[1]))
+    return tuple(out)
+
+
+def _variable(disc: Discretizer, name: str, where: str) -> int:
+    if name not in disc.names:
+        msg = f"{where}: {name!r}: not a variable of the spec ({list(disc.names)})"
+        raise SpecError(msg)
+    return disc.names.index(name)
+
+
+def parse_mirror(bundle: SpecBundle) -> MirrorSpec:
+    """Validate ``[augment.mirror]`` of ``bundle``; SpecError names the field."""
+    where = f"{bundle.source}: augment.mirror"
+    raw = bundle.augment.get("mirror")
+    if not isinstance(raw, Mapping):
+        msg = f"{where}: missing (a [augment.mirror] table is needed for --mirror)"
+        raise SpecError(msg)
+    unknown = sorted(set(raw) - _MIRROR_KEYS)
+    if unknown:
+        msg = f"{where}.{unknown[0]}: unknown key (allowed: {sorted(_MIRROR_KEYS)})"
+        raise SpecError(msg)
+    disc = bundle.discretizer
+    negate = _names(raw.get("negate", []), f"{where}.negate")
+    for name in negate:
+        _variable(disc, name, f"{where}.negate")
+    reflect_raw = raw.get("reflect", {})
+    if not isinstance(reflect_raw, Mapping):
+        msg = f"{where}.reflect: must map variable names to centres"
+        raise SpecError(msg)
+    reflect: dict[str, float] = {}
+    for name, centre in reflect_raw.items():
+        _variable(disc, str(name), f"{where}.reflect")
+        if isinstance(centre, bool) or not isinstance(centre, int | float):
+            msg = f"{where}.reflect.{name}: must be a number"
+            raise SpecError(msg)
+        reflect[str(name)] = float(centre)
+    comps = _pairs(raw.get("swap_components", []), f"{where}.swap_components")
+    for a, b in comps:
+        _variable(disc, a, f"{where}.swap_components")
+        _variable(disc, b, f"{where}.swap_components")
+    swap = _pairs(raw.get("swap", []), f"{where}.swap")
+    bundle.actions.swap_table(swap, f"{where}.swap")
+    images = raw.get("images", True)
+    if not isinstance(images, bool):
+        msg = f"{where}.images: must be true or false"
+        raise SpecError(msg)
+    return MirrorSpec(negate, reflect, comps, swap, images)
+
+
+def parse_noise(bundle: SpecBundle, noise: str | float | None) -> dict[str, float]:
+    """Per-variable sigma: ``"d=0.5,alpha=0.02"`` explicitly, or a number scaling
+    ``[augment.noise].sigma``.
+
+    >>> from dockrl.datasets.discretize import load_preset
+    >>> parse_noise(load_preset("dock-forward"), 2.0)
+    {'d': 1.0, 'phi': 0.6, 'alpha': 0.02}
+    >>> parse_noise(load_preset("dock-forward"), "alpha=0.05")
+    {'alpha': 0.05}
+    """
+    if noise is None:
+        return {}
+    if isinstance(noise, int | float):
+        sigma = _configured_sigma(bundle, float(noise))
+        where = f"{bundle.source}: augment.noise"
+    else:
+        try:
+            sigma = _configured_sigma(bundle, float(noise))
+            where = f"{bundle.source}: augment.noise"
+        except ValueError:
+            sigma = _explicit_sigma(str(noise))
+            where = "--noise"
+    for name, value in sigma.items():
+        _variable(bundle.discretizer, name, f"{where}.sigma")
+        if not np.isfinite(value) or value < 0:
+            msg = f"{where}.sigma.{name}: must be a finite number >= 0, got {value}"
+            raise SpecError(msg)
+    return sigma
+
+
+def _explicit_sigma(text: str) -> dict[str, float]:
+    sigma: dict[str, float] = {}
+    for part in text.split(","):
+        name, sep, value = part.partition("=")
+        msg = f"--noise: {part!r}: expected NAME=SIGMA[,NAME=SIGMA...] or a number"
+        if not sep:
+            raise SpecError(msg)
+        try:
+            sigma[name.strip()] = float(value)
+        except ValueError as err:
+            raise SpecError(msg) from err
+    return sigma
+
+
+def _configured_sigma(bundle: SpecBundle, scale: float) -> dict[str, float]:
+    where = f"{bundle.source}: augment.noise"
+    raw = bundle.augment.get("noise", {})
+    table = raw.get("sigma") if isinstance(raw, Mapping) else None
+    if not isinstance(table, Mapping) or not table:
+        msg = f"{where}.sigma: missing; give --noise NAME=SIGMA,... or configure it"
+        raise SpecError(msg)
+    sigma: dict[str, float] = {}
+    for name, value in table.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            msg = f"{where}.sigma.{name}: must be a number"
+            raise SpecError(msg)
+        sigma[str(name)] = round(float(value) * scale, 12)
+    return sigma
+
+
+def _column(binding: Binding, disc: Discretizer, name: str) -> tuple[str, int]:
+    return binding.columns[disc.names.index(name)]
+
+
+def _action_permutation(binding: Binding, mirror: MirrorSpec) -> NDArray[np.int64]:
+    """Permutation of the dataset's own action values that swaps the mirror's pairs."""
+    if binding.action_mode != "index":
+        msg = (
+            f"{binding.bundle.source}: augment.mirror: mirroring continuous action commands"
+            " is not supported (map them to discrete actions first)"
+        )
+        raise SpecError(msg)
+    actions = binding.bundle.actions
+    swap = actions.swap_table(mirror.swap)
+    names = binding.dataset_action_names
+    if names is None or len(names) <= 1:
+        return swap
+    ours = actions.indices(list(names))  # dataset index -> our index
+    back = {int(a): i for i, a in enumerate(ours)}
+    perm = []
+    for i, a in enumerate(ours):
+        target = int(swap[a])
+        if target not in back:
+            msg = (
+                f"{binding.bundle.source}: augment.mirror.swap: {actions.names[target]!r}"
+                f" (mirror of dataset action {names[i]!r}) is not an action of the dataset"
+            )
+            raise SpecError(msg)
+        perm.append(back[target])
+    return np.asarray(perm, dtype=np.int64)
+
+
+def mirror_frames(frames: Frames, binding: Binding, mirror: MirrorSpec) -> Frames:
+    """The mirrored episode (continuous columns, actions, images); an involution."""
+    disc = binding.discretizer
+    out = dict(frames)
+    touched: dict[str, NDArray[Any]] = {}
+
+    def col(feature: str) -> NDArray[Any]:
+        if feature not in touched:
+            touched[feature] = np.array(frames[feature], copy=True)
+        return touched[feature]
+
+    for name in mirror.negate:
+        feature, pos = _column(binding, disc, name)
+        col(feature)[:, pos] = -np.asarray(frames[feature])[:, pos]
+    for name, centre in mirror.reflect.items():
+        feature, pos = _column(binding, disc, name)
+        col(feature)[:, pos] = 2.0 * centre - np.asarray(frames[feature])[:, pos]
+    flags = {j: (f, p) for j, f, p, _ in binding.flags}
+    for a, b in mirror.swap_components:
+        ja, jb = disc.names.index(a), disc.names.index(b)
+        pairs = [(binding.columns[ja], binding.columns[jb])]
+        if ja in flags and jb in flags:
+            pairs.append((flags[ja], flags[jb]))
+        for (fa, pa), (fb, pb) in pairs:
+            va, vb = np.asarray(frames[fa])[:, pa].copy(), np.asarray(frames[fb])[:, pb].copy()
+            col(fa)[:, pa] = vb
+            col(fb)[:, pb] = va
+    out.update(touched)
+    perm = _action_permutation(binding, mirror)
+    action = np.asarray(frames[binding.action_feature])
+    out[binding.action_feature] = perm[action.astype(np.int64)].astype(action.dtype)
+    if mirror.images:
+        for key, value in frames.items():
+            arr = np.asarray(value)
+            if arr.ndim == 4 and arr.shape[-1] == 3 and arr.dtype == np.uint8:
+                out[key] = np.ascontiguousarray(arr[:, :, ::-1, :])
+    return out
+
+
+def noise_frames(
+    frames: Frames, binding: Binding, sigma: Mapping[str, float], rng: np.random.Generator
+) -> Frames:
+    """Gaussian perception noise on the configured variables (NaN stays NaN)."""
+    disc = binding.discretizer
+    out = dict(frames)
+    touched: dict[str, NDArray[Any]] = {}
+    for name in disc.names:  # fixed order: draws do not depend on the dict order
+        if name not in sigma:
+            continue
+        feature, pos = _column(binding, disc, name)
+        arr = touched.setdefault(feature, np.array(frames[feature], copy=True))
+        jitter = rng.normal(0.0, sigma[name], size=len(arr))
+        arr[:, pos] = (arr[:, pos].astype(np.float64) + jitter).astype(arr.dtype)
+    out.update(touched)
+    return out
+
+
+@dataclass
+class AugmentResult:
+    """What :func:`augment_dataset` wrote."""
+
+    output: Path
+    n_episodes: int = 0
+    n_augmented: int = 0
+    n_frames: int = 0
+    dropped_frames: int = 0
+    transforms: dict[str, int] = field(default_factory=dict)
+
+
+def _bundle_of(reader: DatasetReader, spec: str | Path | SpecBundle | None) -> SpecBundle:
+    if isinstance(spec, SpecBundle):
+        return spec
+    if spec is not None:
+        return load_spec(spec)
+    meta = reader.metadata
+    where = f"{reader.root / 'meta/dockrl.json'}"
+    if "discretizer" not in meta:
+        msg = f"{where}: discretizer: dataset is not discretized; pass a spec (--spec)"
+        raise SpecError(msg)
+    raw = dict(meta["discretizer"])
+    raw["actions"] = meta.get("action_map") or {"names": meta.get("actions")}
+    raw["augment"] = meta.get("augment", {})
+    return SpecBundle.from_dict(raw, where)
+
+
+def augment_dataset(
+    source: str | Path,
+    out: str | Path,
+    *,
+    spec: str | Path | SpecBundle | None = None,
+    mirror: bool = False,
+    noise: str | float | None = None,
+    copies: int = 1,
+    seed: int = 0,
+    overwrite: bool = False,
+    progress: Progress | None = None,
+) -> AugmentResult:
+    """The ``dockrl augment`` stage; see the module docstring."""
+    src, dst = Path(source), Path(out)
+    reader = DatasetReader(src)
+    bundle = _bundle_of(reader, spec)
+    binding = bind_spec(bundle, reader)
+    mirror_spec = parse_mirror(bundle) if mirror else None
+    sigma = parse_noise(bundle, noise)
+    if isinstance(copies, bool) or not isinstance(copies, int) or copies < 1:
+        msg = f"--copies: must be a positive integer, got {copies!r}"
+        raise SpecError(msg)
+    if mirror_spec is None and not sigma:
+        msg = f"{src}: nothing to do: give --mirror and/or --noise"
+        raise SpecError(msg)
+    if mirror_spec is not None:
+        _action_permutation(binding, mirror_spec)
+    check_output(src, dst, overwrite)
+    provenance = reader.metadata.get("episodes", {})
+    result = AugmentResult(dst)
+    episodes_meta: dict[str, Any] = {}
+
+    def variants(frames: Frames, e: int) -> Iterator[tuple[Frames, str, dict[str, Any], bool]]:
+        before = provenance.get(str(e), {})
+        # the original keeps its own history (an input episode may be augmented already)
+        yield (
+            frames,
+            str(before.get("transform", "identity")),
+            dict(before.get("params", {})),
+            bool(before.get("augmented", False)),
+        )
+        sources = [(frames, False)]
+        if mirror_spec is not None:
+            mirrored = mirror_frames(frames, binding, mirror_spec)
+            sources.append((mirrored, True))
+            yield mirrored, "mirror", mirror_spec.to_dict(), True
+        for origin, is_mirror in sources if sigma else []:
+            for k in range(copies):
+                rng = np.random.default_rng([seed, e, k, int(is_mirror)])
+                params: dict[str, Any] = {"sigma": dict(sigma), "seed": seed, "copy": k}
+                if is_mirror and mirror_spec is not None:
+                    params["mirror"] = mirror_spec.to_dict()
+                name = "mirror+noise" if is_mirror else "noise"
+                yield noise_frames(origin, binding, sigma, rng), name, params, True
+
+    def produce() -> Iterator[tuple[Frames, list[str]]]:
+        for ep in reader.iter_episodes():
+            tasks = frame_tasks(ep.frames, reader)
+            for frames, transform, params, augmented in variants(ep.frames, ep.index):
+                where = f"{src}: episode {ep.index} ({transform})"
+                kept, keep = discretize_frames(frames, binding, where)
+                result.dropped_frames += int(len(keep) - keep.sum())
+                if kept is None:
+                    continue
+                episodes_meta[str(result.n_episodes)] = {
+                    "source_episode": ep.index,
+                    "transform": transform,
+                    "params": params,
+                    "augmented": augmented,
+                    "source_file": str(src),
+                }
+                result.n_episodes += 1
+                result.n_augmented += int(augmented)
+                result.n_frames += int(keep.sum())
+                result.transforms[transform] = result.transforms.get(transform, 0) + 1
+                yield kept, [t for t, k in zip(tasks, keep, strict=True) if k]
+            if progress is not None:
+                progress(ep.index + 1, reader.num_episodes)
+
+    def metadata() -> dict[str, Any]:
+        summary = {
+            "source": str(src),
+            "mirror": mirror_spec.to_dict() if mirror_spec else None,
+            "noise": {"sigma": sigma, "copies": copies, "seed": seed} if sigma else None,
+            "dropped_frames": result.dropped_frames,
+            "transforms": result.transforms,
+        }
+        run = ("augment_run", summary)
+        return output_metadata(reader, bundle, src, result.n_episodes, run, episodes_meta)
+
+    features = discrete_features(reader.info.features, bundle)
+    write_frames_dataset(dst, reader, features, produce(), metadata, overwrite=overwrite)
+    return result

@@ -1,0 +1,129 @@
+"""A discretization spec bound to a dataset: where each variable and the action live.
+
+:func:`bind_spec` checks a spec (:class:`~dockrl.datasets.discretize.SpecBundle`)
+against a dataset's features — every feature, component and action name must
+exist, else :class:`~dockrl.errors.SpecError` naming the spec file and field —
+and :func:`states_of` / :func:`actions_of` read an episode's continuous states
+and action indices through the binding. Shared by the discretize, augment and
+coverage stages (which is why it is its own module: coverage and discretize
+both need it, and discretize writes coverage reports).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dockrl.datasets.discretize import Discretizer, SpecBundle
+from dockrl.datasets.info import Feature
+from dockrl.datasets.reader import DatasetReader
+from dockrl.errors import SpecError
+
+
+@dataclass(frozen=True)
+class Binding:
+    """A spec bound to a dataset's features: where each variable and the action live."""
+
+    bundle: SpecBundle
+    columns: tuple[tuple[str, int], ...]  # per variable: (feature, component position)
+    flags: tuple[tuple[int, str, int, float], ...]  # (variable, feature, position, absent_when)
+    action_feature: str
+    action_mode: str  # "index" | "prototype"
+    dataset_action_names: tuple[str, ...] | None
+
+    @property
+    def discretizer(self) -> Discretizer:
+        """The spec's discretizer."""
+        return self.bundle.discretizer
+
+
+def _component(
+    info_features: Mapping[str, Feature], feature: str, component: str | None, where: str
+) -> int:
+    feat = info_features.get(feature)
+    if feat is None or feat.is_visual:
+        known = sorted(k for k, f in info_features.items() if not f.is_visual)
+        msg = f"{where}.feature: {feature!r} is not a numeric feature of the dataset ({known})"
+        raise SpecError(msg)
+    if component is None:
+        if feat.shape[0] != 1:
+            msg = f"{where}.component: needed, {feature!r} has {feat.shape[0]} components"
+            raise SpecError(msg)
+        return 0
+    names = list(feat.names or [])
+    if component not in names:
+        msg = f"{where}.component: {component!r} is not a component of {feature!r} ({names})"
+        raise SpecError(msg)
+    return names.index(component)
+
+
+def bind_spec(bundle: SpecBundle, reader: DatasetReader) -> Binding:
+    """Check ``bundle`` against the dataset of ``reader``; SpecError names the field."""
+    feats = reader.info.features
+    src = f"{bundle.source} (dataset {reader.root})"
+    columns = []
+    flags = []
+    for j, var in enumerate(bundle.discretizer.variables):
+        where = f"{src}: variables[{j}]"
+        columns.append((var.feature, _component(feats, var.feature, var.component, where)))
+        if var.absent_flag is not None:
+            flag = var.absent_flag
+            pos = _component(feats, flag.feature, flag.component, f"{where}.absent_flag")
+            flags.append((j, flag.feature, pos, flag.absent_when))
+    actions = bundle.actions
+    feat = feats.get(actions.feature)
+    if feat is None:
+        msg = f"{src}: actions.feature: {actions.feature!r} is not a feature of the dataset"
+        raise SpecError(msg)
+    names = tuple(feat.names) if feat.names else None
+    if np.dtype(feat.dtype).kind in "iub":
+        mode = "index"
+        if names is not None and len(names) > 1:
+            missing = [n for n in names if n not in actions.names and n not in actions.aliases]
+            if missing:
+                msg = (
+                    f"{src}: actions.names: dataset action {missing[0]!r} is missing from the"
+                    f" action map {list(actions.names)}"
+                )
+                raise SpecError(msg)
+    else:
+        mode = "prototype"
+        if not actions.prototypes:
+            msg = (
+                f"{src}: actions.prototypes: {actions.feature!r} holds continuous commands"
+                f" ({feat.dtype}); configure a prototype per action"
+            )
+            raise SpecError(msg)
+        dim = len(next(iter(actions.prototypes.values())))
+        if dim != feat.shape[0]:
+            msg = (
+                f"{src}: actions.prototypes: length {dim} but {actions.feature!r}"
+                f" has {feat.shape[0]} components"
+            )
+            raise SpecError(msg)
+    return Binding(bundle, tuple(columns), tuple(flags), actions.feature, mode, names)
+
+
+def states_of(frames: Mapping[str, NDArray[Any]], binding: Binding) -> NDArray[np.float64]:
+    """Continuous states ``(T, n)`` of an episode (NaN where an absent flag says so)."""
+    cols = [np.asarray(frames[f], dtype=np.float64)[:, pos] for f, pos in binding.columns]
+    states = np.stack(cols, axis=-1) if cols else np.zeros((0, 0))
+    for j, feature, pos, when in binding.flags:
+        flag = np.asarray(frames[feature], dtype=np.float64)[:, pos]
+        states[flag == when, j] = np.nan
+    return states
+
+
+def actions_of(
+    frames: Mapping[str, NDArray[Any]], binding: Binding, where: str
+) -> NDArray[np.int64]:
+    """Action indices ``(T,)`` in the spec's action map."""
+    values = np.asarray(frames[binding.action_feature])
+    actions = binding.bundle.actions
+    if binding.action_mode == "prototype":
+        return actions.nearest(values.astype(np.float64))
+    return actions.from_dataset_indices(values, binding.dataset_action_names, where)

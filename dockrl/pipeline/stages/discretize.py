@@ -1,0 +1,340 @@
+"""The ``discretize`` stage: add discrete state/action columns to a LeRobot dataset.
+
+A spec (TOML file or preset, :func:`dockrl.datasets.discretize.load_spec`)
+is bound to the dataset (:func:`~dockrl.pipeline.stages.binding.bind_spec`:
+every feature, component and action name must exist — else
+:class:`~dockrl.errors.SpecError` naming the spec file and field, before
+anything is written). The output is a new
+dataset with every source feature plus ``observation.state_bins``
+int64[n_vars], ``observation.state_index`` int64[1] and ``action_index``
+int64[1]; ``meta/dockrl.json`` gets ``discretizer`` (spec dict),
+``actions`` (names), ``action_map``, ``augment`` (the spec's table, so
+``dockrl augment`` needs no spec) and ``discretize`` (a summary); keys of
+the source's sidecar are carried over. Videos are decoded and re-encoded
+through the writer. A coverage report goes beside the output
+(``<out>.coverage/``).
+
+**Dropped frames** (``out_of_range = "drop"``): the episode shrinks and its
+timestamps are renumbered ``frame_index / fps``. ``next.reward`` of a
+dropped frame folds onto the nearest earlier kept frame (max of the
+rewards), so a goal-reaching action whose frame was dropped credits the
+last kept frame; ``next.done`` is True only on the last kept frame (as the
+source's last frame was), ``next.success`` likewise if the source episode
+succeeded. An episode left with no frames is omitted (listed in the
+summary); output episodes record their ``source_episode`` in
+``meta/dockrl.json["episodes"]``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dockrl.datasets.discretize import SpecBundle, load_spec
+from dockrl.datasets.info import DEFAULT_FEATURE_NAMES, Feature
+from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.tables import column_to_numpy
+from dockrl.datasets.video import CODEC_NAMES, VideoConfig
+from dockrl.datasets.writer import DatasetWriter
+from dockrl.errors import DatasetError, SpecError
+from dockrl.evaluation.plots.coverage import coverage_counts
+from dockrl.pipeline.stages.binding import Binding, actions_of, bind_spec, states_of
+from dockrl.pipeline.stages.coverage import write_coverage_report
+from dockrl.training.demos import Demonstration, demos_from_columns
+
+STATE_BINS = "observation.state_bins"
+STATE_INDEX = "observation.state_index"
+ACTION_INDEX = "action_index"
+DISCRETE_COLUMNS = (STATE_BINS, STATE_INDEX, ACTION_INDEX)
+#: Sidecar keys this stage (re)writes.
+OWN_KEYS = ("discretizer", "actions", "action_map", "augment", "discretize", "episodes")
+
+Frames = dict[str, NDArray[Any]]
+Progress = Callable[[int, int], None]
+
+
+def drop_frames(frames: Frames, keep: NDArray[np.bool_]) -> Frames | None:
+    """Keep only frames where ``keep``; rewards/done/success follow the module's rule.
+
+    >>> out = drop_frames({"next.reward": np.array([[0.], [0.], [1.]]),
+    ...                    "next.done": np.array([[False], [False], [True]])},
+    ...                   np.array([True, True, False]))
+    >>> out["next.reward"][:, 0].tolist(), out["next.done"][:, 0].tolist()
+    ([0.0, 1.0], [False, True])
+    """
+    idx = np.flatnonzero(keep)
+    if idx.size == 0:
+        return None
+    if idx.size == len(keep):
+        return frames
+    out = {k: v[idx] for k, v in frames.items()}
+    if "next.reward" in frames:
+        reward = np.asarray(frames["next.reward"])
+        folded = np.maximum.reduceat(reward[idx[0] :], idx - idx[0], axis=0)
+        out["next.reward"] = folded.astype(reward.dtype)
+    for key in ("next.done", "next.success"):
+        if key in frames:
+            flags = np.asarray(frames[key])
+            new = np.zeros_like(flags[idx])
+            new[-1] = flags[-1] if key == "next.done" else np.any(flags, axis=0)
+            out[key] = new
+    return out
+
+
+def discretize_frames(
+    frames: Frames, binding: Binding, where: str
+) -> tuple[Frames | None, NDArray[np.bool_]]:
+    """Add the discrete columns to one episode; returns (kept frames or None, keep mask)."""
+    disc = binding.discretizer
+    states = states_of(frames, binding)
+    action_index = actions_of(frames, binding, f"{where}: {binding.action_feature}")
+    keep = disc.keep_mask(states)
+    try:
+        bins, index = disc.transform(states)
+    except SpecError as err:
+        raise SpecError(f"{where}: {err}") from err
+    new = {k: v for k, v in frames.items() if k not in DISCRETE_COLUMNS}
+    new[STATE_BINS] = bins
+    new[STATE_INDEX] = index.reshape(-1, 1)
+    new[ACTION_INDEX] = action_index.reshape(-1, 1)
+    return drop_frames(new, keep), keep
+
+
+def discrete_features(source: Mapping[str, Feature], bundle: SpecBundle) -> dict[str, Feature]:
+    """Source features (defaults and old discrete columns removed) plus the discrete columns."""
+    out = {
+        k: f
+        for k, f in source.items()
+        if k not in DEFAULT_FEATURE_NAMES and k not in DISCRETE_COLUMNS
+    }
+    names = list(bundle.discretizer.names)
+    out[STATE_BINS] = Feature("int64", (len(names),), names)
+    out[STATE_INDEX] = Feature("int64", (1,), ["state_index"])
+    out[ACTION_INDEX] = Feature("int64", (1,), list(bundle.actions.names))
+    return out
+
+
+def frame_tasks(frames: Mapping[str, NDArray[Any]], reader: DatasetReader) -> list[str]:
+    """The task text of every frame (from ``task_index``)."""
+    ti = np.asarray(frames["task_index"]).reshape(-1)
+    try:
+        return [reader.tasks[int(i)] for i in ti]
+    except IndexError as err:
+        msg = f"{reader.root}: task_index: {int(ti.max())} outside the {len(reader.tasks)} tasks"
+        raise DatasetError(msg) from err
+
+
+def write_frames_dataset(
+    out: Path,
+    reader: DatasetReader,
+    features: Mapping[str, Feature],
+    episodes: Iterable[tuple[Frames, list[str]]],
+    metadata: Callable[[], Mapping[str, Any]],
+    *,
+    overwrite: bool = False,
+) -> Path:
+    """Write ``(frames, per-frame tasks)`` episodes atomically with ``reader``'s fps/robot.
+
+    ``metadata()`` is called after the last episode (so it can describe them)
+    and its keys go to ``meta/dockrl.json``; an exception anywhere leaves
+    nothing at ``out``.
+    """
+    skip = set(DEFAULT_FEATURE_NAMES)
+    with DatasetWriter(
+        out,
+        fps=reader.info.fps,
+        features=features,
+        robot_type=reader.info.robot_type,
+        video=source_video_config(reader),
+        overwrite=overwrite,
+    ) as writer:
+        keys = [k for k in features if k not in skip]
+        for frames, tasks in episodes:
+            for t, task in enumerate(tasks):
+                writer.add_frame({k: frames[k][t] for k in keys}, task)
+            writer.save_episode()
+        for key, value in metadata().items():
+            writer.set_metadata(key, value)
+        return writer.finalize()
+
+
+def source_video_config(reader: DatasetReader) -> VideoConfig:
+    """Re-encode videos with the source's codec (H.264 stays H.264, else AV1)."""
+    by_name = {name: lib for lib, name in CODEC_NAMES.items()}
+    for key in reader.info.video_keys:
+        info = reader.info.features[key].info or {}
+        if by_name.get(str(info.get("video.codec"))) == "libx264":
+            return VideoConfig(codec="libx264", preset="veryfast", crf=23)
+    return VideoConfig()
+
+
+def check_output(source: Path, out: Path, overwrite: bool) -> None:
+    """Refuse to write over the source or (without ``overwrite``) an existing dataset."""
+    if out.resolve() == source.resolve():
+        msg = f"{out}: output is the source dataset; the source is never modified"
+        raise DatasetError(msg)
+    if out.exists() and any(out.iterdir()) and not overwrite:
+        msg = f"{out}: already exists (pass --overwrite to replace it)"
+        raise DatasetError(msg)
+
+
+def carried_metadata(reader: DatasetReader) -> dict[str, Any]:
+    """The source sidecar without the keys a discretize/augment stage rewrites."""
+    return {k: v for k, v in reader.metadata.items() if k not in OWN_KEYS}
+
+
+def spec_metadata(bundle: SpecBundle) -> dict[str, Any]:
+    """The sidecar keys that let a policy (or ``augment``) rebuild the same spec."""
+    return {
+        "discretizer": bundle.discretizer.to_dict(),
+        "actions": list(bundle.actions.names),
+        "action_map": bundle.actions.to_dict(),
+        "augment": dict(bundle.augment),
+    }
+
+
+def output_metadata(
+    reader: DatasetReader,
+    bundle: SpecBundle,
+    src: Path,
+    n_episodes: int,
+    run: tuple[str, dict[str, Any]],
+    episodes: dict[str, Any],
+) -> dict[str, Any]:
+    """The sidecar a discretize / augment stage writes: the source's, the spec, ``run``.
+
+    ``run`` is ``(key, summary)`` of the stage; SpecError naming ``src`` when
+    no episode is left (every frame dropped).
+    """
+    if n_episodes == 0:
+        msg = f"{src}: every frame was dropped by the out_of_range = 'drop' policy"
+        raise SpecError(msg)
+    key, summary = run
+    return carried_metadata(reader) | spec_metadata(bundle) | {key: summary, "episodes": episodes}
+
+
+@dataclass
+class DiscretizeResult:
+    """What :func:`discretize_dataset` wrote."""
+
+    output: Path
+    n_episodes: int
+    n_frames: int
+    dropped_frames: int
+    dropped_episodes: list[int] = field(default_factory=list)
+    coverage_dir: Path | None = None
+    coverage: dict[str, Any] = field(default_factory=dict)
+
+
+def coverage_dir_for(out: Path) -> Path:
+    """Where ``discretize`` writes the coverage report of ``out``: ``<out>.coverage``."""
+    return out.parent / f"{out.name}.coverage"
+
+
+def discretize_dataset(
+    source: str | Path,
+    out: str | Path,
+    spec: str | Path | SpecBundle,
+    *,
+    overwrite: bool = False,
+    coverage: bool = True,
+    progress: Progress | None = None,
+) -> DiscretizeResult:
+    """The ``dockrl discretize`` stage; see the module docstring."""
+    src, dst = Path(source), Path(out)
+    bundle = spec if isinstance(spec, SpecBundle) else load_spec(spec)
+    reader = DatasetReader(src)
+    binding = bind_spec(bundle, reader)
+    check_output(src, dst, overwrite)
+    provenance = reader.metadata.get("episodes", {})
+    result = DiscretizeResult(dst, 0, 0, 0)
+    episodes_meta: dict[str, Any] = {}
+    indices: list[NDArray[np.int64]] = []
+
+    def produce() -> Iterator[tuple[Frames, list[str]]]:
+        for ep in reader.iter_episodes():
+            where = f"{src}: episode {ep.index}"
+            tasks = frame_tasks(ep.frames, reader)
+            kept, keep = discretize_frames(ep.frames, binding, where)
+            result.dropped_frames += int(len(keep) - keep.sum())
+            if progress is not None:
+                progress(ep.index + 1, reader.num_episodes)
+            if kept is None:
+                result.dropped_episodes.append(ep.index)
+                continue
+            entry = dict(provenance.get(str(ep.index), {}))
+            entry.setdefault("source_episode", ep.index)
+            entry.setdefault("transform", "identity")
+            entry.setdefault("params", {})
+            entry.setdefault("augmented", False)
+            entry.setdefault("source_file", str(src))
+            episodes_meta[str(result.n_episodes)] = entry
+            result.n_episodes += 1
+            result.n_frames += int(keep.sum())
+            indices.append(kept[STATE_INDEX].reshape(-1))
+            yield kept, [t for t, k in zip(tasks, keep, strict=True) if k]
+
+    def metadata() -> dict[str, Any]:
+        summary = {
+            "source": str(src),
+            "spec": bundle.source,
+            "dropped_frames": result.dropped_frames,
+            "dropped_episodes": result.dropped_episodes,
+        }
+        run = ("discretize", summary)
+        return output_metadata(reader, bundle, src, result.n_episodes, run, episodes_meta)
+
+    features = discrete_features(reader.info.features, bundle)
+    write_frames_dataset(dst, reader, features, produce(), metadata, overwrite=overwrite)
+    if coverage:
+        counts = coverage_counts(np.concatenate(indices), bundle.discretizer)
+        report = write_coverage_report(
+            counts,
+            bundle.discretizer,
+            coverage_dir_for(dst),
+            title=dst.name,
+            extra={"dataset": str(dst)},
+        )
+        result.coverage_dir = report.out_dir
+        result.coverage = report.summary
+    return result
+
+
+def load_demonstration_arrays(
+    dataset: str | Path | DatasetReader, *, include_augmented: bool = True
+) -> list[Demonstration]:
+    """Per-episode ``Demonstration(bins, actions, rewards, episode_index)`` of a dataset.
+
+    Reads only the parquet columns (no video). Episodes whose
+    ``meta/dockrl.json["episodes"]`` entry says ``augmented: true`` are left
+    out when ``include_augmented`` is False.
+    """
+    reader = dataset if isinstance(dataset, DatasetReader) else DatasetReader(dataset)
+    feats = reader.info.features
+    for key in (STATE_BINS, ACTION_INDEX, "next.reward"):
+        if key not in feats:
+            msg = f"{reader.root}: {key}: column missing (run dockrl discretize first)"
+            raise SpecError(msg) if key != "next.reward" else DatasetError(msg)
+    cols = ["episode_index", "frame_index", STATE_BINS, ACTION_INDEX, "next.reward"]
+    table = reader.table(cols)
+    arr = {c: column_to_numpy(table.column(c), feats[c], f"{reader.root}: {c}") for c in cols}
+    ep = arr["episode_index"].reshape(-1)
+    order = np.lexsort((arr["frame_index"].reshape(-1), ep))  # frames in order
+    demos = demos_from_columns(
+        ep[order],
+        arr[STATE_BINS][order].astype(np.int64),
+        arr[ACTION_INDEX][order].astype(np.int64),
+        arr["next.reward"][order],
+        source=str(reader.root),
+    )
+    if include_augmented:
+        return demos
+    provenance = reader.metadata.get("episodes", {})
+    return [
+        d for d in demos if not provenance.get(str(d.episode_index), {}).get("augmented", False)
+    ]

@@ -1,0 +1,573 @@
+"""The ingest stage: MCAP recordings → one LeRobot v3.0 dataset.
+
+One streaming pass over the input files, in input order: each file is
+opened (mapped topics checked), its messages joined into frames by the
+as-of sync, the camera images decoded, and the frames streamed into one
+:class:`~dockrl.datasets.writer.DatasetWriter` episode by episode. With
+``workers >= 1`` the reading and decoding run in worker processes (file *i*
+on worker *i mod N*, bounded queues) while this process encodes the video,
+so decoding and encoding overlap; episodes keep input order, so the dataset
+is identical whatever ``workers``. ``workers=0`` runs all in this process.
+
+Errors: the writer is atomic, so with ``on_error="fail"`` the first bad file
+fails the run and nothing appears at ``out``. With ``on_error="skip"`` a bad
+file is left out and its reason goes to the report; if some of its frames
+had already reached the writer, the write is restarted without it (only
+then is work repeated).
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import queue as queue_mod
+from collections import Counter
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dockrl.datasets.mcap_source import McapSource, SourceMessage, decode_image
+from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
+from dockrl.datasets.topic_map import TopicMap, load_topic_map
+from dockrl.errors import DatasetError, DockrlError, EncodingError, PipelineError, SourceError
+
+#: Progress callback: (phase "write", files done, files total, path).
+Progress = Callable[[str, int, int, str], None]
+ON_ERROR = ("fail", "skip")
+#: Encoder preset per codec (SVT-AV1 presets are numbers, x264's names).
+CODEC_PRESETS: dict[str, int | str] = {"libsvtav1": 12, "libx264": "veryfast"}
+_QUEUE_EVENTS = 8
+#: workers=1 reads in a thread of this process rather than a worker process.
+THREAD_READER = True
+#: Seconds without any event from a worker process before the run fails.
+WORKER_IDLE_TIMEOUT = 600
+
+#: ("frame", (frame dict, task)) | ("end", EpisodeEnd) | ("stats", dict) | ("error", DockrlError)
+Event = tuple[str, Any]
+
+
+@dataclass(frozen=True)
+class IngestResult:
+    """Where ``ingest`` wrote the dataset and the report, and the report itself."""
+
+    dataset: Path
+    report_path: Path
+    report: dict[str, Any]
+
+
+def expand_inputs(inputs: Sequence[str | Path]) -> list[Path]:
+    """Files as given, directories as their ``*.mcap`` files (sorted, recursive)."""
+    out: list[Path] = []
+    for item in inputs:
+        path = Path(item)
+        if path.is_dir():
+            found = sorted(p for p in path.rglob("*.mcap") if p.is_file())
+            if not found:
+                msg = f"{path}: directory holds no .mcap file"
+                raise SourceError(msg)
+            out.extend(found)
+        elif path.is_file():
+            out.append(path)
+        else:
+            msg = f"{path}: no such file or directory"
+            raise SourceError(msg)
+    if not out:
+        msg = "inputs: no MCAP file given"
+        raise SourceError(msg)
+    dupes = [p for p, n in Counter(p.resolve() for p in out).items() if n > 1]
+    if dupes:
+        msg = f"{dupes[0]}: given more than once"
+        raise SourceError(msg)
+    return out
+
+
+class _ImageCache:
+    """Decode each camera message once (consecutive frames may share an image)."""
+
+    def __init__(self) -> None:
+        self.last: dict[str, tuple[SourceMessage, NDArray[np.uint8]]] = {}
+
+    def get(self, name: str, msg: SourceMessage) -> NDArray[np.uint8]:
+        hit = self.last.get(name)
+        if hit is not None and hit[0] is msg:
+            return hit[1]
+        img = decode_image(msg)
+        self.last[name] = (msg, img)
+        return img
+
+
+def frame_dict(frame: SyncedFrame, tmap: TopicMap, images: _ImageCache) -> dict[str, Any]:
+    """The writer's frame of a synced frame (decodes the camera images)."""
+    out: dict[str, Any] = {
+        "observation.state": frame.state,
+        "action": frame.action,
+        "next.reward": np.array([frame.reward], dtype=np.float32),
+        "next.done": np.array([frame.done], dtype=np.bool_),
+    }
+    if tmap.success is not None:
+        out["next.success"] = np.array([frame.success], dtype=np.bool_)
+    for cam in tmap.cameras:
+        out[cam.key] = images.get(cam.name, frame.images[cam.name])
+    return out
+
+
+def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
+    """The events of one file; its errors come as a last ``("error", err)`` event."""
+    stats = SyncStats()
+    try:
+        with McapSource(path) as src:
+            src.require_topics(tmap.topics())
+            images = _ImageCache()
+            for event in sync_frames(src.iter_messages(tmap.topics()), tmap, path, stats):
+                if isinstance(event, EpisodeEnd):
+                    yield "end", event
+                else:
+                    yield "frame", (frame_dict(event, tmap, images), event.task)
+    except DockrlError as err:
+        yield "error", err
+        return
+    yield "stats", stats.to_dict()
+
+
+def _producer(jobs: list[str], tmap: TopicMap, out: Any) -> None:
+    """Worker process: put the events of its files, in order, into ``out``."""
+    for path in jobs:
+        try:
+            for event in file_events(path, tmap):
+                out.put(event)
+        except Exception as err:  # a bug must still reach the parent as one line
+            out.put(("error", PipelineError(f"{path}: ingest worker failed: {err!r}")))
+        out.put(("done", None))
+
+
+def _mp_context() -> Any:
+    """``forkserver`` (children forked from a clean single-threaded server that has
+    this module preloaded: fast, and no lock or thread pool of this process — PyAV,
+    OpenCV, reader threads — is inherited), else ``spawn``.
+
+    Like ``spawn``, it imports the caller's ``__main__``: scripts calling
+    :func:`ingest` with ``workers >= 2`` need the ``if __name__ == "__main__"`` guard.
+    """
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload([__name__])
+        return ctx
+    return mp.get_context("spawn")
+
+
+class _Workers:
+    """N producer processes; the events of file i come from worker i mod N, in order."""
+
+    def __init__(self, paths: list[str], tmap: TopicMap, n: int) -> None:
+        ctx = _mp_context()
+        self.n = max(1, min(n, len(paths)))
+        self.queues = [ctx.Queue(maxsize=_QUEUE_EVENTS) for _ in range(self.n)]
+        self.procs = []
+        for k in range(self.n):
+            jobs = [p for i, p in enumerate(paths) if i % self.n == k]
+            proc = ctx.Process(target=_producer, args=(jobs, tmap, self.queues[k]), daemon=True)
+            proc.start()
+            self.procs.append(proc)
+
+    def events(self, position: int) -> Iterator[Event]:
+        """The events of the file at ``position``; the caller drains each file fully."""
+        k = position % self.n
+        idle = 0
+        while True:
+            try:
+                kind, payload = self.queues[k].get(timeout=1.0)
+            except queue_mod.Empty:
+                if not self.procs[k].is_alive():
+                    msg = f"ingest worker {k} died (exit code {self.procs[k].exitcode})"
+                    raise PipelineError(msg) from None
+                idle += 1
+                if idle >= WORKER_IDLE_TIMEOUT:
+                    msg = f"ingest worker {k} sent nothing for {idle} s (hung?)"
+                    raise PipelineError(msg) from None
+                continue
+            idle = 0
+            if kind == "done":
+                return
+            yield kind, payload
+
+    def close(self) -> None:
+        for proc in self.procs:
+            if proc.is_alive():
+                proc.terminate()
+            proc.join(timeout=5)
+        for q in self.queues:
+            q.close()
+            q.cancel_join_thread()
+
+
+class _Thread:
+    """One producer thread in this process (no pickling; the decoders release the GIL)."""
+
+    def __init__(self, paths: list[str], tmap: TopicMap) -> None:
+        import threading
+
+        self.queue: queue_mod.Queue[Event] = queue_mod.Queue(maxsize=_QUEUE_EVENTS)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(
+            target=self._run, args=(paths, tmap), daemon=True, name="dockrl-ingest-reader"
+        )
+        self.thread.start()
+
+    def _run(self, paths: list[str], tmap: TopicMap) -> None:
+        for path in paths:
+            try:
+                for event in file_events(path, tmap):
+                    if not self._put(event):
+                        return
+            except Exception as err:  # a bug must still reach the consumer as one line
+                self._put(("error", PipelineError(f"{path}: ingest reader failed: {err!r}")))
+            if not self._put(("done", None)):
+                return
+
+    def _put(self, event: Event) -> bool:
+        while not self.stop.is_set():
+            try:
+                self.queue.put(event, timeout=0.1)
+                return True
+            except queue_mod.Full:
+                continue
+        return False
+
+    def events(self, position: int) -> Iterator[Event]:
+        while True:
+            try:
+                kind, payload = self.queue.get(timeout=1.0)
+            except queue_mod.Empty:
+                if not self.thread.is_alive():
+                    msg = "ingest reader thread stopped without finishing its files"
+                    raise PipelineError(msg) from None
+                continue
+            if kind == "done":
+                return
+            yield kind, payload
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(timeout=5)
+
+
+def file_events_list(path: str, tmap: TopicMap) -> list[Event]:
+    """All events of one file, for executors that return whole results (Ray)."""
+    try:
+        return list(file_events(path, tmap))
+    except DockrlError as err:
+        return [("error", err)]
+    except Exception as err:  # a bug must still reach the consumer as one line
+        return [("error", PipelineError(f"{path}: ingest reader failed: {err!r}"))]
+
+
+class _Remote:
+    """Files decoded as Ray tasks, at most ``n`` in flight, consumed in input order.
+
+    Each task returns one file's events (its frames with decoded images), so
+    memory holds at most ``n`` files' frames; the writer stays in this process.
+    """
+
+    def __init__(self, paths: list[str], tmap: TopicMap, n: int, address: str | None) -> None:
+        import ray
+
+        from dockrl.executors import RayExecutor
+
+        self.executor = RayExecutor(workers=max(1, n), address=address)
+        self.task = ray.remote(file_events_list)
+        self.paths = paths
+        self.tmap = ray.put(tmap)
+        self.pending: dict[int, Any] = {}
+        self.next = 0
+        for _ in range(max(1, n)):
+            self._submit()
+
+    def _submit(self) -> None:
+        if self.next < len(self.paths):
+            self.pending[self.next] = self.task.remote(self.paths[self.next], self.tmap)
+            self.next += 1
+
+    def events(self, position: int) -> Iterator[Event]:
+        import ray
+
+        ref = self.pending.pop(position)
+        self._submit()
+        try:
+            events: list[Event] = ray.get(ref)
+        except ray.exceptions.RayError as err:
+            msg = f"{self.paths[position]}: ingest task failed on Ray: {str(err).splitlines()[0]}"
+            raise PipelineError(msg) from err
+        yield from events
+
+    def close(self) -> None:
+        self.executor.shutdown()
+
+
+class _Restart(Exception):
+    """Internal: a skipped file had frames in the writer; write again without it."""
+
+
+@dataclass
+class _Options:
+    tmap: TopicMap
+    out: Path
+    workers: int
+    skip: bool
+    video: Any
+    image_mode: bool
+    overwrite: bool
+    progress: Progress | None
+    executor: str = "local"
+    address: str | None = None
+
+
+def _features(tmap: TopicMap, frame: dict[str, Any], image_mode: bool) -> dict[str, Any]:
+    from dockrl.datasets.info import Feature
+
+    act = tmap.action
+    feats: dict[str, Feature] = {
+        "observation.state": Feature("float32", (len(tmap.state.names),), list(tmap.state.names)),
+        "action": Feature("float32", (len(act.names),), list(act.names))
+        if act.vector
+        else Feature("int64", (1,), list(act.names)),
+        "next.reward": Feature("float32", (1,)),
+        "next.done": Feature("bool", (1,)),
+    }
+    if tmap.success is not None:
+        feats["next.success"] = Feature("bool", (1,))
+    for cam in tmap.cameras:
+        shape = tuple(int(s) for s in frame[cam.key].shape)
+        feats[cam.key] = Feature(
+            "image" if image_mode else "video", shape, ["height", "width", "channels"]
+        )
+    return feats
+
+
+class _Attempt:
+    """One write of the active files into a fresh writer."""
+
+    def __init__(self, opt: _Options, paths: list[str], errors: dict[str, DockrlError]) -> None:
+        self.opt = opt
+        self.paths = paths
+        self.errors = errors
+        self.writer: Any = None
+        self.shapes_from = ""
+        self.stats: dict[str, dict[str, Any]] = {}
+        self.episodes: dict[str, list[int]] = {p: [] for p in paths}
+        self.meta_episodes: dict[str, dict[str, Any]] = {}
+
+    def _open_writer(self, frame: dict[str, Any], path: str) -> None:
+        from dockrl.datasets.writer import DatasetWriter
+
+        opt = self.opt
+        self.writer = DatasetWriter(
+            opt.out,
+            fps=opt.tmap.fps,
+            features=_features(opt.tmap, frame, opt.image_mode),
+            robot_type=opt.tmap.robot_type,
+            video=opt.video,
+            use_videos=not opt.image_mode,
+            overwrite=opt.overwrite,
+        )
+        self.shapes_from = path
+
+    def _check_images(self, frame: dict[str, Any], path: str) -> None:
+        for cam in self.opt.tmap.cameras:
+            want = self.writer.features[cam.key].shape
+            got = frame[cam.key].shape
+            if tuple(got) != tuple(want):
+                msg = (
+                    f"{path}: topic {cam.topic}: image size {list(got)} differs from "
+                    f"{list(want)} in {self.shapes_from}"
+                )
+                raise EncodingError(msg)
+
+    def _fail(self, path: str, err: DockrlError, touched: bool) -> None:
+        if not self.opt.skip:
+            raise err
+        self.errors[path] = err
+        if touched:
+            raise _Restart
+
+    def _file(self, path: str, events: Iterator[Event]) -> None:
+        touched = failed = False
+        for kind, payload in events:
+            if failed:
+                continue  # drain the rest of a skipped file's events
+            if kind == "error":
+                self._fail(path, payload, touched)
+                failed = True
+            elif kind == "stats":
+                self.stats[path] = payload
+            elif kind == "end":
+                idx = self.writer.save_episode()
+                self.episodes[path].append(idx)
+                self.meta_episodes[str(idx)] = {
+                    "source_file": path,
+                    "file_episode": payload.episode,
+                }
+            else:
+                frame, task = payload
+                if self.writer is None:
+                    self._open_writer(frame, path)
+                try:
+                    self._check_images(frame, path)
+                except EncodingError as err:
+                    self._fail(path, err, touched)
+                    failed = True
+                    continue
+                self.writer.add_frame(frame, task)
+                touched = True
+
+    def run(self) -> None:
+        opt = self.opt
+        pool: _Workers | _Thread | _Remote | None = None
+        if opt.executor == "ray":
+            pool = _Remote(self.paths, opt.tmap, opt.workers, opt.address)
+        elif opt.workers == 1 and THREAD_READER:
+            pool = _Thread(self.paths, opt.tmap)
+        elif opt.workers >= 1:
+            pool = _Workers(self.paths, opt.tmap, opt.workers)
+        try:
+            for pos, path in enumerate(self.paths):
+                events = pool.events(pos) if pool is not None else file_events(path, opt.tmap)
+                self._file(path, events)
+                if opt.progress is not None:
+                    opt.progress("write", pos + 1, len(self.paths), path)
+        except BaseException:
+            if self.writer is not None:
+                self.writer.abort()
+            raise
+        finally:
+            if pool is not None:
+                pool.close()
+
+
+def _file_report(path: str, attempt: _Attempt, errors: dict[str, DockrlError]) -> dict[str, Any]:
+    entry: dict[str, Any] = {"path": path, "status": "skipped" if path in errors else "ok"}
+    if path in errors:
+        entry.update(episodes=0, frames=0, dropped={}, sync_age_s={}, warnings=[])
+        entry["error"] = str(errors[path])
+    else:
+        entry.update(attempt.stats[path])
+    entry["episode_indices"] = attempt.episodes.get(path, [])
+    return entry
+
+
+def _summary(files: list[dict[str, Any]]) -> dict[str, Any]:
+    dropped: Counter[str] = Counter()
+    for f in files:
+        dropped.update(f.get("dropped", {}))
+    return {
+        "files": len(files),
+        "files_ok": sum(f["status"] == "ok" for f in files),
+        "files_skipped": sum(f["status"] != "ok" for f in files),
+        "episodes": sum(f["episodes"] for f in files),
+        "frames": sum(f["frames"] for f in files),
+        "dropped": dict(sorted(dropped.items())),
+    }
+
+
+def default_report_path(out: Path) -> Path:
+    """``DIR.ingest-report.json`` beside the dataset directory.
+
+    >>> default_report_path(Path("data/demos")).as_posix()
+    'data/demos.ingest-report.json'
+    """
+    return out.parent / f"{out.name}.ingest-report.json"
+
+
+def _check_args(on_error: str, workers: int, video_codec: str) -> None:
+    if on_error not in ON_ERROR:
+        msg = f"on_error: expected one of {list(ON_ERROR)}, got {on_error!r}"
+        raise PipelineError(msg)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        msg = f"workers: expected an integer >= 0, got {workers!r}"
+        raise PipelineError(msg)
+    if video_codec not in CODEC_PRESETS:
+        msg = f"video_codec: expected one of {sorted(CODEC_PRESETS)}, got {video_codec!r}"
+        raise PipelineError(msg)
+
+
+def ingest(
+    inputs: Sequence[str | Path],
+    topic_map: TopicMap | str | Path,
+    out: str | Path,
+    *,
+    workers: int = 1,
+    on_error: str = "fail",
+    report_path: str | Path | None = None,
+    video_codec: str = "libsvtav1",
+    image_mode: bool = False,
+    overwrite: bool = False,
+    progress: Progress | None = None,
+    executor: str = "local",
+    address: str | None = None,
+) -> IngestResult:
+    """Ingest MCAP ``inputs`` (files or directories) into a dataset at ``out``.
+
+    ``workers``: decoding processes (0 = this process); with
+    ``executor="ray"`` the files are decoded as Ray tasks instead (``workers``
+    in flight, on the cluster at ``address`` or a local instance), with the
+    same dataset as a result; ``on_error``:
+    ``"fail"`` (the first bad file fails the run, nothing is written) or
+    ``"skip"`` (bad files left out, with their reason in the report).
+    Returns the dataset path, the report path and the report.
+    """
+    from dockrl.datasets.video import VideoConfig
+
+    _check_args(on_error, workers, video_codec)
+    tmap = topic_map if isinstance(topic_map, TopicMap) else load_topic_map(topic_map)
+    out = Path(out)
+    report_file = Path(report_path) if report_path is not None else default_report_path(out)
+    paths = [str(p) for p in expand_inputs(inputs)]
+    if not overwrite and out.exists() and (not out.is_dir() or any(out.iterdir())):
+        msg = f"{out}: already exists (pass overwrite=True / --overwrite to replace it)"
+        raise DatasetError(msg)
+    opt = _Options(
+        tmap=tmap,
+        out=out,
+        workers=workers,
+        skip=on_error == "skip",
+        video=VideoConfig(codec=video_codec, preset=CODEC_PRESETS[video_codec]),
+        image_mode=image_mode,
+        overwrite=overwrite,
+        progress=progress,
+        executor=executor,
+        address=address,
+    )
+    if executor not in ("local", "ray"):
+        msg = f"executor: unknown executor {executor!r} (choose from local, ray)"
+        raise PipelineError(msg)
+    errors: dict[str, DockrlError] = {}
+    while True:
+        attempt = _Attempt(opt, [p for p in paths if p not in errors], errors)
+        try:
+            attempt.run()
+            break
+        except _Restart:
+            continue
+    if attempt.writer is None:
+        first = errors[paths[0]]
+        msg = f"{paths[0]}: no input file could be ingested (first error: {first})"
+        raise SourceError(msg)
+    files = [_file_report(p, attempt, errors) for p in paths]
+    summary = _summary(files)
+    writer = attempt.writer
+    try:
+        if not tmap.action.vector:
+            writer.set_metadata("actions", list(tmap.action.names))
+        writer.set_metadata("episodes", attempt.meta_episodes)
+        writer.set_metadata("ingest", {"topic_map": tmap.to_dict(), "report": summary})
+        writer.finalize()
+    except BaseException:
+        writer.abort()
+        raise
+    report = {"dataset": str(out), "topic_map": tmap.source, "summary": summary, "files": files}
+    report_file.parent.mkdir(parents=True, exist_ok=True)
+    report_file.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    return IngestResult(out, report_file, report)

@@ -1,0 +1,355 @@
+"""Stage ``teleop-sim``: simulated tele-operated demonstrations, recorded as MCAP.
+
+The simulated operator (:class:`~dockrl.evaluation.docking.teleop.ExpertOperator`)
+drives a docking env; every episode becomes one ROS 2 MCAP file
+(:mod:`dockrl.evaluation.docking.recorder`) with the topics a real robot
+logs, and ``topic_map.toml`` beside them tells ``dockrl ingest`` how to read
+them (docs/topic-map.md). Only successful demonstrations are kept unless
+``keep_failed``; the report (``teleop_report.json``) says how many were
+discarded and why.
+
+Attempt *i* uses the seed ``SeedSequence(seed).spawn(n)[i]`` and the file
+``episode_{i:04d}.mcap`` (numbered by attempt, so a discarded attempt
+leaves a gap, never a renumbering).
+
+>>> print(topic_map_toml("dock-forward", images=False).splitlines()[0])
+fps = 2
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dockrl.errors import EvaluationError, PipelineError
+from dockrl.evaluation.docking.recorder import EpisodeRecorder, Topics
+from dockrl.evaluation.docking.robot import ACTIONS, Pose
+from dockrl.evaluation.docking.teleop import (
+    END_MODES,
+    ExpertOperator,
+    OperatorNoise,
+    TeleopEpisode,
+    never_goal,
+    teleoperate,
+)
+from dockrl.evaluation.rollouts import child_sequence
+
+#: Simulated time between two action commands (s); the dataset's fps is its inverse.
+STEP_PERIOD_S = 0.5
+
+TOPIC_MAP = "topic_map.toml"
+REPORT = "teleop_report.json"
+
+
+@dataclass(frozen=True)
+class TeleopTask:
+    """What differs between the two docking tasks for recording."""
+
+    env_class: str
+    state_type: str
+    state_names: tuple[str, ...]
+    task: str
+    allow_nan: bool
+
+
+TASKS: dict[str, TeleopTask] = {
+    "dock-forward": TeleopTask(
+        "DockForwardEnv",
+        "dockrl_msgs/msg/DockForwardState",
+        ("d", "phi", "alpha"),
+        "dock forward",
+        False,
+    ),
+    "dock-backward": TeleopTask(
+        "DockBackwardEnv",
+        "dockrl_msgs/msg/DockBackwardState",
+        ("size_left", "size_right", "head_pan"),
+        "dock backward",
+        True,
+    ),
+}
+
+PERCEPTIONS = ("analytic", "rendered")
+
+
+def _task(env: str) -> TeleopTask:
+    task = TASKS.get(env)
+    if task is None:
+        msg = f"teleop-sim: --env: unknown docking env {env!r} (known: {', '.join(TASKS)})"
+        raise PipelineError(msg)
+    return task
+
+
+def topic_map_toml(env: str, *, images: bool, topics: Topics | None = None) -> str:
+    """The ingest topic map (docs/topic-map.md) for recordings of ``env``."""
+    task = _task(env)
+    t = topics or Topics()
+    q = json.dumps
+    lines = [
+        f"fps = {round(1.0 / STEP_PERIOD_S)}",
+        'robot_type = "nao-sim"',
+        f"task = {q(task.task)}",
+        "",
+        "[episodes]",
+        'split = "file"',
+        "",
+        "[clock]",
+        f"topic = {q(t.action)}",
+        "",
+        "[state]",
+        f"topic = {q(t.state)}",
+        "fields = [" + ", ".join(q(n) for n in task.state_names) + "]",
+        "max_age = 0.1",
+    ]
+    if task.allow_nan:
+        lines.append("allow_nan = true  # NaN = marker not detected")
+    lines += [
+        "",
+        "[action]",
+        f"topic = {q(t.action)}",
+        'field = "data"',
+        "names = [" + ", ".join(q(a) for a in ACTIONS) + "]",
+    ]
+    if images:
+        lines += ["", "[cameras.head]", f"topic = {q(t.image)}", "max_age = 0.1"]
+    lines += ["", "[success]", f"topic = {q(t.docked)}", 'field = "data"', ""]
+    return "\n".join(lines)
+
+
+def load_starts(path: str | Path) -> list[Pose]:
+    """Start poses from a JSON file: a list of ``[x, y, yaw]`` (m, m, rad)."""
+    from dockrl.evaluation.docking.envs import parse_pose
+    from dockrl.pipeline.stages.evaluate import load_start_list
+
+    poses = []
+    for i, item in enumerate(load_start_list(path)):
+        try:
+            poses.append(parse_pose(item, field=f"starts[{i}]"))
+        except EvaluationError as err:
+            msg = f"{path}: {err}"
+            raise PipelineError(msg) from err
+    return poses
+
+
+@dataclass
+class TeleopReport:
+    """Summary of a ``teleop-sim`` run (also written as ``teleop_report.json``)."""
+
+    env: str
+    out_dir: Path
+    attempts: int
+    files: list[Path] = field(default_factory=list)
+    outcomes: dict[str, int] = field(default_factory=dict)
+    steps_kept: list[int] = field(default_factory=list)
+    suboptimal_actions: int = 0
+    episodes: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def kept(self) -> int:
+        return len(self.files)
+
+    @property
+    def discarded(self) -> int:
+        return self.attempts - self.kept
+
+    @property
+    def topic_map(self) -> Path:
+        return self.out_dir / TOPIC_MAP
+
+    def to_dict(self) -> dict[str, Any]:
+        steps = np.asarray(self.steps_kept, dtype=np.float64)
+        return {
+            "env": self.env,
+            "attempts": self.attempts,
+            "kept": self.kept,
+            "discarded": self.discarded,
+            "outcomes": self.outcomes,
+            "mean_steps_kept": float(steps.mean()) if steps.size else math.nan,
+            "std_steps_kept": float(steps.std(ddof=1)) if steps.size > 1 else math.nan,
+            "suboptimal_actions": self.suboptimal_actions,
+            "topic_map": self.topic_map.name,
+            "files": [p.name for p in self.files],
+            "episodes": self.episodes,
+        }
+
+
+def attempt_seed(root: np.random.SeedSequence, i: int) -> int:
+    """The env seed of attempt ``i`` (the i-th child of ``root``, as ``root.spawn``).
+
+    >>> root = np.random.SeedSequence(5)
+    >>> attempt_seed(root, 1) == int(root.spawn(2)[1].generate_state(1)[0])
+    True
+    """
+    return int(child_sequence(root, i).generate_state(1)[0])
+
+
+def _make_env(env: str, perception: str, end_on: str) -> Any:
+    from dockrl.evaluation.docking import envs as docking_envs
+
+    cls = getattr(docking_envs, _task(env).env_class)
+    goal = never_goal if end_on == "operator" else None
+    return cls(perception=perception, goal_test=goal, record_images=perception == "rendered")
+
+
+def _write_episode(path: Path, task: TeleopTask, ep: TeleopEpisode, meta: dict[str, Any]) -> None:
+    with EpisodeRecorder(
+        path,
+        state_type=task.state_type,
+        state_names=task.state_names,
+        step_period_s=STEP_PERIOD_S,
+    ) as rec:
+        for t in range(ep.steps):
+            rec.record_step(
+                ep.states[t],
+                ep.actions[t],
+                true_pose=ep.true_poses[t],
+                image=ep.images[t] if ep.images else None,
+                docked_after=ep.success and t == ep.steps - 1,
+            )
+        rec.add_metadata("dockrl.teleop", meta)
+
+
+def record_demonstrations(
+    env: str,
+    n_episodes: int | None,
+    out_dir: str | Path,
+    *,
+    seed: int | None = 0,
+    perception: str = "analytic",
+    starts: Sequence[Pose] | None = None,
+    suboptimal_prob: float = 0.1,
+    keep_failed: bool = False,
+    max_steps: int = 80,
+    until_kept: bool = False,
+    end_on: str = "perception",
+    overwrite: bool = False,
+    progress: Callable[[int, TeleopEpisode], None] | None = None,
+    tries_per_start: int = 3,
+) -> TeleopReport:
+    """Tele-operate ``n_episodes`` episodes of ``env`` and write them to ``out_dir``.
+
+    ``starts`` fixes the start poses (cycled; ``n_episodes=None`` means one
+    episode per start); a discarded attempt is redone from the same start
+    (new seed) up to ``tries_per_start`` attempts in all, as an operator asked
+    for a demonstration from a given pose would (not with ``keep_failed`` or
+    ``until_kept``). With ``until_kept`` it keeps attempting until
+    ``n_episodes`` demonstrations are kept (at most ``3 n + 10`` attempts).
+    An ``out_dir`` that already holds ``.mcap`` files is refused (an
+    ``ingest`` of the directory would mix them in) unless ``overwrite``,
+    which deletes them first. Returns the report.
+    """
+    task = _task(env)
+    if perception not in PERCEPTIONS:
+        msg = f"teleop-sim: --perception: unknown mode {perception!r} (known: analytic, rendered)"
+        raise PipelineError(msg)
+    if n_episodes is None:
+        if starts is None:
+            msg = "teleop-sim: --episodes: required without --starts"
+            raise PipelineError(msg)
+        n_episodes = len(starts)
+    if n_episodes < 1:
+        msg = f"teleop-sim: --episodes: must be >= 1, got {n_episodes}"
+        raise PipelineError(msg)
+    if starts is not None and len(starts) == 0:
+        msg = "teleop-sim: --starts: no start poses"
+        raise PipelineError(msg)
+    try:
+        noise = OperatorNoise(suboptimal_prob)
+    except EvaluationError as err:
+        msg = f"teleop-sim: --operator-noise: {err}"
+        raise PipelineError(msg) from err
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        stale = sorted(out.glob("*.mcap"))
+        if stale and not overwrite:
+            msg = (
+                f"{out}: already holds {len(stale)} MCAP files (e.g. {stale[0].name}); "
+                "use another directory or --overwrite"
+            )
+            raise PipelineError(msg)
+        for old in stale:
+            old.unlink()
+    except OSError as err:
+        msg = f"{out}: cannot prepare output directory: {err.strerror}"
+        raise PipelineError(msg) from err
+    if end_on not in END_MODES:
+        msg = f"teleop-sim: --end-on: expected one of {', '.join(END_MODES)}, got {end_on!r}"
+        raise PipelineError(msg)
+    sim = _make_env(env, perception, end_on)
+    operator = ExpertOperator(sim.scenario, noise=noise, hfov=sim.camera.hfov)
+    report = TeleopReport(env=env, out_dir=out, attempts=n_episodes)
+    outcomes: Counter[str] = Counter()
+    root = np.random.SeedSequence(seed)
+    max_attempts = 3 * n_episodes + 10 if until_kept else n_episodes
+    retry = starts is not None and not (until_kept or keep_failed)
+    if retry:
+        if not isinstance(tries_per_start, int) or tries_per_start < 1:
+            msg = f"teleop-sim: tries_per_start: must be an integer >= 1, got {tries_per_start!r}"
+            raise PipelineError(msg)
+        max_attempts = tries_per_start * n_episodes
+    k = tries = 0  # current start (retry mode) and attempts made from it
+    try:
+        i = -1
+        while i + 1 < max_attempts and not (until_kept and report.kept >= n_episodes):
+            if retry and k >= n_episodes:
+                break
+            i += 1
+            ep_seed = attempt_seed(root, i)
+            slot = k if retry else i
+            start = starts[slot % len(starts)] if starts is not None else None
+            ep = teleoperate(
+                sim, operator, seed=ep_seed, start=start, max_steps=max_steps, end_on=end_on
+            )
+            key = ep.outcome if ep.abort_reason is None else f"{ep.outcome}:{ep.abort_reason}"
+            outcomes[key] += 1
+            report.suboptimal_actions += ep.suboptimal
+            entry: dict[str, Any] = {
+                "attempt": i,
+                "seed": ep_seed,
+                "start": [float(v) for v in ep.start],
+                "outcome": ep.outcome,
+                "abort_reason": ep.abort_reason,
+                "steps": ep.steps,
+                "suboptimal": ep.suboptimal,
+                "file": None,
+            }
+            if ep.success or keep_failed:
+                path = out / f"episode_{i:04d}.mcap"
+                meta = {k: v for k, v in entry.items() if k != "file"}
+                meta.update(
+                    env=env, perception=perception, suboptimal_prob=suboptimal_prob, end_on=end_on
+                )
+                _write_episode(path, task, ep, meta)
+                report.files.append(path)
+                entry["file"] = path.name
+                if ep.success:
+                    report.steps_kept.append(ep.steps)
+            report.episodes.append(entry)
+            tries += 1
+            if ep.success or tries >= tries_per_start:
+                k, tries = k + 1, 0
+            if progress is not None:
+                progress(i, ep)
+    finally:
+        sim.close()
+    report.attempts = i + 1
+    report.outcomes = dict(sorted(outcomes.items()))
+    from dockrl.pipeline.stages.evaluate import write_json
+
+    try:
+        report.topic_map.write_text(
+            topic_map_toml(env, images=perception == "rendered"), encoding="utf-8"
+        )
+    except OSError as err:
+        msg = f"{report.topic_map}: cannot write the topic map: {err.strerror}"
+        raise PipelineError(msg) from err
+    write_json(out / REPORT, report.to_dict())  # NaN (nothing kept) as null
+    return report

@@ -1,0 +1,148 @@
+"""`dockrl refine` end to end in the docking simulator (analytic perception, tiny settings)."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from dockrl.cli import app
+from dockrl.datasets.hub import Hub
+from dockrl.datasets.reader import DatasetReader
+from dockrl.pipeline.stages.discretize import discretize_dataset
+from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.teleop import record_demonstrations
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("refine-base")
+    rep = record_demonstrations("dock-forward", 3, root / "rec", seed=0)
+    ingest(rep.files, rep.topic_map, root / "raw", workers=0)
+    return discretize_dataset(root / "raw", root / "base", "dock-forward", coverage=False).output
+
+
+def _args(base: Path, out: Path, hub: Path, *extra: str) -> list[str]:
+    return [
+        "refine", str(base), "--env", "dock-forward", "--iterations", "1",
+        "--demos-per-iteration", "2", "--eval-episodes", "6", "--target-success", "1.0",
+        "--trials", "30", "--cells", "2,2,1", "--out", str(out), "--hub", str(hub),
+        "--repo", "lab/dock", *extra,
+    ]  # fmt: skip
+
+
+def test_refine_in_simulation_commits_iterations_and_writes_the_report(base, tmp_path):
+    out, hub_dir = tmp_path / "out", tmp_path / "hub"
+    res = CliRunner().invoke(app, _args(base, out, hub_dir), catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    assert "stopped: iteration budget 1 used" in res.output
+    assert str(out / "report.html") in res.output
+
+    data = json.loads((out / "report.json").read_text())
+    rows = data["sections"][0]["tables"][0]["rows"]
+    assert [(r["arm"], r["iteration"]) for r in rows] == [
+        ("targeted", 0), ("control", 0), ("targeted", 1), ("control", 1),
+    ]  # fmt: skip
+    hub = Hub(hub_dir)
+    t1 = hub.resolve("lab/dock@iteration-1")
+    c1 = hub.resolve("lab/dock@control-iteration-1")
+    assert rows[2]["revision"] == f"lab/dock@{t1.short}"
+    assert rows[3]["revision"] == f"lab/dock@{c1.short}"
+    assert t1.stage == "refine" and t1.params["arm"] == "targeted"
+    assert list(t1.parents) == [hub.resolve(rows[0]["revision"]).id]
+    # both arms got the same number of new demonstrations, and the dataset grew by it
+    added = rows[2]["demos_added"]
+    assert added == rows[3]["demos_added"] and 1 <= added <= 2
+    assert rows[2]["episodes"] == rows[0]["episodes"] + added
+    assert DatasetReader(hub.materialize(rows[2]["revision"])).num_episodes == rows[2]["episodes"]
+    assert rows[0]["eval_seed"] == rows[1]["eval_seed"] != rows[2]["eval_seed"]
+    for r in rows:
+        assert r["success"] + r["false_positive"] + r["aborted"] == r["n_eval"] == 6
+        assert 0.0 < r["coverage"] < 1.0
+
+    names = {f["name"] for s in data["sections"] for f in s["figures"]}
+    assert {"success-vs-iteration", "coverage-base", "coverage-targeted"} <= names
+    assert {"receptive-field-base", "receptive-field-targeted", "receptive-field-control"} <= names
+    captions = [f["caption"] for s in data["sections"] for f in s["figures"]]
+    assert all("lab/dock@" in c for c in captions)  # every figure names its revision
+    page = (out / "report.html").read_text()
+    srcs = re.findall(r'src="([^"]*)"', page)
+    assert len(srcs) == len(names) and all(s.startswith("data:image/png;base64,") for s in srcs)
+    assert "| targeted | 1 | lab/dock@" in (out / "report.md").read_text()
+
+
+def test_refine_with_a_human_operator_requests_then_adds_recordings(base, tmp_path):
+    out, hub_dir = tmp_path / "out", tmp_path / "hub"
+    runner = CliRunner()
+    args = _args(base, out, hub_dir, "--operator", "human", "--no-control")
+    res = runner.invoke(app, args, catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    request = out / "requests" / "iteration-1.json"
+    assert f"requested demonstrations: {request}" in res.output
+    req = json.loads(request.read_text())
+    assert [r["id"] for r in req["requests"]] == [
+        "iteration-1-targeted-00",
+        "iteration-1-targeted-01",
+    ]
+    assert req["pose_names"] == ["distance", "direction", "yaw_offset"]
+
+    # the "operator" records the requested starts
+    from dockrl.evaluation.docking.scenario import FORWARD
+    from dockrl.pipeline.refine.data import start_to_pose
+
+    poses = [start_to_pose(FORWARD, list(r["start"].values())) for r in req["requests"]]
+    rec = record_demonstrations("dock-forward", None, tmp_path / "rec", starts=poses, seed=1)
+    assert rec.files
+    files = []
+    for f in rec.files:
+        named = f.with_name(f"iteration-1-targeted-{len(files):02d}.mcap")
+        f.rename(named)
+        files.append(str(named))
+    # the run's settings come from DIR/state.json: repeat only dataset, env, out, hub
+    again = ["refine", str(base), "--env", "dock-forward", "--out", str(out), "--hub", str(hub_dir)]
+    res = runner.invoke(app, [*again, "--add", *files], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    assert "stopped: iteration budget 1 used" in res.output
+    data = json.loads((out / "report.json").read_text())
+    rows = data["sections"][0]["tables"][0]["rows"]
+    assert [r["iteration"] for r in rows] == [0, 1]
+    assert rows[1]["demos_added"] == len(files)
+    rev = Hub(hub_dir).resolve("lab/dock@iteration-1")
+    assert sorted(rev.inputs) == sorted(Path(f).name for f in files)
+    assert rev.params["run"]["operator"] == "human" and rev.params["run"]["trials"] == 30
+
+
+def test_refine_errors_are_one_line(base, tmp_path):
+    from dockrl.cli import main
+
+    runner = CliRunner()
+    res = runner.invoke(app, [*_args(base, tmp_path / "o", tmp_path / "h"), "stray.mcap"])
+    assert "stray.mcap: unexpected argument (recordings go after --add)" in str(res.exception)
+    res = runner.invoke(app, _args(base, tmp_path / "o", tmp_path / "h", "--cells", "4,x"))
+    assert "--cells: '4,x': expected comma-separated integers" in str(res.exception)
+    res = runner.invoke(app, _args(base, tmp_path / "o", tmp_path / "h", "--target-success", "2"))
+    assert "refine: target_success: out of range" in str(res.exception)
+    res = runner.invoke(app, _args(base, tmp_path / "o", tmp_path / "h", "--workers", "0"))
+    assert res.exit_code == 2 and "Invalid value for '--workers'" in res.output  # before any work
+    missing = tmp_path / "nope"
+    with pytest.raises(SystemExit) as exc:
+        main(_args(missing, tmp_path / "o", tmp_path / "h")[:])
+    assert exc.value.code == 1
+    res = runner.invoke(app, _args(base, tmp_path / "o2", tmp_path / "h", "--add", "x.mcap"))
+    assert "state.json: missing" in str(res.exception)
+
+
+def test_refine_rejects_a_dataset_of_other_actions_before_any_work(tmp_path):
+    from dockrl.experiments.table1 import Table1Config, write_teleop_dataset
+
+    grid = write_teleop_dataset(tmp_path / "grid", Table1Config())
+    res = CliRunner().invoke(app, _args(grid, tmp_path / "o", tmp_path / "h"))
+    assert res.exit_code == 1
+    assert str(res.exception) == (
+        f"{grid}: meta/dockrl.json: actions: ['UP', 'DOWN', 'LEFT', 'RIGHT'] are not the "
+        "dock-forward actions ('F', 'B', 'L', 'R', 'TL', 'TR')"
+    )
+    assert not (tmp_path / "h" / "repos").exists()  # nothing committed, nothing trained

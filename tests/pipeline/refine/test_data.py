@@ -1,0 +1,131 @@
+import json
+import math
+
+import numpy as np
+import pytest
+
+from dockrl.datasets.discretize import Discretizer
+from dockrl.datasets.hub import Hub
+from dockrl.datasets.info import Feature
+from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.writer import write_dataset
+from dockrl.errors import HubError, PipelineError
+from dockrl.evaluation.docking.scenario import BACKWARD, FORWARD
+from dockrl.pipeline.refine.data import (
+    HubStore,
+    merge_datasets,
+    pose_to_start,
+    poses_to_starts,
+    start_to_pose,
+    start_workspace,
+    summarize_dataset,
+)
+from dockrl.pipeline.refine.loop import CONTROL, TARGETED
+
+DISC = Discretizer.integer_grid({"x": (0, 4), "y": (0, 4)})
+FEATS = {
+    "observation.state": Feature("float32", (2,), ["x", "y"]),
+    "action": Feature("int64", (1,), ["a", "b"]),
+    "observation.state_index": Feature("int64", (1,)),
+}
+
+
+def _dataset(root, cells, task="dock", source="a.mcap"):
+    episodes = []
+    for ep_cells in cells:
+        states = np.asarray(ep_cells, dtype=np.float32)
+        index = DISC.transform(states)[1].reshape(-1, 1)
+        cols = {
+            "observation.state": states,
+            "action": np.zeros((len(states), 1), dtype=np.int64),
+            "observation.state_index": index.astype(np.int64),
+        }
+        episodes.append((cols, task))
+    meta = {
+        "discretizer": DISC.to_dict(),
+        "actions": ["a", "b"],
+        "episodes": {str(i): {"source_file": f"{source}#{i}"} for i in range(len(cells))},
+        "lineage": {"parent": "x"},
+    }
+    return write_dataset(root, episodes, fps=10, features=FEATS, metadata=meta)
+
+
+def test_merge_appends_episodes_and_reindexes_provenance(tmp_path):
+    base = _dataset(tmp_path / "base", [[[0, 0], [1, 0]], [[2, 2]]])
+    add = _dataset(tmp_path / "add", [[[4, 4], [4, 3], [3, 3]]], task="new", source="b.mcap")
+    out = merge_datasets(base, add, tmp_path / "merged")
+    r = DatasetReader(out)
+    assert r.num_episodes == 3 and r.num_frames == 6
+    assert r.episode(2).frames["observation.state"].tolist() == [[4, 4], [4, 3], [3, 3]]
+    assert r.episode(2).task == "new" and r.episode(0).task == "dock"
+    meta = r.metadata
+    assert meta["episodes"]["2"] == {"source_file": "b.mcap#0", "refine": True}
+    assert meta["episodes"]["0"]["source_file"] == "a.mcap#0"
+    assert meta["discretizer"] == DISC.to_dict() and "lineage" not in meta
+
+
+def test_merge_rejects_different_features(tmp_path):
+    base = _dataset(tmp_path / "base", [[[0, 0]]])
+    other = write_dataset(
+        tmp_path / "other",
+        [({"observation.state": np.zeros((1, 3), np.float32)}, "t")],
+        fps=10,
+        features={"observation.state": Feature("float32", (3,), ["a", "b", "c"])},
+    )
+    with pytest.raises(PipelineError, match=r"other: features.action: does not match"):
+        merge_datasets(base, other, tmp_path / "m")
+
+
+def test_summary_counts_frames_and_coverage(tmp_path):
+    ds = _dataset(tmp_path / "d", [[[0, 0], [1, 0], [1, 0]], [[2, 2]]])
+    s = summarize_dataset(ds)
+    assert (s.episodes, s.frames) == (2, 4)
+    assert s.coverage == pytest.approx(3 / 25)
+    plain = write_dataset(
+        tmp_path / "plain",
+        [({"observation.state": np.zeros((2, 2), np.float32)}, "t")],
+        fps=10,
+        features={"observation.state": FEATS["observation.state"]},
+    )
+    assert math.isnan(summarize_dataset(plain).coverage)
+
+
+def test_hub_store_commits_arms_on_branches_with_tags_and_lineage(tmp_path):
+    hub = Hub(tmp_path / "hub")
+    base = _dataset(tmp_path / "base", [[[0, 0]]])
+    store = HubStore(hub, "lab/dock")
+    local, spec = store.base(base)
+    assert spec.startswith("lab/dock@") and local == base
+    assert store.base(base)[1] == spec  # unchanged content: same revision
+    ds1 = _dataset(tmp_path / "it1", [[[0, 0]], [[1, 1]]])
+    lineage = {"params": {"iteration": 1}, "inputs": [str(tmp_path / "r.mcap")]}
+    t1 = store.commit(ds1, TARGETED, "iteration-1", spec, lineage)
+    c1 = store.commit(ds1, CONTROL, "iteration-1", spec, lineage)
+    rev = hub.resolve("lab/dock@iteration-1")
+    assert t1 == f"lab/dock@{rev.short}"
+    assert rev.stage == "refine" and rev.params == {"iteration": 1} and rev.inputs == ["r.mcap"]
+    assert list(rev.parents) == [hub.resolve(spec).id]
+    assert hub.resolve("lab/dock@control-iteration-1").short == c1.partition("@")[2]
+    assert hub.branches("lab/dock")["refine-targeted"] == rev.id
+    lineage_json = json.loads((hub.materialize(t1) / "meta" / "dockrl.json").read_text())
+    assert lineage_json["lineage"]["stage"] == "refine"
+    with pytest.raises(HubError, match=r"iteration-1: tag: already exists"):
+        ds2 = _dataset(tmp_path / "it2", [[[3, 3]]])
+        store.commit(ds2, TARGETED, "iteration-1", t1, lineage)
+    # a hub ref of another repo is copied into the refine repo
+    other = HubStore(hub, "lab/copy")
+    local2, spec2 = other.base(t1)
+    assert spec2.startswith("lab/copy@") and DatasetReader(local2).num_episodes == 2
+
+
+@pytest.mark.parametrize("scenario", [FORWARD, BACKWARD])
+def test_start_parameters_roundtrip_and_workspace_covers_random_starts(scenario):
+    ws = start_workspace(scenario)
+    rng = np.random.default_rng(0)
+    poses = np.array([scenario.sample_start(rng) for _ in range(50)])
+    starts = poses_to_starts(scenario, poses)
+    assert (starts >= np.array(ws.low) - 1e-9).all() and (starts <= np.array(ws.high) + 1e-9).all()
+    back = np.array([start_to_pose(scenario, s) for s in starts])
+    assert np.allclose(back[:, :2], poses[:, :2])
+    assert np.allclose(np.cos(back[:, 2] - poses[:, 2]), 1.0)
+    assert pose_to_start(scenario, back[0]) == pytest.approx(tuple(starts[0]))

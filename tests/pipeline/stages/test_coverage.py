@@ -1,0 +1,52 @@
+"""Tests of dockrl.pipeline.stages.coverage: the coverage stage on discretized and raw datasets."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dockrl.datasets.discretize import load_preset
+from dockrl.errors import SpecError
+from dockrl.pipeline.stages.coverage import coverage_report, dataset_state_indices
+from dockrl.pipeline.stages.discretize import discretize_dataset
+from tests.pipeline.stages.discretize_support import forward_dataset, ramp
+
+
+def test_coverage_of_discretized_and_raw_agree(tmp_path: Path) -> None:
+    states = [ramp(6), ramp(6), ramp(3, 2)]  # episode 1 repeats episode 0's cells
+    src = forward_dataset(tmp_path / "raw", states, images=False)
+    discretize_dataset(src, tmp_path / "disc", "dock-forward", coverage=False)
+    a = coverage_report(tmp_path / "disc", tmp_path / "cov-a")
+    b = coverage_report(src, tmp_path / "cov-b", "dock-forward")
+    disc = load_preset("dock-forward").discretizer
+    expected = len(np.unique(disc.transform(np.concatenate(states))[1]))
+    for report in (a, b):
+        data = json.loads(report.json_path.read_text())
+        assert data["cells_visited"] == expected
+        assert data["n_frames"] == 15
+        assert data["fraction_visited"] == pytest.approx(expected / 1960, abs=1e-6)
+        assert sum(data["per_variable"]["d"]) == 15
+        assert report.png_path.read_bytes()[:4] == b"\x89PNG"
+    assert a.summary["dataset"] == str(tmp_path / "disc")
+
+
+def test_raw_coverage_skips_dropped_frames(tmp_path: Path) -> None:
+    src = forward_dataset(tmp_path / "raw", [ramp(14)], images=False)
+    raw = load_preset("dock-forward").to_dict()
+    raw["variables"][0]["out_of_range"] = "drop"
+    from dockrl.datasets.discretize import SpecBundle
+
+    index, _ = dataset_state_indices(src, SpecBundle.from_dict(raw))
+    assert len(index) == 12
+
+
+def test_raw_dataset_without_spec_fails(tmp_path: Path) -> None:
+    src = forward_dataset(tmp_path / "raw", [ramp(2)], images=False)
+    with pytest.raises(
+        SpecError, match=r"raw: observation\.state_index: dataset is not discretized"
+    ):
+        coverage_report(src, tmp_path / "cov")
+    assert not (tmp_path / "cov").exists()

@@ -1,0 +1,84 @@
+"""The package layering of docs/architecture.md, checked on the source: every
+``dockrl`` import points down the layer order, and no module imports itself back."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import dockrl
+
+#: Bottom to top; a module may import only its own layer or those before it.
+LAYERS = (
+    "dockrl.errors",
+    "dockrl.executors",
+    "dockrl.datasets",
+    "dockrl.training",
+    "dockrl.evaluation",
+    "dockrl.pipeline.stages",
+    "dockrl.pipeline.refine",
+    "dockrl.pipeline.run",
+    "dockrl.experiments",
+    "dockrl.commands",
+    "dockrl.cli",
+)
+
+
+def _layer(module: str) -> int | None:
+    found = None
+    for i, prefix in enumerate(LAYERS):
+        if module == prefix or module.startswith(prefix + "."):
+            found = i
+    return found
+
+
+def _imports() -> dict[str, set[str]]:
+    root = Path(dockrl.__file__).parent
+    graph: dict[str, set[str]] = {}
+    for path in root.rglob("*.py"):
+        parts = path.relative_to(root.parent).with_suffix("").parts
+        module = ".".join(parts).removesuffix(".__init__")
+        targets = graph.setdefault(module, set())
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                if node.module.startswith("dockrl"):
+                    targets.add(node.module)
+            elif isinstance(node, ast.Import):
+                targets.update(a.name for a in node.names if a.name.startswith("dockrl"))
+    return graph
+
+
+def test_every_import_points_down_the_layers() -> None:
+    upward = []
+    for module, targets in _imports().items():
+        mine = _layer(module)
+        for target in targets:
+            theirs = _layer(target)
+            if mine is not None and theirs is not None and theirs > mine:
+                upward.append(f"{module} -> {target}")
+    assert upward == []
+
+
+def test_layer_table_covers_every_module() -> None:
+    unplaced = [m for m in _imports() if m != "dockrl" and _layer(m) is None]
+    assert sorted(unplaced) == ["dockrl.__main__", "dockrl.pipeline"]  # package docstrings
+
+
+def test_no_import_cycle_between_modules() -> None:
+    graph = _imports()
+    cycles = []
+    state: dict[str, int] = {}  # 1 = on the stack, 2 = done
+
+    def visit(module: str, stack: list[str]) -> None:
+        state[module] = 1
+        for target in sorted(graph.get(module, ())):
+            if state.get(target) == 1:
+                cycles.append([*stack[stack.index(target) :], target])
+            elif target in graph and target not in state:
+                visit(target, [*stack, target])
+        state[module] = 2
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module, [module])
+    assert cycles == []
