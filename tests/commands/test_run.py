@@ -7,7 +7,7 @@ from typing import Any
 from click.testing import CliRunner
 
 from dockrl.cli import app
-from dockrl.pipeline import runner as R
+from dockrl.pipeline.run import runner as R
 
 
 def _touch(ctx: R.StageContext, inputs: list[Path], params: dict[str, Any], out: Path) -> dict:

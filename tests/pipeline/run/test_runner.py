@@ -7,7 +7,7 @@ from typing import Any
 import pytest
 
 from dockrl.errors import ConfigError, PipelineError
-from dockrl.pipeline import runner as R
+from dockrl.pipeline.run import runner as R
 
 CALLS: list[str] = []
 
