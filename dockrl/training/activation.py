@@ -195,7 +195,9 @@ class GaussianActivation:
             for d, a in enumerate(self.absent_bin):
                 if a is None:
                     continue
-                c = centre[..., d : d + 1]
+                # centre (n,) with targets (K, n), or (B, 1, n) with (B, K, n):
+                # c broadcasts against t as () / (B, 1) against (K,) / (B, K)
+                c = centre[..., d]
                 t = targets[..., d]
                 # absent centre: delta along d; present centre: regular bins only
                 ok &= np.where(c == a, t == a, t != a)

@@ -96,6 +96,26 @@ def test_sparse_batch_matches_sparse() -> None:
         np.testing.assert_allclose(got, ref, atol=1e-15)
 
 
+def test_sparse_batch_with_absent_values_matches_sparse() -> None:
+    # the dock-backward layout: two variables with an absent value (their last bin)
+    # and one without; a batch mixing present and absent centres, one per row
+    g = GaussianActivation((6, 6, 5), 0.85, absent_bin=(5, 5, None))
+    bins = np.array([[0, 0, 0], [5, 2, 1], [3, 5, 4], [5, 5, 2], [4, 4, 3], [5, 0, 0]])
+    idx, w = g.sparse_batch(bins)
+    assert idx.shape == w.shape == (len(bins), len(g.offsets))
+    for k, b in enumerate(bins):
+        ref = dense(g, b)
+        got = np.zeros(g.n_states)
+        np.add.at(got, idx[k], w[k])
+        np.testing.assert_allclose(got, ref, atol=1e-15)
+        grid = got.reshape(g.shape)
+        for d in (0, 1):
+            if b[d] == 5:  # absent centre: a delta at the absent bin along d
+                assert np.take(grid, 5, axis=d).sum() == pytest.approx(1.0)
+            else:  # present centre: the absent bin is never activated
+                assert np.take(grid, 5, axis=d).sum() == 0.0
+
+
 def test_large_state_space_is_cheap() -> None:
     g = GaussianActivation((100, 100, 100), 0.85)
     idx, w = g.sparse([50, 50, 50])

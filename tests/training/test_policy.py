@@ -115,6 +115,38 @@ def test_greedy_ties_lowest_index() -> None:
     assert pol.act(np.array([2.0, 2.0])) == 0
 
 
+def test_act_batch_with_absent_markers_matches_act(tmp_path: Path) -> None:
+    # a backward docking policy: NaN = marker not detected (the absent bin)
+    from dockrl.datasets.discretize import load_preset
+
+    disc = load_preset("dock-backward").discretizer
+    act = GaussianActivation(disc.shape, 0.85, absent_bin=disc.absent_bin)
+    model = SupervisedSarsa(act.n_states, 6, act)
+    model.weights[:] = np.random.default_rng(2).normal(size=model.weights.shape)
+    Policy(model, disc.to_dict(), ["F", "B", "L", "R", "TL", "TR"]).save(tmp_path / "p")
+    pol = Policy.load(tmp_path / "p")
+    states = np.array(
+        [
+            [20.0, 20.0, 1.6],
+            [np.nan, 15.0, 1.7],
+            [18.0, np.nan, 1.4],
+            [np.nan, np.nan, 1.57],
+            [14.0, 13.5, 1.55],
+        ]
+    )
+    expected = [pol.act(s) for s in states]
+    np.testing.assert_array_equal(pol.act_batch(states), expected)
+    for s in states:
+        np.testing.assert_allclose(
+            pol.model.q_batch(pol.bins(s)[None, :])[0], pol.q_values(s), rtol=1e-12
+        )
+    r1, r2 = np.random.default_rng(5), np.random.default_rng(5)
+    sampled = pol.act_batch(states, greedy=False, rng=r1)
+    assert sampled.shape == (len(states),)
+    assert set(sampled.tolist()) <= set(range(6))
+    assert np.array_equal(sampled, pol.act_batch(states, greedy=False, rng=r2))
+
+
 def test_errors(tmp_path: Path) -> None:
     with pytest.raises(PolicyError, match=r"config\.json: missing"):
         Policy.load(tmp_path)

@@ -109,6 +109,20 @@ def test_q_table_matches_q_values() -> None:
         np.testing.assert_allclose(table[:, s], m.q_values([s // 3, s % 3]))
 
 
+def test_q_batch_and_q_table_with_absent_values_match_q_values() -> None:
+    # variables 0 and 1 have an absent value (bin 3), variable 2 none
+    act = GaussianActivation((4, 4, 3), 0.85, absent_bin=(3, 3, None))
+    m = SupervisedSarsa(act.n_states, 3, act)
+    m.weights[:] = np.random.default_rng(1).normal(size=(3, act.n_states))
+    bins = np.array([[0, 1, 2], [3, 1, 0], [2, 3, 1], [3, 3, 2]])
+    q = m.q_batch(bins)
+    for k, b in enumerate(bins):
+        np.testing.assert_allclose(q[k], m.q_values(b), rtol=1e-12)
+    table = m.q_table(chunk=7)
+    for s, cell in enumerate(np.ndindex(*act.shape)):
+        np.testing.assert_allclose(table[:, s], m.q_values(cell), rtol=1e-12)
+
+
 def test_errors() -> None:
     act = SingleActivation((3,))
     with pytest.raises(TrainingError, match="n_states: 4 but the activation covers 3"):
