@@ -59,3 +59,87 @@ def _require_ray() -> bool:
     import os
 
     return os.environ.get("DOCKRL_REQUIRE_INTEROP") == "1"
+
+
+def _pid(_: int) -> int:
+    import os
+
+    return os.getpid()
+
+
+def test_imap_yields_in_input_order_for_any_worker_count():
+    items = [5, 1, 4, 2, 3]
+    assert list(LocalExecutor(1).imap(_square, items)) == [25, 1, 16, 4, 9]
+    assert list(LocalExecutor(2).imap(_square, items, window=2)) == [25, 1, 16, 4, 9]
+
+
+def test_in_process_imap_pulls_one_item_at_a_time():
+    submitted: list[int] = []
+
+    def items():
+        for i in range(6):
+            submitted.append(i)
+            yield i
+
+    ex = LocalExecutor(1)
+    gen = ex.imap(_square, items())
+    assert next(gen) == 0
+    assert submitted == [0]  # in-process: one item at a time
+
+
+def test_imap_window_bounds_submissions_on_a_pool():
+    import concurrent.futures as cf
+
+    calls: list[int] = []
+    real_submit = cf.ProcessPoolExecutor.submit
+
+    def counting_submit(self, fn, *args, **kwargs):
+        calls.append(1)
+        return real_submit(self, fn, *args, **kwargs)
+
+    with LocalExecutor(2) as ex:
+        cf.ProcessPoolExecutor.submit = counting_submit  # type: ignore[method-assign]
+        try:
+            gen = ex.imap(_square, range(10), window=3)
+            assert next(gen) == 0
+            assert len(calls) == 4  # 3 in flight, one more after the first result
+            assert list(gen) == [x * x for x in range(1, 10)]
+        finally:
+            cf.ProcessPoolExecutor.submit = real_submit  # type: ignore[method-assign]
+    assert len(calls) == 10
+
+
+def test_with_block_keeps_one_pool_across_calls():
+    with LocalExecutor(2) as ex:
+        first = set(ex.map(_pid, range(8)))
+        second = set(ex.map(_pid, range(8)))
+    assert len(first | second) <= 2  # the same two worker processes serve both calls
+    assert ex._pool is None  # closed at the end of the block
+
+
+def test_using_executor_builds_by_name_and_leaves_a_given_one_open():
+    from dockrl.executors import using_executor
+
+    with using_executor("local", workers=2) as ex:
+        assert (ex.name, ex.workers) == ("local", 2)
+    mine = LocalExecutor(2)
+    with mine, using_executor(mine) as ex:
+        assert ex is mine
+        ex.map(_square, [1, 2, 3])
+        assert mine._pool is not None  # not closed by using_executor
+    assert mine._pool is None
+
+
+def test_worker_count_must_be_a_positive_int():
+    with pytest.raises(ExecutorError, match="workers must be >= 1, got True"):
+        LocalExecutor(True)
+
+
+def test_ray_imap_matches_local_order():
+    if not _require_ray():
+        pytest.importorskip("ray")
+    from dockrl.executors import RayExecutor
+
+    with RayExecutor(workers=2) as ex:
+        got = list(ex.imap(_square, [3, 1, 2], window=2))
+    assert got == [9, 1, 4]

@@ -7,7 +7,8 @@ the whole result, does not depend on how many worker processes ran it.
 
 The environment is given as an id (``dock-forward``, ``dock-backward``,
 ``gridworld`` or a registered gymnasium id) or as a picklable zero-argument
-factory; each worker process builds it once and resets it per episode.
+factory; each chunk of consecutive episodes builds it once and resets it per
+episode.
 
 >>> EnvSpec.resolve("dock-forward").env_id
 'dockrl/DockForward-v0'
@@ -21,9 +22,7 @@ from __future__ import annotations
 import importlib
 import json
 import math
-import multiprocessing
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -33,6 +32,7 @@ from numpy.typing import NDArray
 
 from dockrl.errors import EvaluationError
 from dockrl.evaluation.metrics import step_stats, wilson_interval
+from dockrl.executors import Executor, using_executor
 
 #: CLI short names -> gymnasium ids (registered by dockrl.evaluation.envs).
 ENV_IDS: dict[str, str] = {
@@ -371,43 +371,10 @@ def run_episode(
     return record
 
 
-# --- worker processes --------------------------------------------------------------
-_WORKER: dict[str, Any] = {}
-
-
-def _init_worker(
-    factory: Callable[[], Any],
-    policy: ActingPolicy,
-    max_steps: int | None,
-    record: bool,
-    selection: str,
-) -> None:
-    _WORKER.update(
-        env=factory(), policy=policy, max_steps=max_steps, record=record, selection=selection
-    )
-
-
-def _worker_chunk(
-    items: list[tuple[int, np.random.SeedSequence, Sequence[float] | None]],
-) -> list[EpisodeRecord]:
-    return [
-        run_episode(
-            _WORKER["env"],
-            _WORKER["policy"],
-            index,
-            seed_seq,
-            start=start,
-            max_steps=_WORKER["max_steps"],
-            record_trajectory=_WORKER["record"],
-            selection=_WORKER["selection"],
-        )
-        for index, seed_seq, start in items
-    ]
-
-
+# --- batches of episodes for an executor -------------------------------------------
 @dataclass(frozen=True)
 class EpisodeChunk:
-    """A self-contained batch of episodes for an external executor (e.g. Ray)."""
+    """A self-contained batch of consecutive episodes (one env, built in the worker)."""
 
     factory: Callable[[], Any]
     policy: ActingPolicy
@@ -438,8 +405,18 @@ def run_chunk(chunk: EpisodeChunk) -> list[EpisodeRecord]:
         env.close()
 
 
-#: ``mapper(fn, items) -> results in input order``, e.g. an executor's ``map``.
-Mapper = Callable[[Callable[[EpisodeChunk], list[EpisodeRecord]], list[EpisodeChunk]], list[Any]]
+#: Episodes per chunk at most: in-process (``workers=1``) progress then comes every
+#: few episodes, and a chunk's env is built once for them.
+MAX_CHUNK = 10
+
+
+def chunk_size(n_episodes: int, workers: int) -> int:
+    """Episodes per :class:`EpisodeChunk`: a few chunks per worker, at most :data:`MAX_CHUNK`.
+
+    >>> chunk_size(100, 1), chunk_size(100, 2), chunk_size(3, 4)
+    (10, 10, 1)
+    """
+    return max(1, min(MAX_CHUNK, math.ceil(n_episodes / (4 * workers))))
 
 
 def evaluate_policy(
@@ -455,7 +432,7 @@ def evaluate_policy(
     env_kwargs: dict[str, Any] | None = None,
     progress: Callable[[EpisodeRecord], None] | None = None,
     selection: str = "greedy-random",
-    mapper: Mapper | None = None,
+    executor: Executor | None = None,
 ) -> EvaluationResult:
     """Evaluate ``policy`` for ``n_eval_episodes`` episodes.
 
@@ -467,12 +444,12 @@ def evaluate_policy(
     ``env`` is an id (see :data:`ENV_IDS`) or a picklable factory;
     ``env_kwargs`` go to ``gymnasium.make`` for ids. ``starts`` (one pose per
     episode, cycled when shorter) fixes the start poses, passed to
-    ``env.reset(options={"pose": ...})``. With ``workers > 1`` episodes
-    run in a spawn-context process pool (policy and factory must pickle);
-    the result is identical to ``workers=1``. ``progress`` is called in this
-    process with each finished episode. ``mapper`` (an executor's ordered
-    ``map``, e.g. Ray's) runs chunks of episodes instead of the local pool;
-    ``workers`` then only sets the chunking. Results are the same either way.
+    ``env.reset(options={"pose": ...})``. Episodes run in chunks of
+    consecutive episodes (:func:`chunk_size`) on ``executor``
+    (:mod:`dockrl.executors`; default a local pool of ``workers``
+    processes, in-process for 1; policy and factory must pickle for more);
+    the result is identical whatever the executor and the worker count.
+    ``progress`` is called in this process with each finished episode.
     """
     if n_eval_episodes < 0:
         msg = f"evaluate_policy: n_eval_episodes: must be >= 0, got {n_eval_episodes}"
@@ -498,9 +475,8 @@ def evaluate_policy(
         for i in range(n_eval_episodes)
     ]
     records: list[EpisodeRecord] = []
-    workers = min(workers, max(1, n_eval_episodes))
-    if mapper is not None:
-        size = max(1, math.ceil(n_eval_episodes / (4 * workers)))
+    with using_executor(executor, workers=min(workers, max(1, n_eval_episodes))) as ex:
+        size = chunk_size(n_eval_episodes, ex.workers)
         chunks = [
             EpisodeChunk(
                 factory,
@@ -512,50 +488,9 @@ def evaluate_policy(
             )
             for lo in range(0, n_eval_episodes, size)
         ]
-        for chunk_records in mapper(run_chunk, chunks):
+        for chunk_records in ex.imap(run_chunk, chunks):
             for rec in chunk_records:
                 records.append(rec)
                 if progress is not None:
                     progress(rec)
-    elif workers == 1:
-        env_obj = factory()
-        try:
-            for i in range(n_eval_episodes):
-                rec = run_episode(
-                    env_obj,
-                    policy,
-                    i,
-                    seqs[i],
-                    start=start_of[i],
-                    max_steps=max_steps,
-                    record_trajectory=record_trajectories,
-                    selection=selection,
-                )
-                records.append(rec)
-                if progress is not None:
-                    progress(rec)
-        finally:
-            env_obj.close()
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(
-            max_workers=workers,
-            mp_context=ctx,
-            initializer=_init_worker,
-            initargs=(factory, policy, max_steps, record_trajectories, selection),
-        ) as pool:
-            # chunks of consecutive episodes (a few per worker) amortise the IPC
-            size = max(1, math.ceil(n_eval_episodes / (4 * workers)))
-            futures = [
-                pool.submit(
-                    _worker_chunk,
-                    [(i, seqs[i], start_of[i]) for i in range(lo, min(lo + size, n_eval_episodes))],
-                )
-                for lo in range(0, n_eval_episodes, size)
-            ]
-            for fut in futures:
-                for rec in fut.result():
-                    records.append(rec)
-                    if progress is not None:
-                        progress(rec)
     return EvaluationResult(records, env_id=env_id)

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from dockrl.errors import PipelineError
 from dockrl.evaluation.report import Figure, ReportPaths, Section
+from dockrl.executors import Executor, using_executor
 from dockrl.pipeline.refine.data import (
     HubStore,
     merge_datasets,
@@ -154,6 +155,8 @@ class SimStages:
     #: perception the tele-operator records with; "rendered" when the base
     #: dataset has camera features (its topic map then needs camera topics)
     record_perception: str | None = None
+    #: where the evaluation episodes run (None: a local pool of ``workers``)
+    executor: Executor | None = None
 
     def train(self, dataset: Path, out: Path, seed: int) -> Path:
         """Supervised SARSA on ``dataset``; returns the policy directory."""
@@ -176,6 +179,7 @@ class SimStages:
             workers=self.workers,
             record_trajectories=False,
             env_kwargs={"perception": self.perception},
+            executor=self.executor,
         )
         poses = np.array([e.start[:3] for e in res.episodes], dtype=np.float64).reshape(-1, 3)
         return EpisodeOutcomes(
@@ -213,6 +217,7 @@ def build_sim_refiner(
     workers: int = 1,
     trials: int = 300,
     record_perception: str | None = None,
+    executor: Executor | None = None,
 ) -> tuple[Refiner, Workspace]:
     """A refiner over the docking simulator (see the module docstring)."""
     if operator not in OPERATORS:
@@ -220,7 +225,14 @@ def build_sim_refiner(
         raise PipelineError(msg)
     scenario = _scenario(env)
     sim = SimStages(
-        env, scenario, activation, trials, perception, workers, record_perception=record_perception
+        env,
+        scenario,
+        activation,
+        trials,
+        perception,
+        workers,
+        record_perception=record_perception,
+        executor=executor,
     )
     workspace = start_workspace(scenario)
     stages = RefineStages(
@@ -323,8 +335,14 @@ def run_refine(
     recordings: Sequence[Path] = (),
     tag_prefix: str = "",
     progress: Callable[[str], None] | None = None,
+    executor: str | Executor = "local",
+    address: str | None = None,
 ) -> tuple[RefineResult, ReportPaths]:
     """Run (or with ``recordings`` resume) a refine run and write its report.
+
+    The evaluations of every iteration run on ``executor`` (a name, built for
+    the run with ``workers`` / ``address``, or an open
+    :class:`~dockrl.executors.Executor`).
 
     On resume the run's own settings (env, activation, operator, perception,
     trials, repo, tag prefix and the loop config) come from ``DIR/state.json``;
@@ -355,26 +373,28 @@ def run_refine(
         "tag_prefix": tag_prefix,
     }
     config = replace(config, params={**config.params, "run": run})
-    refiner, workspace = build_sim_refiner(
-        env,
-        out,
-        config,
-        store=store,
-        activation=activation,
-        operator=operator,
-        perception=perception,
-        workers=workers,
-        trials=trials,
-        record_perception="rendered" if _has_cameras(dataset, hub_obj) else None,
-    )
-    if progress is not None:
-        refiner.progress = progress
-    if recordings:
-        result = refiner.resume(list(recordings))
-    else:
-        _check_actions(dataset, hub_obj, env)
-        local, spec = store.base(dataset)
-        result = refiner.run(local, spec)
+    with using_executor(executor, workers=workers, address=address) as ex:
+        refiner, workspace = build_sim_refiner(
+            env,
+            out,
+            config,
+            store=store,
+            activation=activation,
+            operator=operator,
+            perception=perception,
+            workers=workers,
+            trials=trials,
+            record_perception="rendered" if _has_cameras(dataset, hub_obj) else None,
+            executor=ex,
+        )
+        if progress is not None:
+            refiner.progress = progress
+        if recordings:
+            result = refiner.resume(list(recordings))
+        else:
+            _check_actions(dataset, hub_obj, env)
+            local, spec = store.base(dataset)
+            result = refiner.run(local, spec)
     meta = {"dataset": str(dataset), "env": env, "repo": store.repo, "activation": activation}
     paths = write_refine_report(
         result,

@@ -296,6 +296,8 @@ def refine_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
         trials=int(p["trials"]),
         tag_prefix=f"{ctx.name}-",
         progress=ctx.progress,
+        executor=ctx.executor_name,
+        address=ctx.address,
     )
     return {"status": result.status, "stop_reason": result.stop_reason, "report": str(paths.html)}
 

@@ -26,6 +26,7 @@ from dockrl.evaluation.rollouts import (
     EvaluationResult,
     evaluate_policy,
 )
+from dockrl.executors import Executor, using_executor
 
 DOCKING_ENVS = ("dock-forward", "dock-backward")
 PERCEPTIONS = ("analytic", "rendered")
@@ -182,7 +183,7 @@ def _run(
     kwargs: dict[str, Any],
     progress: Callable[[EpisodeRecord], None] | None,
     selection: str,
-    ex: Any,
+    ex: Executor,
 ) -> Any:
     return evaluate_policy(
         pol,
@@ -196,7 +197,7 @@ def _run(
         env_kwargs=kwargs,
         progress=progress,
         selection=selection,
-        mapper=ex.map if ex is not None else None,
+        executor=ex,
     )
 
 
@@ -216,12 +217,13 @@ def evaluate(
     starts: Sequence[Sequence[float]] | None = None,
     max_steps: int | None = None,
     progress: Callable[[EpisodeRecord], None] | None = None,
-    executor: str = "local",
+    executor: str | Executor = "local",
     address: str | None = None,
 ) -> EvaluateOutput:
     """Evaluate a policy (a directory or a loaded policy) on ``env`` and write the outputs.
 
-    ``executor="ray"`` runs the episodes as Ray tasks (``address`` of an
+    ``executor`` (a name or an :class:`~dockrl.executors.Executor`, which is
+    left open): ``"ray"`` runs the episodes as Ray tasks (``address`` of an
     existing cluster, or a local instance); the results are identical to the
     local pool's.
 
@@ -244,10 +246,7 @@ def evaluate(
         msg = "--plot-episodes: needs --out DIR for the PNG files"
         raise PipelineError(msg)
     pol = load_policy(policy) if isinstance(policy, str | Path) else policy
-    from dockrl.executors import RayExecutor, make_executor
-
-    ex = make_executor(executor, workers=workers, address=address) if executor != "local" else None
-    try:
+    with using_executor(executor, workers=workers, address=address) as ex:
         result = _run(
             pol,
             env,
@@ -262,9 +261,6 @@ def evaluate(
             selection,
             ex,
         )
-    finally:
-        if isinstance(ex, RayExecutor):
-            ex.shutdown()
     summary = result.summary()
     summary.update(
         policy=str(policy) if isinstance(policy, str | Path) else type(policy).__name__,

@@ -19,7 +19,6 @@ then is work repeated).
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import queue as queue_mod
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
@@ -145,18 +144,15 @@ def _producer(jobs: list[str], tmap: TopicMap, out: Any) -> None:
 
 
 def _mp_context() -> Any:
-    """``forkserver`` (children forked from a clean single-threaded server that has
-    this module preloaded: fast, and no lock or thread pool of this process — PyAV,
-    OpenCV, reader threads — is inherited), else ``spawn``.
+    """dockrl's one worker start method (:func:`dockrl.executors.mp_context`),
+    with this module preloaded in the ``forkserver`` server.
 
-    Like ``spawn``, it imports the caller's ``__main__``: scripts calling
-    :func:`ingest` with ``workers >= 2`` need the ``if __name__ == "__main__"`` guard.
+    It imports the caller's ``__main__``: scripts calling :func:`ingest` with
+    ``workers >= 2`` need the ``if __name__ == "__main__"`` guard.
     """
-    if "forkserver" in mp.get_all_start_methods():
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload([__name__])
-        return ctx
-    return mp.get_context("spawn")
+    from dockrl.executors import mp_context
+
+    return mp_context(preload=[__name__])
 
 
 class _Workers:
@@ -266,45 +262,35 @@ def file_events_list(path: str, tmap: TopicMap) -> list[Event]:
 
 
 class _Remote:
-    """Files decoded as Ray tasks, at most ``n`` in flight, consumed in input order.
+    """Files decoded as Ray tasks (:meth:`dockrl.executors.RayExecutor.imap`), at
+    most ``n`` in flight, consumed in input order.
 
     Each task returns one file's events (its frames with decoded images), so
     memory holds at most ``n`` files' frames; the writer stays in this process.
     """
 
     def __init__(self, paths: list[str], tmap: TopicMap, n: int, address: str | None) -> None:
-        import ray
+        import functools
 
-        from dockrl.executors import RayExecutor
+        from dockrl.executors import make_executor
 
-        self.executor = RayExecutor(workers=max(1, n), address=address)
-        self.task = ray.remote(file_events_list)
+        self.executor = make_executor("ray", workers=max(1, n), address=address)
         self.paths = paths
-        self.tmap = ray.put(tmap)
-        self.pending: dict[int, Any] = {}
-        self.next = 0
-        for _ in range(max(1, n)):
-            self._submit()
-
-    def _submit(self) -> None:
-        if self.next < len(self.paths):
-            self.pending[self.next] = self.task.remote(self.paths[self.next], self.tmap)
-            self.next += 1
+        task = functools.partial(file_events_list, tmap=tmap)
+        self.results = self.executor.imap(task, paths, window=max(1, n))
 
     def events(self, position: int) -> Iterator[Event]:
-        import ray
+        from dockrl.errors import ExecutorError
 
-        ref = self.pending.pop(position)
-        self._submit()
         try:
-            events: list[Event] = ray.get(ref)
-        except ray.exceptions.RayError as err:
-            msg = f"{self.paths[position]}: ingest task failed on Ray: {str(err).splitlines()[0]}"
+            events: list[Event] = next(self.results)
+        except ExecutorError as err:  # Ray itself failed (file errors come as events)
+            msg = f"{self.paths[position]}: ingest task failed on Ray: {err}"
             raise PipelineError(msg) from err
         yield from events
 
     def close(self) -> None:
-        self.executor.shutdown()
+        self.executor.close()
 
 
 class _Restart(Exception):
