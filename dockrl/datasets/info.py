@@ -22,6 +22,8 @@ INFO_PATH = "meta/info.json"
 STATS_PATH = "meta/stats.json"
 TASKS_PATH = "meta/tasks.parquet"
 SIDECAR_PATH = "meta/dockrl.json"
+#: Exact per-episode pixel histograms of the image/video features (dockrl only).
+HISTOGRAMS_PATH = "meta/dockrl_histograms.parquet"
 EPISODES_DIR = "meta/episodes"
 DEFAULT_DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 DEFAULT_VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"

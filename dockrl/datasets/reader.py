@@ -27,6 +27,7 @@ import pyarrow.parquet as pq
 
 from dockrl.datasets.info import (
     EPISODES_DIR,
+    HISTOGRAMS_PATH,
     SIDECAR_PATH,
     STATS_PATH,
     TASKS_PATH,
@@ -34,9 +35,16 @@ from dockrl.datasets.info import (
     load_info,
 )
 from dockrl.datasets.jsonio import read_json_object
-from dockrl.datasets.stats import Stats, load_stats
-from dockrl.datasets.tables import column_to_numpy, read_parquet, read_tasks, stats_from_row
-from dockrl.datasets.video import decode_frames
+from dockrl.datasets.stats import ImageHistogram, Stats, load_stats
+from dockrl.datasets.tables import (
+    column_to_numpy,
+    read_histograms,
+    read_parquet,
+    read_tasks,
+    stats_from_row,
+)
+from dockrl.datasets.video import decode_frames, iter_frames
+from dockrl.datasets.video_files import SourceVideo
 from dockrl.errors import DatasetConsistencyError, DatasetError
 
 NDArray = npt.NDArray[Any]
@@ -246,8 +254,14 @@ class DatasetReader:
             msg = f"{self.root}: episode {index}: out of range 0..{self.num_episodes - 1}"
             raise DatasetError(msg)
 
-    def episode(self, index: int, *, decode_video: bool = True) -> Episode:
-        """One episode's frames as numpy (videos decoded unless told not to)."""
+    def episode(
+        self, index: int, *, decode_video: bool = True, decode_images: bool = True
+    ) -> Episode:
+        """One episode's frames as numpy (videos decoded unless told not to).
+
+        With ``decode_images=False`` image features (PNG in the parquet) are
+        (T,) object arrays of their encoded bytes, as stored.
+        """
         self._check_index(index)
         ep = self.episodes[index]
         path = self.root / self.info.data_file(ep.data_chunk_index, ep.data_file_index)
@@ -256,13 +270,10 @@ class DatasetReader:
         for key, feat in self.info.features.items():
             if feat.is_video:
                 if decode_video:
-                    span = ep.videos[key]
-                    vpath = self.root / self.info.video_file(
-                        key, int(span["chunk_index"]), int(span["file_index"])
-                    )
+                    src = self.source_video(index, key)
                     frames[key] = decode_frames(
-                        vpath,
-                        from_timestamp=float(span["from_timestamp"]),
+                        src.path,
+                        from_timestamp=src.from_timestamp,
                         num_frames=ep.length,
                         fps=self.info.fps,
                     )
@@ -270,8 +281,59 @@ class DatasetReader:
             if key not in table.column_names:
                 msg = f"{path}: {key}: column missing"
                 raise DatasetConsistencyError(msg)
+            if feat.dtype == "image" and not decode_images:
+                items = table.column(key).to_pylist()
+                frames[key] = np.empty(len(items), dtype=object)
+                frames[key][:] = [item.get("bytes") if item else None for item in items]
+                continue
             frames[key] = column_to_numpy(table.column(key), feat, f"{path}: {key}")
         return Episode(index=ep.index, tasks=list(ep.tasks), frames=frames)
+
+    def source_video(self, index: int, key: str) -> SourceVideo:
+        """Where episode ``index``'s frames of video feature ``key`` are."""
+        self._check_index(index)
+        span = self.episodes[index].videos[key]
+        path = self.root / self.info.video_file(
+            key, int(span["chunk_index"]), int(span["file_index"])
+        )
+        return SourceVideo(path, float(span["from_timestamp"]), float(span["to_timestamp"]))
+
+    def iter_video_frames(self, index: int, key: str) -> Iterator[NDArray]:
+        """Episode ``index``'s frames of video feature ``key``, decoded one at a time."""
+        src = self.source_video(index, key)
+        return iter_frames(
+            src.path,
+            from_timestamp=src.from_timestamp,
+            num_frames=self.episodes[index].length,
+            fps=self.info.fps,
+        )
+
+    @cached_property
+    def _histograms(self) -> list[dict[str, ImageHistogram]] | None:
+        visual = [k for k, f in self.info.features.items() if f.is_visual]
+        if not visual:
+            return None
+        return read_histograms(self.root / HISTOGRAMS_PATH, visual, self.num_episodes)
+
+    def episode_histograms(self, index: int) -> dict[str, ImageHistogram] | None:
+        """The exact pixel histograms of episode ``index`` stored by dockrl (None if absent)."""
+        self._check_index(index)
+        rows = self._histograms
+        return None if rows is None else {k: h.copy() for k, h in rows[index].items()}
+
+    def compute_histogram(self, index: int, key: str) -> ImageHistogram:
+        """Episode ``index``'s pixel histogram of ``key``: stored, else decoded (streaming)."""
+        stored = self.episode_histograms(index)
+        if stored is not None:
+            return stored[key]
+        hist = ImageHistogram()
+        if self.info.features[key].is_video:
+            for frame in self.iter_video_frames(index, key):
+                hist.add(frame)
+        else:
+            for frame in self.episode(index, decode_video=False).frames[key]:
+                hist.add(frame)
+        return hist
 
     def _episode_table(self, path: Path, ep: EpisodeInfo) -> pa.Table:
         try:

@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from dockrl.datasets.info import Feature
 from dockrl.errors import DatasetError
 
 NDArray = npt.NDArray[Any]
@@ -133,6 +134,19 @@ class ImageHistogram:
             self.counts[c] += hist.reshape(256).astype(np.int64)
         self.frames += 1
 
+    @classmethod
+    def from_counts(cls, counts: npt.ArrayLike, frames: int) -> ImageHistogram:
+        """A histogram from stored (C, 256) counts and its frame count."""
+        arr = np.asarray(counts, dtype=np.int64)
+        out = cls(arr.shape[0])
+        out.counts = arr.reshape(out.counts.shape).copy()
+        out.frames = int(frames)
+        return out
+
+    def copy(self) -> ImageHistogram:
+        """An independent copy."""
+        return ImageHistogram.from_counts(self.counts, self.frames)
+
     def merge(self, other: ImageHistogram) -> None:
         """Add another histogram's counts (e.g. one episode's) into this one."""
         self.counts += other.counts
@@ -210,6 +224,54 @@ def aggregate_numeric(
     qs = np.quantile(as_float, list(QUANTILES.values()), axis=0)
     for i, name in enumerate(QUANTILES):
         out[name] = qs[i]
+    return out
+
+
+def _numeric_column(data_files: Sequence[Path], key: str) -> NDArray:
+    """One numeric column of every data file, (N, n), read one column at a time."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    parts: list[NDArray] = []
+    for path in data_files:
+        try:
+            col = pq.read_table(path, columns=[key]).column(key).combine_chunks()
+        except (pa.ArrowException, OSError) as err:
+            msg = f"{path}: {key}: cannot read the column: {err}"
+            raise DatasetError(msg) from err
+        if pa.types.is_fixed_size_list(col.type):
+            parts.append(col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), -1))
+        else:
+            parts.append(col.to_numpy(zero_copy_only=False).reshape(-1, 1))
+    return np.concatenate(parts)
+
+
+def dataset_stats(
+    features: Mapping[str, Feature],
+    episode_stats: Sequence[Mapping[str, Stats]],
+    data_files: Sequence[Path],
+    histograms: Sequence[Mapping[str, ImageHistogram]],
+    given: Mapping[str, Stats] | None = None,
+) -> dict[str, Stats]:
+    """``meta/stats.json`` of a dataset, exactly (see the module docstring).
+
+    Numeric features: pooled moments of ``episode_stats`` and quantiles over
+    every frame of ``data_files`` (read one column at a time); image/video
+    features: the merged per-episode ``histograms`` (row i = episode i),
+    unless ``given`` holds the feature's statistics.
+    """
+    out: dict[str, Stats] = {}
+    for key, feat in features.items():
+        if given is not None and key in given:
+            out[key] = dict(given[key])
+        elif feat.is_visual:
+            merged = ImageHistogram()
+            for row in histograms:
+                merged.merge(row[key])
+            out[key] = merged.stats()
+        else:
+            per_episode = [s[key] for s in episode_stats]
+            out[key] = aggregate_numeric(per_episode, _numeric_column(data_files, key))
     return out
 
 

@@ -24,7 +24,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from dockrl.datasets.info import Feature
-from dockrl.datasets.stats import QUANTILES, STAT_NAMES
+from dockrl.datasets.stats import QUANTILES, STAT_NAMES, ImageHistogram
 from dockrl.errors import DatasetConsistencyError, DatasetError, FeatureError
 
 NDArray = npt.NDArray[Any]
@@ -319,4 +319,63 @@ def stats_from_row(row: Mapping[str, Any], features: Mapping[str, Feature]) -> d
         }
         if feats:
             out[key] = feats
+    return out
+
+
+# --- meta/dockrl_histograms.parquet ---------------------------------------------
+def write_histograms(
+    rows: Sequence[Mapping[str, ImageHistogram]], keys: Sequence[str], path: str | Path
+) -> Path:
+    """Write every episode's exact pixel histogram per camera (row i = episode i).
+
+    Columns ``episode_index`` and, per camera key, ``<key>/counts`` (C x 256
+    int64, row-major) and ``<key>/frames``. lerobot ignores the file; dockrl
+    merges statistics from it exactly (dataset quantiles of pixels) without
+    decoding video.
+    """
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    columns: dict[str, Any] = {"episode_index": pa.array(range(len(rows)), type=pa.int64())}
+    for key in keys:
+        columns[f"{key}/counts"] = pa.array(
+            [r[key].counts.reshape(-1) for r in rows], type=pa.list_(pa.int64())
+        )
+        columns[f"{key}/frames"] = pa.array([r[key].frames for r in rows], type=pa.int64())
+    pq.write_table(pa.table(columns), out)
+    return out
+
+
+def read_histograms(
+    path: str | Path, keys: Sequence[str], n_episodes: int
+) -> list[dict[str, ImageHistogram]] | None:
+    """The rows :func:`write_histograms` wrote; None when the file is absent.
+
+    A file that does not cover exactly ``n_episodes`` episodes and ``keys``
+    is a :class:`~dockrl.errors.DatasetConsistencyError` naming it.
+    """
+    p = Path(path)
+    if not p.exists():
+        return None
+    table = read_parquet(p)
+    missing = [f"{k}/counts" for k in keys if f"{k}/counts" not in table.column_names]
+    if missing or table.num_rows != n_episodes:
+        msg = (
+            f"{p}: expected {n_episodes} episodes x {list(keys)}, got {table.num_rows} rows"
+            f" (missing {missing})"
+        )
+        raise DatasetConsistencyError(msg)
+    order = np.argsort(table.column("episode_index").to_numpy())
+    if not np.array_equal(table.column("episode_index").to_numpy()[order], np.arange(n_episodes)):
+        msg = f"{p}: episode_index: expected 0..{n_episodes - 1}"
+        raise DatasetConsistencyError(msg)
+    out: list[dict[str, ImageHistogram]] = [{} for _ in range(n_episodes)]
+    for key in keys:
+        counts = table.column(f"{key}/counts").to_pylist()
+        frames = table.column(f"{key}/frames").to_pylist()
+        for row, i in enumerate(order):
+            arr = np.asarray(counts[i], dtype=np.int64)
+            if arr.size % 256:
+                msg = f"{p}: {key}/counts: episode {row}: {arr.size} values, not C x 256"
+                raise DatasetConsistencyError(msg)
+            out[row][key] = ImageHistogram.from_counts(arr.reshape(-1, 256), int(frames[i]))
     return out

@@ -15,7 +15,9 @@ from __future__ import annotations
 import contextlib
 import os
 import queue
+import shutil
 import threading
+from collections.abc import Iterator
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -282,42 +284,77 @@ def probe_video_info(path: str | Path) -> dict[str, Any]:
         raise VideoError(msg) from err
 
 
-def decode_frames(
+def iter_frames(
     path: str | Path, *, from_timestamp: float, num_frames: int, fps: int
-) -> npt.NDArray[np.uint8]:
-    """Decode ``num_frames`` RGB frames starting at ``from_timestamp`` seconds.
+) -> Iterator[npt.NDArray[np.uint8]]:
+    """Yield ``num_frames`` RGB frames starting at ``from_timestamp`` seconds, one at a time.
 
     Seeks to the key frame at or before ``from_timestamp`` and decodes
     forward; a frame belongs to the episode when its time is within half a
-    frame period of ``from_timestamp + k / fps``. Returns (T, H, W, 3) uint8.
+    frame period of ``from_timestamp + k / fps``. Memory holds one frame (and
+    the decoder's own buffers), whatever the episode's length; a short file
+    raises :class:`~dockrl.errors.VideoError` after the frames it has.
     """
     import av
 
     half = 0.5 / fps
-    out: list[npt.NDArray[np.uint8]] = []
+    got = 0
     try:
         with av.open(str(path)) as container:
             stream = container.streams.video[0]
             if from_timestamp > 0 and stream.time_base is not None:
                 target = int(max(from_timestamp - half, 0.0) / stream.time_base)
                 container.seek(target, stream=stream, backward=True, any_frame=False)
-            for frame in container.decode(stream):
-                t = frame.time if frame.time is not None else 0.0
-                if t < from_timestamp - half:
-                    continue
-                out.append(np.asarray(frame.to_ndarray(format="rgb24"), dtype=np.uint8))
-                if len(out) == num_frames:
-                    break
+            if num_frames > 0:
+                for frame in container.decode(stream):
+                    t = frame.time if frame.time is not None else 0.0
+                    if t < from_timestamp - half:
+                        continue
+                    yield np.asarray(frame.to_ndarray(format="rgb24"), dtype=np.uint8)
+                    got += 1
+                    if got == num_frames:
+                        break
     except FileNotFoundError as err:
         msg = f"{path}: video file not found"
         raise VideoError(msg) from err
     except (av.FFmpegError, OSError, IndexError) as err:
         msg = f"{path}: cannot decode video: {err}"
         raise VideoError(msg) from err
-    if len(out) != num_frames:
+    if got != num_frames:
         msg = (
             f"{path}: expected {num_frames} frames from t={from_timestamp:.4f}s, "
-            f"the file has only {len(out)}"
+            f"the file has only {got}"
         )
         raise VideoError(msg)
-    return np.stack(out)
+
+
+def decode_frames(
+    path: str | Path, *, from_timestamp: float, num_frames: int, fps: int
+) -> npt.NDArray[np.uint8]:
+    """All frames of :func:`iter_frames` stacked: (T, H, W, 3) uint8."""
+    frames = list(iter_frames(path, from_timestamp=from_timestamp, num_frames=num_frames, fps=fps))
+    return np.stack(frames)
+
+
+def link_or_copy(src: str | Path, dst: str | Path) -> bool:
+    """Hard-link ``src`` at ``dst`` (byte-identical, no space); copy where links fail.
+
+    Returns True when linked. Links fail across file systems, on file systems
+    without them and at the link-count limit; then the bytes are copied.
+    """
+    source, target = Path(src), Path(dst)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if not source.is_file():
+        msg = f"{source}: video file not found"
+        raise VideoError(msg)
+    try:
+        os.link(source, target)
+        return True
+    except OSError:
+        pass
+    try:
+        shutil.copyfile(source, target)
+    except OSError as err:
+        msg = f"{target}: cannot copy {source}: {err}"
+        raise VideoError(msg) from err
+    return False

@@ -30,7 +30,7 @@ import json
 import os
 import shutil
 import uuid
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -46,6 +46,7 @@ from dockrl.datasets.info import (
     DEFAULT_EPISODES_PATH,
     DEFAULT_FEATURE_NAMES,
     DEFAULT_VIDEO_FILE_SIZE_IN_MB,
+    HISTOGRAMS_PATH,
     SIDECAR_PATH,
     STATS_PATH,
     TASKS_PATH,
@@ -54,16 +55,19 @@ from dockrl.datasets.info import (
     default_features,
     write_info,
 )
-from dockrl.datasets.stats import ImageHistogram, Stats, aggregate_numeric, numeric_stats
+from dockrl.datasets.stats import ImageHistogram, Stats, dataset_stats, numeric_stats
 from dockrl.datasets.tables import (
     column_array,
     data_schema,
     encode_png,
     episode_row,
     write_episodes,
+    write_histograms,
     write_tasks,
 )
-from dockrl.datasets.video import VideoConfig, VideoEncoder, probe_video_info
+from dockrl.datasets.values import check_column, check_image, check_value, encoded_images
+from dockrl.datasets.video import VideoConfig, probe_video_info
+from dockrl.datasets.video_files import CameraFiles, SourceVideo, Span
 from dockrl.errors import DatasetError, FeatureError
 
 NDArray = npt.NDArray[Any]
@@ -85,15 +89,6 @@ def _is_nonempty(path: Path) -> bool:
     if path.is_dir():
         return any(path.iterdir())
     return path.exists()
-
-
-class _VideoSlot:
-    """The open video file of one camera and where its episodes start."""
-
-    def __init__(self) -> None:
-        self.chunk, self.file = 0, 0
-        self.encoder: VideoEncoder | None = None
-        self.from_timestamp = 0.0
 
 
 class DatasetWriter:
@@ -159,11 +154,26 @@ class DatasetWriter:
         self._metadata: dict[str, Any] = {}
         self._episode_rows: list[dict[str, Any]] = []
         self._episode_stats: list[dict[str, Stats]] = []
-        self._global_hist = {k: ImageHistogram() for k in self._visual}
         self._data_chunk, self._data_file = 0, 0
         self._data_writer: pq.ParquetWriter | None = None
         self._data_files: list[Path] = []
-        self._slots = {k: _VideoSlot() for k in self._videos}
+        self._cameras = {
+            k: CameraFiles(
+                self.tmp,
+                k,
+                self.info.video_file,
+                width=user[k].shape[1],
+                height=user[k].shape[0],
+                fps=fps,
+                config=self.video_config,
+                chunks_size=chunks_size,
+                file_size_mb=video_files_size_in_mb,
+            )
+            for k in self._videos
+        }
+        self._histograms: list[dict[str, ImageHistogram]] = []
+        self._hist_missing: set[str] = set()
+        self._dataset_stats: dict[str, Stats] = {}
         self._total_frames = 0
         self._closed = False
         self._reset_episode()
@@ -194,7 +204,7 @@ class DatasetWriter:
         self._buf_tasks: list[int] = []
         self._buf_timestamps: list[float] = []
         self._ep_hist = {k: ImageHistogram() for k in self._visual}
-        self._ep_video_from: dict[str, tuple[int, int, float]] = {}
+        self._ep_video_from: dict[str, Span] = {}
 
     @property
     def num_episodes(self) -> int:
@@ -205,40 +215,8 @@ class DatasetWriter:
         feat = self._user[key]
         where = f"{self.root}: frame {len(self._buf_tasks)} of episode {self.num_episodes}: {key}"
         if feat.is_visual:
-            return self._check_image(value, feat, where)
-        arr = np.asarray(value)
-        if arr.shape == ():
-            arr = arr.reshape(1)
-        if arr.shape != feat.shape:
-            msg = f"{where}: expected shape {list(feat.shape)}, got {list(arr.shape)}"
-            raise FeatureError(msg)
-        target = np.dtype(feat.dtype)
-        if arr.dtype.kind in "fc" and target.kind in "iub":
-            if not np.all(np.isfinite(arr)) or not np.all(arr == np.round(arr)):
-                msg = f"{where}: expected {feat.dtype} values, got non-integer {arr.tolist()}"
-                raise FeatureError(msg)
-        elif arr.dtype.kind not in "biuf":
-            msg = f"{where}: expected {feat.dtype} values, got dtype {arr.dtype}"
-            raise FeatureError(msg)
-        return arr.astype(target)
-
-    def _check_image(self, value: Any, feat: Feature, where: str) -> NDArray:
-        arr = np.asarray(value)
-        h, w, c = feat.shape
-        if arr.shape == (c, h, w) and arr.shape != (h, w, c):
-            arr = np.transpose(arr, (1, 2, 0))
-        if arr.shape != (h, w, c):
-            msg = f"{where}: expected an image of shape [{h}, {w}, {c}], got {list(arr.shape)}"
-            raise FeatureError(msg)
-        if arr.dtype.kind == "f":
-            if arr.size and (np.nanmin(arr) < 0.0 or np.nanmax(arr) > 1.0):
-                msg = f"{where}: float images must be in [0, 1]"
-                raise FeatureError(msg)
-            arr = np.round(arr * 255.0).astype(np.uint8)
-        elif arr.dtype != np.uint8:
-            msg = f"{where}: expected uint8 (or float in [0, 1]) pixels, got {arr.dtype}"
-            raise FeatureError(msg)
-        return np.ascontiguousarray(arr)
+            return check_image(value, feat, where)
+        return check_value(value, feat, where)
 
     def add_frame(self, frame: Mapping[str, Any], task: str) -> None:
         """Buffer one frame of the current episode (videos are encoded now).
@@ -267,7 +245,7 @@ class DatasetWriter:
         for key, value in values.items():
             feat = self._user[key]
             if feat.is_video:  # queued first: the encoder thread works during the histogram
-                encoder = self._slots[key].encoder
+                encoder = self._cameras[key].encoder
                 if encoder is None:  # pragma: no cover - opened by _start_episode_videos
                     raise DatasetError(f"{self.root}: {key}: no open video file")
                 encoder.add(value)
@@ -284,28 +262,10 @@ class DatasetWriter:
         )
         self._buf_tasks.append(self._tasks.setdefault(task, len(self._tasks)))
 
-    def _start_episode_videos(self) -> None:
-        for key in self._videos:
-            slot = self._slots[key]
-            enc = slot.encoder
-            full = enc is not None and enc.size_in_mb >= self.info.video_files_size_in_mb
-            if enc is not None and enc.frames > 0 and full:
-                enc.close()
-                slot.chunk, slot.file = next_file_index(
-                    slot.chunk, slot.file, self.info.chunks_size
-                )
-                slot.encoder = None
-            if slot.encoder is None:
-                h, w, _ = self._user[key].shape
-                path = self.tmp / self.info.video_file(key, slot.chunk, slot.file)
-                slot.encoder = VideoEncoder(
-                    path, width=w, height=h, fps=self.fps, config=self.video_config
-                )
-            self._ep_video_from[key] = (
-                slot.chunk,
-                slot.file,
-                slot.encoder.frames / self.fps,
-            )
+    def _start_episode_videos(self, keys: Iterable[str] | None = None) -> None:
+        for key in self._videos if keys is None else keys:
+            chunk, file, t0 = self._cameras[key].start_own()
+            self._ep_video_from[key] = Span(chunk, file, t0, t0)
 
     # --- episodes ---------------------------------------------------------
     def save_episode(self) -> int:
@@ -314,8 +274,6 @@ class DatasetWriter:
         if n == 0:
             msg = f"{self.root}: episode {self.num_episodes}: no frames were added"
             raise FeatureError(msg)
-        ep = self.num_episodes
-        start = self._total_frames
         columns: dict[str, Any] = {}
         stats: dict[str, Stats] = {}
         for key, feat in self._user.items():
@@ -324,23 +282,177 @@ class DatasetWriter:
             columns[key] = self._buf[key]
             if not feat.is_visual:
                 stats[key] = numeric_stats(np.stack(self._buf[key]))
+        spans = {
+            k: Span(s.chunk, s.file, s.from_timestamp, s.from_timestamp + n / self.fps)
+            for k, s in self._ep_video_from.items()
+        }
+        ep = self._commit(
+            columns,
+            stats,
+            np.asarray(self._buf_timestamps, dtype=np.float32),
+            np.asarray(self._buf_tasks, dtype=np.int64),
+            spans,
+            dict(self._ep_hist),
+        )
+        self._reset_episode()
+        return ep
+
+    def add_episode(
+        self,
+        columns: Mapping[str, Any],
+        tasks: Sequence[str],
+        *,
+        visual: Mapping[str, SourceVideo | NDArray | Iterable[NDArray]] | None = None,
+        histograms: Mapping[str, ImageHistogram] | None = None,
+        stats: Mapping[str, Stats] | None = None,
+    ) -> int:
+        """Write a whole episode at once (no frame loop); returns its index.
+
+        ``columns`` maps every numeric feature to its (T, ...) values (an
+        optional ``timestamp`` column is kept; other default columns are
+        ignored); ``tasks`` is the task text of each frame. Each image/video
+        feature comes in ``visual`` as one of: a :class:`SourceVideo` segment
+        (video: its file is adopted, nothing decoded), an object array of
+        encoded image bytes (image: stored as they are), or an iterable of
+        (H, W, 3) uint8 frames (encoded streaming, one frame in memory). The
+        first two need the episode's pixel statistics: its exact
+        ``histograms[key]`` or, failing that, its ``stats[key]`` (then the
+        dataset statistics of that feature must be given with
+        :meth:`set_dataset_stats`).
+        """
+        if self._closed:
+            msg = f"{self.root}: writer is closed"
+            raise DatasetError(msg)
+        if self._buf_tasks:
+            msg = f"{self.root}: episode {self.num_episodes}: add_episode after add_frame"
+            raise DatasetError(msg)
+        n = len(tasks)
+        ep_where = f"{self.root}: episode {self.num_episodes}"
+        if n == 0:
+            msg = f"{ep_where}: no frames"
+            raise FeatureError(msg)
+        visual = dict(visual or {})
+        missing = [k for k in self._user if k not in columns and k not in visual]
+        if missing:
+            msg = f"{ep_where}: missing feature(s) {missing}"
+            raise FeatureError(msg)
+        out_cols: dict[str, Any] = {}
+        ep_stats: dict[str, Stats] = {}
+        for key, feat in self._user.items():
+            if not feat.is_visual:
+                out_cols[key] = check_column(columns[key], feat, n, f"{ep_where}: {key}")
+                ep_stats[key] = numeric_stats(out_cols[key])
+        task_ids = np.asarray(
+            [self._tasks.setdefault(self._check_task(t), len(self._tasks)) for t in tasks],
+            dtype=np.int64,
+        )
+        ts = columns.get("timestamp")
+        timestamps = (
+            np.arange(n, dtype=np.float64) / self.fps
+            if ts is None
+            else check_column(ts, Feature("float32", (1,)), n, f"{ep_where}: timestamp")
+        )
+        hists: dict[str, ImageHistogram] = {}
+        spans: dict[str, Span] = {}
+        given_h, given_s = dict(histograms or {}), dict(stats or {})
+        for key in self._visual:
+            value, feat = visual[key], self._user[key]
+            where = f"{ep_where}: {key}"
+            encoded = isinstance(value, np.ndarray) and value.dtype == object
+            if isinstance(value, SourceVideo) or encoded:
+                if isinstance(value, SourceVideo) != feat.is_video:
+                    msg = f"{where}: a {feat.dtype} feature cannot take {type(value).__name__}"
+                    raise FeatureError(msg)
+                if key in given_h:
+                    hists[key] = given_h[key]
+                elif key in given_s:
+                    ep_stats[key] = given_s[key]
+                else:
+                    msg = f"{where}: reused pixels need histograms[{key!r}] or stats[{key!r}]"
+                    raise DatasetError(msg)
+                if isinstance(value, SourceVideo):
+                    spans[key] = self._cameras[key].adopt(value)
+                elif isinstance(value, np.ndarray):
+                    out_cols[key] = encoded_images(value, n, where)
+            else:
+                hists[key], span, pngs = self._encode_stream(key, feat, value, n, where)
+                if span is not None:
+                    spans[key] = span
+                if pngs is not None:
+                    out_cols[key] = pngs
+        return self._commit(out_cols, ep_stats, timestamps.reshape(-1), task_ids, spans, hists)
+
+    def _check_task(self, task: str) -> str:
+        if not isinstance(task, str) or not task:
+            msg = f"{self.root}: task: expected a non-empty string, got {task!r}"
+            raise FeatureError(msg)
+        return task
+
+    def _encode_stream(
+        self, key: str, feat: Feature, frames: Iterable[NDArray], n: int, where: str
+    ) -> tuple[ImageHistogram, Span | None, list[bytes] | None]:
+        hist = ImageHistogram()
+        span: Span | None = None
+        pngs: list[bytes] | None = None
+        encoder = None
+        if feat.is_video:
+            self._start_episode_videos([key])
+            encoder = self._cameras[key].encoder
+            start = self._ep_video_from[key]
+        else:
+            pngs = []
+        count = 0
+        for frame in frames:
+            if count == n:
+                count += 1
+                break
+            img = check_image(frame, feat, f"{where}: frame {count}")
+            if encoder is not None:
+                encoder.add(img)
+            else:
+                pngs.append(encode_png(img))  # type: ignore[union-attr]
+            hist.add(img)
+            count += 1
+        if count != n:
+            msg = f"{where}: {'more' if count > n else count} frames for {n} rows"
+            raise FeatureError(msg)
+        if feat.is_video:
+            span = Span(
+                start.chunk, start.file, start.from_timestamp, start.from_timestamp + n / self.fps
+            )
+        return hist, span, pngs
+
+    def _commit(
+        self,
+        columns: dict[str, Any],
+        stats: dict[str, Stats],
+        timestamps: NDArray,
+        task_ids: NDArray,
+        spans: Mapping[str, Span],
+        hists: Mapping[str, ImageHistogram],
+    ) -> int:
+        """Write one episode's data rows and its meta/episodes row."""
+        n = len(task_ids)
+        ep = self.num_episodes
+        start = self._total_frames
         defaults: dict[str, NDArray] = {
-            "timestamp": np.asarray(self._buf_timestamps, dtype=np.float32),
+            "timestamp": np.asarray(timestamps, dtype=np.float32),
             "frame_index": np.arange(n, dtype=np.int64),
             "episode_index": np.full(n, ep, dtype=np.int64),
             "index": np.arange(start, start + n, dtype=np.int64),
-            "task_index": np.asarray(self._buf_tasks, dtype=np.int64),
+            "task_index": np.asarray(task_ids, dtype=np.int64),
         }
         for key, values in defaults.items():
             columns[key] = values
             stats[key] = numeric_stats(values[:, None])
-        for key in self._visual:
-            stats[key] = self._ep_hist[key].stats()
-            self._global_hist[key].merge(self._ep_hist[key])
+        for key, hist in hists.items():
+            stats[key] = hist.stats()
+        self._hist_missing.update(k for k in self._visual if k not in hists)
+        self._histograms.append(dict(hists))
         # stats in feature order, as lerobot
         stats = {k: stats[k] for k in self.features if k in stats}
         self._write_data(columns)
-        names = list(dict.fromkeys(self._buf_tasks))
+        names = list(dict.fromkeys(int(i) for i in task_ids))
         by_index = {i: t for t, i in self._tasks.items()}
         base: dict[str, Any] = {
             "episode_index": ep,
@@ -352,17 +464,16 @@ class DatasetWriter:
             "dataset_to_index": start + n,
         }
         for key in self._videos:
-            chunk, file, t0 = self._ep_video_from[key]
-            base[f"videos/{key}/chunk_index"] = chunk
-            base[f"videos/{key}/file_index"] = file
-            base[f"videos/{key}/from_timestamp"] = t0
-            base[f"videos/{key}/to_timestamp"] = t0 + n / self.fps
+            span = spans[key]
+            base[f"videos/{key}/chunk_index"] = span.chunk
+            base[f"videos/{key}/file_index"] = span.file
+            base[f"videos/{key}/from_timestamp"] = span.from_timestamp
+            base[f"videos/{key}/to_timestamp"] = span.to_timestamp
         base["meta/episodes/chunk_index"] = 0
         base["meta/episodes/file_index"] = 0
         self._episode_rows.append(episode_row(base, stats))
         self._episode_stats.append(stats)
         self._total_frames += n
-        self._reset_episode()
         return ep
 
     def _write_data(self, columns: dict[str, Any]) -> None:
@@ -394,35 +505,43 @@ class DatasetWriter:
             raise DatasetError(msg) from err
         self._metadata[str(key)] = value
 
+    def set_dataset_stats(self, key: str, stats: Stats) -> None:
+        """Give the dataset statistics of an image/video feature (``meta/stats.json``).
+
+        Needed when some episode came without an exact histogram (pixels
+        reused from a source that stores none); otherwise the writer merges
+        the episodes' histograms, which is exact.
+        """
+        if key not in self._visual:
+            msg = f"{self.root}: {key}: not an image/video feature"
+            raise FeatureError(msg)
+        self._dataset_stats[key] = {k: np.asarray(v) for k, v in stats.items()}
+
     # --- finish ---------------------------------------------------------------
     def _close_files(self) -> None:
         if self._data_writer is not None:
             self._data_writer.close()
             self._data_writer = None
-        for slot in self._slots.values():
-            if slot.encoder is not None:
-                slot.encoder.close()
+        for camera in self._cameras.values():
+            camera.close()
 
     def _global_stats(self) -> dict[str, Stats]:
-        numeric = [k for k, f in self.features.items() if not f.is_visual]
-        parts: dict[str, list[NDArray]] = {k: [] for k in numeric}
-        for path in self._data_files:
-            table = pq.read_table(path, columns=numeric)
-            for key in numeric:
-                col = table.column(key).combine_chunks()
-                if pa.types.is_fixed_size_list(col.type):
-                    flat = col.flatten().to_numpy(zero_copy_only=False)
-                    parts[key].append(flat.reshape(len(col), -1))
-                else:
-                    parts[key].append(col.to_numpy(zero_copy_only=False).reshape(-1, 1))
-        out: dict[str, Stats] = {}
-        for key in self.features:
-            per_episode = [s[key] for s in self._episode_stats]
-            if key in self._global_hist:
-                out[key] = self._global_hist[key].stats()
-            else:
-                out[key] = aggregate_numeric(per_episode, np.concatenate(parts[key]))
-        return out
+        missing = [
+            k for k in self._visual if k in self._hist_missing and k not in self._dataset_stats
+        ]
+        if missing:
+            msg = (
+                f"{self.root}: {missing[0]}: episodes without pixel histograms need the"
+                " dataset statistics (set_dataset_stats)"
+            )
+            raise DatasetError(msg)
+        return dataset_stats(
+            self.features,
+            self._episode_stats,
+            self._data_files,
+            self._histograms,
+            self._dataset_stats,
+        )
 
     def finalize(self) -> Path:
         """Write the metadata and move the dataset into place; returns ``root``."""
@@ -440,7 +559,7 @@ class DatasetWriter:
             raise DatasetError(msg)
         self._close_files()
         for key in self._videos:
-            first = self.tmp / self.info.video_file(key, 0, 0)
+            first = self._cameras[key].first_file
             feat = self.features[key]
             self.features[key] = Feature(
                 feat.dtype, feat.shape, feat.names, probe_video_info(first)
@@ -461,6 +580,8 @@ class DatasetWriter:
         from dockrl.datasets.stats import write_stats
 
         write_stats(self._global_stats(), self.tmp / STATS_PATH)
+        if self._visual and not self._hist_missing:
+            write_histograms(self._histograms, self._visual, self.tmp / HISTOGRAMS_PATH)
         if self._metadata:
             (self.tmp / SIDECAR_PATH).write_text(json.dumps(self._metadata, indent=2) + "\n")
         write_info(self.info, self.tmp)
@@ -490,9 +611,8 @@ class DatasetWriter:
             with contextlib.suppress(Exception):
                 self._data_writer.close()
             self._data_writer = None
-        for slot in self._slots.values():
-            if slot.encoder is not None:
-                slot.encoder.abort()
+        for camera in self._cameras.values():
+            camera.abort()
         self._closed = True
         shutil.rmtree(self.tmp, ignore_errors=True)
 

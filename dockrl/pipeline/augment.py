@@ -26,6 +26,13 @@ records ``source_episode``, ``transform`` (``identity`` | ``mirror`` |
 ``augmented`` in ``meta/dockrl.json["episodes"]``. Noise of copy *k* of
 episode *e* is drawn from ``default_rng([seed, e, k, mirrored])``, so results
 do not depend on order or workers. The source dataset is only read.
+
+Pixels: an output episode whose pixels equal the source's (the original,
+noise copies, a mirror with ``images = false``) reuses the source's
+encoded video segment and pixel histogram (no decode, no re-encode; see
+:mod:`dockrl.datasets.reuse`); a mirrored episode (or one that lost frames
+to the drop rule) decodes, flips and re-encodes its frames streaming, a
+few frames in memory.
 """
 
 from __future__ import annotations
@@ -40,6 +47,7 @@ from numpy.typing import NDArray
 
 from dockrl.datasets.discretize import Discretizer, SpecBundle, load_spec
 from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.reuse import Pixels, PixelSource
 from dockrl.errors import SpecError
 from dockrl.pipeline.discretize import (
     Binding,
@@ -271,7 +279,7 @@ def mirror_frames(frames: Frames, binding: Binding, mirror: MirrorSpec) -> Frame
     perm = _action_permutation(binding, mirror)
     action = np.asarray(frames[binding.action_feature])
     out[binding.action_feature] = perm[action.astype(np.int64)].astype(action.dtype)
-    if mirror.images:
+    if mirror.images:  # decoded images in ``frames`` (the stage itself flips a pixel stream)
         for key, value in frames.items():
             arr = np.asarray(value)
             if arr.ndim == 4 and arr.shape[-1] == 3 and arr.dtype == np.uint8:
@@ -357,7 +365,13 @@ def augment_dataset(
     result = AugmentResult(dst)
     episodes_meta: dict[str, Any] = {}
 
-    def variants(frames: Frames, e: int) -> Iterator[tuple[Frames, str, dict[str, Any], bool]]:
+    pixels = PixelSource(reader)
+    flip = mirror_spec is not None and mirror_spec.images
+
+    def variants(
+        frames: Frames, e: int
+    ) -> Iterator[tuple[Frames, str, dict[str, Any], bool, bool]]:
+        """(frames, transform, params, augmented, pixels flipped) of source episode ``e``."""
         before = provenance.get(str(e), {})
         # the original keeps its own history (an input episode may be augmented already)
         yield (
@@ -365,12 +379,13 @@ def augment_dataset(
             str(before.get("transform", "identity")),
             dict(before.get("params", {})),
             bool(before.get("augmented", False)),
+            False,
         )
         sources = [(frames, False)]
         if mirror_spec is not None:
             mirrored = mirror_frames(frames, binding, mirror_spec)
             sources.append((mirrored, True))
-            yield mirrored, "mirror", mirror_spec.to_dict(), True
+            yield mirrored, "mirror", mirror_spec.to_dict(), True, flip
         for origin, is_mirror in sources if sigma else []:
             for k in range(copies):
                 rng = np.random.default_rng([seed, e, k, int(is_mirror)])
@@ -378,12 +393,14 @@ def augment_dataset(
                 if is_mirror and mirror_spec is not None:
                     params["mirror"] = mirror_spec.to_dict()
                 name = "mirror+noise" if is_mirror else "noise"
-                yield noise_frames(origin, binding, sigma, rng), name, params, True
+                noisy = noise_frames(origin, binding, sigma, rng)
+                yield noisy, name, params, True, flip and is_mirror
 
-    def produce() -> Iterator[tuple[Frames, list[str]]]:
-        for ep in reader.iter_episodes():
+    def produce() -> Iterator[tuple[Frames, list[str], dict[str, Pixels]]]:
+        for i in range(reader.num_episodes):
+            ep = reader.episode(i, decode_video=False, decode_images=False)
             tasks = frame_tasks(ep.frames, reader)
-            for frames, transform, params, augmented in variants(ep.frames, ep.index):
+            for frames, transform, params, augmented, flipped in variants(ep.frames, ep.index):
                 where = f"{src}: episode {ep.index} ({transform})"
                 kept, keep = discretize_frames(frames, binding, where)
                 result.dropped_frames += int(len(keep) - keep.sum())
@@ -400,7 +417,8 @@ def augment_dataset(
                 result.n_augmented += int(augmented)
                 result.n_frames += int(keep.sum())
                 result.transforms[transform] = result.transforms.get(transform, 0) + 1
-                yield kept, [t for t, k in zip(tasks, keep, strict=True) if k]
+                tasks_kept = [t for t, k in zip(tasks, keep, strict=True) if k]
+                yield kept, tasks_kept, pixels.episode(i, ep.frames, keep, flip=flipped)
             if progress is not None:
                 progress(ep.index + 1, reader.num_episodes)
 

@@ -9,9 +9,12 @@ int64[n_vars], ``observation.state_index`` int64[1] and ``action_index``
 int64[1]; ``meta/dockrl.json`` gets ``discretizer`` (spec dict),
 ``actions`` (names), ``action_map``, ``augment`` (the spec's table, so
 ``dockrl augment`` needs no spec) and ``discretize`` (a summary); keys of
-the source's sidecar are carried over. Videos are decoded and re-encoded
-through the writer. A coverage report goes beside the output
-(``<out>.coverage/``).
+the source's sidecar are carried over. Only the parquet is read and
+written: an episode whose frames are all kept keeps its video segments (the
+source's video files are hard-linked, byte-identical) or PNG bytes and its
+pixel statistics; only an episode that lost frames to the drop rule is
+decoded and re-encoded (streaming). A coverage report goes beside the
+output (``<out>.coverage/``).
 
 **Dropped frames** (``out_of_range = "drop"``): the episode shrinks and its
 timestamps are renumbered ``frame_index / fps``. ``next.reward`` of a
@@ -37,6 +40,8 @@ from numpy.typing import NDArray
 from dockrl.datasets.discretize import Discretizer, SpecBundle, load_spec
 from dockrl.datasets.info import DEFAULT_FEATURE_NAMES, Feature
 from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.reuse import Pixels, PixelSource
+from dockrl.datasets.stats import Stats
 from dockrl.datasets.tables import column_to_numpy
 from dockrl.datasets.video import CODEC_NAMES, VideoConfig
 from dockrl.datasets.writer import DatasetWriter
@@ -235,18 +240,24 @@ def write_frames_dataset(
     out: Path,
     reader: DatasetReader,
     features: Mapping[str, Feature],
-    episodes: Iterable[tuple[Frames, list[str]]],
+    episodes: Iterable[tuple[Frames, list[str], Mapping[str, Pixels]]],
     metadata: Callable[[], Mapping[str, Any]],
     *,
     overwrite: bool = False,
+    dataset_stats: Callable[[], Mapping[str, Stats]] | None = None,
 ) -> Path:
-    """Write ``(frames, per-frame tasks)`` episodes atomically with ``reader``'s fps/robot.
+    """Write ``(columns, per-frame tasks, pixels)`` episodes atomically with ``reader``'s fps.
 
-    ``metadata()`` is called after the last episode (so it can describe them)
-    and its keys go to ``meta/dockrl.json``; an exception anywhere leaves
-    nothing at ``out``.
+    Numeric columns are written as whole episodes; each visual feature's
+    :class:`~dockrl.datasets.reuse.Pixels` is the source's encoded video or
+    images (reused: not decoded, and the episode keeps its timestamps) or
+    the changed frames, encoded streaming. ``metadata()`` is called after the
+    last episode (so it can describe them) and its keys go to
+    ``meta/dockrl.json``; ``dataset_stats()`` gives visual features'
+    dataset statistics when copied from the source. An exception anywhere
+    leaves nothing at ``out``.
     """
-    skip = set(DEFAULT_FEATURE_NAMES)
+    numeric = [k for k, f in features.items() if k not in DEFAULT_FEATURE_NAMES and not f.is_visual]
     with DatasetWriter(
         out,
         fps=reader.info.fps,
@@ -255,14 +266,31 @@ def write_frames_dataset(
         video=source_video_config(reader),
         overwrite=overwrite,
     ) as writer:
-        keys = [k for k in features if k not in skip]
-        for frames, tasks in episodes:
-            for t, task in enumerate(tasks):
-                writer.add_frame({k: frames[k][t] for k in keys}, task)
-            writer.save_episode()
+        for frames, tasks, pixels in episodes:
+            columns = {k: frames[k] for k in numeric}
+            if all(p.reused for p in pixels.values()) and "timestamp" in frames:
+                columns["timestamp"] = frames["timestamp"]
+            writer.add_episode(
+                columns,
+                tasks,
+                visual={k: p.value for k, p in pixels.items()},
+                histograms={k: p.histogram for k, p in pixels.items() if p.histogram is not None},
+                stats={k: p.stats for k, p in pixels.items() if p.stats is not None},
+            )
         for key, value in metadata().items():
             writer.set_metadata(key, value)
+        for key, stats in (dataset_stats() if dataset_stats is not None else {}).items():
+            writer.set_dataset_stats(key, stats)
         return writer.finalize()
+
+
+def every_frame_kept(reader: DatasetReader, binding: Binding) -> bool:
+    """Whether the spec keeps every frame of the dataset (one pass over its state columns)."""
+    feats = reader.info.features
+    needed = sorted({f for f, _ in binding.columns} | {f for _, f, _, _ in binding.flags})
+    table = reader.table(needed)
+    frames = {c: column_to_numpy(table.column(c), feats[c], f"{reader.root}: {c}") for c in needed}
+    return bool(np.all(binding.discretizer.keep_mask(states_of(frames, binding))))
 
 
 def source_video_config(reader: DatasetReader) -> VideoConfig:
@@ -358,8 +386,13 @@ def discretize_dataset(
     episodes_meta: dict[str, Any] = {}
     indices: list[NDArray[np.int64]] = []
 
-    def produce() -> Iterator[tuple[Frames, list[str]]]:
-        for ep in reader.iter_episodes():
+    pixels = PixelSource(reader)
+    if pixels.keys and not pixels.stored and every_frame_kept(reader, binding):
+        pixels = PixelSource(reader, copy_stats=True)  # the source's pixel stats hold as they are
+
+    def produce() -> Iterator[tuple[Frames, list[str], dict[str, Pixels]]]:
+        for i in range(reader.num_episodes):
+            ep = reader.episode(i, decode_video=False, decode_images=False)
             where = f"{src}: episode {ep.index}"
             tasks = frame_tasks(ep.frames, reader)
             kept, keep = discretize_frames(ep.frames, binding, where)
@@ -379,7 +412,8 @@ def discretize_dataset(
             result.n_episodes += 1
             result.n_frames += int(keep.sum())
             indices.append(kept[STATE_INDEX].reshape(-1))
-            yield kept, [t for t, k in zip(tasks, keep, strict=True) if k]
+            tasks_kept = [t for t, k in zip(tasks, keep, strict=True) if k]
+            yield kept, tasks_kept, pixels.episode(i, ep.frames, keep)
 
     def metadata() -> dict[str, Any]:
         summary = {
@@ -392,7 +426,15 @@ def discretize_dataset(
         return output_metadata(reader, bundle, src, result.n_episodes, run, episodes_meta)
 
     features = discrete_features(reader.info.features, bundle)
-    write_frames_dataset(dst, reader, features, produce(), metadata, overwrite=overwrite)
+    write_frames_dataset(
+        dst,
+        reader,
+        features,
+        produce(),
+        metadata,
+        overwrite=overwrite,
+        dataset_stats=pixels.dataset_stats if pixels.copy_stats else None,
+    )
     if coverage:
         from dockrl.pipeline.coverage import write_coverage_report
 

@@ -107,3 +107,26 @@ def test_png_images_round_trip_exactly() -> None:
 def test_video_has_no_column() -> None:
     with pytest.raises(FeatureError, match="video features have no parquet column"):
         column_array([], Feature("video", (4, 4, 3)))
+
+
+def test_histograms_round_trip_and_consistency(tmp_path: Path) -> None:
+    from dockrl.datasets.stats import ImageHistogram
+    from dockrl.datasets.tables import read_histograms, write_histograms
+    from dockrl.errors import DatasetConsistencyError
+
+    rows = []
+    for e in range(3):
+        h = ImageHistogram()
+        h.add(np.full((4, 4, 3), 10 * e, np.uint8))
+        rows.append({"cam": h})
+    path = write_histograms(rows, ["cam"], tmp_path / "h.parquet")
+    back = read_histograms(path, ["cam"], 3)
+    assert back is not None
+    for want, got in zip(rows, back, strict=True):
+        np.testing.assert_array_equal(got["cam"].counts, want["cam"].counts)
+        assert got["cam"].frames == 1
+    assert read_histograms(tmp_path / "absent.parquet", ["cam"], 3) is None
+    with pytest.raises(DatasetConsistencyError, match=r"h\.parquet: expected 4 episodes"):
+        read_histograms(path, ["cam"], 4)
+    with pytest.raises(DatasetConsistencyError, match=r"missing \['other/counts'\]"):
+        read_histograms(path, ["other"], 3)

@@ -147,3 +147,38 @@ def test_abort_joins_the_thread_and_refuses_more_frames(tmp_path: Path) -> None:
     with pytest.raises(VideoError, match=r"v\.mp4: encoder is closed"):
         enc.add(frame(0))
     enc.close()  # idempotent after abort
+
+
+def test_iter_frames_yields_one_frame_at_a_time_and_checks_the_count(tmp_path: Path) -> None:
+    from dockrl.datasets.video import iter_frames
+
+    encode(tmp_path / "v.mp4", 12, VideoConfig(codec="libx264", preset="ultrafast"))
+    it = iter_frames(tmp_path / "v.mp4", from_timestamp=2 / FPS, num_frames=4, fps=FPS)
+    first = next(it)
+    assert first.shape == (H, W, 3)
+    rest = list(it)
+    whole = decode_frames(tmp_path / "v.mp4", from_timestamp=2 / FPS, num_frames=4, fps=FPS)
+    np.testing.assert_array_equal(np.stack([first, *rest]), whole)
+    with pytest.raises(VideoError, match=r"v\.mp4: expected 5 frames from t=2\.0000s, .* only 4"):
+        list(iter_frames(tmp_path / "v.mp4", from_timestamp=8 / FPS, num_frames=5, fps=FPS))
+
+
+def test_link_or_copy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import os
+
+    from dockrl.datasets.video import link_or_copy
+
+    src = tmp_path / "a.mp4"
+    src.write_bytes(b"video bytes")
+    assert link_or_copy(src, tmp_path / "x" / "b.mp4") is True
+    assert (tmp_path / "x" / "b.mp4").stat().st_ino == src.stat().st_ino
+
+    def no_links(*args: object) -> None:
+        raise OSError(18, "Invalid cross-device link")
+
+    monkeypatch.setattr(os, "link", no_links)
+    assert link_or_copy(src, tmp_path / "c.mp4") is False
+    assert (tmp_path / "c.mp4").read_bytes() == b"video bytes"
+    assert (tmp_path / "c.mp4").stat().st_ino != src.stat().st_ino
+    with pytest.raises(VideoError, match=r"missing\.mp4: video file not found"):
+        link_or_copy(tmp_path / "missing.mp4", tmp_path / "d.mp4")

@@ -26,6 +26,7 @@ from tests.datasets.format_support import (
     fixture_frame,
     write_fixture_like,
 )
+from tests.pipeline.discretize_support import tree_hashes
 
 LEROBOT = Path(__file__).resolve().parent.parent / "fixtures" / "lerobot-0.4.4-written"
 SMALL = {"observation.state": Feature("float32", (2,)), "action": Feature("int64", (1,))}
@@ -123,7 +124,7 @@ def test_video_frames_are_encoded_as_they_arrive(tmp_path: Path) -> None:
         for k in range(4):
             w.add_frame(fixture_frame(0, k, 4), "t")
         assert w._buf["observation.images.head"] == []
-        assert w._slots["observation.images.head"].encoder.frames == 4  # type: ignore[union-attr]
+        assert w._cameras["observation.images.head"].encoder.frames == 4  # type: ignore[union-attr]
         w.save_episode()
 
 
@@ -351,3 +352,107 @@ def test_threaded_video_encoding_is_reproducible_and_aborts_cleanly(tmp_path: Pa
     assert not (tmp_path / "c").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]
     assert _encoder_threads() == []
+
+
+# --- whole episodes: add_episode -----------------------------------------------------
+def _numeric_features() -> dict[str, Feature]:
+    return {
+        "observation.state": Feature("float32", (2,), ["x", "y"]),
+        "action": Feature("int64", (1,)),
+    }
+
+
+def test_add_episode_equals_the_frame_loop(tmp_path: Path) -> None:
+    feats = {**_numeric_features(), "cam": Feature("video", (16, 16, 3))}
+    state = np.arange(10, dtype=np.float32).reshape(5, 2)
+    action = np.arange(5) % 2
+    frames = [np.full((16, 16, 3), 40 * k, np.uint8) for k in range(5)]
+    with DatasetWriter(tmp_path / "loop", fps=5, features=feats) as w:
+        for k in range(5):
+            w.add_frame({"observation.state": state[k], "action": action[k], "cam": frames[k]}, "t")
+        w.save_episode()
+    with DatasetWriter(tmp_path / "whole", fps=5, features=feats) as w:
+        w.add_episode(
+            {"observation.state": state, "action": action}, ["t"] * 5, visual={"cam": iter(frames)}
+        )
+    assert tree_hashes(tmp_path / "loop") == tree_hashes(tmp_path / "whole")
+
+
+def test_add_episode_adopts_a_source_segment(tmp_path: Path) -> None:
+    from dockrl.datasets.stats import ImageHistogram
+
+    feats = {**_numeric_features(), "cam": Feature("video", (16, 16, 3))}
+    cols = {"observation.state": np.zeros((4, 2)), "action": np.zeros(4, np.int64)}
+    frames = [np.full((16, 16, 3), 30 * k, np.uint8) for k in range(4)]
+    src = tmp_path / "src"
+    with DatasetWriter(src, fps=5, features=feats) as w:
+        w.add_episode(cols, ["a"] * 4, visual={"cam": iter(frames)})
+    seg = DatasetReader(src).source_video(0, "cam")
+    hist = ImageHistogram()
+    hist.add(frames[0])
+    with DatasetWriter(tmp_path / "out", fps=5, features=feats) as w:
+        w.add_episode(cols, ["a"] * 4, visual={"cam": seg}, histograms={"cam": hist})
+        w.add_episode(cols, ["b"] * 4, visual={"cam": iter(frames[::-1])})
+        w.add_episode(cols, ["a"] * 4, visual={"cam": seg}, histograms={"cam": hist})
+    reader = DatasetReader(tmp_path / "out")
+    assert [e.videos["cam"]["file_index"] for e in reader.episodes] == [0, 1, 0]
+    assert (tmp_path / "out" / reader.info.video_file("cam", 0, 0)).read_bytes() == (
+        seg.path.read_bytes()
+    )
+    np.testing.assert_array_equal(reader.episode(2).frames["cam"], reader.episode(0).frames["cam"])
+    assert reader.tasks == ["a", "b"]
+    stored = reader.episode_histograms(0)
+    assert stored is not None and stored["cam"].frames == 1
+
+
+def test_add_episode_errors(tmp_path: Path) -> None:
+    from dockrl.datasets.video_files import SourceVideo
+
+    feats = {**_numeric_features(), "cam": Feature("video", (16, 16, 3))}
+    cols = {"observation.state": np.zeros((3, 2)), "action": np.zeros(3, np.int64)}
+    img = np.zeros((16, 16, 3), np.uint8)
+    w = DatasetWriter(tmp_path / "ds", fps=5, features=feats)
+    with pytest.raises(FeatureError, match=r"episode 0: missing feature\(s\) \['cam'\]"):
+        w.add_episode(cols, ["t"] * 3)
+    with pytest.raises(FeatureError, match=r"episode 0: action: expected shape \[3, 1\]"):
+        w.add_episode({**cols, "action": np.zeros(2)}, ["t"] * 3, visual={"cam": iter([img])})
+    with pytest.raises(FeatureError, match=r"action: expected int64 values, got non-integer"):
+        w.add_episode({**cols, "action": np.full(3, 0.5)}, ["t"] * 3, visual={"cam": iter([])})
+    with pytest.raises(FeatureError, match=r"episode 0: cam: 2 frames for 3 rows"):
+        w.add_episode(cols, ["t"] * 3, visual={"cam": iter([img, img])})
+    seg = SourceVideo(tmp_path / "x.mp4", 0.0, 0.6)
+    with pytest.raises(DatasetError, match=r"cam: reused pixels need histograms\['cam'\]"):
+        w.add_episode(cols, ["t"] * 3, visual={"cam": seg})
+    w.abort()
+    image_feats = {**_numeric_features(), "cam": Feature("image", (16, 16, 3))}
+    w = DatasetWriter(tmp_path / "im", fps=5, features=image_feats)
+    with pytest.raises(FeatureError, match=r"cam: a image feature cannot take SourceVideo"):
+        w.add_episode(cols, ["t"] * 3, visual={"cam": seg})
+    bad = np.empty(3, dtype=object)
+    bad[:] = [b"x", b"y", 3]
+    with pytest.raises(FeatureError, match=r"cam: expected 3 encoded images \(bytes\)"):
+        w.add_episode(cols, ["t"] * 3, visual={"cam": bad}, stats={"cam": {}})
+    w.abort()
+    assert not (tmp_path / "ds").exists() and not (tmp_path / "im").exists()
+
+
+def test_reused_pixels_without_histograms_need_dataset_stats(tmp_path: Path) -> None:
+    feats = {**_numeric_features(), "cam": Feature("image", (16, 16, 3))}
+    cols = {"observation.state": np.zeros((2, 2)), "action": np.zeros(2, np.int64)}
+    png = np.empty(2, dtype=object)
+    from dockrl.datasets.tables import encode_png
+
+    png[:] = [encode_png(np.zeros((16, 16, 3), np.uint8))] * 2
+    ep_stats = {"min": np.zeros((3, 1, 1)), "max": np.zeros((3, 1, 1)), "count": np.array([2])}
+    w = DatasetWriter(tmp_path / "ds", fps=5, features=feats)
+    w.add_episode(cols, ["t"] * 2, visual={"cam": png}, stats={"cam": ep_stats})
+    with pytest.raises(DatasetError, match=r"cam: episodes without pixel histograms need"):
+        w.finalize()
+    w.abort()
+    with DatasetWriter(tmp_path / "ok", fps=5, features=feats) as w:
+        w.add_episode(cols, ["t"] * 2, visual={"cam": png}, stats={"cam": ep_stats})
+        w.set_dataset_stats("cam", {"max": np.full((3, 1, 1), 0.5)})
+    reader = DatasetReader(tmp_path / "ok")
+    assert reader.stats["cam"]["max"].tolist() == [[[0.5]], [[0.5]], [[0.5]]]
+    assert reader.episode_histograms(0) is None  # not stored: some episode had none
+    np.testing.assert_array_equal(reader.episode(0).frames["cam"], np.zeros((2, 16, 16, 3)))

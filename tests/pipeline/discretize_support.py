@@ -52,6 +52,7 @@ def forward_dataset(
     extra: dict[str, tuple[Feature, Sequence[np.ndarray]]] | None = None,
     tasks: Sequence[str] | None = None,
     images: bool = True,
+    video: bool = False,
 ) -> Path:
     """Episodes of forward-docking states ``(T, 3)`` (d, phi, alpha), reward on the last frame."""
     features: dict[str, Feature] = {
@@ -62,7 +63,7 @@ def forward_dataset(
     }
     if images:
         features["observation.images.head"] = Feature(
-            "image", (H, W, 3), ["height", "width", "channels"]
+            "video" if video else "image", (H, W, 3), ["height", "width", "channels"]
         )
     for key, (feat, _) in (extra or {}).items():
         features[key] = feat
@@ -83,7 +84,30 @@ def forward_dataset(
         for key, (_, values) in (extra or {}).items():
             cols[key] = np.asarray(values[e])
         episodes.append((cols, (tasks or ["dock forward"] * len(states))[e]))
-    return write_dataset(root, episodes, fps=5, features=features, use_videos=False)
+    if not video:
+        return write_dataset(root, episodes, fps=5, features=features, use_videos=False)
+    from dockrl.datasets.video import VideoConfig
+
+    config = VideoConfig(codec="libx264", preset="ultrafast")
+    return write_dataset(root, episodes, fps=5, features=features, video=config)
+
+
+def forbid_pixel_work(monkeypatch: Any) -> None:
+    """Make any video decode or encode (and PNG decode) fail the test."""
+    import dockrl.datasets.reader as reader_mod
+    import dockrl.datasets.reuse as reuse_mod
+    import dockrl.datasets.video_files as files_mod
+
+    def forbidden(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("pixels were decoded or encoded")
+
+    for module, name in (
+        (reader_mod, "decode_frames"),
+        (reader_mod, "iter_frames"),
+        (files_mod, "VideoEncoder"),
+        (reuse_mod, "decode_png"),
+    ):
+        monkeypatch.setattr(module, name, forbidden)
 
 
 def ramp(n: int, e: int = 0) -> np.ndarray:

@@ -264,3 +264,63 @@ def test_mirror_continuous_actions_unsupported(tmp_path: Path) -> None:
     raw["actions"]["prototypes"] = {"F": [1.0], "B": [-1.0]}
     with pytest.raises(SpecError, match="mirroring continuous action commands is not supported"):
         augment_dataset(src, tmp_path / "aug", spec=SpecBundle.from_dict(raw), mirror=True)
+
+
+# --- pixels: reused where unchanged, flipped streaming where mirrored -----------------
+VIDEO = "observation.images.head"
+
+
+def _video_source(tmp_path: Path) -> Path:
+    raw = forward_dataset(tmp_path / "vraw", [ramp(5), ramp(4, 1)], tasks=["t0", "t1"], video=True)
+    out = tmp_path / "vdisc"
+    discretize_dataset(raw, out, "dock-forward", coverage=False)
+    return out
+
+
+def test_noise_copies_reuse_the_source_video_without_decoding(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from dockrl.datasets.stats import ImageHistogram
+    from tests.pipeline.discretize_support import forbid_pixel_work
+
+    src = _video_source(tmp_path)
+    forbid_pixel_work(monkeypatch)
+    out = tmp_path / "aug"
+    augment_dataset(src, out, noise=1.0, copies=2)
+    s_reader, o_reader = DatasetReader(src), DatasetReader(out)
+    # per source episode: original, 2 noise copies; every one references the source segment
+    spans = [e.videos[VIDEO] for e in o_reader.episodes]
+    assert spans == [s_reader.episodes[e].videos[VIDEO] for e in (0, 0, 0, 1, 1, 1)]
+    mp4 = src / s_reader.info.video_file(VIDEO, 0, 0)
+    assert sorted((out / "videos").rglob("*.mp4")) == [out / s_reader.info.video_file(VIDEO, 0, 0)]
+    assert (out / s_reader.info.video_file(VIDEO, 0, 0)).stat().st_ino == mp4.stat().st_ino
+    monkeypatch.undo()
+    # dataset pixel stats are exact over the output's frames (each source episode thrice;
+    # pixels as the source's encoder got them, which its stored histograms count)
+    from tests.pipeline.discretize_support import image
+
+    hist = ImageHistogram()
+    for e, n in ((0, 5), (0, 5), (0, 5), (1, 4), (1, 4), (1, 4)):
+        for k in range(n):
+            hist.add(image(e, k))
+    for name, value in hist.stats().items():
+        np.testing.assert_allclose(o_reader.stats[VIDEO][name], value, err_msg=name)
+    np.testing.assert_array_equal(
+        o_reader.episode(4).frames[VIDEO], s_reader.episode(1).frames[VIDEO]
+    )
+
+
+def test_mirror_reencodes_flipped_frames_and_keeps_originals_linked(tmp_path: Path) -> None:
+    src = _video_source(tmp_path)
+    out = tmp_path / "aug"
+    augment_dataset(src, out, mirror=True)
+    s_reader, o_reader = DatasetReader(src), DatasetReader(out)
+    assert o_reader.episodes[0].videos[VIDEO] == s_reader.episodes[0].videos[VIDEO]
+    assert o_reader.episodes[1].videos[VIDEO]["file_index"] == 1  # the mirror: own file
+    for out_ep, src_ep in ((1, 0), (3, 1)):
+        got = o_reader.episode(out_ep).frames[VIDEO].astype(float)
+        want = s_reader.episode(src_ep).frames[VIDEO][:, :, ::-1].astype(float)
+        assert got.shape == want.shape and np.abs(got - want).mean() < 6.0
+    np.testing.assert_array_equal(
+        o_reader.episode(2).frames[VIDEO], s_reader.episode(1).frames[VIDEO]
+    )

@@ -292,9 +292,13 @@ def test_discretized_and_augmented_datasets_load_in_lerobot(
     discretize_dataset(src, disc, "dock-forward", coverage=False)
     aug = tmp_path / "aug"
     augment_dataset(disc, aug, mirror=True)
-    jobs = [["load", str(root), str(tmp_path / f"loaded-{root.name}")] for root in (disc, aug)]
+    noisy = tmp_path / "noisy"  # noise copies: episodes reference the source's video segments
+    augment_dataset(disc, noisy, noise=1.0, copies=2)
+    roots = (disc, aug, noisy)
+    jobs = [["load", str(root), str(tmp_path / f"loaded-{root.name}")] for root in roots]
     run_probe_batch(lerobot_py, jobs, tmp_path)
-    for root in (disc, aug):
+    assert len(DatasetReader(noisy).episodes) == 9
+    for root in roots:
         got = np.load(tmp_path / f"loaded-{root.name}" / "frames.npz")
         meta = json.loads((tmp_path / f"loaded-{root.name}" / "meta.json").read_text())
         reader = DatasetReader(root)
@@ -355,3 +359,85 @@ def test_output_metadata_keeps_the_source_sidecar_and_rewrites_its_own_keys() ->
     assert meta["actions"] == ["F", "B", "L", "R", "TL", "TR"]
     with pytest.raises(SpecError, match=r"^src: every frame was dropped"):
         output_metadata(reader, bundle, Path("src"), 0, ("discretize", {}), {})  # type: ignore[arg-type]
+
+
+# --- pixels are never decoded unless they change ------------------------------------
+VIDEO = "observation.images.head"
+
+
+def _video_columns(reader: DatasetReader) -> list[dict[str, float]]:
+    return [e.videos[VIDEO] for e in reader.episodes]
+
+
+def test_discretize_hard_links_videos_and_decodes_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from tests.pipeline.discretize_support import forbid_pixel_work
+
+    src = forward_dataset(tmp_path / "raw", [ramp(5), ramp(4, 1)], video=True)
+    before = tree_hashes(src)
+    forbid_pixel_work(monkeypatch)
+    out = tmp_path / "disc"
+    discretize_dataset(src, out, "dock-forward", coverage=False)
+    assert tree_hashes(src) == before
+    s_reader, o_reader = DatasetReader(src), DatasetReader(out)
+    videos = sorted(p.relative_to(src) for p in (src / "videos").rglob("*.mp4"))
+    assert videos == sorted(p.relative_to(out) for p in (out / "videos").rglob("*.mp4"))
+    for rel in videos:
+        assert (out / rel).stat().st_ino == (src / rel).stat().st_ino  # same file system: a link
+    assert _video_columns(o_reader) == _video_columns(s_reader)
+    for i in range(2):
+        assert o_reader.episode_stats(i)[VIDEO].keys() == s_reader.episode_stats(i)[VIDEO].keys()
+        for name, value in s_reader.episode_stats(i)[VIDEO].items():
+            np.testing.assert_array_equal(o_reader.episode_stats(i)[VIDEO][name], value)
+    for name, value in s_reader.stats[VIDEO].items():
+        np.testing.assert_array_equal(o_reader.stats[VIDEO][name], value, err_msg=name)
+    hists = o_reader.episode_histograms(1)
+    assert hists is not None
+    np.testing.assert_array_equal(hists[VIDEO].counts, s_reader.compute_histogram(1, VIDEO).counts)
+    monkeypatch.undo()
+    np.testing.assert_array_equal(_frames(out, VIDEO), _frames(src, VIDEO))
+
+
+def test_discretize_copies_pixel_stats_of_a_source_without_histograms(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from tests.pipeline.discretize_support import forbid_pixel_work
+
+    src = copy_fixture("video", tmp_path)  # written by lerobot: no stored histograms
+    forbid_pixel_work(monkeypatch)
+    out = tmp_path / "disc"
+    discretize_dataset(src, out, "dock-forward", coverage=False)
+    s_reader, o_reader = DatasetReader(src), DatasetReader(out)
+    assert o_reader.episode_histograms(0) is None
+    for name, value in s_reader.stats[VIDEO].items():
+        np.testing.assert_array_equal(o_reader.stats[VIDEO][name], value, err_msg=name)
+    np.testing.assert_array_equal(
+        o_reader.episode_stats(2)[VIDEO]["q50"], s_reader.episode_stats(2)[VIDEO]["q50"]
+    )
+    assert _video_columns(o_reader) == _video_columns(s_reader)
+
+
+def test_discretize_reencodes_only_the_episode_that_lost_frames(tmp_path: Path) -> None:
+    from dockrl.datasets.stats import ImageHistogram
+
+    # episode 1's last two frames have d < 15 and are dropped; episode 0 is kept whole
+    src = forward_dataset(tmp_path / "raw", [ramp(5), ramp(14)], video=True)
+    out = tmp_path / "disc"
+    result = discretize_dataset(src, out, _spec(out_of_range="drop"), coverage=False)
+    assert result.dropped_frames == 2
+    s_reader, o_reader = DatasetReader(src), DatasetReader(out)
+    assert o_reader.episodes[0].videos[VIDEO] == s_reader.episodes[0].videos[VIDEO]
+    span = o_reader.episodes[1].videos[VIDEO]
+    assert span["file_index"] == 1 and span["from_timestamp"] == 0.0  # a new file, re-encoded
+    kept = s_reader.episode(1).frames[VIDEO][:12]
+    got = o_reader.episode(1).frames[VIDEO]
+    assert got.shape == kept.shape and np.abs(got.astype(float) - kept).mean() < 6.0
+    want = s_reader.compute_histogram(0, VIDEO)
+    part = ImageHistogram()
+    for frame in kept:
+        part.add(frame)
+    np.testing.assert_array_equal(o_reader.episode_stats(1)[VIDEO]["q50"], part.stats()["q50"])
+    want.merge(part)
+    for name, value in want.stats().items():
+        np.testing.assert_allclose(o_reader.stats[VIDEO][name], value, err_msg=name)
