@@ -62,9 +62,7 @@ def pooled(runs: list[dict[str, Any]]) -> dict[str, Any]:
         for r in runs:
             reasons.update(r[arm]["abort_reasons"])
         steps = [
-            (r[arm]["mean_steps_success"], r[arm]["success"])
-            for r in runs
-            if r[arm]["success"]
+            (r[arm]["mean_steps_success"], r[arm]["success"]) for r in runs if r[arm]["success"]
         ]
         mean = sum(m * k for m, k in steps) / max(sum(k for _, k in steps), 1)
         out[arm] = {

@@ -48,7 +48,8 @@ from dockrl.evaluation.docking.perception import (
     backward_state,
     forward_goal,
     forward_state,
-    track_head,
+    read_pan,
+    recentre_head,
 )
 from dockrl.evaluation.docking.robot import (
     ACTIONS,
@@ -230,6 +231,7 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
             self.pose = self._sample_start()
         self.steps = 0
         self._lost = 0
+        self.head_pan = self.scenario.start_pan
         self._last_obs = self._fallback_obs()
         obs, visible = self._perceive()
         info = self._info(visible, "nominal")
@@ -289,12 +291,7 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
             pose = self.scenario.sample_start(rng)
             if self.scenario.collides(pose) or not self.scenario.in_workspace(pose):
                 continue
-            pan = (
-                track_head(pose, self.perception_noise, None)[0]
-                if self.scenario.head_tracking
-                else 0.0
-            )
-            seen = self._analytic.visible(pose, pan)
+            seen = self._analytic.visible(pose, self.scenario.start_pan)
             if 1 in seen and 2 in seen:
                 return pose
         msg = f"{self.scenario.name}: start: no visible start pose in 200 samples"
@@ -302,13 +299,8 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
 
     def _fallback_obs(self) -> ObsArray:
         """Noise-free state at the current pose (used before any detection)."""
-        pan = (
-            track_head(self.pose, self.perception_noise, None)[0]
-            if self.scenario.head_tracking
-            else 0.0
-        )
-        det = self._analytic.visible(self.pose, pan)
-        state, _ = self._state(det, pan)
+        det = self._analytic.visible(self.pose, self.head_pan)
+        state, _ = self._state(det, self.head_pan)
         if state is None:
             return np.zeros(3, dtype=np.float32)
         return self._clip(state)
@@ -319,13 +311,19 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
 
     def _perceive(self) -> tuple[ObsArray, list[int]]:
         rng = self._perc_rng
+        detect_rng = None if self._exact else rng
+        measured = 0.0
         if self.scenario.head_tracking:
-            actual, measured = track_head(self.pose, self.perception_noise, rng)
-        else:
-            actual = measured = 0.0
-        self.head_pan = actual
+            # the tracker's frame at the current head angle: it re-centres on what
+            # it detects, or holds the head when it sees no small marker
+            frame = self._perception.detect(self.pose, self.head_pan, detect_rng)
+            frame = apply_noise(frame, self.perception_noise, self.camera, rng)
+            self.head_pan = recentre_head(
+                self.head_pan, frame, self.camera, self.perception_noise, rng
+            )
+            measured = read_pan(self.head_pan, self.perception_noise, rng)
         self._image = None
-        det = self._perception.detect(self.pose, actual, None if self._exact else rng)
+        det = self._perception.detect(self.pose, self.head_pan, detect_rng)
         if self.perception_mode == "rendered":
             self._image = getattr(self._perception, "last_image", None)
         elif self.record_images:
@@ -419,7 +417,9 @@ class MaybeAbsentBox(gym.spaces.Box):
 class DockBackwardEnv(DockEnv):
     """Backward docking for recharging: ``(size_left, size_right, head_pan)``.
 
-    The head tracks the markers; an undetected marker reads NaN (the dataset
+    The head tracks the markers it detects and holds when it detects none
+    (:func:`~dockrl.evaluation.docking.perception.recentre_head`: no ground
+    truth reaches the observation); an undetected marker reads NaN (the dataset
     convention; the observation space is a :class:`MaybeAbsentBox`), or
     ``absent_value`` when given (e.g.
     :data:`~dockrl.evaluation.docking.perception.ABSENT_SENTINEL` = -1.0 for

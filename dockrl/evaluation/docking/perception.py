@@ -266,26 +266,70 @@ HEAD_PAN_LIMIT = math.radians(119.5)
 
 
 def markers_bearing(pose: Pose, markers: tuple[Marker, ...] = MARKERS) -> float:
-    """Bearing (rad, left positive) of the small markers' midpoint relative to the heading."""
+    """True bearing (rad, left positive) of the small markers' midpoint relative to the
+    heading (ground truth: for the tele-operator and tests, never for the observation)."""
     left, right = _marker(LEFT_ID, markers), _marker(RIGHT_ID, markers)
     cy = 0.5 * (left.y + right.y)
     ang = math.atan2(cy - pose[1], 0.0 - pose[0]) - pose[2]
     return (ang + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def track_head(
-    pose: Pose, noise: PerceptionNoise, rng: np.random.Generator | None
-) -> tuple[float, float]:
-    """Head pan after the tracker re-centred the markers: ``(actual, measured)`` (rad).
+def tracked_bearing(det: Mapping[int, NDArray[np.float64]], camera: CameraModel) -> float | None:
+    """Image bearing (rad, left positive) of what the head tracker follows.
 
-    ``actual`` (where the camera points) is the markers' bearing plus the
-    tracking error, clipped to the joint limits; ``measured`` (the state
-    variable) adds the encoder error.
+    The midpoint of the detected small markers' centres, or the one detected
+    small marker's centre; None when neither is detected. Only the image is
+    used: a real tracker can follow only what it sees.
+
+    >>> from dockrl.evaluation.docking.camera import CameraModel
+    >>> cam = CameraModel()
+    >>> tracked_bearing({}, cam) is None
+    True
+    >>> box = np.array([[150.0, 110], [170, 110], [170, 130], [150, 130]])
+    >>> round(tracked_bearing({LEFT_ID: box}, cam), 4) == round(cam.bearing(160.0), 4)
+    True
     """
-    target = markers_bearing(pose)
-    track = enc = 0.0
-    if rng is not None:
+    us = [float(np.mean(det[m][:, 0])) for m in (LEFT_ID, RIGHT_ID) if m in det]
+    if not us:
+        return None
+    return camera.bearing(float(np.mean(us)))
+
+
+def recentre_head(
+    pan: float,
+    det: Mapping[int, NDArray[np.float64]],
+    camera: CameraModel,
+    noise: PerceptionNoise,
+    rng: np.random.Generator | None,
+) -> float:
+    """The head tracker's joint angle (rad) after a frame taken with the head at ``pan``.
+
+    The tracker turns the head by the tracked markers' image bearing (plus
+    its tracking error, σ ``pan_track_deg``) so that they are centred,
+    clipped to the NAO's HeadYaw limits; when no small marker was detected it
+    holds the head where it is (it has nothing to follow). No ground truth
+    enters: the new angle depends on the frame and the current angle only.
+
+    >>> from dockrl.evaluation.docking.camera import CameraModel
+    >>> recentre_head(1.2, {}, CameraModel(), NO_PERCEPTION_NOISE, None)
+    1.2
+    """
+    bearing = tracked_bearing(det, camera)
+    if bearing is None:
+        return pan
+    track = 0.0
+    if rng is not None and noise.pan_track_deg > 0:
         track = math.radians(noise.pan_track_deg) * float(rng.standard_normal())
-        enc = math.radians(noise.pan_encoder_deg) * float(rng.standard_normal())
-    actual = max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, target + track))
-    return actual, actual + enc
+    return max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, pan + bearing + track))
+
+
+def read_pan(pan: float, noise: PerceptionNoise, rng: np.random.Generator | None) -> float:
+    """The head-pan reading (the state variable): the joint angle plus the encoder
+    error (σ ``pan_encoder_deg``, the motor error of Section 6).
+
+    >>> read_pan(1.5, NO_PERCEPTION_NOISE, None)
+    1.5
+    """
+    if rng is None or noise.pan_encoder_deg == 0:
+        return pan
+    return pan + math.radians(noise.pan_encoder_deg) * float(rng.standard_normal())

@@ -118,6 +118,9 @@ class Scenario:
     the direction (rad) of the start position seen from the markers' centre in
     ``start_direction``, then the yaw: ``nominal_yaw`` (``None``: facing the
     markers' centre) plus a uniform jitter of ``start_yaw_jitter``.
+    ``start_pan`` is the head's joint angle at the hand-over (backward: turned
+    90° left, the face towards the landmark); from there the head tracker
+    follows what it detects.
     """
 
     name: str
@@ -132,6 +135,7 @@ class Scenario:
     start_yaw_jitter: float
     nominal_yaw: float | None
     head_tracking: bool
+    start_pan: float = 0.0
     markers: tuple[Marker, ...] = field(default=MARKERS)
 
     def pose_error(self, pose: Pose) -> tuple[float, float, float]:
@@ -210,6 +214,8 @@ BACKWARD = Scenario(
     start_yaw_jitter=START_YAW_JITTER,
     nominal_yaw=math.pi / 2,
     head_tracking=True,
+    # "its left shoulder as well as its face are oriented towards the landmark"
+    start_pan=math.pi / 2,
 )
 
 SCENARIOS: dict[str, Scenario] = {"forward": FORWARD, "backward": BACKWARD}

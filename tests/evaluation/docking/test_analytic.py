@@ -12,10 +12,10 @@ from dockrl.evaluation.docking.analytic import AnalyticModel, AnalyticPerception
 from dockrl.evaluation.docking.aruco import RenderedPerception
 from dockrl.evaluation.docking.camera import CameraModel
 from dockrl.evaluation.docking.perception import (
-    NO_PERCEPTION_NOISE,
+    HEAD_PAN_LIMIT,
     backward_state,
     forward_state,
-    track_head,
+    markers_bearing,
 )
 
 #: forward poses (head fixed) and backward poses (head tracking) within the tasks' workspaces
@@ -67,7 +67,7 @@ def test_rendered_and_analytic_agree_backward(rendered: RenderedPerception) -> N
     cam = rendered.camera
     analytic = AnalyticPerception(cam)
     for pose in BACKWARD_POSES:
-        pan = track_head(pose, NO_PERCEPTION_NOISE, None)[0]
+        pan = max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, markers_bearing(pose)))
         s_r = backward_state(rendered.detect(pose, pan, None), cam, pan)
         s_a = backward_state(analytic.visible(pose, pan), cam, pan)
         np.testing.assert_allclose(s_r, s_a, rtol=0.07, err_msg=str(pose))

@@ -190,9 +190,9 @@ def test_backward_at_contact_pose_and_absent_sentinel() -> None:
 def test_backward_one_marker_absent() -> None:
     env = DockBackwardEnv(**EXACT)
     # close to the panel, the left marker is seen too obliquely to be detected
-    obs, info = env.reset(options={"pose": (0.08, 0.14, math.pi / 2)})
+    obs, info = env.reset(options={"pose": (0.10, 0.06, math.pi / 2)})
     assert info["visible"] == [2]
-    assert np.isnan(obs[0]) and 10.0 < obs[1] < 15.0
+    assert np.isnan(obs[0]) and 9.0 < obs[1] < 12.0
 
 
 @pytest.mark.parametrize("bad", ["x", 1.0, math.inf])
@@ -202,12 +202,47 @@ def test_backward_bad_absent_value(bad: object) -> None:
 
 
 def test_backward_head_tracks_the_markers() -> None:
-    env = DockBackwardEnv(
-        noise=False, perception_noise={"pan_track_deg": 0.0, "pan_encoder_deg": 0.0}
-    )
+    env = DockBackwardEnv(**EXACT)
+    # the hand-over leaves the head at 90°; the tracker re-centres on the image
     _, info = env.reset(options={"pose": (0.35, 0.10, math.pi / 2)})
-    expected = math.atan2(-0.10, -0.35) - math.pi / 2
-    assert info["head_pan"] == pytest.approx(expected % (2 * math.pi), abs=1e-9)
+    expected = (math.atan2(-0.10, -0.35) - math.pi / 2) % (2 * math.pi)
+    assert info["head_pan"] == pytest.approx(expected, abs=math.radians(0.3))
+    _, _, _, _, info = env.step("TL")  # the body turns 9° left: the head follows
+    assert info["head_pan"] == pytest.approx(expected - math.radians(9.0), abs=math.radians(0.3))
+
+
+def test_backward_lost_markers_leak_no_ground_truth() -> None:
+    """While no marker is detected, the observation and the head pan do not depend on
+    the true pose: two robots that move differently, both detecting nothing (every
+    detection dropped), observe the same thing, and the head holds its angle."""
+    blind = {"miss_prob": 1.0, "pan_track_deg": 0.0, "pan_encoder_deg": 0.0}
+    envs = [DockBackwardEnv(perception_noise=blind) for _ in range(2)]
+    obs = [env.reset(seed=5, options={"pose": (0.35, 0.05, math.pi / 2)})[0] for env in envs]
+    np.testing.assert_array_equal(obs[0], obs[1])
+    for a, b in (("TR", "TL"), ("L", "B"), ("TL", "F"), ("R", "TR")):
+        oa, _, _, _, ia = envs[0].step(a)
+        ob, _, _, _, ib = envs[1].step(b)
+        assert ia["true_pose"] != ib["true_pose"]
+        assert ia["visible"] == ib["visible"] == []
+        np.testing.assert_array_equal(oa, ob)
+        assert np.isnan(oa[:2]).all()
+        assert ia["head_pan"] == ib["head_pan"] == BACKWARD.start_pan
+
+
+def test_backward_head_holds_when_the_markers_leave_the_view() -> None:
+    env = DockBackwardEnv(**EXACT)
+    env.reset(options={"pose": (0.35, 0.05, math.pi / 2)})
+    info: dict[str, object] = {}
+    for _ in range(12):  # turn right until the markers leave the view
+        _, _, _, _, info = env.step("TR")
+        if not info["visible"]:
+            break
+    assert not info["visible"], "the markers were never lost"
+    held = info["head_pan"]
+    for a in ("R", "TR", "F"):
+        obs, _, _, _, info = env.step(a)
+        assert not info["visible"] and info["head_pan"] == held
+        assert obs[2] == pytest.approx(held)
 
 
 def test_backward_expert_route_docks() -> None:

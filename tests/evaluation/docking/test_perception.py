@@ -21,8 +21,10 @@ from dockrl.evaluation.docking.perception import (
     forward_state,
     marker_distance_cm,
     markers_bearing,
+    read_pan,
+    recentre_head,
     to_nan,
-    track_head,
+    tracked_bearing,
 )
 
 
@@ -98,21 +100,50 @@ def test_apply_noise_drops_and_jitters() -> None:
     assert (np.array(jit) - det[1]).std() == pytest.approx(0.5, rel=0.1)
 
 
-def test_head_tracking() -> None:
+def test_markers_bearing() -> None:
     pose = (0.3, 0.1, math.pi / 2)
-    actual, measured = track_head(pose, NO_PERCEPTION_NOISE, None)
-    assert actual == measured == pytest.approx(markers_bearing(pose))
-    assert actual == pytest.approx(math.atan2(-0.1, -0.3) + 2 * math.pi - math.pi / 2)
+    assert markers_bearing(pose) == pytest.approx(
+        math.atan2(-0.1, -0.3) + 2 * math.pi - math.pi / 2
+    )
     assert markers_bearing((0.3, 0.0, math.pi / 2)) == pytest.approx(math.pi / 2)
-    # beyond the joint limit the head saturates
-    assert abs(track_head((0.3, 0.0, 0.0), NO_PERCEPTION_NOISE, None)[0]) == pytest.approx(
+
+
+def test_head_tracker_recentres_on_what_it_detects() -> None:
+    from dockrl.evaluation.docking.analytic import AnalyticPerception
+
+    cam = CameraModel()
+    seen = AnalyticPerception(cam)
+    pose = (0.3, 0.1, math.pi / 2)
+    true = markers_bearing(pose)
+    # a frame taken with the head 15° off the markers: one re-centring step
+    pan = true - math.radians(15.0)
+    det = seen.visible(pose, pan)
+    assert {1, 2} <= set(det)
+    new = recentre_head(pan, det, cam, NO_PERCEPTION_NOISE, None)
+    assert new == pytest.approx(true, abs=math.radians(0.5))
+    # only one small marker detected: the tracker follows that one
+    one = {2: det[2]}
+    assert tracked_bearing(one, cam) == pytest.approx(cam.bearing(float(np.mean(det[2][:, 0]))))
+    # nothing detected: the head holds, whatever the pose
+    assert tracked_bearing({0: det[0]} if 0 in det else {}, cam) is None
+    assert recentre_head(pan, {}, cam, PerceptionNoise(), np.random.default_rng(0)) == pan
+    # the joint limit saturates
+    far = {1: det[1] + np.array([-150.0, 0.0]), 2: det[2] + np.array([-150.0, 0.0])}
+    assert recentre_head(HEAD_PAN_LIMIT - 0.01, far, cam, NO_PERCEPTION_NOISE, None) == (
         HEAD_PAN_LIMIT
     )
+
+
+def test_head_tracker_and_encoder_noise() -> None:
+    cam = CameraModel()
+    centred = {1: _square(150, 110, 10), 2: _square(160, 110, 10)}  # midpoint u = 160
     rng = np.random.default_rng(1)
     noise = PerceptionNoise(pan_track_deg=2.0, pan_encoder_deg=1.0)
-    samples = np.array([track_head((0.3, 0.0, math.pi / 2), noise, rng) for _ in range(2000)])
-    assert math.degrees(samples[:, 0].std()) == pytest.approx(2.0, rel=0.1)
-    assert math.degrees((samples[:, 1] - samples[:, 0]).std()) == pytest.approx(1.0, rel=0.1)
+    base = recentre_head(1.5, centred, cam, NO_PERCEPTION_NOISE, None)
+    tracked = np.array([recentre_head(1.5, centred, cam, noise, rng) for _ in range(2000)])
+    assert math.degrees((tracked - base).std()) == pytest.approx(2.0, rel=0.1)
+    reads = np.array([read_pan(1.5, noise, rng) for _ in range(2000)])
+    assert math.degrees((reads - 1.5).std()) == pytest.approx(1.0, rel=0.1)
 
 
 def test_bad_perception_noise_raises() -> None:
