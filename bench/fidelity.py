@@ -24,8 +24,9 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from dockrl.evaluation.metrics import wilson_interval
 from dockrl.pipeline.table23 import ARMS, PROTOCOLS, reproduce_docking
+
+from dockrl.evaluation.metrics import wilson_interval
 
 
 def one_run(table: str, seed: int, test_trials: int) -> dict[str, Any]:

@@ -10,7 +10,7 @@ import numpy as np
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.reuse import PixelSource
 from dockrl.datasets.video_files import SourceVideo
-from tests.pipeline.discretize_support import FIXTURES, forward_dataset, image, ramp
+from tests.pipeline.stages.discretize_support import FIXTURES, forward_dataset, image, ramp
 
 KEY = "observation.images.head"
 

@@ -26,7 +26,7 @@ from tests.datasets.format_support import (
     fixture_frame,
     write_fixture_like,
 )
-from tests.pipeline.discretize_support import tree_hashes
+from tests.pipeline.stages.discretize_support import tree_hashes
 
 LEROBOT = Path(__file__).resolve().parent.parent / "fixtures" / "lerobot-0.4.4-written"
 SMALL = {"observation.state": Feature("float32", (2,)), "action": Feature("int64", (1,))}

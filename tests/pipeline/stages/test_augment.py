@@ -282,7 +282,7 @@ def test_noise_copies_reuse_the_source_video_without_decoding(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from dockrl.datasets.stats import ImageHistogram
-    from tests.pipeline.discretize_support import forbid_pixel_work
+    from tests.pipeline.stages.discretize_support import forbid_pixel_work
 
     src = _video_source(tmp_path)
     forbid_pixel_work(monkeypatch)
@@ -298,7 +298,7 @@ def test_noise_copies_reuse_the_source_video_without_decoding(
     monkeypatch.undo()
     # dataset pixel stats are exact over the output's frames (each source episode thrice;
     # pixels as the source's encoder got them, which its stored histograms count)
-    from tests.pipeline.discretize_support import image
+    from tests.pipeline.stages.discretize_support import image
 
     hist = ImageHistogram()
     for e, n in ((0, 5), (0, 5), (0, 5), (1, 4), (1, 4), (1, 4)):

@@ -378,7 +378,7 @@ def _video_columns(reader: DatasetReader) -> list[dict[str, float]]:
 def test_discretize_hard_links_videos_and_decodes_nothing(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from tests.pipeline.discretize_support import forbid_pixel_work
+    from tests.pipeline.stages.discretize_support import forbid_pixel_work
 
     src = forward_dataset(tmp_path / "raw", [ramp(5), ramp(4, 1)], video=True)
     before = tree_hashes(src)
@@ -408,7 +408,7 @@ def test_discretize_hard_links_videos_and_decodes_nothing(
 def test_discretize_copies_pixel_stats_of_a_source_without_histograms(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from tests.pipeline.discretize_support import forbid_pixel_work
+    from tests.pipeline.stages.discretize_support import forbid_pixel_work
 
     src = copy_fixture("video", tmp_path)  # written by lerobot: no stored histograms
     forbid_pixel_work(monkeypatch)
