@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.evaluation.metrics import wilson_interval
-from dockrl.pipeline.table23 import ARMS, PROTOCOLS, reproduce_docking
+from dockrl.experiments.table23 import ARMS, PROTOCOLS, reproduce_docking
 
 
 def one_run(table: str, seed: int, test_trials: int) -> dict[str, Any]:
