@@ -24,9 +24,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from dockrl.pipeline.table23 import ARMS, PROTOCOLS, reproduce_docking
-
 from dockrl.evaluation.metrics import wilson_interval
+from dockrl.experiments.table23 import ARMS, PROTOCOLS, reproduce_docking
 
 
 def one_run(table: str, seed: int, test_trials: int) -> dict[str, Any]:
