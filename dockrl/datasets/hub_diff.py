@@ -21,10 +21,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from dockrl.datasets.discretize import Discretizer
 from dockrl.datasets.hub_objects import FileEntry, sha256_file
 from dockrl.datasets.jsonio import read_json_object
-from dockrl.errors import HubError
+from dockrl.errors import DatasetError, HubError
 
 STATE_INDEX = "observation.state_index"
 #: Statistics whose difference ``b - a`` is reported per feature.
@@ -173,13 +172,13 @@ def _distinct_states(table: pa.Table) -> set[int]:
 
 
 def _n_states(root: Path, meta: Mapping[str, Any]) -> int | None:
-    spec = meta.get("discretizer")
-    if spec is None:
-        return None
-    if not isinstance(spec, Mapping):
-        msg = f"{root}/meta/dockrl.json: discretizer: expected an object"
-        raise HubError(msg)
-    return Discretizer.from_dict(spec, f"{root}/meta/dockrl.json: discretizer").n_states
+    from dockrl.datasets.sidecar import stored_discretizer
+
+    try:
+        disc = stored_discretizer(meta, f"{root}/meta/dockrl.json")
+    except DatasetError as err:
+        raise HubError(str(err)) from err
+    return disc.n_states if disc is not None else None
 
 
 def _delta(a: Any, b: Any) -> Any:

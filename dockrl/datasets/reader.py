@@ -35,6 +35,7 @@ from dockrl.datasets.info import (
     load_info,
 )
 from dockrl.datasets.jsonio import read_json_object
+from dockrl.datasets.sidecar import Sidecar
 from dockrl.datasets.stats import ImageHistogram, Stats, load_stats
 from dockrl.datasets.tables import (
     column_to_numpy,
@@ -237,6 +238,14 @@ class DatasetReader:
         if not path.exists():
             return {}
         return read_json_object(path, DatasetError)
+
+    @cached_property
+    def sidecar(self) -> Sidecar:
+        """``meta/dockrl.json`` typed (:class:`~dockrl.datasets.sidecar.Sidecar`; old
+        versions migrated)."""
+        action = self.info.features.get("action")
+        names = list(action.names) if action is not None and action.names else None
+        return Sidecar.from_dict(self.metadata, str(self.root / SIDECAR_PATH), action_names=names)
 
     @cached_property
     def stats(self) -> dict[str, Stats]:

@@ -126,8 +126,9 @@ class Table1Config:
 
 def write_teleop_dataset(root: Path, cfg: Table1Config) -> Path:
     """Write the tele-operated demonstrations as a discretized LeRobot v3.0 dataset."""
-    from dockrl.datasets.discretize import Discretizer
+    from dockrl.datasets.discretize import ActionMap, Discretizer, SpecBundle
     from dockrl.datasets.info import Feature
+    from dockrl.datasets.sidecar import Sidecar
     from dockrl.datasets.writer import DatasetWriter
 
     world = GridWorld(cfg.size, cfg.goal, cfg.wall)
@@ -147,8 +148,9 @@ def write_teleop_dataset(root: Path, cfg: Table1Config) -> Path:
         "action_index": Feature("int64", (1,)),
     }
     with DatasetWriter(root, fps=1, features=features, robot_type="gridworld") as writer:
-        writer.set_metadata("discretizer", disc.to_dict())
-        writer.set_metadata("actions", list(ACTION_NAMES))
+        spec = SpecBundle(disc, ActionMap(tuple(ACTION_NAMES)), {}, "table1 grid world")
+        for key, value in Sidecar(spec=spec).to_dict().items():
+            writer.set_metadata(key, value)
         for k, wps in enumerate(routes):
             cells, acts = route_actions(wps)
             end = tuple(int(v) for v in wps[-1])

@@ -47,7 +47,11 @@ def test_demo_end_to_end_then_fully_cached(tmp_path):
     # the final dataset is a plain LeRobot root with the refinement's added demos
     reader = DatasetReader(first.dataset)
     assert reader.num_episodes == TINY.demos + TINY.demos_per_iteration
-    assert "discretizer" in reader.metadata
+    side = reader.sidecar
+    assert side.spec is not None and side.spec.discretizer.n_states == 1960
+    origins = [side.episodes[i].origin for i in range(reader.num_episodes)]
+    assert origins == ["recording"] * TINY.demos + ["refine"] * TINY.demos_per_iteration
+    assert all(side.episodes[i].source_file.endswith(".mcap") for i in range(reader.num_episodes))
     report = json.loads(first.report_json.read_text())
     rows = report["sections"][0]["tables"][0]["rows"]
     ours = [r for r in rows if r["source"].startswith("dockrl")]

@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.errors import DockrlError, PipelineError
+from dockrl.datasets.sidecar import REFINE, merge_sidecars
+from dockrl.errors import DatasetError, DockrlError, PipelineError
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.loop import TARGETED, DatasetSummary
 
@@ -40,8 +41,9 @@ def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> P
     """A new dataset at ``out``: the episodes of ``base`` then those of ``addition``.
 
     The features must agree (the addition was ingested and discretized like
-    the base). ``meta/dockrl.json`` is the base's, with the addition's
-    ``episodes`` provenance appended under the new episode indices.
+    the base). The sidecar is :func:`~dockrl.datasets.sidecar.merge_sidecars` of
+    the two: the base's, with the addition's episode provenance appended under
+    the new indices, ``origin = "refine"``.
     """
     from dockrl.datasets.reader import DatasetReader
     from dockrl.datasets.writer import DatasetWriter
@@ -55,10 +57,17 @@ def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> P
         ) != fa.get(key, {}).get("shape"):
             msg = f"{addition}: features.{key}: does not match the base dataset {base}"
             raise PipelineError(msg)
-    meta = {k: v for k, v in rb.metadata.items() if k != "lineage"}
-    episodes_meta: dict[str, Any] = dict(meta.get("episodes") or {})
     user = [k for k in rb.info.features if k not in _DEFAULTS]
     uses_video = any(rb.info.features[k].is_video for k in user)
+    try:
+        sidecar = merge_sidecars(
+            [(rb.sidecar, rb.num_episodes), (ra.sidecar, ra.num_episodes)],
+            origins=[None, REFINE],
+            summary={"base": str(base), "addition": str(addition)},
+        )
+    except DatasetError as err:
+        msg = f"{addition}: {err}"
+        raise PipelineError(msg) from err
     with DatasetWriter(
         out,
         fps=rb.info.fps,
@@ -66,20 +75,15 @@ def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> P
         robot_type=rb.info.robot_type,
         use_videos=uses_video,
     ) as writer:
-        for reader, is_addition in ((rb, False), (ra, True)):
-            extra = reader.metadata.get("episodes") or {}
+        for reader in (rb, ra):
             for ep in reader.iter_episodes():
                 idx = ep.frames["task_index"].reshape(-1)
                 for t in range(ep.length):
                     frame = {k: ep.frames[k][t] for k in user}
                     writer.add_frame(frame, task=reader.tasks[int(idx[t])])
-                new = writer.save_episode()
-                if is_addition:
-                    episodes_meta[str(new)] = {**extra.get(str(ep.index), {}), "refine": True}
-        for key, value in meta.items():
+                writer.save_episode()
+        for key, value in sidecar.to_dict().items():
             writer.set_metadata(key, value)
-        if episodes_meta:
-            writer.set_metadata("episodes", episodes_meta)
     return Path(out)
 
 

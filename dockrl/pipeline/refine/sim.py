@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from dockrl.datasets.sidecar import Sidecar
 from dockrl.errors import PipelineError
 from dockrl.evaluation.report import Figure, ReportPaths, Section
 from dockrl.executors import Executor, using_executor
@@ -75,15 +76,16 @@ def default_repo(dataset: str | Path) -> str:
     return f"local/{name}"
 
 
-def _reference_meta(reference: Path, key: str) -> Any:
+def _reference_sidecar(reference: Path) -> Sidecar:
     from dockrl.datasets.reader import DatasetReader
 
-    value = DatasetReader(reference).metadata.get(key)
-    if value is None:
-        msg = f"{reference}: meta/dockrl.json: {key}: missing (the base dataset must come from "
-        msg += "dockrl ingest + discretize)"
-        raise PipelineError(msg)
-    return value
+    return DatasetReader(reference).sidecar
+
+
+def _missing(reference: Path, key: str) -> PipelineError:
+    msg = f"{reference}: meta/dockrl.json: {key}: missing (the base dataset must come from "
+    msg += "dockrl ingest + discretize)"
+    return PipelineError(msg)
 
 
 def ingest_like(recordings: Sequence[Path], reference: Path, out: Path) -> Path:
@@ -91,26 +93,21 @@ def ingest_like(recordings: Sequence[Path], reference: Path, out: Path) -> Path:
     from dockrl.datasets.topic_map import parse_topic_map
     from dockrl.pipeline.stages.ingest import ingest
 
-    raw = _reference_meta(reference, "ingest")
-    where = f"{reference}/meta/dockrl.json: ingest.topic_map"
-    tmap = parse_topic_map(raw.get("topic_map"), where)
+    raw = _reference_sidecar(reference).topic_map
+    if raw is None:
+        raise _missing(reference, "topic_map")
+    tmap = parse_topic_map(raw, f"{reference}/meta/dockrl.json: topic_map")
     report = out.parent / f"{out.name}.ingest-report.json"
     return Path(ingest(list(recordings), tmap, out, workers=0, report_path=report).dataset)
 
 
 def discretize_like(dataset: Path, reference: Path, out: Path) -> Path:
     """Discretize ``dataset`` with the spec stored in ``reference``."""
-    from dockrl.datasets.discretize import SpecBundle
     from dockrl.pipeline.stages.discretize import discretize_dataset
 
-    raw = {
-        **_reference_meta(reference, "discretizer"),
-        "actions": _reference_meta(reference, "action_map"),
-    }
-    augment = _reference_meta_opt(reference, "augment")
-    if augment:
-        raw["augment"] = augment
-    bundle = SpecBundle.from_dict(raw, f"{reference}/meta/dockrl.json: discretizer")
+    bundle = _reference_sidecar(reference).spec
+    if bundle is None:
+        raise _missing(reference, "spec")
     return Path(discretize_dataset(dataset, out, bundle, coverage=False).output)
 
 
@@ -129,16 +126,11 @@ def _check_actions(dataset: str | Path, hub: Any, env: str) -> None:
     from dockrl.datasets.reader import DatasetReader
     from dockrl.evaluation.docking.robot import ACTIONS
 
-    names = DatasetReader(resolve_dataset(str(dataset), hub=hub)).metadata.get("actions")
-    if isinstance(names, list) and names != list(ACTIONS):
+    found = DatasetReader(resolve_dataset(str(dataset), hub=hub)).sidecar.action_names
+    names = list(found) if found is not None else None
+    if names is not None and names != list(ACTIONS):
         msg = f"{dataset}: meta/dockrl.json: actions: {names} are not the {env} actions {ACTIONS}"
         raise PipelineError(msg)
-
-
-def _reference_meta_opt(reference: Path, key: str) -> Any:
-    from dockrl.datasets.reader import DatasetReader
-
-    return DatasetReader(reference).metadata.get(key)
 
 
 @dataclass

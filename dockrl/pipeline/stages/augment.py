@@ -23,7 +23,8 @@ false``), its mirror (``--mirror``), ``K`` noisy copies of the original and,
 with ``--mirror``, ``K`` of the mirror (``--noise``, ``--copies K``). Each
 records ``source_episode``, ``transform`` (``identity`` | ``mirror`` |
 ``noise`` | ``mirror+noise``), ``params`` (sigma, seed, copy) and
-``augmented`` in ``meta/dockrl.json["episodes"]``. Noise of copy *k* of
+``augmented`` in its provenance record (:class:`~dockrl.datasets.sidecar.EpisodeProvenance`;
+the recording it came from, ``source_file`` / ``file_episode``, is kept). Noise of copy *k* of
 episode *e* is drawn from ``default_rng([seed, e, k, mirrored])``, so results
 do not depend on order or workers. The source dataset is only read.
 
@@ -48,6 +49,7 @@ from numpy.typing import NDArray
 from dockrl.datasets.discretize import Discretizer, SpecBundle, load_spec
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.reuse import Pixels, PixelSource
+from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.errors import SpecError
 from dockrl.pipeline.stages.binding import Binding, bind_spec
 from dockrl.pipeline.stages.discretize import (
@@ -321,15 +323,12 @@ def _bundle_of(reader: DatasetReader, spec: str | Path | SpecBundle | None) -> S
         return spec
     if spec is not None:
         return load_spec(spec)
-    meta = reader.metadata
-    where = f"{reader.root / 'meta/dockrl.json'}"
-    if "discretizer" not in meta:
-        msg = f"{where}: discretizer: dataset is not discretized; pass a spec (--spec)"
+    stored = reader.sidecar.spec
+    if stored is None:
+        where = f"{reader.root / 'meta/dockrl.json'}"
+        msg = f"{where}: spec: dataset is not discretized; pass a spec (spec=...)"
         raise SpecError(msg)
-    raw = dict(meta["discretizer"])
-    raw["actions"] = meta.get("action_map") or {"names": meta.get("actions")}
-    raw["augment"] = meta.get("augment", {})
-    return SpecBundle.from_dict(raw, where)
+    return stored
 
 
 def augment_dataset(
@@ -360,9 +359,9 @@ def augment_dataset(
     if mirror_spec is not None:
         _action_permutation(binding, mirror_spec)
     check_output(src, dst, overwrite)
-    provenance = reader.metadata.get("episodes", {})
+    provenance = reader.sidecar
     result = AugmentResult(dst)
-    episodes_meta: dict[str, Any] = {}
+    episodes_meta: dict[int, EpisodeProvenance] = {}
 
     pixels = PixelSource(reader)
     flip = mirror_spec is not None and mirror_spec.images
@@ -371,15 +370,9 @@ def augment_dataset(
         frames: Frames, e: int
     ) -> Iterator[tuple[Frames, str, dict[str, Any], bool, bool]]:
         """(frames, transform, params, augmented, pixels flipped) of source episode ``e``."""
-        before = provenance.get(str(e), {})
+        before = provenance.provenance(e)
         # the original keeps its own history (an input episode may be augmented already)
-        yield (
-            frames,
-            str(before.get("transform", "identity")),
-            dict(before.get("params", {})),
-            bool(before.get("augmented", False)),
-            False,
-        )
+        yield frames, before.transform, dict(before.params), before.augmented, False
         sources = [(frames, False)]
         if mirror_spec is not None:
             mirrored = mirror_frames(frames, binding, mirror_spec)
@@ -405,13 +398,9 @@ def augment_dataset(
                 result.dropped_frames += int(len(keep) - keep.sum())
                 if kept is None:
                     continue
-                episodes_meta[str(result.n_episodes)] = {
-                    "source_episode": ep.index,
-                    "transform": transform,
-                    "params": params,
-                    "augmented": augmented,
-                    "source_file": str(src),
-                }
+                episodes_meta[result.n_episodes] = provenance.provenance(ep.index).derived(
+                    ep.index, transform=transform, params=params, augmented=augmented
+                )
                 result.n_episodes += 1
                 result.n_augmented += int(augmented)
                 result.n_frames += int(keep.sum())
@@ -429,7 +418,7 @@ def augment_dataset(
             "dropped_frames": result.dropped_frames,
             "transforms": result.transforms,
         }
-        run = ("augment_run", summary)
+        run = ("augment", summary)
         return output_metadata(reader, bundle, src, result.n_episodes, run, episodes_meta)
 
     features = discrete_features(reader.info.features, bundle)

@@ -5,7 +5,7 @@ paper quotes 15.2% for the grid world, ~5% backward, ~1% forward docking —,
 frames, per-variable histograms, per-pair projection fractions) and
 ``coverage.png`` (:func:`dockrl.evaluation.plots.coverage.coverage_figure`)
 into an output directory. A discretized dataset supplies its own
-``observation.state_index`` and spec (``meta/dockrl.json``); any other
+``observation.state_index`` and spec (its sidecar); any other
 dataset needs a spec to bin ``observation.state`` with.
 """
 
@@ -71,14 +71,14 @@ def dataset_state_indices(
     """
     reader = DatasetReader(dataset)
     if spec is None:
-        raw = reader.metadata.get("discretizer")
-        if raw is None or "observation.state_index" not in reader.info.features:
+        stored = reader.sidecar.spec
+        if stored is None or "observation.state_index" not in reader.info.features:
             msg = (
                 f"{reader.root}: observation.state_index: dataset is not discretized;"
-                " pass a spec (--spec) to bin its states"
+                " pass a spec (spec=...) to bin its states"
             )
             raise SpecError(msg)
-        disc = Discretizer.from_dict(raw, f"{reader.root / 'meta/dockrl.json'}: discretizer")
+        disc = stored.discretizer
         table = reader.table(["observation.state_index"])
         feat = reader.info.features["observation.state_index"]
         col = column_to_numpy(table.column("observation.state_index"), feat, str(reader.root))

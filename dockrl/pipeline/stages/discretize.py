@@ -7,10 +7,9 @@ every feature, component and action name must exist — else
 anything is written). The output is a new
 dataset with every source feature plus ``observation.state_bins``
 int64[n_vars], ``observation.state_index`` int64[1] and ``action_index``
-int64[1]; ``meta/dockrl.json`` gets ``discretizer`` (spec dict),
-``actions`` (names), ``action_map``, ``augment`` (the spec's table, so
-``dockrl augment`` needs no spec) and ``discretize`` (a summary); keys of
-the source's sidecar are carried over. Only the parquet is read and
+int64[1]; its sidecar (:mod:`dockrl.datasets.sidecar`) is the source's
+with the whole spec (so ``dockrl augment`` and trainers need none),
+``runs["discretize"]`` (a summary) and the episodes' provenance. Only the parquet is read and
 written: an episode whose frames are all kept keeps its video segments (the
 source's video files are hard-linked, byte-identical) or PNG bytes and its
 pixel statistics; only an episode that lost frames to the drop rule is
@@ -24,8 +23,8 @@ rewards), so a goal-reaching action whose frame was dropped credits the
 last kept frame; ``next.done`` is True only on the last kept frame (as the
 source's last frame was), ``next.success`` likewise if the source episode
 succeeded. An episode left with no frames is omitted (listed in the
-summary); output episodes record their ``source_episode`` in
-``meta/dockrl.json["episodes"]``.
+summary); output episodes keep their provenance record, with
+``source_episode`` = their index in the source.
 """
 
 from __future__ import annotations
@@ -42,6 +41,7 @@ from dockrl.datasets.discretize import SpecBundle, load_spec
 from dockrl.datasets.info import DEFAULT_FEATURE_NAMES, Feature
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.reuse import Pixels, PixelSource
+from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.datasets.stats import Stats
 from dockrl.datasets.tables import column_to_numpy
 from dockrl.datasets.video import CODEC_NAMES, VideoConfig
@@ -56,8 +56,6 @@ STATE_BINS = "observation.state_bins"
 STATE_INDEX = "observation.state_index"
 ACTION_INDEX = "action_index"
 DISCRETE_COLUMNS = (STATE_BINS, STATE_INDEX, ACTION_INDEX)
-#: Sidecar keys this stage (re)writes.
-OWN_KEYS = ("discretizer", "actions", "action_map", "augment", "discretize", "episodes")
 
 Frames = dict[str, NDArray[Any]]
 Progress = Callable[[int, int], None]
@@ -211,39 +209,24 @@ def check_output(source: Path, out: Path, overwrite: bool) -> None:
         raise DatasetError(msg)
 
 
-def carried_metadata(reader: DatasetReader) -> dict[str, Any]:
-    """The source sidecar without the keys a discretize/augment stage rewrites."""
-    return {k: v for k, v in reader.metadata.items() if k not in OWN_KEYS}
-
-
-def spec_metadata(bundle: SpecBundle) -> dict[str, Any]:
-    """The sidecar keys that let a policy (or ``augment``) rebuild the same spec."""
-    return {
-        "discretizer": bundle.discretizer.to_dict(),
-        "actions": list(bundle.actions.names),
-        "action_map": bundle.actions.to_dict(),
-        "augment": dict(bundle.augment),
-    }
-
-
 def output_metadata(
     reader: DatasetReader,
     bundle: SpecBundle,
     src: Path,
     n_episodes: int,
     run: tuple[str, dict[str, Any]],
-    episodes: dict[str, Any],
+    episodes: Mapping[int, EpisodeProvenance],
 ) -> dict[str, Any]:
-    """The sidecar a discretize / augment stage writes: the source's, the spec, ``run``.
+    """The sidecar a discretize / augment stage writes (:meth:`Sidecar.derive` of the
+    source's: its keys carried, the spec whole, the episodes' provenance, ``run``).
 
-    ``run`` is ``(key, summary)`` of the stage; SpecError naming ``src`` when
-    no episode is left (every frame dropped).
+    ``run`` is ``(stage, summary)``; SpecError naming ``src`` when no episode is
+    left (every frame dropped).
     """
     if n_episodes == 0:
         msg = f"{src}: every frame was dropped by the out_of_range = 'drop' policy"
         raise SpecError(msg)
-    key, summary = run
-    return carried_metadata(reader) | spec_metadata(bundle) | {key: summary, "episodes": episodes}
+    return reader.sidecar.derive(spec=bundle, episodes=episodes, run=run).to_dict()
 
 
 @dataclass
@@ -279,9 +262,9 @@ def discretize_dataset(
     reader = DatasetReader(src)
     binding = bind_spec(bundle, reader)
     check_output(src, dst, overwrite)
-    provenance = reader.metadata.get("episodes", {})
+    provenance = reader.sidecar
     result = DiscretizeResult(dst, 0, 0, 0)
-    episodes_meta: dict[str, Any] = {}
+    episodes_meta: dict[int, EpisodeProvenance] = {}
     indices: list[NDArray[np.int64]] = []
 
     pixels = PixelSource(reader)
@@ -300,13 +283,7 @@ def discretize_dataset(
             if kept is None:
                 result.dropped_episodes.append(ep.index)
                 continue
-            entry = dict(provenance.get(str(ep.index), {}))
-            entry.setdefault("source_episode", ep.index)
-            entry.setdefault("transform", "identity")
-            entry.setdefault("params", {})
-            entry.setdefault("augmented", False)
-            entry.setdefault("source_file", str(src))
-            episodes_meta[str(result.n_episodes)] = entry
+            episodes_meta[result.n_episodes] = provenance.provenance(ep.index).derived(ep.index)
             result.n_episodes += 1
             result.n_frames += int(keep.sum())
             indices.append(kept[STATE_INDEX].reshape(-1))
@@ -376,7 +353,5 @@ def load_demonstration_arrays(
     )
     if include_augmented:
         return demos
-    provenance = reader.metadata.get("episodes", {})
-    return [
-        d for d in demos if not provenance.get(str(d.episode_index), {}).get("augmented", False)
-    ]
+    augmented = reader.sidecar.augmented_episodes()
+    return [d for d in demos if d.episode_index not in augmented]

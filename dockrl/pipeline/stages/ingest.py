@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.datasets.mcap_source import McapSource, SourceMessage, decode_image
+from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DatasetError, DockrlError, EncodingError, PipelineError, SourceError
@@ -344,7 +345,7 @@ class _Attempt:
         self.shapes_from = ""
         self.stats: dict[str, dict[str, Any]] = {}
         self.episodes: dict[str, list[int]] = {p: [] for p in paths}
-        self.meta_episodes: dict[str, dict[str, Any]] = {}
+        self.meta_episodes: dict[int, EpisodeProvenance] = {}
 
     def _open_writer(self, frame: dict[str, Any], path: str) -> None:
         from dockrl.datasets.writer import DatasetWriter
@@ -392,10 +393,9 @@ class _Attempt:
             elif kind == "end":
                 idx = self.writer.save_episode()
                 self.episodes[path].append(idx)
-                self.meta_episodes[str(idx)] = {
-                    "source_file": path,
-                    "file_episode": payload.episode,
-                }
+                self.meta_episodes[idx] = EpisodeProvenance(
+                    source_file=path, file_episode=payload.episode
+                )
             else:
                 frame, task = payload
                 if self.writer is None:
@@ -545,10 +545,16 @@ def ingest(
     summary = _summary(files)
     writer = attempt.writer
     try:
-        if not tmap.action.vector:
-            writer.set_metadata("actions", list(tmap.action.names))
-        writer.set_metadata("episodes", attempt.meta_episodes)
-        writer.set_metadata("ingest", {"topic_map": tmap.to_dict(), "report": summary})
+        from dockrl.datasets.sidecar import Sidecar
+
+        sidecar = Sidecar(
+            actions=None if tmap.action.vector else tuple(tmap.action.names),
+            topic_map=tmap.to_dict(),
+            episodes=attempt.meta_episodes,
+            runs={"ingest": summary},
+        )
+        for key, value in sidecar.to_dict().items():
+            writer.set_metadata(key, value)
         writer.finalize()
     except BaseException:
         writer.abort()

@@ -1,8 +1,8 @@
 """The ``train`` stage: a discretized LeRobot dataset -> a policy directory.
 
 Reads ``observation.state_bins``, ``action_index`` and ``next.reward`` per
-episode, the discretizer spec (``meta/dockrl.json["discretizer"]``) and the
-action names (``meta/dockrl.json["actions"]``, else the ``action``
+episode, the discretizer spec (the sidecar's ``spec``) and the
+action names (its action map, else the ``action``
 feature's names), trains supervised SARSA (single or Gaussian activation),
 SARSA(λ) or the tabular behaviour-cloning baseline, and writes the policy
 (``config.json`` + ``weights.npz``) and ``fields.png`` (the receptive field
@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from dockrl.datasets.sidecar import Sidecar
 from dockrl.errors import DockrlError, TrainingError
 from dockrl.training.activation import Activation, GaussianActivation, SingleActivation
 from dockrl.training.baselines import TabularBC
@@ -72,10 +73,8 @@ class TrainResult:
     episodes: int
 
 
-def _action_names(reader: Any, meta: dict[str, Any], root: Path) -> list[str]:
-    names = meta.get("actions")
-    if isinstance(names, dict):  # an ActionMap dict
-        names = names.get("names")
+def _action_names(reader: Any, sidecar: Sidecar, root: Path) -> list[str]:
+    names: Any = sidecar.action_names
     if not names:
         feat = reader.features.get("action")
         names = getattr(feat, "names", None) if feat is not None else None
@@ -87,21 +86,19 @@ def _action_names(reader: Any, meta: dict[str, Any], root: Path) -> list[str]:
 
 def load_training_data(root: str | Path, *, exclude_augmented: bool = False) -> TrainingData:
     """Demonstrations and metadata of a discretized dataset (see module doc)."""
-    from dockrl.datasets.discretize import Discretizer
     from dockrl.datasets.reader import DatasetReader
 
     root = Path(root)
     reader = DatasetReader(root)
-    meta = reader.metadata
-    spec = meta.get("discretizer")
-    if not isinstance(spec, dict):
-        msg = f"{root}: meta/dockrl.json: discretizer: missing (run dockrl discretize first)"
-        raise TrainingError(msg)
     try:
-        disc = Discretizer.from_dict(spec, f"{root}: discretizer")
+        sidecar = reader.sidecar
     except DockrlError as err:
-        msg = f"{root}: meta/dockrl.json: discretizer: {err}"
-        raise TrainingError(msg) from err
+        raise TrainingError(str(err)) from err
+    if sidecar.spec is None:
+        msg = f"{root}: meta/dockrl.json: spec: missing (run dockrl discretize first)"
+        raise TrainingError(msg)
+    disc = sidecar.spec.discretizer
+    spec = disc.to_dict()
     missing = [c for c in COLUMNS if c not in reader.features]
     if missing:
         msg = f"{root}: {missing[0]}: missing column (run dockrl discretize first)"
@@ -113,10 +110,7 @@ def load_training_data(root: str | Path, *, exclude_augmented: bool = False) -> 
     actions = np.asarray(cols["action_index"], dtype=np.int64).reshape(len(ep), -1)
     rewards = np.asarray(cols["next.reward"], dtype=np.float64).reshape(len(ep), -1)[:, 0]
     if exclude_augmented:
-        episodes_meta = meta.get("episodes", {})
-        augmented = {
-            int(k) for k, v in episodes_meta.items() if isinstance(v, dict) and v.get("augmented")
-        }
+        augmented = sidecar.augmented_episodes()
         keep = ~np.isin(ep, list(augmented))
         ep, bins, actions, rewards = ep[keep], bins[keep], actions[keep], rewards[keep]
     if len(ep) == 0:
@@ -134,12 +128,12 @@ def load_training_data(root: str | Path, *, exclude_augmented: bool = False) -> 
         "frames": len(ep),
         "exclude_augmented": exclude_augmented,
     }
-    lineage = meta.get("lineage")
-    if isinstance(lineage, dict) and lineage.get("revision"):
+    lineage = sidecar.lineage
+    if lineage is not None and lineage.get("revision"):
         source["revision"] = lineage["revision"]
     return TrainingData(
         demos, dict(spec), disc.shape, disc.absent_bin, disc.names,
-        _action_names(reader, meta, root), source,
+        _action_names(reader, sidecar, root), source,
     )  # fmt: skip
 
 

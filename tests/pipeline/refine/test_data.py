@@ -8,6 +8,7 @@ from dockrl.datasets.discretize import Discretizer
 from dockrl.datasets.hub import Hub
 from dockrl.datasets.info import Feature
 from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.datasets.writer import write_dataset
 from dockrl.errors import HubError, PipelineError
 from dockrl.evaluation.docking.scenario import BACKWARD, FORWARD
@@ -58,10 +59,15 @@ def test_merge_appends_episodes_and_reindexes_provenance(tmp_path):
     assert r.num_episodes == 3 and r.num_frames == 6
     assert r.episode(2).frames["observation.state"].tolist() == [[4, 4], [4, 3], [3, 3]]
     assert r.episode(2).task == "new" and r.episode(0).task == "dock"
-    meta = r.metadata
-    assert meta["episodes"]["2"] == {"source_file": "b.mcap#0", "refine": True}
-    assert meta["episodes"]["0"]["source_file"] == "a.mcap#0"
-    assert meta["discretizer"] == DISC.to_dict() and "lineage" not in meta
+    side = r.sidecar
+    assert side.episodes[2] == EpisodeProvenance(
+        source_file="b.mcap#0", source_episode=0, origin="refine"
+    )  # the addition's episode 0, its recording kept
+    assert side.episodes[0] == EpisodeProvenance(source_file="a.mcap#0", source_episode=0)
+    assert side.episodes[1].source_episode == 1 and side.episodes[1].origin == "recording"
+    assert side.spec is not None and side.spec.discretizer == DISC
+    assert side.lineage is None and "lineage" not in r.metadata  # a new dataset, no revision
+    assert r.metadata["version"] == 2 and side.runs["merge"]["addition"] == str(add)
 
 
 def test_merge_rejects_different_features(tmp_path):

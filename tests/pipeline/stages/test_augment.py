@@ -106,7 +106,8 @@ def test_augment_mirror_and_noise_with_provenance(discretized: Path, tmp_path: P
     ]  # fmt: skip
     assert [eps[str(i)]["source_episode"] for i in range(12)] == [0] * 6 + [1] * 6
     assert eps["0"]["augmented"] is False and eps["1"]["augmented"] is True
-    assert all(e["source_file"] == str(discretized) for e in eps.values())
+    # not ingested: no recording to name (augment no longer writes its input path there)
+    assert all(e["source_file"] is None for e in eps.values())
     assert eps["3"]["params"] == {
         "sigma": {"d": 0.5, "phi": 0.3, "alpha": 0.01},
         "seed": 7,
@@ -183,7 +184,8 @@ def test_augment_raw_dataset_with_spec(tmp_path: Path) -> None:
     augment_dataset(src, out, spec="dock-forward", mirror=True)
     reader = DatasetReader(out)
     assert STATE_BINS in reader.info.features
-    assert reader.metadata["actions"] == DOCK
+    assert reader.sidecar.action_names == tuple(DOCK)
+    assert reader.metadata["spec"]["actions"]["names"] == DOCK  # the whole spec, stored once
     assert reader.num_episodes == 2
 
 
@@ -235,7 +237,7 @@ def test_augment_errors_write_nothing(discretized: Path, tmp_path: Path) -> None
     with pytest.raises(SpecError, match="--copies: must be a positive integer"):
         augment_dataset(discretized, out, noise=1.0, copies=0)
     raw = forward_dataset(tmp_path / "raw2", [ramp(2)], images=False)
-    with pytest.raises(SpecError, match=r"raw2/meta/dockrl\.json: discretizer: dataset is not"):
+    with pytest.raises(SpecError, match=r"raw2/meta/dockrl\.json: spec: dataset is not"):
         augment_dataset(raw, out, mirror=True)
     assert not out.exists()
 

@@ -67,16 +67,19 @@ def test_discretize_lerobot_fixture_image(tmp_path: Path) -> None:
         _frames(out, "observation.images.head"), _frames(src, "observation.images.head")
     )
     assert [e.tasks for e in reader.episodes] == [e.tasks for e in DatasetReader(src).episodes]
-    meta = reader.metadata
-    assert Discretizer.from_dict(meta["discretizer"]) == disc
-    assert meta["actions"] == DOCK
-    assert meta["augment"]["mirror"]["negate"] == ["phi", "alpha"]
-    assert meta["episodes"]["2"] == {
+    side = reader.sidecar
+    assert side.spec is not None and side.spec.discretizer == disc
+    assert Discretizer.from_dict(reader.metadata["spec"]) == disc  # stored whole, under one key
+    assert side.action_names == tuple(DOCK)
+    assert side.spec.augment["mirror"]["negate"] == ["phi", "alpha"]
+    assert reader.metadata["episodes"]["2"] == {
+        "source_file": None,  # not ingested from a recording
+        "file_episode": None,
         "source_episode": 2,
         "transform": "identity",
         "params": {},
         "augmented": False,
-        "source_file": str(src),
+        "origin": "recording",
     }
     cov = json.loads((coverage_dir_for(out) / "coverage.json").read_text())
     assert cov["cells_visited"] == len(np.unique(index))
@@ -115,10 +118,10 @@ def test_drop_policy_shrinks_episode_and_folds_reward(tmp_path: Path) -> None:
     np.testing.assert_allclose(first["observation.state"], ep0[:12], rtol=1e-6)
     np.testing.assert_allclose(first["timestamp"][:, 0], np.arange(12) / 5, atol=1e-6)
     assert [e.tasks for e in reader.episodes] == [["a"], ["c"]]
-    meta = reader.metadata
-    assert meta["episodes"]["1"]["source_episode"] == 2
-    assert meta["discretize"]["dropped_episodes"] == [1]
-    assert meta["discretize"]["dropped_frames"] == 4
+    side = reader.sidecar
+    assert side.episodes[1].source_episode == 2
+    assert side.runs["discretize"]["dropped_episodes"] == [1]
+    assert side.runs["discretize"]["dropped_frames"] == 4
 
 
 def test_drop_frames_middle_reward_goes_to_previous_kept() -> None:
@@ -262,8 +265,8 @@ def test_rediscretize_replaces_discrete_columns(tmp_path: Path) -> None:
     discretize_dataset(tmp_path / "a", tmp_path / "b", SpecBundle.from_dict(raw), coverage=False)
     reader = DatasetReader(tmp_path / "b")
     assert reader.info.features[STATE_BINS].shape == (2,)
-    assert reader.metadata["discretizer"]["variables"][1]["name"] == "phi"
-    assert len(reader.metadata["discretizer"]["variables"]) == 2
+    assert reader.metadata["spec"]["variables"][1]["name"] == "phi"
+    assert len(reader.metadata["spec"]["variables"]) == 2
 
 
 def test_load_demonstration_arrays(tmp_path: Path) -> None:
@@ -354,15 +357,25 @@ def test_output_metadata_keeps_the_source_sidecar_and_rewrites_its_own_keys() ->
     from types import SimpleNamespace
 
     from dockrl.datasets.discretize import load_preset
+    from dockrl.datasets.sidecar import EpisodeProvenance, Sidecar
 
     bundle = load_preset("dock-forward")
-    source = {"ingest": {"x": 1}, "discretizer": "old", "episodes": {"0": {"old": 1}}}
-    reader = SimpleNamespace(metadata=source)
-    meta = output_metadata(reader, bundle, Path("src"), 2, ("augment_run", {"n": 2}), {"0": {}})  # type: ignore[arg-type]
-    assert meta["ingest"] == {"x": 1} and meta["augment_run"] == {"n": 2}
-    assert meta["episodes"] == {"0": {}}
-    assert meta["discretizer"] == bundle.discretizer.to_dict()
-    assert meta["actions"] == ["F", "B", "L", "R", "TL", "TR"]
+    source = {
+        "ingest": {"topic_map": {"fps": 2}, "report": {"files": 1}},
+        "discretizer": load_preset("gridworld-25").discretizer.to_dict(),
+        "actions": ["UP", "DOWN", "LEFT", "RIGHT"],
+        "episodes": {"0": {"source_file": "a.mcap", "file_episode": 3}},
+        "lineage": {"revision": "x"},
+        "other_writer": [1],
+    }  # a version-1 sidecar
+    reader = SimpleNamespace(sidecar=Sidecar.from_dict(source))
+    eps = {0: EpisodeProvenance(source_file="a.mcap", file_episode=3, source_episode=0)}
+    meta = output_metadata(reader, bundle, Path("src"), 2, ("augment", {"n": 2}), eps)  # type: ignore[arg-type]
+    assert meta["topic_map"] == {"fps": 2} and meta["runs"]["ingest"] == {"files": 1}
+    assert meta["runs"]["augment"] == {"n": 2} and meta["other_writer"] == [1]
+    assert meta["episodes"]["0"]["source_file"] == "a.mcap"
+    assert meta["spec"] == bundle.to_dict()  # the new spec replaces the source's
+    assert "discretizer" not in meta and "actions" not in meta and "lineage" not in meta
     with pytest.raises(SpecError, match=r"^src: every frame was dropped"):
         output_metadata(reader, bundle, Path("src"), 0, ("discretize", {}), {})  # type: ignore[arg-type]
 

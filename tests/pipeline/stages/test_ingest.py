@@ -14,6 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.datasets.topic_map import parse_topic_map
 from dockrl.errors import (
     DatasetError,
@@ -77,10 +78,11 @@ def test_ingest_writes_dataset_metadata_and_report(tmp_path: Path, flavor: str) 
     assert images.shape == (6, 16, 24, 3)
     np.testing.assert_array_equal(images[3], frame_image(3))
     meta = reader.metadata
+    assert meta["version"] == 2
     assert meta["actions"] == ["F", "B", "L", "R", "TL", "TR"]
-    assert meta["episodes"]["2"] == {"source_file": str(files[2]), "file_episode": 0}
-    assert meta["ingest"]["topic_map"]["fps"] == 10
-    assert meta["ingest"]["report"]["frames"] == 15
+    assert reader.sidecar.episodes[2] == EpisodeProvenance(source_file=str(files[2]), file_episode=0)
+    assert meta["topic_map"]["fps"] == 10
+    assert meta["runs"]["ingest"]["frames"] == 15
     assert res.report_path == default_report_path(tmp_path / "ds")
     report = json.loads(res.report_path.read_text())
     assert report == res.report

@@ -84,7 +84,7 @@ def test_errors(tmp_path: Path) -> None:
         w.add_frame({"observation.state": np.zeros(2, dtype=np.float32)}, task="t")
         w.save_episode()
         w.finalize()
-    with pytest.raises(TrainingError, match="discretizer: missing"):
+    with pytest.raises(TrainingError, match=r"raw: meta/dockrl\.json: spec: missing"):
         load_training_data(root)
     with pytest.raises(TrainingError, match="--sigma: expected numbers"):
         parse_sigma("wide")
@@ -103,7 +103,9 @@ def test_missing_column(tmp_path: Path) -> None:
 
     root = tmp_path / "nobins"
     with DatasetWriter(root, fps=1, features={"observation.state": Feature("float32", (2,))}) as w:
-        w.set_metadata("discretizer", {"variables": [{"name": "x", "range": [0, 1], "bins": 2}]})
+        raw = {"variables": [{"name": "x", "range": [0, 1], "bins": 2}], "actions": {"names": ["a"]}}
+        w.set_metadata("version", 2)
+        w.set_metadata("spec", raw)
         w.add_frame({"observation.state": np.zeros(2, dtype=np.float32)}, task="t")
         w.save_episode()
         w.finalize()
