@@ -80,7 +80,8 @@ def test_ingest_writes_dataset_metadata_and_report(tmp_path: Path, flavor: str) 
     meta = reader.metadata
     assert meta["version"] == 2
     assert meta["actions"] == ["F", "B", "L", "R", "TL", "TR"]
-    assert reader.sidecar.episodes[2] == EpisodeProvenance(source_file=str(files[2]), file_episode=0)
+    want = EpisodeProvenance(source_file=str(files[2]), file_episode=0)
+    assert reader.sidecar.episodes[2] == want
     assert meta["topic_map"]["fps"] == 10
     assert meta["runs"]["ingest"]["frames"] == 15
     assert res.report_path == default_report_path(tmp_path / "ds")

@@ -103,7 +103,8 @@ def test_missing_column(tmp_path: Path) -> None:
 
     root = tmp_path / "nobins"
     with DatasetWriter(root, fps=1, features={"observation.state": Feature("float32", (2,))}) as w:
-        raw = {"variables": [{"name": "x", "range": [0, 1], "bins": 2}], "actions": {"names": ["a"]}}
+        var = {"name": "x", "range": [0, 1], "bins": 2}
+        raw = {"variables": [var], "actions": {"names": ["a"]}}
         w.set_metadata("version", 2)
         w.set_metadata("spec", raw)
         w.add_frame({"observation.state": np.zeros(2, dtype=np.float32)}, task="t")
