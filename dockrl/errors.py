@@ -37,11 +37,15 @@ class VideoError(DatasetError):
 
 
 class SourceError(DockrlError):
-    """An input recording (MCAP) cannot be read."""
+    """An input recording (MCAP, ROS 1 or ROS 2 bag) cannot be read."""
 
 
 class McapFormatError(SourceError):
     """Not an MCAP file, empty, truncated or corrupt."""
+
+
+class BagFormatError(SourceError):
+    """A ROS 1 bag, rosbag2 directory or ``.db3`` file is corrupt or not readable."""
 
 
 class EncodingError(SourceError):

@@ -1,9 +1,9 @@
 """Read MCAP recordings through the official readers and decoders.
 
 :class:`McapSource` opens one file, checks that it is a complete MCAP
-(magic at both ends, readable summary) and streams its messages in file
-order (one chunk in memory at a time) as :class:`SourceMessage` objects that
-decode lazily: ROS 2 ``cdr`` (mcap-ros2-support), ``protobuf``
+(magic at both ends, readable summary) and streams its messages in log-time
+(or file) order, one chunk in memory at a time, as :class:`SourceMessage`
+objects that decode lazily (a channel's schema is parsed on its first decode): ROS 2 ``cdr`` (mcap-ros2-support), ``protobuf``
 (mcap-protobuf-support) and ``json`` messages. Every failure of the reader
 or a decoder becomes a one-line :class:`~dockrl.errors.McapFormatError` or
 :class:`~dockrl.errors.EncodingError` naming the file and topic.
@@ -20,17 +20,23 @@ import contextlib
 import io
 import json
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.errors import EncodingError, McapFormatError, TopicMapError
+from dockrl.datasets.recording import (
+    ChannelInfo,
+    SourceMessage,
+    check_order,
+    require_topics,
+)
+from dockrl.errors import EncodingError, McapFormatError
 
 MAGIC = b"\x89MCAP0\r\n"
 _MISSING = object()
+__all__ = ["ChannelInfo", "McapSource", "SourceMessage", "decode_image", "get_field"]
 
 
 class JsonDecoderFactory:
@@ -56,46 +62,6 @@ def _decoder_factories() -> list[Any]:
     return [Ros2Factory(), ProtobufFactory(), JsonDecoderFactory()]
 
 
-@dataclass(frozen=True)
-class ChannelInfo:
-    """What the summary says about one topic."""
-
-    topic: str
-    message_encoding: str
-    schema_name: str
-    schema_encoding: str
-    message_count: int | None
-
-
-class SourceMessage:
-    """One message: ``topic``, ``log_time`` (ns) and a lazily decoded payload."""
-
-    __slots__ = ("_decoded", "_decoder", "data", "log_time", "path", "topic")
-
-    def __init__(
-        self, path: str, topic: str, log_time: int, data: bytes, decoder: Callable[[bytes], Any]
-    ) -> None:
-        self.path = path
-        self.topic = topic
-        self.log_time = log_time
-        self.data = data
-        self._decoder = decoder
-        self._decoded: Any = _MISSING
-
-    def decode(self) -> Any:
-        """The decoded message (cached); a corrupt payload raises McapFormatError."""
-        if self._decoded is _MISSING:
-            try:
-                self._decoded = self._decoder(self.data)
-            except Exception as err:  # any decoder failure is corrupt input
-                msg = (
-                    f"{self.path}: topic {self.topic}: cannot decode the message at "
-                    f"log_time {self.log_time}: {type(err).__name__}: {err}"
-                )
-                raise McapFormatError(msg) from err
-        return self._decoded
-
-
 def _check_file(path: Path, stream: IO[bytes]) -> int:
     """Size of the file after checking that it is a complete MCAP."""
     size = stream.seek(0, 2)
@@ -119,8 +85,13 @@ class McapSource:
 
     ``channels`` (topic → :class:`ChannelInfo`) comes from the summary (or a
     scan of the file when it has none); :meth:`iter_messages` streams the
-    messages of some topics in file order.
+    messages of some topics in log-time order (an indexed file stored out of
+    order is read in log-time order, chunk by chunk, as the official reader
+    does) or in file order (``order="file"``, and always for a file without
+    an index: the sync then rejects decreasing log times).
     """
+
+    format = "mcap"
 
     def __init__(self, path: str | Path) -> None:
         from mcap.reader import SeekingReader
@@ -144,6 +115,7 @@ class McapSource:
             raise
         self._factories = _decoder_factories()
         self._decoders: dict[int, Callable[[bytes], Any]] = {}
+        self._built: dict[int, Callable[[bytes], Any]] = {}
 
     def _guard(self, fn: Callable[[], Any], what: str) -> Any:
         try:
@@ -181,20 +153,49 @@ class McapSource:
                 )
         return out
 
-    def require_topics(self, topics: Iterable[str]) -> None:
-        """Raise TopicMapError naming the first mapped topic the recording lacks."""
-        for topic in sorted(topics):
-            if topic not in self.channels:
-                msg = (
-                    f"{self.path}: topic {topic}: mapped in the topic map but not in the "
-                    f"recording (topics: {sorted(self.channels)})"
-                )
-                raise TopicMapError(msg)
+    @property
+    def indexed(self) -> bool:
+        """True when the summary has chunk indexes (log-time order is then cheap)."""
+        return self._summary is not None and bool(self._summary.chunk_indexes)
 
-    def _decoder(self, schema: Any, channel: Any) -> Callable[[bytes], Any]:
+    def require_topics(self, topics: Iterable[str]) -> None:
+        """Raise TopicMapError naming the first mapped topic that is missing or empty."""
+        require_topics(self, topics)
+
+    def _lazy_decoder(self, schema: Any, channel: Any) -> Callable[[bytes], Any]:
+        """A decoder built on its first call, so an unused channel's schema is never parsed."""
         cached = self._decoders.get(channel.id)
         if cached is not None:
             return cached
+
+        def decode(data: bytes) -> Any:
+            real = self._built.get(channel.id)
+            if real is None:
+                real = self._built[channel.id] = self._decoder(schema, channel)
+            return real(data)
+
+        self._decoders[channel.id] = decode
+        return decode
+
+    def _decoder(self, schema: Any, channel: Any) -> Callable[[bytes], Any]:
+        if (
+            channel.message_encoding == "cdr"
+            and schema is not None
+            and schema.encoding == "ros2msg"
+            and not bytes(schema.data).strip()
+        ):
+            msg = (
+                f"{self.path}: topic {channel.topic}: schema {schema.name!r} has an empty "
+                "message definition (the recording carries no definition to decode it with)"
+            )
+            raise EncodingError(msg)
+        if schema is not None and "/srv/" in schema.name and schema.name.endswith("_Event"):
+            msg = (
+                f"{self.path}: topic {channel.topic}: schema {schema.name!r} is a service-event "
+                "channel whose schema holds the .srv text (request --- response), not a "
+                "message definition; service events are not decoded"
+            )
+            raise EncodingError(msg)
         decoder: Callable[[bytes], Any] | None = None
         for factory in self._factories:
             try:
@@ -222,19 +223,30 @@ class McapSource:
                 "protobuf, json)"
             )
             raise EncodingError(msg)
-        self._decoders[channel.id] = decoder
         return decoder
 
-    def iter_messages(self, topics: Iterable[str]) -> Iterator[SourceMessage]:
-        """Messages of ``topics`` in file order (log-time order is checked by the sync)."""
-        from mcap.reader import NonSeekingReader
+    def iter_messages(
+        self, topics: Iterable[str], *, order: str = "log_time"
+    ) -> Iterator[SourceMessage]:
+        """Messages of ``topics`` in ``order`` (see the class docstring)."""
+        from mcap.reader import NonSeekingReader, SeekingReader
 
-        # A linear pass, one chunk in memory at a time. (The seeking reader's
-        # file-order mode reads every chunk before yielding the first message.)
-        self._stream.seek(0)
-        linear = NonSeekingReader(self._stream, validate_crcs=True, record_size_limit=self._size)
+        check_order(self.path, order)
         wanted = sorted(set(topics))
-        it = iter(linear.iter_messages(topics=wanted, log_time_order=False))
+        self._stream.seek(0)
+        source: Any
+        if order == "log_time" and self.indexed:
+            # chunk by chunk through the chunk index (overlapping chunks merged)
+            source = SeekingReader(self._stream, validate_crcs=True, record_size_limit=self._size)
+            log_time_order = True
+        else:
+            # A linear pass, one chunk in memory at a time. (The seeking reader's
+            # file-order mode reads every chunk before yielding the first message.)
+            source = NonSeekingReader(
+                self._stream, validate_crcs=True, record_size_limit=self._size
+            )
+            log_time_order = False
+        it = iter(source.iter_messages(topics=wanted, log_time_order=log_time_order))
         path = str(self.path)
         while True:
             try:
@@ -246,7 +258,11 @@ class McapSource:
                 raise McapFormatError(msg) from err
             schema, channel, message = item
             yield SourceMessage(
-                path, channel.topic, message.log_time, message.data, self._decoder(schema, channel)
+                path,
+                channel.topic,
+                message.log_time,
+                message.data,
+                self._lazy_decoder(schema, channel),
             )
 
     def close(self) -> None:

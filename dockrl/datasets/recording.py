@@ -1,0 +1,249 @@
+"""Recordings of any supported format behind one interface.
+
+A *recording* is one input of ingest: an MCAP file, a ROS 1 ``.bag``, a
+rosbag2 ``.db3`` file alone, or a rosbag2 bag directory (``metadata.yaml``
+plus its ``.db3`` / ``.mcap`` storage files — a split bag is one recording).
+:func:`open_recording` picks the reader from the file's content (magic bytes,
+then the suffix; a bag directory by its ``metadata.yaml``), never from the
+name alone, through the :data:`OPENERS` table. Every reader yields
+:class:`SourceMessage` objects that decode lazily, so a topic the topic map
+does not use is never decoded.
+
+:func:`find_recordings` expands the inputs of ``dockrl ingest``: files as
+given, directories searched recursively, a bag directory counting as one
+input (not as its files).
+"""
+
+from __future__ import annotations
+
+import os
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+from dockrl.errors import McapFormatError, SourceError, TopicMapError
+
+_MISSING = object()
+#: Reading orders: ``log_time`` (default; the readers sort) or ``file`` (as stored).
+ORDERS = ("log_time", "file")
+#: The ROS 2 typestore used when a recording carries no message definitions.
+DEFAULT_ROS_DISTRO = "humble"
+#: Suffixes searched in directories (a bag directory is found by its metadata.yaml).
+RECORDING_SUFFIXES = (".mcap", ".bag", ".db3")
+BAG_METADATA = "metadata.yaml"
+
+
+@dataclass(frozen=True)
+class ChannelInfo:
+    """What a recording says about one topic (``message_count`` None when unknown)."""
+
+    topic: str
+    message_encoding: str
+    schema_name: str
+    schema_encoding: str
+    message_count: int | None
+
+
+class SourceMessage:
+    """One message: ``topic``, ``log_time`` (ns) and a lazily decoded payload."""
+
+    __slots__ = ("_decoded", "_decoder", "_error", "data", "log_time", "path", "topic")
+
+    def __init__(
+        self,
+        path: str,
+        topic: str,
+        log_time: int,
+        data: bytes,
+        decoder: Callable[[bytes], Any],
+        error: type[SourceError] = McapFormatError,
+    ) -> None:
+        self.path = path
+        self.topic = topic
+        self.log_time = log_time
+        self.data = data
+        self._decoder = decoder
+        self._error = error
+        self._decoded: Any = _MISSING
+
+    def decode(self) -> Any:
+        """The decoded message (cached); a corrupt payload raises a one-line SourceError."""
+        if self._decoded is _MISSING:
+            try:
+                self._decoded = self._decoder(self.data)
+            except SourceError:
+                raise
+            except Exception as err:  # any decoder failure is corrupt input
+                msg = (
+                    f"{self.path}: topic {self.topic}: cannot decode the message at "
+                    f"log_time {self.log_time}: {type(err).__name__}: {err}"
+                )
+                raise self._error(msg) from err
+        return self._decoded
+
+
+class Recording(Protocol):
+    """What ingest and inspect need of an open recording."""
+
+    path: Path
+    #: ``mcap`` | ``ros1`` | ``rosbag2-sqlite`` | ``rosbag2-mcap``
+    format: str
+    channels: dict[str, ChannelInfo]
+
+    def iter_messages(
+        self, topics: Iterable[str], *, order: str = "log_time"
+    ) -> Iterator[SourceMessage]:
+        """Messages of ``topics`` in ``order`` (decoded only on ``.decode()``)."""
+        ...
+
+    def close(self) -> None:
+        """Release the files."""
+        ...
+
+    def __enter__(self) -> Recording: ...
+
+    def __exit__(self, *exc: object) -> None: ...
+
+
+def require_topics(rec: Recording, topics: Iterable[str]) -> None:
+    """Raise TopicMapError naming the first mapped topic the recording lacks or has empty."""
+    for topic in sorted(topics):
+        info = rec.channels.get(topic)
+        if info is None:
+            msg = (
+                f"{rec.path}: topic {topic}: mapped in the topic map but not in the "
+                f"recording (topics: {sorted(rec.channels)})"
+            )
+            raise TopicMapError(msg)
+        if info.message_count == 0:
+            msg = f"{rec.path}: topic {topic}: mapped in the topic map but has no messages"
+            raise TopicMapError(msg)
+
+
+def check_order(path: Path, order: str) -> None:
+    """Raise SourceError unless ``order`` is one of :data:`ORDERS`."""
+    if order not in ORDERS:
+        msg = f"{path}: order: expected one of {list(ORDERS)}, got {order!r}"
+        raise SourceError(msg)
+
+
+# --- opening ----------------------------------------------------------------
+def _open_mcap(path: Path, ros_distro: str) -> Recording:
+    from dockrl.datasets.mcap_source import McapSource
+
+    return McapSource(path)
+
+
+def _open_ros1(path: Path, ros_distro: str) -> Recording:
+    from dockrl.datasets.rosbag_source import Ros1Bag
+
+    return Ros1Bag(path)
+
+
+def _open_rosbag2(path: Path, ros_distro: str) -> Recording:
+    from dockrl.datasets.rosbag_source import Rosbag2
+
+    return Rosbag2(path, ros_distro=ros_distro)
+
+
+#: kind -> opener(path, ros_distro). ``rosbag2`` covers bag directories and lone ``.db3``.
+OPENERS: dict[str, Callable[[Path, str], Recording]] = {
+    "mcap": _open_mcap,
+    "ros1": _open_ros1,
+    "rosbag2": _open_rosbag2,
+}
+#: Leading bytes -> kind (the content decides, not the name).
+MAGICS: tuple[tuple[bytes, str], ...] = (
+    (b"\x89MCAP", "mcap"),
+    (b"#ROSBAG V2.0\n", "ros1"),
+    (b"SQLite format 3\x00", "rosbag2"),
+)
+#: Suffix -> kind, when the content says nothing (the reader then names the problem).
+SUFFIXES: dict[str, str] = {".mcap": "mcap", ".bag": "ros1", ".db3": "rosbag2"}
+
+
+def recording_kind(path: Path) -> str:
+    """The :data:`OPENERS` key for ``path``; SourceError when it is no recording."""
+    if path.is_dir():
+        if (path / BAG_METADATA).is_file():
+            return "rosbag2"
+        msg = f"{path}: a directory without {BAG_METADATA} is not a bag (give its files)"
+        raise SourceError(msg)
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(16)
+    except OSError as err:
+        msg = f"{path}: cannot open: {err.strerror or err}"
+        raise SourceError(msg) from err
+    for magic, kind in MAGICS:
+        if head.startswith(magic):
+            return kind
+    kind_opt = SUFFIXES.get(path.suffix.lower())
+    if kind_opt is None:
+        msg = (
+            f"{path}: not a recording (expected an MCAP file, a ROS 1 .bag, a rosbag2 .db3 "
+            f"or a bag directory with {BAG_METADATA})"
+        )
+        raise SourceError(msg)
+    return kind_opt
+
+
+def open_recording(path: str | Path, *, ros_distro: str | None = None) -> Recording:
+    """Open any supported recording (a context manager).
+
+    ``ros_distro``: the ROS 2 typestore for rosbag2 recordings that carry no
+    message definitions and whose metadata names no distribution
+    (default :data:`DEFAULT_ROS_DISTRO`).
+    """
+    path = Path(path)
+    return OPENERS[recording_kind(path)](path, ros_distro or DEFAULT_ROS_DISTRO)
+
+
+def find_recordings(inputs: Sequence[str | Path]) -> list[Path]:
+    """Files as given; directories as their recordings (sorted, recursive; a bag dir is one)."""
+    out: list[Path] = []
+    for item in inputs:
+        path = Path(item)
+        if path.is_dir():
+            found = _search(path)
+            if not found:
+                msg = (
+                    f"{path}: directory holds no recording (.mcap, .bag, .db3 or a bag "
+                    f"directory with {BAG_METADATA})"
+                )
+                raise SourceError(msg)
+            out.extend(found)
+        elif path.is_file():
+            out.append(path)
+        else:
+            msg = f"{path}: no such file or directory"
+            raise SourceError(msg)
+    if not out:
+        msg = "inputs: no recording given"
+        raise SourceError(msg)
+    dupes = [p for p, n in Counter(p.resolve() for p in out).items() if n > 1]
+    if dupes:
+        msg = f"{dupes[0]}: given more than once"
+        raise SourceError(msg)
+    return out
+
+
+def _search(root: Path) -> list[Path]:
+    if (root / BAG_METADATA).is_file():
+        return [root]
+    found: list[Path] = []
+    for dirpath, dirnames, filenames in os.walk(root):
+        here = Path(dirpath)
+        if here != root and BAG_METADATA in filenames:
+            found.append(here)
+            dirnames[:] = []
+            continue
+        dirnames.sort()
+        found.extend(
+            here / f
+            for f in filenames
+            if Path(f).suffix.lower() in RECORDING_SUFFIXES and (here / f).is_file()
+        )
+    return sorted(found)
