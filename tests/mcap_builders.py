@@ -162,12 +162,21 @@ def _ros2_payload(m: Msg) -> dict[str, Any]:
     return {"data": m.value}
 
 
-def write_ros2(path: Path, messages: Sequence[Msg], **writer_kw: Any) -> Path:
-    """Write with mcap-ros2-support's Writer."""
+def write_ros2(
+    path: Path, messages: Sequence[Msg], *, indexed: bool = True, **writer_kw: Any
+) -> Path:
+    """Write with mcap-ros2-support's Writer (``indexed=False``: no chunks, no index)."""
+    import io
+
+    from mcap.writer import IndexType
+    from mcap.writer import Writer as McapWriter
     from mcap_ros2.writer import Writer
 
     with path.open("wb") as f:
-        writer = Writer(f, **writer_kw)
+        writer = Writer(f if indexed else io.BytesIO(), **writer_kw)
+        if not indexed:  # the same encoders over a linear, unindexed file
+            writer._writer = McapWriter(f, use_chunking=False, index_types=IndexType.NONE)
+            writer._writer.start(profile="ros2")
         schemas: dict[str, Any] = {}
         for m in messages:
             name, text = ROS2_DEFS[m.kind]
@@ -229,12 +238,27 @@ def _json_payload(m: Msg) -> dict[str, Any]:
     return {"data": m.value}
 
 
-def write_json(path: Path, messages: Sequence[Msg], *, message_encoding: str = "json") -> Path:
-    """Write with mcap's Writer, JSON messages with jsonschema schemas."""
-    from mcap.writer import Writer
+def write_json(
+    path: Path,
+    messages: Sequence[Msg],
+    *,
+    message_encoding: str = "json",
+    indexed: bool = True,
+    chunk_size: int = 1024 * 1024,
+) -> Path:
+    """Write with mcap's Writer, JSON messages with jsonschema schemas.
+
+    ``indexed=False`` writes no chunks and no index (a reader must scan it in
+    file order); a small ``chunk_size`` gives several chunks.
+    """
+    from mcap.writer import IndexType, Writer
 
     with path.open("wb") as f:
-        writer = Writer(f)
+        writer = (
+            Writer(f, chunk_size=chunk_size)
+            if indexed
+            else Writer(f, use_chunking=False, index_types=IndexType.NONE)
+        )
         writer.start()
         channels: dict[str, int] = {}
         for m in messages:

@@ -3,7 +3,8 @@
 :class:`McapSource` opens one file, checks that it is a complete MCAP
 (magic at both ends, readable summary) and streams its messages in log-time
 (or file) order, one chunk in memory at a time, as :class:`SourceMessage`
-objects that decode lazily (a channel's schema is parsed on its first decode): ROS 2 ``cdr`` (mcap-ros2-support), ``protobuf``
+objects that decode lazily (a channel's schema is parsed on its first
+decode): ROS 2 ``cdr`` (mcap-ros2-support), ``protobuf``
 (mcap-protobuf-support) and ``json`` messages. Every failure of the reader
 or a decoder becomes a one-line :class:`~dockrl.errors.McapFormatError` or
 :class:`~dockrl.errors.EncodingError` naming the file and topic.
@@ -158,9 +159,10 @@ class McapSource:
         """True when the summary has chunk indexes (log-time order is then cheap)."""
         return self._summary is not None and bool(self._summary.chunk_indexes)
 
-    def require_topics(self, topics: Iterable[str]) -> None:
-        """Raise TopicMapError naming the first mapped topic that is missing or empty."""
-        require_topics(self, topics)
+    def require_topics(self, topics: Iterable[str], *, nonempty: Iterable[str] = ()) -> None:
+        """Raise TopicMapError naming the first mapped topic that is missing (or empty,
+        among ``nonempty``)."""
+        require_topics(self, topics, nonempty=nonempty)
 
     def _lazy_decoder(self, schema: Any, channel: Any) -> Callable[[bytes], Any]:
         """A decoder built on its first call, so an unused channel's schema is never parsed."""

@@ -107,9 +107,14 @@ class Recording(Protocol):
     def __exit__(self, *exc: object) -> None: ...
 
 
-def require_topics(rec: Recording, topics: Iterable[str]) -> None:
-    """Raise TopicMapError naming the first mapped topic the recording lacks or has empty."""
-    for topic in sorted(topics):
+def require_topics(
+    rec: Recording, topics: Iterable[str], *, nonempty: Iterable[str] | None = None
+) -> None:
+    """Raise TopicMapError naming the first mapped topic the recording lacks, or that has
+    no messages among ``nonempty`` (default: all ``topics``)."""
+    topics = set(topics)
+    must_have = topics if nonempty is None else set(nonempty)
+    for topic in sorted(topics | must_have):
         info = rec.channels.get(topic)
         if info is None:
             msg = (
@@ -117,7 +122,7 @@ def require_topics(rec: Recording, topics: Iterable[str]) -> None:
                 f"recording (topics: {sorted(rec.channels)})"
             )
             raise TopicMapError(msg)
-        if info.message_count == 0:
+        if info.message_count == 0 and topic in must_have:
             msg = f"{rec.path}: topic {topic}: mapped in the topic map but has no messages"
             raise TopicMapError(msg)
 

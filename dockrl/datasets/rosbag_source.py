@@ -24,7 +24,7 @@ from __future__ import annotations
 import heapq
 import sqlite3
 from collections.abc import Callable, Iterable, Iterator
-from functools import lru_cache
+from functools import cache
 from pathlib import Path, PurePath
 from typing import Any
 
@@ -52,7 +52,7 @@ ROS2_DISTROS = (
 Decoder = Callable[[bytes], Any]
 
 
-@lru_cache(maxsize=None)
+@cache
 def ros2_typestore(distro: str) -> Any:
     """The rosbags typestore of a ROS 2 distribution (cached)."""
     from rosbags.typesys import Stores, get_typestore
@@ -135,9 +135,10 @@ class _Closing:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def require_topics(self, topics: Iterable[str]) -> None:
-        """Raise TopicMapError naming the first mapped topic that is missing or empty."""
-        require_topics(self, topics)  # type: ignore[arg-type]
+    def require_topics(self, topics: Iterable[str], *, nonempty: Iterable[str] = ()) -> None:
+        """Raise TopicMapError naming the first mapped topic that is missing (or empty,
+        among ``nonempty``)."""
+        require_topics(self, topics, nonempty=nonempty)  # type: ignore[arg-type]
 
 
 # --- rosbag2 sqlite3 storage --------------------------------------------------

@@ -1,7 +1,9 @@
 """As-of topic joining: a streaming merge of one recording's messages into frames.
 
-:func:`sync_frames` consumes the messages of one file in file order (log
-times must not decrease) and yields :class:`SyncedFrame` and
+:func:`sync_frames` consumes the messages of one recording in reading order
+(log-time order; file order for ``split = "clock_reset"``, where a log time
+that goes back starts a new episode; otherwise log times must not decrease)
+and yields :class:`SyncedFrame` and
 :class:`EpisodeEnd` events. It holds only the latest message of every
 joined topic and one pending frame, so memory does not grow with the
 recording's length. The rules (``docs/topic-map.md``):
@@ -28,8 +30,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.datasets.mcap_source import SourceMessage, get_field
-from dockrl.datasets.topic_map import NS, TopicMap
+from dockrl.datasets.mcap_source import get_field
+from dockrl.datasets.recording import SourceMessage
+from dockrl.datasets.topic_map import NS, TopicMap, VectorPart
 from dockrl.errors import SourceError, SyncError, TopicMapError
 
 #: Fraction of dropped frames above which the report warns.
@@ -67,6 +70,7 @@ class SyncStats:
 
     episodes: int = 0
     frames: int = 0
+    empty_episodes: int = 0
     dropped: Counter[str] = field(default_factory=Counter)
     ages_ns: dict[str, list[int]] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
@@ -76,6 +80,7 @@ class SyncStats:
         return {
             "episodes": self.episodes,
             "frames": self.frames,
+            "empty_episodes": self.empty_episodes,
             "dropped": dict(sorted(self.dropped.items())),
             "sync_age_s": {
                 topic: {
@@ -108,16 +113,22 @@ class _Sync:
         self.path = path
         self.stats = stats
         self.latest: dict[str, SourceMessage] = {}
-        # (topic, max age, reason label) of the topics a frame requires.
-        req: list[tuple[str, int]] = [(tmap.state.topic, tmap.state.max_age_ns)]
-        if not tmap.action_is_clock:
-            req.append((tmap.action.topic, tmap.action.max_age_ns))
+        # (topic, max age) of the topics a frame joins as of its time; a part on
+        # the clock topic takes the clock message itself.
+        req: list[tuple[str, int]] = []
+        for part in (*tmap.state.parts, *tmap.action.parts):
+            if part.topic != tmap.clock_topic and (part.topic, part.max_age_ns) not in req:
+                req.append((part.topic, part.max_age_ns))
         req.extend((c.topic, c.max_age_ns) for c in tmap.cameras)
         self.required = req
+        self.multi = tmap.split in ("marker", "clock_reset")
+        # (a marker topic without messages has its own error: no episode marker)
+        self.frame_topics = tmap.frame_topics() - {tmap.marker_topic}
+        self.seen: set[str] = set()
         for topic, _ in req:
             stats.ages_ns.setdefault(topic, [])
         self.episode = -1 if tmap.split == "marker" else 0
-        self.episode_open = tmap.split == "file"
+        self.episode_open = tmap.split != "marker"
         self.episode_start: int | None = None
         self.episode_frames = 0
         self.task: str | None = None
@@ -145,6 +156,8 @@ class _Sync:
 
     def _vector(self, msg: SourceMessage, path: str, n: int) -> NDArray[np.float64]:
         value = self._value(msg, path)
+        if n == 1 and isinstance(value, (int, float, np.number, bool)):
+            return np.array([float(value)], dtype=np.float64)  # a scalar field
         try:
             arr = np.asarray(list(value), dtype=np.float64)
         except (TypeError, ValueError) as err:
@@ -157,12 +170,50 @@ class _Sync:
             raise SourceError(text)
         return arr
 
-    def _state(self, msg: SourceMessage) -> NDArray[np.float32]:
+    def _by_name(self, msg: SourceMessage, part: VectorPart) -> NDArray[np.float64]:
+        assert part.field is not None and part.by_name is not None  # parse_topic_map
+        labels = self._value(msg, part.by_name)
+        where = f"{self.path}: topic {msg.topic}"
+        try:
+            index = {str(name): i for i, name in enumerate(labels)}
+        except TypeError as err:
+            text = f"{where}: field {part.by_name}: expected a list of names, got {labels!r}"
+            raise SourceError(text) from err
+        values = self._vector(msg, part.field, len(index))
+        out = np.empty(len(part.names), dtype=np.float64)
+        for k, name in enumerate(part.names):
+            i = index.get(name)
+            if i is None:
+                text = (
+                    f"{where}: field {part.by_name}: name {name!r} not in the message at "
+                    f"log_time {msg.log_time} (names: {sorted(index)})"
+                )
+                raise TopicMapError(text)
+            out[k] = values[i]
+        return out
+
+    def _part(self, msg: SourceMessage, part: VectorPart) -> NDArray[np.float64]:
+        if part.fields is not None:
+            return np.array([self._number(msg, f) for f in part.fields], dtype=np.float64)
+        if part.by_name is not None:
+            return self._by_name(msg, part)
+        return self._vector(msg, part.field or "data", len(part.names))
+
+    def _message(self, part: VectorPart, clock_msg: SourceMessage | None) -> SourceMessage:
+        if clock_msg is not None and part.topic == self.tm.clock_topic:
+            return clock_msg
+        return self.latest[part.topic]
+
+    def _joined(
+        self, parts: tuple[VectorPart, ...], clock_msg: SourceMessage | None
+    ) -> tuple[NDArray[np.float64], SourceMessage]:
+        msgs = [self._message(p, clock_msg) for p in parts]
+        values = [self._part(m, p) for m, p in zip(msgs, parts, strict=True)]
+        return (values[0] if len(values) == 1 else np.concatenate(values)), msgs[0]
+
+    def _state(self, clock_msg: SourceMessage | None) -> NDArray[np.float32]:
         st = self.tm.state
-        if st.fields is not None:
-            arr = np.array([self._number(msg, f) for f in st.fields], dtype=np.float64)
-        else:
-            arr = self._vector(msg, st.field or "data", len(st.names))
+        arr, msg = self._joined(st.parts, clock_msg)
         bad = np.isinf(arr) if st.allow_nan else ~np.isfinite(arr)
         if bad.any():
             name = st.names[int(np.flatnonzero(bad)[0])]
@@ -173,14 +224,16 @@ class _Sync:
             raise SourceError(text)
         return arr.astype(np.float32)
 
-    def _action(self, msg: SourceMessage) -> NDArray[Any]:
+    def _action(self, clock_msg: SourceMessage | None) -> NDArray[Any]:
         am = self.tm.action
         if am.vector:
-            arr = self._vector(msg, am.field, len(am.names))
+            arr, msg = self._joined(am.parts, clock_msg)
             if not np.isfinite(arr).all():
-                text = f"{self.path}: topic {msg.topic}: field {am.field}: non-finite action {arr}"
+                name = am.names[int(np.flatnonzero(~np.isfinite(arr))[0])]
+                text = f"{self.path}: topic {msg.topic}: field {name}: non-finite action {arr}"
                 raise SourceError(text)
             return arr.astype(np.float32)
+        msg = self._message(am.parts[0], clock_msg)
         value = self._value(msg, am.field)
         if isinstance(value, str):
             if value not in am.names:
@@ -233,10 +286,8 @@ class _Sync:
                 return
         for topic, _ in self.required:
             self.stats.ages_ns[topic].append(t - self.latest[topic].log_time)
-        state = self._state(self.latest[self.tm.state.topic])
-        action_msg = clock_msg if self.tm.action_is_clock else self.latest[self.tm.action.topic]
-        assert action_msg is not None  # the clock topic always supplies its message
-        action = self._action(action_msg)
+        state = self._state(clock_msg)
+        action = self._action(clock_msg)
         if self.task is None:
             self.task = self._task(t)
         images = {c.name: self.latest[c.topic] for c in self.tm.cameras}
@@ -280,6 +331,10 @@ class _Sync:
     def _end_episode(self) -> Iterator[SyncedFrame | EpisodeEnd]:
         if not self.episode_open:
             return
+        if self.pending is None and self.multi:
+            self.stats.empty_episodes += 1  # e.g. a run before the command topic existed
+            self.episode_open = False
+            return
         if self.pending is None:
             text = (
                 f"{self.path}: episode {self.episode} (from log_time {self.episode_start}): "
@@ -305,18 +360,27 @@ class _Sync:
     def feed(self, msg: SourceMessage) -> Iterator[SyncedFrame | EpisodeEnd]:
         t = msg.log_time
         if self.last_time is not None and t < self.last_time:
-            text = (
-                f"{self.path}: topic {msg.topic}: log_time {t} is before the previous "
-                f"message's {self.last_time} (log times must not decrease)"
-            )
-            raise SyncError(text)
-        if self.last_time is None and self.tm.split == "file":
+            if self.tm.split != "clock_reset":
+                text = (
+                    f"{self.path}: topic {msg.topic}: log_time {t} is before the previous "
+                    f"message's {self.last_time} (log times must not decrease; for a log whose "
+                    'runs each restart the clock set [episodes] split = "clock_reset")'
+                )
+                raise SyncError(text)
+            # the clock went back: the run so far is an episode, a new one starts at t
+            yield from self._resolve_before(self.last_time, inclusive=True)
+            yield from self._end_episode()
+            self.latest.clear()
+            self.candidates = []
+            self._start_episode(t)
+        if self.last_time is None and self.tm.split != "marker":
             self.episode_start = t
             if self.tm.rate_hz is not None:
                 self.next_tick = t
         self.last_time = t
         yield from self._resolve_before(t, inclusive=False)
         topic = msg.topic
+        self.seen.add(topic)
         if topic == self.tm.marker_topic:
             yield from self._end_episode()
             self._start_episode(t)
@@ -334,11 +398,20 @@ class _Sync:
         if self.last_time is None:
             text = f"{self.path}: no message on the mapped topics"
             raise SyncError(text)
+        for topic in sorted(self.frame_topics - self.seen):
+            text = f"{self.path}: topic {topic}: mapped in the topic map but has no messages"
+            raise TopicMapError(text)
         yield from self._resolve_before(self.last_time, inclusive=True)
         if self.tm.split == "marker" and self.episode < 0:
             text = f"{self.path}: topic {self.tm.marker_topic}: no episode marker in the recording"
             raise SyncError(text)
         yield from self._end_episode()
+        if self.stats.frames == 0:
+            text = (
+                f"{self.path}: no frame in the file ({self.stats.empty_episodes} empty "
+                f"episode(s); dropped: {dict(self.stats.dropped) or 'none'})"
+            )
+            raise SyncError(text)
         if self.reward_lost:
             self.stats.warnings.append(
                 f"{self.reward_lost} reward message(s) before an episode's first frame ignored"

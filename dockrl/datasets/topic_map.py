@@ -31,6 +31,7 @@ NS = 1_000_000_000
 
 _TOP_KEYS = {
     "fps",
+    "ros_distro",
     "task",
     "robot_type",
     "episodes",
@@ -52,26 +53,81 @@ class FieldSource:
 
 
 @dataclass(frozen=True)
-class StateSource:
-    """The state topic: scalar ``fields`` or one vector ``field``, with component names."""
+class VectorPart:
+    """One topic's components of a vector (state or vector action).
+
+    ``fields``: one scalar field per component; or ``field``: one array field
+    with ``len(names)`` values (a scalar gives one component), selected by the
+    parallel name array ``by_name`` when given.
+    """
 
     topic: str
     names: tuple[str, ...]
     fields: tuple[str, ...] | None
     field: str | None
     max_age_ns: int
+    by_name: str | None = None
+
+
+@dataclass(frozen=True)
+class StateSource:
+    """The state: one or several topics' components, concatenated in order."""
+
+    parts: tuple[VectorPart, ...]
     allow_nan: bool = False
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every component name, in order."""
+        return tuple(n for p in self.parts for n in p.names)
+
+    @property
+    def topic(self) -> str:
+        """The (first) state topic."""
+        return self.parts[0].topic
+
+    @property
+    def fields(self) -> tuple[str, ...] | None:
+        """The (first) part's scalar fields."""
+        return self.parts[0].fields
+
+    @property
+    def field(self) -> str | None:
+        """The (first) part's vector field."""
+        return self.parts[0].field
+
+    @property
+    def max_age_ns(self) -> int:
+        """The (first) part's max age."""
+        return self.parts[0].max_age_ns
 
 
 @dataclass(frozen=True)
 class ActionSource:
-    """The action topic: a label / index into ``names``, or a numeric vector."""
+    """The action: a label / index into ``labels`` (one part), or a numeric vector."""
 
-    topic: str
-    field: str
-    names: tuple[str, ...]
+    parts: tuple[VectorPart, ...]
     vector: bool
-    max_age_ns: int
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The action names (discrete) or the vector's component names."""
+        return tuple(n for p in self.parts for n in p.names)
+
+    @property
+    def topic(self) -> str:
+        """The (first) action topic."""
+        return self.parts[0].topic
+
+    @property
+    def field(self) -> str:
+        """The (first) part's field (the label field of a discrete action)."""
+        return self.parts[0].field or ""
+
+    @property
+    def max_age_ns(self) -> int:
+        """The (first) part's max age."""
+        return self.parts[0].max_age_ns
 
 
 @dataclass(frozen=True)
@@ -107,17 +163,30 @@ class TopicMap:
     success: FieldSource | None = None
     source: str = "<topic map>"
     raw: dict[str, Any] = field(default_factory=dict, compare=False)
+    ros_distro: str | None = None
+
+    @property
+    def order(self) -> str:
+        """The reading order: ``file`` for ``split = "clock_reset"``, else ``log_time``."""
+        return "file" if self.split == "clock_reset" else "log_time"
+
+    def frame_topics(self) -> set[str]:
+        """The topics a frame is built from (each must have messages)."""
+        out = {p.topic for p in (*self.state.parts, *self.action.parts)}
+        out.update(c.topic for c in self.cameras)
+        for topic in (self.clock_topic, self.marker_topic):
+            if topic is not None:
+                out.add(topic)
+        if self.task_source is not None:
+            out.add(self.task_source.topic)
+        return out
 
     def topics(self) -> set[str]:
         """Every topic the map reads."""
-        out = {self.state.topic, self.action.topic, *(c.topic for c in self.cameras)}
-        for opt in (self.reward, self.success, self.task_source):
+        out = self.frame_topics()
+        for opt in (self.reward, self.success):
             if opt is not None:
                 out.add(opt.topic)
-        if self.clock_topic is not None:
-            out.add(self.clock_topic)
-        if self.marker_topic is not None:
-            out.add(self.marker_topic)
         return out
 
     @property
@@ -194,43 +263,90 @@ def _field_source(data: Any, source: str, key: str) -> FieldSource:
     return FieldSource(t.topic(), t.get("field", str, "data"))
 
 
-def _state(data: Any, source: str) -> StateSource:
-    t = _Table(data, source, "state", {"topic", "fields", "field", "names", "max_age", "allow_nan"})
+_PART_KEYS = {"topic", "fields", "field", "names", "by_name", "max_age"}
+
+
+def _part(t: _Table, *, path_names: bool) -> VectorPart:
+    """One vector part of a table (``fields`` | ``field`` + ``names`` [+ ``by_name``])."""
     fields = t.names("fields", required=False)
     vector_field: str | None = t.get("field", str)
     if (fields is None) == (vector_field is None):
-        raise _err(source, "state", "give exactly one of `fields` or `field` (+ `names`)")
+        raise _err(t.source, t.prefix, "give exactly one of `fields` or `field` (+ `names`)")
+    by_name: str | None = t.get("by_name", str)
+    given = t.names("names", required=False)
     if fields is not None:
-        if t.has("names"):
-            raise _err(source, "state.names", "only with `field` (fields name themselves)")
-        names = tuple(f.rsplit(".", 1)[-1] for f in fields)
+        if by_name is not None:
+            raise _err(t.source, t.key("by_name"), "only with `field` (an array field)")
+        names = given or (fields if path_names else tuple(f.rsplit(".", 1)[-1] for f in fields))
+        if len(names) != len(fields):
+            raise _err(t.source, t.key("names"), f"expected {len(fields)} names (one per field)")
         if len(set(names)) != len(names):
-            raise _err(source, "state.fields", f"component names {list(names)} are not unique")
+            key = t.key("fields")
+            raise _err(t.source, key, f"component names {list(names)} are not unique (give names)")
     else:
-        names_opt = t.names("names")
-        assert names_opt is not None  # required=True never returns None
-        names = names_opt
-    return StateSource(
+        if given is None:
+            raise _err(t.source, t.key("names"), "missing (one name per component of `field`)")
+        names = given
+    return VectorPart(
         topic=t.topic(),
         names=names,
         fields=fields,
         field=vector_field,
         max_age_ns=t.max_age_ns(),
-        allow_nan=t.get("allow_nan", bool, False),
+        by_name=by_name,
     )
+
+
+def _sources(t: _Table, *, path_names: bool) -> tuple[VectorPart, ...]:
+    """The parts of ``[[<table>.sources]]`` (no part keys beside it)."""
+    for key in sorted(_PART_KEYS):
+        if t.has(key):
+            raise _err(t.source, t.key(key), "not with `sources` (give it per source)")
+    items = t.get("sources", list)
+    if not items:
+        raise _err(t.source, t.key("sources"), "expected a non-empty list of [[sources]] tables")
+    parts = tuple(
+        _part(_Table(item, t.source, f"{t.key('sources')}[{i}]", _PART_KEYS), path_names=path_names)
+        for i, item in enumerate(items)
+    )
+    names = [n for p in parts for n in p.names]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise _err(t.source, t.key("sources"), f"component names {dupes} appear twice (rename)")
+    return parts
+
+
+def _state(data: Any, source: str) -> StateSource:
+    t = _Table(data, source, "state", {*_PART_KEYS, "allow_nan", "sources"})
+    parts = _sources(t, path_names=False) if t.has("sources") else (_part(t, path_names=False),)
+    return StateSource(parts=parts, allow_nan=t.get("allow_nan", bool, False))
 
 
 def _action(data: Any, source: str) -> ActionSource:
-    t = _Table(data, source, "action", {"topic", "field", "names", "vector", "max_age"})
-    names = t.names("names")
-    assert names is not None
-    return ActionSource(
+    t = _Table(data, source, "action", {*_PART_KEYS, "vector", "sources"})
+    vector: bool | None = t.get("vector", bool)
+    if t.has("sources") or t.has("fields"):
+        what = "sources" if t.has("sources") else "fields"
+        if vector is False:
+            raise _err(source, "action.vector", f"`{what}` make a vector action (drop vector)")
+        parts = _sources(t, path_names=True) if t.has("sources") else (_part(t, path_names=True),)
+        return ActionSource(parts=parts, vector=True)
+    if vector:
+        if not t.has("field"):
+            t.data = {**t.data, "field": "data"}  # the default field, as for labels
+        return ActionSource(parts=(_part(t, path_names=True),), vector=True)
+    if t.has("by_name"):
+        raise _err(source, "action.by_name", "only for a vector action (vector = true)")
+    labels = t.names("names")
+    assert labels is not None  # required=True never returns None
+    part = VectorPart(
         topic=t.topic(),
+        names=labels,
+        fields=None,
         field=t.get("field", str, "data"),
-        names=names,
-        vector=t.get("vector", bool, False),
         max_age_ns=t.max_age_ns(),
     )
+    return ActionSource(parts=(part,), vector=False)
 
 
 def _cameras(data: Any, source: str) -> tuple[CameraSource, ...]:
@@ -255,11 +371,12 @@ def _split(data: Any, source: str) -> tuple[str, str | None]:
     parsers: dict[str, Callable[[], str | None]] = {
         "file": lambda: None,
         "marker": t.topic,
+        "clock_reset": lambda: None,
     }
     if split not in parsers:
         raise _err(source, "episodes.split", f"expected one of {sorted(parsers)}, got {split!r}")
     topic = parsers[split]()
-    if split == "file" and t.has("topic"):
+    if split != "marker" and t.has("topic"):
         raise _err(source, "episodes.topic", 'only with split = "marker"')
     return split, topic
 
@@ -319,7 +436,19 @@ def parse_topic_map(data: Any, source: str = "<topic map>") -> TopicMap:
         else _field_source(data["success"], source, "success"),
         source=source,
         raw=dict(data),
+        ros_distro=_ros_distro(top),
     )
+
+
+def _ros_distro(top: _Table) -> str | None:
+    from dockrl.datasets.rosbag_source import ROS2_DISTROS
+
+    distro: str | None = top.get("ros_distro", str)
+    if distro is not None and distro not in ROS2_DISTROS:
+        raise _err(
+            top.source, "ros_distro", f"expected one of {list(ROS2_DISTROS)}, got {distro!r}"
+        )
+    return distro
 
 
 def load_topic_map(path: str | Path) -> TopicMap:

@@ -1,4 +1,4 @@
-"""The ingest stage: MCAP recordings → one LeRobot v3.0 dataset.
+"""The ingest stage: recordings (MCAP, ROS 1 / ROS 2 bags) → one LeRobot v3.0 dataset.
 
 One streaming pass over the input files, in input order: each file is
 opened (mapped topics checked), its messages joined into frames by the
@@ -30,7 +30,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.datasets.mcap_source import McapSource, SourceMessage, decode_image
+from dockrl.datasets.mcap_source import decode_image
+from dockrl.datasets.recording import (
+    SourceMessage,
+    find_recordings,
+    open_recording,
+    require_topics,
+)
 from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DatasetError, DockrlError, EncodingError, PipelineError, SourceError
@@ -60,29 +66,8 @@ class IngestResult:
 
 
 def expand_inputs(inputs: Sequence[str | Path]) -> list[Path]:
-    """Files as given, directories as their ``*.mcap`` files (sorted, recursive)."""
-    out: list[Path] = []
-    for item in inputs:
-        path = Path(item)
-        if path.is_dir():
-            found = sorted(p for p in path.rglob("*.mcap") if p.is_file())
-            if not found:
-                msg = f"{path}: directory holds no .mcap file"
-                raise SourceError(msg)
-            out.extend(found)
-        elif path.is_file():
-            out.append(path)
-        else:
-            msg = f"{path}: no such file or directory"
-            raise SourceError(msg)
-    if not out:
-        msg = "inputs: no MCAP file given"
-        raise SourceError(msg)
-    dupes = [p for p, n in Counter(p.resolve() for p in out).items() if n > 1]
-    if dupes:
-        msg = f"{dupes[0]}: given more than once"
-        raise SourceError(msg)
-    return out
+    """Files as given, directories as their recordings (sorted, recursive; a bag dir is one)."""
+    return find_recordings(inputs)
 
 
 class _ImageCache:
@@ -119,10 +104,11 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
     """The events of one file; its errors come as a last ``("error", err)`` event."""
     stats = SyncStats()
     try:
-        with McapSource(path) as src:
-            src.require_topics(tmap.topics())
+        with open_recording(path, ros_distro=tmap.ros_distro) as src:
+            require_topics(src, tmap.topics(), nonempty=tmap.frame_topics())
             images = _ImageCache()
-            for event in sync_frames(src.iter_messages(tmap.topics()), tmap, path, stats):
+            messages = src.iter_messages(tmap.topics(), order=tmap.order)
+            for event in sync_frames(messages, tmap, path, stats):
                 if isinstance(event, EpisodeEnd):
                     yield "end", event
                 else:
@@ -467,6 +453,7 @@ def _summary(files: list[dict[str, Any]]) -> dict[str, Any]:
         "files_ok": sum(f["status"] == "ok" for f in files),
         "files_skipped": sum(f["status"] != "ok" for f in files),
         "episodes": sum(f["episodes"] for f in files),
+        "empty_episodes": sum(f.get("empty_episodes", 0) for f in files),
         "frames": sum(f["frames"] for f in files),
         "dropped": dict(sorted(dropped.items())),
     }

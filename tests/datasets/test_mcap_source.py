@@ -123,7 +123,8 @@ def test_unknown_message_encoding(tmp_path: Path) -> None:
             match=r"u\.mcap: topic /perception/state: unknown message encoding 'msgpack'",
         ),
     ):
-        list(src.iter_messages([TOPICS["state"]]))
+        msgs = list(src.iter_messages([TOPICS["state"]]))  # listing decodes nothing
+        msgs[0].decode()
 
 
 def test_unparsable_schema(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
@@ -143,7 +144,8 @@ def test_unparsable_schema(tmp_path: Path, capfd: pytest.CaptureFixture[str]) ->
             EncodingError, match=r"s\.mcap: topic /x: cannot use schema 'bad_msgs/msg/X'"
         ),
     ):
-        list(src.iter_messages(["/x"]))
+        msgs = list(src.iter_messages(["/x"]))  # listing decodes nothing
+        msgs[0].decode()
     out, err = capfd.readouterr()
     assert out == "" and err == ""  # the parser's own prints are swallowed
 

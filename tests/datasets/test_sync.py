@@ -212,11 +212,36 @@ def test_allow_nan_keeps_absent_values(tmp_path: Path) -> None:
     assert np.isnan(frames[0].state[0]) and len(frames) == 2
 
 
-def test_decreasing_log_times_are_an_error(tmp_path: Path) -> None:
+def _unindexed(path: Path, msgs: list[Msg]) -> Path:
+    return write_json(path, msgs, indexed=False)
+
+
+def test_decreasing_log_times_without_an_index_are_an_error(tmp_path: Path) -> None:
     msgs = docking_messages(3, camera=None)
     msgs[4], msgs[5] = msgs[5], msgs[4]
-    with pytest.raises(SyncError, match=r"r\.mcap: topic .*: log_time \d+ is before the prev"):
-        run(tmp_path, msgs, tmap(camera=False))
+    with pytest.raises(
+        SyncError, match=r"r\.mcap: topic .*: log_time \d+ is before the prev.*clock_reset"
+    ):
+        run(tmp_path, msgs, tmap(camera=False), writer=_unindexed)
+
+
+def test_indexed_out_of_order_file_is_read_in_log_time_order(tmp_path: Path) -> None:
+    msgs = docking_messages(6, camera=None)
+    shuffled = msgs[len(msgs) // 2 :] + msgs[: len(msgs) // 2]  # stored out of order
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    in_order, _, _ = run(tmp_path / "a", msgs, tmap(camera=False))
+    assert len(in_order) == 6
+    for chunk in (1024 * 1024, 200):  # one chunk, and many overlapping chunks
+        path = write_json(tmp_path / "b" / f"r{chunk}.mcap", shuffled, chunk_size=chunk)
+        tm = tmap(camera=False)
+        with McapSource(path) as src:
+            times = [m.log_time for m in src.iter_messages(tm.topics())]
+            events = list(sync_frames(src.iter_messages(tm.topics()), tm, str(path)))
+        assert times == sorted(times) and len(times) == len(msgs)
+        got = [e for e in events if isinstance(e, SyncedFrame)]
+        assert [f.time_ns for f in got] == [f.time_ns for f in in_order]
+        np.testing.assert_array_equal([f.state for f in got], [f.state for f in in_order])
 
 
 def test_empty_episode_is_an_error(tmp_path: Path) -> None:
@@ -230,7 +255,7 @@ def test_no_marker_is_an_error(tmp_path: Path) -> None:
     msgs.append(Msg("/episode", 1, "string", "x"))
     extra = '[episodes]\nsplit = "marker"\ntopic = "/episode"\n'
     with pytest.raises(SyncError, match=r"log_time 1 is before"):
-        run(tmp_path, msgs, tmap(extra, camera=False))
+        run(tmp_path, msgs, tmap(extra, camera=False), writer=_unindexed)
     path = write_json(tmp_path / "m.mcap", docking_messages(2, camera=None))
     tm = tmap(extra, camera=False)
     with McapSource(path) as src, pytest.raises(SyncError, match=r"/episode: no episode marker"):

@@ -109,7 +109,7 @@ BAD: list[tuple[str, Any, str]] = [
     ("no state", lambda d: d.pop("state"), r"state: missing"),
     ("no action", lambda d: d.pop("action"), r"action: missing"),
     ("state both", lambda d: d["state"].update(field="data"), r"state: give exactly one"),
-    ("state names+fields", lambda d: d["state"].update(names=["a"]), r"state\.names: only"),
+    ("state names count", lambda d: d["state"].update(names=["a"]), r"state\.names: expected 3"),
     ("dup fields", lambda d: d["state"].update(fields=["a.x", "b.x"]), r"state\.fields: comp"),
     ("empty names", lambda d: d["action"].update(names=[]), r"action\.names: expected a non"),
     ("dup names", lambda d: d["action"].update(names=["F", "F"]), r"action\.names: duplicate"),

@@ -162,12 +162,12 @@ def test_expand_inputs_errors(tmp_path: Path) -> None:
     with pytest.raises(SourceError, match=r"nope: no such file or directory"):
         expand_inputs([tmp_path / "nope"])
     (tmp_path / "empty").mkdir()
-    with pytest.raises(SourceError, match=r"empty: directory holds no \.mcap file"):
+    with pytest.raises(SourceError, match=r"empty: directory holds no recording \(\.mcap"):
         expand_inputs([tmp_path / "empty"])
     f = write_json(tmp_path / "a.mcap", docking_messages(1))
     with pytest.raises(SourceError, match=r"a\.mcap: given more than once"):
         expand_inputs([f, tmp_path / "a.mcap"])
-    with pytest.raises(SourceError, match=r"inputs: no MCAP file given"):
+    with pytest.raises(SourceError, match=r"inputs: no recording given"):
         expand_inputs([])
 
 
@@ -197,9 +197,10 @@ def _nan_state(p: Path) -> None:
     write_ros2(p, docking_messages(3, state=lambda k: (float("nan"), 0.0, 0.0)))
 
 
-def _decreasing(p: Path) -> None:
+def _decreasing(p: Path) -> None:  # out of order and unindexed: cannot be sorted
     msgs = docking_messages(3)
-    write_ros2(p, [*msgs, Msg(msgs[0].topic, msgs[0].log_time, msgs[0].kind, msgs[0].value)])
+    last = Msg(msgs[0].topic, msgs[0].log_time, msgs[0].kind, msgs[0].value)
+    write_ros2(p, [*msgs, last], indexed=False)
 
 
 def _empty_episode(p: Path) -> None:
