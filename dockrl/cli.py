@@ -20,7 +20,8 @@ from dockrl.errors import DockrlError
 #: name -> (module under dockrl.pipeline.commands, attribute, one-line help).
 #: Register a new stage here; its module defines a click command or group.
 SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
-    "ingest": ("ingest", "command", "MCAP recordings -> LeRobot v3.0 dataset."),
+    "ingest": ("ingest", "command", "MCAP / ROS 1 / ROS 2 bag recordings -> LeRobot v3.0."),
+    "inspect": ("inspect", "command", "Topics, types, counts and rates of recordings."),
     "discretize": ("discretize", "command", "Add discrete state/action columns by a spec."),
     "augment": ("augment", "command", "Mirror / perception-noise augmentation with provenance."),
     "coverage": ("discretize", "coverage_command", "State-space coverage report of a dataset."),

@@ -23,7 +23,7 @@ import multiprocessing as mp
 import queue as queue_mod
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +37,7 @@ from dockrl.datasets.recording import (
     open_recording,
     require_topics,
 )
+from dockrl.datasets.rosbag_source import ros2_typestore
 from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DatasetError, DockrlError, EncodingError, PipelineError, SourceError
@@ -494,13 +495,17 @@ def ingest(
     progress: Progress | None = None,
     executor: str = "local",
     address: str | None = None,
+    ros_distro: str | None = None,
 ) -> IngestResult:
-    """Ingest MCAP ``inputs`` (files or directories) into a dataset at ``out``.
+    """Ingest recordings ``inputs`` (files, bag directories or directories of them) into
+    a dataset at ``out``.
 
     ``workers``: decoding processes (0 = this process); with
     ``executor="ray"`` the files are decoded as Ray tasks instead (``workers``
     in flight, on the cluster at ``address`` or a local instance), with the
-    same dataset as a result; ``on_error``:
+    same dataset as a result; ``ros_distro``: the ROS 2 typestore for bags
+    that carry no message definitions and whose metadata names no
+    distribution (default: the topic map's ``ros_distro``, else humble); ``on_error``:
     ``"fail"`` (the first bad file fails the run, nothing is written) or
     ``"skip"`` (bad files left out, with their reason in the report).
     Returns the dataset path, the report path and the report.
@@ -509,6 +514,9 @@ def ingest(
 
     _check_args(on_error, workers, video_codec)
     tmap = topic_map if isinstance(topic_map, TopicMap) else load_topic_map(topic_map)
+    if ros_distro is not None:  # --ros-distro: the typestore when a bag names none
+        ros2_typestore(ros_distro)
+        tmap = replace(tmap, ros_distro=ros_distro)
     out = Path(out)
     report_file = Path(report_path) if report_path is not None else default_report_path(out)
     paths = [str(p) for p in expand_inputs(inputs)]

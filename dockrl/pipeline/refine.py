@@ -365,7 +365,7 @@ class Refiner:
             raise PipelineError(msg)
         files = [Path(p) for p in recordings]
         for f in files:
-            if not f.is_file():
+            if not (f.is_file() or (f / "metadata.yaml").is_file()):  # a file or a bag dir
                 msg = f"{f}: --add: no such recording"
                 raise PipelineError(msg)
         by_arm = self._assign(files, pending)

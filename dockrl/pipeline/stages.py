@@ -10,9 +10,10 @@ Kinds and their keys (defaults in brackets):
 
 - ``teleop-sim``: env [dock-forward], episodes [9], seed [pipeline seed],
   perception [analytic], suboptimal_prob [0.1], max_steps [80]
-- ``ingest``: input = a directory of MCAP files with ``topic_map.toml``
-  (what ``teleop-sim`` writes) or topic_map = PATH; on_error [fail],
-  video_codec [libsvtav1]
+- ``ingest``: input = a directory of recordings (MCAP, ROS 1 bags, rosbag2
+  bag directories) with ``topic_map.toml`` (what ``teleop-sim`` writes) or
+  topic_map = PATH; on_error [fail], video_codec [libsvtav1], ros_distro
+  [the bag's, else the topic map's, else humble]
 - ``discretize``: spec [required: a preset name or a TOML path]
 - ``augment``: mirror [false], noise, copies [1], seed, spec
 - ``train``: activation [gaussian], sigma [0.85], trials [300], order
@@ -133,7 +134,11 @@ def ingest_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
     from dockrl.pipeline.ingest import ingest
 
     src = _one_input(ctx, inputs)
-    p = _take(ctx, params, {"topic_map": None, "on_error": "fail", "video_codec": "libsvtav1"})
+    p = _take(
+        ctx,
+        params,
+        {"topic_map": None, "on_error": "fail", "video_codec": "libsvtav1", "ros_distro": ""},
+    )
     tmap = Path(p["topic_map"]) if p["topic_map"] else src / "topic_map.toml"
     if not tmap.exists():
         msg = f"stage {ctx.name!r}: topic_map: {tmap} does not exist"
@@ -149,6 +154,7 @@ def ingest_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
         video_codec=str(p["video_codec"]),
         executor=ctx.executor_name,
         address=ctx.address,
+        ros_distro=str(p["ros_distro"]) or None,
     )
     # keep the report beside the dataset, inside the stage output
     shutil.move(str(result.report_path), str(out / "meta" / "ingest-report.json"))
@@ -302,7 +308,7 @@ def refine_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
 
 _KINDS: dict[str, tuple[Callable[..., Params], bool, str]] = {
     "teleop-sim": (teleop_stage, False, "Simulated tele-operation -> MCAP files + topic map."),
-    "ingest": (ingest_stage, True, "MCAP recordings -> LeRobot v3.0 dataset."),
+    "ingest": (ingest_stage, True, "Recordings (MCAP, ROS bags) -> LeRobot v3.0 dataset."),
     "discretize": (discretize_stage, True, "Add discrete state/action columns."),
     "augment": (augment_stage, True, "Mirror / noise augmentation."),
     "train": (train_stage, False, "Supervised SARSA -> policy directory."),

@@ -1,4 +1,4 @@
-"""``dockrl ingest``: MCAP recordings → a LeRobot v3.0 dataset (thin CLI)."""
+"""``dockrl ingest``: recordings (MCAP, ROS 1 / ROS 2 bags) → a LeRobot v3.0 dataset (thin CLI)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ from pathlib import Path
 from typing import Any
 
 import click
+
+from dockrl.datasets.rosbag_source import ROS2_DISTROS
 
 
 @click.command(name="ingest")
@@ -54,6 +56,14 @@ import click
     help="Decode files in local worker processes or as Ray tasks (--workers in flight).",
 )
 @click.option("--address", default=None, help="Ray cluster address (default: a local instance).")
+@click.option(
+    "--ros-distro",
+    "ros_distro",
+    type=click.Choice(ROS2_DISTROS),
+    default=None,
+    help="ROS 2 typestore for bags without message definitions whose metadata names no "
+    "distribution (default: the topic map's ros_distro, else humble).",
+)
 def command(
     inputs: tuple[Path, ...],
     topic_map: Path,
@@ -66,8 +76,13 @@ def command(
     overwrite: bool,
     executor: str,
     address: str | None,
+    ros_distro: str | None,
 ) -> None:
-    """Ingest MCAP files or directories INPUTS into one LeRobot v3.0 dataset."""
+    """Ingest INPUTS into one LeRobot v3.0 dataset.
+
+    INPUTS: MCAP files, ROS 1 .bag files, rosbag2 bag directories (metadata.yaml +
+    .db3/.mcap; one input) or .db3 files, or directories searched for them.
+    """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     from dockrl.pipeline.ingest import ingest
@@ -95,6 +110,7 @@ def command(
             progress=progress,
             executor=executor,
             address=address,
+            ros_distro=ros_distro,
         )
     summary = result.report["summary"]
     click.echo(

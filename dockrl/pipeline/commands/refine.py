@@ -50,7 +50,8 @@ def _cells(text: str) -> tuple[int, ...]:
     "add",
     multiple=True,
     type=click.Path(path_type=Path),
-    help="Recordings (MCAP) answering requests/iteration-k.json; continues the run in --out.",
+    help="Recordings (MCAP, ROS 1 .bag, rosbag2 bag dirs / .db3) answering "
+    "requests/iteration-k.json; continues the run in --out.",
 )
 def command(
     dataset: str,
