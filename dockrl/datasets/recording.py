@@ -1,13 +1,12 @@
-"""Recordings of any supported format behind one interface.
+"""What every recording reader shares: messages, channels, the reader protocol.
 
 A *recording* is one input of ingest: an MCAP file, a ROS 1 ``.bag``, a
 rosbag2 ``.db3`` file alone, or a rosbag2 bag directory (``metadata.yaml``
 plus its ``.db3`` / ``.mcap`` storage files — a split bag is one recording).
-:func:`open_recording` picks the reader from the file's content (magic bytes,
-then the suffix; a bag directory by its ``metadata.yaml``), never from the
-name alone, through the :data:`OPENERS` table. Every reader yields
-:class:`SourceMessage` objects that decode lazily, so a topic the topic map
-does not use is never decoded.
+The readers (``mcap_source``, ``rosbag_source``) implement :class:`Recording`
+and yield :class:`SourceMessage` objects that decode lazily, so a topic the
+topic map does not use is never decoded; ``sources.open_recording`` picks
+the reader.
 
 :func:`find_recordings` expands the inputs of ``dockrl ingest``: files as
 given, directories searched recursively, a bag directory counting as one
@@ -132,78 +131,6 @@ def check_order(path: Path, order: str) -> None:
     if order not in ORDERS:
         msg = f"{path}: order: expected one of {list(ORDERS)}, got {order!r}"
         raise SourceError(msg)
-
-
-# --- opening ----------------------------------------------------------------
-def _open_mcap(path: Path, ros_distro: str) -> Recording:
-    from dockrl.datasets.mcap_source import McapSource
-
-    return McapSource(path)
-
-
-def _open_ros1(path: Path, ros_distro: str) -> Recording:
-    from dockrl.datasets.rosbag_source import Ros1Bag
-
-    return Ros1Bag(path)
-
-
-def _open_rosbag2(path: Path, ros_distro: str) -> Recording:
-    from dockrl.datasets.rosbag_source import Rosbag2
-
-    return Rosbag2(path, ros_distro=ros_distro)
-
-
-#: kind -> opener(path, ros_distro). ``rosbag2`` covers bag directories and lone ``.db3``.
-OPENERS: dict[str, Callable[[Path, str], Recording]] = {
-    "mcap": _open_mcap,
-    "ros1": _open_ros1,
-    "rosbag2": _open_rosbag2,
-}
-#: Leading bytes -> kind (the content decides, not the name).
-MAGICS: tuple[tuple[bytes, str], ...] = (
-    (b"\x89MCAP", "mcap"),
-    (b"#ROSBAG V2.0\n", "ros1"),
-    (b"SQLite format 3\x00", "rosbag2"),
-)
-#: Suffix -> kind, when the content says nothing (the reader then names the problem).
-SUFFIXES: dict[str, str] = {".mcap": "mcap", ".bag": "ros1", ".db3": "rosbag2"}
-
-
-def recording_kind(path: Path) -> str:
-    """The :data:`OPENERS` key for ``path``; SourceError when it is no recording."""
-    if path.is_dir():
-        if (path / BAG_METADATA).is_file():
-            return "rosbag2"
-        msg = f"{path}: a directory without {BAG_METADATA} is not a bag (give its files)"
-        raise SourceError(msg)
-    try:
-        with path.open("rb") as fh:
-            head = fh.read(16)
-    except OSError as err:
-        msg = f"{path}: cannot open: {err.strerror or err}"
-        raise SourceError(msg) from err
-    for magic, kind in MAGICS:
-        if head.startswith(magic):
-            return kind
-    kind_opt = SUFFIXES.get(path.suffix.lower())
-    if kind_opt is None:
-        msg = (
-            f"{path}: not a recording (expected an MCAP file, a ROS 1 .bag, a rosbag2 .db3 "
-            f"or a bag directory with {BAG_METADATA})"
-        )
-        raise SourceError(msg)
-    return kind_opt
-
-
-def open_recording(path: str | Path, *, ros_distro: str | None = None) -> Recording:
-    """Open any supported recording (a context manager).
-
-    ``ros_distro``: the ROS 2 typestore for rosbag2 recordings that carry no
-    message definitions and whose metadata names no distribution
-    (default :data:`DEFAULT_ROS_DISTRO`).
-    """
-    path = Path(path)
-    return OPENERS[recording_kind(path)](path, ros_distro or DEFAULT_ROS_DISTRO)
 
 
 def find_recordings(inputs: Sequence[str | Path]) -> list[Path]:

@@ -31,13 +31,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.datasets.mcap_source import decode_image
-from dockrl.datasets.recording import (
-    SourceMessage,
-    find_recordings,
-    open_recording,
-    require_topics,
-)
+from dockrl.datasets.recording import SourceMessage, find_recordings, require_topics
 from dockrl.datasets.rosbag_source import ros2_typestore
+from dockrl.datasets.sources import open_recording
 from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DatasetError, DockrlError, EncodingError, PipelineError, SourceError
