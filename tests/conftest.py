@@ -39,3 +39,26 @@ def lerobot_py() -> str:
 @pytest.fixture(scope="session")
 def fixtures_dir() -> Path:
     return FIXTURES
+
+
+def real_recordings_dir() -> Path | None:
+    """The third-party corpus (read in place, never copied into the repository).
+
+    ``DOCKRL_REAL_RECORDINGS`` wins; else ``<repo>/../shared/real-recordings``;
+    else ``/work/shared/real-recordings``. None when none holds SOURCES.md.
+    """
+    env = os.environ.get("DOCKRL_REAL_RECORDINGS")
+    candidates = [Path(env)] if env else []
+    candidates += [ROOT.parent / "shared" / "real-recordings", Path("/work/shared/real-recordings")]
+    return next((c for c in candidates if (c / "SOURCES.md").is_file()), None)
+
+
+@pytest.fixture(scope="session")
+def corpus() -> Path:
+    """The real-recordings corpus; skip without it, fail in CI (DOCKRL_REQUIRE_CORPUS=1)."""
+    found = real_recordings_dir()
+    if found is None:
+        if os.environ.get("DOCKRL_REQUIRE_CORPUS") == "1":
+            pytest.fail("DOCKRL_REQUIRE_CORPUS=1 but no real-recordings corpus was found")
+        pytest.skip("no real-recordings corpus (set DOCKRL_REAL_RECORDINGS)")
+    return found

@@ -139,7 +139,7 @@ class McapSource:
                     ch.message_encoding,
                     schema.name if schema is not None else "",
                     schema.encoding if schema is not None else "",
-                    counts.get(cid) if stats is not None else None,
+                    counts.get(cid, 0) if stats is not None else None,
                 )
             return out
         # No index: scan linearly (no decoding) to learn the topics.

@@ -302,3 +302,181 @@ def test_reward_before_first_frame_is_a_warning(tmp_path: Path) -> None:
     frames, _, stats = run(tmp_path, msgs, tmap(extra, camera=False, success=False))
     assert [f.reward for f in frames] == [0.0, 0.0]
     assert stats.warnings == ["1 reward message(s) before an episode's first frame ignored"]
+
+
+# --- real-log mappings: Twist actions, several topics, names, clock resets -------
+def _ros_run(path: Path, text: str) -> tuple[list[SyncedFrame], list[EpisodeEnd], SyncStats]:
+    from dockrl.datasets.sources import open_recording
+
+    tm = parse_topic_map(tomllib.loads(text), "map")
+    stats = SyncStats()
+    with open_recording(path) as rec:
+        msgs = rec.iter_messages(tm.topics(), order=tm.order)
+        events = list(sync_frames(msgs, tm, str(path), stats))
+    frames = [e for e in events if isinstance(e, SyncedFrame)]
+    return frames, [e for e in events if isinstance(e, EpisodeEnd)], stats
+
+
+def test_twist_action_fields_on_a_ros1_bag(tmp_path: Path) -> None:
+    from tests.ros_builders import TURTLE_MAP, turtle_messages, write_ros1
+
+    bag = write_ros1(tmp_path / "t.bag", turtle_messages(2.0))
+    frames, ends, stats = _ros_run(bag, TURTLE_MAP)
+    assert len(frames) == 10 and len(ends) == 1 and stats.dropped == {}
+    np.testing.assert_allclose(
+        [f.action for f in frames[:4]], [[0.0, -0.5], [2.0, 0.0], [0.0, 0.5], [2.0, -0.5]]
+    )
+    assert frames[0].action.dtype == np.float32 and frames[0].action.shape == (2,)
+    # the state is the pose logged 1 ms before each command (k = 5, 15, ...)
+    np.testing.assert_allclose([f.state[0] for f in frames[:2]], [1.05, 1.15], rtol=1e-6)
+
+
+def test_scalar_vector_field_and_several_sources(tmp_path: Path) -> None:
+    from tests.ros_builders import CMD, POSE, turtle_messages, write_ros1
+
+    bag = write_ros1(tmp_path / "t.bag", turtle_messages(1.0))
+    text = f"""
+fps = 5
+task = "t"
+[clock]
+topic = "{CMD}"
+[[state.sources]]
+topic = "{POSE}"
+fields = ["x", "theta"]
+names = ["px", "heading"]
+max_age = 0.1
+[[state.sources]]
+topic = "{CMD}"
+field = "linear.x"
+names = ["last_speed"]
+[action]
+topic = "{CMD}"
+field = "angular.z"
+vector = true
+names = ["turn"]
+"""
+    frames, _, _ = _ros_run(bag, text)
+    assert len(frames) == 5
+    np.testing.assert_allclose(frames[1].state, [1.15, 1.5, 2.0], rtol=1e-6)
+    np.testing.assert_allclose([f.action[0] for f in frames], [-0.5, 0.0, 0.5, -0.5, 0.0])
+    tm = parse_topic_map(tomllib.loads(text))
+    assert tm.state.names == ("px", "heading", "last_speed") and tm.action.names == ("turn",)
+
+
+def _joints(tmp_path: Path, orders: list[list[str]]) -> Path:
+    from tests.ros_builders import RosMsg, write_rosbag2
+
+    msgs = []
+    for k, order in enumerate(orders):
+        values = {"elbow": 1.0 + k, "wrist": 10.0 + k, "gripper": 100.0}
+        t = 10**18 + k * 10**8
+        msgs.append(
+            RosMsg("/joints", t, "sensor_msgs/msg/JointState", {n: values[n] for n in order})
+        )
+    return write_rosbag2(tmp_path / "j", msgs)
+
+
+JOINT_MAP = """
+fps = 10
+task = "t"
+[clock]
+topic = "/joints"
+[state]
+topic = "/joints"
+field = "position"
+by_name = "name"
+names = ["wrist", "elbow"]
+[action]
+topic = "/joints"
+field = "position"
+by_name = "name"
+names = ["gripper"]
+vector = true
+"""
+
+
+def test_by_name_picks_joints_whatever_their_order(tmp_path: Path) -> None:
+    bag = _joints(tmp_path, [["elbow", "wrist", "gripper"], ["gripper", "wrist", "elbow"]])
+    frames, _, _ = _ros_run(bag, JOINT_MAP)
+    np.testing.assert_allclose([f.state for f in frames], [[10.0, 1.0], [11.0, 2.0]])
+    np.testing.assert_allclose([f.action for f in frames], [[100.0], [100.0]])
+
+
+def test_by_name_missing_name_is_an_error(tmp_path: Path) -> None:
+    bag = _joints(tmp_path, [["elbow", "wrist", "gripper"], ["elbow", "gripper"]])
+    with pytest.raises(TopicMapError, match=r"topic /joints: field name: name 'wrist' not in"):
+        _ros_run(bag, JOINT_MAP)
+
+
+def _runs(tmp_path: Path, runs: list[int], *, cmd_from: int = 0, indexed: bool = True) -> Path:
+    """One log with several runs that each restart the clock at 0 (JSON MCAP, file order)."""
+    msgs: list[Msg] = []
+    for r, steps in enumerate(runs):
+        for k in range(steps):
+            t = 1 + k * 100 * MS
+            msgs.append(st(t, float(10 * r + k)))
+            if r >= cmd_from:
+                msgs.append(Msg(A, t + MS, "action", "F" if k % 2 else "B"))
+    return write_json(tmp_path / "runs.mcap", msgs, indexed=indexed)
+
+
+RESET = '[episodes]\nsplit = "clock_reset"\n'
+
+
+def test_clock_reset_splits_a_multi_run_log(tmp_path: Path) -> None:
+    path = _runs(tmp_path, [3, 4, 2])
+    frames, ends, stats = run_path(path, tmap(RESET, camera=False, success=False))
+    assert [e.frames for e in ends] == [3, 4, 2] and stats.episodes == 3
+    assert [f.episode for f in frames] == [0] * 3 + [1] * 4 + [2] * 2
+    np.testing.assert_allclose([f.state[0] for f in frames[3:7]], [10, 11, 12, 13])
+    assert [f.done for f in frames] == [False, False, True, False, False, False, True, False, True]
+
+
+def test_clock_reset_skips_and_counts_empty_runs(tmp_path: Path) -> None:
+    path = _runs(tmp_path, [3, 2, 4], cmd_from=2)  # early runs logged before the commands
+    frames, ends, stats = run_path(path, tmap(RESET, camera=False, success=False))
+    assert [e.episode for e in ends] == [2] and len(frames) == 4
+    assert stats.empty_episodes == 2 and stats.to_dict()["empty_episodes"] == 2
+
+
+def test_without_clock_reset_the_error_names_the_option(tmp_path: Path) -> None:
+    path = _runs(tmp_path, [2, 2], indexed=False)  # (an indexed file would be read sorted)
+    with pytest.raises(SyncError, match=r'log times must not decrease.*split = "clock_reset"'):
+        run_path(path, tmap(camera=False, success=False))
+
+
+def test_a_file_with_no_frame_at_all_stays_an_error(tmp_path: Path) -> None:
+    msgs = [
+        st(1, 1.0),
+        Msg(A, 200 * MS, "action", "F"),
+        st(1, 2.0),
+        Msg(A, 300 * MS, "action", "F"),
+    ]
+    path = write_json(tmp_path / "r.mcap", msgs)  # every command too late for its state
+    text = topic_map_toml("json", extra=RESET, camera=False, success=False)
+    tm = parse_topic_map(tomllib.loads(text.replace("max_age = 0.5", "max_age = 0.01")))
+    with pytest.raises(SyncError, match=r"r\.mcap: no frame in the file \(2 empty episode"):
+        run_path(path, tm)
+
+
+def test_mapped_topic_without_messages_is_an_error(tmp_path: Path) -> None:
+    path = write_json(tmp_path / "r.mcap", docking_messages(3, camera=None))
+    text = topic_map_toml("json", camera=False, success=False)
+    data = tomllib.loads(text)
+    first = {k: v for k, v in data["state"].items()}
+    data["state"] = {"sources": [first, {"topic": "/quiet", "field": "v", "names": ["q"]}]}
+    tm = parse_topic_map(data, "map")
+    with (
+        McapSource(path) as src,
+        pytest.raises(TopicMapError, match=r"r\.mcap: topic /quiet: mapped .* no messages"),
+    ):
+        list(sync_frames(src.iter_messages(tm.topics()), tm, str(path)))
+
+
+def run_path(path: Path, tm: TopicMap) -> tuple[list[SyncedFrame], list[EpisodeEnd], SyncStats]:
+    stats = SyncStats()
+    with McapSource(path) as src:
+        msgs = src.iter_messages(tm.topics(), order=tm.order)
+        events = list(sync_frames(msgs, tm, str(path), stats))
+    frames = [e for e in events if isinstance(e, SyncedFrame)]
+    return frames, [e for e in events if isinstance(e, EpisodeEnd)], stats

@@ -128,6 +128,64 @@ BAD: list[tuple[str, Any, str]] = [
     ("cameras type", lambda d: d.update(cameras=3), r"cameras: expected a table"),
     ("reward table", lambda d: d.update(reward="x"), r"reward: expected a table"),
     ("bool as int", lambda d: d.update(fps=True), r"fps: expected int"),
+    ("ros_distro", lambda d: d.update(ros_distro="hardy"), r"ros_distro: expected one of"),
+    (
+        "action fields vector false",
+        lambda d: d.update(action={"topic": "/c", "fields": ["linear.x"], "vector": False}),
+        r"action\.vector: `fields` make a vector action",
+    ),
+    (
+        "action fields and field",
+        lambda d: d.update(action={"topic": "/c", "fields": ["a"], "field": "b"}),
+        r"action: give exactly one of `fields` or `field`",
+    ),
+    (
+        "action fields names count",
+        lambda d: d.update(action={"topic": "/c", "fields": ["a", "b"], "names": ["x"]}),
+        r"action\.names: expected 2 names",
+    ),
+    (
+        "vector field without names",
+        lambda d: d.update(action={"topic": "/c", "field": "v", "vector": True}),
+        r"action\.names: missing",
+    ),
+    (
+        "by_name with fields",
+        lambda d: d["state"].update(by_name="name"),
+        r"state\.by_name: only with `field`",
+    ),
+    (
+        "by_name discrete action",
+        lambda d: d["action"].update(by_name="name"),
+        r"action\.by_name: only for a vector action",
+    ),
+    (
+        "sources and topic",
+        lambda d: d["state"].update(sources=[{"topic": "/a", "fields": ["x"]}]),
+        r"state\.(fields|topic|max_age): not with `sources`",
+    ),
+    (
+        "sources empty",
+        lambda d: d.update(state={"sources": []}),
+        r"state\.sources: expected a non-empty list",
+    ),
+    (
+        "source bad key",
+        lambda d: d.update(state={"sources": [{"topic": "/a", "fields": ["x"], "hz": 1}]}),
+        r"state\.sources\[0\]\.hz: unknown key",
+    ),
+    (
+        "sources duplicate names",
+        lambda d: d.update(
+            state={"sources": [{"topic": "/a", "fields": ["x"]}, {"topic": "/b", "fields": ["x"]}]}
+        ),
+        r"state\.sources: component names \['x'\] appear twice",
+    ),
+    (
+        "clock_reset with topic",
+        lambda d: d.update(episodes={"split": "clock_reset", "topic": "/e"}),
+        r"episodes\.topic: only with",
+    ),
 ]
 
 
@@ -148,3 +206,26 @@ def test_load_errors_name_the_file(tmp_path: Path) -> None:
     not_text.write_bytes(b"\xff\xfe\x00")
     with pytest.raises(TopicMapError, match=r"bin\.toml: cannot read topic map"):
         load_topic_map(not_text)
+
+
+def test_real_log_keys_parse() -> None:
+    data = base()
+    data["episodes"] = {"split": "clock_reset"}
+    data["ros_distro"] = "jazzy"
+    data["action"] = {"topic": "/cmd_vel", "fields": ["linear.x", "angular.z"]}
+    data["state"] = {
+        "allow_nan": True,
+        "sources": [
+            {"topic": "/joints", "field": "position", "by_name": "name", "names": ["wrist"]},
+            {"topic": "/odom", "fields": ["pose.pose.position.x"], "max_age": 0.2},
+        ],
+    }
+    tm = parse_topic_map(data, "m.toml")
+    assert tm.split == "clock_reset" and tm.order == "file" and tm.ros_distro == "jazzy"
+    assert tm.action.vector and tm.action.names == ("linear.x", "angular.z")
+    assert tm.state.names == ("wrist", "x") and tm.state.allow_nan
+    assert tm.state.parts[0].by_name == "name" and tm.state.parts[1].max_age_ns == 200_000_000
+    assert {"/joints", "/odom", "/cmd_vel"} <= tm.topics()
+    data["action"] = {"topic": "/cmd_vel", "fields": ["linear.x"], "names": ["v"]}
+    assert parse_topic_map(data).action.names == ("v",)
+    assert parse_topic_map(base()).order == "log_time"
