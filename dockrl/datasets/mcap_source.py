@@ -159,6 +159,20 @@ class McapSource:
         """True when the summary has chunk indexes (log-time order is then cheap)."""
         return self._summary is not None and bool(self._summary.chunk_indexes)
 
+    @property
+    def stored_out_of_order(self) -> bool:
+        """True when the chunk index shows chunks whose log-time ranges go back in file
+        order (the file is then read sorted; within one chunk this is not detected)."""
+        if not self.indexed:
+            return False
+        assert self._summary is not None
+        latest = None
+        for ci in sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            if latest is not None and ci.message_start_time < latest:
+                return True
+            latest = ci.message_end_time if latest is None else max(latest, ci.message_end_time)
+        return False
+
     def require_topics(self, topics: Iterable[str], *, nonempty: Iterable[str] = ()) -> None:
         """Raise TopicMapError naming the first mapped topic that is missing (or empty,
         among ``nonempty``)."""

@@ -277,7 +277,9 @@ def _part(t: _Table, *, path_names: bool) -> VectorPart:
     if fields is not None:
         if by_name is not None:
             raise _err(t.source, t.key("by_name"), "only with `field` (an array field)")
-        names = given or (fields if path_names else tuple(f.rsplit(".", 1)[-1] for f in fields))
+        short = tuple(f.rsplit(".", 1)[-1] for f in fields)
+        # the last path part names a component, unless two share it: then the full paths
+        names = given or (fields if path_names or len(set(short)) < len(short) else short)
         if len(names) != len(fields):
             raise _err(t.source, t.key("names"), f"expected {len(fields)} names (one per field)")
         if len(set(names)) != len(names):

@@ -110,7 +110,7 @@ BAD: list[tuple[str, Any, str]] = [
     ("no action", lambda d: d.pop("action"), r"action: missing"),
     ("state both", lambda d: d["state"].update(field="data"), r"state: give exactly one"),
     ("state names count", lambda d: d["state"].update(names=["a"]), r"state\.names: expected 3"),
-    ("dup fields", lambda d: d["state"].update(fields=["a.x", "b.x"]), r"state\.fields: comp"),
+    ("dup fields", lambda d: d["state"].update(fields=["a.x", "a.x"]), r"state\.fields: duplicate"),
     ("empty names", lambda d: d["action"].update(names=[]), r"action\.names: expected a non"),
     ("dup names", lambda d: d["action"].update(names=["F", "F"]), r"action\.names: duplicate"),
     ("neg age", lambda d: d["state"].update(max_age=-1), r"state\.max_age: must be >= 0"),
@@ -229,3 +229,5 @@ def test_real_log_keys_parse() -> None:
     data["action"] = {"topic": "/cmd_vel", "fields": ["linear.x"], "names": ["v"]}
     assert parse_topic_map(data).action.names == ("v",)
     assert parse_topic_map(base()).order == "log_time"
+    data["state"] = {"topic": "/odom", "fields": ["p.x", "q.x", "q.w"]}  # last parts collide
+    assert parse_topic_map(data).state.names == ("p.x", "q.x", "q.w")

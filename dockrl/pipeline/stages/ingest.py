@@ -103,6 +103,11 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
     try:
         with open_recording(path, ros_distro=tmap.ros_distro) as src:
             require_topics(src, tmap.topics(), nonempty=tmap.frame_topics())
+            if tmap.order == "log_time" and getattr(src, "stored_out_of_order", False):
+                stats.warnings.append(
+                    "stored out of log-time order: read sorted by log time (if each run "
+                    'restarts the clock, set [episodes] split = "clock_reset")'
+                )
             images = _ImageCache()
             messages = src.iter_messages(tmap.topics(), order=tmap.order)
             for event in sync_frames(messages, tmap, path, stats):

@@ -1,0 +1,57 @@
+"""``dockrl inspect``: what recordings hold, and a topic-map skeleton to start from."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from dockrl.datasets.rosbag_source import ROS2_DISTROS
+
+
+@click.command(name="inspect")
+@click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of tables.")
+@click.option(
+    "--suggest-map",
+    "suggest",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Write a commented topic-map skeleton (every guess marked GUESS) to this file.",
+)
+@click.option(
+    "--ros-distro",
+    "ros_distro",
+    type=click.Choice(ROS2_DISTROS),
+    default=None,
+    help="ROS 2 typestore for bags without message definitions (default: humble).",
+)
+def command(
+    paths: tuple[Path, ...], as_json: bool, suggest: Path | None, ros_distro: str | None
+) -> None:
+    """Per recording PATH (MCAP, ROS 1 .bag, rosbag2 bag dir / .db3, or directories of them):
+    format, duration, and per topic its type, encoding, count, rate and first/last time."""
+    from dockrl.datasets.recording import find_recordings
+    from dockrl.datasets.recording_info import format_summary, inspect_json, summarize
+    from dockrl.errors import DockrlError
+
+    inputs = find_recordings(list(paths))
+    summaries = [summarize(p, ros_distro=ros_distro) for p in inputs]
+    if as_json:
+        click.echo(json.dumps(inspect_json(summaries), indent=2))
+    else:
+        for s in summaries:
+            click.echo(format_summary(s))
+    if suggest is not None:
+        from dockrl.datasets.suggest_map import suggest_map
+
+        text = suggest_map(inputs, summaries, ros_distro=ros_distro)
+        if suggest.exists():
+            msg = f"{suggest}: already exists (not overwritten)"
+            raise DockrlError(msg)
+        suggest.write_text(text, encoding="utf-8")
+        click.echo(
+            f"suggested topic map: {suggest} (confirm every GUESS, delete what does not apply)",
+            err=as_json,
+        )

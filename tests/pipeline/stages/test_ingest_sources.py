@@ -1,0 +1,154 @@
+"""Tests of ingest's reading side (dockrl/pipeline/stages/ingest.py) on ROS bags and real logs.
+
+The three recordings a new user brings: a ROS 1 turtlesim-style bag, a ROS 2
+sqlite bag and a multi-run RL log whose clock restarts every run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dockrl.datasets.reader import DatasetReader
+from dockrl.errors import EncodingError, SyncError
+from dockrl.pipeline.stages.ingest import expand_inputs, ingest
+from tests.mcap_builders import MS, TOPICS, Msg, topic_map_toml, write_json
+from tests.ros_builders import (
+    TURTLE_MAP,
+    set_wal,
+    turtle_messages,
+    write_ros1,
+    write_rosbag2,
+)
+
+
+def _map(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "map.toml"
+    path.write_text(text)
+    return path
+
+
+def _hashes(root: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
+def test_ros1_turtle_bags_become_one_dataset(tmp_path: Path) -> None:
+    recs = tmp_path / "recs"
+    recs.mkdir()
+    write_ros1(recs / "a.bag", turtle_messages(2.0))
+    write_ros1(recs / "b.bag", turtle_messages(1.0), compression="lz4")
+    res = ingest([recs], _map(tmp_path, TURTLE_MAP), tmp_path / "ds", workers=0)
+    reader = DatasetReader(res.dataset)
+    assert [e.length for e in reader.episodes] == [10, 5]
+    feats = reader.info.features
+    assert feats["observation.state"].names == ["x", "y", "theta"]
+    assert feats["action"].dtype == "float32" and feats["action"].names == ["linear.x", "angular.z"]
+    ep = reader.episode(0)
+    np.testing.assert_allclose(ep.frames["action"][:2], [[0.0, -0.5], [2.0, 0.0]])
+    np.testing.assert_allclose(ep.frames["observation.state"][0], [1.05, 2.0, 0.5], rtol=1e-6)
+    assert "actions" not in reader.metadata  # a vector action names no labels
+
+
+def test_ros2_sqlite_bag_dir_and_wal_input_unchanged(tmp_path: Path) -> None:
+    bag = write_rosbag2(tmp_path / "turtle.mcap", turtle_messages(2.0))  # a dir named .mcap
+    set_wal(next(bag.glob("*.db3")))
+    before = _hashes(bag)
+    res = ingest([bag], _map(tmp_path, TURTLE_MAP), tmp_path / "ds", workers=1)
+    assert _hashes(bag) == before  # no -wal / -shm, nothing touched
+    assert res.report["files"][0]["path"] == str(bag)  # the bag counts as one input
+    assert DatasetReader(res.dataset).num_frames == 10
+
+
+def test_ros2_bag_without_definitions_uses_the_ros_distro(tmp_path: Path) -> None:
+    bag = write_rosbag2(tmp_path / "b", turtle_messages(1.0), definitions=False)
+    with pytest.raises(EncodingError, match=r"turtlesim/msg/Pose: .*\(try --ros-distro\)"):
+        ingest([bag], _map(tmp_path, TURTLE_MAP), tmp_path / "ds", workers=0)
+    assert not (tmp_path / "ds").exists()
+
+
+def _rl_log(path: Path, runs: list[int], *, indexed: bool = True) -> Path:
+    msgs: list[Msg] = []
+    for r, steps in enumerate(runs):
+        for k in range(steps):
+            t = 1 + k * 100 * MS  # every run restarts its clock
+            state = {"d": float(40 - k), "phi": float(r), "alpha": 0.0}
+            msgs.append(Msg(TOPICS["state"], t, "state", state))
+            if r > 0:  # the first run was logged before the command topic existed
+                msgs.append(Msg(TOPICS["action"], t + MS, "action", "F"))
+    return write_json(path, msgs, indexed=indexed)
+
+
+def test_multi_run_rl_log_with_clock_reset(tmp_path: Path) -> None:
+    log = _rl_log(tmp_path / "rl.mcap", [3, 4, 2, 5])
+    text = topic_map_toml("json", camera=False, success=False, extra="")
+    text += '[episodes]\nsplit = "clock_reset"\n'
+    res = ingest([log], _map(tmp_path, text), tmp_path / "ds", workers=0)
+    reader = DatasetReader(res.dataset)
+    assert [e.length for e in reader.episodes] == [4, 2, 5]
+    assert res.report["summary"]["empty_episodes"] == 1
+    assert res.report["files"][0]["empty_episodes"] == 1
+    phi = [reader.episode(i).frames["observation.state"][0, 1] for i in range(3)]
+    assert phi == [1.0, 2.0, 3.0]
+    meta = reader.metadata["episodes"]
+    assert [meta[str(i)]["file_episode"] for i in range(3)] == [1, 2, 3]
+    no_reset = _map(tmp_path, text.replace('split = "clock_reset"', 'split = "file"'))
+    unindexed = _rl_log(tmp_path / "u.mcap", [2, 2], indexed=False)
+    with pytest.raises(SyncError, match=r'must not decrease; .*split = "clock_reset"'):
+        ingest([unindexed], no_reset, tmp_path / "ds2", workers=0)
+
+
+def test_unmapped_undecodable_topic_does_not_stop_the_file(tmp_path: Path) -> None:
+    from mcap.writer import Writer
+
+    path = tmp_path / "r.mcap"
+    with path.open("wb") as f:  # a good JSON log plus an unmapped data_tamer topic
+        w = Writer(f)
+        w.start()
+        good = w.register_schema("s", "jsonschema", b"{}")
+        bad = w.register_schema("x", "data_tamer", b"???")
+        st = w.register_channel(TOPICS["state"], "json", good)
+        act = w.register_channel(TOPICS["action"], "json", good)
+        junk = w.register_channel("/junk", "data_tamer", bad)
+        for k in range(3):
+            t = 10**9 + k * 10**8
+            body = {"d": 1.0 * k, "phi": 0.0, "alpha": 0.0}
+            w.add_message(st, log_time=t, data=json.dumps(body).encode(), publish_time=t)
+            w.add_message(junk, log_time=t, data=b"\x00", publish_time=t)
+            w.add_message(act, log_time=t + 1, data=b'{"data": "F"}', publish_time=t + 1)
+        w.finish()
+    text = topic_map_toml("json", camera=False, success=False)
+    res = ingest([path], _map(tmp_path, text), tmp_path / "ds", workers=0)
+    assert DatasetReader(res.dataset).num_frames == 3
+    mapped = "\n".join(
+        line.replace(TOPICS["state"], "/junk") if line.startswith("topic") else line
+        for line in text.splitlines()
+    )
+    with pytest.raises(EncodingError, match=r"r\.mcap: topic /junk: unknown message encoding"):
+        ingest([path], _map(tmp_path, mapped), tmp_path / "ds2", workers=0)
+    assert not (tmp_path / "ds2").exists()
+
+
+def test_expand_inputs_counts_bag_dirs_once(tmp_path: Path) -> None:
+    bag = write_rosbag2(tmp_path / "recs" / "bag", turtle_messages(0.2))
+    ros1 = write_ros1(tmp_path / "recs" / "x.bag", turtle_messages(0.2))
+    assert expand_inputs([tmp_path / "recs"]) == [bag, ros1]
+
+
+def test_out_of_order_chunks_are_read_sorted_with_a_warning(tmp_path: Path) -> None:
+    from tests.mcap_builders import docking_messages
+
+    msgs = docking_messages(8, camera=None)
+    half = len(msgs) // 2
+    path = write_json(tmp_path / "r.mcap", msgs[half:] + msgs[:half], chunk_size=300)
+    text = topic_map_toml("json", camera=False)
+    res = ingest([path], _map(tmp_path, text), tmp_path / "ds", workers=0)
+    assert DatasetReader(res.dataset).num_frames == 8
+    assert any("stored out of log-time order" in w for w in res.report["files"][0]["warnings"])
