@@ -36,6 +36,9 @@ def command(
     from dockrl.datasets.recording_info import format_summary, inspect_json, summarize
     from dockrl.errors import DockrlError
 
+    if suggest is not None and suggest.exists():
+        msg = f"{suggest}: already exists (not overwritten)"
+        raise DockrlError(msg)
     inputs = find_recordings(list(paths))
     summaries = [summarize(p, ros_distro=ros_distro) for p in inputs]
     if as_json:
@@ -47,9 +50,6 @@ def command(
         from dockrl.datasets.suggest_map import suggest_map
 
         text = suggest_map(inputs, summaries, ros_distro=ros_distro)
-        if suggest.exists():
-            msg = f"{suggest}: already exists (not overwritten)"
-            raise DockrlError(msg)
         suggest.write_text(text, encoding="utf-8")
         click.echo(
             f"suggested topic map: {suggest} (confirm every GUESS, delete what does not apply)",

@@ -215,9 +215,15 @@ def suggest_map(
     actions = sorted(by_role["action"], key=_action_rank) or by_role["other"]
     states = [c for c in by_role["state"] + by_role["other"] if c not in actions[:1]]
     states.sort(key=lambda c: (c not in by_role["state"], -c.topic.count))
-    if not actions:
+    if not actions and not states:
         msg = f"{paths[0]}: no decodable topic with numeric or label fields to suggest a map from"
         raise SourceError(msg)
+    note = ""
+    if not actions:  # no command topic: the state topic's velocities (Odometry's twist), if any
+        base = states[0]
+        twist = [f for f in base.scalars if ".twist." in f".{f}"]
+        actions = [dataclasses.replace(base, scalars=twist or base.scalars)]
+        note = "  # GUESS: no command topic found; the state topic's own values"
     action = actions[0]
     state = states[0] if states else action
     discrete = action.short_type == "String" and bool(action.labels)
@@ -243,7 +249,7 @@ def suggest_map(
     ]
     for other in states[1:6]:
         out.append(f"# other state candidate: {_describe(other)}")
-    out += ["", f"[action]  # GUESS ({_describe(action)})"]
+    out += ["", f"[action]  # GUESS ({_describe(action)}){note}"]
     if discrete:
         out += [f"topic = {_q(action.topic.topic)}", 'field = "data"']
         out += _list_lines("names", action.labels)
