@@ -98,6 +98,10 @@ class ReportError(EvaluationError):
     """A report (tables, figures) is malformed or cannot be written."""
 
 
+class ViewerError(DockrlError):
+    """The dataset viewer (``dockrl view``) cannot be written."""
+
+
 # --- pipeline ---------------------------------------------------------------
 class PipelineError(DockrlError):
     """A pipeline or stage configuration is wrong, or a stage failed."""

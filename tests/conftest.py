@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shutil
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -39,3 +40,61 @@ def lerobot_py() -> str:
 @pytest.fixture(scope="session")
 def fixtures_dir() -> Path:
     return FIXTURES
+
+
+#: Flags for Debian's chromium under playwright (no downloads, no network, fresh profile).
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+
+
+@pytest.fixture(scope="session")
+def chromium_executable() -> str:
+    """The system chromium (Debian's package) and playwright; skip without, fail in CI.
+
+    ``DOCKRL_REQUIRE_BROWSER=1`` (set by .ci/run) turns the skip into a failure.
+    """
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        exe = None
+    if exe is None:
+        if os.environ.get("DOCKRL_REQUIRE_BROWSER") == "1":
+            pytest.fail("DOCKRL_REQUIRE_BROWSER=1 but chromium or playwright is missing")
+        pytest.skip("no chromium + playwright (apt-get install chromium; pip install playwright)")
+    return exe
+
+
+@pytest.fixture
+def browser_page(chromium_executable: str, tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """A fresh headless chromium page (1280 x 900) recording console errors in ``page.errors``."""
+    from playwright.sync_api import sync_playwright
+
+    profile = tmp_path_factory.mktemp("chromium-profile")
+    with sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(
+            str(profile),
+            executable_path=chromium_executable,
+            headless=True,
+            args=CHROMIUM_ARGS,
+            viewport={"width": 1280, "height": 900},
+        )
+        try:
+            page = ctx.new_page()
+            errors: list[str] = []
+            page.on(
+                "console",
+                lambda m: errors.append(m.text) if m.type in ("error", "warning") else None,
+            )
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.errors = errors
+            yield page
+        finally:
+            ctx.close()

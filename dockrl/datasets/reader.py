@@ -273,10 +273,28 @@ class DatasetReader:
             frames[key] = column_to_numpy(table.column(key), feat, f"{path}: {key}")
         return Episode(index=ep.index, tasks=list(ep.tasks), frames=frames)
 
-    def _episode_table(self, path: Path, ep: EpisodeInfo) -> pa.Table:
+    def episode_table(self, index: int, columns: Sequence[str] | None = None) -> pa.Table:
+        """One episode's data parquet rows in frame order, as stored (images undecoded).
+
+        ``columns`` (default all) must be parquet columns; ``frame_index`` is
+        read for the ordering whether asked for or not.
+        """
+        self._check_index(index)
+        ep = self.episodes[index]
+        path = self.root / self.info.data_file(ep.data_chunk_index, ep.data_file_index)
+        return self._episode_table(path, ep, columns)
+
+    def _episode_table(
+        self, path: Path, ep: EpisodeInfo, columns: Sequence[str] | None = None
+    ) -> pa.Table:
+        wanted = None if columns is None else list(dict.fromkeys([*columns, "frame_index"]))
         try:
             dataset = pads.dataset(str(path), format="parquet")
-            table = dataset.to_table(filter=pads.field("episode_index") == ep.index)
+            missing = [c for c in wanted or () if c not in dataset.schema.names]
+            if missing:
+                msg = f"{path}: column(s) {missing} missing"
+                raise DatasetConsistencyError(msg)
+            table = dataset.to_table(columns=wanted, filter=pads.field("episode_index") == ep.index)
         except FileNotFoundError as err:
             msg = f"{path}: data file not found"
             raise DatasetError(msg) from err
