@@ -7,8 +7,13 @@ tables and figures; :func:`write_report` renders it to ``DIR/<stem>.md``
 assets) and ``DIR/<stem>.json`` (the same tables as data, figure captions
 and metadata). Used by ``dockrl refine``, ``demo`` and ``reproduce``.
 
-Cell values are JSON scalars or short lists; floats print with 3
-significant digits, a ``[lo, hi]`` pair prints as an interval.
+Cell values are JSON scalars, short lists or small objects; floats print
+with 3 significant digits, a ``[lo, hi]`` pair prints as an interval, an
+object as ``key: value`` pairs (never a Python repr). Column headers are the
+table's ``labels`` (words with units), else the key with spaces. The
+metadata becomes the "Details" tables (:func:`details_tables`); ``links``
+(relative to the report) are listed under the introduction. Pages fit a
+1280-px window: long cells wrap instead of widening the page.
 
 >>> format_value(0.123456), format_value([0.1, 0.25]), format_value(None), format_value(12)
 ('0.123', '[0.1, 0.25]', '—', '12')
@@ -22,7 +27,7 @@ import io
 import json
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -74,11 +79,33 @@ class Figure:
 
 @dataclass(frozen=True)
 class Table:
-    """Rows of named cells; ``columns`` fixes the order (missing cells print as —)."""
+    """Rows of named cells; ``columns`` fixes the order (missing cells print as —).
+
+    ``labels`` maps a column key to its header (words with units, e.g.
+    ``"success_ci": "success (95 % CI)"``); other headers are the key with
+    spaces for underscores.
+    """
 
     columns: Sequence[str]
     rows: Sequence[dict[str, Any]]
     title: str = ""
+    labels: Mapping[str, str] = field(default_factory=dict)
+
+    def header(self, column: str) -> str:
+        """The header text of a column.
+
+        >>> Table(["mean_steps", "n"], [], labels={"n": "runs"}).header("mean_steps")
+        'mean steps'
+        """
+        return self.labels.get(column) or column.replace("_", " ")
+
+
+@dataclass(frozen=True)
+class Link:
+    """A link listed under the report's introduction (``href`` relative to the report)."""
+
+    text: str
+    href: str
 
 
 @dataclass(frozen=True)
@@ -99,6 +126,7 @@ class Report:
     intro: str = ""
     sections: Sequence[Section] = ()
     metadata: dict[str, Any] = field(default_factory=dict)
+    links: Sequence[Link] = ()
 
     def figures(self) -> list[Figure]:
         """All figures, in order."""
@@ -127,7 +155,48 @@ def format_value(value: Any) -> str:
         return f"{value:.3g}"
     if isinstance(value, list | tuple):
         return "[" + ", ".join(format_value(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return ", ".join(f"{k}: {format_value(v)}" for k, v in value.items()) or "—"
     return str(value)
+
+
+def rate_cell(count: int | None, n: int | None, ci: Sequence[float] | None) -> str:
+    """A count of n with its 95 % interval as one cell.
+
+    >>> rate_cell(7, 10, [0.397, 0.892]), rate_cell(None, 10, None)
+    ('7/10 (40–89 %)', '—')
+    """
+    if count is None or n is None:
+        return "—"
+    if not ci or len(ci) != 2:
+        return f"{count}/{n}"
+    return f"{count}/{n} ({100 * ci[0]:.0f}–{100 * ci[1]:.0f} %)"
+
+
+def details_tables(metadata: Mapping[str, Any]) -> list[Table]:
+    """The "Details" section as tables: an object of objects → one row per entry,
+    an object of values → (name, value) rows, plain values → one (name, value) table.
+
+    >>> meta = {"seed": 0, "settings": {"a": 1}, "stages": {"s": {"k": 1}}}
+    >>> [t.title for t in details_tables(meta)]
+    ['report', 'settings', 'stages']
+    """
+    plain: list[dict[str, Any]] = []
+    tables: list[Table] = []
+    for key, raw in metadata.items():
+        value = _jsonable(raw)
+        if isinstance(value, dict) and value and all(isinstance(v, dict) for v in value.values()):
+            columns = list(dict.fromkeys(c for v in value.values() for c in v))
+            rows = [{"name": name, **v} for name, v in value.items()]
+            tables.append(Table(["name", *columns], rows, title=str(key)))
+        elif isinstance(value, dict):
+            rows = [{"name": k, "value": v} for k, v in value.items()]
+            tables.append(Table(["name", "value"], rows, title=str(key)))
+        else:
+            plain.append({"name": key, "value": value})
+    if plain:
+        tables.insert(0, Table(["name", "value"], plain, title="report"))
+    return tables
 
 
 def _jsonable(value: Any) -> Any:
@@ -157,43 +226,66 @@ def _md_cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
+def _md_table(table: Table) -> list[str]:
+    out: list[str] = []
+    if table.title:
+        out += [f"**{_md_cell(table.title)}**", ""]
+    cols = list(table.columns)
+    out.append("| " + " | ".join(_md_cell(table.header(c)) for c in cols) + " |")
+    out.append("|" + "|".join("---" for _ in cols) + "|")
+    for row in table.rows:
+        cells = (_md_cell(format_value(row.get(c))) for c in cols)
+        out.append("| " + " | ".join(cells) + " |")
+    out.append("")
+    return out
+
+
 def render_markdown(report: Report, figure_dir: str = "figures") -> str:
     """Markdown text; figures are referenced as ``figure_dir/<name>.png``."""
     out = [f"# {report.title}", ""]
     if report.intro:
         out += [report.intro, ""]
+    if report.links:
+        out += [f"- [{_md_cell(link.text)}]({link.href})" for link in report.links]
+        out.append("")
     for sec in report.sections:
         out += [f"## {sec.heading}", ""]
         if sec.text:
             out += [sec.text, ""]
         for table in sec.tables:
-            if table.title:
-                out += [f"**{table.title}**", ""]
-            cols = list(table.columns)
-            out.append("| " + " | ".join(_md_cell(c) for c in cols) + " |")
-            out.append("|" + "|".join("---" for _ in cols) + "|")
-            for row in table.rows:
-                cells = (_md_cell(format_value(row.get(c))) for c in cols)
-                out.append("| " + " | ".join(cells) + " |")
-            out.append("")
+            out += _md_table(table)
         for fig in sec.figures:
             out += [f"![{_md_cell(fig.caption)}]({figure_dir}/{fig.name}.png)", ""]
             out += [f"*Figure {fig.name}: {fig.caption}*", ""]
     if report.metadata:
         out += ["## Details", ""]
-        for key, value in report.metadata.items():
-            out.append(f"- **{key}**: {format_value(_jsonable(value))}")
-        out.append("")
+        for table in details_tables(report.metadata):
+            out += _md_table(table)
     return "\n".join(out)
 
 
 _CSS = (
-    "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
-    "table{border-collapse:collapse;margin:1em 0}"
-    "td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}"
-    "th{background:#eee}figure{margin:1em 0}img{max-width:100%}"
+    "body{font-family:sans-serif;max-width:1180px;margin:2em auto;padding:0 1em;"
+    "overflow-wrap:anywhere}"
+    "table{border-collapse:collapse;margin:1em 0;font-size:13px;max-width:100%}"
+    "caption{text-align:left;font-weight:bold;padding:2px 0}"
+    "td,th{border:1px solid #bbb;padding:3px 6px;text-align:right;overflow-wrap:anywhere}"
+    "th{background:#eee;overflow-wrap:normal}figure{margin:1em 0}img{max-width:100%;height:auto}"
     "figcaption{font-style:italic;color:#333}"
 )
+
+
+def _html_table(table: Table) -> list[str]:
+    e = html.escape
+    out = ["<table>"]
+    if table.title:
+        out.append(f"<caption>{e(table.title)}</caption>")
+    out.append("<tr>" + "".join(f"<th>{e(table.header(c))}</th>" for c in table.columns) + "</tr>")
+    for row in table.rows:
+        cells = "".join(f"<td>{e(format_value(row.get(c)))}</td>" for c in table.columns)
+        out.append(f"<tr>{cells}</tr>")
+    out.append("</table>")
+    return out
 
 
 def render_html(report: Report) -> str:
@@ -207,29 +299,24 @@ def render_html(report: Report) -> str:
     ]
     if report.intro:
         out += [f"<p>{e(p)}</p>" for p in report.intro.split("\n\n")]
+    if report.links:
+        items = "".join(f'<li><a href="{e(k.href)}">{e(k.text)}</a></li>' for k in report.links)
+        out.append(f"<ul>{items}</ul>")
     for sec in report.sections:
         out.append(f"<h2>{e(sec.heading)}</h2>")
         if sec.text:
             out += [f"<p>{e(p)}</p>" for p in sec.text.split("\n\n")]
         for table in sec.tables:
-            out.append("<table>")
-            if table.title:
-                out.append(f"<caption>{e(table.title)}</caption>")
-            out.append("<tr>" + "".join(f"<th>{e(c)}</th>" for c in table.columns) + "</tr>")
-            for row in table.rows:
-                cells = "".join(f"<td>{e(format_value(row.get(c)))}</td>" for c in table.columns)
-                out.append(f"<tr>{cells}</tr>")
-            out.append("</table>")
+            out += _html_table(table)
         for fig in sec.figures:
             out.append(
                 f'<figure id="{e(fig.name)}"><img alt="{e(fig.caption)}" src="{fig.data_uri()}">'
                 f"<figcaption>Figure {e(fig.name)}: {e(fig.caption)}</figcaption></figure>"
             )
     if report.metadata:
-        out.append("<h2>Details</h2><ul>")
-        for key, value in report.metadata.items():
-            out.append(f"<li><b>{e(str(key))}</b>: {e(format_value(_jsonable(value)))}</li>")
-        out.append("</ul>")
+        out.append("<h2>Details</h2>")
+        for table in details_tables(report.metadata):
+            out += _html_table(table)
     out.append("</body></html>")
     return "\n".join(out)
 
@@ -241,12 +328,18 @@ def report_to_dict(report: Report, figure_dir: str = "figures") -> dict[str, Any
             "title": report.title,
             "intro": report.intro,
             "metadata": report.metadata,
+            "links": [{"text": k.text, "href": k.href} for k in report.links],
             "sections": [
                 {
                     "heading": s.heading,
                     "text": s.text,
                     "tables": [
-                        {"title": t.title, "columns": list(t.columns), "rows": list(t.rows)}
+                        {
+                            "title": t.title,
+                            "columns": list(t.columns),
+                            "headers": [t.header(c) for c in t.columns],
+                            "rows": list(t.rows),
+                        }
                         for t in s.tables
                     ],
                     "figures": [

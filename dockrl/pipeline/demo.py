@@ -125,6 +125,7 @@ class DemoResult:
     report_html: Path
     report_json: Path
     outcomes: list[StageOutcome]
+    viewer: Path | None = None
 
 
 def run_demo(
@@ -154,9 +155,11 @@ def run_demo(
     by_name = {o.name: o for o in outcomes}
     dataset = _final_dataset(spec.hub, by_name["refine"].output, out / "dataset")
     from dockrl.pipeline.demo_report import write_demo_report
+    from dockrl.viewer import write_viewer
 
-    paths = write_demo_report(out, by_name, settings=_settings_dict(settings, quick))
-    return DemoResult(out, dataset, paths.html, paths.json, outcomes)
+    viewer = write_viewer(dataset, out / "viewer").index_html
+    paths = write_demo_report(out, by_name, settings=_settings_dict(settings, quick), viewer=viewer)
+    return DemoResult(out, dataset, paths.html, paths.json, outcomes, viewer)
 
 
 def _settings_dict(s: DemoSettings, quick: bool) -> dict[str, Any]:

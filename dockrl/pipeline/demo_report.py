@@ -7,13 +7,22 @@ the run directory alone.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from dockrl.datasets.jsonio import read_json_object
 from dockrl.errors import PipelineError
-from dockrl.evaluation.report import Figure, Report, ReportPaths, Section, Table, write_report
+from dockrl.evaluation.report import (
+    Figure,
+    Link,
+    Report,
+    ReportPaths,
+    Section,
+    Table,
+    write_report,
+)
 from dockrl.pipeline.runner import StageOutcome
 
 #: The paper's Table 3 (25 forward-docking test trials on the NAO).
@@ -35,6 +44,17 @@ COLUMNS = (
     "policy",
     "dataset_revision",
 )
+
+#: Headers of the comparison table: words with units.
+LABELS = {
+    "episodes": "test episodes",
+    "success": "successes",
+    "success_ci": "success (95 % CI)",
+    "false_positive": "false positives",
+    "mean_steps_success": "steps on success (mean)",
+    "std_steps_success": "steps on success (std)",
+    "dataset_revision": "dataset revision",
+}
 
 
 def _read_json(path: Path) -> dict[str, Any]:
@@ -99,8 +119,8 @@ def comparison_section(by_name: Mapping[str, StageOutcome], out: Path) -> Sectio
         "Single vs Gaussian state activation",
         text="Both policies are trained by supervised SARSA on the same tele-operated "
         "demonstrations and tested from the same random starts (same seeds). "
-        "success_ci is a Wilson 95% interval. The paper's rows are its NAO results.",
-        tables=[Table(COLUMNS, rows)],
+        "The interval is a Wilson 95 % interval. The paper's rows are its NAO results.",
+        tables=[Table(COLUMNS, rows, labels=LABELS)],
         figures=figures,
     )
 
@@ -115,15 +135,27 @@ def refine_sections(refine_dir: Path) -> list[Section]:
             fig = _png(refine_dir / f["path"], f"refine-{f['name']}", f["caption"])
             if fig:
                 figures.append(fig)
-        tables = [Table(t["columns"], t["rows"], t.get("title", "")) for t in s.get("tables", [])]
+        tables = [
+            Table(
+                t["columns"],
+                t["rows"],
+                t.get("title", ""),
+                labels=dict(zip(t["columns"], t.get("headers") or t["columns"], strict=False)),
+            )
+            for t in s.get("tables", [])
+        ]
         sections.append(Section(f"Refinement: {s['heading']}", s.get("text", ""), tables, figures))
     return sections
 
 
 def write_demo_report(
-    out: Path, by_name: Mapping[str, StageOutcome], *, settings: dict[str, Any]
+    out: Path,
+    by_name: Mapping[str, StageOutcome],
+    *,
+    settings: dict[str, Any],
+    viewer: Path | None = None,
 ) -> ReportPaths:
-    """Write ``out/report.{md,html,json}``."""
+    """Write ``out/report.{md,html,json}``; ``viewer`` is the final dataset's viewer page."""
     rec = by_name["recordings"].summary
     ing = by_name["ingested"].summary
     mean_steps = rec.get("mean_steps")
@@ -142,7 +174,7 @@ def write_demo_report(
             name: {
                 "kind": o.kind,
                 "status": o.status,
-                "revision": o.revision,
+                "revision": (o.revision or "")[:12] or None,
                 "output": str(o.output.relative_to(out)),
                 "summary": o.summary,
             }
@@ -150,7 +182,18 @@ def write_demo_report(
         },
     }
     sections = [comparison_section(by_name, out), *refine_sections(by_name["refine"].output)]
+    links = [Link("the final dataset (a plain LeRobot v3.0 root)", "dataset/")]
+    if viewer is not None:
+        href = os.path.relpath(viewer, out)
+        links.insert(0, Link(f"look at its episodes: {href} (dockrl view dataset)", href))
+    refine_html = by_name["refine"].output / "report.html"
+    if refine_html.is_file():
+        links.append(Link("the refinement report", os.path.relpath(refine_html, out)))
     report = Report(
-        title="dockrl demo: forward docking", intro=intro, sections=sections, metadata=meta
+        title="dockrl demo: forward docking",
+        intro=intro,
+        sections=sections,
+        metadata=meta,
+        links=links,
     )
     return write_report(report, out, stem="report")

@@ -11,15 +11,24 @@ Every figure's caption and PNG title name the dataset revision and policy.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
 from dockrl.evaluation.plots.refine import ArmPoint, failure_starts, success_vs_iteration
-from dockrl.evaluation.report import Figure, Report, ReportPaths, Section, Table, write_report
+from dockrl.evaluation.report import (
+    Figure,
+    Report,
+    ReportPaths,
+    Section,
+    Table,
+    rate_cell,
+    write_report,
+)
 from dockrl.pipeline.failure_regions import Workspace
 from dockrl.pipeline.refine import RefineResult
 
-#: Columns of the iteration table (all row keys also go to the JSON).
+#: Columns of the iteration table (every row key also goes to the JSON).
 COLUMNS = (
     "arm",
     "iteration",
@@ -28,15 +37,31 @@ COLUMNS = (
     "episodes",
     "frames",
     "coverage",
-    "n_eval",
-    "success",
-    "success_ci",
-    "false_positive",
-    "false_positive_ci",
-    "aborted",
-    "aborted_ci",
+    "success_shown",
+    "false_positive_shown",
+    "aborted_shown",
     "mean_steps",
 )
+
+#: Headers of the iteration table: words with units.
+LABELS = {
+    "revision": "dataset revision",
+    "demos_added": "demos added",
+    "coverage": "cells visited (share)",
+    "success_shown": "success of test episodes (95 % CI)",
+    "false_positive_shown": "false positives (95 % CI)",
+    "aborted_shown": "aborted (95 % CI)",
+    "mean_steps": "steps on success (mean)",
+}
+
+
+def _shown(row: dict[str, Any]) -> dict[str, Any]:
+    """A row with the three outcome cells ``k/n (lo–hi %)`` added."""
+    out = dict(row)
+    for key in ("success", "false_positive", "aborted"):
+        out[f"{key}_shown"] = rate_cell(row.get(key), row.get("n_eval"), row.get(f"{key}_ci"))
+    return out
+
 
 #: A hook adding report sections (e.g. coverage map, receptive fields).
 SectionHook = Callable[[RefineResult], Sequence[Section]]
@@ -136,13 +161,13 @@ def build_refine_report(
 ) -> Report:
     """The report of a refine run (see the module docstring)."""
     meta = dict(metadata or {})
-    rows = [dict(r) for r in result.rows]
+    rows = [_shown(r) for r in result.rows]
     sections = [
         Section(
             "Iterations",
-            text="One row per arm and iteration; *_ci are Wilson 95% intervals; "
-            "mean_steps is over successful episodes.",
-            tables=[Table(COLUMNS, rows)],
+            text="One row per arm and iteration; intervals are Wilson 95 % intervals; "
+            "steps are the mean over successful test episodes.",
+            tables=[Table(COLUMNS, rows, labels=LABELS)],
         ),
         Section("Success vs iteration", figures=[success_figure(result)]),
         Section(
@@ -163,7 +188,8 @@ def build_refine_report(
         }
     )
     if result.request_file is not None:
-        meta["request_file"] = str(result.request_file)
+        # relative to the report (it is written into the run directory)
+        meta["request_file"] = os.path.relpath(result.request_file, result.out_dir)
     final = {a: result.arm_rows(a)[-1] for a in _arms(result)}
     meta["final"] = {
         a: {"revision": r["revision"], "success_rate": r["success_rate"]} for a, r in final.items()

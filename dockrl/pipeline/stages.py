@@ -297,7 +297,8 @@ def refine_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
         tag_prefix=f"{ctx.name}-",
         progress=ctx.progress,
     )
-    return {"status": result.status, "stop_reason": result.stop_reason, "report": str(paths.html)}
+    # relative to the stage output: the stage runs in a temporary directory renamed after
+    return {"status": result.status, "stop_reason": result.stop_reason, "report": paths.html.name}
 
 
 _KINDS: dict[str, tuple[Callable[..., Params], bool, str]] = {

@@ -7,11 +7,14 @@ import pytest
 from dockrl.errors import ReportError
 from dockrl.evaluation.report import (
     Figure,
+    Link,
     Report,
     Section,
     Table,
     format_value,
+    render_html,
     render_markdown,
+    report_to_dict,
     write_report,
 )
 
@@ -77,7 +80,47 @@ def test_format_value_cases():
 
 def test_markdown_lists_metadata():
     md = render_markdown(Report("t", metadata={"seed": 7}))
-    assert "- **seed**: 7" in md
+    assert "| seed | 7 |" in md
+
+
+def test_details_are_tables_never_python_reprs():
+    meta = {
+        "seed": 7,
+        "settings": {"demos": 9, "quick": False},
+        "stages": {
+            "ingested": {"kind": "ingest", "summary": {"episodes": 6, "dropped": {}}},
+            "policy": {"kind": "train", "revision": None},
+        },
+    }
+    report = Report("t", metadata=meta)
+    md, page = render_markdown(report), render_html(report)
+    for text in (md, page):
+        assert "{'" not in text and "{}" not in text and "None" not in text
+    assert "| demos | 9 |" in md and "| quick | no |" in md
+    assert "| name | kind | summary | revision |" in md
+    assert "| ingested | ingest | episodes: 6, dropped: — | — |" in md
+    assert "<caption>stages</caption>" in page and "<td>episodes: 6, dropped: —</td>" in page
+
+
+def test_headers_are_labels_and_links_are_listed():
+    table = Table(
+        ["success_ci", "mean_steps_success"],
+        [{"success_ci": [0.5, 0.7]}],
+        labels={"success_ci": "success (95 % CI)"},
+    )
+    report = Report(
+        "t",
+        sections=[Section("s", tables=[table])],
+        links=[Link("the viewer", "viewer/index.html")],
+    )
+    md, page = render_markdown(report), render_html(report)
+    assert "| success (95 % CI) | mean steps success |" in md
+    assert "- [the viewer](viewer/index.html)" in md
+    assert '<a href="viewer/index.html">the viewer</a>' in page
+    assert "<th>success (95 % CI)</th>" in page
+    data = report_to_dict(report)
+    assert data["sections"][0]["tables"][0]["headers"][0] == "success (95 % CI)"
+    assert data["links"] == [{"text": "the viewer", "href": "viewer/index.html"}]
 
 
 def test_bad_figures_and_reports_raise(tmp_path):

@@ -1,9 +1,13 @@
 from __future__ import annotations
 
 import json
+import re
+from typing import Any
+
+import pytest
 
 from dockrl.datasets.reader import DatasetReader
-from dockrl.pipeline.demo import DemoSettings, pipeline_toml, run_demo
+from dockrl.pipeline.demo import DemoResult, DemoSettings, pipeline_toml, run_demo
 from dockrl.pipeline.runner import parse_pipeline
 
 TINY = DemoSettings(
@@ -40,9 +44,14 @@ def test_pipeline_toml_parses_into_the_documented_stages(tmp_path):
     assert by["recordings"].params["episodes"] == 9  # the paper's forward protocol
 
 
-def test_demo_end_to_end_then_fully_cached(tmp_path):
-    out = tmp_path / "demo"
-    first = run_demo(out, settings=TINY)
+@pytest.fixture(scope="module")
+def tiny_demo(tmp_path_factory: pytest.TempPathFactory) -> DemoResult:
+    return run_demo(tmp_path_factory.mktemp("demo") / "demo", settings=TINY)
+
+
+def test_demo_end_to_end_then_fully_cached(tiny_demo: DemoResult) -> None:
+    first = tiny_demo
+    out = first.out
     assert [o.status for o in first.outcomes] == ["ran"] * 8
     # the final dataset is a plain LeRobot root with the refinement's added demos
     reader = DatasetReader(first.dataset)
@@ -61,6 +70,36 @@ def test_demo_end_to_end_then_fully_cached(tmp_path):
     assert 'src="http' not in html
     second = run_demo(out, settings=TINY)
     assert [o.status for o in second.outcomes] == ["cached"] * 8
+
+
+def test_demo_report_links_the_viewer_and_every_path_is_final(tiny_demo: DemoResult) -> None:
+    out = tiny_demo.out
+    assert tiny_demo.viewer == out / "viewer" / "index.html" and tiny_demo.viewer.is_file()
+    for page in (out / "report.html", out / "run/refine/report.html"):
+        html = page.read_text()
+        hrefs = re.findall(r'href="([^"]+)"', html)
+        assert all((page.parent / h).exists() for h in hrefs), hrefs
+        assert ".tmp-" not in html and "{'" not in html  # no temporary paths, no reprs
+    assert 'href="viewer/index.html"' in (out / "report.html").read_text()
+    md = (out / "report.md").read_text()
+    assert "](viewer/index.html)" in md and "| success (95 % CI) |" in md
+    data = json.loads((out / "report.json").read_text())
+    assert data["metadata"]["stages"]["refine"]["summary"]["report"] == "report.html"
+
+
+def test_demo_pages_in_a_browser_fit_1280_px_without_errors(
+    tiny_demo: DemoResult, browser_page: Any
+) -> None:
+    out = tiny_demo.out
+    for page in (out / "report.html", out / "run/refine/report.html", out / "viewer/index.html"):
+        browser_page.goto(page.resolve().as_uri())
+        browser_page.wait_for_load_state("load")
+        width = browser_page.evaluate("document.documentElement.scrollWidth")
+        assert width <= 1280, (page, width)
+    # TINY records no camera (analytic perception): the viewer shows the plots alone
+    assert browser_page.locator("#cursor").count() == 1
+    assert browser_page.locator("#episodes tbody tr").count() == TINY.demos + 2
+    assert browser_page.errors == []
 
 
 def test_demo_with_a_relative_out_dir(tmp_path, monkeypatch):

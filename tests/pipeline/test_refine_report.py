@@ -56,4 +56,5 @@ def test_report_has_one_row_per_arm_and_iteration_and_embedded_figures(tmp_path)
     assert all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "<link" not in page and "<script" not in page
     md = paths.markdown.read_text()
-    assert md.count("| targeted |") == 3 and "figures/success-vs-iteration.png" in md
+    body = md.split("## Details")[0]
+    assert body.count("| targeted |") == 3 and "figures/success-vs-iteration.png" in md

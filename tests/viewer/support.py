@@ -121,4 +121,6 @@ def rich_dataset(root: Path, *, one_video_file_per_episode: bool = True) -> Path
 
 def tree_files(root: Path) -> dict[str, bytes]:
     """Every file under ``root`` with its bytes (to check an input was not modified)."""
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
+    }

@@ -22,6 +22,7 @@ from matplotlib.ticker import MaxNLocator
 from numpy.typing import NDArray
 
 from dockrl.errors import ReportError
+from dockrl.evaluation.plots import fit_title
 
 #: outcome -> (colour, marker) of the failure-start scatter.
 OUTCOME_STYLE: dict[str, tuple[str, str]] = {
@@ -66,7 +67,7 @@ def success_vs_iteration(
     ax.set_ylim(-0.02, 1.02)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(title, fontsize=8)
+    ax.set_title(fit_title(fig, title, fontsize=8, axes_fraction=0.95), fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -117,6 +118,6 @@ def failure_starts(
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1])
     ax.legend(loc="best", fontsize=7)
-    ax.set_title(title, fontsize=8)
+    ax.set_title(fit_title(fig, title, fontsize=8, axes_fraction=0.95), fontsize=8)
     fig.tight_layout()
     return fig

@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 from rich.console import Console
 
-from dockrl.pipeline.commands.run import outcomes_table
+from dockrl.pipeline.commands.run import print_outcomes
 from dockrl.pipeline.runner import StageOutcome
 
 
@@ -54,9 +54,9 @@ def command(
             on_event=on_event,
             progress=status.update,
         )
-    Console().print(
-        outcomes_table(result.outcomes, f"dockrl demo ({time.perf_counter() - t0:.0f} s)")
-    )
+    print_outcomes(Console(), result.outcomes, f"dockrl demo ({time.perf_counter() - t0:.0f} s)")
     click.echo(f"dataset: {result.dataset}")
+    if result.viewer is not None:
+        click.echo(f"viewer:  {result.viewer}")
     click.echo(f"report:  {result.report_html}")
     click.echo(f"json:    {result.report_json}")

@@ -19,21 +19,35 @@ def _short(path: Path) -> str:
         return str(path)
 
 
-def outcomes_table(outcomes: list[StageOutcome], title: str) -> Table:
+def outcomes_table(outcomes: list[StageOutcome], title: str, *, with_output: bool = True) -> Table:
     """The summary table printed at the end of a run (or a dry run)."""
     table = Table(title=title)
-    for col in ("stage", "kind", "status", "seconds", "revision", "output"):
-        table.add_column(col)
+    cols = ["stage", "kind", "status", "seconds", "revision"] + (["output"] if with_output else [])
+    for col in cols:
+        table.add_column(col, overflow="fold")
     for o in outcomes:
-        table.add_row(
+        cells = [
             o.name,
             o.kind,
             o.status,
             f"{o.seconds:.1f}" if o.status == "ran" else "",
             (o.revision or "")[:12],
-            _short(o.output),
-        )
+        ]
+        table.add_row(*cells, *([_short(o.output)] if with_output else []))
     return table
+
+
+def print_outcomes(console: Console, outcomes: list[StageOutcome], title: str) -> None:
+    """Print the summary table; paths are never cropped: when the table with its output
+    column would not fit the console, the outputs are listed under it, one per line."""
+    wide = outcomes_table(outcomes, title)
+    needed = console.measure(wide, options=console.options.update(max_width=100_000)).maximum
+    if needed <= console.width:
+        console.print(wide)
+        return
+    console.print(outcomes_table(outcomes, title, with_output=False))
+    for o in outcomes:
+        console.print(f"{o.name}: {_short(o.output)}", soft_wrap=True, highlight=False)
 
 
 @click.command(name="run")
@@ -65,4 +79,4 @@ def command(pipeline: Path, force: tuple[str, ...], dry_run: bool) -> None:
     with status:
         outcomes = runner.run(dry_run=dry_run)
     title = f"{spec.name}: plan" if dry_run else f"{spec.name}: done"
-    Console().print(outcomes_table(outcomes, title))
+    print_outcomes(Console(), outcomes, title)

@@ -43,3 +43,31 @@ def test_plot_inputs_are_checked():
         success_vs_iteration({"targeted": []}, title="t")
     with pytest.raises(ReportError, match=r"failure plot: starts: need \(n, >=2\)"):
         failure_starts(np.zeros((3, 2)), ["success"], names=["x", "y"], title="t")
+
+
+def test_long_titles_wrap_inside_the_figure() -> None:
+    import matplotlib.pyplot as plt
+
+    desc = (
+        "targeted: demo/dock-forward@e6253951c716 / arms/targeted/iteration-1/policy; "
+        "control: demo/dock-forward@0123456789ab / arms/control/iteration-1/policy"
+    )
+    figs = [
+        success_vs_iteration(
+            {"targeted": [ArmPoint(0, 0.5, 0.3, 0.7)], "control": [ArmPoint(0, 0.4, 0.2, 0.6)]},
+            title=f"success vs iteration (from demo/dock-forward@e6253951c716)\n{desc}",
+            target=0.9,
+        ),
+        failure_starts(
+            np.array([[0.3, 0.1], [0.4, -0.1]]),
+            ["success", "aborted"],
+            names=["distance", "direction"],
+            title=f"targeted iteration 1 starts\n{desc}",
+        ),
+    ]
+    for fig in figs:
+        fig.canvas.draw()
+        box = fig.axes[0].title.get_window_extent()
+        assert box.x0 >= 0 and box.x1 <= fig.bbox.width, (box, fig.bbox)
+        assert box.y1 <= fig.bbox.height
+        plt.close(fig)

@@ -51,3 +51,27 @@ def test_run_missing_file_is_one_line_error(tmp_path: Path, capsys) -> None:
     assert exc.value.code == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"dockrl: error: {tmp_path / 'nope.toml'}: no such pipeline file"]
+
+
+def test_stage_table_never_crops_output_paths() -> None:
+    import io
+
+    from rich.console import Console
+
+    from dockrl.pipeline.commands.run import print_outcomes
+
+    deep = Path("/data/experiments/2026-12-15/a-rather-long-run-name/run/policy-gaussian-final")
+    outcomes = [
+        R.StageOutcome("policy-gaussian-final", "train", "ran", "k", deep, 1.25, "ab" * 32),
+        R.StageOutcome("ingested", "ingest", "cached", "k", deep.parent / "ingested"),
+    ]
+    for width in (40, 60, 80, 200):
+        buf = io.StringIO()
+        print_outcomes(Console(file=buf, width=width), outcomes, "t")
+        text = buf.getvalue()
+        assert str(deep) in text and str(deep.parent / "ingested") in text, (width, text)
+        assert "…" not in text
+        assert "policy-gaussian-final" in text.replace("\n", "").replace("│", "").replace(" ", "")
+    buf = io.StringIO()
+    print_outcomes(Console(file=buf, width=200), outcomes, "t")
+    assert buf.getvalue().count(str(deep)) == 1  # wide: inside the table, listed once
