@@ -58,7 +58,7 @@ def test_stage_table_never_crops_output_paths() -> None:
 
     from rich.console import Console
 
-    from dockrl.pipeline.commands.run import print_outcomes
+    from dockrl.commands.run import print_outcomes
 
     deep = Path("/data/experiments/2026-12-15/a-rather-long-run-name/run/policy-gaussian-final")
     outcomes = [
