@@ -212,11 +212,36 @@ def test_allow_nan_keeps_absent_values(tmp_path: Path) -> None:
     assert np.isnan(frames[0].state[0]) and len(frames) == 2
 
 
-def test_decreasing_log_times_are_an_error(tmp_path: Path) -> None:
+def _unindexed(path: Path, msgs: list[Msg]) -> Path:
+    return write_json(path, msgs, indexed=False)
+
+
+def test_decreasing_log_times_without_an_index_are_an_error(tmp_path: Path) -> None:
     msgs = docking_messages(3, camera=None)
     msgs[4], msgs[5] = msgs[5], msgs[4]
-    with pytest.raises(SyncError, match=r"r\.mcap: topic .*: log_time \d+ is before the prev"):
-        run(tmp_path, msgs, tmap(camera=False))
+    with pytest.raises(
+        SyncError, match=r"r\.mcap: topic .*: log_time \d+ is before the prev.*clock_reset"
+    ):
+        run(tmp_path, msgs, tmap(camera=False), writer=_unindexed)
+
+
+def test_indexed_out_of_order_file_is_read_in_log_time_order(tmp_path: Path) -> None:
+    msgs = docking_messages(6, camera=None)
+    shuffled = msgs[len(msgs) // 2 :] + msgs[: len(msgs) // 2]  # stored out of order
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    in_order, _, _ = run(tmp_path / "a", msgs, tmap(camera=False))
+    assert len(in_order) == 6
+    for chunk in (1024 * 1024, 200):  # one chunk, and many overlapping chunks
+        path = write_json(tmp_path / "b" / f"r{chunk}.mcap", shuffled, chunk_size=chunk)
+        tm = tmap(camera=False)
+        with McapSource(path) as src:
+            times = [m.log_time for m in src.iter_messages(tm.topics())]
+            events = list(sync_frames(src.iter_messages(tm.topics()), tm, str(path)))
+        assert times == sorted(times) and len(times) == len(msgs)
+        got = [e for e in events if isinstance(e, SyncedFrame)]
+        assert [f.time_ns for f in got] == [f.time_ns for f in in_order]
+        np.testing.assert_array_equal([f.state for f in got], [f.state for f in in_order])
 
 
 def test_empty_episode_is_an_error(tmp_path: Path) -> None:
@@ -230,7 +255,7 @@ def test_no_marker_is_an_error(tmp_path: Path) -> None:
     msgs.append(Msg("/episode", 1, "string", "x"))
     extra = '[episodes]\nsplit = "marker"\ntopic = "/episode"\n'
     with pytest.raises(SyncError, match=r"log_time 1 is before"):
-        run(tmp_path, msgs, tmap(extra, camera=False))
+        run(tmp_path, msgs, tmap(extra, camera=False), writer=_unindexed)
     path = write_json(tmp_path / "m.mcap", docking_messages(2, camera=None))
     tm = tmap(extra, camera=False)
     with McapSource(path) as src, pytest.raises(SyncError, match=r"/episode: no episode marker"):
@@ -277,3 +302,181 @@ def test_reward_before_first_frame_is_a_warning(tmp_path: Path) -> None:
     frames, _, stats = run(tmp_path, msgs, tmap(extra, camera=False, success=False))
     assert [f.reward for f in frames] == [0.0, 0.0]
     assert stats.warnings == ["1 reward message(s) before an episode's first frame ignored"]
+
+
+# --- real-log mappings: Twist actions, several topics, names, clock resets -------
+def _ros_run(path: Path, text: str) -> tuple[list[SyncedFrame], list[EpisodeEnd], SyncStats]:
+    from dockrl.datasets.sources import open_recording
+
+    tm = parse_topic_map(tomllib.loads(text), "map")
+    stats = SyncStats()
+    with open_recording(path) as rec:
+        msgs = rec.iter_messages(tm.topics(), order=tm.order)
+        events = list(sync_frames(msgs, tm, str(path), stats))
+    frames = [e for e in events if isinstance(e, SyncedFrame)]
+    return frames, [e for e in events if isinstance(e, EpisodeEnd)], stats
+
+
+def test_twist_action_fields_on_a_ros1_bag(tmp_path: Path) -> None:
+    from tests.ros_builders import TURTLE_MAP, turtle_messages, write_ros1
+
+    bag = write_ros1(tmp_path / "t.bag", turtle_messages(2.0))
+    frames, ends, stats = _ros_run(bag, TURTLE_MAP)
+    assert len(frames) == 10 and len(ends) == 1 and stats.dropped == {}
+    np.testing.assert_allclose(
+        [f.action for f in frames[:4]], [[0.0, -0.5], [2.0, 0.0], [0.0, 0.5], [2.0, -0.5]]
+    )
+    assert frames[0].action.dtype == np.float32 and frames[0].action.shape == (2,)
+    # the state is the pose logged 1 ms before each command (k = 5, 15, ...)
+    np.testing.assert_allclose([f.state[0] for f in frames[:2]], [1.05, 1.15], rtol=1e-6)
+
+
+def test_scalar_vector_field_and_several_sources(tmp_path: Path) -> None:
+    from tests.ros_builders import CMD, POSE, turtle_messages, write_ros1
+
+    bag = write_ros1(tmp_path / "t.bag", turtle_messages(1.0))
+    text = f"""
+fps = 5
+task = "t"
+[clock]
+topic = "{CMD}"
+[[state.sources]]
+topic = "{POSE}"
+fields = ["x", "theta"]
+names = ["px", "heading"]
+max_age = 0.1
+[[state.sources]]
+topic = "{CMD}"
+field = "linear.x"
+names = ["last_speed"]
+[action]
+topic = "{CMD}"
+field = "angular.z"
+vector = true
+names = ["turn"]
+"""
+    frames, _, _ = _ros_run(bag, text)
+    assert len(frames) == 5
+    np.testing.assert_allclose(frames[1].state, [1.15, 1.5, 2.0], rtol=1e-6)
+    np.testing.assert_allclose([f.action[0] for f in frames], [-0.5, 0.0, 0.5, -0.5, 0.0])
+    tm = parse_topic_map(tomllib.loads(text))
+    assert tm.state.names == ("px", "heading", "last_speed") and tm.action.names == ("turn",)
+
+
+def _joints(tmp_path: Path, orders: list[list[str]]) -> Path:
+    from tests.ros_builders import RosMsg, write_rosbag2
+
+    msgs = []
+    for k, order in enumerate(orders):
+        values = {"elbow": 1.0 + k, "wrist": 10.0 + k, "gripper": 100.0}
+        t = 10**18 + k * 10**8
+        msgs.append(
+            RosMsg("/joints", t, "sensor_msgs/msg/JointState", {n: values[n] for n in order})
+        )
+    return write_rosbag2(tmp_path / "j", msgs)
+
+
+JOINT_MAP = """
+fps = 10
+task = "t"
+[clock]
+topic = "/joints"
+[state]
+topic = "/joints"
+field = "position"
+by_name = "name"
+names = ["wrist", "elbow"]
+[action]
+topic = "/joints"
+field = "position"
+by_name = "name"
+names = ["gripper"]
+vector = true
+"""
+
+
+def test_by_name_picks_joints_whatever_their_order(tmp_path: Path) -> None:
+    bag = _joints(tmp_path, [["elbow", "wrist", "gripper"], ["gripper", "wrist", "elbow"]])
+    frames, _, _ = _ros_run(bag, JOINT_MAP)
+    np.testing.assert_allclose([f.state for f in frames], [[10.0, 1.0], [11.0, 2.0]])
+    np.testing.assert_allclose([f.action for f in frames], [[100.0], [100.0]])
+
+
+def test_by_name_missing_name_is_an_error(tmp_path: Path) -> None:
+    bag = _joints(tmp_path, [["elbow", "wrist", "gripper"], ["elbow", "gripper"]])
+    with pytest.raises(TopicMapError, match=r"topic /joints: field name: name 'wrist' not in"):
+        _ros_run(bag, JOINT_MAP)
+
+
+def _runs(tmp_path: Path, runs: list[int], *, cmd_from: int = 0, indexed: bool = True) -> Path:
+    """One log with several runs that each restart the clock at 0 (JSON MCAP, file order)."""
+    msgs: list[Msg] = []
+    for r, steps in enumerate(runs):
+        for k in range(steps):
+            t = 1 + k * 100 * MS
+            msgs.append(st(t, float(10 * r + k)))
+            if r >= cmd_from:
+                msgs.append(Msg(A, t + MS, "action", "F" if k % 2 else "B"))
+    return write_json(tmp_path / "runs.mcap", msgs, indexed=indexed)
+
+
+RESET = '[episodes]\nsplit = "clock_reset"\n'
+
+
+def test_clock_reset_splits_a_multi_run_log(tmp_path: Path) -> None:
+    path = _runs(tmp_path, [3, 4, 2])
+    frames, ends, stats = run_path(path, tmap(RESET, camera=False, success=False))
+    assert [e.frames for e in ends] == [3, 4, 2] and stats.episodes == 3
+    assert [f.episode for f in frames] == [0] * 3 + [1] * 4 + [2] * 2
+    np.testing.assert_allclose([f.state[0] for f in frames[3:7]], [10, 11, 12, 13])
+    assert [f.done for f in frames] == [False, False, True, False, False, False, True, False, True]
+
+
+def test_clock_reset_skips_and_counts_empty_runs(tmp_path: Path) -> None:
+    path = _runs(tmp_path, [3, 2, 4], cmd_from=2)  # early runs logged before the commands
+    frames, ends, stats = run_path(path, tmap(RESET, camera=False, success=False))
+    assert [e.episode for e in ends] == [2] and len(frames) == 4
+    assert stats.empty_episodes == 2 and stats.to_dict()["empty_episodes"] == 2
+
+
+def test_without_clock_reset_the_error_names_the_option(tmp_path: Path) -> None:
+    path = _runs(tmp_path, [2, 2], indexed=False)  # (an indexed file would be read sorted)
+    with pytest.raises(SyncError, match=r'log times must not decrease.*split = "clock_reset"'):
+        run_path(path, tmap(camera=False, success=False))
+
+
+def test_a_file_with_no_frame_at_all_stays_an_error(tmp_path: Path) -> None:
+    msgs = [
+        st(1, 1.0),
+        Msg(A, 200 * MS, "action", "F"),
+        st(1, 2.0),
+        Msg(A, 300 * MS, "action", "F"),
+    ]
+    path = write_json(tmp_path / "r.mcap", msgs)  # every command too late for its state
+    text = topic_map_toml("json", extra=RESET, camera=False, success=False)
+    tm = parse_topic_map(tomllib.loads(text.replace("max_age = 0.5", "max_age = 0.01")))
+    with pytest.raises(SyncError, match=r"r\.mcap: no frame in the file \(2 empty episode"):
+        run_path(path, tm)
+
+
+def test_mapped_topic_without_messages_is_an_error(tmp_path: Path) -> None:
+    path = write_json(tmp_path / "r.mcap", docking_messages(3, camera=None))
+    text = topic_map_toml("json", camera=False, success=False)
+    data = tomllib.loads(text)
+    first = {k: v for k, v in data["state"].items()}
+    data["state"] = {"sources": [first, {"topic": "/quiet", "field": "v", "names": ["q"]}]}
+    tm = parse_topic_map(data, "map")
+    with (
+        McapSource(path) as src,
+        pytest.raises(TopicMapError, match=r"r\.mcap: topic /quiet: mapped .* no messages"),
+    ):
+        list(sync_frames(src.iter_messages(tm.topics()), tm, str(path)))
+
+
+def run_path(path: Path, tm: TopicMap) -> tuple[list[SyncedFrame], list[EpisodeEnd], SyncStats]:
+    stats = SyncStats()
+    with McapSource(path) as src:
+        msgs = src.iter_messages(tm.topics(), order=tm.order)
+        events = list(sync_frames(msgs, tm, str(path), stats))
+    frames = [e for e in events if isinstance(e, SyncedFrame)]
+    return frames, [e for e in events if isinstance(e, EpisodeEnd)], stats

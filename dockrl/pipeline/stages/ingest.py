@@ -1,4 +1,4 @@
-"""The ingest stage: MCAP recordings → one LeRobot v3.0 dataset.
+"""The ingest stage: recordings (MCAP, ROS 1 / ROS 2 bags) → one LeRobot v3.0 dataset.
 
 One streaming pass over the input files, in input order: each file is
 opened (mapped topics checked), its messages joined into frames by the
@@ -22,15 +22,18 @@ import json
 import queue as queue_mod
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.datasets.mcap_source import McapSource, SourceMessage, decode_image
+from dockrl.datasets.mcap_source import decode_image
+from dockrl.datasets.recording import SourceMessage, find_recordings, require_topics
+from dockrl.datasets.rosbag_source import ros2_typestore
 from dockrl.datasets.sidecar import EpisodeProvenance
+from dockrl.datasets.sources import open_recording
 from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DatasetError, DockrlError, EncodingError, PipelineError, SourceError
@@ -60,29 +63,8 @@ class IngestResult:
 
 
 def expand_inputs(inputs: Sequence[str | Path]) -> list[Path]:
-    """Files as given, directories as their ``*.mcap`` files (sorted, recursive)."""
-    out: list[Path] = []
-    for item in inputs:
-        path = Path(item)
-        if path.is_dir():
-            found = sorted(p for p in path.rglob("*.mcap") if p.is_file())
-            if not found:
-                msg = f"{path}: directory holds no .mcap file"
-                raise SourceError(msg)
-            out.extend(found)
-        elif path.is_file():
-            out.append(path)
-        else:
-            msg = f"{path}: no such file or directory"
-            raise SourceError(msg)
-    if not out:
-        msg = "inputs: no MCAP file given"
-        raise SourceError(msg)
-    dupes = [p for p, n in Counter(p.resolve() for p in out).items() if n > 1]
-    if dupes:
-        msg = f"{dupes[0]}: given more than once"
-        raise SourceError(msg)
-    return out
+    """Files as given, directories as their recordings (sorted, recursive; a bag dir is one)."""
+    return find_recordings(inputs)
 
 
 class _ImageCache:
@@ -119,10 +101,16 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
     """The events of one file; its errors come as a last ``("error", err)`` event."""
     stats = SyncStats()
     try:
-        with McapSource(path) as src:
-            src.require_topics(tmap.topics())
+        with open_recording(path, ros_distro=tmap.ros_distro) as src:
+            require_topics(src, tmap.topics(), nonempty=tmap.frame_topics())
+            if tmap.order == "log_time" and getattr(src, "stored_out_of_order", False):
+                stats.warnings.append(
+                    "stored out of log-time order: read sorted by log time (if each run "
+                    'restarts the clock, set [episodes] split = "clock_reset")'
+                )
             images = _ImageCache()
-            for event in sync_frames(src.iter_messages(tmap.topics()), tmap, path, stats):
+            messages = src.iter_messages(tmap.topics(), order=tmap.order)
+            for event in sync_frames(messages, tmap, path, stats):
                 if isinstance(event, EpisodeEnd):
                     yield "end", event
                 else:
@@ -453,6 +441,7 @@ def _summary(files: list[dict[str, Any]]) -> dict[str, Any]:
         "files_ok": sum(f["status"] == "ok" for f in files),
         "files_skipped": sum(f["status"] != "ok" for f in files),
         "episodes": sum(f["episodes"] for f in files),
+        "empty_episodes": sum(f.get("empty_episodes", 0) for f in files),
         "frames": sum(f["frames"] for f in files),
         "dropped": dict(sorted(dropped.items())),
     }
@@ -493,13 +482,17 @@ def ingest(
     progress: Progress | None = None,
     executor: str = "local",
     address: str | None = None,
+    ros_distro: str | None = None,
 ) -> IngestResult:
-    """Ingest MCAP ``inputs`` (files or directories) into a dataset at ``out``.
+    """Ingest recordings ``inputs`` (files, bag directories or directories of them) into
+    a dataset at ``out``.
 
     ``workers``: decoding processes (0 = this process); with
     ``executor="ray"`` the files are decoded as Ray tasks instead (``workers``
     in flight, on the cluster at ``address`` or a local instance), with the
-    same dataset as a result; ``on_error``:
+    same dataset as a result; ``ros_distro``: the ROS 2 typestore for bags
+    that carry no message definitions and whose metadata names no
+    distribution (default: the topic map's ``ros_distro``, else humble); ``on_error``:
     ``"fail"`` (the first bad file fails the run, nothing is written) or
     ``"skip"`` (bad files left out, with their reason in the report).
     Returns the dataset path, the report path and the report.
@@ -508,6 +501,9 @@ def ingest(
 
     _check_args(on_error, workers, video_codec)
     tmap = topic_map if isinstance(topic_map, TopicMap) else load_topic_map(topic_map)
+    if ros_distro is not None:  # --ros-distro: the typestore when a bag names none
+        ros2_typestore(ros_distro)
+        tmap = replace(tmap, ros_distro=ros_distro)
     out = Path(out)
     report_file = Path(report_path) if report_path is not None else default_report_path(out)
     paths = [str(p) for p in expand_inputs(inputs)]
