@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 
@@ -103,6 +104,7 @@ class DatasetReader:
             raise DatasetError(msg)
         self.info: DatasetInfo = load_info(self.root)
         self.tasks: list[str] = read_tasks(self.root / TASKS_PATH)
+        self._files: dict[Path, tuple[pq.ParquetFile, list[tuple[int, int]]] | None] = {}
         self._rows = self._load_episode_rows()
         self.episodes: list[EpisodeInfo] = [self._episode_info(r) for r in self._rows]
         self._check_consistency()
@@ -335,10 +337,35 @@ class DatasetReader:
                 hist.add(frame)
         return hist
 
+    def _row_groups(self, path: Path) -> tuple[pq.ParquetFile, list[tuple[int, int]]] | None:
+        """The file and each row group's (min, max) episode_index; None without statistics."""
+        if path not in self._files:
+            pf = pq.ParquetFile(path)
+            leaves = [pf.schema.column(j).path for j in range(len(pf.schema))]
+            col = leaves.index("episode_index") if "episode_index" in leaves else -1
+            spans: list[tuple[int, int]] | None = []
+            for i in range(pf.metadata.num_row_groups):
+                st = pf.metadata.row_group(i).column(col).statistics if col >= 0 else None
+                if st is None or not st.has_min_max or spans is None:
+                    spans = None
+                    break
+                spans.append((int(st.min), int(st.max)))
+            self._files[path] = None if spans is None else (pf, spans)
+        return self._files[path]
+
     def _episode_table(self, path: Path, ep: EpisodeInfo) -> pa.Table:
         try:
-            dataset = pads.dataset(str(path), format="parquet")
-            table = dataset.to_table(filter=pads.field("episode_index") == ep.index)
+            indexed = self._row_groups(path)
+            if indexed is not None:  # read only the episode's row groups
+                pf, spans = indexed
+                groups = [i for i, (lo, hi) in enumerate(spans) if lo <= ep.index <= hi]
+                table = pf.read_row_groups(groups)
+                if any(spans[i] != (ep.index, ep.index) for i in groups):
+                    table = table.filter(pc.equal(table.column("episode_index"), ep.index))
+            else:
+                table = pads.dataset(str(path), format="parquet").to_table(
+                    filter=pads.field("episode_index") == ep.index
+                )
         except FileNotFoundError as err:
             msg = f"{path}: data file not found"
             raise DatasetError(msg) from err
@@ -351,7 +378,10 @@ class DatasetReader:
                 f"says length {ep.length}"
             )
             raise DatasetConsistencyError(msg)
-        order = np.argsort(table.column("frame_index").to_numpy(), kind="stable")
+        frame_index = table.column("frame_index").to_numpy()
+        if np.all(np.diff(frame_index) > 0):
+            return table
+        order = np.argsort(frame_index, kind="stable")
         return table.take(pa.array(order))
 
     def iter_episodes(self, *, decode_video: bool = True) -> Iterator[Episode]:

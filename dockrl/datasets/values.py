@@ -9,6 +9,8 @@ uint8, or float in [0, 1]. Every error is a
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -89,3 +91,22 @@ def encoded_images(value: NDArray, n: int, where: str) -> list[bytes]:
         msg = f"{where}: expected {n} encoded images (bytes), got shape {list(value.shape)}"
         raise FeatureError(msg)
     return [bytes(b) for b in value]
+
+
+@dataclass(frozen=True)
+class EpisodeTasks:
+    """The task of every frame as indices into ``texts`` (no per-frame strings).
+
+    >>> EpisodeTasks(["a", "b"], np.array([1, 1, 0])).frame_texts()
+    ['b', 'b', 'a']
+    """
+
+    texts: Sequence[str]
+    index: NDArray
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def frame_texts(self) -> list[str]:
+        """The task text of each frame."""
+        return [self.texts[int(i)] for i in self.index]

@@ -65,7 +65,13 @@ from dockrl.datasets.tables import (
     write_histograms,
     write_tasks,
 )
-from dockrl.datasets.values import check_column, check_image, check_value, encoded_images
+from dockrl.datasets.values import (
+    EpisodeTasks,
+    check_column,
+    check_image,
+    check_value,
+    encoded_images,
+)
 from dockrl.datasets.video import VideoConfig, probe_video_info
 from dockrl.datasets.video_files import CameraFiles, SourceVideo, Span
 from dockrl.errors import DatasetError, FeatureError
@@ -89,6 +95,10 @@ def _is_nonempty(path: Path) -> bool:
     if path.is_dir():
         return any(path.iterdir())
     return path.exists()
+
+
+#: Default columns whose episode statistics a caller may give (unchanged from a source).
+_COPYABLE = ("timestamp", "frame_index")
 
 
 class DatasetWriter:
@@ -300,7 +310,7 @@ class DatasetWriter:
     def add_episode(
         self,
         columns: Mapping[str, Any],
-        tasks: Sequence[str],
+        tasks: Sequence[str] | EpisodeTasks,
         *,
         visual: Mapping[str, SourceVideo | NDArray | Iterable[NDArray]] | None = None,
         histograms: Mapping[str, ImageHistogram] | None = None,
@@ -310,7 +320,11 @@ class DatasetWriter:
 
         ``columns`` maps every numeric feature to its (T, ...) values (an
         optional ``timestamp`` column is kept; other default columns are
-        ignored); ``tasks`` is the task text of each frame. Each image/video
+        ignored); ``tasks`` is the task text of each frame (or an
+        :class:`~dockrl.datasets.values.EpisodeTasks`). ``stats`` may give
+        the episode statistics of numeric features (and of ``timestamp`` /
+        ``frame_index``) whose values are copied unchanged from a source,
+        so they are not recomputed. Each image/video
         feature comes in ``visual`` as one of: a :class:`SourceVideo` segment
         (video: its file is adopted, nothing decoded), an object array of
         encoded image bytes (image: stored as they are), or an iterable of
@@ -336,16 +350,19 @@ class DatasetWriter:
         if missing:
             msg = f"{ep_where}: missing feature(s) {missing}"
             raise FeatureError(msg)
+        given_h, given_s = dict(histograms or {}), dict(stats or {})
         out_cols: dict[str, Any] = {}
-        ep_stats: dict[str, Stats] = {}
+        ep_stats: dict[str, Stats] = {k: given_s[k] for k in _COPYABLE if k in given_s}
         for key, feat in self._user.items():
             if not feat.is_visual:
                 out_cols[key] = check_column(columns[key], feat, n, f"{ep_where}: {key}")
-                ep_stats[key] = numeric_stats(out_cols[key])
-        task_ids = np.asarray(
-            [self._tasks.setdefault(self._check_task(t), len(self._tasks)) for t in tasks],
-            dtype=np.int64,
-        )
+                given = given_s.get(key)
+                ep_stats[key] = numeric_stats(out_cols[key]) if given is None else given
+        if isinstance(tasks, EpisodeTasks):
+            ids = np.asarray([self._task_id(t) for t in tasks.texts], dtype=np.int64)
+            task_ids = ids[np.asarray(tasks.index, dtype=np.int64).reshape(-1)]
+        else:
+            task_ids = np.asarray([self._task_id(t) for t in tasks], dtype=np.int64)
         ts = columns.get("timestamp")
         timestamps = (
             np.arange(n, dtype=np.float64) / self.fps
@@ -354,7 +371,6 @@ class DatasetWriter:
         )
         hists: dict[str, ImageHistogram] = {}
         spans: dict[str, Span] = {}
-        given_h, given_s = dict(histograms or {}), dict(stats or {})
         for key in self._visual:
             value, feat = visual[key], self._user[key]
             where = f"{ep_where}: {key}"
@@ -382,11 +398,14 @@ class DatasetWriter:
                     out_cols[key] = pngs
         return self._commit(out_cols, ep_stats, timestamps.reshape(-1), task_ids, spans, hists)
 
-    def _check_task(self, task: str) -> str:
+    def _task_id(self, task: str) -> int:
+        known = self._tasks.get(task)
+        if known is not None:
+            return known
         if not isinstance(task, str) or not task:
             msg = f"{self.root}: task: expected a non-empty string, got {task!r}"
             raise FeatureError(msg)
-        return task
+        return self._tasks.setdefault(task, len(self._tasks))
 
     def _encode_stream(
         self, key: str, feat: Feature, frames: Iterable[NDArray], n: int, where: str
@@ -444,7 +463,8 @@ class DatasetWriter:
         }
         for key, values in defaults.items():
             columns[key] = values
-            stats[key] = numeric_stats(values[:, None])
+            if key not in stats:
+                stats[key] = numeric_stats(values[:, None])
         for key, hist in hists.items():
             stats[key] = hist.stats()
         self._hist_missing.update(k for k in self._visual if k not in hists)
@@ -452,7 +472,8 @@ class DatasetWriter:
         # stats in feature order, as lerobot
         stats = {k: stats[k] for k in self.features if k in stats}
         self._write_data(columns)
-        names = list(dict.fromkeys(int(i) for i in task_ids))
+        uniq, first = np.unique(task_ids, return_index=True)
+        names = [int(i) for i in uniq[np.argsort(first)]]  # in order of appearance
         by_index = {i: t for t, i in self._tasks.items()}
         base: dict[str, Any] = {
             "episode_index": ep,
@@ -483,7 +504,10 @@ class DatasetWriter:
         if self._data_writer is None:
             path = self.tmp / self.info.data_file(self._data_chunk, self._data_file)
             path.parent.mkdir(parents=True, exist_ok=True)
-            self._data_writer = pq.ParquetWriter(path, schema)
+            # dictionary pages only where values repeat (integers, bools): on float
+            # columns they cost several times the rest of the write and save nothing
+            repeat = [f.name for f in schema if not pa.types.is_floating(_element(f.type))]
+            self._data_writer = pq.ParquetWriter(path, schema, use_dictionary=repeat)
             self._data_files.append(path)
         self._ep_data_loc = (self._data_chunk, self._data_file)
         self._data_writer.write_table(table)
@@ -506,14 +530,16 @@ class DatasetWriter:
         self._metadata[str(key)] = value
 
     def set_dataset_stats(self, key: str, stats: Stats) -> None:
-        """Give the dataset statistics of an image/video feature (``meta/stats.json``).
+        """Give the dataset statistics of a feature (``meta/stats.json``), not computed.
 
-        Needed when some episode came without an exact histogram (pixels
-        reused from a source that stores none); otherwise the writer merges
-        the episodes' histograms, which is exact.
+        Needed for an image/video feature when some episode came without an
+        exact histogram (pixels reused from a source that stores none);
+        otherwise the writer merges the episodes' histograms, which is exact.
+        For a feature whose every value is a source's, unchanged, its
+        statistics may be given so the column is not read back.
         """
-        if key not in self._visual:
-            msg = f"{self.root}: {key}: not an image/video feature"
+        if key not in self.features:
+            msg = f"{self.root}: {key}: not a feature of the dataset"
             raise FeatureError(msg)
         self._dataset_stats[key] = {k: np.asarray(v) for k, v in stats.items()}
 
@@ -615,6 +641,10 @@ class DatasetWriter:
             camera.abort()
         self._closed = True
         shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def _element(typ: pa.DataType) -> pa.DataType:
+    return typ.value_type if pa.types.is_fixed_size_list(typ) else typ
 
 
 def write_dataset(

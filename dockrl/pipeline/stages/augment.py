@@ -48,6 +48,8 @@ from numpy.typing import NDArray
 from dockrl.datasets.discretize import Discretizer, SpecBundle, load_spec
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.reuse import Pixels, PixelSource
+from dockrl.datasets.stats import Stats
+from dockrl.datasets.values import EpisodeTasks
 from dockrl.errors import SpecError
 from dockrl.pipeline.stages.binding import Binding, bind_spec
 from dockrl.pipeline.stages.discretize import (
@@ -57,7 +59,9 @@ from dockrl.pipeline.stages.discretize import (
     discrete_features,
     discretize_frames,
     frame_tasks,
+    kept_tasks,
     output_metadata,
+    unchanged_stats,
     write_frames_dataset,
 )
 
@@ -395,7 +399,7 @@ def augment_dataset(
                 noisy = noise_frames(origin, binding, sigma, rng)
                 yield noisy, name, params, True, flip and is_mirror
 
-    def produce() -> Iterator[tuple[Frames, list[str], dict[str, Pixels]]]:
+    def produce() -> Iterator[tuple[Frames, EpisodeTasks, dict[str, Pixels], dict[str, Stats]]]:
         for i in range(reader.num_episodes):
             ep = reader.episode(i, decode_video=False, decode_images=False)
             tasks = frame_tasks(ep.frames, reader)
@@ -416,8 +420,9 @@ def augment_dataset(
                 result.n_augmented += int(augmented)
                 result.n_frames += int(keep.sum())
                 result.transforms[transform] = result.transforms.get(transform, 0) + 1
-                tasks_kept = [t for t, k in zip(tasks, keep, strict=True) if k]
-                yield kept, tasks_kept, pixels.episode(i, ep.frames, keep, flip=flipped)
+                copied = unchanged_stats(kept, ep.frames, reader, i)
+                px = pixels.episode(i, ep.frames, keep, flip=flipped)
+                yield kept, kept_tasks(tasks, keep), px, copied
             if progress is not None:
                 progress(ep.index + 1, reader.num_episodes)
 

@@ -44,6 +44,7 @@ from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.reuse import Pixels, PixelSource
 from dockrl.datasets.stats import Stats
 from dockrl.datasets.tables import column_to_numpy
+from dockrl.datasets.values import EpisodeTasks
 from dockrl.datasets.video import CODEC_NAMES, VideoConfig
 from dockrl.datasets.writer import DatasetWriter
 from dockrl.errors import DatasetError, SpecError
@@ -124,27 +125,50 @@ def discrete_features(source: Mapping[str, Feature], bundle: SpecBundle) -> dict
     return out
 
 
-def frame_tasks(frames: Mapping[str, NDArray[Any]], reader: DatasetReader) -> list[str]:
-    """The task text of every frame (from ``task_index``)."""
+def frame_tasks(frames: Mapping[str, NDArray[Any]], reader: DatasetReader) -> EpisodeTasks:
+    """The task of every frame (``task_index`` into the source's tasks)."""
     ti = np.asarray(frames["task_index"]).reshape(-1)
-    try:
-        return [reader.tasks[int(i)] for i in ti]
-    except IndexError as err:
-        msg = f"{reader.root}: task_index: {int(ti.max())} outside the {len(reader.tasks)} tasks"
-        raise DatasetError(msg) from err
+    if ti.size and (ti.min() < 0 or ti.max() >= len(reader.tasks)):
+        bad = int(ti.max()) if ti.max() >= len(reader.tasks) else int(ti.min())
+        msg = f"{reader.root}: task_index: {bad} outside the {len(reader.tasks)} tasks"
+        raise DatasetError(msg)
+    return EpisodeTasks(reader.tasks, ti)
+
+
+def kept_tasks(tasks: EpisodeTasks, keep: NDArray[np.bool_]) -> EpisodeTasks:
+    """The tasks of the kept frames."""
+    return EpisodeTasks(tasks.texts, np.asarray(tasks.index)[keep])
+
+
+def unchanged_stats(
+    out: Frames, source: Frames, reader: DatasetReader, index: int
+) -> dict[str, Stats]:
+    """Episode statistics of the columns of ``out`` that are the source's own arrays.
+
+    A column a stage did not touch is the very array it read (frames are
+    only copied where they change), so its stored statistics still hold.
+    """
+    same = [k for k, v in out.items() if source.get(k) is v]
+    if not same:
+        return {}
+    stored = reader.episode_stats(index)
+    return {k: stored[k] for k in same if k in stored}
 
 
 def write_frames_dataset(
     out: Path,
     reader: DatasetReader,
     features: Mapping[str, Feature],
-    episodes: Iterable[tuple[Frames, list[str], Mapping[str, Pixels]]],
+    episodes: Iterable[tuple[Frames, EpisodeTasks, Mapping[str, Pixels], Mapping[str, Stats]]],
     metadata: Callable[[], Mapping[str, Any]],
     *,
     overwrite: bool = False,
     dataset_stats: Callable[[], Mapping[str, Stats]] | None = None,
 ) -> Path:
-    """Write ``(columns, per-frame tasks, pixels)`` episodes atomically with ``reader``'s fps.
+    """Write ``(columns, tasks, pixels, stats)`` episodes atomically with ``reader``'s fps.
+
+    ``stats`` are episode statistics of columns copied unchanged (not
+    recomputed, see :func:`unchanged_stats`).
 
     Numeric columns are written as whole episodes; each visual feature's
     :class:`~dockrl.datasets.reuse.Pixels` is the source's encoded video or
@@ -164,21 +188,24 @@ def write_frames_dataset(
         video=source_video_config(reader),
         overwrite=overwrite,
     ) as writer:
-        for frames, tasks, pixels in episodes:
+        for frames, tasks, pixels, copied in episodes:
             columns = {k: frames[k] for k in numeric}
+            stats = {k: v for k, v in copied.items() if k in numeric or k == "frame_index"}
             if all(p.reused for p in pixels.values()) and "timestamp" in frames:
                 columns["timestamp"] = frames["timestamp"]
+                stats.update({k: v for k, v in copied.items() if k == "timestamp"})
+            stats.update({k: p.stats for k, p in pixels.items() if p.stats is not None})
             writer.add_episode(
                 columns,
                 tasks,
                 visual={k: p.value for k, p in pixels.items()},
                 histograms={k: p.histogram for k, p in pixels.items() if p.histogram is not None},
-                stats={k: p.stats for k, p in pixels.items() if p.stats is not None},
+                stats=stats,
             )
         for key, value in metadata().items():
             writer.set_metadata(key, value)
-        for key, stats in (dataset_stats() if dataset_stats is not None else {}).items():
-            writer.set_dataset_stats(key, stats)
+        for key, given in (dataset_stats() if dataset_stats is not None else {}).items():
+            writer.set_dataset_stats(key, given)
         return writer.finalize()
 
 
@@ -288,7 +315,7 @@ def discretize_dataset(
     if pixels.keys and not pixels.stored and every_frame_kept(reader, binding):
         pixels = PixelSource(reader, copy_stats=True)  # the source's pixel stats hold as they are
 
-    def produce() -> Iterator[tuple[Frames, list[str], dict[str, Pixels]]]:
+    def produce() -> Iterator[tuple[Frames, EpisodeTasks, dict[str, Pixels], dict[str, Stats]]]:
         for i in range(reader.num_episodes):
             ep = reader.episode(i, decode_video=False, decode_images=False)
             where = f"{src}: episode {ep.index}"
@@ -310,8 +337,8 @@ def discretize_dataset(
             result.n_episodes += 1
             result.n_frames += int(keep.sum())
             indices.append(kept[STATE_INDEX].reshape(-1))
-            tasks_kept = [t for t, k in zip(tasks, keep, strict=True) if k]
-            yield kept, tasks_kept, pixels.episode(i, ep.frames, keep)
+            copied = unchanged_stats(kept, ep.frames, reader, i)
+            yield kept, kept_tasks(tasks, keep), pixels.episode(i, ep.frames, keep), copied
 
     def metadata() -> dict[str, Any]:
         summary = {
