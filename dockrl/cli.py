@@ -24,6 +24,7 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "discretize": ("discretize", "command", "Add discrete state/action columns by a spec."),
     "augment": ("augment", "command", "Mirror / perception-noise augmentation with provenance."),
     "coverage": ("discretize", "coverage_command", "State-space coverage report of a dataset."),
+    "merge": ("merge", "command", "Merge datasets of the same features into one (no re-encode)."),
     "train": ("train", "command", "Train supervised SARSA by replaying demonstrations."),
     "evaluate": ("evaluate", "command", "Evaluate a policy in simulation."),
     "teleop-sim": ("teleop", "command", "Record simulated tele-operated demos as MCAP."),

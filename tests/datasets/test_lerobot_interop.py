@@ -90,6 +90,11 @@ def probe_run(lerobot_py: str, tmp_path_factory: pytest.TempPathFactory) -> Path
     rolled = {"data_files_size_in_mb": 0, "video_files_size_in_mb": 0, "chunks_size": 2}
     write_dockrl(base / "dockrl-rolled", "video", **rolled)
     jobs.append(["load", str(base / "dockrl-rolled"), str(base / "loaded-rolled")])
+    # dockrl merge: the rolled dataset's files adopted after the video one's, no re-encode
+    from dockrl.datasets.merge import merge_datasets
+
+    merge_datasets([base / "dockrl-video", base / "dockrl-rolled"], base / "dockrl-merged")
+    jobs.append(["load", str(base / "dockrl-merged"), str(base / "loaded-merged")])
     run_probe_batch(lerobot_py, jobs, base)
     return base
 
@@ -135,6 +140,21 @@ def test_lerobot_loads_dockrl_dataset(probe_run: Path, mode: str) -> None:
             got["observation.images.head"][:, None].astype(float) - images[None].astype(float)
         ).mean(axis=(2, 3, 4))
         np.testing.assert_array_equal(dist.argmin(axis=1), np.arange(n_total))
+
+
+def test_lerobot_loads_a_merged_dataset(probe_run: Path) -> None:
+    got = np.load(probe_run / "loaded-merged" / "frames.npz")
+    meta = json.loads((probe_run / "loaded-merged" / "meta.json").read_text())
+    reader = DatasetReader(probe_run / "dockrl-merged")
+    assert meta["num_episodes"] == 2 * len(LENGTHS) == reader.num_episodes
+    assert meta["task_table"] == list(TASKS)
+    ours = {k: [] for k in ("observation.state", "observation.images.head", "index")}
+    for ep in reader.iter_episodes():
+        for key, values in ours.items():
+            values.append(ep.frames[key])
+    for key, values in ours.items():
+        want = np.concatenate(values)
+        np.testing.assert_array_equal(got[key].reshape(want.shape), want, err_msg=key)
 
 
 @pytest.mark.parametrize("mode", ["video", "image"])

@@ -44,7 +44,6 @@ def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> P
     ``episodes`` provenance appended under the new episode indices.
     """
     from dockrl.datasets.reader import DatasetReader
-    from dockrl.datasets.writer import DatasetWriter
 
     rb, ra = DatasetReader(base), DatasetReader(addition)
     fb = {k: f.to_dict() for k, f in rb.info.features.items() if k not in _DEFAULTS}
@@ -55,31 +54,13 @@ def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> P
         ) != fa.get(key, {}).get("shape"):
             msg = f"{addition}: features.{key}: does not match the base dataset {base}"
             raise PipelineError(msg)
-    meta = {k: v for k, v in rb.metadata.items() if k != "lineage"}
-    episodes_meta: dict[str, Any] = dict(meta.get("episodes") or {})
-    user = [k for k in rb.info.features if k not in _DEFAULTS]
-    uses_video = any(rb.info.features[k].is_video for k in user)
-    with DatasetWriter(
-        out,
-        fps=rb.info.fps,
-        features=rb.info.features,
-        robot_type=rb.info.robot_type,
-        use_videos=uses_video,
-    ) as writer:
-        for reader, is_addition in ((rb, False), (ra, True)):
-            extra = reader.metadata.get("episodes") or {}
-            for ep in reader.iter_episodes():
-                idx = ep.frames["task_index"].reshape(-1)
-                for t in range(ep.length):
-                    frame = {k: ep.frames[k][t] for k in user}
-                    writer.add_frame(frame, task=reader.tasks[int(idx[t])])
-                new = writer.save_episode()
-                if is_addition:
-                    episodes_meta[str(new)] = {**extra.get(str(ep.index), {}), "refine": True}
-        for key, value in meta.items():
-            writer.set_metadata(key, value)
-        if episodes_meta:
-            writer.set_metadata("episodes", episodes_meta)
+    from dockrl.datasets.merge import merge_datasets as merge_stored
+
+    def entry(position: int, label: str, episode: int, before: dict[str, Any]) -> dict[str, Any]:
+        return before if position == 0 else {**before, "refine": True}
+
+    # video segments reused as encoded, statistics exact (dockrl.datasets.merge)
+    merge_stored([base, addition], out, episode_entry=entry)
     return Path(out)
 
 

@@ -1,0 +1,255 @@
+"""Merge LeRobot v3.0 datasets of the same features into one, without re-encoding video.
+
+``merge_datasets([A, B, ...], out)`` writes the episodes of A, then B, ...
+(each in its own order) through :meth:`DatasetWriter.add_episode`:
+
+- **video**: every episode keeps its encoded segment; the source files are
+  adopted (hard-linked, copied where links fail) and renumbered into the
+  output's chunk/file layout. Nothing is decoded or re-encoded, except that
+  a source without stored pixel histograms (e.g. written by lerobot) is
+  decoded once to count its pixels (statistics stay exact);
+- **data**: the numeric columns are copied, ``episode_index`` / ``index`` /
+  ``task_index`` renumbered (tasks re-indexed in order of appearance);
+- **statistics**: per-episode statistics are copied; the dataset's are
+  recomputed exactly (numeric quantiles over every frame, pixel quantiles
+  from the merged histograms), as a single write would have them;
+- **provenance**: ``meta/dockrl.json["episodes"][i]`` = the source episode's
+  own entry plus ``source_dataset`` (the spec as given) and
+  ``source_episode``; the other sidecar keys are the first source's, and
+  ``merge`` lists the sources.
+
+The sources must agree on fps and on every feature (dtype, shape, names —
+so action names — and a video's codec, size and pixel format), and on the
+sidecar's ``discretizer`` / ``actions`` when present; a mismatch is a
+:class:`~dockrl.errors.DatasetError` naming the source and the field. The
+sources are only read; an error leaves nothing at ``out``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from dockrl.datasets.info import DEFAULT_FEATURE_NAMES, Feature
+from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.reuse import PixelSource
+from dockrl.datasets.values import EpisodeTasks
+from dockrl.datasets.writer import DatasetWriter
+from dockrl.errors import DatasetError
+
+#: Sidecar keys that must agree between merged datasets (they give columns their meaning).
+AGREEING_KEYS = ("discretizer", "actions")
+#: Video stream properties that must agree (a segment is copied as encoded).
+VIDEO_KEYS = ("video.codec", "video.pix_fmt", "video.height", "video.width")
+
+Progress = Callable[[int, int], None]
+EntryFn = Callable[[int, str, int, dict[str, Any]], dict[str, Any]]
+
+
+def default_entry(position: int, label: str, episode: int, entry: dict[str, Any]) -> dict[str, Any]:
+    """An episode's own provenance plus where the merge took it from."""
+    return {**entry, "source_dataset": label, "source_episode": episode}
+
+
+@dataclass(frozen=True)
+class MergeResult:
+    """What :func:`merge_datasets` wrote."""
+
+    output: Path
+    n_episodes: int
+    n_frames: int
+    sources: tuple[str, ...]
+
+
+def _feature_mismatch(key: str, a: Feature, b: Feature) -> str | None:
+    for name, va, vb in (
+        ("dtype", a.dtype, b.dtype),
+        ("shape", list(a.shape), list(b.shape)),
+        ("names", a.names, b.names),
+    ):
+        if va != vb:
+            return f"features.{key}.{name}: {vb} differs from {va}"
+    if a.is_video:
+        ia, ib = a.info or {}, b.info or {}
+        for name in VIDEO_KEYS:
+            if ia.get(name) != ib.get(name):
+                return f"features.{key}.info.{name}: {ib.get(name)} differs from {ia.get(name)}"
+    return None
+
+
+def check_compatible(first: DatasetReader, other: DatasetReader, name: str) -> None:
+    """Raise a one-line DatasetError naming ``name`` and the field where they differ."""
+    where = f"{name}: {other.root / 'meta/info.json'}"
+    if other.info.fps != first.info.fps:
+        msg = f"{where}: fps: {other.info.fps} differs from {first.info.fps} in {first.root}"
+        raise DatasetError(msg)
+    fa = {k: f for k, f in first.info.features.items() if k not in DEFAULT_FEATURE_NAMES}
+    fb = {k: f for k, f in other.info.features.items() if k not in DEFAULT_FEATURE_NAMES}
+    for key in sorted(set(fa) ^ set(fb)):
+        side = "missing" if key in fa else "not in the first dataset"
+        msg = f"{where}: features.{key}: {side} ({first.root})"
+        raise DatasetError(msg)
+    for key, feat in fa.items():
+        problem = _feature_mismatch(key, feat, fb[key])
+        if problem is not None:
+            msg = f"{where}: {problem} in {first.root}"
+            raise DatasetError(msg)
+    for key in AGREEING_KEYS:
+        va, vb = first.metadata.get(key), other.metadata.get(key)
+        if va != vb:
+            msg = f"{name}: meta/dockrl.json: {key}: differs from {first.root} ({vb} vs {va})"
+            raise DatasetError(msg)
+
+
+def merge_datasets(
+    sources: Sequence[str | Path],
+    out: str | Path,
+    *,
+    names: Sequence[str] | None = None,
+    overwrite: bool = False,
+    metadata: dict[str, Any] | None = None,
+    episode_entry: EntryFn | None = None,
+    progress: Progress | None = None,
+) -> MergeResult:
+    """Merge dataset directories ``sources`` into ``out`` (see the module docstring).
+
+    ``names`` label the sources in errors and provenance (default: their
+    paths; e.g. the hub refs they were resolved from); ``metadata`` keys
+    are added to the output's sidecar; ``episode_entry(source position,
+    label, source episode, its entry)`` makes an episode's provenance entry
+    (default: the entry plus ``source_dataset`` and ``source_episode``).
+    """
+    if not sources:
+        msg = "merge: no input dataset given"
+        raise DatasetError(msg)
+    labels = [str(s) for s in (names if names is not None else sources)]
+    if len(labels) != len(sources):
+        msg = "merge: names: one per source needed"
+        raise DatasetError(msg)
+    dst = Path(out)
+    readers = [DatasetReader(s) for s in sources]
+    for reader, label in zip(readers, labels, strict=True):
+        if reader.root.resolve() == dst.resolve():
+            msg = f"{dst}: output is the input {label}; inputs are never modified"
+            raise DatasetError(msg)
+    first = readers[0]
+    for reader, label in zip(readers[1:], labels[1:], strict=True):
+        check_compatible(first, reader, label)
+    numeric = [
+        k
+        for k, f in first.info.features.items()
+        if k not in DEFAULT_FEATURE_NAMES and not f.is_visual
+    ]
+    total = sum(r.num_episodes for r in readers)
+    episodes_meta: dict[str, Any] = {}
+    n_frames = 0
+    with DatasetWriter(
+        dst,
+        fps=first.info.fps,
+        features=first.info.features,
+        robot_type=first.info.robot_type,
+        overwrite=overwrite,
+    ) as writer:
+        for pos, (reader, label) in enumerate(zip(readers, labels, strict=True)):
+            pixels = PixelSource(reader)
+            before = reader.metadata.get("episodes") or {}
+            for i in range(reader.num_episodes):
+                ep = reader.episode(i, decode_video=False, decode_images=False)
+                stored = reader.episode_stats(i)
+                columns = {k: ep.frames[k] for k in [*numeric, "timestamp"]}
+                px = pixels.episode(i, ep.frames)
+                stats = {
+                    k: stored[k] for k in [*numeric, "timestamp", "frame_index"] if k in stored
+                }
+                stats.update({k: p.stats for k, p in px.items() if p.stats is not None})
+                new = writer.add_episode(
+                    columns,
+                    EpisodeTasks(reader.tasks, ep.frames["task_index"].reshape(-1)),
+                    visual={k: p.value for k, p in px.items()},
+                    histograms={k: p.histogram for k, p in px.items() if p.histogram is not None},
+                    stats=stats,
+                )
+                entry = dict(before.get(str(i)) or {})
+                make = episode_entry or default_entry
+                episodes_meta[str(new)] = make(pos, label, i, entry)
+                n_frames += ep.length
+                if progress is not None:
+                    progress(new + 1, total)
+        sidecar = {k: v for k, v in first.metadata.items() if k not in ("episodes", "lineage")}
+        sidecar.update(metadata or {})
+        sidecar["episodes"] = episodes_meta
+        sidecar["merge"] = {
+            "sources": [
+                {"dataset": label, "episodes": r.num_episodes, "frames": r.num_frames}
+                for r, label in zip(readers, labels, strict=True)
+            ]
+        }
+        for key, value in sidecar.items():
+            writer.set_metadata(key, value)
+    return MergeResult(dst, total, n_frames, tuple(labels))
+
+
+def resolve_inputs(specs: Sequence[str], hub: Any) -> list[tuple[str, Path, Any]]:
+    """Each input as (spec, dataset directory, hub Revision or None for a directory)."""
+    from dockrl.datasets.hub import resolve_dataset
+
+    out: list[tuple[str, Path, Any]] = []
+    for spec in specs:
+        path = Path(spec).expanduser()
+        if path.is_dir():
+            out.append((spec, resolve_dataset(path), None))
+        else:
+            rev = hub.resolve(spec)
+            out.append((spec, resolve_dataset(rev.spec, hub), rev))
+    return out
+
+
+def commit_merged(
+    hub: Any,
+    repo: str,
+    merged: Path,
+    inputs: Sequence[tuple[str, Path, Any]],
+    *,
+    message: str,
+    branch: str = "main",
+) -> Any:
+    """Commit ``merged`` to ``repo`` with every input revision as a parent.
+
+    Parents stay within a repo, so an input that is a directory or a
+    revision of another repo is first stored in ``repo`` as a root revision
+    (branch ``merge-sources``; the hub keeps each file once) and that
+    revision is the parent; its origin goes to the merge's ``inputs``. The
+    branch's head, if not among the inputs' ancestors, is a parent too.
+    """
+    parents: list[str] = []
+    origins: dict[str, str] = {}
+    for k, (spec, path, rev) in enumerate(inputs):
+        origins[f"input-{k}"] = rev.spec if rev is not None else str(path.resolve())
+        if rev is not None and rev.repo == repo:
+            parents.append(rev.id)
+            continue
+        imported = hub.commit(
+            repo,
+            path,
+            message=f"merge source {spec}",
+            branch="merge-sources",
+            parents=[],
+            stage="merge-source",
+            inputs={"source": origins[f"input-{k}"]},
+            force=True,
+        )
+        parents.append(imported.id)
+    head = hub.branches(repo).get(branch)
+    if head is not None and head not in parents:
+        parents.append(head)
+    return hub.commit(
+        repo,
+        merged,
+        message=message,
+        branch=branch,
+        parents=list(dict.fromkeys(parents)),
+        stage="merge",
+        inputs=origins,
+    )
