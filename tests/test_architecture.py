@@ -15,6 +15,7 @@ LAYERS = (
     "dockrl.datasets",
     "dockrl.training",
     "dockrl.evaluation",
+    "dockrl.viewer",
     "dockrl.pipeline.stages",
     "dockrl.pipeline.refine",
     "dockrl.pipeline.run",

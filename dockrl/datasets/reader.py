@@ -337,6 +337,17 @@ class DatasetReader:
                 hist.add(frame)
         return hist
 
+    def episode_table(self, index: int, columns: Sequence[str] | None = None) -> pa.Table:
+        """One episode's data parquet rows in frame order, as stored (images undecoded).
+
+        ``columns`` (default all) must be parquet columns; ``frame_index`` is
+        read for the ordering whether asked for or not.
+        """
+        self._check_index(index)
+        ep = self.episodes[index]
+        path = self.root / self.info.data_file(ep.data_chunk_index, ep.data_file_index)
+        return self._episode_table(path, ep, columns)
+
     def _row_groups(self, path: Path) -> tuple[pq.ParquetFile, list[tuple[int, int]]] | None:
         """The file and each row group's (min, max) episode_index; None without statistics."""
         if path not in self._files:
@@ -353,18 +364,37 @@ class DatasetReader:
             self._files[path] = None if spans is None else (pf, spans)
         return self._files[path]
 
-    def _episode_table(self, path: Path, ep: EpisodeInfo) -> pa.Table:
+    def _episode_table(
+        self, path: Path, ep: EpisodeInfo, columns: Sequence[str] | None = None
+    ) -> pa.Table:
+        wanted = None if columns is None else list(dict.fromkeys([*columns, "frame_index"]))
         try:
             indexed = self._row_groups(path)
+            names = (
+                indexed[0].schema_arrow.names
+                if indexed is not None
+                else pads.dataset(str(path), format="parquet").schema.names
+            )
+            missing = [c for c in wanted or () if c not in names]
+            if missing:
+                msg = f"{path}: column(s) {missing} missing"
+                raise DatasetConsistencyError(msg)
             if indexed is not None:  # read only the episode's row groups
                 pf, spans = indexed
                 groups = [i for i, (lo, hi) in enumerate(spans) if lo <= ep.index <= hi]
-                table = pf.read_row_groups(groups)
                 if any(spans[i] != (ep.index, ep.index) for i in groups):
+                    read = (
+                        None if wanted is None else list(dict.fromkeys([*wanted, "episode_index"]))
+                    )
+                    table = pf.read_row_groups(groups, columns=read)
                     table = table.filter(pc.equal(table.column("episode_index"), ep.index))
+                    if wanted is not None:
+                        table = table.select(wanted)
+                else:
+                    table = pf.read_row_groups(groups, columns=wanted)
             else:
                 table = pads.dataset(str(path), format="parquet").to_table(
-                    filter=pads.field("episode_index") == ep.index
+                    columns=wanted, filter=pads.field("episode_index") == ep.index
                 )
         except FileNotFoundError as err:
             msg = f"{path}: data file not found"

@@ -21,7 +21,9 @@ def test_merge_directories_and_hub_refs_with_commit(tmp_path: Path) -> None:
     args = ["merge", str(a), rev_b.spec, "--out", str(tmp_path / "m"), "--hub", str(hub_dir)]
     result = CliRunner().invoke(app, [*args, "--repo", "lab/all"])
     assert result.exit_code == 0, (result.output, result.exception)
-    assert "dataset: " in result.output and "(2 episodes, 5 frames from 2 datasets)" in result.output
+    assert (
+        "dataset: " in result.output and "(2 episodes, 5 frames from 2 datasets)" in result.output
+    )
     reader = DatasetReader(tmp_path / "m")
     assert reader.tasks == ["t", "u"]
     assert reader.metadata["episodes"]["1"]["source_dataset"] == rev_b.spec

@@ -1,4 +1,4 @@
-"""The ingest stage: MCAP recordings → one LeRobot v3.0 dataset.
+"""The ingest stage: recordings (MCAP, ROS 1 / ROS 2 bags) → one LeRobot v3.0 dataset.
 
 One streaming pass over the input files, in input order: each file is
 opened (mapped topics checked), its messages joined into frames by the
@@ -19,18 +19,20 @@ then is work repeated).
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import queue as queue_mod
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.datasets.mcap_source import McapSource, SourceMessage, decode_image
+from dockrl.datasets.mcap_source import decode_image
+from dockrl.datasets.recording import SourceMessage, find_recordings, require_topics
+from dockrl.datasets.rosbag_source import ros2_typestore
+from dockrl.datasets.sources import open_recording
 from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DatasetError, DockrlError, EncodingError, PipelineError, SourceError
@@ -60,29 +62,8 @@ class IngestResult:
 
 
 def expand_inputs(inputs: Sequence[str | Path]) -> list[Path]:
-    """Files as given, directories as their ``*.mcap`` files (sorted, recursive)."""
-    out: list[Path] = []
-    for item in inputs:
-        path = Path(item)
-        if path.is_dir():
-            found = sorted(p for p in path.rglob("*.mcap") if p.is_file())
-            if not found:
-                msg = f"{path}: directory holds no .mcap file"
-                raise SourceError(msg)
-            out.extend(found)
-        elif path.is_file():
-            out.append(path)
-        else:
-            msg = f"{path}: no such file or directory"
-            raise SourceError(msg)
-    if not out:
-        msg = "inputs: no MCAP file given"
-        raise SourceError(msg)
-    dupes = [p for p, n in Counter(p.resolve() for p in out).items() if n > 1]
-    if dupes:
-        msg = f"{dupes[0]}: given more than once"
-        raise SourceError(msg)
-    return out
+    """Files as given, directories as their recordings (sorted, recursive; a bag dir is one)."""
+    return find_recordings(inputs)
 
 
 class _ImageCache:
@@ -119,10 +100,16 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
     """The events of one file; its errors come as a last ``("error", err)`` event."""
     stats = SyncStats()
     try:
-        with McapSource(path) as src:
-            src.require_topics(tmap.topics())
+        with open_recording(path, ros_distro=tmap.ros_distro) as src:
+            require_topics(src, tmap.topics(), nonempty=tmap.frame_topics())
+            if tmap.order == "log_time" and getattr(src, "stored_out_of_order", False):
+                stats.warnings.append(
+                    "stored out of log-time order: read sorted by log time (if each run "
+                    'restarts the clock, set [episodes] split = "clock_reset")'
+                )
             images = _ImageCache()
-            for event in sync_frames(src.iter_messages(tmap.topics()), tmap, path, stats):
+            messages = src.iter_messages(tmap.topics(), order=tmap.order)
+            for event in sync_frames(messages, tmap, path, stats):
                 if isinstance(event, EpisodeEnd):
                     yield "end", event
                 else:
@@ -145,18 +132,15 @@ def _producer(jobs: list[str], tmap: TopicMap, out: Any) -> None:
 
 
 def _mp_context() -> Any:
-    """``forkserver`` (children forked from a clean single-threaded server that has
-    this module preloaded: fast, and no lock or thread pool of this process — PyAV,
-    OpenCV, reader threads — is inherited), else ``spawn``.
+    """dockrl's one worker start method (:func:`dockrl.executors.mp_context`),
+    with this module preloaded in the ``forkserver`` server.
 
-    Like ``spawn``, it imports the caller's ``__main__``: scripts calling
-    :func:`ingest` with ``workers >= 2`` need the ``if __name__ == "__main__"`` guard.
+    It imports the caller's ``__main__``: scripts calling :func:`ingest` with
+    ``workers >= 2`` need the ``if __name__ == "__main__"`` guard.
     """
-    if "forkserver" in mp.get_all_start_methods():
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload([__name__])
-        return ctx
-    return mp.get_context("spawn")
+    from dockrl.executors import mp_context
+
+    return mp_context(preload=[__name__])
 
 
 class _Workers:
@@ -266,45 +250,35 @@ def file_events_list(path: str, tmap: TopicMap) -> list[Event]:
 
 
 class _Remote:
-    """Files decoded as Ray tasks, at most ``n`` in flight, consumed in input order.
+    """Files decoded as Ray tasks (:meth:`dockrl.executors.RayExecutor.imap`), at
+    most ``n`` in flight, consumed in input order.
 
     Each task returns one file's events (its frames with decoded images), so
     memory holds at most ``n`` files' frames; the writer stays in this process.
     """
 
     def __init__(self, paths: list[str], tmap: TopicMap, n: int, address: str | None) -> None:
-        import ray
+        import functools
 
-        from dockrl.executors import RayExecutor
+        from dockrl.executors import make_executor
 
-        self.executor = RayExecutor(workers=max(1, n), address=address)
-        self.task = ray.remote(file_events_list)
+        self.executor = make_executor("ray", workers=max(1, n), address=address)
         self.paths = paths
-        self.tmap = ray.put(tmap)
-        self.pending: dict[int, Any] = {}
-        self.next = 0
-        for _ in range(max(1, n)):
-            self._submit()
-
-    def _submit(self) -> None:
-        if self.next < len(self.paths):
-            self.pending[self.next] = self.task.remote(self.paths[self.next], self.tmap)
-            self.next += 1
+        task = functools.partial(file_events_list, tmap=tmap)
+        self.results = self.executor.imap(task, paths, window=max(1, n))
 
     def events(self, position: int) -> Iterator[Event]:
-        import ray
+        from dockrl.errors import ExecutorError
 
-        ref = self.pending.pop(position)
-        self._submit()
         try:
-            events: list[Event] = ray.get(ref)
-        except ray.exceptions.RayError as err:
-            msg = f"{self.paths[position]}: ingest task failed on Ray: {str(err).splitlines()[0]}"
+            events: list[Event] = next(self.results)
+        except ExecutorError as err:  # Ray itself failed (file errors come as events)
+            msg = f"{self.paths[position]}: ingest task failed on Ray: {err}"
             raise PipelineError(msg) from err
         yield from events
 
     def close(self) -> None:
-        self.executor.shutdown()
+        self.executor.close()
 
 
 class _Restart(Exception):
@@ -467,6 +441,7 @@ def _summary(files: list[dict[str, Any]]) -> dict[str, Any]:
         "files_ok": sum(f["status"] == "ok" for f in files),
         "files_skipped": sum(f["status"] != "ok" for f in files),
         "episodes": sum(f["episodes"] for f in files),
+        "empty_episodes": sum(f.get("empty_episodes", 0) for f in files),
         "frames": sum(f["frames"] for f in files),
         "dropped": dict(sorted(dropped.items())),
     }
@@ -507,13 +482,17 @@ def ingest(
     progress: Progress | None = None,
     executor: str = "local",
     address: str | None = None,
+    ros_distro: str | None = None,
 ) -> IngestResult:
-    """Ingest MCAP ``inputs`` (files or directories) into a dataset at ``out``.
+    """Ingest recordings ``inputs`` (files, bag directories or directories of them) into
+    a dataset at ``out``.
 
     ``workers``: decoding processes (0 = this process); with
     ``executor="ray"`` the files are decoded as Ray tasks instead (``workers``
     in flight, on the cluster at ``address`` or a local instance), with the
-    same dataset as a result; ``on_error``:
+    same dataset as a result; ``ros_distro``: the ROS 2 typestore for bags
+    that carry no message definitions and whose metadata names no
+    distribution (default: the topic map's ``ros_distro``, else humble); ``on_error``:
     ``"fail"`` (the first bad file fails the run, nothing is written) or
     ``"skip"`` (bad files left out, with their reason in the report).
     Returns the dataset path, the report path and the report.
@@ -522,6 +501,9 @@ def ingest(
 
     _check_args(on_error, workers, video_codec)
     tmap = topic_map if isinstance(topic_map, TopicMap) else load_topic_map(topic_map)
+    if ros_distro is not None:  # --ros-distro: the typestore when a bag names none
+        ros2_typestore(ros_distro)
+        tmap = replace(tmap, ros_distro=ros_distro)
     out = Path(out)
     report_file = Path(report_path) if report_path is not None else default_report_path(out)
     paths = [str(p) for p in expand_inputs(inputs)]
