@@ -118,9 +118,10 @@ class Scenario:
     the direction (rad) of the start position seen from the markers' centre in
     ``start_direction``, then the yaw: ``nominal_yaw`` (``None``: facing the
     markers' centre) plus a uniform jitter of ``start_yaw_jitter``.
-    ``start_pan`` is the head's joint angle at the hand-over (backward: turned
-    90° left, the face towards the landmark); from there the head tracker
-    follows what it detects.
+    ``tol_dx_min`` (m, <= 0) is the tolerance's lower bound on ``dx`` when it
+    differs from ``-tol_xy[0]``. ``start_pan`` is the head's joint angle at
+    the hand-over (backward: turned 90° left, the face towards the
+    landmark); from there the head tracker follows what it detects.
     """
 
     name: str
@@ -136,6 +137,7 @@ class Scenario:
     nominal_yaw: float | None
     head_tracking: bool
     start_pan: float = 0.0
+    tol_dx_min: float | None = None
     markers: tuple[Marker, ...] = field(default=MARKERS)
 
     def pose_error(self, pose: Pose) -> tuple[float, float, float]:
@@ -146,7 +148,9 @@ class Scenario:
     def at_goal(self, pose: Pose) -> bool:
         """True when ``pose`` is within the goal / contact tolerance."""
         dx, dy, dyaw = self.pose_error(pose)
-        return abs(dx) <= self.tol_xy[0] and abs(dy) <= self.tol_xy[1] and abs(dyaw) <= self.tol_yaw
+        lo = -self.tol_xy[0] if self.tol_dx_min is None else self.tol_dx_min
+        ok_x = lo <= dx <= self.tol_xy[0]
+        return ok_x and abs(dy) <= self.tol_xy[1] and abs(dyaw) <= self.tol_yaw
 
     def collides(self, pose: Pose) -> bool:
         """True when the robot's footprint (a disc) overlaps an obstacle."""
@@ -178,7 +182,10 @@ START_YAW_JITTER = math.radians(5.0)
 #: Forward docking for grasping: head fixed, goal 15 cm in front of the panel.
 #: The true tolerance is the noise-free image of the preset's goal cell (d bin
 #: 0, phi bins 6-7, alpha bins 4-5), measured by sampling exact poses
-#: (``tests/evaluation/docking/test_envs.py``): depth up to +2.18 cm (d < 17.14),
+#: (``tests/evaluation/docking/test_envs.py``): depth up to +2.18 cm (d < 17.14)
+#: and, towards the panel, down to the collision line (dx >= -5 cm): the preset
+#: clips d < 15 cm into bin 0, so every closer pose that does not collide is
+#: in the goal cell too (``tol_dx_min``);
 #: lateral up to 3.46 cm (alpha's ±4° window plus a compensating yaw --
 #: (d, phi, alpha) cannot tell a small lateral offset from a yaw), yaw up to
 #: 8.2° (|phi| < 1 cm with 7 cm marker spacing). The paper's Table 3 has no
@@ -190,6 +197,7 @@ FORWARD = Scenario(
     goal_pose=(0.15, 0.0, math.pi),
     tol_xy=(0.022, 0.035),
     tol_yaw=math.radians(8.5),
+    tol_dx_min=-0.05,
     robot_radius=0.10,
     obstacles=(PANEL,),
     workspace=(0.0, 0.65, -0.35, 0.35),

@@ -72,7 +72,7 @@ def test_forward_tolerance_covers_the_goal_cell() -> None:
     inside = []
     for _ in range(3000):
         pose = (
-            rng.uniform(0.128, 0.19),
+            rng.uniform(0.1001, 0.19),  # from the collision line (d < 15 clips into bin 0)
             rng.uniform(-0.05, 0.05),
             math.pi + rng.uniform(-0.2, 0.2),
         )
@@ -80,10 +80,13 @@ def test_forward_tolerance_covers_the_goal_cell() -> None:
         if info["perceived_goal"]:
             inside.append(FORWARD.pose_error(pose))
             assert FORWARD.at_goal(pose), pose
-    err = np.abs(np.array(inside))
+    signed = np.array(inside)
+    err = np.abs(signed)
     assert len(inside) > 50
-    # the cell reaches the tolerance's edges (within 20 %)
-    assert err[:, 0].max() > 0.8 * FORWARD.tol_xy[0]
+    # the cell reaches the tolerance's edges (within 20 %), down to the collision line
+    assert signed[:, 0].max() > 0.8 * FORWARD.tol_xy[0]
+    assert FORWARD.tol_dx_min is not None
+    assert signed[:, 0].min() < 0.95 * FORWARD.tol_dx_min
     assert err[:, 1].max() > 0.8 * FORWARD.tol_xy[1]
     assert err[:, 2].max() > 0.8 * FORWARD.tol_yaw
 

@@ -32,6 +32,10 @@ def test_forward_tolerances() -> None:
     # the noise-free image of the dock-forward goal cell (see test_envs.py)
     assert FORWARD.at_goal((gx + 0.021, gy - 0.034, gyaw + math.radians(8.4)))
     assert not FORWARD.at_goal((gx + 0.023, gy, gyaw))
+    # towards the panel the goal cell (d < 15 clips into bin 0) reaches the collision line
+    assert FORWARD.at_goal((gx - 0.049, gy, gyaw))
+    assert not FORWARD.at_goal((gx - 0.051, gy, gyaw))
+    assert not BACKWARD.at_goal((0.14 - 0.021, 0.0, math.pi / 2))  # backward stays symmetric
     assert not FORWARD.at_goal((gx, gy + 0.036, gyaw))
     assert not FORWARD.at_goal((gx, gy, gyaw - math.radians(8.6)))
     # yaw wraps: pi and -pi are the same heading
