@@ -133,7 +133,8 @@ def write_demo_report(
         f"({steps} steps on average) as MCAP; ingest made a LeRobot v3.0 "
         f"dataset of {ing.get('episodes')} episodes / {ing.get('frames')} frames "
         f"(revision {(by_name['ingested'].revision or '')[:12]}), discretized with the "
-        "paper's forward-docking state space (14 x 14 x 10 = 1960 cells). "
+        "paper's forward-docking state space (14 x 14 x 10 = 1960 cells, plus "
+        "a 'marker not detected' state). "
         "The final dataset (after one refinement iteration) is in `dataset/`."
     )
     meta = {

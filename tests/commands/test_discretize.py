@@ -75,6 +75,7 @@ def test_coverage_command(tmp_path: Path) -> None:
         app, ["coverage", str(src), "--out", str(out), "--spec", "dock-forward"]
     )
     assert result.exit_code == 0, result.output
-    assert "coverage: 4 / 1960 states (0.20%) over 4 frames" in result.output
+    # 2475 = the paper's 14 x 14 x 10 plus one absent value per variable
+    assert "coverage: 4 / 2475 states (0.16%) over 4 frames" in result.output
     assert json.loads((out / "coverage.json").read_text())["cells_visited"] == 4
     assert (out / "coverage.png").stat().st_size > 1000

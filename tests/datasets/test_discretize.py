@@ -45,10 +45,10 @@ def _disc(*variables: dict[str, Any]) -> Discretizer:
             ("size_left", "size_right", "head_pan"),
             ("F", "B", "L", "R", "TL", "TR"),
         ),
-        (
+        (  # the paper's 14 x 14 x 10 = 1960 plus one absent value per variable
             "dock-forward",
-            (14, 14, 10),
-            1960,
+            (15, 15, 11),
+            2475,
             ("d", "phi", "alpha"),
             ("F", "B", "L", "R", "TL", "TR"),
         ),
@@ -85,7 +85,11 @@ def test_forward_preset_ranges() -> None:
     disc = load_preset("dock-forward").discretizer
     d, phi, alpha = disc.variables
     assert (d.lo, d.hi, phi.lo, phi.hi, alpha.lo, alpha.hi) == (15.0, 45.0, -7.0, 7.0, -0.35, 0.35)
-    assert disc.absent_bin == (None, None, None)
+    assert (d.bins, phi.bins, alpha.bins) == (14, 14, 10)  # the paper's 1960 regular states
+    # "marker not detected": the env observes (NaN, NaN, NaN), one more state
+    assert disc.absent_bin == (14, 14, 10)
+    bins, _ = disc.transform(np.full(3, np.nan))
+    assert tuple(bins) == disc.absent_bin
 
 
 def test_presets_carry_mirror_for_docking() -> None:
@@ -116,7 +120,7 @@ def test_transform_shapes_and_row_major_index() -> None:
     assert index.shape == (2, 2) and index.dtype == np.int64
     assert bins[0, 0].tolist() == [0, 0, 0]
     assert bins[0, 1].tolist() == [13, 13, 9]
-    assert index[0, 1] == disc.n_states - 1
+    assert index[0, 1] == np.ravel_multi_index((13, 13, 9), disc.shape)
     expected = np.ravel_multi_index(tuple(bins.reshape(-1, 3).T), disc.shape).reshape(2, 2)
     assert np.array_equal(index, expected)
 
@@ -191,9 +195,9 @@ def test_bad_state_shapes_and_bins_raise() -> None:
     with pytest.raises(SpecError, match="last axis must have 3 values"):
         disc.transform(np.zeros((4, 2)))
     with pytest.raises(SpecError, match="d outside"):
-        disc.centers(np.array([14, 0, 0]))
+        disc.centers(np.array([15, 0, 0]))
     with pytest.raises(SpecError, match="bins: outside shape"):
-        disc.ravel(np.array([0, 0, 10]))
+        disc.ravel(np.array([0, 0, 11]))
 
 
 @settings(max_examples=60, deadline=None)

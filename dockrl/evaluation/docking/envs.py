@@ -190,7 +190,6 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         self.head_pan = 0.0
         self.steps = 0
         self._lost = 0
-        self._fresh = False
         self._act_rng = np.random.default_rng()
         self._perc_rng = np.random.default_rng()
         self._last_obs = np.zeros(3, dtype=np.float32)
@@ -205,8 +204,8 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
 
     def _state(
         self, det: dict[int, NDArray[np.float64]], measured_pan: float
-    ) -> tuple[NDArray[Any] | None, bool]:
-        """``(state or None, markers seen)``; None keeps the last observation."""
+    ) -> tuple[NDArray[Any], bool]:
+        """``(state, markers seen)``; an undetected variable is NaN (its absent value)."""
         raise NotImplementedError  # pragma: no cover - overridden
 
     # --- gymnasium API -----------------------------------------------------
@@ -232,7 +231,6 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         self.steps = 0
         self._lost = 0
         self.head_pan = self.scenario.start_pan
-        self._last_obs = self._fallback_obs()
         obs, visible = self._perceive()
         info = self._info(visible, "nominal")
         return obs, info
@@ -297,14 +295,6 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         msg = f"{self.scenario.name}: start: no visible start pose in 200 samples"
         raise EvaluationError(msg)  # pragma: no cover
 
-    def _fallback_obs(self) -> ObsArray:
-        """Noise-free state at the current pose (used before any detection)."""
-        det = self._analytic.visible(self.pose, self.head_pan)
-        state, _ = self._state(det, self.head_pan)
-        if state is None:
-            return np.zeros(3, dtype=np.float32)
-        return self._clip(state)
-
     def _clip(self, state: NDArray[Any]) -> ObsArray:
         space = self.box
         return np.clip(np.asarray(state, dtype=np.float32), space.low, space.high)
@@ -331,9 +321,7 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         det = apply_noise(det, self.perception_noise, self.camera, rng)
         state, seen = self._state(det, measured)
         self._lost = 0 if seen else self._lost + 1
-        self._fresh = state is not None
-        if state is not None:
-            self._last_obs = self._clip(state)
+        self._last_obs = self._clip(state)
         return self._last_obs.copy(), sorted(det)
 
     def _render_image(self) -> NDArray[np.uint8]:
@@ -350,7 +338,7 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
     def _info(self, visible: list[int], mode: str) -> dict[str, Any]:
         info: dict[str, Any] = {
             "true_pose": tuple(float(v) for v in self.pose),
-            "perceived_goal": bool(self._fresh and self.goal_test(self._last_obs)),
+            "perceived_goal": bool(self.goal_test(self._last_obs)),
             "step": self.steps,
             "visible": visible,
             "head_pan": float(self.head_pan),
@@ -364,8 +352,10 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
 class DockForwardEnv(DockEnv):
     """Forward docking for grasping: observation ``(d, phi, alpha)``, head fixed.
 
-    When a small marker is not detected the observation repeats the last
-    perceived state (the goal test is not applied to a stale state).
+    When either small marker is not detected none of the three can be
+    computed: the observation is ``(NaN, NaN, NaN)``, the "marker not
+    detected" state (the ``dock-forward`` preset's absent values; the space
+    is a :class:`MaybeAbsentBox`), and the goal test fails on it.
     """
 
     scenario = FORWARD
@@ -375,17 +365,17 @@ class DockForwardEnv(DockEnv):
         return forward_goal
 
     def _obs_space(self) -> gym.spaces.Box:
-        return gym.spaces.Box(
-            low=np.array([0.0, -100.0, -math.pi / 2], dtype=np.float32),
-            high=np.array([1000.0, 100.0, math.pi / 2], dtype=np.float32),
-            dtype=np.float32,
-        )
+        low = np.array([0.0, -100.0, -math.pi / 2], dtype=np.float32)
+        high = np.array([1000.0, 100.0, math.pi / 2], dtype=np.float32)
+        return MaybeAbsentBox(low, high, absent=(0, 1, 2))
 
     def _state(
         self, det: dict[int, NDArray[np.float64]], measured_pan: float
-    ) -> tuple[NDArray[Any] | None, bool]:
+    ) -> tuple[NDArray[Any], bool]:
         state = forward_state(det, self.camera)
-        return state, state is not None
+        if state is None:
+            return np.full(3, math.nan), False
+        return state, True
 
 
 class MaybeAbsentBox(gym.spaces.Box):
@@ -455,7 +445,7 @@ class DockBackwardEnv(DockEnv):
 
     def _state(
         self, det: dict[int, NDArray[np.float64]], measured_pan: float
-    ) -> tuple[NDArray[Any] | None, bool]:
+    ) -> tuple[NDArray[Any], bool]:
         state = backward_state(det, self.camera, measured_pan)
         seen = bool(np.isfinite(state[:2]).any())
         if not math.isnan(self.absent_value):

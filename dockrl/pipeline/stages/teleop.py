@@ -65,7 +65,7 @@ TASKS: dict[str, TeleopTask] = {
         "dockrl_msgs/msg/DockForwardState",
         ("d", "phi", "alpha"),
         "dock forward",
-        False,
+        True,  # NaN = "marker not detected"
     ),
     "dock-backward": TeleopTask(
         "DockBackwardEnv",

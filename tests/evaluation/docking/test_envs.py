@@ -132,7 +132,7 @@ def test_leaving_the_workspace_aborts() -> None:
     assert terminated and info["abort_reason"] == "workspace"
 
 
-def test_losing_the_markers_holds_the_state_then_aborts() -> None:
+def test_losing_the_markers_observes_not_detected_then_aborts() -> None:
     env = DockForwardEnv(**EXACT, max_lost_steps=2)
     env.reset(options={"pose": (0.40, 0.0, math.pi)})
     seen = []
@@ -144,8 +144,29 @@ def test_losing_the_markers_holds_the_state_then_aborts() -> None:
     assert info["abort_reason"] == "landmark_lost"
     first_lost = [s for _, s in seen].index(False)
     assert len(seen) == first_lost + 2  # aborted on the 2nd step without the markers
-    np.testing.assert_array_equal(seen[-1][0], seen[first_lost - 1][0])  # state held
+    assert np.isfinite(seen[first_lost - 1][0]).all()
+    # not a stale repeat: the "marker not detected" state, which the preset maps
+    # to its absent values
+    assert np.isnan(seen[-1][0]).all() and np.isnan(seen[first_lost][0]).all()
+    assert env.observation_space.contains(seen[-1][0])
     assert not info["perceived_goal"]
+    from dockrl.datasets.discretize import load_preset
+
+    disc = load_preset("dock-forward").discretizer
+    assert tuple(disc.digitize(seen[-1][0].astype(np.float64))) == disc.absent_bin
+
+
+def test_forward_not_detected_leaks_no_ground_truth() -> None:
+    """While a small marker is not detected the observation does not depend on the
+    true pose (no stale state, no noise-free fallback)."""
+    blind = {"miss_prob": 1.0}
+    env = DockForwardEnv(perception_noise=blind)
+    obs = [env.reset(options={"pose": p})[0] for p in ((0.40, 0.0, math.pi), (0.2, 0.1, 3.0))]
+    for o in obs:
+        assert np.isnan(o).all()
+    o1 = env.step("F")[0]
+    o2 = env.step("TL")[0]
+    assert np.isnan(o1).all() and np.isnan(o2).all()
 
 
 def test_losing_the_markers_does_not_abort_by_default() -> None:

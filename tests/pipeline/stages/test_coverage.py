@@ -27,7 +27,7 @@ def test_coverage_of_discretized_and_raw_agree(tmp_path: Path) -> None:
         data = json.loads(report.json_path.read_text())
         assert data["cells_visited"] == expected
         assert data["n_frames"] == 15
-        assert data["fraction_visited"] == pytest.approx(expected / 1960, abs=1e-6)
+        assert data["fraction_visited"] == pytest.approx(expected / disc.n_states, abs=1e-6)
         assert sum(data["per_variable"]["d"]) == 15
         assert report.png_path.read_bytes()[:4] == b"\x89PNG"
     assert a.summary["dataset"] == str(tmp_path / "disc")

@@ -80,7 +80,8 @@ def test_discretize_lerobot_fixture_image(tmp_path: Path) -> None:
     }
     cov = json.loads((coverage_dir_for(out) / "coverage.json").read_text())
     assert cov["cells_visited"] == len(np.unique(index))
-    assert cov["fraction_visited"] == pytest.approx(len(np.unique(index)) / 1960, abs=1e-6)
+    n_cells = disc.n_states  # 2475: the paper's 1960 plus the absent values
+    assert cov["fraction_visited"] == pytest.approx(len(np.unique(index)) / n_cells, abs=1e-6)
     assert (coverage_dir_for(out) / "coverage.png").read_bytes()[:4] == b"\x89PNG"
     assert result.coverage["n_frames"] == 30
 

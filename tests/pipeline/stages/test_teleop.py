@@ -54,7 +54,8 @@ def test_same_seed_same_recordings(tmp_path: Path) -> None:
 def test_topic_map_is_valid_toml_matching_the_recording() -> None:
     fwd = tomllib.loads(topic_map_toml("dock-forward", images=False))
     assert fwd["fps"] == 2 and fwd["clock"]["topic"] == "/cmd/action"
-    assert fwd["state"]["fields"] == ["d", "phi", "alpha"] and "allow_nan" not in fwd["state"]
+    assert fwd["state"]["fields"] == ["d", "phi", "alpha"]
+    assert fwd["state"]["allow_nan"] is True  # NaN = "marker not detected"
     assert fwd["success"] == {"topic": "/docking/docked", "field": "data"}
     assert "cameras" not in fwd
     back = tomllib.loads(topic_map_toml("dock-backward", images=True))
