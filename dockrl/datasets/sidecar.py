@@ -58,9 +58,10 @@ class EpisodeProvenance:
       from; set by ingest, never rewritten by a later stage (None for
       datasets not made by ingest).
     - ``file_episode`` — the episode's index within that recording.
-    - ``source_episode`` — the episode's index in the *immediate input*
-      dataset of the stage that wrote it (discretize, augment, merge); with
-      the revision's ``lineage.inputs`` it leads back one stage at a time.
+    - ``source_dataset`` / ``source_episode`` — the *immediate input* dataset
+      of the stage that wrote the episode (discretize, augment, merge: its
+      path or hub ref as given) and the episode's index in it; with the
+      revision's ``lineage.inputs`` they lead back one stage at a time.
     - ``transform`` — ``identity`` | ``mirror`` | ``noise`` | ``mirror+noise``
       (augment); ``params`` — the transform's parameters.
     - ``augmented`` — True for episodes made by augmentation (trainers may
@@ -73,6 +74,7 @@ class EpisodeProvenance:
     source_file: str | None = None
     file_episode: int | None = None
     source_episode: int | None = None
+    source_dataset: str | None = None
     transform: str = "identity"
     params: Mapping[str, Any] = field(default_factory=dict)
     augmented: bool = False
@@ -83,6 +85,7 @@ class EpisodeProvenance:
         "source_file",
         "file_episode",
         "source_episode",
+        "source_dataset",
         "transform",
         "params",
         "augmented",
@@ -104,6 +107,7 @@ class EpisodeProvenance:
             source_file=_opt(data, "source_file", str, where),
             file_episode=_opt_int(data, "file_episode", where),
             source_episode=_opt_int(data, "source_episode", where),
+            source_dataset=_opt(data, "source_dataset", str, where),
             transform=_opt(data, "transform", str, where) or "identity",
             params=dict(_opt(data, "params", Mapping, where) or {}),
             augmented=bool(_opt(data, "augmented", bool, where) or False),
@@ -117,6 +121,7 @@ class EpisodeProvenance:
             source_file=self.source_file,
             file_episode=self.file_episode,
             source_episode=self.source_episode,
+            source_dataset=self.source_dataset,
             transform=self.transform,
             params=dict(self.params),
             augmented=self.augmented,
@@ -124,9 +129,14 @@ class EpisodeProvenance:
         )
         return out
 
-    def derived(self, source_episode: int, **changes: Any) -> EpisodeProvenance:
-        """This record for an episode made from it, at ``source_episode`` of the input."""
-        return replace(self, source_episode=source_episode, **changes)
+    def derived(
+        self, source_episode: int, source_dataset: str | None = None, **changes: Any
+    ) -> EpisodeProvenance:
+        """This record for an episode made from it: episode ``source_episode`` of the
+        input ``source_dataset`` (the recording fields are kept)."""
+        return replace(
+            self, source_episode=source_episode, source_dataset=source_dataset, **changes
+        )
 
 
 @dataclass(frozen=True)
@@ -294,37 +304,54 @@ def stored_discretizer(raw: Mapping[str, Any], where: str = SIDECAR_PATH) -> Dis
 def merge_sidecars(
     parts: Sequence[tuple[Sidecar, int]],
     *,
+    labels: Sequence[str] | None = None,
     origins: Sequence[str | None] | None = None,
     summary: Mapping[str, Any] | None = None,
 ) -> Sidecar:
     """The sidecar of datasets appended in order: ``parts`` = ``(sidecar, n_episodes)``.
 
     Episode ``j`` of part ``k`` becomes episode ``sum(n of earlier parts) + j``,
-    its provenance kept, ``source_episode = j``, and ``origin`` replaced by
-    ``origins[k]`` when that is not None. Spec, topic map and other keys come
-    from the first part; every part must have the same spec (else
-    :class:`~dockrl.errors.DatasetError`). ``summary`` goes to ``runs["merge"]``.
+    its provenance kept, with ``source_dataset = labels[k]``,
+    ``source_episode = j`` and ``origin = origins[k]`` when that is not None.
+    Spec, topic map and other keys come from the first part; every part must
+    have the same spec and action names (else
+    :class:`~dockrl.errors.DatasetError` naming the field). ``summary`` goes to
+    ``runs["merge"]``.
     """
     if not parts:
-        msg = "merge_sidecars: parts: nothing to merge"
+        msg = "merge: parts: nothing to merge"
         raise DatasetError(msg)
     first = parts[0][0]
-    base_spec = first.spec.to_dict() if first.spec is not None else None
     episodes: dict[int, EpisodeProvenance] = {}
     offset = 0
     for k, (side, n) in enumerate(parts):
-        spec = side.spec.to_dict() if side.spec is not None else None
-        if spec != base_spec:
-            msg = f"merge_sidecars: parts[{k}]: spec differs from the first dataset's"
+        name = labels[k] if labels is not None else f"parts[{k}]"
+        problem = agreement_problem(first, side)
+        if problem is not None:
+            msg = f"{name}: meta/dockrl.json: {problem}"
             raise DatasetError(msg)
         origin = origins[k] if origins is not None else None
         for j in range(n):
             prov = side.provenance(j)
             changes: dict[str, Any] = {} if origin is None else {"origin": origin}
-            episodes[offset + j] = prov.derived(j, **changes)
+            label = labels[k] if labels is not None else None
+            episodes[offset + j] = prov.derived(j, label, **changes)
         offset += n
     run = ("merge", dict(summary)) if summary is not None else None
     return first.derive(episodes=episodes, run=run)
+
+
+def agreement_problem(first: Sidecar, other: Sidecar) -> str | None:
+    """Why datasets with these sidecars cannot share episodes (their spec or action
+    names differ: the discrete columns would mean different things), else None."""
+    a = first.spec.to_dict() if first.spec is not None else None
+    b = other.spec.to_dict() if other.spec is not None else None
+    if a != b:
+        return "spec: differs from the first dataset's"
+    if first.action_names != other.action_names:
+        theirs, ours = list(other.action_names or []), list(first.action_names or [])
+        return f"actions: differs from the first dataset's ({theirs} vs {ours})"
+    return None
 
 
 # --- helpers ------------------------------------------------------------------------

@@ -31,7 +31,8 @@ def test_a_dataset_written_before_the_typed_sidecar_still_loads() -> None:
     side = reader.sidecar
     assert side.version == SIDECAR_VERSION  # migrated on read
     assert side.spec is not None
-    assert side.spec.discretizer == load_preset("dock-forward").discretizer
+    assert side.spec.discretizer.shape == (14, 14, 10)  # the dock-forward preset of then
+    assert side.spec.discretizer.names == ("d", "phi", "alpha")
     assert side.spec.augment["mirror"]["negate"] == ["phi", "alpha"]
     assert side.action_names == ("F", "B", "L", "R", "TL", "TR")
     assert side.topic_map is not None and side.topic_map["fps"] == 2
@@ -64,7 +65,15 @@ def test_round_trip_of_every_field() -> None:
         spec=load_preset("dock-backward"),
         topic_map={"fps": 2},
         episodes={
-            0: EpisodeProvenance("a.mcap", 1, 0, "noise", {"sigma": {"d": 1.0}}, True),
+            0: EpisodeProvenance(
+                source_file="a.mcap",
+                file_episode=1,
+                source_episode=0,
+                source_dataset="org/raw@abc",
+                transform="noise",
+                params={"sigma": {"d": 1.0}},
+                augmented=True,
+            ),
             3: EpisodeProvenance(origin=REFINE, extra={"takeover": {"step": 4}}),
         },
         runs={"ingest": {"frames": 9}},
@@ -114,14 +123,19 @@ def test_merge_sidecars_renumbers_and_refuses_other_specs() -> None:
     spec = load_preset("dock-forward")
     a = Sidecar(spec=spec, episodes={0: EpisodeProvenance("a.mcap", 0, 0)})
     b = Sidecar(spec=spec, episodes={1: EpisodeProvenance("b.mcap", 2, 5)})
-    merged = merge_sidecars([(a, 2), (b, 2)], origins=[None, REFINE], summary={"n": 4})
-    assert merged.episodes[0] == EpisodeProvenance("a.mcap", 0, 0)
-    assert merged.episodes[1] == EpisodeProvenance(source_episode=1)  # none recorded
-    assert merged.episodes[3] == EpisodeProvenance("b.mcap", 2, 1, origin=REFINE)
+    merged = merge_sidecars(
+        [(a, 2), (b, 2)], labels=["A", "B"], origins=[None, REFINE], summary={"n": 4}
+    )
+    assert merged.episodes[0] == EpisodeProvenance("a.mcap", 0, 0, "A")
+    assert merged.episodes[1] == EpisodeProvenance(source_episode=1, source_dataset="A")
+    assert merged.episodes[3] == EpisodeProvenance("b.mcap", 2, 1, "B", origin=REFINE)
     assert merged.runs["merge"] == {"n": 4}
     other = Sidecar(spec=load_preset("dock-backward"))
-    with pytest.raises(DatasetError, match=r"parts\[1\]: spec differs"):
+    with pytest.raises(DatasetError, match=r"^parts\[1\]: meta/dockrl\.json: spec: differs"):
         merge_sidecars([(a, 1), (other, 1)])
+    names = Sidecar(actions=("F", "B"))
+    with pytest.raises(DatasetError, match=r"^B: meta/dockrl\.json: actions: differs"):
+        merge_sidecars([(Sidecar(actions=("F",)), 1), (names, 1)], labels=["A", "B"])
 
 
 def test_provenance_is_kept_from_the_recording_through_every_stage(tmp_path: Path) -> None:

@@ -6,6 +6,7 @@ from typing import Any
 
 import pytest
 
+from dockrl.datasets.discretize import load_preset
 from dockrl.datasets.reader import DatasetReader
 from dockrl.experiments.demo import DemoResult, DemoSettings, pipeline_toml, run_demo
 from dockrl.pipeline.run.runner import parse_pipeline
@@ -57,7 +58,8 @@ def test_demo_end_to_end_then_fully_cached(tiny_demo: DemoResult) -> None:
     reader = DatasetReader(first.dataset)
     assert reader.num_episodes == TINY.demos + TINY.demos_per_iteration
     side = reader.sidecar
-    assert side.spec is not None and side.spec.discretizer.n_states == 1960
+    assert side.spec is not None
+    assert side.spec.discretizer == load_preset("dock-forward").discretizer
     origins = [side.episodes[i].origin for i in range(reader.num_episodes)]
     assert origins == ["recording"] * TINY.demos + ["refine"] * TINY.demos_per_iteration
     assert all(side.episodes[i].source_file.endswith(".mcap") for i in range(reader.num_episodes))

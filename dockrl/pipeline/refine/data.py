@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.datasets.sidecar import REFINE, merge_sidecars
+from dockrl.datasets.sidecar import REFINE
 from dockrl.errors import DatasetError, DockrlError, PipelineError
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.loop import TARGETED, DatasetSummary
@@ -46,7 +46,6 @@ def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> P
     the new indices, ``origin = "refine"``.
     """
     from dockrl.datasets.reader import DatasetReader
-    from dockrl.datasets.writer import DatasetWriter
 
     rb, ra = DatasetReader(base), DatasetReader(addition)
     fb = {k: f.to_dict() for k, f in rb.info.features.items() if k not in _DEFAULTS}
@@ -57,33 +56,14 @@ def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> P
         ) != fa.get(key, {}).get("shape"):
             msg = f"{addition}: features.{key}: does not match the base dataset {base}"
             raise PipelineError(msg)
-    user = [k for k in rb.info.features if k not in _DEFAULTS]
-    uses_video = any(rb.info.features[k].is_video for k in user)
+    from dockrl.datasets.merge import merge_datasets as merge_stored
+
+    # video segments reused as encoded, statistics exact (dockrl.datasets.merge);
+    # the addition's episodes get origin "refine" (dockrl.datasets.sidecar)
     try:
-        sidecar = merge_sidecars(
-            [(rb.sidecar, rb.num_episodes), (ra.sidecar, ra.num_episodes)],
-            origins=[None, REFINE],
-            summary={"base": str(base), "addition": str(addition)},
-        )
+        merge_stored([base, addition], out, origins=[None, REFINE])
     except DatasetError as err:
-        msg = f"{addition}: {err}"
-        raise PipelineError(msg) from err
-    with DatasetWriter(
-        out,
-        fps=rb.info.fps,
-        features=rb.info.features,
-        robot_type=rb.info.robot_type,
-        use_videos=uses_video,
-    ) as writer:
-        for reader in (rb, ra):
-            for ep in reader.iter_episodes():
-                idx = ep.frames["task_index"].reshape(-1)
-                for t in range(ep.length):
-                    frame = {k: ep.frames[k][t] for k in user}
-                    writer.add_frame(frame, task=reader.tasks[int(idx[t])])
-                writer.save_episode()
-        for key, value in sidecar.to_dict().items():
-            writer.set_metadata(key, value)
+        raise PipelineError(str(err)) from err
     return Path(out)
 
 

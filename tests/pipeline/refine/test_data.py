@@ -61,13 +61,16 @@ def test_merge_appends_episodes_and_reindexes_provenance(tmp_path):
     assert r.episode(2).task == "new" and r.episode(0).task == "dock"
     side = r.sidecar
     assert side.episodes[2] == EpisodeProvenance(
-        source_file="b.mcap#0", source_episode=0, origin="refine"
+        source_file="b.mcap#0", source_episode=0, source_dataset=str(add), origin="refine"
     )  # the addition's episode 0, its recording kept
-    assert side.episodes[0] == EpisodeProvenance(source_file="a.mcap#0", source_episode=0)
+    assert side.episodes[0] == EpisodeProvenance(
+        source_file="a.mcap#0", source_episode=0, source_dataset=str(base)
+    )
     assert side.episodes[1].source_episode == 1 and side.episodes[1].origin == "recording"
     assert side.spec is not None and side.spec.discretizer == DISC
     assert side.lineage is None and "lineage" not in r.metadata  # a new dataset, no revision
-    assert r.metadata["version"] == 2 and side.runs["merge"]["addition"] == str(add)
+    sources = side.runs["merge"]["sources"]
+    assert r.metadata["version"] == 2 and [s["dataset"] for s in sources] == [str(base), str(add)]
 
 
 def test_merge_rejects_different_features(tmp_path):
