@@ -369,7 +369,7 @@ def load_preset(name: str) -> SpecBundle:
     """One of :data:`PRESETS` (``gridworld-25``, ``dock-forward``, ``dock-backward``).
 
     >>> load_preset("dock-forward").discretizer.n_states
-    1960
+    2475
     """
     if name not in PRESETS:
         msg = f"preset: {name!r}: unknown (presets: {list(PRESETS)})"
