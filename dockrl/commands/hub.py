@@ -16,6 +16,7 @@ import click
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
+from dockrl.commands.groups import OptionsAnywhereGroup
 from dockrl.datasets.hub import Hub, Revision
 from dockrl.errors import HubCorruptError, HubError
 
@@ -81,7 +82,7 @@ def _summary(rev: Revision, refs: list[str] | None = None) -> str:
     return f"{rev.short}{names} {rev.time[:19]}{stage} {rev.message}"
 
 
-@click.group(name="hub")
+@click.group(name="hub", cls=OptionsAnywhereGroup)
 @click.option(
     "--hub",
     "hub_dir",

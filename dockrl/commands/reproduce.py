@@ -6,6 +6,8 @@ import importlib
 
 import click
 
+from dockrl.commands.groups import OptionsAnywhereGroup
+
 #: table -> (module under dockrl.commands, attribute, help)
 TABLES: dict[str, tuple[str, str, str]] = {
     "table1": ("reproduce_table1", "command", "Grid world, single vs Gaussian (paper Table 1)."),
@@ -14,7 +16,7 @@ TABLES: dict[str, tuple[str, str, str]] = {
 }
 
 
-class _TablesGroup(click.Group):
+class _TablesGroup(OptionsAnywhereGroup):
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(TABLES)
 
