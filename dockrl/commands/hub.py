@@ -313,6 +313,8 @@ def verify_cmd(ctx: click.Context, repo: str | None) -> None:
         report = _hub(ctx).verify(repo, progress=progress)
     for problem in report.problems:
         click.echo(problem)
+    if report.temporaries_removed:
+        click.echo(f"removed {report.temporaries_removed} stale temporary file(s) of dead writers")
     if not report.ok:
         msg = f"{len(report.problems)} problem(s); first: {report.problems[0]}"
         raise HubCorruptError(msg)
@@ -328,7 +330,8 @@ def gc_cmd(ctx: click.Context) -> None:
     r = _hub(ctx).gc()
     click.echo(
         f"removed {r.objects_removed} objects, {r.revisions_removed} revisions, "
-        f"{r.checkouts_removed} checkouts; freed {_size(r.bytes_freed)} ({r.bytes_freed} B)"
+        f"{r.checkouts_removed} checkouts, {r.temporaries_removed} stale temporaries; "
+        f"freed {_size(r.bytes_freed)} ({r.bytes_freed} B)"
     )
 
 

@@ -37,6 +37,7 @@ from dockrl import __version__
 from dockrl.datasets.hub_files import (
     META_SIDECAR,
     check_dataset_dir,
+    clear_tmp,
     force_rmtree,
     io_errors,
     json_value,
@@ -61,7 +62,14 @@ from dockrl.datasets.hub_model import (
     sha_bytes,
 )
 from dockrl.datasets.hub_objects import FileEntry, ObjectStore, sha256_file, write_atomic
-from dockrl.errors import DatasetError, HubCorruptError, HubError, RevisionNotFoundError
+from dockrl.datasets.temporaries import make_temp_dir, release
+from dockrl.errors import (
+    DatasetError,
+    HubCorruptError,
+    HubError,
+    HubLockError,
+    RevisionNotFoundError,
+)
 
 if TYPE_CHECKING:
     from dockrl.datasets.hub_diff import DatasetDiff
@@ -97,6 +105,8 @@ class Hub:
         self.root = Path(root).expanduser() if root is not None else default_root()
         self.lock = HubLock(self.root / "lock", timeout=lock_timeout)
         self.objects = ObjectStore(self.root / "objects", self.root / "tmp")
+        #: tmp/ entries of dead writers removed so far (on the first lock, verify, gc)
+        self.temporaries_removed = 0
 
     # --- paths --------------------------------------------------------------
     def _repo_dir(self, repo: str) -> Path:
@@ -120,16 +130,19 @@ class Hub:
             with self.lock:
                 if self.lock.depth == 1:
                     tmp = self.root / "tmp"
-                    if tmp.is_dir():  # anything here belongs to a dead writer
-                        for child in tmp.iterdir():
-                            if child.is_dir() and not child.is_symlink():
-                                force_rmtree(child)
-                            else:
-                                child.unlink(missing_ok=True)
+                    self.temporaries_removed += clear_tmp(tmp)
                     marker = self.root / "hub.json"
                     if not marker.exists():
                         write_atomic(marker, canonical_json({"format": FORMAT}), tmp)
                 yield
+
+    def _clear_tmp_if_unlocked(self) -> int:
+        """verify's cleanup: the tmp/ entries, only when no writer holds the lock now."""
+        try:
+            with HubLock(self.root / "lock", timeout=0):
+                return clear_tmp(self.root / "tmp")
+        except HubLockError:
+            return 0
 
     # --- listing ------------------------------------------------------------
     def repos(self) -> list[str]:
@@ -446,12 +459,11 @@ class Hub:
         if dest.exists() and (not dest.is_dir() or any(dest.iterdir())):
             msg = f"{dest}: destination: exists and is not an empty directory"
             raise HubError(msg)
-        tmp = dest.parent / f".{dest.name}.tmp-{uuid.uuid4().hex[:8]}"
         with io_errors(dest):
-            dest.parent.mkdir(parents=True, exist_ok=True)
+            tmp = make_temp_dir(dest.parent, dest.name)  # owner pid inside; stale ones go
             try:
-                tmp.mkdir()
                 self._populate(rev, tmp, link=link, mode=0o644)
+                release(tmp)
                 if dest.exists():
                     dest.rmdir()
                 os.replace(tmp, dest)
@@ -500,6 +512,8 @@ class Hub:
     def verify(self, repo: str | None = None, *, progress: Progress | None = None) -> VerifyReport:
         """Re-hash every manifest and object (of ``repo`` or of all repos)."""
         report = VerifyReport()
+        if (self.root / "tmp").is_dir():
+            report.temporaries_removed = self._clear_tmp_if_unlocked()
         repos = [repo] if repo is not None else self.repos()
         if repo is not None and not self._repo_dir(repo).is_dir():
             msg = f"{repo}: repo: no repo {repo!r} in hub {self.root}"
@@ -540,7 +554,9 @@ class Hub:
     def gc(self) -> GcReport:
         """Remove objects, revisions and checkouts unreachable from any branch or tag."""
         report = GcReport()
+        before = self.temporaries_removed
         with self._writing():
+            report.temporaries_removed = self.temporaries_removed - before
             keep_revs: set[str] = set()
             keep_objs: set[str] = set()
             for name in self.repos():

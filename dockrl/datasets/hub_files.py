@@ -86,3 +86,18 @@ def force_rmtree(path: Path) -> None:
             (Path(root) / d).chmod(0o755)
     path.chmod(0o755)
     shutil.rmtree(path)
+
+
+def clear_tmp(tmp: Path) -> int:
+    """Remove every entry of the hub's ``tmp/`` (call holding the writer lock: they
+    belong to dead writers); returns how many were removed."""
+    if not tmp.is_dir():
+        return 0
+    removed = 0
+    for child in tmp.iterdir():
+        if child.is_dir() and not child.is_symlink():
+            force_rmtree(child)
+        else:
+            child.unlink(missing_ok=True)
+        removed += 1
+    return removed

@@ -166,6 +166,8 @@ class VerifyReport:
     objects: int = 0
     bytes: int = 0
     problems: list[str] = field(default_factory=list)
+    #: stale tmp/ entries of dead writers removed on the way (not a problem)
+    temporaries_removed: int = 0
 
     @property
     def ok(self) -> bool:
@@ -181,6 +183,8 @@ class GcReport:
     revisions_removed: int = 0
     checkouts_removed: int = 0
     bytes_freed: int = 0
+    #: stale tmp/ entries of dead writers removed
+    temporaries_removed: int = 0
 
 
 def sha_bytes(data: bytes) -> str:

@@ -17,7 +17,9 @@
 Everything is written under a hidden sibling directory ``.{name}.tmp-XXXX``
 and moved to ``root`` by :meth:`DatasetWriter.finalize` (called on a clean
 exit of the ``with`` block); an exception, Ctrl-C or a killed process leaves
-nothing at ``root``. Memory is bounded by one episode: numeric values and
+nothing at ``root``. The temporary records its owner pid; a later writer of
+the same ``root`` removes one whose owner is gone (``temporaries.py``).
+Memory is bounded by one episode: numeric values and
 PNG bytes of the current episode are buffered, video frames are encoded as
 they arrive. Data/video files roll over at ``data_files_size_in_mb`` /
 ``video_files_size_in_mb`` and ``chunks_size`` files per chunk directory.
@@ -65,6 +67,7 @@ from dockrl.datasets.tables import (
     write_histograms,
     write_tasks,
 )
+from dockrl.datasets.temporaries import make_temp_dir, release
 from dockrl.datasets.values import check_column, check_image, check_value, encoded_images
 from dockrl.datasets.video import VideoConfig, probe_video_info
 from dockrl.datasets.video_files import CameraFiles, SourceVideo, Span
@@ -147,9 +150,8 @@ class DatasetWriter:
             data_files_size_in_mb=data_files_size_in_mb,
             video_files_size_in_mb=video_files_size_in_mb,
         )
-        self.root.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = self.root.parent / f".{self.root.name}.tmp-{uuid.uuid4().hex[:8]}"
-        self.tmp.mkdir()
+        # owner pid recorded inside; siblings left by a killed writer are removed first
+        self.tmp = make_temp_dir(self.root.parent, self.root.name)
         self._tasks: dict[str, int] = {}
         self._metadata: dict[str, Any] = {}
         self._episode_rows: list[dict[str, Any]] = []
@@ -598,6 +600,7 @@ class DatasetWriter:
                 raise DatasetError(msg)
             old = self.root.parent / f".{self.root.name}.old-{uuid.uuid4().hex[:8]}"
             os.replace(self.root, old)
+        release(self.tmp)
         os.replace(self.tmp, self.root)
         if old is not None:
             if old.is_dir():
