@@ -3,7 +3,8 @@
 Subcommands live in ``dockrl.commands.<module>`` and are imported
 only when invoked, so ``dockrl --help`` stays fast (pybullet, OpenCV and
 PyAV are not loaded for it). Every :class:`~dockrl.errors.DockrlError` is
-printed as one line on stderr with exit code 1; a Ctrl-C exits with 130.
+printed as one line on stderr with exit code 1, a usage error (unknown option,
+bad value) as one line with exit code 2; a Ctrl-C exits with 130.
 """
 
 from __future__ import annotations
@@ -98,8 +99,13 @@ def main(argv: list[str] | None = None) -> Any:
     except KeyboardInterrupt:
         click.echo("dockrl: interrupted", err=True)
         sys.exit(130)
+    except click.UsageError as err:
+        # one line, like every other error: what is wrong and where the help is
+        where = err.ctx.command_path if err.ctx is not None else "dockrl"
+        click.echo(f"{where}: error: {err.format_message()} (see '{where} --help')", err=True)
+        sys.exit(err.exit_code)
     except click.ClickException as err:
-        err.show()
+        click.echo(f"dockrl: error: {err.format_message()}", err=True)
         sys.exit(err.exit_code)
     except click.exceptions.Exit as err:
         sys.exit(err.exit_code)

@@ -124,6 +124,9 @@ def load_pipeline(path: Path | str) -> PipelineSpec:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         msg = f"{path}: not valid TOML: {err}"
         raise ConfigError(msg) from err
+    except OSError as err:  # a directory, no permission, a path through a file
+        msg = f"{path}: cannot read the pipeline file ({err.strerror})"
+        raise ConfigError(msg) from err
     return parse_pipeline(raw, path)
 
 
