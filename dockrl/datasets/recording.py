@@ -1,0 +1,181 @@
+"""What every recording reader shares: messages, channels, the reader protocol.
+
+A *recording* is one input of ingest: an MCAP file, a ROS 1 ``.bag``, a
+rosbag2 ``.db3`` file alone, or a rosbag2 bag directory (``metadata.yaml``
+plus its ``.db3`` / ``.mcap`` storage files — a split bag is one recording).
+The readers (``mcap_source``, ``rosbag_source``) implement :class:`Recording`
+and yield :class:`SourceMessage` objects that decode lazily, so a topic the
+topic map does not use is never decoded; ``sources.open_recording`` picks
+the reader.
+
+:func:`find_recordings` expands the inputs of ``dockrl ingest``: files as
+given, directories searched recursively, a bag directory counting as one
+input (not as its files).
+"""
+
+from __future__ import annotations
+
+import os
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+from dockrl.errors import McapFormatError, SourceError, TopicMapError
+
+_MISSING = object()
+#: Reading orders: ``log_time`` (default; the readers sort) or ``file`` (as stored).
+ORDERS = ("log_time", "file")
+#: The ROS 2 typestore used when a recording carries no message definitions.
+DEFAULT_ROS_DISTRO = "humble"
+#: Suffixes searched in directories (a bag directory is found by its metadata.yaml).
+RECORDING_SUFFIXES = (".mcap", ".bag", ".db3")
+BAG_METADATA = "metadata.yaml"
+
+
+@dataclass(frozen=True)
+class ChannelInfo:
+    """What a recording says about one topic (``message_count`` None when unknown)."""
+
+    topic: str
+    message_encoding: str
+    schema_name: str
+    schema_encoding: str
+    message_count: int | None
+
+
+class SourceMessage:
+    """One message: ``topic``, ``log_time`` (ns) and a lazily decoded payload."""
+
+    __slots__ = ("_decoded", "_decoder", "_error", "data", "log_time", "path", "topic")
+
+    def __init__(
+        self,
+        path: str,
+        topic: str,
+        log_time: int,
+        data: bytes,
+        decoder: Callable[[bytes], Any],
+        error: type[SourceError] = McapFormatError,
+    ) -> None:
+        self.path = path
+        self.topic = topic
+        self.log_time = log_time
+        self.data = data
+        self._decoder = decoder
+        self._error = error
+        self._decoded: Any = _MISSING
+
+    def decode(self) -> Any:
+        """The decoded message (cached); a corrupt payload raises a one-line SourceError."""
+        if self._decoded is _MISSING:
+            try:
+                self._decoded = self._decoder(self.data)
+            except SourceError:
+                raise
+            except Exception as err:  # any decoder failure is corrupt input
+                msg = (
+                    f"{self.path}: topic {self.topic}: cannot decode the message at "
+                    f"log_time {self.log_time}: {type(err).__name__}: {err}"
+                )
+                raise self._error(msg) from err
+        return self._decoded
+
+
+class Recording(Protocol):
+    """What ingest and inspect need of an open recording."""
+
+    path: Path
+    #: ``mcap`` | ``ros1`` | ``rosbag2-sqlite`` | ``rosbag2-mcap``
+    format: str
+    channels: dict[str, ChannelInfo]
+
+    def iter_messages(
+        self, topics: Iterable[str], *, order: str = "log_time"
+    ) -> Iterator[SourceMessage]:
+        """Messages of ``topics`` in ``order`` (decoded only on ``.decode()``)."""
+        ...
+
+    def close(self) -> None:
+        """Release the files."""
+        ...
+
+    def __enter__(self) -> Recording: ...
+
+    def __exit__(self, *exc: object) -> None: ...
+
+
+def require_topics(
+    rec: Recording, topics: Iterable[str], *, nonempty: Iterable[str] | None = None
+) -> None:
+    """Raise TopicMapError naming the first mapped topic the recording lacks, or that has
+    no messages among ``nonempty`` (default: all ``topics``)."""
+    topics = set(topics)
+    must_have = topics if nonempty is None else set(nonempty)
+    for topic in sorted(topics | must_have):
+        info = rec.channels.get(topic)
+        if info is None:
+            msg = (
+                f"{rec.path}: topic {topic}: mapped in the topic map but not in the "
+                f"recording (topics: {sorted(rec.channels)})"
+            )
+            raise TopicMapError(msg)
+        if info.message_count == 0 and topic in must_have:
+            msg = f"{rec.path}: topic {topic}: mapped in the topic map but has no messages"
+            raise TopicMapError(msg)
+
+
+def check_order(path: Path, order: str) -> None:
+    """Raise SourceError unless ``order`` is one of :data:`ORDERS`."""
+    if order not in ORDERS:
+        msg = f"{path}: order: expected one of {list(ORDERS)}, got {order!r}"
+        raise SourceError(msg)
+
+
+def find_recordings(inputs: Sequence[str | Path]) -> list[Path]:
+    """Files as given; directories as their recordings (sorted, recursive; a bag dir is one)."""
+    out: list[Path] = []
+    for item in inputs:
+        path = Path(item)
+        if path.is_dir():
+            found = _search(path)
+            if not found:
+                msg = (
+                    f"{path}: directory holds no recording (.mcap, .bag, .db3 or a bag "
+                    f"directory with {BAG_METADATA})"
+                )
+                raise SourceError(msg)
+            out.extend(found)
+        elif path.is_file():
+            out.append(path)
+        else:
+            msg = f"{path}: no such file or directory"
+            raise SourceError(msg)
+    if not out:
+        msg = "inputs: no recording given"
+        raise SourceError(msg)
+    dupes = [p for p, n in Counter(p.resolve() for p in out).items() if n > 1]
+    if dupes:
+        msg = f"{dupes[0]}: given more than once"
+        raise SourceError(msg)
+    return out
+
+
+def _search(root: Path) -> list[Path]:
+    if (root / BAG_METADATA).is_file():
+        return [root]
+    found: list[Path] = []
+    for dirpath, dirnames, filenames in os.walk(root):
+        here = Path(dirpath)
+        if here != root and BAG_METADATA in filenames:
+            found.append(here)
+            dirnames[:] = []
+            continue
+        dirnames.sort()
+        found.extend(
+            here / f
+            for f in filenames
+            if Path(f).suffix.lower() in RECORDING_SUFFIXES and (here / f).is_file()
+        )
+    return sorted(found)
