@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 from rich.console import Console
 
+from dockrl.commands import choices
 from dockrl.commands.run import print_outcomes
 from dockrl.pipeline.run.runner import StageOutcome
 
@@ -22,7 +23,9 @@ from dockrl.pipeline.run.runner import StageOutcome
 )
 @click.option("--quick", is_flag=True, help="Fewer demos, trials and test episodes (~20 s).")
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True)
-@click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True)
+@click.option(
+    "--executor", type=click.Choice(choices.EXECUTOR_CHOICES), default="local", show_default=True
+)
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--force", multiple=True, help="Re-run this stage ('all' for every stage).")
 def command(

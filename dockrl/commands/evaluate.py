@@ -8,6 +8,8 @@ from typing import Any
 
 import click
 
+from dockrl.commands import choices
+
 
 def format_summary(s: dict[str, Any]) -> list[str]:
     """Human-readable lines of an evaluation summary.
@@ -45,7 +47,7 @@ def format_summary(s: dict[str, Any]) -> list[str]:
     "--env",
     "env",
     required=True,
-    type=click.Choice(["dock-forward", "dock-backward", "gridworld"]),
+    type=click.Choice(choices.tasks()),
 )
 @click.option("--episodes", required=True, type=click.IntRange(min=1), help="Test trials.")
 @click.option("--seed", default=0, show_default=True, type=int)
@@ -53,7 +55,7 @@ def format_summary(s: dict[str, Any]) -> list[str]:
 @click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1))
 @click.option(
     "--perception",
-    type=click.Choice(["analytic", "rendered"]),
+    type=click.Choice(choices.PERCEPTION_CHOICES),
     default="analytic",
     show_default=True,
 )
@@ -71,7 +73,7 @@ def format_summary(s: dict[str, Any]) -> list[str]:
 )
 @click.option(
     "--selection",
-    type=click.Choice(["greedy-random", "greedy", "softmax"]),
+    type=click.Choice(choices.SELECTION_CHOICES),
     default="greedy-random",
     show_default=True,
     help="Arg-max with random ties (random where nothing was learnt), arg-max with the "
@@ -88,7 +90,7 @@ def format_summary(s: dict[str, Any]) -> list[str]:
 )
 @click.option(
     "--executor",
-    type=click.Choice(["local", "ray"]),
+    type=click.Choice(choices.EXECUTOR_CHOICES),
     default="local",
     show_default=True,
     help="Run episodes on the local process pool or as Ray tasks.",

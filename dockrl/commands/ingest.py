@@ -7,6 +7,7 @@ from typing import Any
 
 import click
 
+from dockrl.commands import choices
 from dockrl.datasets.rosbag_source import ROS2_DISTROS
 
 
@@ -50,7 +51,7 @@ from dockrl.datasets.rosbag_source import ROS2_DISTROS
 @click.option("--overwrite", is_flag=True, help="Replace an existing dataset at --out.")
 @click.option(
     "--executor",
-    type=click.Choice(["local", "ray"]),
+    type=click.Choice(choices.EXECUTOR_CHOICES),
     default="local",
     show_default=True,
     help="Decode files in local worker processes or as Ray tasks (--workers in flight).",

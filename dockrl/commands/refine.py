@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from dockrl.commands import choices
 from dockrl.errors import PipelineError
 
 
@@ -21,7 +22,7 @@ def _cells(text: str) -> tuple[int, ...]:
 @click.command(name="refine")
 @click.argument("dataset")
 @click.argument("more_recordings", nargs=-1, type=click.Path(path_type=Path))
-@click.option("--env", type=click.Choice(["dock-forward", "dock-backward"]), required=True)
+@click.option("--env", type=click.Choice(choices.docking_tasks()), required=True)
 @click.option("--iterations", type=int, default=3, show_default=True, help="Iteration budget.")
 @click.option("--demos-per-iteration", type=int, default=5, show_default=True)
 @click.option("--max-demos", type=int, default=None, help="Demonstration budget (per arm).")
@@ -30,7 +31,7 @@ def _cells(text: str) -> tuple[int, ...]:
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True)
 @click.option("--hub", "hub", type=click.Path(path_type=Path), default=None)
 @click.option("--repo", default=None, help="Hub repo org/name (default: the dataset's).")
-@click.option("--activation", type=click.Choice(["gaussian", "single"]), default="gaussian")
+@click.option("--activation", type=click.Choice(choices.ACTIVATION_CHOICES), default="gaussian")
 @click.option("--trials", type=int, default=300, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--control/--no-control", default=True, show_default=True)
@@ -42,7 +43,7 @@ def _cells(text: str) -> tuple[int, ...]:
     show_default=True,
     help="sim: the simulated tele-operator records; human: write requests and stop.",
 )
-@click.option("--perception", type=click.Choice(["analytic", "rendered"]), default="analytic")
+@click.option("--perception", type=click.Choice(choices.PERCEPTION_CHOICES), default="analytic")
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True)
 @click.option("--tag-prefix", default="", help="Prefix of the hub tags and branches.")
 @click.option(

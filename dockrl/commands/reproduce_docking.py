@@ -7,6 +7,8 @@ from typing import Any
 
 import click
 
+from dockrl.commands import choices
+
 
 def _options(fn: Any) -> Any:
     for opt in reversed(
@@ -21,14 +23,14 @@ def _options(fn: Any) -> Any:
             click.option("--seed", default=0, show_default=True, type=int),
             click.option(
                 "--perception",
-                type=click.Choice(["analytic", "rendered"]),
+                type=click.Choice(choices.PERCEPTION_CHOICES),
                 default="analytic",
                 show_default=True,
             ),
             click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1)),
             click.option(
                 "--selection",
-                type=click.Choice(["greedy-random", "greedy", "softmax"]),
+                type=click.Choice(choices.SELECTION_CHOICES),
                 default="greedy-random",
                 show_default=True,
                 help="Test-time action selection (see dockrl evaluate).",

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from dockrl.commands import choices
+
 
 @click.command(name="table1")
 @click.option("--seeds", default=10, show_default=True, type=click.IntRange(min=1))
@@ -15,7 +17,7 @@ import click
 @click.option("--max-steps", default=50_000, show_default=True, type=click.IntRange(min=1))
 @click.option(
     "--mode",
-    type=click.Choice(["greedy-random", "greedy", "softmax"]),
+    type=click.Choice(choices.SELECTION_CHOICES),
     default="greedy-random",
     show_default=True,
     help="Test mode of the main rows (all modes are reported).",

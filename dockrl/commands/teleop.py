@@ -6,13 +6,15 @@ from pathlib import Path
 
 import click
 
+from dockrl.commands import choices
+
 
 @click.command(name="teleop-sim")
 @click.option(
     "--env",
     "env",
     required=True,
-    type=click.Choice(["dock-forward", "dock-backward"]),
+    type=click.Choice(choices.docking_tasks()),
     help="Docking task to demonstrate.",
 )
 @click.option(
@@ -25,7 +27,7 @@ import click
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the whole run.")
 @click.option(
     "--perception",
-    type=click.Choice(["analytic", "rendered"]),
+    type=click.Choice(choices.PERCEPTION_CHOICES),
     default="analytic",
     show_default=True,
     help="rendered: pybullet camera + ArUco, and camera images in the MCAP.",

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from dockrl.commands import choices
 from dockrl.datasets.hub import resolve_dataset
 
 
@@ -14,12 +15,15 @@ from dockrl.datasets.hub import resolve_dataset
 @click.option("--out", required=True, type=click.Path(path_type=Path), help="Policy directory.")
 @click.option(
     "--algorithm",
-    type=click.Choice(["sarsa", "sarsa-lambda", "bc"]),
+    type=click.Choice(choices.ALGORITHM_CHOICES),
     default="sarsa",
     show_default=True,
 )
 @click.option(
-    "--activation", type=click.Choice(["gaussian", "single"]), default="gaussian", show_default=True
+    "--activation",
+    type=click.Choice(choices.ACTIVATION_CHOICES),
+    default="gaussian",
+    show_default=True,
 )
 @click.option(
     "--sigma", default="0.85", show_default=True, help="Cells; one value or one per variable."

@@ -1,5 +1,8 @@
 """Gymnasium registration of dockrl's environments (idempotent, on import).
 
+The environments are the tasks of :mod:`dockrl.evaluation.tasks` (which
+registers each task's gymnasium id when the task is registered).
+
 >>> import gymnasium as gym
 >>> import dockrl.evaluation.envs
 >>> sorted(i for i in gym.registry if i.startswith("dockrl/"))
@@ -8,24 +11,25 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 
-#: env id -> entry point (the docking envs truncate by their own max_steps)
-ENVS: dict[str, str] = {
-    "dockrl/GridWorld-v0": "dockrl.evaluation.gridworld:GridWorldEnv",
-    "dockrl/DockForward-v0": "dockrl.evaluation.docking.envs:DockForwardEnv",
-    "dockrl/DockBackward-v0": "dockrl.evaluation.docking.envs:DockBackwardEnv",
-}
+from dockrl.evaluation.tasks import TASKS
+
+#: gymnasium id -> entry point of the built-in tasks (the docking envs truncate by
+#: their own max_steps).
+ENVS: dict[str, Any] = {t.gym_id: t.entry_point for t in TASKS.values()}
 
 
 def register_envs() -> list[str]:
-    """Register every dockrl env not yet in gymnasium's registry; returns the new ids."""
+    """Register every task's env not yet in gymnasium's registry; returns the new ids."""
     added = []
-    for env_id, entry_point in ENVS.items():
-        if env_id in gym.registry:
+    for task in TASKS.values():
+        if task.gym_id in gym.registry:
             continue
-        gym.register(id=env_id, entry_point=entry_point)
-        added.append(env_id)
+        gym.register(id=task.gym_id, entry_point=task.entry_point)
+        added.append(task.gym_id)
     return added
 
 

@@ -32,14 +32,8 @@ from numpy.typing import NDArray
 
 from dockrl.errors import EvaluationError
 from dockrl.evaluation.metrics import step_stats, wilson_interval
+from dockrl.evaluation.tasks import TASKS, task_for_gym_id, task_ids
 from dockrl.executors import Executor, using_executor
-
-#: CLI short names -> gymnasium ids (registered by dockrl.evaluation.envs).
-ENV_IDS: dict[str, str] = {
-    "gridworld": "dockrl/GridWorld-v0",
-    "dock-forward": "dockrl/DockForward-v0",
-    "dock-backward": "dockrl/DockBackward-v0",
-}
 
 #: Modules whose import registers the dockrl gymnasium ids.
 _REGISTERING_MODULES = ("dockrl.evaluation.envs",)
@@ -48,9 +42,6 @@ OUTCOMES = ("success", "false_positive", "aborted")
 
 #: How the policy picks actions at test time (see :func:`select_action`).
 SELECTIONS = ("greedy-random", "greedy", "softmax")
-
-#: gymnasium id -> the reset option naming the start pose (default ``"pose"``).
-START_OPTION: dict[str, str] = {"dockrl/GridWorld-v0": "start_pose"}
 
 
 class ActingPolicy(Protocol):
@@ -75,7 +66,8 @@ class EnvSpec:
     @classmethod
     def resolve(cls, env: str, **kwargs: Any) -> EnvSpec:
         """Map a CLI short name (``dock-forward``) or a gymnasium id to a spec."""
-        return cls(ENV_IDS.get(env, env), dict(kwargs))
+        task = TASKS.get(env)
+        return cls(task.gym_id if task is not None else env, dict(kwargs))
 
     def __call__(self) -> Any:
         import gymnasium
@@ -89,7 +81,7 @@ class EnvSpec:
         try:
             return gymnasium.make(self.env_id, **self.kwargs)
         except gymnasium.error.Error as err:
-            known = ", ".join(sorted(ENV_IDS))
+            known = ", ".join(task_ids())
             msg = f"env: {self.env_id}: cannot make it ({err}); known: {known}"
             raise EvaluationError(msg) from err
 
@@ -275,17 +267,12 @@ def _identity(obs: Any) -> Any:
 def _state_fn(env: Any) -> Callable[[Any], Any]:
     """How an observation of ``env`` becomes the state a policy was trained on.
 
-    An env may define ``to_state(obs)``; the backward docking env's
-    ABSENT marker value (-1) becomes NaN, the dataset's absent convention.
+    An env may define ``to_state(obs)`` (the backward docking env turns its
+    ``absent_value`` sentinel into NaN, the dataset's absent convention).
     """
     fn = getattr(env.unwrapped, "to_state", None)
     if callable(fn):
         return fn  # type: ignore[no-any-return]
-    names = tuple(getattr(env.unwrapped, "state_names", ()))
-    if names == ("size_left", "size_right", "head_pan"):
-        from dockrl.evaluation.docking.perception import to_nan
-
-        return to_nan
     return _identity
 
 
@@ -326,7 +313,8 @@ def run_episode(
     env_seed, policy_seed = (int(s) for s in seed_seq.generate_state(2))
     rng = np.random.default_rng(policy_seed)
     spec = getattr(env, "spec", None)
-    key = START_OPTION.get(getattr(spec, "id", ""), "pose")
+    task = task_for_gym_id(getattr(spec, "id", None) or "")
+    key = task.start_option if task is not None else "pose"
     options = {key: list(start)} if start is not None else None
     obs, info = env.reset(seed=env_seed, options=options)
     to_state = _state_fn(env)
@@ -441,7 +429,8 @@ def evaluate_policy(
     what it learnt and randomly where it learnt nothing, as the paper
     describes its tests.
 
-    ``env`` is an id (see :data:`ENV_IDS`) or a picklable factory;
+    ``env`` is a task id (:mod:`dockrl.evaluation.tasks`), a gymnasium id or a
+    picklable factory;
     ``env_kwargs`` go to ``gymnasium.make`` for ids. ``starts`` (one pose per
     episode, cycled when shorter) fixes the start poses, passed to
     ``env.reset(options={"pose": ...})``. Episodes run in chunks of

@@ -50,6 +50,7 @@ from dockrl.evaluation.docking.perception import (
     forward_state,
     read_pan,
     recentre_head,
+    to_nan,
 )
 from dockrl.evaluation.docking.robot import (
     ACTIONS,
@@ -434,6 +435,13 @@ class DockBackwardEnv(DockEnv):
 
     def default_goal_test(self) -> GoalTest:
         return backward_goal
+
+    def to_state(self, obs: NDArray[Any]) -> NDArray[np.float64]:
+        """The state as a dataset holds it: NaN where a marker is absent (rollouts
+        call this): ``absent_value``, or the -1 sentinel when that is NaN, becomes NaN."""
+        if math.isnan(self.absent_value):
+            return to_nan(obs)
+        return to_nan(obs, self.absent_value)
 
     def _obs_space(self) -> gym.spaces.Box:
         high = np.array([1000.0, 1000.0, math.pi], dtype=np.float32)

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.datasets.sidecar import Sidecar
-from dockrl.errors import PipelineError
+from dockrl.errors import EvaluationError, PipelineError
 from dockrl.evaluation.report import Figure, ReportPaths, Section
 from dockrl.executors import Executor, using_executor
 from dockrl.pipeline.refine.data import (
@@ -47,19 +47,17 @@ from dockrl.pipeline.refine.loop import (
 )
 from dockrl.pipeline.refine.report import write_refine_report
 
-#: ``--env`` -> scenario name (dockrl.evaluation.docking.scenario.SCENARIOS).
-ENVS: dict[str, str] = {"dock-forward": "forward", "dock-backward": "backward"}
+#: Who records the requested demonstrations: the simulated tele-operator or a human.
 OPERATORS = ("sim", "human")
 
 
 def _scenario(env: str) -> Any:
-    from dockrl.evaluation.docking.scenario import SCENARIOS
+    from dockrl.evaluation.tasks import get_task
 
-    name = ENVS.get(env)
-    if name is None:
-        msg = f"--env: {env}: expected one of {sorted(ENVS)}"
-        raise PipelineError(msg)
-    return SCENARIOS[name]
+    try:
+        return get_task(env, docking=True, field="env").scenario
+    except EvaluationError as err:
+        raise PipelineError(str(err)) from err
 
 
 def default_repo(dataset: str | Path) -> str:

@@ -19,17 +19,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dockrl.errors import PipelineError
+from dockrl.errors import EvaluationError, PipelineError
 from dockrl.evaluation.rollouts import (
-    ENV_IDS,
     EpisodeRecord,
     EvaluationResult,
     evaluate_policy,
 )
+from dockrl.evaluation.tasks import PERCEPTIONS, Task, get_task, task_for_gym_id
 from dockrl.executors import Executor, using_executor
 
-DOCKING_ENVS = ("dock-forward", "dock-backward")
-PERCEPTIONS = ("analytic", "rendered")
 SUMMARY = "summary.json"
 TRAJECTORIES = "trajectories.jsonl"
 
@@ -78,7 +76,7 @@ def env_kwargs(env: str, perception: str) -> dict[str, Any]:
     if perception not in PERCEPTIONS:
         msg = f"--perception: unknown mode {perception!r} (known: {', '.join(PERCEPTIONS)})"
         raise PipelineError(msg)
-    if env in DOCKING_ENVS:
+    if _task(env).docking:
         return {"perception": perception}
     if perception != "analytic":
         msg = f"--perception: {env} has no camera; only docking envs take {perception!r}"
@@ -101,19 +99,17 @@ class EvaluateOutput:
         return self.out_dir / TRAJECTORIES if self.out_dir is not None else None
 
 
-def _landmarks(env_id: str) -> list[tuple[float, float]]:
-    if env_id not in ("dockrl/DockForward-v0", "dockrl/DockBackward-v0"):
-        return []
-    from dockrl.evaluation.docking.scenario import LEFT_ID, MARKERS, RIGHT_ID
-
-    return [(0.0, m.y) for m in MARKERS if m.marker_id in (LEFT_ID, RIGHT_ID)]
+def _task(env: str) -> Task:
+    try:
+        return get_task(env, field="env")
+    except EvaluationError as err:
+        raise PipelineError(str(err)) from err
 
 
 def add_perceived_poses(record: EpisodeRecord, env_id: str) -> None:
     """Fill ``record.perceived_poses`` (docking: reconstructed; grid world: the true cells)."""
-    from dockrl.evaluation.plots.trajectory import PERCEIVED_POSE
-
-    to_pose = PERCEIVED_POSE.get(env_id)
+    task = task_for_gym_id(env_id)
+    to_pose = task.perceived_pose if task is not None else None
     if to_pose is None:
         record.perceived_poses = [list(p) for p in record.true_poses]
     else:
@@ -122,13 +118,10 @@ def add_perceived_poses(record: EpisodeRecord, env_id: str) -> None:
 
 def plot_episode(record: EpisodeRecord, env_id: str, path: Path, *, title: str = "") -> Path:
     """Fig. 8 of one evaluated episode (perceived poses reconstructed from the states)."""
-    from dockrl.evaluation.plots.trajectory import (
-        PERCEIVED_POSE,
-        save_trajectory_plot,
-        trajectory_figure,
-    )
+    from dockrl.evaluation.plots.trajectory import save_trajectory_plot, trajectory_figure
 
-    grid = env_id not in PERCEIVED_POSE
+    task = task_for_gym_id(env_id)
+    grid = task is None or task.perceived_pose is None
     if not record.perceived_poses:
         add_perceived_poses(record, env_id)
     perceived = None if grid else record.perceived_poses
@@ -137,7 +130,7 @@ def plot_episode(record: EpisodeRecord, env_id: str, path: Path, *, title: str =
         perceived,
         record.actions,
         title=title,
-        landmarks=_landmarks(env_id),
+        landmarks=task.landmarks if task is not None else [],
         grid=grid,
     )
     return save_trajectory_plot(fig, path)
@@ -234,9 +227,7 @@ def evaluate(
     """
     if greedy:
         selection = "greedy"
-    if env not in ENV_IDS:
-        msg = f"--env: unknown env {env!r} (known: {', '.join(sorted(ENV_IDS))})"
-        raise PipelineError(msg)
+    task = _task(env)
     kwargs = env_kwargs(env, perception)
     bad = [i for i in plot_episodes if not 0 <= i < n_episodes]
     if bad:
@@ -265,7 +256,7 @@ def evaluate(
     summary.update(
         policy=str(policy) if isinstance(policy, str | Path) else type(policy).__name__,
         seed=seed,
-        perception=perception if env in DOCKING_ENVS else None,
+        perception=perception if task.docking else None,
         action_selection=selection,
     )
     output = EvaluateOutput(result, summary)

@@ -40,6 +40,7 @@ from dockrl.evaluation.docking.teleop import (
     teleoperate,
 )
 from dockrl.evaluation.rollouts import child_sequence
+from dockrl.evaluation.tasks import PERCEPTIONS, Task, get_task
 
 #: Simulated time between two action commands (s); the dataset's fps is its inverse.
 STEP_PERIOD_S = 0.5
@@ -48,43 +49,11 @@ TOPIC_MAP = "topic_map.toml"
 REPORT = "teleop_report.json"
 
 
-@dataclass(frozen=True)
-class TeleopTask:
-    """What differs between the two docking tasks for recording."""
-
-    env_class: str
-    state_type: str
-    state_names: tuple[str, ...]
-    task: str
-    allow_nan: bool
-
-
-TASKS: dict[str, TeleopTask] = {
-    "dock-forward": TeleopTask(
-        "DockForwardEnv",
-        "dockrl_msgs/msg/DockForwardState",
-        ("d", "phi", "alpha"),
-        "dock forward",
-        True,  # NaN = "marker not detected"
-    ),
-    "dock-backward": TeleopTask(
-        "DockBackwardEnv",
-        "dockrl_msgs/msg/DockBackwardState",
-        ("size_left", "size_right", "head_pan"),
-        "dock backward",
-        True,
-    ),
-}
-
-PERCEPTIONS = ("analytic", "rendered")
-
-
-def _task(env: str) -> TeleopTask:
-    task = TASKS.get(env)
-    if task is None:
-        msg = f"teleop-sim: --env: unknown docking env {env!r} (known: {', '.join(TASKS)})"
-        raise PipelineError(msg)
-    return task
+def _task(env: str) -> Task:
+    try:
+        return get_task(env, docking=True, field="env")
+    except EvaluationError as err:
+        raise PipelineError(str(err)) from err
 
 
 def topic_map_toml(env: str, *, images: bool, topics: Topics | None = None) -> str:
@@ -95,7 +64,7 @@ def topic_map_toml(env: str, *, images: bool, topics: Topics | None = None) -> s
     lines = [
         f"fps = {round(1.0 / STEP_PERIOD_S)}",
         'robot_type = "nao-sim"',
-        f"task = {q(task.task)}",
+        f"task = {q(task.task_text)}",
         "",
         "[episodes]",
         'split = "file"',
@@ -191,17 +160,18 @@ def attempt_seed(root: np.random.SeedSequence, i: int) -> int:
 
 
 def _make_env(env: str, perception: str, end_on: str) -> Any:
-    from dockrl.evaluation.docking import envs as docking_envs
+    from gymnasium.envs.registration import load_env_creator
 
-    cls = getattr(docking_envs, _task(env).env_class)
+    entry = _task(env).entry_point
+    cls = load_env_creator(entry) if isinstance(entry, str) else entry
     goal = never_goal if end_on == "operator" else None
     return cls(perception=perception, goal_test=goal, record_images=perception == "rendered")
 
 
-def _write_episode(path: Path, task: TeleopTask, ep: TeleopEpisode, meta: dict[str, Any]) -> None:
+def _write_episode(path: Path, task: Task, ep: TeleopEpisode, meta: dict[str, Any]) -> None:
     with EpisodeRecorder(
         path,
-        state_type=task.state_type,
+        state_type=str(task.state_type),
         state_names=task.state_names,
         step_period_s=STEP_PERIOD_S,
     ) as rec:

@@ -90,7 +90,8 @@ def test_workers_do_not_change_results(tmp_path: Path) -> None:
 
 def test_bad_arguments(tmp_path: Path) -> None:
     pol = constant_policy("dock-forward", "F", tmp_path / "pol")
-    with pytest.raises(PipelineError, match=r"--env: unknown env 'moon'"):
+    known = r"\(known: dock-backward, dock-forward, gridworld\)"
+    with pytest.raises(PipelineError, match=rf"^env: unknown task 'moon' {known}"):
         evaluate(pol, "moon", 1)
     with pytest.raises(PipelineError, match=r"--plot-episodes: \[5\] outside the 2"):
         evaluate(pol, "dock-forward", 2, plot_episodes=[5], out_dir=tmp_path)

@@ -118,7 +118,8 @@ def test_keep_failed_keeps_aborted_demos(tmp_path: Path) -> None:
 
 
 def test_bad_inputs(tmp_path: Path) -> None:
-    with pytest.raises(PipelineError, match=r"--env: unknown docking env 'gridworld'"):
+    known = r"\(known: dock-backward, dock-forward\)"
+    with pytest.raises(PipelineError, match=rf"^env: unknown docking task 'gridworld' {known}"):
         record_demonstrations("gridworld", 1, tmp_path)
     with pytest.raises(PipelineError, match=r"--perception: unknown mode 'lidar'"):
         record_demonstrations("dock-forward", 1, tmp_path, perception="lidar")
