@@ -117,7 +117,8 @@ class Scenario:
     ``start_distance``,
     the direction (rad) of the start position seen from the markers' centre in
     ``start_direction``, then the yaw: ``nominal_yaw`` (``None``: facing the
-    markers' centre) plus a uniform jitter of ``start_yaw_jitter``.
+    markers' centre, turned by ``face_offset``) plus a uniform jitter of
+    ``start_yaw_jitter`` (:meth:`nominal_yaw_at`).
     ``tol_dx_min`` (m, <= 0) is the tolerance's lower bound on ``dx`` when it
     differs from ``-tol_xy[0]``. ``start_pan`` is the head's joint angle at
     the hand-over (backward: turned 90° left, the face towards the
@@ -138,6 +139,7 @@ class Scenario:
     head_tracking: bool
     start_pan: float = 0.0
     tol_dx_min: float | None = None
+    face_offset: float = 0.0
     markers: tuple[Marker, ...] = field(default=MARKERS)
 
     def pose_error(self, pose: Pose) -> tuple[float, float, float]:
@@ -161,14 +163,24 @@ class Scenario:
         x0, x1, y0, y1 = self.workspace
         return x0 <= pose[0] <= x1 and y0 <= pose[1] <= y1
 
+    def nominal_yaw_at(self, direction: float) -> float:
+        """The start yaw before jitter for a start seen from ``direction`` (rad).
+
+        >>> round(FORWARD.nominal_yaw_at(0.0), 6), round(BACKWARD.nominal_yaw_at(0.1), 6)
+        (3.141593, 1.670796)
+        """
+        if self.nominal_yaw is not None:
+            return self.nominal_yaw
+        return direction + math.pi + self.face_offset
+
     def sample_start(self, rng: np.random.Generator) -> Pose:
         """A random start pose (not checked for visibility; the env retries)."""
         dist = float(rng.uniform(*self.start_distance))
         direction = float(rng.uniform(*self.start_direction))
         # the robot stands at `dist` from the markers' centre, seen from `direction`
         x, y = dist * math.cos(direction), dist * math.sin(direction)
-        base = direction + math.pi if self.nominal_yaw is None else self.nominal_yaw
-        yaw = base + float(rng.uniform(-self.start_yaw_jitter, self.start_yaw_jitter))
+        jitter = float(rng.uniform(-self.start_yaw_jitter, self.start_yaw_jitter))
+        yaw = self.nominal_yaw_at(direction) + jitter
         return (x, y, wrap_angle(yaw))
 
 
@@ -217,8 +229,11 @@ BACKWARD = Scenario(
     robot_radius=0.07,
     obstacles=(PANEL, CHARGER),
     workspace=(0.0, 0.65, -0.30, 0.45),
+    # the camera about 40 cm from the landmarks (footnote 2: distances are measured
+    # from the landmark to the camera; the size range is [13, 40] cm), in front of
+    # the contact line (y >= 0: the RL phase moves "backwards" onto the contacts)
     start_distance=(0.36, 0.42),
-    start_direction=(math.radians(-10.0), math.radians(20.0)),
+    start_direction=(0.0, math.radians(20.0)),
     start_yaw_jitter=START_YAW_JITTER,
     nominal_yaw=math.pi / 2,
     head_tracking=True,

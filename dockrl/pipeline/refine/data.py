@@ -157,7 +157,7 @@ def start_workspace(scenario: Any) -> Workspace:
 
 
 def _nominal_yaw(scenario: Any, direction: float) -> float:
-    return direction + math.pi if scenario.nominal_yaw is None else float(scenario.nominal_yaw)
+    return float(scenario.nominal_yaw_at(direction))
 
 
 def pose_to_start(scenario: Any, pose: Sequence[float]) -> tuple[float, float, float]:

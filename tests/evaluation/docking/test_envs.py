@@ -365,8 +365,9 @@ def test_forward_state_is_mirror_symmetric(x: float, y: float, dyaw: float) -> N
     env = DockForwardEnv(**EXACT)
     obs, info = env.reset(options={"pose": (x, y, math.pi + dyaw)})
     mirrored, info_m = env.reset(options={"pose": (x, -y, -(math.pi + dyaw))})
-    if {1, 2} <= set(info["visible"]):
-        assert {1, 2} <= set(info_m["visible"])
+    # visibility at the image margin is not exactly symmetric (the principal point
+    # sits half a pixel off centre: CameraModel.pp_offset), the state is
+    if {1, 2} <= set(info["visible"]) and {1, 2} <= set(info_m["visible"]):
         assert mirrored == pytest.approx([obs[0], -obs[1], -obs[2]], abs=1e-4)
 
 
