@@ -235,7 +235,10 @@ BACKWARD = Scenario(
     start_distance=(0.36, 0.42),
     start_direction=(0.0, math.radians(20.0)),
     start_yaw_jitter=START_YAW_JITTER,
-    nominal_yaw=math.pi / 2,
+    # "its left shoulder as well as its face are oriented towards the landmark":
+    # the markers on the robot's left, whatever the direction
+    nominal_yaw=None,
+    face_offset=-math.pi / 2,
     head_tracking=True,
     # "its left shoulder as well as its face are oriented towards the landmark"
     start_pan=math.pi / 2,
