@@ -18,7 +18,7 @@ An episode ends when
 ``info`` always has ``true_pose`` (x, y, yaw), ``perceived_goal``,
 ``step``, ``visible`` (detected marker ids), ``head_pan`` (true pan of the
 camera, rad) and ``actuation`` (what the last move did: ``nominal`` |
-``stand`` | ``turn`` | ``opposite``); at the end also ``outcome`` and
+``stand`` | ``turn`` | ``opposite`` | ``partial``); at the end also ``outcome`` and
 ``abort_reason`` (``collision`` | ``workspace`` | ``landmark_lost`` |
 ``max_steps``, or None). With ``record_images=True`` it has ``image`` (the
 camera frame, uint8 H×W×3).

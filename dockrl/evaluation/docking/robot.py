@@ -4,10 +4,11 @@ A pose is ``(x, y, yaw)`` in metres / radians in the world frame (yaw 0
 faces +x, counter-clockwise positive). The robot's *left* is the heading
 rotated by +90°. Pure numpy: the analytic simulator never needs pybullet.
 
-The noise model follows the paper's Section 6: every move gets a small
-Gaussian error, and sidesteps (``L``/``R``) are unreliable -- with
-configurable rates they stand still, turn slightly instead, or step to the
-opposite side.
+The noise model follows the paper's Sections 5.1 and 6: every move gets a
+small Gaussian error, and turns and sidesteps are "very unreliable" -- with
+configurable rates sidesteps (``L``/``R``) stand still, turn slightly
+instead, or step to the opposite side, and turns (``TL``/``TR``) stand
+still, turn only part of the step, or turn the opposite way.
 
 >>> p = apply_action((0.0, 0.0, 0.0), ACTIONS.index("F"), noise=NO_NOISE)
 >>> [round(v, 4) for v in p]
@@ -57,7 +58,13 @@ class ActuationNoise:
     ``turn_frac``: σ of the turn error as a fraction of 9°;
     ``side_stand``, ``side_turn``, ``side_opposite``: probabilities that a
     sidestep stands still, turns by ``side_turn_rad`` (random sign) instead
-    of stepping, or steps to the opposite side.
+    of stepping, or steps to the opposite side;
+    ``turn_stand``, ``turn_partial``, ``turn_opposite``: probabilities that a
+    turn stands still, turns only a uniform 0-50 % of the step, or turns the
+    opposite way. The paper calls "the turn and sideward movements ... very
+    unreliable" in one breath (Section 5.1) and details the failures only for
+    the sidesteps (Section 6: "stand-still, slight turns or even side
+    movements to the opposite direction"), so turns get the sidesteps' rates.
     """
 
     trans_frac: float = 0.10
@@ -68,6 +75,9 @@ class ActuationNoise:
     side_turn: float = 0.10
     side_opposite: float = 0.05
     side_turn_rad: float = math.radians(4.0)
+    turn_stand: float = 0.15
+    turn_partial: float = 0.10
+    turn_opposite: float = 0.05
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -79,6 +89,12 @@ class ActuationNoise:
             msg = (
                 "ActuationNoise: side_stand + side_turn + side_opposite: must be <= 1, got "
                 f"{self.side_stand + self.side_turn + self.side_opposite}"
+            )
+            raise EvaluationError(msg)
+        if self.turn_stand + self.turn_partial + self.turn_opposite > 1.0:
+            msg = (
+                "ActuationNoise: turn_stand + turn_partial + turn_opposite: must be <= 1, got "
+                f"{self.turn_stand + self.turn_partial + self.turn_opposite}"
             )
             raise EvaluationError(msg)
 
@@ -98,7 +114,7 @@ class ActuationNoise:
 
 
 #: A perfect robot.
-NO_NOISE = ActuationNoise(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+NO_NOISE = ActuationNoise(**dict.fromkeys(ActuationNoise.__dataclass_fields__, 0.0))
 
 
 def wrap_angle(a: float) -> float:
@@ -149,7 +165,8 @@ def noisy_displacement(
     """Sample the executed body-frame displacement of action ``name``.
 
     Returns ``((forward, left, turn), mode)`` where mode is ``"nominal"``,
-    ``"stand"``, ``"turn"`` or ``"opposite"`` (the sidestep failure modes).
+    ``"stand"``, ``"turn"`` or ``"opposite"`` (the sidestep failure modes) or
+    ``"partial"`` (a turn that turned only part of the step).
     """
     fwd, left, turn = NOMINAL[name]
     mode = "nominal"
@@ -165,6 +182,14 @@ def noisy_displacement(
             left *= float(rng.uniform(0.0, 0.5))
         elif u < noise.side_stand + noise.side_turn + noise.side_opposite:
             mode, left = "opposite", -left
+    elif name in ("TL", "TR"):
+        u = float(rng.random())
+        if u < noise.turn_stand:
+            mode, turn = "stand", 0.0
+        elif u < noise.turn_stand + noise.turn_partial:
+            mode, turn = "partial", turn * float(rng.uniform(0.0, 0.5))
+        elif u < noise.turn_stand + noise.turn_partial + noise.turn_opposite:
+            mode, turn = "opposite", -turn
     step = math.hypot(fwd, left)
     if step > 0:
         scale = 1.0 + noise.trans_frac * float(rng.standard_normal())
@@ -175,7 +200,7 @@ def noisy_displacement(
     else:
         fwd += noise.drift_m * float(rng.standard_normal())
     turn += noise.yaw_rad * float(rng.standard_normal())
-    if name in ("TL", "TR"):
+    if name in ("TL", "TR") and mode != "stand":
         turn += noise.turn_frac * TURN_RAD * float(rng.standard_normal())
     return (fwd, left, turn), mode
 

@@ -66,6 +66,32 @@ def test_sidestep_failure_rates_follow_the_config() -> None:
     assert {noisy_displacement("F", noise, rng)[1] for _ in range(200)} == {"nominal"}
 
 
+def test_turn_failure_rates_follow_the_config() -> None:
+    noise = ActuationNoise(
+        turn_stand=0.3, turn_partial=0.2, turn_opposite=0.1, yaw_rad=0.0, turn_frac=0.0
+    )
+    rng = np.random.default_rng(0)
+    draws = [noisy_displacement("TL", noise, rng) for _ in range(4000)]
+    modes = Counter(m for _, m in draws)
+    assert modes["stand"] / 4000 == pytest.approx(0.3, abs=0.03)
+    assert modes["partial"] / 4000 == pytest.approx(0.2, abs=0.03)
+    assert modes["opposite"] / 4000 == pytest.approx(0.1, abs=0.02)
+    turns = {m: [d[2] for d, mm in draws if mm == m] for m in modes}
+    assert all(t == 0.0 for t in turns["stand"])  # stand-still: no rotation at all
+    assert all(0.0 <= t <= 0.5 * TURN_RAD for t in turns["partial"])
+    assert np.mean(turns["partial"]) == pytest.approx(0.25 * TURN_RAD, rel=0.1)
+    assert turns["opposite"] == pytest.approx([-TURN_RAD] * len(turns["opposite"]))
+    assert turns["nominal"] == pytest.approx([TURN_RAD] * len(turns["nominal"]))
+    # the defaults are the sidesteps' rates (the paper: both "very unreliable")
+    d = ActuationNoise()
+    assert (d.turn_stand, d.turn_partial, d.turn_opposite) == (
+        d.side_stand,
+        d.side_turn,
+        d.side_opposite,
+    )
+    assert NO_NOISE.turn_stand == NO_NOISE.turn_partial == NO_NOISE.turn_opposite == 0.0
+
+
 def test_opposite_sidestep_goes_the_other_way() -> None:
     noise = ActuationNoise(side_stand=0.0, side_turn=0.0, side_opposite=1.0, trans_frac=0.0)
     (_, left, _), mode = noisy_displacement("L", noise, np.random.default_rng(1))
@@ -107,6 +133,8 @@ def test_bad_noise_raises() -> None:
         ActuationNoise(side_stand=-0.1)
     with pytest.raises(EvaluationError, match="must be <= 1"):
         ActuationNoise(side_stand=0.6, side_turn=0.3, side_opposite=0.2)
+    with pytest.raises(EvaluationError, match="turn_stand \\+ turn_partial"):
+        ActuationNoise(turn_stand=0.6, turn_partial=0.3, turn_opposite=0.2)
     with pytest.raises(EvaluationError, match="bogus: unknown field"):
         ActuationNoise.from_dict({"bogus": 1.0})
     assert ActuationNoise.from_dict({"side_stand": 0.5}).side_stand == 0.5
