@@ -7,7 +7,10 @@ detector (see docs/simulator.md for how it was fitted):
 * a marker can be detected when it is in front of the camera, all its
   corners lie at least ``margin_frac`` × its apparent height inside the
   image (the quiet zone must be visible) and the angle between its normal
-  and the viewing ray is at most ``max_view_deg``;
+  and the viewing ray is at most ``max_view_deg`` -- the robot's detector's
+  limit (60°, :data:`~dockrl.evaluation.docking.perception.DETECTOR_MAX_VIEW_DEG`;
+  the rendered ArUco pipeline alone reaches ~78°, so the rendered mode is
+  capped at the same angle);
 * its smaller apparent side (width or height, px at 320 px image width;
   scaled with the width) decides: below ``min_side_px`` never detected, at
   or above ``sure_side_px`` always, in between with probability
@@ -25,7 +28,7 @@ import numpy as np
 
 from dockrl.errors import EvaluationError
 from dockrl.evaluation.docking.camera import CameraModel
-from dockrl.evaluation.docking.perception import Detections
+from dockrl.evaluation.docking.perception import DETECTOR_MAX_VIEW_DEG, Detections
 from dockrl.evaluation.docking.robot import Pose
 from dockrl.evaluation.docking.scenario import MARKERS, Marker
 
@@ -39,7 +42,7 @@ class AnalyticModel:
     sure_side_px: float = 12.0
     p_marginal: float = 0.45
     margin_frac: float = 0.05
-    max_view_deg: float = 80.0
+    max_view_deg: float = DETECTOR_MAX_VIEW_DEG
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from dockrl.errors import PerceptionError
 from dockrl.evaluation.docking.camera import CameraModel
 from dockrl.evaluation.docking.markers import dictionary
-from dockrl.evaluation.docking.perception import Detections
+from dockrl.evaluation.docking.perception import DETECTOR_MAX_VIEW_DEG, Detections, drop_oblique
 from dockrl.evaluation.docking.robot import Pose
 from dockrl.evaluation.docking.world import DockWorld
 
@@ -58,11 +58,19 @@ def _area(q: NDArray[np.float64]) -> float:
 class RenderedPerception:
     """Detections from rendered camera images (pybullet tiny renderer + ArUco).
 
-    ``last_image`` keeps the most recent frame.
+    ArUco finds markers up to ~78° off their normal; markers seen more
+    obliquely than the robot's detector allows (``max_view_deg``, 60°) are
+    dropped, as in the analytic mode. ``last_image`` keeps the most recent frame.
     """
 
-    def __init__(self, camera: CameraModel, scene: str = "plate") -> None:
+    def __init__(
+        self,
+        camera: CameraModel,
+        scene: str = "plate",
+        max_view_deg: float = DETECTOR_MAX_VIEW_DEG,
+    ) -> None:
         self.camera = camera
+        self.max_view_deg = max_view_deg
         self.world = DockWorld(camera, scene=scene)
         self.detector = MarkerDetector()
         self.last_image: NDArray[np.uint8] | None = None
@@ -70,7 +78,8 @@ class RenderedPerception:
     def detect(self, pose: Pose, pan: float, rng: np.random.Generator | None) -> Detections:
         """Render the view from ``pose`` / ``pan`` and detect the markers (deterministic)."""
         self.last_image = self.world.render(pose, pan)
-        return self.detector.detect(self.last_image)
+        det = self.detector.detect(self.last_image)
+        return drop_oblique(det, pose, self.camera, self.max_view_deg)
 
     def close(self) -> None:
         """Release the pybullet client."""

@@ -159,6 +159,44 @@ def to_nan(obs: NDArray[Any], sentinel: float = ABSENT_SENTINEL) -> NDArray[np.f
     return out
 
 
+#: The most oblique view (deg between the marker's normal and the viewing ray) at
+#: which the robot's landmark detector finds a marker: "2-dimensional landmarks can
+#: be detected only from within a small angle range" (paper, Section 7); the NAO's
+#: ALLandMarkDetection documents "Tilt: +/- 60 deg" for the Naomarks the paper used.
+DETECTOR_MAX_VIEW_DEG = 60.0
+
+
+def view_angle_deg(pose: Pose, marker: Marker, camera: CameraModel) -> float:
+    """Angle (deg) between ``marker``'s normal (+x) and the ray to the camera at ``pose``.
+
+    >>> from dockrl.evaluation.docking.camera import CameraModel
+    >>> left = MARKERS[1]  # at y = -0.035, camera height
+    >>> round(view_angle_deg((0.4, left.y, math.pi), left, CameraModel()), 6)
+    0.0
+    >>> round(view_angle_deg((0.4, left.y + 0.4, math.pi), left, CameraModel()), 6)
+    45.0
+    """
+    ray = camera.eye(pose) - marker.centre
+    cos = float(ray[0]) / max(float(np.linalg.norm(ray)), 1e-12)
+    return math.degrees(math.acos(max(-1.0, min(1.0, cos))))
+
+
+def drop_oblique(
+    det: Detections,
+    pose: Pose,
+    camera: CameraModel,
+    max_view_deg: float = DETECTOR_MAX_VIEW_DEG,
+    markers: tuple[Marker, ...] = MARKERS,
+) -> Detections:
+    """``det`` without the markers seen more obliquely than ``max_view_deg``."""
+    by_id = {m.marker_id: m for m in markers}
+    return {
+        k: v
+        for k, v in det.items()
+        if k not in by_id or view_angle_deg(pose, by_id[k], camera) <= max_view_deg
+    }
+
+
 def apply_noise(
     det: Detections, noise: PerceptionNoise, camera: CameraModel, rng: np.random.Generator
 ) -> Detections:

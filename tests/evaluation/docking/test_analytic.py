@@ -12,11 +12,15 @@ from dockrl.evaluation.docking.analytic import AnalyticModel, AnalyticPerception
 from dockrl.evaluation.docking.aruco import RenderedPerception
 from dockrl.evaluation.docking.camera import CameraModel
 from dockrl.evaluation.docking.perception import (
+    DETECTOR_MAX_VIEW_DEG,
     HEAD_PAN_LIMIT,
     backward_state,
+    drop_oblique,
     forward_state,
     markers_bearing,
+    view_angle_deg,
 )
+from dockrl.evaluation.docking.scenario import MARKERS
 
 #: forward poses (head fixed) and backward poses (head tracking) within the tasks' workspaces
 FORWARD_POSES = [
@@ -92,6 +96,13 @@ def test_detection_limits() -> None:
     assert sorted(p.visible((1.2, 0.0, math.pi), 0.0)) == [0]
     # seen too obliquely (> 80° from the marker normal)
     assert p.visible((0.05, 0.45, -math.pi / 2 - 0.1), 0.0) == {}
+    # the robot's detector: "Tilt: +/- 60 deg"; 55° is seen, 65° is not
+    for deg, seen in ((55.0, True), (65.0, False)):
+        a = math.radians(deg)
+        pose = (0.35 * math.cos(a), 0.35 * math.sin(a), a + math.pi)  # facing marker 0
+        view = view_angle_deg(pose, MARKERS[0], cam)
+        assert view == pytest.approx(deg, abs=1.0)
+        assert (0 in p.visible(pose, 0.0)) is seen
     # partly out of the image
     left_edge = p.visible((0.40, 0.0, math.pi - math.radians(26)), 0.0)
     assert 2 in left_edge and 1 not in left_edge
@@ -114,3 +125,16 @@ def test_detection_limits() -> None:
 def test_bad_model_raises(kwargs: dict[str, float], match: str) -> None:
     with pytest.raises(EvaluationError, match=match):
         AnalyticModel(**kwargs)
+
+
+def test_rendered_mode_is_capped_at_the_detectors_view_angle(
+    rendered: RenderedPerception,
+) -> None:
+    # ArUco alone finds the big marker at 70° off its normal; the robot's detector not
+    a = math.radians(70.0)
+    pose = (0.35 * math.cos(a), 0.35 * math.sin(a), a + math.pi)
+    raw = rendered.detector.detect(rendered.world.render(pose, 0.0))
+    assert 0 in raw
+    assert 0 not in rendered.detect(pose, 0.0, None)
+    assert rendered.max_view_deg == DETECTOR_MAX_VIEW_DEG
+    assert drop_oblique(raw, pose, rendered.camera, 75.0).keys() == raw.keys()
