@@ -119,10 +119,12 @@ class Scenario:
     ``start_direction``, then the yaw: ``nominal_yaw`` (``None``: facing the
     markers' centre, turned by ``face_offset``) plus a uniform jitter of
     ``start_yaw_jitter`` (:meth:`nominal_yaw_at`).
-    ``tol_dx_min`` (m, <= 0) is the tolerance's lower bound on ``dx`` when it
-    differs from ``-tol_xy[0]``. ``start_pan`` is the head's joint angle at
-    the hand-over (backward: turned 90° left, the face towards the
-    landmark); from there the head tracker follows what it detects.
+    ``clearances`` (m), one per obstacle, replace ``robot_radius`` for that
+    obstacle (:meth:`clearance`). ``tol_dx_min`` (m, <= 0) is the
+    tolerance's lower bound on ``dx`` when it differs from ``-tol_xy[0]``.
+    ``start_pan`` is the head's joint angle at the hand-over (backward:
+    turned 90° left, the face towards the landmark); from there the head
+    tracker follows what it detects.
     """
 
     name: str
@@ -140,6 +142,7 @@ class Scenario:
     start_pan: float = 0.0
     tol_dx_min: float | None = None
     face_offset: float = 0.0
+    clearances: tuple[float, ...] | None = None
     markers: tuple[Marker, ...] = field(default=MARKERS)
 
     def pose_error(self, pose: Pose) -> tuple[float, float, float]:
@@ -154,9 +157,22 @@ class Scenario:
         ok_x = lo <= dx <= self.tol_xy[0]
         return ok_x and abs(dy) <= self.tol_xy[1] and abs(dyaw) <= self.tol_yaw
 
-    def collides(self, pose: Pose) -> bool:
-        """True when the robot's footprint (a disc) overlaps an obstacle."""
-        return any(b.distance(pose[0], pose[1]) < self.robot_radius for b in self.obstacles)
+    def clearance(self, index: int) -> float:
+        """The smallest allowed distance (m) of the robot's pose point to obstacle ``index``.
+
+        >>> BACKWARD.clearance(0), BACKWARD.clearance(1), FORWARD.clearance(0)
+        (0.13, 0.07, 0.1)
+        """
+        if self.clearances is None:
+            return self.robot_radius
+        return self.clearances[index]
+
+    def collides(self, pose: Pose, margin: float = 0.0) -> bool:
+        """True when the robot is closer to an obstacle than its clearance (+ ``margin``)."""
+        return any(
+            b.distance(pose[0], pose[1]) < self.clearance(i) + margin
+            for i, b in enumerate(self.obstacles)
+        )
 
     def in_workspace(self, pose: Pose) -> bool:
         """True inside the workspace rectangle ``(x0, x1, y0, y1)``."""
@@ -228,6 +244,11 @@ BACKWARD = Scenario(
     tol_yaw=math.radians(10.0),
     robot_radius=0.07,
     obstacles=(PANEL, CHARGER),
+    # the panel at the robot's left shoulder: "The minimal allowed distance of the
+    # robot's camera to the landmark is approx. 13 cm, which corresponds to the
+    # robot's shoulder size plus a safety distance" (was the 7 cm disc); the
+    # charger behind it keeps the 7 cm disc (the robot's back)
+    clearances=(0.13, 0.07),
     workspace=(0.0, 0.65, -0.30, 0.45),
     # the camera about 40 cm from the landmarks (footnote 2: distances are measured
     # from the landmark to the camera; the size range is [13, 40] cm), in front of

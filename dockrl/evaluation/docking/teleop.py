@@ -116,8 +116,7 @@ class ExpertOperator:
 
     def safe(self, pose: Pose) -> bool:
         """Clear of the station by the margin and inside the workspace."""
-        r = self.scenario.robot_radius + self.safety_margin
-        clear = all(b.distance(pose[0], pose[1]) >= r for b in self.scenario.obstacles)
+        clear = not self.scenario.collides(pose, self.safety_margin)
         return clear and self.scenario.in_workspace(pose)
 
     def markers_in_view(self, pose: Pose) -> bool:

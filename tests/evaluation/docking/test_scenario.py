@@ -49,6 +49,10 @@ def test_collisions() -> None:
     assert not BACKWARD.collides((0.14, -0.014, math.pi / 2))
     assert BACKWARD.collides((0.14, -0.016, math.pi / 2))
     assert not BACKWARD.collides((0.40, -0.10, math.pi / 2))  # beside the block
+    # backward: the panel at the left shoulder, minimal camera distance ~13 cm
+    assert BACKWARD.collides((0.129, 0.05, math.pi / 2))
+    assert not BACKWARD.collides((0.131, 0.05, math.pi / 2))
+    assert BACKWARD.collides((0.14, 0.05, math.pi / 2), margin=0.02)
 
 
 def test_box_distance() -> None:
