@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 
@@ -103,6 +104,7 @@ class DatasetReader:
             raise DatasetError(msg)
         self.info: DatasetInfo = load_info(self.root)
         self.tasks: list[str] = read_tasks(self.root / TASKS_PATH)
+        self._files: dict[Path, tuple[pq.ParquetFile, list[tuple[int, int]]] | None] = {}
         self._rows = self._load_episode_rows()
         self.episodes: list[EpisodeInfo] = [self._episode_info(r) for r in self._rows]
         self._check_consistency()
@@ -346,17 +348,54 @@ class DatasetReader:
         path = self.root / self.info.data_file(ep.data_chunk_index, ep.data_file_index)
         return self._episode_table(path, ep, columns)
 
+    def _row_groups(self, path: Path) -> tuple[pq.ParquetFile, list[tuple[int, int]]] | None:
+        """The file and each row group's (min, max) episode_index; None without statistics."""
+        if path not in self._files:
+            pf = pq.ParquetFile(path)
+            leaves = [pf.schema.column(j).path for j in range(len(pf.schema))]
+            col = leaves.index("episode_index") if "episode_index" in leaves else -1
+            spans: list[tuple[int, int]] | None = []
+            for i in range(pf.metadata.num_row_groups):
+                st = pf.metadata.row_group(i).column(col).statistics if col >= 0 else None
+                if st is None or not st.has_min_max or spans is None:
+                    spans = None
+                    break
+                spans.append((int(st.min), int(st.max)))
+            self._files[path] = None if spans is None else (pf, spans)
+        return self._files[path]
+
     def _episode_table(
         self, path: Path, ep: EpisodeInfo, columns: Sequence[str] | None = None
     ) -> pa.Table:
         wanted = None if columns is None else list(dict.fromkeys([*columns, "frame_index"]))
         try:
-            dataset = pads.dataset(str(path), format="parquet")
-            missing = [c for c in wanted or () if c not in dataset.schema.names]
+            indexed = self._row_groups(path)
+            names = (
+                indexed[0].schema_arrow.names
+                if indexed is not None
+                else pads.dataset(str(path), format="parquet").schema.names
+            )
+            missing = [c for c in wanted or () if c not in names]
             if missing:
                 msg = f"{path}: column(s) {missing} missing"
                 raise DatasetConsistencyError(msg)
-            table = dataset.to_table(columns=wanted, filter=pads.field("episode_index") == ep.index)
+            if indexed is not None:  # read only the episode's row groups
+                pf, spans = indexed
+                groups = [i for i, (lo, hi) in enumerate(spans) if lo <= ep.index <= hi]
+                if any(spans[i] != (ep.index, ep.index) for i in groups):
+                    read = (
+                        None if wanted is None else list(dict.fromkeys([*wanted, "episode_index"]))
+                    )
+                    table = pf.read_row_groups(groups, columns=read)
+                    table = table.filter(pc.equal(table.column("episode_index"), ep.index))
+                    if wanted is not None:
+                        table = table.select(wanted)
+                else:
+                    table = pf.read_row_groups(groups, columns=wanted)
+            else:
+                table = pads.dataset(str(path), format="parquet").to_table(
+                    columns=wanted, filter=pads.field("episode_index") == ep.index
+                )
         except FileNotFoundError as err:
             msg = f"{path}: data file not found"
             raise DatasetError(msg) from err
@@ -369,7 +408,10 @@ class DatasetReader:
                 f"says length {ep.length}"
             )
             raise DatasetConsistencyError(msg)
-        order = np.argsort(table.column("frame_index").to_numpy(), kind="stable")
+        frame_index = table.column("frame_index").to_numpy()
+        if np.all(np.diff(frame_index) > 0):
+            return table
+        order = np.argsort(frame_index, kind="stable")
         return table.take(pa.array(order))
 
     def iter_episodes(self, *, decode_video: bool = True) -> Iterator[Episode]:
