@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.errors import DockrlError, PipelineError
+from dockrl.datasets.sidecar import REFINE
+from dockrl.errors import DatasetError, DockrlError, PipelineError
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.loop import TARGETED, DatasetSummary
 
@@ -40,8 +41,9 @@ def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> P
     """A new dataset at ``out``: the episodes of ``base`` then those of ``addition``.
 
     The features must agree (the addition was ingested and discretized like
-    the base). ``meta/dockrl.json`` is the base's, with the addition's
-    ``episodes`` provenance appended under the new episode indices.
+    the base). The sidecar is :func:`~dockrl.datasets.sidecar.merge_sidecars` of
+    the two: the base's, with the addition's episode provenance appended under
+    the new indices, ``origin = "refine"``.
     """
     from dockrl.datasets.reader import DatasetReader
 
@@ -56,11 +58,12 @@ def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> P
             raise PipelineError(msg)
     from dockrl.datasets.merge import merge_datasets as merge_stored
 
-    def entry(position: int, label: str, episode: int, before: dict[str, Any]) -> dict[str, Any]:
-        return before if position == 0 else {**before, "refine": True}
-
-    # video segments reused as encoded, statistics exact (dockrl.datasets.merge)
-    merge_stored([base, addition], out, episode_entry=entry)
+    # video segments reused as encoded, statistics exact (dockrl.datasets.merge);
+    # the addition's episodes get origin "refine" (dockrl.datasets.sidecar)
+    try:
+        merge_stored([base, addition], out, origins=[None, REFINE])
+    except DatasetError as err:
+        raise PipelineError(str(err)) from err
     return Path(out)
 
 
