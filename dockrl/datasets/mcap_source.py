@@ -292,13 +292,22 @@ class McapSource:
         self.close()
 
 
+def _indexable(value: Any) -> bool:
+    """A list, tuple, array or protobuf repeated field (not a string, bytes or mapping)."""
+    if isinstance(value, (str, bytes, bytearray, dict)):
+        return False
+    return hasattr(value, "__len__") and hasattr(value, "__getitem__")
+
+
 def get_field(obj: Any, path: str) -> Any:
-    """The value at a dotted ``path`` of a decoded message (attribute or key).
+    """The value at a dotted ``path`` of a decoded message (attribute, key or array index).
 
     Raises ``LookupError`` naming the missing part.
 
     >>> get_field({"pose": {"x": 1.5}}, "pose.x")
     1.5
+    >>> get_field({"objects": [{"x": 1}, {"x": 2}]}, "objects.1.x")
+    2
     >>> get_field({"pose": {}}, "pose.x")
     Traceback (most recent call last):
     ...
@@ -306,7 +315,10 @@ def get_field(obj: Any, path: str) -> Any:
     """
     value = obj
     for part in path.split("."):
-        if isinstance(value, dict):
+        if part.isdigit() and _indexable(value):
+            index = int(part)  # an element of an array: `transforms.0.transform.translation.x`
+            value = value[index] if index < len(value) else _MISSING
+        elif isinstance(value, dict):
             value = value.get(part, _MISSING)
         else:
             value = getattr(value, part, _MISSING)

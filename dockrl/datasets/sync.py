@@ -222,17 +222,43 @@ class _Sync:
                 f"log_time {msg.log_time} (set [state] allow_nan = true for absent values)"
             )
             raise SourceError(text)
-        return arr.astype(np.float32)
+        return self._cast(arr, st.dtype, st.names, msg, "state")
+
+    def _cast(
+        self,
+        arr: NDArray[np.float64],
+        dtype: str,
+        names: tuple[str, ...],
+        msg: SourceMessage,
+        key: str,
+    ) -> NDArray[Any]:
+        if dtype == "float64":
+            return arr
+        with np.errstate(over="ignore"):
+            out = arr.astype(np.float32)
+        over = np.isinf(out) & np.isfinite(arr)
+        if over.any():
+            i = int(np.flatnonzero(over)[0])
+            text = (
+                f"{self.path}: topic {msg.topic}: field {names[i]}: {arr[i]} at log_time "
+                f'{msg.log_time} does not fit float32 (set [{key}] dtype = "float64")'
+            )
+            raise SourceError(text)
+        return out
 
     def _action(self, clock_msg: SourceMessage | None) -> NDArray[Any]:
         am = self.tm.action
         if am.vector:
             arr, msg = self._joined(am.parts, clock_msg)
-            if not np.isfinite(arr).all():
-                name = am.names[int(np.flatnonzero(~np.isfinite(arr))[0])]
-                text = f"{self.path}: topic {msg.topic}: field {name}: non-finite action {arr}"
+            bad = np.isinf(arr) if am.allow_nan else ~np.isfinite(arr)
+            if bad.any():
+                name = am.names[int(np.flatnonzero(bad)[0])]
+                text = (
+                    f"{self.path}: topic {msg.topic}: field {name}: non-finite action {arr} at "
+                    f"log_time {msg.log_time} (set [action] allow_nan = true for absent values)"
+                )
                 raise SourceError(text)
-            return arr.astype(np.float32)
+            return self._cast(arr, am.dtype, am.names, msg, "action")
         msg = self._message(am.parts[0], clock_msg)
         value = self._value(msg, am.field)
         if isinstance(value, str):

@@ -75,6 +75,7 @@ class StateSource:
 
     parts: tuple[VectorPart, ...]
     allow_nan: bool = False
+    dtype: str = "float32"
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -108,6 +109,8 @@ class ActionSource:
 
     parts: tuple[VectorPart, ...]
     vector: bool
+    allow_nan: bool = False
+    dtype: str = "float32"
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -318,27 +321,42 @@ def _sources(t: _Table, *, path_names: bool) -> tuple[VectorPart, ...]:
     return parts
 
 
+#: ``dtype`` of a numeric vector (float64 keeps e.g. GPS coordinates exact).
+VECTOR_DTYPES = ("float32", "float64")
+
+
+def _dtype(t: _Table) -> str:
+    dtype: str = t.get("dtype", str, "float32")
+    if dtype not in VECTOR_DTYPES:
+        raise _err(
+            t.source, t.key("dtype"), f"expected one of {list(VECTOR_DTYPES)}, got {dtype!r}"
+        )
+    return dtype
+
+
 def _state(data: Any, source: str) -> StateSource:
-    t = _Table(data, source, "state", {*_PART_KEYS, "allow_nan", "sources"})
+    t = _Table(data, source, "state", {*_PART_KEYS, "allow_nan", "sources", "dtype"})
     parts = _sources(t, path_names=False) if t.has("sources") else (_part(t, path_names=False),)
-    return StateSource(parts=parts, allow_nan=t.get("allow_nan", bool, False))
+    return StateSource(parts=parts, allow_nan=t.get("allow_nan", bool, False), dtype=_dtype(t))
 
 
 def _action(data: Any, source: str) -> ActionSource:
-    t = _Table(data, source, "action", {*_PART_KEYS, "vector", "sources"})
+    t = _Table(data, source, "action", {*_PART_KEYS, "vector", "sources", "allow_nan", "dtype"})
     vector: bool | None = t.get("vector", bool)
+    numeric = {"allow_nan": t.get("allow_nan", bool, False), "dtype": _dtype(t)}
     if t.has("sources") or t.has("fields"):
         what = "sources" if t.has("sources") else "fields"
         if vector is False:
             raise _err(source, "action.vector", f"`{what}` make a vector action (drop vector)")
         parts = _sources(t, path_names=True) if t.has("sources") else (_part(t, path_names=True),)
-        return ActionSource(parts=parts, vector=True)
+        return ActionSource(parts=parts, vector=True, **numeric)
     if vector:
         if not t.has("field"):
             t.data = {**t.data, "field": "data"}  # the default field, as for labels
-        return ActionSource(parts=(_part(t, path_names=True),), vector=True)
-    if t.has("by_name"):
-        raise _err(source, "action.by_name", "only for a vector action (vector = true)")
+        return ActionSource(parts=(_part(t, path_names=True),), vector=True, **numeric)
+    for key in ("by_name", "allow_nan", "dtype"):
+        if t.has(key):
+            raise _err(source, f"action.{key}", "only for a vector action (vector = true)")
     labels = t.names("names")
     assert labels is not None  # required=True never returns None
     part = VectorPart(

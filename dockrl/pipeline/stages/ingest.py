@@ -304,8 +304,10 @@ def _features(tmap: TopicMap, frame: dict[str, Any], image_mode: bool) -> dict[s
 
     act = tmap.action
     feats: dict[str, Feature] = {
-        "observation.state": Feature("float32", (len(tmap.state.names),), list(tmap.state.names)),
-        "action": Feature("float32", (len(act.names),), list(act.names))
+        "observation.state": Feature(
+            tmap.state.dtype, (len(tmap.state.names),), list(tmap.state.names)
+        ),
+        "action": Feature(act.dtype, (len(act.names),), list(act.names))
         if act.vector
         else Feature("int64", (1,), list(act.names)),
         "next.reward": Feature("float32", (1,)),
