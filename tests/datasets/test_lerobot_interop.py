@@ -90,8 +90,46 @@ def probe_run(lerobot_py: str, tmp_path_factory: pytest.TempPathFactory) -> Path
     rolled = {"data_files_size_in_mb": 0, "video_files_size_in_mb": 0, "chunks_size": 2}
     write_dockrl(base / "dockrl-rolled", "video", **rolled)
     jobs.append(["load", str(base / "dockrl-rolled"), str(base / "loaded-rolled")])
+    jobs += _corpus_jobs(base)
     run_probe_batch(lerobot_py, jobs, base)
     return base
+
+
+def _corpus_jobs(base: Path) -> list[list[str]]:
+    """Ingest every corpus input that ingests (tests/corpus_cases.py); lerobot loads each."""
+    from dockrl.pipeline.stages.ingest import ingest
+    from tests.conftest import real_recordings_dir
+    from tests.corpus_cases import ok_cases
+
+    corpus = real_recordings_dir()
+    if corpus is None:
+        return []
+    jobs = []
+    for i, (rel, case) in enumerate(sorted(ok_cases().items())):
+        ds = base / f"corpus-{i:02d}"
+        ingest([corpus / rel], case.map_path, ds, workers=0)
+        jobs.append(["load", str(ds), str(base / f"loaded-corpus-{i:02d}")])
+    return jobs
+
+
+def test_lerobot_loads_every_ingested_corpus_recording(probe_run: Path, corpus: Path) -> None:
+    from tests.corpus_cases import ok_cases
+
+    for i, (rel, case) in enumerate(sorted(ok_cases().items())):
+        ours = DatasetReader(probe_run / f"corpus-{i:02d}")
+        meta = json.loads((probe_run / f"loaded-corpus-{i:02d}" / "meta.json").read_text())
+        got = np.load(probe_run / f"loaded-corpus-{i:02d}" / "frames.npz")
+        assert meta["num_frames"] == case.frames == ours.num_frames, rel
+        assert meta["num_episodes"] == case.episodes, rel
+        table = ours.table(["observation.state", "action"])
+        for key in ("observation.state", "action"):
+            want = np.array(table.column(key).to_pylist())
+            # lerobot hands float64 features out as float32 tensors: compare in its dtype
+            with np.errstate(over="ignore"):
+                want = want.astype(got[key].dtype)
+            np.testing.assert_array_equal(got[key].reshape(want.shape), want, err_msg=rel)
+        for cam in meta["camera_keys"]:
+            assert got[cam].shape[0] == case.frames, rel
 
 
 @pytest.mark.parametrize("mode", ["video", "image", "rolled"])
