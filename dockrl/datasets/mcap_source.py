@@ -31,6 +31,7 @@ from dockrl.datasets.recording import (
     ChannelInfo,
     SourceMessage,
     check_order,
+    describe,
     require_topics,
 )
 from dockrl.errors import EncodingError, McapFormatError
@@ -124,7 +125,7 @@ class McapSource:
         except McapFormatError:
             raise
         except Exception as err:  # the reader raises many types on corrupt input
-            msg = f"{self.path}: corrupt MCAP: {what}: {type(err).__name__}: {err}"
+            msg = f"{self.path}: corrupt MCAP: {what}: {describe(err)}"
             raise McapFormatError(msg) from err
 
     def _read_channels(self) -> dict[str, ChannelInfo]:
@@ -224,7 +225,7 @@ class McapSource:
             except Exception as err:  # a schema the decoder cannot parse
                 msg = (
                     f"{self.path}: topic {channel.topic}: cannot use schema "
-                    f"{getattr(schema, 'name', None)!r}: {type(err).__name__}: {err}"
+                    f"{getattr(schema, 'name', None)!r}: {describe(err)}"
                 )
                 raise EncodingError(msg) from err
             if decoder is not None:
@@ -270,7 +271,7 @@ class McapSource:
             except StopIteration:
                 return
             except Exception as err:  # corrupt chunk, CRC mismatch, bad record ...
-                msg = f"{self.path}: corrupt MCAP: {type(err).__name__}: {err}"
+                msg = f"{self.path}: corrupt MCAP: {describe(err)}"
                 raise McapFormatError(msg) from err
             schema, channel, message = item
             yield SourceMessage(

@@ -77,10 +77,18 @@ class SourceMessage:
             except Exception as err:  # any decoder failure is corrupt input
                 msg = (
                     f"{self.path}: topic {self.topic}: cannot decode the message at "
-                    f"log_time {self.log_time}: {type(err).__name__}: {err}"
+                    f"log_time {self.log_time}: {describe(err)}"
                 )
                 raise self._error(msg) from err
         return self._decoded
+
+
+def describe(err: BaseException, limit: int = 240) -> str:
+    """``Type: message`` of a library's exception on one line (whitespace folded, cut)."""
+    text = " ".join(str(err).split())
+    if len(text) > limit:
+        text = text[: limit - 3] + "..."
+    return f"{type(err).__name__}: {text}" if text else type(err).__name__
 
 
 class Recording(Protocol):

@@ -33,6 +33,7 @@ from dockrl.datasets.recording import (
     ChannelInfo,
     SourceMessage,
     check_order,
+    describe,
     require_topics,
 )
 from dockrl.errors import BagFormatError, EncodingError, SourceError
@@ -81,7 +82,7 @@ def _store_from_definition(where: str, msgtype: str, fmt: str, text: str) -> Any
     except Exception as err:  # rosbags raises several types on bad definitions
         msg = (
             f"{where}: type {msgtype}: cannot use the recording's message definition: "
-            f"{type(err).__name__}: {err}"
+            f"{describe(err)}"
         )
         raise EncodingError(msg) from err
     return store
@@ -154,19 +155,23 @@ class SqliteStorage(_Closing):
         try:
             self._db = sqlite3.connect(uri, uri=True, check_same_thread=False)
         except sqlite3.Error as err:
-            msg = f"{path}: cannot open the sqlite3 file: {err}"
+            msg = f"{path}: cannot open the sqlite3 file: {describe(err)}"
             raise BagFormatError(msg) from err
         try:
             self._load()
-        except BaseException:
+        except BagFormatError:
             self._db.close()
             raise
+        except Exception as err:  # a corrupt file can break any step of the schema reading
+            self._db.close()
+            msg = f"{path}: not a readable rosbag2 sqlite3 file: {describe(err)}"
+            raise BagFormatError(msg) from err
 
     def _query(self, sql: str, args: tuple[Any, ...] = ()) -> list[Any]:
         try:
             return self._db.execute(sql, args).fetchall()
-        except sqlite3.Error as err:
-            msg = f"{self.path}: not a readable rosbag2 sqlite3 file: {err}"
+        except (sqlite3.Error, UnicodeDecodeError, ValueError, OverflowError) as err:
+            msg = f"{self.path}: not a readable rosbag2 sqlite3 file: {describe(err)}"
             raise BagFormatError(msg) from err
 
     def _columns(self, table: str) -> set[str]:
@@ -245,8 +250,8 @@ class SqliteStorage(_Closing):
                     self._decoder(tid),
                     BagFormatError,
                 )
-        except sqlite3.Error as err:
-            msg = f"{self.path}: corrupt rosbag2 sqlite3 file: {err}"
+        except (sqlite3.Error, UnicodeDecodeError, ValueError, OverflowError) as err:
+            msg = f"{self.path}: corrupt rosbag2 sqlite3 file: {describe(err)}"
             raise BagFormatError(msg) from err
 
     def close(self) -> None:
@@ -265,7 +270,7 @@ def read_bag_metadata(path: Path) -> dict[str, Any]:
     try:
         data = YAML(typ="safe", pure=True).load(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as err:
-        msg = f"{path}: cannot read: {err}"
+        msg = f"{path}: cannot read: {describe(err)}"
         raise BagFormatError(msg) from err
     except Exception as err:  # ruamel raises many YAMLError subclasses and others
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
@@ -393,7 +398,7 @@ class Ros1Bag(_Closing):
             reader = Reader(path)
             reader.open()
         except Exception as err:  # rosbags raises ReaderError and lower-level errors
-            msg = f"{path}: not a readable ROS 1 bag: {type(err).__name__}: {err}"
+            msg = f"{path}: not a readable ROS 1 bag: {describe(err)}"
             raise BagFormatError(msg) from err
         self._reader = reader
         channels: dict[str, ChannelInfo] = {}
@@ -441,7 +446,7 @@ class Ros1Bag(_Closing):
             except StopIteration:
                 return
             except Exception as err:  # corrupt chunk, bad compression, bad record ...
-                msg = f"{self.path}: corrupt ROS 1 bag: {type(err).__name__}: {err}"
+                msg = f"{self.path}: corrupt ROS 1 bag: {describe(err)}"
                 raise BagFormatError(msg) from err
             yield SourceMessage(
                 path, conn.topic, int(stamp), bytes(data), self._decoder(conn), BagFormatError

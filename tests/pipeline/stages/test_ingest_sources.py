@@ -8,14 +8,19 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shutil
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from dockrl.datasets.reader import DatasetReader
-from dockrl.errors import EncodingError, SyncError
-from dockrl.pipeline.stages.ingest import expand_inputs, ingest
+from dockrl.datasets.topic_map import parse_topic_map
+from dockrl.errors import DockrlError, EncodingError, PipelineError, SyncError
+from dockrl.pipeline.stages.ingest import expand_inputs, file_events, ingest
 from tests.mcap_builders import MS, TOPICS, Msg, topic_map_toml, write_json
 from tests.ros_builders import (
     TURTLE_MAP,
@@ -152,3 +157,71 @@ def test_out_of_order_chunks_are_read_sorted_with_a_warning(tmp_path: Path) -> N
     res = ingest([path], _map(tmp_path, text), tmp_path / "ds", workers=0)
     assert DatasetReader(res.dataset).num_frames == 8
     assert any("stored out of log-time order" in w for w in res.report["files"][0]["warnings"])
+
+
+# --- fuzz: corrupted bags through the whole read path ------------------------------
+_SEEDS: dict[str, bytes] = {}
+_corruption = st.tuples(
+    st.sampled_from(["truncate", "flip", "splice"]), st.floats(0, 1), st.floats(0, 1)
+)
+
+
+def _corrupt(seed: bytes, ops: list[tuple[str, float, float]]) -> bytes:
+    data = bytearray(seed)
+    for op, a, b in ops:
+        if not data:
+            break
+        pos = int(a * (len(data) - 1))
+        if op == "truncate":
+            data = data[:pos]
+        elif op == "flip":
+            data[pos] ^= 1 + int(b * 254)
+        else:
+            src = int(b * (len(data) - 1))
+            block = data[src : src + 64]
+            data[pos : pos + len(block)] = block
+    return bytes(data)
+
+
+def _seed_bag(tmp_path: Path) -> Path:
+    bag = tmp_path / "seedbag"
+    if not bag.exists():
+        write_rosbag2(bag, turtle_messages(1.0))
+    return bag
+
+
+@settings(
+    max_examples=40,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+    derandomize=True,
+)
+@given(
+    target=st.sampled_from(["ros1", "db3", "metadata.yaml"]),
+    ops=st.lists(_corruption, min_size=1, max_size=3),
+)
+def test_fuzz_corrupted_bags_yield_only_dockrl_errors(
+    tmp_path: Path, target: str, ops: list[tuple[str, float, float]]
+) -> None:
+    if not _SEEDS:
+        _SEEDS["ros1"] = write_ros1(tmp_path / "seed.bag", turtle_messages(1.0)).read_bytes()
+        bag = _seed_bag(tmp_path)
+        _SEEDS["db3"] = next(bag.glob("*.db3")).read_bytes()
+        _SEEDS["metadata.yaml"] = (bag / "metadata.yaml").read_bytes()
+    case = tmp_path / f"case-{target}"
+    if case.exists():
+        shutil.rmtree(case)
+    if target == "ros1":
+        case.mkdir()
+        path = case / "fuzz.bag"
+        path.write_bytes(_corrupt(_SEEDS["ros1"], ops))
+    else:
+        shutil.copytree(_seed_bag(tmp_path), case)
+        victim = next(case.glob("*.db3")) if target == "db3" else case / "metadata.yaml"
+        victim.write_bytes(_corrupt(_SEEDS[target], ops))
+        path = case
+    tm = parse_topic_map(tomllib.loads(TURTLE_MAP), "map")
+    for kind, payload in file_events(str(path), tm):
+        if kind == "error":
+            assert isinstance(payload, DockrlError) and "\n" not in str(payload), payload
+            assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
