@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import base64
 import contextlib
+import functools
 import io
 import json
 from collections.abc import Callable, Iterable, Iterator
@@ -252,18 +253,19 @@ class McapSource:
         wanted = sorted(set(topics))
         self._stream.seek(0)
         source: Any
-        if order == "log_time" and self.indexed:
-            # chunk by chunk through the chunk index (overlapping chunks merged)
+        if order == "log_time" and self.indexed and not self.stored_out_of_order:
+            it: Iterator[Any] = self._chunk_sorted(set(wanted))
+        elif order == "log_time" and self.indexed:
+            # overlapping chunks: the official reader merges them by log time
             source = SeekingReader(self._stream, validate_crcs=True, record_size_limit=self._size)
-            log_time_order = True
+            it = iter(source.iter_messages(topics=wanted, log_time_order=True))
         else:
             # A linear pass, one chunk in memory at a time. (The seeking reader's
             # file-order mode reads every chunk before yielding the first message.)
             source = NonSeekingReader(
                 self._stream, validate_crcs=True, record_size_limit=self._size
             )
-            log_time_order = False
-        it = iter(source.iter_messages(topics=wanted, log_time_order=log_time_order))
+            it = iter(source.iter_messages(topics=wanted, log_time_order=False))
         path = str(self.path)
         while True:
             try:
@@ -281,6 +283,31 @@ class McapSource:
                 message.data,
                 self._lazy_decoder(schema, channel),
             )
+
+    def _chunk_sorted(self, wanted: set[str]) -> Iterator[tuple[Any, Any, Any]]:
+        """Chunks in file order, each one's messages sorted by log time (stable).
+
+        Only for files whose chunks' log-time ranges do not overlap, where this
+        is the log-time order; one chunk in memory at a time, no heap.
+        """
+        from mcap.data_stream import ReadDataStream
+        from mcap.records import Chunk, Message
+        from mcap.stream_reader import breakup_chunk
+
+        summary = self._summary
+        assert summary is not None
+        ids = {cid for cid, ch in summary.channels.items() if ch.topic in wanted}
+        for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            if ci.message_index_offsets and not ids.intersection(ci.message_index_offsets):
+                continue  # the chunk holds none of the wanted channels
+            self._stream.seek(ci.chunk_start_offset + 1 + 8)  # opcode + record length
+            chunk = Chunk.read(ReadDataStream(self._stream))
+            records = breakup_chunk(chunk, validate_crc=True)
+            msgs = [r for r in records if isinstance(r, Message) and r.channel_id in ids]
+            msgs.sort(key=lambda m: m.log_time)
+            for m in msgs:
+                channel = summary.channels[m.channel_id]
+                yield summary.schemas.get(channel.schema_id), channel, m
 
     def close(self) -> None:
         """Close the file."""
@@ -300,6 +327,11 @@ def _indexable(value: Any) -> bool:
     return hasattr(value, "__len__") and hasattr(value, "__getitem__")
 
 
+@functools.cache
+def _split(path: str) -> tuple[str, ...]:
+    return tuple(path.split("."))
+
+
 def get_field(obj: Any, path: str) -> Any:
     """The value at a dotted ``path`` of a decoded message (attribute, key or array index).
 
@@ -315,8 +347,10 @@ def get_field(obj: Any, path: str) -> Any:
     LookupError: x
     """
     value = obj
-    for part in path.split("."):
-        if part.isdigit() and _indexable(value):
+    for part in _split(path):
+        if type(value) is not dict and not part.isdigit():  # the common case: an attribute
+            value = getattr(value, part, _MISSING)
+        elif part.isdigit() and _indexable(value):
             index = int(part)  # an element of an array: `transforms.0.transform.translation.x`
             value = value[index] if index < len(value) else _MISSING
         elif isinstance(value, dict):

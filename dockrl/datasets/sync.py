@@ -22,6 +22,7 @@ recording's length. The rules (``docs/topic-map.md``):
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -35,6 +36,7 @@ from dockrl.datasets.recording import SourceMessage
 from dockrl.datasets.topic_map import NS, TopicMap, VectorPart
 from dockrl.errors import SourceError, SyncError, TopicMapError
 
+F32_MAX = float(np.finfo(np.float32).max)
 #: Fraction of dropped frames above which the report warns.
 DROP_WARNING = 0.2
 
@@ -149,6 +151,8 @@ class _Sync:
 
     def _number(self, msg: SourceMessage, path: str) -> float:
         value = self._value(msg, path)
+        if type(value) is float:  # the common case, checked first
+            return value
         if isinstance(value, str) or not isinstance(value, (int, float, np.number, bool)):
             text = f"{self.path}: topic {msg.topic}: field {path}: expected a number, got {value!r}"
             raise SourceError(text)
@@ -207,13 +211,18 @@ class _Sync:
     def _joined(
         self, parts: tuple[VectorPart, ...], clock_msg: SourceMessage | None
     ) -> tuple[NDArray[np.float64], SourceMessage]:
+        if len(parts) == 1:
+            msg = self._message(parts[0], clock_msg)
+            return self._part(msg, parts[0]), msg
         msgs = [self._message(p, clock_msg) for p in parts]
         values = [self._part(m, p) for m, p in zip(msgs, parts, strict=True)]
-        return (values[0] if len(values) == 1 else np.concatenate(values)), msgs[0]
+        return np.concatenate(values), msgs[0]
 
     def _state(self, clock_msg: SourceMessage | None) -> NDArray[np.float32]:
         st = self.tm.state
         arr, msg = self._joined(st.parts, clock_msg)
+        if arr.size <= 8 and all(math.isfinite(v) for v in arr.tolist()):
+            return self._cast(arr, st.dtype, st.names, msg, "state")
         bad = np.isinf(arr) if st.allow_nan else ~np.isfinite(arr)
         if bad.any():
             name = st.names[int(np.flatnonzero(bad)[0])]
@@ -234,6 +243,8 @@ class _Sync:
     ) -> NDArray[Any]:
         if dtype == "float64":
             return arr
+        if arr.size <= 8 and all(-F32_MAX <= v <= F32_MAX or v != v for v in arr.tolist()):
+            return arr.astype(np.float32)  # small and in range (NaN passes): no array checks
         with np.errstate(over="ignore"):
             out = arr.astype(np.float32)
         over = np.isinf(out) & np.isfinite(arr)
@@ -250,6 +261,8 @@ class _Sync:
         am = self.tm.action
         if am.vector:
             arr, msg = self._joined(am.parts, clock_msg)
+            if arr.size <= 8 and all(math.isfinite(v) for v in arr.tolist()):
+                return self._cast(arr, am.dtype, am.names, msg, "action")
             bad = np.isinf(arr) if am.allow_nan else ~np.isfinite(arr)
             if bad.any():
                 name = am.names[int(np.flatnonzero(bad)[0])]
