@@ -16,6 +16,7 @@ import click
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
+from dockrl.commands.groups import OptionsAnywhereGroup
 from dockrl.datasets.hub import Hub, Revision
 from dockrl.errors import HubCorruptError, HubError
 
@@ -81,7 +82,7 @@ def _summary(rev: Revision, refs: list[str] | None = None) -> str:
     return f"{rev.short}{names} {rev.time[:19]}{stage} {rev.message}"
 
 
-@click.group(name="hub")
+@click.group(name="hub", cls=OptionsAnywhereGroup)
 @click.option(
     "--hub",
     "hub_dir",
@@ -312,6 +313,8 @@ def verify_cmd(ctx: click.Context, repo: str | None) -> None:
         report = _hub(ctx).verify(repo, progress=progress)
     for problem in report.problems:
         click.echo(problem)
+    if report.temporaries_removed:
+        click.echo(f"removed {report.temporaries_removed} stale temporary file(s) of dead writers")
     if not report.ok:
         msg = f"{len(report.problems)} problem(s); first: {report.problems[0]}"
         raise HubCorruptError(msg)
@@ -327,7 +330,8 @@ def gc_cmd(ctx: click.Context) -> None:
     r = _hub(ctx).gc()
     click.echo(
         f"removed {r.objects_removed} objects, {r.revisions_removed} revisions, "
-        f"{r.checkouts_removed} checkouts; freed {_size(r.bytes_freed)} ({r.bytes_freed} B)"
+        f"{r.checkouts_removed} checkouts, {r.temporaries_removed} stale temporaries; "
+        f"freed {_size(r.bytes_freed)} ({r.bytes_freed} B)"
     )
 
 
