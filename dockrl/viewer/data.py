@@ -28,7 +28,8 @@ from dockrl.datasets.hub import Hub
 from dockrl.datasets.info import DatasetInfo
 from dockrl.datasets.jsonio import read_json_object
 from dockrl.datasets.reader import DatasetReader
-from dockrl.errors import DatasetError, ViewerError
+from dockrl.datasets.sidecar import Sidecar
+from dockrl.errors import DatasetError, DockrlError, ViewerError
 
 NDArray = npt.NDArray[Any]
 
@@ -73,6 +74,14 @@ class Layout:
         }
 
 
+def _sidecar(metadata: Mapping[str, Any]) -> Sidecar:
+    """The typed sidecar (any version); an unreadable one shows as empty."""
+    try:
+        return Sidecar.from_dict(metadata)
+    except DockrlError:
+        return Sidecar()
+
+
 def _component_names(key: str, names: list[str] | None, size: int) -> list[str]:
     if names is not None and len(names) == size:
         return [str(n) for n in names]
@@ -106,8 +115,8 @@ def dataset_layout(info: DatasetInfo, metadata: Mapping[str, Any]) -> Layout:
     if action_key is not None:
         act = feats[action_key]
         discrete = act.dtype.startswith(("int", "uint")) and act.shape == (1,)
-        stored = metadata.get("actions")
-        if discrete and isinstance(stored, list) and all(isinstance(a, str) for a in stored):
+        stored = _sidecar(metadata).action_names
+        if discrete and stored:
             action_labels = list(stored)
         elif discrete and act.names is not None and len(act.names) > 1:
             # dockrl's convention: an int64[1] action lists its labels as names.
@@ -159,11 +168,8 @@ class IngestIndex:
 def _report_candidates(root: Path, metadata: Mapping[str, Any]) -> list[Path]:
     out = [root / INGEST_REPORT_IN_DATASET, root.parent / f"{root.name}.ingest-report.json"]
     # A discretized / augmented dataset names its source; its ingest report applies.
-    source = (
-        metadata.get("discretize", {}).get("source")
-        if isinstance(metadata.get("discretize"), dict)
-        else None
-    )
+    run = _sidecar(metadata).runs.get("discretize")
+    source = run.get("source") if isinstance(run, dict) else None
     if isinstance(source, str) and source:
         src = Path(source)
         out += [src / INGEST_REPORT_IN_DATASET, src.parent / f"{src.name}.ingest-report.json"]

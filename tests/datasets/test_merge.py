@@ -12,6 +12,7 @@ from dockrl.datasets.hub import Hub
 from dockrl.datasets.info import Feature
 from dockrl.datasets.merge import commit_merged, merge_datasets, resolve_inputs
 from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.datasets.stats import ImageHistogram
 from dockrl.datasets.video import VideoConfig
 from dockrl.datasets.writer import write_dataset
@@ -89,10 +90,10 @@ def test_merge_keeps_order_reuses_video_and_matches_a_single_write(
     linked = tmp_path / "m" / m.info.video_file(CAM, 0, 1)
     assert linked.stat().st_ino == (b / m.info.video_file(CAM, 0, 0)).stat().st_ino
     np.testing.assert_array_equal(m.episode(2).frames[CAM], DatasetReader(b).episode(0).frames[CAM])
-    eps = m.metadata["episodes"]
-    assert eps["0"] == {"source_dataset": "A", "source_episode": 0}
-    assert eps["2"] == {"x": 1, "source_dataset": "B", "source_episode": 0}
-    assert [s["dataset"] for s in m.metadata["merge"]["sources"]] == ["A", "B"]
+    eps = m.sidecar.episodes
+    assert eps[0] == EpisodeProvenance(source_dataset="A", source_episode=0)
+    assert eps[2] == EpisodeProvenance(source_dataset="B", source_episode=0, extra={"x": 1})
+    assert [s["dataset"] for s in m.sidecar.runs["merge"]["sources"]] == ["A", "B"]
 
 
 def test_merge_of_lerobot_written_datasets_counts_pixels_exactly(tmp_path: Path) -> None:
