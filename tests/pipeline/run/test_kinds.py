@@ -64,3 +64,18 @@ def test_well_typed_values_pass_the_check():
     p = kinds._take(ctx, {"sigma": [1, 0.5], "trials": 3, "spec": 2}, allowed, ("sigma",))
     assert p == {"sigma": [1, 0.5], "trials": 3, "spec": 2}
     assert kinds._take(ctx, {"sigma": 1}, allowed)["sigma"] == 1  # an int is a float
+
+
+def test_ingest_stage_reads_a_bag_directory(tmp_path):
+    from dockrl.datasets.reader import DatasetReader
+    from tests.ros_builders import TURTLE_MAP, turtle_messages, write_rosbag2
+
+    bag = write_rosbag2(tmp_path / "bag", turtle_messages(2.0))
+    (tmp_path / "m.toml").write_text(TURTLE_MAP)
+    params = {"topic_map": str(tmp_path / "m.toml"), "ros_distro": "jazzy"}
+    out = tmp_path / "out"
+    summary = kinds.ingest_stage(_ctx(), [bag], params, out)
+    assert summary["frames"] == 10 and summary["episodes"] == 1
+    assert DatasetReader(out).info.features["action"].names == ["linear.x", "angular.z"]
+    with pytest.raises(ConfigError, match=r"ros_distro: expected str, got int 3"):
+        kinds.ingest_stage(_ctx(), [bag], {**params, "ros_distro": 3}, tmp_path / "o2")
