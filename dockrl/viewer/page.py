@@ -150,7 +150,7 @@ def write_viewer(
     if not marker:  # pragma: no cover - the packaged template has it
         msg = "dockrl/viewer/viewer.html: template has no data marker"
         raise ViewerError(msg)
-    name = hub_info["spec"] if hub_info else root.resolve().name
+    name = f"{spec} ({hub_info['repo']}@{hub_info['id'][:12]})" if hub_info else root.resolve().name
     record = dataset_record(reader, layout, name=name, ingest=ingest)
     record["hub"] = hub_info
     if ingest is not None:

@@ -89,6 +89,8 @@ def test_switching_episodes_loads_the_other_video(tmp_path: Path, browser_page: 
     readout = page.locator("#readout").inner_text()
     assert "frame 1" in readout and "size_left —" in readout and "action B" in readout
     assert "No frame of this recording was dropped." in page.locator("#ingest").inner_text()
+    assert page.locator("#plot rect.absent").count() == 1  # frame 1 of size_left is NaN
+    assert "Grey: no value" in page.locator("#plot-note").inner_text()
     assert page.evaluate("document.documentElement.scrollWidth") <= 1280
     assert page.errors == []
 

@@ -138,7 +138,7 @@ def test_a_hub_reference_shows_revision_and_copies_the_videos(tmp_path: Path) ->
     result = write_viewer("lab/view@main", tmp_path / "view", hub=hub)
     blocks = embedded(result.index_html)
     assert blocks["dockrl-dataset"]["hub"]["id"] == rev.id
-    assert blocks["dockrl-dataset"]["name"] == rev.spec
+    assert blocks["dockrl-dataset"]["name"] == f"lab/view@main (lab/view@{rev.id[:12]})"
     files = referenced_files(result.index_html, blocks)
     assert len(result.copied_videos) == 3
     assert all((tmp_path / "view").resolve() in f.parents for f in files)
