@@ -23,7 +23,21 @@ def _option_names(params: list[click.Parameter]) -> dict[str, bool]:
 
 
 class OptionsAnywhereGroup(click.Group):
-    """A click group that accepts its options after the subcommand as well."""
+    """A click group that accepts its options after the subcommand as well.
+
+    Each subcommand's ``--help`` ends with the group's options it also takes.
+    """
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        cmd = super().get_command(ctx, cmd_name)
+        own = [p for p in self.params if isinstance(p, click.Option)]
+        if cmd is not None and own and not getattr(cmd, "_group_options_noted", False):
+            names = ", ".join(p.opts[0] + ("" if p.is_flag else f" {p.make_metavar(ctx)}")
+                              for p in own)  # fmt: skip
+            note = f"Also takes the options of 'dockrl {self.name}': {names}."
+            cmd.epilog = f"{cmd.epilog}\n\n{note}" if cmd.epilog else note
+            cmd._group_options_noted = True  # type: ignore[attr-defined]
+        return cmd
 
     def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
         return super().parse_args(ctx, self.hoist(ctx, list(args)))
@@ -40,7 +54,7 @@ class OptionsAnywhereGroup(click.Group):
         >>> g.hoist(click.Context(g), ["log", "a", "--hub", "H"])
         ['--hub', 'H', 'log', 'a']
         """
-        own = _option_names(self.get_params(ctx))
+        own = _option_names(self.params)  # not --help: that one belongs to the subcommand
         i = 0
         while i < len(args):  # skip the group's options already in front
             tok = args[i]

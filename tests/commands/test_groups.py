@@ -33,8 +33,10 @@ def test_every_group_option_is_accepted_after_every_subcommand() -> None:
             for opt in options:
                 value = [] if opt.is_flag else ["1"]
                 args = [name, sub, opt.opts[0], *value, "--help"]
-                res = CliRunner().invoke(app, args)
+                res = CliRunner().invoke(app, args, prog_name="dockrl")
                 assert res.exit_code == 0, (args, res.output)
+                assert f"Usage: dockrl {name} {sub} " in res.output  # the subcommand's help
+                assert f"Also takes the options of 'dockrl {name}'" in res.output
                 checked += 1
     assert checked >= 2 * 10  # hub: --hub and --lock-timeout after each of its commands
 
