@@ -192,12 +192,6 @@ def ingest_index(root: Path, metadata: Mapping[str, Any]) -> IngestIndex | None:
     return None
 
 
-def _episode_meta(metadata: Mapping[str, Any], index: int) -> dict[str, Any]:
-    episodes = metadata.get("episodes")
-    entry = episodes.get(str(index)) if isinstance(episodes, dict) else None
-    return entry if isinstance(entry, dict) else {}
-
-
 #: ``sink(camera_key, frame_index, png_bytes) -> URL`` for image-mode frames.
 ImageSink = Callable[[str, int, bytes], str]
 #: ``source(camera_key, video_path) -> URL`` of an episode's video file.
@@ -239,7 +233,7 @@ def episode_record(
             arr = np.stack([np.asarray(v) for v in arr]) if len(arr) else np.empty((0, 1))
         return arr.reshape(len(arr), -1)
 
-    meta = _episode_meta(reader.metadata, index)
+    prov = _sidecar(reader.metadata).provenance(index)
     record: dict[str, Any] = {
         "index": ep.index,
         "length": ep.length,
@@ -249,9 +243,10 @@ def episode_record(
         "action": None,
         "reward": None,
         "success": None,
-        "source_file": meta.get("source_file"),
-        "augmented": bool(meta.get("augmented", False)),
-        "transform": meta.get("transform"),
+        "source_file": prov.source_file,
+        "augmented": prov.augmented,
+        "transform": prov.transform,
+        "origin": prov.origin,
         "cameras": {},
         "ingest": None,
     }
@@ -319,6 +314,7 @@ def episode_summary(record: Mapping[str, Any], fps: float) -> dict[str, Any]:
         "source_file": record["source_file"],
         "augmented": record["augmented"],
         "transform": record["transform"],
+        "origin": record["origin"],
         "success": record["success"],
         "reward_sum": float(sum(reward)) if record.get("reward") is not None else None,
         "dropped": int(sum(int(v) for v in dropped.values())),
@@ -357,7 +353,7 @@ def dataset_record(
 ) -> dict[str, Any]:
     """The dataset-wide part of the page (the episode list is added by the writer)."""
     info = reader.info
-    lineage = reader.metadata.get("lineage")
+    lineage = _sidecar(reader.metadata).lineage
     return {
         "name": name,
         "fps": info.fps,
@@ -368,7 +364,7 @@ def dataset_record(
         "tasks": list(reader.tasks),
         "features": {k: f.to_dict() for k, f in info.features.items()},
         "layout": layout.to_dict(),
-        "lineage": lineage if isinstance(lineage, dict) else None,
+        "lineage": dict(lineage) if lineage else None,
         "ingest": None
         if ingest is None
         else {"report": str(ingest.path), "summary": ingest.summary},

@@ -71,6 +71,8 @@ def test_episode_record_equals_the_dataset_nan_as_none(tmp_path: Path) -> None:
         assert _same(rec["reward"], frames["next.reward"])
         assert rec["success"] is (i != 1)
         assert rec["augmented"] is (i == 2)
+        assert rec["transform"] == ("mirror" if i == 2 else "identity")
+        assert rec["origin"] == "recording"
         span = reader.episodes[i].videos["observation.images.head"]
         cam = rec["cameras"]["observation.images.head"]
         assert (cam["from"], cam["to"]) == (span["from_timestamp"], span["to_timestamp"])

@@ -144,3 +144,15 @@ def test_a_hub_reference_shows_revision_and_copies_the_videos(tmp_path: Path) ->
     assert all((tmp_path / "view").resolve() in f.parents for f in files)
     shutil.rmtree(tmp_path / "hub")  # the page no longer needs the hub
     assert all(f.is_file() for f in files)
+
+
+def test_a_hub_checkout_shows_its_stored_lineage_and_refine_origin(tmp_path: Path) -> None:
+    root = rich_dataset(tmp_path / "ds")
+    hub = Hub(tmp_path / "hub")
+    rev = hub.commit("lab/view", root, message="first", stage="ingest")
+    checkout = hub.checkout("lab/view", tmp_path / "co")
+    result = write_viewer(checkout, tmp_path / "view")
+    ds = embedded(result.index_html)["dockrl-dataset"]
+    assert ds["hub"] is None  # a directory, not a ref
+    assert ds["lineage"]["message"] == "first" and ds["lineage"]["repo"] == rev.repo
+    assert [e["origin"] for e in ds["episodes"]] == ["recording"] * 3
