@@ -117,11 +117,14 @@ class Scenario:
     ``start_distance``,
     the direction (rad) of the start position seen from the markers' centre in
     ``start_direction``, then the yaw: ``nominal_yaw`` (``None``: facing the
-    markers' centre) plus a uniform jitter of ``start_yaw_jitter``.
-    ``tol_dx_min`` (m, <= 0) is the tolerance's lower bound on ``dx`` when it
-    differs from ``-tol_xy[0]``. ``start_pan`` is the head's joint angle at
-    the hand-over (backward: turned 90° left, the face towards the
-    landmark); from there the head tracker follows what it detects.
+    markers' centre, turned by ``face_offset``) plus a uniform jitter of
+    ``start_yaw_jitter`` (:meth:`nominal_yaw_at`).
+    ``clearances`` (m), one per obstacle, replace ``robot_radius`` for that
+    obstacle (:meth:`clearance`). ``tol_dx_min`` (m, <= 0) is the
+    tolerance's lower bound on ``dx`` when it differs from ``-tol_xy[0]``.
+    ``start_pan`` is the head's joint angle at the hand-over (backward:
+    turned 90° left, the face towards the landmark); from there the head
+    tracker follows what it detects.
     """
 
     name: str
@@ -138,6 +141,8 @@ class Scenario:
     head_tracking: bool
     start_pan: float = 0.0
     tol_dx_min: float | None = None
+    face_offset: float = 0.0
+    clearances: tuple[float, ...] | None = None
     markers: tuple[Marker, ...] = field(default=MARKERS)
 
     def pose_error(self, pose: Pose) -> tuple[float, float, float]:
@@ -152,14 +157,37 @@ class Scenario:
         ok_x = lo <= dx <= self.tol_xy[0]
         return ok_x and abs(dy) <= self.tol_xy[1] and abs(dyaw) <= self.tol_yaw
 
-    def collides(self, pose: Pose) -> bool:
-        """True when the robot's footprint (a disc) overlaps an obstacle."""
-        return any(b.distance(pose[0], pose[1]) < self.robot_radius for b in self.obstacles)
+    def clearance(self, index: int) -> float:
+        """The smallest allowed distance (m) of the robot's pose point to obstacle ``index``.
+
+        >>> BACKWARD.clearance(0), BACKWARD.clearance(1), FORWARD.clearance(0)
+        (0.13, 0.07, 0.1)
+        """
+        if self.clearances is None:
+            return self.robot_radius
+        return self.clearances[index]
+
+    def collides(self, pose: Pose, margin: float = 0.0) -> bool:
+        """True when the robot is closer to an obstacle than its clearance (+ ``margin``)."""
+        return any(
+            b.distance(pose[0], pose[1]) < self.clearance(i) + margin
+            for i, b in enumerate(self.obstacles)
+        )
 
     def in_workspace(self, pose: Pose) -> bool:
         """True inside the workspace rectangle ``(x0, x1, y0, y1)``."""
         x0, x1, y0, y1 = self.workspace
         return x0 <= pose[0] <= x1 and y0 <= pose[1] <= y1
+
+    def nominal_yaw_at(self, direction: float) -> float:
+        """The start yaw before jitter for a start seen from ``direction`` (rad).
+
+        >>> round(FORWARD.nominal_yaw_at(0.0), 6), round(BACKWARD.nominal_yaw_at(0.1), 6)
+        (3.141593, 1.670796)
+        """
+        if self.nominal_yaw is not None:
+            return self.nominal_yaw
+        return direction + math.pi + self.face_offset
 
     def sample_start(self, rng: np.random.Generator) -> Pose:
         """A random start pose (not checked for visibility; the env retries)."""
@@ -167,8 +195,8 @@ class Scenario:
         direction = float(rng.uniform(*self.start_direction))
         # the robot stands at `dist` from the markers' centre, seen from `direction`
         x, y = dist * math.cos(direction), dist * math.sin(direction)
-        base = direction + math.pi if self.nominal_yaw is None else self.nominal_yaw
-        yaw = base + float(rng.uniform(-self.start_yaw_jitter, self.start_yaw_jitter))
+        jitter = float(rng.uniform(-self.start_yaw_jitter, self.start_yaw_jitter))
+        yaw = self.nominal_yaw_at(direction) + jitter
         return (x, y, wrap_angle(yaw))
 
 
@@ -216,11 +244,22 @@ BACKWARD = Scenario(
     tol_yaw=math.radians(10.0),
     robot_radius=0.07,
     obstacles=(PANEL, CHARGER),
+    # the panel at the robot's left shoulder: "The minimal allowed distance of the
+    # robot's camera to the landmark is approx. 13 cm, which corresponds to the
+    # robot's shoulder size plus a safety distance" (was the 7 cm disc); the
+    # charger behind it keeps the 7 cm disc (the robot's back)
+    clearances=(0.13, 0.07),
     workspace=(0.0, 0.65, -0.30, 0.45),
+    # the camera about 40 cm from the landmarks (footnote 2: distances are measured
+    # from the landmark to the camera; the size range is [13, 40] cm), in front of
+    # the contact line (y >= 0: the RL phase moves "backwards" onto the contacts)
     start_distance=(0.36, 0.42),
-    start_direction=(math.radians(-10.0), math.radians(20.0)),
+    start_direction=(0.0, math.radians(20.0)),
     start_yaw_jitter=START_YAW_JITTER,
-    nominal_yaw=math.pi / 2,
+    # "its left shoulder as well as its face are oriented towards the landmark":
+    # the markers on the robot's left, whatever the direction
+    nominal_yaw=None,
+    face_offset=-math.pi / 2,
     head_tracking=True,
     # "its left shoulder as well as its face are oriented towards the landmark"
     start_pan=math.pi / 2,
