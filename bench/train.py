@@ -29,11 +29,12 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.evaluation.gridworld import MOVES, TEST_MODES, GridWorld, evaluate_q
+from dockrl.evaluation.gridworld import MOVES, GridWorld, evaluate_q
 from dockrl.experiments.table1 import Table1Config, paper_routes, reproduce_table1, route_actions
 from dockrl.training.activation import GaussianActivation
 from dockrl.training.demos import Demonstration
 from dockrl.training.sarsa import SupervisedSarsa
+from dockrl.training.selection import SELECTIONS
 
 SIZE, GOAL = 25, (12, 24)
 
@@ -113,7 +114,7 @@ def dense_table1(seeds: int, n_test: int, cap: int) -> float:
         W = dense_train(kind, demos, 300)
         for k in range(seeds):
             rng = np.random.default_rng(k)
-            for mode in TEST_MODES:
+            for mode in SELECTIONS:
                 for st in starts[k]:
                     dense_episode(W, kind, st, mode, rng, cap)
     zeros = np.zeros((4, SIZE * SIZE))

@@ -3,10 +3,10 @@
 
 from __future__ import annotations
 
-from dockrl.evaluation.rollouts import SELECTIONS
 from dockrl.evaluation.tasks import PERCEPTIONS, task_ids
 from dockrl.executors import EXECUTORS
 from dockrl.pipeline.stages.train import ACTIVATIONS, ALGORITHMS
+from dockrl.training.selection import SELECTIONS
 
 
 def tasks() -> list[str]:

@@ -9,6 +9,7 @@ from typing import Any
 import click
 
 from dockrl.commands import choices
+from dockrl.evaluation.rollouts import OUTCOMES
 
 
 def format_summary(s: dict[str, Any]) -> list[str]:
@@ -22,7 +23,7 @@ def format_summary(s: dict[str, Any]) -> list[str]:
     """
     n = s["episodes"]
     lines = []
-    for key in ("success", "false_positive", "aborted"):
+    for key in OUTCOMES:
         k = s[key]
         lo, hi = s[f"{key}_ci"]
         rate = 100.0 * k / n if n else math.nan

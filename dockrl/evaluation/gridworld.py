@@ -29,15 +29,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.errors import EvaluationError
+from dockrl.training.selection import action_probs
 
 ACTION_NAMES = ("UP", "DOWN", "LEFT", "RIGHT")
 UP, DOWN, LEFT, RIGHT = range(4)
 #: (dx, dy) per action index
 MOVES = np.array([[0, 1], [0, -1], [-1, 0], [1, 0]], dtype=np.int64)
 WALL_MODES = ("stay", "end")
-#: greedy: largest q, ties to the lowest action index (as Policy.act);
-#: greedy-random: largest q, ties broken uniformly at random; softmax: Eq. 3.
-TEST_MODES = ("greedy", "greedy-random", "softmax")
 
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
@@ -193,31 +191,6 @@ def _check_q(q: NDArray[np.float64], world: GridWorld) -> None:
     if q.ndim != 2 or q.shape != (4, world.n_states):
         msg = f"gridworld: q: expected shape (4, {world.n_states}), got {q.shape}"
         raise EvaluationError(msg)
-
-
-def action_probs(q: NDArray[np.float64], mode: str, beta: float) -> NDArray[np.float64]:
-    """Per-state action probabilities ``(A, S)`` of a test mode.
-
-    >>> q = np.array([[0.0, 1.0], [0.0, 0.0]])
-    >>> action_probs(q, "greedy", 500.0).T.tolist()
-    [[1.0, 0.0], [1.0, 0.0]]
-    >>> action_probs(q, "greedy-random", 500.0).T.tolist()
-    [[0.5, 0.5], [1.0, 0.0]]
-    """
-    if mode not in TEST_MODES:
-        msg = f"gridworld: mode: expected one of {list(TEST_MODES)}, got {mode!r}"
-        raise EvaluationError(msg)
-    if mode == "greedy":
-        p = np.zeros_like(q)
-        p[np.argmax(q, axis=0), np.arange(q.shape[1])] = 1.0
-        return p
-    if mode == "greedy-random":
-        top = (q == q.max(axis=0, keepdims=True)).astype(np.float64)
-        out: NDArray[np.float64] = top / top.sum(axis=0, keepdims=True)
-        return out
-    z = np.exp(beta * (q - q.max(axis=0, keepdims=True)))
-    soft: NDArray[np.float64] = z / z.sum(axis=0, keepdims=True)
-    return soft
 
 
 def action_cdf(q: NDArray[np.float64], mode: str, beta: float) -> NDArray[np.float64]:

@@ -34,14 +34,13 @@ from dockrl.errors import EvaluationError
 from dockrl.evaluation.metrics import step_stats, wilson_interval
 from dockrl.evaluation.tasks import TASKS, task_for_gym_id, task_ids
 from dockrl.executors import Executor, using_executor
+from dockrl.training.selection import check_selection, select_action
 
 #: Modules whose import registers the dockrl gymnasium ids.
 _REGISTERING_MODULES = ("dockrl.evaluation.envs",)
 
+#: How an evaluated episode ends (``info["outcome"]``), the one list of them.
 OUTCOMES = ("success", "false_positive", "aborted")
-
-#: How the policy picks actions at test time (see :func:`select_action`).
-SELECTIONS = ("greedy-random", "greedy", "softmax")
 
 
 class ActingPolicy(Protocol):
@@ -238,28 +237,6 @@ def _pose(info: dict[str, Any], obs: Any) -> list[float]:
     return [float(v) for v in np.asarray(pose, dtype=np.float64).reshape(-1)]
 
 
-def select_action(
-    policy: ActingPolicy, state: NDArray[np.float64], selection: str, rng: np.random.Generator
-) -> int:
-    """One action of ``policy`` in ``state``.
-
-    ``greedy-random``: the largest net activation (``policy.q_values``), ties
-    broken uniformly with ``rng`` -- an unlearnt state (all zero) acts at
-    random; ``greedy``: ``policy.act(greedy=True)`` (the policy's own
-    tie rule); ``softmax``: ``policy.act(greedy=False)``, Eq. 3 with the
-    policy's β (near-uniform where the learnt values are tiny, e.g. far from
-    the goal with γ = 0.65). Policies without ``q_values`` act greedily.
-    """
-    if selection == "greedy-random":
-        q_values = getattr(policy, "q_values", None)
-        if q_values is not None:
-            q = np.asarray(q_values(state), dtype=np.float64).reshape(-1)
-            best = np.flatnonzero(q == q.max())
-            return int(best[0] if len(best) == 1 else best[int(rng.integers(len(best)))])
-        return int(policy.act(state, greedy=True, rng=rng))
-    return int(policy.act(state, greedy=selection == "greedy", rng=rng))
-
-
 def _identity(obs: Any) -> Any:
     return obs
 
@@ -446,9 +423,7 @@ def evaluate_policy(
     if workers < 1:
         msg = f"evaluate_policy: workers: must be >= 1, got {workers}"
         raise EvaluationError(msg)
-    if selection not in SELECTIONS:
-        msg = f"evaluate_policy: selection: expected one of {SELECTIONS}, got {selection!r}"
-        raise EvaluationError(msg)
+    check_selection(selection, "evaluate_policy: selection")
     if starts is not None and len(starts) == 0:
         msg = "evaluate_policy: starts: empty list of start poses"
         raise EvaluationError(msg)

@@ -30,7 +30,6 @@ from dockrl.errors import EvaluationError
 from dockrl.evaluation.gridworld import (
     ACTION_NAMES,
     MOVES,
-    TEST_MODES,
     GridWorld,
     evaluate_q_groups,
     greedy_analysis,
@@ -38,6 +37,7 @@ from dockrl.evaluation.gridworld import (
 from dockrl.evaluation.metrics import step_stats
 from dockrl.evaluation.rollouts import child_sequence
 from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
+from dockrl.training.selection import SELECTIONS
 
 #: The paper's Table 1 (mean steps, STD, 95% CI).
 PAPER_TABLE1: dict[str, dict[str, float]] = {
@@ -122,6 +122,11 @@ class Table1Config:
     max_steps: int = 50_000
     seeds: int = 10
     primary_mode: str = "greedy-random"
+
+
+#: The random stream (child of each seed's SeedSequence) of each test mode; fixed
+#: numbers, so the results do not depend on the order the modes are listed in.
+STREAM = {"greedy": 1, "greedy-random": 2, "softmax": 3}
 
 
 def write_teleop_dataset(root: Path, cfg: Table1Config) -> Path:
@@ -226,8 +231,8 @@ def reproduce_table1(
     if cfg.seeds < 1 or cfg.n_test < 2:
         msg = f"table1: seeds, n_test: need >= 1 and >= 2, got {cfg.seeds}, {cfg.n_test}"
         raise EvaluationError(msg)
-    if cfg.primary_mode not in TEST_MODES:
-        msg = f"table1: primary_mode: expected one of {list(TEST_MODES)}, got {cfg.primary_mode!r}"
+    if cfg.primary_mode not in SELECTIONS:
+        msg = f"table1: primary_mode: expected one of {list(SELECTIONS)}, got {cfg.primary_mode!r}"
         raise EvaluationError(msg)
     world = GridWorld(cfg.size, cfg.goal, cfg.wall)
     note = progress or (lambda _msg: None)
@@ -245,7 +250,7 @@ def reproduce_table1(
         "content_hash": data.source["content_hash"],
     }
     rows: dict[str, dict[str, Any]] = {}
-    modes = TEST_MODES
+    modes = SELECTIONS
     base = np.random.SeedSequence(20120101)
     seed_seqs = base.spawn(cfg.seeds)
     starts = [world.random_starts(cfg.n_test, np.random.default_rng(s)) for s in seed_seqs]
@@ -267,9 +272,9 @@ def reproduce_table1(
                 traps.append(greedy_analysis(q, world).trap_states)
             tables.append(q)
         note(f"testing {act} activation ({cfg.seeds} seeds x {cfg.n_test} starts)")
-        for m_i, mode in enumerate(modes):
-            # child m_i + 1 of each seed: the same test stream for both activations
-            rngs = [np.random.default_rng(child_sequence(ss, m_i + 1)) for ss in seed_seqs]
+        for mode in modes:
+            # child STREAM[mode] of each seed: the same test stream for both activations
+            rngs = [np.random.default_rng(child_sequence(ss, STREAM[mode])) for ss in seed_seqs]
             if cfg.order == "cyclic":
                 results = evaluate_q_groups(
                     tables[0], world, starts, rngs, mode=mode, beta=cfg.beta,
@@ -328,7 +333,7 @@ def format_table1(result: Table1Result) -> str:
             f"{m['mean_steps']:14.2f} {m['std']:8.2f} {m['ci95']:7.2f}  "
             f"{mean:9.2f} ± {sd:6.2f}  {' '.join(extra)}"
         )
-        for mode in TEST_MODES:
+        for mode in SELECTIONS:
             if mode not in m:
                 continue
             g = m[mode]

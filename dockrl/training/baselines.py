@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from dockrl.errors import TrainingError
 from dockrl.training.activation import _check_bins, _strides
 from dockrl.training.demos import Demonstration, check_demos
-from dockrl.training.sarsa import select_actions
+from dockrl.training.selection import select_actions
 
 FloatArray = NDArray[np.float64]
 

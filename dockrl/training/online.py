@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dockrl.errors import TrainingError
-from dockrl.training.sarsa import SupervisedSarsa
+from dockrl.training.sarsa import SupervisedSarsa, td_error
 
 
 class Digitizer(Protocol):
@@ -71,14 +71,12 @@ def fine_tune(
             total += r
             steps += 1
             q = float(learner.weights[a][idx] @ w)
-            if r != 0.0:
-                delta = r - q
-            elif terminated:
-                delta = -q
-            else:
+            q_next = None
+            if r == 0.0 and not terminated:
                 bins2, idx2, w2 = encode(obs)
                 a2 = learner.act(bins2, greedy=greedy, rng=rng)
-                delta = learner.gamma * float(learner.weights[a2][idx2] @ w2) - q
+                q_next = float(learner.weights[a2][idx2] @ w2)
+            delta = td_error(q, r, q_next, learner.gamma)
             learner.update(a, idx, w, delta)
             report.updates += 1
             if terminated or truncated or r != 0.0:

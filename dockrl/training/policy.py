@@ -28,8 +28,9 @@ from numpy.typing import ArrayLike, NDArray
 from dockrl.errors import DockrlError, PolicyError
 from dockrl.training.activation import Activation, activation_from_dict
 from dockrl.training.baselines import TabularBC
-from dockrl.training.sarsa import SupervisedSarsa, select_actions
+from dockrl.training.sarsa import SupervisedSarsa
 from dockrl.training.sarsa_lambda import SarsaLambda
+from dockrl.training.selection import select_actions
 
 FORMAT = "dockrl.policy"
 FORMAT_VERSION = 1

@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from dockrl.errors import TrainingError
 from dockrl.training.activation import Activation
 from dockrl.training.demos import Demonstration, check_demos
+from dockrl.training.selection import select_actions
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -48,37 +49,21 @@ IntArray = NDArray[np.int64]
 ORDERS = ("cyclic", "shuffled")
 
 
-def softmax_probs(h: ArrayLike, beta: float) -> FloatArray:
-    """Eq. 3 along the last axis, shifted by the max so large beta cannot overflow.
+def td_error(q_sa: float, reward: float, q_next: float | None, gamma: float) -> float:
+    """The paper's modified TD error (Eq. 6), the one implementation every learner uses.
 
-    >>> softmax_probs([0.0, 1.0], 500.0).round(6).tolist()
-    [0.0, 1.0]
-    >>> softmax_probs([[0.0, 0.0]], 500.0).tolist()
-    [[0.5, 0.5]]
+    ``delta = reward - Q(s, a)`` on a rewarded step (no bootstrap at the goal),
+    else ``gamma * Q(s', a') - Q(s, a)``; ``q_next=None`` marks a terminal
+    step without reward (its value is 0).
+
+    >>> td_error(0.2, 0.0, 0.5, 0.65), td_error(0.2, 1.0, 0.5, 0.65), td_error(0.2, 0.0, None, 0.65)
+    (0.125, 0.8, -0.2)
     """
-    arr = np.asarray(h, dtype=np.float64)
-    z = np.exp(beta * (arr - arr.max(axis=-1, keepdims=True)))
-    out: FloatArray = z / z.sum(axis=-1, keepdims=True)
-    return out
-
-
-def select_actions(
-    h: FloatArray, *, greedy: bool, beta: float, rng: np.random.Generator | None
-) -> IntArray:
-    """Actions for net activations ``h (..., A)``: argmax (lowest index on ties) or softmax.
-
-    >>> select_actions(np.array([[1.0, 1.0, 0.0]]), greedy=True, beta=1.0, rng=None).tolist()
-    [0]
-    """
-    if greedy:
-        best: IntArray = np.argmax(h, axis=-1).astype(np.int64)
-        return best
-    gen = rng if rng is not None else np.random.default_rng()
-    p = softmax_probs(h, beta)
-    u = gen.random((*p.shape[:-1], 1))
-    cdf = np.cumsum(p, axis=-1)
-    picks: IntArray = (u >= cdf[..., :-1]).sum(axis=-1).astype(np.int64)
-    return picks
+    if reward != 0.0:
+        return reward - q_sa
+    if q_next is None:
+        return -q_sa
+    return gamma * q_next - q_sa
 
 
 def trial_order(n_demos: int, trials: int, order: str, seed: int | None) -> IntArray:
@@ -203,9 +188,7 @@ class SupervisedSarsa:
         >>> m.td_error(0.2, 0.0, 0.5), m.td_error(0.2, 1.0, 0.5)
         (0.125, 0.8)
         """
-        if reward != 0.0:
-            return reward - q_sa
-        return self.gamma * (q_next if q_next is not None else 0.0) - q_sa
+        return td_error(q_sa, reward, q_next, self.gamma)
 
     def update(self, action: int, idx: IntArray, w: FloatArray, delta: float) -> None:
         """Eq. 7 on the row of ``action``: ``W[a, idx] += epsilon * delta * w``."""
@@ -230,13 +213,11 @@ class SupervisedSarsa:
             row = W[a]
             q = float(row[idx] @ w)
             r = rewards[t]
-            if r != 0.0:
-                delta = r - q
-            elif t + 1 < T:
+            q_next = None
+            if r == 0.0 and t + 1 < T:
                 nidx, nw = enc[t + 1]
-                delta = self.gamma * float(W[actions[t + 1]][nidx] @ nw) - q
-            else:
-                delta = -q
+                q_next = float(W[actions[t + 1]][nidx] @ nw)
+            delta = td_error(q, r, q_next, self.gamma)
             row[idx] += self.epsilon * delta * w
             total += abs(delta)
         return T, total

@@ -26,7 +26,7 @@ from typing import Any
 from dockrl.errors import TrainingError
 from dockrl.training.activation import Activation
 from dockrl.training.demos import Demonstration
-from dockrl.training.sarsa import FloatArray, IntArray, SupervisedSarsa
+from dockrl.training.sarsa import FloatArray, IntArray, SupervisedSarsa, td_error
 
 
 class SarsaLambda(SupervisedSarsa):
@@ -85,13 +85,11 @@ class SarsaLambda(SupervisedSarsa):
             a = actions[t]
             q = float(W[a][idx] @ w)
             r = rewards[t]
-            if r != 0.0:
-                delta = r - q
-            elif t + 1 < T:
+            q_next = None
+            if r == 0.0 and t + 1 < T:
                 nidx, nw = enc[t + 1]
-                delta = self.gamma * float(W[actions[t + 1]][nidx] @ nw) - q
-            else:
-                delta = -q
+                q_next = float(W[actions[t + 1]][nidx] @ nw)
+            delta = td_error(q, r, q_next, self.gamma)
             step = self.epsilon * delta
             factor = 1.0
             for tau in range(t, max(-1, t - horizon), -1):

@@ -57,7 +57,7 @@ def test_training_reads_the_old_dataset() -> None:
 
     data = load_training_data(V1)
     assert len(data.demos) == 6 and data.action_names == ["F", "B", "L", "R", "TL", "TR"]
-    assert len(load_training_data(V1, exclude_augmented=True).demos) == 4
+    assert len(load_training_data(V1, include_augmented=False).demos) == 4
 
 
 def test_round_trip_of_every_field() -> None:

@@ -281,7 +281,7 @@ class QPolicy:
 
 
 def test_select_action_modes() -> None:
-    from dockrl.evaluation.rollouts import select_action
+    from dockrl.training.selection import select_action
 
     rng = np.random.default_rng(0)
     s = np.zeros(1)

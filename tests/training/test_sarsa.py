@@ -8,7 +8,8 @@ import pytest
 from dockrl.errors import TrainingError
 from dockrl.training.activation import GaussianActivation, SingleActivation
 from dockrl.training.demos import Demonstration
-from dockrl.training.sarsa import SupervisedSarsa, select_actions, softmax_probs, trial_order
+from dockrl.training.sarsa import SupervisedSarsa, td_error, trial_order
+from dockrl.training.selection import select_actions, softmax_probs
 
 RIGHT = 1
 
@@ -57,10 +58,55 @@ def test_gaussian_update_is_delta_times_activation() -> None:
 
 
 def test_td_error_cases() -> None:
-    m = SupervisedSarsa(1, 1, SingleActivation((1,)), gamma=0.5)
-    assert m.td_error(0.3, 0.0, 0.4) == pytest.approx(0.5 * 0.4 - 0.3)
-    assert m.td_error(0.3, 1.0, 0.4) == pytest.approx(0.7)  # no bootstrap at r = 1
-    assert m.td_error(0.3, 0.0, None) == pytest.approx(-0.3)  # unrewarded end
+    assert td_error(0.3, 0.0, 0.4, 0.5) == pytest.approx(0.5 * 0.4 - 0.3)
+    assert td_error(0.3, 1.0, 0.4, 0.5) == pytest.approx(0.7)  # no bootstrap at r = 1
+    assert td_error(0.3, 0.0, None, 0.5) == pytest.approx(-0.3)  # unrewarded end
+
+
+@pytest.mark.parametrize("learner", ["sarsa", "sarsa-lambda", "online"])
+def test_every_learner_updates_with_the_one_td_error(learner: str, monkeypatch) -> None:
+    # each learner's deltas come from sarsa.td_error: replace it by a spy and count
+    import dockrl.training.online as online_mod
+    import dockrl.training.sarsa as sarsa_mod
+    import dockrl.training.sarsa_lambda as lambda_mod
+    from dockrl.training.sarsa_lambda import SarsaLambda
+
+    calls: list[tuple[float, float | None]] = []
+
+    def spy(q_sa: float, reward: float, q_next: float | None, gamma: float) -> float:
+        calls.append((reward, q_next))
+        return td_error(q_sa, reward, q_next, gamma)
+
+    for mod in (sarsa_mod, lambda_mod, online_mod):
+        monkeypatch.setattr(mod, "td_error", spy)
+    demo = Demonstration(np.array([[0], [1], [2]]), np.array([1, 1, 1]), np.array([0.0, 0.0, 1.0]))
+    if learner == "online":
+        from dockrl.training.online import fine_tune
+
+        class Line:
+            def reset(self, seed=None):
+                self.x = 0
+                return np.array([0.0]), {}
+
+            def step(self, a):
+                self.x += 1
+                return np.array([float(self.x)]), float(self.x == 2), self.x == 2, False, {}
+
+        class Cells:
+            def digitize(self, states):
+                return np.asarray(states, dtype=np.int64).reshape(1)
+
+        m = SupervisedSarsa(3, 2, SingleActivation((3,)))
+        report = fine_tune(m, Line(), Cells(), 2, seed=0)
+        assert len(calls) == report.updates == 4
+        assert [r for r, _ in calls] == [0.0, 1.0, 0.0, 1.0]
+        return
+    cls = SupervisedSarsa if learner == "sarsa" else SarsaLambda
+    m = cls(3, 2, SingleActivation((3,)), gamma=0.5)
+    report = m.fit([demo], trials=2)
+    assert len(calls) == report.updates == 6
+    assert [q is None for _, q in calls[:3]] == [False, False, True]  # no bootstrap at the goal
+    assert m.weights[1, 2] == pytest.approx(0.5 + 0.25)  # delta 1 - 0, then 1 - 0.5
 
 
 def test_softmax_large_beta_does_not_overflow() -> None:

@@ -32,11 +32,11 @@ from numpy.typing import NDArray
 
 from dockrl.errors import PipelineError
 from dockrl.evaluation.metrics import step_stats, wilson_interval
+from dockrl.evaluation.rollouts import OUTCOMES
 from dockrl.pipeline.refine.failure_regions import Workspace, target_starts
 
 FloatArray = NDArray[np.float64]
 TARGETED, CONTROL = "targeted", "control"
-OUTCOMES = ("success", "false_positive", "aborted")
 STATE_FILE = "state.json"
 
 

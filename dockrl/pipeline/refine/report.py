@@ -25,6 +25,7 @@ from dockrl.evaluation.report import (
     rate_cell,
     write_report,
 )
+from dockrl.evaluation.rollouts import OUTCOMES
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.loop import RefineResult
 
@@ -58,7 +59,7 @@ LABELS = {
 def _shown(row: dict[str, Any]) -> dict[str, Any]:
     """A row with the three outcome cells ``k/n (lo–hi %)`` added."""
     out = dict(row)
-    for key in ("success", "false_positive", "aborted"):
+    for key in OUTCOMES:
         out[f"{key}_shown"] = rate_cell(row.get(key), row.get("n_eval"), row.get(f"{key}_ci"))
     return out
 

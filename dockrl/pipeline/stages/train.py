@@ -24,7 +24,7 @@ from dockrl.datasets.sidecar import Sidecar
 from dockrl.errors import DockrlError, TrainingError
 from dockrl.training.activation import Activation, GaussianActivation, SingleActivation
 from dockrl.training.baselines import TabularBC
-from dockrl.training.demos import Demonstration, demos_from_columns
+from dockrl.training.demos import Demonstration
 from dockrl.training.policy import Policy
 from dockrl.training.sarsa import SupervisedSarsa
 from dockrl.training.sarsa_lambda import SarsaLambda
@@ -84,8 +84,9 @@ def _action_names(reader: Any, sidecar: Sidecar, root: Path) -> list[str]:
     return list(names)
 
 
-def load_training_data(root: str | Path, *, exclude_augmented: bool = False) -> TrainingData:
-    """Demonstrations and metadata of a discretized dataset (see module doc)."""
+def load_training_data(root: str | Path, *, include_augmented: bool = True) -> TrainingData:
+    """Demonstrations and metadata of a discretized dataset (see module doc); without
+    ``include_augmented`` the episodes made by augmentation are left out."""
     from dockrl.datasets.reader import DatasetReader
 
     root = Path(root)
@@ -103,20 +104,17 @@ def load_training_data(root: str | Path, *, exclude_augmented: bool = False) -> 
     if missing:
         msg = f"{root}: {missing[0]}: missing column (run dockrl discretize first)"
         raise TrainingError(msg)
-    table = reader.table(list(COLUMNS))
-    cols = {c: table.column(c).to_pylist() for c in COLUMNS}
-    ep = np.asarray(cols["episode_index"], dtype=np.int64)
-    bins = np.asarray(cols["observation.state_bins"], dtype=np.int64)
-    actions = np.asarray(cols["action_index"], dtype=np.int64).reshape(len(ep), -1)
-    rewards = np.asarray(cols["next.reward"], dtype=np.float64).reshape(len(ep), -1)[:, 0]
-    if exclude_augmented:
-        augmented = sidecar.augmented_episodes()
-        keep = ~np.isin(ep, list(augmented))
-        ep, bins, actions, rewards = ep[keep], bins[keep], actions[keep], rewards[keep]
-    if len(ep) == 0:
+    from dockrl.pipeline.stages.discretize import load_demonstration_arrays
+
+    # the one reader of demonstrations (frames in frame_index order, parquet only)
+    demos = load_demonstration_arrays(reader, include_augmented=include_augmented)
+    if not demos:
         msg = f"{root}: episodes: no frames left to train on"
         raise TrainingError(msg)
-    demos = demos_from_columns(ep, bins, actions, rewards, source=str(root))
+    ep = np.concatenate([np.full(len(d.actions), d.episode_index, np.int64) for d in demos])
+    bins = np.concatenate([d.bins for d in demos]).astype(np.int64)
+    actions = np.concatenate([d.actions for d in demos]).astype(np.int64)
+    rewards = np.concatenate([d.rewards for d in demos]).astype(np.float64)
     digest = hashlib.sha256()
     for arr in (ep, bins, actions, rewards):
         digest.update(np.ascontiguousarray(arr).tobytes())
@@ -126,7 +124,7 @@ def load_training_data(root: str | Path, *, exclude_augmented: bool = False) -> 
         "content_hash": "sha256:" + digest.hexdigest(),
         "episodes": [d.episode_index for d in demos],
         "frames": len(ep),
-        "exclude_augmented": exclude_augmented,
+        "exclude_augmented": not include_augmented,
     }
     lineage = sidecar.lineage
     if lineage is not None and lineage.get("revision"):
@@ -248,7 +246,7 @@ def train_policy(
 ) -> TrainResult:
     """Train on a discretized dataset and write the policy and ``fields.png`` to ``out``."""
     cfg = cfg or TrainConfig()
-    data = load_training_data(dataset, exclude_augmented=cfg.exclude_augmented)
+    data = load_training_data(dataset, include_augmented=not cfg.exclude_augmented)
     policy = fit_policy(data, cfg, progress)
     out_dir = policy.save(out)
     png = write_fields_png(policy, data, out_dir)

@@ -72,7 +72,7 @@ def test_exclude_augmented(tmp_path: Path, grid_dataset: Path) -> None:
     meta = json.loads(meta_path.read_text())
     meta["episodes"] = {"1": {"augmented": True}, "2": {"augmented": True}}
     meta_path.write_text(json.dumps(meta))
-    data = load_training_data(root, exclude_augmented=True)
+    data = load_training_data(root, include_augmented=False)
     assert [d.episode_index for d in data.demos] == [0]
 
 
