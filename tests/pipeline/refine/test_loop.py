@@ -295,3 +295,27 @@ def test_a_relative_base_path_outside_out_dir_resolves_in_rows_and_state(tmp_pat
     assert result.path(base_row["dataset"]) == tmp_path / "base"  # not out/base
     state = json.loads((tmp_path / "out" / "state.json").read_text())
     assert state["base"]["dataset"] == str(tmp_path / "base")
+
+
+def test_add_accepts_bag_directories(tmp_path):
+    class BagWorld(FakeWorld):  # a bag directory's start is in its metadata.yaml here
+        def ingest(self, files, reference, out):
+            texts = [(f / "metadata.yaml" if f.is_dir() else f).read_text() for f in files]
+            return self.write(out, np.array([json.loads(t) for t in texts]))
+
+    world = BagWorld(radius=0.01)
+    cfg = RefineConfig(iterations=1, demos_per_iteration=1, eval_episodes=4, cells=(2, 2))
+    out = tmp_path / "out"
+    result = Refiner(world.stages(human=True), cfg, out).run(_base(tmp_path, [[0.1, 0.1]]), "r0")
+    files = []
+    for r in json.loads(result.request_file.read_text())["requests"]:
+        bag = tmp_path / "rec" / r["id"]  # a rosbag2 directory named by the request id
+        bag.mkdir(parents=True)
+        (bag / "metadata.yaml").write_text(json.dumps([r["start"]["x"], r["start"]["y"]]))
+        files.append(bag)
+    with pytest.raises(PipelineError, match=r"plain-dir: --add: no such recording"):
+        (tmp_path / "plain-dir").mkdir()
+        Refiner(world.stages(human=True), load_config(out), out).resume([tmp_path / "plain-dir"])
+    done = Refiner(world.stages(human=True), load_config(out), out).resume(files)
+    assert done.status == "done"
+    assert [c[3]["inputs"] for c in world.commits if c[1] == "iteration-1"][0] == [str(files[0])]
