@@ -222,3 +222,14 @@ def test_corpus_db3_read_leaves_the_directory_unchanged(corpus: Path) -> None:
     with Rosbag2(bag, ros_distro="humble") as rec:
         assert sum(1 for m in rec.iter_messages(["/tf"]) if m.decode() is not None) == 517
     assert _listing(bag) == before
+
+
+def test_db3_stored_out_of_order_reads_sorted_or_as_stored(tmp_path: Path) -> None:
+    msgs = turtle_messages(1.0)
+    runs = msgs + [RosMsg(m.topic, m.log_time - 10**9, m.msgtype, m.values) for m in msgs]
+    bag = write_rosbag2(tmp_path / "b", runs)  # the second run logged with earlier times
+    with Rosbag2(bag, ros_distro="humble") as rec:
+        by_time = [m.log_time for m in rec.iter_messages([POSE, CMD])]
+        as_stored = [m.log_time for m in rec.iter_messages([POSE, CMD], order="file")]
+    assert by_time == sorted(m.log_time for m in runs)
+    assert as_stored == [m.log_time for m in runs]
