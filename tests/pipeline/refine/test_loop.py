@@ -318,4 +318,4 @@ def test_add_accepts_bag_directories(tmp_path):
         Refiner(world.stages(human=True), load_config(out), out).resume([tmp_path / "plain-dir"])
     done = Refiner(world.stages(human=True), load_config(out), out).resume(files)
     assert done.status == "done"
-    assert [c[3]["inputs"] for c in world.commits if c[1] == "iteration-1"][0] == [str(files[0])]
+    assert next(c[3]["inputs"] for c in world.commits if c[1] == "iteration-1") == [str(files[0])]
