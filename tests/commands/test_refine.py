@@ -115,7 +115,7 @@ def test_refine_with_a_human_operator_requests_then_adds_recordings(base, tmp_pa
     assert rev.params["run"]["operator"] == "human" and rev.params["run"]["trials"] == 30
 
 
-def test_refine_errors_are_one_line(base, tmp_path):
+def test_refine_errors_are_one_line(base, tmp_path, capsys):
     from dockrl.cli import main
 
     runner = CliRunner()
@@ -131,6 +131,8 @@ def test_refine_errors_are_one_line(base, tmp_path):
     with pytest.raises(SystemExit) as exc:
         main(_args(missing, tmp_path / "o", tmp_path / "h")[:])
     assert exc.value.code == 1
+    err = capsys.readouterr().err
+    assert err.startswith("dockrl: error: ") and "nope" in err and err.count("\n") == 1
     res = runner.invoke(app, _args(base, tmp_path / "o2", tmp_path / "h", "--add", "x.mcap"))
     assert "state.json: missing" in str(res.exception)
 

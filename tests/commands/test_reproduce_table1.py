@@ -27,7 +27,7 @@ def test_reproduce_table1_json(tmp_path: Path) -> None:
     assert (tmp_path / "w" / "gridworld-teleop" / "meta" / "info.json").exists()
 
 
-def test_reproduce_table1_bad_goal() -> None:
+def test_reproduce_table1_bad_goal(capsys) -> None:
     import pytest
 
     from dockrl.cli import main
@@ -35,3 +35,6 @@ def test_reproduce_table1_bad_goal() -> None:
     with pytest.raises(SystemExit) as exc:
         main(["reproduce", "table1", "--goal", "30,30", "--seeds", "1"])
     assert exc.value.code == 1
+    out = capsys.readouterr()
+    assert out.out == ""  # no table printed
+    assert out.err.startswith("dockrl: error: ") and "goal" in out.err and out.err.count("\n") == 1

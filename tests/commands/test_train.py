@@ -42,12 +42,19 @@ def test_train_command_sigma_per_variable(dataset: Path, tmp_path: Path) -> None
     assert json.loads((out / "config.json").read_text())["activation"]["sigma"] == [0.85, 1.5]
 
 
-def test_train_command_bad_input(dataset: Path, tmp_path: Path) -> None:
+def test_train_command_bad_input(
+    dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from dockrl.cli import main
 
     with pytest.raises(SystemExit) as exc:
         main(["train", str(dataset), "--out", str(tmp_path / "x"), "--sigma", "abc"])
     assert exc.value.code == 1
+    err = capsys.readouterr().err
+    assert err.startswith("dockrl: error: ") and "--sigma: expected numbers" in err
+    assert err.count("\n") == 1 and not (tmp_path / "x").exists()  # one line, nothing written
     with pytest.raises(SystemExit) as exc:
         main(["train", str(tmp_path / "missing"), "--out", str(tmp_path / "y")])
     assert exc.value.code == 1
+    err = capsys.readouterr().err
+    assert "missing" in err and err.count("\n") == 1 and not (tmp_path / "y").exists()

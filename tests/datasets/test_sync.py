@@ -250,12 +250,15 @@ def test_empty_episode_is_an_error(tmp_path: Path) -> None:
         run(tmp_path, msgs, tmap(camera=False, success=False))
 
 
-def test_no_marker_is_an_error(tmp_path: Path) -> None:
-    msgs = [*docking_messages(2, camera=None), Msg("/episode", T0 + 10**9, "string", "x")][:-1]
-    msgs.append(Msg("/episode", 1, "string", "x"))
+def test_marker_logged_before_the_first_message_is_an_error(tmp_path: Path) -> None:
+    msgs = [*docking_messages(2, camera=None), Msg("/episode", 1, "string", "x")]
     extra = '[episodes]\nsplit = "marker"\ntopic = "/episode"\n'
     with pytest.raises(SyncError, match=r"log_time 1 is before"):
         run(tmp_path, msgs, tmap(extra, camera=False), writer=_unindexed)
+
+
+def test_no_marker_is_an_error(tmp_path: Path) -> None:
+    extra = '[episodes]\nsplit = "marker"\ntopic = "/episode"\n'
     path = write_json(tmp_path / "m.mcap", docking_messages(2, camera=None))
     tm = tmap(extra, camera=False)
     with McapSource(path) as src, pytest.raises(SyncError, match=r"/episode: no episode marker"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -107,17 +108,26 @@ def test_seed_changes_results_and_prefix_is_stable() -> None:
     assert _outcomes(c) == _outcomes(a)[:5]
 
 
+def wilson_95(k: int, n: int) -> list[float]:
+    """The Wilson score interval, written out independently of dockrl.evaluation.metrics."""
+    z = 1.959963984540054
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [centre - half, centre + half]
+
+
 def test_summary_counts_and_intervals() -> None:
     res = evaluate_policy(NoisyPolicy(), make_line_env, 30, seed=3)
     s = res.summary()
     assert s["episodes"] == 30
-    assert s["success"] + s["false_positive"] + s["aborted"] == 30
-    assert s["success"] == sum(e.outcome == "success" for e in res.episodes)
+    for outcome in ("success", "false_positive", "aborted"):
+        assert s[outcome] == sum(e.outcome == outcome for e in res.episodes)
     steps = [e.steps for e in res.episodes if e.outcome == "success"]
     assert s["mean_steps_success"] == pytest.approx(np.mean(steps))
     assert s["std_steps_success"] == pytest.approx(np.std(steps, ddof=1))
-    lo, hi = s["success_ci"]
-    assert lo - 1e-9 <= s["success_rate"] <= hi + 1e-9
+    assert s["success_ci"] == pytest.approx(wilson_95(s["success"], 30), abs=1e-9)
+    assert s["aborted_ci"] == pytest.approx(wilson_95(s["aborted"], 30), abs=1e-9)
     assert 0 < s["success"] < 30 and s["aborted"] > 0 and s["false_positive"] > 0
 
 

@@ -169,16 +169,29 @@ def test_control_arm_gets_the_same_number_of_demos_and_eval_seeds(tmp_path):
 
 
 def test_targeting_beats_control_when_failures_cluster(tmp_path):
-    world = FakeWorld(radius=0.2)
-    cfg = RefineConfig(
-        iterations=2, demos_per_iteration=6, eval_episodes=60, target_success=1.0, cells=(4, 4)
-    )
-    base = _base(tmp_path, [[x, y] for x in (0.1, 0.3) for y in np.linspace(0.05, 0.95, 6)])
-    result = Refiner(world.stages(), cfg, tmp_path / "out").run(base, "r0")
-    t, c = result.arm_rows(TARGETED), result.arm_rows(CONTROL)
-    assert t[-1]["success_rate"] >= c[-1]["success_rate"]
-    lo, hi = t[-1]["success_ci"]
-    assert lo <= t[-1]["success_rate"] <= hi
+    # failures cluster away from the base demos: over three seeds the targeted arm
+    # ends with clearly more successes than the control arm (one seed can tie)
+    finals = {TARGETED: 0, CONTROL: 0}
+    for seed in range(3):
+        world = FakeWorld(radius=0.2)
+        cfg = RefineConfig(
+            iterations=2,
+            demos_per_iteration=6,
+            eval_episodes=60,
+            target_success=1.0,
+            cells=(4, 4),
+            seed=seed,
+        )
+        base = _base(
+            tmp_path / f"s{seed}", [[x, y] for x in (0.1, 0.3) for y in np.linspace(0.05, 0.95, 6)]
+        )
+        result = Refiner(world.stages(), cfg, tmp_path / f"out{seed}").run(base, "r0")
+        t, c = result.arm_rows(TARGETED), result.arm_rows(CONTROL)
+        assert t[0]["success"] == c[0]["success"]  # same start, same evaluation
+        assert [r["success"] for r in t] != [r["success"] for r in c]  # the arms do differ
+        finals[TARGETED] += t[-1]["success"]
+        finals[CONTROL] += c[-1]["success"]
+    assert finals[TARGETED] >= finals[CONTROL] + 15, finals  # measured: 171 vs 149
 
 
 def test_human_operator_gets_a_request_file_then_add_continues(tmp_path):

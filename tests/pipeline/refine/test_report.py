@@ -2,10 +2,12 @@ import json
 import re
 
 import numpy as np
+import pytest
 
 from dockrl.evaluation.report import Section
 from dockrl.pipeline.refine.loop import CONTROL, TARGETED, RefineConfig, Refiner
 from dockrl.pipeline.refine.report import COLUMNS, write_refine_report
+from tests.evaluation.test_rollouts import wilson_95
 from tests.pipeline.refine.test_loop import WS, FakeWorld
 
 
@@ -37,9 +39,11 @@ def test_report_has_one_row_per_arm_and_iteration_and_embedded_figures(tmp_path)
     ]
     assert rows[0]["revision"] == "org/x@base"
     for r in rows:
-        lo, hi = r["success_ci"]
-        assert lo <= r["success"] / r["n_eval"] <= hi
-        assert r["success"] + r["false_positive"] + r["aborted"] == r["n_eval"] == 12
+        outcomes = result.outcomes(r["arm"], r["iteration"]).outcomes
+        assert r["n_eval"] == len(outcomes) == 12
+        for key in ("success", "false_positive", "aborted"):
+            assert r[key] == outcomes.count(key)
+        assert r["success_ci"] == pytest.approx(wilson_95(r["success"], 12), abs=1e-9)
     names = [f["name"] for s in data["sections"] for f in s["figures"]]
     assert names[0] == "success-vs-iteration"
     assert "failures-targeted-iteration-0" in names and "failures-control-iteration-2" in names
