@@ -15,7 +15,6 @@ output under ``DIR/run``.
 
 from __future__ import annotations
 
-import json
 import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -153,7 +152,7 @@ def run_demo(
     spec = load_pipeline(toml_path)
     outcomes = Runner(spec, force=force, on_event=on_event, progress=progress).run()
     by_name = {o.name: o for o in outcomes}
-    dataset = _final_dataset(spec.hub, by_name["refine"].output, out / "dataset")
+    dataset = _final_dataset(spec.hub, by_name["refine"], out / "dataset")
     from dockrl.experiments.demo_report import write_demo_report
     from dockrl.viewer import write_viewer
 
@@ -168,22 +167,17 @@ def _settings_dict(s: DemoSettings, quick: bool) -> dict[str, Any]:
     return d
 
 
-def _final_dataset(hub_root: Path | None, refine_dir: Path, dest: Path) -> Path:
-    """Check out the targeted arm's last revision as a plain LeRobot root."""
+def _final_dataset(hub_root: Path | None, refine: StageOutcome, dest: Path) -> Path:
+    """Check out the targeted arm's last revision (from the runner's state: the refine
+    stage's summary) as a plain LeRobot root."""
     from dockrl.datasets.hub import Hub
 
-    report = refine_dir / "report.json"
-    try:
-        meta = json.loads(report.read_text())["metadata"]
-        final = meta["final"]
-        arm = "targeted" if "targeted" in final else next(iter(final))
-        rev = final[arm]["revision"]
-        repo = meta.get("repo", REPO)
-    except (OSError, KeyError, StopIteration, json.JSONDecodeError) as err:
-        msg = f"{report}: cannot find the final dataset revision: {err}"
-        raise PipelineError(msg) from err
+    final = refine.summary.get("final_revision") or {}
+    rev = final.get("targeted") or next(iter(final.values()), None)
+    if not isinstance(rev, str):
+        msg = f"{refine.output}: stage refine: no final dataset revision in its summary"
+        raise PipelineError(msg)
     if dest.exists():
         shutil.rmtree(dest)
-    ref = rev if "@" in str(rev) else f"{repo}@{rev}"
-    Hub(hub_root).checkout(ref, dest)
+    Hub(hub_root).checkout(rev, dest)
     return dest

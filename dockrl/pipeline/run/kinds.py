@@ -262,7 +262,7 @@ def evaluate_stage(ctx: StageContext, inputs: list[Path], params: Params, out: P
 
 
 def refine_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
-    from dockrl.pipeline.refine.loop import RefineConfig
+    from dockrl.pipeline.refine.loop import CONTROL, TARGETED, RefineConfig
     from dockrl.pipeline.refine.sim import run_refine
 
     p = _take(
@@ -306,7 +306,14 @@ def refine_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
         address=ctx.address,
     )
     # relative to the stage output: the stage runs in a temporary directory renamed after
-    return {"status": result.status, "stop_reason": result.stop_reason, "report": paths.html.name}
+    final = {arm: result.arm_rows(arm)[-1]["revision"] for arm in (TARGETED, CONTROL)}
+    return {
+        "status": result.status,
+        "stop_reason": result.stop_reason,
+        "report": paths.html.name,
+        # each arm's last dataset revision (org/name@id), read by the demo
+        "final_revision": {a: r for a, r in final.items() if r is not None},
+    }
 
 
 _KINDS: dict[str, tuple[Callable[..., Params], bool, str]] = {

@@ -21,7 +21,11 @@ A pipeline file lists stages in order::
     kind = "ingest"
     input = "demos"               # a stage name, a path, or a hub ref; default: previous stage
 
-Every stage writes into ``workdir/<name>``. Its *cache key* is the hash of
+Every stage writes into ``workdir/<name>``; a dataset stage's output is
+committed to ``repo`` on the branch named after the stage (``repo@<name>``),
+with its inputs' revision ids (content hashes for inputs outside the hub) as
+the revision's ``inputs`` — so ``dockrl hub show`` follows the lineage back
+stage by stage. Its *cache key* is the hash of
 its kind, its parameters, the fingerprints of its inputs (a hub revision for
 datasets, a content hash of files otherwise) and the dockrl version. A stage
 whose key is unchanged and whose output is intact is skipped; ``force``
@@ -282,6 +286,8 @@ class Runner:
         os.replace(tmp, self.state_path)
 
     def _resolve_input(self, ref: str, done: dict[str, StageOutcome]) -> tuple[Path, str]:
+        """An input's directory and fingerprint: a stage's output (its revision id when
+        committed), a path (content hash) or a hub ref (``resolve_dataset``; its id)."""
         if ref in done:
             out = done[ref]
             return out.output, out.revision or _fingerprint(out)
@@ -290,14 +296,15 @@ class Runner:
             path = self.spec.path.resolve().parent / path
         if path.exists():
             return path, tree_hash(path)
-        if "/" in ref and not ref.startswith((".", "/")):
-            from dockrl.datasets.hub import Hub
+        from dockrl.datasets.hub import Hub, resolve_dataset
 
-            hub = Hub(self.spec.hub)
-            rev = hub.resolve(ref)
-            return hub.materialize(ref), str(rev.id)
-        msg = f"{self.spec.path}: input {ref!r}: not a stage, a path or a hub ref"
-        raise ConfigError(msg)
+        hub = Hub(self.spec.hub)
+        try:
+            local = resolve_dataset(ref, hub)
+        except DockrlError as err:
+            msg = f"{self.spec.path}: input {ref!r}: not a stage, a path or a hub ref ({err})"
+            raise ConfigError(msg) from err
+        return local, str(hub.resolve(ref).id)
 
     def run(self, *, dry_run: bool = False) -> list[StageOutcome]:
         state = self._load_state()
@@ -317,6 +324,7 @@ class Runner:
                 p, fp = self._resolve_input(ref, done)
                 inputs.append(p)
                 prints.append(fp)
+            lineage = dict(zip(st.input, prints, strict=True))
             key = cache_key(st.kind, st.params, prints)
             prev = state["stages"].get(st.name, {})
             forced = st.name in self.force or "all" in self.force
@@ -340,7 +348,7 @@ class Runner:
                 o = StageOutcome(st.name, st.kind, "planned", key, out_dir)
                 dirty = True
             else:
-                o = self._run_stage(st, kind, inputs, key, out_dir)
+                o = self._run_stage(st, kind, inputs, key, out_dir, lineage)
                 state["stages"][st.name] = {
                     "key": key,
                     "kind": st.kind,
@@ -357,7 +365,13 @@ class Runner:
         return outcomes
 
     def _run_stage(
-        self, st: StageSpec, kind: StageKind, inputs: list[Path], key: str, out_dir: Path
+        self,
+        st: StageSpec,
+        kind: StageKind,
+        inputs: list[Path],
+        key: str,
+        out_dir: Path,
+        lineage: dict[str, str],
     ) -> StageOutcome:
         self.on_event("start", StageOutcome(st.name, st.kind, "running", key, out_dir))
         tmp_root = self.spec.workdir / f".tmp-{st.name}"
@@ -397,12 +411,14 @@ class Runner:
         seconds = time.perf_counter() - t0
         revision = None
         if kind.dataset and self.spec.repo:
-            revision = self._commit(st, out_dir, key)
+            revision = self._commit(st, out_dir, lineage)
         return StageOutcome(
             st.name, st.kind, "ran", key, out_dir, seconds, revision, dict(summary or {})
         )
 
-    def _commit(self, st: StageSpec, out_dir: Path, key: str) -> str:
+    def _commit(self, st: StageSpec, out_dir: Path, lineage: dict[str, str]) -> str:
+        """Commit a dataset stage's output on the branch named after the stage
+        (``repo@<stage>``), its inputs' revision ids (or content hashes) as lineage."""
         from dockrl.datasets.hub import Hub
 
         hub = Hub(self.spec.hub)
@@ -410,9 +426,10 @@ class Runner:
             str(self.spec.repo),
             out_dir,
             message=f"{self.spec.name}: stage {st.name} ({st.kind})",
+            branch=st.name,
             stage=st.kind,
             params=st.params,
-            inputs=[key],
+            inputs=lineage,
         )
         return str(rev.id)
 

@@ -161,3 +161,53 @@ def test_stage_errors_name_the_pipeline_file_and_the_stage_once(tmp_path):
     assert str(info.value) == (
         f"{tmp_path / 'pipe.toml'}: stage 'demos' (teleop-sim): episodes: expected int, got str 'a'"
     )
+
+
+LINEAGE_PIPE = """
+[pipeline]
+name = "lineage"
+workdir = "run"
+repo = "lab/lineage"
+hub = "hub"
+
+[[stage]]
+name = "recordings"
+kind = "teleop-sim"
+env = "dock-forward"
+episodes = 2
+max_steps = 30
+
+[[stage]]
+name = "ingested"
+kind = "ingest"
+
+[[stage]]
+name = "discretized"
+kind = "discretize"
+spec = "dock-forward"
+"""
+
+
+def test_lineage_leads_from_the_final_dataset_back_to_the_recordings(tmp_path):
+    from click.testing import CliRunner
+
+    import dockrl.pipeline.run.kinds  # noqa: F401  (registers the built-in kinds)
+    from dockrl.cli import app
+
+    spec = R.load_pipeline(_write(tmp_path, LINEAGE_PIPE))
+    outcomes = {o.name: o for o in R.Runner(spec).run()}
+
+    def show(ref: str) -> dict[str, Any]:
+        res = CliRunner().invoke(
+            app, ["hub", "--hub", str(tmp_path / "hub"), "show", ref, "--json"]
+        )
+        assert res.exit_code == 0, res.output
+        return json.loads(res.output)
+
+    final = show("lab/lineage@discretized")  # each dataset stage has its own branch
+    assert final["id"] == outcomes["discretized"].revision and final["stage"] == "discretize"
+    ingested = show(f"lab/lineage@{final['inputs']['ingested']}")  # input = a revision id
+    assert ingested["id"] == outcomes["ingested"].revision and ingested["branch"] == "ingested"
+    # the recordings are no dataset: their input is the content hash of the MCAP directory
+    assert ingested["inputs"] == {"recordings": R.tree_hash(tmp_path / "run" / "recordings")}
+    assert final["parents"] == [] and ingested["parents"] == []  # not successive on one branch
