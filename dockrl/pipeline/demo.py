@@ -3,10 +3,12 @@
 Simulated tele-operation of forward docking (camera rendered by pybullet,
 landmarks detected with OpenCV ArUco) → MCAP files → ingest → discretize
 (preset ``dock-forward``) → train single and Gaussian → evaluate both → one
-refinement iteration (targeted arm and random-start control arm) → the
-report. It is an ordinary ``dockrl run`` pipeline, written to
-``DIR/pipeline.toml``, so a second ``dockrl demo`` (or ``dockrl run
-DIR/pipeline.toml``) re-uses every finished stage.
+refinement iteration (take-over arm -- the operator takes over failed
+episodes where the policy went wrong -- against the random-start control
+arm, on the same held-out evaluation starts) → the report. It is an
+ordinary ``dockrl run`` pipeline, written to ``DIR/pipeline.toml``, so a
+second ``dockrl demo`` (or ``dockrl run DIR/pipeline.toml``) re-uses every
+finished stage.
 
 Outputs: ``DIR/dataset`` (the final revision as a plain LeRobot v3.0 root),
 ``DIR/report.{html,md,json}``, the hub at ``DIR/hub`` and every stage's
@@ -111,6 +113,7 @@ kind = "refine"
 input = "discretized"
 env = "dock-forward"
 iterations = 1
+arms = ["takeover", "random"]
 demos_per_iteration = {s.demos_per_iteration}
 eval_episodes = {s.refine_eval_episodes}
 trials = {s.trials}
@@ -173,7 +176,7 @@ def _final_dataset(hub_root: Path | None, refine_dir: Path, dest: Path) -> Path:
     try:
         meta = json.loads(report.read_text())["metadata"]
         final = meta["final"]
-        arm = "targeted" if "targeted" in final else next(iter(final))
+        arm = "takeover" if "takeover" in final else next(iter(final))
         rev = final[arm]["revision"]
         repo = meta.get("repo", REPO)
     except (OSError, KeyError, StopIteration, json.JSONDecodeError) as err:

@@ -1,21 +1,26 @@
 """The incremental refinement loop (paper Section 6, automated).
 
-From a dataset revision, repeat: train → evaluate from random starts →
-collect the failed starts → request ``k`` new demonstrations in the most
-frequent failure regions (:mod:`dockrl.pipeline.failure_regions`) → ingest
-and discretize them → merge and commit a new revision tagged
-``iteration-<k>`` → retrain; stop at a target success rate, after a budget
-of iterations, or of demonstrations. A *control* arm adds the same number of
-demonstrations from uniformly random starts (the DAgger question); both arms
-start from the same revision and are evaluated with the same seeds.
+From a dataset revision, repeat: train -> evaluate on a fixed held-out set
+of start poses -> ask each *arm* for ``k`` new demonstrations by its
+strategy (:mod:`dockrl.pipeline.refine_strategies`: ``takeover`` where its
+policy went wrong, ``failed-starts`` in the densest failure regions,
+``random`` uniform starts, the control arm) -> ingest and discretize them
+-> merge and commit a new revision tagged ``<arm>-iteration-<k>`` ->
+retrain; stop when every arm reached the target success rate, after a
+budget of iterations, or of demonstrations. All arms start from the same
+revision and every evaluation (every arm, every iteration) runs on the same
+held-out starts with the same seed (common random numbers), so a curve
+changes only because the policy changed and the arms are compared pair by
+pair (:func:`dockrl.pipeline.refine_outcomes.paired_columns`).
 
 The stages are injected (:class:`RefineStages`), so the loop is tested with
 fakes and wired to the real simulator, tele-operator, ingest, discretize,
 train and hub by :func:`dockrl.pipeline.refine_sim.build_sim_refiner`.
-Without a ``collect`` stage (a real robot) the loop writes the requested
-starts to ``DIR/requests/iteration-<k>.json`` and pauses; :meth:`Refiner.resume`
-takes the operator's recordings and continues. All progress is kept in
-``DIR/state.json``.
+Without a ``collect`` stage (a real robot) the loop writes the requests
+(start or take-over poses; for take-over also the perceived state and a
+picture of the failed path) to ``DIR/requests/iteration-<k>.json`` and
+pauses; :meth:`Refiner.resume` takes the operator's recordings and
+continues. All progress is kept in ``DIR/state.json``.
 """
 
 from __future__ import annotations
@@ -31,67 +36,57 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.errors import PipelineError
-from dockrl.evaluation.metrics import step_stats, wilson_interval
-from dockrl.pipeline.failure_regions import Workspace, target_starts
+from dockrl.pipeline.failure_regions import Workspace
+from dockrl.pipeline.refine_outcomes import (
+    OUTCOMES,
+    DatasetSummary,
+    EpisodeOutcomes,
+    EpisodePath,
+    demos_to_target,
+    evaluation_row,
+    paired_columns,
+)
+from dockrl.pipeline.refine_strategies import (
+    FAILED_STARTS,
+    RANDOM,
+    STRATEGIES,
+    TAKEOVER,
+    PlanContext,
+    PoseMap,
+    Request,
+    check_strategies,
+    identity,
+    plan_requests,
+)
+
+__all__ = [
+    "CONTROL_ARM",
+    "FAILED_STARTS",
+    "OUTCOMES",
+    "RANDOM",
+    "STRATEGIES",
+    "TAKEOVER",
+    "DatasetSummary",
+    "EpisodeOutcomes",
+    "EpisodePath",
+    "RefineConfig",
+    "RefineResult",
+    "RefineStages",
+    "Refiner",
+    "Request",
+    "derive_seed",
+    "load_config",
+]
 
 FloatArray = NDArray[np.float64]
-TARGETED, CONTROL = "targeted", "control"
-OUTCOMES = ("success", "false_positive", "aborted")
+#: The arm the others are compared with (when it is one of the arms).
+CONTROL_ARM = RANDOM
 STATE_FILE = "state.json"
 
-
-@dataclass(frozen=True)
-class EpisodeOutcomes:
-    """Per-episode start pose, outcome and step count of one evaluation."""
-
-    starts: FloatArray
-    outcomes: tuple[str, ...]
-    steps: tuple[int, ...]
-
-    def __post_init__(self) -> None:
-        n = len(self.outcomes)
-        if self.starts.shape[0] != n or len(self.steps) != n:
-            msg = (
-                f"evaluation: starts/outcomes/steps: need one per episode, got "
-                f"{self.starts.shape[0]}/{n}/{len(self.steps)}"
-            )
-            raise PipelineError(msg)
-        bad = sorted(set(self.outcomes) - set(OUTCOMES))
-        if bad:
-            msg = f"evaluation: outcome: need one of {OUTCOMES}, got {bad}"
-            raise PipelineError(msg)
-
-    def count(self, outcome: str) -> int:
-        """Number of episodes that ended with ``outcome``."""
-        return sum(o == outcome for o in self.outcomes)
-
-    def failed_starts(self) -> FloatArray:
-        """Start poses of the episodes that aborted or ended in a false positive."""
-        sel = np.array([o != "success" for o in self.outcomes], dtype=bool)
-        return self.starts[sel] if len(sel) else self.starts[:0]
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-able form (``from_dict`` inverts it)."""
-        return {
-            "starts": self.starts.tolist(),
-            "outcomes": list(self.outcomes),
-            "steps": list(self.steps),
-        }
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> EpisodeOutcomes:
-        """Inverse of :meth:`to_dict`."""
-        starts = np.asarray(d["starts"], dtype=np.float64).reshape(len(d["outcomes"]), -1)
-        return cls(starts, tuple(d["outcomes"]), tuple(int(s) for s in d["steps"]))
-
-
-@dataclass(frozen=True)
-class DatasetSummary:
-    """Size and state coverage (fraction of discrete states visited) of a dataset."""
-
-    episodes: int
-    frames: int
-    coverage: float
+#: (recordings, out_dir, seed) -> [(recording, index of the request it answers)]
+Collect = Callable[[Sequence[Request], Path, int], list[tuple[Path, int]]]
+#: (request, path of the failed episode or None, directory) -> extra request-file fields
+Describe = Callable[[Request, EpisodePath | None, Path], dict[str, Any]]
 
 
 @dataclass
@@ -99,41 +94,64 @@ class RefineStages:
     """The injected stages; paths in, paths out.
 
     - ``train(dataset, out_dir, seed) -> policy_dir``
-    - ``evaluate(policy_dir, n_episodes, seed) -> EpisodeOutcomes``
-    - ``collect(starts (k, d), out_dir, seed) -> [recording]`` or None for a
-      human operator (the loop then writes a request file and pauses)
+    - ``evaluate(policy_dir, n_episodes, seed, poses) -> EpisodeOutcomes``:
+      ``poses`` (n, p) are the held-out start poses (None the first time:
+      the stage draws them from ``seed`` and returns them as ``poses``);
+      failed episodes should come with their paths (take-over needs them)
+    - ``collect(requests, out_dir, seed) -> [(recording, request index)]``
+      or None for a human operator (the loop then writes a request file and
+      pauses)
     - ``ingest(recordings, reference_dataset, out_dir) -> dataset`` (the
       reference gives the topic map)
     - ``discretize(dataset, reference_dataset, out_dir) -> dataset`` (the
       reference gives the discretizer spec)
-    - ``merge(base, addition, out_dir) -> dataset``
+    - ``merge(base, addition, out_dir, provenance) -> dataset``;
+      ``provenance`` maps a recording's file name to what the dataset's
+      ``meta/dockrl.json`` keeps for its episode
     - ``summarize(dataset) -> DatasetSummary``
     - ``commit(dataset, arm, tag, parent_revision, lineage) -> revision`` (the
       store decides where each arm's revisions go; ``tag`` is ``iteration-<k>``)
+    - ``to_pose`` / ``to_start``: workspace coordinates <-> env poses;
+      ``pose_names`` name the pose components (default: the workspace's)
+    - ``describe(request, path, dir)``: extra fields of a human request (e.g.
+      a picture of the failed path written into ``dir``)
     """
 
     train: Callable[[Path, Path, int], Path]
-    evaluate: Callable[[Path, int, int], EpisodeOutcomes]
+    evaluate: Callable[[Path, int, int, FloatArray | None], EpisodeOutcomes]
     ingest: Callable[[Sequence[Path], Path, Path], Path]
     discretize: Callable[[Path, Path, Path], Path]
-    merge: Callable[[Path, Path, Path], Path]
+    merge: Callable[[Path, Path, Path, dict[str, dict[str, Any]]], Path]
     summarize: Callable[[Path], DatasetSummary]
     commit: Callable[[Path, str, str, str | None, dict[str, Any]], str]
     workspace: Workspace
-    collect: Callable[[FloatArray, Path, int], list[Path]] | None = None
+    collect: Collect | None = None
+    to_pose: PoseMap = identity
+    to_start: PoseMap = identity
+    pose_names: tuple[str, ...] | None = None
+    describe: Describe | None = None
 
 
 @dataclass(frozen=True)
 class RefineConfig:
-    """Loop parameters (the ``dockrl refine`` options)."""
+    """Loop parameters (the ``dockrl refine`` options).
+
+    ``arms``: the strategies compared (each an arm; ``random`` is the
+    control arm); ``takeover_back``: take over this many steps before the
+    failure when the policy never entered an unlearnt state;
+    ``stop_at_target``: stop once every arm reached ``target_success``
+    (else run the whole budget, e.g. to compare final success).
+    """
 
     iterations: int = 3
     demos_per_iteration: int = 5
-    eval_episodes: int = 20
+    eval_episodes: int = 200
     target_success: float = 0.9
     max_demos: int | None = None
     seed: int = 0
-    control: bool = True
+    arms: tuple[str, ...] = (TAKEOVER, RANDOM)
+    takeover_back: int = 3
+    stop_at_target: bool = True
     cells: tuple[int, ...] = (4, 4, 3)
     params: dict[str, Any] = field(default_factory=dict)
 
@@ -144,22 +162,30 @@ class RefineConfig:
             "eval_episodes": self.eval_episodes >= 1,
             "target_success": 0.0 <= self.target_success <= 1.0,
             "max_demos": self.max_demos is None or self.max_demos >= 0,
+            "takeover_back": self.takeover_back >= 0,
         }
         for name, ok in checks.items():
             if not ok:
                 msg = f"refine: {name}: out of range ({getattr(self, name)!r})"
                 raise PipelineError(msg)
+        object.__setattr__(self, "arms", check_strategies(self.arms))
+
+    @property
+    def control_arm(self) -> str | None:
+        """The arm the others are compared with (``random``), if it runs."""
+        return CONTROL_ARM if CONTROL_ARM in self.arms else None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form."""
         d = asdict(self)
         d["cells"] = list(self.cells)
+        d["arms"] = list(self.arms)
         return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> RefineConfig:
         """Inverse of :meth:`to_dict`."""
-        return cls(**{**d, "cells": tuple(d["cells"])})
+        return cls(**{**d, "cells": tuple(d["cells"]), "arms": tuple(d["arms"])})
 
 
 def derive_seed(*parts: int) -> int:
@@ -169,44 +195,6 @@ def derive_seed(*parts: int) -> int:
     True
     """
     return int(np.random.SeedSequence(list(parts)).generate_state(1)[0] & 0x7FFFFFFF)
-
-
-def evaluation_row(
-    arm: str,
-    iteration: int,
-    revision: str,
-    demos: int,
-    summary: DatasetSummary,
-    result: EpisodeOutcomes,
-    policy: str,
-) -> dict[str, Any]:
-    """One report row: dataset size and coverage, outcome rates with Wilson 95% intervals.
-
-    >>> r = evaluation_row("targeted", 0, "abc", 0, DatasetSummary(3, 30, 0.1),
-    ...     EpisodeOutcomes(np.zeros((2, 1)), ("success", "aborted"), (5, 9)), "p")
-    >>> r["success"], r["aborted"], r["success_rate"], r["mean_steps"]
-    (1, 1, 0.5, 5.0)
-    """
-    n = len(result.outcomes)
-    row: dict[str, Any] = {
-        "arm": arm,
-        "iteration": iteration,
-        "revision": revision,
-        "policy": policy,
-        "demos_added": demos,
-        "episodes": summary.episodes,
-        "frames": summary.frames,
-        "coverage": summary.coverage,
-        "n_eval": n,
-    }
-    for outcome in OUTCOMES:
-        k = result.count(outcome)
-        row[outcome] = k
-        row[f"{outcome}_rate"] = k / n
-        row[f"{outcome}_ci"] = list(wilson_interval(k, n))
-    ok_steps = [s for s, o in zip(result.steps, result.outcomes, strict=True) if o == "success"]
-    row["mean_steps"] = step_stats(ok_steps).mean
-    return row
 
 
 @dataclass
@@ -225,21 +213,37 @@ class RefineResult:
         p = Path(value)
         return p if p.is_absolute() else self.out_dir / p
 
+    @property
+    def arms(self) -> list[str]:
+        """The arms with rows, in the order they ran."""
+        return list(dict.fromkeys(r["arm"] for r in self.rows))
+
     def arm_rows(self, arm: str) -> list[dict[str, Any]]:
         """The rows of one arm, by iteration."""
         return [r for r in self.rows if r["arm"] == arm]
+
+    def demos_to_target(self, arm: str) -> int | None:
+        """Demonstrations added when ``arm`` first reached the target (None: never)."""
+        return demos_to_target(self.arm_rows(arm), self.config.target_success)
 
     def outcomes(self, arm: str, iteration: int) -> EpisodeOutcomes:
         """The stored per-episode evaluation of one arm at one iteration."""
         path = _iter_dir(self.out_dir, arm, iteration) / "evaluation.json"
         return EpisodeOutcomes.from_dict(_read_json(path))
 
-    def requested(self, arm: str, iteration: int) -> FloatArray | None:
-        """The starts requested after evaluating ``iteration`` (None if none)."""
+    def requests(self, arm: str, iteration: int) -> list[Request]:
+        """The requests made after evaluating ``iteration`` (empty if none)."""
         path = _iter_dir(self.out_dir, arm, iteration) / "requested.json"
         if not path.exists():
+            return []
+        return [Request.from_dict(r) for r in _read_json(path)["requests"]]
+
+    def requested(self, arm: str, iteration: int) -> FloatArray | None:
+        """The requested starts (workspace coordinates) after ``iteration`` (None if none)."""
+        reqs = self.requests(arm, iteration)
+        if not reqs:
             return None
-        return np.asarray(_read_json(path)["starts"], dtype=np.float64)
+        return np.asarray([r.start for r in reqs], dtype=np.float64)
 
 
 def _fresh(path: Path) -> Path:
@@ -284,14 +288,6 @@ def _write_json(path: Path, data: Any) -> None:
     tmp.replace(path)
 
 
-REQUEST_INSTRUCTIONS = (
-    "Place the robot at each requested start pose (components named in 'pose_names', "
-    "metres and radians), tele-operate it to the docking position and record the run as "
-    "MCAP with the same topics as the dataset. Name each recording '<id>.mcap'. Then run "
-    "the same 'dockrl refine' command again with '--add FILE...' to ingest them and continue."
-)
-
-
 class Refiner:
     """Runs the loop for a base dataset; state lives in ``out_dir/state.json``."""
 
@@ -305,7 +301,7 @@ class Refiner:
     @property
     def arms(self) -> tuple[str, ...]:
         """The arms this run compares."""
-        return (TARGETED, CONTROL) if self.config.control else (TARGETED,)
+        return self.config.arms
 
     # --- public entry points ------------------------------------------------
     def run(self, dataset: Path | str, revision: str) -> RefineResult:
@@ -327,6 +323,7 @@ class Refiner:
             "stop_reason": "",
             "rows": [],
             "pending": None,
+            "heldout": None,
             "arms": {
                 a: {"dataset": str(base), "revision": revision, "demos": 0} for a in self.arms
             },
@@ -358,6 +355,8 @@ class Refiner:
 
     def resume(self, recordings: Sequence[Path]) -> RefineResult:
         """Add the operator's recordings for the pending request and continue."""
+        from dockrl.pipeline.refine_requests import assign_recordings
+
         self.state = _read_json(self.out / STATE_FILE)
         pending = self.state.get("pending")
         if self.state.get("status") != "awaiting_demos" or not pending:
@@ -368,8 +367,7 @@ class Refiner:
             if not f.is_file():
                 msg = f"{f}: --add: no such recording"
                 raise PipelineError(msg)
-        by_arm = self._assign(files, pending)
-        self._add(by_arm, pending)
+        self._add(assign_recordings(files, pending), pending)
         return self._loop()
 
     # --- the loop -------------------------------------------------------------
@@ -380,20 +378,22 @@ class Refiner:
             if pending is None:  # evaluate the current iteration, then request demos
                 k = int(self.state["iteration"])
                 evals = self._evaluate(k)
-                reason = self._stop_reason(k, evals[TARGETED])
+                reason = self._stop_reason(k, evals)
                 if reason:
                     self.state.update(status="done", stop_reason=reason, pending=None)
                     self._save()
                     return self._result()
-                requests = self._requests(k, self._next_batch_size(), evals[TARGETED])
+                requests = self._requests(k, self._next_batch_size(), evals)
                 pending = {
                     "iteration": k + 1,
-                    "requests": {a: s.tolist() for a, s in requests.items()},
+                    "requests": {a: [r.to_dict() for r in rs] for a, rs in requests.items()},
                     "added": [],
                 }
                 self.state["pending"] = pending
                 if self.stages.collect is None:
-                    path = self._write_request(pending)
+                    from dockrl.pipeline.refine_requests import write_request_file
+
+                    path = write_request_file(self.out, pending, self.stages, evals)
                     self.state["status"] = "awaiting_demos"
                     self._save()
                     result = self._result()
@@ -404,24 +404,27 @@ class Refiner:
                 msg = f"{self.out / STATE_FILE}: demonstrations are pending; use --add"
                 raise PipelineError(msg)
             k1 = int(pending["iteration"])
-            by_arm = {}
-            for arm, starts in pending["requests"].items():
-                self.progress(f"{arm}: recording {len(starts)} demonstrations (iteration {k1})")
+            by_arm: dict[str, list[tuple[Path, int | None]]] = {}
+            for arm, reqs in pending["requests"].items():
+                self.progress(f"{arm}: recording {len(reqs)} demonstrations (iteration {k1})")
                 rec_dir = _fresh(_iter_dir(self.out, arm, k1) / "recordings")
-                seed = derive_seed(cfg.seed, k1, self.arms.index(arm), 7)
-                poses = np.asarray(starts, dtype=np.float64)
-                by_arm[arm] = list(self.stages.collect(poses, rec_dir, seed))
-            # a simulated operator may fail from some starts: every arm keeps the same count
+                seed = derive_seed(cfg.seed, k1, STRATEGIES.index(arm), 7)
+                got = self.stages.collect([Request.from_dict(r) for r in reqs], rec_dir, seed)
+                by_arm[arm] = [(Path(f), int(i)) for f, i in got]
+            # a simulated operator may fail from some poses: every arm keeps the same count
             n_kept = min(len(files) for files in by_arm.values())
             self._add({arm: files[:n_kept] for arm, files in by_arm.items()}, pending)
 
     def _evaluate(self, k: int) -> dict[str, EpisodeOutcomes]:
-        """Train and evaluate every arm at iteration ``k`` (shared when revisions agree)."""
+        """Train and evaluate every arm at iteration ``k`` on the held-out starts.
+
+        Arms at the same revision share one training and evaluation; every
+        evaluation uses the same seed and start poses (common random numbers).
+        """
         cfg = self.config
-        eval_seed = derive_seed(cfg.seed, k, 1)
+        eval_seed = derive_seed(cfg.seed, 1)
         done: dict[str, tuple[str, EpisodeOutcomes]] = {}
         out: dict[str, EpisodeOutcomes] = {}
-        rows = [r for r in self.state["rows"] if r["iteration"] != k]
         for arm in self.arms:
             st = self.state["arms"][arm]
             d = _iter_dir(self.out, arm, k)
@@ -432,25 +435,36 @@ class Refiner:
                 policy_dir = _fresh(d / "policy")
                 policy = str(self.stages.train(Path(st["dataset"]), policy_dir, cfg.seed))
                 self.progress(f"{arm}: evaluating {cfg.eval_episodes} episodes (iteration {k})")
-                res = self.stages.evaluate(Path(policy), cfg.eval_episodes, eval_seed)
+                held = self.state.get("heldout")
+                poses = None if held is None else np.asarray(held, dtype=np.float64)
+                res = self.stages.evaluate(Path(policy), cfg.eval_episodes, eval_seed, poses)
+                if held is None and res.poses is not None:
+                    self.state["heldout"] = res.poses.tolist()
                 done[st["revision"]] = (policy, res)
             _write_json(d / "evaluation.json", {**res.to_dict(), "seed": eval_seed})
+            out[arm] = res
+        rows = [r for r in self.state["rows"] if r["iteration"] != k]
+        control = cfg.control_arm
+        for arm in self.arms:
+            st = self.state["arms"][arm]
+            policy = done[st["revision"]][0]
             summary = self.stages.summarize(Path(st["dataset"]))
             rel = _relative(Path(policy), self.out)
-            rows.append(
-                evaluation_row(arm, k, st["revision"], st["demos"], summary, res, rel)
-                | {"eval_seed": eval_seed, "dataset": _relative(Path(st["dataset"]), self.out)}
-            )
-            out[arm] = res
+            row = evaluation_row(arm, k, st["revision"], st["demos"], summary, out[arm], rel)
+            row |= {"eval_seed": eval_seed, "dataset": _relative(Path(st["dataset"]), self.out)}
+            if control is not None and arm != control:
+                row |= paired_columns(out[arm], out[control], control)
+            rows.append(row)
         self.state["rows"] = rows
         self._save()
         return out
 
-    def _stop_reason(self, k: int, targeted: EpisodeOutcomes) -> str:
+    def _stop_reason(self, k: int, evals: dict[str, EpisodeOutcomes]) -> str:
         cfg = self.config
-        rate = targeted.count("success") / len(targeted.outcomes)
-        if rate >= cfg.target_success:
-            return f"target success {cfg.target_success:g} reached ({rate:.3g})"
+        rates = {a: ev.success_rate for a, ev in evals.items()}
+        if cfg.stop_at_target and all(r >= cfg.target_success for r in rates.values()):
+            got = ", ".join(f"{a} {r:.3g}" for a, r in rates.items())
+            return f"target success {cfg.target_success:g} reached ({got})"
         if k >= cfg.iterations:
             return f"iteration budget {cfg.iterations} used"
         if self._next_batch_size() == 0:
@@ -461,92 +475,74 @@ class Refiner:
         cfg = self.config
         if cfg.max_demos is None:
             return cfg.demos_per_iteration
-        used = int(self.state["arms"][TARGETED]["demos"])
+        used = max(int(self.state["arms"][a]["demos"]) for a in self.arms)
         return max(0, min(cfg.demos_per_iteration, cfg.max_demos - used))
 
-    def _requests(self, k: int, n: int, targeted: EpisodeOutcomes) -> dict[str, FloatArray]:
-        """Targeted starts from the failure regions; control starts uniform; same count."""
+    def _requests(
+        self, k: int, n: int, evals: dict[str, EpisodeOutcomes]
+    ) -> dict[str, list[Request]]:
+        """Each arm's requests by its strategy, from its own evaluation; seeded per strategy."""
         cfg, ws = self.config, self.stages.workspace
         cells = cfg.cells[: ws.ndim] + (1,) * max(0, ws.ndim - len(cfg.cells))
-        rng = np.random.default_rng(derive_seed(cfg.seed, k, 2))
-        out = {TARGETED: target_starts(targeted.failed_starts(), n, ws, cells, rng)}
-        if cfg.control:
-            out[CONTROL] = ws.sample_uniform(n, np.random.default_rng(derive_seed(cfg.seed, k, 3)))
-        for arm, starts in out.items():
-            _write_json(_iter_dir(self.out, arm, k) / "requested.json", {"starts": starts.tolist()})
+        out = {}
+        for arm in self.arms:
+            ctx = PlanContext(
+                workspace=ws,
+                cells=cells,
+                rng=np.random.default_rng(derive_seed(cfg.seed, k, 2, STRATEGIES.index(arm))),
+                back=cfg.takeover_back,
+                to_pose=self.stages.to_pose,
+                to_start=self.stages.to_start,
+            )
+            out[arm] = plan_requests(arm, n, evals[arm], ctx)
+            _write_json(
+                _iter_dir(self.out, arm, k) / "requested.json",
+                {"requests": [r.to_dict() for r in out[arm]]},
+            )
         return out
 
-    def _write_request(self, pending: dict[str, Any]) -> Path:
-        k = pending["iteration"]
-        names = self.stages.workspace.names
-        items = [
-            {
-                "id": f"iteration-{k}-{arm}-{i:02d}",
-                "arm": arm,
-                "start": dict(zip(names, s, strict=True)),
-            }
-            for arm, starts in pending["requests"].items()
-            for i, s in enumerate(starts)
-        ]
-        path = self.out / "requests" / f"iteration-{k}.json"
-        _write_json(
-            path,
-            {
-                "iteration": k,
-                "instructions": REQUEST_INSTRUCTIONS,
-                "pose_names": list(names),
-                "requests": items,
-            },
-        )
-        return path
-
-    def _assign(self, files: list[Path], pending: dict[str, Any]) -> dict[str, list[Path]]:
-        """Recordings named ``iteration-<k>-control-*`` go to the control arm, others targeted."""
-        k = pending["iteration"]
-        control_prefix = f"iteration-{k}-{CONTROL}-"
-        by_arm: dict[str, list[Path]] = {a: [] for a in pending["requests"]}
-        for f in files:
-            arm = CONTROL if f.name.startswith(control_prefix) else TARGETED
-            if arm not in by_arm:
-                msg = f"{f}: --add: no {arm} demonstrations were requested"
-                raise PipelineError(msg)
-            by_arm[arm].append(f)
-        for arm, got in by_arm.items():
-            if not got:
-                msg = (
-                    f"--add: {arm}: no recordings for this arm (name them "
-                    f"iteration-{k}-{arm}-NN.mcap, see requests/iteration-{k}.json)"
-                )
-                raise PipelineError(msg)
-        return by_arm
-
-    def _add(self, by_arm: dict[str, list[Path]], pending: dict[str, Any]) -> None:
+    def _add(
+        self, by_arm: dict[str, list[tuple[Path, int | None]]], pending: dict[str, Any]
+    ) -> None:
         """Ingest, discretize, merge and commit each arm's new demonstrations."""
         k = int(pending["iteration"])
         base = Path(self.state["base"]["dataset"])
         added = pending.setdefault("added", [])
-        for arm, files in by_arm.items():
+        for arm, got in by_arm.items():
             st = self.state["arms"][arm]
             if arm in added:  # committed before an interruption
                 continue
-            if not files:
+            if not got:
                 self.progress(f"{arm}: no demonstrations recorded (iteration {k})")
                 continue
+            files = [f for f, _ in got]
+            reqs = pending["requests"][arm]
+            provenance = {
+                f.name: {
+                    "strategy": arm,
+                    **(reqs[i]["provenance"] if i is not None else {}),
+                    "arm": arm,
+                    "iteration": k,
+                    **({"request": f"iteration-{k}-{arm}-{i:02d}"} if i is not None else {}),
+                }
+                for f, i in got
+            }
             d = _iter_dir(self.out, arm, k)
             self.progress(f"{arm}: ingesting {len(files)} recordings (iteration {k})")
             raw = self.stages.ingest(files, base, _fresh(d / "ingested"))
             disc = self.stages.discretize(raw, base, _fresh(d / "discretized"))
-            merged = self.stages.merge(Path(st["dataset"]), disc, _fresh(d / "dataset"))
+            merged = self.stages.merge(Path(st["dataset"]), disc, _fresh(d / "dataset"), provenance)
             lineage = {
                 "parent": st["revision"],
                 "stage": "refine",
                 "params": {
                     "arm": arm,
+                    "strategy": arm,
                     "iteration": k,
                     "demos": len(files),
                     "seed": self.config.seed,
                     "cells": list(self.config.cells),
-                    "starts": pending["requests"][arm],
+                    "poses": [reqs[i]["pose"] for _, i in got if i is not None],
                     **self.config.params,
                 },
                 "inputs": [str(f) for f in files],

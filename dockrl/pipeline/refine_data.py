@@ -5,8 +5,7 @@
   (discretizer, actions, per-episode provenance re-indexed).
 - :func:`summarize_dataset` gives episodes, frames and state coverage.
 - :class:`HubStore` commits each arm's revisions to a :class:`~dockrl.datasets.hub.Hub`
-  (targeted arm on branch ``refine-targeted`` tagged ``iteration-<k>``,
-  control on ``refine-control`` tagged ``control-iteration-<k>``).
+  (arm ``<arm>`` on branch ``refine-<arm>`` tagged ``<arm>-iteration-<k>``).
 - :func:`start_workspace` / :func:`pose_to_start` / :func:`start_to_pose`
   describe docking start poses by the scenario's own start parameters
   (distance to the markers, direction seen from them, yaw offset from
@@ -27,7 +26,7 @@ from numpy.typing import NDArray
 
 from dockrl.errors import DockrlError, PipelineError
 from dockrl.pipeline.failure_regions import Workspace
-from dockrl.pipeline.refine import TARGETED, DatasetSummary
+from dockrl.pipeline.refine_outcomes import DatasetSummary
 
 _DEFAULTS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 
@@ -36,12 +35,20 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
-def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> Path:
+def merge_datasets(
+    base: Path | str,
+    addition: Path | str,
+    out: Path | str,
+    provenance: dict[str, dict[str, Any]] | None = None,
+) -> Path:
     """A new dataset at ``out``: the episodes of ``base`` then those of ``addition``.
 
     The features must agree (the addition was ingested and discretized like
     the base). ``meta/dockrl.json`` is the base's, with the addition's
-    ``episodes`` provenance appended under the new episode indices.
+    ``episodes`` provenance appended under the new episode indices, each
+    with ``refine``: ``provenance[<recording file name>]`` (the refine
+    loop's: strategy, arm, iteration, and for take-over the evaluation
+    episode, step and pose), or ``{}`` when it has none.
     """
     from dockrl.datasets.reader import DatasetReader
     from dockrl.datasets.writer import DatasetWriter
@@ -75,7 +82,10 @@ def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> P
                     writer.add_frame(frame, task=reader.tasks[int(idx[t])])
                 new = writer.save_episode()
                 if is_addition:
-                    episodes_meta[str(new)] = {**extra.get(str(ep.index), {}), "refine": True}
+                    src = dict(extra.get(str(ep.index), {}))
+                    name = Path(str(src.get("source_file", ""))).name
+                    src["refine"] = dict((provenance or {}).get(name, {}))
+                    episodes_meta[str(new)] = src
         for key, value in meta.items():
             writer.set_metadata(key, value)
         if episodes_meta:
@@ -110,7 +120,7 @@ class HubStore:
         self, dataset: Path, arm: str, tag: str, parent: str | None, lineage: dict[str, Any]
     ) -> str:
         """Commit ``dataset`` as a child of ``parent``; returns ``org/name@<short id>``."""
-        name = tag if arm == TARGETED else f"{arm}-{tag}"
+        name = f"{arm}-{tag}"
         parents = [parent.partition("@")[2] or parent] if parent else None
         rev = self.hub.commit(
             self.repo,

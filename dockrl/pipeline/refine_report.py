@@ -1,11 +1,14 @@
 """The incremental retrain report of a refine run (Markdown, HTML, JSON).
 
 One row per (arm, iteration): dataset revision, episodes, frames, state
-coverage, success / false positive / aborted with Wilson 95% intervals and
-mean steps on success; figures: success vs iteration for both arms, the
-failure start positions (first and last iteration of each arm, with the
-starts the loop requested), plus whatever the ``extra`` hooks add (the
-simulator wiring adds the coverage map and receptive fields before/after).
+coverage, success / false positive / aborted with Wilson 95% intervals,
+mean steps on success and the paired difference to the control arm on the
+same held-out starts; a summary per arm (final success, demonstrations to
+the target); figures: the arms' success curves with intervals against the
+demonstrations added, the take-over poses on the workspace, the failure
+start positions (first and last iteration of each arm, with the starts the
+loop requested), plus whatever the ``extra`` hooks add (the simulator
+wiring adds the coverage maps and receptive fields before/after).
 Every figure's caption and PNG title name the dataset revision and policy.
 """
 
@@ -14,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from dockrl.evaluation.plots.refine import ArmPoint, failure_starts, success_vs_iteration
+from dockrl.evaluation.plots.refine import ArmPoint, failure_starts, pose_map, success_vs_demos
 from dockrl.evaluation.report import Figure, Report, ReportPaths, Section, Table, write_report
 from dockrl.pipeline.failure_regions import Workspace
 from dockrl.pipeline.refine import RefineResult
@@ -36,7 +39,13 @@ COLUMNS = (
     "aborted",
     "aborted_ci",
     "mean_steps",
+    "diff_vs_control",
+    "diff_ci",
 )
+
+#: Columns of the per-arm summary.
+SUMMARY_COLUMNS = ("arm", "iterations", "demos_added", "final_success", "final_success_ci",
+                   "demos_to_target", "final_diff_vs_control", "final_diff_ci")  # fmt: skip
 
 #: A hook adding report sections (e.g. coverage map, receptive fields).
 SectionHook = Callable[[RefineResult], Sequence[Section]]
@@ -56,22 +65,77 @@ def _arm_points(result: RefineResult, arm: str) -> list[ArmPoint]:
 
 
 def _arms(result: RefineResult) -> list[str]:
-    return list(dict.fromkeys(r["arm"] for r in result.rows))
+    return result.arms
+
+
+def arm_summary(result: RefineResult) -> list[dict[str, Any]]:
+    """Per arm: iterations, demonstrations added, final success, demos to the target."""
+    out = []
+    for arm in _arms(result):
+        last = result.arm_rows(arm)[-1]
+        out.append(
+            {
+                "arm": arm,
+                "iterations": last["iteration"],
+                "demos_added": last["demos_added"],
+                "final_success": last["success_rate"],
+                "final_success_ci": last["success_ci"],
+                "demos_to_target": result.demos_to_target(arm),
+                "final_diff_vs_control": last.get("diff_vs_control"),
+                "final_diff_ci": last.get("diff_ci"),
+            }
+        )
+    return out
 
 
 def success_figure(result: RefineResult) -> Figure:
-    """Success vs iteration, both arms; the title names the last revisions and policies."""
+    """Success vs demonstrations added, every arm; the title names the last revisions."""
     arms = _arms(result)
     last = {a: result.arm_rows(a)[-1] for a in arms}
     base = result.rows[0]["revision"]
     desc = "; ".join(f"{a}: {r['revision']} / {r['policy']}" for a, r in last.items())
-    caption = f"Success rate vs iteration from {base}. Last revision / policy per arm — {desc}"
-    fig = success_vs_iteration(
+    n = result.rows[0]["n_eval"]
+    caption = (
+        f"Success rate on the same {n} held-out starts vs demonstrations added, from {base}. "
+        f"Last revision / policy per arm — {desc}"
+    )
+    fig = success_vs_demos(
         {a: _arm_points(result, a) for a in arms},
-        title=f"success vs iteration (from {base})\n{desc}",
+        title=f"success vs demonstrations added (from {base}, {n} held-out starts)\n{desc}",
         target=result.config.target_success,
     )
-    return Figure.from_matplotlib(fig, "success-vs-iteration", caption)
+    return Figure.from_matplotlib(fig, "success-vs-demos", caption)
+
+
+def takeover_figure(
+    result: RefineResult, landmarks: Sequence[Sequence[float]] = ()
+) -> Figure | None:
+    """The take-over poses of every iteration (arrows: heading), over the held-out starts."""
+    groups = {}
+    for arm in _arms(result):
+        for row in result.arm_rows(arm):
+            reqs = [r for r in result.requests(arm, row["iteration"]) if r.strategy == "takeover"]
+            if reqs and len(reqs[0].pose) >= 3:
+                groups[f"after iteration {row['iteration']}"] = [list(r.pose[:3]) for r in reqs]
+    if not groups:
+        return None
+    import numpy as np
+
+    ev = result.outcomes(_arms(result)[0], 0)
+    bg = ev.poses if ev.poses is not None and ev.poses.shape[1] >= 3 else None
+    last = result.arm_rows("takeover")[-1]
+    fig = pose_map(
+        {k: np.asarray(v, dtype=np.float64) for k, v in groups.items()},
+        title=f"take-over poses (last: {last['revision']} / {last['policy']})",
+        landmarks=landmarks,
+        background=bg,
+    )
+    caption = (
+        "Where the operator took over: the pose at the first unlearnt state of a failed "
+        f"episode, else {result.config.takeover_back} steps before its end (arrows: heading); "
+        f"grey: the held-out evaluation starts. Last revision {last['revision']}."
+    )
+    return Figure.from_matplotlib(fig, "takeover-poses", caption)
 
 
 def failure_figures(result: RefineResult, workspace: Workspace) -> list[Figure]:
@@ -112,15 +176,21 @@ def _intro(result: RefineResult, meta: dict[str, Any]) -> str:
         f"Target success {cfg.target_success:g}; up to {cfg.iterations} iterations of "
         f"{cfg.demos_per_iteration} demonstrations"
         + (f" (at most {cfg.max_demos} in all)" if cfg.max_demos is not None else "")
-        + f"; {cfg.eval_episodes} evaluation episodes per iteration; seed {cfg.seed}.",
+        + f"; the same {cfg.eval_episodes} held-out evaluation starts and seed for every "
+        f"arm and iteration (common random numbers); seed {cfg.seed}.",
     ]
-    if len(arms) > 1:
-        lines.append(
-            "The targeted arm asks for demonstrations where the policy failed (densest cells "
-            "of a coarse grid of failed start poses); the control arm adds the same number "
-            "from uniformly random starts. Both start from the same revision and are "
-            "evaluated on the same start poses at each iteration."
-        )
+    what = {
+        "takeover": "takeover: the operator takes over failed episodes where the policy went "
+        "wrong (its first state with all action values equal, else "
+        f"{cfg.takeover_back} steps before the failure) and demonstrates from that pose",
+        "failed-starts": "failed-starts: new starts in the densest cells of a coarse grid "
+        "of the failed episodes' start poses",
+        "random": "random: starts drawn uniformly over the start region (the control arm)",
+    }
+    lines.append(
+        "Arms (all start from the same revision and add the same number of demonstrations "
+        "per iteration): " + "; ".join(what[a] for a in arms if a in what) + "."
+    )
     if meta.get("dataset"):
         lines.append(f"Base dataset: {meta['dataset']}.")
     return "\n\n".join(lines)
@@ -139,12 +209,22 @@ def build_refine_report(
     rows = [dict(r) for r in result.rows]
     sections = [
         Section(
+            "Arms",
+            text=f"Per arm: success after the last iteration (Wilson 95%), demonstrations "
+            f"added when it first reached {result.config.target_success:g} on the held-out "
+            "starts (None: never), and the final paired difference to the control arm "
+            "(Newcombe 95% interval).",
+            tables=[Table(SUMMARY_COLUMNS, arm_summary(result))],
+        ),
+        Section(
             "Iterations",
             text="One row per arm and iteration; *_ci are Wilson 95% intervals; "
-            "mean_steps is over successful episodes.",
+            "mean_steps is over successful episodes; diff_vs_control is the success "
+            "difference to the control arm on the same starts (diff_ci: Newcombe's 95% "
+            "interval for paired proportions).",
             tables=[Table(COLUMNS, rows)],
         ),
-        Section("Success vs iteration", figures=[success_figure(result)]),
+        Section("Success vs demonstrations added", figures=[success_figure(result)]),
         Section(
             "Failure start positions",
             text="Start poses of the evaluation episodes by outcome on the coarse failure "
@@ -168,6 +248,7 @@ def build_refine_report(
     meta["final"] = {
         a: {"revision": r["revision"], "success_rate": r["success_rate"]} for a, r in final.items()
     }
+    meta["arms"] = arm_summary(result)
     return Report(title=title, intro=_intro(result, meta), sections=sections, metadata=meta)
 
 

@@ -26,13 +26,13 @@ from dockrl.errors import PipelineError
 from dockrl.evaluation.report import Figure, ReportPaths, Section
 from dockrl.pipeline.failure_regions import Workspace
 from dockrl.pipeline.refine import (
-    CONTROL,
-    TARGETED,
     EpisodeOutcomes,
+    EpisodePath,
     RefineConfig,
     Refiner,
     RefineResult,
     RefineStages,
+    Request,
     load_config,
 )
 from dockrl.pipeline.refine_data import (
@@ -163,42 +163,131 @@ class SimStages:
         cfg = TrainConfig(activation=self.activation, trials=self.trials, seed=seed)
         return Path(fit_policy(load_training_data(dataset), cfg).save(out))
 
-    def evaluate(self, policy: Path, n: int, seed: int) -> EpisodeOutcomes:
-        """Greedy rollouts from random starts; starts as start parameters."""
+    def evaluate(
+        self, policy: Path, n: int, seed: int, poses: NDArray[np.float64] | None
+    ) -> EpisodeOutcomes:
+        """Greedy rollouts from ``poses`` (None: random starts drawn from ``seed``).
+
+        Starts come back as start parameters and as poses; every failed
+        episode keeps its path, with where the policy's action values were
+        all equal (it acted at random there).
+        """
         from dockrl.evaluation.rollouts import evaluate_policy
         from dockrl.training.policy import Policy
 
+        pol = Policy.load(policy)
         res = evaluate_policy(
-            Policy.load(policy),
+            pol,
             self.env,
             n,
             seed=seed,
             workers=self.workers,
-            record_trajectories=False,
+            starts=None if poses is None else poses.tolist(),
+            record_trajectories=True,
             env_kwargs={"perception": self.perception},
         )
-        poses = np.array([e.start[:3] for e in res.episodes], dtype=np.float64).reshape(-1, 3)
+        start_poses = np.array([e.start[:3] for e in res.episodes], dtype=np.float64)
+        paths = {
+            i: _episode_path(pol, e) for i, e in enumerate(res.episodes) if e.outcome != "success"
+        }
         return EpisodeOutcomes(
-            poses_to_starts(self.scenario, poses),
+            poses_to_starts(self.scenario, start_poses.reshape(-1, 3)),
             tuple(e.outcome for e in res.episodes),
             tuple(int(e.steps) for e in res.episodes),
+            start_poses.reshape(-1, 3),
+            paths,
         )
 
-    def collect(self, starts: NDArray[np.float64], out: Path, seed: int) -> list[Path]:
-        """The simulated tele-operator records one MCAP per requested start."""
+    def collect(self, requests: Sequence[Request], out: Path, seed: int) -> list[tuple[Path, int]]:
+        """The simulated tele-operator records one MCAP per request, from its pose.
+
+        A request it fails to demonstrate (3 tries) is left out; each file
+        comes with the index of the request it answers.
+        """
         from dockrl.pipeline.teleop import record_demonstrations
 
-        poses = [start_to_pose(self.scenario, s) for s in np.asarray(starts).tolist()]
+        if not requests:
+            return []
         report = record_demonstrations(
             self.env,
             None,
             out,
             seed=seed,
             perception=self.record_perception or self.perception,
-            starts=poses,
+            starts=[(r.pose[0], r.pose[1], r.pose[2]) for r in requests],
             suboptimal_prob=self.operator_noise,
+            start_metadata=[{"refine": r.provenance} for r in requests],
         )
-        return list(report.files)
+        return [(out / str(e["file"]), int(e["start_index"])) for e in report.episodes if e["file"]]
+
+    def to_pose(self, starts: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Start parameters (n, 3) -> poses (x, y, yaw)."""
+        rows = [start_to_pose(self.scenario, s) for s in np.asarray(starts).tolist()]
+        return np.array(rows, dtype=np.float64).reshape(-1, 3)
+
+    def to_start(self, poses: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Poses (n, 3) -> start parameters."""
+        return poses_to_starts(self.scenario, poses)
+
+    def describe(self, request: Request, path: EpisodePath | None, stem: Path) -> dict[str, Any]:
+        """Request-file fields of a take-over: the perceived state, named, and a
+        Fig. 8-style picture of the failed path up to the take-over pose."""
+        prov = request.provenance
+        if path is None or "step" not in prov:
+            return {}
+        names = _state_names(self.env)
+        perceived = prov.get("perceived_state") or []
+        picture = takeover_picture(self.env, path, int(prov["step"]), stem.with_suffix(".png"))
+        return {
+            "perceived_state": dict(zip(names, perceived, strict=False)),
+            "picture": picture.name,
+        }
+
+
+def takeover_picture(env: str, path: EpisodePath, step: int, png: Path) -> Path:
+    """Fig. 8 of a failed evaluation episode up to the take-over pose (``png``)."""
+    from dockrl.evaluation.rollouts import ENV_IDS, EpisodeRecord
+    from dockrl.pipeline.evaluate import plot_episode
+
+    nan_free = [[None if np.isnan(v) else float(v) for v in row] for row in path.perceived]
+    record = EpisodeRecord(
+        index=0,
+        seed=0,
+        outcome="aborted",
+        steps=step,
+        start=path.poses[0].tolist(),
+        true_poses=path.poses[: step + 1].tolist(),
+        perceived=nan_free[: step + 1],
+        actions=list(path.actions[:step]),
+    )
+    title = (
+        f"take over here: step {step} of a failed episode ({path.steps} steps)\n"
+        "red: true path, blue: perceived; the last pose is where to start"
+    )
+    return plot_episode(record, ENV_IDS[env], png, title=title)
+
+
+def _state_names(env: str) -> tuple[str, ...]:
+    from dockrl.pipeline.teleop import TASKS
+
+    return TASKS[env].state_names
+
+
+def _episode_path(policy: Any, episode: Any) -> EpisodePath:
+    """The path of an evaluated episode, with the states where all action values were equal."""
+    perceived = np.array(
+        [[np.nan if v is None else v for v in row] for row in episode.perceived], dtype=np.float64
+    )
+    unlearnt = []
+    for state in perceived:
+        q = np.asarray(policy.q_values(state), dtype=np.float64)
+        unlearnt.append(bool(np.all(q == q[0])))
+    return EpisodePath(
+        np.asarray(episode.true_poses, dtype=np.float64),
+        perceived,
+        tuple(episode.actions),
+        tuple(unlearnt),
+    )
 
 
 def build_sim_refiner(
@@ -233,6 +322,10 @@ def build_sim_refiner(
         commit=store.commit,
         workspace=workspace,
         collect=sim.collect if operator == "sim" else None,
+        to_pose=sim.to_pose,
+        to_start=sim.to_start,
+        pose_names=("x", "y", "yaw"),
+        describe=sim.describe,
     )
     return Refiner(stages, config, out_dir), workspace
 
@@ -240,8 +333,8 @@ def build_sim_refiner(
 # --- report hooks ---------------------------------------------------------------
 def _before_after(result: RefineResult) -> list[tuple[str, dict[str, Any]]]:
     """(label, row) of the base and the last iteration of each arm, without repeats."""
-    arms = [a for a in (TARGETED, CONTROL) if result.arm_rows(a)]
-    picks = [("base", result.arm_rows(TARGETED)[0])]
+    arms = result.arms
+    picks = [("base", result.arm_rows(arms[0])[0])]
     picks += [(a, result.arm_rows(a)[-1]) for a in arms]
     out, seen = [], set()
     for label, row in picks:
@@ -257,15 +350,18 @@ def coverage_section(result: RefineResult) -> list[Section]:
     from dockrl.pipeline.coverage import dataset_state_indices
 
     figures = []
-    for label, row in _before_after(result)[:2]:  # base and the targeted arm's last revision
+    for label, row in _before_after(result):
         index, disc = dataset_state_indices(result.path(row["dataset"]))
         when = "base" if row["iteration"] == 0 else f"{label} iteration {row['iteration']}"
         fig = coverage_figure(
             coverage_counts(index, disc), disc, title=f"{row['revision']} ({when})"
         )
-        caption = f"State coverage of dataset {row['revision']} ({when})"
+        caption = (
+            f"State coverage of dataset {row['revision']} ({when}): "
+            f"{row['coverage']:.1%} of the states visited"
+        )
         figures.append(Figure.from_matplotlib(fig, f"coverage-{label}", caption, dpi=72))
-    return [Section("State coverage", figures=figures)]
+    return [Section("State coverage before and after", figures=figures)]
 
 
 def fields_section(result: RefineResult) -> list[Section]:
@@ -302,9 +398,18 @@ def fields_section(result: RefineResult) -> list[Section]:
     return [Section("Receptive fields before and after", figures=figures)]
 
 
+def takeover_section(result: RefineResult) -> list[Section]:
+    """The take-over poses of every iteration on the workspace (top view, with the markers)."""
+    from dockrl.pipeline.evaluate import _landmarks
+    from dockrl.pipeline.refine_report import takeover_figure
+
+    fig = takeover_figure(result, _landmarks("dockrl/DockForward-v0"))
+    return [] if fig is None else [Section("Take-over poses", figures=[fig])]
+
+
 def sim_report_hooks() -> list[Callable[[RefineResult], Sequence[Section]]]:
     """Coverage map and receptive-field sections for the refine report."""
-    return [coverage_section, fields_section]
+    return [takeover_section, coverage_section, fields_section]
 
 
 def run_refine(

@@ -21,8 +21,8 @@ Kinds and their keys (defaults in brackets):
   seed, perception [analytic], greedy [false], plot_episodes [[0]]
 - ``refine``: input = a discretized dataset stage; env, iterations [1],
   demos_per_iteration [5], eval_episodes [20], target_success [0.9],
-  activation [gaussian], trials [300], control [true], perception
-  [analytic], seed
+  activation [gaussian], trials [300], arms [["takeover", "random"]],
+  takeover_back [3], perception [analytic], seed
 """
 
 from __future__ import annotations
@@ -270,7 +270,8 @@ def refine_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
             "target_success": 0.9,
             "activation": "gaussian",
             "trials": 300,
-            "control": True,
+            "arms": ["takeover", "random"],
+            "takeover_back": 3,
             "perception": "analytic",
             "seed": ctx.seed,
         },
@@ -281,7 +282,8 @@ def refine_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
         eval_episodes=int(p["eval_episodes"]),
         target_success=float(p["target_success"]),
         seed=int(p["seed"]),
-        control=bool(p["control"]),
+        arms=tuple(str(a) for a in p["arms"]),
+        takeover_back=int(p["takeover_back"]),
     )
     result, paths = run_refine(
         _one_input(ctx, inputs),

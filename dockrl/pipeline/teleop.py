@@ -232,6 +232,7 @@ def record_demonstrations(
     overwrite: bool = False,
     progress: Callable[[int, TeleopEpisode], None] | None = None,
     tries_per_start: int = 3,
+    start_metadata: Sequence[dict[str, Any]] | None = None,
 ) -> TeleopReport:
     """Tele-operate ``n_episodes`` episodes of ``env`` and write them to ``out_dir``.
 
@@ -243,7 +244,10 @@ def record_demonstrations(
     ``n_episodes`` demonstrations are kept (at most ``3 n + 10`` attempts).
     An ``out_dir`` that already holds ``.mcap`` files is refused (an
     ``ingest`` of the directory would mix them in) unless ``overwrite``,
-    which deletes them first. Returns the report.
+    which deletes them first. ``start_metadata`` (one dict per start) is
+    added to the recording's ``dockrl.teleop`` metadata (e.g. the refine
+    loop's take-over provenance); every report entry names its ``start_index``
+    when ``starts`` are given. Returns the report.
     """
     task = _task(env)
     if perception not in PERCEPTIONS:
@@ -321,12 +325,16 @@ def record_demonstrations(
                 "suboptimal": ep.suboptimal,
                 "file": None,
             }
+            if starts is not None:
+                entry["start_index"] = slot % len(starts)
             if ep.success or keep_failed:
                 path = out / f"episode_{i:04d}.mcap"
                 meta = {k: v for k, v in entry.items() if k != "file"}
                 meta.update(
                     env=env, perception=perception, suboptimal_prob=suboptimal_prob, end_on=end_on
                 )
+                if start_metadata is not None and starts is not None:
+                    meta.update(start_metadata[slot % len(starts)])
                 _write_episode(path, task, ep, meta)
                 report.files.append(path)
                 entry["file"] = path.name

@@ -1,4 +1,5 @@
-"""Plots of the refinement loop: success vs iteration per arm, failure starts.
+"""Plots of the refinement loop: success per arm (vs iteration, vs demonstrations
+added), failure starts, take-over poses.
 
 Both return a matplotlib ``Figure`` (Agg backend, nothing shown); the caller
 turns it into a report figure (:meth:`dockrl.evaluation.report.Figure.from_matplotlib`).
@@ -116,6 +117,74 @@ def failure_starts(
                 ax.axhline(y, color="#ddd", linewidth=0.6, zorder=0)
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1])
+    ax.legend(loc="best", fontsize=7)
+    ax.set_title(title, fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def success_vs_demos(
+    arms: Mapping[str, Sequence[ArmPoint]], *, title: str, target: float | None = None
+) -> Any:
+    """Success rate with Wilson 95% bars per arm against the demonstrations added."""
+    if not arms or not any(arms.values()):
+        msg = "success plot: arms: need at least one evaluated iteration"
+        raise ReportError(msg)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    spread = max((p.demos for pts in arms.values() for p in pts), default=0) or 1
+    dodge = 0.008 * spread * (np.arange(len(arms)) - (len(arms) - 1) / 2)
+    for (name, points), dx in zip(arms.items(), dodge, strict=True):
+        if not points:
+            continue
+        x = np.array([p.demos for p in points], dtype=np.float64) + dx
+        rate = np.array([p.rate for p in points])
+        err = np.array([[p.rate - p.low for p in points], [p.high - p.rate for p in points]])
+        ax.errorbar(x, rate, yerr=np.maximum(err, 0.0), marker="o", capsize=4, label=name)
+    if target is not None:
+        ax.axhline(target, color="grey", linestyle="--", linewidth=1, label=f"target {target:g}")
+    ax.set_xlabel("demonstrations added")
+    ax.set_ylabel("success rate (95% Wilson interval)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title, fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def pose_map(
+    groups: Mapping[str, NDArray[np.floating]],
+    *,
+    title: str,
+    landmarks: Sequence[Sequence[float]] = (),
+    background: NDArray[np.floating] | None = None,
+) -> Any:
+    """Top view of poses ``(x, y, yaw)`` (m, rad) as arrows, one colour per group.
+
+    ``background`` (optional, e.g. the evaluation starts) is drawn as grey
+    dots; ``landmarks`` (x, y) as black squares. Drawn in centimetres.
+    """
+    if not groups or not any(len(g) for g in groups.values()):
+        msg = "pose map: groups: need at least one pose"
+        raise ReportError(msg)
+    fig, ax = plt.subplots(figsize=(5.6, 4.6))
+    if background is not None and len(background):
+        bg = np.asarray(background, dtype=np.float64) * 100.0
+        ax.scatter(bg[:, 0], bg[:, 1], s=6, c="#bbb", label="evaluation starts", zorder=1)
+    for j, (name, poses) in enumerate(groups.items()):
+        p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        if not len(p):
+            continue
+        u, v = np.cos(p[:, 2]), np.sin(p[:, 2])
+        ax.quiver(
+            p[:, 0] * 100.0, p[:, 1] * 100.0, u, v, angles="xy", scale=25, width=0.006,
+            label=name, color=f"C{j % 10}", zorder=3,
+        )  # fmt: skip
+    for lm in landmarks:
+        ax.plot(lm[0] * 100.0, lm[1] * 100.0, "s", color="black", ms=6)
+    ax.set_xlabel("x (cm)")
+    ax.set_ylabel("y (cm)")
+    ax.set_aspect("equal", adjustable="datalim")
     ax.legend(loc="best", fontsize=7)
     ax.set_title(title, fontsize=8)
     fig.tight_layout()

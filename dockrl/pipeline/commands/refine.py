@@ -25,7 +25,13 @@ def _cells(text: str) -> tuple[int, ...]:
 @click.option("--iterations", type=int, default=3, show_default=True, help="Iteration budget.")
 @click.option("--demos-per-iteration", type=int, default=5, show_default=True)
 @click.option("--max-demos", type=int, default=None, help="Demonstration budget (per arm).")
-@click.option("--eval-episodes", type=int, default=20, show_default=True)
+@click.option(
+    "--eval-episodes",
+    type=int,
+    default=200,
+    show_default=True,
+    help="Held-out evaluation starts, the same for every arm and iteration.",
+)
 @click.option("--target-success", type=float, default=0.9, show_default=True)
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True)
 @click.option("--hub", "hub", type=click.Path(path_type=Path), default=None)
@@ -33,7 +39,30 @@ def _cells(text: str) -> tuple[int, ...]:
 @click.option("--activation", type=click.Choice(["gaussian", "single"]), default="gaussian")
 @click.option("--trials", type=int, default=300, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--control/--no-control", default=True, show_default=True)
+@click.option(
+    "--strategy",
+    default=None,
+    help="One arm: takeover | failed-starts | random (same as --arms STRATEGY).",
+)
+@click.option(
+    "--arms",
+    default="takeover,random",
+    show_default=True,
+    help="Strategies compared on the same evaluation starts (random is the control arm).",
+)
+@click.option(
+    "--takeover-back",
+    type=int,
+    default=3,
+    show_default=True,
+    help="Take over this many steps before a failure when no unlearnt state was entered.",
+)
+@click.option(
+    "--run-budget/--stop-at-target",
+    default=False,
+    show_default=True,
+    help="Run every iteration even after every arm reached --target-success.",
+)
 @click.option("--cells", default="4,4,3", show_default=True, help="Failure grid cells.")
 @click.option(
     "--operator",
@@ -67,7 +96,10 @@ def command(
     activation: str,
     trials: int,
     seed: int,
-    control: bool,
+    strategy: str | None,
+    arms: str,
+    takeover_back: int,
+    run_budget: bool,
     cells: str,
     operator: str,
     perception: str,
@@ -78,8 +110,12 @@ def command(
     """Train, evaluate, ask for demonstrations where the policy fails, retrain.
 
     DATASET is a discretized dataset directory or a hub ref org/name[@rev].
+    Each arm (--arms) adds demonstrations by its strategy: takeover (the
+    operator takes over failed episodes where the policy went wrong),
+    failed-starts (from where episodes failed) or random (the control).
     Writes DIR/report.{md,html,json}; with --operator human writes
-    DIR/requests/iteration-k.json and stops until `--add FILE...`.
+    DIR/requests/iteration-k.json (poses, perceived states, pictures of
+    the failed paths) and stops until `--add FILE...`.
     """
     from rich.console import Console
 
@@ -90,6 +126,12 @@ def command(
         msg = f"{more_recordings[0]}: unexpected argument (recordings go after --add)"
         raise PipelineError(msg)
     recordings = [*add, *more_recordings]
+    arm_list = tuple(a.strip() for a in arms.split(",") if a.strip())
+    if strategy is not None:
+        if arms != "takeover,random" and arm_list != (strategy,):
+            msg = f"--strategy {strategy} and --arms {arms}: give one of them"
+            raise PipelineError(msg)
+        arm_list = (strategy,)
     config = RefineConfig(
         iterations=iterations,
         demos_per_iteration=demos_per_iteration,
@@ -97,7 +139,9 @@ def command(
         target_success=target_success,
         max_demos=max_demos,
         seed=seed,
-        control=control,
+        arms=arm_list,
+        takeover_back=takeover_back,
+        stop_at_target=not run_budget,
         cells=_cells(cells),
     )
     console = Console(stderr=True)
@@ -125,10 +169,22 @@ def command(
         )
     for row in result.rows:
         lo, hi = row["success_ci"]
+        diff = ""
+        if row.get("diff_vs_control") is not None:
+            dlo, dhi = row["diff_ci"]
+            diff = (
+                f" vs {row['control_arm']} {row['diff_vs_control']:+.3f} [{dlo:+.3f}, {dhi:+.3f}]"
+            )
         click.echo(
-            f"{row['arm']:>8} iteration {row['iteration']}: {row['revision']} "
+            f"{row['arm']:>13} iteration {row['iteration']}: {row['revision']} "
             f"success {row['success']}/{row['n_eval']} [{lo:.2f}, {hi:.2f}] "
-            f"demos +{row['demos_added']}"
+            f"demos +{row['demos_added']}{diff}"
+        )
+    for arm in result.arms:
+        reached = result.demos_to_target(arm)
+        click.echo(
+            f"{arm:>13} demos to {config.target_success:g}: "
+            + ("not reached" if reached is None else str(reached))
         )
     if result.request_file is not None:
         click.echo(f"requested demonstrations: {result.request_file}")
