@@ -1,0 +1,572 @@
+"""The incremental refinement loop (paper Section 6, automated).
+
+From a dataset revision, repeat: train -> evaluate on a fixed held-out set
+of start poses -> ask each *arm* for ``k`` new demonstrations by its
+strategy (:mod:`dockrl.pipeline.refine.strategies`: ``takeover`` where its
+policy went wrong, ``failed-starts`` in the densest failure regions,
+``random`` uniform starts, the control arm) -> ingest and discretize them
+-> merge and commit a new revision tagged ``<arm>-iteration-<k>`` ->
+retrain; stop when every arm reached the target success rate, after a
+budget of iterations, or of demonstrations. All arms start from the same
+revision and every evaluation (every arm, every iteration) runs on the same
+held-out starts with the same seed (common random numbers), so a curve
+changes only because the policy changed and the arms are compared pair by
+pair (:func:`dockrl.pipeline.refine.outcomes.paired_columns`).
+
+The stages are injected (:class:`RefineStages`), so the loop is tested with
+fakes and wired to the real simulator, tele-operator, ingest, discretize,
+train and hub by :func:`dockrl.pipeline.refine.sim.build_sim_refiner`.
+Without a ``collect`` stage (a real robot) the loop writes the requests
+(start or take-over poses; for take-over also the perceived state and a
+picture of the failed path) to ``DIR/requests/iteration-<k>.json`` and
+pauses; :meth:`Refiner.resume` takes the operator's recordings and
+continues. All progress is kept in ``DIR/state.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dockrl.errors import PipelineError
+from dockrl.pipeline.refine.failure_regions import Workspace
+from dockrl.pipeline.refine.outcomes import (
+    OUTCOMES,
+    DatasetSummary,
+    EpisodeOutcomes,
+    EpisodePath,
+    demos_to_target,
+    evaluation_row,
+    paired_columns,
+)
+from dockrl.pipeline.refine.strategies import (
+    FAILED_STARTS,
+    RANDOM,
+    STRATEGIES,
+    TAKEOVER,
+    PlanContext,
+    PoseMap,
+    Request,
+    check_strategies,
+    identity,
+    plan_requests,
+)
+
+__all__ = [
+    "CONTROL_ARM",
+    "FAILED_STARTS",
+    "OUTCOMES",
+    "RANDOM",
+    "STRATEGIES",
+    "TAKEOVER",
+    "DatasetSummary",
+    "EpisodeOutcomes",
+    "EpisodePath",
+    "RefineConfig",
+    "RefineResult",
+    "RefineStages",
+    "Refiner",
+    "Request",
+    "derive_seed",
+    "load_config",
+]
+
+FloatArray = NDArray[np.float64]
+#: The arm the others are compared with (when it is one of the arms).
+CONTROL_ARM = RANDOM
+STATE_FILE = "state.json"
+
+#: (recordings, out_dir, seed) -> [(recording, index of the request it answers)]
+Collect = Callable[[Sequence[Request], Path, int], list[tuple[Path, int]]]
+#: (request, path of the failed episode or None, directory) -> extra request-file fields
+Describe = Callable[[Request, EpisodePath | None, Path], dict[str, Any]]
+
+
+@dataclass
+class RefineStages:
+    """The injected stages; paths in, paths out.
+
+    - ``train(dataset, out_dir, seed) -> policy_dir``
+    - ``evaluate(policy_dir, n_episodes, seed, poses) -> EpisodeOutcomes``:
+      ``poses`` (n, p) are the held-out start poses (None the first time:
+      the stage draws them from ``seed`` and returns them as ``poses``);
+      failed episodes should come with their paths (take-over needs them)
+    - ``collect(requests, out_dir, seed) -> [(recording, request index)]``
+      or None for a human operator (the loop then writes a request file and
+      pauses)
+    - ``ingest(recordings, reference_dataset, out_dir) -> dataset`` (the
+      reference gives the topic map)
+    - ``discretize(dataset, reference_dataset, out_dir) -> dataset`` (the
+      reference gives the discretizer spec)
+    - ``merge(base, addition, out_dir, provenance) -> dataset``;
+      ``provenance`` maps a recording's file name to what the dataset's
+      ``meta/dockrl.json`` keeps for its episode
+    - ``summarize(dataset) -> DatasetSummary``
+    - ``commit(dataset, arm, tag, parent_revision, lineage) -> revision`` (the
+      store decides where each arm's revisions go; ``tag`` is ``iteration-<k>``)
+    - ``to_pose`` / ``to_start``: workspace coordinates <-> env poses;
+      ``pose_names`` name the pose components (default: the workspace's)
+    - ``describe(request, path, dir)``: extra fields of a human request (e.g.
+      a picture of the failed path written into ``dir``)
+    """
+
+    train: Callable[[Path, Path, int], Path]
+    evaluate: Callable[[Path, int, int, FloatArray | None], EpisodeOutcomes]
+    ingest: Callable[[Sequence[Path], Path, Path], Path]
+    discretize: Callable[[Path, Path, Path], Path]
+    merge: Callable[[Path, Path, Path, dict[str, dict[str, Any]]], Path]
+    summarize: Callable[[Path], DatasetSummary]
+    commit: Callable[[Path, str, str, str | None, dict[str, Any]], str]
+    workspace: Workspace
+    collect: Collect | None = None
+    to_pose: PoseMap = identity
+    to_start: PoseMap = identity
+    pose_names: tuple[str, ...] | None = None
+    describe: Describe | None = None
+
+
+@dataclass(frozen=True)
+class RefineConfig:
+    """Loop parameters (the ``dockrl refine`` options).
+
+    ``arms``: the strategies compared (each an arm; ``random`` is the
+    control arm); ``takeover_back``: take over this many steps before the
+    failure when the policy never entered an unlearnt state;
+    ``stop_at_target``: stop once every arm reached ``target_success``
+    (else run the whole budget, e.g. to compare final success).
+    """
+
+    iterations: int = 3
+    demos_per_iteration: int = 5
+    eval_episodes: int = 200
+    target_success: float = 0.9
+    max_demos: int | None = None
+    seed: int = 0
+    arms: tuple[str, ...] = (TAKEOVER, RANDOM)
+    takeover_back: int = 3
+    stop_at_target: bool = True
+    cells: tuple[int, ...] = (4, 4, 3)
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        checks = {
+            "iterations": self.iterations >= 0,
+            "demos_per_iteration": self.demos_per_iteration >= 1,
+            "eval_episodes": self.eval_episodes >= 1,
+            "target_success": 0.0 <= self.target_success <= 1.0,
+            "max_demos": self.max_demos is None or self.max_demos >= 0,
+            "takeover_back": self.takeover_back >= 0,
+        }
+        for name, ok in checks.items():
+            if not ok:
+                msg = f"refine: {name}: out of range ({getattr(self, name)!r})"
+                raise PipelineError(msg)
+        object.__setattr__(self, "arms", check_strategies(self.arms))
+
+    @property
+    def control_arm(self) -> str | None:
+        """The arm the others are compared with (``random``), if it runs."""
+        return CONTROL_ARM if CONTROL_ARM in self.arms else None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form."""
+        d = asdict(self)
+        d["cells"] = list(self.cells)
+        d["arms"] = list(self.arms)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> RefineConfig:
+        """Inverse of :meth:`to_dict`."""
+        return cls(**{**d, "cells": tuple(d["cells"]), "arms": tuple(d["arms"])})
+
+
+def derive_seed(*parts: int) -> int:
+    """A 31-bit seed derived from integers (stable across runs and platforms).
+
+    >>> derive_seed(0, 1) == derive_seed(0, 1) != derive_seed(0, 2)
+    True
+    """
+    return int(np.random.SeedSequence(list(parts)).generate_state(1)[0] & 0x7FFFFFFF)
+
+
+@dataclass
+class RefineResult:
+    """What the loop did: rows per (arm, iteration), why it stopped, where things are."""
+
+    out_dir: Path
+    status: str
+    stop_reason: str
+    rows: list[dict[str, Any]]
+    config: RefineConfig
+    request_file: Path | None = None
+
+    def path(self, value: str) -> Path:
+        """A row's ``policy`` / ``dataset`` entry as a path (relative ones are in ``out_dir``)."""
+        p = Path(value)
+        return p if p.is_absolute() else self.out_dir / p
+
+    @property
+    def arms(self) -> list[str]:
+        """The arms with rows, in the order they ran."""
+        return list(dict.fromkeys(r["arm"] for r in self.rows))
+
+    def arm_rows(self, arm: str) -> list[dict[str, Any]]:
+        """The rows of one arm, by iteration."""
+        return [r for r in self.rows if r["arm"] == arm]
+
+    def demos_to_target(self, arm: str) -> int | None:
+        """Demonstrations added when ``arm`` first reached the target (None: never)."""
+        return demos_to_target(self.arm_rows(arm), self.config.target_success)
+
+    def outcomes(self, arm: str, iteration: int) -> EpisodeOutcomes:
+        """The stored per-episode evaluation of one arm at one iteration."""
+        path = _iter_dir(self.out_dir, arm, iteration) / "evaluation.json"
+        return EpisodeOutcomes.from_dict(_read_json(path))
+
+    def requests(self, arm: str, iteration: int) -> list[Request]:
+        """The requests made after evaluating ``iteration`` (empty if none)."""
+        path = _iter_dir(self.out_dir, arm, iteration) / "requested.json"
+        if not path.exists():
+            return []
+        return [Request.from_dict(r) for r in _read_json(path)["requests"]]
+
+    def requested(self, arm: str, iteration: int) -> FloatArray | None:
+        """The requested starts (workspace coordinates) after ``iteration`` (None if none)."""
+        reqs = self.requests(arm, iteration)
+        if not reqs:
+            return None
+        return np.asarray([r.start for r in reqs], dtype=np.float64)
+
+
+def _fresh(path: Path) -> Path:
+    """``path`` with any leftover of an interrupted run removed (only under DIR/arms)."""
+    if path.is_dir():
+        shutil.rmtree(path)
+    elif path.exists():
+        path.unlink()
+    return path
+
+
+def _relative(path: Path, root: Path) -> str:
+    """``path`` relative to ``root`` when inside it (rows stay valid if DIR moves), else absolute.
+
+    (A relative path outside ``root`` would be read back as inside it.)
+    """
+    try:
+        return str(path.resolve().relative_to(root.resolve()))
+    except ValueError:
+        return str(path.resolve())
+
+
+def _iter_dir(out: Path, arm: str, iteration: int) -> Path:
+    return out / "arms" / arm / f"iteration-{iteration}"
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as err:
+        msg = f"{path}: missing (not a refine output directory?)"
+        raise PipelineError(msg) from err
+    except json.JSONDecodeError as err:
+        msg = f"{path}: line {err.lineno}: invalid JSON: {err.msg}"
+        raise PipelineError(msg) from err
+
+
+def _write_json(path: Path, data: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
+class Refiner:
+    """Runs the loop for a base dataset; state lives in ``out_dir/state.json``."""
+
+    def __init__(self, stages: RefineStages, config: RefineConfig, out_dir: Path | str) -> None:
+        self.stages = stages
+        self.config = config
+        self.out = Path(out_dir)
+        self.state: dict[str, Any] = {}
+        self.progress: Callable[[str], None] = lambda _msg: None
+
+    @property
+    def arms(self) -> tuple[str, ...]:
+        """The arms this run compares."""
+        return self.config.arms
+
+    # --- public entry points ------------------------------------------------
+    def run(self, dataset: Path | str, revision: str) -> RefineResult:
+        """Start from ``dataset`` (a local directory of ``revision``) and loop.
+
+        If ``out_dir`` holds the same run (same base revision and config), it
+        continues where it stopped: an interrupted run goes on, a finished one
+        returns its result, one waiting for demonstrations returns the request.
+        """
+        if (self.out / STATE_FILE).exists():
+            return self._continue(revision)
+        base = Path(dataset).resolve()  # the state must not depend on the working directory
+        self.state = {
+            "config": self.config.to_dict(),
+            "workspace": self.stages.workspace.to_dict(),
+            "base": {"dataset": str(base), "revision": revision},
+            "iteration": 0,
+            "status": "running",
+            "stop_reason": "",
+            "rows": [],
+            "pending": None,
+            "heldout": None,
+            "arms": {
+                a: {"dataset": str(base), "revision": revision, "demos": 0} for a in self.arms
+            },
+        }
+        self._save()
+        return self._loop()
+
+    def _continue(self, revision: str) -> RefineResult:
+        path = self.out / STATE_FILE
+        state = _read_json(path)
+        same = (
+            state.get("base", {}).get("revision") == revision
+            and state.get("config") == self.config.to_dict()
+        )
+        if not same:
+            msg = f"{path}: a different refine run (base or settings) exists here; use a new --out"
+            raise PipelineError(msg)
+        self.state = state
+        if state.get("status") == "done":
+            return self._result()
+        if state.get("status") == "awaiting_demos":
+            result = self._result()
+            result.request_file = (
+                self.out / "requests" / f"iteration-{state['pending']['iteration']}.json"
+            )
+            return result
+        self.progress(f"continuing the interrupted run in {self.out}")
+        return self._loop()
+
+    def resume(self, recordings: Sequence[Path]) -> RefineResult:
+        """Add the operator's recordings for the pending request and continue."""
+        from dockrl.pipeline.refine.requests import assign_recordings
+
+        self.state = _read_json(self.out / STATE_FILE)
+        pending = self.state.get("pending")
+        if self.state.get("status") != "awaiting_demos" or not pending:
+            msg = f"{self.out / STATE_FILE}: status: no demonstrations were requested"
+            raise PipelineError(msg)
+        files = [Path(p) for p in recordings]
+        for f in files:
+            if not f.is_file():
+                msg = f"{f}: --add: no such recording"
+                raise PipelineError(msg)
+        self._add(assign_recordings(files, pending), pending)
+        return self._loop()
+
+    # --- the loop -------------------------------------------------------------
+    def _loop(self) -> RefineResult:
+        cfg = self.config
+        while True:
+            pending = self.state.get("pending")
+            if pending is None:  # evaluate the current iteration, then request demos
+                k = int(self.state["iteration"])
+                evals = self._evaluate(k)
+                reason = self._stop_reason(k, evals)
+                if reason:
+                    self.state.update(status="done", stop_reason=reason, pending=None)
+                    self._save()
+                    return self._result()
+                requests = self._requests(k, self._next_batch_size(), evals)
+                pending = {
+                    "iteration": k + 1,
+                    "requests": {a: [r.to_dict() for r in rs] for a, rs in requests.items()},
+                    "added": [],
+                }
+                self.state["pending"] = pending
+                if self.stages.collect is None:
+                    from dockrl.pipeline.refine.requests import write_request_file
+
+                    path = write_request_file(self.out, pending, self.stages, evals)
+                    self.state["status"] = "awaiting_demos"
+                    self._save()
+                    result = self._result()
+                    result.request_file = path
+                    return result
+                self._save()
+            if self.stages.collect is None:  # pragma: no cover - resume() handles this state
+                msg = f"{self.out / STATE_FILE}: demonstrations are pending; use --add"
+                raise PipelineError(msg)
+            k1 = int(pending["iteration"])
+            by_arm: dict[str, list[tuple[Path, int | None]]] = {}
+            for arm, reqs in pending["requests"].items():
+                self.progress(f"{arm}: recording {len(reqs)} demonstrations (iteration {k1})")
+                rec_dir = _fresh(_iter_dir(self.out, arm, k1) / "recordings")
+                seed = derive_seed(cfg.seed, k1, STRATEGIES.index(arm), 7)
+                got = self.stages.collect([Request.from_dict(r) for r in reqs], rec_dir, seed)
+                by_arm[arm] = [(Path(f), int(i)) for f, i in got]
+            # a simulated operator may fail from some poses: every arm keeps the same count
+            n_kept = min(len(files) for files in by_arm.values())
+            self._add({arm: files[:n_kept] for arm, files in by_arm.items()}, pending)
+
+    def _evaluate(self, k: int) -> dict[str, EpisodeOutcomes]:
+        """Train and evaluate every arm at iteration ``k`` on the held-out starts.
+
+        Arms at the same revision share one training and evaluation; every
+        evaluation uses the same seed and start poses (common random numbers).
+        """
+        cfg = self.config
+        eval_seed = derive_seed(cfg.seed, 1)
+        done: dict[str, tuple[str, EpisodeOutcomes]] = {}
+        out: dict[str, EpisodeOutcomes] = {}
+        for arm in self.arms:
+            st = self.state["arms"][arm]
+            d = _iter_dir(self.out, arm, k)
+            if st["revision"] in done:
+                policy, res = done[st["revision"]]
+            else:
+                self.progress(f"{arm}: training on {st['revision']} (iteration {k})")
+                policy_dir = _fresh(d / "policy")
+                policy = str(self.stages.train(Path(st["dataset"]), policy_dir, cfg.seed))
+                self.progress(f"{arm}: evaluating {cfg.eval_episodes} episodes (iteration {k})")
+                held = self.state.get("heldout")
+                poses = None if held is None else np.asarray(held, dtype=np.float64)
+                res = self.stages.evaluate(Path(policy), cfg.eval_episodes, eval_seed, poses)
+                if held is None and res.poses is not None:
+                    self.state["heldout"] = res.poses.tolist()
+                done[st["revision"]] = (policy, res)
+            _write_json(d / "evaluation.json", {**res.to_dict(), "seed": eval_seed})
+            out[arm] = res
+        rows = [r for r in self.state["rows"] if r["iteration"] != k]
+        control = cfg.control_arm
+        for arm in self.arms:
+            st = self.state["arms"][arm]
+            policy = done[st["revision"]][0]
+            summary = self.stages.summarize(Path(st["dataset"]))
+            rel = _relative(Path(policy), self.out)
+            row = evaluation_row(arm, k, st["revision"], st["demos"], summary, out[arm], rel)
+            row |= {"eval_seed": eval_seed, "dataset": _relative(Path(st["dataset"]), self.out)}
+            if control is not None and arm != control:
+                row |= paired_columns(out[arm], out[control], control)
+            rows.append(row)
+        self.state["rows"] = rows
+        self._save()
+        return out
+
+    def _stop_reason(self, k: int, evals: dict[str, EpisodeOutcomes]) -> str:
+        cfg = self.config
+        rates = {a: ev.success_rate for a, ev in evals.items()}
+        if cfg.stop_at_target and all(r >= cfg.target_success for r in rates.values()):
+            got = ", ".join(f"{a} {r:.3g}" for a, r in rates.items())
+            return f"target success {cfg.target_success:g} reached ({got})"
+        if k >= cfg.iterations:
+            return f"iteration budget {cfg.iterations} used"
+        if self._next_batch_size() == 0:
+            return f"demonstration budget {cfg.max_demos} used"
+        return ""
+
+    def _next_batch_size(self) -> int:
+        cfg = self.config
+        if cfg.max_demos is None:
+            return cfg.demos_per_iteration
+        used = max(int(self.state["arms"][a]["demos"]) for a in self.arms)
+        return max(0, min(cfg.demos_per_iteration, cfg.max_demos - used))
+
+    def _requests(
+        self, k: int, n: int, evals: dict[str, EpisodeOutcomes]
+    ) -> dict[str, list[Request]]:
+        """Each arm's requests by its strategy, from its own evaluation; seeded per strategy."""
+        cfg, ws = self.config, self.stages.workspace
+        cells = cfg.cells[: ws.ndim] + (1,) * max(0, ws.ndim - len(cfg.cells))
+        out = {}
+        for arm in self.arms:
+            ctx = PlanContext(
+                workspace=ws,
+                cells=cells,
+                rng=np.random.default_rng(derive_seed(cfg.seed, k, 2, STRATEGIES.index(arm))),
+                back=cfg.takeover_back,
+                to_pose=self.stages.to_pose,
+                to_start=self.stages.to_start,
+            )
+            out[arm] = plan_requests(arm, n, evals[arm], ctx)
+            _write_json(
+                _iter_dir(self.out, arm, k) / "requested.json",
+                {"requests": [r.to_dict() for r in out[arm]]},
+            )
+        return out
+
+    def _add(
+        self, by_arm: dict[str, list[tuple[Path, int | None]]], pending: dict[str, Any]
+    ) -> None:
+        """Ingest, discretize, merge and commit each arm's new demonstrations."""
+        k = int(pending["iteration"])
+        base = Path(self.state["base"]["dataset"])
+        added = pending.setdefault("added", [])
+        for arm, got in by_arm.items():
+            st = self.state["arms"][arm]
+            if arm in added:  # committed before an interruption
+                continue
+            if not got:
+                self.progress(f"{arm}: no demonstrations recorded (iteration {k})")
+                continue
+            files = [f for f, _ in got]
+            reqs = pending["requests"][arm]
+            provenance = {
+                f.name: {
+                    "strategy": arm,
+                    **(reqs[i]["provenance"] if i is not None else {}),
+                    "arm": arm,
+                    "iteration": k,
+                    **({"request": f"iteration-{k}-{arm}-{i:02d}"} if i is not None else {}),
+                }
+                for f, i in got
+            }
+            d = _iter_dir(self.out, arm, k)
+            self.progress(f"{arm}: ingesting {len(files)} recordings (iteration {k})")
+            raw = self.stages.ingest(files, base, _fresh(d / "ingested"))
+            disc = self.stages.discretize(raw, base, _fresh(d / "discretized"))
+            merged = self.stages.merge(Path(st["dataset"]), disc, _fresh(d / "dataset"), provenance)
+            lineage = {
+                "parent": st["revision"],
+                "stage": "refine",
+                "params": {
+                    "arm": arm,
+                    "strategy": arm,
+                    "iteration": k,
+                    "demos": len(files),
+                    "seed": self.config.seed,
+                    "cells": list(self.config.cells),
+                    "poses": [reqs[i]["pose"] for _, i in got if i is not None],
+                    **self.config.params,
+                },
+                "inputs": [str(f) for f in files],
+            }
+            rev = self.stages.commit(merged, arm, f"iteration-{k}", st["revision"], lineage)
+            st.update(dataset=str(merged), revision=rev, demos=int(st["demos"]) + len(files))
+            added.append(arm)
+            self._save()
+        self.state.update(iteration=k, pending=None, status="running")
+        self._save()
+
+    def _save(self) -> None:
+        _write_json(self.out / STATE_FILE, self.state)
+
+    def _result(self) -> RefineResult:
+        return RefineResult(
+            out_dir=self.out,
+            status=self.state["status"],
+            stop_reason=self.state["stop_reason"],
+            rows=list(self.state["rows"]),
+            config=self.config,
+        )
+
+
+def load_config(out_dir: Path | str) -> RefineConfig:
+    """The configuration of an existing refine run (for ``--add``)."""
+    return RefineConfig.from_dict(_read_json(Path(out_dir) / STATE_FILE)["config"])
