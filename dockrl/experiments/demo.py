@@ -169,7 +169,7 @@ def _settings_dict(s: DemoSettings, quick: bool) -> dict[str, Any]:
 
 
 def _final_dataset(hub_root: Path | None, refine_dir: Path, dest: Path) -> Path:
-    """Check out the targeted arm's last revision as a plain LeRobot root."""
+    """Check out the take-over arm's last revision as a plain LeRobot root."""
     from dockrl.datasets.hub import Hub
 
     report = refine_dir / "report.json"

@@ -40,65 +40,90 @@ def test_refine_in_simulation_commits_iterations_and_writes_the_report(base, tmp
     assert res.exit_code == 0, res.output
     assert "stopped: iteration budget 1 used" in res.output
     assert str(out / "report.html") in res.output
+    assert "takeover demos to 1:" in res.output
 
     data = json.loads((out / "report.json").read_text())
-    rows = data["sections"][0]["tables"][0]["rows"]
+    arms = data["sections"][0]["tables"][0]["rows"]
+    assert [a["arm"] for a in arms] == ["takeover", "random"]
+    rows = data["sections"][1]["tables"][0]["rows"]
     assert [(r["arm"], r["iteration"]) for r in rows] == [
-        ("targeted", 0), ("control", 0), ("targeted", 1), ("control", 1),
+        ("takeover", 0), ("random", 0), ("takeover", 1), ("random", 1),
     ]  # fmt: skip
     hub = Hub(hub_dir)
-    t1 = hub.resolve("lab/dock@iteration-1")
-    c1 = hub.resolve("lab/dock@control-iteration-1")
+    t1 = hub.resolve("lab/dock@takeover-iteration-1")
+    c1 = hub.resolve("lab/dock@random-iteration-1")
     assert rows[2]["revision"] == f"lab/dock@{t1.short}"
     assert rows[3]["revision"] == f"lab/dock@{c1.short}"
-    assert t1.stage == "refine" and t1.params["arm"] == "targeted"
+    assert t1.stage == "refine" and t1.params["arm"] == "takeover"
     assert list(t1.parents) == [hub.resolve(rows[0]["revision"]).id]
     # both arms got the same number of new demonstrations, and the dataset grew by it
     added = rows[2]["demos_added"]
     assert added == rows[3]["demos_added"] and 1 <= added <= 2
     assert rows[2]["episodes"] == rows[0]["episodes"] + added
-    assert DatasetReader(hub.materialize(rows[2]["revision"])).num_episodes == rows[2]["episodes"]
-    assert rows[0]["eval_seed"] == rows[1]["eval_seed"] != rows[2]["eval_seed"]
+    taken = DatasetReader(hub.materialize(rows[2]["revision"]))
+    assert taken.num_episodes == rows[2]["episodes"]
+    # take-over provenance in meta/dockrl.json: strategy, evaluation episode and step, pose
+    eps = taken.metadata["episodes"]
+    new = [eps[str(i)]["refine"] for i in range(rows[0]["episodes"], rows[2]["episodes"])]
+    evaluation = json.loads((out / "arms/takeover/iteration-0/evaluation.json").read_text())
+    for prov in new:
+        assert prov["strategy"] == "takeover" and prov["iteration"] == 1
+        path = evaluation["paths"][str(prov["episode"])]
+        assert evaluation["outcomes"][prov["episode"]] != "success"
+        assert prov["pose"] == path["poses"][prov["step"]]
+        assert prov["reason"] in ("unlearnt", "before-failure")
+    # every evaluation ran on the same held-out starts with the same seed
+    assert len({r["eval_seed"] for r in rows}) == 1
+    starts = [
+        json.loads((out / f"arms/{a}/iteration-{k}/evaluation.json").read_text())["poses"]
+        for a in ("takeover", "random")
+        for k in (0, 1)
+    ]
+    assert all(s == starts[0] for s in starts)
     for r in rows:
         assert r["success"] + r["false_positive"] + r["aborted"] == r["n_eval"] == 6
         assert 0.0 < r["coverage"] < 1.0
+    assert rows[2]["control_arm"] == "random" and "diff_ci" in rows[2]
 
     names = {f["name"] for s in data["sections"] for f in s["figures"]}
-    assert {"success-vs-iteration", "coverage-base", "coverage-targeted"} <= names
-    assert {"receptive-field-base", "receptive-field-targeted", "receptive-field-control"} <= names
+    assert {"success-vs-demos", "coverage-base", "coverage-takeover", "coverage-random"} <= names
+    assert {"receptive-field-base", "receptive-field-takeover", "receptive-field-random"} <= names
+    assert "takeover-poses" in names
     captions = [f["caption"] for s in data["sections"] for f in s["figures"]]
     assert all("lab/dock@" in c for c in captions)  # every figure names its revision
     page = (out / "report.html").read_text()
     srcs = re.findall(r'src="([^"]*)"', page)
     assert len(srcs) == len(names) and all(s.startswith("data:image/png;base64,") for s in srcs)
-    assert "| targeted | 1 | lab/dock@" in (out / "report.md").read_text()
+    assert "| takeover | 1 | lab/dock@" in (out / "report.md").read_text()
 
 
-def test_refine_with_a_human_operator_requests_then_adds_recordings(base, tmp_path):
+def test_refine_with_a_human_operator_requests_takeovers_then_adds_recordings(base, tmp_path):
     out, hub_dir = tmp_path / "out", tmp_path / "hub"
     runner = CliRunner()
-    args = _args(base, out, hub_dir, "--operator", "human", "--no-control")
+    args = _args(base, out, hub_dir, "--operator", "human", "--strategy", "takeover")
     res = runner.invoke(app, args, catch_exceptions=False)
     assert res.exit_code == 0, res.output
     request = out / "requests" / "iteration-1.json"
     assert f"requested demonstrations: {request}" in res.output
     req = json.loads(request.read_text())
     assert [r["id"] for r in req["requests"]] == [
-        "iteration-1-targeted-00",
-        "iteration-1-targeted-01",
+        "iteration-1-takeover-00",
+        "iteration-1-takeover-01",
     ]
-    assert req["pose_names"] == ["distance", "direction", "yaw_offset"]
+    assert req["pose_names"] == ["x", "y", "yaw"]
+    for r in req["requests"]:
+        assert set(r["perceived_state"]) == {"d", "phi", "alpha"}
+        picture = request.parent / r["picture"]
+        assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert r["provenance"]["pose"] == [r["pose"][k] for k in ("x", "y", "yaw")]
 
-    # the "operator" records the requested starts
-    from dockrl.evaluation.docking.scenario import FORWARD
-    from dockrl.pipeline.refine.data import start_to_pose
-
-    poses = [start_to_pose(FORWARD, list(r["start"].values())) for r in req["requests"]]
+    # the "operator" records from the requested take-over poses
+    poses = [tuple(r["pose"].values()) for r in req["requests"]]
     rec = record_demonstrations("dock-forward", None, tmp_path / "rec", starts=poses, seed=1)
     assert rec.files
     files = []
-    for f in rec.files:
-        named = f.with_name(f"iteration-1-targeted-{len(files):02d}.mcap")
+    for f, e in zip(rec.files, [e for e in rec.episodes if e["file"]], strict=True):
+        named = f.with_name(f"iteration-1-takeover-{e['start_index']:02d}.mcap")
         f.rename(named)
         files.append(str(named))
     # the run's settings come from DIR/state.json: repeat only dataset, env, out, hub
@@ -107,12 +132,15 @@ def test_refine_with_a_human_operator_requests_then_adds_recordings(base, tmp_pa
     assert res.exit_code == 0, res.output
     assert "stopped: iteration budget 1 used" in res.output
     data = json.loads((out / "report.json").read_text())
-    rows = data["sections"][0]["tables"][0]["rows"]
+    rows = data["sections"][1]["tables"][0]["rows"]
     assert [r["iteration"] for r in rows] == [0, 1]
     assert rows[1]["demos_added"] == len(files)
-    rev = Hub(hub_dir).resolve("lab/dock@iteration-1")
+    rev = Hub(hub_dir).resolve("lab/dock@takeover-iteration-1")
     assert sorted(rev.inputs) == sorted(Path(f).name for f in files)
     assert rev.params["run"]["operator"] == "human" and rev.params["run"]["trials"] == 30
+    meta = DatasetReader(Hub(hub_dir).materialize(rows[1]["revision"])).metadata
+    last = meta["episodes"][str(rows[1]["episodes"] - 1)]["refine"]
+    assert last["request"].startswith("iteration-1-takeover-") and "step" in last
 
 
 def test_refine_errors_are_one_line(base, tmp_path):
@@ -125,6 +153,11 @@ def test_refine_errors_are_one_line(base, tmp_path):
     assert "--cells: '4,x': expected comma-separated integers" in str(res.exception)
     res = runner.invoke(app, _args(base, tmp_path / "o", tmp_path / "h", "--target-success", "2"))
     assert "refine: target_success: out of range" in str(res.exception)
+    res = runner.invoke(app, _args(base, tmp_path / "o", tmp_path / "h", "--arms", "x,random"))
+    assert "refine: arms: x: unknown strategy" in str(res.exception)
+    args = _args(base, tmp_path / "o", tmp_path / "h", "--strategy", "random", "--arms", "takeover")
+    res = runner.invoke(app, args)
+    assert "--strategy random and --arms takeover: give one of them" in str(res.exception)
     res = runner.invoke(app, _args(base, tmp_path / "o", tmp_path / "h", "--workers", "0"))
     assert res.exit_code == 2 and "Invalid value for '--workers'" in res.output  # before any work
     missing = tmp_path / "nope"

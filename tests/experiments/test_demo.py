@@ -44,9 +44,15 @@ def test_demo_end_to_end_then_fully_cached(tmp_path):
     out = tmp_path / "demo"
     first = run_demo(out, settings=TINY)
     assert [o.status for o in first.outcomes] == ["ran"] * 8
-    # the final dataset is a plain LeRobot root with the refinement's added demos
+    # the final dataset is a plain LeRobot root with the take-over arm's added demos
+    # (one per failed evaluation episode, at most demos_per_iteration)
     reader = DatasetReader(first.dataset)
-    assert reader.num_episodes == TINY.demos + TINY.demos_per_iteration
+    refine = json.loads((out / "run" / "refine" / "report.json").read_text())
+    (takeover,) = [a for a in refine["metadata"]["arms"] if a["arm"] == "takeover"]
+    assert 1 <= takeover["demos_added"] <= TINY.demos_per_iteration
+    assert reader.num_episodes == TINY.demos + takeover["demos_added"]
+    added = [reader.metadata["episodes"][str(i)]["refine"] for i in range(TINY.demos, 3 + 1)]
+    assert added[0]["strategy"] == "takeover"
     assert "discretizer" in reader.metadata
     report = json.loads(first.report_json.read_text())
     rows = report["sections"][0]["tables"][0]["rows"]
@@ -70,4 +76,4 @@ def test_demo_with_a_relative_out_dir(tmp_path, monkeypatch):
 
     res = run_demo(Path("rel-demo"), settings=TINY)
     assert res.dataset.resolve() == (tmp_path / "rel-demo" / "dataset").resolve()
-    assert DatasetReader(res.dataset).num_episodes == TINY.demos + TINY.demos_per_iteration
+    assert DatasetReader(res.dataset).num_episodes > TINY.demos

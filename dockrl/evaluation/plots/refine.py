@@ -159,7 +159,8 @@ def pose_map(
     landmarks: Sequence[Sequence[float]] = (),
     background: NDArray[np.floating] | None = None,
 ) -> Any:
-    """Top view of poses ``(x, y, yaw)`` (m, rad) as arrows, one colour per group.
+    """Top view of poses ``(x, y, yaw)`` (m, rad) as arrows (``(x, y)``: dots),
+    one colour per group.
 
     ``background`` (optional, e.g. the evaluation starts) is drawn as grey
     dots; ``landmarks`` (x, y) as black squares. Drawn in centimetres.
@@ -172,8 +173,14 @@ def pose_map(
         bg = np.asarray(background, dtype=np.float64) * 100.0
         ax.scatter(bg[:, 0], bg[:, 1], s=6, c="#bbb", label="evaluation starts", zorder=1)
     for j, (name, poses) in enumerate(groups.items()):
-        p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        p = np.asarray(poses, dtype=np.float64)
         if not len(p):
+            continue
+        if p.ndim != 2 or p.shape[1] < 2:
+            msg = f"pose map: {name}: need (n, 2) or (n, 3) poses, got {p.shape}"
+            raise ReportError(msg)
+        if p.shape[1] == 2:  # no heading: dots
+            ax.scatter(p[:, 0] * 100.0, p[:, 1] * 100.0, s=24, color=f"C{j % 10}", label=name)
             continue
         u, v = np.cos(p[:, 2]), np.sin(p[:, 2])
         ax.quiver(

@@ -46,6 +46,12 @@ from dockrl.pipeline.refine.outcomes import (
     evaluation_row,
     paired_columns,
 )
+from dockrl.pipeline.refine.requests import (
+    Describe,
+    assign_recordings,
+    write_json,
+    write_request_file,
+)
 from dockrl.pipeline.refine.strategies import (
     FAILED_STARTS,
     RANDOM,
@@ -85,8 +91,6 @@ STATE_FILE = "state.json"
 
 #: (recordings, out_dir, seed) -> [(recording, index of the request it answers)]
 Collect = Callable[[Sequence[Request], Path, int], list[tuple[Path, int]]]
-#: (request, path of the failed episode or None, directory) -> extra request-file fields
-Describe = Callable[[Request, EpisodePath | None, Path], dict[str, Any]]
 
 
 @dataclass
@@ -281,11 +285,7 @@ def _read_json(path: Path) -> Any:
         raise PipelineError(msg) from err
 
 
-def _write_json(path: Path, data: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
-    tmp.replace(path)
+_write_json = write_json
 
 
 class Refiner:
@@ -355,8 +355,6 @@ class Refiner:
 
     def resume(self, recordings: Sequence[Path]) -> RefineResult:
         """Add the operator's recordings for the pending request and continue."""
-        from dockrl.pipeline.refine.requests import assign_recordings
-
         self.state = _read_json(self.out / STATE_FILE)
         pending = self.state.get("pending")
         if self.state.get("status") != "awaiting_demos" or not pending:
@@ -391,9 +389,14 @@ class Refiner:
                 }
                 self.state["pending"] = pending
                 if self.stages.collect is None:
-                    from dockrl.pipeline.refine.requests import write_request_file
-
-                    path = write_request_file(self.out, pending, self.stages, evals)
+                    path = write_request_file(
+                        self.out,
+                        pending,
+                        evals,
+                        workspace=self.stages.workspace,
+                        pose_names=self.stages.pose_names,
+                        describe=self.stages.describe,
+                    )
                     self.state["status"] = "awaiting_demos"
                     self._save()
                     result = self._result()

@@ -115,14 +115,14 @@ def takeover_figure(
     for arm in _arms(result):
         for row in result.arm_rows(arm):
             reqs = [r for r in result.requests(arm, row["iteration"]) if r.strategy == "takeover"]
-            if reqs and len(reqs[0].pose) >= 3:
+            if reqs and len(reqs[0].pose) >= 2:
                 groups[f"after iteration {row['iteration']}"] = [list(r.pose[:3]) for r in reqs]
     if not groups:
         return None
     import numpy as np
 
     ev = result.outcomes(_arms(result)[0], 0)
-    bg = ev.poses if ev.poses is not None and ev.poses.shape[1] >= 3 else None
+    bg = ev.poses if ev.poses is not None and ev.poses.shape[1] >= 2 else None
     last = result.arm_rows("takeover")[-1]
     fig = pose_map(
         {k: np.asarray(v, dtype=np.float64) for k, v in groups.items()},

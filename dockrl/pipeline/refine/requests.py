@@ -11,16 +11,19 @@ style). :func:`assign_recordings` maps the recordings the operator made
 
 from __future__ import annotations
 
+import json
 import re
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from dockrl.errors import PipelineError
-from dockrl.pipeline.refine.outcomes import EpisodeOutcomes
+from dockrl.pipeline.refine.failure_regions import Workspace
+from dockrl.pipeline.refine.outcomes import EpisodeOutcomes, EpisodePath
 from dockrl.pipeline.refine.strategies import TAKEOVER, Request
 
-if TYPE_CHECKING:
-    from dockrl.pipeline.refine.loop import RefineStages
+#: (request, path of the failed episode or None, file stem) -> extra request-file fields
+Describe = Callable[[Request, EpisodePath | None, Path], dict[str, Any]]
 
 REQUEST_INSTRUCTIONS = (
     "Place the robot at each requested pose (components named in 'pose_names', metres and "
@@ -43,18 +46,31 @@ def request_id(k: int, arm: str, i: int) -> str:
     return f"iteration-{k}-{arm}-{i:02d}"
 
 
+def write_json(path: Path, data: Any) -> None:
+    """Write ``data`` as JSON to ``path`` atomically (a temporary file, then renamed)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
 def write_request_file(
     out: Path,
     pending: dict[str, Any],
-    stages: RefineStages,
     evals: dict[str, EpisodeOutcomes],
+    *,
+    workspace: Workspace,
+    pose_names: tuple[str, ...] | None = None,
+    describe: Describe | None = None,
 ) -> Path:
-    """Write ``out/requests/iteration-<k>.json`` for ``pending``; returns its path."""
-    from dockrl.pipeline.refine.loop import _write_json
+    """Write ``out/requests/iteration-<k>.json`` for ``pending``; returns its path.
 
+    ``evals``: each arm's evaluation the requests came from (for the failed
+    paths); ``describe`` adds fields to an item (e.g. a picture).
+    """
     k = int(pending["iteration"])
-    ws = stages.workspace
-    pose_names = tuple(stages.pose_names or ws.names)
+    ws = workspace
+    pose_names = tuple(pose_names or ws.names)
     folder = out / "requests"
     items = []
     for arm, reqs in pending["requests"].items():
@@ -71,11 +87,11 @@ def write_request_file(
             path = None
             if req.strategy == TAKEOVER:
                 path = evals[arm].paths.get(int(req.provenance["episode"]))
-            if stages.describe is not None:
-                item.update(stages.describe(req, path, folder / item["id"]))
+            if describe is not None:
+                item.update(describe(req, path, folder / item["id"]))
             items.append(item)
     target = folder / f"iteration-{k}.json"
-    _write_json(
+    write_json(
         target,
         {
             "iteration": k,

@@ -2,7 +2,13 @@ import numpy as np
 import pytest
 
 from dockrl.errors import ReportError
-from dockrl.evaluation.plots.refine import ArmPoint, failure_starts, success_vs_iteration
+from dockrl.evaluation.plots.refine import (
+    ArmPoint,
+    failure_starts,
+    pose_map,
+    success_vs_demos,
+    success_vs_iteration,
+)
 
 
 def test_success_plot_has_one_line_per_arm_and_the_title():
@@ -43,3 +49,37 @@ def test_plot_inputs_are_checked():
         success_vs_iteration({"targeted": []}, title="t")
     with pytest.raises(ReportError, match=r"failure plot: starts: need \(n, >=2\)"):
         failure_starts(np.zeros((3, 2)), ["success"], names=["x", "y"], title="t")
+    with pytest.raises(ReportError, match="success plot: arms: need at least one"):
+        success_vs_demos({"takeover": []}, title="t")
+    with pytest.raises(ReportError, match="pose map: groups: need at least one pose"):
+        pose_map({"a": np.zeros((0, 3))}, title="t")
+    with pytest.raises(ReportError, match=r"pose map: a: need \(n, 2\) or \(n, 3\) poses"):
+        pose_map({"a": np.zeros((2, 1))}, title="t")
+
+
+def test_success_vs_demos_puts_the_arms_at_their_demonstration_counts():
+    arms = {
+        "takeover": [ArmPoint(0, 0.6, 0.5, 0.7, 0), ArmPoint(1, 0.9, 0.85, 0.95, 5)],
+        "random": [ArmPoint(0, 0.6, 0.5, 0.7, 0), ArmPoint(1, 0.7, 0.6, 0.8, 5)],
+    }
+    ax = success_vs_demos(arms, title="t", target=0.9).axes[0]
+    assert ax.get_xlabel() == "demonstrations added"
+    xs = [np.round(c.lines[0].get_xdata(), 0).tolist() for c in ax.containers]
+    assert xs == [[0.0, 5.0], [0.0, 5.0]]
+    ys = sorted(tuple(c.lines[0].get_ydata().tolist()) for c in ax.containers)
+    assert ys == [(0.6, 0.7), (0.6, 0.9)]
+
+
+def test_pose_map_draws_arrows_in_centimetres_over_the_background():
+    poses = np.array([[0.2, 0.1, np.pi], [0.3, -0.1, np.pi / 2]])
+    ax = pose_map(
+        {"after iteration 0": poses},
+        title="t",
+        landmarks=[(0.0, 0.035)],
+        background=np.array([[0.4, 0.0, 3.1]]),
+    ).axes[0]
+    (quiver,) = [c for c in ax.collections if hasattr(c, "U")]
+    assert np.allclose(quiver.get_offsets(), poses[:, :2] * 100)
+    assert np.allclose(quiver.U, [-1.0, 0.0], atol=1e-9) and np.allclose(quiver.V, [0.0, 1.0])
+    labels = ax.get_legend_handles_labels()[1]
+    assert labels == ["evaluation starts", "after iteration 0"]

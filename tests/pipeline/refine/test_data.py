@@ -20,7 +20,6 @@ from dockrl.pipeline.refine.data import (
     start_workspace,
     summarize_dataset,
 )
-from dockrl.pipeline.refine.loop import CONTROL, TARGETED
 
 DISC = Discretizer.integer_grid({"x": (0, 4), "y": (0, 4)})
 FEATS = {
@@ -53,15 +52,20 @@ def _dataset(root, cells, task="dock", source="a.mcap"):
 def test_merge_appends_episodes_and_reindexes_provenance(tmp_path):
     base = _dataset(tmp_path / "base", [[[0, 0], [1, 0]], [[2, 2]]])
     add = _dataset(tmp_path / "add", [[[4, 4], [4, 3], [3, 3]]], task="new", source="b.mcap")
-    out = merge_datasets(base, add, tmp_path / "merged")
+    prov = {"b.mcap#0": {"strategy": "takeover", "episode": 7, "step": 3, "pose": [0.1, 0, 3]}}
+    out = merge_datasets(base, add, tmp_path / "merged", prov)
     r = DatasetReader(out)
     assert r.num_episodes == 3 and r.num_frames == 6
     assert r.episode(2).frames["observation.state"].tolist() == [[4, 4], [4, 3], [3, 3]]
     assert r.episode(2).task == "new" and r.episode(0).task == "dock"
     meta = r.metadata
-    assert meta["episodes"]["2"] == {"source_file": "b.mcap#0", "refine": True}
+    assert meta["episodes"]["2"] == {"source_file": "b.mcap#0", "refine": prov["b.mcap#0"]}
     assert meta["episodes"]["0"]["source_file"] == "a.mcap#0"
     assert meta["discretizer"] == DISC.to_dict() and "lineage" not in meta
+    assert "refine" not in meta["episodes"]["0"]
+    # without provenance for a recording: an empty refine entry
+    bare = DatasetReader(merge_datasets(base, add, tmp_path / "bare")).metadata
+    assert bare["episodes"]["2"]["refine"] == {}
 
 
 def test_merge_rejects_different_features(tmp_path):
@@ -99,19 +103,19 @@ def test_hub_store_commits_arms_on_branches_with_tags_and_lineage(tmp_path):
     assert store.base(base)[1] == spec  # unchanged content: same revision
     ds1 = _dataset(tmp_path / "it1", [[[0, 0]], [[1, 1]]])
     lineage = {"params": {"iteration": 1}, "inputs": [str(tmp_path / "r.mcap")]}
-    t1 = store.commit(ds1, TARGETED, "iteration-1", spec, lineage)
-    c1 = store.commit(ds1, CONTROL, "iteration-1", spec, lineage)
-    rev = hub.resolve("lab/dock@iteration-1")
+    t1 = store.commit(ds1, "takeover", "iteration-1", spec, lineage)
+    c1 = store.commit(ds1, "random", "iteration-1", spec, lineage)
+    rev = hub.resolve("lab/dock@takeover-iteration-1")
     assert t1 == f"lab/dock@{rev.short}"
     assert rev.stage == "refine" and rev.params == {"iteration": 1} and rev.inputs == ["r.mcap"]
     assert list(rev.parents) == [hub.resolve(spec).id]
-    assert hub.resolve("lab/dock@control-iteration-1").short == c1.partition("@")[2]
-    assert hub.branches("lab/dock")["refine-targeted"] == rev.id
+    assert hub.resolve("lab/dock@random-iteration-1").short == c1.partition("@")[2]
+    assert hub.branches("lab/dock")["refine-takeover"] == rev.id
     lineage_json = json.loads((hub.materialize(t1) / "meta" / "dockrl.json").read_text())
     assert lineage_json["lineage"]["stage"] == "refine"
     with pytest.raises(HubError, match=r"iteration-1: tag: already exists"):
         ds2 = _dataset(tmp_path / "it2", [[[3, 3]]])
-        store.commit(ds2, TARGETED, "iteration-1", t1, lineage)
+        store.commit(ds2, "takeover", "iteration-1", t1, lineage)
     # a hub ref of another repo is copied into the refine repo
     other = HubStore(hub, "lab/copy")
     local2, spec2 = other.base(t1)
