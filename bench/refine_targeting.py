@@ -1,102 +1,144 @@
-"""Does targeting the failures help? Targeted vs control arm of ``dockrl refine``.
+"""Does refinement pay? Take-over demonstrations vs random ones, over seeds.
 
-Records a small base dataset with the simulated tele-operator (teleop-sim ->
-ingest -> discretize), then runs the refinement loop for several seeds.
-Both arms start from the same revision and are evaluated on the same starts
-each iteration; the baseline is the control arm (the same number of
-demonstrations from uniformly random starts). Prints per seed the success
-of both arms per iteration, then the ratio targeted / control of the final
-success rate and of the success gained over the base. Last line: one JSON
-object.
+Every seed records its own base demonstrations with the simulated
+tele-operator, then runs ``dockrl refine`` with the arms (default
+``takeover,random``) for the whole budget, every arm and iteration on the
+same held-out evaluation starts (``dockrl.experiments.refine_runs``). The
+baseline is the ``random`` arm: the same number of demonstrations from
+uniformly random starts, measured in the same run. Seeds run in parallel
+on the local pool or Ray.
+
+Prints per seed the success of every arm per iteration, then per arm the
+final success (mean, 95% t interval over seeds), demonstrations to the
+target (mean over the seeds that reached it, per seed), the ratio of
+take-over's to random's demonstrations (a seed that never reached it
+counts as one batch past the budget), and the paired difference to random
+(per seed on the same starts; 95% t interval over seeds, and Newcombe's
+over the pooled pairs), the same for false positives, and whether the
+issue's goals are met. Last line: one JSON object.
 
     .venv/bin/python bench/refine_targeting.py [--env dock-forward] [--base-demos 9]
-        [--iterations 3] [--demos 5] [--episodes 30] [--seeds 0 1 2]
+        [--iterations 6] [--demos 5] [--episodes 200] [--seeds 0 1 2 3 4]
+        [--arms takeover,random] [--workers 2] [--executor local|ray] [--address ...]
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
-import tempfile
 import time
-from pathlib import Path
+from typing import Any
 
-from dockrl.pipeline.refine.loop import CONTROL, TARGETED, RefineConfig
-from dockrl.pipeline.refine.sim import run_refine
-from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.ingest import ingest
-from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.executors import EXECUTORS, using_executor
+from dockrl.experiments.refine_runs import RefineExperiment, run_refine_seed, summarize_seeds
+
+
+def _goals(exp: RefineExperiment, summary: dict[str, Any]) -> dict[str, Any]:
+    """The issue's goals for the take-over arm against random, with the measured figures."""
+    if "takeover" not in exp.arms or "random" not in exp.arms:
+        return {}
+    d_t = summary["demos_to_target"]["takeover"]
+    d_r = summary["demos_to_target"]["random"]
+    ratio = d_t["mean_censored"] / d_r["mean_censored"] if d_r["mean_censored"] else None
+    diff = summary["paired_difference"]["takeover"]
+    fp = summary["paired_difference_false_positive"]["takeover"]
+    return {
+        "ratio_demos_to_target_takeover_vs_random": ratio,
+        "takeover_reaches_target_every_seed": d_t["reached"].split("/")[0]
+        == d_t["reached"].split("/")[1],
+        "demos_goal_met (ratio <= 0.6, takeover reached in every seed)": bool(
+            ratio is not None and ratio <= 0.6 and d_t["mean"] is not None
+        )
+        and d_t["reached"].split("/")[0] == d_t["reached"].split("/")[1],
+        "final_success_goal_met (seed-level 95% interval > 0)": diff["ci95"][0] > 0,
+        "final_success_pooled_newcombe_interval_excludes_0": diff["pooled_newcombe_ci95"][0] > 0,
+        "false_positives_reduced (seed-level 95% interval < 0)": fp["ci95"][1] < 0,
+    }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--env", default="dock-forward", choices=["dock-forward", "dock-backward"])
     ap.add_argument("--base-demos", type=int, default=9)
-    ap.add_argument("--iterations", type=int, default=3)
+    ap.add_argument("--iterations", type=int, default=6)
     ap.add_argument("--demos", type=int, default=5, help="demonstrations per iteration")
-    ap.add_argument("--episodes", type=int, default=30, help="evaluation episodes")
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--cells", default="4,4,3")
+    ap.add_argument("--episodes", type=int, default=200, help="held-out evaluation starts")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    ap.add_argument("--arms", default="takeover,random")
+    ap.add_argument("--target", type=float, default=0.9)
+    ap.add_argument("--takeover-back", type=int, default=3)
+    ap.add_argument("--trials", type=int, default=300)
+    ap.add_argument("--activation", default="gaussian", choices=["gaussian", "single"])
+    ap.add_argument("--workers", type=int, default=2, help="seeds in parallel")
+    ap.add_argument("--executor", default="local", choices=sorted(EXECUTORS))
+    ap.add_argument("--address", default=None)
     args = ap.parse_args()
-    cells = tuple(int(v) for v in args.cells.split(","))
+    exp = RefineExperiment(
+        env=args.env,
+        base_demos=args.base_demos,
+        iterations=args.iterations,
+        demos_per_iteration=args.demos,
+        eval_episodes=args.episodes,
+        arms=tuple(a.strip() for a in args.arms.split(",") if a.strip()),
+        target_success=args.target,
+        takeover_back=args.takeover_back,
+        trials=args.trials,
+        activation=args.activation,
+    )
 
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory() as tmp:
-        root = Path(tmp)
-        rep = record_demonstrations(
-            args.env, args.base_demos, root / "rec", seed=0, until_kept=True
-        )
-        ingest(rep.files, rep.topic_map, root / "raw", workers=0)
-        base = discretize_dataset(root / "raw", root / "base", args.env, coverage=False).output
-        per_seed = {}
-        for seed in args.seeds:
-            cfg = RefineConfig(
-                iterations=args.iterations,
-                demos_per_iteration=args.demos,
-                eval_episodes=args.episodes,
-                target_success=1.0,  # run every iteration
-                seed=seed,
-                cells=cells,
-            )
-            result, _ = run_refine(
-                base, args.env, root / f"out-{seed}", cfg, hub=root / "hub", repo=f"bench/s{seed}"
-            )
-            arms = {a: [r["success_rate"] for r in result.arm_rows(a)] for a in (TARGETED, CONTROL)}
-            demos = [r["demos_added"] for r in result.arm_rows(TARGETED)]
-            per_seed[seed] = {"success": arms, "demos_added": demos}
-            print(f"seed {seed}: demos added {demos}")
-            for arm, rates in arms.items():
-                print(f"  {arm:<9}" + " ".join(f"{r:5.2f}" for r in rates))
+    with using_executor(args.executor, workers=args.workers, address=args.address) as ex:
+        per_seed = ex.map(functools.partial(run_refine_seed, exp), list(args.seeds))
     seconds = time.perf_counter() - t0
-
-    def mean(values: list[float]) -> float:
-        return sum(values) / len(values)
-
-    final = {a: mean([s["success"][a][-1] for s in per_seed.values()]) for a in (TARGETED, CONTROL)}
-    start = mean([s["success"][TARGETED][0] for s in per_seed.values()])
-    gain = {a: final[a] - start for a in final}
-    ratio_final = final[TARGETED] / final[CONTROL] if final[CONTROL] else float("inf")
-    ratio_gain = gain[TARGETED] / gain[CONTROL] if gain[CONTROL] else float("nan")
-    print(
-        f"base success {start:.3f}; final targeted {final[TARGETED]:.3f}, "
-        f"control {final[CONTROL]:.3f}"
-    )
-    print(f"ratio targeted/control: final success x{ratio_final:.3f}, gain x{ratio_gain:.3f}")
-    print(f"{seconds:.1f} s")
+    for s in per_seed:
+        print(f"seed {s['seed']}: base demos kept {s['base_demos_kept']}")
+        for arm, a in s["arms"].items():
+            curve = " ".join(f"{r:5.3f}" for r in a["success"])
+            fps = " ".join(f"{r:5.3f}" for r in a["false_positive"])
+            print(f"  {arm:<13} success {curve}   false positives {fps}")
+            print(f"  {'':<13} demos {a['demos_added']}  to {exp.target_success:g}: "
+                  f"{a['demos_to_target']}  take-over points {a['takeover_reasons']}")  # fmt: skip
+    summary = summarize_seeds(exp, per_seed)
+    for arm in exp.arms:
+        f = summary["final_success"][arm]
+        d = summary["demos_to_target"][arm]
+        fp = summary["final_false_positive"][arm]
+        print(
+            f"{arm:<13} final success {f['mean']:.3f} [{f['ci95'][0]:.3f}, {f['ci95'][1]:.3f}]  "
+            f"false positives {fp['mean']:.3f}  demos to {exp.target_success:g}: "
+            f"{d['per_seed']} (reached {d['reached']}, mean {d['mean']})"
+        )
+        if arm in summary["paired_difference"]:
+            p = summary["paired_difference"][arm]
+            q = summary["paired_difference_false_positive"][arm]
+            print(
+                f"{'':<13} vs random: success {p['mean']:+.3f} [{p['ci95'][0]:+.3f}, "
+                f"{p['ci95'][1]:+.3f}] (pooled Newcombe [{p['pooled_newcombe_ci95'][0]:+.3f}, "
+                f"{p['pooled_newcombe_ci95'][1]:+.3f}]); false positives {q['mean']:+.3f} "
+                f"[{q['ci95'][0]:+.3f}, {q['ci95'][1]:+.3f}]"
+            )
+    goals = _goals(exp, summary)
+    for key, value in goals.items():
+        print(f"{key}: {value}")
+    print(f"{seconds:.1f} s on {args.executor} with {args.workers} workers")
     print(
         json.dumps(
             {
-                "env": args.env,
-                "base_demos": args.base_demos,
-                "iterations": args.iterations,
-                "demos_per_iteration": args.demos,
-                "eval_episodes": args.episodes,
+                "experiment": exp.to_dict(),
                 "seeds": args.seeds,
-                "base_success": start,
-                "final_success": final,
-                "ratio_final_targeted_to_control": ratio_final,
-                "ratio_gain_targeted_to_control": ratio_gain,
-                "per_seed": per_seed,
+                **summary,
+                "goals": goals,
+                "per_seed": [
+                    {
+                        "seed": s["seed"],
+                        "arms": {
+                            a: {k: v for k, v in x.items() if k != "final_outcomes"}
+                            for a, x in s["arms"].items()
+                        },
+                    }
+                    for s in per_seed
+                ],
                 "seconds": seconds,
             }
         )

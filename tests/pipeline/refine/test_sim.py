@@ -1,0 +1,87 @@
+"""The simulator wiring of the refine loop: held-out starts, failed paths, take-over recordings."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dockrl.pipeline.refine.loop import Request
+from dockrl.pipeline.refine.sim import SimStages, _scenario, takeover_picture
+from dockrl.pipeline.stages.discretize import discretize_dataset
+from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.training.policy import Policy
+
+
+@pytest.fixture(scope="module")
+def policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("refine-sim")
+    rep = record_demonstrations("dock-forward", 2, root / "rec", seed=0)
+    ingest(rep.files, rep.topic_map, root / "raw", workers=0)
+    base = discretize_dataset(root / "raw", root / "base", "dock-forward", coverage=False).output
+    return SimStages("dock-forward", _scenario("dock-forward"), trials=30).train(
+        Path(base), root / "policy", 0
+    )
+
+
+def test_given_held_out_poses_reproduce_the_sampled_evaluation(policy):
+    sim = SimStages("dock-forward", _scenario("dock-forward"))
+    first = sim.evaluate(policy, 12, 5, None)
+    assert first.poses is not None and first.poses.shape == (12, 3)
+    again = sim.evaluate(policy, 12, 5, first.poses)
+    assert again.outcomes == first.outcomes and again.steps == first.steps
+    assert np.allclose(again.starts, first.starts)
+    assert sorted(first.paths) == first.failed() and first.failed()
+
+
+def test_failed_paths_flag_the_states_where_every_action_value_is_equal(policy):
+    sim = SimStages("dock-forward", _scenario("dock-forward"))
+    ev = sim.evaluate(policy, 12, 5, None)
+    pol = Policy.load(policy)
+    for i, path in ev.paths.items():
+        assert path.steps == ev.steps[i]
+        assert np.allclose(path.poses[0], ev.poses[i])
+        for state, flag in zip(path.perceived, path.unlearnt, strict=True):
+            q = pol.q_values(state)
+            assert flag == bool(np.all(q == q[0]))
+
+
+def test_collect_records_from_the_request_poses_with_provenance(tmp_path, policy):
+    sim = SimStages("dock-forward", _scenario("dock-forward"))
+    ev = sim.evaluate(policy, 12, 5, None)
+    i = ev.failed()[0]
+    path = ev.paths[i]
+    t = max(0, path.steps - 3)
+    prov = {"strategy": "takeover", "episode": i, "step": t, "pose": path.poses[t].tolist()}
+    reqs = [Request(tuple(path.poses[t]), (0.0, 0.0, 0.0), prov)]
+    got = sim.collect(reqs, tmp_path / "rec", 3)
+    assert [idx for _, idx in got] == [0]
+    report = json.loads((tmp_path / "rec" / "teleop_report.json").read_text())
+    assert report["episodes"][0]["start"] == pytest.approx(path.poses[t].tolist())
+    from mcap.reader import make_reader
+
+    with got[0][0].open("rb") as fh:
+        meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}
+    assert json.loads(meta["dockrl.teleop"]["refine"]) == prov
+    assert sim.collect([], tmp_path / "none", 3) == []
+
+
+def test_takeover_picture_and_request_fields(tmp_path, policy):
+    sim = SimStages("dock-forward", _scenario("dock-forward"))
+    ev = sim.evaluate(policy, 12, 5, None)
+    i = ev.failed()[0]
+    path = ev.paths[i]
+    png = takeover_picture("dock-forward", path, 2, tmp_path / "take.png")
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    req = Request(
+        tuple(path.poses[2]),
+        (0.0, 0.0, 0.0),
+        {"strategy": "takeover", "step": 2, "perceived_state": path.perceived[2].tolist()},
+    )
+    fields = sim.describe(req, path, tmp_path / "iteration-1-takeover-00")
+    assert fields["picture"] == "iteration-1-takeover-00.png"
+    assert list(fields["perceived_state"]) == ["d", "phi", "alpha"]
+    assert sim.describe(req, None, tmp_path / "x") == {}
