@@ -32,6 +32,7 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "refine": ("refine", "command", "Incremental refinement loop with retrain report."),
     "run": ("run", "command", "Run a declarative pipeline (TOML) with caching."),
     "demo": ("demo", "command", "The whole pipeline on the built-in simulator."),
+    "sweep": ("sweep", "command", "A grid of experiments (local pool or Ray), cached cells."),
 }
 
 
