@@ -23,6 +23,7 @@ from matplotlib.ticker import MaxNLocator
 from numpy.typing import NDArray
 
 from dockrl.errors import ReportError
+from dockrl.evaluation.plots import fit_title
 
 #: outcome -> (colour, marker) of the failure-start scatter.
 OUTCOME_STYLE: dict[str, tuple[str, str]] = {
@@ -67,7 +68,7 @@ def success_vs_iteration(
     ax.set_ylim(-0.02, 1.02)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(title, fontsize=8)
+    ax.set_title(fit_title(fig, title, fontsize=8, axes_fraction=0.95), fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -118,7 +119,7 @@ def failure_starts(
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1])
     ax.legend(loc="best", fontsize=7)
-    ax.set_title(title, fontsize=8)
+    ax.set_title(fit_title(fig, title, fontsize=8, axes_fraction=0.95), fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -147,7 +148,7 @@ def success_vs_demos(
     ax.set_ylim(-0.02, 1.02)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(title, fontsize=8)
+    ax.set_title(fit_title(fig, title, fontsize=8, axes_fraction=0.95), fontsize=8)
     fig.tight_layout()
     return fig
 
@@ -193,6 +194,6 @@ def pose_map(
     ax.set_ylabel("y (cm)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(loc="best", fontsize=7)
-    ax.set_title(title, fontsize=8)
+    ax.set_title(fit_title(fig, title, fontsize=8, axes_fraction=0.95), fontsize=8)
     fig.tight_layout()
     return fig

@@ -362,7 +362,7 @@ class Refiner:
             raise PipelineError(msg)
         files = [Path(p) for p in recordings]
         for f in files:
-            if not f.is_file():
+            if not (f.is_file() or (f / "metadata.yaml").is_file()):  # a file or a bag dir
                 msg = f"{f}: --add: no such recording"
                 raise PipelineError(msg)
         self._add(assign_recordings(files, pending), pending)

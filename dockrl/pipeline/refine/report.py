@@ -14,11 +14,20 @@ Every figure's caption and PNG title name the dataset revision and policy.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
 from dockrl.evaluation.plots.refine import ArmPoint, failure_starts, pose_map, success_vs_demos
-from dockrl.evaluation.report import Figure, Report, ReportPaths, Section, Table, write_report
+from dockrl.evaluation.report import (
+    Figure,
+    Report,
+    ReportPaths,
+    Section,
+    Table,
+    rate_cell,
+    write_report,
+)
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.loop import RefineResult
 
@@ -31,21 +40,56 @@ COLUMNS = (
     "episodes",
     "frames",
     "coverage",
-    "n_eval",
-    "success",
-    "success_ci",
-    "false_positive",
-    "false_positive_ci",
-    "aborted",
-    "aborted_ci",
+    "success_shown",
+    "false_positive_shown",
+    "aborted_shown",
     "mean_steps",
-    "diff_vs_control",
-    "diff_ci",
+    "diff_shown",
 )
 
-#: Columns of the per-arm summary.
-SUMMARY_COLUMNS = ("arm", "iterations", "demos_added", "final_success", "final_success_ci",
-                   "demos_to_target", "final_diff_vs_control", "final_diff_ci")  # fmt: skip
+#: Headers of the iteration table: words with units.
+LABELS = {
+    "revision": "dataset revision",
+    "demos_added": "demos added",
+    "coverage": "cells visited (share)",
+    "success_shown": "success on the held-out starts (95 % CI)",
+    "false_positive_shown": "false positives (95 % CI)",
+    "aborted_shown": "aborted (95 % CI)",
+    "mean_steps": "steps on success (mean)",
+    "diff_shown": "success minus control arm's, same starts (95 % CI)",
+}
+
+
+def _diff_cell(diff: float | None, ci: Sequence[float] | None) -> str:
+    """``+0.125 (+0.076 to +0.180)``; empty for the control arm itself."""
+    if diff is None or ci is None:
+        return ""
+    return f"{diff:+.3f} ({ci[0]:+.3f} to {ci[1]:+.3f})"
+
+
+def _shown(row: dict[str, Any]) -> dict[str, Any]:
+    """A row with the outcome cells ``k/n (lo–hi %)`` and the paired difference added."""
+    out = dict(row)
+    for key in ("success", "false_positive", "aborted"):
+        out[f"{key}_shown"] = rate_cell(row.get(key), row.get("n_eval"), row.get(f"{key}_ci"))
+    out["diff_shown"] = _diff_cell(row.get("diff_vs_control"), row.get("diff_ci"))
+    return out
+
+#: Columns of the per-arm summary (every key also goes to the JSON).
+SUMMARY_COLUMNS = (
+    "arm",
+    "demos_added",
+    "final_success_shown",
+    "demos_to_target",
+    "final_diff_shown",
+)
+
+SUMMARY_LABELS = {
+    "demos_added": "demos added",
+    "final_success_shown": "success after the last iteration (95 % CI)",
+    "demos_to_target": "demos added to reach the target",
+    "final_diff_shown": "final success minus control arm's (95 % CI)",
+}
 
 #: A hook adding report sections (e.g. coverage map, receptive fields).
 SectionHook = Callable[[RefineResult], Sequence[Section]]
@@ -83,6 +127,10 @@ def arm_summary(result: RefineResult) -> list[dict[str, Any]]:
                 "demos_to_target": result.demos_to_target(arm),
                 "final_diff_vs_control": last.get("diff_vs_control"),
                 "final_diff_ci": last.get("diff_ci"),
+                "final_success_shown": rate_cell(
+                    last.get("success"), last.get("n_eval"), last.get("success_ci")
+                ),
+                "final_diff_shown": _diff_cell(last.get("diff_vs_control"), last.get("diff_ci")),
             }
         )
     return out
@@ -206,7 +254,7 @@ def build_refine_report(
 ) -> Report:
     """The report of a refine run (see the module docstring)."""
     meta = dict(metadata or {})
-    rows = [dict(r) for r in result.rows]
+    rows = [_shown(r) for r in result.rows]
     sections = [
         Section(
             "Arms",
@@ -214,15 +262,15 @@ def build_refine_report(
             f"added when it first reached {result.config.target_success:g} on the held-out "
             "starts (None: never), and the final paired difference to the control arm "
             "(Newcombe 95% interval).",
-            tables=[Table(SUMMARY_COLUMNS, arm_summary(result))],
+            tables=[Table(SUMMARY_COLUMNS, arm_summary(result), labels=SUMMARY_LABELS)],
         ),
         Section(
             "Iterations",
-            text="One row per arm and iteration; *_ci are Wilson 95% intervals; "
-            "mean_steps is over successful episodes; diff_vs_control is the success "
-            "difference to the control arm on the same starts (diff_ci: Newcombe's 95% "
-            "interval for paired proportions).",
-            tables=[Table(COLUMNS, rows)],
+            text="One row per arm and iteration; intervals are Wilson 95 % intervals; "
+            "steps are the mean over successful test episodes; the difference to the "
+            "control arm is on the same held-out starts, with Newcombe's 95 % interval "
+            "for paired proportions.",
+            tables=[Table(COLUMNS, rows, labels=LABELS)],
         ),
         Section("Success vs demonstrations added", figures=[success_figure(result)]),
         Section(
@@ -243,7 +291,8 @@ def build_refine_report(
         }
     )
     if result.request_file is not None:
-        meta["request_file"] = str(result.request_file)
+        # relative to the report (it is written into the run directory)
+        meta["request_file"] = os.path.relpath(result.request_file, result.out_dir)
     final = {a: result.arm_rows(a)[-1] for a in _arms(result)}
     meta["final"] = {
         a: {"revision": r["revision"], "success_rate": r["success_rate"]} for a, r in final.items()

@@ -83,3 +83,36 @@ def test_pose_map_draws_arrows_in_centimetres_over_the_background():
     assert np.allclose(quiver.U, [-1.0, 0.0], atol=1e-9) and np.allclose(quiver.V, [0.0, 1.0])
     labels = ax.get_legend_handles_labels()[1]
     assert labels == ["evaluation starts", "after iteration 0"]
+
+
+def test_long_titles_wrap_inside_the_figure() -> None:
+    import matplotlib.pyplot as plt
+
+    desc = (
+        "targeted: demo/dock-forward@e6253951c716 / arms/targeted/iteration-1/policy; "
+        "control: demo/dock-forward@0123456789ab / arms/control/iteration-1/policy"
+    )
+    figs = [
+        success_vs_iteration(
+            {"targeted": [ArmPoint(0, 0.5, 0.3, 0.7)], "control": [ArmPoint(0, 0.4, 0.2, 0.6)]},
+            title=f"success vs iteration (from demo/dock-forward@e6253951c716)\n{desc}",
+            target=0.9,
+        ),
+        failure_starts(
+            np.array([[0.3, 0.1], [0.4, -0.1]]),
+            ["success", "aborted"],
+            names=["distance", "direction"],
+            title=f"targeted iteration 1 starts\n{desc}",
+        ),
+        success_vs_demos(
+            {"takeover": [ArmPoint(0, 0.5, 0.3, 0.7)], "random": [ArmPoint(0, 0.4, 0.2, 0.6)]},
+            title=f"success vs demonstrations added (from demo/dock-forward@e6253951c716)\n{desc}",
+        ),
+        pose_map({"after iteration 0": np.array([[0.3, 0.1, 3.0]])}, title=f"take-over\n{desc}"),
+    ]
+    for fig in figs:
+        fig.canvas.draw()
+        box = fig.axes[0].title.get_window_extent()
+        assert box.x0 >= 0 and box.x1 <= fig.bbox.width, (box, fig.bbox)
+        assert box.y1 <= fig.bbox.height
+        plt.close(fig)

@@ -68,7 +68,8 @@ def test_report_has_one_row_per_arm_and_iteration_and_embedded_figures(tmp_path)
     assert all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "<link" not in page and "<script" not in page
     md = paths.markdown.read_text()
-    assert md.count("| takeover |") == 4 and "figures/success-vs-demos.png" in md
+    body = md.split("## Details")[0]
+    assert body.count("| takeover |") == 4 and "figures/success-vs-demos.png" in md
 
 
 def test_takeover_poses_figure_shows_every_iteration_and_is_absent_without_takeover(tmp_path):
