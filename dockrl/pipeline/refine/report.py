@@ -75,6 +75,7 @@ def _shown(row: dict[str, Any]) -> dict[str, Any]:
     out["diff_shown"] = _diff_cell(row.get("diff_vs_control"), row.get("diff_ci"))
     return out
 
+
 #: Columns of the per-arm summary (every key also goes to the JSON).
 SUMMARY_COLUMNS = (
     "arm",
