@@ -60,8 +60,9 @@ def test_demo_end_to_end_then_fully_cached(tiny_demo: DemoResult) -> None:
     (takeover,) = [a for a in refine["metadata"]["arms"] if a["arm"] == "takeover"]
     assert 1 <= takeover["demos_added"] <= TINY.demos_per_iteration
     assert reader.num_episodes == TINY.demos + takeover["demos_added"]
-    added = [reader.metadata["episodes"][str(i)]["refine"] for i in range(TINY.demos, 3 + 1)]
-    assert added[0]["strategy"] == "takeover"
+    eps = reader.metadata["episodes"]
+    added = [eps[str(i)]["refine"] for i in range(TINY.demos, reader.num_episodes)]
+    assert added and all(a["strategy"] == "takeover" for a in added)
     assert "discretizer" in reader.metadata
     report = json.loads(first.report_json.read_text())
     rows = report["sections"][0]["tables"][0]["rows"]
@@ -104,7 +105,8 @@ def test_demo_pages_in_a_browser_fit_1280_px_without_errors(
         assert width <= 1280, (page, width)
     # TINY records no camera (analytic perception): the viewer shows the plots alone
     assert browser_page.locator("#cursor").count() == 1
-    assert browser_page.locator("#episodes tbody tr").count() == TINY.demos + 2
+    n_final = DatasetReader(tiny_demo.dataset).num_episodes  # base + the take-over arm's
+    assert browser_page.locator("#episodes tbody tr").count() == n_final > TINY.demos
     assert browser_page.errors == []
 
 
