@@ -63,8 +63,9 @@ def test_refine_in_simulation_commits_iterations_and_writes_the_report(base, tmp
     taken = DatasetReader(hub.materialize(rows[2]["revision"]))
     assert taken.num_episodes == rows[2]["episodes"]
     # take-over provenance in meta/dockrl.json: strategy, evaluation episode and step, pose
-    eps = taken.metadata["episodes"]
-    new = [eps[str(i)]["refine"] for i in range(rows[0]["episodes"], rows[2]["episodes"])]
+    eps = taken.sidecar.episodes
+    assert all(eps[i].origin == "refine" for i in range(rows[0]["episodes"], rows[2]["episodes"]))
+    new = [eps[i].extra["refine"] for i in range(rows[0]["episodes"], rows[2]["episodes"])]
     evaluation = json.loads((out / "arms/takeover/iteration-0/evaluation.json").read_text())
     for prov in new:
         assert prov["strategy"] == "takeover" and prov["iteration"] == 1
@@ -138,8 +139,8 @@ def test_refine_with_a_human_operator_requests_takeovers_then_adds_recordings(ba
     rev = Hub(hub_dir).resolve("lab/dock@takeover-iteration-1")
     assert sorted(rev.inputs) == sorted(Path(f).name for f in files)
     assert rev.params["run"]["operator"] == "human" and rev.params["run"]["trials"] == 30
-    meta = DatasetReader(Hub(hub_dir).materialize(rows[1]["revision"])).metadata
-    last = meta["episodes"][str(rows[1]["episodes"] - 1)]["refine"]
+    side = DatasetReader(Hub(hub_dir).materialize(rows[1]["revision"])).sidecar
+    last = side.episodes[rows[1]["episodes"] - 1].extra["refine"]
     assert last["request"].startswith("iteration-1-takeover-") and "step" in last
 
 

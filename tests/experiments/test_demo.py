@@ -6,6 +6,7 @@ from typing import Any
 
 import pytest
 
+from dockrl.datasets.discretize import load_preset
 from dockrl.datasets.reader import DatasetReader
 from dockrl.experiments.demo import DemoResult, DemoSettings, pipeline_toml, run_demo
 from dockrl.pipeline.run.runner import parse_pipeline
@@ -59,11 +60,16 @@ def test_demo_end_to_end_then_fully_cached(tiny_demo: DemoResult) -> None:
     refine = json.loads((out / "run" / "refine" / "report.json").read_text())
     (takeover,) = [a for a in refine["metadata"]["arms"] if a["arm"] == "takeover"]
     assert 1 <= takeover["demos_added"] <= TINY.demos_per_iteration
-    assert reader.num_episodes == TINY.demos + takeover["demos_added"]
-    eps = reader.metadata["episodes"]
-    added = [eps[str(i)]["refine"] for i in range(TINY.demos, reader.num_episodes)]
-    assert added and all(a["strategy"] == "takeover" for a in added)
-    assert "discretizer" in reader.metadata
+    n_added = takeover["demos_added"]
+    assert reader.num_episodes == TINY.demos + n_added
+    side = reader.sidecar
+    assert side.spec is not None
+    assert side.spec.discretizer == load_preset("dock-forward").discretizer
+    origins = [side.episodes[i].origin for i in range(reader.num_episodes)]
+    assert origins == ["recording"] * TINY.demos + ["refine"] * n_added
+    assert all(side.episodes[i].source_file.endswith(".mcap") for i in range(reader.num_episodes))
+    added = [side.episodes[i].extra["refine"] for i in range(TINY.demos, reader.num_episodes)]
+    assert all(a["strategy"] == "takeover" and "step" in a for a in added)
     report = json.loads(first.report_json.read_text())
     rows = report["sections"][0]["tables"][0]["rows"]
     ours = [r for r in rows if r["source"].startswith("dockrl")]

@@ -15,16 +15,18 @@
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.errors import DockrlError, PipelineError
+from dockrl.datasets.sidecar import REFINE
+from dockrl.errors import DatasetError, DockrlError, PipelineError
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.outcomes import DatasetSummary
 
@@ -44,14 +46,14 @@ def merge_datasets(
     """A new dataset at ``out``: the episodes of ``base`` then those of ``addition``.
 
     The features must agree (the addition was ingested and discretized like
-    the base). ``meta/dockrl.json`` is the base's, with the addition's
-    ``episodes`` provenance appended under the new episode indices, each
-    with ``refine``: ``provenance[<recording file name>]`` (the refine
-    loop's: strategy, arm, iteration, and for take-over the evaluation
-    episode, step and pose), or ``{}`` when it has none.
+    the base). The sidecar is :func:`~dockrl.datasets.sidecar.merge_sidecars` of
+    the two: the base's, with the addition's episode provenance appended under
+    the new indices, ``origin = "refine"`` and, in ``extra``, ``refine`` =
+    ``provenance[<recording file name>]`` (the refine loop's: strategy, arm,
+    iteration, request, and for take-over the evaluation episode, step,
+    reason, pose, perceived state), or ``{}`` when it has none.
     """
     from dockrl.datasets.reader import DatasetReader
-    from dockrl.datasets.writer import DatasetWriter
 
     rb, ra = DatasetReader(base), DatasetReader(addition)
     fb = {k: f.to_dict() for k, f in rb.info.features.items() if k not in _DEFAULTS}
@@ -62,35 +64,35 @@ def merge_datasets(
         ) != fa.get(key, {}).get("shape"):
             msg = f"{addition}: features.{key}: does not match the base dataset {base}"
             raise PipelineError(msg)
-    meta = {k: v for k, v in rb.metadata.items() if k != "lineage"}
-    episodes_meta: dict[str, Any] = dict(meta.get("episodes") or {})
-    user = [k for k in rb.info.features if k not in _DEFAULTS]
-    uses_video = any(rb.info.features[k].is_video for k in user)
-    with DatasetWriter(
-        out,
-        fps=rb.info.fps,
-        features=rb.info.features,
-        robot_type=rb.info.robot_type,
-        use_videos=uses_video,
-    ) as writer:
-        for reader, is_addition in ((rb, False), (ra, True)):
-            extra = reader.metadata.get("episodes") or {}
-            for ep in reader.iter_episodes():
-                idx = ep.frames["task_index"].reshape(-1)
-                for t in range(ep.length):
-                    frame = {k: ep.frames[k][t] for k in user}
-                    writer.add_frame(frame, task=reader.tasks[int(idx[t])])
-                new = writer.save_episode()
-                if is_addition:
-                    src = dict(extra.get(str(ep.index), {}))
-                    name = Path(str(src.get("source_file", ""))).name
-                    src["refine"] = dict((provenance or {}).get(name, {}))
-                    episodes_meta[str(new)] = src
-        for key, value in meta.items():
-            writer.set_metadata(key, value)
-        if episodes_meta:
-            writer.set_metadata("episodes", episodes_meta)
+    from dockrl.datasets.merge import merge_datasets as merge_stored
+
+    # video segments reused as encoded, statistics exact (dockrl.datasets.merge);
+    # the addition's episodes get origin "refine" (dockrl.datasets.sidecar)
+    try:
+        merge_stored([base, addition], out, origins=[None, REFINE])
+    except DatasetError as err:
+        raise PipelineError(str(err)) from err
+    _annotate(Path(out), rb.num_episodes, provenance or {})
     return Path(out)
+
+
+def _annotate(out: Path, n_base: int, provenance: dict[str, dict[str, Any]]) -> None:
+    """Add the refine provenance of every added episode to ``out``'s sidecar (``extra``)."""
+    from dockrl.datasets.reader import DatasetReader
+    from dockrl.datasets.info import SIDECAR_PATH
+
+    side = DatasetReader(out).sidecar
+    episodes = dict(side.episodes)
+    for i, prov in side.episodes.items():
+        if i < n_base:
+            continue
+        name = Path(prov.source_file or "").name
+        episodes[i] = replace(prov, extra={**prov.extra, "refine": provenance.get(name, {})})
+    target = out / SIDECAR_PATH
+    tmp = target.with_name(target.name + ".tmp")
+    content = replace(side, episodes=episodes).to_dict()
+    tmp.write_text(json.dumps(content, indent=2) + "\n", encoding="utf-8")
+    tmp.replace(target)
 
 
 def summarize_dataset(dataset: Path | str) -> DatasetSummary:

@@ -8,6 +8,7 @@ from dockrl.datasets.discretize import Discretizer
 from dockrl.datasets.hub import Hub
 from dockrl.datasets.info import Feature
 from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.datasets.writer import write_dataset
 from dockrl.errors import HubError, PipelineError
 from dockrl.evaluation.docking.scenario import BACKWARD, FORWARD
@@ -58,14 +59,26 @@ def test_merge_appends_episodes_and_reindexes_provenance(tmp_path):
     assert r.num_episodes == 3 and r.num_frames == 6
     assert r.episode(2).frames["observation.state"].tolist() == [[4, 4], [4, 3], [3, 3]]
     assert r.episode(2).task == "new" and r.episode(0).task == "dock"
-    meta = r.metadata
-    assert meta["episodes"]["2"] == {"source_file": "b.mcap#0", "refine": prov["b.mcap#0"]}
-    assert meta["episodes"]["0"]["source_file"] == "a.mcap#0"
-    assert meta["discretizer"] == DISC.to_dict() and "lineage" not in meta
-    assert "refine" not in meta["episodes"]["0"]
+    side = r.sidecar
+    assert side.episodes[2] == EpisodeProvenance(
+        source_file="b.mcap#0",
+        source_episode=0,
+        source_dataset=str(add),
+        origin="refine",
+        extra={"refine": prov["b.mcap#0"]},
+    )  # the addition's episode 0, its recording kept, the refine loop's provenance
+    assert side.episodes[0] == EpisodeProvenance(
+        source_file="a.mcap#0", source_episode=0, source_dataset=str(base)
+    )
+    assert side.episodes[1].source_episode == 1 and side.episodes[1].origin == "recording"
+    assert side.spec is not None and side.spec.discretizer == DISC
+    assert side.lineage is None and "lineage" not in r.metadata  # a new dataset, no revision
+    sources = side.runs["merge"]["sources"]
+    assert r.metadata["version"] == 2 and [s["dataset"] for s in sources] == [str(base), str(add)]
+    assert "refine" not in side.episodes[0].extra
     # without provenance for a recording: an empty refine entry
-    bare = DatasetReader(merge_datasets(base, add, tmp_path / "bare")).metadata
-    assert bare["episodes"]["2"]["refine"] == {}
+    bare = DatasetReader(merge_datasets(base, add, tmp_path / "bare")).sidecar
+    assert bare.episodes[2].extra == {"refine": {}} and bare.episodes[2].origin == "refine"
 
 
 def test_merge_rejects_different_features(tmp_path):
