@@ -78,8 +78,8 @@ def merge_datasets(
 
 def _annotate(out: Path, n_base: int, provenance: dict[str, dict[str, Any]]) -> None:
     """Add the refine provenance of every added episode to ``out``'s sidecar (``extra``)."""
-    from dockrl.datasets.reader import DatasetReader
     from dockrl.datasets.info import SIDECAR_PATH
+    from dockrl.datasets.reader import DatasetReader
 
     side = DatasetReader(out).sidecar
     episodes = dict(side.episodes)
