@@ -38,13 +38,16 @@ class EpisodePath:
 
     ``poses`` are true poses, ``perceived`` the states the policy saw (NaN =
     absent), ``unlearnt[t]`` whether all action values were equal at state
-    ``t`` (the policy acted at random there), ``actions[t]`` what it did.
+    ``t`` (the policy acted at random there), ``actions[t]`` what it did,
+    ``lost[t]`` whether the robot saw none of the landmarks at state ``t``
+    (empty: never lost).
     """
 
     poses: FloatArray
     perceived: FloatArray
     actions: tuple[str, ...]
     unlearnt: tuple[bool, ...]
+    lost: tuple[bool, ...] = ()
 
     def __post_init__(self) -> None:
         n = len(self.actions) + 1
@@ -53,6 +56,9 @@ class EpisodePath:
                 f"evaluation: path: need steps + 1 = {n} poses/states/flags, got "
                 f"{self.poses.shape[0]}/{self.perceived.shape[0]}/{len(self.unlearnt)}"
             )
+            raise PipelineError(msg)
+        if self.lost and len(self.lost) != n:
+            msg = f"evaluation: path: lost: need {n} flags, got {len(self.lost)}"
             raise PipelineError(msg)
 
     @property
@@ -67,6 +73,7 @@ class EpisodePath:
             "perceived": [_nan_list(r) for r in self.perceived.tolist()],
             "actions": list(self.actions),
             "unlearnt": list(self.unlearnt),
+            "lost": list(self.lost),
         }
 
     @classmethod
@@ -79,6 +86,7 @@ class EpisodePath:
             np.asarray(perceived, dtype=np.float64).reshape(n, -1),
             tuple(str(a) for a in d["actions"]),
             tuple(bool(u) for u in d["unlearnt"]),
+            tuple(bool(u) for u in d.get("lost", ())),
         )
 
 

@@ -184,7 +184,9 @@ class SimStages:
         )
         start_poses = np.array([e.start[:3] for e in res.episodes], dtype=np.float64)
         paths = {
-            i: _episode_path(pol, e) for i, e in enumerate(res.episodes) if e.outcome != "success"
+            i: _episode_path(pol, e, MARKER_COMPONENTS[self.env])
+            for i, e in enumerate(res.episodes)
+            if e.outcome != "success"
         }
         return EpisodeOutcomes(
             poses_to_starts(self.scenario, start_poses.reshape(-1, 3)),
@@ -269,8 +271,14 @@ def _state_names(env: str) -> tuple[str, ...]:
     return TASKS[env].state_names
 
 
-def _episode_path(policy: Any, episode: Any) -> EpisodePath:
-    """The path of an evaluated episode, with the states where all action values were equal."""
+#: ``--env`` -> how many leading state components come from the landmarks (the
+#: backward state's last one is the head pan, always read).
+MARKER_COMPONENTS: dict[str, int] = {"dock-forward": 3, "dock-backward": 2}
+
+
+def _episode_path(policy: Any, episode: Any, markers: int) -> EpisodePath:
+    """The path of an evaluated episode: where all action values were equal, and
+    where no landmark was seen (the first ``markers`` state components all absent)."""
     perceived = np.array(
         [[np.nan if v is None else v for v in row] for row in episode.perceived], dtype=np.float64
     )
@@ -278,11 +286,15 @@ def _episode_path(policy: Any, episode: Any) -> EpisodePath:
     for state in perceived:
         q = np.asarray(policy.q_values(state), dtype=np.float64)
         unlearnt.append(bool(np.all(q == q[0])))
+    # no landmark seen: every marker component absent (backward: both sizes; the
+    # head pan is always read)
+    lost = tuple(bool(np.isnan(row[:markers]).all()) for row in perceived)
     return EpisodePath(
         np.asarray(episode.true_poses, dtype=np.float64),
         perceived,
         tuple(episode.actions),
         tuple(unlearnt),
+        lost,
     )
 
 

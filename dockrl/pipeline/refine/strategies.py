@@ -98,17 +98,40 @@ def check_strategies(arms: Sequence[str], where: str = "refine: arms") -> tuple[
     return out
 
 
+def failure_step(path: EpisodePath) -> int:
+    """Where a failed episode failed: the state it ended in, or -- when it ended
+    after losing sight of the landmarks -- the state where it lost them for the
+    last time (the steps after it are drift the policy cannot correct, e.g. a
+    sidestep repeated until it leaves the workspace).
+
+    >>> import numpy as np
+    >>> z = np.zeros((5, 1))
+    >>> failure_step(EpisodePath(z, z, ("F",) * 4, (False,) * 5, (False, False, True, True, True)))
+    2
+    >>> failure_step(EpisodePath(z, z, ("F",) * 4, (False,) * 5))
+    4
+    """
+    end = path.steps
+    if not path.lost or not path.lost[end]:
+        return end
+    t = end
+    while t > 0 and path.lost[t - 1]:
+        t -= 1
+    return t
+
+
 def takeover_step(path: EpisodePath, back: int) -> tuple[int, str]:
     """``(step, reason)`` where the operator takes over a failed episode.
 
     The first state the policy had not learnt (``reason="unlearnt"``), else
-    ``back`` steps before the last state (``"before-failure"``, at least 0).
-    The last state (where the episode ended) is never a take-over point.
+    ``back`` steps before the failure (:func:`failure_step`;
+    ``"before-failure"``, at least 0). The state the episode ended in is
+    never a take-over point.
     """
     for t, flag in enumerate(path.unlearnt[: path.steps]):
         if flag:
             return t, "unlearnt"
-    return max(0, path.steps - back), "before-failure"
+    return max(0, min(failure_step(path), path.steps) - back), "before-failure"
 
 
 @dataclass(frozen=True)
@@ -144,7 +167,8 @@ def _takeover(n: int, ev: EpisodeOutcomes, ctx: PlanContext) -> list[Request]:
             "pose": pose.tolist(),
             "perceived_state": [None if np.isnan(v) else float(v) for v in path.perceived[t]],
             "outcome": ev.outcomes[i],
-            "failure_step": path.steps,
+            "failure_step": failure_step(path),
+            "steps": path.steps,
         }
         start = ctx.to_start(pose.reshape(1, -1))[0]
         out.append(Request(tuple(pose.tolist()), tuple(start.tolist()), provenance))

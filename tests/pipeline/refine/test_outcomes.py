@@ -18,6 +18,7 @@ def test_outcomes_with_paths_round_trip_through_json_with_nan():
         np.array([[1.0, np.nan, 2.0], [1.0, 2.0, 3.0], [0.0, 0.0, 0.0]]),
         ("L", "R"),
         (False, True, False),
+        (False, False, True),
     )
     ev = EpisodeOutcomes(
         np.ones((2, 3)), ("success", "aborted"), (4, 2), np.full((2, 3), 0.5), {1: path}
@@ -27,12 +28,15 @@ def test_outcomes_with_paths_round_trip_through_json_with_nan():
     back = EpisodeOutcomes.from_dict(d)
     assert back.outcomes == ev.outcomes and np.array_equal(back.poses, ev.poses)
     assert math.isnan(back.paths[1].perceived[0, 1]) and back.paths[1].unlearnt == path.unlearnt
+    assert back.paths[1].lost == (False, False, True)
     assert back.failed() == [1] and ev.success_rate == 0.5
 
 
 def test_bad_paths_and_mismatched_arms_raise():
     with pytest.raises(PipelineError, match=r"need steps \+ 1 = 3 poses/states/flags, got 2/3/3"):
         EpisodePath(np.zeros((2, 3)), np.zeros((3, 3)), ("F", "F"), (False,) * 3)
+    with pytest.raises(PipelineError, match=r"path: lost: need 3 flags, got 1"):
+        EpisodePath(np.zeros((3, 3)), np.zeros((3, 3)), ("F", "F"), (False,) * 3, (True,))
     with pytest.raises(PipelineError, match=r"paths: episode 5 out of range"):
         path = EpisodePath(np.zeros((1, 3)), np.zeros((1, 3)), (), (False,))
         EpisodeOutcomes(np.zeros((1, 3)), ("aborted",), (0,), paths={5: path})

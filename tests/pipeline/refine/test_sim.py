@@ -44,9 +44,10 @@ def test_failed_paths_flag_the_states_where_every_action_value_is_equal(policy):
     for i, path in ev.paths.items():
         assert path.steps == ev.steps[i]
         assert np.allclose(path.poses[0], ev.poses[i])
-        for state, flag in zip(path.perceived, path.unlearnt, strict=True):
+        for state, flag, lost in zip(path.perceived, path.unlearnt, path.lost, strict=True):
             q = pol.q_values(state)
             assert flag == bool(np.all(q == q[0]))
+            assert lost == bool(np.isnan(state).all())  # forward: (NaN, NaN, NaN) = unseen
 
 
 def test_collect_records_from_the_request_poses_with_provenance(tmp_path, policy):

@@ -8,6 +8,7 @@ from dockrl.pipeline.refine.strategies import (
     PlanContext,
     Request,
     check_strategies,
+    failure_step,
     plan_requests,
     takeover_step,
 )
@@ -31,6 +32,18 @@ def test_takeover_step_prefers_the_first_unlearnt_state_else_k_steps_back():
     assert takeover_step(_path(2), 3) == (0, "before-failure")  # never before the start
     # the state the episode ended in is not a take-over point
     assert takeover_step(_path(4, unlearnt_at=4), 1) == (3, "before-failure")
+
+
+def test_an_episode_that_lost_the_landmarks_failed_where_it_lost_them_for_the_last_time():
+    p = _path(10)
+    lost = tuple(i in (2, 6, 7, 8, 9, 10) for i in range(11))  # seen again at 3-5, then lost
+    drifting = EpisodePath(p.poses, p.perceived, p.actions, p.unlearnt, lost)
+    assert failure_step(drifting) == 6
+    assert takeover_step(drifting, 3) == (3, "before-failure")  # seen there
+    assert takeover_step(drifting, 8) == (0, "before-failure")
+    # lost at some point but seen at the end (a collision): the end is the failure
+    seen_at_end = EpisodePath(p.poses, p.perceived, p.actions, p.unlearnt, (*lost[:10], False))
+    assert failure_step(seen_at_end) == 10
 
 
 def test_takeover_plans_one_request_per_failed_episode_at_most():
