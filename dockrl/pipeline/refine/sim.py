@@ -242,7 +242,8 @@ class SimStages:
 
 def takeover_picture(env: str, path: EpisodePath, step: int, png: Path) -> Path:
     """Fig. 8 of a failed evaluation episode up to the take-over pose (``png``)."""
-    from dockrl.evaluation.rollouts import ENV_IDS, EpisodeRecord
+    from dockrl.evaluation.rollouts import EpisodeRecord
+    from dockrl.evaluation.tasks import get_task
     from dockrl.pipeline.stages.evaluate import plot_episode
 
     nan_free = [[None if np.isnan(v) else float(v) for v in row] for row in path.perceived]
@@ -260,13 +261,13 @@ def takeover_picture(env: str, path: EpisodePath, step: int, png: Path) -> Path:
         f"take over here: step {step} of a failed episode ({path.steps} steps)\n"
         "red: true path, blue: perceived; the last pose is where to start"
     )
-    return plot_episode(record, ENV_IDS[env], png, title=title)
+    return plot_episode(record, get_task(env).gym_id, png, title=title)
 
 
 def _state_names(env: str) -> tuple[str, ...]:
-    from dockrl.pipeline.stages.teleop import TASKS
+    from dockrl.evaluation.tasks import get_task
 
-    return TASKS[env].state_names
+    return tuple(get_task(env).state_names)
 
 
 #: ``--env`` -> how many leading state components come from the landmarks (the
@@ -414,10 +415,10 @@ def fields_section(result: RefineResult) -> list[Section]:
 
 def takeover_section(result: RefineResult) -> list[Section]:
     """The take-over poses of every iteration on the workspace (top view, with the markers)."""
+    from dockrl.evaluation.tasks import get_task
     from dockrl.pipeline.refine.report import takeover_figure
-    from dockrl.pipeline.stages.evaluate import _landmarks
 
-    fig = takeover_figure(result, _landmarks("dockrl/DockForward-v0"))
+    fig = takeover_figure(result, get_task("dock-forward").landmarks)
     return [] if fig is None else [Section("Take-over poses", figures=[fig])]
 
 
