@@ -104,6 +104,7 @@ class DatasetReader:
             raise DatasetError(msg)
         self.info: DatasetInfo = load_info(self.root)
         self.tasks: list[str] = read_tasks(self.root / TASKS_PATH)
+        self._stats_cache: tuple[int, dict[str, Stats]] | None = None
         self._files: dict[Path, tuple[pq.ParquetFile, list[tuple[int, int]]] | None] = {}
         self._rows = self._load_episode_rows()
         self.episodes: list[EpisodeInfo] = [self._episode_info(r) for r in self._rows]
@@ -248,7 +249,9 @@ class DatasetReader:
     def episode_stats(self, index: int) -> dict[str, Stats]:
         """The per-episode stats stored in ``meta/episodes``."""
         self._check_index(index)
-        return stats_from_row(self._rows[index], self.info.features)
+        if self._stats_cache is None or self._stats_cache[0] != index:  # variants re-ask
+            self._stats_cache = (index, stats_from_row(self._rows[index], self.info.features))
+        return {k: dict(v) for k, v in self._stats_cache[1].items()}
 
     # --- frames -----------------------------------------------------------------
     def _check_index(self, index: int) -> None:

@@ -221,29 +221,32 @@ def aggregate_numeric(
     as_float = np.asarray(all_values, dtype=np.float64)
     if as_float.ndim == 1:
         as_float = as_float[:, None]
-    qs = np.quantile(as_float, list(QUANTILES.values()), axis=0)
+    # one contiguous row per component: np.quantile partitions along the last axis
+    qs = np.quantile(np.ascontiguousarray(as_float.T), list(QUANTILES.values()), axis=1)
     for i, name in enumerate(QUANTILES):
         out[name] = qs[i]
     return out
 
 
-def _numeric_column(data_files: Sequence[Path], key: str) -> NDArray:
-    """One numeric column of every data file, (N, n), read one column at a time."""
+def _numeric_column(data_files: Sequence[Path], key: str, cached: Sequence[Any] | None) -> NDArray:
+    """One numeric column of the whole dataset, (N, n): the ``cached`` arrow chunks, or
+    read back from every data file (one column at a time)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    parts: list[NDArray] = []
-    for path in data_files:
-        try:
-            col = pq.read_table(path, columns=[key]).column(key).combine_chunks()
-        except (pa.ArrowException, OSError) as err:
-            msg = f"{path}: {key}: cannot read the column: {err}"
-            raise DatasetError(msg) from err
-        if pa.types.is_fixed_size_list(col.type):
-            parts.append(col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), -1))
-        else:
-            parts.append(col.to_numpy(zero_copy_only=False).reshape(-1, 1))
-    return np.concatenate(parts)
+    chunks: list[Any] = list(cached or [])
+    if cached is None:
+        for path in data_files:
+            try:
+                chunks.append(pq.read_table(path, columns=[key]).column(key))
+            except (pa.ArrowException, OSError) as err:
+                msg = f"{path}: {key}: cannot read the column: {err}"
+                raise DatasetError(msg) from err
+    col = pa.chunked_array([c for chunk in chunks for c in chunk.chunks]).combine_chunks()
+    if pa.types.is_fixed_size_list(col.type):
+        flat = np.asarray(col.flatten().to_numpy(zero_copy_only=False))
+        return flat.reshape(len(col), -1)
+    return np.asarray(col.to_numpy(zero_copy_only=False)).reshape(-1, 1)
 
 
 def dataset_stats(
@@ -252,11 +255,14 @@ def dataset_stats(
     data_files: Sequence[Path],
     histograms: Sequence[Mapping[str, ImageHistogram]],
     given: Mapping[str, Stats] | None = None,
+    *,
+    columns: Mapping[str, Sequence[Any]] | None = None,
 ) -> dict[str, Stats]:
     """``meta/stats.json`` of a dataset, exactly (see the module docstring).
 
     Numeric features: pooled moments of ``episode_stats`` and quantiles over
-    every frame of ``data_files`` (read one column at a time); image/video
+    every frame of ``data_files`` (read one column at a time, unless
+    ``columns`` holds every numeric column's arrow chunks already); image/video
     features: the merged per-episode ``histograms`` (row i = episode i),
     unless ``given`` holds the feature's statistics.
     """
@@ -271,7 +277,9 @@ def dataset_stats(
             out[key] = merged.stats()
         else:
             per_episode = [s[key] for s in episode_stats]
-            out[key] = aggregate_numeric(per_episode, _numeric_column(data_files, key))
+            cached = None if columns is None else columns.get(key, [])
+            values = _numeric_column(data_files, key, cached)
+            out[key] = aggregate_numeric(per_episode, values)
     return out
 
 

@@ -97,6 +97,8 @@ def _is_nonempty(path: Path) -> bool:
     return path.exists()
 
 
+#: Numeric columns up to this size stay in memory for the dataset quantiles (else re-read).
+STATS_CACHE_MB = 64
 #: Default columns whose episode statistics a caller may give (unchanged from a source).
 _COPYABLE = ("timestamp", "frame_index")
 
@@ -167,6 +169,8 @@ class DatasetWriter:
         self._data_chunk, self._data_file = 0, 0
         self._data_writer: pq.ParquetWriter | None = None
         self._data_files: list[Path] = []
+        self._cache: dict[str, list[pa.ChunkedArray]] | None = {}
+        self._cache_bytes = 0
         self._cameras = {
             k: CameraFiles(
                 self.tmp,
@@ -511,6 +515,14 @@ class DatasetWriter:
             self._data_files.append(path)
         self._ep_data_loc = (self._data_chunk, self._data_file)
         self._data_writer.write_table(table)
+        if self._cache is not None:  # numeric columns kept for the dataset quantiles
+            numeric = [f.name for f in schema if not self.features[f.name].is_visual]
+            self._cache_bytes += sum(table.column(k).nbytes for k in numeric)
+            if self._cache_bytes > STATS_CACHE_MB * 1024 * 1024:
+                self._cache = None  # too large: finalize reads the columns back instead
+            else:
+                for key in numeric:
+                    self._cache.setdefault(key, []).append(table.column(key))
         size_mb = self._data_files[-1].stat().st_size / (1024 * 1024)
         if size_mb >= self.info.data_files_size_in_mb:
             self._data_writer.close()
@@ -567,6 +579,7 @@ class DatasetWriter:
             self._data_files,
             self._histograms,
             self._dataset_stats,
+            columns=self._cache,
         )
 
     def finalize(self) -> Path:
