@@ -25,7 +25,15 @@ from dockrl.datasets.rosbag_source import ROS2_DISTROS
     default=1,
     show_default=True,
     type=click.IntRange(min=0),
-    help="Decoding processes (0 = all in this process).",
+    help="0 = all in this process, 1 = decode in a reader thread, N >= 2 = N shards written "
+    "in parallel and merged (same dataset content whatever N).",
+)
+@click.option(
+    "--encoder-threads",
+    "encoder_threads",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Threads per video encoder (default: the codec's own; cores / N with N shards).",
 )
 @click.option(
     "--on-error",
@@ -53,7 +61,7 @@ from dockrl.datasets.rosbag_source import ROS2_DISTROS
     type=click.Choice(["local", "ray"]),
     default="local",
     show_default=True,
-    help="Decode files in local worker processes or as Ray tasks (--workers in flight).",
+    help="Shards in local worker processes or as Ray tasks (--workers of them).",
 )
 @click.option("--address", default=None, help="Ray cluster address (default: a local instance).")
 @click.option(
@@ -69,6 +77,7 @@ def command(
     topic_map: Path,
     out: Path,
     workers: int,
+    encoder_threads: int | None,
     on_error: str,
     report: Path | None,
     video_codec: str,
@@ -111,6 +120,7 @@ def command(
             executor=executor,
             address=address,
             ros_distro=ros_distro,
+            encoder_threads=encoder_threads,
         )
     summary = result.report["summary"]
     click.echo(

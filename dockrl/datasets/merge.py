@@ -111,6 +111,7 @@ def merge_datasets(
     overwrite: bool = False,
     metadata: dict[str, Any] | None = None,
     episode_entry: EntryFn | None = None,
+    record_sources: bool = True,
     progress: Progress | None = None,
 ) -> MergeResult:
     """Merge dataset directories ``sources`` into ``out`` (see the module docstring).
@@ -119,7 +120,9 @@ def merge_datasets(
     paths; e.g. the hub refs they were resolved from); ``metadata`` keys
     are added to the output's sidecar; ``episode_entry(source position,
     label, source episode, its entry)`` makes an episode's provenance entry
-    (default: the entry plus ``source_dataset`` and ``source_episode``).
+    (default: the entry plus ``source_dataset`` and ``source_episode``);
+    ``record_sources=False`` leaves out the sidecar's ``merge`` key (e.g.
+    for shards of one ingest, which are temporary).
     """
     if not sources:
         msg = "merge: no input dataset given"
@@ -177,15 +180,18 @@ def merge_datasets(
                 n_frames += ep.length
                 if progress is not None:
                     progress(new + 1, total)
-        sidecar = {k: v for k, v in first.metadata.items() if k not in ("episodes", "lineage")}
+        # the first source's keys in their order (a merge of one writer's shards is that
+        # writer's sidecar, byte for byte), then the new ones
+        sidecar = {k: v for k, v in first.metadata.items() if k != "lineage"}
         sidecar.update(metadata or {})
         sidecar["episodes"] = episodes_meta
-        sidecar["merge"] = {
-            "sources": [
-                {"dataset": label, "episodes": r.num_episodes, "frames": r.num_frames}
-                for r, label in zip(readers, labels, strict=True)
-            ]
-        }
+        if record_sources:
+            sidecar["merge"] = {
+                "sources": [
+                    {"dataset": label, "episodes": r.num_episodes, "frames": r.num_frames}
+                    for r, label in zip(readers, labels, strict=True)
+                ]
+            }
         for key, value in sidecar.items():
             writer.set_metadata(key, value)
     return MergeResult(dst, total, n_frames, tuple(labels))

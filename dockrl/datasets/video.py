@@ -42,6 +42,8 @@ class VideoConfig:
     {'g': '2', 'crf': '30', 'preset': '12'}
     >>> VideoConfig(codec="libx264", preset="ultrafast").options()["preset"]
     'ultrafast'
+    >>> VideoConfig(threads=1).options()["svtav1-params"]
+    'lp=1'
     """
 
     codec: str = "libsvtav1"
@@ -49,10 +51,15 @@ class VideoConfig:
     g: int | None = 2
     crf: int | None = 30
     preset: int | str | None = 12
+    #: encoder threads (SVT-AV1 ``lp``, x264 ``threads``); None = the codec's default
+    threads: int | None = None
 
     def __post_init__(self) -> None:
         if self.codec not in CODEC_NAMES:
             msg = f"video.codec: {self.codec!r} is not one of {sorted(CODEC_NAMES)}"
+            raise VideoError(msg)
+        if self.threads is not None and (isinstance(self.threads, bool) or self.threads < 1):
+            msg = f"video.threads: must be a positive integer, got {self.threads!r}"
             raise VideoError(msg)
 
     def options(self) -> dict[str, str]:
@@ -64,6 +71,11 @@ class VideoConfig:
             out["crf"] = str(self.crf)
         if self.preset is not None:
             out["preset"] = str(self.preset)
+        if self.threads is not None:
+            if self.codec == "libsvtav1":  # FFmpeg's thread_count does not reach SVT-AV1
+                out["svtav1-params"] = f"lp={self.threads}"
+            else:
+                out["threads"] = str(self.threads)
         return out
 
 

@@ -82,6 +82,8 @@ class CameraFiles:
         self._encoder_pos = (0, 0)
         self.adopted: dict[Path, tuple[int, int]] = {}
         self.files: list[Path] = []
+        #: the next :meth:`start_own` opens a new file whatever the size
+        self.roll = False
 
     def _allocate(self) -> tuple[tuple[int, int], Path]:
         pos = file_position(self.allocated, self.chunks_size)
@@ -93,9 +95,11 @@ class CameraFiles:
     def start_own(self) -> tuple[int, int, float]:
         """Open (or roll over) the own encoder for a new episode; (chunk, file, t0)."""
         enc = self.encoder
-        if enc is not None and enc.frames > 0 and enc.size_in_mb >= self.file_size_mb:
+        full = enc is not None and (self.roll or enc.size_in_mb >= self.file_size_mb)
+        if enc is not None and enc.frames > 0 and full:
             enc.close()
             self.encoder = None
+        self.roll = False
         if self.encoder is None:
             self._encoder_pos, path = self._allocate()
             self.encoder = VideoEncoder(

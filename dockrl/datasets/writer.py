@@ -276,6 +276,15 @@ class DatasetWriter:
         )
         self._buf_tasks.append(self._tasks.setdefault(task, len(self._tasks)))
 
+    def start_new_video_files(self) -> None:
+        """The next episode starts new video files (instead of appending to the open ones).
+
+        Ingest starts one per recording, so that how recordings are grouped
+        (one writer, or shards merged afterwards) never changes an encoding.
+        """
+        for camera in self._cameras.values():
+            camera.roll = True
+
     def _start_episode_videos(self, keys: Iterable[str] | None = None) -> None:
         for key in self._videos if keys is None else keys:
             chunk, file, t0 = self._cameras[key].start_own()

@@ -43,10 +43,6 @@ ON_ERROR = ("fail", "skip")
 #: Encoder preset per codec (SVT-AV1 presets are numbers, x264's names).
 CODEC_PRESETS: dict[str, int | str] = {"libsvtav1": 12, "libx264": "veryfast"}
 _QUEUE_EVENTS = 8
-#: workers=1 reads in a thread of this process rather than a worker process.
-THREAD_READER = True
-#: Seconds without any event from a worker process before the run fails.
-WORKER_IDLE_TIMEOUT = 600
 
 #: ("frame", (frame dict, task)) | ("end", EpisodeEnd) | ("stats", dict) | ("error", DockrlError)
 Event = tuple[str, Any]
@@ -120,74 +116,6 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
     yield "stats", stats.to_dict()
 
 
-def _producer(jobs: list[str], tmap: TopicMap, out: Any) -> None:
-    """Worker process: put the events of its files, in order, into ``out``."""
-    for path in jobs:
-        try:
-            for event in file_events(path, tmap):
-                out.put(event)
-        except Exception as err:  # a bug must still reach the parent as one line
-            out.put(("error", PipelineError(f"{path}: ingest worker failed: {err!r}")))
-        out.put(("done", None))
-
-
-def _mp_context() -> Any:
-    """dockrl's one worker start method (:func:`dockrl.executors.mp_context`),
-    with this module preloaded in the ``forkserver`` server.
-
-    It imports the caller's ``__main__``: scripts calling :func:`ingest` with
-    ``workers >= 2`` need the ``if __name__ == "__main__"`` guard.
-    """
-    from dockrl.executors import mp_context
-
-    return mp_context(preload=[__name__])
-
-
-class _Workers:
-    """N producer processes; the events of file i come from worker i mod N, in order."""
-
-    def __init__(self, paths: list[str], tmap: TopicMap, n: int) -> None:
-        ctx = _mp_context()
-        self.n = max(1, min(n, len(paths)))
-        self.queues = [ctx.Queue(maxsize=_QUEUE_EVENTS) for _ in range(self.n)]
-        self.procs = []
-        for k in range(self.n):
-            jobs = [p for i, p in enumerate(paths) if i % self.n == k]
-            proc = ctx.Process(target=_producer, args=(jobs, tmap, self.queues[k]), daemon=True)
-            proc.start()
-            self.procs.append(proc)
-
-    def events(self, position: int) -> Iterator[Event]:
-        """The events of the file at ``position``; the caller drains each file fully."""
-        k = position % self.n
-        idle = 0
-        while True:
-            try:
-                kind, payload = self.queues[k].get(timeout=1.0)
-            except queue_mod.Empty:
-                if not self.procs[k].is_alive():
-                    msg = f"ingest worker {k} died (exit code {self.procs[k].exitcode})"
-                    raise PipelineError(msg) from None
-                idle += 1
-                if idle >= WORKER_IDLE_TIMEOUT:
-                    msg = f"ingest worker {k} sent nothing for {idle} s (hung?)"
-                    raise PipelineError(msg) from None
-                continue
-            idle = 0
-            if kind == "done":
-                return
-            yield kind, payload
-
-    def close(self) -> None:
-        for proc in self.procs:
-            if proc.is_alive():
-                proc.terminate()
-            proc.join(timeout=5)
-        for q in self.queues:
-            q.close()
-            q.cancel_join_thread()
-
-
 class _Thread:
     """One producer thread in this process (no pickling; the decoders release the GIL)."""
 
@@ -239,48 +167,6 @@ class _Thread:
         self.thread.join(timeout=5)
 
 
-def file_events_list(path: str, tmap: TopicMap) -> list[Event]:
-    """All events of one file, for executors that return whole results (Ray)."""
-    try:
-        return list(file_events(path, tmap))
-    except DockrlError as err:
-        return [("error", err)]
-    except Exception as err:  # a bug must still reach the consumer as one line
-        return [("error", PipelineError(f"{path}: ingest reader failed: {err!r}"))]
-
-
-class _Remote:
-    """Files decoded as Ray tasks (:meth:`dockrl.executors.RayExecutor.imap`), at
-    most ``n`` in flight, consumed in input order.
-
-    Each task returns one file's events (its frames with decoded images), so
-    memory holds at most ``n`` files' frames; the writer stays in this process.
-    """
-
-    def __init__(self, paths: list[str], tmap: TopicMap, n: int, address: str | None) -> None:
-        import functools
-
-        from dockrl.executors import make_executor
-
-        self.executor = make_executor("ray", workers=max(1, n), address=address)
-        self.paths = paths
-        task = functools.partial(file_events_list, tmap=tmap)
-        self.results = self.executor.imap(task, paths, window=max(1, n))
-
-    def events(self, position: int) -> Iterator[Event]:
-        from dockrl.errors import ExecutorError
-
-        try:
-            events: list[Event] = next(self.results)
-        except ExecutorError as err:  # Ray itself failed (file errors come as events)
-            msg = f"{self.paths[position]}: ingest task failed on Ray: {err}"
-            raise PipelineError(msg) from err
-        yield from events
-
-    def close(self) -> None:
-        self.executor.close()
-
-
 class _Restart(Exception):
     """Internal: a skipped file had frames in the writer; write again without it."""
 
@@ -297,6 +183,9 @@ class _Options:
     progress: Progress | None
     executor: str = "local"
     address: str | None = None
+    encoder_threads: int | None = None
+    #: (recording, camera key -> image shape) every frame must have (shards: the first's)
+    shapes: tuple[str, dict[str, tuple[int, ...]]] | None = None
 
 
 def _features(tmap: TopicMap, frame: dict[str, Any], image_mode: bool) -> dict[str, Any]:
@@ -338,6 +227,7 @@ class _Attempt:
         from dockrl.datasets.writer import DatasetWriter
 
         opt = self.opt
+        self.shapes_from = self.shapes_from or path
         self.writer = DatasetWriter(
             opt.out,
             fps=opt.tmap.fps,
@@ -347,11 +237,17 @@ class _Attempt:
             use_videos=not opt.image_mode,
             overwrite=opt.overwrite,
         )
-        self.shapes_from = path
 
     def _check_images(self, frame: dict[str, Any], path: str) -> None:
+        """Image sizes as in the first recording (``opt.shapes`` for a shard)."""
+        if self.opt.shapes is not None:
+            self.shapes_from, shapes = self.opt.shapes
+        elif self.writer is not None:
+            shapes = {k: f.shape for k, f in self.writer.features.items()}
+        else:
+            return
         for cam in self.opt.tmap.cameras:
-            want = self.writer.features[cam.key].shape
+            want = shapes[cam.key]
             got = frame[cam.key].shape
             if tuple(got) != tuple(want):
                 msg = (
@@ -386,26 +282,22 @@ class _Attempt:
                 }
             else:
                 frame, task = payload
-                if self.writer is None:
-                    self._open_writer(frame, path)
                 try:
                     self._check_images(frame, path)
                 except EncodingError as err:
                     self._fail(path, err, touched)
                     failed = True
                     continue
+                if self.writer is None:
+                    self._open_writer(frame, path)
+                elif not touched:  # one video file per recording (see start_new_video_files)
+                    self.writer.start_new_video_files()
                 self.writer.add_frame(frame, task)
                 touched = True
 
     def run(self) -> None:
         opt = self.opt
-        pool: _Workers | _Thread | _Remote | None = None
-        if opt.executor == "ray":
-            pool = _Remote(self.paths, opt.tmap, opt.workers, opt.address)
-        elif opt.workers == 1 and THREAD_READER:
-            pool = _Thread(self.paths, opt.tmap)
-        elif opt.workers >= 1:
-            pool = _Workers(self.paths, opt.tmap, opt.workers)
+        pool = _Thread(self.paths, opt.tmap) if opt.workers >= 1 else None
         try:
             for pos, path in enumerate(self.paths):
                 events = pool.events(pos) if pool is not None else file_events(path, opt.tmap)
@@ -456,6 +348,51 @@ def default_report_path(out: Path) -> Path:
     return out.parent / f"{out.name}.ingest-report.json"
 
 
+def first_shapes(paths: list[str], tmap: TopicMap) -> tuple[str, dict[str, tuple[int, ...]]] | None:
+    """The camera image shapes of the first frame of the first readable recording."""
+    if not tmap.cameras:
+        return None
+    for path in paths:
+        events = file_events(path, tmap)
+        try:
+            for kind, payload in events:
+                if kind == "frame":
+                    frame = payload[0]
+                    return path, {c.key: tuple(frame[c.key].shape) for c in tmap.cameras}
+        finally:
+            events.close()  # type: ignore[attr-defined]
+    return None
+
+
+def write_here(paths: list[str], opt: _Options) -> tuple[list[dict[str, Any]], bool]:
+    """Write ``paths`` into ``opt.out`` in this process: the files' report entries and
+    whether a dataset was written (False when every file was skipped)."""
+    errors: dict[str, DockrlError] = {}
+    while True:
+        attempt = _Attempt(opt, [p for p in paths if p not in errors], errors)
+        try:
+            attempt.run()
+            break
+        except _Restart:
+            continue
+    files = [_file_report(p, attempt, errors) for p in paths]
+    writer = attempt.writer
+    if writer is None:
+        return files, False
+    tmap = opt.tmap
+    try:
+        if not tmap.action.vector:
+            writer.set_metadata("actions", list(tmap.action.names))
+        writer.set_metadata("episodes", attempt.meta_episodes)
+        summary = _summary(files)
+        writer.set_metadata("ingest", {"topic_map": tmap.to_dict(), "report": summary})
+        writer.finalize()
+    except BaseException:
+        writer.abort()
+        raise
+    return files, True
+
+
 def _check_args(on_error: str, workers: int, video_codec: str) -> None:
     if on_error not in ON_ERROR:
         msg = f"on_error: expected one of {list(ON_ERROR)}, got {on_error!r}"
@@ -483,16 +420,22 @@ def ingest(
     executor: str = "local",
     address: str | None = None,
     ros_distro: str | None = None,
+    encoder_threads: int | None = None,
 ) -> IngestResult:
     """Ingest recordings ``inputs`` (files, bag directories or directories of them) into
     a dataset at ``out``.
 
-    ``workers``: decoding processes (0 = this process); with
-    ``executor="ray"`` the files are decoded as Ray tasks instead (``workers``
-    in flight, on the cluster at ``address`` or a local instance), with the
-    same dataset as a result; ``ros_distro``: the ROS 2 typestore for bags
-    that carry no message definitions and whose metadata names no
-    distribution (default: the topic map's ``ros_distro``, else humble); ``on_error``:
+    ``workers``: 0 = everything in this process, 1 = recordings decoded in
+    a reader thread while this process encodes, ``N >= 2`` = N shards
+    (contiguous groups of recordings) written in parallel by local worker
+    processes (``executor="ray"``: Ray tasks, on the cluster at ``address``
+    or a local instance) and merged without re-encoding — the dataset's
+    content is the same whatever ``workers`` (every recording's episodes
+    start a new video file); ``encoder_threads``: threads per video encoder
+    (default: the codec's own for one writer, cores / N for N shards);
+    ``ros_distro``: the ROS 2 typestore for bags that carry no message
+    definitions and whose metadata names no distribution (default: the
+    topic map's ``ros_distro``, else humble); ``on_error``:
     ``"fail"`` (the first bad file fails the run, nothing is written) or
     ``"skip"`` (bad files left out, with their reason in the report).
     Returns the dataset path, the report path and the report.
@@ -515,40 +458,30 @@ def ingest(
         out=out,
         workers=workers,
         skip=on_error == "skip",
-        video=VideoConfig(codec=video_codec, preset=CODEC_PRESETS[video_codec]),
+        video=VideoConfig(
+            codec=video_codec, preset=CODEC_PRESETS[video_codec], threads=encoder_threads
+        ),
         image_mode=image_mode,
         overwrite=overwrite,
         progress=progress,
         executor=executor,
         address=address,
+        encoder_threads=encoder_threads,
     )
     if executor not in ("local", "ray"):
         msg = f"executor: unknown executor {executor!r} (choose from local, ray)"
         raise PipelineError(msg)
-    errors: dict[str, DockrlError] = {}
-    while True:
-        attempt = _Attempt(opt, [p for p in paths if p not in errors], errors)
-        try:
-            attempt.run()
-            break
-        except _Restart:
-            continue
-    if attempt.writer is None:
-        first = errors[paths[0]]
+    if executor == "local" and workers <= 1:
+        files, wrote = write_here(paths, opt)
+    else:  # shards written in parallel, then merged (see ingest_shards)
+        from dockrl.pipeline.stages.ingest_shards import write_sharded
+
+        files, wrote = write_sharded(paths, opt)
+    if not wrote:
+        first = next((f["error"] for f in files if f.get("error")), "?")
         msg = f"{paths[0]}: no input file could be ingested (first error: {first})"
         raise SourceError(msg)
-    files = [_file_report(p, attempt, errors) for p in paths]
     summary = _summary(files)
-    writer = attempt.writer
-    try:
-        if not tmap.action.vector:
-            writer.set_metadata("actions", list(tmap.action.names))
-        writer.set_metadata("episodes", attempt.meta_episodes)
-        writer.set_metadata("ingest", {"topic_map": tmap.to_dict(), "report": summary})
-        writer.finalize()
-    except BaseException:
-        writer.abort()
-        raise
     report = {"dataset": str(out), "topic_map": tmap.source, "summary": summary, "files": files}
     report_file.parent.mkdir(parents=True, exist_ok=True)
     report_file.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
