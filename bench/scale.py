@@ -1,11 +1,17 @@
 """Scale-out benchmark: ingest of many recordings and many evaluation episodes
 with 1 and 2 workers, on the local process pool and on Ray (not a test).
 
-    python bench/scale.py [--recordings 32] [--episodes 1000] [--no-ray]
+    python bench/scale.py [--recordings 16] [--seconds 4] [--repeat 2] [--episodes 1000]
+                          [--no-ray] [--no-evaluate]
 
-Prints wall times and speed-up ratios (2 workers / 1 worker, each against its
-own 1-worker baseline measured in the same run), checks that every executor
-and worker count gives identical results, and ends with one JSON line.
+Ingest: ``--recordings`` MCAP files of a 640x480 camera at 30 fps (``--seconds``
+each, bench/ingest.py's synthetic scene, AV1), ``dockrl ingest --workers 1`` vs
+``--workers 2`` with ``--encoder-threads 1`` (so one worker cannot use both
+cores through its encoder), alternated, best of ``--repeat``, per executor;
+the datasets must be byte-identical (asserted). Evaluate: ``--episodes``
+episodes with 1 and 2 workers. Prints wall times and speed-ups (2 workers vs
+its own 1-worker run, same run) and ends with one JSON line
+(``ingest_speedup_2_workers``: {executor: ratio}).
 """
 
 from __future__ import annotations
@@ -21,31 +27,35 @@ from pathlib import Path
 from typing import Any
 
 
-def _dataset_digest(root: Path) -> str:
-    """Hash of the data parquet contents (row values), independent of file mtimes."""
-    import pyarrow.parquet as pq
-
+def _tree_digest(root: Path) -> str:
+    """Hash of every file's bytes under ``root`` (relative paths included)."""
     h = hashlib.sha256()
-    for p in sorted((root / "data").rglob("*.parquet")):
-        t = pq.read_table(p)
-        for col in sorted(t.column_names):
-            h.update(col.encode())
-            h.update(repr(t.column(col).to_pylist()).encode())
+    for p in sorted(root.rglob("*")):
+        if p.is_file():
+            h.update(str(p.relative_to(root)).encode())
+            h.update(hashlib.sha256(p.read_bytes()).digest())
     return h.hexdigest()[:16]
+
+
+def _topic_map(path: Path) -> Path:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from ingest import TOPIC_MAP  # bench/ingest.py
+
+    path.write_text(TOPIC_MAP)
+    return path
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--recordings", type=int, default=32)
+    ap.add_argument("--recordings", type=int, default=16)
+    ap.add_argument("--seconds", type=float, default=4.0, help="Length of each recording.")
+    ap.add_argument("--repeat", type=int, default=2, help="Ingest runs per setting (best).")
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--no-ray", action="store_true", help="Skip the Ray executor.")
-    ap.add_argument(
-        "--perception",
-        default="rendered",
-        choices=["rendered", "analytic"],
-        help="Recordings with camera images (rendered: real decode work) or state only.",
-    )
+    ap.add_argument("--no-evaluate", action="store_true", help="Ingest only.")
     args = ap.parse_args(argv)
+
+    import os
 
     from dockrl.pipeline.stages.discretize import discretize_dataset
     from dockrl.pipeline.stages.evaluate import evaluate
@@ -55,20 +65,27 @@ def main(argv: list[str] | None = None) -> int:
 
     executors = ["local"] if args.no_ray else ["local", "ray"]
     work = Path(tempfile.mkdtemp(prefix="dockrl-scale-"))
-    out: dict[str, Any] = {"recordings": args.recordings, "episodes": args.episodes}
+    out: dict[str, Any] = {
+        "recordings": args.recordings,
+        "seconds_each": args.seconds,
+        "episodes": args.episodes,
+        "load_avg_1m_start": round(os.getloadavg()[0], 2),
+    }
     try:
+        from ingest import make_recording  # bench/ingest.py (on the path via _topic_map)
+
         rec = work / "recordings"
+        rec.mkdir()
+        tmap = _topic_map(work / "map.toml")
         t0 = time.perf_counter()
-        record_demonstrations(
-            "dock-forward",
-            args.recordings,
-            rec,
-            seed=0,
-            until_kept=True,
-            perception=args.perception,
+        frames = sum(
+            make_recording(rec / f"rec-{i:03d}.mcap", args.seconds) for i in range(args.recordings)
         )
-        print(f"recorded {args.recordings} MCAP files in {time.perf_counter() - t0:.1f} s")
-        tmap = rec / "topic_map.toml"
+        out["frames"] = frames
+        print(
+            f"wrote {args.recordings} MCAP files ({frames} frames)"
+            f" in {time.perf_counter() - t0:.1f} s"
+        )
 
         if "ray" in executors:
             # one local Ray instance for all Ray runs; its start-up is reported apart
@@ -80,23 +97,40 @@ def main(argv: list[str] | None = None) -> int:
             print(f"ray start-up               {out['ray_startup_s']:8.2f} s (not in the runs)")
 
         digests: dict[str, str] = {}
+        speedups: dict[str, float] = {}
         for ex in executors:
+            best = {1: float("inf"), 2: float("inf")}
+            for rep in range(args.repeat):
+                for workers in (1, 2):  # alternated
+                    name = f"ingest_{ex}_{workers}"
+                    dest = work / f"{name}-{rep}"
+                    t0 = time.perf_counter()
+                    ingest([rec], tmap, dest, workers=workers, executor=ex, encoder_threads=1)
+                    best[workers] = min(best[workers], time.perf_counter() - t0)
+                    digests[f"{name}-{rep}"] = _tree_digest(dest)
+                    shutil.rmtree(dest)
             for workers in (1, 2):
-                name = f"ingest_{ex}_{workers}"
-                dest = work / name
-                t0 = time.perf_counter()
-                ingest([rec], tmap, dest, workers=workers, executor=ex)
-                out[f"{name}_s"] = round(time.perf_counter() - t0, 3)
-                digests[name] = _dataset_digest(dest)
-                print(f"{name:22s} {out[f'{name}_s']:8.2f} s")
-            out[f"ingest_{ex}_speedup"] = round(
-                out[f"ingest_{ex}_1_s"] / out[f"ingest_{ex}_2_s"], 3
-            )
+                out[f"ingest_{ex}_{workers}_s"] = round(best[workers], 3)
+                print(
+                    f"ingest {ex:5s} {workers} worker(s) {best[workers]:8.2f} s"
+                    f" (best of {args.repeat})"
+                )
+            speedups[ex] = round(best[1] / best[2], 3)
         out["ingest_identical"] = len(set(digests.values())) == 1
+        if not out["ingest_identical"]:
+            raise SystemExit(f"ingest outputs differ: {digests}")
+        out["ingest_speedup_2_workers"] = speedups
+        for ex, ratio in speedups.items():
+            print(f"ingest speed-up 2 vs 1 workers ({ex}): x{ratio} (goal >= 1.7 on 2 cores)")
+        print("ingest datasets byte-identical for every executor and worker count")
+        out["load_avg_1m_after_ingest"] = round(os.getloadavg()[0], 2)
+        if args.no_evaluate:
+            return _finish(out, work)
 
-        disc = discretize_dataset(
-            work / "ingest_local_1", work / "disc", "dock-forward", coverage=False
-        ).output
+        demos = work / "demos"
+        record_demonstrations("dock-forward", 8, demos, seed=0, until_kept=True)
+        demo_ds = ingest([demos], demos / "topic_map.toml", work / "demo-ds", workers=0).dataset
+        disc = discretize_dataset(demo_ds, work / "disc", "dock-forward", coverage=False).output
         policy = train_policy(disc, work / "policy", TrainConfig(trials=100, seed=0)).out
 
         results: dict[str, list[tuple[Any, ...]]] = {}
@@ -120,16 +154,16 @@ def main(argv: list[str] | None = None) -> int:
         first = next(iter(results.values()))
         out["evaluate_identical"] = all(r == first for r in results.values())
         for ex in executors:
-            print(
-                f"speed-up 2 vs 1 workers ({ex}): ingest x{out[f'ingest_{ex}_speedup']}, "
-                f"evaluate x{out[f'evaluate_{ex}_speedup']}"
-            )
-        print(
-            f"identical results: ingest {out['ingest_identical']}, "
-            f"evaluate {out['evaluate_identical']}"
-        )
-    finally:
+            print(f"evaluate speed-up 2 vs 1 workers ({ex}): x{out[f'evaluate_{ex}_speedup']}")
+        print(f"identical evaluation results: {out['evaluate_identical']}")
+        return _finish(out, work)
+    except BaseException:
         shutil.rmtree(work, ignore_errors=True)
+        raise
+
+
+def _finish(out: dict[str, Any], work: Path) -> int:
+    shutil.rmtree(work, ignore_errors=True)
     print(json.dumps(out))
     return 0
 
