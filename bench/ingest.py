@@ -1,27 +1,32 @@
-"""Benchmark `dockrl ingest` against its two floors: MCAP decoding and video encoding.
+"""Benchmark `dockrl ingest` against its floors and against lerobot 0.4.4's own writer.
 
 Generates a ROS 2 MCAP with a 640x480 rgb8 camera at 30 fps, a 100 Hz state
 topic and a 10 Hz action topic (``--seconds`` long, default 20 s = 600
 frames), and a 4x longer one. Each figure is measured in a fresh subprocess
-(wall time, ``resource.getrusage`` max RSS of the process and its children):
+(wall time; CPU seconds; peak RSS = ``VmHWM``):
 
-* ``decode``: iterate every decoded message (mcap reader + ROS 2 decoder);
-* ``encode``: PyAV-encode the same frames with the same codec settings;
-* ``ingest``: ``dockrl.pipeline.stages.ingest.ingest`` (frames clocked by the camera).
+* ``ingest``: ``dockrl.pipeline.stages.ingest.ingest`` (frames clocked by the camera);
+* ``lerobot`` (when ``DOCKRL_LEROBOT_PYTHON`` names a lerobot 0.4.4 python):
+  ``LeRobotDataset.create(..., streaming_encoding=True)`` / ``add_frame`` /
+  ``save_episode`` / ``finalize`` on the same frames from memory, same codec,
+  crf, GOP and preset (bench/lerobot_writer.py). ``ingest`` and ``lerobot``
+  are alternated, best of ``--repeat`` (3) each; ``ratio_vs_lerobot`` =
+  dockrl frames/s / lerobot frames/s (goal >= 1.5). dockrl's figure includes
+  reading and decoding the MCAP, lerobot's starts from decoded frames;
+* where ingest's time goes, each part alone, sequential CPU work (ingest
+  overlaps them on a reader thread and an encoder thread): ``read`` (MCAP
+  chunks and records, CRCs checked) and ``read_nocrc`` (unchecked; the
+  difference is the CRC cost), ``cdr`` (+ CDR decoding of every message),
+  ``image`` (+ camera messages to RGB arrays), ``sync`` (+ the as-of join:
+  dockrl's whole reading side), ``stats`` (exact pixel histograms of the
+  frames from memory) and ``encode`` (PyAV encoding of the frames).
 
-Also printed: CPU seconds (user + sys, process and children) of each, so the
-overlap can be judged on a busy machine: with two idle cores ingest's wall
-time can approach max(decode, encode) only if its CPU time is close to
-decode + encode. With ``--workers >= 2`` the reader processes are children
-of the forkserver, so their CPU and RSS are not in these figures (main only).
+Prints the breakdown, ``ratio_vs_lerobot``, ingest / max(decode, encode)
+(the old floor ratio), frames/s, peak RSS for the 1x and 4x recordings (flat)
+and the machine's 1-minute load average; the last line is one JSON object
+with every figure.
 
-Prints ratio = ingest / max(decode, encode) (target <= 1.25), the lower bound
-CPU-time / cores puts on ingest's wall time (and the CPU budget the target
-leaves on this machine), ingest frames/s
-and the peak RSS for the 1x and 4x recordings (target: flat). The last line
-is one JSON object with all figures.
-
-    .venv/bin/python bench/ingest.py [--seconds 20] [--codec libsvtav1] [--workers 1]
+    .venv/bin/python bench/ingest.py [--seconds 20] [--codec libsvtav1] [--workers 1] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -135,6 +140,58 @@ def _decode(mcap: Path) -> dict[str, Any]:
     return {"messages": n}
 
 
+def _read(mcap: Path, crc: bool) -> dict[str, Any]:
+    from mcap.reader import SeekingReader
+
+    n = 0
+    with mcap.open("rb") as f:
+        reader = SeekingReader(f, validate_crcs=crc)
+        for _item in reader.iter_messages(log_time_order=True):
+            n += 1
+    return {"messages": n}
+
+
+def _topic_map_of(d: Path) -> Any:
+    from dockrl.datasets.topic_map import load_topic_map
+
+    tm = d / "bench-map.toml"
+    tm.write_text(TOPIC_MAP)
+    return load_topic_map(tm)
+
+
+def _reading(mcap: Path, upto: str) -> dict[str, Any]:
+    """dockrl's reading side up to ``upto``: cdr | image | sync."""
+    from dockrl.datasets.mcap_source import McapSource, decode_image
+    from dockrl.pipeline.stages.ingest import file_events
+
+    tmap = _topic_map_of(mcap.parent)
+    n = 0
+    if upto == "sync":
+        for kind, _payload in file_events(str(mcap), tmap):
+            n += kind == "frame"
+        return {"frames": n}
+    with McapSource(mcap) as src:
+        for msg in src.iter_messages(tmap.topics()):
+            if upto == "image" and msg.topic == CAMERA:
+                decode_image(msg)
+            else:
+                msg.decode()
+            n += 1
+    return {"messages": n}
+
+
+def _stats(n_frames: int) -> dict[str, Any]:
+    from dockrl.datasets.stats import ImageHistogram
+
+    pool = [frame(k) for k in range(60)]
+    t = time.perf_counter()
+    hist = ImageHistogram()
+    for k in range(n_frames):
+        hist.add(pool[k % len(pool)])
+    hist.stats()
+    return {"frames": n_frames, "inner_s": time.perf_counter() - t}
+
+
 def _encode(mcap: Path, codec: str, n_frames: int, out: Path) -> dict[str, Any]:
     import av
 
@@ -163,11 +220,32 @@ def _ingest(mcap: Path, codec: str, workers: int, out: Path) -> dict[str, Any]:
     return {"frames": res.report["summary"]["frames"], "dropped": res.report["summary"]["dropped"]}
 
 
+def _preload() -> None:
+    """Import every module a measurement uses, so no timing includes imports (the
+    lerobot peer's timing excludes its imports too)."""
+    import av  # noqa: F401
+    import cv2  # noqa: F401
+    import mcap.reader  # noqa: F401
+    import mcap_ros2.decoder  # noqa: F401
+
+    import dockrl.datasets.mcap_source  # noqa: F401
+    import dockrl.datasets.stats  # noqa: F401
+    import dockrl.datasets.writer  # noqa: F401
+    import dockrl.pipeline.stages.ingest  # noqa: F401
+
+
 def child(argv: list[str]) -> None:
     what, mcap = argv[0], Path(argv[1])
+    _preload()
     t = time.perf_counter()
     if what == "decode":
         info = _decode(mcap)
+    elif what in ("read", "read_nocrc"):
+        info = _read(mcap, crc=what == "read")
+    elif what in ("cdr", "image", "sync"):
+        info = _reading(mcap, what)
+    elif what == "stats":
+        info = _stats(int(argv[2]))
     elif what == "encode":
         info = _encode(mcap, argv[2], int(argv[3]), Path(argv[4]))
     else:
@@ -178,9 +256,31 @@ def child(argv: list[str]) -> None:
         resource.getrusage(resource.RUSAGE_CHILDREN),
     )
     info["cpu_s"] = me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
-    info["rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    info["rss_mb"] = _vm_hwm_kb() / 1024  # not ru_maxrss: it carries the parent's RSS
     info["children_rss_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(json.dumps(info))
+
+
+def _vm_hwm_kb() -> int:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1])
+    return 0
+
+
+def run_lerobot(python: str, root: Path, n_frames: int) -> dict[str, Any]:
+    """One run of lerobot's writer (bench/lerobot_writer.py) in a fresh process."""
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(root.parent / "hf-home")}
+    script = Path(__file__).resolve().parent / "lerobot_writer.py"
+    out = subprocess.run(
+        [python, str(script), str(root), str(n_frames)],
+        check=True,
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    result: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+    return result
 
 
 def run_child(*args: str) -> dict[str, Any]:
@@ -197,7 +297,10 @@ def main() -> None:
     ap.add_argument("--codec", default="libsvtav1", choices=["libsvtav1", "libx264"])
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--long-factor", type=int, default=4)
+    ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
+    lerobot_py = os.environ.get("DOCKRL_LEROBOT_PYTHON")
+    load_start = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="dockrl-bench-") as tmp:
         d = Path(tmp)
         short, long_ = d / "short.mcap", d / "long.mcap"
@@ -205,47 +308,78 @@ def main() -> None:
         n4 = make_recording(long_, args.seconds * args.long_factor)
         print(f"recording: {n1} frames {W}x{H} @ {FPS} fps, state {STATE_HZ} Hz "
               f"({short.stat().st_size / 1e6:.0f} MB); long: {n4} frames")  # fmt: skip
+        parts = {
+            "read": run_child("read", str(short)),
+            "read_nocrc": run_child("read_nocrc", str(short)),
+            "cdr": run_child("cdr", str(short)),
+            "image": run_child("image", str(short)),
+            "sync": run_child("sync", str(short)),
+            "stats": run_child("stats", str(short), str(n1)),
+        }
         dec = run_child("decode", str(short))
         enc = run_child("encode", str(short), args.codec, str(n1), str(d / "raw.mp4"))
-        ing = run_child("ingest", str(short), args.codec, str(args.workers), str(d / "ds1"))
+        ing: dict[str, Any] = {"seconds": float("inf")}
+        peer: dict[str, Any] = {"seconds": float("inf")}
+        for rep in range(args.repeat):  # alternated, best of --repeat each
+            run = run_child("ingest", str(short), args.codec, str(args.workers), str(d / "ds1"))
+            ing = run if run["seconds"] < ing["seconds"] else ing
+            if lerobot_py and args.codec == "libsvtav1":
+                got = run_lerobot(lerobot_py, d / f"lerobot-{rep}", n1)
+                peer = got if got["seconds"] < peer["seconds"] else peer
         ing4 = run_child("ingest", str(long_), args.codec, str(args.workers), str(d / "ds4"))
     floor = max(dec["seconds"], enc["seconds"])
     ratio = ing["seconds"] / floor
     fps = ing["frames"] / ing["seconds"]
     peak1 = max(ing["rss_mb"], ing["children_rss_mb"])
     peak4 = max(ing4["rss_mb"], ing4["children_rss_mb"])
-    print(f"raw decode  {dec['seconds']:7.2f} s  ({dec['messages']} messages)")
-    print(f"raw encode  {enc['seconds']:7.2f} s  ({args.codec}, {n1} frames)")
-    print(f"ingest      {ing['seconds']:7.2f} s  ({ing['frames']} frames, workers={args.workers})")
-    print(f"ratio ingest / max(decode, encode) = {ratio:.2f}  (target <= 1.25)")
-    cpu_ratio = ing["cpu_s"] / (dec["cpu_s"] + enc["cpu_s"])
-    print(f"CPU seconds: decode {dec['cpu_s']:.2f}, encode {enc['cpu_s']:.2f}, "
-          f"ingest {ing['cpu_s']:.2f} (ingest / (decode + encode) = {cpu_ratio:.2f})")  # fmt: skip
-    # On a CPU-bound machine wall >= CPU / cores: the target needs ingest's CPU time
-    # to fit in 1.25 * floor * cores, which decode + encode alone nearly fill.
+    sec = {k: v["seconds"] for k, v in parts.items()}
+    breakdown = {
+        "mcap_read": sec["read_nocrc"],
+        "crc": sec["read"] - sec["read_nocrc"],
+        "cdr_decode": sec["cdr"] - sec["read"],
+        "image_to_array": sec["image"] - sec["cdr"],
+        "sync_and_frames": sec["sync"] - sec["image"],
+        "statistics": parts["stats"]["inner_s"],
+        "encode": enc["inner_s"],
+    }
+    print("where the time goes (each part alone, sequential):")
+    for name, value in breakdown.items():
+        print(f"  {name:16s} {value:7.2f} s")
+    print(f"  {'reading side':16s} {sec['sync']:7.2f} s (read + decode + sync)")
+    print(f"ingest      {ing['seconds']:7.2f} s  ({ing['frames']} frames, workers={args.workers},"
+          f" best of {args.repeat}; CPU {ing['cpu_s']:.2f} s)")  # fmt: skip
+    out: dict[str, Any] = {}
+    if np.isfinite(peer["seconds"]):
+        peer_fps = peer["frames"] / peer["seconds"]
+        out["lerobot_s"] = round(peer["seconds"], 3)
+        out["lerobot_fps"] = round(peer_fps, 1)
+        out["ratio_vs_lerobot"] = round(fps / peer_fps, 3)
+        print(f"lerobot     {peer['seconds']:7.2f} s  (LeRobotDataset streaming_encoding=True,"
+              f" frames from memory, best of {args.repeat})")  # fmt: skip
+        print(f"ratio_vs_lerobot = {fps / peer_fps:.2f}  (dockrl {fps:.1f} frames/s incl. MCAP"
+              f" decoding / lerobot {peer_fps:.1f} frames/s; goal >= 1.5)")  # fmt: skip
+    else:
+        print("lerobot peer not measured (set DOCKRL_LEROBOT_PYTHON; libsvtav1 only)")
+    print(f"raw decode  {dec['seconds']:7.2f} s, raw encode {enc['seconds']:7.2f} s:"
+          f" ingest / max(decode, encode) = {ratio:.2f}")  # fmt: skip
     cores = len(os.sched_getaffinity(0))
-    cpu_floor_s = ing["cpu_s"] / cores
-    budget = 1.25 * floor * cores
-    print(f"{cores} cores: ingest wall >= CPU / cores = {cpu_floor_s:.2f} s "
-          f"(ratio >= {cpu_floor_s / floor:.2f}; cores busy {ing['cpu_s'] / ing['seconds']:.2f}); "
-          f"ratio 1.25 needs ingest CPU <= {budget:.2f} s, decode + encode alone "
-          f"{dec['cpu_s'] + enc['cpu_s']:.2f} s")  # fmt: skip
-    print(f"ingest {fps:.1f} frames/s")
+    print(f"ingest {fps:.1f} frames/s; {cores} cores, load average {load_start:.1f} at the start,"
+          f" {os.getloadavg()[0]:.1f} at the end")  # fmt: skip
     print(f"peak RSS 1x {peak1:.0f} MB, {args.long_factor}x {peak4:.0f} MB "
-          f"(ratio {peak4 / peak1:.2f}; main {ing['rss_mb']:.0f}/{ing4['rss_mb']:.0f} MB, "
-          f"workers {ing['children_rss_mb']:.0f}/{ing4['children_rss_mb']:.0f} MB)")  # fmt: skip
-    print(json.dumps({
-        "frames": n1, "codec": args.codec, "workers": args.workers,
+          f"(ratio {peak4 / peak1:.2f})")  # fmt: skip
+    out.update({
+        "frames": n1, "codec": args.codec, "workers": args.workers, "repeat": args.repeat,
         "decode_s": round(dec["seconds"], 3), "encode_s": round(enc["seconds"], 3),
         "ingest_s": round(ing["seconds"], 3), "ratio": round(ratio, 3),
-        "ingest_fps": round(fps, 1), "cpu_decode_s": round(dec["cpu_s"], 2),
-        "cpu_encode_s": round(enc["cpu_s"], 2), "cpu_ingest_s": round(ing["cpu_s"], 2),
-        "cpu_ratio": round(cpu_ratio, 3), "cores": cores,
-        "ratio_cpu_bound": round(cpu_floor_s / floor, 3),
-        "cpu_budget_for_target_s": round(budget, 2), "ingest_long_s": round(ing4["seconds"], 3),
+        "ingest_fps": round(fps, 1), "cpu_ingest_s": round(ing["cpu_s"], 2),
+        "breakdown_s": {k: round(v, 3) for k, v in breakdown.items()},
+        "reading_side_s": round(sec["sync"], 3), "cores": cores,
+        "load_avg_1m": [round(load_start, 2), round(os.getloadavg()[0], 2)],
+        "ingest_long_s": round(ing4["seconds"], 3),
         "peak_rss_mb_1x": round(peak1, 1), "peak_rss_mb_4x": round(peak4, 1),
         "rss_ratio_4x_1x": round(peak4 / peak1, 3),
-    }))  # fmt: skip
+    })  # fmt: skip
+    print(json.dumps(out))
 
 
 if __name__ == "__main__":

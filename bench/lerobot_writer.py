@@ -1,0 +1,71 @@
+"""The peer of bench/ingest.py: lerobot 0.4.4's own writer on the same frames, from memory.
+
+Run under the lerobot environment's python (``DOCKRL_LEROBOT_PYTHON``), not
+dockrl's; bench/ingest.py starts it in a fresh process per run:
+
+    $DOCKRL_LEROBOT_PYTHON bench/lerobot_writer.py OUT_ROOT N_FRAMES
+
+``LeRobotDataset.create(..., streaming_encoding=True)`` (libsvtav1, yuv420p,
+g=2, crf 30, preset 12: dockrl's settings), one ``add_frame`` per frame of
+bench/ingest.py's synthetic scene plus the same state / action / reward /
+done columns, ``save_episode``, ``finalize``. Prints one JSON line: seconds
+(create to finalize; imports excluded) and frames.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+# torchvision 0.28 registers kernels for ops that the CPU torch build does not
+# define; define their schemas first or `import torchvision` fails (as the probe).
+_tv_lib = torch.library.Library("torchvision", "DEF")
+_tv_lib.define("nms(Tensor dets, Tensor scores, float iou_threshold) -> Tensor")
+_tv_lib.define("qnms(Tensor dets, Tensor scores, float iou_threshold) -> Tensor")
+
+from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from ingest import FPS, H, W, frame  # noqa: E402  (bench/ingest.py: numpy only)
+
+
+def main(root: str, n_frames: int) -> None:
+    features = {
+        "observation.state": {"dtype": "float32", "shape": (3,), "names": ["d", "phi", "alpha"]},
+        "action": {"dtype": "int64", "shape": (1,), "names": ["F", "B", "L", "R", "TL", "TR"]},
+        "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
+        "next.done": {"dtype": "bool", "shape": (1,), "names": None},
+        "observation.images.head": {
+            "dtype": "video",
+            "shape": (H, W, 3),
+            "names": ["height", "width", "channels"],
+        },
+    }
+    pool = [frame(k) for k in range(60)]  # the frames bench/ingest.py records
+    t0 = time.perf_counter()
+    ds = LeRobotDataset.create(
+        "dockrl/bench", fps=FPS, features=features, root=root, streaming_encoding=True
+    )
+    for k in range(n_frames):
+        ds.add_frame(
+            {
+                "observation.state": np.array([100.0 - k * 0.01, 0.1, -0.1], np.float32),
+                "action": np.array([k % 4], np.int64),
+                "next.reward": np.array([0.0], np.float32),
+                "next.done": np.array([k == n_frames - 1]),
+                "observation.images.head": pool[k % len(pool)],
+                "task": "bench",
+            }
+        )
+    ds.save_episode()
+    ds.finalize()
+    print(json.dumps({"seconds": time.perf_counter() - t0, "frames": n_frames}))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], int(sys.argv[2]))
