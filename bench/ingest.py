@@ -228,9 +228,9 @@ def _preload() -> None:
     import mcap.reader  # noqa: F401
     import mcap_ros2.decoder  # noqa: F401
 
-    import dockrl.datasets.mcap_source  # noqa: F401
-    import dockrl.datasets.stats  # noqa: F401
-    import dockrl.datasets.writer  # noqa: F401
+    import dockrl.datasets.mcap_source
+    import dockrl.datasets.stats
+    import dockrl.datasets.writer
     import dockrl.pipeline.stages.ingest  # noqa: F401
 
 
