@@ -358,6 +358,9 @@ def main() -> None:
               f" frames from memory, best of {args.repeat})")  # fmt: skip
         print(f"ratio_vs_lerobot = {fps / peer_fps:.2f}  (dockrl {fps:.1f} frames/s incl. MCAP"
               f" decoding / lerobot {peer_fps:.1f} frames/s; goal >= 1.5)")  # fmt: skip
+        out["cpu_lerobot_s"] = round(peer["cpu_s"], 2)
+        print(f"CPU seconds: dockrl {ing['cpu_s']:.2f}, lerobot {peer['cpu_s']:.2f}, raw encode"
+              f" {enc['cpu_s']:.2f}")  # fmt: skip
     else:
         print("lerobot peer not measured (set DOCKRL_LEROBOT_PYTHON; libsvtav1 only)")
     print(f"raw decode  {dec['seconds']:7.2f} s, raw encode {enc['seconds']:7.2f} s:"

@@ -9,12 +9,13 @@ dockrl's; bench/ingest.py starts it in a fresh process per run:
 g=2, crf 30, preset 12: dockrl's settings), one ``add_frame`` per frame of
 bench/ingest.py's synthetic scene plus the same state / action / reward /
 done columns, ``save_episode``, ``finalize``. Prints one JSON line: seconds
-(create to finalize; imports excluded) and frames.
+(create to finalize; imports excluded), CPU seconds and frames.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -47,6 +48,7 @@ def main(root: str, n_frames: int) -> None:
         },
     }
     pool = [frame(k) for k in range(60)]  # the frames bench/ingest.py records
+    c0 = os.times()
     t0 = time.perf_counter()
     ds = LeRobotDataset.create(
         "dockrl/bench", fps=FPS, features=features, root=root, streaming_encoding=True
@@ -64,7 +66,10 @@ def main(root: str, n_frames: int) -> None:
         )
     ds.save_episode()
     ds.finalize()
-    print(json.dumps({"seconds": time.perf_counter() - t0, "frames": n_frames}))
+    seconds = time.perf_counter() - t0
+    c1 = os.times()
+    cpu = (c1.user - c0.user) + (c1.system - c0.system)
+    print(json.dumps({"seconds": seconds, "frames": n_frames, "cpu_s": cpu}))
 
 
 if __name__ == "__main__":
