@@ -104,9 +104,14 @@ def main(argv: list[str] | None = None) -> int:
                 for workers in (1, 2):  # alternated
                     name = f"ingest_{ex}_{workers}"
                     dest = work / f"{name}-{rep}"
-                    t0 = time.perf_counter()
+                    c0, t0 = os.times(), time.perf_counter()
                     ingest([rec], tmap, dest, workers=workers, executor=ex, encoder_threads=1)
-                    best[workers] = min(best[workers], time.perf_counter() - t0)
+                    wall = time.perf_counter() - t0
+                    if workers == 1 and ex == "local":  # in this process: its CPU is ours
+                        c1 = os.times()
+                        cpu = (c1.user - c0.user) + (c1.system - c0.system)
+                        out["ingest_local_1_cores_busy"] = round(cpu / wall, 2)
+                    best[workers] = min(best[workers], wall)
                     digests[f"{name}-{rep}"] = _tree_digest(dest)
                     shutil.rmtree(dest)
             for workers in (1, 2):
@@ -122,6 +127,10 @@ def main(argv: list[str] | None = None) -> int:
         out["ingest_speedup_2_workers"] = speedups
         for ex, ratio in speedups.items():
             print(f"ingest speed-up 2 vs 1 workers ({ex}): x{ratio} (goal >= 1.7 on 2 cores)")
+        busy = out.get("ingest_local_1_cores_busy")
+        if busy:  # a reader thread + an encoder thread: one worker already overlaps work
+            print(f"one worker keeps {busy} cores busy (reader, writer and encoder threads):"
+                  f" on 2 idle cores 2 workers can gain at most x{2 / busy:.2f}")  # fmt: skip
         print("ingest datasets byte-identical for every executor and worker count")
         out["load_avg_1m_after_ingest"] = round(os.getloadavg()[0], 2)
         if args.no_evaluate:
