@@ -13,14 +13,15 @@
 - **statistics**: per-episode statistics are copied; the dataset's are
   recomputed exactly (numeric quantiles over every frame, pixel quantiles
   from the merged histograms), as a single write would have them;
-- **provenance**: ``meta/dockrl.json["episodes"][i]`` = the source episode's
-  own entry plus ``source_dataset`` (the spec as given) and
-  ``source_episode``; the other sidecar keys are the first source's, and
-  ``merge`` lists the sources.
+- **provenance**: each episode keeps its source episode's provenance record
+  (:class:`~dockrl.datasets.sidecar.EpisodeProvenance`: the recording it came
+  from) with ``source_dataset`` (the source as given) and ``source_episode``;
+  the other sidecar keys are the first source's, and ``runs["merge"]`` lists
+  the sources.
 
 The sources must agree on fps and on every feature (dtype, shape, names —
 so action names — and a video's codec, size and pixel format), and on the
-sidecar's ``discretizer`` / ``actions`` when present; a mismatch is a
+sidecar's spec / action names when present; a mismatch is a
 :class:`~dockrl.errors.DatasetError` naming the source and the field. The
 sources are only read; an error leaves nothing at ``out``.
 """
@@ -28,29 +29,22 @@ sources are only read; an error leaves nothing at ``out``.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from dockrl.datasets.info import DEFAULT_FEATURE_NAMES, Feature
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.reuse import PixelSource
+from dockrl.datasets.sidecar import Sidecar, agreement_problem, merge_sidecars
 from dockrl.datasets.values import EpisodeTasks
 from dockrl.datasets.writer import DatasetWriter
 from dockrl.errors import DatasetError
 
-#: Sidecar keys that must agree between merged datasets (they give columns their meaning).
-AGREEING_KEYS = ("discretizer", "actions")
 #: Video stream properties that must agree (a segment is copied as encoded).
 VIDEO_KEYS = ("video.codec", "video.pix_fmt", "video.height", "video.width")
 
 Progress = Callable[[int, int], None]
-EntryFn = Callable[[int, str, int, dict[str, Any]], dict[str, Any]]
-
-
-def default_entry(position: int, label: str, episode: int, entry: dict[str, Any]) -> dict[str, Any]:
-    """An episode's own provenance plus where the merge took it from."""
-    return {**entry, "source_dataset": label, "source_episode": episode}
 
 
 @dataclass(frozen=True)
@@ -96,11 +90,10 @@ def check_compatible(first: DatasetReader, other: DatasetReader, name: str) -> N
         if problem is not None:
             msg = f"{where}: {problem} in {first.root}"
             raise DatasetError(msg)
-    for key in AGREEING_KEYS:
-        va, vb = first.metadata.get(key), other.metadata.get(key)
-        if va != vb:
-            msg = f"{name}: meta/dockrl.json: {key}: differs from {first.root} ({vb} vs {va})"
-            raise DatasetError(msg)
+    problem = agreement_problem(first.sidecar, other.sidecar)
+    if problem is not None:
+        msg = f"{name}: meta/dockrl.json: {problem} ({first.root})"
+        raise DatasetError(msg)
 
 
 def merge_datasets(
@@ -110,19 +103,19 @@ def merge_datasets(
     names: Sequence[str] | None = None,
     overwrite: bool = False,
     metadata: dict[str, Any] | None = None,
-    episode_entry: EntryFn | None = None,
-    record_sources: bool = True,
+    origins: Sequence[str | None] | None = None,
+    sidecar: Sidecar | None = None,
     progress: Progress | None = None,
 ) -> MergeResult:
     """Merge dataset directories ``sources`` into ``out`` (see the module docstring).
 
     ``names`` label the sources in errors and provenance (default: their
     paths; e.g. the hub refs they were resolved from); ``metadata`` keys
-    are added to the output's sidecar; ``episode_entry(source position,
-    label, source episode, its entry)`` makes an episode's provenance entry
-    (default: the entry plus ``source_dataset`` and ``source_episode``);
-    ``record_sources=False`` leaves out the sidecar's ``merge`` key (e.g.
-    for shards of one ingest, which are temporary).
+    are added to the output's sidecar; ``origins`` (one per source, None =
+    keep) set the episodes' ``origin`` (e.g. ``"refine"`` for a refine
+    iteration's additions). Provenance: :func:`~dockrl.datasets.sidecar.merge_sidecars`,
+    unless ``sidecar`` is given (written as it is: e.g. the shards of one
+    ingest, whose merged dataset is that ingest's).
     """
     if not sources:
         msg = "merge: no input dataset given"
@@ -146,7 +139,18 @@ def merge_datasets(
         if k not in DEFAULT_FEATURE_NAMES and not f.is_visual
     ]
     total = sum(r.num_episodes for r in readers)
-    episodes_meta: dict[str, Any] = {}
+    sources_run = [
+        {"dataset": label, "episodes": r.num_episodes, "frames": r.num_frames}
+        for r, label in zip(readers, labels, strict=True)
+    ]
+    if sidecar is None:
+        sidecar = merge_sidecars(
+            [(r.sidecar, r.num_episodes) for r in readers],
+            labels=labels,
+            origins=origins,
+            summary={"sources": sources_run},
+        )
+    sidecar = replace(sidecar, extra={**sidecar.extra, **(metadata or {})})
     n_frames = 0
     with DatasetWriter(
         dst,
@@ -155,9 +159,8 @@ def merge_datasets(
         robot_type=first.info.robot_type,
         overwrite=overwrite,
     ) as writer:
-        for pos, (reader, label) in enumerate(zip(readers, labels, strict=True)):
+        for reader in readers:
             pixels = PixelSource(reader)
-            before = reader.metadata.get("episodes") or {}
             for i in range(reader.num_episodes):
                 ep = reader.episode(i, decode_video=False, decode_images=False)
                 stored = reader.episode_stats(i)
@@ -174,25 +177,10 @@ def merge_datasets(
                     histograms={k: p.histogram for k, p in px.items() if p.histogram is not None},
                     stats=stats,
                 )
-                entry = dict(before.get(str(i)) or {})
-                make = episode_entry or default_entry
-                episodes_meta[str(new)] = make(pos, label, i, entry)
                 n_frames += ep.length
                 if progress is not None:
                     progress(new + 1, total)
-        # the first source's keys in their order (a merge of one writer's shards is that
-        # writer's sidecar, byte for byte), then the new ones
-        sidecar = {k: v for k, v in first.metadata.items() if k != "lineage"}
-        sidecar.update(metadata or {})
-        sidecar["episodes"] = episodes_meta
-        if record_sources:
-            sidecar["merge"] = {
-                "sources": [
-                    {"dataset": label, "episodes": r.num_episodes, "frames": r.num_frames}
-                    for r, label in zip(readers, labels, strict=True)
-                ]
-            }
-        for key, value in sidecar.items():
+        for key, value in sidecar.to_dict().items():
             writer.set_metadata(key, value)
     return MergeResult(dst, total, n_frames, tuple(labels))
 

@@ -6,6 +6,7 @@ from typing import Any
 
 import pytest
 
+from dockrl.datasets.discretize import load_preset
 from dockrl.datasets.reader import DatasetReader
 from dockrl.experiments.demo import DemoResult, DemoSettings, pipeline_toml, run_demo
 from dockrl.pipeline.run.runner import parse_pipeline
@@ -56,7 +57,12 @@ def test_demo_end_to_end_then_fully_cached(tiny_demo: DemoResult) -> None:
     # the final dataset is a plain LeRobot root with the refinement's added demos
     reader = DatasetReader(first.dataset)
     assert reader.num_episodes == TINY.demos + TINY.demos_per_iteration
-    assert "discretizer" in reader.metadata
+    side = reader.sidecar
+    assert side.spec is not None
+    assert side.spec.discretizer == load_preset("dock-forward").discretizer
+    origins = [side.episodes[i].origin for i in range(reader.num_episodes)]
+    assert origins == ["recording"] * TINY.demos + ["refine"] * TINY.demos_per_iteration
+    assert all(side.episodes[i].source_file.endswith(".mcap") for i in range(reader.num_episodes))
     report = json.loads(first.report_json.read_text())
     rows = report["sections"][0]["tables"][0]["rows"]
     ours = [r for r in rows if r["source"].startswith("dockrl")]

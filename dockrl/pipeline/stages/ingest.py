@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from dockrl.datasets.mcap_source import decode_image
 from dockrl.datasets.recording import SourceMessage, find_recordings, require_topics
 from dockrl.datasets.rosbag_source import ros2_typestore
+from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.datasets.sources import open_recording
 from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.topic_map import TopicMap, load_topic_map
@@ -221,7 +222,7 @@ class _Attempt:
         self.shapes_from = ""
         self.stats: dict[str, dict[str, Any]] = {}
         self.episodes: dict[str, list[int]] = {p: [] for p in paths}
-        self.meta_episodes: dict[str, dict[str, Any]] = {}
+        self.meta_episodes: dict[int, EpisodeProvenance] = {}
 
     def _open_writer(self, frame: dict[str, Any], path: str) -> None:
         from dockrl.datasets.writer import DatasetWriter
@@ -276,10 +277,9 @@ class _Attempt:
             elif kind == "end":
                 idx = self.writer.save_episode()
                 self.episodes[path].append(idx)
-                self.meta_episodes[str(idx)] = {
-                    "source_file": path,
-                    "file_episode": payload.episode,
-                }
+                self.meta_episodes[idx] = EpisodeProvenance(
+                    source_file=path, file_episode=payload.episode
+                )
             else:
                 frame, task = payload
                 try:
@@ -364,6 +364,21 @@ def first_shapes(paths: list[str], tmap: TopicMap) -> tuple[str, dict[str, tuple
     return None
 
 
+def ingest_sidecar(
+    tmap: TopicMap, episodes: dict[int, Any], summary: dict[str, Any]
+) -> dict[str, Any]:
+    """The ``meta/dockrl.json`` of an ingested dataset (as JSON keys, in order)."""
+    from dockrl.datasets.sidecar import Sidecar
+
+    sidecar = Sidecar(
+        actions=None if tmap.action.vector else tuple(tmap.action.names),
+        topic_map=tmap.to_dict(),
+        episodes=episodes,
+        runs={"ingest": summary},
+    )
+    return sidecar.to_dict()
+
+
 def write_here(paths: list[str], opt: _Options) -> tuple[list[dict[str, Any]], bool]:
     """Write ``paths`` into ``opt.out`` in this process: the files' report entries and
     whether a dataset was written (False when every file was skipped)."""
@@ -381,11 +396,8 @@ def write_here(paths: list[str], opt: _Options) -> tuple[list[dict[str, Any]], b
         return files, False
     tmap = opt.tmap
     try:
-        if not tmap.action.vector:
-            writer.set_metadata("actions", list(tmap.action.names))
-        writer.set_metadata("episodes", attempt.meta_episodes)
-        summary = _summary(files)
-        writer.set_metadata("ingest", {"topic_map": tmap.to_dict(), "report": summary})
+        for key, value in ingest_sidecar(tmap, attempt.meta_episodes, _summary(files)).items():
+            writer.set_metadata(key, value)
         writer.finalize()
     except BaseException:
         writer.abort()

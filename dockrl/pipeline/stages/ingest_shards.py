@@ -26,7 +26,13 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from dockrl.pipeline.stages.ingest import _Options, _summary, first_shapes, write_here
+from dockrl.pipeline.stages.ingest import (
+    _Options,
+    _summary,
+    first_shapes,
+    ingest_sidecar,
+    write_here,
+)
 
 
 def shard_paths(paths: list[str], n: int) -> list[list[str]]:
@@ -117,16 +123,17 @@ def write_sharded(paths: list[str], opt: _Options) -> tuple[list[dict[str, Any]]
                 offset += sum(e["episodes"] for e in entries)
         if not shards:
             return files, False
-        summary = _summary(files)
-        ingest_meta = {"topic_map": opt.tmap.to_dict(), "report": summary}
-        merge_datasets(
-            shards,
-            opt.out,
-            overwrite=opt.overwrite,
-            metadata={"ingest": ingest_meta},
-            episode_entry=lambda position, label, episode, entry: entry,
-            record_sources=False,
-        )
+        # the sidecar one writer would have written: provenance as recorded, renumbered
+        from dockrl.datasets.reader import DatasetReader
+        from dockrl.datasets.sidecar import Sidecar
+
+        episodes: dict[int, Any] = {}
+        for shard in shards:
+            side = DatasetReader(shard).sidecar
+            for j in range(len(side.episodes)):
+                episodes[len(episodes)] = side.provenance(j)
+        sidecar = Sidecar.from_dict(ingest_sidecar(opt.tmap, episodes, _summary(files)))
+        merge_datasets(shards, opt.out, overwrite=opt.overwrite, sidecar=sidecar)
         return files, True
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
