@@ -488,7 +488,14 @@ def ingest(
     else:  # shards written in parallel, then merged (see ingest_shards)
         from dockrl.pipeline.stages.ingest_shards import write_sharded
 
-        files, wrote = write_sharded(paths, opt)
+        files, wrote = write_sharded(
+            paths,
+            opt,
+            write=write_here,
+            shapes=first_shapes,
+            sidecar=ingest_sidecar,
+            summary=_summary,
+        )
     if not wrote:
         first = next((f["error"] for f in files if f.get("error")), "?")
         msg = f"{paths[0]}: no input file could be ingested (first error: {first})"

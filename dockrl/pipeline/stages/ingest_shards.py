@@ -22,17 +22,14 @@ from __future__ import annotations
 import os
 import shutil
 import uuid
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from dockrl.pipeline.stages.ingest import (
-    _Options,
-    _summary,
-    first_shapes,
-    ingest_sidecar,
-    write_here,
-)
+#: Write some recordings into ``opt.out`` in this process: (files' report entries, written?).
+#: The ingest stage passes its ``write_here`` (this module does not import the stage).
+WriteFn = Callable[[list[str], Any], tuple[list[dict[str, Any]], bool]]
 
 
 def shard_paths(paths: list[str], n: int) -> list[list[str]]:
@@ -68,17 +65,27 @@ def default_encoder_threads(workers: int) -> int:
     return max(1, (os.cpu_count() or 1) // max(1, workers))
 
 
-def write_shard(job: tuple[list[str], _Options]) -> tuple[list[dict[str, Any]], bool]:
+def write_shard(job: tuple[WriteFn, list[str], Any]) -> tuple[list[dict[str, Any]], bool]:
     """Worker body: one shard, written like a single ingest (reader thread + writer)."""
-    paths, opt = job
-    return write_here(paths, opt)
+    write, paths, opt = job
+    return write(paths, opt)
 
 
-def write_sharded(paths: list[str], opt: _Options) -> tuple[list[dict[str, Any]], bool]:
+def write_sharded(
+    paths: list[str],
+    opt: Any,
+    *,
+    write: WriteFn,
+    shapes: Callable[[list[str], Any], Any],
+    sidecar: Callable[[Any, dict[int, Any], dict[str, Any]], dict[str, Any]],
+    summary: Callable[[list[dict[str, Any]]], dict[str, Any]],
+) -> tuple[list[dict[str, Any]], bool]:
     """Write ``paths`` as shards in parallel and merge them into ``opt.out``.
 
-    Returns the files' report entries (episode indices of the merged
-    dataset) and whether anything was written.
+    ``opt`` is the stage's options; ``write`` / ``shapes`` / ``sidecar`` /
+    ``summary`` its single-writer function, first image shapes, sidecar and
+    report summary. Returns the files' report entries (episode indices of
+    the merged dataset) and whether anything was written.
     """
     from dockrl.datasets.merge import merge_datasets
     from dockrl.executors import make_executor
@@ -86,12 +93,13 @@ def write_sharded(paths: list[str], opt: _Options) -> tuple[list[dict[str, Any]]
     groups = shard_paths(paths, max(1, opt.workers))
     threads = opt.encoder_threads or default_encoder_threads(len(groups))
     video = replace(opt.video, threads=threads)
-    shapes = first_shapes(paths, opt.tmap)  # every shard checks images against the first
+    first = shapes(paths, opt.tmap)  # every shard checks images against the first
     tmp = opt.out.parent / f".{opt.out.name}.shards-{uuid.uuid4().hex[:8]}"
     tmp.mkdir(parents=True)
     try:
         jobs = [
             (
+                write,
                 group,
                 replace(
                     opt,
@@ -99,14 +107,14 @@ def write_sharded(paths: list[str], opt: _Options) -> tuple[list[dict[str, Any]]
                     workers=1,
                     video=video,
                     progress=None,
-                    shapes=shapes,
+                    shapes=first,
                 ),
             )
             for k, group in enumerate(groups)
         ]
         with make_executor(opt.executor, workers=len(jobs), address=opt.address) as ex:
 
-            def done(i: int, result: tuple[list[dict[str, Any]], bool]) -> None:
+            def done(i: int, result: tuple[list[dict[str, Any]], bool]) -> None:  # progress
                 if opt.progress is not None:
                     opt.progress("write", sum(len(g) for g in groups[: i + 1]), len(paths), "")
 
@@ -114,7 +122,7 @@ def write_sharded(paths: list[str], opt: _Options) -> tuple[list[dict[str, Any]]
         files: list[dict[str, Any]] = []
         shards: list[Path] = []
         offset = 0
-        for (_, job_opt), (entries, wrote) in zip(jobs, results, strict=True):
+        for (_, _, job_opt), (entries, wrote) in zip(jobs, results, strict=True):
             for entry in entries:
                 entry["episode_indices"] = [offset + i for i in entry["episode_indices"]]
             files.extend(entries)
@@ -132,8 +140,8 @@ def write_sharded(paths: list[str], opt: _Options) -> tuple[list[dict[str, Any]]
             side = DatasetReader(shard).sidecar
             for j in range(len(side.episodes)):
                 episodes[len(episodes)] = side.provenance(j)
-        sidecar = Sidecar.from_dict(ingest_sidecar(opt.tmap, episodes, _summary(files)))
-        merge_datasets(shards, opt.out, overwrite=opt.overwrite, sidecar=sidecar)
+        merged = Sidecar.from_dict(sidecar(opt.tmap, episodes, summary(files)))
+        merge_datasets(shards, opt.out, overwrite=opt.overwrite, sidecar=merged)
         return files, True
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
