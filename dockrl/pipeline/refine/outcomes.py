@@ -23,9 +23,11 @@ from numpy.typing import NDArray
 
 from dockrl.errors import PipelineError
 from dockrl.evaluation.metrics import paired_difference, step_stats, wilson_interval
+from dockrl.evaluation.rollouts import OUTCOMES
+
+__all__ = ["OUTCOMES", "DatasetSummary", "EpisodeOutcomes", "EpisodePath"]
 
 FloatArray = NDArray[np.float64]
-OUTCOMES = ("success", "false_positive", "aborted")
 
 
 def _nan_list(row: Sequence[float]) -> list[float | None]:

@@ -28,6 +28,7 @@ from dockrl.evaluation.report import (
     rate_cell,
     write_report,
 )
+from dockrl.evaluation.rollouts import OUTCOMES
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.loop import RefineResult
 
@@ -70,7 +71,7 @@ def _diff_cell(diff: float | None, ci: Sequence[float] | None) -> str:
 def _shown(row: dict[str, Any]) -> dict[str, Any]:
     """A row with the outcome cells ``k/n (lo–hi %)`` and the paired difference added."""
     out = dict(row)
-    for key in ("success", "false_positive", "aborted"):
+    for key in OUTCOMES:
         out[f"{key}_shown"] = rate_cell(row.get(key), row.get("n_eval"), row.get(f"{key}_ci"))
     out["diff_shown"] = _diff_cell(row.get("diff_vs_control"), row.get("diff_ci"))
     return out
