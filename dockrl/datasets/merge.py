@@ -36,7 +36,7 @@ from typing import Any
 from dockrl.datasets.info import DEFAULT_FEATURE_NAMES, Feature
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.reuse import PixelSource
-from dockrl.datasets.sidecar import agreement_problem, merge_sidecars
+from dockrl.datasets.sidecar import Sidecar, agreement_problem, merge_sidecars
 from dockrl.datasets.values import EpisodeTasks
 from dockrl.datasets.writer import DatasetWriter
 from dockrl.errors import DatasetError
@@ -104,6 +104,7 @@ def merge_datasets(
     overwrite: bool = False,
     metadata: dict[str, Any] | None = None,
     origins: Sequence[str | None] | None = None,
+    sidecar: Sidecar | None = None,
     progress: Progress | None = None,
 ) -> MergeResult:
     """Merge dataset directories ``sources`` into ``out`` (see the module docstring).
@@ -112,7 +113,9 @@ def merge_datasets(
     paths; e.g. the hub refs they were resolved from); ``metadata`` keys
     are added to the output's sidecar; ``origins`` (one per source, None =
     keep) set the episodes' ``origin`` (e.g. ``"refine"`` for a refine
-    iteration's additions). Provenance: :func:`~dockrl.datasets.sidecar.merge_sidecars`.
+    iteration's additions). Provenance: :func:`~dockrl.datasets.sidecar.merge_sidecars`,
+    unless ``sidecar`` is given (written as it is: e.g. the shards of one
+    ingest, whose merged dataset is that ingest's).
     """
     if not sources:
         msg = "merge: no input dataset given"
@@ -140,12 +143,13 @@ def merge_datasets(
         {"dataset": label, "episodes": r.num_episodes, "frames": r.num_frames}
         for r, label in zip(readers, labels, strict=True)
     ]
-    sidecar = merge_sidecars(
-        [(r.sidecar, r.num_episodes) for r in readers],
-        labels=labels,
-        origins=origins,
-        summary={"sources": sources_run},
-    )
+    if sidecar is None:
+        sidecar = merge_sidecars(
+            [(r.sidecar, r.num_episodes) for r in readers],
+            labels=labels,
+            origins=origins,
+            summary={"sources": sources_run},
+        )
     sidecar = replace(sidecar, extra={**sidecar.extra, **(metadata or {})})
     n_frames = 0
     with DatasetWriter(
