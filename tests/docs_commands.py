@@ -98,7 +98,7 @@ def _tokens(text: str) -> list[str]:
     out = []
     for tok in tokens:
         tok = tok.strip("[]")
-        if tok:
+        if tok and tok not in ("...", "…"):  # "dockrl hub …": a synopsis
             out.append(tok)
     return out
 

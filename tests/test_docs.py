@@ -21,6 +21,15 @@ def test_readme_and_docs_have_command_lines() -> None:
     lines = _all_lines()
     readme = [c for c in lines if c.path.name == "README.md"]
     assert len(readme) >= 10
+    tour = [c.text.split()[1] for c in readme]
+    for stage in ("inspect", "ingest", "view", "discretize", "train", "evaluate", "refine", "hub"):
+        assert stage in tour, stage
+
+
+def test_readme_is_a_front_page_not_a_benchmark_log() -> None:
+    readme = ROOT / "README.md"
+    assert len(readme.read_text(encoding="utf-8")) <= 12_000
+    assert (ROOT / "docs" / "index.md").is_file() and (ROOT / "docs" / "benchmarks.md").is_file()
 
 
 def test_every_documented_command_line_parses_against_the_cli() -> None:
