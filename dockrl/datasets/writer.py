@@ -100,6 +100,8 @@ def _is_nonempty(path: Path) -> bool:
     return path.exists()
 
 
+#: Numeric columns up to this size stay in memory for the dataset quantiles (else re-read).
+STATS_CACHE_MB = 64
 #: Default columns whose episode statistics a caller may give (unchanged from a source).
 _COPYABLE = ("timestamp", "frame_index")
 
@@ -169,6 +171,8 @@ class DatasetWriter:
         self._data_chunk, self._data_file = 0, 0
         self._data_writer: pq.ParquetWriter | None = None
         self._data_files: list[Path] = []
+        self._cache: dict[str, list[pa.ChunkedArray]] | None = {}
+        self._cache_bytes = 0
         self._cameras = {
             k: CameraFiles(
                 self.tmp,
@@ -273,6 +277,15 @@ class DatasetWriter:
             float(np.asarray(ts).reshape(-1)[0]) if ts is not None else k / self.fps
         )
         self._buf_tasks.append(self._tasks.setdefault(task, len(self._tasks)))
+
+    def start_new_video_files(self) -> None:
+        """The next episode starts new video files (instead of appending to the open ones).
+
+        Ingest starts one per recording, so that how recordings are grouped
+        (one writer, or shards merged afterwards) never changes an encoding.
+        """
+        for camera in self._cameras.values():
+            camera.roll = True
 
     def _start_episode_videos(self, keys: Iterable[str] | None = None) -> None:
         for key in self._videos if keys is None else keys:
@@ -513,6 +526,14 @@ class DatasetWriter:
             self._data_files.append(path)
         self._ep_data_loc = (self._data_chunk, self._data_file)
         self._data_writer.write_table(table)
+        if self._cache is not None:  # numeric columns kept for the dataset quantiles
+            numeric = [f.name for f in schema if not self.features[f.name].is_visual]
+            self._cache_bytes += sum(table.column(k).nbytes for k in numeric)
+            if self._cache_bytes > STATS_CACHE_MB * 1024 * 1024:
+                self._cache = None  # too large: finalize reads the columns back instead
+            else:
+                for key in numeric:
+                    self._cache.setdefault(key, []).append(table.column(key))
         size_mb = self._data_files[-1].stat().st_size / (1024 * 1024)
         if size_mb >= self.info.data_files_size_in_mb:
             self._data_writer.close()
@@ -569,6 +590,7 @@ class DatasetWriter:
             self._data_files,
             self._histograms,
             self._dataset_stats,
+            columns=self._cache,
         )
 
     def finalize(self) -> Path:
