@@ -3,10 +3,12 @@
 Simulated tele-operation of forward docking (camera rendered by pybullet,
 landmarks detected with OpenCV ArUco) → MCAP files → ingest → discretize
 (preset ``dock-forward``) → train single and Gaussian → evaluate both → one
-refinement iteration (targeted arm and random-start control arm) → the
-report. It is an ordinary ``dockrl run`` pipeline, written to
-``DIR/pipeline.toml``, so a second ``dockrl demo`` (or ``dockrl run
-DIR/pipeline.toml``) re-uses every finished stage.
+refinement iteration (take-over arm -- the operator takes over failed
+episodes where the policy went wrong -- against the random-start control
+arm, on the same held-out evaluation starts) → the report. It is an
+ordinary ``dockrl run`` pipeline, written to ``DIR/pipeline.toml``, so a
+second ``dockrl demo`` (or ``dockrl run DIR/pipeline.toml``) re-uses every
+finished stage.
 
 Outputs: ``DIR/dataset`` (the final revision as a plain LeRobot v3.0 root),
 ``DIR/report.{html,md,json}``, the hub at ``DIR/hub`` and every stage's
@@ -110,6 +112,7 @@ kind = "refine"
 input = "discretized"
 env = "dock-forward"
 iterations = 1
+arms = ["takeover", "random"]
 demos_per_iteration = {s.demos_per_iteration}
 eval_episodes = {s.refine_eval_episodes}
 trials = {s.trials}
@@ -168,12 +171,12 @@ def _settings_dict(s: DemoSettings, quick: bool) -> dict[str, Any]:
 
 
 def _final_dataset(hub_root: Path | None, refine: StageOutcome, dest: Path) -> Path:
-    """Check out the targeted arm's last revision (from the runner's state: the refine
+    """Check out the take-over arm's last revision (from the runner's state: the refine
     stage's summary) as a plain LeRobot root."""
     from dockrl.datasets.hub import Hub
 
     final = refine.summary.get("final_revision") or {}
-    rev = final.get("targeted") or next(iter(final.values()), None)
+    rev = final.get("takeover") or next(iter(final.values()), None)
     if not isinstance(rev, str):
         msg = f"{refine.output}: stage refine: no final dataset revision in its summary"
         raise PipelineError(msg)

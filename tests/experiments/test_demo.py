@@ -54,15 +54,22 @@ def test_demo_end_to_end_then_fully_cached(tiny_demo: DemoResult) -> None:
     first = tiny_demo
     out = first.out
     assert [o.status for o in first.outcomes] == ["ran"] * 8
-    # the final dataset is a plain LeRobot root with the refinement's added demos
+    # the final dataset is a plain LeRobot root with the take-over arm's added demos
+    # (one per failed evaluation episode, at most demos_per_iteration)
     reader = DatasetReader(first.dataset)
-    assert reader.num_episodes == TINY.demos + TINY.demos_per_iteration
+    refine = json.loads((out / "run" / "refine" / "report.json").read_text())
+    (takeover,) = [a for a in refine["metadata"]["arms"] if a["arm"] == "takeover"]
+    assert 1 <= takeover["demos_added"] <= TINY.demos_per_iteration
+    n_added = takeover["demos_added"]
+    assert reader.num_episodes == TINY.demos + n_added
     side = reader.sidecar
     assert side.spec is not None
     assert side.spec.discretizer == load_preset("dock-forward").discretizer
     origins = [side.episodes[i].origin for i in range(reader.num_episodes)]
-    assert origins == ["recording"] * TINY.demos + ["refine"] * TINY.demos_per_iteration
+    assert origins == ["recording"] * TINY.demos + ["refine"] * n_added
     assert all(side.episodes[i].source_file.endswith(".mcap") for i in range(reader.num_episodes))
+    added = [side.episodes[i].extra["refine"] for i in range(TINY.demos, reader.num_episodes)]
+    assert all(a["strategy"] == "takeover" and "step" in a for a in added)
     report = json.loads(first.report_json.read_text())
     rows = report["sections"][0]["tables"][0]["rows"]
     ours = [r for r in rows if r["source"].startswith("dockrl")]
@@ -104,7 +111,8 @@ def test_demo_pages_in_a_browser_fit_1280_px_without_errors(
         assert width <= 1280, (page, width)
     # TINY records no camera (analytic perception): the viewer shows the plots alone
     assert browser_page.locator("#cursor").count() == 1
-    assert browser_page.locator("#episodes tbody tr").count() == TINY.demos + 2
+    n_final = DatasetReader(tiny_demo.dataset).num_episodes  # base + the take-over arm's
+    assert browser_page.locator("#episodes tbody tr").count() == n_final > TINY.demos
     assert browser_page.errors == []
 
 
@@ -115,4 +123,4 @@ def test_demo_with_a_relative_out_dir(tmp_path, monkeypatch):
 
     res = run_demo(Path("rel-demo"), settings=TINY)
     assert res.dataset.resolve() == (tmp_path / "rel-demo" / "dataset").resolve()
-    assert DatasetReader(res.dataset).num_episodes == TINY.demos + TINY.demos_per_iteration
+    assert DatasetReader(res.dataset).num_episodes > TINY.demos
