@@ -161,3 +161,22 @@ def relative_links(path: Path) -> list[tuple[int, str]]:
             continue
         out.append((text.count("\n", 0, m.start()) + 1, target))
     return out
+
+
+def anchors(path: Path) -> set[str]:
+    """GitHub's anchors of a markdown file's headings (lower case, punctuation dropped,
+    spaces to hyphens; a repeated heading gets -1, -2, ...)."""
+    seen: dict[str, int] = {}
+    out: set[str] = set()
+    fenced = False
+    for raw in path.read_text(encoding="utf-8").splitlines():
+        if raw.lstrip().startswith("```"):
+            fenced = not fenced
+        if fenced or not raw.startswith("#"):
+            continue
+        text = raw.lstrip("#").strip().lower()
+        slug = re.sub(r"[^\w\- ]", "", text).replace(" ", "-")
+        n = seen.get(slug, 0)
+        seen[slug] = n + 1
+        out.add(slug if n == 0 else f"{slug}-{n}")
+    return out

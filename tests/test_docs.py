@@ -10,7 +10,14 @@ import click
 import pytest
 
 from dockrl.cli import main
-from tests.docs_commands import ROOT, command_lines, doc_files, relative_links, resolve
+from tests.docs_commands import (
+    ROOT,
+    anchors,
+    command_lines,
+    doc_files,
+    relative_links,
+    resolve,
+)
 
 
 def _all_lines() -> list:
@@ -48,9 +55,12 @@ def test_every_relative_link_resolves() -> None:
     missing = []
     for path in doc_files():
         for line, target in relative_links(path):
-            dest = (path.parent / target.split("#", 1)[0]).resolve()
+            file_part, _, anchor = target.partition("#")
+            dest = (path.parent / file_part).resolve()
             if not dest.exists():
                 missing.append(f"{path.relative_to(ROOT)}:{line}: {target}")
+            elif anchor and dest.suffix == ".md" and anchor not in anchors(dest):
+                missing.append(f"{path.relative_to(ROOT)}:{line}: {target} (no such heading)")
     assert missing == []
 
 
@@ -113,3 +123,9 @@ def test_every_documented_command_with_a_wrong_argument_fails_in_one_line(
         if code not in (1, 2) or err.count("\n") != 1 or "Traceback" in err:
             failures.append(f"dockrl {' '.join(argv)}: exit {code}: {err!r}")
     assert failures == [], "\n".join(failures)
+
+
+def test_anchors_follow_githubs_slugs() -> None:
+    got = anchors(ROOT / "docs" / "benchmarks.md")
+    assert {"dockrl-demo", "benchingestpy", "benchrefine_targetingpy"} <= got
+    assert "what-dockrl-is" in anchors(ROOT / "README.md")
