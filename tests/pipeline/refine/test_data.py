@@ -21,7 +21,6 @@ from dockrl.pipeline.refine.data import (
     start_workspace,
     summarize_dataset,
 )
-from dockrl.pipeline.refine.loop import CONTROL, TARGETED
 
 DISC = Discretizer.integer_grid({"x": (0, 4), "y": (0, 4)})
 FEATS = {
@@ -54,15 +53,20 @@ def _dataset(root, cells, task="dock", source="a.mcap"):
 def test_merge_appends_episodes_and_reindexes_provenance(tmp_path):
     base = _dataset(tmp_path / "base", [[[0, 0], [1, 0]], [[2, 2]]])
     add = _dataset(tmp_path / "add", [[[4, 4], [4, 3], [3, 3]]], task="new", source="b.mcap")
-    out = merge_datasets(base, add, tmp_path / "merged")
+    prov = {"b.mcap#0": {"strategy": "takeover", "episode": 7, "step": 3, "pose": [0.1, 0, 3]}}
+    out = merge_datasets(base, add, tmp_path / "merged", prov)
     r = DatasetReader(out)
     assert r.num_episodes == 3 and r.num_frames == 6
     assert r.episode(2).frames["observation.state"].tolist() == [[4, 4], [4, 3], [3, 3]]
     assert r.episode(2).task == "new" and r.episode(0).task == "dock"
     side = r.sidecar
     assert side.episodes[2] == EpisodeProvenance(
-        source_file="b.mcap#0", source_episode=0, source_dataset=str(add), origin="refine"
-    )  # the addition's episode 0, its recording kept
+        source_file="b.mcap#0",
+        source_episode=0,
+        source_dataset=str(add),
+        origin="refine",
+        extra={"refine": prov["b.mcap#0"]},
+    )  # the addition's episode 0, its recording kept, the refine loop's provenance
     assert side.episodes[0] == EpisodeProvenance(
         source_file="a.mcap#0", source_episode=0, source_dataset=str(base)
     )
@@ -71,6 +75,10 @@ def test_merge_appends_episodes_and_reindexes_provenance(tmp_path):
     assert side.lineage is None and "lineage" not in r.metadata  # a new dataset, no revision
     sources = side.runs["merge"]["sources"]
     assert r.metadata["version"] == 2 and [s["dataset"] for s in sources] == [str(base), str(add)]
+    assert "refine" not in side.episodes[0].extra
+    # without provenance for a recording: an empty refine entry
+    bare = DatasetReader(merge_datasets(base, add, tmp_path / "bare")).sidecar
+    assert bare.episodes[2].extra == {"refine": {}} and bare.episodes[2].origin == "refine"
 
 
 def test_merge_rejects_different_features(tmp_path):
@@ -108,19 +116,19 @@ def test_hub_store_commits_arms_on_branches_with_tags_and_lineage(tmp_path):
     assert store.base(base)[1] == spec  # unchanged content: same revision
     ds1 = _dataset(tmp_path / "it1", [[[0, 0]], [[1, 1]]])
     lineage = {"params": {"iteration": 1}, "inputs": [str(tmp_path / "r.mcap")]}
-    t1 = store.commit(ds1, TARGETED, "iteration-1", spec, lineage)
-    c1 = store.commit(ds1, CONTROL, "iteration-1", spec, lineage)
-    rev = hub.resolve("lab/dock@iteration-1")
+    t1 = store.commit(ds1, "takeover", "iteration-1", spec, lineage)
+    c1 = store.commit(ds1, "random", "iteration-1", spec, lineage)
+    rev = hub.resolve("lab/dock@takeover-iteration-1")
     assert t1 == f"lab/dock@{rev.short}"
     assert rev.stage == "refine" and rev.params == {"iteration": 1} and rev.inputs == ["r.mcap"]
     assert list(rev.parents) == [hub.resolve(spec).id]
-    assert hub.resolve("lab/dock@control-iteration-1").short == c1.partition("@")[2]
-    assert hub.branches("lab/dock")["refine-targeted"] == rev.id
+    assert hub.resolve("lab/dock@random-iteration-1").short == c1.partition("@")[2]
+    assert hub.branches("lab/dock")["refine-takeover"] == rev.id
     lineage_json = json.loads((hub.materialize(t1) / "meta" / "dockrl.json").read_text())
     assert lineage_json["lineage"]["stage"] == "refine"
     with pytest.raises(HubError, match=r"iteration-1: tag: already exists"):
         ds2 = _dataset(tmp_path / "it2", [[[3, 3]]])
-        store.commit(ds2, TARGETED, "iteration-1", t1, lineage)
+        store.commit(ds2, "takeover", "iteration-1", t1, lineage)
     # a hub ref of another repo is copied into the refine repo
     other = HubStore(hub, "lab/copy")
     local2, spec2 = other.base(t1)
