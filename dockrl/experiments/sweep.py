@@ -149,6 +149,9 @@ def load_sweep(path: str | Path) -> SweepSpec:
     except tomllib.TOMLDecodeError as err:
         msg = f"{p}: invalid TOML: {err}"
         raise ConfigError(msg) from err
+    except (OSError, UnicodeDecodeError) as err:  # a directory, a path through a file, ...
+        msg = f"{p}: cannot read the sweep file ({getattr(err, 'strerror', None) or err})"
+        raise ConfigError(msg) from err
     return parse_sweep(data, p)
 
 
