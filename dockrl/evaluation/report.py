@@ -269,10 +269,23 @@ _CSS = (
     "overflow-wrap:anywhere}"
     "table{border-collapse:collapse;margin:1em 0;font-size:13px;max-width:100%}"
     "caption{text-align:left;font-weight:bold;padding:2px 0}"
-    "td,th{border:1px solid #bbb;padding:3px 6px;text-align:right;overflow-wrap:anywhere}"
+    "td,th{border:1px solid #bbb;padding:3px 6px;text-align:right;overflow-wrap:break-word}"
     "th{background:#eee;overflow-wrap:normal}figure{margin:1em 0}img{max-width:100%;height:auto}"
     "figcaption{font-style:italic;color:#333}"
 )
+
+
+def _breakable(text: str) -> str:
+    """Escaped cell text that may wrap after ``/``, ``@``, ``_`` and ``,`` (paths, refs,
+    keys), never inside a word.
+
+    >>> _breakable("lab/dock@3f2a <x>")
+    'lab/<wbr>dock@<wbr>3f2a &lt;x&gt;'
+    """
+    out = html.escape(text)
+    for ch in "/@_,":
+        out = out.replace(ch, ch + "<wbr>")
+    return out
 
 
 def _html_table(table: Table) -> list[str]:
@@ -282,7 +295,7 @@ def _html_table(table: Table) -> list[str]:
         out.append(f"<caption>{e(table.title)}</caption>")
     out.append("<tr>" + "".join(f"<th>{e(table.header(c))}</th>" for c in table.columns) + "</tr>")
     for row in table.rows:
-        cells = "".join(f"<td>{e(format_value(row.get(c)))}</td>" for c in table.columns)
+        cells = "".join(f"<td>{_breakable(format_value(row.get(c)))}</td>" for c in table.columns)
         out.append(f"<tr>{cells}</tr>")
     out.append("</table>")
     return out

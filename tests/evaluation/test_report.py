@@ -99,7 +99,8 @@ def test_details_are_tables_never_python_reprs():
     assert "| demos | 9 |" in md and "| quick | no |" in md
     assert "| name | kind | summary | revision |" in md
     assert "| ingested | ingest | episodes: 6, dropped: — | — |" in md
-    assert "<caption>stages</caption>" in page and "<td>episodes: 6, dropped: —</td>" in page
+    cells = page.replace("<wbr>", "")
+    assert "<caption>stages</caption>" in page and "<td>episodes: 6, dropped: —</td>" in cells
 
 
 def test_headers_are_labels_and_links_are_listed():
