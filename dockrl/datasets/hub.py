@@ -26,7 +26,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from datetime import UTC, datetime
@@ -74,9 +73,6 @@ from dockrl.errors import (
 if TYPE_CHECKING:
     from dockrl.datasets.hub_diff import DatasetDiff
 
-#: ``"<point>:<marker file>"``: the committer writes the marker and sleeps at
-#: ``point`` (``objects`` or ``revision``). Used by the crash tests only.
-ENV_PAUSE = "DOCKRL_HUB_PAUSE"
 MIN_PREFIX = 4
 
 Progress = Callable[[int, int], None]
@@ -84,7 +80,6 @@ Progress = Callable[[int, int], None]
 __all__ = [
     "DEFAULT_BRANCH",
     "ENV_HUB",
-    "ENV_PAUSE",
     "FileEntry",
     "GcReport",
     "Hub",
@@ -325,7 +320,7 @@ class Hub:
                 if progress is not None:
                     progress(i + 1, len(paths))
                 if i == 0:
-                    _pause("objects")
+                    checkpoint("objects")
             tree_src = {p: [e.sha256, e.size] for p, e in files.items()}
             if sidecar is not None:
                 tree_src[META_SIDECAR] = [sha_bytes(canonical_json(sidecar)), -1]
@@ -362,7 +357,7 @@ class Hub:
             rev_id = sha_bytes(raw)
             self._check_tags(repo, tags, rev_id)
             write_atomic(self._rev_path(repo, rev_id), raw, self.root / "tmp", mode=0o444)
-            _pause("revision")
+            checkpoint("revision")
             self._write_ref(repo, "heads", branch, rev_id)
             self._write_tags(repo, tags, rev_id)
             return self.load(repo, rev_id)
@@ -584,13 +579,11 @@ class Hub:
         return report
 
 
-def _pause(point: str) -> None:
-    spec = os.environ.get(ENV_PAUSE, "")
-    at, _, marker = spec.partition(":")
-    if at != point or not marker:
-        return
-    Path(marker).write_text(str(os.getpid()), encoding="utf-8")
-    time.sleep(600)
+def checkpoint(point: str) -> None:
+    """A commit's crash-consistency points (``objects`` stored, ``revision``
+    written, before the branch moves); nothing happens here. Crash tests replace
+    this function in their own process to stop a commit there."""
+    del point
 
 
 def resolve_dataset(spec: str | Path, hub: Hub | None = None) -> Path:

@@ -15,7 +15,6 @@ from pathlib import Path
 import pytest
 
 from dockrl.datasets.hub import (
-    ENV_PAUSE,
     Hub,
     check_repo_name,
     default_root,
@@ -366,8 +365,19 @@ _COMMITTER = """
 import sys
 from pathlib import Path
 sys.path.insert(0, {tests!r})
+import dockrl.datasets.hub as hub_module
 from dockrl.datasets.hub import Hub
 from tests.datasets.test_hub_support import make_dataset
+if {pause!r}:  # stop at one checkpoint: write the marker, then wait to be killed
+    import os, time
+    point, marker = {pause!r}
+
+    def stop(at):
+        if at == point:
+            Path(marker).write_text(str(os.getpid()), encoding="utf-8")
+            time.sleep(600)
+
+    hub_module.checkpoint = stop
 hub = Hub({root!r}, lock_timeout=60)
 tmp = Path({tmp!r})
 for i in range({n}):
@@ -377,7 +387,7 @@ for i in range({n}):
 
 
 def _committer(
-    hub: Hub, tmp: Path, offset: int, n: int, env: dict[str, str] | None = None
+    hub: Hub, tmp: Path, offset: int, n: int, pause: tuple[str, str] | None = None
 ) -> subprocess.Popen[bytes]:
     tmp.mkdir(parents=True)
     code = _COMMITTER.format(
@@ -386,8 +396,9 @@ def _committer(
         tmp=str(tmp),
         n=n,
         offset=offset,
+        pause=pause,
     )
-    return subprocess.Popen([sys.executable, "-c", code], env={**os.environ, **(env or {})})
+    return subprocess.Popen([sys.executable, "-c", code])
 
 
 def test_two_processes_committing_at_once_lose_nothing(hub: Hub, tmp_path: Path) -> None:
@@ -407,7 +418,7 @@ def test_two_processes_committing_at_once_lose_nothing(hub: Hub, tmp_path: Path)
 def test_kill_9_mid_commit_leaves_the_hub_consistent(hub: Hub, tmp_path: Path, point: str) -> None:
     base = hub.commit("lab/dock", make_dataset(tmp_path / "ds"), message="base")
     marker = tmp_path / "paused"
-    proc = _committer(hub, tmp_path / "p", 50, 1, env={ENV_PAUSE: f"{point}:{marker}"})
+    proc = _committer(hub, tmp_path / "p", 50, 1, pause=(point, str(marker)))
     deadline = time.monotonic() + 60
     while not marker.exists():
         assert proc.poll() is None, "committer exited before pausing"
