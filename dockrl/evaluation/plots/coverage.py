@@ -1,8 +1,9 @@
-"""State-space coverage: visit counts per discrete cell, summary figures, a PNG.
+"""State-space coverage figures and PNG, drawn from visit counts.
 
-Pure functions of a visit-count array shaped like the discretizer
-(``counts.shape == discretizer.shape``) so the ``coverage`` stage and the
-refine report draw the same picture. The figure has one histogram per
+The counts and the summary are data code, in :mod:`dockrl.evaluation.coverage`
+(re-exported here); these are pure functions of a visit-count array shaped like
+the discretizer (``counts.shape == discretizer.shape``) so the ``coverage``
+stage and the refine report draw the same picture. The figure has one histogram per
 variable (frames per bin, the absent value labelled) and one heat map per
 pair of variables (visits summed over the other variables; unvisited cells
 white).
@@ -22,67 +23,15 @@ import itertools
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-
 import numpy as np
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from dockrl.datasets.discretize import Discretizer
-from dockrl.errors import EvaluationError
+from dockrl.evaluation.coverage import _check, _marginal, coverage_counts, coverage_summary
 
-
-def coverage_counts(index: ArrayLike, discretizer: Discretizer) -> NDArray[np.int64]:
-    """Visits per cell, shaped ``discretizer.shape``, from flat state indices."""
-    idx = np.asarray(index, dtype=np.int64).reshape(-1)
-    if idx.size and (idx.min() < 0 or idx.max() >= discretizer.n_states):
-        msg = f"coverage: state_index: values outside [0, {discretizer.n_states})"
-        raise EvaluationError(msg)
-    flat = np.bincount(idx, minlength=discretizer.n_states).astype(np.int64)
-    return flat.reshape(discretizer.shape)
-
-
-def _check(counts: NDArray[Any], discretizer: Discretizer) -> NDArray[np.int64]:
-    arr = np.asarray(counts)
-    if arr.shape != discretizer.shape:
-        msg = f"coverage: counts: shape {arr.shape} does not match {discretizer.shape}"
-        raise EvaluationError(msg)
-    return arr.astype(np.int64)
-
-
-def _marginal(counts: NDArray[np.int64], keep: tuple[int, ...]) -> NDArray[np.int64]:
-    other = tuple(i for i in range(counts.ndim) if i not in keep)
-    return np.asarray(counts.sum(axis=other), dtype=np.int64)
-
-
-def coverage_summary(counts: ArrayLike, discretizer: Discretizer) -> dict[str, Any]:
-    """JSON-ready figures: cells visited, fraction, frames, per-variable bin counts.
-
-    ``pairs`` gives, for each pair of variables, the fraction of its 2-D
-    projection's cells that were visited.
-    """
-    arr = _check(np.asarray(counts), discretizer)
-    visited = int(np.count_nonzero(arr))
-    names = discretizer.names
-    per_var = {name: _marginal(arr, (j,)).tolist() for j, name in enumerate(names)}
-    pairs = {}
-    for a, b in itertools.combinations(range(len(names)), 2):
-        proj = _marginal(arr, (a, b))
-        pairs[f"{names[a]}/{names[b]}"] = round(float(np.count_nonzero(proj)) / proj.size, 6)
-    return {
-        "names": list(names),
-        "shape": list(discretizer.shape),
-        "n_states": discretizer.n_states,
-        "n_frames": int(arr.sum()),
-        "cells_visited": visited,
-        "fraction_visited": round(visited / discretizer.n_states, 6),
-        "per_variable": per_var,
-        "absent_bin": list(discretizer.absent_bin),
-        "pairs": pairs,
-    }
+__all__ = ["coverage_counts", "coverage_figure", "coverage_summary", "save_coverage_png"]
 
 
 def _tick_labels(discretizer: Discretizer, j: int) -> list[str]:

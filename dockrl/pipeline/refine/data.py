@@ -98,7 +98,7 @@ def _annotate(out: Path, n_base: int, provenance: dict[str, dict[str, Any]]) -> 
 def summarize_dataset(dataset: Path | str) -> DatasetSummary:
     """Episodes, frames and the fraction of discrete states visited (discretized datasets)."""
     from dockrl.datasets.reader import DatasetReader
-    from dockrl.evaluation.plots.coverage import coverage_counts, coverage_summary
+    from dockrl.evaluation.coverage import coverage_counts, coverage_summary
     from dockrl.pipeline.stages.coverage import dataset_state_indices
 
     reader = DatasetReader(dataset)

@@ -23,7 +23,7 @@ from dockrl.datasets.discretize import Discretizer, SpecBundle, load_spec
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.tables import column_to_numpy
 from dockrl.errors import SpecError
-from dockrl.evaluation.plots.coverage import coverage_counts, coverage_summary, save_coverage_png
+from dockrl.evaluation.coverage import coverage_counts, coverage_summary
 from dockrl.pipeline.stages.binding import bind_spec, states_of
 
 COVERAGE_JSON = "coverage.json"
@@ -56,6 +56,8 @@ def write_coverage_report(
         summary.update(extra)
     json_path = out / COVERAGE_JSON
     json_path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    from dockrl.evaluation.plots.coverage import save_coverage_png  # matplotlib on use only
+
     png_path = save_coverage_png(counts, discretizer, out / COVERAGE_PNG, title=title)
     return CoverageReport(out, json_path, png_path, summary)
 

@@ -48,7 +48,7 @@ from dockrl.datasets.values import EpisodeTasks
 from dockrl.datasets.video import CODEC_NAMES, VideoConfig
 from dockrl.datasets.writer import DatasetWriter
 from dockrl.errors import DatasetError, SpecError
-from dockrl.evaluation.plots.coverage import coverage_counts
+from dockrl.evaluation.coverage import coverage_counts
 from dockrl.pipeline.stages.binding import Binding, actions_of, bind_spec, states_of
 from dockrl.pipeline.stages.coverage import write_coverage_report
 from dockrl.training.demos import Demonstration, demos_from_columns

@@ -462,3 +462,17 @@ def test_discretize_reencodes_only_the_episode_that_lost_frames(tmp_path: Path) 
     want.merge(part)
     for name, value in want.stats().items():
         np.testing.assert_allclose(o_reader.stats[VIDEO][name], value, err_msg=name)
+
+
+def test_importing_the_stage_leaves_matplotlib_alone() -> None:
+    # the coverage counts are data code (dockrl.evaluation.coverage): importing the
+    # stage neither imports pyplot nor switches the process's matplotlib backend
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, dockrl.pipeline.stages.discretize, dockrl.pipeline.stages.coverage; "
+        "print('matplotlib' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
