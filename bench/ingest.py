@@ -16,8 +16,8 @@ frames), and a 4x longer one. Each figure is measured in a fresh subprocess
 * where ingest's time goes, each part alone, sequential CPU work (ingest
   overlaps them on a reader thread and an encoder thread): ``read`` (MCAP
   chunks and records, CRCs checked) and ``read_nocrc`` (unchecked; the
-  difference is the CRC cost), ``cdr`` (+ CDR decoding of every message),
-  ``image`` (+ camera messages to RGB arrays), ``sync`` (+ the as-of join:
+  difference is the CRC cost), ``cdr`` (+ CDR decoding of the state and
+  action messages), ``image`` (+ camera messages to RGB arrays), ``sync`` (+ the as-of join:
   dockrl's whole reading side), ``stats`` (exact pixel histograms of the
   frames from memory) and ``encode`` (PyAV encoding of the frames).
 
@@ -172,10 +172,10 @@ def _reading(mcap: Path, upto: str) -> dict[str, Any]:
         return {"frames": n}
     with McapSource(mcap) as src:
         for msg in src.iter_messages(tmap.topics()):
-            if upto == "image" and msg.topic == CAMERA:
-                decode_image(msg)
-            else:
-                msg.decode()
+            if msg.topic != CAMERA:
+                msg.decode()  # CDR of the state and action messages
+            elif upto == "image":
+                decode_image(msg)  # camera messages straight to RGB arrays
             n += 1
     return {"messages": n}
 
