@@ -10,7 +10,14 @@ import click
 import pytest
 
 from dockrl.cli import main
-from tests.docs_commands import ROOT, command_lines, doc_files, relative_links, resolve
+from tests.docs_commands import (
+    ROOT,
+    anchors,
+    command_lines,
+    doc_files,
+    relative_links,
+    resolve,
+)
 
 
 def _all_lines() -> list:
@@ -21,6 +28,15 @@ def test_readme_and_docs_have_command_lines() -> None:
     lines = _all_lines()
     readme = [c for c in lines if c.path.name == "README.md"]
     assert len(readme) >= 10
+    tour = [c.text.split()[1] for c in readme]
+    for stage in ("inspect", "ingest", "view", "discretize", "train", "evaluate", "refine", "hub"):
+        assert stage in tour, stage
+
+
+def test_readme_is_a_front_page_not_a_benchmark_log() -> None:
+    readme = ROOT / "README.md"
+    assert len(readme.read_text(encoding="utf-8")) <= 12_000
+    assert (ROOT / "docs" / "index.md").is_file() and (ROOT / "docs" / "benchmarks.md").is_file()
 
 
 def test_every_documented_command_line_parses_against_the_cli() -> None:
@@ -39,9 +55,12 @@ def test_every_relative_link_resolves() -> None:
     missing = []
     for path in doc_files():
         for line, target in relative_links(path):
-            dest = (path.parent / target.split("#", 1)[0]).resolve()
+            file_part, _, anchor = target.partition("#")
+            dest = (path.parent / file_part).resolve()
             if not dest.exists():
                 missing.append(f"{path.relative_to(ROOT)}:{line}: {target}")
+            elif anchor and dest.suffix == ".md" and anchor not in anchors(dest):
+                missing.append(f"{path.relative_to(ROOT)}:{line}: {target} (no such heading)")
     assert missing == []
 
 
@@ -104,3 +123,9 @@ def test_every_documented_command_with_a_wrong_argument_fails_in_one_line(
         if code not in (1, 2) or err.count("\n") != 1 or "Traceback" in err:
             failures.append(f"dockrl {' '.join(argv)}: exit {code}: {err!r}")
     assert failures == [], "\n".join(failures)
+
+
+def test_anchors_follow_githubs_slugs() -> None:
+    got = anchors(ROOT / "docs" / "benchmarks.md")
+    assert {"dockrl-demo", "benchingestpy", "benchrefine_targetingpy"} <= got
+    assert "what-dockrl-is" in anchors(ROOT / "README.md")

@@ -5,8 +5,7 @@
   (discretizer, actions, per-episode provenance re-indexed).
 - :func:`summarize_dataset` gives episodes, frames and state coverage.
 - :class:`HubStore` commits each arm's revisions to a :class:`~dockrl.datasets.hub.Hub`
-  (targeted arm on branch ``refine-targeted`` tagged ``iteration-<k>``,
-  control on ``refine-control`` tagged ``control-iteration-<k>``).
+  (arm ``<arm>`` on branch ``refine-<arm>`` tagged ``<arm>-iteration-<k>``).
 - :func:`start_workspace` / :func:`pose_to_start` / :func:`start_to_pose`
   describe docking start poses by the scenario's own start parameters
   (distance to the markers, direction seen from them, yaw offset from
@@ -16,9 +15,10 @@
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from dockrl.datasets.sidecar import REFINE
 from dockrl.errors import DatasetError, DockrlError, PipelineError
 from dockrl.pipeline.refine.failure_regions import Workspace
-from dockrl.pipeline.refine.loop import TARGETED, DatasetSummary
+from dockrl.pipeline.refine.outcomes import DatasetSummary
 
 _DEFAULTS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 
@@ -37,13 +37,21 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
-def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> Path:
+def merge_datasets(
+    base: Path | str,
+    addition: Path | str,
+    out: Path | str,
+    provenance: dict[str, dict[str, Any]] | None = None,
+) -> Path:
     """A new dataset at ``out``: the episodes of ``base`` then those of ``addition``.
 
     The features must agree (the addition was ingested and discretized like
     the base). The sidecar is :func:`~dockrl.datasets.sidecar.merge_sidecars` of
     the two: the base's, with the addition's episode provenance appended under
-    the new indices, ``origin = "refine"``.
+    the new indices, ``origin = "refine"`` and, in ``extra``, ``refine`` =
+    ``provenance[<recording file name>]`` (the refine loop's: strategy, arm,
+    iteration, request, and for take-over the evaluation episode, step,
+    reason, pose, perceived state), or ``{}`` when it has none.
     """
     from dockrl.datasets.reader import DatasetReader
 
@@ -64,7 +72,27 @@ def merge_datasets(base: Path | str, addition: Path | str, out: Path | str) -> P
         merge_stored([base, addition], out, origins=[None, REFINE])
     except DatasetError as err:
         raise PipelineError(str(err)) from err
+    _annotate(Path(out), rb.num_episodes, provenance or {})
     return Path(out)
+
+
+def _annotate(out: Path, n_base: int, provenance: dict[str, dict[str, Any]]) -> None:
+    """Add the refine provenance of every added episode to ``out``'s sidecar (``extra``)."""
+    from dockrl.datasets.info import SIDECAR_PATH
+    from dockrl.datasets.reader import DatasetReader
+
+    side = DatasetReader(out).sidecar
+    episodes = dict(side.episodes)
+    for i, prov in side.episodes.items():
+        if i < n_base:
+            continue
+        name = Path(prov.source_file or "").name
+        episodes[i] = replace(prov, extra={**prov.extra, "refine": provenance.get(name, {})})
+    target = out / SIDECAR_PATH
+    tmp = target.with_name(target.name + ".tmp")
+    content = replace(side, episodes=episodes).to_dict()
+    tmp.write_text(json.dumps(content, indent=2) + "\n", encoding="utf-8")
+    tmp.replace(target)
 
 
 def summarize_dataset(dataset: Path | str) -> DatasetSummary:
@@ -94,7 +122,7 @@ class HubStore:
         self, dataset: Path, arm: str, tag: str, parent: str | None, lineage: dict[str, Any]
     ) -> str:
         """Commit ``dataset`` as a child of ``parent``; returns ``org/name@<short id>``."""
-        name = tag if arm == TARGETED else f"{arm}-{tag}"
+        name = f"{arm}-{tag}"
         parents = [parent.partition("@")[2] or parent] if parent else None
         rev = self.hub.commit(
             self.repo,
