@@ -32,8 +32,16 @@ class FeatureError(DatasetError):
     """A frame or feature does not match the declared features."""
 
 
+class NotDiscretizedError(DatasetError):
+    """A stage needs a discretized dataset (spec + bin columns) and got a raw one."""
+
+
 class VideoError(DatasetError):
     """Encoding or decoding a video failed."""
+
+
+class OutputExistsError(DockrlError):
+    """A stage's output already exists and is not empty (and overwrite was not asked for)."""
 
 
 class SourceError(DockrlError):

@@ -58,12 +58,13 @@ def command(dataset: Path, spec: str, out: Path, no_coverage: bool, overwrite: b
 @click.argument("dataset", type=click.Path(path_type=Path))
 @click.option("--out", required=True, type=click.Path(path_type=Path), help="Report directory.")
 @click.option("--spec", default=None, help=SPEC_HELP + " Needed unless DATASET is discretized.")
-def coverage_command(dataset: Path, out: Path, spec: str | None) -> None:
+@click.option("--overwrite", is_flag=True, help="Replace an existing report directory at --out.")
+def coverage_command(dataset: Path, out: Path, spec: str | None, overwrite: bool) -> None:
     """State-space coverage of DATASET: coverage.json and coverage.png in --out."""
     dataset = resolve_dataset(dataset)  # a directory or a hub ref org/name[@rev]
     from dockrl.pipeline.stages.coverage import coverage_report
 
-    report = coverage_report(dataset, out, spec)
+    report = coverage_report(dataset, out, spec, overwrite=overwrite)
     s = report.summary
     click.echo(
         f"coverage: {s['cells_visited']} / {s['n_states']} states"

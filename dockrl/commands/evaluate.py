@@ -97,6 +97,7 @@ def format_summary(s: dict[str, Any]) -> list[str]:
     help="Run episodes on the local process pool or as Ray tasks.",
 )
 @click.option("--address", default=None, help="Ray cluster address (default: a local instance).")
+@click.option("--overwrite", is_flag=True, help="Replace an existing --out / --json.")
 def command(
     policy: Path,
     env: str,
@@ -112,6 +113,7 @@ def command(
     starts: Path | None,
     executor: str,
     address: str | None,
+    overwrite: bool,
 ) -> None:
     """Evaluate POLICY (a policy directory) for --episodes test trials in simulation."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
@@ -145,6 +147,7 @@ def command(
             progress=progress,
             executor=executor,
             address=address,
+            overwrite=overwrite,
         )
     for line in format_summary(out.summary):
         click.echo(line)

@@ -39,6 +39,7 @@ from dockrl.datasets.hub import resolve_dataset
 @click.option("--beta", default=500.0, show_default=True, type=float)
 @click.option("--lambda", "lam", default=0.9, show_default=True, type=float, help="SARSA(λ) trace.")
 @click.option("--exclude-augmented", is_flag=True, help="Train on the original episodes only.")
+@click.option("--overwrite", is_flag=True, help="Replace an existing policy directory at --out.")
 def command(
     dataset: Path,
     out: Path,
@@ -54,6 +55,7 @@ def command(
     beta: float,
     lam: float,
     exclude_augmented: bool,
+    overwrite: bool,
 ) -> None:
     """Train a policy by replaying the demonstrations of DATASET (a discretized dataset)."""
     dataset = resolve_dataset(dataset)  # a directory or a hub ref org/name[@rev]
@@ -69,7 +71,11 @@ def command(
     with Progress(transient=True) as bar:
         task = bar.add_task("training trials", total=max(trials, 1))
         result = train_policy(
-            dataset, out, cfg, progress=lambda done, total: bar.update(task, completed=done)
+            dataset,
+            out,
+            cfg,
+            progress=lambda done, total: bar.update(task, completed=done),
+            overwrite=overwrite,
         )
     click.echo(
         f"policy: {result.out} ({result.policy.algorithm}, {activation} activation, "

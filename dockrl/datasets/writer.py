@@ -57,6 +57,7 @@ from dockrl.datasets.info import (
     default_features,
     write_info,
 )
+from dockrl.datasets.outputs import is_nonempty, refuse_existing
 from dockrl.datasets.stats import ImageHistogram, Stats, dataset_stats, numeric_stats
 from dockrl.datasets.tables import (
     column_array,
@@ -94,12 +95,6 @@ def next_file_index(chunk: int, file: int, chunks_size: int) -> tuple[int, int]:
     return chunk, file
 
 
-def _is_nonempty(path: Path) -> bool:
-    if path.is_dir():
-        return any(path.iterdir())
-    return path.exists()
-
-
 #: Numeric columns up to this size stay in memory for the dataset quantiles (else re-read).
 STATS_CACHE_MB = 64
 #: Default columns whose episode statistics a caller may give (unchanged from a source).
@@ -130,9 +125,7 @@ class DatasetWriter:
         if chunks_size <= 0:
             msg = f"{self.root}: chunks_size: must be positive, got {chunks_size}"
             raise DatasetError(msg)
-        if _is_nonempty(self.root) and not overwrite:
-            msg = f"{self.root}: already exists (pass overwrite=True to replace it)"
-            raise DatasetError(msg)
+        refuse_existing(self.root, overwrite)
         self.overwrite = overwrite
         self.fps = fps
         self.video_config = video or VideoConfig()
@@ -642,7 +635,7 @@ class DatasetWriter:
     def _move_into_place(self) -> None:
         old: Path | None = None
         if self.root.exists():
-            if _is_nonempty(self.root) and not self.overwrite:
+            if is_nonempty(self.root) and not self.overwrite:
                 shutil.rmtree(self.tmp, ignore_errors=True)
                 msg = f"{self.root}: appeared while writing; not overwriting it"
                 raise DatasetError(msg)

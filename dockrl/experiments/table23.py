@@ -275,12 +275,12 @@ def _run(
     for arm in ARMS:
         say(f"train supervised SARSA, {arm} activation, {proto.trials} trials")
         cfg = TrainConfig(activation=arm, trials=proto.trials, seed=train_seed)
-        fit_policy(data, cfg).save(root / f"policy-{arm}")
+        fit_policy(data, cfg).save(root / f"policy-{arm}", overwrite=True)
         say(f"evaluate {arm} on {n_test} test trials")
         out = evaluate(
             root / f"policy-{arm}", proto.env, n_test, seed=test_seed, workers=workers,
             perception=perception, out_dir=root / f"eval-{arm}", selection=selection,
-            plot_episodes=[0] if keep else [],
+            plot_episodes=[0] if keep else [], overwrite=True,
         )  # fmt: skip
         arms[arm] = out.summary
     demo_summary = {k: v for k, v in rep.to_dict().items() if k not in ("episodes", "files")}

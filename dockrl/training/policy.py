@@ -25,6 +25,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dockrl.datasets.outputs import refuse_existing
 from dockrl.errors import DockrlError, PolicyError
 from dockrl.training.activation import Activation, activation_from_dict
 from dockrl.training.baselines import TabularBC
@@ -188,9 +189,13 @@ class Policy:
             "source": self.source,
         }
 
-    def save(self, directory: str | Path) -> Path:
-        """Write ``config.json`` and ``weights.npz`` into ``directory`` (created)."""
-        out = Path(directory)
+    def save(self, directory: str | Path, *, overwrite: bool = False) -> Path:
+        """Write ``config.json`` and ``weights.npz`` into ``directory`` (created).
+
+        A non-empty ``directory`` is refused
+        (:class:`~dockrl.errors.OutputExistsError`) unless ``overwrite``.
+        """
+        out = refuse_existing(directory, overwrite)
         try:
             out.mkdir(parents=True, exist_ok=True)
             text = json.dumps(_jsonable(self.config()), indent=2, sort_keys=True)

@@ -58,3 +58,23 @@ def test_train_command_bad_input(
     assert exc.value.code == 1
     err = capsys.readouterr().err
     assert "missing" in err and err.count("\n") == 1 and not (tmp_path / "y").exists()
+
+
+def test_train_command_refuses_existing_out_unless_overwrite(
+    dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from dockrl.cli import main
+
+    out = tmp_path / "policy"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    args = ["train", str(dataset), "--out", str(out), "--activation", "single", "--trials", "4"]
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 1
+    err = capsys.readouterr().err
+    assert f"{out}: already exists" in err and "--overwrite" in err and err.count("\n") == 1
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    res = CliRunner().invoke(app, [*args, "--overwrite"])
+    assert res.exit_code == 0, res.output
+    assert json.loads((out / "config.json").read_text())["training"]["trials"] == 4

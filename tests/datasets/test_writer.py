@@ -20,7 +20,7 @@ from dockrl.datasets.info import Feature
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.stats import QUANTILES
 from dockrl.datasets.writer import DatasetWriter, next_file_index, write_dataset
-from dockrl.errors import DatasetError, FeatureError
+from dockrl.errors import DatasetError, FeatureError, OutputExistsError
 from tests.datasets.format_support import (
     fixture_features,
     fixture_frame,
@@ -203,7 +203,7 @@ def test_overwrite_rules(tmp_path: Path) -> None:
         fps=5,
         features=SMALL,
     )
-    with pytest.raises(DatasetError, match=r"ds: already exists \(pass overwrite=True"):
+    with pytest.raises(OutputExistsError, match=r"ds: already exists \(pass overwrite=True"):
         DatasetWriter(root, fps=5, features=SMALL)
     write_dataset(
         root,

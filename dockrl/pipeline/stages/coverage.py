@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.datasets.discretize import Discretizer, SpecBundle, load_spec
+from dockrl.datasets.outputs import refuse_existing
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.tables import column_to_numpy
 from dockrl.errors import SpecError
@@ -47,9 +48,11 @@ def write_coverage_report(
     *,
     title: str | None = None,
     extra: dict[str, Any] | None = None,
+    overwrite: bool = False,
 ) -> CoverageReport:
-    """Write ``coverage.json`` and ``coverage.png`` for visit ``counts`` into ``out_dir``."""
-    out = Path(out_dir)
+    """Write ``coverage.json`` and ``coverage.png`` for visit ``counts`` into ``out_dir``
+    (refused if it is not empty, unless ``overwrite``)."""
+    out = refuse_existing(out_dir, overwrite)
     out.mkdir(parents=True, exist_ok=True)
     summary = coverage_summary(counts, discretizer)
     if extra:
@@ -97,11 +100,22 @@ def dataset_state_indices(
 
 
 def coverage_report(
-    dataset: str | Path, out_dir: str | Path, spec: str | Path | SpecBundle | None = None
+    dataset: str | Path,
+    out_dir: str | Path,
+    spec: str | Path | SpecBundle | None = None,
+    *,
+    overwrite: bool = False,
 ) -> CoverageReport:
-    """The ``dockrl coverage`` stage: report of ``dataset`` into ``out_dir``."""
+    """The ``dockrl coverage`` stage: report of ``dataset`` into ``out_dir`` (a non-empty
+    ``out_dir`` is refused before any work unless ``overwrite``)."""
+    refuse_existing(out_dir, overwrite)
     index, disc = dataset_state_indices(dataset, spec)
     counts = coverage_counts(index, disc)
     return write_coverage_report(
-        counts, disc, out_dir, title=Path(dataset).name, extra={"dataset": str(dataset)}
+        counts,
+        disc,
+        out_dir,
+        title=Path(dataset).name,
+        extra={"dataset": str(dataset)},
+        overwrite=overwrite,
     )

@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 
 from dockrl.datasets.discretize import SpecBundle, load_spec
 from dockrl.datasets.info import DEFAULT_FEATURE_NAMES, Feature
+from dockrl.datasets.outputs import refuse_existing
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.reuse import Pixels, PixelSource
 from dockrl.datasets.sidecar import EpisodeProvenance
@@ -231,9 +232,7 @@ def check_output(source: Path, out: Path, overwrite: bool) -> None:
     if out.resolve() == source.resolve():
         msg = f"{out}: output is the source dataset; the source is never modified"
         raise DatasetError(msg)
-    if out.exists() and any(out.iterdir()) and not overwrite:
-        msg = f"{out}: already exists (pass --overwrite to replace it)"
-        raise DatasetError(msg)
+    refuse_existing(out, overwrite)
 
 
 def output_metadata(
@@ -289,6 +288,8 @@ def discretize_dataset(
     reader = DatasetReader(src)
     binding = bind_spec(bundle, reader)
     check_output(src, dst, overwrite)
+    if coverage:  # the report beside the output follows the same rule
+        refuse_existing(coverage_dir_for(dst), overwrite)
     provenance = reader.sidecar
     result = DiscretizeResult(dst, 0, 0, 0)
     episodes_meta: dict[int, EpisodeProvenance] = {}
@@ -347,6 +348,7 @@ def discretize_dataset(
             coverage_dir_for(dst),
             title=dst.name,
             extra={"dataset": str(dst)},
+            overwrite=overwrite,
         )
         result.coverage_dir = report.out_dir
         result.coverage = report.summary

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from dockrl.datasets.outputs import refuse_existing
 from dockrl.errors import EvaluationError, PipelineError
 from dockrl.evaluation.rollouts import (
     EpisodeRecord,
@@ -212,6 +213,7 @@ def evaluate(
     progress: Callable[[EpisodeRecord], None] | None = None,
     executor: str | Executor = "local",
     address: str | None = None,
+    overwrite: bool = False,
 ) -> EvaluateOutput:
     """Evaluate a policy (a directory or a loaded policy) on ``env`` and write the outputs.
 
@@ -223,7 +225,8 @@ def evaluate(
     ``plot_episodes`` needs ``out_dir``; indices must be < ``n_episodes``.
     ``selection``: see :func:`dockrl.evaluation.rollouts.select_action`;
     ``greedy=True`` is a shorthand for ``selection="greedy"`` (``False`` keeps
-    ``selection``).
+    ``selection``). A non-empty ``out_dir`` or an existing ``json_path`` is
+    refused before any episode runs unless ``overwrite``.
     """
     if greedy:
         selection = "greedy"
@@ -236,6 +239,9 @@ def evaluate(
     if plot_episodes and out_dir is None:
         msg = "--plot-episodes: needs --out DIR for the PNG files"
         raise PipelineError(msg)
+    for target in (out_dir, json_path):
+        if target is not None:
+            refuse_existing(target, overwrite)
     pol = load_policy(policy) if isinstance(policy, str | Path) else policy
     with using_executor(executor, workers=workers, address=address) as ex:
         result = _run(

@@ -30,13 +30,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.datasets.mcap_source import decode_image
+from dockrl.datasets.outputs import refuse_existing
 from dockrl.datasets.recording import SourceMessage, find_recordings, require_topics
 from dockrl.datasets.rosbag_source import ros2_typestore
 from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.datasets.sources import open_recording
 from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.topic_map import TopicMap, load_topic_map
-from dockrl.errors import DatasetError, DockrlError, EncodingError, PipelineError, SourceError
+from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
 
 #: Progress callback: (phase "write", files done, files total, path).
 Progress = Callable[[str, int, int, str], None]
@@ -464,9 +465,7 @@ def ingest(
     out = Path(out)
     report_file = Path(report_path) if report_path is not None else default_report_path(out)
     paths = [str(p) for p in expand_inputs(inputs)]
-    if not overwrite and out.exists() and (not out.is_dir() or any(out.iterdir())):
-        msg = f"{out}: already exists (pass overwrite=True / --overwrite to replace it)"
-        raise DatasetError(msg)
+    refuse_existing(out, overwrite)
     opt = _Options(
         tmap=tmap,
         out=out,

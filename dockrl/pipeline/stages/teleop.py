@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.errors import EvaluationError, PipelineError
+from dockrl.errors import EvaluationError, OutputExistsError, PipelineError
 from dockrl.evaluation.docking.recorder import EpisodeRecorder, Topics
 from dockrl.evaluation.docking.robot import ACTIONS, Pose
 from dockrl.evaluation.docking.teleop import (
@@ -246,9 +246,9 @@ def record_demonstrations(
         if stale and not overwrite:
             msg = (
                 f"{out}: already holds {len(stale)} MCAP files (e.g. {stale[0].name}); "
-                "use another directory or --overwrite"
+                "pass overwrite=True / --overwrite to replace them"
             )
-            raise PipelineError(msg)
+            raise OutputExistsError(msg)
         for old in stale:
             old.unlink()
     except OSError as err:

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from dockrl.datasets.outputs import refuse_existing
 from dockrl.datasets.sidecar import Sidecar
 from dockrl.errors import DockrlError, TrainingError
 from dockrl.training.activation import Activation, GaussianActivation, SingleActivation
@@ -243,12 +244,18 @@ def train_policy(
     out: str | Path,
     cfg: TrainConfig | None = None,
     progress: Callable[[int, int], Any] | None = None,
+    *,
+    overwrite: bool = False,
 ) -> TrainResult:
-    """Train on a discretized dataset and write the policy and ``fields.png`` to ``out``."""
+    """Train on a discretized dataset and write the policy and ``fields.png`` to ``out``.
+
+    A non-empty ``out`` is refused before training unless ``overwrite``.
+    """
     cfg = cfg or TrainConfig()
+    refuse_existing(out, overwrite)
     data = load_training_data(dataset, include_augmented=not cfg.exclude_augmented)
     policy = fit_policy(data, cfg, progress)
-    out_dir = policy.save(out)
+    out_dir = policy.save(out, overwrite=overwrite)
     png = write_fields_png(policy, data, out_dir)
     frames = sum(len(d) for d in data.demos)
     return TrainResult(policy, out_dir, png, frames, len(data.demos))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from dockrl.datasets.discretize import load_preset
-from dockrl.errors import SpecError
+from dockrl.errors import OutputExistsError, SpecError
 from dockrl.pipeline.stages.coverage import coverage_report, dataset_state_indices
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from tests.pipeline.stages.discretize_support import forward_dataset, ramp
@@ -50,3 +50,20 @@ def test_raw_dataset_without_spec_fails(tmp_path: Path) -> None:
     ):
         coverage_report(src, tmp_path / "cov")
     assert not (tmp_path / "cov").exists()
+
+
+def test_existing_report_refused_unless_overwrite(tmp_path: Path) -> None:
+    src = forward_dataset(tmp_path / "raw", [ramp(4)], images=False)
+    (tmp_path / "cov").mkdir()
+    (tmp_path / "cov" / "coverage.json").write_text("{}")
+    with pytest.raises(OutputExistsError, match=r"cov: already exists \(pass overwrite=True"):
+        coverage_report(src, tmp_path / "cov", "dock-forward")
+    assert (tmp_path / "cov" / "coverage.json").read_text() == "{}"
+    coverage_report(src, tmp_path / "cov", "dock-forward", overwrite=True)
+    assert json.loads((tmp_path / "cov" / "coverage.json").read_text())["n_frames"] == 4
+    # discretize's report beside its output (<out>.coverage) follows the same rule
+    (tmp_path / "disc.coverage").mkdir()
+    (tmp_path / "disc.coverage" / "x").write_text("x")
+    with pytest.raises(OutputExistsError, match=r"disc.coverage: already exists"):
+        discretize_dataset(src, tmp_path / "disc", "dock-forward")
+    assert not (tmp_path / "disc").exists()

@@ -11,7 +11,7 @@ import pytest
 from dockrl.datasets.discretize import Discretizer, SpecBundle, load_preset
 from dockrl.datasets.info import Feature
 from dockrl.datasets.reader import DatasetReader
-from dockrl.errors import DatasetError, SpecError
+from dockrl.errors import DatasetError, OutputExistsError, SpecError
 from dockrl.pipeline.stages.discretize import (
     ACTION_INDEX,
     STATE_BINS,
@@ -253,7 +253,7 @@ def test_output_checks(tmp_path: Path) -> None:
         discretize_dataset(src, src, "dock-forward")
     (tmp_path / "busy").mkdir()
     (tmp_path / "busy" / "x").write_text("x")
-    with pytest.raises(DatasetError, match=r"busy: already exists \(pass --overwrite"):
+    with pytest.raises(OutputExistsError, match=r"busy: already exists \(pass overwrite=True"):
         discretize_dataset(src, tmp_path / "busy", "dock-forward")
     discretize_dataset(src, tmp_path / "busy", "dock-forward", overwrite=True, coverage=False)
     assert DatasetReader(tmp_path / "busy").num_frames == 2

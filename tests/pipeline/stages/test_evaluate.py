@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dockrl.errors import PipelineError
+from dockrl.errors import OutputExistsError, PipelineError
 from dockrl.evaluation.rollouts import load_trajectories
 from dockrl.pipeline.stages.evaluate import evaluate, parse_episode_list
 
@@ -119,3 +119,22 @@ def test_ray_executor_gives_the_local_results(tmp_path: Path) -> None:
     key = [(e.start, e.outcome, e.steps) for e in local.result.episodes]
     assert key == [(e.start, e.outcome, e.steps) for e in ray.result.episodes]
     assert ray.summary["episodes"] == 6
+
+
+def test_existing_outputs_refused_unless_overwrite(tmp_path: Path) -> None:
+    pol = constant_policy("gridworld-25", "UP", tmp_path / "pol")
+    (tmp_path / "ev").mkdir()
+    (tmp_path / "ev" / "old.txt").write_text("old")
+    (tmp_path / "s.json").write_text("{}")
+    with pytest.raises(OutputExistsError, match=r"ev: already exists \(pass overwrite=True"):
+        evaluate(pol, "gridworld", 2, out_dir=tmp_path / "ev", max_steps=5)
+    with pytest.raises(OutputExistsError, match=r"s.json: already exists"):
+        evaluate(pol, "gridworld", 2, json_path=tmp_path / "s.json", max_steps=5)
+    assert (tmp_path / "s.json").read_text() == "{}"
+    assert sorted(p.name for p in (tmp_path / "ev").iterdir()) == ["old.txt"]
+    evaluate(
+        pol, "gridworld", 2, out_dir=tmp_path / "ev", json_path=tmp_path / "s.json",
+        max_steps=5, overwrite=True,
+    )  # fmt: skip
+    assert json.loads((tmp_path / "s.json").read_text())["episodes"] == 2
+    assert json.loads((tmp_path / "ev" / "summary.json").read_text())["episodes"] == 2

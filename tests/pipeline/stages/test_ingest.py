@@ -17,10 +17,10 @@ from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.datasets.topic_map import parse_topic_map
 from dockrl.errors import (
-    DatasetError,
     DockrlError,
     EncodingError,
     McapFormatError,
+    OutputExistsError,
     PipelineError,
     SourceError,
     SyncError,
@@ -371,7 +371,7 @@ def test_existing_output_needs_overwrite(tmp_path: Path) -> None:
     tm = _map(tmp_path, "json")
     (tmp_path / "ds").mkdir()
     (tmp_path / "ds" / "keep.txt").write_text("x")
-    with pytest.raises(DatasetError, match=r"ds: already exists \(pass overwrite=True"):
+    with pytest.raises(OutputExistsError, match=r"ds: already exists \(pass overwrite=True"):
         ingest([f], tm, tmp_path / "ds", workers=0)
     assert (tmp_path / "ds" / "keep.txt").exists()
     res = ingest([f], tm, tmp_path / "ds", workers=0, overwrite=True, image_mode=True)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from mcap_ros2.reader import read_ros2_messages
 
-from dockrl.errors import PipelineError
+from dockrl.errors import OutputExistsError, PipelineError
 from dockrl.pipeline.stages.teleop import load_starts, record_demonstrations, topic_map_toml
 
 
@@ -158,7 +158,7 @@ def test_until_kept_attempts_until_enough_demos(tmp_path: Path) -> None:
 def test_refuses_directory_with_mcap_files_unless_overwrite(tmp_path: Path) -> None:
     out = tmp_path / "d"
     first = record_demonstrations("dock-forward", 3, out, seed=0)
-    with pytest.raises(PipelineError, match=r"d: already holds \d+ MCAP files"):
+    with pytest.raises(OutputExistsError, match=r"d: already holds \d+ MCAP files"):
         record_demonstrations("dock-forward", 1, out, seed=0)
     again = record_demonstrations("dock-forward", 1, out, seed=0, overwrite=True)
     assert sorted(p.name for p in out.glob("*.mcap")) == [p.name for p in again.files]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from dockrl.datasets.writer import DatasetWriter
-from dockrl.errors import TrainingError
+from dockrl.errors import OutputExistsError, TrainingError
 from dockrl.experiments.table1 import Table1Config, write_teleop_dataset
 from dockrl.pipeline.stages.train import TrainConfig, load_training_data, parse_sigma, train_policy
 from dockrl.training.policy import Policy
@@ -147,3 +147,16 @@ def test_three_variable_dataset_with_absent_values(tmp_path: Path) -> None:
     # the absent bin is a state of its own: no F weight leaks into it from present states
     w_f = pol.weights[0].reshape(11, 11, 5)
     assert np.all(w_f[10] == 0.0) and np.all(w_f[:, 10] == 0.0)
+
+
+def test_existing_policy_refused_unless_overwrite(grid_dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "pol"
+    train_policy(grid_dataset, out, TrainConfig(activation="single", trials=2))
+    before = (out / "config.json").read_text()
+    with pytest.raises(OutputExistsError, match=r"pol: already exists \(pass overwrite=True"):
+        train_policy(grid_dataset, out, TrainConfig(activation="single", trials=5))
+    assert (out / "config.json").read_text() == before  # nothing replaced
+    with pytest.raises(OutputExistsError, match="pol: already exists"):
+        Policy.load(out).save(out)
+    train_policy(grid_dataset, out, TrainConfig(activation="single", trials=5), overwrite=True)
+    assert json.loads((out / "config.json").read_text())["training"]["trials"] == 5
