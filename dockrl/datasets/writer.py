@@ -27,7 +27,6 @@ they arrive. Data/video files roll over at ``data_files_size_in_mb`` /
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import shutil
@@ -40,8 +39,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
-import pyarrow.parquet as pq
 
+from dockrl.datasets.data_files import DataFiles
 from dockrl.datasets.info import (
     DEFAULT_CHUNKS_SIZE,
     DEFAULT_DATA_FILE_SIZE_IN_MB,
@@ -82,26 +81,12 @@ from dockrl.errors import DatasetError, FeatureError
 NDArray = npt.NDArray[Any]
 
 
-def next_file_index(chunk: int, file: int, chunks_size: int) -> tuple[int, int]:
-    """The (chunk, file) after this one; a chunk holds ``chunks_size`` files.
-
-    >>> next_file_index(0, 0, 1000), next_file_index(0, 999, 1000)
-    ((0, 1), (1, 0))
-    """
-    file += 1
-    if file >= chunks_size:
-        return chunk + 1, 0
-    return chunk, file
-
-
 def _is_nonempty(path: Path) -> bool:
     if path.is_dir():
         return any(path.iterdir())
     return path.exists()
 
 
-#: Numeric columns up to this size stay in memory for the dataset quantiles (else re-read).
-STATS_CACHE_MB = 64
 #: Default columns whose episode statistics a caller may give (unchanged from a source).
 _COPYABLE = ("timestamp", "frame_index")
 
@@ -168,11 +153,12 @@ class DatasetWriter:
         self._metadata: dict[str, Any] = {}
         self._episode_rows: list[dict[str, Any]] = []
         self._episode_stats: list[dict[str, Stats]] = []
-        self._data_chunk, self._data_file = 0, 0
-        self._data_writer: pq.ParquetWriter | None = None
-        self._data_files: list[Path] = []
-        self._cache: dict[str, list[pa.ChunkedArray]] | None = {}
-        self._cache_bytes = 0
+        self._data = DataFiles(
+            self.tmp,
+            self.info.data_file,
+            chunks_size=chunks_size,
+            file_size_mb=data_files_size_in_mb,
+        )
         self._cameras = {
             k: CameraFiles(
                 self.tmp,
@@ -515,32 +501,9 @@ class DatasetWriter:
     def _write_data(self, columns: dict[str, Any]) -> None:
         schema = data_schema(self.features)
         arrays = [column_array(columns[f.name], self.features[f.name]) for f in schema]
+        numeric = [f.name for f in schema if not self.features[f.name].is_visual]
         table = pa.Table.from_arrays(arrays, schema=schema)
-        if self._data_writer is None:
-            path = self.tmp / self.info.data_file(self._data_chunk, self._data_file)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            # dictionary pages only where values repeat (integers, bools): on float
-            # columns they cost several times the rest of the write and save nothing
-            repeat = [f.name for f in schema if not pa.types.is_floating(_element(f.type))]
-            self._data_writer = pq.ParquetWriter(path, schema, use_dictionary=repeat)
-            self._data_files.append(path)
-        self._ep_data_loc = (self._data_chunk, self._data_file)
-        self._data_writer.write_table(table)
-        if self._cache is not None:  # numeric columns kept for the dataset quantiles
-            numeric = [f.name for f in schema if not self.features[f.name].is_visual]
-            self._cache_bytes += sum(table.column(k).nbytes for k in numeric)
-            if self._cache_bytes > STATS_CACHE_MB * 1024 * 1024:
-                self._cache = None  # too large: finalize reads the columns back instead
-            else:
-                for key in numeric:
-                    self._cache.setdefault(key, []).append(table.column(key))
-        size_mb = self._data_files[-1].stat().st_size / (1024 * 1024)
-        if size_mb >= self.info.data_files_size_in_mb:
-            self._data_writer.close()
-            self._data_writer = None
-            self._data_chunk, self._data_file = next_file_index(
-                self._data_chunk, self._data_file, self.info.chunks_size
-            )
+        self._ep_data_loc = self._data.write(table, numeric)
 
     # --- metadata -----------------------------------------------------------
     def set_metadata(self, key: str, value: Any) -> None:
@@ -568,9 +531,7 @@ class DatasetWriter:
 
     # --- finish ---------------------------------------------------------------
     def _close_files(self) -> None:
-        if self._data_writer is not None:
-            self._data_writer.close()
-            self._data_writer = None
+        self._data.close()
         for camera in self._cameras.values():
             camera.close()
 
@@ -587,10 +548,10 @@ class DatasetWriter:
         return dataset_stats(
             self.features,
             self._episode_stats,
-            self._data_files,
+            self._data.files,
             self._histograms,
             self._dataset_stats,
-            columns=self._cache,
+            columns=self._data.cache,
         )
 
     def finalize(self) -> Path:
@@ -658,18 +619,11 @@ class DatasetWriter:
 
     def abort(self) -> None:
         """Discard everything written; ``root`` is left untouched."""
-        if self._data_writer is not None:
-            with contextlib.suppress(Exception):
-                self._data_writer.close()
-            self._data_writer = None
+        self._data.abort()
         for camera in self._cameras.values():
             camera.abort()
         self._closed = True
         shutil.rmtree(self.tmp, ignore_errors=True)
-
-
-def _element(typ: pa.DataType) -> pa.DataType:
-    return typ.value_type if pa.types.is_fixed_size_list(typ) else typ
 
 
 def write_dataset(

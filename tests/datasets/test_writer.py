@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from dockrl.datasets.info import Feature
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.stats import QUANTILES
-from dockrl.datasets.writer import DatasetWriter, next_file_index, write_dataset
+from dockrl.datasets.writer import DatasetWriter, write_dataset
 from dockrl.errors import DatasetError, FeatureError
 from tests.datasets.format_support import (
     fixture_features,
@@ -126,11 +126,6 @@ def test_video_frames_are_encoded_as_they_arrive(tmp_path: Path) -> None:
         assert w._buf["observation.images.head"] == []
         assert w._cameras["observation.images.head"].encoder.frames == 4  # type: ignore[union-attr]
         w.save_episode()
-
-
-def test_next_file_index() -> None:
-    assert next_file_index(3, 4, 5) == (4, 0)
-    assert next_file_index(0, 0, 2) == (0, 1)
 
 
 def test_sidecar_metadata_and_write_dataset(tmp_path: Path) -> None:
