@@ -55,6 +55,7 @@ def test_cells_cover_the_grid_once_per_seed_with_the_fixed_params(tmp_path):
     assert len({cell_key(c) for c in cells}) == len(cells)
 
 
+@pytest.mark.slow
 def test_results_are_identical_on_any_executor_and_cells_are_cached(tmp_path):
     (tmp_path / "a").mkdir()
     one = run_sweep(_spec(tmp_path / "a"))
@@ -81,6 +82,7 @@ def test_results_are_identical_on_any_executor_and_cells_are_cached(tmp_path):
     and __import__("importlib").util.find_spec("ray") is None,
     reason="ray not installed (CI requires it)",
 )
+@pytest.mark.slow
 def test_ray_gives_the_same_table_as_the_local_pool(tmp_path):
     text = TINY.replace("seeds = [0, 1]", "seeds = [0]").replace(
         "sigma = [0.5, 1.5]", "sigma = [1.0]"
