@@ -146,6 +146,10 @@ def load_sweep(path: str | Path) -> SweepSpec:
     except FileNotFoundError as err:
         msg = f"{p}: no such sweep file"
         raise ConfigError(msg) from err
+    except (OSError, UnicodeDecodeError) as err:
+        reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        msg = f"{p}: cannot read the sweep file: {reason}"
+        raise ConfigError(msg) from err
     except tomllib.TOMLDecodeError as err:
         msg = f"{p}: invalid TOML: {err}"
         raise ConfigError(msg) from err

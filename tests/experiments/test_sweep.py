@@ -176,6 +176,11 @@ def test_unknown_cell_parameters_and_files_are_errors_and_the_cli_prints_one_lin
         run_cell(Cell("docking", {"sigmaa": 1.0}, 0))
     with pytest.raises(ConfigError, match=r"nope.toml: no such sweep file"):
         load_sweep(tmp_path / "nope.toml")
+    with pytest.raises(
+        ConfigError, match=r"sweep.toml: cannot read the sweep file: Is a directory"
+    ):
+        (tmp_path / "dir" / "sweep.toml").mkdir(parents=True)
+        load_sweep(tmp_path / "dir" / "sweep.toml")
     bad = tmp_path / "bad.toml"
     bad.write_text("[sweep\n")
     res = CliRunner().invoke(app, ["sweep", str(bad)])
