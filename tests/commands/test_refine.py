@@ -144,7 +144,7 @@ def test_refine_with_a_human_operator_requests_takeovers_then_adds_recordings(ba
     assert last["request"].startswith("iteration-1-takeover-") and "step" in last
 
 
-def test_refine_errors_are_one_line(base, tmp_path):
+def test_refine_errors_are_one_line(base, tmp_path, capsys):
     from dockrl.cli import main
 
     runner = CliRunner()
@@ -165,6 +165,8 @@ def test_refine_errors_are_one_line(base, tmp_path):
     with pytest.raises(SystemExit) as exc:
         main(_args(missing, tmp_path / "o", tmp_path / "h")[:])
     assert exc.value.code == 1
+    err = capsys.readouterr().err
+    assert err.startswith("dockrl: error: ") and "nope" in err and err.count("\n") == 1
     res = runner.invoke(app, _args(base, tmp_path / "o2", tmp_path / "h", "--add", "x.mcap"))
     assert "state.json: missing" in str(res.exception)
 
