@@ -55,6 +55,7 @@ def test_cells_cover_the_grid_once_per_seed_with_the_fixed_params(tmp_path):
     assert len({cell_key(c) for c in cells}) == len(cells)
 
 
+@pytest.mark.slow
 def test_results_are_identical_on_any_executor_and_cells_are_cached(tmp_path):
     (tmp_path / "a").mkdir()
     one = run_sweep(_spec(tmp_path / "a"))
@@ -81,6 +82,7 @@ def test_results_are_identical_on_any_executor_and_cells_are_cached(tmp_path):
     and __import__("importlib").util.find_spec("ray") is None,
     reason="ray not installed (CI requires it)",
 )
+@pytest.mark.slow
 def test_ray_gives_the_same_table_as_the_local_pool(tmp_path):
     text = TINY.replace("seeds = [0, 1]", "seeds = [0]").replace(
         "sigma = [0.5, 1.5]", "sigma = [1.0]"
@@ -174,6 +176,11 @@ def test_unknown_cell_parameters_and_files_are_errors_and_the_cli_prints_one_lin
         run_cell(Cell("docking", {"sigmaa": 1.0}, 0))
     with pytest.raises(ConfigError, match=r"nope.toml: no such sweep file"):
         load_sweep(tmp_path / "nope.toml")
+    with pytest.raises(
+        ConfigError, match=r"sweep.toml: cannot read the sweep file: Is a directory"
+    ):
+        (tmp_path / "dir" / "sweep.toml").mkdir(parents=True)
+        load_sweep(tmp_path / "dir" / "sweep.toml")
     with pytest.raises(ConfigError, match=r"bad.toml/x: cannot read the sweep file"):
         (tmp_path / "bad.toml").write_text("")
         load_sweep(tmp_path / "bad.toml" / "x")  # a path through a file
