@@ -10,6 +10,8 @@ import click
 
 from dockrl.commands import choices
 from dockrl.evaluation.rollouts import OUTCOMES
+from dockrl.pipeline.stages.defaults import default_of
+from dockrl.pipeline.stages.evaluate import evaluate
 
 
 def format_summary(s: dict[str, Any]) -> list[str]:
@@ -51,13 +53,13 @@ def format_summary(s: dict[str, Any]) -> list[str]:
     type=click.Choice(choices.tasks()),
 )
 @click.option("--episodes", required=True, type=click.IntRange(min=1), help="Test trials.")
-@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--seed", default=default_of(evaluate, "seed"), show_default=True, type=int)
 @click.option("--json", "json_path", type=click.Path(path_type=Path), default=None)
 @click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1))
 @click.option(
     "--perception",
     type=click.Choice(choices.PERCEPTION_CHOICES),
-    default="analytic",
+    default=default_of(evaluate, "perception"),
     show_default=True,
 )
 @click.option(
@@ -75,7 +77,7 @@ def format_summary(s: dict[str, Any]) -> list[str]:
 @click.option(
     "--selection",
     type=click.Choice(choices.SELECTION_CHOICES),
-    default="greedy-random",
+    default=default_of(evaluate, "selection"),
     show_default=True,
     help="Arg-max with random ties (random where nothing was learnt), arg-max with the "
     "policy's tie rule, or the softmax of Eq. 3.",
@@ -119,7 +121,7 @@ def command(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     from dockrl.evaluation.rollouts import EpisodeRecord
-    from dockrl.pipeline.stages.evaluate import evaluate, load_start_list, parse_episode_list
+    from dockrl.pipeline.stages.evaluate import load_start_list, parse_episode_list
 
     plots = parse_episode_list(plot_episodes)
     start_poses = load_start_list(starts) if starts is not None else None

@@ -9,6 +9,8 @@ import click
 
 from dockrl.commands import choices
 from dockrl.datasets.rosbag_source import ROS2_DISTROS
+from dockrl.pipeline.stages.defaults import default_of
+from dockrl.pipeline.stages.ingest import ingest
 
 
 @click.command(name="ingest")
@@ -39,7 +41,7 @@ from dockrl.datasets.rosbag_source import ROS2_DISTROS
 @click.option(
     "--on-error",
     type=click.Choice(["fail", "skip"]),
-    default="fail",
+    default=default_of(ingest, "on_error"),
     show_default=True,
     help="fail: a bad file stops the run, nothing is written; skip: leave it out.",
 )
@@ -52,7 +54,7 @@ from dockrl.datasets.rosbag_source import ROS2_DISTROS
 @click.option(
     "--video-codec",
     type=click.Choice(["libsvtav1", "libx264"]),
-    default="libsvtav1",
+    default=default_of(ingest, "video_codec"),
     show_default=True,
 )
 @click.option("--image-mode", is_flag=True, help="Store images as PNG in the parquet, not video.")
@@ -94,8 +96,6 @@ def command(
     .db3/.mcap; one input) or .db3 files, or directories searched for them.
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
-
-    from dockrl.pipeline.stages.ingest import ingest
 
     with Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), transient=True

@@ -8,6 +8,12 @@ import click
 
 from dockrl.commands import choices
 from dockrl.errors import PipelineError
+from dockrl.pipeline.refine.loop import RefineConfig
+from dockrl.pipeline.refine.sim import run_refine
+from dockrl.pipeline.stages.defaults import default_of
+
+R = RefineConfig()  # the loop's defaults (one place: the config dataclass)
+ARMS = ",".join(R.arms)
 
 
 def _cells(text: str) -> tuple[int, ...]:
@@ -23,23 +29,29 @@ def _cells(text: str) -> tuple[int, ...]:
 @click.argument("dataset")
 @click.argument("more_recordings", nargs=-1, type=click.Path(path_type=Path))
 @click.option("--env", type=click.Choice(choices.docking_tasks()), required=True)
-@click.option("--iterations", type=int, default=3, show_default=True, help="Iteration budget.")
-@click.option("--demos-per-iteration", type=int, default=5, show_default=True)
+@click.option(
+    "--iterations", type=int, default=R.iterations, show_default=True, help="Iteration budget."
+)
+@click.option("--demos-per-iteration", type=int, default=R.demos_per_iteration, show_default=True)
 @click.option("--max-demos", type=int, default=None, help="Demonstration budget (per arm).")
 @click.option(
     "--eval-episodes",
     type=int,
-    default=200,
+    default=R.eval_episodes,
     show_default=True,
     help="Held-out evaluation starts, the same for every arm and iteration.",
 )
-@click.option("--target-success", type=float, default=0.9, show_default=True)
+@click.option("--target-success", type=float, default=R.target_success, show_default=True)
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True)
 @click.option("--hub", "hub", type=click.Path(path_type=Path), default=None)
 @click.option("--repo", default=None, help="Hub repo org/name (default: the dataset's).")
-@click.option("--activation", type=click.Choice(choices.ACTIVATION_CHOICES), default="gaussian")
-@click.option("--trials", type=int, default=300, show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option(
+    "--activation",
+    type=click.Choice(choices.ACTIVATION_CHOICES),
+    default=default_of(run_refine, "activation"),
+)
+@click.option("--trials", type=int, default=default_of(run_refine, "trials"), show_default=True)
+@click.option("--seed", type=int, default=R.seed, show_default=True)
 @click.option(
     "--strategy",
     default=None,
@@ -47,14 +59,14 @@ def _cells(text: str) -> tuple[int, ...]:
 )
 @click.option(
     "--arms",
-    default="takeover,random",
+    default=ARMS,
     show_default=True,
     help="Strategies compared on the same evaluation starts (random is the control arm).",
 )
 @click.option(
     "--takeover-back",
     type=int,
-    default=3,
+    default=R.takeover_back,
     show_default=True,
     help="Take over this many steps before a failure when no unlearnt state was entered.",
 )
@@ -64,7 +76,9 @@ def _cells(text: str) -> tuple[int, ...]:
     show_default=True,
     help="Run every iteration even after every arm reached --target-success.",
 )
-@click.option("--cells", default="4,4,3", show_default=True, help="Failure grid cells.")
+@click.option(
+    "--cells", default=",".join(map(str, R.cells)), show_default=True, help="Failure grid cells."
+)
 @click.option(
     "--operator",
     type=click.Choice(["sim", "human"]),
@@ -72,7 +86,11 @@ def _cells(text: str) -> tuple[int, ...]:
     show_default=True,
     help="sim: the simulated tele-operator records; human: write requests and stop.",
 )
-@click.option("--perception", type=click.Choice(choices.PERCEPTION_CHOICES), default="analytic")
+@click.option(
+    "--perception",
+    type=click.Choice(choices.PERCEPTION_CHOICES),
+    default=default_of(run_refine, "perception"),
+)
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True)
 @click.option("--tag-prefix", default="", help="Prefix of the hub tags and branches.")
 @click.option(
@@ -121,16 +139,13 @@ def command(
     """
     from rich.console import Console
 
-    from dockrl.pipeline.refine.loop import RefineConfig
-    from dockrl.pipeline.refine.sim import run_refine
-
     if more_recordings and not add:
         msg = f"{more_recordings[0]}: unexpected argument (recordings go after --add)"
         raise PipelineError(msg)
     recordings = [*add, *more_recordings]
     arm_list = tuple(a.strip() for a in arms.split(",") if a.strip())
     if strategy is not None:
-        if arms != "takeover,random" and arm_list != (strategy,):
+        if arms != ARMS and arm_list != (strategy,):
             msg = f"--strategy {strategy} and --arms {arms}: give one of them"
             raise PipelineError(msg)
         arm_list = (strategy,)

@@ -7,6 +7,8 @@ from pathlib import Path
 import click
 
 from dockrl.commands import choices
+from dockrl.pipeline.stages.defaults import default_of
+from dockrl.pipeline.stages.teleop import record_demonstrations
 
 
 @click.command(name="teleop-sim")
@@ -24,11 +26,17 @@ from dockrl.commands import choices
     help="Episodes to tele-operate (default with --starts: one per start pose).",
 )
 @click.option("--out", required=True, type=click.Path(path_type=Path), help="Output directory.")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the whole run.")
+@click.option(
+    "--seed",
+    default=default_of(record_demonstrations, "seed"),
+    show_default=True,
+    type=int,
+    help="Seed of the whole run.",
+)
 @click.option(
     "--perception",
     type=click.Choice(choices.PERCEPTION_CHOICES),
-    default="analytic",
+    default=default_of(record_demonstrations, "perception"),
     show_default=True,
     help="rendered: pybullet camera + ArUco, and camera images in the MCAP.",
 )
@@ -41,14 +49,14 @@ from dockrl.commands import choices
 @click.option(
     "--operator-noise",
     type=float,
-    default=0.1,
+    default=default_of(record_demonstrations, "suboptimal_prob"),
     show_default=True,
     help="Probability that the operator presses a suboptimal key.",
 )
 @click.option(
     "--end-on",
     type=click.Choice(["perception", "operator"]),
-    default="perception",
+    default=default_of(record_demonstrations, "end_on"),
     show_default=True,
     help="perception: a demo ends when the robot's goal test fires (as at test time); "
     "operator: as soon as the true pose is docked.",
@@ -56,7 +64,11 @@ from dockrl.commands import choices
 @click.option("--keep-failed", is_flag=True, help="Also keep unsuccessful demonstrations.")
 @click.option("--overwrite", is_flag=True, help="Delete MCAP files already in --out first.")
 @click.option(
-    "--max-steps", type=click.IntRange(min=1), default=80, show_default=True, help="Per episode."
+    "--max-steps",
+    type=click.IntRange(min=1),
+    default=default_of(record_demonstrations, "max_steps"),
+    show_default=True,
+    help="Per episode.",
 )
 def command(
     env: str,
@@ -75,7 +87,7 @@ def command(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     from dockrl.evaluation.docking.teleop import TeleopEpisode
-    from dockrl.pipeline.stages.teleop import load_starts, record_demonstrations
+    from dockrl.pipeline.stages.teleop import load_starts
 
     poses = load_starts(starts) if starts is not None else None
     total = episodes if episodes is not None else (len(poses) if poses else 0)

@@ -8,6 +8,9 @@ import click
 
 from dockrl.commands import choices
 from dockrl.datasets.hub import resolve_dataset
+from dockrl.pipeline.stages.train import TrainConfig
+
+D = TrainConfig()  # the defaults (one place: the config dataclass)
 
 
 @click.command(name="train")
@@ -16,28 +19,30 @@ from dockrl.datasets.hub import resolve_dataset
 @click.option(
     "--algorithm",
     type=click.Choice(choices.ALGORITHM_CHOICES),
-    default="sarsa",
+    default=D.algorithm,
     show_default=True,
 )
 @click.option(
     "--activation",
     type=click.Choice(choices.ACTIVATION_CHOICES),
-    default="gaussian",
+    default=D.activation,
     show_default=True,
 )
 @click.option(
-    "--sigma", default="0.85", show_default=True, help="Cells; one value or one per variable."
+    "--sigma", default=str(D.sigma), show_default=True, help="Cells; one value or one per variable."
 )
-@click.option("--radius", default=3.0, show_default=True, type=float, help="Kernel cut, in σ.")
-@click.option("--trials", default=300, show_default=True, type=click.IntRange(min=0))
+@click.option("--radius", default=D.radius, show_default=True, type=float, help="Kernel cut, in σ.")
+@click.option("--trials", default=D.trials, show_default=True, type=click.IntRange(min=0))
 @click.option(
-    "--order", type=click.Choice(["cyclic", "shuffled"]), default="cyclic", show_default=True
+    "--order", type=click.Choice(["cyclic", "shuffled"]), default=D.order, show_default=True
 )
-@click.option("--seed", default=None, type=int, help="Seed of the shuffled order.")
-@click.option("--gamma", default=0.65, show_default=True, type=float)
-@click.option("--epsilon", default=0.5, show_default=True, type=float)
-@click.option("--beta", default=500.0, show_default=True, type=float)
-@click.option("--lambda", "lam", default=0.9, show_default=True, type=float, help="SARSA(λ) trace.")
+@click.option("--seed", default=D.seed, type=int, help="Seed of the shuffled order.")
+@click.option("--gamma", default=D.gamma, show_default=True, type=float)
+@click.option("--epsilon", default=D.epsilon, show_default=True, type=float)
+@click.option("--beta", default=D.beta, show_default=True, type=float)
+@click.option(
+    "--lambda", "lam", default=D.lam, show_default=True, type=float, help="SARSA(λ) trace."
+)
 @click.option("--exclude-augmented", is_flag=True, help="Train on the original episodes only.")
 @click.option("--overwrite", is_flag=True, help="Replace an existing policy directory at --out.")
 def command(
@@ -61,7 +66,7 @@ def command(
     dataset = resolve_dataset(dataset)  # a directory or a hub ref org/name[@rev]
     from rich.progress import Progress
 
-    from dockrl.pipeline.stages.train import TrainConfig, parse_sigma, train_policy
+    from dockrl.pipeline.stages.train import parse_sigma, train_policy
 
     cfg = TrainConfig(
         algorithm=algorithm, activation=activation, sigma=parse_sigma(sigma), radius=radius,

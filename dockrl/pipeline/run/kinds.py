@@ -20,10 +20,15 @@ Kinds and their keys (defaults in brackets):
   [cyclic], algorithm [sarsa], seed, exclude_augmented [false]
 - ``evaluate``: input = a policy stage; env [dock-forward], episodes [50],
   seed, perception [analytic], greedy [false], plot_episodes [[0]]
-- ``refine``: input = a discretized dataset stage; env, iterations [1],
-  demos_per_iteration [5], eval_episodes [20], target_success [0.9],
+- ``refine``: input = a discretized dataset stage; env, iterations [3],
+  demos_per_iteration [5], eval_episodes [200], target_success [0.9],
   activation [gaussian], trials [300], arms [["takeover", "random"]],
   takeover_back [3], perception [analytic], seed
+
+The library defaults are read (``pipeline/stages/defaults.default_of``), not
+repeated: :data:`KIND_DEFAULTS` gives each kind's keys and defaults; only
+``env``, ``episodes`` and ``plot_episodes`` (required arguments of the
+library) and ``seed`` (the pipeline's seed) are set here.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from typing import Any
 
 from dockrl.errors import ConfigError
 from dockrl.pipeline.run.runner import StageContext, StageKind, register_stage
+from dockrl.pipeline.stages.defaults import default_of
 
 Params = dict[str, Any]
 
@@ -95,21 +101,19 @@ def _one_input(ctx: StageContext, inputs: list[Path]) -> Path:
     return inputs[0]
 
 
+def teleop_keys(seed: int) -> Params:
+    """Keys of the ``teleop-sim`` kind and their defaults."""
+    from dockrl.pipeline.stages.teleop import record_demonstrations as fn
+
+    keys: Params = {"env": "dock-forward", "episodes": 9, "seed": seed}
+    keys.update({k: default_of(fn, k) for k in ("perception", "suboptimal_prob", "max_steps")})
+    return keys
+
+
 def teleop_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
     from dockrl.pipeline.stages.teleop import record_demonstrations
 
-    p = _take(
-        ctx,
-        params,
-        {
-            "env": "dock-forward",
-            "episodes": 9,
-            "seed": ctx.seed,
-            "perception": "analytic",
-            "suboptimal_prob": 0.1,
-            "max_steps": 80,
-        },
-    )
+    p = _take(ctx, params, teleop_keys(ctx.seed))
     ctx.progress(f"{ctx.name}: tele-operating {p['episodes']} {p['env']} demonstrations")
     report = record_demonstrations(
         p["env"],
@@ -130,15 +134,20 @@ def teleop_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
     }
 
 
+def ingest_keys(seed: int) -> Params:
+    """Keys of the ``ingest`` kind and their defaults (``ros_distro`` "" = the bag's)."""
+    from dockrl.pipeline.stages.ingest import ingest as fn
+
+    keys: Params = {"topic_map": None, "ros_distro": ""}
+    keys.update({k: default_of(fn, k) for k in ("on_error", "video_codec")})
+    return keys
+
+
 def ingest_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
     from dockrl.pipeline.stages.ingest import ingest
 
     src = _one_input(ctx, inputs)
-    p = _take(
-        ctx,
-        params,
-        {"topic_map": None, "on_error": "fail", "video_codec": "libsvtav1", "ros_distro": ""},
-    )
+    p = _take(ctx, params, ingest_keys(ctx.seed))
     tmap = Path(p["topic_map"]) if p["topic_map"] else src / "topic_map.toml"
     if not tmap.exists():
         msg = f"stage {ctx.name!r}: topic_map: {tmap} does not exist"
@@ -165,7 +174,7 @@ def ingest_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
 def discretize_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
     from dockrl.pipeline.stages.discretize import discretize_dataset
 
-    p = _take(ctx, params, {"spec": None})
+    p = _take(ctx, params, KIND_DEFAULTS["discretize"](ctx.seed))
     if not p["spec"]:
         msg = f"stage {ctx.name!r}: spec: required (a preset name or a TOML path)"
         raise ConfigError(msg)
@@ -174,14 +183,19 @@ def discretize_stage(ctx: StageContext, inputs: list[Path], params: Params, out:
     return {"episodes": res.n_episodes, "frames": res.n_frames, "dropped": res.dropped_frames}
 
 
+def augment_keys(seed: int) -> Params:
+    """Keys of the ``augment`` kind and their defaults."""
+    from dockrl.pipeline.stages.augment import augment_dataset as fn
+
+    keys: Params = {k: default_of(fn, k) for k in ("mirror", "noise", "copies", "spec")}
+    keys["seed"] = seed
+    return keys
+
+
 def augment_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
     from dockrl.pipeline.stages.augment import augment_dataset
 
-    p = _take(
-        ctx,
-        params,
-        {"mirror": False, "noise": None, "copies": 1, "seed": ctx.seed, "spec": None},
-    )
+    p = _take(ctx, params, augment_keys(ctx.seed))
     res = augment_dataset(
         _one_input(ctx, inputs),
         out,
@@ -194,24 +208,20 @@ def augment_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pa
     return {k: v for k, v in vars(res).items() if isinstance(v, int | float | str)}
 
 
+def train_keys(seed: int) -> Params:
+    """Keys of the ``train`` kind and their defaults (``TrainConfig``'s)."""
+    from dockrl.pipeline.stages.train import TrainConfig
+
+    names = ("activation", "sigma", "trials", "order", "algorithm", "exclude_augmented")
+    keys: Params = {k: default_of(TrainConfig, k) for k in names}
+    keys["seed"] = seed
+    return keys
+
+
 def train_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
     from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
-    defaults = TrainConfig()
-    p = _take(
-        ctx,
-        params,
-        {
-            "activation": defaults.activation,
-            "sigma": defaults.sigma,
-            "trials": defaults.trials,
-            "order": defaults.order,
-            "algorithm": defaults.algorithm,
-            "seed": ctx.seed,
-            "exclude_augmented": False,
-        },
-        number_lists=("sigma",),
-    )
+    p = _take(ctx, params, train_keys(ctx.seed), number_lists=("sigma",))
     sigma = p["sigma"]
     cfg = TrainConfig(
         algorithm=str(p["algorithm"]),
@@ -227,21 +237,24 @@ def train_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path
     return {"episodes": res.episodes, "frames": res.frames, "activation": cfg.activation}
 
 
+def evaluate_keys(seed: int) -> Params:
+    """Keys of the ``evaluate`` kind and their defaults."""
+    from dockrl.pipeline.stages.evaluate import evaluate as fn
+
+    return {
+        "env": "dock-forward",
+        "episodes": 50,
+        "seed": seed,
+        "perception": default_of(fn, "perception"),
+        "greedy": False,  # evaluate's greedy=None: keep ``selection``
+        "plot_episodes": [0],
+    }
+
+
 def evaluate_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
     from dockrl.pipeline.stages.evaluate import evaluate
 
-    p = _take(
-        ctx,
-        params,
-        {
-            "env": "dock-forward",
-            "episodes": 50,
-            "seed": ctx.seed,
-            "perception": "analytic",
-            "greedy": False,
-            "plot_episodes": [0],
-        },
-    )
+    p = _take(ctx, params, evaluate_keys(ctx.seed))
     ctx.progress(f"{ctx.name}: evaluating {p['episodes']} episodes on {p['env']}")
     res = evaluate(
         _one_input(ctx, inputs),
@@ -261,27 +274,27 @@ def evaluate_stage(ctx: StageContext, inputs: list[Path], params: Params, out: P
     return {k: res.summary.get(k) for k in keys}
 
 
+def refine_keys(seed: int) -> Params:
+    """Keys of the ``refine`` kind and their defaults (``RefineConfig``'s, ``run_refine``'s)."""
+    from dockrl.pipeline.refine.loop import RefineConfig
+    from dockrl.pipeline.refine.sim import run_refine
+
+    names = ("iterations", "demos_per_iteration", "eval_episodes", "target_success")
+    keys: Params = {"env": "dock-forward"}
+    keys.update({k: default_of(RefineConfig, k) for k in names})
+    keys.update({k: default_of(run_refine, k) for k in ("activation", "trials")})
+    keys["arms"] = list(default_of(RefineConfig, "arms"))
+    keys["takeover_back"] = default_of(RefineConfig, "takeover_back")
+    keys["perception"] = default_of(run_refine, "perception")
+    keys["seed"] = seed
+    return keys
+
+
 def refine_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
     from dockrl.pipeline.refine.loop import RefineConfig
     from dockrl.pipeline.refine.sim import run_refine
 
-    p = _take(
-        ctx,
-        params,
-        {
-            "env": "dock-forward",
-            "iterations": 1,
-            "demos_per_iteration": 5,
-            "eval_episodes": 20,
-            "target_success": 0.9,
-            "activation": "gaussian",
-            "trials": 300,
-            "arms": ["takeover", "random"],
-            "takeover_back": 3,
-            "perception": "analytic",
-            "seed": ctx.seed,
-        },
-    )
+    p = _take(ctx, params, refine_keys(ctx.seed))
     cfg = RefineConfig(
         iterations=int(p["iterations"]),
         demos_per_iteration=int(p["demos_per_iteration"]),
@@ -317,6 +330,17 @@ def refine_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
         "final_revision": {a: r for a, r in final.items() if r is not None},
     }
 
+
+#: kind -> (pipeline seed -> its keys and defaults)
+KIND_DEFAULTS: dict[str, Callable[[int], Params]] = {
+    "teleop-sim": teleop_keys,
+    "ingest": ingest_keys,
+    "discretize": lambda seed: {"spec": None},
+    "augment": augment_keys,
+    "train": train_keys,
+    "evaluate": evaluate_keys,
+    "refine": refine_keys,
+}
 
 _KINDS: dict[str, tuple[Callable[..., Params], bool, str]] = {
     "teleop-sim": (teleop_stage, False, "Simulated tele-operation -> MCAP files + topic map."),
