@@ -56,7 +56,9 @@ class EpisodeProvenance:
 
     - ``source_file`` — the recording (MCAP / bag) the episode was ingested
       from; set by ingest, never rewritten by a later stage (None for
-      datasets not made by ingest).
+      datasets not made by ingest) — except that refine stores a recording
+      it wrote itself relative to its output directory (which the runner
+      renames into place, so an absolute path would go stale).
     - ``file_episode`` — the episode's index within that recording.
     - ``source_dataset`` / ``source_episode`` — the *immediate input* dataset
       of the stage that wrote the episode (discretize, augment, merge: its

@@ -51,7 +51,10 @@ def merge_datasets(
     the new indices, ``origin = "refine"`` and, in ``extra``, ``refine`` =
     ``provenance[<recording file name>]`` (the refine loop's: strategy, arm,
     iteration, request, and for take-over the evaluation episode, step,
-    reason, pose, perceived state), or ``{}`` when it has none.
+    reason, pose, perceived state), or ``{}`` when it has none. A recording
+    the loop wrote itself (``provenance[...]["recording"]``) is stored as
+    ``source_file`` relative to the refine output directory, which may have
+    been renamed since it was written.
     """
     from dockrl.datasets.reader import DatasetReader
 
@@ -86,8 +89,10 @@ def _annotate(out: Path, n_base: int, provenance: dict[str, dict[str, Any]]) -> 
     for i, prov in side.episodes.items():
         if i < n_base:
             continue
-        name = Path(prov.source_file or "").name
-        episodes[i] = replace(prov, extra={**prov.extra, "refine": provenance.get(name, {})})
+        refine = provenance.get(Path(prov.source_file or "").name, {})
+        # a recording the loop wrote itself: relative to the refine output directory
+        source = refine.get("recording", prov.source_file)
+        episodes[i] = replace(prov, source_file=source, extra={**prov.extra, "refine": refine})
     target = out / SIDECAR_PATH
     tmp = target.with_name(target.name + ".tmp")
     content = replace(side, episodes=episodes).to_dict()

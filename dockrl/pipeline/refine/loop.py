@@ -270,6 +270,19 @@ def _relative(path: Path, root: Path) -> str:
         return str(path.resolve())
 
 
+def _recording_under(path: Path, out: Path) -> dict[str, str]:
+    """``{"recording": path relative to out}`` for a recording the loop wrote itself.
+
+    The refine output directory may be a temporary one renamed afterwards (the
+    runner's atomic stage outputs), so an absolute path would go stale; a
+    recording given by the user (``--add``) keeps its path as given.
+    """
+    try:
+        return {"recording": Path(path).resolve().relative_to(Path(out).resolve()).as_posix()}
+    except ValueError:
+        return {}
+
+
 def _iter_dir(out: Path, arm: str, iteration: int) -> Path:
     return out / "arms" / arm / f"iteration-{iteration}"
 
@@ -527,6 +540,7 @@ class Refiner:
                     "arm": arm,
                     "iteration": k,
                     **({"request": f"iteration-{k}-{arm}-{i:02d}"} if i is not None else {}),
+                    **_recording_under(f, self.out),
                 }
                 for f, i in got
             }

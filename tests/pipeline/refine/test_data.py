@@ -81,6 +81,18 @@ def test_merge_appends_episodes_and_reindexes_provenance(tmp_path):
     assert bare.episodes[2].extra == {"refine": {}} and bare.episodes[2].origin == "refine"
 
 
+def test_merge_stores_a_loop_written_recording_relative_to_the_refine_output(tmp_path):
+    # the runner renames a stage's temporary directory into place afterwards, so a
+    # recording the loop wrote itself is kept relative to the refine output directory
+    base = _dataset(tmp_path / "base", [[[0, 0]]])
+    add = _dataset(tmp_path / "add", [[[4, 4]]], source="/tmp/.tmp-refine/out/takeover/r.mcap")
+    prov = {"r.mcap#0": {"strategy": "takeover", "recording": "takeover/iteration-1/r.mcap"}}
+    side = DatasetReader(merge_datasets(base, add, tmp_path / "merged", prov)).sidecar
+    assert side.episodes[1].source_file == "takeover/iteration-1/r.mcap"
+    assert side.episodes[1].extra["refine"] == prov["r.mcap#0"]
+    assert side.episodes[0].source_file == "a.mcap#0"  # the base's recordings untouched
+
+
 def test_merge_rejects_different_features(tmp_path):
     base = _dataset(tmp_path / "base", [[[0, 0]]])
     other = write_dataset(
