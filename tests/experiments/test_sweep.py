@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -110,7 +112,11 @@ def test_outputs_table_csv_summary_and_one_plot_per_swept_parameter(tmp_path):
     assert [p["activation"] for p in points] == ["single", "gaussian"]
     gauss = [r["success"] for r in data["rows"] if r["activation"] == "gaussian"]
     assert points[1]["success"] == pytest.approx(sum(gauss) / 2) and points[1]["seeds"] == 2
-    assert points[1]["success.ci95"][0] <= points[1]["success"] <= points[1]["success.ci95"][1]
+    # the 95 % t interval over the two seeds, computed here by hand (t(1) = 12.706)
+    half = 12.706 * float(np.std(gauss, ddof=1)) / math.sqrt(2)
+    assert points[1]["success.ci95"] == pytest.approx(
+        [sum(gauss) / 2 - half, sum(gauss) / 2 + half]
+    )
     for param in ("sigma", "activation"):
         assert res.files[f"plot-{param}"].read_bytes()[:4] == b"\x89PNG"
 

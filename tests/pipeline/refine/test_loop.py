@@ -215,11 +215,15 @@ def test_every_evaluation_uses_the_same_held_out_starts_and_seed(tmp_path):
     assert "diff_vs_control" not in c3
     assert t3["control_arm"] == "random"
     assert t3["diff_vs_control"] == pytest.approx(t3["success_rate"] - c3["success_rate"])
-    lo, hi = t3["diff_ci"]
-    assert lo <= t3["diff_vs_control"] <= hi
     a, c = result.outcomes(TAKEOVER, 3).outcomes, result.outcomes(RANDOM, 3).outcomes
     wins = sum(x == "success" and y != "success" for x, y in zip(a, c, strict=True))
     assert t3["diff_wins"] == wins
+    # the interval is Newcombe's paired one over these very episode pairs (the metric
+    # itself is checked against Newcombe's published examples in its doctest)
+    from dockrl.evaluation.metrics import paired_difference
+
+    d = paired_difference([x == "success" for x in a], [y == "success" for y in c])
+    assert tuple(t3["diff_ci"]) == pytest.approx((d.low, d.high))
 
 
 def test_takeover_requests_start_where_the_policy_went_wrong_with_provenance(tmp_path):
