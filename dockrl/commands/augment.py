@@ -38,6 +38,7 @@ def command(
 ) -> None:
     """Mirror / perception-noise augmentation of DATASET with provenance (source untouched)."""
     dataset = resolve_dataset(dataset)  # a directory or a hub ref org/name[@rev]
+    from dockrl.commands.parsing import parse_noise
     from dockrl.pipeline.stages.augment import augment_dataset
 
     with progress_bar("augment episodes") as progress:
@@ -46,7 +47,7 @@ def command(
             out,
             spec=spec,
             mirror=mirror,
-            noise=noise,
+            noise=parse_noise(noise),
             copies=copies,
             seed=seed,
             overwrite=overwrite,

@@ -9,6 +9,7 @@ from typing import Any
 import click
 
 from dockrl.commands import choices
+from dockrl.errors import PipelineError
 from dockrl.evaluation.rollouts import OUTCOMES
 from dockrl.pipeline.stages.defaults import default_of
 from dockrl.pipeline.stages.evaluate import evaluate
@@ -120,10 +121,18 @@ def command(
     """Evaluate POLICY (a policy directory) for --episodes test trials in simulation."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
+    from dockrl.commands.parsing import parse_episode_list
     from dockrl.evaluation.rollouts import EpisodeRecord
-    from dockrl.pipeline.stages.evaluate import load_start_list, parse_episode_list
+    from dockrl.pipeline.stages.evaluate import load_start_list
 
     plots = parse_episode_list(plot_episodes)
+    bad = [i for i in plots if i >= episodes]
+    if bad:
+        msg = f"--plot-episodes: {bad} outside the {episodes} evaluated episodes (--episodes)"
+        raise PipelineError(msg)
+    if plots and out_dir is None:
+        msg = "--plot-episodes: needs --out DIR for the PNG files"
+        raise PipelineError(msg)
     start_poses = load_start_list(starts) if starts is not None else None
     with Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), transient=True

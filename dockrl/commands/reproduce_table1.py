@@ -39,7 +39,8 @@ def command(
     """Grid world 25 x 25: single vs Gaussian activation vs tele-operation vs random."""
     from rich.console import Console
 
-    from dockrl.experiments.table1 import Table1Config, format_table1, parse_goal, reproduce_table1
+    from dockrl.commands.parsing import parse_goal
+    from dockrl.experiments.table1 import Table1Config, format_table1, reproduce_table1
 
     cfg = Table1Config(
         seeds=seeds, trials=trials, n_test=n_test, max_steps=max_steps, primary_mode=mode,

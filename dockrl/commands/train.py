@@ -66,7 +66,8 @@ def command(
     dataset = resolve_dataset(dataset)  # a directory or a hub ref org/name[@rev]
     from rich.progress import Progress
 
-    from dockrl.pipeline.stages.train import parse_sigma, train_policy
+    from dockrl.commands.parsing import parse_sigma
+    from dockrl.pipeline.stages.train import train_policy
 
     cfg = TrainConfig(
         algorithm=algorithm, activation=activation, sigma=parse_sigma(sigma), radius=radius,

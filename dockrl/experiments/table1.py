@@ -65,20 +65,6 @@ def paper_routes(size: int = 25, goal: tuple[int, int] = (12, 24)) -> list[list[
     ]
 
 
-def parse_goal(text: str) -> tuple[int, int]:
-    """``"x,y"`` -> ``(x, y)``.
-
-    >>> parse_goal("12, 24")
-    (12, 24)
-    """
-    try:
-        x, y = (int(v) for v in text.split(","))
-    except ValueError as err:
-        msg = f"table1: --goal: expected two integers x,y, got {text!r}"
-        raise EvaluationError(msg) from err
-    return (x, y)
-
-
 def route_actions(waypoints: Waypoints) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Cells ``(T, 2)`` (before each move) and actions ``(T,)`` along axis-aligned legs.
 

@@ -43,6 +43,17 @@ def test_evaluate_bad_plot_list_is_one_line_error(
     assert exc.value.code == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["dockrl: error: --plot-episodes: 'a' is not an episode index"]
+    # the CLI names its flags (the library says plot_episodes / out_dir)
+    for extra, line in (
+        (["--plot-episodes", "0"], "--plot-episodes: needs --out DIR for the PNG files"),
+        (["--plot-episodes", "0,3", "--out", str(tmp_path / "ev")],
+         "--plot-episodes: [3] outside the 1 evaluated"),
+    ):  # fmt: skip
+        with pytest.raises(SystemExit):
+            main(["evaluate", str(pol), "--env", "dock-forward", "--episodes", "1", *extra])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(f"dockrl: error: {line}")
+    assert not (tmp_path / "ev").exists()
 
 
 def test_evaluate_starts_file(tmp_path: Path) -> None:

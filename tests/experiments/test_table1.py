@@ -10,7 +10,6 @@ from dockrl.experiments.table1 import (
     Table1Config,
     format_table1,
     paper_routes,
-    parse_goal,
     reproduce_table1,
     route_actions,
 )
@@ -44,8 +43,6 @@ def test_reproduce_small() -> None:
 
 
 def test_errors() -> None:
-    with pytest.raises(EvaluationError, match="--goal: expected two integers"):
-        parse_goal("12")
     with pytest.raises(EvaluationError, match="not axis-aligned"):
         route_actions([(0, 0), (2, 2)])
     with pytest.raises(EvaluationError, match="routes\\[0\\]: ends at"):

@@ -15,7 +15,8 @@ Kinds and their keys (defaults in brackets):
   topic_map = PATH; on_error [fail], video_codec [libsvtav1], ros_distro
   [the bag's, else the topic map's, else humble]
 - ``discretize``: spec [required: a preset name or a TOML path]
-- ``augment``: mirror [false], noise, copies [1], seed, spec
+- ``augment``: mirror [false], noise [none; a number or a table {NAME = sigma}],
+  copies [1], seed, spec
 - ``train``: activation [gaussian], sigma [0.85], trials [300], order
   [cyclic], algorithm [sarsa], seed, exclude_augmented [false]
 - ``evaluate``: input = a policy stage; env [dock-forward], episodes [50],

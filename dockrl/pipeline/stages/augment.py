@@ -127,7 +127,7 @@ def parse_mirror(bundle: SpecBundle) -> MirrorSpec:
     where = f"{bundle.source}: augment.mirror"
     raw = bundle.augment.get("mirror")
     if not isinstance(raw, Mapping):
-        msg = f"{where}: missing (a [augment.mirror] table is needed for --mirror)"
+        msg = f"{where}: missing (a [augment.mirror] table is needed for mirror=True)"
         raise SpecError(msg)
     unknown = sorted(set(raw) - _MIRROR_KEYS)
     if unknown:
@@ -161,28 +161,31 @@ def parse_mirror(bundle: SpecBundle) -> MirrorSpec:
     return MirrorSpec(negate, reflect, comps, swap, images)
 
 
-def parse_noise(bundle: SpecBundle, noise: str | float | None) -> dict[str, float]:
-    """Per-variable sigma: ``"d=0.5,alpha=0.02"`` explicitly, or a number scaling
-    ``[augment.noise].sigma``.
+#: ``noise``: a number scaling ``[augment.noise].sigma``, or sigma per variable name
+Noise = float | Mapping[str, float]
+
+
+def resolve_noise(bundle: SpecBundle, noise: Noise | None) -> dict[str, float]:
+    """Per-variable sigma: ``{"d": 0.5, "alpha": 0.02}`` explicitly, or a number
+    scaling ``[augment.noise].sigma``.
 
     >>> from dockrl.datasets.discretize import load_preset
-    >>> parse_noise(load_preset("dock-forward"), 2.0)
+    >>> resolve_noise(load_preset("dock-forward"), 2.0)
     {'d': 1.0, 'phi': 0.6, 'alpha': 0.02}
-    >>> parse_noise(load_preset("dock-forward"), "alpha=0.05")
+    >>> resolve_noise(load_preset("dock-forward"), {"alpha": 0.05})
     {'alpha': 0.05}
     """
     if noise is None:
         return {}
-    if isinstance(noise, int | float):
+    if isinstance(noise, Mapping):
+        sigma = _explicit_sigma(noise)
+        where = "noise"
+    elif isinstance(noise, int | float) and not isinstance(noise, bool):
         sigma = _configured_sigma(bundle, float(noise))
         where = f"{bundle.source}: augment.noise"
     else:
-        try:
-            sigma = _configured_sigma(bundle, float(noise))
-            where = f"{bundle.source}: augment.noise"
-        except ValueError:
-            sigma = _explicit_sigma(str(noise))
-            where = "--noise"
+        msg = f"noise: expected a number or a mapping NAME -> sigma, got {noise!r}"
+        raise SpecError(msg)
     for name, value in sigma.items():
         _variable(bundle.discretizer, name, f"{where}.sigma")
         if not np.isfinite(value) or value < 0:
@@ -191,17 +194,13 @@ def parse_noise(bundle: SpecBundle, noise: str | float | None) -> dict[str, floa
     return sigma
 
 
-def _explicit_sigma(text: str) -> dict[str, float]:
+def _explicit_sigma(noise: Mapping[str, float]) -> dict[str, float]:
     sigma: dict[str, float] = {}
-    for part in text.split(","):
-        name, sep, value = part.partition("=")
-        msg = f"--noise: {part!r}: expected NAME=SIGMA[,NAME=SIGMA...] or a number"
-        if not sep:
+    for name, value in noise.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            msg = f"noise.{name}: expected a number, got {value!r}"
             raise SpecError(msg)
-        try:
-            sigma[name.strip()] = float(value)
-        except ValueError as err:
-            raise SpecError(msg) from err
+        sigma[str(name)] = float(value)
     return sigma
 
 
@@ -210,7 +209,7 @@ def _configured_sigma(bundle: SpecBundle, scale: float) -> dict[str, float]:
     raw = bundle.augment.get("noise", {})
     table = raw.get("sigma") if isinstance(raw, Mapping) else None
     if not isinstance(table, Mapping) or not table:
-        msg = f"{where}.sigma: missing; give --noise NAME=SIGMA,... or configure it"
+        msg = f"{where}.sigma: missing; give noise per variable or configure it"
         raise SpecError(msg)
     sigma: dict[str, float] = {}
     for name, value in table.items():
@@ -341,7 +340,7 @@ def augment_dataset(
     *,
     spec: str | Path | SpecBundle | None = None,
     mirror: bool = False,
-    noise: str | float | None = None,
+    noise: Noise | None = None,
     copies: int = 1,
     seed: int = 0,
     overwrite: bool = False,
@@ -353,12 +352,12 @@ def augment_dataset(
     bundle = _bundle_of(reader, spec)
     binding = bind_spec(bundle, reader)
     mirror_spec = parse_mirror(bundle) if mirror else None
-    sigma = parse_noise(bundle, noise)
+    sigma = resolve_noise(bundle, noise)
     if isinstance(copies, bool) or not isinstance(copies, int) or copies < 1:
-        msg = f"--copies: must be a positive integer, got {copies!r}"
+        msg = f"copies: must be a positive integer, got {copies!r}"
         raise SpecError(msg)
     if mirror_spec is None and not sigma:
-        msg = f"{src}: nothing to do: give --mirror and/or --noise"
+        msg = f"{src}: nothing to do: give mirror and/or noise"
         raise SpecError(msg)
     if mirror_spec is not None:
         _action_permutation(binding, mirror_spec)

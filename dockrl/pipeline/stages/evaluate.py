@@ -5,9 +5,6 @@ Outputs (``out_dir``): ``summary.json`` (the keys of
 parameters), ``trajectories.jsonl`` (one episode per line: true and
 perceived states / poses, actions) and ``fig8_episode_<i>.png`` for the
 chosen episodes (perceived vs true path, the paper's Fig. 8).
-
->>> parse_episode_list("0,2, 5")
-[0, 2, 5]
 """
 
 from __future__ import annotations
@@ -31,24 +28,6 @@ from dockrl.executors import Executor, using_executor
 
 SUMMARY = "summary.json"
 TRAJECTORIES = "trajectories.jsonl"
-
-
-def parse_episode_list(text: str | None) -> list[int]:
-    """``"0,1,2"`` -> ``[0, 1, 2]``; empty or None -> ``[]``."""
-    if text is None or not text.strip():
-        return []
-    out = []
-    for part in text.split(","):
-        try:
-            value = int(part.strip())
-        except ValueError as err:
-            msg = f"--plot-episodes: {part.strip()!r} is not an episode index"
-            raise PipelineError(msg) from err
-        if value < 0:
-            msg = f"--plot-episodes: episode index must be >= 0, got {value}"
-            raise PipelineError(msg)
-        out.append(value)
-    return out
 
 
 def load_start_list(path: str | Path) -> list[list[float]]:
@@ -75,12 +54,12 @@ def load_start_list(path: str | Path) -> list[list[float]]:
 def env_kwargs(env: str, perception: str) -> dict[str, Any]:
     """gymnasium.make keyword arguments of ``env`` for a perception mode."""
     if perception not in PERCEPTIONS:
-        msg = f"--perception: unknown mode {perception!r} (known: {', '.join(PERCEPTIONS)})"
+        msg = f"perception: unknown mode {perception!r} (known: {', '.join(PERCEPTIONS)})"
         raise PipelineError(msg)
     if _task(env).docking:
         return {"perception": perception}
     if perception != "analytic":
-        msg = f"--perception: {env} has no camera; only docking envs take {perception!r}"
+        msg = f"perception: {env} has no camera; only docking envs take {perception!r}"
         raise PipelineError(msg)
     return {}
 
@@ -234,10 +213,10 @@ def evaluate(
     kwargs = env_kwargs(env, perception)
     bad = [i for i in plot_episodes if not 0 <= i < n_episodes]
     if bad:
-        msg = f"--plot-episodes: {bad} outside the {n_episodes} evaluated episodes"
+        msg = f"plot_episodes: {bad} outside the {n_episodes} evaluated episodes"
         raise PipelineError(msg)
     if plot_episodes and out_dir is None:
-        msg = "--plot-episodes: needs --out DIR for the PNG files"
+        msg = "plot_episodes: needs out_dir for the PNG files"
         raise PipelineError(msg)
     for target in (out_dir, json_path):
         if target is not None:

@@ -136,20 +136,6 @@ def load_training_data(root: str | Path, *, include_augmented: bool = True) -> T
     )  # fmt: skip
 
 
-def parse_sigma(text: str) -> float | tuple[float, ...]:
-    """``"0.85"`` or one value per state variable, ``"0.85,0.85,1.2"``.
-
-    >>> parse_sigma("0.85"), parse_sigma("1, 2")
-    (0.85, (1.0, 2.0))
-    """
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError as err:
-        msg = f"train: --sigma: expected numbers separated by commas, got {text!r}"
-        raise TrainingError(msg) from err
-    return values[0] if len(values) == 1 else values
-
-
 def _single(shape: tuple[int, ...], cfg: TrainConfig, absent: Sequence[int | None]) -> Activation:
     return SingleActivation(shape)
 

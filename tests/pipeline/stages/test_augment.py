@@ -20,7 +20,7 @@ from dockrl.pipeline.stages.augment import (
     mirror_frames,
     noise_frames,
     parse_mirror,
-    parse_noise,
+    resolve_noise,
 )
 from dockrl.pipeline.stages.binding import bind_spec
 from dockrl.pipeline.stages.discretize import (
@@ -141,9 +141,9 @@ def test_augment_mirror_and_noise_with_provenance(discretized: Path, tmp_path: P
 
 
 def test_noise_is_seeded_and_order_independent(discretized: Path, tmp_path: Path) -> None:
-    a = augment_dataset(discretized, tmp_path / "a", noise="d=1.0", copies=2, seed=3)
-    augment_dataset(discretized, tmp_path / "b", noise="d=1.0", copies=2, seed=3)
-    augment_dataset(discretized, tmp_path / "c", noise="d=1.0", copies=2, seed=4)
+    a = augment_dataset(discretized, tmp_path / "a", noise={"d": 1.0}, copies=2, seed=3)
+    augment_dataset(discretized, tmp_path / "b", noise={"d": 1.0}, copies=2, seed=3)
+    augment_dataset(discretized, tmp_path / "c", noise={"d": 1.0}, copies=2, seed=4)
     assert a.n_episodes == 6
     for i in range(6):
         sa = _episode(tmp_path / "a", i)["observation.state"]
@@ -189,20 +189,22 @@ def test_augment_raw_dataset_with_spec(tmp_path: Path) -> None:
     assert reader.num_episodes == 2
 
 
-def test_parse_noise() -> None:
+def test_resolve_noise() -> None:
     bundle = load_preset("dock-forward")
-    assert parse_noise(bundle, "0.5") == {"d": 0.25, "phi": 0.15, "alpha": 0.005}
-    assert parse_noise(bundle, None) == {}
-    with pytest.raises(SpecError, match=r"--noise: 'd:1': expected NAME=SIGMA"):
-        parse_noise(bundle, "d:1")
-    with pytest.raises(SpecError, match=r"--noise: 'd=x': expected NAME=SIGMA"):
-        parse_noise(bundle, "d=x")
-    with pytest.raises(SpecError, match=r"--noise\.sigma: 'beta': not a variable"):
-        parse_noise(bundle, "beta=1")
-    with pytest.raises(SpecError, match=r"--noise\.sigma\.d: must be a finite number >= 0"):
-        parse_noise(bundle, "d=-1")
+    assert resolve_noise(bundle, 0.5) == {"d": 0.25, "phi": 0.15, "alpha": 0.005}
+    assert resolve_noise(bundle, {"alpha": 0.02}) == {"alpha": 0.02}
+    assert resolve_noise(bundle, None) == {}
+    # library errors name the parameter (noise), never the CLI flag
+    with pytest.raises(SpecError, match=r"^noise: expected a number or a mapping"):
+        resolve_noise(bundle, "alpha=0.02")  # type: ignore[arg-type]
+    with pytest.raises(SpecError, match=r"^noise\.d: expected a number, got 'x'"):
+        resolve_noise(bundle, {"d": "x"})  # type: ignore[dict-item]
+    with pytest.raises(SpecError, match=r"^noise\.sigma: 'beta': not a variable"):
+        resolve_noise(bundle, {"beta": 1.0})
+    with pytest.raises(SpecError, match=r"^noise\.sigma\.d: must be a finite number >= 0"):
+        resolve_noise(bundle, {"d": -1.0})
     with pytest.raises(SpecError, match=r"preset gridworld-25: augment\.noise\.sigma: missing"):
-        parse_noise(load_preset("gridworld-25"), 1.0)
+        resolve_noise(load_preset("gridworld-25"), 1.0)
 
 
 def _bundle_with_mirror(mirror: dict[str, Any]) -> SpecBundle:
@@ -230,11 +232,11 @@ def test_bad_mirror_specs(mirror: dict[str, Any], match: str) -> None:
 
 def test_augment_errors_write_nothing(discretized: Path, tmp_path: Path) -> None:
     out = tmp_path / "aug"
-    with pytest.raises(SpecError, match="nothing to do: give --mirror and/or --noise"):
+    with pytest.raises(SpecError, match="nothing to do: give mirror and/or noise"):
         augment_dataset(discretized, out)
     with pytest.raises(SpecError, match=r"augment\.mirror: missing"):
         augment_dataset(discretized, out, spec=_no_mirror_bundle(), mirror=True)
-    with pytest.raises(SpecError, match="--copies: must be a positive integer"):
+    with pytest.raises(SpecError, match=r"^copies: must be a positive integer"):
         augment_dataset(discretized, out, noise=1.0, copies=0)
     raw = forward_dataset(tmp_path / "raw2", [ramp(2)], images=False)
     with pytest.raises(SpecError, match=r"raw2/meta/dockrl\.json: spec: dataset is not"):

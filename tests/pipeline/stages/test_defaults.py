@@ -8,6 +8,7 @@ from typing import Any
 import click
 import pytest
 
+from dockrl.commands.parsing import parse_sigma
 from dockrl.pipeline.refine.loop import RefineConfig
 from dockrl.pipeline.refine.sim import run_refine
 from dockrl.pipeline.run import kinds
@@ -16,7 +17,7 @@ from dockrl.pipeline.stages.defaults import default_of
 from dockrl.pipeline.stages.evaluate import evaluate
 from dockrl.pipeline.stages.ingest import ingest
 from dockrl.pipeline.stages.teleop import record_demonstrations
-from dockrl.pipeline.stages.train import TrainConfig, parse_sigma
+from dockrl.pipeline.stages.train import TrainConfig
 
 
 def _cli_default(command: str, option: str) -> Any:

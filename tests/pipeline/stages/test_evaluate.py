@@ -10,7 +10,7 @@ import pytest
 
 from dockrl.errors import OutputExistsError, PipelineError
 from dockrl.evaluation.rollouts import load_trajectories
-from dockrl.pipeline.stages.evaluate import evaluate, parse_episode_list
+from dockrl.pipeline.stages.evaluate import evaluate
 
 
 def constant_policy(preset: str, action: str, out: Path) -> Path:
@@ -93,18 +93,15 @@ def test_bad_arguments(tmp_path: Path) -> None:
     known = r"\(known: dock-backward, dock-forward, gridworld\)"
     with pytest.raises(PipelineError, match=rf"^env: unknown task 'moon' {known}"):
         evaluate(pol, "moon", 1)
-    with pytest.raises(PipelineError, match=r"--plot-episodes: \[5\] outside the 2"):
+    # library errors name the parameters (the CLI's flags are in commands/parsing.py)
+    with pytest.raises(PipelineError, match=r"^plot_episodes: \[5\] outside the 2"):
         evaluate(pol, "dock-forward", 2, plot_episodes=[5], out_dir=tmp_path)
-    with pytest.raises(PipelineError, match=r"--plot-episodes: needs --out"):
+    with pytest.raises(PipelineError, match=r"^plot_episodes: needs out_dir"):
         evaluate(pol, "dock-forward", 2, plot_episodes=[0])
-    with pytest.raises(PipelineError, match=r"--perception: gridworld has no camera"):
+    with pytest.raises(PipelineError, match=r"^perception: gridworld has no camera"):
         evaluate(pol, "gridworld", 1, perception="rendered")
-    with pytest.raises(PipelineError, match=r"--perception: unknown mode 'sonar'"):
+    with pytest.raises(PipelineError, match=r"^perception: unknown mode 'sonar'"):
         evaluate(pol, "dock-forward", 1, perception="sonar")
-    with pytest.raises(PipelineError, match=r"--plot-episodes: 'x' is not an episode index"):
-        parse_episode_list("0,x")
-    with pytest.raises(PipelineError, match=r"--plot-episodes: episode index must be >= 0"):
-        parse_episode_list("-1")
     from dockrl.errors import PolicyError
 
     with pytest.raises(PolicyError, match=r"config.json: missing"):

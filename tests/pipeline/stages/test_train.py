@@ -11,7 +11,7 @@ import pytest
 from dockrl.datasets.writer import DatasetWriter
 from dockrl.errors import OutputExistsError, TrainingError
 from dockrl.experiments.table1 import Table1Config, write_teleop_dataset
-from dockrl.pipeline.stages.train import TrainConfig, load_training_data, parse_sigma, train_policy
+from dockrl.pipeline.stages.train import TrainConfig, load_training_data, train_policy
 from dockrl.training.policy import Policy
 
 
@@ -86,8 +86,6 @@ def test_errors(tmp_path: Path) -> None:
         w.finalize()
     with pytest.raises(TrainingError, match=r"raw: meta/dockrl\.json: spec: missing"):
         load_training_data(root)
-    with pytest.raises(TrainingError, match="--sigma: expected numbers"):
-        parse_sigma("wide")
     with pytest.raises(TrainingError, match="algorithm: expected one of"):
         from dockrl.pipeline.stages.train import fit_policy
 

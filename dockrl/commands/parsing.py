@@ -1,0 +1,85 @@
+"""The CLI's mini-languages: option text -> the typed values the library takes.
+
+Only the command layer parses; library APIs take typed values and their
+errors name parameters (``sigma``), these errors name the flags (``--sigma``).
+"""
+
+from __future__ import annotations
+
+from dockrl.errors import EvaluationError, PipelineError, SpecError, TrainingError
+
+
+def parse_sigma(text: str) -> float | tuple[float, ...]:
+    """``--sigma``: ``"0.85"`` or one value per state variable, ``"0.85,0.85,1.2"``.
+
+    >>> parse_sigma("0.85"), parse_sigma("1, 2")
+    (0.85, (1.0, 2.0))
+    """
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError as err:
+        msg = f"--sigma: expected numbers separated by commas, got {text!r}"
+        raise TrainingError(msg) from err
+    return values[0] if len(values) == 1 else values
+
+
+def parse_goal(text: str) -> tuple[int, int]:
+    """``--goal``: ``"x,y"`` -> ``(x, y)``.
+
+    >>> parse_goal("12, 24")
+    (12, 24)
+    """
+    try:
+        x, y = (int(v) for v in text.split(","))
+    except ValueError as err:
+        msg = f"--goal: expected two integers x,y, got {text!r}"
+        raise EvaluationError(msg) from err
+    return (x, y)
+
+
+def parse_episode_list(text: str | None) -> list[int]:
+    """``--plot-episodes``: ``"0,1,2"`` -> ``[0, 1, 2]``; empty or None -> ``[]``.
+
+    >>> parse_episode_list("0,2, 5")
+    [0, 2, 5]
+    """
+    if text is None or not text.strip():
+        return []
+    out = []
+    for part in text.split(","):
+        try:
+            value = int(part.strip())
+        except ValueError as err:
+            msg = f"--plot-episodes: {part.strip()!r} is not an episode index"
+            raise PipelineError(msg) from err
+        if value < 0:
+            msg = f"--plot-episodes: episode index must be >= 0, got {value}"
+            raise PipelineError(msg)
+        out.append(value)
+    return out
+
+
+def parse_noise(text: str | None) -> float | dict[str, float] | None:
+    """``--noise``: a number (scales the spec's ``[augment.noise].sigma``) or
+    ``NAME=SIGMA[,NAME=SIGMA...]`` (per variable, in its units).
+
+    >>> parse_noise("2"), parse_noise("d=0.5, alpha=0.02"), parse_noise(None)
+    (2.0, {'d': 0.5, 'alpha': 0.02}, None)
+    """
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    sigma: dict[str, float] = {}
+    for part in text.split(","):
+        name, sep, value = part.partition("=")
+        msg = f"--noise: {part!r}: expected NAME=SIGMA[,NAME=SIGMA...] or a number"
+        if not sep or not name.strip():
+            raise SpecError(msg)
+        try:
+            sigma[name.strip()] = float(value)
+        except ValueError as err:
+            raise SpecError(msg) from err
+    return sigma
