@@ -9,7 +9,7 @@ from click.testing import CliRunner
 
 from dockrl.cli import app
 from dockrl.datasets.reader import DatasetReader
-from dockrl.errors import SpecError
+from dockrl.errors import NotDiscretizedError
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from tests.pipeline.stages.discretize_support import forward_dataset, ramp, tree_hashes
 
@@ -39,6 +39,6 @@ def test_augment_command_error(tmp_path: Path) -> None:
     result = CliRunner().invoke(
         app, ["augment", str(src), "--out", str(tmp_path / "a"), "--mirror"]
     )
-    assert isinstance(result.exception, SpecError)
+    assert isinstance(result.exception, NotDiscretizedError)
     assert "dataset is not discretized" in str(result.exception)
     assert not (tmp_path / "a").exists()

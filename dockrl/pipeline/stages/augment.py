@@ -53,7 +53,7 @@ from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.datasets.stats import Stats
 from dockrl.datasets.values import EpisodeTasks
 from dockrl.errors import SpecError
-from dockrl.pipeline.stages.binding import Binding, bind_spec
+from dockrl.pipeline.stages.binding import Binding, bind_spec, require_discretized
 from dockrl.pipeline.stages.discretize import (
     Frames,
     Progress,
@@ -326,12 +326,7 @@ def _bundle_of(reader: DatasetReader, spec: str | Path | SpecBundle | None) -> S
         return spec
     if spec is not None:
         return load_spec(spec)
-    stored = reader.sidecar.spec
-    if stored is None:
-        where = f"{reader.root / 'meta/dockrl.json'}"
-        msg = f"{where}: spec: dataset is not discretized; pass a spec (spec=...)"
-        raise SpecError(msg)
-    return stored
+    return require_discretized(reader, (), "or pass a spec")
 
 
 def augment_dataset(

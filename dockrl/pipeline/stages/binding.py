@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from dockrl.datasets.discretize import Discretizer, SpecBundle
 from dockrl.datasets.info import Feature
 from dockrl.datasets.reader import DatasetReader
-from dockrl.errors import SpecError
+from dockrl.errors import NotDiscretizedError, SpecError
 
 
 @dataclass(frozen=True)
@@ -127,3 +127,27 @@ def actions_of(
     if binding.action_mode == "prototype":
         return actions.nearest(values.astype(np.float64))
     return actions.from_dataset_indices(values, binding.dataset_action_names, where)
+
+
+#: The columns ``discretize`` adds.
+DISCRETE_COLUMNS = ("observation.state_bins", "observation.state_index", "action_index")
+
+
+def require_discretized(
+    reader: DatasetReader, columns: tuple[str, ...] = DISCRETE_COLUMNS, hint: str = ""
+) -> SpecBundle:
+    """The stored spec of a discretized dataset, else :class:`NotDiscretizedError`
+    (the one error of every stage that needs one) naming the dataset and what is missing.
+    ``hint`` is added to the advice (e.g. ``"or pass a spec"``)."""
+    advice = "run discretize first" + (f", {hint}" if hint else "")
+    stored = reader.sidecar.spec
+    if stored is None:
+        msg = (
+            f"{reader.root}: meta/dockrl.json: spec: missing, dataset is not discretized ({advice})"
+        )
+        raise NotDiscretizedError(msg)
+    missing = [c for c in columns if c not in reader.info.features]
+    if missing:
+        msg = f"{reader.root}: {missing[0]}: column missing, dataset is not discretized ({advice})"
+        raise NotDiscretizedError(msg)
+    return stored

@@ -23,9 +23,8 @@ from dockrl.datasets.discretize import Discretizer, SpecBundle, load_spec
 from dockrl.datasets.outputs import refuse_existing
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.tables import column_to_numpy
-from dockrl.errors import SpecError
 from dockrl.evaluation.coverage import coverage_counts, coverage_summary
-from dockrl.pipeline.stages.binding import bind_spec, states_of
+from dockrl.pipeline.stages.binding import bind_spec, require_discretized, states_of
 
 COVERAGE_JSON = "coverage.json"
 COVERAGE_PNG = "coverage.png"
@@ -76,13 +75,7 @@ def dataset_state_indices(
     """
     reader = DatasetReader(dataset)
     if spec is None:
-        stored = reader.sidecar.spec
-        if stored is None or "observation.state_index" not in reader.info.features:
-            msg = (
-                f"{reader.root}: observation.state_index: dataset is not discretized;"
-                " pass a spec (spec=...) to bin its states"
-            )
-            raise SpecError(msg)
+        stored = require_discretized(reader, ("observation.state_index",), "or pass a spec")
         disc = stored.discretizer
         table = reader.table(["observation.state_index"])
         feat = reader.info.features["observation.state_index"]

@@ -50,7 +50,13 @@ from dockrl.datasets.video import CODEC_NAMES, VideoConfig
 from dockrl.datasets.writer import DatasetWriter
 from dockrl.errors import DatasetError, SpecError
 from dockrl.evaluation.coverage import coverage_counts
-from dockrl.pipeline.stages.binding import Binding, actions_of, bind_spec, states_of
+from dockrl.pipeline.stages.binding import (
+    Binding,
+    actions_of,
+    bind_spec,
+    require_discretized,
+    states_of,
+)
 from dockrl.pipeline.stages.coverage import write_coverage_report
 from dockrl.training.demos import Demonstration, demos_from_columns
 
@@ -366,10 +372,10 @@ def load_demonstration_arrays(
     """
     reader = dataset if isinstance(dataset, DatasetReader) else DatasetReader(dataset)
     feats = reader.info.features
-    for key in (STATE_BINS, ACTION_INDEX, "next.reward"):
-        if key not in feats:
-            msg = f"{reader.root}: {key}: column missing (run dockrl discretize first)"
-            raise SpecError(msg) if key != "next.reward" else DatasetError(msg)
+    require_discretized(reader, (STATE_BINS, ACTION_INDEX))
+    if "next.reward" not in feats:
+        msg = f"{reader.root}: next.reward: column missing"
+        raise DatasetError(msg)
     cols = ["episode_index", "frame_index", STATE_BINS, ACTION_INDEX, "next.reward"]
     table = reader.table(cols)
     arr = {c: column_to_numpy(table.column(c), feats[c], f"{reader.root}: {c}") for c in cols}

@@ -96,14 +96,13 @@ def load_training_data(root: str | Path, *, include_augmented: bool = True) -> T
         sidecar = reader.sidecar
     except DockrlError as err:
         raise TrainingError(str(err)) from err
-    if sidecar.spec is None:
-        msg = f"{root}: meta/dockrl.json: spec: missing (run dockrl discretize first)"
-        raise TrainingError(msg)
-    disc = sidecar.spec.discretizer
+    from dockrl.pipeline.stages.binding import require_discretized
+
+    disc = require_discretized(reader, ("observation.state_bins", "action_index")).discretizer
     spec = disc.to_dict()
     missing = [c for c in COLUMNS if c not in reader.features]
     if missing:
-        msg = f"{root}: {missing[0]}: missing column (run dockrl discretize first)"
+        msg = f"{root}: {missing[0]}: column missing"
         raise TrainingError(msg)
     from dockrl.pipeline.stages.discretize import load_demonstration_arrays
 

@@ -14,7 +14,7 @@ from dockrl.datasets.discretize import SpecBundle, load_preset
 from dockrl.datasets.info import Feature
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.writer import write_dataset
-from dockrl.errors import SpecError
+from dockrl.errors import NotDiscretizedError, SpecError
 from dockrl.pipeline.stages.augment import (
     augment_dataset,
     mirror_frames,
@@ -239,7 +239,7 @@ def test_augment_errors_write_nothing(discretized: Path, tmp_path: Path) -> None
     with pytest.raises(SpecError, match=r"^copies: must be a positive integer"):
         augment_dataset(discretized, out, noise=1.0, copies=0)
     raw = forward_dataset(tmp_path / "raw2", [ramp(2)], images=False)
-    with pytest.raises(SpecError, match=r"raw2/meta/dockrl\.json: spec: dataset is not"):
+    with pytest.raises(NotDiscretizedError, match=r"raw2: meta/dockrl\.json: spec: missing, dat"):
         augment_dataset(raw, out, mirror=True)
     assert not out.exists()
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from dockrl.datasets.discretize import load_preset
-from dockrl.errors import OutputExistsError, SpecError
+from dockrl.errors import NotDiscretizedError, OutputExistsError
 from dockrl.pipeline.stages.coverage import coverage_report, dataset_state_indices
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from tests.pipeline.stages.discretize_support import forward_dataset, ramp
@@ -46,7 +46,9 @@ def test_raw_coverage_skips_dropped_frames(tmp_path: Path) -> None:
 def test_raw_dataset_without_spec_fails(tmp_path: Path) -> None:
     src = forward_dataset(tmp_path / "raw", [ramp(2)], images=False)
     with pytest.raises(
-        SpecError, match=r"raw: observation\.state_index: dataset is not discretized"
+        NotDiscretizedError,
+        match=r"raw: meta/dockrl\.json: spec: missing, dataset is not discretized \(run "
+        r"discretize first, or pass a spec\)",
     ):
         coverage_report(src, tmp_path / "cov")
     assert not (tmp_path / "cov").exists()

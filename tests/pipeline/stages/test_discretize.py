@@ -11,7 +11,7 @@ import pytest
 from dockrl.datasets.discretize import Discretizer, SpecBundle, load_preset
 from dockrl.datasets.info import Feature
 from dockrl.datasets.reader import DatasetReader
-from dockrl.errors import DatasetError, OutputExistsError, SpecError
+from dockrl.errors import DatasetError, NotDiscretizedError, OutputExistsError, SpecError
 from dockrl.pipeline.stages.discretize import (
     ACTION_INDEX,
     STATE_BINS,
@@ -287,7 +287,7 @@ def test_load_demonstration_arrays(tmp_path: Path) -> None:
     meta["episodes"]["1"]["augmented"] = True
     meta_path.write_text(json.dumps(meta))
     assert [d.episode_index for d in load_demonstration_arrays(out, include_augmented=False)] == [0]
-    with pytest.raises(SpecError, match=r"observation\.state_bins: column missing"):
+    with pytest.raises(NotDiscretizedError, match=r"spec: missing, dataset is not discretized"):
         load_demonstration_arrays(src)
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from dockrl.datasets.writer import DatasetWriter
-from dockrl.errors import OutputExistsError, TrainingError
+from dockrl.errors import NotDiscretizedError, OutputExistsError, TrainingError
 from dockrl.experiments.table1 import Table1Config, write_teleop_dataset
 from dockrl.pipeline.stages.train import TrainConfig, load_training_data, train_policy
 from dockrl.training.policy import Policy
@@ -84,7 +84,7 @@ def test_errors(tmp_path: Path) -> None:
         w.add_frame({"observation.state": np.zeros(2, dtype=np.float32)}, task="t")
         w.save_episode()
         w.finalize()
-    with pytest.raises(TrainingError, match=r"raw: meta/dockrl\.json: spec: missing"):
+    with pytest.raises(NotDiscretizedError, match=r"raw: meta/dockrl\.json: spec: missing"):
         load_training_data(root)
     with pytest.raises(TrainingError, match="algorithm: expected one of"):
         from dockrl.pipeline.stages.train import fit_policy
@@ -108,7 +108,9 @@ def test_missing_column(tmp_path: Path) -> None:
         w.add_frame({"observation.state": np.zeros(2, dtype=np.float32)}, task="t")
         w.save_episode()
         w.finalize()
-    with pytest.raises(TrainingError, match=r"observation\.state_bins: missing column"):
+    with pytest.raises(
+        NotDiscretizedError, match=r"observation\.state_bins: column missing, dataset is not"
+    ):
         load_training_data(root)
 
 
