@@ -320,6 +320,17 @@ class AugmentResult:
     dropped_frames: int = 0
     transforms: dict[str, int] = field(default_factory=dict)
 
+    @property
+    def summary(self) -> dict[str, Any]:
+        """Counts (:class:`~dockrl.pipeline.stages.result.StageResult`)."""
+        return {
+            "episodes": self.n_episodes,
+            "augmented": self.n_augmented,
+            "frames": self.n_frames,
+            "dropped_frames": self.dropped_frames,
+            "transforms": dict(self.transforms),
+        }
+
 
 def _bundle_of(reader: DatasetReader, spec: str | Path | SpecBundle | None) -> SpecBundle:
     if isinstance(spec, SpecBundle):

@@ -39,6 +39,11 @@ class CoverageReport:
     png_path: Path
     summary: dict[str, Any]
 
+    @property
+    def output(self) -> Path:
+        """``out_dir`` (:class:`~dockrl.pipeline.stages.result.StageResult`)."""
+        return self.out_dir
+
 
 def write_coverage_report(
     counts: NDArray[np.int64],

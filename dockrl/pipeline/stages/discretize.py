@@ -273,6 +273,16 @@ class DiscretizeResult:
     coverage_dir: Path | None = None
     coverage: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def summary(self) -> dict[str, Any]:
+        """Counts (:class:`~dockrl.pipeline.stages.result.StageResult`)."""
+        return {
+            "episodes": self.n_episodes,
+            "frames": self.n_frames,
+            "dropped_frames": self.dropped_frames,
+            "dropped_episodes": list(self.dropped_episodes),
+        }
+
 
 def coverage_dir_for(out: Path) -> Path:
     """Where ``discretize`` writes the coverage report of ``out``: ``<out>.coverage``."""

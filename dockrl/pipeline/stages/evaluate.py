@@ -75,6 +75,11 @@ class EvaluateOutput:
     plots: list[Path] = field(default_factory=list)
 
     @property
+    def output(self) -> Path | None:
+        """``out_dir`` (:class:`~dockrl.pipeline.stages.result.StageResult`)."""
+        return self.out_dir
+
+    @property
     def trajectories(self) -> Path | None:
         return self.out_dir / TRAJECTORIES if self.out_dir is not None else None
 

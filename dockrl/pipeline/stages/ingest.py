@@ -58,6 +58,16 @@ class IngestResult:
     report_path: Path
     report: dict[str, Any]
 
+    @property
+    def output(self) -> Path:
+        """The dataset (:class:`~dockrl.pipeline.stages.result.StageResult`)."""
+        return self.dataset
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        """The report's ``summary`` (files, episodes, frames, dropped, ...)."""
+        return dict(self.report.get("summary", {}))
+
 
 def expand_inputs(inputs: Sequence[str | Path]) -> list[Path]:
     """Files as given, directories as their recordings (sorted, recursive; a bag dir is one)."""

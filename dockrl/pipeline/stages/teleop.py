@@ -132,6 +132,16 @@ class TeleopReport:
     def topic_map(self) -> Path:
         return self.out_dir / TOPIC_MAP
 
+    @property
+    def output(self) -> Path:
+        """The directory of MCAP files (:class:`~dockrl.pipeline.stages.result.StageResult`)."""
+        return self.out_dir
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        """``teleop_report.json`` without the per-episode and per-file lists."""
+        return {k: v for k, v in self.to_dict().items() if k not in ("episodes", "files")}
+
     def to_dict(self) -> dict[str, Any]:
         steps = np.asarray(self.steps_kept, dtype=np.float64)
         return {

@@ -73,6 +73,20 @@ class TrainResult:
     frames: int
     episodes: int
 
+    @property
+    def output(self) -> Path:
+        """The policy directory (:class:`~dockrl.pipeline.stages.result.StageResult`)."""
+        return self.out
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        return {
+            "algorithm": self.policy.algorithm,
+            "activation": self.policy.training.get("activation"),
+            "episodes": self.episodes,
+            "frames": self.frames,
+        }
+
 
 def _action_names(reader: Any, sidecar: Sidecar, root: Path) -> list[str]:
     names: Any = sidecar.action_names

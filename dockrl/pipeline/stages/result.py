@@ -1,0 +1,24 @@
+"""The result contract every stage function returns.
+
+Each stage's result (``TeleopReport``, ``IngestResult``, ``DiscretizeResult``,
+``AugmentResult``, ``TrainResult``, ``EvaluateOutput``, ``CoverageReport``)
+keeps its own fields and also answers the two names callers rely on:
+``output`` (the directory written, None for an evaluation without
+``out_dir``) and ``summary`` (a small JSON-able dict: counts, rates, paths).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+
+@runtime_checkable
+class StageResult(Protocol):
+    """What a stage function returns: where it wrote, and a JSON-able summary."""
+
+    @property
+    def output(self) -> Path | None: ...
+
+    @property
+    def summary(self) -> dict[str, Any]: ...

@@ -1,0 +1,44 @@
+"""Every stage result answers the StageResult contract: ``output`` and ``summary``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from dockrl.datasets.reader import DatasetReader
+from dockrl.pipeline.stages.augment import augment_dataset
+from dockrl.pipeline.stages.coverage import coverage_report
+from dockrl.pipeline.stages.discretize import discretize_dataset
+from dockrl.pipeline.stages.evaluate import evaluate
+from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.result import StageResult
+from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.train import TrainConfig, train_policy
+
+
+def test_every_stage_returns_output_and_summary(tmp_path: Path) -> None:
+    rec = record_demonstrations("dock-forward", 2, tmp_path / "rec", seed=1, until_kept=True)
+    raw = ingest([rec.output], rec.topic_map, tmp_path / "raw", workers=0)
+    disc = discretize_dataset(raw.output, tmp_path / "disc", "dock-forward", coverage=False)
+    aug = augment_dataset(disc.output, tmp_path / "aug", mirror=True)
+    pol = train_policy(aug.output, tmp_path / "pol", TrainConfig(trials=3, seed=0))
+    ev = evaluate(pol.output, "dock-forward", 2, seed=0, out_dir=tmp_path / "ev")
+    cov = coverage_report(aug.output, tmp_path / "cov")
+    results = (rec, raw, disc, aug, pol, ev, cov)
+    assert all(isinstance(r, StageResult) for r in results)
+    names = ("rec", "raw", "disc", "aug", "pol", "ev", "cov")
+    assert [r.output for r in results] == [tmp_path / n for n in names]
+    for r in results:
+        json.dumps(r.summary)  # JSON-able
+    assert rec.summary["kept"] == 2 == len(list((tmp_path / "rec").glob("*.mcap")))
+    frames = DatasetReader(tmp_path / "raw").num_frames
+    assert raw.summary["episodes"] == 2 and raw.summary["frames"] == frames
+    assert disc.summary["frames"] == DatasetReader(tmp_path / "disc").num_frames
+    assert aug.summary["episodes"] == 4 == DatasetReader(tmp_path / "aug").num_episodes
+    assert aug.summary["augmented"] == 2 and aug.summary["transforms"]["mirror"] == 2
+    assert pol.summary["episodes"] == 4 and pol.summary["frames"] == aug.summary["frames"]
+    stored = json.loads((tmp_path / "ev" / "summary.json").read_text())
+    for key in ("episodes", "success", "false_positive", "aborted", "env"):
+        assert ev.summary[key] == stored[key]
+    assert ev.summary["episodes"] == 2
+    assert cov.summary["n_frames"] == aug.summary["frames"]
