@@ -9,7 +9,7 @@ from, so the PNG itself says how to rebuild it.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -48,22 +48,43 @@ def success_vs_iteration(
     arms: Mapping[str, Sequence[ArmPoint]], *, title: str, target: float | None = None
 ) -> Any:
     """Success rate with Wilson 95% bands per arm over the iterations."""
+    return _success_curves(
+        arms,
+        title=title,
+        target=target,
+        x_of=lambda p: p.iteration,
+        dodge=0.04,
+        xlabel="iteration",
+    )
+
+
+def _success_curves(
+    arms: Mapping[str, Sequence[ArmPoint]],
+    *,
+    title: str,
+    target: float | None,
+    x_of: Callable[[ArmPoint], float],
+    dodge: float,
+    xlabel: str,
+) -> Any:
+    """Success per arm against ``x_of(point)`` with Wilson 95% bars; arms dodged by
+    ``dodge`` x-units so their bars do not hide each other."""
     if not arms or not any(arms.values()):
         msg = "success plot: arms: need at least one evaluated iteration"
         raise ReportError(msg)
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    dodge = 0.04 * (np.arange(len(arms)) - (len(arms) - 1) / 2)
-    for (name, points), dx in zip(arms.items(), dodge, strict=True):
+    offsets = dodge * (np.arange(len(arms)) - (len(arms) - 1) / 2)
+    for (name, points), dx in zip(arms.items(), offsets, strict=True):
         if not points:
             continue
-        it = np.array([p.iteration for p in points]) + dx
+        x = np.array([x_of(p) for p in points], dtype=np.float64) + dx
         rate = np.array([p.rate for p in points])
         err = np.array([[p.rate - p.low for p in points], [p.high - p.rate for p in points]])
         err = np.maximum(err, 0.0)  # rounding can put a Wilson bound a hair past the rate
-        ax.errorbar(it, rate, yerr=err, marker="o", capsize=4, label=name)
+        ax.errorbar(x, rate, yerr=err, marker="o", capsize=4, label=name)
     if target is not None:
         ax.axhline(target, color="grey", linestyle="--", linewidth=1, label=f"target {target:g}")
-    ax.set_xlabel("iteration")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("success rate (95% Wilson interval)")
     ax.set_ylim(-0.02, 1.02)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
@@ -104,9 +125,14 @@ def failure_starts(
     if requested is not None and len(requested):
         req = np.asarray(requested, dtype=np.float64)
         ax.scatter(
-            req[:, 0], req[:, 1], facecolors="none", edgecolors="tab:blue", marker="D", s=40,
+            req[:, 0],
+            req[:, 1],
+            facecolors="none",
+            edgecolors="tab:blue",
+            marker="D",
+            s=40,
             label="requested demo",
-        )  # fmt: skip
+        )
     if bounds is not None:
         lo, hi = bounds
         ax.set_xlim(lo[0], hi[0])
@@ -128,29 +154,15 @@ def success_vs_demos(
     arms: Mapping[str, Sequence[ArmPoint]], *, title: str, target: float | None = None
 ) -> Any:
     """Success rate with Wilson 95% bars per arm against the demonstrations added."""
-    if not arms or not any(arms.values()):
-        msg = "success plot: arms: need at least one evaluated iteration"
-        raise ReportError(msg)
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
     spread = max((p.demos for pts in arms.values() for p in pts), default=0) or 1
-    dodge = 0.008 * spread * (np.arange(len(arms)) - (len(arms) - 1) / 2)
-    for (name, points), dx in zip(arms.items(), dodge, strict=True):
-        if not points:
-            continue
-        x = np.array([p.demos for p in points], dtype=np.float64) + dx
-        rate = np.array([p.rate for p in points])
-        err = np.array([[p.rate - p.low for p in points], [p.high - p.rate for p in points]])
-        ax.errorbar(x, rate, yerr=np.maximum(err, 0.0), marker="o", capsize=4, label=name)
-    if target is not None:
-        ax.axhline(target, color="grey", linestyle="--", linewidth=1, label=f"target {target:g}")
-    ax.set_xlabel("demonstrations added")
-    ax.set_ylabel("success rate (95% Wilson interval)")
-    ax.set_ylim(-0.02, 1.02)
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title(fit_title(fig, title, fontsize=8, axes_fraction=0.95), fontsize=8)
-    fig.tight_layout()
-    return fig
+    return _success_curves(
+        arms,
+        title=title,
+        target=target,
+        x_of=lambda p: p.demos,
+        dodge=0.008 * spread,
+        xlabel="demonstrations added",
+    )
 
 
 def pose_map(
@@ -185,9 +197,17 @@ def pose_map(
             continue
         u, v = np.cos(p[:, 2]), np.sin(p[:, 2])
         ax.quiver(
-            p[:, 0] * 100.0, p[:, 1] * 100.0, u, v, angles="xy", scale=25, width=0.006,
-            label=name, color=f"C{j % 10}", zorder=3,
-        )  # fmt: skip
+            p[:, 0] * 100.0,
+            p[:, 1] * 100.0,
+            u,
+            v,
+            angles="xy",
+            scale=25,
+            width=0.006,
+            label=name,
+            color=f"C{j % 10}",
+            zorder=3,
+        )
     for lm in landmarks:
         ax.plot(lm[0] * 100.0, lm[1] * 100.0, "s", color="black", ms=6)
     ax.set_xlabel("x (cm)")
