@@ -27,6 +27,7 @@ from dockrl.errors import (
     TopicMapError,
 )
 from dockrl.pipeline.stages.ingest import default_report_path, expand_inputs, file_events, ingest
+from tests.corruption import CORRUPTION, corrupt
 from tests.mcap_builders import (
     WRITERS,
     Msg,
@@ -326,10 +327,6 @@ def test_bad_parameters(tmp_path: Path) -> None:
 # --- fuzz: corrupted recordings through the whole read path ------------------------
 _SEED: dict[str, bytes] = {}
 
-corruption = st.tuples(
-    st.sampled_from(["truncate", "flip", "splice"]), st.floats(0, 1), st.floats(0, 1)
-)
-
 
 @settings(
     max_examples=40,
@@ -337,28 +334,15 @@ corruption = st.tuples(
     suppress_health_check=[HealthCheck.function_scoped_fixture],
     derandomize=True,
 )
-@given(ops=st.lists(corruption, min_size=1, max_size=3))
+@given(ops=st.lists(CORRUPTION, min_size=1, max_size=3))
 def test_fuzz_file_events_yield_only_dockrl_errors(
     tmp_path: Path, ops: list[tuple[str, float, float]]
 ) -> None:
     if "b" not in _SEED:
         msgs = docking_messages(5, camera=(4, 6), image_kind="png")
         _SEED["b"] = write_ros2(tmp_path / "seed.mcap", msgs, chunk_size=1024).read_bytes()
-    data = bytearray(_SEED["b"])
-    for op, a, b in ops:
-        if not data:
-            break
-        pos = int(a * (len(data) - 1))
-        if op == "truncate":
-            data = data[:pos]
-        elif op == "flip":
-            data[pos] ^= 1 + int(b * 254)
-        else:
-            src = int(b * (len(data) - 1))
-            block = data[src : src + 256]
-            data[pos : pos + len(block)] = block
     path = tmp_path / "fuzz.mcap"
-    path.write_bytes(bytes(data))
+    path.write_bytes(corrupt(_SEED["b"], ops, block=256))
     tm = parse_topic_map(tomllib.loads(topic_map_toml("ros2")), "map")
     for kind, payload in file_events(str(path), tm):
         if kind == "error":

@@ -21,6 +21,7 @@ from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.topic_map import parse_topic_map
 from dockrl.errors import DockrlError, EncodingError, PipelineError, SyncError
 from dockrl.pipeline.stages.ingest import expand_inputs, file_events, ingest
+from tests.corruption import CORRUPTION, corrupt
 from tests.mcap_builders import MS, TOPICS, Msg, topic_map_toml, write_json
 from tests.ros_builders import (
     TURTLE_MAP,
@@ -161,26 +162,6 @@ def test_out_of_order_chunks_are_read_sorted_with_a_warning(tmp_path: Path) -> N
 
 # --- fuzz: corrupted bags through the whole read path ------------------------------
 _SEEDS: dict[str, bytes] = {}
-_corruption = st.tuples(
-    st.sampled_from(["truncate", "flip", "splice"]), st.floats(0, 1), st.floats(0, 1)
-)
-
-
-def _corrupt(seed: bytes, ops: list[tuple[str, float, float]]) -> bytes:
-    data = bytearray(seed)
-    for op, a, b in ops:
-        if not data:
-            break
-        pos = int(a * (len(data) - 1))
-        if op == "truncate":
-            data = data[:pos]
-        elif op == "flip":
-            data[pos] ^= 1 + int(b * 254)
-        else:
-            src = int(b * (len(data) - 1))
-            block = data[src : src + 64]
-            data[pos : pos + len(block)] = block
-    return bytes(data)
 
 
 def _seed_bag(tmp_path: Path) -> Path:
@@ -198,7 +179,7 @@ def _seed_bag(tmp_path: Path) -> Path:
 )
 @given(
     target=st.sampled_from(["ros1", "db3", "metadata.yaml"]),
-    ops=st.lists(_corruption, min_size=1, max_size=3),
+    ops=st.lists(CORRUPTION, min_size=1, max_size=3),
 )
 def test_fuzz_corrupted_bags_yield_only_dockrl_errors(
     tmp_path: Path, target: str, ops: list[tuple[str, float, float]]
@@ -214,11 +195,11 @@ def test_fuzz_corrupted_bags_yield_only_dockrl_errors(
     if target == "ros1":
         case.mkdir()
         path = case / "fuzz.bag"
-        path.write_bytes(_corrupt(_SEEDS["ros1"], ops))
+        path.write_bytes(corrupt(_SEEDS["ros1"], ops))
     else:
         shutil.copytree(_seed_bag(tmp_path), case)
         victim = next(case.glob("*.db3")) if target == "db3" else case / "metadata.yaml"
-        victim.write_bytes(_corrupt(_SEEDS[target], ops))
+        victim.write_bytes(corrupt(_SEEDS[target], ops))
         path = case
     tm = parse_topic_map(tomllib.loads(TURTLE_MAP), "map")
     for kind, payload in file_events(str(path), tm):
