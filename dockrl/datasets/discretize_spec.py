@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from dockrl.datasets.action_map import finite_float, spec_error
+from dockrl.datasets.tomlio import read_toml_file
 from dockrl.errors import SpecError
 
 #: Out-of-range policies a variable may use.
@@ -264,13 +264,4 @@ class DiscretizerSpec:
 
 def read_toml(path: str | Path) -> dict[str, Any]:
     """Parse a spec TOML file; SpecError naming the file when unreadable or invalid."""
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as err:
-        msg = f"{path}: cannot read spec: {err.strerror or err}"
-        raise SpecError(msg) from err
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        msg = f"{path}: not valid TOML: {err}"
-        raise SpecError(msg) from err
+    return read_toml_file(path, "spec", SpecError)

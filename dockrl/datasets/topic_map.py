@@ -17,12 +17,12 @@ reads a file, :func:`parse_topic_map` a decoded TOML table; both raise
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from dockrl.datasets.tomlio import read_toml_file
 from dockrl.errors import TopicMapError
 
 #: Default max age (seconds) of a joined topic.
@@ -473,16 +473,5 @@ def _ros_distro(top: _Table) -> str | None:
 
 def load_topic_map(path: str | Path) -> TopicMap:
     """Read and parse a topic map TOML file."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as err:
-        msg = f"{path}: no such topic map file"
-        raise TopicMapError(msg) from err
-    except (OSError, UnicodeDecodeError) as err:
-        msg = f"{path}: cannot read topic map: {err}"
-        raise TopicMapError(msg) from err
-    except tomllib.TOMLDecodeError as err:
-        msg = f"{path}: invalid TOML: {err}"
-        raise TopicMapError(msg) from err
+    data = read_toml_file(path, "topic map", TopicMapError)
     return parse_topic_map(data, str(path))

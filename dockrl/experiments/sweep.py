@@ -38,13 +38,13 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from dockrl import __version__
+from dockrl.datasets.tomlio import read_toml_file
 from dockrl.errors import ConfigError
 from dockrl.evaluation.metrics import mean_interval
 from dockrl.executors import EXECUTORS, Executor, using_executor
@@ -141,18 +141,7 @@ def parse_sweep(data: dict[str, Any], path: Path) -> SweepSpec:
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and parse a sweep file."""
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError as err:
-        msg = f"{p}: no such sweep file"
-        raise ConfigError(msg) from err
-    except (OSError, UnicodeDecodeError) as err:  # a directory, a path through a file, ...
-        reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
-        msg = f"{p}: cannot read the sweep file: {reason}"
-        raise ConfigError(msg) from err
-    except tomllib.TOMLDecodeError as err:
-        msg = f"{p}: invalid TOML: {err}"
-        raise ConfigError(msg) from err
+    data = read_toml_file(p, "sweep", ConfigError)
     return parse_sweep(data, p)
 
 

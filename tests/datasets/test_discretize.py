@@ -254,7 +254,7 @@ def test_bad_spec_names_the_file(tmp_path: Path) -> None:
     path.write_text("[[variables]\n", encoding="utf-8")
     with pytest.raises(SpecError, match=r"bad\.toml: not valid TOML"):
         load_spec(path)
-    with pytest.raises(SpecError, match=r"missing\.toml: cannot read spec"):
+    with pytest.raises(SpecError, match=r"missing\.toml: no such spec file"):
         load_spec(tmp_path / "missing.toml")
 
 

@@ -50,7 +50,7 @@ def test_spec_from_toml_and_read_toml_errors(tmp_path: Path) -> None:
     path.write_text("[[variables]\n")
     with pytest.raises(SpecError, match=r"spec\.toml: not valid TOML"):
         read_toml(path)
-    with pytest.raises(SpecError, match=r"gone\.toml: cannot read spec"):
+    with pytest.raises(SpecError, match=r"gone\.toml: no such spec file"):
         read_toml(tmp_path / "gone.toml")
 
 

@@ -200,11 +200,11 @@ def test_load_errors_name_the_file(tmp_path: Path) -> None:
         load_topic_map(tmp_path / "nope.toml")
     bad = tmp_path / "bad.toml"
     bad.write_text("fps = = 3")
-    with pytest.raises(TopicMapError, match=r"bad\.toml: invalid TOML"):
+    with pytest.raises(TopicMapError, match=r"bad\.toml: not valid TOML"):
         load_topic_map(bad)
     not_text = tmp_path / "bin.toml"
     not_text.write_bytes(b"\xff\xfe\x00")
-    with pytest.raises(TopicMapError, match=r"bin\.toml: cannot read topic map"):
+    with pytest.raises(TopicMapError, match=r"bin\.toml: cannot read the topic map file"):
         load_topic_map(not_text)
 
 

@@ -193,4 +193,4 @@ def test_unknown_cell_parameters_and_files_are_errors_and_the_cli_prints_one_lin
     bad = tmp_path / "bad.toml"
     bad.write_text("[sweep\n")
     res = CliRunner().invoke(app, ["sweep", str(bad)])
-    assert res.exit_code != 0 and "bad.toml: invalid TOML" in str(res.exception)
+    assert res.exit_code != 0 and "bad.toml: not valid TOML" in str(res.exception)

@@ -43,13 +43,13 @@ import json
 import os
 import shutil
 import time
-import tomllib
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from dockrl import __version__
+from dockrl.datasets.tomlio import read_toml_file
 from dockrl.errors import ConfigError, DockrlError, PipelineError
 
 STATE_FILE = ".dockrl-run.json"
@@ -120,17 +120,7 @@ _PIPELINE_KEYS = {"name", "workdir", "repo", "hub", "executor", "workers", "addr
 def load_pipeline(path: Path | str) -> PipelineSpec:
     """Parse and validate a pipeline TOML file; errors name the file and key."""
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as err:
-        msg = f"{path}: no such pipeline file"
-        raise ConfigError(msg) from err
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        msg = f"{path}: not valid TOML: {err}"
-        raise ConfigError(msg) from err
-    except OSError as err:  # a directory, no permission, a path through a file
-        msg = f"{path}: cannot read the pipeline file ({err.strerror})"
-        raise ConfigError(msg) from err
+    raw = read_toml_file(path, "pipeline", ConfigError)
     return parse_pipeline(raw, path)
 
 
