@@ -11,6 +11,7 @@ import dockrl
 #: Bottom to top; a module may import only its own layer or those before it.
 LAYERS = (
     "dockrl.errors",
+    "dockrl.progress",
     "dockrl.executors",
     "dockrl.datasets",
     "dockrl.training",

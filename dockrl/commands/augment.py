@@ -6,7 +6,8 @@ from pathlib import Path
 
 import click
 
-from dockrl.commands.discretize import SPEC_HELP, progress_bar
+from dockrl.commands.discretize import SPEC_HELP
+from dockrl.commands.progress import ProgressDisplay
 from dockrl.datasets.hub import resolve_dataset
 
 
@@ -41,7 +42,7 @@ def command(
     from dockrl.commands.parsing import parse_noise
     from dockrl.pipeline.stages.augment import augment_dataset
 
-    with progress_bar("augment episodes") as progress:
+    with ProgressDisplay() as progress:
         result = augment_dataset(
             dataset,
             out,

@@ -34,19 +34,21 @@ def command(
     """Simulated tele-operation of forward docking -> MCAP -> ingest -> discretize ->
     train single and Gaussian -> evaluate -> one refinement iteration -> report.
     """
+    from dockrl.commands.progress import ProgressDisplay
     from dockrl.experiments.demo import run_demo
+    from dockrl.progress import say
 
     console = Console(stderr=True)
     t0 = time.perf_counter()
-    status = console.status("starting ...")
+    display = ProgressDisplay(console=console)
 
     def on_event(event: str, o: StageOutcome) -> None:
         if event == "start":
-            status.update(f"[bold]{o.name}[/] ({o.kind}) ...")
+            say(display, o.name, f"{o.kind} ...")
         elif event == "stage":
             console.print(f"  {o.name:16s} {o.status:7s} {o.seconds:6.1f} s")
 
-    with status:
+    with display:
         result = run_demo(
             out,
             quick=quick,
@@ -55,7 +57,7 @@ def command(
             seed=seed,
             force=force,
             on_event=on_event,
-            progress=status.update,
+            progress=display,
         )
     print_outcomes(Console(), result.outcomes, f"dockrl demo ({time.perf_counter() - t0:.0f} s)")
     click.echo(f"dataset: {result.dataset}")

@@ -2,30 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import click
 
+from dockrl.commands.progress import ProgressDisplay
 from dockrl.datasets.hub import resolve_dataset
-
-
-@contextmanager
-def progress_bar(label: str) -> Iterator[Callable[[int, int], None]]:
-    """A rich progress bar as a ``progress(done, total)`` callback."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
-
-    with Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), transient=True
-    ) as bar:
-        task = bar.add_task(label, total=None)
-
-        def update(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
-
-        yield update
-
 
 SPEC_HELP = "Spec TOML file or preset name (gridworld-25, dock-forward, dock-backward)."
 
@@ -41,7 +23,7 @@ def command(dataset: Path, spec: str, out: Path, no_coverage: bool, overwrite: b
     dataset = resolve_dataset(dataset)  # a directory or a hub ref org/name[@rev]
     from dockrl.pipeline.stages.discretize import discretize_dataset
 
-    with progress_bar("discretize episodes") as progress:
+    with ProgressDisplay() as progress:
         result = discretize_dataset(
             dataset, out, spec, overwrite=overwrite, coverage=not no_coverage, progress=progress
         )

@@ -9,6 +9,7 @@ from typing import Any
 import click
 
 from dockrl.commands import choices
+from dockrl.commands.progress import ProgressDisplay
 from dockrl.errors import PipelineError
 from dockrl.evaluation.rollouts import OUTCOMES
 from dockrl.pipeline.stages.defaults import default_of
@@ -119,10 +120,7 @@ def command(
     overwrite: bool,
 ) -> None:
     """Evaluate POLICY (a policy directory) for --episodes test trials in simulation."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
-
     from dockrl.commands.parsing import parse_episode_list
-    from dockrl.evaluation.rollouts import EpisodeRecord
     from dockrl.pipeline.stages.evaluate import load_start_list
 
     plots = parse_episode_list(plot_episodes)
@@ -134,14 +132,7 @@ def command(
         msg = "--plot-episodes: needs --out DIR for the PNG files"
         raise PipelineError(msg)
     start_poses = load_start_list(starts) if starts is not None else None
-    with Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), transient=True
-    ) as bar:
-        task = bar.add_task("evaluating", total=episodes)
-
-        def progress(rec: EpisodeRecord) -> None:
-            bar.update(task, advance=1, description=f"episode {rec.index}: {rec.outcome}")
-
+    with ProgressDisplay() as progress:
         out = evaluate(
             policy,
             env,

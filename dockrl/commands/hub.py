@@ -8,15 +8,13 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import click
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
 from dockrl.commands.groups import OptionsAnywhereGroup
+from dockrl.commands.progress import ProgressDisplay
 from dockrl.datasets.hub import Hub, Revision
 from dockrl.errors import HubCorruptError, HubError
 
@@ -26,21 +24,6 @@ def _hub(ctx: click.Context) -> Hub:
     if hub is None:  # pragma: no cover - the group always sets it
         hub = Hub()
     return hub
-
-
-@contextmanager
-def _progress(label: str) -> Iterator[Callable[[int, int], None]]:
-    """A rich progress bar on stderr, fed by the library's (done, total) callback."""
-    bar = Progress(
-        TextColumn(label), BarColumn(), MofNCompleteColumn(), console=Console(stderr=True)
-    )
-    task = bar.add_task(label, total=None)
-
-    def update(done: int, total: int) -> None:
-        bar.update(task, completed=done, total=total)
-
-    with bar:
-        yield update
 
 
 def _size(n: int) -> str:
@@ -128,7 +111,7 @@ def commit_cmd(
     parsed = _parse_params(params)  # a bad --param fails before any hashing starts
     hub = _hub(ctx)
     head = hub.branches(repo).get(branch)
-    with _progress("hashing files") as progress:
+    with ProgressDisplay(transient=False) as progress:  # the bar stays, as a record
         rev = hub.commit(
             repo,
             src,
@@ -309,7 +292,7 @@ def checkout_cmd(ctx: click.Context, ref: str, dest: Path, link: bool) -> None:
 @click.pass_context
 def verify_cmd(ctx: click.Context, repo: str | None) -> None:
     """Re-hash every revision and object (of REPO, or all); exit 1 naming what is corrupt."""
-    with _progress("verifying revisions") as progress:
+    with ProgressDisplay(transient=False) as progress:  # the bar stays, as a record
         report = _hub(ctx).verify(repo, progress=progress)
     for problem in report.problems:
         click.echo(problem)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import click
 
@@ -95,18 +94,9 @@ def command(
     INPUTS: MCAP files, ROS 1 .bag files, rosbag2 bag directories (metadata.yaml +
     .db3/.mcap; one input) or .db3 files, or directories searched for them.
     """
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+    from dockrl.commands.progress import ProgressDisplay
 
-    with Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), transient=True
-    ) as bar:
-        tasks: dict[str, Any] = {}
-
-        def progress(phase: str, done: int, total: int, path: str) -> None:
-            if phase not in tasks:
-                tasks[phase] = bar.add_task(f"{phase} files", total=total)
-            bar.update(tasks[phase], completed=done, description=f"{phase} {Path(path).name}")
-
+    with ProgressDisplay() as progress:
         result = ingest(
             list(inputs),
             topic_map,

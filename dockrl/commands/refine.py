@@ -137,7 +137,7 @@ def command(
     DIR/requests/iteration-k.json (poses, perceived states, pictures of
     the failed paths) and stops until `--add FILE...`.
     """
-    from rich.console import Console
+    from dockrl.commands.progress import ProgressDisplay
 
     if more_recordings and not add:
         msg = f"{more_recordings[0]}: unexpected argument (recordings go after --add)"
@@ -161,13 +161,7 @@ def command(
         stop_at_target=not run_budget,
         cells=_cells(cells),
     )
-    console = Console(stderr=True)
-    with console.status("refine: starting") as status:
-
-        def progress(message: str) -> None:
-            status.update(f"refine: {message}")
-            console.log(message)
-
+    with ProgressDisplay(log_messages=True) as progress:
         result, paths = run_refine(
             dataset,
             env,

@@ -37,18 +37,16 @@ def command(
     workdir: Path | None,
 ) -> None:
     """Grid world 25 x 25: single vs Gaussian activation vs tele-operation vs random."""
-    from rich.console import Console
-
     from dockrl.commands.parsing import parse_goal
+    from dockrl.commands.progress import ProgressDisplay
     from dockrl.experiments.table1 import Table1Config, format_table1, reproduce_table1
 
     cfg = Table1Config(
         seeds=seeds, trials=trials, n_test=n_test, max_steps=max_steps, primary_mode=mode,
         goal=parse_goal(goal), wall=wall,
     )  # fmt: skip
-    console = Console(stderr=True)
-    with console.status("table1") as status:
-        result = reproduce_table1(cfg, workdir=workdir, progress=status.update)
+    with ProgressDisplay() as progress:
+        result = reproduce_table1(cfg, workdir=workdir, progress=progress)
     click.echo(format_table1(result))
     if json_path is not None:
         from dockrl.pipeline.stages.evaluate import write_json

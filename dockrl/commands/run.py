@@ -8,7 +8,9 @@ import click
 from rich.console import Console
 from rich.table import Table
 
+from dockrl.commands.progress import ProgressDisplay
 from dockrl.pipeline.run.runner import Runner, StageOutcome, load_pipeline
+from dockrl.progress import say
 
 
 def _short(path: Path) -> str:
@@ -64,19 +66,16 @@ def command(pipeline: Path, force: tuple[str, ...], dry_run: bool) -> None:
     del kinds
     spec = load_pipeline(pipeline)
     console = Console(stderr=True)
-    status = console.status("")
+    display = ProgressDisplay(console=console)
 
     def on_event(event: str, o: StageOutcome) -> None:
         if event == "start":
-            status.update(f"[bold]{o.name}[/] ({o.kind}) running ...")
+            say(display, o.name, f"{o.kind} running ...")
         elif event == "stage" and not dry_run:
             console.print(f"  {o.name}: {o.status}")
 
-    def progress(msg: str) -> None:
-        status.update(msg)
-
-    runner = Runner(spec, force=force, on_event=on_event, progress=progress)
-    with status:
+    runner = Runner(spec, force=force, on_event=on_event, progress=display)
+    with display:
         outcomes = runner.run(dry_run=dry_run)
     title = f"{spec.name}: plan" if dry_run else f"{spec.name}: done"
     print_outcomes(Console(), outcomes, title)

@@ -28,16 +28,14 @@ def command(
     resumes. Writes OUT/results.{json,csv}, OUT/summary.json and one
     OUT/plot-<param>.png per swept parameter.
     """
+    from dockrl.commands.progress import ProgressDisplay
     from dockrl.experiments.sweep import load_sweep, run_sweep
 
     spec = load_sweep(sweep_file)
-    result = run_sweep(
-        spec,
-        executor=executor,
-        workers=workers,
-        address=address,
-        progress=lambda m: click.echo(m, err=True),
-    )
+    with ProgressDisplay(log_messages=True) as progress:
+        result = run_sweep(
+            spec, executor=executor, workers=workers, address=address, progress=progress
+        )
     click.echo(f"{len(result.rows)} cells ({result.ran} ran, {result.cached} cached)")
     for name, path in result.files.items():
         click.echo(f"{name}: {path}")

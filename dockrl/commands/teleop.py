@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from dockrl.commands import choices
+from dockrl.commands.progress import ProgressDisplay
 from dockrl.pipeline.stages.defaults import default_of
 from dockrl.pipeline.stages.teleop import record_demonstrations
 
@@ -84,21 +85,10 @@ def command(
     max_steps: int,
 ) -> None:
     """Record simulated tele-operated docking demonstrations, one MCAP file per episode."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
-
-    from dockrl.evaluation.docking.teleop import TeleopEpisode
     from dockrl.pipeline.stages.teleop import load_starts
 
     poses = load_starts(starts) if starts is not None else None
-    total = episodes if episodes is not None else (len(poses) if poses else 0)
-    with Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), transient=True
-    ) as bar:
-        task = bar.add_task("tele-operating", total=total)
-
-        def progress(i: int, ep: TeleopEpisode) -> None:
-            bar.update(task, advance=1, description=f"episode {i}: {ep.outcome}")
-
+    with ProgressDisplay() as progress:
         report = record_demonstrations(
             env,
             episodes,

@@ -64,9 +64,8 @@ def command(
 ) -> None:
     """Train a policy by replaying the demonstrations of DATASET (a discretized dataset)."""
     dataset = resolve_dataset(dataset)  # a directory or a hub ref org/name[@rev]
-    from rich.progress import Progress
-
     from dockrl.commands.parsing import parse_sigma
+    from dockrl.commands.progress import ProgressDisplay
     from dockrl.pipeline.stages.train import train_policy
 
     cfg = TrainConfig(
@@ -74,15 +73,8 @@ def command(
         trials=trials, order=order, seed=seed, gamma=gamma, epsilon=epsilon, beta=beta, lam=lam,
         exclude_augmented=exclude_augmented,
     )  # fmt: skip
-    with Progress(transient=True) as bar:
-        task = bar.add_task("training trials", total=max(trials, 1))
-        result = train_policy(
-            dataset,
-            out,
-            cfg,
-            progress=lambda done, total: bar.update(task, completed=done),
-            overwrite=overwrite,
-        )
+    with ProgressDisplay() as progress:
+        result = train_policy(dataset, out, cfg, progress=progress, overwrite=overwrite)
     click.echo(
         f"policy: {result.out} ({result.policy.algorithm}, {activation} activation, "
         f"{trials} trials over {result.episodes} episodes / {result.frames} frames)"

@@ -27,7 +27,7 @@ import contextlib
 import json
 import os
 import uuid
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -69,13 +69,13 @@ from dockrl.errors import (
     HubLockError,
     RevisionNotFoundError,
 )
+from dockrl.progress import Progress, emit
 
 if TYPE_CHECKING:
     from dockrl.datasets.hub_diff import DatasetDiff
 
 MIN_PREFIX = 4
 
-Progress = Callable[[int, int], None]
 
 __all__ = [
     "DEFAULT_BRANCH",
@@ -317,8 +317,7 @@ class Hub:
                 old = before.get(rel)
                 same_size = old is not None and old.size == (src / rel).stat().st_size
                 files[rel], _ = self.objects.put(src / rel, likely_stored=same_size)
-                if progress is not None:
-                    progress(i + 1, len(paths))
+                emit(progress, "hub", unit="files", done=i + 1, total=len(paths), message=rel)
                 if i == 0:
                     checkpoint("objects")
             tree_src = {p: [e.sha256, e.size] for p, e in files.items()}
@@ -542,8 +541,14 @@ class Hub:
                     problem = checked[entry.sha256]
                     if problem is not None:
                         report.problems.append(f"{name}@{rev.short}:{rel}: {problem}")
-                if progress is not None:
-                    progress(i + 1, len(revs))
+                emit(
+                    progress,
+                    "hub",
+                    unit="revisions",
+                    done=i + 1,
+                    total=len(revs),
+                    message=f"{name}@{rev.short}",
+                )
         return report
 
     def gc(self) -> GcReport:

@@ -28,7 +28,7 @@ sources are only read; an error leaves nothing at ``out``.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -40,11 +40,10 @@ from dockrl.datasets.sidecar import Sidecar, agreement_problem, merge_sidecars
 from dockrl.datasets.values import EpisodeTasks
 from dockrl.datasets.writer import DatasetWriter
 from dockrl.errors import DatasetError
+from dockrl.progress import Progress, emit
 
 #: Video stream properties that must agree (a segment is copied as encoded).
 VIDEO_KEYS = ("video.codec", "video.pix_fmt", "video.height", "video.width")
-
-Progress = Callable[[int, int], None]
 
 
 @dataclass(frozen=True)
@@ -178,8 +177,7 @@ def merge_datasets(
                     stats=stats,
                 )
                 n_frames += ep.length
-                if progress is not None:
-                    progress(new + 1, total)
+                emit(progress, "merge", unit="episodes", done=new + 1, total=total)
         for key, value in sidecar.to_dict().items():
             writer.set_metadata(key, value)
     return MergeResult(dst, total, n_frames, tuple(labels))

@@ -34,6 +34,7 @@ from dockrl.errors import EvaluationError
 from dockrl.evaluation.metrics import step_stats, wilson_interval
 from dockrl.evaluation.tasks import TASKS, task_for_gym_id, task_ids
 from dockrl.executors import Executor, using_executor
+from dockrl.progress import Progress, Tally
 from dockrl.training.selection import check_selection, select_action
 
 #: Modules whose import registers the dockrl gymnasium ids.
@@ -395,7 +396,7 @@ def evaluate_policy(
     record_trajectories: bool = True,
     max_steps: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
-    progress: Callable[[EpisodeRecord], None] | None = None,
+    progress: Progress | None = None,
     selection: str = "greedy-random",
     executor: Executor | None = None,
 ) -> EvaluationResult:
@@ -415,7 +416,9 @@ def evaluate_policy(
     (:mod:`dockrl.executors`; default a local pool of ``workers``
     processes, in-process for 1; policy and factory must pickle for more);
     the result is identical whatever the executor and the worker count.
-    ``progress`` is called in this process with each finished episode.
+    ``progress`` gets an ``("evaluate", "episodes")`` event in this process
+    for each finished episode, in episode order, with its
+    :class:`EpisodeRecord` as ``item``.
     """
     if n_eval_episodes < 0:
         msg = f"evaluate_policy: n_eval_episodes: must be >= 0, got {n_eval_episodes}"
@@ -439,6 +442,7 @@ def evaluate_policy(
         for i in range(n_eval_episodes)
     ]
     records: list[EpisodeRecord] = []
+    episodes = Tally(progress, "evaluate", "episodes", total=n_eval_episodes)
     with using_executor(executor, workers=min(workers, max(1, n_eval_episodes))) as ex:
         size = chunk_size(n_eval_episodes, ex.workers)
         chunks = [
@@ -455,6 +459,5 @@ def evaluate_policy(
         for chunk_records in ex.imap(run_chunk, chunks):
             for rec in chunk_records:
                 records.append(rec)
-                if progress is not None:
-                    progress(rec)
+                episodes.advance(message=f"episode {rec.index}: {rec.outcome}", item=rec)
     return EvaluationResult(records, env_id=env_id)

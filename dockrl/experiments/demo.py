@@ -25,6 +25,7 @@ from typing import Any
 
 from dockrl.errors import PipelineError
 from dockrl.pipeline.run.runner import Runner, StageOutcome, load_pipeline
+from dockrl.progress import Progress
 
 REPO = "demo/dock-forward"
 
@@ -140,7 +141,7 @@ def run_demo(
     force: tuple[str, ...] = (),
     settings: DemoSettings | None = None,
     on_event: Callable[[str, StageOutcome], None] | None = None,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> DemoResult:
     """Run the demo pipeline into ``out`` and assemble dataset and report."""
     from dockrl.pipeline.run import kinds

@@ -38,7 +38,6 @@ import hashlib
 import itertools
 import json
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,6 +48,7 @@ from dockrl.errors import ConfigError
 from dockrl.evaluation.metrics import mean_interval
 from dockrl.executors import EXECUTORS, Executor, using_executor
 from dockrl.experiments.sweep_cells import CELL_KINDS, Cell, run_cell
+from dockrl.progress import Progress, Tally, say
 
 _SWEEP_KEYS = {"experiment", "out", "seeds", "executor", "address", "workers", "metrics"}
 
@@ -202,13 +202,14 @@ def run_sweep(
     executor: str | Executor | None = None,
     workers: int | None = None,
     address: str | None = None,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> SweepResult:
     """Run every cell not yet cached, then write the tables and plots.
 
-    ``executor`` / ``workers`` / ``address`` override the file's.
+    ``executor`` / ``workers`` / ``address`` override the file's. ``progress``
+    gets a ``("sweep", "cells")`` event as each cell finishes (cached cells
+    count as done from the start).
     """
-    say = progress or (lambda _m: None)
     cells = spec.cells()
     cache = spec.out / "cells"
     metrics: dict[int, dict[str, Any]] = {}
@@ -219,7 +220,13 @@ def run_sweep(
             todo.append(i)
         else:
             metrics[i] = hit
-    say(f"{len(cells)} cells: {len(cells) - len(todo)} cached, {len(todo)} to run")
+    say(
+        progress,
+        "sweep",
+        f"{len(cells)} cells: {len(cells) - len(todo)} cached, {len(todo)} to run",
+    )
+    tally = Tally(progress, "sweep", "cells", total=len(cells))
+    tally.advance(len(metrics))
 
     def done(j: int, result: dict[str, Any]) -> None:
         i = todo[j]
@@ -227,7 +234,7 @@ def run_sweep(
         metrics[i] = result
         record = {"kind": cell.kind, "params": cell.params, "seed": cell.seed, "metrics": result}
         _write_atomic(cache / f"{cell_key(cell)}.json", json.dumps(record, indent=2) + "\n")
-        say(f"cell {len(metrics)}/{len(cells)} done: {_label(spec, cell)}")
+        tally.advance(message=f"cell {len(metrics)}/{len(cells)} done: {_label(spec, cell)}")
 
     with using_executor(
         executor if executor is not None else spec.executor,

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,6 +37,7 @@ from dockrl.evaluation.gridworld import (
 from dockrl.evaluation.metrics import step_stats
 from dockrl.evaluation.rollouts import child_sequence
 from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
+from dockrl.progress import Progress, say
 from dockrl.training.selection import SELECTIONS
 
 #: The paper's Table 1 (mean steps, STD, 95% CI).
@@ -210,7 +211,7 @@ def reproduce_table1(
     cfg: Table1Config | None = None,
     *,
     workdir: str | Path | None = None,
-    progress: Callable[[str], Any] | None = None,
+    progress: Progress | None = None,
 ) -> Table1Result:
     """Run the whole grid-world experiment (see the module doc)."""
     cfg = cfg or Table1Config()
@@ -221,7 +222,6 @@ def reproduce_table1(
         msg = f"table1: primary_mode: expected one of {list(SELECTIONS)}, got {cfg.primary_mode!r}"
         raise EvaluationError(msg)
     world = GridWorld(cfg.size, cfg.goal, cfg.wall)
-    note = progress or (lambda _msg: None)
     with tempfile.TemporaryDirectory(prefix="dockrl-table1-") as tmp:
         root = Path(workdir) if workdir is not None else Path(tmp)
         ds = write_teleop_dataset(root / "gridworld-teleop", cfg)
@@ -241,7 +241,7 @@ def reproduce_table1(
     seed_seqs = base.spawn(cfg.seeds)
     starts = [world.random_starts(cfg.n_test, np.random.default_rng(s)) for s in seed_seqs]
     for act in ("single", "gaussian"):
-        note(f"training {act} activation ({cfg.trials} trials)")
+        say(progress, "table1", f"training {act} activation ({cfg.trials} trials)")
         per_mode: dict[str, list[NDArray[np.int64]]] = {m: [] for m in modes}
         capped = {m: 0 for m in modes}
         traps: list[int] = []
@@ -257,7 +257,11 @@ def reproduce_table1(
                 q = model.q_table()  # type: ignore[attr-defined]
                 traps.append(greedy_analysis(q, world).trap_states)
             tables.append(q)
-        note(f"testing {act} activation ({cfg.seeds} seeds x {cfg.n_test} starts)")
+        say(
+            progress,
+            "table1",
+            f"testing {act} activation ({cfg.seeds} seeds x {cfg.n_test} starts)",
+        )
         for mode in modes:
             # child STREAM[mode] of each seed: the same test stream for both activations
             rngs = [np.random.default_rng(child_sequence(ss, STREAM[mode])) for ss in seed_seqs]
@@ -287,7 +291,7 @@ def reproduce_table1(
                 extra[m] = _row(per_mode[m], {"mode": m, "capped": capped[m]})
         rows[act] = _row(per_mode[primary], extra)
     rows["teleop"] = _row([lengths] * cfg.seeds, {"mode": "demonstrations"})
-    note("random policy")
+    say(progress, "table1", "random policy")
     zeros = np.zeros((4, world.n_states))
     rngs = [np.random.default_rng(child_sequence(ss, 0)) for ss in seed_seqs]
     results = evaluate_q_groups(

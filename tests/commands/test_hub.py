@@ -232,7 +232,7 @@ def test_bad_param_fails_before_hashing(tmp_path: Path) -> None:
     hub = tmp_path / "hub"
     src = str(make_dataset(tmp_path / "a"))
     bad = _run(hub, "commit", src, "--repo", "lab/d", "-m", "x", "--param", "nokey", ok=False)
-    assert bad.exit_code == 1 and "hashing files" not in bad.output
+    assert bad.exit_code == 1 and "hub files" not in bad.output
     assert not (hub / "repos" / "lab" / "d").exists()
     good = _run(hub, "commit", src, "--repo", "lab/d", "-m", "x", "--param", "k=1")
-    assert "hashing files" in good.output
+    assert "hub files" in good.output

@@ -15,6 +15,7 @@ from dockrl.cli import app
 from dockrl.errors import ConfigError
 from dockrl.experiments.sweep import cell_key, load_sweep, parse_sweep, run_sweep, summarize
 from dockrl.experiments.sweep_cells import Cell, run_cell
+from dockrl.progress import ProgressEvent
 
 TINY = """
 [sweep]
@@ -75,8 +76,12 @@ def test_results_are_identical_on_any_executor_and_cells_are_cached(tmp_path):
     assert len(cells) == 4
     cells[0].unlink()
     cells[1].write_text('{"metrics": ')
-    resumed = run_sweep(one.spec)
+    events: list[ProgressEvent] = []
+    resumed = run_sweep(one.spec, progress=events.append)
     assert (resumed.ran, resumed.cached) == (2, 2) and resumed.rows == one.rows
+    assert events[0].message == "4 cells: 2 cached, 2 to run"
+    counted = [(e.stage, e.unit, e.done, e.total) for e in events if e.counted]
+    assert counted == [("sweep", "cells", d, 4) for d in (0, 2, 3, 4)]  # cached count as done
 
 
 @pytest.mark.skipif(

@@ -64,6 +64,7 @@ from dockrl.pipeline.refine.strategies import (
     identity,
     plan_requests,
 )
+from dockrl.progress import Progress, emit, say
 
 __all__ = [
     "CONTROL_ARM",
@@ -309,7 +310,7 @@ class Refiner:
         self.config = config
         self.out = Path(out_dir)
         self.state: dict[str, Any] = {}
-        self.progress: Callable[[str], None] = lambda _msg: None
+        self.progress: Progress | None = None  # dockrl.progress events (stage "refine")
 
     @property
     def arms(self) -> tuple[str, ...]:
@@ -363,7 +364,7 @@ class Refiner:
                 self.out / "requests" / f"iteration-{state['pending']['iteration']}.json"
             )
             return result
-        self.progress(f"continuing the interrupted run in {self.out}")
+        say(self.progress, "refine", f"continuing the interrupted run in {self.out}")
         return self._loop()
 
     def resume(self, recordings: Sequence[Path]) -> RefineResult:
@@ -389,6 +390,14 @@ class Refiner:
             if pending is None:  # evaluate the current iteration, then request demos
                 k = int(self.state["iteration"])
                 evals = self._evaluate(k)
+                emit(
+                    self.progress,
+                    "refine",
+                    unit="iterations",
+                    done=k,
+                    total=cfg.iterations,
+                    message=f"iteration {k} evaluated",
+                )
                 reason = self._stop_reason(k, evals)
                 if reason:
                     self.state.update(status="done", stop_reason=reason, pending=None)
@@ -422,7 +431,11 @@ class Refiner:
             k1 = int(pending["iteration"])
             by_arm: dict[str, list[tuple[Path, int | None]]] = {}
             for arm, reqs in pending["requests"].items():
-                self.progress(f"{arm}: recording {len(reqs)} demonstrations (iteration {k1})")
+                say(
+                    self.progress,
+                    "refine",
+                    f"{arm}: recording {len(reqs)} demonstrations (iteration {k1})",
+                )
                 rec_dir = _fresh(_iter_dir(self.out, arm, k1) / "recordings")
                 seed = derive_seed(cfg.seed, k1, STRATEGIES.index(arm), 7)
                 got = self.stages.collect([Request.from_dict(r) for r in reqs], rec_dir, seed)
@@ -447,10 +460,14 @@ class Refiner:
             if st["revision"] in done:
                 policy, res = done[st["revision"]]
             else:
-                self.progress(f"{arm}: training on {st['revision']} (iteration {k})")
+                say(self.progress, "refine", f"{arm}: training on {st['revision']} (iteration {k})")
                 policy_dir = _fresh(d / "policy")
                 policy = str(self.stages.train(Path(st["dataset"]), policy_dir, cfg.seed))
-                self.progress(f"{arm}: evaluating {cfg.eval_episodes} episodes (iteration {k})")
+                say(
+                    self.progress,
+                    "refine",
+                    f"{arm}: evaluating {cfg.eval_episodes} episodes (iteration {k})",
+                )
                 held = self.state.get("heldout")
                 poses = None if held is None else np.asarray(held, dtype=np.float64)
                 res = self.stages.evaluate(Path(policy), cfg.eval_episodes, eval_seed, poses)
@@ -529,7 +546,7 @@ class Refiner:
             if arm in added:  # committed before an interruption
                 continue
             if not got:
-                self.progress(f"{arm}: no demonstrations recorded (iteration {k})")
+                say(self.progress, "refine", f"{arm}: no demonstrations recorded (iteration {k})")
                 continue
             files = [f for f, _ in got]
             reqs = pending["requests"][arm]
@@ -545,7 +562,9 @@ class Refiner:
                 for f, i in got
             }
             d = _iter_dir(self.out, arm, k)
-            self.progress(f"{arm}: ingesting {len(files)} recordings (iteration {k})")
+            say(
+                self.progress, "refine", f"{arm}: ingesting {len(files)} recordings (iteration {k})"
+            )
             raw = self.stages.ingest(files, base, _fresh(d / "ingested"))
             disc = self.stages.discretize(raw, base, _fresh(d / "discretized"))
             merged = self.stages.merge(Path(st["dataset"]), disc, _fresh(d / "dataset"), provenance)

@@ -46,6 +46,7 @@ from dockrl.pipeline.refine.loop import (
     load_config,
 )
 from dockrl.pipeline.refine.report import write_refine_report
+from dockrl.progress import Progress
 
 #: Who records the requested demonstrations: the simulated tele-operator or a human.
 OPERATORS = ("sim", "human")
@@ -442,7 +443,7 @@ def run_refine(
     trials: int = 300,
     recordings: Sequence[Path] = (),
     tag_prefix: str = "",
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     executor: str | Executor = "local",
     address: str | None = None,
 ) -> tuple[RefineResult, ReportPaths]:
@@ -495,8 +496,7 @@ def run_refine(
             record_perception="rendered" if _has_cameras(dataset, hub_obj) else None,
             executor=ex,
         )
-        if progress is not None:
-            refiner.progress = progress
+        refiner.progress = progress
         if recordings:
             result = refiner.resume(list(recordings))
         else:

@@ -115,7 +115,7 @@ def teleop_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
     from dockrl.pipeline.stages.teleop import record_demonstrations
 
     p = _take(ctx, params, teleop_keys(ctx.seed))
-    ctx.progress(f"{ctx.name}: tele-operating {p['episodes']} {p['env']} demonstrations")
+    ctx.say(f"tele-operating {p['episodes']} {p['env']} demonstrations")
     report = record_demonstrations(
         p["env"],
         int(p["episodes"]),
@@ -125,6 +125,7 @@ def teleop_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
         suboptimal_prob=float(p["suboptimal_prob"]),
         max_steps=int(p["max_steps"]),
         until_kept=True,
+        progress=ctx.stage_progress,
     )
     return {
         "files": len(report.files),
@@ -153,7 +154,7 @@ def ingest_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
     if not tmap.exists():
         msg = f"stage {ctx.name!r}: topic_map: {tmap} does not exist"
         raise ConfigError(msg)
-    ctx.progress(f"{ctx.name}: ingesting {src}")
+    ctx.say(f"ingesting {src}")
     result = ingest(
         [src],
         tmap,
@@ -165,6 +166,7 @@ def ingest_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
         executor=ctx.executor_name,
         address=ctx.address,
         ros_distro=str(p["ros_distro"]) or None,
+        progress=ctx.stage_progress,
     )
     # keep the report beside the dataset, inside the stage output
     shutil.move(str(result.report_path), str(out / "meta" / "ingest-report.json"))
@@ -179,8 +181,14 @@ def discretize_stage(ctx: StageContext, inputs: list[Path], params: Params, out:
     if not p["spec"]:
         msg = f"stage {ctx.name!r}: spec: required (a preset name or a TOML path)"
         raise ConfigError(msg)
-    ctx.progress(f"{ctx.name}: discretizing with {p['spec']}")
-    res = discretize_dataset(_one_input(ctx, inputs), out, str(p["spec"]), coverage=False)
+    ctx.say(f"discretizing with {p['spec']}")
+    res = discretize_dataset(
+        _one_input(ctx, inputs),
+        out,
+        str(p["spec"]),
+        coverage=False,
+        progress=ctx.stage_progress,
+    )
     return {"episodes": res.n_episodes, "frames": res.n_frames, "dropped": res.dropped_frames}
 
 
@@ -205,6 +213,7 @@ def augment_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pa
         noise=p["noise"],
         copies=int(p["copies"]),
         seed=int(p["seed"]),
+        progress=ctx.stage_progress,
     )
     return {k: v for k, v in vars(res).items() if isinstance(v, int | float | str)}
 
@@ -233,8 +242,8 @@ def train_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path
         seed=int(p["seed"]),
         exclude_augmented=bool(p["exclude_augmented"]),
     )
-    ctx.progress(f"{ctx.name}: training {cfg.activation} for {cfg.trials} trials")
-    res = train_policy(_one_input(ctx, inputs), out, cfg)
+    ctx.say(f"training {cfg.activation} for {cfg.trials} trials")
+    res = train_policy(_one_input(ctx, inputs), out, cfg, progress=ctx.stage_progress)
     return {"episodes": res.episodes, "frames": res.frames, "activation": cfg.activation}
 
 
@@ -256,7 +265,7 @@ def evaluate_stage(ctx: StageContext, inputs: list[Path], params: Params, out: P
     from dockrl.pipeline.stages.evaluate import evaluate
 
     p = _take(ctx, params, evaluate_keys(ctx.seed))
-    ctx.progress(f"{ctx.name}: evaluating {p['episodes']} episodes on {p['env']}")
+    ctx.say(f"evaluating {p['episodes']} episodes on {p['env']}")
     res = evaluate(
         _one_input(ctx, inputs),
         str(p["env"]),
@@ -268,6 +277,7 @@ def evaluate_stage(ctx: StageContext, inputs: list[Path], params: Params, out: P
         out_dir=out,
         json_path=out / "evaluation.json",
         greedy=bool(p["greedy"]),
+        progress=ctx.stage_progress,
         executor=ctx.executor_name,
         address=ctx.address,
     )
@@ -317,7 +327,7 @@ def refine_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
         workers=ctx.workers,
         trials=int(p["trials"]),
         tag_prefix=f"{ctx.name}-",
-        progress=ctx.progress,
+        progress=ctx.stage_progress,
         executor=ctx.executor_name,
         address=ctx.address,
     )

@@ -51,6 +51,7 @@ from typing import Any
 from dockrl import __version__
 from dockrl.datasets.tomlio import read_toml_file
 from dockrl.errors import ConfigError, DockrlError, PipelineError
+from dockrl.progress import Progress, prefixed, say
 
 STATE_FILE = ".dockrl-run.json"
 
@@ -67,7 +68,16 @@ class StageContext:
     hub_root: Path | None = None
     repo: str | None = None
     seed: int = 0
-    progress: Callable[[str], None] = field(default=lambda _msg: None)
+    progress: Progress | None = None
+
+    @property
+    def stage_progress(self) -> Progress | None:
+        """``progress`` with the events of the stage function labelled with this stage's name."""
+        return prefixed(self.progress, self.name)
+
+    def say(self, message: str) -> None:
+        """A message-only progress event from this stage."""
+        say(self.progress, self.name, message)
 
 
 @dataclass(frozen=True)
@@ -247,7 +257,7 @@ class Runner:
         *,
         force: Iterable[str] = (),
         on_event: Callable[[str, StageOutcome], None] | None = None,
-        progress: Callable[[str], None] | None = None,
+        progress: Progress | None = None,
     ) -> None:
         self.spec = spec
         self.force = set(force)
@@ -257,7 +267,7 @@ class Runner:
             msg = f"--force: no stage named {', '.join(sorted(bad))} in {spec.path}"
             raise ConfigError(msg)
         self.on_event = on_event or (lambda _e, _o: None)
-        self.progress = progress or (lambda _m: None)
+        self.progress = progress
         self.state_path = spec.workdir / STATE_FILE
 
     def _load_state(self) -> dict[str, Any]:

@@ -56,7 +56,6 @@ from dockrl.errors import SpecError
 from dockrl.pipeline.stages.binding import Binding, bind_spec, require_discretized
 from dockrl.pipeline.stages.discretize import (
     Frames,
-    Progress,
     check_output,
     discrete_features,
     discretize_frames,
@@ -66,6 +65,7 @@ from dockrl.pipeline.stages.discretize import (
     unchanged_stats,
     write_frames_dataset,
 )
+from dockrl.progress import Progress, emit
 
 _MIRROR_KEYS = {"negate", "reflect", "swap_components", "swap", "images"}
 
@@ -417,8 +417,7 @@ def augment_dataset(
                 copied = unchanged_stats(kept, ep.frames, reader, i)
                 px = pixels.episode(i, ep.frames, keep, flip=flipped)
                 yield kept, kept_tasks(tasks, keep), px, copied
-            if progress is not None:
-                progress(ep.index + 1, reader.num_episodes)
+            emit(progress, "augment", unit="episodes", done=ep.index + 1, total=reader.num_episodes)
 
     def metadata() -> dict[str, Any]:
         summary = {

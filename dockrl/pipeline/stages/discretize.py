@@ -58,6 +58,7 @@ from dockrl.pipeline.stages.binding import (
     states_of,
 )
 from dockrl.pipeline.stages.coverage import write_coverage_report
+from dockrl.progress import Progress, emit
 from dockrl.training.demos import Demonstration, demos_from_columns
 
 STATE_BINS = "observation.state_bins"
@@ -66,7 +67,6 @@ ACTION_INDEX = "action_index"
 DISCRETE_COLUMNS = (STATE_BINS, STATE_INDEX, ACTION_INDEX)
 
 Frames = dict[str, NDArray[Any]]
-Progress = Callable[[int, int], None]
 
 
 def drop_frames(frames: Frames, keep: NDArray[np.bool_]) -> Frames | None:
@@ -322,8 +322,13 @@ def discretize_dataset(
             tasks = frame_tasks(ep.frames, reader)
             kept, keep = discretize_frames(ep.frames, binding, where)
             result.dropped_frames += int(len(keep) - keep.sum())
-            if progress is not None:
-                progress(ep.index + 1, reader.num_episodes)
+            emit(
+                progress,
+                "discretize",
+                unit="episodes",
+                done=ep.index + 1,
+                total=reader.num_episodes,
+            )
             if kept is None:
                 result.dropped_episodes.append(ep.index)
                 continue

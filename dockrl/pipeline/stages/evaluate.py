@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,6 +25,7 @@ from dockrl.evaluation.rollouts import (
 )
 from dockrl.evaluation.tasks import PERCEPTIONS, Task, get_task, task_for_gym_id
 from dockrl.executors import Executor, using_executor
+from dockrl.progress import Progress
 
 SUMMARY = "summary.json"
 TRAJECTORIES = "trajectories.jsonl"
@@ -159,7 +160,7 @@ def _run(
     out_dir: str | Path | None,
     max_steps: int | None,
     kwargs: dict[str, Any],
-    progress: Callable[[EpisodeRecord], None] | None,
+    progress: Progress | None,
     selection: str,
     ex: Executor,
 ) -> Any:
@@ -194,7 +195,7 @@ def evaluate(
     greedy: bool | None = None,
     starts: Sequence[Sequence[float]] | None = None,
     max_steps: int | None = None,
-    progress: Callable[[EpisodeRecord], None] | None = None,
+    progress: Progress | None = None,
     executor: str | Executor = "local",
     address: str | None = None,
     overwrite: bool = False,

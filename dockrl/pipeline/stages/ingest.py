@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import queue as queue_mod
 from collections import Counter
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -38,9 +38,8 @@ from dockrl.datasets.sources import open_recording
 from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
+from dockrl.progress import Progress, Tally, say
 
-#: Progress callback: (phase "write", files done, files total, path).
-Progress = Callable[[str, int, int, str], None]
 ON_ERROR = ("fail", "skip")
 #: Encoder preset per codec (SVT-AV1 presets are numbers, x264's names).
 CODEC_PRESETS: dict[str, int | str] = {"libsvtav1": 12, "libx264": "veryfast"}
@@ -311,12 +310,12 @@ class _Attempt:
     def run(self) -> None:
         opt = self.opt
         pool = _Thread(self.paths, opt.tmap) if opt.workers >= 1 else None
+        files = Tally(opt.progress, "ingest", "files", total=len(self.paths))
         try:
             for pos, path in enumerate(self.paths):
                 events = pool.events(pos) if pool is not None else file_events(path, opt.tmap)
                 self._file(path, events)
-                if opt.progress is not None:
-                    opt.progress("write", pos + 1, len(self.paths), path)
+                files.advance(message=Path(path).name, item=path)
         except BaseException:
             if self.writer is not None:
                 self.writer.abort()
@@ -401,7 +400,8 @@ def write_here(paths: list[str], opt: _Options) -> tuple[list[dict[str, Any]], b
         try:
             attempt.run()
             break
-        except _Restart:
+        except _Restart:  # a skipped file had frames written: start over without it
+            say(opt.progress, "ingest", f"{list(errors)[-1]}: skipped; writing the others again")
             continue
     files = [_file_report(p, attempt, errors) for p in paths]
     writer = attempt.writer

@@ -89,6 +89,7 @@ def write_sharded(
     """
     from dockrl.datasets.merge import merge_datasets
     from dockrl.executors import make_executor
+    from dockrl.progress import Tally, say
 
     groups = shard_paths(paths, max(1, opt.workers))
     threads = opt.encoder_threads or default_encoder_threads(len(groups))
@@ -113,10 +114,11 @@ def write_sharded(
             for k, group in enumerate(groups)
         ]
         with make_executor(opt.executor, workers=len(jobs), address=opt.address) as ex:
+            files_done = Tally(opt.progress, "ingest", "files", total=len(paths))
 
-            def done(i: int, result: tuple[list[dict[str, Any]], bool]) -> None:  # progress
-                if opt.progress is not None:
-                    opt.progress("write", sum(len(g) for g in groups[: i + 1]), len(paths), "")
+            def done(i: int, result: tuple[list[dict[str, Any]], bool]) -> None:
+                # shards finish in any order: count their files as they come
+                files_done.advance(len(groups[i]), message=f"shard {i + 1} of {len(groups)}")
 
             results = ex.map(write_shard, jobs, on_result=done)
         files: list[dict[str, Any]] = []
@@ -141,7 +143,10 @@ def write_sharded(
             for j in range(len(side.episodes)):
                 episodes[len(episodes)] = side.provenance(j)
         merged = Sidecar.from_dict(sidecar(opt.tmap, episodes, summary(files)))
-        merge_datasets(shards, opt.out, overwrite=opt.overwrite, sidecar=merged)
+        say(opt.progress, "ingest", f"merging {len(shards)} shards into {opt.out}")
+        merge_datasets(
+            shards, opt.out, overwrite=opt.overwrite, sidecar=merged, progress=opt.progress
+        )
         return files, True
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

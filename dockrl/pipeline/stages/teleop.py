@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import math
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -41,6 +41,7 @@ from dockrl.evaluation.docking.teleop import (
 )
 from dockrl.evaluation.rollouts import child_sequence
 from dockrl.evaluation.tasks import PERCEPTIONS, Task, get_task
+from dockrl.progress import Progress, Tally
 
 #: Simulated time between two action commands (s); the dataset's fps is its inverse.
 STEP_PERIOD_S = 0.5
@@ -210,7 +211,7 @@ def record_demonstrations(
     until_kept: bool = False,
     end_on: str = "perception",
     overwrite: bool = False,
-    progress: Callable[[int, TeleopEpisode], None] | None = None,
+    progress: Progress | None = None,
     tries_per_start: int = 3,
     start_metadata: Sequence[dict[str, Any]] | None = None,
 ) -> TeleopReport:
@@ -227,7 +228,10 @@ def record_demonstrations(
     which deletes them first. ``start_metadata`` (one dict per start) is
     added to the recording's ``dockrl.teleop`` metadata (e.g. the refine
     loop's take-over provenance); every report entry names its ``start_index``
-    when ``starts`` are given. Returns the report.
+    when ``starts`` are given. ``progress`` gets a ``("teleop-sim", "attempts")``
+    event after every attempt, with its :class:`TeleopEpisode` as ``item``
+    (the total is known only without retries and ``until_kept``). Returns the
+    report.
     """
     task = _task(env)
     if perception not in PERCEPTIONS:
@@ -280,6 +284,8 @@ def record_demonstrations(
             raise PipelineError(msg)
         max_attempts = tries_per_start * n_episodes
     k = tries = 0  # current start (retry mode) and attempts made from it
+    fixed = not (retry or until_kept)
+    attempts = Tally(progress, "teleop-sim", "attempts", total=max_attempts if fixed else None)
     try:
         i = -1
         while i + 1 < max_attempts and not (until_kept and report.kept >= n_episodes):
@@ -324,8 +330,7 @@ def record_demonstrations(
             tries += 1
             if ep.success or tries >= tries_per_start:
                 k, tries = k + 1, 0
-            if progress is not None:
-                progress(i, ep)
+            attempts.advance(message=f"attempt {i}: {key} ({report.kept} kept)", item=ep)
     finally:
         sim.close()
     report.attempts = i + 1

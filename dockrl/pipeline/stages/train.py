@@ -23,6 +23,7 @@ import numpy as np
 from dockrl.datasets.outputs import refuse_existing
 from dockrl.datasets.sidecar import Sidecar
 from dockrl.errors import DockrlError, TrainingError
+from dockrl.progress import Progress, Tally
 from dockrl.training.activation import Activation, GaussianActivation, SingleActivation
 from dockrl.training.baselines import TabularBC
 from dockrl.training.demos import Demonstration
@@ -187,10 +188,11 @@ def _fit_bc(data: TrainingData, cfg: TrainConfig, act: Activation, cb: Any) -> A
 ALGORITHMS = {"sarsa": _fit_sarsa, "sarsa-lambda": _fit_sarsa_lambda, "bc": _fit_bc}
 
 
-def fit_policy(
-    data: TrainingData, cfg: TrainConfig, progress: Callable[[int, int], Any] | None = None
-) -> Policy:
-    """Train on loaded data; returns the (unsaved) policy."""
+def fit_policy(data: TrainingData, cfg: TrainConfig, progress: Progress | None = None) -> Policy:
+    """Train on loaded data; returns the (unsaved) policy.
+
+    ``progress`` gets a ``("train", "trials")`` event after every trial.
+    """
     trainer = ALGORITHMS.get(cfg.algorithm)
     if trainer is None:
         msg = f"train: algorithm: expected one of {sorted(ALGORITHMS)}, got {cfg.algorithm!r}"
@@ -200,7 +202,12 @@ def fit_policy(
         msg = f"train: activation: expected one of {sorted(ACTIVATIONS)}, got {cfg.activation!r}"
         raise TrainingError(msg)
     act = builder(data.shape, cfg, data.absent_bin)
-    model = trainer(data, cfg, act, progress)
+    trials = Tally(progress, "train", "trials", total=cfg.trials if cfg.algorithm != "bc" else 1)
+
+    def after_trial(done: int, total: int) -> None:  # the learners' (trial, trials) hook
+        trials.advance(done - trials.done, message=f"trial {done} of {total}")
+
+    model = trainer(data, cfg, act, after_trial if progress is not None else None)
     training = {k: v for k, v in asdict(cfg).items() if k not in ("gamma", "epsilon", "beta")}
     training["frames"] = sum(len(d) for d in data.demos)
     training["episodes"] = len(data.demos)
@@ -242,8 +249,8 @@ def train_policy(
     dataset: str | Path,
     out: str | Path,
     cfg: TrainConfig | None = None,
-    progress: Callable[[int, int], Any] | None = None,
     *,
+    progress: Progress | None = None,
     overwrite: bool = False,
 ) -> TrainResult:
     """Train on a discretized dataset and write the policy and ``fields.png`` to ``out``.

@@ -25,6 +25,7 @@ from dockrl.pipeline.refine.loop import (
     Request,
     load_config,
 )
+from dockrl.progress import ProgressEvent
 
 WS = Workspace(("x", "y"), (0.0, 0.0), (1.0, 1.0))
 GOAL = np.array([0.5, 1.0])
@@ -157,8 +158,19 @@ def test_stops_when_every_arm_reaches_the_target(tmp_path):
 def test_stops_at_iteration_budget_with_tags_and_lineage_per_arm(tmp_path):
     world = FakeWorld(radius=0.01)  # target never reached
     cfg = RefineConfig(iterations=2, demos_per_iteration=2, eval_episodes=8, cells=(3, 3))
-    result = Refiner(world.stages(), cfg, tmp_path / "out").run(_base(tmp_path, [[0.1, 0.1]]), "r0")
+    refiner = Refiner(world.stages(), cfg, tmp_path / "out")
+    events: list[ProgressEvent] = []
+    refiner.progress = events.append
+    result = refiner.run(_base(tmp_path, [[0.1, 0.1]]), "r0")
     assert result.stop_reason == "iteration budget 2 used"
+    counted = [(e.stage, e.unit, e.done, e.total) for e in events if e.counted]
+    assert counted == [("refine", "iterations", k, 2) for k in (0, 1, 2)]
+    steps = [e.message for e in events if not e.counted]
+    assert steps[:2] == [
+        "takeover: training on r0 (iteration 0)",
+        "takeover: evaluating 8 episodes (iteration 0)",
+    ]
+    assert "random: recording 2 demonstrations (iteration 1)" in steps
     assert [r["iteration"] for r in result.arm_rows(TAKEOVER)] == [0, 1, 2]
     assert [r["demos_added"] for r in result.arm_rows(TAKEOVER)] == [0, 2, 4]
     tags = [(arm, tag) for arm, tag, _, _ in world.commits]
