@@ -227,7 +227,7 @@ def refine_template(root: Path) -> Path:
 
     rec = root / "recordings"
     record_demonstrations("dock-forward", 1, rec, perception="rendered", seed=0)
-    return ingest([rec], rec / "topic_map.toml", root / "ingested", workers=0).dataset
+    return ingest([rec], rec / "topic_map.toml", root / "ingested", workers=0).output
 
 
 def prepare(

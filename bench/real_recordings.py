@@ -56,7 +56,7 @@ def _row(corpus: Path, rel: str, case: Case, work: Path) -> list[str]:
     except DockrlError as err:
         message = str(err).replace(str(corpus) + "/", "").replace("|", "\\|")
         return [*row, "error", message]
-    reader = DatasetReader(res.dataset)
+    reader = DatasetReader(res.output)
     dropped = sum(res.report["summary"]["dropped"].values())
     text = f"{reader.num_frames} frames, {reader.num_episodes} episode(s)"
     text += f", {dropped} dropped" if dropped else ""

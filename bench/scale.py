@@ -138,9 +138,9 @@ def main(argv: list[str] | None = None) -> int:
 
         demos = work / "demos"
         record_demonstrations("dock-forward", 8, demos, seed=0, until_kept=True)
-        demo_ds = ingest([demos], demos / "topic_map.toml", work / "demo-ds", workers=0).dataset
+        demo_ds = ingest([demos], demos / "topic_map.toml", work / "demo-ds", workers=0).output
         disc = discretize_dataset(demo_ds, work / "disc", "dock-forward", coverage=False).output
-        policy = train_policy(disc, work / "policy", TrainConfig(trials=100, seed=0)).out
+        policy = train_policy(disc, work / "policy", TrainConfig(trials=100, seed=0)).output
 
         results: dict[str, list[tuple[Any, ...]]] = {}
         for ex in executors:

@@ -164,7 +164,7 @@ def command(
         click.echo(line)
     if out.json_path is not None:
         click.echo(f"summary JSON: {out.json_path}")
-    if out.out_dir is not None:
+    if out.output is not None:
         click.echo(f"trajectories: {out.trajectories}")
         for p in out.plots:
             click.echo(f"Fig. 8:       {p}")

@@ -125,7 +125,7 @@ def command(
         )
     summary = result.report["summary"]
     click.echo(
-        f"dataset: {result.dataset} ({summary['episodes']} episodes, {summary['frames']} frames"
+        f"dataset: {result.output} ({summary['episodes']} episodes, {summary['frames']} frames"
         f", {summary['files_skipped']} file(s) skipped)"
     )
     click.echo(f"report: {result.report_path}")

@@ -119,6 +119,6 @@ def command(
         f"{report.kept} of {report.attempts} demonstrations kept, {report.discarded} discarded "
         f"({', '.join(f'{k}: {v}' for k, v in report.outcomes.items())}); {mean}"
     )
-    click.echo(f"MCAP files: {report.out_dir}")
+    click.echo(f"MCAP files: {report.output}")
     click.echo(f"topic map:  {report.topic_map}")
-    click.echo(f"report:     {report.out_dir / 'teleop_report.json'}")
+    click.echo(f"report:     {report.output / 'teleop_report.json'}")

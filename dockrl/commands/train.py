@@ -84,7 +84,7 @@ def command(
             overwrite=overwrite,
         )
     click.echo(
-        f"policy: {result.out} ({result.policy.algorithm}, {activation} activation, "
+        f"policy: {result.output} ({result.policy.algorithm}, {activation} activation, "
         f"{trials} trials over {result.episodes} episodes / {result.frames} frames)"
     )
     if result.fields_png is not None:

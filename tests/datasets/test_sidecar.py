@@ -151,7 +151,7 @@ def test_provenance_is_kept_from_the_recording_through_every_stage(tmp_path: Pat
     tmap = tmp_path / "map.toml"
     split = '[episodes]\nsplit = "marker"\ntopic = "/episode"\n'
     tmap.write_text(topic_map_toml("ros2", camera=False, extra=split))
-    raw = ingest([rec / "a.mcap", rec / "b.mcap"], tmap, tmp_path / "raw", workers=0).dataset
+    raw = ingest([rec / "a.mcap", rec / "b.mcap"], tmap, tmp_path / "raw", workers=0).output
     recs = [(str(rec / "a.mcap"), 0), (str(rec / "a.mcap"), 1), (str(rec / "b.mcap"), 0)]
     got = DatasetReader(raw).sidecar.episodes
     assert [(p.source_file, p.file_episode) for p in got.values()] == recs

@@ -41,7 +41,7 @@ def test_turtle_skeleton_guesses_and_ingests_after_deleting(tmp_path: Path) -> N
     tm = parse_topic_map(tomllib.loads(kept))
     assert tm.state.names == ("x", "y", "theta") and tm.action.names == ("linear.x", "angular.z")
     res = ingest([bag], tmp_path / "map.toml", tmp_path / "ds", workers=0)
-    reader = DatasetReader(res.dataset)
+    reader = DatasetReader(res.output)
     assert reader.num_frames == 10
     assert reader.info.features["action"].names == ["linear.x", "angular.z"]
 
@@ -62,7 +62,7 @@ def test_joint_state_skeleton_selects_by_name(tmp_path: Path) -> None:
         "max_age": 0.3,
     }
     res = ingest([bag], _write(tmp_path, data), tmp_path / "ds", workers=0)
-    assert DatasetReader(res.dataset).num_frames == 5
+    assert DatasetReader(res.output).num_frames == 5
 
 
 def _write(tmp_path: Path, data: dict[str, object]) -> Path:
@@ -88,7 +88,7 @@ def test_corpus_skeletons_ingest(corpus: Path, tmp_path: Path) -> None:
         text = _suggest([path])
         (tmp_path / f"m{i}.toml").write_text(text)
         res = ingest([path], tmp_path / f"m{i}.toml", tmp_path / f"ds{i}", workers=0)
-        assert DatasetReader(res.dataset).num_frames > 0
+        assert DatasetReader(res.output).num_frames > 0
 
 
 def test_nothing_to_suggest_is_an_error(tmp_path: Path) -> None:

@@ -100,9 +100,9 @@ def test_a_task_registered_in_one_place_runs_every_stage(tmp_path: Path) -> None
         schemas = {m.schema.name for m in read_ros2_messages(str(rep.files[0]))}
         assert "test_msgs/msg/ShortDockState" in schemas
         raw = ingest(rep.files, load_topic_map(rep.topic_map), tmp_path / "raw", workers=0)
-        reader = DatasetReader(raw.dataset)
+        reader = DatasetReader(raw.output)
         assert reader.episode(0).task == "dock short"
-        disc = discretize_dataset(raw.dataset, tmp_path / "disc", FAKE.preset, coverage=False)
+        disc = discretize_dataset(raw.output, tmp_path / "disc", FAKE.preset, coverage=False)
         train_policy(disc.output, tmp_path / "policy", TrainConfig(trials=20))
         out = evaluate(
             tmp_path / "policy",

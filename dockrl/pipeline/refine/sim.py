@@ -96,7 +96,7 @@ def ingest_like(recordings: Sequence[Path], reference: Path, out: Path) -> Path:
         raise _missing(reference, "topic_map")
     tmap = parse_topic_map(raw, f"{reference}/meta/dockrl.json: topic_map")
     report = out.parent / f"{out.name}.ingest-report.json"
-    return Path(ingest(list(recordings), tmap, out, workers=0, report_path=report).dataset)
+    return Path(ingest(list(recordings), tmap, out, workers=0, report_path=report).output)
 
 
 def discretize_like(dataset: Path, reference: Path, out: Path) -> Path:

@@ -34,15 +34,10 @@ COVERAGE_PNG = "coverage.png"
 class CoverageReport:
     """Where the report went and its figures (the ``coverage.json`` content)."""
 
-    out_dir: Path
+    output: Path  # ``out_dir``
     json_path: Path
     png_path: Path
     summary: dict[str, Any]
-
-    @property
-    def output(self) -> Path:
-        """``out_dir`` (:class:`~dockrl.pipeline.stages.result.StageResult`)."""
-        return self.out_dir
 
 
 def write_coverage_report(

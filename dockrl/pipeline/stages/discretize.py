@@ -366,7 +366,7 @@ def discretize_dataset(
             extra={"dataset": str(dst)},
             overwrite=overwrite,
         )
-        result.coverage_dir = report.out_dir
+        result.coverage_dir = report.output
         result.coverage = report.summary
     return result
 

@@ -70,18 +70,13 @@ class EvaluateOutput:
 
     result: EvaluationResult
     summary: dict[str, Any]
-    out_dir: Path | None = None
+    output: Path | None = None  # ``out_dir``, None without one
     json_path: Path | None = None
     plots: list[Path] = field(default_factory=list)
 
     @property
-    def output(self) -> Path | None:
-        """``out_dir`` (:class:`~dockrl.pipeline.stages.result.StageResult`)."""
-        return self.out_dir
-
-    @property
     def trajectories(self) -> Path | None:
-        return self.out_dir / TRAJECTORIES if self.out_dir is not None else None
+        return self.output / TRAJECTORIES if self.output is not None else None
 
 
 def _task(env: str) -> Task:
@@ -252,7 +247,7 @@ def evaluate(
     output = EvaluateOutput(result, summary)
     if out_dir is not None:
         out = Path(out_dir)
-        output.out_dir = out
+        output.output = out
         write_json(out / SUMMARY, summary)
         for rec in result.episodes:
             add_perceived_poses(rec, result.env_id)

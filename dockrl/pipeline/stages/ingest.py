@@ -54,14 +54,9 @@ Event = tuple[str, Any]
 class IngestResult:
     """Where ``ingest`` wrote the dataset and the report, and the report itself."""
 
-    dataset: Path
+    output: Path  # the dataset
     report_path: Path
     report: dict[str, Any]
-
-    @property
-    def output(self) -> Path:
-        """The dataset (:class:`~dockrl.pipeline.stages.result.StageResult`)."""
-        return self.dataset
 
     @property
     def summary(self) -> dict[str, Any]:

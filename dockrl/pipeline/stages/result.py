@@ -2,9 +2,10 @@
 
 Each stage's result (``TeleopReport``, ``IngestResult``, ``DiscretizeResult``,
 ``AugmentResult``, ``TrainResult``, ``EvaluateOutput``, ``CoverageReport``)
-keeps its own fields and also answers the two names callers rely on:
-``output`` (the directory written, None for an evaluation without
-``out_dir``) and ``summary`` (a small JSON-able dict: counts, rates, paths).
+is a dataclass whose ``output`` field is the directory written (None for an
+evaluation without ``out_dir``) -- the one name for it, no alias -- and whose
+``summary`` (a small JSON-able dict: counts, rates, paths) is a field or a
+property derived from its other fields.
 """
 
 from __future__ import annotations

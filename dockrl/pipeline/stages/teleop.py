@@ -112,7 +112,7 @@ class TeleopReport:
     """Summary of a ``teleop-sim`` run (also written as ``teleop_report.json``)."""
 
     env: str
-    out_dir: Path
+    output: Path  # the directory of MCAP files
     attempts: int
     files: list[Path] = field(default_factory=list)
     outcomes: dict[str, int] = field(default_factory=dict)
@@ -130,12 +130,7 @@ class TeleopReport:
 
     @property
     def topic_map(self) -> Path:
-        return self.out_dir / TOPIC_MAP
-
-    @property
-    def output(self) -> Path:
-        """The directory of MCAP files (:class:`~dockrl.pipeline.stages.result.StageResult`)."""
-        return self.out_dir
+        return self.output / TOPIC_MAP
 
     @property
     def summary(self) -> dict[str, Any]:
@@ -269,7 +264,7 @@ def record_demonstrations(
         raise PipelineError(msg)
     sim = _make_env(env, perception, end_on)
     operator = ExpertOperator(sim.scenario, noise=noise, hfov=sim.camera.hfov)
-    report = TeleopReport(env=env, out_dir=out, attempts=n_episodes)
+    report = TeleopReport(env=env, output=out, attempts=n_episodes)
     outcomes: Counter[str] = Counter()
     root = np.random.SeedSequence(seed)
     max_attempts = 3 * n_episodes + 10 if until_kept else n_episodes

@@ -67,16 +67,13 @@ class TrainingData:
 
 @dataclass
 class TrainResult:
+    """What :func:`train_policy` wrote: the policy (in ``output``) and what it was fit on."""
+
     policy: Policy
-    out: Path
+    output: Path  # the policy directory
     fields_png: Path | None
     frames: int
     episodes: int
-
-    @property
-    def output(self) -> Path:
-        """The policy directory (:class:`~dockrl.pipeline.stages.result.StageResult`)."""
-        return self.out
 
     @property
     def summary(self) -> dict[str, Any]:

@@ -61,7 +61,7 @@ def _recordings(
 def test_ingest_writes_dataset_metadata_and_report(tmp_path: Path, flavor: str) -> None:
     files = _recordings(tmp_path, flavor)
     res = ingest(files, _map(tmp_path, flavor), tmp_path / "ds", workers=0, image_mode=True)
-    reader = DatasetReader(res.dataset)
+    reader = DatasetReader(res.output)
     assert reader.num_episodes == 3 and reader.num_frames == 15
     assert reader.info.fps == 10 and reader.info.robot_type == "nao"
     assert reader.info.features["action"].names == ["F", "B", "L", "R", "TL", "TR"]
@@ -101,7 +101,7 @@ def test_video_mode_with_x264(tmp_path: Path) -> None:
     res = ingest(
         [tmp_path / "a.mcap"], _map(tmp_path), tmp_path / "ds", workers=0, video_codec="libx264"
     )
-    reader = DatasetReader(res.dataset)
+    reader = DatasetReader(res.output)
     assert reader.info.features["observation.images.head"].dtype == "video"
     frames = reader.episode(0).frames["observation.images.head"]
     assert frames.shape == (5, 64, 96, 3)
@@ -120,7 +120,7 @@ def test_results_identical_whatever_workers(tmp_path: Path) -> None:
             workers=workers,
             image_mode=True,
         )
-        reader = DatasetReader(res.dataset)
+        reader = DatasetReader(res.output)
         tables.append(reader.table())
         images.append([reader.episode(i).frames["observation.images.head"] for i in range(4)])
         assert [reader.metadata["episodes"][str(i)]["source_file"] for i in range(4)] == [
@@ -143,7 +143,7 @@ def test_ray_executor_writes_the_same_dataset(tmp_path: Path) -> None:
         image_mode=True,
         executor="ray",
     )
-    a, b = DatasetReader(local.dataset), DatasetReader(ray.dataset)
+    a, b = DatasetReader(local.output), DatasetReader(ray.output)
     assert a.table().equals(b.table())
     assert a.metadata["episodes"] == b.metadata["episodes"]
     with pytest.raises(PipelineError, match="unknown executor 'dask'"):
@@ -159,7 +159,7 @@ def test_directory_inputs_are_sorted(tmp_path: Path) -> None:
     write_json(d / "sub" / "c.mcap", docking_messages(4))
     assert [p.name for p in expand_inputs([d])] == ["a.mcap", "b.mcap", "c.mcap"]
     res = ingest([d], _map(tmp_path, "json"), tmp_path / "ds", workers=0, image_mode=True)
-    assert [e.length for e in DatasetReader(res.dataset).episodes] == [3, 2, 4]
+    assert [e.length for e in DatasetReader(res.output).episodes] == [3, 2, 4]
 
 
 def test_expand_inputs_errors(tmp_path: Path) -> None:
@@ -266,13 +266,13 @@ def test_skip_leaves_bad_file_out_with_reason(
         on_error="skip",
         image_mode=True,
     )
-    assert DatasetReader(res.dataset).num_episodes == 1
+    assert DatasetReader(res.output).num_episodes == 1
     bad_entry, good_entry = res.report["files"]
     assert bad_entry["status"] == "skipped" and good_entry["status"] == "ok"
     assert re.search(match, bad_entry["error"])
     assert bad_entry["episode_indices"] == [] and good_entry["episode_indices"] == [0]
     assert res.report["summary"]["files_skipped"] == 1
-    assert DatasetReader(res.dataset).metadata["episodes"]["0"]["source_file"] == str(good)
+    assert DatasetReader(res.output).metadata["episodes"]["0"]["source_file"] == str(good)
 
 
 def test_undecodable_image_fails_or_is_skipped_after_restart(tmp_path: Path) -> None:
@@ -288,7 +288,7 @@ def test_undecodable_image_fails_or_is_skipped_after_restart(tmp_path: Path) -> 
         # the bad image is the file's last frame: its first frames were written, so the
         # write restarts without the file
         res = ingest(inputs, tm, tmp_path / f"ds{workers}", workers=workers, on_error="skip")
-        reader = DatasetReader(res.dataset)
+        reader = DatasetReader(res.output)
         assert [e.length for e in reader.episodes] == [3, 2]
         assert [f["status"] for f in res.report["files"]] == ["ok", "skipped", "ok"]
         assert [f["episode_indices"] for f in res.report["files"]] == [[0], [], [1]]
@@ -359,5 +359,5 @@ def test_existing_output_needs_overwrite(tmp_path: Path) -> None:
         ingest([f], tm, tmp_path / "ds", workers=0)
     assert (tmp_path / "ds" / "keep.txt").exists()
     res = ingest([f], tm, tmp_path / "ds", workers=0, overwrite=True, image_mode=True)
-    assert DatasetReader(res.dataset).num_frames == 2
+    assert DatasetReader(res.output).num_frames == 2
     assert not (tmp_path / "ds" / "keep.txt").exists()

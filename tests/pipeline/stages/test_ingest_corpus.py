@@ -67,7 +67,7 @@ def _arrays(corpus: Path, tmp_path: Path, rel: str) -> dict[str, np.ndarray]:
     from dockrl.pipeline.stages.ingest import ingest
 
     res = ingest([corpus / rel], CASES[rel].map_path, tmp_path / rel.replace("/", "_"), workers=0)
-    ep = DatasetReader(res.dataset).episode(0)
+    ep = DatasetReader(res.output).episode(0)
     return {k: ep.frames[k] for k in ("observation.state", "action")}
 
 

@@ -36,7 +36,7 @@ def test_shards_are_contiguous_non_empty_and_balanced_by_bytes(tmp_path: Path) -
 
 def _ingest(tmp_path: Path, files: list[Path], name: str, **kw: object) -> Path:
     res = ingest(files, _map(tmp_path, "json"), tmp_path / name, encoder_threads=1, **kw)
-    return res.dataset
+    return res.output
 
 
 def test_dataset_is_byte_identical_whatever_workers(tmp_path: Path) -> None:
@@ -80,4 +80,4 @@ def test_image_sizes_are_checked_against_the_first_recording_across_shards(
     res = ingest([a, b, c], tm, tmp_path / "ds", workers=3, on_error="skip", image_mode=True)
     assert [f["status"] for f in res.report["files"]] == ["ok", "skipped", "ok"]
     assert [f["episode_indices"] for f in res.report["files"]] == [[0], [], [1]]
-    assert [e.length for e in DatasetReader(res.dataset).episodes] == [2, 3]
+    assert [e.length for e in DatasetReader(res.output).episodes] == [2, 3]

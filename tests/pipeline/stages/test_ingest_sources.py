@@ -52,7 +52,7 @@ def test_ros1_turtle_bags_become_one_dataset(tmp_path: Path) -> None:
     write_ros1(recs / "a.bag", turtle_messages(2.0))
     write_ros1(recs / "b.bag", turtle_messages(1.0), compression="lz4")
     res = ingest([recs], _map(tmp_path, TURTLE_MAP), tmp_path / "ds", workers=0)
-    reader = DatasetReader(res.dataset)
+    reader = DatasetReader(res.output)
     assert [e.length for e in reader.episodes] == [10, 5]
     feats = reader.info.features
     assert feats["observation.state"].names == ["x", "y", "theta"]
@@ -70,7 +70,7 @@ def test_ros2_sqlite_bag_dir_and_wal_input_unchanged(tmp_path: Path) -> None:
     res = ingest([bag], _map(tmp_path, TURTLE_MAP), tmp_path / "ds", workers=1)
     assert _hashes(bag) == before  # no -wal / -shm, nothing touched
     assert res.report["files"][0]["path"] == str(bag)  # the bag counts as one input
-    assert DatasetReader(res.dataset).num_frames == 10
+    assert DatasetReader(res.output).num_frames == 10
 
 
 def test_ros2_bag_without_definitions_uses_the_ros_distro(tmp_path: Path) -> None:
@@ -97,7 +97,7 @@ def test_multi_run_rl_log_with_clock_reset(tmp_path: Path) -> None:
     text = topic_map_toml("json", camera=False, success=False, extra="")
     text += '[episodes]\nsplit = "clock_reset"\n'
     res = ingest([log], _map(tmp_path, text), tmp_path / "ds", workers=0)
-    reader = DatasetReader(res.dataset)
+    reader = DatasetReader(res.output)
     assert [e.length for e in reader.episodes] == [4, 2, 5]
     assert res.report["summary"]["empty_episodes"] == 1
     assert res.report["files"][0]["empty_episodes"] == 1
@@ -132,7 +132,7 @@ def test_unmapped_undecodable_topic_does_not_stop_the_file(tmp_path: Path) -> No
         w.finish()
     text = topic_map_toml("json", camera=False, success=False)
     res = ingest([path], _map(tmp_path, text), tmp_path / "ds", workers=0)
-    assert DatasetReader(res.dataset).num_frames == 3
+    assert DatasetReader(res.output).num_frames == 3
     mapped = "\n".join(
         line.replace(TOPICS["state"], "/junk") if line.startswith("topic") else line
         for line in text.splitlines()
@@ -156,7 +156,7 @@ def test_out_of_order_chunks_are_read_sorted_with_a_warning(tmp_path: Path) -> N
     path = write_json(tmp_path / "r.mcap", msgs[half:] + msgs[:half], chunk_size=300)
     text = topic_map_toml("json", camera=False)
     res = ingest([path], _map(tmp_path, text), tmp_path / "ds", workers=0)
-    assert DatasetReader(res.dataset).num_frames == 8
+    assert DatasetReader(res.output).num_frames == 8
     assert any("stored out of log-time order" in w for w in res.report["files"][0]["warnings"])
 
 

@@ -2,18 +2,52 @@
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import json
 from pathlib import Path
 
+import pytest
+
 from dockrl.datasets.reader import DatasetReader
-from dockrl.pipeline.stages.augment import augment_dataset
-from dockrl.pipeline.stages.coverage import coverage_report
-from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.evaluate import evaluate
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.augment import AugmentResult, augment_dataset
+from dockrl.pipeline.stages.coverage import CoverageReport, coverage_report
+from dockrl.pipeline.stages.discretize import DiscretizeResult, discretize_dataset
+from dockrl.pipeline.stages.evaluate import EvaluateOutput, evaluate
+from dockrl.pipeline.stages.ingest import IngestResult, ingest
 from dockrl.pipeline.stages.result import StageResult
-from dockrl.pipeline.stages.teleop import record_demonstrations
-from dockrl.pipeline.stages.train import TrainConfig, train_policy
+from dockrl.pipeline.stages.teleop import TeleopReport, record_demonstrations
+from dockrl.pipeline.stages.train import TrainConfig, TrainResult, train_policy
+
+RESULTS = (
+    TeleopReport,
+    IngestResult,
+    DiscretizeResult,
+    AugmentResult,
+    TrainResult,
+    EvaluateOutput,
+    CoverageReport,
+)
+#: The names ``output`` replaced; none may come back as an alias.
+OLD_NAMES = ("dataset", "out", "out_dir")
+
+
+def _kind(cls: type, name: str) -> str | None:
+    """How `cls` has `name`: "field", "property", "other" (another attribute) or None."""
+    if name in {f.name for f in dataclasses.fields(cls)}:
+        return "field"
+    try:
+        attr = inspect.getattr_static(cls, name)
+    except AttributeError:
+        return None
+    return "property" if isinstance(attr, property) else "other"
+
+
+@pytest.mark.parametrize("cls", RESULTS, ids=lambda c: c.__name__)
+def test_output_is_a_field_and_no_old_name_remains(cls: type) -> None:
+    assert _kind(cls, "output") == "field"
+    assert _kind(cls, "summary") in ("field", "property")
+    assert [n for n in OLD_NAMES if _kind(cls, n) is not None] == []
 
 
 def test_every_stage_returns_output_and_summary(tmp_path: Path) -> None:
@@ -26,6 +60,8 @@ def test_every_stage_returns_output_and_summary(tmp_path: Path) -> None:
     cov = coverage_report(aug.output, tmp_path / "cov")
     results = (rec, raw, disc, aug, pol, ev, cov)
     assert all(isinstance(r, StageResult) for r in results)
+    assert [type(r) for r in results] == list(RESULTS)
+    assert [(type(r).__name__, n) for r in results for n in OLD_NAMES if hasattr(r, n)] == []
     names = ("rec", "raw", "disc", "aug", "pol", "ev", "cov")
     assert [r.output for r in results] == [tmp_path / n for n in names]
     for r in results:
