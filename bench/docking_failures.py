@@ -121,7 +121,7 @@ def one_seed(table: str, test_trials: int, seed: int) -> dict[str, Any]:
     scn = "forward" if proto.env == "dock-forward" else "backward"
     with tempfile.TemporaryDirectory(prefix="dockrl-failures-") as tmp:
         root = Path(tmp)
-        res = reproduce_docking(table, test_trials=test_trials, seed=seed, work_dir=root)
+        res = reproduce_docking(table, test_trials=test_trials, seed=seed, workdir=root)
         out: dict[str, Any] = {"seed": seed}
         keys = ("kept", "attempts", "outcomes", "mean_steps_kept")
         out["demos"] = {k: res.demos[k] for k in keys}

@@ -50,7 +50,7 @@ def _options(fn: Any) -> Any:
             ),
             click.option(
                 "--out",
-                "work_dir",
+                "workdir",
                 type=click.Path(path_type=Path),
                 default=None,
                 help="Keep every artifact (MCAP, datasets, policies, evaluations) here.",
@@ -79,8 +79,8 @@ def _run(table: str, **kw: Any) -> None:
         click.echo(line)
     if json_path is not None:
         click.echo(f"JSON: {write_json(json_path, result.to_dict())}")
-    if result.work_dir is not None:
-        click.echo(f"artifacts: {result.work_dir}")
+    if result.workdir is not None:
+        click.echo(f"artifacts: {result.workdir}")
 
 
 @click.command(name="table2")

@@ -111,7 +111,7 @@ class TableResult:
     seed: int
     demos: dict[str, Any]
     arms: dict[str, dict[str, Any]]
-    work_dir: Path | None
+    workdir: Path | None
     perception: str = "analytic"
     action_selection: str = "greedy-random"
 
@@ -133,7 +133,8 @@ class TableResult:
             "single": self.arms["single"],
             "gaussian": self.arms["gaussian"],
             "paper": paper,
-            "work_dir": str(self.work_dir) if self.work_dir is not None else None,
+            # the JSON key keeps its spelling (file format); the attribute is ``workdir``
+            "work_dir": str(self.workdir) if self.workdir is not None else None,
         }
 
 
@@ -186,7 +187,7 @@ def reproduce_docking(
     seed: int = 0,
     perception: str = "analytic",
     workers: int = 1,
-    work_dir: str | Path | None = None,
+    workdir: str | Path | None = None,
     selection: str = "greedy-random",
     demos: int | None = None,
     operator_noise: float = 0.1,
@@ -194,7 +195,7 @@ def reproduce_docking(
 ) -> TableResult:
     """Run a table's protocol end to end; see the module docstring.
 
-    ``work_dir`` keeps every artifact (MCAP, datasets, policies, evaluation
+    ``workdir`` keeps every artifact (MCAP, datasets, policies, evaluation
     outputs); without it a temporary directory is used and removed.
     ``demos`` overrides the number of demonstrations (tests, studies);
     ``operator_noise`` is the operator's suboptimal-key probability.
@@ -211,8 +212,8 @@ def reproduce_docking(
     if n_demos < 1:
         msg = f"reproduce {table}: demos: must be >= 1, got {n_demos}"
         raise PipelineError(msg)
-    temp = work_dir is None
-    root = Path(tempfile.mkdtemp(prefix=f"dockrl-{table}-")) if temp else Path(work_dir)  # type: ignore[arg-type]
+    temp = workdir is None
+    root = Path(tempfile.mkdtemp(prefix=f"dockrl-{table}-")) if temp else Path(workdir)  # type: ignore[arg-type]
     try:
         result = _run(
             proto, root, n_test, n_demos, seed, perception, workers, selection, stage, not temp,
@@ -221,7 +222,7 @@ def reproduce_docking(
     finally:
         if temp:
             shutil.rmtree(root, ignore_errors=True)
-    result.work_dir = None if temp else root
+    result.workdir = None if temp else root
     return result
 
 

@@ -12,9 +12,10 @@ from dockrl.experiments.table23 import PROTOCOLS, format_table, reproduce_dockin
 
 
 def test_table3_reduced_protocol_keeps_artifacts(tmp_path: Path) -> None:
-    res = reproduce_docking("table3", demos=2, test_trials=3, seed=1, work_dir=tmp_path / "w")
+    res = reproduce_docking("table3", demos=2, test_trials=3, seed=1, workdir=tmp_path / "w")
     doc = res.to_dict()
     assert doc["table"] == "table3" and doc["protocol"]["test_trials"] == 3
+    assert res.workdir == tmp_path / "w" and doc["work_dir"] == str(tmp_path / "w")  # file key
     for arm in ("single", "gaussian"):
         s = doc[arm]
         assert s["episodes"] == 3
@@ -36,9 +37,9 @@ def test_table3_reduced_protocol_keeps_artifacts(tmp_path: Path) -> None:
     assert f"dockrl single {doc['single']['success']:>14}/3" in lines[3]
 
 
-def test_table2_temporary_work_dir_is_removed() -> None:
+def test_table2_temporary_workdir_is_removed() -> None:
     res = reproduce_docking("table2", demos=2, test_trials=2, seed=0)
-    assert res.work_dir is None
+    assert res.workdir is None and res.to_dict()["work_dir"] is None
     assert res.to_dict()["gaussian"]["episodes"] == 2
     assert res.protocol is PROTOCOLS["table2"]
 
