@@ -4,7 +4,7 @@ Every command that runs long work passes a :class:`ProgressDisplay` as the
 library's ``progress=`` callback. On stderr it shows one bar per
 ``(stage, unit)`` whose total is known, a counter for those whose total is
 not, and a status line with the latest message (a bar shows its latest
-message until it is full); with ``log_messages`` each
+message until it is full, and full bars go when the next one starts); with ``log_messages`` each
 message is also printed as a line that stays (the refine loop and sweeps,
 whose steps are worth a log). Bars disappear when the work ends, so stdout
 keeps only the command's result lines.
@@ -47,6 +47,7 @@ class ProgressDisplay:
     ) -> None:
         self.console = console or Console(stderr=True)
         self.log_messages = log_messages
+        self.transient = transient
         self.bars = Progress(
             SpinnerColumn(),
             TextColumn("{task.description}"),
@@ -96,10 +97,22 @@ class ProgressDisplay:
         count = f"{event.done}/{event.total}" if event.total is not None else str(event.done)
         task = self.tasks.get(key)
         if task is None:
+            self._drop_finished()
             task = self.tasks[key] = self.bars.add_task(text, total=event.total, count=count)
         self.bars.update(
             task, completed=event.done, total=event.total, description=text, count=count
         )
+
+    def _drop_finished(self) -> None:
+        """Remove full bars when a new one starts (a pipeline's bars do not pile up),
+        unless the display keeps its bars (``transient=False``)."""
+        if not self.transient:
+            return
+        finished = {t.id for t in self.bars.tasks if t.finished}
+        for key, task in list(self.tasks.items()):
+            if task in finished:
+                self.bars.remove_task(task)
+                del self.tasks[key]
 
     def _say(self, event: ProgressEvent) -> None:
         text = f"{event.stage}: {event.message}"

@@ -46,3 +46,17 @@ def test_messages_update_one_status_line_and_are_logged_on_request() -> None:
         say(display, "sweep", "cell 2/4 done: sigma=1.5")
     lines = [ln for ln in buf.getvalue().splitlines() if ln.startswith("sweep: ")]
     assert lines == ["sweep: cell 1/4 done: sigma=0.5", "sweep: cell 2/4 done: sigma=1.5"]
+
+
+def test_full_bars_go_when_the_next_starts_unless_kept() -> None:
+    console, _ = _console()
+    with ProgressDisplay(console=console) as display:
+        Tally(display, "train", "trials", total=1).advance()
+        Tally(display, "evaluate", "episodes", total=2).advance()  # train is full: dropped
+        Tally(display, "merge", "episodes", total=1)  # evaluate is not full: kept
+    assert list(display.tasks) == [("evaluate", "episodes"), ("merge", "episodes")]
+    console, _ = _console()
+    with ProgressDisplay(console=console, transient=False) as display:
+        Tally(display, "hub", "files", total=1).advance()
+        Tally(display, "hub", "revisions", total=1)
+    assert list(display.tasks) == [("hub", "files"), ("hub", "revisions")]
