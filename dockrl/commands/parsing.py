@@ -37,25 +37,30 @@ def parse_goal(text: str) -> tuple[int, int]:
     return (x, y)
 
 
-def parse_episode_list(text: str | None) -> list[int]:
-    """``--plot-episodes``: ``"0,1,2"`` -> ``[0, 1, 2]``; empty or None -> ``[]``.
+def parse_episode_list(text: str | None, flag: str = "--plot-episodes") -> list[int]:
+    """``"0,3,5"`` or ranges ``"2-4"`` -> episode indices in the order given, repeats
+    dropped; empty or None -> ``[]``. ``flag`` names the option in errors.
 
     >>> parse_episode_list("0,2, 5")
     [0, 2, 5]
+    >>> parse_episode_list("4,1-3,2", "--episodes")
+    [4, 1, 2, 3]
     """
     if text is None or not text.strip():
         return []
-    out = []
-    for part in text.split(","):
+    out: list[int] = []
+    for part in (p.strip() for p in text.split(",")):
+        lo, sep, hi = part.partition("-")
         try:
-            value = int(part.strip())
+            first = int(lo)
+            last = int(hi) if sep else first
         except ValueError as err:
-            msg = f"--plot-episodes: {part.strip()!r} is not an episode index"
+            msg = f"{flag}: {part!r} is not an episode index (like 0,3,5 or 2-4)"
             raise PipelineError(msg) from err
-        if value < 0:
-            msg = f"--plot-episodes: episode index must be >= 0, got {value}"
+        if first > last:
+            msg = f"{flag}: {part!r}: empty range"
             raise PipelineError(msg)
-        out.append(value)
+        out.extend(i for i in range(first, last + 1) if i not in out)
     return out
 
 

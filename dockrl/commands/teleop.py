@@ -8,6 +8,8 @@ import click
 
 from dockrl.commands import choices
 from dockrl.commands.progress import ProgressDisplay
+from dockrl.errors import PipelineError
+from dockrl.evaluation.docking.teleop import END_MODES
 from dockrl.pipeline.stages.defaults import default_of
 from dockrl.pipeline.stages.teleop import record_demonstrations
 
@@ -49,14 +51,14 @@ from dockrl.pipeline.stages.teleop import record_demonstrations
 )
 @click.option(
     "--operator-noise",
-    type=float,
+    type=click.FloatRange(0.0, 1.0),
     default=default_of(record_demonstrations, "suboptimal_prob"),
     show_default=True,
     help="Probability that the operator presses a suboptimal key.",
 )
 @click.option(
     "--end-on",
-    type=click.Choice(["perception", "operator"]),
+    type=click.Choice(END_MODES),
     default=default_of(record_demonstrations, "end_on"),
     show_default=True,
     help="perception: a demo ends when the robot's goal test fires (as at test time); "
@@ -88,6 +90,9 @@ def command(
     from dockrl.pipeline.stages.teleop import load_starts
 
     poses = load_starts(starts) if starts is not None else None
+    if episodes is None and poses is None:
+        msg = "--episodes: required without --starts"
+        raise PipelineError(msg)
     with ProgressDisplay() as progress:
         report = record_demonstrations(
             env,

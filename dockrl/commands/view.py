@@ -38,13 +38,15 @@ def command(
     Open the printed index.html in a browser (file://, no server, no network):
     each episode's camera next to its state, action and reward over time.
     """
+    from dockrl.commands.parsing import parse_episode_list
     from dockrl.datasets.hub import Hub
     from dockrl.viewer import write_viewer
 
+    chosen = parse_episode_list(episodes, "--episodes") if episodes is not None else None
     result = write_viewer(
         dataset,
         out,
-        episodes=episodes,
+        episodes=chosen or None,
         copy_videos=copy_videos,
         hub=Hub(hub_dir) if hub_dir is not None else None,
     )

@@ -59,7 +59,7 @@ def ros2_typestore(distro: str) -> Any:
     from rosbags.typesys import Stores, get_typestore
 
     if distro not in ROS2_DISTROS:
-        msg = f"--ros-distro: unknown ROS 2 distribution {distro!r} (choose from {ROS2_DISTROS})"
+        msg = f"ros_distro: unknown ROS 2 distribution {distro!r} (choose from {ROS2_DISTROS})"
         raise SourceError(msg)
     return get_typestore(Stores(f"ros2_{distro}"))
 

@@ -206,7 +206,7 @@ def reproduce_docking(
         raise PipelineError(msg)
     n_test = proto.test_trials if test_trials is None else test_trials
     if n_test < 1:
-        msg = f"reproduce {table}: --test-trials: must be >= 1, got {n_test}"
+        msg = f"reproduce {table}: test_trials: must be >= 1, got {n_test}"
         raise PipelineError(msg)
     n_demos = proto.demos if demos is None else demos
     if n_demos < 1:

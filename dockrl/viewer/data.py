@@ -16,7 +16,7 @@ its history when the dataset came from a hub reference.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -373,31 +373,23 @@ def dataset_record(
     }
 
 
-def parse_episodes(text: str | None, num_episodes: int, where: str) -> list[int]:
-    """``"0,3,5"`` (or ranges ``"2-4"``) → episode indices; None → all.
+def select_episodes(episodes: Sequence[int] | None, num_episodes: int) -> list[int]:
+    """The episodes to show: ``episodes`` in the order given, repeats dropped; None → all.
 
-    >>> parse_episodes("0,3-5", 9, "--episodes")
-    [0, 3, 4, 5]
+    >>> select_episodes([3, 0, 3], 9), select_episodes(None, 3)
+    ([3, 0], [0, 1, 2])
     """
-    if text is None or not text.strip():
+    if episodes is None:
         return list(range(num_episodes))
     out: list[int] = []
-    for part in text.split(","):
-        lo, sep, hi = part.strip().partition("-")
-        try:
-            first = int(lo)
-            last = int(hi) if sep else first
-        except ValueError as err:
-            msg = f"{where}: {part.strip()!r}: expected episode indices like 0,3,5 or 2-4"
-            raise ViewerError(msg) from err
-        for i in range(first, last + 1):
-            if not 0 <= i < num_episodes:
-                msg = f"{where}: episode {i}: out of range 0..{num_episodes - 1}"
-                raise ViewerError(msg)
-            if i not in out:
-                out.append(i)
+    for i in episodes:
+        if not 0 <= i < num_episodes:
+            msg = f"episodes: episode {i}: out of range 0..{num_episodes - 1}"
+            raise ViewerError(msg)
+        if i not in out:
+            out.append(i)
     if not out:
-        msg = f"{where}: {text!r}: no episode selected"
+        msg = "episodes: no episode selected"
         raise ViewerError(msg)
     return out
 

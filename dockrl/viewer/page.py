@@ -19,6 +19,7 @@ import json
 import os
 import shutil
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -35,7 +36,7 @@ from dockrl.viewer.data import (
     hub_record,
     ingest_index,
     open_reader,
-    parse_episodes,
+    select_episodes,
 )
 
 #: The marker in the template where the data scripts go.
@@ -84,13 +85,13 @@ def default_out(spec: str, root: Path) -> Path:
 
 def _prepare_out(out: Path) -> None:
     if out.exists() and not out.is_dir():
-        msg = f"{out}: --out: exists and is not a directory"
+        msg = f"{out}: out: exists and is not a directory"
         raise ViewerError(msg)
     if out.is_dir() and any(out.iterdir()):
         index = out / "index.html"
         head = index.read_text(encoding="utf-8", errors="replace")[:2000] if index.is_file() else ""
         if GENERATOR not in head:
-            msg = f"{out}: --out: not empty and not a dockrl viewer; choose another directory"
+            msg = f"{out}: out: not empty and not a dockrl viewer; choose another directory"
             raise ViewerError(msg)
         for sub in ("frames", "videos"):
             shutil.rmtree(out / sub, ignore_errors=True)
@@ -101,7 +102,7 @@ def write_viewer(
     dataset: str | Path,
     out: str | Path | None = None,
     *,
-    episodes: str | list[int] | None = None,
+    episodes: Sequence[int] | None = None,
     copy_videos: bool = False,
     hub: Hub | None = None,
 ) -> ViewerResult:
@@ -114,10 +115,7 @@ def write_viewer(
         hub_info = hub_record(hub or Hub(), spec)
         copy_videos = True
     reader = open_reader(root)
-    if isinstance(episodes, list):
-        chosen = parse_episodes(",".join(str(i) for i in episodes), reader.num_episodes, "episodes")
-    else:
-        chosen = parse_episodes(episodes, reader.num_episodes, "--episodes")
+    chosen = select_episodes(episodes, reader.num_episodes)
     out_dir = Path(out) if out is not None else default_out(spec, root)
     _prepare_out(out_dir)
     layout = dataset_layout(reader.info, reader.metadata)

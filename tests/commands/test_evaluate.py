@@ -42,7 +42,9 @@ def test_evaluate_bad_plot_list_is_one_line_error(
               "--plot-episodes", "a"])  # fmt: skip
     assert exc.value.code == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["dockrl: error: --plot-episodes: 'a' is not an episode index"]
+    assert err == [
+        "dockrl: error: --plot-episodes: 'a' is not an episode index (like 0,3,5 or 2-4)"
+    ]
     # the CLI names its flags (the library says plot_episodes / out_dir)
     for extra, line in (
         (["--plot-episodes", "0"], "--plot-episodes: needs --out DIR for the PNG files"),

@@ -24,10 +24,13 @@ def test_parse_goal() -> None:
 def test_parse_episode_list() -> None:
     assert parse_episode_list("") == [] and parse_episode_list(None) == []
     assert parse_episode_list("3, 1") == [3, 1]
+    assert parse_episode_list("2,0-3,2", "--episodes") == [2, 0, 1, 3]
     with pytest.raises(PipelineError, match=r"^--plot-episodes: 'x' is not an episode index"):
         parse_episode_list("0,x")
-    with pytest.raises(PipelineError, match=r"^--plot-episodes: episode index must be >= 0"):
+    with pytest.raises(PipelineError, match=r"^--plot-episodes: '-1' is not an episode index"):
         parse_episode_list("-1")
+    with pytest.raises(PipelineError, match=r"^--episodes: '4-2': empty range"):
+        parse_episode_list("4-2", "--episodes")
 
 
 def test_parse_noise() -> None:

@@ -75,3 +75,18 @@ def test_stage_table_never_crops_output_paths() -> None:
     buf = io.StringIO()
     print_outcomes(Console(file=buf, width=200), outcomes, "t")
     assert buf.getvalue().count(str(deep)) == 1  # wide: inside the table, listed once
+
+
+def test_run_force_of_an_unknown_stage_names_the_flag(tmp_path: Path, capsys) -> None:
+    import pytest
+
+    from dockrl.cli import main
+
+    pipe = tmp_path / "p.toml"
+    pipe.write_text('[pipeline]\nname="t"\nworkdir="w"\n[[stage]]\nname="a"\nkind="teleop-sim"\n')
+    with pytest.raises(SystemExit) as exc:
+        main(["run", str(pipe), "--force", "zz"])
+    assert exc.value.code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"dockrl: error: --force: no stage named zz in {pipe}"]
+    assert not (tmp_path / "w").exists()  # refused before any stage ran

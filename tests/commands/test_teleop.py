@@ -64,3 +64,26 @@ def test_teleop_sim_with_nothing_kept_says_so(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     assert "0 of 3 demonstrations kept, 3 discarded (aborted:workspace: 3); none kept" in res.output
     assert "nan" not in res.output
+
+
+@pytest.mark.parametrize(
+    ("extra", "code", "message"),
+    [
+        ([], 1, "dockrl: error: --episodes: required without --starts"),
+        (["--starts", "EMPTY"], 1, "{EMPTY}: starts: expected a non-empty JSON list"),
+        (["--episodes", "1", "--operator-noise", "1.5"], 2, "Invalid value for '--operator-noise'"),
+        (["--episodes", "1", "--end-on", "never"], 2, "Invalid value for '--end-on'"),
+    ],
+)
+def test_teleop_sim_flag_errors_name_the_flag(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], extra: list[str], code: int, message: str
+) -> None:
+    empty = tmp_path / "empty.json"
+    empty.write_text("[]")
+    extra = [str(empty) if a == "EMPTY" else a for a in extra]
+    with pytest.raises(SystemExit) as exc:
+        main(["teleop-sim", "--env", "dock-forward", "--out", str(tmp_path / "d"), *extra])
+    assert exc.value.code == code
+    err = capsys.readouterr().err
+    assert message.replace("{EMPTY}", str(empty)) in err
+    assert not (tmp_path / "d").exists() or not any((tmp_path / "d").iterdir())

@@ -43,4 +43,9 @@ def test_view_bad_input_is_one_line_exit_1(
         main(["view", str(root), "--episodes", "7"])
     assert exc.value.code == 1
     err = capsys.readouterr().err
-    assert err == "dockrl: error: --episodes: episode 7: out of range 0..2\n"
+    assert err == "dockrl: error: episodes: episode 7: out of range 0..2\n"
+    with pytest.raises(SystemExit) as exc:
+        main(["view", str(root), "--episodes", "1,x"])
+    assert exc.value.code == 1
+    err = capsys.readouterr().err
+    assert err == "dockrl: error: --episodes: 'x' is not an episode index (like 0,3,5 or 2-4)\n"

@@ -95,7 +95,7 @@ def test_rosbag2_without_definitions_falls_back_to_the_typestore(tmp_path: Path)
 
 def test_unknown_ros_distro_is_an_error(tmp_path: Path) -> None:
     bag = write_rosbag2(tmp_path / "b", turtle_messages(0.2))
-    with pytest.raises(SourceError, match=r"--ros-distro: unknown ROS 2 distribution 'hardy'"):
+    with pytest.raises(SourceError, match=r"ros_distro: unknown ROS 2 distribution 'hardy'"):
         Rosbag2(bag, ros_distro="hardy")
 
 

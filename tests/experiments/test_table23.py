@@ -47,7 +47,7 @@ def test_table2_temporary_workdir_is_removed() -> None:
 def test_bad_arguments() -> None:
     with pytest.raises(PipelineError, match=r"reproduce: table: unknown table 'table9'"):
         reproduce_docking("table9")
-    with pytest.raises(PipelineError, match=r"reproduce table2: --test-trials: must be >= 1"):
+    with pytest.raises(PipelineError, match=r"reproduce table2: test_trials: must be >= 1"):
         reproduce_docking("table2", test_trials=0)
     with pytest.raises(PipelineError, match=r"reproduce table3: demos: must be >= 1"):
         reproduce_docking("table3", demos=0)

@@ -19,7 +19,7 @@ from dockrl.viewer.data import (
     hub_record,
     ingest_index,
     json_floats,
-    parse_episodes,
+    select_episodes,
 )
 from tests.viewer.support import LABELS, rich_dataset
 
@@ -112,12 +112,14 @@ def test_json_floats_and_episode_lists() -> None:
     values = np.array([0.1, 1e-7, np.inf, 3.0], dtype=np.float32)
     out = json_floats(values)
     assert out[2] is None and np.float32(out[0]) == values[0] and np.float32(out[1]) == values[1]
-    assert parse_episodes(None, 3, "--episodes") == [0, 1, 2]
-    assert parse_episodes("2,0,2", 3, "--episodes") == [2, 0]
-    with pytest.raises(ViewerError, match=r"--episodes: episode 5: out of range 0..2"):
-        parse_episodes("0,5", 3, "--episodes")
-    with pytest.raises(ViewerError, match=r"--episodes: 'x': expected episode indices"):
-        parse_episodes("x", 3, "--episodes")
+    assert select_episodes(None, 3) == [0, 1, 2]
+    assert select_episodes([2, 0, 2], 3) == [2, 0]
+    with pytest.raises(ViewerError, match=r"^episodes: episode 5: out of range 0..2"):
+        select_episodes([0, 5], 3)
+    with pytest.raises(ViewerError, match=r"^episodes: episode -1: out of range"):
+        select_episodes([-1], 3)
+    with pytest.raises(ViewerError, match=r"^episodes: no episode selected"):
+        select_episodes([], 3)
 
 
 def test_hub_record_names_the_revision_and_its_history(tmp_path: Path) -> None:

@@ -66,7 +66,7 @@ def test_embedded_data_parsed_back_equals_the_dataset(tmp_path: Path) -> None:
 
 def test_copy_videos_and_an_episode_subset(tmp_path: Path) -> None:
     root = rich_dataset(tmp_path / "ds")
-    result = write_viewer(root, tmp_path / "view", episodes="2,0", copy_videos=True)
+    result = write_viewer(root, tmp_path / "view", episodes=[2, 0], copy_videos=True)
     blocks = embedded(result.index_html)
     assert sorted(k for k in blocks if k.startswith("dockrl-episode-")) == [
         "dockrl-episode-0",
@@ -122,11 +122,11 @@ def test_refuses_a_foreign_directory_and_bad_input(tmp_path: Path) -> None:
     foreign = tmp_path / "mine"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("keep me")
-    with pytest.raises(ViewerError, match=r"mine: --out: not empty and not a dockrl viewer"):
+    with pytest.raises(ViewerError, match=r"mine: out: not empty and not a dockrl viewer"):
         write_viewer(root, foreign)
     assert (foreign / "notes.txt").read_text() == "keep me"
-    with pytest.raises(ViewerError, match=r"--episodes: episode 3: out of range 0..2"):
-        write_viewer(root, tmp_path / "v", episodes="3")
+    with pytest.raises(ViewerError, match=r"^episodes: episode 3: out of range 0..2"):
+        write_viewer(root, tmp_path / "v", episodes=[3])
     with pytest.raises(DatasetError, match=r"not a hub reference"):
         write_viewer(tmp_path / "missing", tmp_path / "v")
 

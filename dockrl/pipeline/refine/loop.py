@@ -353,7 +353,9 @@ class Refiner:
             and state.get("config") == self.config.to_dict()
         )
         if not same:
-            msg = f"{path}: a different refine run (base or settings) exists here; use a new --out"
+            msg = (
+                f"{path}: a different refine run (base or settings) exists here; use a new out_dir"
+            )
             raise PipelineError(msg)
         self.state = state
         if state.get("status") == "done":
@@ -377,7 +379,7 @@ class Refiner:
         files = [Path(p) for p in recordings]
         for f in files:
             if not (f.is_file() or (f / "metadata.yaml").is_file()):  # a file or a bag dir
-                msg = f"{f}: --add: no such recording"
+                msg = f"{f}: recordings: no such recording"
                 raise PipelineError(msg)
         self._add(assign_recordings(files, pending), pending)
         return self._loop()
@@ -426,7 +428,7 @@ class Refiner:
                     return result
                 self._save()
             if self.stages.collect is None:  # pragma: no cover - resume() handles this state
-                msg = f"{self.out / STATE_FILE}: demonstrations are pending; use --add"
+                msg = f"{self.out / STATE_FILE}: demonstrations are pending; pass their recordings"
                 raise PipelineError(msg)
             k1 = int(pending["iteration"])
             by_arm: dict[str, list[tuple[Path, int | None]]] = {}

@@ -123,22 +123,22 @@ def assign_recordings(
                 by_arm[arms[0]].append((f, None))
                 continue
             msg = (
-                f"{f}: --add: name it after its request, iteration-{k}-<arm>-NN.mcap "
+                f"{f}: recordings: name it after its request, iteration-{k}-<arm>-NN.mcap "
                 f"(see requests/iteration-{k}.json)"
             )
             raise PipelineError(msg)
         arm, i = m["arm"], int(m["i"])
         if arm not in by_arm:
-            msg = f"{f}: --add: no {arm} demonstrations were requested"
+            msg = f"{f}: recordings: no {arm} demonstrations were requested"
             raise PipelineError(msg)
         if i >= len(requested[arm]):
-            msg = f"{f}: --add: {arm} has only {len(requested[arm])} requests"
+            msg = f"{f}: recordings: {arm} has only {len(requested[arm])} requests"
             raise PipelineError(msg)
         by_arm[arm].append((f, i))
     for arm, got in by_arm.items():
         if not got:
             msg = (
-                f"--add: {arm}: no recordings for this arm (name them "
+                f"recordings: {arm}: no recordings for this arm (name them "
                 f"{request_id(k, arm, 0)[:-2]}NN.mcap, see requests/iteration-{k}.json)"
             )
             raise PipelineError(msg)

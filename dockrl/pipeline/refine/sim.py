@@ -314,7 +314,7 @@ def build_sim_refiner(
 ) -> tuple[Refiner, Workspace]:
     """A refiner over the docking simulator (see the module docstring)."""
     if operator not in OPERATORS:
-        msg = f"--operator: {operator}: expected one of {list(OPERATORS)}"
+        msg = f"operator: {operator}: expected one of {list(OPERATORS)}"
         raise PipelineError(msg)
     scenario = _scenario(env)
     sim = SimStages(

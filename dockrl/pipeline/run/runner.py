@@ -264,7 +264,7 @@ class Runner:
         names = {s.name for s in spec.stages}
         bad = self.force - names - {"all"}
         if bad:
-            msg = f"--force: no stage named {', '.join(sorted(bad))} in {spec.path}"
+            msg = f"force: no stage named {', '.join(sorted(bad))} in {spec.path}"
             raise ConfigError(msg)
         self.on_event = on_event or (lambda _e, _o: None)
         self.progress = progress

@@ -230,23 +230,25 @@ def record_demonstrations(
     """
     task = _task(env)
     if perception not in PERCEPTIONS:
-        msg = f"teleop-sim: --perception: unknown mode {perception!r} (known: analytic, rendered)"
+        msg = (
+            f"teleop-sim: perception: unknown mode {perception!r} (known: {', '.join(PERCEPTIONS)})"
+        )
         raise PipelineError(msg)
     if n_episodes is None:
         if starts is None:
-            msg = "teleop-sim: --episodes: required without --starts"
+            msg = "teleop-sim: n_episodes: required without starts"
             raise PipelineError(msg)
         n_episodes = len(starts)
     if n_episodes < 1:
-        msg = f"teleop-sim: --episodes: must be >= 1, got {n_episodes}"
+        msg = f"teleop-sim: n_episodes: must be >= 1, got {n_episodes}"
         raise PipelineError(msg)
     if starts is not None and len(starts) == 0:
-        msg = "teleop-sim: --starts: no start poses"
+        msg = "teleop-sim: starts: no start poses"
         raise PipelineError(msg)
     try:
         noise = OperatorNoise(suboptimal_prob)
     except EvaluationError as err:
-        msg = f"teleop-sim: --operator-noise: {err}"
+        msg = f"teleop-sim: suboptimal_prob: {err}"
         raise PipelineError(msg) from err
     out = Path(out_dir)
     try:
@@ -264,7 +266,7 @@ def record_demonstrations(
         msg = f"{out}: cannot prepare output directory: {err.strerror}"
         raise PipelineError(msg) from err
     if end_on not in END_MODES:
-        msg = f"teleop-sim: --end-on: expected one of {', '.join(END_MODES)}, got {end_on!r}"
+        msg = f"teleop-sim: end_on: expected one of {', '.join(END_MODES)}, got {end_on!r}"
         raise PipelineError(msg)
     sim = _make_env(env, perception, end_on)
     operator = ExpertOperator(sim.scenario, noise=noise, hfov=sim.camera.hfov)

@@ -311,11 +311,11 @@ def test_human_operator_gets_a_request_file_then_add_continues(tmp_path):
     other = RefineConfig(iterations=2, demos_per_iteration=2, eval_episodes=6, cells=(2, 2))
     with pytest.raises(PipelineError, match=r"state.json: a different refine run .* exists here"):
         Refiner(world.stages(human=True), other, out).run(tmp_path / "base", "r0")
-    with pytest.raises(PipelineError, match=r"--add: random: no recordings for this arm"):
+    with pytest.raises(PipelineError, match=r"recordings: random: no recordings for this arm"):
         Refiner(world.stages(human=True), load_config(out), out).resume(files[:2])
     stray = tmp_path / "rec" / "my-demo.mcap"
     stray.write_text("[0.1, 0.1]")
-    with pytest.raises(PipelineError, match=r"my-demo.mcap: --add: name it after its request"):
+    with pytest.raises(PipelineError, match=r"my-demo.mcap: recordings: name it after its request"):
         Refiner(world.stages(human=True), load_config(out), out).resume([*files, stray])
     done = Refiner(world.stages(human=True), load_config(out), out).resume(files)
     assert done.status == "done" and done.stop_reason == "iteration budget 1 used"
@@ -349,7 +349,7 @@ def test_bad_config_and_inputs_raise(tmp_path):
     cfg = RefineConfig(iterations=1, demos_per_iteration=1, eval_episodes=2)
     out = tmp_path / "o"
     Refiner(world.stages(human=True), cfg, out).run(_base(tmp_path, [[0.1, 0.1]]), "r0")
-    with pytest.raises(PipelineError, match=r"nope.mcap: --add: no such recording"):
+    with pytest.raises(PipelineError, match=r"nope.mcap: recordings: no such recording"):
         Refiner(world.stages(human=True), cfg, out).resume([tmp_path / "nope.mcap"])
     (out / "state.json").write_text("{broken")
     with pytest.raises(PipelineError, match=r"state.json: line 1: invalid JSON"):
@@ -441,7 +441,7 @@ def test_add_accepts_bag_directories(tmp_path):
         bag.mkdir(parents=True)
         (bag / "metadata.yaml").write_text(json.dumps([r["start"]["x"], r["start"]["y"]]))
         files.append(bag)
-    with pytest.raises(PipelineError, match=r"plain-dir: --add: no such recording"):
+    with pytest.raises(PipelineError, match=r"plain-dir: recordings: no such recording"):
         (tmp_path / "plain-dir").mkdir()
         Refiner(world.stages(human=True), load_config(out), out).resume([tmp_path / "plain-dir"])
     done = Refiner(world.stages(human=True), load_config(out), out).resume(files)

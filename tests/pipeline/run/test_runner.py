@@ -134,7 +134,7 @@ def test_missing_file_and_unknown_force(tmp_path):
     with pytest.raises(ConfigError, match="no such pipeline file"):
         R.load_pipeline(tmp_path / "absent.toml")
     spec = R.load_pipeline(_write(tmp_path, PIPE))
-    with pytest.raises(ConfigError, match="--force: no stage named zz"):
+    with pytest.raises(ConfigError, match="force: no stage named zz"):
         R.Runner(spec, force=["zz"])
 
 

@@ -121,13 +121,13 @@ def test_bad_inputs(tmp_path: Path) -> None:
     known = r"\(known: dock-backward, dock-forward\)"
     with pytest.raises(PipelineError, match=rf"^env: unknown docking task 'gridworld' {known}"):
         record_demonstrations("gridworld", 1, tmp_path)
-    with pytest.raises(PipelineError, match=r"--perception: unknown mode 'lidar'"):
+    with pytest.raises(PipelineError, match=r"perception: unknown mode 'lidar'"):
         record_demonstrations("dock-forward", 1, tmp_path, perception="lidar")
-    with pytest.raises(PipelineError, match=r"--episodes: must be >= 1"):
+    with pytest.raises(PipelineError, match=r"n_episodes: must be >= 1"):
         record_demonstrations("dock-forward", 0, tmp_path)
-    with pytest.raises(PipelineError, match=r"--episodes: required without --starts"):
+    with pytest.raises(PipelineError, match=r"n_episodes: required without starts"):
         record_demonstrations("dock-forward", None, tmp_path)
-    with pytest.raises(PipelineError, match=r"--operator-noise: .*suboptimal_prob"):
+    with pytest.raises(PipelineError, match=r"teleop-sim: suboptimal_prob: .*suboptimal_prob"):
         record_demonstrations("dock-forward", 1, tmp_path, suboptimal_prob=2.0)
     bad = tmp_path / "s.json"
     bad.write_text("[[0.4, 0.0]]")
