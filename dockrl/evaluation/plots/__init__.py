@@ -1,4 +1,9 @@
-"""Plots: receptive fields (Fig. 7), trajectories (Fig. 8), coverage maps, refinement."""
+"""Plots: receptive fields (Fig. 7), trajectories (Fig. 8), coverage maps, refinement.
+
+Every plot is drawn on a plain :class:`matplotlib.figure.Figure`, never through
+``pyplot`` and never by switching the backend, so importing or calling dockrl
+in a notebook or a GUI program leaves its matplotlib set-up as it was.
+"""
 
 from __future__ import annotations
 
@@ -12,11 +17,9 @@ def fit_title(fig: Any, title: str, *, fontsize: float, axes_fraction: float = 1
     ``axes_fraction`` is the share of the figure width the title may use.
     A character of a sans-serif font is at most ~0.62 of its size wide.
 
-    >>> import matplotlib.pyplot as plt
-    >>> fig = plt.figure(figsize=(2, 1))
-    >>> fit_title(fig, "a b " * 20, fontsize=10).count("\\n") > 0
+    >>> from matplotlib.figure import Figure
+    >>> fit_title(Figure(figsize=(2, 1)), "a b " * 20, fontsize=10).count("\\n") > 0
     True
-    >>> plt.close(fig)
     """
     width_pt = fig.get_figwidth() * 72 * axes_fraction
     chars = max(10, int(width_pt / (0.62 * fontsize)))

@@ -13,9 +13,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
@@ -127,10 +124,10 @@ def plot_receptive_fields(
     others = [d for d in range(len(shape)) if d not in axes]
     fixed = fixed_axis if fixed_axis is not None else (others[0] if others else None)
     vmax = max(float(np.abs(p).max()) for p in panels) or 1.0
-    cmap = plt.get_cmap("RdBu").with_extremes(bad="white")
-    fig, axs = plt.subplots(
-        1, len(panels), figsize=(3.2 * len(panels) + 0.8, 3.4), squeeze=False,
-        constrained_layout=True,
+    cmap = matplotlib.colormaps["RdBu"].with_extremes(bad="white")
+    fig = Figure(figsize=(3.2 * len(panels) + 0.8, 3.4), layout="constrained")
+    axs = fig.subplots(
+        1, len(panels), squeeze=False,
     )  # fmt: skip
     image = None
     for k, (ax, panel) in enumerate(zip(axs[0], panels, strict=True)):
@@ -151,5 +148,4 @@ def plot_receptive_fields(
         except OSError as err:
             msg = f"{out}: cannot write figure: {err}"
             raise EvaluationError(msg) from err
-        plt.close(fig)
     return fig

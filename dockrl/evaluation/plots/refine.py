@@ -1,8 +1,8 @@
 """Plots of the refinement loop: success per arm (vs iteration, vs demonstrations
 added), failure starts, take-over poses.
 
-Both return a matplotlib ``Figure`` (Agg backend, nothing shown); the caller
-turns it into a report figure (:meth:`dockrl.evaluation.report.Figure.from_matplotlib`).
+Both return a plain matplotlib ``Figure`` (no pyplot: the caller's backend is
+left as it is); the caller turns it into a report figure (:meth:`dockrl.evaluation.report.Figure.from_matplotlib`).
 The ``title`` should name the dataset revisions and policies the data came
 from, so the PNG itself says how to rebuild it.
 """
@@ -13,12 +13,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from numpy.typing import NDArray
 
@@ -72,7 +68,8 @@ def _success_curves(
     if not arms or not any(arms.values()):
         msg = "success plot: arms: need at least one evaluated iteration"
         raise ReportError(msg)
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig = Figure(figsize=(6.4, 4.0))
+    ax = fig.subplots()
     offsets = dodge * (np.arange(len(arms)) - (len(arms) - 1) / 2)
     for (name, points), dx in zip(arms.items(), offsets, strict=True):
         if not points:
@@ -116,7 +113,8 @@ def failure_starts(
             f"and {len(outcomes)} outcomes"
         )
         raise ReportError(msg)
-    fig, ax = plt.subplots(figsize=(5.6, 4.6))
+    fig = Figure(figsize=(5.6, 4.6))
+    ax = fig.subplots()
     labels = np.asarray(outcomes)
     for outcome, (colour, marker) in OUTCOME_STYLE.items():
         sel = labels == outcome
@@ -181,7 +179,8 @@ def pose_map(
     if not groups or not any(len(g) for g in groups.values()):
         msg = "pose map: groups: need at least one pose"
         raise ReportError(msg)
-    fig, ax = plt.subplots(figsize=(5.6, 4.6))
+    fig = Figure(figsize=(5.6, 4.6))
+    ax = fig.subplots()
     if background is not None and len(background):
         bg = np.asarray(background, dtype=np.float64) * 100.0
         ax.scatter(bg[:, 0], bg[:, 1], s=6, c="#bbb", label="evaluation starts", zorder=1)

@@ -11,12 +11,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 from dockrl.errors import ReportError
 
@@ -39,7 +35,8 @@ def sweep_plot(
     xs = [x for pts in series.values() for x, _ in pts]
     numeric = all(_is_number(x) for x in xs)
     cats = list(dict.fromkeys(str(x) for x in xs))
-    fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 3.6), squeeze=False)
+    fig = Figure(figsize=(4.2 * len(metrics), 3.6))
+    axes = fig.subplots(1, len(metrics), squeeze=False)
     for ax, metric in zip(axes[0], metrics, strict=True):
         for label, pts in series.items():
             pts = sorted(pts, key=lambda p: p[0]) if numeric else list(pts)
