@@ -2,7 +2,8 @@
 added), failure starts, take-over poses.
 
 Both return a plain matplotlib ``Figure`` (no pyplot: the caller's backend is
-left as it is); the caller turns it into a report figure (:meth:`dockrl.evaluation.report.Figure.from_matplotlib`).
+left as it is); the caller turns it into a report figure
+(:meth:`dockrl.evaluation.report.Figure.from_matplotlib`).
 The ``title`` should name the dataset revisions and policies the data came
 from, so the PNG itself says how to rebuild it.
 """
