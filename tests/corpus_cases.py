@@ -54,14 +54,12 @@ CASES: dict[str, Case] = {
     "ros2-db3-evo-tf": Case("tf.toml", frames=517),
     "ros2-db3-inorbit-sensors": Case("inorbit-sensors.toml", frames=16),
     "ros2-db3-rosbag2-cdr-test": Case("cdr-test.toml", frames=4),
-    "ros2-db3-rosbag2-talker": Case(
-        "talker-db3.toml", error=r"topic /rosout: cannot decode the message .*size mismatch"
-    ),
+    "ros2-db3-rosbag2-talker": Case("talker-db3.toml", frames=10),
     "ros2-db3-turtle-cmd-vel/turtle_cmd_vel.mcap": Case("turtle-cmd-vel.toml", frames=113),
     "ros2-mcap-evo-nav2/nav2_turtlebot.mcap": Case("nav2.toml", frames=2559),
     "ros2-mcap-nosummary-image/sample.mcap": Case(
         "nosummary-image.toml",
-        error=r"topic /camera/image: schema 'sensor_msgs/msg/CompressedImage' has an empty",
+        error=r"topic /camera/image: log_time 1779174000000000000: cannot decode the png image",
     ),
     "ros2-mcap-plotjuggler-tests/test_bad_schema.mcap": Case("pj-bad-schema.toml", frames=10),
     "ros2-mcap-plotjuggler-tests/test_embedded_timestamp.mcap": Case(
@@ -80,9 +78,7 @@ CASES: dict[str, Case] = {
         "rerun-sensors.toml", frames=3
     ),
     "ros2-mcap-rosbag2-cdr-test": Case("cdr-test.toml", frames=4),
-    "ros2-mcap-rosbag2-services/topics_and_services.mcap": Case(
-        "services.toml", error=r"topic /add_two_ints/_service_event: schema .* service-event"
-    ),
+    "ros2-mcap-rosbag2-services/topics_and_services.mcap": Case("services.toml", frames=6),
     "ros2-mcap-rosbag2-talker": Case("talker-mcap.toml", frames=10),
 }
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from dockrl.commands import choices
-from dockrl.datasets.rosbag_source import ROS2_DISTROS
+from dockrl.datasets.ros2_schemas import ROS2_DISTROS
 from dockrl.pipeline.stages.defaults import default_of
 from dockrl.pipeline.stages.ingest import ingest
 
@@ -71,8 +71,9 @@ from dockrl.pipeline.stages.ingest import ingest
     "ros_distro",
     type=click.Choice(ROS2_DISTROS),
     default=None,
-    help="ROS 2 typestore for bags without message definitions whose metadata names no "
-    "distribution (default: the topic map's ros_distro, else humble).",
+    help="ROS 2 typestore for topics the recordings do not define (bags without message "
+    "definitions whose metadata names no distribution, empty MCAP schemas; default: the "
+    "topic map's ros_distro, else humble).",
 )
 def command(
     inputs: tuple[Path, ...],

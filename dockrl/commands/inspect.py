@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from dockrl.datasets.rosbag_source import ROS2_DISTROS
+from dockrl.datasets.ros2_schemas import ROS2_DISTROS
 
 
 @click.command(name="inspect")

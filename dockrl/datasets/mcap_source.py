@@ -4,7 +4,9 @@
 (magic at both ends, readable summary) and streams its messages in log-time
 (or file) order, one chunk in memory at a time, as :class:`SourceMessage`
 objects that decode lazily (a channel's schema is parsed on its first
-decode): ROS 2 ``cdr`` (mcap-ros2-support), ``protobuf``
+decode): ROS 2 ``cdr`` (mcap-ros2-support; an empty schema, a
+service-event channel or a type of ``typestore_types`` through
+:class:`~dockrl.datasets.ros2_schemas.Ros2Definitions`), ``protobuf``
 (mcap-protobuf-support) and ``json`` messages. Every failure of the reader
 or a decoder becomes a one-line :class:`~dockrl.errors.McapFormatError` or
 :class:`~dockrl.errors.EncodingError` naming the file and topic.
@@ -29,12 +31,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.datasets.recording import (
+    DEFAULT_ROS_DISTRO,
     ChannelInfo,
     SourceMessage,
     check_order,
     describe,
     require_topics,
 )
+from dockrl.datasets.ros2_schemas import Ros2Definitions
 from dockrl.errors import EncodingError, McapFormatError
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -92,13 +96,25 @@ class McapSource:
     order is read in log-time order, chunk by chunk, as the official reader
     does) or in file order (``order="file"``, and always for a file without
     an index: the sync then rejects decreasing log times).
+
+    ``ros_distro`` / ``typestore_types``: the ROS 2 typestore for topics the
+    file cannot define (:mod:`~dockrl.datasets.ros2_schemas`); ``ros2``: those
+    choices shared with a bag's other storage files (wins over both).
     """
 
     format = "mcap"
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        ros_distro: str = DEFAULT_ROS_DISTRO,
+        typestore_types: Iterable[str] = (),
+        ros2: Ros2Definitions | None = None,
+    ) -> None:
         from mcap.reader import SeekingReader
 
+        self.ros2 = ros2 if ros2 is not None else Ros2Definitions(ros_distro, typestore_types)
         self.path = Path(path)
         try:
             self._stream: IO[bytes] = self.path.open("rb")
@@ -195,25 +211,23 @@ class McapSource:
         self._decoders[channel.id] = decode
         return decode
 
+    @property
+    def decoded_with(self) -> dict[str, str]:
+        """Topic -> its definition, for those not decoded with the file's own schema."""
+        return self.ros2.notes
+
     def _decoder(self, schema: Any, channel: Any) -> Callable[[bytes], Any]:
         if (
             channel.message_encoding == "cdr"
             and schema is not None
             and schema.encoding == "ros2msg"
-            and not bytes(schema.data).strip()
         ):
-            msg = (
-                f"{self.path}: topic {channel.topic}: schema {schema.name!r} has an empty "
-                "message definition (the recording carries no definition to decode it with)"
-            )
-            raise EncodingError(msg)
-        if schema is not None and "/srv/" in schema.name and schema.name.endswith("_Event"):
-            msg = (
-                f"{self.path}: topic {channel.topic}: schema {schema.name!r} is a service-event "
-                "channel whose schema holds the .srv text (request --- response), not a "
-                "message definition; service events are not decoded"
-            )
-            raise EncodingError(msg)
+            # an empty schema would decode to objects without fields: the typestore's instead
+            text = bytes(schema.data).decode("utf-8", errors="replace")
+            where = f"{self.path}: topic {channel.topic}"
+            special = self.ros2.override(where, channel.topic, schema.name, text)
+            if special is not None:
+                return special
         decoder: Callable[[bytes], Any] | None = None
         for factory in self._factories:
             try:

@@ -99,6 +99,12 @@ class Recording(Protocol):
     format: str
     channels: dict[str, ChannelInfo]
 
+    @property
+    def decoded_with(self) -> dict[str, str]:
+        """Topic -> where its definition came from, for the decoded topics whose
+        definition is not the recording's own (e.g. a ROS 2 typestore's)."""
+        ...
+
     def iter_messages(
         self, topics: Iterable[str], *, order: str = "log_time"
     ) -> Iterator[SourceMessage]:

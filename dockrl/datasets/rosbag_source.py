@@ -15,8 +15,10 @@ storage's, which makes a reader that matches on it return no message).
 Message definitions come from the recording where it carries them (ROS 1
 connection headers, the rosbag2 ``message_definitions`` table, MCAP
 schemas); otherwise from the ROS 2 typestore of the distribution the bag's
-metadata names, else ``ros_distro`` (``--ros-distro``). Decoders are built
-on a topic's first decoded message, so unmapped topics are never decoded.
+metadata names, else ``ros_distro`` (``--ros-distro``) — the choices of
+:class:`~dockrl.datasets.ros2_schemas.Ros2Definitions`, one per bag, shared
+by its storage files. Decoders are built on a topic's first decoded message,
+so unmapped topics are never decoded.
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ from __future__ import annotations
 import heapq
 import sqlite3
 from collections.abc import Callable, Iterable, Iterator
-from functools import cache
 from pathlib import Path, PurePath
 from typing import Any
 
@@ -36,77 +37,14 @@ from dockrl.datasets.recording import (
     describe,
     require_topics,
 )
-from dockrl.errors import BagFormatError, EncodingError, SourceError
-
-#: ROS 2 distributions with a rosbags typestore (``--ros-distro``).
-ROS2_DISTROS = (
-    "dashing",
-    "eloquent",
-    "foxy",
-    "galactic",
-    "humble",
-    "iron",
-    "jazzy",
-    "kilted",
-    "lyrical",
+from dockrl.datasets.ros2_schemas import (
+    ROS2_DISTROS,
+    Decoder,
+    Ros2Definitions,
+    check_distro,
+    store_from_definition,
 )
-Decoder = Callable[[bytes], Any]
-
-
-@cache
-def ros2_typestore(distro: str) -> Any:
-    """The rosbags typestore of a ROS 2 distribution (cached)."""
-    from rosbags.typesys import Stores, get_typestore
-
-    if distro not in ROS2_DISTROS:
-        msg = f"ros_distro: unknown ROS 2 distribution {distro!r} (choose from {ROS2_DISTROS})"
-        raise SourceError(msg)
-    return get_typestore(Stores(f"ros2_{distro}"))
-
-
-def _store_from_definition(where: str, msgtype: str, fmt: str, text: str) -> Any:
-    """A typestore holding ``msgtype`` as the recording defines it."""
-    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
-
-    parsers: dict[str, Callable[[], Any]] = {
-        "msg": lambda: get_types_from_msg(text, msgtype),
-        "idl": lambda: get_types_from_idl(text),
-    }
-    if fmt not in parsers:
-        msg = f"{where}: type {msgtype}: unknown definition encoding {fmt!r} (ros2msg, ros2idl)"
-        raise EncodingError(msg)
-    try:
-        store = get_typestore(Stores.EMPTY)
-        store.register(parsers[fmt]())
-        store.get_msgdef(msgtype)  # resolves every nested type now
-    except Exception as err:  # rosbags raises several types on bad definitions
-        msg = (
-            f"{where}: type {msgtype}: cannot use the recording's message definition: "
-            f"{describe(err)}"
-        )
-        raise EncodingError(msg) from err
-    return store
-
-
-def ros2_decoder(
-    where: str, msgtype: str, encoding: str, fmt: str, definition: str, distro: str
-) -> Decoder:
-    """A CDR decoder for ``msgtype``: the recording's definition, else the distro's typestore."""
-    if encoding != "cdr":
-        msg = f"{where}: serialization format {encoding!r} (supported: cdr)"
-        raise EncodingError(msg)
-    if definition.strip():
-        store = _store_from_definition(where, msgtype, fmt, definition)
-    else:
-        store = ros2_typestore(distro)
-        if msgtype not in store.fielddefs:
-            msg = (
-                f"{where}: type {msgtype}: the recording carries no message definition and the "
-                f"ROS 2 {distro} typestore does not know it (try --ros-distro)"
-            )
-            raise EncodingError(msg)
-    deserialize = store.deserialize_cdr
-    return lambda data: deserialize(data, msgtype)
+from dockrl.errors import BagFormatError, SourceError
 
 
 class _Lazy:
@@ -148,9 +86,9 @@ class SqliteStorage(_Closing):
 
     format = "rosbag2-sqlite"
 
-    def __init__(self, path: Path, *, ros_distro: str) -> None:
+    def __init__(self, path: Path, *, ros2: Ros2Definitions) -> None:
         self.path = path
-        self.distro = ros_distro
+        self.ros2 = ros2
         uri = f"{path.resolve().as_uri()}?mode=ro&immutable=1"
         try:
             self._db = sqlite3.connect(uri, uri=True, check_same_thread=False)
@@ -219,9 +157,8 @@ class SqliteStorage(_Closing):
             kind = enc.removeprefix("ros2")
 
             def build() -> Decoder:
-                return ros2_decoder(
-                    f"{self.path}: topic {topic}", msgtype, fmt, kind, text, self.distro
-                )
+                where = f"{self.path}: topic {topic}"
+                return self.ros2.decoder(where, topic, msgtype, fmt, kind, text)
 
             dec = self._decoders[tid] = _Lazy(build)
         return dec
@@ -253,6 +190,11 @@ class SqliteStorage(_Closing):
         except (sqlite3.Error, UnicodeDecodeError, ValueError, OverflowError) as err:
             msg = f"{self.path}: corrupt rosbag2 sqlite3 file: {describe(err)}"
             raise BagFormatError(msg) from err
+
+    @property
+    def decoded_with(self) -> dict[str, str]:
+        """Topic -> its definition, for those not decoded with the bag's own."""
+        return self.ros2.notes
 
     def close(self) -> None:
         self._db.close()
@@ -297,24 +239,30 @@ def read_bag_metadata(path: Path) -> dict[str, Any]:
 
 
 #: storage_identifier -> (format, opener of one storage file).
-STORAGES: dict[str, tuple[str, Callable[[Path, str], Any]]] = {
-    "sqlite3": ("rosbag2-sqlite", lambda p, d: SqliteStorage(p, ros_distro=d)),
-    "mcap": ("rosbag2-mcap", lambda p, d: _mcap_storage(p)),
+STORAGES: dict[str, tuple[str, Callable[[Path, Ros2Definitions], Any]]] = {
+    "sqlite3": ("rosbag2-sqlite", lambda p, d: SqliteStorage(p, ros2=d)),
+    "mcap": ("rosbag2-mcap", lambda p, d: _mcap_storage(p, d)),
 }
 
 
-def _mcap_storage(path: Path) -> Any:
+def _mcap_storage(path: Path, ros2: Ros2Definitions) -> Any:
     from dockrl.datasets.mcap_source import McapSource
 
-    return McapSource(path)
+    return McapSource(path, ros2=ros2)
 
 
 class Rosbag2(_Closing):
-    """A rosbag2 bag: a directory with ``metadata.yaml``, or one ``.db3`` file."""
+    """A rosbag2 bag: a directory with ``metadata.yaml``, or one ``.db3`` file.
 
-    def __init__(self, path: Path, *, ros_distro: str) -> None:
+    ``ros_distro``: the typestore when the bag names no distribution;
+    ``typestore_types``: types decoded from the typestore, never from the
+    bag's definitions (see :mod:`~dockrl.datasets.ros2_schemas`).
+    """
+
+    def __init__(self, path: Path, *, ros_distro: str, typestore_types: Iterable[str] = ()) -> None:
         self.path = path
-        ros2_typestore(ros_distro)  # an unknown --ros-distro fails before any reading
+        check_distro(ros_distro)  # an unknown distribution fails before any reading
+        self.ros2 = Ros2Definitions(ros_distro, typestore_types)
         meta_distro: str | None = None
         if path.is_dir():
             meta = read_bag_metadata(path / BAG_METADATA)
@@ -337,15 +285,14 @@ class Rosbag2(_Closing):
         self._parts: list[Any] = []
         try:
             for f in files:
-                self._parts.append(opener(f, ros_distro))
+                self._parts.append(opener(f, self.ros2))
         except BaseException:
             self.close()
             raise
         candidates = [meta_distro, *(getattr(p, "file_distro", None) for p in self._parts)]
-        self.distro = next((d for d in candidates if d in ROS2_DISTROS), ros_distro)
-        for part in self._parts:
-            if isinstance(part, SqliteStorage):
-                part.distro = self.distro
+        self.distro = self.ros2.distro = next(
+            (d for d in candidates if d in ROS2_DISTROS), ros_distro
+        )
         self.channels = _merge_channels(self._parts)
 
     def iter_messages(
@@ -360,6 +307,11 @@ class Rosbag2(_Closing):
                 yield from stream
             return
         yield from heapq.merge(*streams, key=lambda m: m.log_time)
+
+    @property
+    def decoded_with(self) -> dict[str, str]:
+        """Topic -> its definition, for those not decoded with the bag's own."""
+        return self.ros2.notes
 
     def close(self) -> None:
         for part in self._parts:
@@ -408,6 +360,8 @@ class Ros1Bag(_Closing):
             channels[conn.topic] = ChannelInfo(conn.topic, "ros1", conn.msgtype, "ros1msg", count)
         self.channels = channels
         self._decoders: dict[tuple[str, str], Decoder] = {}
+        #: always empty: a ROS 1 bag carries every connection's definition
+        self.decoded_with: dict[str, str] = {}
 
     def _decoder(self, conn: Any) -> Decoder:
         key = (conn.msgtype, conn.digest)
@@ -416,7 +370,7 @@ class Ros1Bag(_Closing):
             where = f"{self.path}: topic {conn.topic}"
 
             def build() -> Decoder:
-                store = _store_from_definition(where, conn.msgtype, "msg", conn.msgdef.data)
+                store = store_from_definition(where, conn.msgtype, "msg", conn.msgdef.data)
                 deserialize = store.deserialize_ros1
                 return lambda data: deserialize(data, conn.msgtype)
 

@@ -8,29 +8,30 @@ the name alone (a bag directory may be called ``x.mcap``), through the
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from dockrl.datasets.mcap_source import McapSource
 from dockrl.datasets.recording import BAG_METADATA, DEFAULT_ROS_DISTRO, Recording
+from dockrl.datasets.ros2_schemas import Ros2Definitions
 from dockrl.datasets.rosbag_source import Ros1Bag, Rosbag2
 from dockrl.errors import SourceError
 
 
-def _open_mcap(path: Path, ros_distro: str) -> Recording:
-    return McapSource(path)
+def _open_mcap(path: Path, ros2: Ros2Definitions) -> Recording:
+    return McapSource(path, ros2=ros2)
 
 
-def _open_ros1(path: Path, ros_distro: str) -> Recording:
+def _open_ros1(path: Path, ros2: Ros2Definitions) -> Recording:
     return Ros1Bag(path)
 
 
-def _open_rosbag2(path: Path, ros_distro: str) -> Recording:
-    return Rosbag2(path, ros_distro=ros_distro)
+def _open_rosbag2(path: Path, ros2: Ros2Definitions) -> Recording:
+    return Rosbag2(path, ros_distro=ros2.distro, typestore_types=ros2.typestore_types)
 
 
-#: kind -> opener(path, ros_distro). ``rosbag2`` covers bag directories and lone ``.db3``.
-OPENERS: dict[str, Callable[[Path, str], Recording]] = {
+#: kind -> opener(path, ROS 2 definitions). ``rosbag2`` covers bag directories and lone ``.db3``.
+OPENERS: dict[str, Callable[[Path, Ros2Definitions], Recording]] = {
     "mcap": _open_mcap,
     "ros1": _open_ros1,
     "rosbag2": _open_rosbag2,
@@ -71,12 +72,17 @@ def recording_kind(path: Path) -> str:
     return kind_opt
 
 
-def open_recording(path: str | Path, *, ros_distro: str | None = None) -> Recording:
+def open_recording(
+    path: str | Path, *, ros_distro: str | None = None, typestore_types: Iterable[str] = ()
+) -> Recording:
     """Open any supported recording (a context manager).
 
-    ``ros_distro``: the ROS 2 typestore for rosbag2 recordings that carry no
-    message definitions and whose metadata names no distribution
-    (default :data:`DEFAULT_ROS_DISTRO`).
+    ``ros_distro``: the ROS 2 typestore for topics the recording does not
+    define (rosbag2 bags without definitions whose metadata names no
+    distribution, MCAP schemas with empty text; default
+    :data:`DEFAULT_ROS_DISTRO`); ``typestore_types``: ROS 2 types always
+    decoded from that typestore (:mod:`~dockrl.datasets.ros2_schemas`).
     """
     path = Path(path)
-    return OPENERS[recording_kind(path)](path, ros_distro or DEFAULT_ROS_DISTRO)
+    ros2 = Ros2Definitions(ros_distro or DEFAULT_ROS_DISTRO, typestore_types)
+    return OPENERS[recording_kind(path)](path, ros2)

@@ -32,6 +32,7 @@ NS = 1_000_000_000
 _TOP_KEYS = {
     "fps",
     "ros_distro",
+    "typestore_types",
     "task",
     "robot_type",
     "episodes",
@@ -167,6 +168,8 @@ class TopicMap:
     source: str = "<topic map>"
     raw: dict[str, Any] = field(default_factory=dict, compare=False)
     ros_distro: str | None = None
+    #: ROS 2 types decoded from the ``ros_distro`` typestore, never the recording's definition
+    typestore_types: tuple[str, ...] = ()
 
     @property
     def order(self) -> str:
@@ -457,11 +460,12 @@ def parse_topic_map(data: Any, source: str = "<topic map>") -> TopicMap:
         source=source,
         raw=dict(data),
         ros_distro=_ros_distro(top),
+        typestore_types=_typestore_types(top),
     )
 
 
 def _ros_distro(top: _Table) -> str | None:
-    from dockrl.datasets.rosbag_source import ROS2_DISTROS
+    from dockrl.datasets.ros2_schemas import ROS2_DISTROS
 
     distro: str | None = top.get("ros_distro", str)
     if distro is not None and distro not in ROS2_DISTROS:
@@ -469,6 +473,20 @@ def _ros_distro(top: _Table) -> str | None:
             top.source, "ros_distro", f"expected one of {list(ROS2_DISTROS)}, got {distro!r}"
         )
     return distro
+
+
+def _typestore_types(top: _Table) -> tuple[str, ...]:
+    from dockrl.datasets.ros2_schemas import valid_type_name
+
+    names: list[Any] = top.get("typestore_types", list, [])
+    for name in names:
+        if not isinstance(name, str) or not valid_type_name(name):
+            raise _err(
+                top.source,
+                "typestore_types",
+                f"expected ROS 2 message type names like 'pkg/msg/Type', got {name!r}",
+            )
+    return tuple(names)
 
 
 def load_topic_map(path: str | Path) -> TopicMap:

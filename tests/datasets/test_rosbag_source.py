@@ -88,7 +88,7 @@ def test_rosbag2_without_definitions_falls_back_to_the_typestore(tmp_path: Path)
             EncodingError,
             match=r"topic /turtle1/pose: type turtlesim/msg/Pose: the recording carries no "
             r"message definition and the ROS 2 humble typestore does not know it "
-            r"\(try --ros-distro\)",
+            r"\(try another ros_distro\)",
         ):
             poses[0].decode()
 

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from dockrl.datasets.mcap_source import decode_image
 from dockrl.datasets.outputs import refuse_existing
 from dockrl.datasets.recording import SourceMessage, find_recordings, require_topics
-from dockrl.datasets.rosbag_source import ros2_typestore
+from dockrl.datasets.ros2_schemas import check_distro
 from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.datasets.sources import open_recording
 from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
@@ -99,10 +99,17 @@ def frame_dict(frame: SyncedFrame, tmap: TopicMap, images: _ImageCache) -> dict[
 
 
 def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
-    """The events of one file; its errors come as a last ``("error", err)`` event."""
+    """The events of one file; its errors come as a last ``("error", err)`` event.
+
+    The last ``("stats", ...)`` event is the file's report entry: the sync's
+    counts plus ``decoded_with`` (topic -> its definition, for the topics not
+    decoded with the recording's own, e.g. a ROS 2 typestore's).
+    """
     stats = SyncStats()
     try:
-        with open_recording(path, ros_distro=tmap.ros_distro) as src:
+        with open_recording(
+            path, ros_distro=tmap.ros_distro, typestore_types=tmap.typestore_types
+        ) as src:
             require_topics(src, tmap.topics(), nonempty=tmap.frame_topics())
             if tmap.order == "log_time" and getattr(src, "stored_out_of_order", False):
                 stats.warnings.append(
@@ -116,10 +123,11 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
                     yield "end", event
                 else:
                     yield "frame", (frame_dict(event, tmap, images), event.task)
+            decoded_with = dict(sorted(src.decoded_with.items()))
     except DockrlError as err:
         yield "error", err
         return
-    yield "stats", stats.to_dict()
+    yield "stats", {**stats.to_dict(), "decoded_with": decoded_with}
 
 
 class _Thread:
@@ -323,7 +331,7 @@ class _Attempt:
 def _file_report(path: str, attempt: _Attempt, errors: dict[str, DockrlError]) -> dict[str, Any]:
     entry: dict[str, Any] = {"path": path, "status": "skipped" if path in errors else "ok"}
     if path in errors:
-        entry.update(episodes=0, frames=0, dropped={}, sync_age_s={}, warnings=[])
+        entry.update(episodes=0, frames=0, dropped={}, sync_age_s={}, warnings=[], decoded_with={})
         entry["error"] = str(errors[path])
     else:
         entry.update(attempt.stats[path])
@@ -453,9 +461,10 @@ def ingest(
     content is the same whatever ``workers`` (every recording's episodes
     start a new video file); ``encoder_threads``: threads per video encoder
     (default: the codec's own for one writer, cores / N for N shards);
-    ``ros_distro``: the ROS 2 typestore for bags that carry no message
-    definitions and whose metadata names no distribution (default: the
-    topic map's ``ros_distro``, else humble); ``on_error``:
+    ``ros_distro``: the ROS 2 typestore for topics the recordings do not
+    define (bags without definitions whose metadata names no distribution,
+    empty MCAP schemas; default: the topic map's ``ros_distro``, else
+    humble); ``on_error``:
     ``"fail"`` (the first bad file fails the run, nothing is written) or
     ``"skip"`` (bad files left out, with their reason in the report).
     Returns the dataset path, the report path and the report.
@@ -465,7 +474,7 @@ def ingest(
     _check_args(on_error, workers, video_codec)
     tmap = topic_map if isinstance(topic_map, TopicMap) else load_topic_map(topic_map)
     if ros_distro is not None:  # --ros-distro: the typestore when a bag names none
-        ros2_typestore(ros_distro)
+        check_distro(ros_distro)
         tmap = replace(tmap, ros_distro=ros_distro)
     out = Path(out)
     report_file = Path(report_path) if report_path is not None else default_report_path(out)

@@ -75,7 +75,7 @@ def test_ros2_sqlite_bag_dir_and_wal_input_unchanged(tmp_path: Path) -> None:
 
 def test_ros2_bag_without_definitions_uses_the_ros_distro(tmp_path: Path) -> None:
     bag = write_rosbag2(tmp_path / "b", turtle_messages(1.0), definitions=False)
-    with pytest.raises(EncodingError, match=r"turtlesim/msg/Pose: .*\(try --ros-distro\)"):
+    with pytest.raises(EncodingError, match=r"turtlesim/msg/Pose: .*\(try another ros_distro\)"):
         ingest([bag], _map(tmp_path, TURTLE_MAP), tmp_path / "ds", workers=0)
     assert not (tmp_path / "ds").exists()
 
