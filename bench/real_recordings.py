@@ -60,6 +60,8 @@ def _row(corpus: Path, rel: str, case: Case, work: Path) -> list[str]:
     dropped = sum(res.report["summary"]["dropped"].values())
     text = f"{reader.num_frames} frames, {reader.num_episodes} episode(s)"
     text += f", {dropped} dropped" if dropped else ""
+    for entry in res.report["files"]:  # topics not decoded with the recording's own definition
+        text += "".join(f"; `{t}`: {how}" for t, how in entry["decoded_with"].items())
     return [*row, "ok", text]
 
 
@@ -89,7 +91,9 @@ def main() -> None:
         " `tests/pipeline/stages/test_ingest_corpus.py`; the datasets that are written load"
         " in lerobot 0.4.4 in `tests/datasets/test_lerobot_interop.py`).",
         f"{ok} inputs ingest; {len(rows) - ok} fail with a one-line error naming the file and"
-        " the reason (exit code 1, nothing written). Regenerate with"
+        " the reason (exit code 1, nothing written). A topic decoded with a definition that"
+        " is not the recording's own (a ROS 2 typestore's, a rebuilt service event) is named"
+        " after the frames, as in the ingest report's `decoded_with`. Regenerate with"
         " `.venv/bin/python bench/real_recordings.py`.",
         "",
         "| files | format | map | mapped | outcome | frames written / error |",

@@ -89,7 +89,8 @@ def is_service_event(msgtype: str) -> bool:
 
 
 def _fitting(store: Any, msgtype: str, origin: str) -> Decoder:
-    """``store``'s CDR decoder for ``msgtype``; a message that does not fit names ``origin``."""
+    """``store``'s CDR decoder for ``msgtype``; a message that does not fit says ``origin``
+    first (so a long library message cut for one line keeps it)."""
     from rosbags.serde import SerdeError
 
     deserialize = store.deserialize_cdr
@@ -98,7 +99,7 @@ def _fitting(store: Any, msgtype: str, origin: str) -> Decoder:
         try:
             return deserialize(data, msgtype)
         except SerdeError as err:
-            raise SerdeError(f"{str(err).rstrip('.')} ({origin})") from err
+            raise SerdeError(f"{origin}: {err}") from err
 
     return decode
 
@@ -242,8 +243,8 @@ class Ros2Definitions:
             raise EncodingError(msg)
         self.notes[topic] = f"{msgtype} of the ROS 2 {self.distro} typestore ({why})"
         origin = (
-            f"decoded with the ROS 2 {self.distro} typestore's definition; a recording from "
-            "another distribution needs its ros_distro"
+            f"the ROS 2 {self.distro} typestore's definition does not fit (a recording from "
+            "another distribution needs its ros_distro)"
         )
         return _fitting(store, msgtype, origin)
 
@@ -263,15 +264,15 @@ class Ros2Definitions:
                 f"{msgtype} rebuilt from the recording's .srv text and {EVENT_INFO} of the "
                 f"ROS 2 {info_distro} typestore"
             )
-            return _fitting(store, msgtype, "decoded as rebuilt from the .srv text")
+            return _fitting(store, msgtype, "the event rebuilt from the .srv text does not fit")
         return None
 
     def from_definition(self, where: str, msgtype: str, fmt: str, text: str) -> Decoder:
         """Case 4 with rosbags: the recording's ``msg``/``idl`` definition ``text``."""
         store = store_from_definition(where, msgtype, fmt, text)
         origin = (
-            "decoded with the recording's own definition; if it is wrong, typestore_types "
-            "can name the type to decode it with the ros_distro typestore"
+            "the recording's own definition does not fit (if it is wrong, typestore_types can "
+            "name the type to decode it with the ros_distro typestore)"
         )
         return _fitting(store, msgtype, origin)
 

@@ -150,6 +150,74 @@ def test_unparsable_schema(tmp_path: Path, capfd: pytest.CaptureFixture[str]) ->
     assert out == "" and err == ""  # the parser's own prints are swallowed
 
 
+def _one_channel(path: Path, schema: str, text: bytes, payloads: list[bytes]) -> Path:
+    from mcap.writer import Writer
+
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2")
+        cid = w.register_channel("/x", "cdr", w.register_schema(schema, "ros2msg", text))
+        for i, data in enumerate(payloads):
+            w.add_message(cid, log_time=i + 1, data=data, publish_time=i + 1)
+        w.finish()
+    return path
+
+
+def _string_cdr(text: str) -> bytes:
+    raw = text.encode() + b"\x00"
+    return b"\x00\x01\x00\x00" + len(raw).to_bytes(4, "little") + raw
+
+
+def test_empty_ros2_schema_decodes_with_the_ros_distro_typestore(tmp_path: Path) -> None:
+    path = _one_channel(tmp_path / "e.mcap", "std_msgs/String", b"", [_string_cdr("hi")])
+    with McapSource(path, ros_distro="jazzy") as src:
+        assert src.decoded_with == {}  # nothing decoded yet
+        assert _messages(src, "/x")[0].decode().data == "hi"
+        assert src.decoded_with == {
+            "/x": "std_msgs/msg/String of the ROS 2 jazzy typestore "
+            "(the recording carries no message definition)"
+        }
+
+
+def test_empty_ros2_schema_of_an_unknown_type_names_topic_type_distro(tmp_path: Path) -> None:
+    path = _one_channel(tmp_path / "u.mcap", "my_msgs/msg/Thing", b"  \n", [_string_cdr("a")])
+    with (
+        McapSource(path) as src,
+        pytest.raises(
+            EncodingError,
+            match=r"u\.mcap: topic /x: type my_msgs/msg/Thing: the recording carries no message "
+            r"definition and the ROS 2 humble typestore does not know it",
+        ),
+    ):
+        _messages(src, "/x")[0].decode()
+
+
+def test_typestore_types_wins_over_the_schema(tmp_path: Path) -> None:
+    # a schema whose text does not fit the data: decoded by name instead
+    path = _one_channel(tmp_path / "t.mcap", "std_msgs/msg/String", b"int8 x", [_string_cdr("ok")])
+    with McapSource(path, typestore_types=["std_msgs/msg/String"]) as src:
+        assert _messages(src, "/x")[0].decode().data == "ok"
+        assert "typestore_types names it" in src.decoded_with["/x"]
+
+
+def test_service_event_channel_decodes_as_the_rebuilt_event(tmp_path: Path) -> None:
+    info = bytes([1, 0, 0, 0]) + (5).to_bytes(4, "little") * 2 + bytes(16) + bytes(4)
+    info += (9).to_bytes(8, "little")  # sequence_number, 8-aligned
+    request = (1).to_bytes(4, "little") + bytes(4) + (2).to_bytes(8, "little") * 2
+    data = b"\x00\x01\x00\x00" + info + request + bytes(4)  # no response
+    path = _one_channel(
+        tmp_path / "s.mcap",
+        "example_interfaces/srv/AddTwoInts_Event",
+        b"int64 a\nint64 b\n---\nint64 sum\n",
+        [data],
+    )
+    with McapSource(path) as src:
+        event = _messages(src, "/x")[0].decode()
+        assert (event.info.event_type, event.info.sequence_number) == (1, 9)
+        assert [(r.a, r.b) for r in event.request] == [(2, 2)] and list(event.response) == []
+        assert "rebuilt from the recording's .srv text" in src.decoded_with["/x"]
+
+
 def test_corrupt_payload_names_topic(tmp_path: Path) -> None:
     from mcap.writer import Writer
 

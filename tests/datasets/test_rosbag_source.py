@@ -83,6 +83,10 @@ def test_rosbag2_without_definitions_falls_back_to_the_typestore(tmp_path: Path)
     with Rosbag2(bag, ros_distro="humble") as rec:
         cmds = [m.decode() for m in rec.iter_messages([CMD])]  # Twist: in humble
         assert [c.angular.z for c in cmds][:3] == [-0.5, 0.0, 0.5]
+        assert rec.decoded_with == {
+            CMD: "geometry_msgs/msg/Twist of the ROS 2 humble typestore "
+            "(the recording carries no message definition)"
+        }
         poses = list(rec.iter_messages([POSE]))
         with pytest.raises(
             EncodingError,
@@ -91,6 +95,23 @@ def test_rosbag2_without_definitions_falls_back_to_the_typestore(tmp_path: Path)
             r"\(try another ros_distro\)",
         ):
             poses[0].decode()
+
+
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
+def test_typestore_types_decode_by_name_in_every_storage(tmp_path: Path, storage: str) -> None:
+    bag = write_rosbag2(tmp_path / "b", turtle_messages(1.0), storage=storage)
+    with Rosbag2(bag, ros_distro="humble", typestore_types=["geometry_msgs/Twist"]) as rec:
+        assert rec.decoded_with == {}
+        cmds = [m.decode() for m in rec.iter_messages([CMD, POSE]) if m.topic == CMD]
+        assert [c.angular.z for c in cmds][:3] == [-0.5, 0.0, 0.5]
+        assert list(rec.decoded_with) == [CMD]  # the pose keeps the bag's definition
+        assert "typestore_types names it" in rec.decoded_with[CMD]
+
+
+def test_ros1_bag_decodes_with_its_own_definitions_only(tmp_path: Path) -> None:
+    path = write_ros1(tmp_path / "t.bag", turtle_messages(0.2))
+    with Ros1Bag(path) as bag:
+        assert [m.decode() for m in bag.iter_messages([POSE])] and bag.decoded_with == {}
 
 
 def test_unknown_ros_distro_is_an_error(tmp_path: Path) -> None:

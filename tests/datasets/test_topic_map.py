@@ -129,6 +129,12 @@ BAD: list[tuple[str, Any, str]] = [
     ("reward table", lambda d: d.update(reward="x"), r"reward: expected a table"),
     ("bool as int", lambda d: d.update(fps=True), r"fps: expected int"),
     ("ros_distro", lambda d: d.update(ros_distro="hardy"), r"ros_distro: expected one of"),
+    ("typestore_types str", lambda d: d.update(typestore_types="a/B"), r"typestore_types: expec"),
+    (
+        "typestore_types name",
+        lambda d: d.update(typestore_types=["std_msgs/msg/String", "String"]),
+        r"typestore_types: expected ROS 2 message type names like 'pkg/msg/Type', got 'String'",
+    ),
     (
         "action fields vector false",
         lambda d: d.update(action={"topic": "/c", "fields": ["linear.x"], "vector": False}),
@@ -212,6 +218,7 @@ def test_real_log_keys_parse() -> None:
     data = base()
     data["episodes"] = {"split": "clock_reset"}
     data["ros_distro"] = "jazzy"
+    data["typestore_types"] = ["rcl_interfaces/msg/Log", "std_msgs/String"]
     data["action"] = {"topic": "/cmd_vel", "fields": ["linear.x", "angular.z"]}
     data["state"] = {
         "allow_nan": True,
@@ -222,6 +229,8 @@ def test_real_log_keys_parse() -> None:
     }
     tm = parse_topic_map(data, "m.toml")
     assert tm.split == "clock_reset" and tm.order == "file" and tm.ros_distro == "jazzy"
+    assert tm.typestore_types == ("rcl_interfaces/msg/Log", "std_msgs/String")
+    assert parse_topic_map(base()).typestore_types == ()
     assert tm.action.vector and tm.action.names == ("linear.x", "angular.z")
     assert tm.state.names == ("wrist", "x") and tm.state.allow_nan
     assert tm.state.parts[0].by_name == "name" and tm.state.parts[1].max_age_ns == 200_000_000

@@ -76,6 +76,8 @@ def _arrays(corpus: Path, tmp_path: Path, rel: str) -> dict[str, np.ndarray]:
     [
         ("ros1-bag-evo-tf/tf_example.bag", "ros2-db3-evo-tf"),  # rosbags' conversion of it
         ("ros2-db3-rosbag2-cdr-test", "ros2-mcap-rosbag2-cdr-test"),  # db3 and mcap twins
+        # the db3's Log decoded by name (typestore_types), the mcap's with its own schema
+        ("ros2-db3-rosbag2-talker", "ros2-mcap-rosbag2-talker"),
     ],
 )
 def test_twin_recordings_give_the_same_frames(
@@ -122,3 +124,62 @@ def test_publish_time_is_not_the_clock(corpus: Path, tmp_path: Path) -> None:
         times = [m.log_time for m in rec.iter_messages(["/sensor/value"])]
     assert times == sorted(times) and len(times) == 50
     assert times[1] - times[0] == 100_000_000  # log times, 10 Hz
+
+
+def test_talker_db3_stub_definition_fails_pointing_to_typestore_types(
+    corpus: Path, tmp_path: Path
+) -> None:
+    text = CASES["ros2-db3-rosbag2-talker"].map_path.read_text()
+    text = text.replace('typestore_types = ["rcl_interfaces/msg/Log"]\n', "")
+    err = _ingest_error(corpus / "ros2-db3-rosbag2-talker", text, tmp_path)
+    assert re.search(
+        r"topic /rosout: cannot decode the message at log_time 1585866235112411371: "
+        r"SerdeError: the recording's own definition does not fit \(if it is wrong, "
+        r"typestore_types can name the type",
+        err,
+    ), err
+
+
+def test_empty_image_schema_decodes_with_the_humble_typestore(corpus: Path, tmp_path: Path) -> None:
+    from dockrl.datasets.sources import open_recording
+    from dockrl.pipeline.stages.ingest import ingest
+
+    path = corpus / "ros2-mcap-nosummary-image/sample.mcap"
+    with open_recording(path) as rec:
+        msgs = [(m.log_time, m.decode()) for m in rec.iter_messages(["/camera/image"])]
+    assert [(m.format, m.header.frame_id, len(m.data)) for _, m in msgs] == [
+        ("png", "camera", 70)
+    ] * 3
+    assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in msgs] == [
+        t for t, _ in msgs
+    ]
+    # without the camera (its first PNG is corrupt) the file ingests, and the report says how
+    text = CASES["ros2-mcap-nosummary-image/sample.mcap"].map_path.read_text()
+    (tmp_path / "m.toml").write_text(text.split("[cameras.cam]")[0])
+    res = ingest([path], tmp_path / "m.toml", tmp_path / "ds", workers=0)
+    assert res.summary["frames"] == 3
+    assert res.report["files"][0]["decoded_with"] == {
+        "/camera/image": "sensor_msgs/msg/CompressedImage of the ROS 2 humble typestore "
+        "(the recording carries no message definition)"
+    }
+
+
+def test_service_events_decode_to_consistent_requests_and_responses(corpus: Path) -> None:
+    from dockrl.datasets.sources import open_recording
+
+    path = corpus / "ros2-mcap-rosbag2-services/topics_and_services.mcap"
+    with open_recording(path) as rec:
+        events = [m.decode() for m in rec.iter_messages(["/add_two_ints/_service_event"])]
+    assert [(e.info.event_type, e.info.sequence_number) for e in events] == [
+        (1, 1),
+        (2, 1),
+        (1, 2),
+        (2, 2),
+        (1, 3),
+        (2, 3),
+    ]  # REQUEST_RECEIVED then RESPONSE_SENT, per call
+    requests = [(e.request[0].a, e.request[0].b) for e in events[0::2]]
+    sums = [e.response[0].sum for e in events[1::2]]
+    assert requests == [(1, 3), (2, 3), (3, 3)] and sums == [a + b for a, b in requests]
+    assert all(len(e.response) == 0 for e in events[0::2])
+    assert all(len(e.request) == 0 for e in events[1::2])

@@ -80,6 +80,22 @@ def test_ros2_bag_without_definitions_uses_the_ros_distro(tmp_path: Path) -> Non
     assert not (tmp_path / "ds").exists()
 
 
+def test_report_lists_topics_decoded_with_a_typestore(tmp_path: Path) -> None:
+    good = write_rosbag2(tmp_path / "good", turtle_messages(1.0))
+    bad = tmp_path / "bad.db3"
+    bad.write_bytes(b"SQLite format 3\x00" + bytes(100))  # a broken .db3: skipped
+    text = 'typestore_types = ["geometry_msgs/msg/Twist"]\n' + TURTLE_MAP
+    res = ingest([good, bad], _map(tmp_path, text), tmp_path / "ds", workers=1, on_error="skip")
+    ok, skipped = res.report["files"]
+    assert ok["decoded_with"] == {
+        "/turtle1/cmd_vel": "geometry_msgs/msg/Twist of the ROS 2 humble typestore "
+        "(typestore_types names it; the recording's definition is not used)"
+    }
+    assert skipped["status"] == "skipped" and skipped["decoded_with"] == {}
+    saved = json.loads(res.report_path.read_text())
+    assert saved["files"][0]["decoded_with"] == ok["decoded_with"]
+
+
 def _rl_log(path: Path, runs: list[int], *, indexed: bool = True) -> Path:
     msgs: list[Msg] = []
     for r, steps in enumerate(runs):
