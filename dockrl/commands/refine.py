@@ -101,6 +101,11 @@ def _cells(text: str) -> tuple[int, ...]:
     help="Recordings (MCAP, ROS 1 .bag, rosbag2 bag dirs / .db3) answering "
     "requests/iteration-k.json; continues the run in --out.",
 )
+@click.option(
+    "--overwrite",
+    is_flag=True,
+    help="Replace a non-empty --out (a refine run there is otherwise continued).",
+)
 def command(
     dataset: str,
     more_recordings: tuple[Path, ...],
@@ -126,6 +131,7 @@ def command(
     workers: int,
     tag_prefix: str,
     add: tuple[Path, ...],
+    overwrite: bool,
 ) -> None:
     """Train, evaluate, ask for demonstrations where the policy fails, retrain.
 
@@ -135,7 +141,9 @@ def command(
     failed-starts (from where episodes failed) or random (the control).
     Writes DIR/report.{md,html,json}; with --operator human writes
     DIR/requests/iteration-k.json (poses, perceived states, pictures of
-    the failed paths) and stops until `--add FILE...`.
+    the failed paths) and stops until `--add FILE...`. Running again with
+    the same --out continues that run; any other non-empty --out is refused
+    unless --overwrite.
     """
     from rich.console import Console
 
@@ -143,6 +151,9 @@ def command(
         msg = f"{more_recordings[0]}: unexpected argument (recordings go after --add)"
         raise PipelineError(msg)
     recordings = [*add, *more_recordings]
+    if recordings and overwrite:
+        msg = "--add and --overwrite: give one of them (--overwrite starts a new run)"
+        raise PipelineError(msg)
     arm_list = tuple(a.strip() for a in arms.split(",") if a.strip())
     if strategy is not None:
         if arms != ARMS and arm_list != (strategy,):
@@ -183,6 +194,7 @@ def command(
             recordings=recordings,
             tag_prefix=tag_prefix,
             progress=progress,
+            overwrite=overwrite,
         )
     for row in result.rows:
         lo, hi = row["success_ci"]

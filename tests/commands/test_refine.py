@@ -171,6 +171,31 @@ def test_refine_errors_are_one_line(base, tmp_path, capsys):
     assert "state.json: missing" in str(res.exception)
 
 
+def test_refine_refuses_a_non_empty_out_that_is_not_a_refine_run(base, tmp_path, capsys):
+    from dockrl.cli import main
+
+    out, hub_dir = tmp_path / "out", tmp_path / "hub"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(SystemExit) as exc:
+        main(_args(base, out, hub_dir))
+    assert exc.value.code == 1
+    err = capsys.readouterr().err
+    assert err == (
+        f"dockrl: error: {out}: already exists and is not a refine run (no state.json); "
+        "pass overwrite=True / --overwrite to replace it\n"
+    )
+    assert (out / "notes.txt").read_text() == "mine" and not (hub_dir / "repos").exists()
+    res = CliRunner().invoke(app, _args(base, out, hub_dir, "--overwrite", "--add", "x.mcap"))
+    assert "--add and --overwrite: give one of them" in str(res.exception)
+    args = _args(base, out, hub_dir, "--overwrite", "--iterations", "0")
+    res = CliRunner().invoke(app, args, catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    assert "stopped: iteration budget 0 used" in res.output
+    assert not (out / "notes.txt").exists() and (out / "state.json").is_file()
+    assert (out / "report.html").is_file()
+
+
 def test_refine_rejects_a_dataset_of_other_actions_before_any_work(tmp_path):
     from dockrl.experiments.table1 import Table1Config, write_teleop_dataset
 

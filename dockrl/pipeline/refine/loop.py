@@ -35,7 +35,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.errors import PipelineError
+from dockrl.datasets.outputs import is_nonempty
+from dockrl.errors import OutputExistsError, PipelineError
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.outcomes import (
     OUTCOMES,
@@ -80,6 +81,7 @@ __all__ = [
     "RefineStages",
     "Refiner",
     "Request",
+    "check_out_dir",
     "derive_seed",
     "load_config",
 ]
@@ -250,8 +252,22 @@ class RefineResult:
         return np.asarray([r.start for r in reqs], dtype=np.float64)
 
 
+def check_out_dir(out_dir: Path | str, overwrite: bool = False) -> Path:
+    """``out_dir`` if a run may start or continue there, else :class:`OutputExistsError`.
+
+    A refine run (``state.json``) is continued and a missing or empty
+    directory starts one; anything else is refused unless ``overwrite``
+    (:meth:`Refiner.run` then replaces it).
+    """
+    out = Path(out_dir)
+    if not overwrite and not (out / STATE_FILE).is_file() and is_nonempty(out):
+        msg = f"{out}: already exists and is not a refine run (no {STATE_FILE}); "
+        raise OutputExistsError(msg + "pass overwrite=True / --overwrite to replace it")
+    return out
+
+
 def _fresh(path: Path) -> Path:
-    """``path`` with any leftover of an interrupted run removed (only under DIR/arms)."""
+    """``path`` with what is there removed (a leftover of an interrupted run, or --overwrite)."""
     if path.is_dir():
         shutil.rmtree(path)
     elif path.exists():
@@ -317,14 +333,19 @@ class Refiner:
         return self.config.arms
 
     # --- public entry points ------------------------------------------------
-    def run(self, dataset: Path | str, revision: str) -> RefineResult:
+    def run(self, dataset: Path | str, revision: str, *, overwrite: bool = False) -> RefineResult:
         """Start from ``dataset`` (a local directory of ``revision``) and loop.
 
         If ``out_dir`` holds the same run (same base revision and config), it
         continues where it stopped: an interrupted run goes on, a finished one
         returns its result, one waiting for demonstrations returns the request.
+        Any other non-empty ``out_dir`` is refused (:func:`check_out_dir`);
+        ``overwrite`` replaces whatever is there (a refine run too) by a new run.
         """
-        if (self.out / STATE_FILE).exists():
+        check_out_dir(self.out, overwrite)
+        if overwrite:
+            _fresh(self.out)
+        elif (self.out / STATE_FILE).is_file():
             return self._continue(revision)
         base = Path(dataset).resolve()  # the state must not depend on the working directory
         self.state = {
@@ -352,7 +373,8 @@ class Refiner:
             and state.get("config") == self.config.to_dict()
         )
         if not same:
-            msg = f"{path}: a different refine run (base or settings) exists here; use a new --out"
+            msg = f"{path}: a different refine run (base or settings) exists here; "
+            msg += "use a new --out or --overwrite"
             raise PipelineError(msg)
         self.state = state
         if state.get("status") == "done":

@@ -43,6 +43,7 @@ from dockrl.pipeline.refine.loop import (
     RefineResult,
     RefineStages,
     Request,
+    check_out_dir,
     load_config,
 )
 from dockrl.pipeline.refine.report import write_refine_report
@@ -427,6 +428,18 @@ def sim_report_hooks() -> list[Callable[[RefineResult], Sequence[Section]]]:
     return [takeover_section, coverage_section, fields_section]
 
 
+def _check_out(out: Path, overwrite: bool, dataset: Path, hub_root: Path) -> None:
+    """:func:`check_out_dir`, and ``overwrite`` must not delete the dataset or the hub."""
+    check_out_dir(out, overwrite)
+    if not overwrite or not out.exists():
+        return
+    where = out.resolve()
+    for what, path in (("dataset", dataset), ("hub", hub_root)):
+        if path.exists() and where in (path.resolve(), *path.resolve().parents):
+            msg = f"{out}: overwrite=True would delete the {what} {path} (it is inside)"
+            raise PipelineError(msg)
+
+
 def run_refine(
     dataset: str | Path,
     env: str,
@@ -445,8 +458,13 @@ def run_refine(
     progress: Callable[[str], None] | None = None,
     executor: str | Executor = "local",
     address: str | None = None,
+    overwrite: bool = False,
 ) -> tuple[RefineResult, ReportPaths]:
     """Run (or with ``recordings`` resume) a refine run and write its report.
+
+    ``out_dir`` holding a refine run continues it; any other non-empty
+    ``out_dir`` is refused before any work unless ``overwrite``, which
+    replaces it (a refine run too) by a new run.
 
     The evaluations of every iteration run on ``executor`` (a name, built for
     the run with ``workers`` / ``address``, or an open
@@ -459,6 +477,9 @@ def run_refine(
     from dockrl.datasets.hub import Hub
 
     out = Path(out_dir)
+    if recordings and overwrite:
+        msg = "recordings and overwrite=True: give one of them (overwrite starts a new run)"
+        raise PipelineError(msg)
     if recordings:
         config = load_config(out)
         saved = dict(config.params.get("run", {}))
@@ -470,6 +491,8 @@ def run_refine(
         repo = saved.get("repo", repo)
         tag_prefix = saved.get("tag_prefix", tag_prefix)
     hub_obj = hub if isinstance(hub, Hub) else Hub(hub)
+    if not recordings:
+        _check_out(out, overwrite, Path(str(dataset)).expanduser(), hub_obj.root)
     store = HubStore(hub_obj, repo or default_repo(dataset), tag_prefix=tag_prefix)
     run = {
         "env": env,
@@ -502,7 +525,7 @@ def run_refine(
         else:
             _check_actions(dataset, hub_obj, env)
             local, spec = store.base(dataset)
-            result = refiner.run(local, spec)
+            result = refiner.run(local, spec, overwrite=overwrite)
     meta = {"dataset": str(dataset), "env": env, "repo": store.repo, "activation": activation}
     paths = write_refine_report(
         result,

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dockrl.errors import PipelineError
+from dockrl.errors import OutputExistsError, PipelineError
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.loop import (
     RANDOM,
@@ -23,6 +23,7 @@ from dockrl.pipeline.refine.loop import (
     Refiner,
     RefineStages,
     Request,
+    check_out_dir,
     load_config,
 )
 
@@ -400,6 +401,31 @@ def test_an_interrupted_run_continues_where_it_stopped(tmp_path):
     assert [[r[k] for k in key] for r in done.rows] == [[r[k] for k in key] for r in ref.rows]
     finished = Refiner(stages, cfg, out).run(tmp_path / "base", "r0")
     assert finished.rows == done.rows and len(world.commits) == 4
+
+
+def test_a_non_empty_out_dir_that_is_not_a_refine_run_is_refused_unless_overwrite(tmp_path):
+    world = FakeWorld(radius=2.0)
+    cfg = RefineConfig(iterations=0, demos_per_iteration=1, eval_episodes=4)
+    base = _base(tmp_path, [[0.5, 0.5]])
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(OutputExistsError, match=rf"^{out}: already exists and is not a refine run"):
+        Refiner(world.stages(), cfg, out).run(base, "r0")
+    assert world.trained == [] and (out / "notes.txt").read_text() == "mine"
+    assert check_out_dir(tmp_path / "missing") == tmp_path / "missing"
+    (tmp_path / "empty").mkdir()
+    assert check_out_dir(tmp_path / "empty") == tmp_path / "empty"
+    # overwrite replaces the directory by a new run
+    result = Refiner(world.stages(), cfg, out).run(base, "r0", overwrite=True)
+    assert result.status == "done" and not (out / "notes.txt").exists()
+    assert (out / "state.json").is_file() and check_out_dir(out) == out  # a refine run now
+    # ... and a refine run too, even one of other settings (without it: refused)
+    other = RefineConfig(iterations=0, demos_per_iteration=1, eval_episodes=6)
+    with pytest.raises(PipelineError, match=r"a different refine run .* --out or --overwrite"):
+        Refiner(world.stages(), other, out).run(base, "r0")
+    again = Refiner(world.stages(), other, out).run(base, "r0", overwrite=True)
+    assert again.rows[0]["n_eval"] == 6 and len(world.trained) == 2
 
 
 def test_a_relative_base_path_outside_out_dir_resolves_in_rows_and_state(tmp_path, monkeypatch):

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dockrl.pipeline.refine.loop import Request
-from dockrl.pipeline.refine.sim import SimStages, _scenario, takeover_picture
+from dockrl.errors import OutputExistsError, PipelineError
+from dockrl.pipeline.refine.loop import RefineConfig, Request
+from dockrl.pipeline.refine.sim import SimStages, _scenario, run_refine, takeover_picture
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.ingest import ingest
 from dockrl.pipeline.stages.teleop import record_demonstrations
@@ -86,3 +87,18 @@ def test_takeover_picture_and_request_fields(tmp_path, policy):
     assert fields["picture"] == "iteration-1-takeover-00.png"
     assert list(fields["perceived_state"]) == ["d", "phi", "alpha"]
     assert sim.describe(req, None, tmp_path / "x") == {}
+
+
+def test_run_refine_checks_out_dir_before_any_work(tmp_path):
+    out, hub = tmp_path / "out", tmp_path / "hub"
+    (out / "base").mkdir(parents=True)
+    (out / "base" / "x").write_text("data")
+    with pytest.raises(OutputExistsError, match=r"out: already exists and is not a refine run"):
+        run_refine(out / "base", "dock-forward", out, RefineConfig(), hub=hub)
+    with pytest.raises(PipelineError, match=r"out: overwrite=True would delete the dataset"):
+        run_refine(out / "base", "dock-forward", out, RefineConfig(), hub=hub, overwrite=True)
+    with pytest.raises(PipelineError, match=r"out: overwrite=True would delete the hub"):
+        run_refine(tmp_path / "ds", "dock-forward", out, RefineConfig(), hub=out, overwrite=True)
+    with pytest.raises(PipelineError, match=r"recordings and overwrite=True: give one of them"):
+        run_refine(out, "dock-forward", out, RefineConfig(), recordings=[out], overwrite=True)
+    assert (out / "base" / "x").read_text() == "data" and not (hub / "repos").exists()
