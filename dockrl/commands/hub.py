@@ -295,12 +295,17 @@ def branch_cmd(ctx: click.Context, ref: str, name: str) -> None:
 @click.argument("ref")
 @click.argument("dest", type=click.Path(path_type=Path))
 @click.option("--link", is_flag=True, help="Hardlink read-only files instead of copying.")
+@click.option("--overwrite", is_flag=True, help="Replace a non-empty DEST.")
 @click.pass_context
-def checkout_cmd(ctx: click.Context, ref: str, dest: Path, link: bool) -> None:
-    """Write revision REF as a plain LeRobot v3.0 directory DEST."""
+def checkout_cmd(ctx: click.Context, ref: str, dest: Path, link: bool, overwrite: bool) -> None:
+    """Write revision REF as a plain LeRobot v3.0 directory DEST.
+
+    A non-empty DEST is refused unless --overwrite (which replaces it only
+    once the checkout is complete).
+    """
     hub = _hub(ctx)
     rev = hub.resolve(ref)
-    out = hub.checkout(rev.spec, dest, link=link)
+    out = hub.checkout(rev.spec, dest, link=link, overwrite=overwrite)
     click.echo(f"checked out {rev.repo}@{rev.short} to {out}")
 
 

@@ -61,7 +61,8 @@ from dockrl.datasets.hub_model import (
     sha_bytes,
 )
 from dockrl.datasets.hub_objects import FileEntry, ObjectStore, sha256_file, write_atomic
-from dockrl.datasets.temporaries import make_temp_dir, release
+from dockrl.datasets.outputs import refuse_existing
+from dockrl.datasets.temporaries import make_temp_dir, move_into_place
 from dockrl.errors import (
     DatasetError,
     HubCorruptError,
@@ -441,27 +442,25 @@ class Hub:
                     pass
             self.objects.copy_to(entry, target, what, mode=mode)
 
-    def checkout(self, ref: str, dest_dir: Path | str, *, link: bool = False) -> Path:
+    def checkout(
+        self, ref: str, dest_dir: Path | str, *, link: bool = False, overwrite: bool = False
+    ) -> Path:
         """Write the revision ``ref`` as a plain LeRobot v3.0 directory at ``dest_dir``.
 
         Files are copies (writable) or, with ``link``, hardlinks to the
         read-only objects (fast, no extra space; replace files, do not edit
-        them in place). ``dest_dir`` must not exist or be empty; it appears
-        complete or not at all.
+        them in place). A non-empty ``dest_dir`` is refused
+        (:class:`~dockrl.errors.OutputExistsError`) unless ``overwrite``.
+        The checkout is written beside it and renamed into place, so
+        ``dest_dir`` is the old or the complete new one, never a mix.
         """
         rev = self.resolve(ref)
-        dest = Path(dest_dir)
-        if dest.exists() and (not dest.is_dir() or any(dest.iterdir())):
-            msg = f"{dest}: destination: exists and is not an empty directory"
-            raise HubError(msg)
+        dest = refuse_existing(dest_dir, overwrite)
         with io_errors(dest):
             tmp = make_temp_dir(dest.parent, dest.name)  # owner pid inside; stale ones go
             try:
                 self._populate(rev, tmp, link=link, mode=0o644)
-                release(tmp)
-                if dest.exists():
-                    dest.rmdir()
-                os.replace(tmp, dest)
+                move_into_place(tmp, dest)
             finally:
                 if tmp.exists():
                     force_rmtree(tmp)

@@ -8,6 +8,8 @@ is not mistaken for the owner) and first removes the siblings whose owner
 is gone (:func:`remove_stale`), logging each removal on the ``dockrl``
 logger. A temporary without an owner record, or owned by another host, is
 left alone: nothing can tell whether it is still being written.
+:func:`move_into_place` renames a finished temporary to its target, moving
+what was there aside first and removing it only once the new one is in place.
 """
 
 from __future__ import annotations
@@ -87,3 +89,28 @@ def make_temp_dir(parent: Path, name: str) -> Path:
 def release(tmp: Path) -> None:
     """Drop the owner record (call just before renaming ``tmp`` into place)."""
     (tmp / OWNER_FILE).unlink(missing_ok=True)
+
+
+def move_into_place(tmp: Path, dest: Path) -> None:
+    """Rename the finished ``tmp`` to ``dest``, replacing whatever ``dest`` is.
+
+    The old ``dest`` is renamed to a hidden ``.NAME.old-XXXXXXXX`` sibling
+    first and removed after the rename; if the rename fails it is put back,
+    so ``dest`` is always the old or the new one.
+    """
+    release(tmp)
+    old: Path | None = None
+    if dest.exists() or dest.is_symlink():
+        old = dest.parent / f".{dest.name}.old-{uuid.uuid4().hex[:8]}"
+        os.replace(dest, old)
+    try:
+        os.replace(tmp, dest)
+    except OSError:
+        if old is not None:
+            os.replace(old, dest)
+        raise
+    if old is not None:
+        if old.is_dir() and not old.is_symlink():
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            old.unlink(missing_ok=True)

@@ -28,9 +28,7 @@ they arrive. Data/video files roll over at ``data_files_size_in_mb`` /
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import uuid
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
@@ -67,7 +65,7 @@ from dockrl.datasets.tables import (
     write_histograms,
     write_tasks,
 )
-from dockrl.datasets.temporaries import make_temp_dir, release
+from dockrl.datasets.temporaries import make_temp_dir, move_into_place
 from dockrl.datasets.values import (
     EpisodeTasks,
     check_column,
@@ -594,21 +592,11 @@ class DatasetWriter:
         return self.root
 
     def _move_into_place(self) -> None:
-        old: Path | None = None
-        if self.root.exists():
-            if is_nonempty(self.root) and not self.overwrite:
-                shutil.rmtree(self.tmp, ignore_errors=True)
-                msg = f"{self.root}: appeared while writing; not overwriting it"
-                raise DatasetError(msg)
-            old = self.root.parent / f".{self.root.name}.old-{uuid.uuid4().hex[:8]}"
-            os.replace(self.root, old)
-        release(self.tmp)
-        os.replace(self.tmp, self.root)
-        if old is not None:
-            if old.is_dir():
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                old.unlink(missing_ok=True)
+        if is_nonempty(self.root) and not self.overwrite:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            msg = f"{self.root}: appeared while writing; not overwriting it"
+            raise DatasetError(msg)
+        move_into_place(self.tmp, self.root)
 
     def abort(self) -> None:
         """Discard everything written; ``root`` is left untouched."""

@@ -11,7 +11,7 @@ from click.testing import CliRunner, Result
 
 from dockrl.cli import app
 from dockrl.datasets.hub import Hub
-from dockrl.errors import HubCorruptError, HubError, RevisionNotFoundError
+from dockrl.errors import HubCorruptError, HubError, OutputExistsError, RevisionNotFoundError
 from tests.datasets.test_hub_remote import FakeHfApi
 from tests.datasets.test_hub_support import GRID_SPEC, make_dataset
 
@@ -236,3 +236,17 @@ def test_bad_param_fails_before_hashing(tmp_path: Path) -> None:
     assert not (hub / "repos" / "lab" / "d").exists()
     good = _run(hub, "commit", src, "--repo", "lab/d", "-m", "x", "--param", "k=1")
     assert "hashing files" in good.output
+
+
+def test_checkout_refuses_a_non_empty_destination_unless_overwrite(tmp_path: Path) -> None:
+    hub = tmp_path / "hub"
+    Hub(hub).commit("lab/dock", make_dataset(tmp_path / "ds"), message="m")
+    dest = tmp_path / "co"
+    dest.mkdir()
+    (dest / "mine.txt").write_text("keep")
+    err = _fails(hub, "checkout", "lab/dock", str(dest))
+    assert isinstance(err, OutputExistsError) and str(err).startswith(f"{dest}: already exists")
+    assert [p.name for p in dest.iterdir()] == ["mine.txt"]
+    out = _run(hub, "checkout", "lab/dock", str(dest), "--overwrite").output
+    assert f"to {dest}" in out
+    assert not (dest / "mine.txt").exists() and (dest / "meta" / "info.json").is_file()

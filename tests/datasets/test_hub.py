@@ -27,6 +27,7 @@ from dockrl.errors import (
     HubCorruptError,
     HubError,
     HubLockError,
+    OutputExistsError,
     RevisionNotFoundError,
 )
 from tests.datasets.test_hub_support import make_dataset
@@ -249,10 +250,40 @@ def test_checkout_copies_are_independent_of_the_store(hub: Hub, tmp_path: Path) 
     out = hub.checkout(rev.spec, tmp_path / "co")
     (out / "meta" / "info.json").write_text("changed")
     assert hub.verify().ok
-    with pytest.raises(HubError, match=r"co: destination: exists and is not an empty directory"):
+    with pytest.raises(OutputExistsError, match=rf"^{out}: already exists \(pass overwrite=True"):
         hub.checkout(rev.spec, out)
+    assert (out / "meta" / "info.json").read_text() == "changed"
     (tmp_path / "empty").mkdir()
     assert (hub.checkout(rev.spec, tmp_path / "empty") / "meta" / "info.json").is_file()
+
+
+def test_checkout_overwrite_replaces_the_destination_only_once_complete(
+    hub: Hub, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    rev = hub.commit("lab/dock", make_dataset(tmp_path / "ds"), message="m")
+    dest = tmp_path / "co"
+    dest.mkdir()
+    (dest / "stale.txt").write_text("old")
+    real_populate = Hub._populate
+
+    def half_then_fail(self: Hub, rev: object, target: Path, **kwargs: object) -> None:
+        real_populate(self, rev, target, **kwargs)
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Hub, "_populate", half_then_fail)
+    with pytest.raises(HubError, match=r"co: io: .*No space left on device"):
+        hub.checkout(rev.spec, dest, overwrite=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["co", "ds", "hub"]  # no temporaries
+    assert [p.name for p in dest.iterdir()] == ["stale.txt"]  # nothing lost
+    monkeypatch.undo()
+    out = hub.checkout(rev.spec, dest, overwrite=True)
+    assert out == dest and not (dest / "stale.txt").exists()
+    assert json.loads((dest / "meta" / "info.json").read_text()) == json.loads(
+        (tmp_path / "ds" / "meta" / "info.json").read_text()
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["co", "ds", "hub"]
+    (tmp_path / "afile").write_text("x")  # a file is replaced too
+    assert (hub.checkout(rev.spec, tmp_path / "afile", overwrite=True) / "meta").is_dir()
 
 
 def test_linked_checkout_and_materialize_are_read_only(hub: Hub, tmp_path: Path) -> None:

@@ -16,7 +16,13 @@ import pytest
 
 from dockrl.datasets.hub import Hub
 from dockrl.datasets.info import Feature
-from dockrl.datasets.temporaries import OWNER_FILE, make_temp_dir, owner_gone, remove_stale
+from dockrl.datasets.temporaries import (
+    OWNER_FILE,
+    make_temp_dir,
+    move_into_place,
+    owner_gone,
+    remove_stale,
+)
 from dockrl.datasets.writer import write_dataset
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -103,3 +109,33 @@ def test_hub_checkout_removes_a_stale_checkout_temporary(tmp_path: Path) -> None
     hub.checkout("lab/t", tmp_path / "out")
     assert not stale.exists() and (tmp_path / "out/meta/info.json").is_file()
     assert not (tmp_path / "out" / OWNER_FILE).exists()
+
+
+def test_move_into_place_replaces_the_target_or_puts_it_back(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    dest = tmp_path / "out"
+    dest.mkdir()
+    (dest / "old.txt").write_text("old")
+    tmp = make_temp_dir(tmp_path, "out")
+    (tmp / "new.txt").write_text("new")
+    real_replace = os.replace
+
+    def refuse_the_new_one(src: object, dst: object) -> None:
+        if Path(str(src)) == tmp:
+            raise OSError(28, "No space left on device")
+        real_replace(src, dst)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(os, "replace", refuse_the_new_one)
+    with pytest.raises(OSError, match="No space left"):
+        move_into_place(tmp, dest)
+    assert [p.name for p in dest.iterdir()] == ["old.txt"]  # put back
+    assert {p.name for p in tmp_path.iterdir()} == {"out", tmp.name}
+    monkeypatch.undo()
+    move_into_place(tmp, dest)
+    assert sorted(p.name for p in dest.iterdir()) == ["new.txt"]  # no owner record either
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]  # the old one is gone
+    tmp = make_temp_dir(tmp_path, "file")
+    (tmp_path / "file").write_text("a file")
+    move_into_place(tmp, tmp_path / "file")
+    assert (tmp_path / "file").is_dir()
