@@ -1,7 +1,17 @@
 """The CLI's choice lists, each read from the registry that defines the choices
-(so a new task, executor, selection mode or activation appears in every command)."""
+(so a new task, executor, selection mode or activation appears in every command).
+
+``--env`` is a :class:`RegistryChoice`: its choices are read from the task
+registry whenever click uses them (parsing, ``--help``, completion), so a task
+registered after the command module was imported is accepted.
+"""
 
 from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import click
 
 from dockrl.evaluation.tasks import PERCEPTIONS, task_ids
 from dockrl.executors import EXECUTORS
@@ -9,14 +19,41 @@ from dockrl.pipeline.stages.train import ACTIVATIONS, ALGORITHMS
 from dockrl.training.selection import SELECTIONS
 
 
+class RegistryChoice(click.Choice[str]):
+    """A :class:`click.Choice` whose choices are ``read()`` each time they are used."""
+
+    def __init__(self, read: Callable[[], Sequence[str]]) -> None:
+        self._read = read
+        super().__init__(())
+
+    @property
+    def choices(self) -> tuple[str, ...]:
+        """The registry's current choices."""
+        return tuple(self._read())
+
+    @choices.setter
+    def choices(self, _value: Any) -> None:
+        """Ignored: ``click.Choice.__init__`` assigns the (empty) initial choices."""
+
+
 def tasks() -> list[str]:
-    """``--env`` of commands that take any task (evaluate)."""
+    """The ids of every registered task."""
     return task_ids()
 
 
 def docking_tasks() -> list[str]:
-    """``--env`` of commands that need a docking task (teleop-sim, refine)."""
+    """The ids of the registered docking tasks."""
     return task_ids(docking=True)
+
+
+def task_choice() -> RegistryChoice:
+    """``--env`` of commands that take any task (evaluate)."""
+    return RegistryChoice(tasks)
+
+
+def docking_task_choice() -> RegistryChoice:
+    """``--env`` of commands that need a docking task (teleop-sim, refine)."""
+    return RegistryChoice(docking_tasks)
 
 
 #: ``--perception``: the docking tasks' perception modes.

@@ -51,7 +51,7 @@ def format_summary(s: dict[str, Any]) -> list[str]:
     "--env",
     "env",
     required=True,
-    type=click.Choice(choices.tasks()),
+    type=choices.task_choice(),
 )
 @click.option("--episodes", required=True, type=click.IntRange(min=1), help="Test trials.")
 @click.option("--seed", default=default_of(evaluate, "seed"), show_default=True, type=int)

@@ -28,7 +28,7 @@ def _cells(text: str) -> tuple[int, ...]:
 @click.command(name="refine")
 @click.argument("dataset")
 @click.argument("more_recordings", nargs=-1, type=click.Path(path_type=Path))
-@click.option("--env", type=click.Choice(choices.docking_tasks()), required=True)
+@click.option("--env", type=choices.docking_task_choice(), required=True)
 @click.option(
     "--iterations", type=int, default=R.iterations, show_default=True, help="Iteration budget."
 )

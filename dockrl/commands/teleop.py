@@ -16,7 +16,7 @@ from dockrl.pipeline.stages.teleop import record_demonstrations
     "--env",
     "env",
     required=True,
-    type=click.Choice(choices.docking_tasks()),
+    type=choices.docking_task_choice(),
     help="Docking task to demonstrate.",
 )
 @click.option(

@@ -1,0 +1,67 @@
+"""The CLI's choice lists: ``--env`` reads the task registry when a command is parsed."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+from click.testing import CliRunner
+
+from dockrl.cli import app
+from dockrl.commands import choices
+from dockrl.evaluation.docking.scenario import FORWARD
+from dockrl.evaluation.tasks import Task, registered_task
+
+LATE = Task(
+    "dock-late",
+    "dockrl-test/DockLate-v0",
+    "dockrl.evaluation.docking.envs:DockForwardEnv",
+    ("d", "phi", "alpha"),
+    ("cm", "cm", "rad"),
+    "dock-forward",
+    scenario=FORWARD,
+    state_type="test_msgs/msg/LateDockState",
+)
+
+
+def _command(name: str) -> click.Command:
+    command = app.get_command(click.Context(app), name)  # imports the command module
+    assert command is not None
+    return command
+
+
+def test_a_task_registered_after_import_is_an_env_choice(tmp_path: Path) -> None:
+    commands = {name: _command(name) for name in ("evaluate", "teleop-sim", "refine")}
+    args = {
+        "evaluate": ["policy", "--episodes", "1"],
+        "teleop-sim": ["--out", str(tmp_path / "rec")],
+        "refine": ["dataset", "--out", str(tmp_path / "out")],
+    }
+    with registered_task(LATE):
+        for name, command in commands.items():
+            ctx = command.make_context(name, [*args[name], "--env", "dock-late"])
+            assert ctx.params["env"] == "dock-late", name
+        assert "dock-late" in CliRunner().invoke(app, ["evaluate", "--help"]).output
+        # parsed: the run fails on the missing policy, not on --env
+        args_late = ["evaluate", str(tmp_path / "nope"), "--env", "dock-late", "--episodes", "1"]
+        res = CliRunner().invoke(app, args_late)
+        assert res.exit_code == 1 and "nope" in str(res.exception)
+    assert "dock-late" not in CliRunner().invoke(app, ["evaluate", "--help"]).output
+
+
+def test_an_unknown_env_is_a_usage_error_listing_the_choices() -> None:
+    res = CliRunner().invoke(app, ["teleop-sim", "--env", "gridworld", "--out", "x"])
+    assert res.exit_code == 2
+    assert (
+        "Invalid value for '--env': 'gridworld' is not one of 'dock-backward', 'dock-forward'."
+        in res.output
+    )
+    assert "[dock-backward|dock-forward]" in CliRunner().invoke(app, ["refine", "--help"]).output
+
+
+def test_registry_choice_reads_its_source_on_every_use() -> None:
+    source = ["a"]
+    choice = choices.RegistryChoice(lambda: source)
+    assert choice.convert("a", None, None) == "a"
+    source.append("b")
+    assert choice.choices == ("a", "b") and choice.convert("b", None, None) == "b"
