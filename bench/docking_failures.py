@@ -30,13 +30,11 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.evaluation.docking.envs import DockBackwardEnv, DockForwardEnv
-from dockrl.evaluation.docking.scenario import SCENARIOS
+from dockrl.evaluation.docking.scenario import Scenario
 from dockrl.evaluation.docking.teleop import ExpertOperator, OperatorNoise
+from dockrl.evaluation.tasks import get_task
 from dockrl.experiments.table23 import PROTOCOLS, reproduce_docking
 from dockrl.training.policy import Policy
-
-ENVS = {"dock-forward": DockForwardEnv, "dock-backward": DockBackwardEnv}
 
 
 def _demo_cells(root: Path) -> set[tuple[int, ...]]:
@@ -55,12 +53,12 @@ def _demo_cells(root: Path) -> set[tuple[int, ...]]:
     return cells
 
 
-def _pose_err(scn: str, pose: list[float]) -> list[float]:
-    dx, dy, dyaw = SCENARIOS[scn].pose_error((pose[0], pose[1], pose[2]))
+def _pose_err(scn: Scenario, pose: list[float]) -> list[float]:
+    dx, dy, dyaw = scn.pose_error((pose[0], pose[1], pose[2]))
     return [round(100 * dx, 1), round(100 * dy, 1), round(float(np.degrees(dyaw)), 1)]
 
 
-def analyse_arm(root: Path, arm: str, scn: str) -> dict[str, Any]:
+def analyse_arm(root: Path, arm: str, scn: Scenario) -> dict[str, Any]:
     policy = Policy.load(root / f"policy-{arm}")
     demo = _demo_cells(root)
     recs = [json.loads(line) for line in (root / f"eval-{arm}" / "trajectories.jsonl").open()]
@@ -101,7 +99,9 @@ def analyse_arm(root: Path, arm: str, scn: str) -> dict[str, Any]:
 
 
 def expert(env_name: str, seeds: list[int]) -> dict[str, Any]:
-    env = ENVS[env_name]()
+    import gymnasium as gym
+
+    env = gym.make(get_task(env_name, docking=True).gym_id).unwrapped
     op = ExpertOperator(env.scenario, noise=OperatorNoise(0.0))
     rng = np.random.default_rng(0)
     out: Counter[str] = Counter()
@@ -118,7 +118,7 @@ def expert(env_name: str, seeds: list[int]) -> dict[str, Any]:
 
 def one_seed(table: str, test_trials: int, seed: int) -> dict[str, Any]:
     proto = PROTOCOLS[table]
-    scn = "forward" if proto.env == "dock-forward" else "backward"
+    scn = get_task(proto.env, docking=True).scenario
     with tempfile.TemporaryDirectory(prefix="dockrl-failures-") as tmp:
         root = Path(tmp)
         res = reproduce_docking(table, test_trials=test_trials, seed=seed, work_dir=root)

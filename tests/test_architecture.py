@@ -83,3 +83,25 @@ def test_no_import_cycle_between_modules() -> None:
         if module not in state:
             visit(module, [module])
     assert cycles == []
+
+
+def test_a_tasks_scenario_is_looked_up_only_in_the_task_registry() -> None:
+    """Outside the registry (``evaluation/tasks.py``) and the env classes that own
+    their scenario (``evaluation/docking/envs.py``), nothing in dockrl or bench
+    imports a scenario by name: they ask ``get_task(env).scenario``."""
+    root = Path(dockrl.__file__).parent.parent
+    allowed = {"dockrl/evaluation/tasks.py", "dockrl/evaluation/docking/envs.py"}
+    found = []
+    for path in sorted(
+        [*root.joinpath("dockrl").rglob("*.py"), *root.joinpath("bench").glob("*.py")]
+    ):
+        rel = path.relative_to(root).as_posix()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (
+                isinstance(node, ast.ImportFrom)
+                and node.module == "dockrl.evaluation.docking.scenario"
+            ):
+                names = {a.name for a in node.names} & {"FORWARD", "BACKWARD", "SCENARIOS"}
+                if names and rel not in allowed:
+                    found.append(f"{rel}: {sorted(names)}")
+    assert found == []

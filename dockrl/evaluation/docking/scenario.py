@@ -264,5 +264,3 @@ BACKWARD = Scenario(
     # "its left shoulder as well as its face are oriented towards the landmark"
     start_pan=math.pi / 2,
 )
-
-SCENARIOS: dict[str, Scenario] = {"forward": FORWARD, "backward": BACKWARD}
