@@ -39,6 +39,14 @@ import numpy.typing as npt
 import pyarrow as pa
 
 from dockrl.datasets.data_files import DataFiles
+from dockrl.datasets.episode_input import (
+    encode_frames,
+    episode_timestamps,
+    is_encoded,
+    numeric_columns,
+    reused_pixel_stats,
+    task_indices,
+)
 from dockrl.datasets.info import (
     DEFAULT_CHUNKS_SIZE,
     DEFAULT_DATA_FILE_SIZE_IN_MB,
@@ -68,20 +76,15 @@ from dockrl.datasets.tables import (
 from dockrl.datasets.temporaries import make_temp_dir, move_into_place
 from dockrl.datasets.values import (
     EpisodeTasks,
-    check_column,
     check_image,
     check_value,
     encoded_images,
 )
-from dockrl.datasets.video import VideoConfig, probe_video_info
+from dockrl.datasets.video import VideoConfig, VideoEncoder, probe_video_info
 from dockrl.datasets.video_files import CameraFiles, SourceVideo, Span
 from dockrl.errors import DatasetError, FeatureError
 
 NDArray = npt.NDArray[Any]
-
-
-#: Default columns whose episode statistics a caller may give (unchanged from a source).
-_COPYABLE = ("timestamp", "frame_index")
 
 
 class DatasetWriter:
@@ -238,10 +241,7 @@ class DatasetWriter:
         for key, value in values.items():
             feat = self._user[key]
             if feat.is_video:  # queued first: the encoder thread works during the histogram
-                encoder = self._cameras[key].encoder
-                if encoder is None:  # pragma: no cover - opened by _start_episode_videos
-                    raise DatasetError(f"{self.root}: {key}: no open video file")
-                encoder.add(value)
+                self._encoder(key).add(value)
             if feat.is_visual:
                 self._ep_hist[key].add(value)
             if feat.dtype == "image":
@@ -284,10 +284,7 @@ class DatasetWriter:
             columns[key] = self._buf[key]
             if not feat.is_visual:
                 stats[key] = numeric_stats(np.stack(self._buf[key]))
-        spans = {
-            k: Span(s.chunk, s.file, s.from_timestamp, s.from_timestamp + n / self.fps)
-            for k, s in self._ep_video_from.items()
-        }
+        spans = {k: self._own_span(k, n) for k in self._ep_video_from}
         ep = self._commit(
             columns,
             stats,
@@ -343,52 +340,31 @@ class DatasetWriter:
             msg = f"{ep_where}: missing feature(s) {missing}"
             raise FeatureError(msg)
         given_h, given_s = dict(histograms or {}), dict(stats or {})
-        out_cols: dict[str, Any] = {}
-        ep_stats: dict[str, Stats] = {k: given_s[k] for k in _COPYABLE if k in given_s}
-        for key, feat in self._user.items():
-            if not feat.is_visual:
-                out_cols[key] = check_column(columns[key], feat, n, f"{ep_where}: {key}")
-                given = given_s.get(key)
-                ep_stats[key] = numeric_stats(out_cols[key]) if given is None else given
-        if isinstance(tasks, EpisodeTasks):
-            ids = np.asarray([self._task_id(t) for t in tasks.texts], dtype=np.int64)
-            task_ids = ids[np.asarray(tasks.index, dtype=np.int64).reshape(-1)]
-        else:
-            task_ids = np.asarray([self._task_id(t) for t in tasks], dtype=np.int64)
-        ts = columns.get("timestamp")
-        timestamps = (
-            np.arange(n, dtype=np.float64) / self.fps
-            if ts is None
-            else check_column(ts, Feature("float32", (1,)), n, f"{ep_where}: timestamp")
-        )
+        out_cols, ep_stats = numeric_columns(self._user, columns, n, given_s, ep_where)
+        task_ids = task_indices(tasks, self._task_id)
+        timestamps = episode_timestamps(columns, n, self.fps, ep_where)
         hists: dict[str, ImageHistogram] = {}
         spans: dict[str, Span] = {}
         for key in self._visual:
             value, feat = visual[key], self._user[key]
             where = f"{ep_where}: {key}"
-            encoded = isinstance(value, np.ndarray) and value.dtype == object
-            if isinstance(value, SourceVideo) or encoded:
-                if isinstance(value, SourceVideo) != feat.is_video:
-                    msg = f"{where}: a {feat.dtype} feature cannot take {type(value).__name__}"
-                    raise FeatureError(msg)
-                if key in given_h:
-                    hists[key] = given_h[key]
-                elif key in given_s:
-                    ep_stats[key] = given_s[key]
+            if isinstance(value, SourceVideo) or is_encoded(value):
+                pixel_stats = reused_pixel_stats(key, value, feat, given_h, given_s, where)
+                if isinstance(pixel_stats, ImageHistogram):
+                    hists[key] = pixel_stats
                 else:
-                    msg = f"{where}: reused pixels need histograms[{key!r}] or stats[{key!r}]"
-                    raise DatasetError(msg)
+                    ep_stats[key] = pixel_stats
                 if isinstance(value, SourceVideo):
                     spans[key] = self._cameras[key].adopt(value)
                 elif isinstance(value, np.ndarray):
                     out_cols[key] = encoded_images(value, n, where)
+            elif feat.is_video:  # encoded streaming into this episode's video file
+                self._start_episode_videos([key])
+                hists[key], _ = encode_frames(value, feat, n, where, self._encoder(key).add)
+                spans[key] = self._own_span(key, n)
             else:
-                hists[key], span, pngs = self._encode_stream(key, feat, value, n, where)
-                if span is not None:
-                    spans[key] = span
-                if pngs is not None:
-                    out_cols[key] = pngs
-        return self._commit(out_cols, ep_stats, timestamps.reshape(-1), task_ids, spans, hists)
+                hists[key], out_cols[key] = encode_frames(value, feat, n, where)
+        return self._commit(out_cols, ep_stats, timestamps, task_ids, spans, hists)
 
     def _task_id(self, task: str) -> int:
         known = self._tasks.get(task)
@@ -399,39 +375,16 @@ class DatasetWriter:
             raise FeatureError(msg)
         return self._tasks.setdefault(task, len(self._tasks))
 
-    def _encode_stream(
-        self, key: str, feat: Feature, frames: Iterable[NDArray], n: int, where: str
-    ) -> tuple[ImageHistogram, Span | None, list[bytes] | None]:
-        hist = ImageHistogram()
-        span: Span | None = None
-        pngs: list[bytes] | None = None
-        encoder = None
-        if feat.is_video:
-            self._start_episode_videos([key])
-            encoder = self._cameras[key].encoder
-            start = self._ep_video_from[key]
-        else:
-            pngs = []
-        count = 0
-        for frame in frames:
-            if count == n:
-                count += 1
-                break
-            img = check_image(frame, feat, f"{where}: frame {count}")
-            if encoder is not None:
-                encoder.add(img)
-            else:
-                pngs.append(encode_png(img))  # type: ignore[union-attr]
-            hist.add(img)
-            count += 1
-        if count != n:
-            msg = f"{where}: {'more' if count > n else count} frames for {n} rows"
-            raise FeatureError(msg)
-        if feat.is_video:
-            span = Span(
-                start.chunk, start.file, start.from_timestamp, start.from_timestamp + n / self.fps
-            )
-        return hist, span, pngs
+    def _own_span(self, key: str, n: int) -> Span:
+        """The span of this episode's ``n`` frames in ``key``'s own (encoded) video file."""
+        s = self._ep_video_from[key]
+        return Span(s.chunk, s.file, s.from_timestamp, s.from_timestamp + n / self.fps)
+
+    def _encoder(self, key: str) -> VideoEncoder:
+        encoder = self._cameras[key].encoder
+        if encoder is None:  # pragma: no cover - opened by _start_episode_videos
+            raise DatasetError(f"{self.root}: {key}: no open video file")
+        return encoder
 
     def _commit(
         self,
