@@ -145,7 +145,7 @@ def command(
     the same --out continues that run; any other non-empty --out is refused
     unless --overwrite.
     """
-    from rich.console import Console
+    from dockrl.commands.progress import ProgressDisplay
 
     if more_recordings and not add:
         msg = f"{more_recordings[0]}: unexpected argument (recordings go after --add)"
@@ -172,13 +172,7 @@ def command(
         stop_at_target=not run_budget,
         cells=_cells(cells),
     )
-    console = Console(stderr=True)
-    with console.status("refine: starting") as status:
-
-        def progress(message: str) -> None:
-            status.update(f"refine: {message}")
-            console.log(message)
-
+    with ProgressDisplay(log_messages=True) as progress:
         result, paths = run_refine(
             dataset,
             env,
