@@ -25,8 +25,6 @@ continues. All progress is kept in ``DIR/state.json``.
 
 from __future__ import annotations
 
-import json
-import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -35,8 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.datasets.outputs import is_nonempty
-from dockrl.errors import OutputExistsError, PipelineError
+from dockrl.errors import PipelineError
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.outcomes import (
     OUTCOMES,
@@ -46,6 +43,15 @@ from dockrl.pipeline.refine.outcomes import (
     demos_to_target,
     evaluation_row,
     paired_columns,
+)
+from dockrl.pipeline.refine.outdir import (
+    STATE_FILE,
+    check_out_dir,
+    fresh,
+    iter_dir,
+    read_json,
+    recording_under,
+    relative,
 )
 from dockrl.pipeline.refine.requests import (
     Describe,
@@ -82,7 +88,6 @@ __all__ = [
     "RefineStages",
     "Refiner",
     "Request",
-    "check_out_dir",
     "derive_seed",
     "load_config",
 ]
@@ -90,7 +95,6 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 #: The arm the others are compared with (when it is one of the arms).
 CONTROL_ARM = RANDOM
-STATE_FILE = "state.json"
 
 #: (recordings, out_dir, seed) -> [(recording, index of the request it answers)]
 Collect = Callable[[Sequence[Request], Path, int], list[tuple[Path, int]]]
@@ -235,15 +239,15 @@ class RefineResult:
 
     def outcomes(self, arm: str, iteration: int) -> EpisodeOutcomes:
         """The stored per-episode evaluation of one arm at one iteration."""
-        path = _iter_dir(self.out_dir, arm, iteration) / "evaluation.json"
-        return EpisodeOutcomes.from_dict(_read_json(path))
+        path = iter_dir(self.out_dir, arm, iteration) / "evaluation.json"
+        return EpisodeOutcomes.from_dict(read_json(path))
 
     def requests(self, arm: str, iteration: int) -> list[Request]:
         """The requests made after evaluating ``iteration`` (empty if none)."""
-        path = _iter_dir(self.out_dir, arm, iteration) / "requested.json"
+        path = iter_dir(self.out_dir, arm, iteration) / "requested.json"
         if not path.exists():
             return []
-        return [Request.from_dict(r) for r in _read_json(path)["requests"]]
+        return [Request.from_dict(r) for r in read_json(path)["requests"]]
 
     def requested(self, arm: str, iteration: int) -> FloatArray | None:
         """The requested starts (workspace coordinates) after ``iteration`` (None if none)."""
@@ -251,68 +255,6 @@ class RefineResult:
         if not reqs:
             return None
         return np.asarray([r.start for r in reqs], dtype=np.float64)
-
-
-def check_out_dir(out_dir: Path | str, overwrite: bool = False) -> Path:
-    """``out_dir`` if a run may start or continue there, else :class:`OutputExistsError`.
-
-    A refine run (``state.json``) is continued and a missing or empty
-    directory starts one; anything else is refused unless ``overwrite``
-    (:meth:`Refiner.run` then replaces it).
-    """
-    out = Path(out_dir)
-    if not overwrite and not (out / STATE_FILE).is_file() and is_nonempty(out):
-        msg = f"{out}: already exists and is not a refine run (no {STATE_FILE}); "
-        raise OutputExistsError(msg + "pass overwrite=True / --overwrite to replace it")
-    return out
-
-
-def _fresh(path: Path) -> Path:
-    """``path`` with what is there removed (a leftover of an interrupted run, or --overwrite)."""
-    if path.is_dir():
-        shutil.rmtree(path)
-    elif path.exists():
-        path.unlink()
-    return path
-
-
-def _relative(path: Path, root: Path) -> str:
-    """``path`` relative to ``root`` when inside it (rows stay valid if DIR moves), else absolute.
-
-    (A relative path outside ``root`` would be read back as inside it.)
-    """
-    try:
-        return str(path.resolve().relative_to(root.resolve()))
-    except ValueError:
-        return str(path.resolve())
-
-
-def _recording_under(path: Path, out: Path) -> dict[str, str]:
-    """``{"recording": path relative to out}`` for a recording the loop wrote itself.
-
-    The refine output directory may be a temporary one renamed afterwards (the
-    runner's atomic stage outputs), so an absolute path would go stale; a
-    recording given by the user (``--add``) keeps its path as given.
-    """
-    try:
-        return {"recording": Path(path).resolve().relative_to(Path(out).resolve()).as_posix()}
-    except ValueError:
-        return {}
-
-
-def _iter_dir(out: Path, arm: str, iteration: int) -> Path:
-    return out / "arms" / arm / f"iteration-{iteration}"
-
-
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as err:
-        msg = f"{path}: missing (not a refine output directory?)"
-        raise PipelineError(msg) from err
-    except json.JSONDecodeError as err:
-        msg = f"{path}: line {err.lineno}: invalid JSON: {err.msg}"
-        raise PipelineError(msg) from err
 
 
 _write_json = write_json
@@ -345,7 +287,7 @@ class Refiner:
         """
         check_out_dir(self.out, overwrite)
         if overwrite:
-            _fresh(self.out)
+            fresh(self.out)
         elif (self.out / STATE_FILE).is_file():
             return self._continue(revision)
         base = Path(dataset).resolve()  # the state must not depend on the working directory
@@ -368,7 +310,7 @@ class Refiner:
 
     def _continue(self, revision: str) -> RefineResult:
         path = self.out / STATE_FILE
-        state = _read_json(path)
+        state = read_json(path)
         same = (
             state.get("base", {}).get("revision") == revision
             and state.get("config") == self.config.to_dict()
@@ -391,7 +333,7 @@ class Refiner:
 
     def resume(self, recordings: Sequence[Path]) -> RefineResult:
         """Add the operator's recordings for the pending request and continue."""
-        self.state = _read_json(self.out / STATE_FILE)
+        self.state = read_json(self.out / STATE_FILE)
         pending = self.state.get("pending")
         if self.state.get("status") != "awaiting_demos" or not pending:
             msg = f"{self.out / STATE_FILE}: status: no demonstrations were requested"
@@ -458,7 +400,7 @@ class Refiner:
                     "refine",
                     f"{arm}: recording {len(reqs)} demonstrations (iteration {k1})",
                 )
-                rec_dir = _fresh(_iter_dir(self.out, arm, k1) / "recordings")
+                rec_dir = fresh(iter_dir(self.out, arm, k1) / "recordings")
                 seed = derive_seed(cfg.seed, k1, STRATEGIES.index(arm), 7)
                 got = self.stages.collect([Request.from_dict(r) for r in reqs], rec_dir, seed)
                 by_arm[arm] = [(Path(f), int(i)) for f, i in got]
@@ -478,12 +420,12 @@ class Refiner:
         out: dict[str, EpisodeOutcomes] = {}
         for arm in self.arms:
             st = self.state["arms"][arm]
-            d = _iter_dir(self.out, arm, k)
+            d = iter_dir(self.out, arm, k)
             if st["revision"] in done:
                 policy, res = done[st["revision"]]
             else:
                 say(self.progress, "refine", f"{arm}: training on {st['revision']} (iteration {k})")
-                policy_dir = _fresh(d / "policy")
+                policy_dir = fresh(d / "policy")
                 policy = str(self.stages.train(Path(st["dataset"]), policy_dir, cfg.seed))
                 say(
                     self.progress,
@@ -504,9 +446,9 @@ class Refiner:
             st = self.state["arms"][arm]
             policy = done[st["revision"]][0]
             summary = self.stages.summarize(Path(st["dataset"]))
-            rel = _relative(Path(policy), self.out)
+            rel = relative(Path(policy), self.out)
             row = evaluation_row(arm, k, st["revision"], st["demos"], summary, out[arm], rel)
-            row |= {"eval_seed": eval_seed, "dataset": _relative(Path(st["dataset"]), self.out)}
+            row |= {"eval_seed": eval_seed, "dataset": relative(Path(st["dataset"]), self.out)}
             if control is not None and arm != control:
                 row |= paired_columns(out[arm], out[control], control)
             rows.append(row)
@@ -551,7 +493,7 @@ class Refiner:
             )
             out[arm] = plan_requests(arm, n, evals[arm], ctx)
             _write_json(
-                _iter_dir(self.out, arm, k) / "requested.json",
+                iter_dir(self.out, arm, k) / "requested.json",
                 {"requests": [r.to_dict() for r in out[arm]]},
             )
         return out
@@ -579,17 +521,17 @@ class Refiner:
                     "arm": arm,
                     "iteration": k,
                     **({"request": f"iteration-{k}-{arm}-{i:02d}"} if i is not None else {}),
-                    **_recording_under(f, self.out),
+                    **recording_under(f, self.out),
                 }
                 for f, i in got
             }
-            d = _iter_dir(self.out, arm, k)
+            d = iter_dir(self.out, arm, k)
             say(
                 self.progress, "refine", f"{arm}: ingesting {len(files)} recordings (iteration {k})"
             )
-            raw = self.stages.ingest(files, base, _fresh(d / "ingested"))
-            disc = self.stages.discretize(raw, base, _fresh(d / "discretized"))
-            merged = self.stages.merge(Path(st["dataset"]), disc, _fresh(d / "dataset"), provenance)
+            raw = self.stages.ingest(files, base, fresh(d / "ingested"))
+            disc = self.stages.discretize(raw, base, fresh(d / "discretized"))
+            merged = self.stages.merge(Path(st["dataset"]), disc, fresh(d / "dataset"), provenance)
             lineage = {
                 "parent": st["revision"],
                 "stage": "refine",
@@ -627,4 +569,4 @@ class Refiner:
 
 def load_config(out_dir: Path | str) -> RefineConfig:
     """The configuration of an existing refine run (for ``--add``)."""
-    return RefineConfig.from_dict(_read_json(Path(out_dir) / STATE_FILE)["config"])
+    return RefineConfig.from_dict(read_json(Path(out_dir) / STATE_FILE)["config"])

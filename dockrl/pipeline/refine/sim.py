@@ -43,9 +43,9 @@ from dockrl.pipeline.refine.loop import (
     RefineResult,
     RefineStages,
     Request,
-    check_out_dir,
     load_config,
 )
+from dockrl.pipeline.refine.outdir import check_out_dir
 from dockrl.pipeline.refine.report import write_refine_report
 from dockrl.progress import Progress
 

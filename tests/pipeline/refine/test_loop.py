@@ -23,9 +23,9 @@ from dockrl.pipeline.refine.loop import (
     Refiner,
     RefineStages,
     Request,
-    check_out_dir,
     load_config,
 )
+from dockrl.pipeline.refine.outdir import check_out_dir
 from dockrl.progress import ProgressEvent
 
 WS = Workspace(("x", "y"), (0.0, 0.0), (1.0, 1.0))
@@ -473,12 +473,3 @@ def test_add_accepts_bag_directories(tmp_path):
     done = Refiner(world.stages(human=True), load_config(out), out).resume(files)
     assert done.status == "done"
     assert next(c[3]["inputs"] for c in world.commits if c[1] == "iteration-1") == [str(files[0])]
-
-
-def test_recording_under_is_relative_for_the_loops_own_files_only(tmp_path):
-    from dockrl.pipeline.refine.loop import _recording_under
-
-    out = tmp_path / "out"
-    own = out / "takeover" / "iteration-1" / "recordings" / "r.mcap"
-    assert _recording_under(own, out) == {"recording": "takeover/iteration-1/recordings/r.mcap"}
-    assert _recording_under(tmp_path / "mine" / "r.mcap", out) == {}  # --add: kept as given

@@ -1,0 +1,92 @@
+"""A refine output directory (``DIR``): where a run may go, and its layout.
+
+``DIR/state.json`` holds a run's progress; each arm's iteration lives in
+``DIR/arms/<arm>/iteration-<k>/``. :func:`check_out_dir` is the refine form
+of the one overwrite rule: a refine run is continued, a missing or empty
+directory starts one, anything else is refused unless ``overwrite``.
+Paths kept in the state are relative to ``DIR`` when inside it, so a
+finished ``DIR`` can move (the runner renames its stage outputs into place).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+from dockrl.datasets.outputs import is_nonempty
+from dockrl.errors import OutputExistsError, PipelineError
+
+STATE_FILE = "state.json"
+
+
+def check_out_dir(out_dir: Path | str, overwrite: bool = False) -> Path:
+    """``out_dir`` if a run may start or continue there, else :class:`OutputExistsError`.
+
+    A refine run (``state.json``) is continued and a missing or empty
+    directory starts one; anything else is refused unless ``overwrite``
+    (:meth:`~dockrl.pipeline.refine.loop.Refiner.run` then replaces it).
+
+    >>> check_out_dir("/nonexistent/refine")
+    PosixPath('/nonexistent/refine')
+    """
+    out = Path(out_dir)
+    if not overwrite and not (out / STATE_FILE).is_file() and is_nonempty(out):
+        msg = f"{out}: already exists and is not a refine run (no {STATE_FILE}); "
+        raise OutputExistsError(msg + "pass overwrite=True / --overwrite to replace it")
+    return out
+
+
+def fresh(path: Path) -> Path:
+    """``path`` with what is there removed (a leftover of an interrupted run, or --overwrite)."""
+    if path.is_dir():
+        shutil.rmtree(path)
+    elif path.exists():
+        path.unlink()
+    return path
+
+
+def relative(path: Path, root: Path) -> str:
+    """``path`` relative to ``root`` when inside it (rows stay valid if DIR moves), else absolute.
+
+    (A relative path outside ``root`` would be read back as inside it.)
+    """
+    try:
+        return str(path.resolve().relative_to(root.resolve()))
+    except ValueError:
+        return str(path.resolve())
+
+
+def recording_under(path: Path, out: Path) -> dict[str, str]:
+    """``{"recording": path relative to out}`` for a recording the loop wrote itself.
+
+    The refine output directory may be a temporary one renamed afterwards (the
+    runner's atomic stage outputs), so an absolute path would go stale; a
+    recording given by the user (``--add``) keeps its path as given.
+    """
+    try:
+        return {"recording": Path(path).resolve().relative_to(Path(out).resolve()).as_posix()}
+    except ValueError:
+        return {}
+
+
+def iter_dir(out: Path, arm: str, iteration: int) -> Path:
+    """``DIR/arms/<arm>/iteration-<k>``.
+
+    >>> iter_dir(Path("run"), "random", 2).as_posix()
+    'run/arms/random/iteration-2'
+    """
+    return out / "arms" / arm / f"iteration-{iteration}"
+
+
+def read_json(path: Path) -> Any:
+    """A JSON file of the run; PipelineError naming it when missing or invalid."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as err:
+        msg = f"{path}: missing (not a refine output directory?)"
+        raise PipelineError(msg) from err
+    except json.JSONDecodeError as err:
+        msg = f"{path}: line {err.lineno}: invalid JSON: {err.msg}"
+        raise PipelineError(msg) from err
