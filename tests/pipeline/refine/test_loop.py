@@ -312,11 +312,11 @@ def test_human_operator_gets_a_request_file_then_add_continues(tmp_path):
     other = RefineConfig(iterations=2, demos_per_iteration=2, eval_episodes=6, cells=(2, 2))
     with pytest.raises(PipelineError, match=r"state.json: a different refine run .* exists here"):
         Refiner(world.stages(human=True), other, out).run(tmp_path / "base", "r0")
-    with pytest.raises(PipelineError, match=r"--add: random: no recordings for this arm"):
+    with pytest.raises(PipelineError, match=r"recordings: random: no recordings for this arm"):
         Refiner(world.stages(human=True), load_config(out), out).resume(files[:2])
     stray = tmp_path / "rec" / "my-demo.mcap"
     stray.write_text("[0.1, 0.1]")
-    with pytest.raises(PipelineError, match=r"my-demo.mcap: --add: name it after its request"):
+    with pytest.raises(PipelineError, match=r"my-demo.mcap: recordings: name it after its request"):
         Refiner(world.stages(human=True), load_config(out), out).resume([*files, stray])
     done = Refiner(world.stages(human=True), load_config(out), out).resume(files)
     assert done.status == "done" and done.stop_reason == "iteration budget 1 used"
@@ -350,7 +350,7 @@ def test_bad_config_and_inputs_raise(tmp_path):
     cfg = RefineConfig(iterations=1, demos_per_iteration=1, eval_episodes=2)
     out = tmp_path / "o"
     Refiner(world.stages(human=True), cfg, out).run(_base(tmp_path, [[0.1, 0.1]]), "r0")
-    with pytest.raises(PipelineError, match=r"nope.mcap: --add: no such recording"):
+    with pytest.raises(PipelineError, match=r"nope.mcap: recordings: no such recording"):
         Refiner(world.stages(human=True), cfg, out).resume([tmp_path / "nope.mcap"])
     (out / "state.json").write_text("{broken")
     with pytest.raises(PipelineError, match=r"state.json: line 1: invalid JSON"):
@@ -434,7 +434,9 @@ def test_a_non_empty_out_dir_that_is_not_a_refine_run_is_refused_unless_overwrit
     assert (out / "state.json").is_file() and check_out_dir(out) == out  # a refine run now
     # ... and a refine run too, even one of other settings (without it: refused)
     other = RefineConfig(iterations=0, demos_per_iteration=1, eval_episodes=6)
-    with pytest.raises(PipelineError, match=r"a different refine run .* --out or --overwrite"):
+    with pytest.raises(
+        PipelineError, match=r"a different refine run .* new out_dir, or overwrite=True"
+    ):
         Refiner(world.stages(), other, out).run(base, "r0")
     again = Refiner(world.stages(), other, out).run(base, "r0", overwrite=True)
     assert again.rows[0]["n_eval"] == 6 and len(world.trained) == 2
@@ -467,7 +469,7 @@ def test_add_accepts_bag_directories(tmp_path):
         bag.mkdir(parents=True)
         (bag / "metadata.yaml").write_text(json.dumps([r["start"]["x"], r["start"]["y"]]))
         files.append(bag)
-    with pytest.raises(PipelineError, match=r"plain-dir: --add: no such recording"):
+    with pytest.raises(PipelineError, match=r"plain-dir: recordings: no such recording"):
         (tmp_path / "plain-dir").mkdir()
         Refiner(world.stages(human=True), load_config(out), out).resume([tmp_path / "plain-dir"])
     done = Refiner(world.stages(human=True), load_config(out), out).resume(files)
