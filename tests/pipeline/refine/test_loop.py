@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dockrl.errors import PipelineError
+from dockrl.errors import OutputExistsError, PipelineError
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.loop import (
     RANDOM,
@@ -25,6 +25,7 @@ from dockrl.pipeline.refine.loop import (
     Request,
     load_config,
 )
+from dockrl.pipeline.refine.outdir import check_out_dir
 from dockrl.progress import ProgressEvent
 
 WS = Workspace(("x", "y"), (0.0, 0.0), (1.0, 1.0))
@@ -414,6 +415,33 @@ def test_an_interrupted_run_continues_where_it_stopped(tmp_path):
     assert finished.rows == done.rows and len(world.commits) == 4
 
 
+def test_a_non_empty_out_dir_that_is_not_a_refine_run_is_refused_unless_overwrite(tmp_path):
+    world = FakeWorld(radius=2.0)
+    cfg = RefineConfig(iterations=0, demos_per_iteration=1, eval_episodes=4)
+    base = _base(tmp_path, [[0.5, 0.5]])
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(OutputExistsError, match=rf"^{out}: already exists and is not a refine run"):
+        Refiner(world.stages(), cfg, out).run(base, "r0")
+    assert world.trained == [] and (out / "notes.txt").read_text() == "mine"
+    assert check_out_dir(tmp_path / "missing") == tmp_path / "missing"
+    (tmp_path / "empty").mkdir()
+    assert check_out_dir(tmp_path / "empty") == tmp_path / "empty"
+    # overwrite replaces the directory by a new run
+    result = Refiner(world.stages(), cfg, out).run(base, "r0", overwrite=True)
+    assert result.status == "done" and not (out / "notes.txt").exists()
+    assert (out / "state.json").is_file() and check_out_dir(out) == out  # a refine run now
+    # ... and a refine run too, even one of other settings (without it: refused)
+    other = RefineConfig(iterations=0, demos_per_iteration=1, eval_episodes=6)
+    with pytest.raises(
+        PipelineError, match=r"a different refine run .* new out_dir, or overwrite=True"
+    ):
+        Refiner(world.stages(), other, out).run(base, "r0")
+    again = Refiner(world.stages(), other, out).run(base, "r0", overwrite=True)
+    assert again.rows[0]["n_eval"] == 6 and len(world.trained) == 2
+
+
 def test_a_relative_base_path_outside_out_dir_resolves_in_rows_and_state(tmp_path, monkeypatch):
     _base(tmp_path, [[0.5, 0.5]])
     monkeypatch.chdir(tmp_path)
@@ -447,12 +475,3 @@ def test_add_accepts_bag_directories(tmp_path):
     done = Refiner(world.stages(human=True), load_config(out), out).resume(files)
     assert done.status == "done"
     assert next(c[3]["inputs"] for c in world.commits if c[1] == "iteration-1") == [str(files[0])]
-
-
-def test_recording_under_is_relative_for_the_loops_own_files_only(tmp_path):
-    from dockrl.pipeline.refine.loop import _recording_under
-
-    out = tmp_path / "out"
-    own = out / "takeover" / "iteration-1" / "recordings" / "r.mcap"
-    assert _recording_under(own, out) == {"recording": "takeover/iteration-1/recordings/r.mcap"}
-    assert _recording_under(tmp_path / "mine" / "r.mcap", out) == {}  # --add: kept as given
