@@ -120,4 +120,4 @@ class ProgressDisplay:
             self.status = self.bars.add_task(text, total=None, count="")
         self.bars.update(self.status, description=text)
         if self.log_messages:
-            self.bars.console.print(text, highlight=False)
+            self.bars.console.print(text, highlight=False, soft_wrap=True)  # whole lines

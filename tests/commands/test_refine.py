@@ -97,6 +97,21 @@ def test_refine_in_simulation_commits_iterations_and_writes_the_report(base, tmp
     assert len(srcs) == len(names) and all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "| takeover | 1 | lab/dock@" in (out / "report.md").read_text()
 
+    # a second run on the same repo gets branches and tags of its own (it failed at its
+    # first commit before: the branch head was no ancestor of the base, the tags existed)
+    out2 = tmp_path / "out2"
+    res = CliRunner().invoke(app, _args(base, out2, hub_dir), catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    assert "this one's tags and branches start with 'run2-'" in res.output
+    second = json.loads((out2 / "state.json").read_text())["config"]["params"]["run"]
+    assert second["tag_prefix"] == "run2-"
+    assert hub.resolve("lab/dock@run2-takeover-iteration-1").stage == "refine"
+    assert hub.resolve("lab/dock@takeover-iteration-1").id == t1.id  # the first run's, kept
+    # continuing the second run (here: already done) keeps its names, no third set
+    res = CliRunner().invoke(app, _args(base, out2, hub_dir), catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    assert not any(t.startswith("run3-") for t in hub.tags("lab/dock"))
+
 
 def test_refine_with_a_human_operator_requests_takeovers_then_adds_recordings(base, tmp_path):
     out, hub_dir = tmp_path / "out", tmp_path / "hub"

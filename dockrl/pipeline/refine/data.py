@@ -142,6 +142,25 @@ class HubStore:
         )
         return f"{rev.repo}@{rev.short}"
 
+    def names_taken(self, arms: Sequence[str], prefix: str) -> list[str]:
+        """The branches and tags of ``repo`` a run with ``prefix`` would write that exist."""
+        branches, tags = self.hub.branches(self.repo), self.hub.tags(self.repo)
+        taken = [f"branch {prefix}refine-{a}" for a in arms if f"{prefix}refine-{a}" in branches]
+        taken += [f"tag {t}" for t in tags for a in arms if t.startswith(f"{prefix}{a}-iteration-")]
+        return taken
+
+    def claim_prefix(self, arms: Sequence[str]) -> str:
+        """Give a new run names of its own: ``tag_prefix`` if no branch or tag of a run
+        with it exists in ``repo``, else the first free ``<tag_prefix>run<k>-`` (k >= 2),
+        so an earlier run on the same repo (``dockrl run`` re-running its refine stage,
+        ``--overwrite``, another ``--out``) is never in the way. Sets and returns it."""
+        prefix, k = self.tag_prefix, 1
+        while self.names_taken(arms, prefix):
+            k += 1
+            prefix = f"{self.tag_prefix}run{k}-"
+        self.tag_prefix = prefix
+        return prefix
+
     def base(self, dataset: Path | str) -> tuple[Path, str]:
         """Resolve the base dataset (directory or hub ref) to (local dir, revision spec).
 

@@ -45,9 +45,9 @@ from dockrl.pipeline.refine.loop import (
     Request,
     load_config,
 )
-from dockrl.pipeline.refine.outdir import check_out_dir
+from dockrl.pipeline.refine.outdir import STATE_FILE, check_out_dir
 from dockrl.pipeline.refine.report import write_refine_report
-from dockrl.progress import Progress
+from dockrl.progress import Progress, say
 
 #: Who records the requested demonstrations: the simulated tele-operator or a human.
 OPERATORS = ("sim", "human")
@@ -473,7 +473,10 @@ def run_refine(
 
     On resume the run's own settings (env, activation, operator, perception,
     trials, repo, tag prefix and the loop config) come from ``DIR/state.json``;
-    the arguments given again are ignored.
+    the arguments given again are ignored. A new run whose branches or tags
+    (``<tag_prefix>refine-<arm>``, ``<tag_prefix><arm>-iteration-<k>``) already
+    exist in ``repo`` from an earlier run takes the first free
+    ``<tag_prefix>run<k>-`` instead (:meth:`HubStore.claim_prefix`).
     """
     from dockrl.datasets.hub import Hub
 
@@ -492,9 +495,20 @@ def run_refine(
         repo = saved.get("repo", repo)
         tag_prefix = saved.get("tag_prefix", tag_prefix)
     hub_obj = hub if isinstance(hub, Hub) else Hub(hub)
+    fresh = not recordings and (overwrite or not (out / STATE_FILE).is_file())
     if not recordings:
         _check_out(out, overwrite, Path(str(dataset)).expanduser(), hub_obj.root)
+        if not fresh:  # continuing an interrupted run: under the names it chose
+            tag_prefix = load_config(out).params.get("run", {}).get("tag_prefix", tag_prefix)
     store = HubStore(hub_obj, repo or default_repo(dataset), tag_prefix=tag_prefix)
+    if fresh and store.claim_prefix(config.arms) != tag_prefix:
+        tag_prefix = store.tag_prefix
+        say(
+            progress,
+            "refine",
+            f"{store.repo}: earlier refine runs there; this one's tags "
+            f"and branches start with {tag_prefix!r}",
+        )
     run = {
         "env": env,
         "activation": activation,

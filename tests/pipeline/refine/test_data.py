@@ -147,6 +147,29 @@ def test_hub_store_commits_arms_on_branches_with_tags_and_lineage(tmp_path):
     assert spec2.startswith("lab/copy@") and DatasetReader(local2).num_episodes == 2
 
 
+def test_a_new_run_on_a_repo_with_earlier_runs_claims_names_of_its_own(tmp_path):
+    hub = Hub(tmp_path / "hub")
+    base = _dataset(tmp_path / "base", [[[0, 0]]])
+    first = HubStore(hub, "lab/dock", tag_prefix="x-")
+    assert first.claim_prefix(("takeover", "random")) == "x-"  # an empty repo: as asked
+    _, spec = first.base(base)
+    ds1 = _dataset(tmp_path / "it1", [[[0, 0]], [[1, 1]]])
+    first.commit(ds1, "takeover", "iteration-1", spec, {})
+    second = HubStore(hub, "lab/dock", tag_prefix="x-")
+    assert second.names_taken(("takeover", "random"), "x-") == [
+        "branch x-refine-takeover",
+        "tag x-takeover-iteration-1",
+    ]
+    assert second.claim_prefix(("takeover", "random")) == "x-run2-" == second.tag_prefix
+    # the second run's commits, from the same base, go through (they failed before:
+    # the branch head was no ancestor of the base, and the tag existed)
+    second.commit(ds1, "takeover", "iteration-1", spec, {})
+    assert hub.resolve("lab/dock@x-run2-takeover-iteration-1").parents == (hub.resolve(spec).id,)
+    third = HubStore(hub, "lab/dock", tag_prefix="x-")
+    assert third.claim_prefix(("takeover",)) == "x-run3-"
+    assert HubStore(hub, "lab/dock").claim_prefix(("random",)) == ""  # other names are free
+
+
 @pytest.mark.parametrize("scenario", [FORWARD, BACKWARD])
 def test_start_parameters_roundtrip_and_workspace_covers_random_starts(scenario):
     ws = start_workspace(scenario)
