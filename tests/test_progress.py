@@ -116,6 +116,23 @@ def test_ingest_counts_files_naming_each(chain: tuple[Path, Recorder]) -> None:
     )
 
 
+def test_ingest_counts_frames_inside_long_recordings(
+    chain: tuple[Path, Recorder], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import dockrl.pipeline.stages.ingest as ingest_mod
+    from dockrl.datasets.reader import DatasetReader
+
+    root, _ = chain
+    monkeypatch.setattr(ingest_mod, "FRAMES_PER_EVENT", 10)
+    rec = Recorder()
+    ingest([root / "rec"], root / "rec" / "topic_map.toml", tmp_path / "raw", progress=rec)
+    frames = rec.counted("ingest", "frames")
+    n = DatasetReader(tmp_path / "raw").num_frames
+    assert [e.done for e in frames] == list(range(10, n + 1, 10))  # total unknown ahead
+    assert {e.total for e in frames} == {None}
+    assert all(e.message.endswith(".mcap") for e in frames)
+
+
 def test_dataset_stages_count_their_input_episodes(chain: tuple[Path, Recorder]) -> None:
     from dockrl.datasets.reader import DatasetReader
 

@@ -38,7 +38,7 @@ from dockrl.datasets.sources import open_recording
 from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
-from dockrl.progress import Progress, Tally, say
+from dockrl.progress import Progress, Tally, emit, say
 
 ON_ERROR = ("fail", "skip")
 #: Encoder preset per codec (SVT-AV1 presets are numbers, x264's names).
@@ -173,6 +173,11 @@ class _Thread:
         self.thread.join(timeout=5)
 
 
+#: A ``("ingest", "frames")`` event (total unknown) every this many frames written, so
+#: a long recording shows progress before its file is done.
+FRAMES_PER_EVENT = 100
+
+
 class _Restart(Exception):
     """Internal: a skipped file had frames in the writer; write again without it."""
 
@@ -230,6 +235,7 @@ class _Attempt:
         self.stats: dict[str, dict[str, Any]] = {}
         self.episodes: dict[str, list[int]] = {p: [] for p in paths}
         self.meta_episodes: dict[int, EpisodeProvenance] = {}
+        self.frames = 0  # written so far, for progress inside long recordings
 
     def _open_writer(self, frame: dict[str, Any], path: str) -> None:
         from dockrl.datasets.writer import DatasetWriter
@@ -301,6 +307,15 @@ class _Attempt:
                     self.writer.start_new_video_files()
                 self.writer.add_frame(frame, task)
                 touched = True
+                self.frames += 1
+                if self.frames % FRAMES_PER_EVENT == 0:
+                    emit(
+                        self.opt.progress,
+                        "ingest",
+                        unit="frames",
+                        done=self.frames,
+                        message=Path(path).name,
+                    )
 
     def run(self) -> None:
         opt = self.opt
