@@ -59,7 +59,8 @@ CASES: dict[str, Case] = {
     "ros2-mcap-evo-nav2/nav2_turtlebot.mcap": Case("nav2.toml", frames=2559),
     "ros2-mcap-nosummary-image/sample.mcap": Case(
         "nosummary-image.toml",
-        error=r"topic /camera/image: log_time 1779174000000000000: cannot decode the png image",
+        error=r"topic /camera/image: log_time 1779174000000000000: cannot decode the png image "
+        r"\(70 bytes\): chunk IDAT at byte 33: CRC mismatch",
     ),
     "ros2-mcap-plotjuggler-tests/test_bad_schema.mcap": Case("pj-bad-schema.toml", frames=10),
     "ros2-mcap-plotjuggler-tests/test_embedded_timestamp.mcap": Case(

@@ -23,6 +23,7 @@ import contextlib
 import functools
 import io
 import json
+import zlib
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -416,6 +417,45 @@ def _raw_image(msg: Any) -> NDArray[np.uint8]:
     return np.asarray(cv2.cvtColor(img, code), dtype=np.uint8)
 
 
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def png_problem(data: bytes) -> str | None:
+    """What is wrong with the chunk structure of PNG bytes (lengths, CRCs, IEND),
+    or None. Checked before decoding, so a damaged PNG is a clean error rather
+    than libpng's warnings on stderr (it prints them itself, then may decode
+    garbage).
+
+    >>> import zlib
+    >>> def chunk(kind, data):
+    ...     crc = zlib.crc32(kind + data).to_bytes(4, "big")
+    ...     return len(data).to_bytes(4, "big") + kind + data + crc
+    >>> good = PNG_SIGNATURE + chunk(b"IHDR", bytes(13)) + chunk(b"IEND", b"")
+    >>> png_problem(good) is None
+    True
+    >>> png_problem(good[:-1] + b"x")
+    'chunk IEND at byte 33: CRC mismatch'
+    >>> png_problem(good[:-12])
+    'no IEND chunk (truncated)'
+    """
+    if not data.startswith(PNG_SIGNATURE):
+        return "no PNG signature"
+    pos, view = len(PNG_SIGNATURE), memoryview(data)
+    while pos + 12 <= len(data):
+        length = int.from_bytes(view[pos : pos + 4], "big")
+        end = pos + 12 + length
+        kind = bytes(view[pos + 4 : pos + 8])
+        name = kind.decode("latin-1")
+        if end > len(data):
+            return f"chunk {name} at byte {pos}: {length} bytes run past the end"
+        if zlib.crc32(view[pos + 4 : end - 4]) != int.from_bytes(view[end - 4 : end], "big"):
+            return f"chunk {name} at byte {pos}: CRC mismatch"
+        if kind == b"IEND":
+            return None
+        pos = end
+    return "no IEND chunk (truncated)"
+
+
 def _compressed_image(msg: Any) -> NDArray[np.uint8]:
     import cv2
 
@@ -423,7 +463,13 @@ def _compressed_image(msg: Any) -> NDArray[np.uint8]:
     if not any(k in fmt for k in ("jpeg", "jpg", "png")):
         msg_ = f"compressed image format {fmt!r} (supported: jpeg, png)"
         raise EncodingError(msg_)
-    data = np.frombuffer(_bytes(_field(msg, "data")), dtype=np.uint8)
+    raw = _bytes(_field(msg, "data"))
+    if raw.startswith(PNG_SIGNATURE) or ("png" in fmt and raw):
+        problem = png_problem(raw)
+        if problem is not None:
+            msg_ = f"cannot decode the {fmt} image ({len(raw)} bytes): {problem}"
+            raise EncodingError(msg_)
+    data = np.frombuffer(raw, dtype=np.uint8)
     bgr = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
     if bgr is None:
         msg_ = f"cannot decode the {fmt} image ({data.size} bytes)"

@@ -164,6 +164,23 @@ def test_empty_image_schema_decodes_with_the_humble_typestore(corpus: Path, tmp_
     }
 
 
+def test_a_damaged_png_is_one_line_on_stderr_and_no_libpng_chatter(
+    corpus: Path, tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
+    path = corpus / "ros2-mcap-nosummary-image/sample.mcap"
+    case = CASES["ros2-mcap-nosummary-image/sample.mcap"]
+    with pytest.raises(SystemExit) as exc:
+        main(["ingest", str(path), "--topic-map", str(case.map_path), "--out", str(tmp_path / "d")])
+    assert exc.value.code == 1
+    err = capfd.readouterr().err  # file-descriptor level: libpng writes there itself
+    assert "libpng" not in err
+    assert [line for line in err.splitlines() if line.strip()] == [
+        f"dockrl: error: {path}: topic /camera/image: log_time 1779174000000000000: "
+        "cannot decode the png image (70 bytes): chunk IDAT at byte 33: CRC mismatch"
+    ]
+    assert not (tmp_path / "d").exists()
+
+
 def test_service_events_decode_to_consistent_requests_and_responses(corpus: Path) -> None:
     from dockrl.datasets.sources import open_recording
 
