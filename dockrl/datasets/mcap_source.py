@@ -99,8 +99,10 @@ class McapSource:
     an index: the sync then rejects decreasing log times).
 
     ``ros_distro`` / ``typestore_types``: the ROS 2 typestore for topics the
-    file cannot define (:mod:`~dockrl.datasets.ros2_schemas`); ``ros2``: those
-    choices shared with a bag's other storage files (wins over both).
+    file cannot define (:mod:`~dockrl.datasets.ros2_schemas`);
+    ``cdr_little_endian``: ``cdr`` topics decoded little-endian whatever their
+    CDR header says; ``ros2``: those choices shared with a bag's other storage
+    files (wins over all three).
     """
 
     format = "mcap"
@@ -111,11 +113,14 @@ class McapSource:
         *,
         ros_distro: str = DEFAULT_ROS_DISTRO,
         typestore_types: Iterable[str] = (),
+        cdr_little_endian: Iterable[str] = (),
         ros2: Ros2Definitions | None = None,
     ) -> None:
         from mcap.reader import SeekingReader
 
-        self.ros2 = ros2 if ros2 is not None else Ros2Definitions(ros_distro, typestore_types)
+        if ros2 is None:
+            ros2 = Ros2Definitions(ros_distro, typestore_types, cdr_little_endian)
+        self.ros2 = ros2
         self.path = Path(path)
         try:
             self._stream: IO[bytes] = self.path.open("rb")
@@ -198,7 +203,8 @@ class McapSource:
         require_topics(self, topics, nonempty=nonempty)
 
     def _lazy_decoder(self, schema: Any, channel: Any) -> Callable[[bytes], Any]:
-        """A decoder built on its first call, so an unused channel's schema is never parsed."""
+        """A decoder built on its first call, so an unused channel's schema is never parsed
+        (a ``cdr`` channel's first message also sets its byte order: ``Ros2Definitions.byte_order``)."""
         cached = self._decoders.get(channel.id)
         if cached is not None:
             return cached
@@ -206,7 +212,10 @@ class McapSource:
         def decode(data: bytes) -> Any:
             real = self._built.get(channel.id)
             if real is None:
-                real = self._built[channel.id] = self._decoder(schema, channel)
+                real = self._decoder(schema, channel)
+                if channel.message_encoding == "cdr":
+                    real = self.ros2.byte_order(channel.topic, data, real)
+                self._built[channel.id] = real
             return real(data)
 
         self._decoders[channel.id] = decode
@@ -216,6 +225,12 @@ class McapSource:
     def decoded_with(self) -> dict[str, str]:
         """Topic -> its definition, for those not decoded with the file's own schema."""
         return self.ros2.notes
+
+    @property
+    def cdr_big_endian(self) -> dict[str, str]:
+        """Topic -> how it was decoded, for decoded ``cdr`` topics whose first message's
+        CDR header says big-endian."""
+        return self.ros2.big_endian
 
     def _decoder(self, schema: Any, channel: Any) -> Callable[[bytes], Any]:
         if (

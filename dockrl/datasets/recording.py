@@ -105,6 +105,12 @@ class Recording(Protocol):
         definition is not the recording's own (e.g. a ROS 2 typestore's)."""
         ...
 
+    @property
+    def cdr_big_endian(self) -> dict[str, str]:
+        """Topic -> how it was decoded, for the decoded ROS 2 topics whose first message's
+        CDR header says big-endian (``ros2_schemas.Ros2Definitions.byte_order``)."""
+        ...
+
     def iter_messages(
         self, topics: Iterable[str], *, order: str = "log_time"
     ) -> Iterator[SourceMessage]:
@@ -138,6 +144,23 @@ def require_topics(
         if info.message_count == 0 and topic in must_have:
             msg = f"{rec.path}: topic {topic}: mapped in the topic map but has no messages"
             raise TopicMapError(msg)
+
+
+def require_cdr(rec: Recording, topics: Iterable[str], source: str, key: str) -> None:
+    """Raise TopicMapError (naming the map ``source`` and ``key``) for the first of
+    ``topics`` that is not a ROS 2 ``cdr`` topic of the recording (a ROS 1 bag's
+    messages and protobuf / JSON ones have no CDR header to override)."""
+    for topic in sorted(topics):
+        info = rec.channels.get(topic)
+        if info is None or info.message_encoding == "cdr":
+            continue  # a missing topic is require_topics' error
+        what = (
+            "a ROS 1 bag has no CDR header (its messages are always little-endian)"
+            if rec.format == "ros1"
+            else f"its encoding is {info.message_encoding!r}, which has no CDR header"
+        )
+        msg = f"{source}: {key}: topic {topic} of {rec.path}: {what}; list only ROS 2 cdr topics"
+        raise TopicMapError(msg)
 
 
 def check_order(path: Path, order: str) -> None:

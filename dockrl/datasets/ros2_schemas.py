@@ -19,6 +19,15 @@ One :class:`Ros2Definitions` per recording decides, per ROS 2 (``cdr``) topic:
 Cases 1-3 are noted per topic in :attr:`Ros2Definitions.notes` (the ingest
 report's ``decoded_with``). A message that does not fit a rosbags definition
 fails with a hint naming where the definition came from.
+
+Byte order: a CDR message starts with a 2-byte representation id
+(:data:`CDR_KINDS`) that says whether its payload is big- or little-endian;
+both decoders honour it. :meth:`Ros2Definitions.byte_order` checks a topic's
+first decoded message: a big-endian header (rare in ROS 2, and a writer bug
+when the payload is really little-endian, e.g. PlotJuggler's test generator)
+is noted in :attr:`Ros2Definitions.big_endian` (the ingest report's
+``cdr_big_endian``), and the topics of ``cdr_little_endian`` are decoded
+little-endian whatever their header says (:func:`as_little_endian`).
 """
 
 from __future__ import annotations
@@ -49,6 +58,20 @@ EVENT_INFO = "service_msgs/msg/ServiceEventInfo"
 EVENT_DISTRO = "iron"
 _SEPARATOR = re.compile(r"^={3,}[ \t]*$", re.MULTILINE)
 _TYPE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*/(?:msg/)?[A-Za-z][A-Za-z0-9_]*$")
+#: CDR representation ids (a message's first 2 bytes, big-endian) -> name; an even id
+#: is big-endian, the next odd one its little-endian twin (DDS-XTypes 7.6.3.1.2).
+CDR_KINDS = {
+    0x0000: "CDR_BE",
+    0x0001: "CDR_LE",
+    0x0002: "PL_CDR_BE",
+    0x0003: "PL_CDR_LE",
+    0x0006: "CDR2_BE",
+    0x0007: "CDR2_LE",
+    0x0008: "D_CDR2_BE",
+    0x0009: "D_CDR2_LE",
+    0x000A: "PL_CDR2_BE",
+    0x000B: "PL_CDR2_LE",
+}
 
 
 @cache
@@ -80,6 +103,41 @@ def msg_type_name(name: str) -> str:
 def valid_type_name(name: str) -> bool:
     """True for a message type name ``pkg/msg/Type`` or ``pkg/Type``."""
     return bool(_TYPE_NAME.match(name))
+
+
+def cdr_kind(data: bytes) -> str | None:
+    """The name of the CDR representation id ``data`` starts with (None: unknown, short).
+
+    >>> cdr_kind(bytes.fromhex("0001 0000")), cdr_kind(bytes.fromhex("0000 0000"))
+    ('CDR_LE', 'CDR_BE')
+    >>> cdr_kind(bytes(1)), cdr_kind(bytes.fromhex("7b22"))  # too short; JSON text
+    (None, None)
+    """
+    if len(data) < 2:
+        return None
+    return CDR_KINDS.get(int.from_bytes(data[:2], "big"))
+
+
+def is_big_endian(data: bytes) -> bool:
+    """True when ``data``'s CDR header says its payload is big-endian."""
+    kind = cdr_kind(data)
+    return kind is not None and kind.endswith("_BE")
+
+
+def as_little_endian(data: bytes) -> bytes:
+    """``data`` with a big-endian CDR representation id rewritten to its little-endian
+    twin (the payload untouched; other data returned as is).
+
+    >>> as_little_endian(bytes.fromhex("0000 0000 6666666666660a40")).hex()
+    '000100006666666666660a40'
+    >>> as_little_endian(bytes.fromhex("0002 0000")).hex()  # PL_CDR_BE -> PL_CDR_LE
+    '00030000'
+    >>> as_little_endian(bytes.fromhex("0001 0000")).hex()  # little-endian already
+    '00010000'
+    """
+    if not is_big_endian(data):
+        return data
+    return bytes((data[0], data[1] | 1)) + bytes(data[2:])
 
 
 def is_service_event(msgtype: str) -> bool:
@@ -222,16 +280,37 @@ class Ros2Definitions:
 
     ``distro``: the typestore's distribution (a bag's metadata may set it after
     opening); ``typestore_types``: types always decoded from that typestore;
-    ``notes``: topic -> where its definition came from, for cases 1-3.
+    ``cdr_little_endian``: topics decoded little-endian whatever their CDR
+    header says; ``notes``: topic -> where its definition came from, for cases
+    1-3; ``big_endian``: topic -> how it was decoded, for the topics whose first
+    decoded message has a big-endian CDR header.
     """
 
     def __init__(
-        self, distro: str = DEFAULT_ROS_DISTRO, typestore_types: Iterable[str] = ()
+        self,
+        distro: str = DEFAULT_ROS_DISTRO,
+        typestore_types: Iterable[str] = (),
+        cdr_little_endian: Iterable[str] = (),
     ) -> None:
         check_distro(distro)
         self.distro = distro
         self.typestore_types = frozenset(msg_type_name(t) for t in typestore_types)
+        self.cdr_little_endian = frozenset(cdr_little_endian)
         self.notes: dict[str, str] = {}
+        self.big_endian: dict[str, str] = {}
+
+    def byte_order(self, topic: str, first: bytes, decoder: Decoder) -> Decoder:
+        """``decoder`` for ``topic``, whose first decoded message is ``first``: noted in
+        :attr:`big_endian` when its header says big-endian; for a topic of
+        ``cdr_little_endian``, wrapped to rewrite every big-endian header to little-endian."""
+        big = is_big_endian(first)
+        listed = topic in self.cdr_little_endian
+        if big:
+            how = "decoded little-endian (cdr_little_endian)" if listed else "decoded big-endian"
+            self.big_endian[topic] = f"{cdr_kind(first)} header: {how}"
+        if not listed:
+            return decoder
+        return lambda data: decoder(as_little_endian(data))
 
     def _from_typestore(self, where: str, topic: str, msgtype: str, why: str) -> Decoder:
         store = ros2_typestore(self.distro)
@@ -279,7 +358,8 @@ class Ros2Definitions:
     def decoder(
         self, where: str, topic: str, msgtype: str, encoding: str, fmt: str, text: str
     ) -> Decoder:
-        """The decoder of a topic of ``msgtype`` with the recording's definition ``text``."""
+        """The decoder of a topic of ``msgtype`` with the recording's definition ``text``
+        (without :meth:`byte_order`)."""
         if encoding != "cdr":
             msg = f"{where}: serialization format {encoding!r} (supported: cdr)"
             raise EncodingError(msg)

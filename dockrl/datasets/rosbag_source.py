@@ -48,17 +48,18 @@ from dockrl.errors import BagFormatError, SourceError
 
 
 class _Lazy:
-    """A decoder built on first use (and cached), so unused topics are never parsed."""
+    """A decoder built on first use (and cached), so unused topics are never parsed;
+    ``build`` gets the first message (its CDR header sets the byte order)."""
 
     __slots__ = ("_build", "_real")
 
-    def __init__(self, build: Callable[[], Decoder]) -> None:
+    def __init__(self, build: Callable[[bytes], Decoder]) -> None:
         self._build = build
         self._real: Decoder | None = None
 
     def __call__(self, data: bytes) -> Any:
         if self._real is None:
-            self._real = self._build()
+            self._real = self._build(data)
         return self._real(data)
 
 
@@ -156,9 +157,10 @@ class SqliteStorage(_Closing):
             enc, text = self._defs.get(msgtype, ("", ""))
             kind = enc.removeprefix("ros2")
 
-            def build() -> Decoder:
+            def build(first: bytes) -> Decoder:
                 where = f"{self.path}: topic {topic}"
-                return self.ros2.decoder(where, topic, msgtype, fmt, kind, text)
+                decoder = self.ros2.decoder(where, topic, msgtype, fmt, kind, text)
+                return self.ros2.byte_order(topic, first, decoder)
 
             dec = self._decoders[tid] = _Lazy(build)
         return dec
@@ -195,6 +197,11 @@ class SqliteStorage(_Closing):
     def decoded_with(self) -> dict[str, str]:
         """Topic -> its definition, for those not decoded with the bag's own."""
         return self.ros2.notes
+
+    @property
+    def cdr_big_endian(self) -> dict[str, str]:
+        """Topic -> how it was decoded, for decoded topics with a big-endian CDR header."""
+        return self.ros2.big_endian
 
     def close(self) -> None:
         self._db.close()
@@ -256,13 +263,21 @@ class Rosbag2(_Closing):
 
     ``ros_distro``: the typestore when the bag names no distribution;
     ``typestore_types``: types decoded from the typestore, never from the
-    bag's definitions (see :mod:`~dockrl.datasets.ros2_schemas`).
+    bag's definitions; ``cdr_little_endian``: topics decoded little-endian
+    whatever their CDR header says (see :mod:`~dockrl.datasets.ros2_schemas`).
     """
 
-    def __init__(self, path: Path, *, ros_distro: str, typestore_types: Iterable[str] = ()) -> None:
+    def __init__(
+        self,
+        path: Path,
+        *,
+        ros_distro: str,
+        typestore_types: Iterable[str] = (),
+        cdr_little_endian: Iterable[str] = (),
+    ) -> None:
         self.path = path
         check_distro(ros_distro)  # an unknown distribution fails before any reading
-        self.ros2 = Ros2Definitions(ros_distro, typestore_types)
+        self.ros2 = Ros2Definitions(ros_distro, typestore_types, cdr_little_endian)
         meta_distro: str | None = None
         if path.is_dir():
             meta = read_bag_metadata(path / BAG_METADATA)
@@ -313,6 +328,11 @@ class Rosbag2(_Closing):
         """Topic -> its definition, for those not decoded with the bag's own."""
         return self.ros2.notes
 
+    @property
+    def cdr_big_endian(self) -> dict[str, str]:
+        """Topic -> how it was decoded, for decoded topics with a big-endian CDR header."""
+        return self.ros2.big_endian
+
     def close(self) -> None:
         for part in self._parts:
             part.close()
@@ -362,6 +382,8 @@ class Ros1Bag(_Closing):
         self._decoders: dict[tuple[str, str], Decoder] = {}
         #: always empty: a ROS 1 bag carries every connection's definition
         self.decoded_with: dict[str, str] = {}
+        #: always empty: ROS 1 serialization has no CDR header (it is always little-endian)
+        self.cdr_big_endian: dict[str, str] = {}
 
     def _decoder(self, conn: Any) -> Decoder:
         key = (conn.msgtype, conn.digest)
@@ -369,7 +391,7 @@ class Ros1Bag(_Closing):
         if dec is None:
             where = f"{self.path}: topic {conn.topic}"
 
-            def build() -> Decoder:
+            def build(first: bytes) -> Decoder:
                 store = store_from_definition(where, conn.msgtype, "msg", conn.msgdef.data)
                 deserialize = store.deserialize_ros1
                 return lambda data: deserialize(data, conn.msgtype)

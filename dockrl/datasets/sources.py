@@ -27,7 +27,12 @@ def _open_ros1(path: Path, ros2: Ros2Definitions) -> Recording:
 
 
 def _open_rosbag2(path: Path, ros2: Ros2Definitions) -> Recording:
-    return Rosbag2(path, ros_distro=ros2.distro, typestore_types=ros2.typestore_types)
+    return Rosbag2(
+        path,
+        ros_distro=ros2.distro,
+        typestore_types=ros2.typestore_types,
+        cdr_little_endian=ros2.cdr_little_endian,
+    )
 
 
 #: kind -> opener(path, ROS 2 definitions). ``rosbag2`` covers bag directories and lone ``.db3``.
@@ -73,7 +78,11 @@ def recording_kind(path: Path) -> str:
 
 
 def open_recording(
-    path: str | Path, *, ros_distro: str | None = None, typestore_types: Iterable[str] = ()
+    path: str | Path,
+    *,
+    ros_distro: str | None = None,
+    typestore_types: Iterable[str] = (),
+    cdr_little_endian: Iterable[str] = (),
 ) -> Recording:
     """Open any supported recording (a context manager).
 
@@ -81,8 +90,11 @@ def open_recording(
     define (rosbag2 bags without definitions whose metadata names no
     distribution, MCAP schemas with empty text; default
     :data:`DEFAULT_ROS_DISTRO`); ``typestore_types``: ROS 2 types always
-    decoded from that typestore (:mod:`~dockrl.datasets.ros2_schemas`).
+    decoded from that typestore; ``cdr_little_endian``: ROS 2 topics decoded
+    little-endian whatever their CDR header says
+    (:mod:`~dockrl.datasets.ros2_schemas`; a ROS 1 bag has no CDR header, so
+    the caller rejects the key for it: :func:`~dockrl.datasets.recording.require_cdr`).
     """
     path = Path(path)
-    ros2 = Ros2Definitions(ros_distro or DEFAULT_ROS_DISTRO, typestore_types)
+    ros2 = Ros2Definitions(ros_distro or DEFAULT_ROS_DISTRO, typestore_types, cdr_little_endian)
     return OPENERS[recording_kind(path)](path, ros2)

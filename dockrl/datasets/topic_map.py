@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +33,7 @@ _TOP_KEYS = {
     "fps",
     "ros_distro",
     "typestore_types",
+    "cdr_little_endian",
     "task",
     "robot_type",
     "episodes",
@@ -170,6 +171,8 @@ class TopicMap:
     ros_distro: str | None = None
     #: ROS 2 types decoded from the ``ros_distro`` typestore, never the recording's definition
     typestore_types: tuple[str, ...] = ()
+    #: mapped ROS 2 topics decoded little-endian whatever their CDR header says
+    cdr_little_endian: tuple[str, ...] = ()
 
     @property
     def order(self) -> str:
@@ -441,7 +444,7 @@ def parse_topic_map(data: Any, source: str = "<topic map>") -> TopicMap:
         raise _err(source, "state", "missing")
     if "action" not in data:
         raise _err(source, "action", "missing")
-    return TopicMap(
+    tmap = TopicMap(
         fps=fps,
         state=_state(data["state"], source),
         action=_action(data["action"], source),
@@ -462,6 +465,23 @@ def parse_topic_map(data: Any, source: str = "<topic map>") -> TopicMap:
         ros_distro=_ros_distro(top),
         typestore_types=_typestore_types(top),
     )
+    little = _cdr_little_endian(top, tmap.topics())
+    return replace(tmap, cdr_little_endian=little) if little else tmap
+
+
+def _cdr_little_endian(top: _Table, mapped: set[str]) -> tuple[str, ...]:
+    """``cdr_little_endian``: mapped topics (a list of unique names; may be empty)."""
+    if not top.get("cdr_little_endian", list, []):
+        return ()
+    topics = top.names("cdr_little_endian") or ()
+    for topic in topics:
+        if topic not in mapped:
+            raise _err(
+                top.source,
+                "cdr_little_endian",
+                f"topic {topic!r} is not mapped (mapped topics: {sorted(mapped)})",
+            )
+    return topics
 
 
 def _ros_distro(top: _Table) -> str | None:

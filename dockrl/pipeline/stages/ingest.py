@@ -31,7 +31,12 @@ from numpy.typing import NDArray
 
 from dockrl.datasets.mcap_source import decode_image
 from dockrl.datasets.outputs import refuse_existing
-from dockrl.datasets.recording import SourceMessage, find_recordings, require_topics
+from dockrl.datasets.recording import (
+    SourceMessage,
+    find_recordings,
+    require_cdr,
+    require_topics,
+)
 from dockrl.datasets.ros2_schemas import check_distro
 from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.datasets.sources import open_recording
@@ -103,14 +108,21 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
 
     The last ``("stats", ...)`` event is the file's report entry: the sync's
     counts plus ``decoded_with`` (topic -> its definition, for the topics not
-    decoded with the recording's own, e.g. a ROS 2 typestore's).
+    decoded with the recording's own, e.g. a ROS 2 typestore's) and
+    ``cdr_big_endian`` (topic -> how it was decoded, for the topics whose CDR
+    header says big-endian; one decoded big-endian, not listed in the map's
+    ``cdr_little_endian``, also gets a warning).
     """
     stats = SyncStats()
     try:
         with open_recording(
-            path, ros_distro=tmap.ros_distro, typestore_types=tmap.typestore_types
+            path,
+            ros_distro=tmap.ros_distro,
+            typestore_types=tmap.typestore_types,
+            cdr_little_endian=tmap.cdr_little_endian,
         ) as src:
             require_topics(src, tmap.topics(), nonempty=tmap.frame_topics())
+            require_cdr(src, tmap.cdr_little_endian, tmap.source, "cdr_little_endian")
             if tmap.order == "log_time" and getattr(src, "stored_out_of_order", False):
                 stats.warnings.append(
                     "stored out of log-time order: read sorted by log time (if each run "
@@ -124,10 +136,17 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
                 else:
                     yield "frame", (frame_dict(event, tmap, images), event.task)
             decoded_with = dict(sorted(src.decoded_with.items()))
+            big_endian = dict(sorted(src.cdr_big_endian.items()))
     except DockrlError as err:
         yield "error", err
         return
-    yield "stats", {**stats.to_dict(), "decoded_with": decoded_with}
+    for topic in big_endian:
+        if topic not in tmap.cdr_little_endian:
+            stats.warnings.append(
+                f"topic {topic}: its CDR header says big-endian, as decoded (rare in ROS 2; if "
+                "its values look wrong, list it in the topic map's cdr_little_endian)"
+            )
+    yield "stats", {**stats.to_dict(), "decoded_with": decoded_with, "cdr_big_endian": big_endian}
 
 
 class _Thread:
@@ -346,7 +365,15 @@ class _Attempt:
 def _file_report(path: str, attempt: _Attempt, errors: dict[str, DockrlError]) -> dict[str, Any]:
     entry: dict[str, Any] = {"path": path, "status": "skipped" if path in errors else "ok"}
     if path in errors:
-        entry.update(episodes=0, frames=0, dropped={}, sync_age_s={}, warnings=[], decoded_with={})
+        entry.update(
+            episodes=0,
+            frames=0,
+            dropped={},
+            sync_age_s={},
+            warnings=[],
+            decoded_with={},
+            cdr_big_endian={},
+        )
         entry["error"] = str(errors[path])
     else:
         entry.update(attempt.stats[path])
