@@ -279,6 +279,39 @@ def write_json(
     return path
 
 
+#: The CDR header PlotJuggler's test generator writes: representation id 0x0000 (CDR_BE).
+BIG_ENDIAN_HEADER = bytes(4)
+
+
+def write_float64(
+    path: Path,
+    series: dict[str, Sequence[float]],
+    *,
+    header: bytes = BIG_ENDIAN_HEADER,
+    period_ns: int = 100 * MS,
+) -> Path:
+    """An MCAP of ``std_msgs/Float64`` topics (one message per value, every ``period_ns``)
+    whose messages are ``header`` then the value little-endian: by default the
+    big-endian header over a little-endian payload of PlotJuggler's test files."""
+    import struct
+
+    from mcap.writer import Writer
+
+    with path.open("wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2")
+        sid = w.register_schema("std_msgs/msg/Float64", "ros2msg", b"float64 data\n")
+        ids = {topic: w.register_channel(topic, "cdr", sid) for topic in series}
+        for k in range(max(len(v) for v in series.values())):
+            for topic, values in series.items():
+                if k < len(values):
+                    t = T0 + k * period_ns
+                    data = header + struct.pack("<d", values[k])
+                    w.add_message(ids[topic], log_time=t, data=data, publish_time=t)
+        w.finish()
+    return path
+
+
 WRITERS = {"ros2": write_ros2, "protobuf": write_protobuf, "json": write_json}
 
 

@@ -131,6 +131,17 @@ def write_rosbag2(
     return path
 
 
+def set_cdr_header(db3: Path, topic: str, header: bytes) -> None:
+    """Overwrite the 4-byte CDR header of every ``topic`` message of a rosbag2 ``.db3``
+    (``bytes(4)``: big-endian over the little-endian payload, as some writers do)."""
+    with sqlite3.connect(db3) as conn:
+        (tid,) = conn.execute("SELECT id FROM topics WHERE name = ?", (topic,)).fetchone()
+        rows = conn.execute("SELECT id, data FROM messages WHERE topic_id = ?", (tid,)).fetchall()
+        for mid, data in rows:
+            conn.execute("UPDATE messages SET data = ? WHERE id = ?", (header + data[4:], mid))
+    conn.close()
+
+
 def set_wal(db3: Path) -> None:
     """Switch a .db3 to WAL journal mode (a reader then writes -wal/-shm beside it)."""
     conn = sqlite3.connect(db3)

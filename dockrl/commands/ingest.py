@@ -9,7 +9,7 @@ import click
 from dockrl.commands import choices
 from dockrl.datasets.ros2_schemas import ROS2_DISTROS
 from dockrl.pipeline.stages.defaults import default_of
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
 
 
 @click.command(name="ingest")
@@ -120,3 +120,10 @@ def command(
         f", {summary['files_skipped']} file(s) skipped)"
     )
     click.echo(f"report: {result.report_path}")
+    big = big_endian_as_is(result.report)
+    if big:
+        click.echo(
+            f"warning: {', '.join(big)}: the CDR header says big-endian, decoded as such (rare "
+            "in ROS 2; if the values look wrong, list them in the topic map's cdr_little_endian)",
+            err=True,
+        )

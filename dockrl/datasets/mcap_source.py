@@ -204,7 +204,8 @@ class McapSource:
 
     def _lazy_decoder(self, schema: Any, channel: Any) -> Callable[[bytes], Any]:
         """A decoder built on its first call, so an unused channel's schema is never parsed
-        (a ``cdr`` channel's first message also sets its byte order: ``Ros2Definitions.byte_order``)."""
+        (a ``cdr`` channel's first message also sets its byte order:
+        ``Ros2Definitions.byte_order``)."""
         cached = self._decoders.get(channel.id)
         if cached is not None:
             return cached

@@ -1,6 +1,9 @@
 """What a recording holds: per topic its type, encoding, count, rate and time span.
 
-:func:`summarize` reads one recording once, without decoding a message;
+:func:`summarize` reads one recording once, without decoding a message (of a
+ROS 2 ``cdr`` topic it also reads the first message's 2-byte CDR header: a
+big-endian one is rare, and a writer bug when the payload is little-endian;
+see the topic map's ``cdr_little_endian``);
 :func:`inspect_json` merges several summaries into the one JSON object
 ``dockrl inspect --json`` prints (topics merged by name, counts summed).
 """
@@ -12,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from dockrl.datasets.ros2_schemas import CDR_KINDS
 from dockrl.datasets.sources import open_recording
 
 NS = 1_000_000_000
@@ -27,6 +31,13 @@ class TopicSummary:
     count: int = 0
     first_ns: int | None = None
     last_ns: int | None = None
+    #: a ``cdr`` topic's first message's representation id (``CDR_LE``, ``CDR_BE``, ...)
+    cdr_header: str | None = None
+
+    @property
+    def big_endian(self) -> bool:
+        """True when the first message's CDR header says big-endian."""
+        return self.cdr_header is not None and self.cdr_header.endswith("_BE")
 
     @property
     def span_s(self) -> float:
@@ -51,6 +62,7 @@ class TopicSummary:
             "rate_hz": self.rate_hz,
             "first_ns": self.first_ns,
             "last_ns": self.last_ns,
+            "cdr_header": self.cdr_header,
         }
 
 
@@ -106,8 +118,11 @@ def summarize(path: str | Path, *, ros_distro: str | None = None) -> RecordingSu
             name: TopicSummary(name, info.schema_name, info.message_encoding)
             for name, info in sorted(rec.channels.items())
         }
+        cdr = {name for name, info in rec.channels.items() if info.message_encoding == "cdr"}
         for msg in rec.iter_messages(list(topics)):
             t = topics[msg.topic]
+            if t.count == 0 and msg.topic in cdr:
+                t.cdr_header = cdr_header(msg.data)
             t.count += 1
             if t.first_ns is None or msg.log_time < t.first_ns:
                 t.first_ns = msg.log_time
@@ -116,22 +131,44 @@ def summarize(path: str | Path, *, ros_distro: str | None = None) -> RecordingSu
         return RecordingSummary(path, rec.format, list(topics.values()))
 
 
+def cdr_header(data: bytes) -> str:
+    """The name of the CDR representation id ``data`` starts with (hex when unknown).
+
+    >>> cdr_header(bytes.fromhex("00000000")), cdr_header(bytes.fromhex("1234")), cdr_header(b"")
+    ('CDR_BE', '0x1234', 'none')
+    """
+    if len(data) < 2:
+        return "none"
+    rid = int.from_bytes(data[:2], "big")
+    return CDR_KINDS.get(rid, f"0x{rid:04x}")
+
+
 def inspect_json(summaries: Sequence[RecordingSummary]) -> dict[str, Any]:
     """``{"inputs": [...], "messages": N, "topics": [...]}``, topics merged by name.
 
     A merged topic's ``rate_hz`` is its messages over its time on every input
     (sum of ``count - 1`` over the sum of spans); its type is the inputs' one
-    type, or the distinct types joined with ``|``.
+    type, or the distinct types joined with ``|`` (so are the encodings and
+    the ``cdr`` topics' first CDR headers, ``cdr_header``; None for others).
     """
     merged: dict[str, dict[str, Any]] = {}
     for summary in summaries:
         for t in summary.topics:
             entry = merged.setdefault(
                 t.topic,
-                {"topic": t.topic, "types": [], "encodings": [], "count": 0, "n": 0, "span": 0.0},
+                {
+                    "topic": t.topic,
+                    "types": [],
+                    "encodings": [],
+                    "headers": [],
+                    "count": 0,
+                    "n": 0,
+                    "span": 0.0,
+                },
             )
-            for key, value in (("types", t.type), ("encodings", t.encoding)):
-                if value not in entry[key]:
+            pairs = (("types", t.type), ("encodings", t.encoding), ("headers", t.cdr_header))
+            for key, value in pairs:
+                if value is not None and value not in entry[key]:
                     entry[key].append(value)
             entry["count"] += t.count
             if t.rate_hz is not None:
@@ -144,6 +181,7 @@ def inspect_json(summaries: Sequence[RecordingSummary]) -> dict[str, Any]:
             "encoding": "|".join(e["encodings"]),
             "count": e["count"],
             "rate_hz": e["n"] / e["span"] if e["span"] > 0 else None,
+            "cdr_header": "|".join(e["headers"]) or None,
         }
         for e in sorted(merged.values(), key=lambda e: e["topic"])
     ]
@@ -155,7 +193,8 @@ def inspect_json(summaries: Sequence[RecordingSummary]) -> dict[str, Any]:
 
 
 def format_summary(summary: RecordingSummary) -> str:
-    """The text ``dockrl inspect`` prints for one recording."""
+    """The text ``dockrl inspect`` prints for one recording (a topic whose CDR header says
+    big-endian has ``(big-endian)`` after its encoding, and a note below the table)."""
     head = (
         f"{summary.path}  ({summary.format}, {summary.duration_s:.2f} s, "
         f"{summary.messages} messages)"
@@ -166,7 +205,8 @@ def format_summary(summary: RecordingSummary) -> str:
         rate = "-" if t.rate_hz is None else f"{t.rate_hz:.2f}"
         first = "-" if t.first_ns is None else f"{(t.first_ns - start) / NS:.3f}"
         last = "-" if t.last_ns is None else f"{(t.last_ns - start) / NS:.3f}"
-        rows.append((t.topic, t.type, t.encoding, str(t.count), rate, first, last))
+        encoding = f"{t.encoding} ({t.cdr_header}, big-endian)" if t.big_endian else t.encoding
+        rows.append((t.topic, t.type, encoding, str(t.count), rate, first, last))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = [head]
     for r in rows:
@@ -175,4 +215,10 @@ def format_summary(summary: RecordingSummary) -> str:
             for i, (c, w) in enumerate(zip(r, widths, strict=True))
         ]
         lines.append("  " + "  ".join(cells).rstrip())
+    big = [t.topic for t in summary.topics if t.big_endian]
+    if big:
+        lines.append(
+            f"  note: {', '.join(big)}: the CDR header says big-endian (rare in ROS 2); if the "
+            "decoded values look wrong, list it in the topic map's cdr_little_endian"
+        )
     return "\n".join(lines)

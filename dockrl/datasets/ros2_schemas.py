@@ -38,7 +38,7 @@ from functools import cache
 from typing import Any
 
 from dockrl.datasets.recording import DEFAULT_ROS_DISTRO, describe
-from dockrl.errors import EncodingError, SourceError
+from dockrl.errors import DockrlError, EncodingError, SourceError
 
 #: ROS 2 distributions with a rosbags typestore (``ros_distro``).
 ROS2_DISTROS = (
@@ -72,6 +72,9 @@ CDR_KINDS = {
     0x000A: "PL_CDR2_BE",
     0x000B: "PL_CDR2_LE",
 }
+#: How a topic with a big-endian CDR header was decoded (:attr:`Ros2Definitions.big_endian`).
+AS_HEADER_SAYS = "decoded big-endian"
+AS_LITTLE_ENDIAN = "decoded little-endian (cdr_little_endian)"
 
 
 @cache
@@ -138,6 +141,36 @@ def as_little_endian(data: bytes) -> bytes:
     if not is_big_endian(data):
         return data
     return bytes((data[0], data[1] | 1)) + bytes(data[2:])
+
+
+def as_header_says(big_endian: dict[str, str]) -> list[str]:
+    """The topics of :attr:`Ros2Definitions.big_endian` decoded big-endian, as their CDR
+    header says (not listed in ``cdr_little_endian``)."""
+    return [topic for topic, how in big_endian.items() if how.endswith(AS_HEADER_SAYS)]
+
+
+def byte_order_warnings(big_endian: dict[str, str]) -> list[str]:
+    """One report warning per topic decoded big-endian as its CDR header says."""
+    return [
+        f"topic {topic}: its CDR header says big-endian, as decoded (rare in ROS 2; if its "
+        "values look wrong, list it in the topic map's cdr_little_endian)"
+        for topic in as_header_says(big_endian)
+    ]
+
+
+def byte_order_hint(err: DockrlError, big_endian: dict[str, str]) -> DockrlError:
+    """``err`` (same class) with a hint when it names (``topic X:``) a topic decoded
+    big-endian as its CDR header says: garbage values then fail as too large or NaN,
+    and the error's own advice (float64, allow_nan) would hide the cause."""
+    for topic in as_header_says(big_endian):
+        if f"topic {topic}:" in str(err):
+            out = type(err)(
+                f"{err}; note: the CDR header of {topic} says big-endian (rare in ROS 2): if its "
+                "payload is little-endian, list it in the topic map's cdr_little_endian instead"
+            )
+            out.__cause__ = err.__cause__
+            return out
+    return err
 
 
 def is_service_event(msgtype: str) -> bool:
@@ -306,7 +339,7 @@ class Ros2Definitions:
         big = is_big_endian(first)
         listed = topic in self.cdr_little_endian
         if big:
-            how = "decoded little-endian (cdr_little_endian)" if listed else "decoded big-endian"
+            how = AS_LITTLE_ENDIAN if listed else AS_HEADER_SAYS
             self.big_endian[topic] = f"{cdr_kind(first)} header: {how}"
         if not listed:
             return decoder

@@ -202,6 +202,19 @@ def _max_age(c: Candidate) -> float:
     return 1.0 if not rate else max(0.05, round(min(1.0, 3.0 / rate), 2))
 
 
+def _byte_order_lines(used: Sequence[Candidate]) -> list[str]:
+    """A commented ``cdr_little_endian`` for suggested topics whose CDR header says
+    big-endian (a writer bug when their payload is little-endian)."""
+    big = sorted({c.topic.topic for c in used if c.topic.big_endian})
+    if not big:
+        return []
+    return [
+        "# GUESS: the CDR headers of these topics say big-endian (rare in ROS 2); if their",
+        "# decoded values look wrong (e.g. 1e185), uncomment to decode them little-endian:",
+        f"# cdr_little_endian = [{', '.join(_q(t) for t in big)}]",
+    ]
+
+
 def suggest_map(
     paths: Sequence[Path], summaries: Sequence[RecordingSummary], *, ros_distro: str | None = None
 ) -> str:
@@ -238,6 +251,7 @@ def suggest_map(
         "# line, or a [section] with its keys). Format: docs/topic-map.md.",
         f"fps = {fps}  # GUESS: frame rate in info.json (clock topic ~{event_rate or 0:.1f} Hz)",
         'task = "describe the task"  # GUESS: a constant task string',
+        *_byte_order_lines([action, state, *by_role["camera"]]),
         "",
         "[clock]",
         f"topic = {_q(action.topic.topic)}  # GUESS: one frame per command message",

@@ -19,6 +19,7 @@ from tests.mcap_builders import (
     Msg,
     docking_messages,
     frame_image,
+    write_float64,
     write_json,
     write_ros2,
 )
@@ -332,3 +333,31 @@ def test_fuzz_corrupted_bytes_raise_only_dockrl_errors(
     except DockrlError as err:
         assert str(err).startswith(str(path)), err
         assert "\n" not in str(err)
+
+
+def test_a_big_endian_cdr_header_is_noted_and_cdr_little_endian_overrides_it(
+    tmp_path: Path,
+) -> None:
+    # PlotJuggler's test files: header 00 00 (CDR_BE) before little-endian float64s
+    path = write_float64(tmp_path / "pj.mcap", {"/good": [0.0, 3.3, 6.6], "/other": [1.0]})
+    with McapSource(path) as src:
+        assert src.cdr_big_endian == {}  # nothing decoded yet
+        garbage = [m.decode().data for m in _messages(src, "/good")]
+        assert garbage[1] == pytest.approx(1.9035985662481e185)  # what the header says
+        assert src.cdr_big_endian == {"/good": "CDR_BE header: decoded big-endian"}
+    with McapSource(path, cdr_little_endian=["/good"]) as src:
+        assert [m.decode().data for m in _messages(src, "/good")] == pytest.approx([0, 3.3, 6.6])
+        assert src.cdr_big_endian == {
+            "/good": "CDR_BE header: decoded little-endian (cdr_little_endian)"
+        }  # /other is never decoded: not noted
+    little = write_float64(tmp_path / "le.mcap", {"/good": [3.3]}, header=b"\x00\x01\x00\x00")
+    with McapSource(little, cdr_little_endian=["/good"]) as src:
+        assert _messages(src, "/good")[0].decode().data == pytest.approx(3.3)
+        assert src.cdr_big_endian == {}
+
+
+def test_non_cdr_channels_have_no_byte_order_check(tmp_path: Path) -> None:
+    path = write_json(tmp_path / "j.mcap", docking_messages(1))
+    with McapSource(path, cdr_little_endian=[TOPICS["state"]]) as src:
+        assert _messages(src, TOPICS["state"])[0].decode()  # JSON text starts with '{"'
+        assert src.cdr_big_endian == {}

@@ -6,10 +6,15 @@ from pathlib import Path
 
 import pytest
 
-from dockrl.datasets.recording import SourceMessage, find_recordings, require_topics
+from dockrl.datasets.recording import (
+    SourceMessage,
+    find_recordings,
+    require_cdr,
+    require_topics,
+)
 from dockrl.datasets.sources import open_recording
 from dockrl.errors import BagFormatError, SourceError, TopicMapError
-from tests.mcap_builders import docking_messages, write_json
+from tests.mcap_builders import TOPICS, docking_messages, write_float64, write_json
 from tests.ros_builders import CMD, POSE, turtle_messages, write_ros1, write_rosbag2
 
 
@@ -58,3 +63,29 @@ def test_require_topics_names_missing_and_empty_topics(tmp_path: Path) -> None:
         require_topics(rec, ["/loud", "/quiet"], nonempty=["/loud"])  # /quiet: reward-like
         with pytest.raises(TopicMapError, match=r"e\.mcap: topic /quiet: mapped .* no messages"):
             require_topics(rec, ["/loud", "/quiet"])
+
+
+def test_require_cdr_rejects_topics_without_a_cdr_header(tmp_path: Path) -> None:
+    with open_recording(write_float64(tmp_path / "f.mcap", {"/f": [1.0]})) as rec:
+        require_cdr(rec, ["/f", "/missing"], "m.toml", "cdr_little_endian")  # missing: elsewhere
+    with open_recording(write_rosbag2(tmp_path / "b", turtle_messages(0.2))) as rec:
+        require_cdr(rec, [POSE, CMD], "m.toml", "cdr_little_endian")
+    with (
+        open_recording(write_ros1(tmp_path / "t.bag", turtle_messages(0.2))) as rec,
+        pytest.raises(
+            TopicMapError,
+            match=r"^m\.toml: cdr_little_endian: topic /turtle1/pose of .*t\.bag: a ROS 1 bag "
+            r"has no CDR header \(its messages are always little-endian\); list only ROS 2 cdr",
+        ),
+    ):
+        require_cdr(rec, [POSE], "m.toml", "cdr_little_endian")
+    state = TOPICS["state"]
+    with (
+        open_recording(write_json(tmp_path / "j.mcap", docking_messages(1))) as rec,
+        pytest.raises(
+            TopicMapError,
+            match=rf"^m\.toml: cdr_little_endian: topic {state} of .*j\.mcap: its encoding is "
+            r"'json', which has no CDR header",
+        ),
+    ):
+        require_cdr(rec, [state], "m.toml", "cdr_little_endian")

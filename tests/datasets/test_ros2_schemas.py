@@ -10,7 +10,11 @@ import pytest
 
 from dockrl.datasets.recording import SourceMessage
 from dockrl.datasets.ros2_schemas import (
+    CDR_KINDS,
     Ros2Definitions,
+    as_little_endian,
+    cdr_kind,
+    is_big_endian,
     is_service_event,
     ros2_typestore,
     service_event_store,
@@ -199,3 +203,51 @@ def test_a_bad_service_definition_is_one_clear_error(text: str, match: str) -> N
         EncodingError, match=rf"^rec\.mcap: topic /t: type p/srv/S_Event: .*{match}"
     ):
         Ros2Definitions().override(W, "/t", "p/srv/S_Event", text)
+
+
+# --- byte order -------------------------------------------------------------------
+LE_3_3 = struct.pack("<d", 3.3)  # a std_msgs/Float64 payload, little-endian
+
+
+def test_every_big_endian_kind_rewrites_to_its_little_endian_twin() -> None:
+    for rid, name in CDR_KINDS.items():
+        data = rid.to_bytes(2, "big") + bytes(2) + LE_3_3
+        assert cdr_kind(data) == name and is_big_endian(data) == name.endswith("_BE")
+        out = as_little_endian(data)
+        twin = rid + 1 if name.endswith("_BE") else rid
+        assert out == twin.to_bytes(2, "big") + bytes(2) + LE_3_3
+        assert CDR_KINDS[twin] == name.replace("_BE", "_LE")
+    for odd in (b"", b"\x00", b"\x12\x34rest", b"{}"):  # short, unknown ids: untouched
+        assert as_little_endian(odd) is odd and not is_big_endian(odd)
+
+
+def _float64(defs: Ros2Definitions) -> Any:
+    return defs.decoder(W, "/t", "std_msgs/msg/Float64", "cdr", "msg", "float64 data\n")
+
+
+def test_a_big_endian_header_is_noted_and_decoded_as_it_says() -> None:
+    defs = Ros2Definitions()
+    plain = _float64(defs)
+    first = bytes(4) + LE_3_3
+    decoder = defs.byte_order("/t", first, plain)
+    assert decoder is plain  # nothing added to the per-message path
+    assert defs.big_endian == {"/t": "CDR_BE header: decoded big-endian"}
+    assert decoder(first).data == struct.unpack(">d", LE_3_3)[0]  # the garbage it says
+    little = Ros2Definitions()
+    assert little.byte_order("/t", b"\x00\x01\x00\x00" + LE_3_3, plain) is plain
+    assert little.big_endian == {}
+
+
+def test_cdr_little_endian_decodes_every_big_endian_message_little_endian() -> None:
+    defs = Ros2Definitions(cdr_little_endian=["/t"])
+    decoder = defs.byte_order("/t", bytes(4) + LE_3_3, _float64(defs))
+    assert defs.big_endian == {"/t": "CDR_BE header: decoded little-endian (cdr_little_endian)"}
+    assert decoder(bytes(4) + LE_3_3).data == pytest.approx(3.3)
+    assert decoder(b"\x00\x01\x00\x00" + LE_3_3).data == pytest.approx(3.3)  # LE: as is
+    assert defs.byte_order("/u", bytes(4) + LE_3_3, _float64(defs)) is not decoder
+    assert set(defs.big_endian) == {"/t", "/u"}  # /u is not listed: decoded as it says
+    assert "decoded big-endian" in defs.big_endian["/u"]
+    # a listed topic whose first header is little-endian: not noted, later ones still fixed
+    late = Ros2Definitions(cdr_little_endian=["/t"])
+    dec = late.byte_order("/t", b"\x00\x01\x00\x00" + LE_3_3, _float64(late))
+    assert late.big_endian == {} and dec(bytes(4) + LE_3_3).data == pytest.approx(3.3)

@@ -18,6 +18,7 @@ from tests.ros_builders import (
     POSE_TYPE,
     T0,
     RosMsg,
+    set_cdr_header,
     set_wal,
     turtle_messages,
     write_ros1,
@@ -254,3 +255,26 @@ def test_db3_stored_out_of_order_reads_sorted_or_as_stored(tmp_path: Path) -> No
         as_stored = [m.log_time for m in rec.iter_messages([POSE, CMD], order="file")]
     assert by_time == sorted(m.log_time for m in runs)
     assert as_stored == [m.log_time for m in runs]
+
+
+def test_rosbag2_big_endian_header_is_noted_and_cdr_little_endian_overrides_it(
+    tmp_path: Path,
+) -> None:
+    bag = write_rosbag2(tmp_path / "b", turtle_messages(1.0))
+    set_cdr_header(next(bag.glob("*.db3")), CMD, bytes(4))  # big-endian over little-endian
+    with Rosbag2(bag, ros_distro="humble") as rec:
+        first = next(iter(rec.iter_messages([CMD]))).decode()
+        assert first.angular.z != -0.5  # read big-endian, as the header says
+        assert rec.cdr_big_endian == {CMD: "CDR_BE header: decoded big-endian"}
+    with Rosbag2(bag, ros_distro="humble", cdr_little_endian=[CMD]) as rec:
+        cmds = [m.decode() for m in rec.iter_messages([CMD, POSE]) if m.topic == CMD]
+        assert [c.angular.z for c in cmds][:3] == [-0.5, 0.0, 0.5]
+        assert rec.cdr_big_endian == {
+            CMD: "CDR_BE header: decoded little-endian (cdr_little_endian)"
+        }  # the pose's header is little-endian: not noted
+
+
+def test_ros1_bag_has_no_cdr_header(tmp_path: Path) -> None:
+    path = write_ros1(tmp_path / "t.bag", turtle_messages(0.2))
+    with Ros1Bag(path) as bag:
+        assert [m.decode() for m in bag.iter_messages([POSE])] and bag.cdr_big_endian == {}

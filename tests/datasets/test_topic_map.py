@@ -188,6 +188,26 @@ BAD: list[tuple[str, Any, str]] = [
         r"state\.sources: component names \['x'\] appear twice",
     ),
     (
+        "cdr_little_endian unmapped",
+        lambda d: d.update(cdr_little_endian=["/perception/state", "/nope"]),
+        r"^m\.toml: cdr_little_endian: topic '/nope' is not mapped \(mapped topics: \[",
+    ),
+    (
+        "cdr_little_endian str",
+        lambda d: d.update(cdr_little_endian="/perception/state"),
+        r"cdr_little_endian: expected list",
+    ),
+    (
+        "cdr_little_endian dup",
+        lambda d: d.update(cdr_little_endian=["/docked", "/docked"]),
+        r"cdr_little_endian: duplicate names",
+    ),
+    (
+        "cdr_little_endian not names",
+        lambda d: d.update(cdr_little_endian=["/docked", 3]),
+        r"cdr_little_endian: expected a non-empty list of strings",
+    ),
+    (
         "clock_reset with topic",
         lambda d: d.update(episodes={"split": "clock_reset", "topic": "/e"}),
         r"episodes\.topic: only with",
@@ -240,3 +260,12 @@ def test_real_log_keys_parse() -> None:
     assert parse_topic_map(base()).order == "log_time"
     data["state"] = {"topic": "/odom", "fields": ["p.x", "q.x", "q.w"]}  # last parts collide
     assert parse_topic_map(data).state.names == ("p.x", "q.x", "q.w")
+
+
+def test_cdr_little_endian_lists_mapped_topics() -> None:
+    assert parse_topic_map(base()).cdr_little_endian == ()
+    assert parse_topic_map(_edit(lambda d: d.update(cdr_little_endian=[]))).cdr_little_endian == ()
+    data = _edit(lambda d: d.update(cdr_little_endian=["/teleop/action", "/docked"]))
+    tm = parse_topic_map(data, "m.toml")
+    assert tm.cdr_little_endian == ("/teleop/action", "/docked")
+    assert tm.to_dict()["cdr_little_endian"] == ["/teleop/action", "/docked"]  # kept in the sidecar

@@ -32,12 +32,18 @@ from numpy.typing import NDArray
 from dockrl.datasets.mcap_source import decode_image
 from dockrl.datasets.outputs import refuse_existing
 from dockrl.datasets.recording import (
+    Recording,
     SourceMessage,
     find_recordings,
     require_cdr,
     require_topics,
 )
-from dockrl.datasets.ros2_schemas import check_distro
+from dockrl.datasets.ros2_schemas import (
+    as_header_says,
+    byte_order_hint,
+    byte_order_warnings,
+    check_distro,
+)
 from dockrl.datasets.sidecar import EpisodeProvenance
 from dockrl.datasets.sources import open_recording
 from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
@@ -111,9 +117,10 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
     decoded with the recording's own, e.g. a ROS 2 typestore's) and
     ``cdr_big_endian`` (topic -> how it was decoded, for the topics whose CDR
     header says big-endian; one decoded big-endian, not listed in the map's
-    ``cdr_little_endian``, also gets a warning).
+    ``cdr_little_endian``, also gets a warning, and an error naming it a hint).
     """
     stats = SyncStats()
+    src: Recording | None = None
     try:
         with open_recording(
             path,
@@ -138,14 +145,9 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
             decoded_with = dict(sorted(src.decoded_with.items()))
             big_endian = dict(sorted(src.cdr_big_endian.items()))
     except DockrlError as err:
-        yield "error", err
+        yield "error", byte_order_hint(err, src.cdr_big_endian if src is not None else {})
         return
-    for topic in big_endian:
-        if topic not in tmap.cdr_little_endian:
-            stats.warnings.append(
-                f"topic {topic}: its CDR header says big-endian, as decoded (rare in ROS 2; if "
-                "its values look wrong, list it in the topic map's cdr_little_endian)"
-            )
+    stats.warnings.extend(byte_order_warnings(big_endian))
     yield "stats", {**stats.to_dict(), "decoded_with": decoded_with, "cdr_big_endian": big_endian}
 
 
@@ -379,6 +381,12 @@ def _file_report(path: str, attempt: _Attempt, errors: dict[str, DockrlError]) -
         entry.update(attempt.stats[path])
     entry["episode_indices"] = attempt.episodes.get(path, [])
     return entry
+
+
+def big_endian_as_is(report: dict[str, Any]) -> list[str]:
+    """The topics of a report decoded big-endian because their CDR header says so (not
+    listed in ``cdr_little_endian``), sorted."""
+    return sorted({t for f in report["files"] for t in as_header_says(f["cdr_big_endian"])})
 
 
 def _summary(files: list[dict[str, Any]]) -> dict[str, Any]:
