@@ -4,9 +4,11 @@
 
 Two corpus recordings (``DOCKRL_REAL_RECORDINGS``, else ``../shared/real-recordings``):
 ``ros2-mcap-plotjuggler-tests/test_large_file.mcap`` (50 000 Float64 messages, one
-frame per message) and the turtle ``cmd_vel`` rosbag2 sqlite bag (113 Twist
-messages). Baseline: the official reader decoding every mapped message and
-collecting the mapped fields (mcap + mcap-ros2-support; rosbags for the bag).
+frame per message; their CDR header says big-endian over little-endian payloads, so
+both sides decode them little-endian: ``cdr_little_endian`` / the header rewritten)
+and the turtle ``cmd_vel`` rosbag2 sqlite bag (113 Twist messages). Baseline: the
+official reader decoding every mapped message and collecting the mapped fields (mcap +
+mcap-ros2-support; rosbags for the bag).
 Measured: the reading side alone (``file_events``: open, decode, as-of sync;
 nothing written) and the whole ``ingest(..., workers=0)`` into a fresh
 directory (adds the LeRobot writer). Runs alternate, best of ``--repeats``;
@@ -22,6 +24,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -35,32 +38,38 @@ TURTLE = "ros2-db3-turtle-cmd-vel/turtle_cmd_vel.mcap"
 LARGE_MAP = """
 fps = 1000
 task = "plot"
+cdr_little_endian = ["/bulk/data"]
 [clock]
 topic = "/bulk/data"
 [state]
 topic = "/bulk/data"
 fields = ["data"]
-dtype = "float64"
-allow_nan = true
 [action]
 topic = "/bulk/data"
 field = "data"
 vector = true
 names = ["value"]
-dtype = "float64"
-allow_nan = true
 """
 
 
 def bare_mcap(path: Path) -> int:
-    """mcap's reader + mcap-ros2's decoder over /bulk/data, collecting `data`."""
+    """mcap's reader + mcap-ros2's decoder over /bulk/data (each header rewritten to
+    little-endian, as the file's payloads are), collecting `data`."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
     values = []
+    decoders: dict[int, Callable[[bytes], object]] = {}
     with path.open("rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _, _, _, msg in reader.iter_decoded_messages(topics=["/bulk/data"]):
+        reader = make_reader(f)
+        for schema, channel, message in reader.iter_messages(topics=["/bulk/data"]):
+            decode = decoders.get(channel.id)
+            if decode is None:
+                found = DecoderFactory().decoder_for(channel.message_encoding, schema)
+                assert found is not None
+                decode = decoders[channel.id] = found
+            data = message.data
+            msg: Any = decode(b"\x00\x01" + data[2:] if data[1] == 0 else data)
             values.append(msg.data)
     return len(values)
 

@@ -72,6 +72,8 @@ CDR_KINDS = {
     0x000A: "PL_CDR2_BE",
     0x000B: "PL_CDR2_LE",
 }
+#: The low byte of the big-endian ids (every id's high byte is 0).
+_BIG_ENDIAN_LOW = frozenset(rid for rid, name in CDR_KINDS.items() if name.endswith("_BE"))
 #: How a topic with a big-endian CDR header was decoded (:attr:`Ros2Definitions.big_endian`).
 AS_HEADER_SAYS = "decoded big-endian"
 AS_LITTLE_ENDIAN = "decoded little-endian (cdr_little_endian)"
@@ -138,9 +140,9 @@ def as_little_endian(data: bytes) -> bytes:
     >>> as_little_endian(bytes.fromhex("0001 0000")).hex()  # little-endian already
     '00010000'
     """
-    if not is_big_endian(data):
+    if len(data) < 2 or data[0] != 0 or data[1] not in _BIG_ENDIAN_LOW:  # the hot path
         return data
-    return bytes((data[0], data[1] | 1)) + bytes(data[2:])
+    return bytes((0, data[1] | 1)) + bytes(data[2:])
 
 
 def as_header_says(big_endian: dict[str, str]) -> list[str]:

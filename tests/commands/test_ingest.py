@@ -5,11 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
 from click.testing import CliRunner
 
 from dockrl.cli import app, main
 from dockrl.datasets.reader import DatasetReader
-from tests.mcap_builders import docking_messages, topic_map_toml, write_ros2
+from tests.mcap_builders import docking_messages, topic_map_toml, write_float64, write_ros2
 
 
 def _setup(tmp_path: Path) -> tuple[Path, Path]:
@@ -70,3 +71,42 @@ def test_ingest_command_bad_file_is_one_line_error(tmp_path: Path, capsys: objec
         f"dockrl: error: {rec / 'c.mcap'}: empty file (not an MCAP recording)"
     ]
     assert not out.exists()
+
+
+PLOT_MAP = """
+fps = 10
+task = "plot"
+[clock]
+topic = "/good"
+[state]
+topic = "/good"
+fields = ["data"]
+dtype = "float64"
+[action]
+topic = "/good"
+fields = ["data"]
+dtype = "float64"
+"""
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # stats of 1e185
+def test_ingest_command_warns_about_topics_decoded_big_endian(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rec = write_float64(tmp_path / "pj.mcap", {"/good": [0.0, 3.3, 6.6]})
+    fixed = 'cdr_little_endian = ["/good"]\n' + PLOT_MAP
+    for name, text in (("as-is", PLOT_MAP), ("fixed", fixed)):
+        tm = tmp_path / f"{name}.toml"
+        tm.write_text(text)
+        argv = ["ingest", str(rec), "--topic-map", str(tm), "--out", str(tmp_path / name)]
+        main([*argv, "--workers", "0", "--video-codec", "libx264"])
+        out, err = capsys.readouterr()
+        assert "dataset: " in out
+        warning = [line for line in err.splitlines() if line.startswith("warning:")]
+        if name == "as-is":
+            assert warning == [
+                "warning: /good: the CDR header says big-endian, decoded as such (rare in ROS 2; "
+                "if the values look wrong, list them in the topic map's cdr_little_endian)"
+            ]
+        else:
+            assert warning == []

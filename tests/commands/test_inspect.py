@@ -10,6 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from dockrl.cli import app, main
+from tests.mcap_builders import write_float64
 from tests.ros_builders import CMD, POSE, turtle_messages, write_ros1, write_rosbag2
 
 
@@ -46,3 +47,25 @@ def test_inspect_bad_input_is_one_line(tmp_path: Path, capsys: pytest.CaptureFix
     assert exit_.value.code == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"dockrl: error: {bad}: not a readable ROS 1 bag")
+
+
+def test_inspect_flags_a_big_endian_cdr_header(tmp_path: Path) -> None:
+    pj = write_float64(tmp_path / "pj.mcap", {"/good": [0.0, 3.3], "/ok": [1.0]})
+    le = write_float64(tmp_path / "le.mcap", {"/ok": [1.0]}, header=bytes([0, 1, 0, 0]))
+    res = CliRunner().invoke(app, ["inspect", str(pj)], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    rows = {line.split()[0]: line for line in res.output.splitlines()[2:4]}
+    assert "cdr (CDR_BE, big-endian)" in rows["/good"]
+    assert res.output.splitlines()[-1] == (
+        "  note: /good, /ok: the CDR header says big-endian (rare in ROS 2); if the decoded "
+        "values look wrong, list it in the topic map's cdr_little_endian"
+    )
+    res = CliRunner().invoke(app, ["inspect", str(pj), str(le), "--json"], catch_exceptions=False)
+    out = json.loads(res.output)
+    assert [t["cdr_header"] for t in out["inputs"][0]["topics"]] == ["CDR_BE", "CDR_BE"]
+    assert {t["topic"]: t["cdr_header"] for t in out["topics"]} == {
+        "/good": "CDR_BE",
+        "/ok": "CDR_BE|CDR_LE",
+    }
+    res = CliRunner().invoke(app, ["inspect", str(le)], catch_exceptions=False)
+    assert "big-endian" not in res.output and "note:" not in res.output

@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from dockrl.datasets.recording_info import format_summary, inspect_json, summarize
+from tests.mcap_builders import write_float64
 from tests.ros_builders import CMD, POSE, T0, turtle_messages, write_ros1, write_rosbag2
 
 
@@ -39,4 +40,17 @@ def test_inspect_json_merges_topics_over_inputs(tmp_path: Path) -> None:
     assert pose["count"] == 150 and pose["type"] == "turtlesim/msg/Pose"
     assert pose["encoding"] == "ros1|cdr"
     assert pose["rate_hz"] == pytest.approx(50.0)
-    assert set(pose) == {"topic", "type", "encoding", "count", "rate_hz"}
+    assert pose["cdr_header"] == "CDR_LE"  # the rosbag2 bag's; the ROS 1 bag has none
+    assert set(pose) == {"topic", "type", "encoding", "count", "rate_hz", "cdr_header"}
+    assert [t.cdr_header for t in a.topics] == [None, None]
+
+
+def test_summary_reads_the_first_cdr_header_without_decoding(tmp_path: Path) -> None:
+    path = write_float64(tmp_path / "pj.mcap", {"/be": [1.0, 2.0]})
+    le = write_float64(tmp_path / "le.mcap", {"/le": [1.0]}, header=bytes([0, 1, 0, 0]))
+    (be_topic,) = summarize(path).topics
+    assert (be_topic.cdr_header, be_topic.big_endian, be_topic.count) == ("CDR_BE", True, 2)
+    (le_topic,) = summarize(le).topics
+    assert (le_topic.cdr_header, le_topic.big_endian) == ("CDR_LE", False)
+    assert "note: /be: the CDR header says big-endian" in format_summary(summarize(path))
+    assert "note:" not in format_summary(summarize(le))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from dockrl.datasets.reader import DatasetReader
@@ -14,6 +15,7 @@ from dockrl.datasets.suggest_map import suggest_map
 from dockrl.datasets.topic_map import parse_topic_map
 from dockrl.errors import SourceError
 from dockrl.pipeline.stages.ingest import ingest
+from tests.mcap_builders import write_float64
 from tests.ros_builders import CMD, POSE, T0, RosMsg, turtle_messages, write_ros1, write_rosbag2
 
 
@@ -104,3 +106,19 @@ def test_nothing_to_suggest_is_an_error(tmp_path: Path) -> None:
         w.finish()
     with pytest.raises(SourceError, match=r"e\.mcap: no decodable topic"):
         _suggest([path])
+
+
+def test_big_endian_topics_get_a_commented_cdr_little_endian(tmp_path: Path) -> None:
+    pj = write_float64(tmp_path / "pj.mcap", {"/a": [0.0, 3.3, 6.6], "/b": [1.0, 2.0, 3.0]})
+    text = _suggest([pj])
+    assert '# cdr_little_endian = ["/a", "/b"]' in text.splitlines()
+    # uncommented, the skeleton ingests with the little-endian values
+    fixed = text.replace("# cdr_little_endian", "cdr_little_endian")
+    tm = parse_topic_map(tomllib.loads(fixed), "s.toml")
+    assert tm.cdr_little_endian == ("/a", "/b")
+    res = ingest([pj], tm, tmp_path / "ds", workers=0)
+    values = DatasetReader(res.output).table(["observation.state", "action"]).to_pylist()
+    flat = [v for row in values for col in row.values() for v in np.ravel(col)]
+    assert all(abs(v) <= 6.6 for v in flat) and max(flat) == pytest.approx(6.6)
+    plain = _suggest([write_rosbag2(tmp_path / "b", turtle_messages(1.0))])
+    assert "cdr_little_endian" not in plain

@@ -200,3 +200,70 @@ def test_service_events_decode_to_consistent_requests_and_responses(corpus: Path
     assert requests == [(1, 3), (2, 3), (3, 3)] and sums == [a + b for a, b in requests]
     assert all(len(e.response) == 0 for e in events[0::2])
     assert all(len(e.request) == 0 for e in events[1::2])
+
+
+# --- PlotJuggler's test files: a big-endian CDR header over little-endian payloads -------
+PJ = "ros2-mcap-plotjuggler-tests/"
+PJ_BIG_ENDIAN = {  # file -> its mapped topics, every one with header 00 00 (CDR_BE)
+    "test_bad_schema.mcap": ["/good/data"],
+    "test_empty_channel.mcap": ["/active/data", "/active/status"],
+    "test_large_file.mcap": ["/bulk/data"],
+    "test_publish_vs_log_time.mcap": ["/sensor/value"],
+    "test_unsupported_encoding.mcap": ["/ros2/data"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(PJ_BIG_ENDIAN))
+def test_plotjuggler_maps_decode_little_endian_as_written(
+    corpus: Path, tmp_path: Path, name: str
+) -> None:
+    from dockrl.pipeline.stages.ingest import ingest
+
+    case = CASES[PJ + name]
+    res = ingest([corpus / PJ / name], case.map_path, tmp_path / "ds", workers=0)
+    entry = res.report["files"][0]
+    assert entry["cdr_big_endian"] == {
+        t: "CDR_BE header: decoded little-endian (cdr_little_endian)" for t in PJ_BIG_ENDIAN[name]
+    }
+    assert entry["warnings"] == []
+    ep = DatasetReader(res.output).episode(0)
+    values = np.concatenate([ep.frames["observation.state"], ep.frames["action"]], axis=None)
+    assert np.isfinite(values).all() and np.abs(values).max() <= 40  # sines, small ramps
+    assert ep.frames["observation.state"].dtype == np.float32  # no float64 needed
+
+
+def test_plotjuggler_values_are_the_intended_ones(corpus: Path, tmp_path: Path) -> None:
+    bad_schema = _arrays(corpus, tmp_path, PJ + "test_bad_schema.mcap")
+    np.testing.assert_allclose(
+        bad_schema["observation.state"][:5, 0], [0.0, 3.3, 6.6, 9.9, 13.2], rtol=1e-6
+    )
+    large = _arrays(corpus, tmp_path, PJ + "test_large_file.mcap")["observation.state"][:, 0]
+    assert len(large) == 1000 and np.isfinite(large).all()
+    assert -1.0 <= large.min() < -0.99 and 0.99 < large.max() <= 1.0  # one sine period
+    np.testing.assert_allclose(large[:3], [0.0, np.sin(0.05), np.sin(0.1)], atol=1e-6)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # stats of 1e308
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")  # ... and NaN
+def test_without_cdr_little_endian_the_report_flags_the_topic(corpus: Path, tmp_path: Path) -> None:
+    from dockrl.pipeline.stages.ingest import ingest
+
+    text = CASES[PJ + "test_large_file.mcap"].map_path.read_text()
+    text = text.replace('cdr_little_endian = ["/bulk/data"]\n', "")
+    # as float32 the garbage (up to 1.7e308, NaN) is an error that names the cause
+    err = _ingest_error(corpus / PJ / "test_large_file.mcap", text, tmp_path)
+    assert err.endswith(
+        "note: the CDR header of /bulk/data says big-endian (rare in ROS 2): if its payload is "
+        "little-endian, list it in the topic map's cdr_little_endian instead"
+    ), err
+    # as float64 with allow_nan (the old workaround) it ingests, and the report says why
+    old_way = 'max_age = 0.01\ndtype = "float64"\nallow_nan = true\n'
+    loose = text.replace("max_age = 0.01\n", old_way)
+    (tmp_path / "loose.toml").write_text(loose)
+    res = ingest([corpus / PJ / "test_large_file.mcap"], tmp_path / "loose.toml", tmp_path / "d")
+    entry = res.report["files"][0]
+    assert entry["cdr_big_endian"] == {"/bulk/data": "CDR_BE header: decoded big-endian"}
+    assert entry["warnings"] == [
+        "topic /bulk/data: its CDR header says big-endian, as decoded (rare in ROS 2; if its "
+        "values look wrong, list it in the topic map's cdr_little_endian)"
+    ]

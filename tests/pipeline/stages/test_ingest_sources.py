@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import shutil
 import tomllib
 from pathlib import Path
@@ -19,10 +20,17 @@ from hypothesis import strategies as st
 
 from dockrl.datasets.reader import DatasetReader
 from dockrl.datasets.topic_map import parse_topic_map
-from dockrl.errors import DockrlError, EncodingError, PipelineError, SyncError
-from dockrl.pipeline.stages.ingest import expand_inputs, file_events, ingest
+from dockrl.errors import (
+    DockrlError,
+    EncodingError,
+    PipelineError,
+    SourceError,
+    SyncError,
+    TopicMapError,
+)
+from dockrl.pipeline.stages.ingest import big_endian_as_is, expand_inputs, file_events, ingest
 from tests.corruption import CORRUPTION, corrupt
-from tests.mcap_builders import MS, TOPICS, Msg, topic_map_toml, write_json
+from tests.mcap_builders import MS, TOPICS, Msg, topic_map_toml, write_float64, write_json
 from tests.ros_builders import (
     TURTLE_MAP,
     set_wal,
@@ -92,6 +100,7 @@ def test_report_lists_topics_decoded_with_a_typestore(tmp_path: Path) -> None:
         "(typestore_types names it; the recording's definition is not used)"
     }
     assert skipped["status"] == "skipped" and skipped["decoded_with"] == {}
+    assert ok["cdr_big_endian"] == {} and skipped["cdr_big_endian"] == {}
     saved = json.loads(res.report_path.read_text())
     assert saved["files"][0]["decoded_with"] == ok["decoded_with"]
 
@@ -222,3 +231,69 @@ def test_fuzz_corrupted_bags_yield_only_dockrl_errors(
         if kind == "error":
             assert isinstance(payload, DockrlError) and "\n" not in str(payload), payload
             assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
+
+
+FLOAT64_MAP = """
+fps = 10
+task = "plot"
+[clock]
+topic = "/good"
+[state]
+topic = "/good"
+fields = ["data"]
+dtype = "float64"
+[action]
+topic = "/good"
+field = "data"
+vector = true
+names = ["value"]
+dtype = "float64"
+"""
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # stats of 1e185
+def test_a_big_endian_cdr_header_is_reported_and_cdr_little_endian_decodes_it(
+    tmp_path: Path,
+) -> None:
+    values = [0.0, 3.3, 6.6, 9.9, 13.2]
+    rec = write_float64(tmp_path / "pj.mcap", {"/good": values, "/unmapped": values})
+    res = ingest([rec], _map(tmp_path, FLOAT64_MAP), tmp_path / "a", workers=0)
+    entry = res.report["files"][0]
+    assert entry["cdr_big_endian"] == {"/good": "CDR_BE header: decoded big-endian"}
+    assert any("/good: its CDR header says big-endian" in w for w in entry["warnings"])
+    assert big_endian_as_is(res.report) == ["/good"]
+    state = DatasetReader(res.output).table(["observation.state"]).column(0).to_pylist()
+    assert abs(np.ravel(state)[1]) > 1e100  # garbage: what the header says
+    fixed = 'cdr_little_endian = ["/good"]\n' + FLOAT64_MAP
+    res = ingest([rec], _map(tmp_path, fixed), tmp_path / "b", workers=1)
+    entry = res.report["files"][0]
+    assert entry["cdr_big_endian"] == {
+        "/good": "CDR_BE header: decoded little-endian (cdr_little_endian)"
+    }
+    assert entry["warnings"] == [] and big_endian_as_is(res.report) == []
+    state = DatasetReader(res.output).table(["observation.state"]).column(0).to_pylist()
+    assert np.ravel(state).tolist() == pytest.approx(values)
+
+
+def test_a_value_error_on_a_big_endian_topic_hints_at_cdr_little_endian(tmp_path: Path) -> None:
+    rec = write_float64(tmp_path / "pj.mcap", {"/good": [0.0, 3.3]})
+    as_float32 = FLOAT64_MAP.replace('dtype = "float64"\n', "")
+    with pytest.raises(
+        SourceError,
+        match=r"topic /good: field data: 1\.9\d*e\+185 at log_time \d+ does not fit float32 .*; "
+        r"note: the CDR header of /good says big-endian \(rare in ROS 2\): if its payload is "
+        r"little-endian, list it in the topic map's cdr_little_endian instead$",
+    ):
+        ingest([rec], _map(tmp_path, as_float32), tmp_path / "ds", workers=0)
+    assert not (tmp_path / "ds").exists()
+
+
+def test_cdr_little_endian_on_a_ros1_bag_is_one_error_naming_map_and_key(tmp_path: Path) -> None:
+    bag = write_ros1(tmp_path / "t.bag", turtle_messages(1.0))
+    tmap = _map(tmp_path, 'cdr_little_endian = ["/turtle1/cmd_vel"]\n' + TURTLE_MAP)
+    with pytest.raises(
+        TopicMapError,
+        match=rf"^{re.escape(str(tmap))}: cdr_little_endian: topic /turtle1/cmd_vel of "
+        r".*t\.bag: a ROS 1 bag has no CDR header",
+    ):
+        ingest([bag], tmap, tmp_path / "ds", workers=0)
