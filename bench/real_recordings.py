@@ -62,6 +62,7 @@ def _row(corpus: Path, rel: str, case: Case, work: Path) -> list[str]:
     text += f", {dropped} dropped" if dropped else ""
     for entry in res.report["files"]:  # topics not decoded with the recording's own definition
         text += "".join(f"; `{t}`: {how}" for t, how in entry["decoded_with"].items())
+        text += "".join(f"; `{t}`: {how}" for t, how in entry["cdr_big_endian"].items())
     return [*row, "ok", text]
 
 
@@ -92,8 +93,9 @@ def main() -> None:
         " in lerobot 0.4.4 in `tests/datasets/test_lerobot_interop.py`).",
         f"{ok} inputs ingest; {len(rows) - ok} fail with a one-line error naming the file and"
         " the reason (exit code 1, nothing written). A topic decoded with a definition that"
-        " is not the recording's own (a ROS 2 typestore's, a rebuilt service event) is named"
-        " after the frames, as in the ingest report's `decoded_with`. Regenerate with"
+        " is not the recording's own (a ROS 2 typestore's, a rebuilt service event) or whose"
+        " CDR header says big-endian is named after the frames, as in the ingest report's"
+        " `decoded_with` and `cdr_big_endian`. Regenerate with"
         " `.venv/bin/python bench/real_recordings.py`.",
         "",
         "| files | format | map | mapped | outcome | frames written / error |",
