@@ -81,8 +81,24 @@ class _Closing:
         require_topics(self, topics, nonempty=nonempty)  # type: ignore[arg-type]
 
 
+class _Ros2Notes(_Closing):
+    """What a ROS 2 reader (``self.ros2``: its :class:`Ros2Definitions`) reports."""
+
+    ros2: Ros2Definitions
+
+    @property
+    def decoded_with(self) -> dict[str, str]:
+        """Topic -> its definition, for those not decoded with the bag's own."""
+        return self.ros2.notes
+
+    @property
+    def cdr_big_endian(self) -> dict[str, str]:
+        """Topic -> how it was decoded, for decoded topics with a big-endian CDR header."""
+        return self.ros2.big_endian
+
+
 # --- rosbag2 sqlite3 storage --------------------------------------------------
-class SqliteStorage(_Closing):
+class SqliteStorage(_Ros2Notes):
     """One rosbag2 ``.db3`` storage file, opened read-only and immutable."""
 
     format = "rosbag2-sqlite"
@@ -193,16 +209,6 @@ class SqliteStorage(_Closing):
             msg = f"{self.path}: corrupt rosbag2 sqlite3 file: {describe(err)}"
             raise BagFormatError(msg) from err
 
-    @property
-    def decoded_with(self) -> dict[str, str]:
-        """Topic -> its definition, for those not decoded with the bag's own."""
-        return self.ros2.notes
-
-    @property
-    def cdr_big_endian(self) -> dict[str, str]:
-        """Topic -> how it was decoded, for decoded topics with a big-endian CDR header."""
-        return self.ros2.big_endian
-
     def close(self) -> None:
         self._db.close()
 
@@ -258,7 +264,7 @@ def _mcap_storage(path: Path, ros2: Ros2Definitions) -> Any:
     return McapSource(path, ros2=ros2)
 
 
-class Rosbag2(_Closing):
+class Rosbag2(_Ros2Notes):
     """A rosbag2 bag: a directory with ``metadata.yaml``, or one ``.db3`` file.
 
     ``ros_distro``: the typestore when the bag names no distribution;
@@ -322,16 +328,6 @@ class Rosbag2(_Closing):
                 yield from stream
             return
         yield from heapq.merge(*streams, key=lambda m: m.log_time)
-
-    @property
-    def decoded_with(self) -> dict[str, str]:
-        """Topic -> its definition, for those not decoded with the bag's own."""
-        return self.ros2.notes
-
-    @property
-    def cdr_big_endian(self) -> dict[str, str]:
-        """Topic -> how it was decoded, for decoded topics with a big-endian CDR header."""
-        return self.ros2.big_endian
 
     def close(self) -> None:
         for part in self._parts:
