@@ -49,7 +49,16 @@ T0 = 1_767_225_600 * 1_000_000_000
 NS = 1_000_000_000
 CAMERA = "/camera/head/image_raw"
 
-TOPIC_MAP = f"""
+
+def camera_topic(i: int) -> str:
+    """Camera ``i``'s topic: ``CAMERA`` for the first, ``/camera/cam<i>/image_raw`` after."""
+    return CAMERA if i == 0 else f"/camera/cam{i}/image_raw"
+
+
+def topic_map_text(cameras: int = 1) -> str:
+    """The topic map of a ``make_recording(..., cameras=cameras)`` recording (clocked by
+    the first camera, ``head``; the others ``cam1``, ``cam2``, ... join as of its frames)."""
+    text = f"""
 fps = {FPS}
 task = "bench"
 [clock]
@@ -63,10 +72,14 @@ topic = "/teleop/action"
 field = "data"
 names = ["F", "B", "L", "R", "TL", "TR"]
 max_age = 0.2
-[cameras.head]
-topic = "{CAMERA}"
-max_age = 0.1
 """
+    for i in range(cameras):
+        name = "head" if i == 0 else f"cam{i}"
+        text += f'[cameras.{name}]\ntopic = "{camera_topic(i)}"\nmax_age = 0.1\n'
+    return text
+
+
+TOPIC_MAP = topic_map_text(1)
 
 
 def frame(k: int) -> np.ndarray:
@@ -82,8 +95,12 @@ def frame(k: int) -> np.ndarray:
     return img
 
 
-def make_recording(path: Path, seconds: float) -> int:
-    """Write the benchmark MCAP; returns the number of camera frames."""
+def make_recording(path: Path, seconds: float, cameras: int = 1) -> int:
+    """Write the benchmark MCAP; returns the number of camera frames (per camera).
+
+    ``cameras > 1``: more cameras of the same scene at the same rate, each
+    image 1 us before the first camera's (so it joins that frame as of its time).
+    """
     from mcap_ros2.writer import Writer
 
     header = "std_msgs/Header header\n"
@@ -100,8 +117,11 @@ def make_recording(path: Path, seconds: float) -> int:
     state_def = header + "float64 d\nfloat64 phi\nfloat64 alpha\n" + deps
     n_frames = int(seconds * FPS)
     pool = [frame(k).tobytes() for k in range(60)]
-    events: list[tuple[int, int, int]] = []  # (time, kind, k): 0 image, 1 state, 2 action
+    # (time, kind, k): kind 0 image, 1 state, 2 action, 2 + i camera i > 0
+    events: list[tuple[int, int, int]] = []
     events += [(T0 + k * NS // FPS, 0, k) for k in range(n_frames)]
+    for i in range(1, cameras):
+        events += [(T0 + k * NS // FPS - 1000, 2 + i, k) for k in range(n_frames)]
     events += [(T0 + k * NS // STATE_HZ, 1, k) for k in range(int(seconds * STATE_HZ))]
     events += [(T0 + k * NS // ACTION_HZ, 2, k) for k in range(int(seconds * ACTION_HZ))]
     events.sort()
@@ -112,10 +132,11 @@ def make_recording(path: Path, seconds: float) -> int:
         s_act = w.register_msgdef("std_msgs/msg/String", "string data\n")
         for t, kind, k in events:
             hdr = {"stamp": {"sec": t // NS, "nanosec": t % NS}, "frame_id": "cam"}
-            if kind == 0:
+            if kind == 0 or kind > 2:
                 msg = {"header": hdr, "height": H, "width": W, "encoding": "rgb8",
                        "is_bigendian": 0, "step": 3 * W, "data": pool[k % len(pool)]}  # fmt: skip
-                w.write_message(CAMERA, s_img, msg, log_time=t)
+                topic = camera_topic(0 if kind == 0 else kind - 2)
+                w.write_message(topic, s_img, msg, log_time=t)
             elif kind == 1:
                 msg = {"header": hdr, "d": 100.0 - k * 0.01, "phi": 0.1, "alpha": -0.1}
                 w.write_message("/perception/state", s_state, msg, log_time=t)

@@ -2,15 +2,17 @@
 
 Writes bench/ingest.py's ROS 2 recording (640x480 rgb8 camera at 30 fps,
 100 Hz state, 10 Hz action) ``--minutes`` long (default 10: 18,000 frames,
-one episode), then runs each stage in a fresh process and prints its wall
-time and peak RSS (``VmHWM``):
+one episode; ``--cameras N``: N such cameras of the same scene, each its own
+video feature ``observation.images.head``, ``.cam1``, ...), then runs
+each stage in a fresh process and prints its wall time and peak RSS
+(``VmHWM``):
 
     ingest (--workers 1)  discretize (dock-forward)  augment --noise 1.0
     augment --mirror (with --mirror)  train (300 trials)
 
 The last line is one JSON object with every figure and the machine's load.
 
-    .venv/bin/python bench/long_episode.py [--minutes 10] [--mirror] [--keep DIR]
+    .venv/bin/python bench/long_episode.py [--minutes 10] [--cameras 1] [--mirror] [--keep DIR]
 """
 
 from __future__ import annotations
@@ -75,6 +77,7 @@ def run(stage: str, work: Path) -> dict[str, Any]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--cameras", type=int, default=1, help="Cameras of the same scene (30 fps).")
     ap.add_argument("--mirror", action="store_true", help="Also augment --mirror (re-encodes).")
     ap.add_argument("--keep", type=Path, default=None, help="Work here and keep the outputs.")
     ap.add_argument("--child", nargs=2, metavar=("STAGE", "WORK"))
@@ -83,18 +86,19 @@ def main() -> None:
         child(args.child[0], Path(args.child[1]))
         return
     sys.path.insert(0, str(HERE))
-    from ingest import TOPIC_MAP, make_recording  # bench/ingest.py
+    from ingest import make_recording, topic_map_text  # bench/ingest.py
 
     work = args.keep or Path(tempfile.mkdtemp(prefix="dockrl-long-"))
     work.mkdir(parents=True, exist_ok=True)
-    out: dict[str, Any] = {"minutes": args.minutes, "load_avg_1m_start": os.getloadavg()[0]}
+    out: dict[str, Any] = {"minutes": args.minutes, "cameras": args.cameras}
+    out["load_avg_1m_start"] = os.getloadavg()[0]
     try:
         t0 = time.perf_counter()
-        (work / "map.toml").write_text(TOPIC_MAP)
-        out["frames"] = make_recording(work / "long.mcap", args.minutes * 60)
+        (work / "map.toml").write_text(topic_map_text(args.cameras))
+        out["frames"] = make_recording(work / "long.mcap", args.minutes * 60, args.cameras)
         out["mcap_gb"] = round((work / "long.mcap").stat().st_size / 1e9, 2)
-        print(f"recording: {out['frames']} frames, {out['mcap_gb']} GB, written in "
-              f"{time.perf_counter() - t0:.0f} s")  # fmt: skip
+        print(f"recording: {out['frames']} frames x {args.cameras} camera(s), "
+              f"{out['mcap_gb']} GB, written in {time.perf_counter() - t0:.0f} s")  # fmt: skip
         stages = ["ingest", "discretize", "augment-noise"]
         stages += ["augment-mirror"] if args.mirror else []
         stages += ["train"]

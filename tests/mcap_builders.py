@@ -38,6 +38,25 @@ TOPICS = {
 
 
 @dataclass(frozen=True)
+class Camera:
+    """A further camera of ``docking_messages``: ``/camera/<name>/image_raw``, an
+    image of ``size`` (h, w) every ``every`` steps, written as ``kind``."""
+
+    name: str
+    size: tuple[int, int]
+    every: int = 1
+    kind: str = "image"
+
+    @property
+    def topic(self) -> str:
+        return f"/camera/{self.name}/image_raw"
+
+
+#: The second camera of the multi-camera tests: 32x40 JPEG at half the step rate.
+WRIST = Camera("wrist", (32, 40), every=2, kind="jpeg")
+
+
+@dataclass(frozen=True)
 class Msg:
     topic: str
     log_time: int
@@ -66,12 +85,15 @@ def docking_messages(
     docked: bool | None = True,
     reward: bool = False,
     markers: Sequence[int] = (),
+    cameras: Sequence[Camera] = (),
 ) -> list[Msg]:
     """One tele-operation recording: per step image < state < action < docked.
 
     Step k at ``start + k * period``: image at +0, state at +1 ms, action at
     +2 ms, docked (False until the last step) at +3 ms, reward at +3 ms.
     ``markers``: steps before which an ``/episode`` marker is written.
+    ``cameras``: further cameras, each ``frame_image(k, *size)`` at +0 of every
+    ``every``-th step (after the head camera's image).
     """
     state = state or (lambda k: (100.0 - 10 * k, 0.1 * k, -0.05 * k))
     actions = actions or (lambda k: ACTIONS[k % len(ACTIONS)])
@@ -82,6 +104,9 @@ def docking_messages(
             out.append(Msg(TOPICS["episode"], t, "string", f"ep{k}"))
         if camera is not None:
             out.append(Msg(TOPICS["image"], t, image_kind, frame_image(k, *camera)))
+        for cam in cameras:
+            if k % cam.every == 0:
+                out.append(Msg(cam.topic, t, cam.kind, frame_image(k, *cam.size)))
         values = state(k)
         out.append(
             Msg(TOPICS["state"], t + MS, "state", dict(zip(STATE_NAMES, values, strict=True)))
@@ -324,8 +349,13 @@ def topic_map_toml(
     extra: str = "",
     state_max_age: float = 0.5,
     success: bool = True,
+    cameras: dict[str, float] | None = None,
 ) -> str:
-    """The TOML topic map of a ``docking_messages`` recording in ``flavor``."""
+    """The TOML topic map of a ``docking_messages`` recording in ``flavor``.
+
+    ``cameras``: further ``[cameras.<name>]`` tables (name -> max_age in s) on
+    the topics of :class:`Camera`.
+    """
     fields = '["x", "y", "z"]' if flavor == "protobuf" else '["d", "phi", "alpha"]'
     action_field = "value" if flavor == "protobuf" else "data"
     flag_field = action_field
@@ -346,6 +376,8 @@ names = ["F", "B", "L", "R", "TL", "TR"]
 """
     if camera:
         text += '[cameras.head]\ntopic = "/camera/head/image_raw"\nmax_age = 0.2\n'
+    for name, max_age in (cameras or {}).items():
+        text += f'[cameras.{name}]\ntopic = "/camera/{name}/image_raw"\nmax_age = {max_age}\n'
     if success:
         text += f'[success]\ntopic = "/docked"\nfield = "{flag_field}"\n'
     return text + extra

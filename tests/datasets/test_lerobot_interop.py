@@ -95,9 +95,36 @@ def probe_run(lerobot_py: str, tmp_path_factory: pytest.TempPathFactory) -> Path
 
     merge_datasets([base / "dockrl-video", base / "dockrl-rolled"], base / "dockrl-merged")
     jobs.append(["load", str(base / "dockrl-merged"), str(base / "loaded-merged")])
+    jobs.append(_two_camera_job(base))
     jobs += _corpus_jobs(base)
     run_probe_batch(lerobot_py, jobs, base)
     return base
+
+
+def _two_camera_job(base: Path) -> list[str]:
+    """An ingested recording with two cameras (head 48x64 raw at 10 Hz, wrist 32x40 JPEG
+    at 5 Hz; tests/pipeline/stages/test_ingest_cameras.py)."""
+    from dockrl.pipeline.stages.ingest import ingest
+    from tests.pipeline.stages.test_ingest_cameras import _map, _recording
+
+    rec = _recording(base / "two-camera.mcap", 8)
+    ingest([rec], _map(base), base / "dockrl-cameras", workers=0)
+    return ["load", str(base / "dockrl-cameras"), str(base / "loaded-cameras")]
+
+
+def test_lerobot_loads_both_cameras_of_an_ingested_recording(probe_run: Path) -> None:
+    from tests.pipeline.stages.test_ingest_cameras import KEYS
+
+    got = np.load(probe_run / "loaded-cameras" / "frames.npz")
+    meta = json.loads((probe_run / "loaded-cameras" / "meta.json").read_text())
+    ours = DatasetReader(probe_run / "dockrl-cameras")
+    assert meta["num_frames"] == 8 == ours.num_frames
+    assert sorted(meta["video_keys"]) == sorted(meta["camera_keys"]) == sorted(KEYS)
+    assert set(meta["stats_keys"]) >= set(KEYS)
+    for key in KEYS:
+        want = np.stack(list(ours.iter_video_frames(0, key)))
+        assert got[key].shape == want.shape, key
+        assert np.abs(got[key].astype(float) - want).mean() < 1.0, key
 
 
 def _corpus_jobs(base: Path) -> list[list[str]]:
