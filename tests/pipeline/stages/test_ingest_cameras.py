@@ -21,11 +21,19 @@ import pytest
 
 from dockrl.datasets.merge import merge_datasets
 from dockrl.datasets.reader import DatasetReader
+from dockrl.errors import EncodingError
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.ingest import ingest
 from dockrl.viewer.page import write_viewer
-from tests.mcap_builders import WRIST, docking_messages, frame_image, topic_map_toml, write_ros2
+from tests.mcap_builders import (
+    WRIST,
+    Camera,
+    docking_messages,
+    frame_image,
+    topic_map_toml,
+    write_ros2,
+)
 from tests.pipeline.stages.discretize_support import tree_hashes
 from tests.viewer.support import embedded
 
@@ -97,6 +105,28 @@ def test_a_stale_camera_drops_the_frame(tmp_path: Path) -> None:
     )
     for i, k in enumerate(range(0, 10, 2)):
         np.testing.assert_array_equal(ep.frames[KEYS[0]][i], frame_image(k, *HEAD_SIZE))
+
+
+def test_a_camera_that_starts_late_drops_frames_as_missing(tmp_path: Path) -> None:
+    msgs = docking_messages(6, start=10**18, camera=HEAD_SIZE, cameras=[WRIST])
+    first_wrist = 10**18 + 200_000_000  # the wrist's images of steps 0 (and 1) are gone
+    msgs = [m for m in msgs if m.topic != WRIST_TOPIC or m.log_time >= first_wrist]
+    rec = write_ros2(tmp_path / "rec.mcap", msgs)
+    res = ingest([rec], _map(tmp_path), tmp_path / "ds", workers=0, image_mode=True)
+    assert res.summary["dropped"] == {f"missing:{WRIST_TOPIC}": 2}
+    ep = DatasetReader(res.output).episode(0)
+    np.testing.assert_array_equal(ep.frames[KEYS[0]][0], frame_image(2, *HEAD_SIZE))
+
+
+def test_second_camera_size_is_checked_across_shards(tmp_path: Path) -> None:
+    a = _recording(tmp_path / "a.mcap", 4)
+    small = Camera(WRIST.name, (16, 16), every=2, kind="jpeg")
+    msgs = docking_messages(4, start=10**18, camera=HEAD_SIZE, cameras=[small])
+    b = write_ros2(tmp_path / "b.mcap", msgs)
+    match = rf"b\.mcap: topic {WRIST_TOPIC}: image size \[16, 16, 3\] differs from \[32, 40, 3\]"
+    with pytest.raises(EncodingError, match=match):
+        ingest([a, b], _map(tmp_path), tmp_path / "ds", workers=2, image_mode=True)
+    assert not (tmp_path / "ds").exists()
 
 
 def test_ingest_writes_one_video_feature_per_camera(two_camera: Path) -> None:
