@@ -39,7 +39,7 @@ from dockrl.datasets.recording import (
     describe,
     require_topics,
 )
-from dockrl.datasets.ros2_schemas import Ros2Definitions
+from dockrl.datasets.ros2_schemas import Ros2Definitions, Ros2Reports
 from dockrl.errors import EncodingError, McapFormatError
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -88,7 +88,7 @@ def _check_file(path: Path, stream: IO[bytes]) -> int:
     return size
 
 
-class McapSource:
+class McapSource(Ros2Reports):
     """One MCAP recording; a context manager that closes the file.
 
     ``channels`` (topic → :class:`ChannelInfo`) comes from the summary (or a
@@ -221,17 +221,6 @@ class McapSource:
 
         self._decoders[channel.id] = decode
         return decode
-
-    @property
-    def decoded_with(self) -> dict[str, str]:
-        """Topic -> its definition, for those not decoded with the file's own schema."""
-        return self.ros2.notes
-
-    @property
-    def cdr_big_endian(self) -> dict[str, str]:
-        """Topic -> how it was decoded, for decoded ``cdr`` topics whose first message's
-        CDR header says big-endian."""
-        return self.ros2.big_endian
 
     def _decoder(self, schema: Any, channel: Any) -> Callable[[bytes], Any]:
         if (

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dockrl.datasets.ros2_schemas import CDR_KINDS
+from dockrl.datasets.ros2_schemas import cdr_kind
 from dockrl.datasets.sources import open_recording
 
 NS = 1_000_000_000
@@ -139,8 +139,7 @@ def cdr_header(data: bytes) -> str:
     """
     if len(data) < 2:
         return "none"
-    rid = int.from_bytes(data[:2], "big")
-    return CDR_KINDS.get(rid, f"0x{rid:04x}")
+    return cdr_kind(data) or f"0x{int.from_bytes(data[:2], 'big'):04x}"
 
 
 def inspect_json(summaries: Sequence[RecordingSummary]) -> dict[str, Any]:

@@ -310,6 +310,24 @@ def service_event_store(where: str, msgtype: str, text: str, distro: str) -> tup
     return store, info_distro
 
 
+class Ros2Reports:
+    """What a reader of ROS 2 messages (``self.ros2``: its :class:`Ros2Definitions`)
+    reports: mixed into the MCAP and rosbag2 readers."""
+
+    ros2: Ros2Definitions
+
+    @property
+    def decoded_with(self) -> dict[str, str]:
+        """Topic -> its definition, for those not decoded with the recording's own."""
+        return self.ros2.notes
+
+    @property
+    def cdr_big_endian(self) -> dict[str, str]:
+        """Topic -> how it was decoded, for decoded ``cdr`` topics whose first message's
+        CDR header says big-endian."""
+        return self.ros2.big_endian
+
+
 class Ros2Definitions:
     """The ROS 2 definitions of one recording's topics (see the module docstring).
 

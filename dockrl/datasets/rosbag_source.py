@@ -41,6 +41,7 @@ from dockrl.datasets.ros2_schemas import (
     ROS2_DISTROS,
     Decoder,
     Ros2Definitions,
+    Ros2Reports,
     check_distro,
     store_from_definition,
 )
@@ -81,24 +82,8 @@ class _Closing:
         require_topics(self, topics, nonempty=nonempty)  # type: ignore[arg-type]
 
 
-class _Ros2Notes(_Closing):
-    """What a ROS 2 reader (``self.ros2``: its :class:`Ros2Definitions`) reports."""
-
-    ros2: Ros2Definitions
-
-    @property
-    def decoded_with(self) -> dict[str, str]:
-        """Topic -> its definition, for those not decoded with the bag's own."""
-        return self.ros2.notes
-
-    @property
-    def cdr_big_endian(self) -> dict[str, str]:
-        """Topic -> how it was decoded, for decoded topics with a big-endian CDR header."""
-        return self.ros2.big_endian
-
-
 # --- rosbag2 sqlite3 storage --------------------------------------------------
-class SqliteStorage(_Ros2Notes):
+class SqliteStorage(Ros2Reports, _Closing):
     """One rosbag2 ``.db3`` storage file, opened read-only and immutable."""
 
     format = "rosbag2-sqlite"
@@ -264,7 +249,7 @@ def _mcap_storage(path: Path, ros2: Ros2Definitions) -> Any:
     return McapSource(path, ros2=ros2)
 
 
-class Rosbag2(_Ros2Notes):
+class Rosbag2(Ros2Reports, _Closing):
     """A rosbag2 bag: a directory with ``metadata.yaml``, or one ``.db3`` file.
 
     ``ros_distro``: the typestore when the bag names no distribution;

@@ -127,26 +127,40 @@ class HubStore:
         self, dataset: Path, arm: str, tag: str, parent: str | None, lineage: dict[str, Any]
     ) -> str:
         """Commit ``dataset`` as a child of ``parent``; returns ``org/name@<short id>``."""
-        name = f"{arm}-{tag}"
         parents = [parent.partition("@")[2] or parent] if parent else None
         rev = self.hub.commit(
             self.repo,
             dataset,
             message=f"refine {arm} {tag}",
-            branch=f"{self.tag_prefix}refine-{arm}",
+            branch=self.branch(arm),
             parents=parents,
             stage="refine",
             params=lineage.get("params"),
             inputs=[Path(p).name for p in lineage.get("inputs", [])],
-            tags=[f"{self.tag_prefix}{name}"],
+            tags=[self.tag(arm, tag)],
         )
         return f"{rev.repo}@{rev.short}"
+
+    def branch(self, arm: str, prefix: str | None = None) -> str:
+        """The branch ``arm``'s revisions go on (with ``prefix``, default ``tag_prefix``)."""
+        return f"{self.tag_prefix if prefix is None else prefix}refine-{arm}"
+
+    def tag(self, arm: str, tag: str, prefix: str | None = None) -> str:
+        """The hub tag of ``arm``'s revision ``tag`` (``iteration-<k>``)."""
+        return f"{self.tag_prefix if prefix is None else prefix}{arm}-{tag}"
 
     def names_taken(self, arms: Sequence[str], prefix: str) -> list[str]:
         """The branches and tags of ``repo`` a run with ``prefix`` would write that exist."""
         branches, tags = self.hub.branches(self.repo), self.hub.tags(self.repo)
-        taken = [f"branch {prefix}refine-{a}" for a in arms if f"{prefix}refine-{a}" in branches]
-        taken += [f"tag {t}" for t in tags for a in arms if t.startswith(f"{prefix}{a}-iteration-")]
+        taken = [
+            f"branch {self.branch(a, prefix)}" for a in arms if self.branch(a, prefix) in branches
+        ]
+        taken += [
+            f"tag {t}"
+            for t in tags
+            for a in arms
+            if t.startswith(self.tag(a, "iteration-", prefix))
+        ]
         return taken
 
     def claim_prefix(self, arms: Sequence[str]) -> str:
