@@ -46,11 +46,11 @@ def frames(e: int, n: int, h: int, w: int) -> np.ndarray:
 
 
 def child(mode: str, episodes: int, length: int, h: int, w: int, tmp: str) -> dict[str, Any]:
-    from dockrl.datasets.info import Feature
-    from dockrl.datasets.reader import DatasetReader
-    from dockrl.datasets.tables import encode_png
-    from dockrl.datasets.video import VideoConfig, VideoEncoder, decode_frames
-    from dockrl.datasets.writer import DatasetWriter
+    from dockrl.datasets.lerobot.info import Feature
+    from dockrl.datasets.lerobot.reader import DatasetReader
+    from dockrl.datasets.lerobot.tables import encode_png
+    from dockrl.datasets.lerobot.video import VideoConfig, VideoEncoder, decode_frames
+    from dockrl.datasets.lerobot.writer import DatasetWriter
 
     root = Path(tmp) / mode
     cam = Feature("video", (h, w, 3))

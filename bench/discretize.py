@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.datasets.discretize import Discretizer, load_preset
-from dockrl.datasets.info import Feature
-from dockrl.datasets.reader import DatasetReader
-from dockrl.datasets.writer import write_dataset
+from dockrl.datasets.lerobot.info import Feature
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.lerobot.writer import write_dataset
+from dockrl.datasets.spec.discretizer import Discretizer, load_preset
 from dockrl.pipeline.stages.discretize import discretize_dataset
 
 

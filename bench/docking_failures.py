@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.evaluation.docking.scenario import Scenario
-from dockrl.evaluation.docking.teleop import ExpertOperator, OperatorNoise
-from dockrl.evaluation.tasks import get_task
+from dockrl.evaluation.envs.docking.scenario import Scenario
+from dockrl.evaluation.envs.docking.teleop import ExpertOperator, OperatorNoise
+from dockrl.evaluation.tasks.registry import get_task
 from dockrl.experiments.table23 import PROTOCOLS, reproduce_docking
 from dockrl.training.policy import Policy
 

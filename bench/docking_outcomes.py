@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.evaluation.docking.envs import DockBackwardEnv, DockEnv, DockForwardEnv
-from dockrl.evaluation.docking.teleop import ExpertOperator, OperatorNoise
+from dockrl.evaluation.envs.docking.envs import DockBackwardEnv, DockEnv, DockForwardEnv
+from dockrl.evaluation.envs.docking.teleop import ExpertOperator, OperatorNoise
 
 
 def run(env: DockEnv, episodes: int, seed: int) -> dict[str, Any]:

@@ -19,10 +19,10 @@ import time
 
 import numpy as np
 
-from dockrl.evaluation.docking.analytic import AnalyticModel, AnalyticPerception
-from dockrl.evaluation.docking.aruco import RenderedPerception
-from dockrl.evaluation.docking.camera import CameraModel
-from dockrl.evaluation.docking.scenario import MARKERS
+from dockrl.evaluation.envs.docking.analytic import AnalyticModel, AnalyticPerception
+from dockrl.evaluation.envs.docking.aruco import RenderedPerception
+from dockrl.evaluation.envs.docking.camera import CameraModel
+from dockrl.evaluation.envs.docking.scenario import MARKERS
 
 
 def sample_pose(rng: np.random.Generator) -> tuple[tuple[float, float, float], float]:

@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from dockrl.datasets.hub import Hub
+from dockrl.datasets.hub.store import Hub
 
 
 def make_source(root: Path, mb: int, files: int) -> Path:

@@ -173,7 +173,7 @@ def _read(mcap: Path, crc: bool) -> dict[str, Any]:
 
 
 def _topic_map_of(d: Path) -> Any:
-    from dockrl.datasets.topic_map import load_topic_map
+    from dockrl.datasets.recordings.topic_map import load_topic_map
 
     tm = d / "bench-map.toml"
     tm.write_text(TOPIC_MAP)
@@ -182,7 +182,8 @@ def _topic_map_of(d: Path) -> Any:
 
 def _reading(mcap: Path, upto: str) -> dict[str, Any]:
     """dockrl's reading side up to ``upto``: cdr | image | sync."""
-    from dockrl.datasets.mcap_source import McapSource, decode_image
+    from dockrl.datasets.recordings.mcap import McapSource
+    from dockrl.datasets.recordings.messages import decode_image
     from dockrl.pipeline.stages.ingest import file_events
 
     tmap = _topic_map_of(mcap.parent)
@@ -202,7 +203,7 @@ def _reading(mcap: Path, upto: str) -> dict[str, Any]:
 
 
 def _stats(n_frames: int) -> dict[str, Any]:
-    from dockrl.datasets.stats import ImageHistogram
+    from dockrl.datasets.lerobot.stats import ImageHistogram
 
     pool = [frame(k) for k in range(60)]
     t = time.perf_counter()
@@ -216,7 +217,7 @@ def _stats(n_frames: int) -> dict[str, Any]:
 def _encode(mcap: Path, codec: str, n_frames: int, out: Path) -> dict[str, Any]:
     import av
 
-    from dockrl.datasets.video import VideoConfig
+    from dockrl.datasets.lerobot.video import VideoConfig
     from dockrl.pipeline.stages.ingest import CODEC_PRESETS
 
     cfg = VideoConfig(codec=codec, preset=CODEC_PRESETS[codec])
@@ -249,9 +250,9 @@ def _preload() -> None:
     import mcap.reader  # noqa: F401
     import mcap_ros2.decoder  # noqa: F401
 
-    import dockrl.datasets.mcap_source
-    import dockrl.datasets.stats
-    import dockrl.datasets.writer
+    import dockrl.datasets.lerobot.stats
+    import dockrl.datasets.lerobot.writer
+    import dockrl.datasets.recordings.mcap
     import dockrl.pipeline.stages.ingest  # noqa: F401
 
 

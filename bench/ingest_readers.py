@@ -29,7 +29,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from dockrl.datasets.topic_map import load_topic_map  # noqa: E402
+from dockrl.datasets.recordings.topic_map import load_topic_map  # noqa: E402
 from dockrl.pipeline.stages.ingest import file_events, ingest  # noqa: E402
 from tests.conftest import real_recordings_dir  # noqa: E402
 

@@ -82,9 +82,9 @@ def write_raw(
     features, fps and sidecar are the template's, so ``dockrl refine`` can
     ingest and merge new demonstrations into it.
     """
-    from dockrl.datasets.info import DEFAULT_FEATURE_NAMES, Feature
-    from dockrl.datasets.reader import DatasetReader
-    from dockrl.datasets.writer import DatasetWriter
+    from dockrl.datasets.lerobot.info import DEFAULT_FEATURE_NAMES, Feature
+    from dockrl.datasets.lerobot.reader import DatasetReader
+    from dockrl.datasets.lerobot.writer import DatasetWriter
 
     feats = {
         "observation.state": Feature("float32", (3,), ["d", "phi", "alpha"]),
@@ -149,7 +149,7 @@ def stage_call(stage: str, data: Path, out: Path) -> Callable[[], Any]:
 
         return lambda: evaluate(data / "policy", "dock-forward", 20, seed=0, out_dir=out)
     if stage == "hub-diff":
-        from dockrl.datasets.hub import Hub
+        from dockrl.datasets.hub.store import Hub
 
         def hub_diff() -> None:
             hub = Hub(out / "hub")

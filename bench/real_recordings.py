@@ -17,10 +17,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from dockrl.datasets.reader import DatasetReader  # noqa: E402
-from dockrl.datasets.recording import find_recordings  # noqa: E402
-from dockrl.datasets.sources import open_recording  # noqa: E402
-from dockrl.datasets.topic_map import TopicMap, load_topic_map  # noqa: E402
+from dockrl.datasets.lerobot.reader import DatasetReader  # noqa: E402
+from dockrl.datasets.recordings.model import find_recordings  # noqa: E402
+from dockrl.datasets.recordings.open import open_recording  # noqa: E402
+from dockrl.datasets.recordings.topic_map import TopicMap, load_topic_map  # noqa: E402
 from dockrl.errors import DockrlError  # noqa: E402
 from dockrl.pipeline.stages.ingest import ingest  # noqa: E402
 from tests.conftest import real_recordings_dir  # noqa: E402

@@ -27,8 +27,8 @@ import numpy as np
 
 
 def _teleop_rate(perception: str, n: int) -> tuple[float, int]:
-    from dockrl.evaluation.docking.envs import DockForwardEnv
-    from dockrl.evaluation.docking.teleop import ExpertOperator, teleoperate
+    from dockrl.evaluation.envs.docking.envs import DockForwardEnv
+    from dockrl.evaluation.envs.docking.teleop import ExpertOperator, teleoperate
 
     env = DockForwardEnv(perception=perception)
     op = ExpertOperator(env.scenario, hfov=env.camera.hfov)
@@ -43,7 +43,7 @@ def _teleop_rate(perception: str, n: int) -> tuple[float, int]:
 
 
 def _random_policy() -> Any:
-    from dockrl.datasets.discretize import load_preset
+    from dockrl.datasets.spec.discretizer import load_preset
     from dockrl.training.activation import GaussianActivation
     from dockrl.training.policy import Policy
     from dockrl.training.sarsa import SupervisedSarsa

@@ -40,10 +40,10 @@ def main() -> None:
 
     import pybullet as pb
 
-    from dockrl.evaluation.docking.aruco import MarkerDetector
-    from dockrl.evaluation.docking.camera import CameraModel
-    from dockrl.evaluation.docking.envs import DockForwardEnv
-    from dockrl.evaluation.docking.world import DockWorld
+    from dockrl.evaluation.envs.docking.aruco import MarkerDetector
+    from dockrl.evaluation.envs.docking.camera import CameraModel
+    from dockrl.evaluation.envs.docking.envs import DockForwardEnv
+    from dockrl.evaluation.envs.docking.world import DockWorld
 
     cam = CameraModel(w, h)
     rng = np.random.default_rng(0)

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.evaluation.gridworld import MOVES, GridWorld, evaluate_q
+from dockrl.evaluation.envs.gridworld import MOVES, GridWorld, evaluate_q
 from dockrl.experiments.table1 import Table1Config, paper_routes, reproduce_table1, route_actions
 from dockrl.training.activation import GaussianActivation
 from dockrl.training.demos import Demonstration

@@ -33,8 +33,8 @@ import numpy as np
 
 
 def make(root: Path, episodes: int, length: int, h: int, w: int) -> None:
-    from dockrl.datasets.info import Feature
-    from dockrl.datasets.writer import DatasetWriter
+    from dockrl.datasets.lerobot.info import Feature
+    from dockrl.datasets.lerobot.writer import DatasetWriter
 
     feats = {
         "observation.state": Feature("float32", (3,), ["d", "phi", "alpha"]),
@@ -63,7 +63,7 @@ def make(root: Path, episodes: int, length: int, h: int, w: int) -> None:
 def child(mode: str, root: str, out: str) -> dict[str, Any]:
     t0 = time.perf_counter()
     if mode == "floor":
-        from dockrl.datasets.reader import DatasetReader
+        from dockrl.datasets.lerobot.reader import DatasetReader
 
         reader = DatasetReader(root)
         frames = sum(len(reader.episode(i, decode_video=False).frames["timestamp"])

@@ -6,7 +6,7 @@ the paper's experiments) takes ``progress: Progress | None`` and calls it with
 a :class:`ProgressEvent` as its work advances. A caller that wants a bar, a
 log line or a counter writes one function of one argument and passes it to any
 of them; the CLI renders them all with one adapter
-(``dockrl.commands.progress``).
+(``dockrl.commands.progress_display``).
 
 An event says who reports (``stage``), what is counted (``unit``), how many
 are done and how many there will be (``done``/``total``; ``total`` is None when

@@ -6,6 +6,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 import dockrl
 
 #: Bottom to top; a module may import only its own layer or those before it.
@@ -13,9 +15,21 @@ LAYERS = (
     "dockrl.errors",
     "dockrl.progress",
     "dockrl.executors",
-    "dockrl.datasets",
+    "dockrl.io",
+    "dockrl.datasets",  # the package docstring; its sub-packages, bottom to top:
+    "dockrl.datasets.spec",
+    "dockrl.datasets.recordings",
+    "dockrl.datasets.lerobot",
+    "dockrl.datasets.hub",
     "dockrl.training",
-    "dockrl.evaluation",
+    "dockrl.evaluation",  # metrics, rollouts, reports and plots sit above its envs and tasks:
+    "dockrl.evaluation.envs",
+    "dockrl.evaluation.tasks",
+    "dockrl.evaluation.metrics",
+    "dockrl.evaluation.visits",
+    "dockrl.evaluation.rollouts",
+    "dockrl.evaluation.report",
+    "dockrl.evaluation.plots",
     "dockrl.viewer",
     "dockrl.pipeline.stages",
     "dockrl.pipeline.refine",
@@ -87,11 +101,11 @@ def test_no_import_cycle_between_modules() -> None:
 
 
 def test_a_tasks_scenario_is_looked_up_only_in_the_task_registry() -> None:
-    """Outside the registry (``evaluation/tasks.py``) and the env classes that own
-    their scenario (``evaluation/docking/envs.py``), nothing in dockrl or bench
+    """Outside the registry (``evaluation/tasks/registry.py``) and the env classes that own
+    their scenario (``evaluation/envs/docking/envs.py``), nothing in dockrl or bench
     imports a scenario by name: they ask ``get_task(env).scenario``."""
     root = Path(dockrl.__file__).parent.parent
-    allowed = {"dockrl/evaluation/tasks.py", "dockrl/evaluation/docking/envs.py"}
+    allowed = {"dockrl/evaluation/tasks/registry.py", "dockrl/evaluation/envs/docking/envs.py"}
     found = []
     for path in sorted(
         [*root.joinpath("dockrl").rglob("*.py"), *root.joinpath("bench").glob("*.py")]
@@ -100,9 +114,35 @@ def test_a_tasks_scenario_is_looked_up_only_in_the_task_registry() -> None:
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if (
                 isinstance(node, ast.ImportFrom)
-                and node.module == "dockrl.evaluation.docking.scenario"
+                and node.module == "dockrl.evaluation.envs.docking.scenario"
             ):
                 names = {a.name for a in node.names} & {"FORWARD", "BACKWARD", "SCENARIOS"}
                 if names and rel not in allowed:
                     found.append(f"{rel}: {sorted(names)}")
     assert found == []
+
+
+def test_every_front_door_exports_what_it_lists() -> None:
+    """Each sub-package's ``__all__`` names resolve (lazily) to the module that defines them."""
+    import importlib
+
+    packages = [
+        "dockrl.io",
+        "dockrl.datasets.spec",
+        "dockrl.datasets.recordings",
+        "dockrl.datasets.lerobot",
+        "dockrl.datasets.hub",
+        "dockrl.evaluation.tasks",
+    ]
+    missing = []
+    for name in packages:
+        package = importlib.import_module(name)
+        assert package.__all__, name
+        for export in package.__all__:
+            value = getattr(package, export)
+            module = importlib.import_module(package._EXPORTS[export])
+            if getattr(module, export) is not value:
+                missing.append(f"{name}.{export}")
+    assert missing == []
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        _ = importlib.import_module("dockrl.datasets.hub").nope

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from dockrl.datasets.hub import Hub
-from dockrl.datasets.merge import merge_datasets
-from dockrl.evaluation.docking.teleop import TeleopEpisode
+from dockrl.datasets.hub.store import Hub
+from dockrl.datasets.lerobot.merge import merge_datasets
+from dockrl.evaluation.envs.docking.teleop import TeleopEpisode
 from dockrl.evaluation.rollouts import EpisodeRecord
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.discretize import discretize_dataset
@@ -120,7 +120,7 @@ def test_ingest_counts_frames_inside_long_recordings(
     chain: tuple[Path, Recorder], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     import dockrl.pipeline.stages.ingest as ingest_mod
-    from dockrl.datasets.reader import DatasetReader
+    from dockrl.datasets.lerobot.reader import DatasetReader
 
     root, _ = chain
     monkeypatch.setattr(ingest_mod, "FRAMES_PER_EVENT", 10)
@@ -134,7 +134,7 @@ def test_ingest_counts_frames_inside_long_recordings(
 
 
 def test_dataset_stages_count_their_input_episodes(chain: tuple[Path, Recorder]) -> None:
-    from dockrl.datasets.reader import DatasetReader
+    from dockrl.datasets.lerobot.reader import DatasetReader
 
     root, rec = chain
     check_counts(rec.counted("discretize", "episodes"), DatasetReader(root / "raw").num_episodes)
@@ -173,7 +173,7 @@ def test_merge_and_hub_count_episodes_files_and_revisions(
     root, _ = chain
     rec = Recorder()
     merge_datasets([root / "disc", root / "disc"], tmp_path / "merged", progress=rec)
-    from dockrl.datasets.reader import DatasetReader
+    from dockrl.datasets.lerobot.reader import DatasetReader
 
     check_counts(rec.counted("merge", "episodes"), 2 * DatasetReader(root / "disc").num_episodes)
     hub = Hub(tmp_path / "hub")

@@ -7,8 +7,8 @@ from pathlib import Path
 import click
 
 from dockrl.commands.discretize import SPEC_HELP
-from dockrl.commands.progress import ProgressDisplay
-from dockrl.datasets.hub import resolve_dataset
+from dockrl.commands.progress_display import ProgressDisplay
+from dockrl.datasets.hub.store import resolve_dataset
 
 
 @click.command(name="augment")

@@ -13,7 +13,7 @@ from typing import Any
 
 import click
 
-from dockrl.evaluation.tasks import PERCEPTIONS, task_ids
+from dockrl.evaluation.tasks.registry import PERCEPTIONS, task_ids
 from dockrl.executors import EXECUTORS
 from dockrl.pipeline.stages.train import ACTIVATIONS, ALGORITHMS
 from dockrl.training.selection import SELECTIONS

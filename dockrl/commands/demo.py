@@ -34,7 +34,7 @@ def command(
     """Simulated tele-operation of forward docking -> MCAP -> ingest -> discretize ->
     train single and Gaussian -> evaluate -> one refinement iteration -> report.
     """
-    from dockrl.commands.progress import ProgressDisplay
+    from dockrl.commands.progress_display import ProgressDisplay
     from dockrl.experiments.demo import run_demo
     from dockrl.progress import say
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import click
 
-from dockrl.commands.progress import ProgressDisplay
-from dockrl.datasets.hub import resolve_dataset
+from dockrl.commands.progress_display import ProgressDisplay
+from dockrl.datasets.hub.store import resolve_dataset
 
 SPEC_HELP = "Spec TOML file or preset name (gridworld-25, dock-forward, dock-backward)."
 

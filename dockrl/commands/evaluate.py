@@ -9,7 +9,7 @@ from typing import Any
 import click
 
 from dockrl.commands import choices
-from dockrl.commands.progress import ProgressDisplay
+from dockrl.commands.progress_display import ProgressDisplay
 from dockrl.errors import PipelineError
 from dockrl.evaluation.rollouts import OUTCOMES
 from dockrl.pipeline.stages.defaults import default_of

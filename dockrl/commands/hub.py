@@ -1,6 +1,6 @@
 """``dockrl hub …``: the versioned dataset hub from the command line.
 
-Thin wrappers over :class:`dockrl.datasets.hub.Hub`; ``--hub DIR`` (or
+Thin wrappers over :class:`dockrl.datasets.hub.store.Hub`; ``--hub DIR`` (or
 ``$DOCKRL_HUB``) picks the hub directory.
 """
 
@@ -14,8 +14,8 @@ from typing import Any
 import click
 
 from dockrl.commands.groups import OptionsAnywhereGroup
-from dockrl.commands.progress import ProgressDisplay
-from dockrl.datasets.hub import Hub, Revision
+from dockrl.commands.progress_display import ProgressDisplay
+from dockrl.datasets.hub.store import Hub, Revision
 from dockrl.errors import HubCorruptError, HubError
 
 
@@ -324,14 +324,14 @@ def gc_cmd(ctx: click.Context) -> None:
 
 
 def _push_hf(hub: Hub, ref: str, repo_id: str | None) -> str:
-    from dockrl.datasets.hub_remote import push
+    from dockrl.datasets.hub.remote import push
 
     result = push(hub, ref, repo_id=repo_id)
     return f"pushed {ref} to {result.url} (tags: {', '.join(result.tags)})"
 
 
 def _pull_hf(hub: Hub, spec: str, repo_id: str | None) -> str:
-    from dockrl.datasets.hub_remote import pull
+    from dockrl.datasets.hub.remote import pull
 
     rev = pull(hub, spec, repo_id=repo_id)
     return f"pulled into {rev.repo}@{rev.short}\n{rev.id}"

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from dockrl.commands import choices
-from dockrl.datasets.ros2_schemas import ROS2_DISTROS
+from dockrl.datasets.recordings.ros2_schemas import ROS2_DISTROS
 from dockrl.pipeline.stages.defaults import default_of
 from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
 
@@ -95,7 +95,7 @@ def command(
     INPUTS: MCAP files, ROS 1 .bag files, rosbag2 bag directories (metadata.yaml +
     .db3/.mcap; one input) or .db3 files, or directories searched for them.
     """
-    from dockrl.commands.progress import ProgressDisplay
+    from dockrl.commands.progress_display import ProgressDisplay
 
     with ProgressDisplay() as progress:
         result = ingest(

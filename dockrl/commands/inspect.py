@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from dockrl.datasets.ros2_schemas import ROS2_DISTROS
+from dockrl.datasets.recordings.ros2_schemas import ROS2_DISTROS
 
 
 @click.command(name="inspect")
@@ -32,8 +32,8 @@ def command(
 ) -> None:
     """Per recording PATH (MCAP, ROS 1 .bag, rosbag2 bag dir / .db3, or directories of them):
     format, duration, and per topic its type, encoding, count, rate and first/last time."""
-    from dockrl.datasets.recording import find_recordings
-    from dockrl.datasets.recording_info import format_summary, inspect_json, summarize
+    from dockrl.datasets.recordings.inspect import format_summary, inspect_json, summarize
+    from dockrl.datasets.recordings.model import find_recordings
     from dockrl.errors import DockrlError
 
     if suggest is not None and suggest.exists():
@@ -47,7 +47,7 @@ def command(
         for s in summaries:
             click.echo(format_summary(s))
     if suggest is not None:
-        from dockrl.datasets.suggest_map import suggest_map
+        from dockrl.datasets.recordings.suggest import suggest_map
 
         text = suggest_map(inputs, summaries, ros_distro=ros_distro)
         suggest.write_text(text, encoding="utf-8")

@@ -29,8 +29,9 @@ def command(
     episode's source recorded in meta/dockrl.json. With --repo the result
     is committed with every input as a parent.
     """
-    from dockrl.datasets.hub import Hub
-    from dockrl.datasets.merge import commit_merged, merge_datasets, resolve_inputs
+    from dockrl.datasets.hub.merge import commit_merged, resolve_inputs
+    from dockrl.datasets.hub.store import Hub
+    from dockrl.datasets.lerobot.merge import merge_datasets
 
     needs_hub = repo is not None or any(not Path(d).expanduser().is_dir() for d in datasets)
     hub = Hub(hub_dir) if needs_hub else None
@@ -42,7 +43,7 @@ def command(
         f"dataset: {result.output} ({result.n_episodes} episodes, {result.n_frames} frames"
         f" from {len(inputs)} datasets)"
     )
-    if repo is not None:
+    if repo is not None and hub is not None:
         rev = commit_merged(
             hub, repo, result.output, inputs, message=message or f"merge {' '.join(datasets)}"
         )

@@ -145,7 +145,7 @@ def command(
     the same --out continues that run; any other non-empty --out is refused
     unless --overwrite.
     """
-    from dockrl.commands.progress import ProgressDisplay
+    from dockrl.commands.progress_display import ProgressDisplay
 
     if more_recordings and not add:
         msg = f"{more_recordings[0]}: unexpected argument (recordings go after --add)"

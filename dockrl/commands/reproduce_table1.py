@@ -38,7 +38,7 @@ def command(
 ) -> None:
     """Grid world 25 x 25: single vs Gaussian activation vs tele-operation vs random."""
     from dockrl.commands.parsing import parse_goal
-    from dockrl.commands.progress import ProgressDisplay
+    from dockrl.commands.progress_display import ProgressDisplay
     from dockrl.experiments.table1 import Table1Config, format_table1, reproduce_table1
 
     cfg = Table1Config(

@@ -8,7 +8,7 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from dockrl.commands.progress import ProgressDisplay
+from dockrl.commands.progress_display import ProgressDisplay
 from dockrl.errors import ConfigError
 from dockrl.pipeline.run.runner import Runner, StageOutcome, load_pipeline
 from dockrl.progress import say

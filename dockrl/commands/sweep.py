@@ -28,7 +28,7 @@ def command(
     resumes. Writes OUT/results.{json,csv}, OUT/summary.json and one
     OUT/plot-<param>.png per swept parameter.
     """
-    from dockrl.commands.progress import ProgressDisplay
+    from dockrl.commands.progress_display import ProgressDisplay
     from dockrl.experiments.sweep import load_sweep, run_sweep
 
     spec = load_sweep(sweep_file)

@@ -7,9 +7,9 @@ from pathlib import Path
 import click
 
 from dockrl.commands import choices
-from dockrl.commands.progress import ProgressDisplay
+from dockrl.commands.progress_display import ProgressDisplay
 from dockrl.errors import PipelineError
-from dockrl.evaluation.docking.teleop import END_MODES
+from dockrl.evaluation.envs.docking.teleop import END_MODES
 from dockrl.pipeline.stages.defaults import default_of
 from dockrl.pipeline.stages.teleop import record_demonstrations
 

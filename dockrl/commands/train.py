@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from dockrl.commands import choices
-from dockrl.datasets.hub import resolve_dataset
+from dockrl.datasets.hub.store import resolve_dataset
 from dockrl.pipeline.stages.train import TrainConfig
 
 D = TrainConfig()  # the defaults (one place: the config dataclass)
@@ -65,7 +65,7 @@ def command(
     """Train a policy by replaying the demonstrations of DATASET (a discretized dataset)."""
     dataset = resolve_dataset(dataset)  # a directory or a hub ref org/name[@rev]
     from dockrl.commands.parsing import parse_sigma
-    from dockrl.commands.progress import ProgressDisplay
+    from dockrl.commands.progress_display import ProgressDisplay
     from dockrl.pipeline.stages.train import train_policy
 
     cfg = TrainConfig(

@@ -39,7 +39,7 @@ def command(
     each episode's camera next to its state, action and reward over time.
     """
     from dockrl.commands.parsing import parse_episode_list
-    from dockrl.datasets.hub import Hub
+    from dockrl.datasets.hub.store import Hub
     from dockrl.viewer import write_viewer
 
     chosen = parse_episode_list(episodes, "--episodes") if episodes is not None else None

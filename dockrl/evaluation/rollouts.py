@@ -32,13 +32,13 @@ from numpy.typing import NDArray
 
 from dockrl.errors import EvaluationError
 from dockrl.evaluation.metrics import step_stats, wilson_interval
-from dockrl.evaluation.tasks import TASKS, task_for_gym_id, task_ids
+from dockrl.evaluation.tasks.registry import TASKS, task_for_gym_id, task_ids
 from dockrl.executors import Executor, using_executor
 from dockrl.progress import Progress, Tally
 from dockrl.training.selection import check_selection, select_action
 
 #: Modules whose import registers the dockrl gymnasium ids.
-_REGISTERING_MODULES = ("dockrl.evaluation.envs",)
+_REGISTERING_MODULES = ("dockrl.evaluation.tasks.registration",)
 
 #: How an evaluated episode ends (``info["outcome"]``), the one list of them.
 OUTCOMES = ("success", "false_positive", "aborted")
@@ -407,7 +407,7 @@ def evaluate_policy(
     what it learnt and randomly where it learnt nothing, as the paper
     describes its tests.
 
-    ``env`` is a task id (:mod:`dockrl.evaluation.tasks`), a gymnasium id or a
+    ``env`` is a task id (:mod:`dockrl.evaluation.tasks.registry`), a gymnasium id or a
     picklable factory;
     ``env_kwargs`` go to ``gymnasium.make`` for ids. ``starts`` (one pose per
     episode, cycled when shorter) fixes the start poses, passed to

@@ -174,7 +174,7 @@ def _settings_dict(s: DemoSettings, quick: bool) -> dict[str, Any]:
 def _final_dataset(hub_root: Path | None, refine: StageOutcome, dest: Path) -> Path:
     """Check out the take-over arm's last revision (from the runner's state: the refine
     stage's summary) as a plain LeRobot root."""
-    from dockrl.datasets.hub import Hub
+    from dockrl.datasets.hub.store import Hub
 
     final = refine.summary.get("final_revision") or {}
     rev = final.get("takeover") or next(iter(final.values()), None)

@@ -12,7 +12,6 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from dockrl.datasets.jsonio import read_json_object
 from dockrl.errors import PipelineError
 from dockrl.evaluation.report import (
     Figure,
@@ -23,6 +22,7 @@ from dockrl.evaluation.report import (
     Table,
     write_report,
 )
+from dockrl.io.jsonio import read_json_object
 from dockrl.pipeline.run.runner import StageOutcome
 
 #: The paper's Table 3 (25 forward-docking test trials on the NAO).

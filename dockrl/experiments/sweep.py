@@ -43,11 +43,11 @@ from pathlib import Path
 from typing import Any
 
 from dockrl import __version__
-from dockrl.datasets.tomlio import read_toml_file
 from dockrl.errors import ConfigError
 from dockrl.evaluation.metrics import mean_interval
 from dockrl.executors import EXECUTORS, Executor, using_executor
 from dockrl.experiments.sweep_cells import CELL_KINDS, Cell, run_cell
+from dockrl.io.tomlio import read_toml_file
 from dockrl.progress import Progress, Tally, say
 
 _SWEEP_KEYS = {"experiment", "out", "seeds", "executor", "address", "workers", "metrics"}

@@ -63,7 +63,7 @@ def _merge(kind: str, defaults: dict[str, Any], params: dict[str, Any]) -> dict[
 
 
 def _scaled_noise(scale: float) -> dict[str, float]:
-    from dockrl.evaluation.docking.perception import PerceptionNoise
+    from dockrl.evaluation.envs.docking.perception import PerceptionNoise
 
     base = PerceptionNoise()
     out = {k: float(v) * scale for k, v in base.to_dict().items()}

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.errors import EvaluationError
-from dockrl.evaluation.gridworld import (
+from dockrl.evaluation.envs.gridworld import (
     ACTION_NAMES,
     MOVES,
     GridWorld,
@@ -118,10 +118,10 @@ STREAM = {"greedy": 1, "greedy-random": 2, "softmax": 3}
 
 def write_teleop_dataset(root: Path, cfg: Table1Config) -> Path:
     """Write the tele-operated demonstrations as a discretized LeRobot v3.0 dataset."""
-    from dockrl.datasets.discretize import ActionMap, Discretizer, SpecBundle
-    from dockrl.datasets.info import Feature
-    from dockrl.datasets.sidecar import Sidecar
-    from dockrl.datasets.writer import DatasetWriter
+    from dockrl.datasets.lerobot.info import Feature
+    from dockrl.datasets.lerobot.sidecar import Sidecar
+    from dockrl.datasets.lerobot.writer import DatasetWriter
+    from dockrl.datasets.spec.discretizer import ActionMap, Discretizer, SpecBundle
 
     world = GridWorld(cfg.size, cfg.goal, cfg.wall)
     routes = cfg.routes or paper_routes(cfg.size, cfg.goal)

@@ -3,7 +3,7 @@
 Takes any gymnasium-like env (``reset(seed=...) -> (obs, info)``,
 ``step(a) -> (obs, reward, terminated, truncated, info)``) whose action
 indices are the learner's, and a discretizer (anything with
-``digitize(states) -> bins``, e.g. :class:`dockrl.datasets.discretize.Discretizer`).
+``digitize(states) -> bins``, e.g. :class:`dockrl.datasets.spec.discretizer.Discretizer`).
 The learner chooses both ``a`` and ``a'`` by the softmax of Eq. 3 (or
 greedily) and updates with the paper's modified TD error (Eq. 6); a
 terminal step without reward bootstraps from 0; a truncated step

@@ -25,8 +25,8 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from dockrl.datasets.outputs import refuse_existing
 from dockrl.errors import DockrlError, PolicyError
+from dockrl.io.outputs import refuse_existing
 from dockrl.training.activation import Activation, activation_from_dict
 from dockrl.training.baselines import TabularBC
 from dockrl.training.sarsa import SupervisedSarsa
@@ -117,9 +117,9 @@ class Policy:
 
     @property
     def discretizer(self) -> Any:
-        """The :class:`dockrl.datasets.discretize.Discretizer` of the stored spec."""
+        """The :class:`dockrl.datasets.spec.discretizer.Discretizer` of the stored spec."""
         if self._discretizer is None:
-            from dockrl.datasets.discretize import Discretizer
+            from dockrl.datasets.spec.discretizer import Discretizer
 
             self._discretizer = Discretizer.from_dict(self.discretizer_spec, "policy")
         return self._discretizer

@@ -24,12 +24,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from dockrl.datasets.hub import Hub
-from dockrl.datasets.info import DatasetInfo
-from dockrl.datasets.jsonio import read_json_object
-from dockrl.datasets.reader import DatasetReader
-from dockrl.datasets.sidecar import Sidecar
+from dockrl.datasets.hub.store import Hub
+from dockrl.datasets.lerobot.info import DatasetInfo
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.lerobot.sidecar import Sidecar
 from dockrl.errors import DatasetError, DockrlError, ViewerError
+from dockrl.io.jsonio import read_json_object
 
 NDArray = npt.NDArray[Any]
 

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import IO, Any
 from urllib.parse import quote
 
-from dockrl.datasets.hub import Hub, resolve_dataset
+from dockrl.datasets.hub.store import Hub, resolve_dataset
 from dockrl.errors import ViewerError
 from dockrl.viewer.data import (
     dataset_layout,

@@ -8,7 +8,7 @@ import numpy as np
 from click.testing import CliRunner
 
 from dockrl.cli import app
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.errors import NotDiscretizedError
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from tests.pipeline.stages.discretize_support import forward_dataset, ramp, tree_hashes

@@ -9,13 +9,13 @@ from click.testing import CliRunner
 
 from dockrl.cli import app
 from dockrl.commands import choices
-from dockrl.evaluation.docking.scenario import FORWARD
-from dockrl.evaluation.tasks import Task, registered_task
+from dockrl.evaluation.envs.docking.scenario import FORWARD
+from dockrl.evaluation.tasks.registry import Task, registered_task
 
 LATE = Task(
     "dock-late",
     "dockrl-test/DockLate-v0",
-    "dockrl.evaluation.docking.envs:DockForwardEnv",
+    "dockrl.evaluation.envs.docking.envs:DockForwardEnv",
     ("d", "phi", "alpha"),
     ("cm", "cm", "rad"),
     "dock-forward",

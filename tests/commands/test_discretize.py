@@ -10,8 +10,8 @@ import pytest
 from click.testing import CliRunner
 
 from dockrl.cli import app, main
-from dockrl.datasets.discretize import load_preset
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.spec.discretizer import load_preset
 from dockrl.errors import SpecError
 from tests.pipeline.stages.discretize_support import forward_dataset, ramp
 

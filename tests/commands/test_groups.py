@@ -9,7 +9,7 @@ from click.testing import CliRunner
 
 from dockrl.cli import SUBCOMMANDS, app
 from dockrl.commands.groups import OptionsAnywhereGroup
-from dockrl.datasets.hub import Hub
+from dockrl.datasets.hub.store import Hub
 from tests.viewer.support import rich_dataset
 
 

@@ -10,10 +10,10 @@ import pytest
 from click.testing import CliRunner, Result
 
 from dockrl.cli import app
-from dockrl.datasets.hub import Hub
+from dockrl.datasets.hub.store import Hub
 from dockrl.errors import HubCorruptError, HubError, OutputExistsError, RevisionNotFoundError
-from tests.datasets.test_hub_remote import FakeHfApi
-from tests.datasets.test_hub_support import GRID_SPEC, make_dataset
+from tests.datasets.hub.support import GRID_SPEC, make_dataset
+from tests.datasets.hub.test_remote import FakeHfApi
 
 
 def _run(hub: Path, *args: str, ok: bool = True) -> Result:

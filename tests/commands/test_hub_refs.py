@@ -9,8 +9,8 @@ import pytest
 from click.testing import CliRunner
 
 from dockrl.cli import app, main
-from dockrl.datasets.hub import Hub
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.hub.store import Hub
+from dockrl.datasets.lerobot.reader import DatasetReader
 from tests.pipeline.stages.discretize_support import forward_dataset, ramp
 
 

@@ -9,7 +9,7 @@ import pytest
 from click.testing import CliRunner
 
 from dockrl.cli import app, main
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.lerobot.reader import DatasetReader
 from tests.mcap_builders import docking_messages, topic_map_toml, write_float64, write_ros2
 
 

@@ -7,10 +7,10 @@ from pathlib import Path
 from click.testing import CliRunner
 
 from dockrl.cli import app
-from dockrl.datasets.hub import Hub
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.hub.store import Hub
+from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.errors import DatasetError
-from tests.datasets.test_merge import _write
+from tests.datasets.lerobot.test_merge import _write
 
 
 def test_merge_directories_and_hub_refs_with_commit(tmp_path: Path) -> None:

@@ -10,8 +10,8 @@ import pytest
 from click.testing import CliRunner
 
 from dockrl.cli import app
-from dockrl.datasets.hub import Hub
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.hub.store import Hub
+from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.ingest import ingest
 from dockrl.pipeline.stages.teleop import record_demonstrations

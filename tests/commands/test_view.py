@@ -8,7 +8,7 @@ import pytest
 from click.testing import CliRunner
 
 from dockrl.cli import app, main
-from dockrl.datasets.hub import Hub
+from dockrl.datasets.hub.store import Hub
 from tests.viewer.support import embedded, rich_dataset, tree_files
 
 

@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.datasets.info import Feature
-from dockrl.datasets.video import VideoConfig
-from dockrl.datasets.writer import DatasetWriter
+from dockrl.datasets.lerobot.info import Feature
+from dockrl.datasets.lerobot.video import VideoConfig
+from dockrl.datasets.lerobot.writer import DatasetWriter
 
 H, W = 48, 64
 TASKS = ("dock forward", "dock forward from the left")

@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from dockrl.datasets.info import Feature
-from dockrl.datasets.reader import DatasetReader
-from dockrl.datasets.video import VideoConfig
-from dockrl.datasets.writer import DatasetWriter
+from dockrl.datasets.lerobot.info import Feature
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.lerobot.video import VideoConfig
+from dockrl.datasets.lerobot.writer import DatasetWriter
 from tests.lerobot_batch import run_probe_batch
 
 pytestmark = pytest.mark.interop
@@ -91,7 +91,7 @@ def probe_run(lerobot_py: str, tmp_path_factory: pytest.TempPathFactory) -> Path
     write_dockrl(base / "dockrl-rolled", "video", **rolled)
     jobs.append(["load", str(base / "dockrl-rolled"), str(base / "loaded-rolled")])
     # dockrl merge: the rolled dataset's files adopted after the video one's, no re-encode
-    from dockrl.datasets.merge import merge_datasets
+    from dockrl.datasets.lerobot.merge import merge_datasets
 
     merge_datasets([base / "dockrl-video", base / "dockrl-rolled"], base / "dockrl-merged")
     jobs.append(["load", str(base / "dockrl-merged"), str(base / "loaded-merged")])

@@ -264,7 +264,7 @@ def test_real_forward_env_start_pose() -> None:
 
 
 def test_observation_to_state_maps_absent_to_nan() -> None:
-    from dockrl.evaluation.docking.envs import DockBackwardEnv, DockForwardEnv
+    from dockrl.evaluation.envs.docking.envs import DockBackwardEnv, DockForwardEnv
     from dockrl.evaluation.rollouts import observation_to_state
 
     back = observation_to_state(DockBackwardEnv(), np.array([-1.0, 20.0, 1.5]))

@@ -6,8 +6,8 @@ from typing import Any
 
 import pytest
 
-from dockrl.datasets.discretize import load_preset
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.spec.discretizer import load_preset
 from dockrl.experiments.demo import DemoResult, DemoSettings, pipeline_toml, run_demo
 from dockrl.pipeline.run.runner import parse_pipeline
 

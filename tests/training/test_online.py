@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dockrl.errors import TrainingError
-from dockrl.evaluation.gridworld import GridWorld, GridWorldEnv, evaluate_q
+from dockrl.evaluation.envs.gridworld import GridWorld, GridWorldEnv, evaluate_q
 from dockrl.training.activation import GaussianActivation, SingleActivation
 from dockrl.training.demos import Demonstration
 from dockrl.training.online import fine_tune

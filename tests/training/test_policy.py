@@ -117,7 +117,7 @@ def test_greedy_ties_lowest_index() -> None:
 
 def test_act_batch_with_absent_markers_matches_act(tmp_path: Path) -> None:
     # a backward docking policy: NaN = marker not detected (the absent bin)
-    from dockrl.datasets.discretize import load_preset
+    from dockrl.datasets.spec.discretizer import load_preset
 
     disc = load_preset("dock-backward").discretizer
     act = GaussianActivation(disc.shape, 0.85, absent_bin=disc.absent_bin)

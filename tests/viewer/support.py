@@ -10,8 +10,8 @@ from urllib.parse import unquote
 
 import numpy as np
 
-from dockrl.datasets.info import Feature
-from dockrl.datasets.writer import write_dataset
+from dockrl.datasets.lerobot.info import Feature
+from dockrl.datasets.lerobot.writer import write_dataset
 
 SCRIPT_RE = re.compile(r'<script type="application/json" id="([^"]+)">(.*?)</script>', re.S)
 #: Episode colours of the ``rich_dataset`` camera (RGB), one per episode.

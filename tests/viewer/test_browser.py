@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.viewer.page import write_viewer
 from tests.viewer.support import COLOURS, rich_dataset
 

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dockrl.datasets.hub import Hub
-from dockrl.datasets.info import load_info
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.hub.store import Hub
+from dockrl.datasets.lerobot.info import load_info
+from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.errors import ViewerError
 from dockrl.viewer.data import (
     dataset_layout,

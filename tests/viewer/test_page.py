@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dockrl.datasets.hub import Hub
-from dockrl.datasets.reader import DatasetReader
-from dockrl.datasets.tables import decode_png
+from dockrl.datasets.hub.store import Hub
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.lerobot.tables import decode_png
 from dockrl.errors import DatasetError, ViewerError
 from dockrl.viewer.page import write_viewer
 from tests.viewer.support import embedded, referenced_files, rich_dataset
@@ -26,7 +26,7 @@ def _no_video_decoding(monkeypatch: pytest.MonkeyPatch) -> None:
     def refuse(*_a: object, **_k: object) -> None:
         pytest.fail("the viewer decoded a video")
 
-    monkeypatch.setattr("dockrl.datasets.reader.decode_frames", refuse)
+    monkeypatch.setattr("dockrl.datasets.lerobot.reader.decode_frames", refuse)
 
 
 def _floats(values: list[float | None]) -> np.ndarray:

@@ -1,6 +1,6 @@
 """State-space coverage figures and PNG, drawn from visit counts.
 
-The counts and the summary are data code, in :mod:`dockrl.evaluation.coverage`
+The counts and the summary are data code, in :mod:`dockrl.evaluation.visits`
 (re-exported here); these are pure functions of a visit-count array shaped like
 the discretizer (``counts.shape == discretizer.shape``) so the ``coverage``
 stage and the refine report draw the same picture. The figure has one histogram per
@@ -8,7 +8,7 @@ variable (frames per bin, the absent value labelled) and one heat map per
 pair of variables (visits summed over the other variables; unvisited cells
 white).
 
->>> from dockrl.datasets.discretize import Discretizer
+>>> from dockrl.datasets.spec.discretizer import Discretizer
 >>> disc = Discretizer.integer_grid({"x": (0, 4), "y": (0, 4)})
 >>> counts = coverage_counts(np.array([0, 0, 6, 24]), disc)
 >>> int(counts.sum()), int((counts > 0).sum())
@@ -28,8 +28,8 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
-from dockrl.datasets.discretize import Discretizer
-from dockrl.evaluation.coverage import _check, _marginal, coverage_counts, coverage_summary
+from dockrl.datasets.spec.discretizer import Discretizer
+from dockrl.evaluation.visits import _check, _marginal, coverage_counts, coverage_summary
 
 __all__ = ["coverage_counts", "coverage_figure", "coverage_summary", "save_coverage_png"]
 

@@ -4,7 +4,7 @@
   (same features) into a new dataset, carrying ``meta/dockrl.json``
   (discretizer, actions, per-episode provenance re-indexed).
 - :func:`summarize_dataset` gives episodes, frames and state coverage.
-- :class:`HubStore` commits each arm's revisions to a :class:`~dockrl.datasets.hub.Hub`
+- :class:`HubStore` commits each arm's revisions to a :class:`~dockrl.datasets.hub.store.Hub`
   (arm ``<arm>`` on branch ``refine-<arm>`` tagged ``<arm>-iteration-<k>``).
 - :func:`start_workspace` / :func:`pose_to_start` / :func:`start_to_pose`
   describe docking start poses by the scenario's own start parameters
@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.datasets.sidecar import REFINE
+from dockrl.datasets.lerobot.sidecar import REFINE
 from dockrl.errors import DatasetError, DockrlError, PipelineError
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.outcomes import DatasetSummary
@@ -46,7 +46,7 @@ def merge_datasets(
     """A new dataset at ``out``: the episodes of ``base`` then those of ``addition``.
 
     The features must agree (the addition was ingested and discretized like
-    the base). The sidecar is :func:`~dockrl.datasets.sidecar.merge_sidecars` of
+    the base). The sidecar is :func:`~dockrl.datasets.lerobot.sidecar.merge_sidecars` of
     the two: the base's, with the addition's episode provenance appended under
     the new indices, ``origin = "refine"`` and, in ``extra``, ``refine`` =
     ``provenance[<recording file name>]`` (the refine loop's: strategy, arm,
@@ -56,7 +56,7 @@ def merge_datasets(
     ``source_file`` relative to the refine output directory, which may have
     been renamed since it was written.
     """
-    from dockrl.datasets.reader import DatasetReader
+    from dockrl.datasets.lerobot.reader import DatasetReader
 
     rb, ra = DatasetReader(base), DatasetReader(addition)
     fb = {k: f.to_dict() for k, f in rb.info.features.items() if k not in _DEFAULTS}
@@ -67,10 +67,10 @@ def merge_datasets(
         ) != fa.get(key, {}).get("shape"):
             msg = f"{addition}: features.{key}: does not match the base dataset {base}"
             raise PipelineError(msg)
-    from dockrl.datasets.merge import merge_datasets as merge_stored
+    from dockrl.datasets.lerobot.merge import merge_datasets as merge_stored
 
-    # video segments reused as encoded, statistics exact (dockrl.datasets.merge);
-    # the addition's episodes get origin "refine" (dockrl.datasets.sidecar)
+    # video segments reused as encoded, statistics exact (dockrl.datasets.lerobot.merge);
+    # the addition's episodes get origin "refine" (dockrl.datasets.lerobot.sidecar)
     try:
         merge_stored([base, addition], out, origins=[None, REFINE])
     except DatasetError as err:
@@ -81,8 +81,8 @@ def merge_datasets(
 
 def _annotate(out: Path, n_base: int, provenance: dict[str, dict[str, Any]]) -> None:
     """Add the refine provenance of every added episode to ``out``'s sidecar (``extra``)."""
-    from dockrl.datasets.info import SIDECAR_PATH
-    from dockrl.datasets.reader import DatasetReader
+    from dockrl.datasets.lerobot.info import SIDECAR_PATH
+    from dockrl.datasets.lerobot.reader import DatasetReader
 
     side = DatasetReader(out).sidecar
     episodes = dict(side.episodes)
@@ -102,8 +102,8 @@ def _annotate(out: Path, n_base: int, provenance: dict[str, dict[str, Any]]) -> 
 
 def summarize_dataset(dataset: Path | str) -> DatasetSummary:
     """Episodes, frames and the fraction of discrete states visited (discretized datasets)."""
-    from dockrl.datasets.reader import DatasetReader
-    from dockrl.evaluation.coverage import coverage_counts, coverage_summary
+    from dockrl.datasets.lerobot.reader import DatasetReader
+    from dockrl.evaluation.visits import coverage_counts, coverage_summary
     from dockrl.pipeline.stages.coverage import dataset_state_indices
 
     reader = DatasetReader(dataset)
@@ -181,7 +181,7 @@ class HubStore:
         A directory is committed to ``repo`` first (the head is reused when
         nothing changed); a ref of another repo is copied into ``repo``.
         """
-        from dockrl.datasets.hub import resolve_dataset
+        from dockrl.datasets.hub.store import resolve_dataset
 
         text = str(dataset)
         path = Path(text).expanduser()
@@ -213,7 +213,7 @@ def _nominal_yaw(scenario: Any, direction: float) -> float:
 def pose_to_start(scenario: Any, pose: Sequence[float]) -> tuple[float, float, float]:
     """A pose (x, y, yaw) as start parameters (distance, direction, yaw offset).
 
-    >>> from dockrl.evaluation.docking.scenario import FORWARD
+    >>> from dockrl.evaluation.envs.docking.scenario import FORWARD
     >>> [round(v, 6) for v in pose_to_start(FORWARD, (0.4, 0.0, math.pi - 0.1))]
     [0.4, 0.0, -0.1]
     """
@@ -225,7 +225,7 @@ def pose_to_start(scenario: Any, pose: Sequence[float]) -> tuple[float, float, f
 def start_to_pose(scenario: Any, start: Sequence[float]) -> tuple[float, float, float]:
     """Inverse of :func:`pose_to_start` (yaw wrapped to [-pi, pi)).
 
-    >>> from dockrl.evaluation.docking.scenario import BACKWARD
+    >>> from dockrl.evaluation.envs.docking.scenario import BACKWARD
     >>> p = start_to_pose(BACKWARD, (0.4, 0.1, 0.05))
     >>> [round(v, 6) for v in pose_to_start(BACKWARD, p)]
     [0.4, 0.1, 0.05]

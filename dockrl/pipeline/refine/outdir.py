@@ -15,8 +15,8 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from dockrl.datasets.outputs import is_nonempty
 from dockrl.errors import OutputExistsError, PipelineError
+from dockrl.io.outputs import is_nonempty
 
 STATE_FILE = "state.json"
 

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.datasets.sidecar import Sidecar
+from dockrl.datasets.lerobot.sidecar import Sidecar
 from dockrl.errors import EvaluationError, PipelineError
 from dockrl.evaluation.report import Figure, ReportPaths, Section
 from dockrl.executors import Executor, using_executor
@@ -54,7 +54,7 @@ OPERATORS = ("sim", "human")
 
 
 def _scenario(env: str) -> Any:
-    from dockrl.evaluation.tasks import get_task
+    from dockrl.evaluation.tasks.registry import get_task
 
     try:
         return get_task(env, docking=True, field="env").scenario
@@ -77,7 +77,7 @@ def default_repo(dataset: str | Path) -> str:
 
 
 def _reference_sidecar(reference: Path) -> Sidecar:
-    from dockrl.datasets.reader import DatasetReader
+    from dockrl.datasets.lerobot.reader import DatasetReader
 
     return DatasetReader(reference).sidecar
 
@@ -90,7 +90,7 @@ def _missing(reference: Path, key: str) -> PipelineError:
 
 def ingest_like(recordings: Sequence[Path], reference: Path, out: Path) -> Path:
     """Ingest MCAP ``recordings`` with the topic map stored in ``reference``."""
-    from dockrl.datasets.topic_map import parse_topic_map
+    from dockrl.datasets.recordings.topic_map import parse_topic_map
     from dockrl.pipeline.stages.ingest import ingest
 
     raw = _reference_sidecar(reference).topic_map
@@ -113,8 +113,8 @@ def discretize_like(dataset: Path, reference: Path, out: Path) -> Path:
 
 def _has_cameras(dataset: str | Path, hub: Any) -> bool:
     """Whether the base dataset has image/video features (recordings need a camera)."""
-    from dockrl.datasets.hub import resolve_dataset
-    from dockrl.datasets.reader import DatasetReader
+    from dockrl.datasets.hub.store import resolve_dataset
+    from dockrl.datasets.lerobot.reader import DatasetReader
 
     info = DatasetReader(resolve_dataset(str(dataset), hub=hub)).info
     return any(f.dtype in ("video", "image") for f in info.features.values())
@@ -122,9 +122,9 @@ def _has_cameras(dataset: str | Path, hub: Any) -> bool:
 
 def _check_actions(dataset: str | Path, hub: Any, env: str) -> None:
     """PipelineError before any work when the dataset's actions are not the env's."""
-    from dockrl.datasets.hub import resolve_dataset
-    from dockrl.datasets.reader import DatasetReader
-    from dockrl.evaluation.docking.robot import ACTIONS
+    from dockrl.datasets.hub.store import resolve_dataset
+    from dockrl.datasets.lerobot.reader import DatasetReader
+    from dockrl.evaluation.envs.docking.robot import ACTIONS
 
     found = DatasetReader(resolve_dataset(str(dataset), hub=hub)).sidecar.action_names
     names = list(found) if found is not None else None
@@ -245,7 +245,7 @@ class SimStages:
 def takeover_picture(env: str, path: EpisodePath, step: int, png: Path) -> Path:
     """Fig. 8 of a failed evaluation episode up to the take-over pose (``png``)."""
     from dockrl.evaluation.rollouts import EpisodeRecord
-    from dockrl.evaluation.tasks import get_task
+    from dockrl.evaluation.tasks.registry import get_task
     from dockrl.pipeline.stages.evaluate import plot_episode
 
     nan_free = [[None if np.isnan(v) else float(v) for v in row] for row in path.perceived]
@@ -267,7 +267,7 @@ def takeover_picture(env: str, path: EpisodePath, step: int, png: Path) -> Path:
 
 
 def _state_names(env: str) -> tuple[str, ...]:
-    from dockrl.evaluation.tasks import get_task
+    from dockrl.evaluation.tasks.registry import get_task
 
     return tuple(get_task(env).state_names)
 
@@ -417,7 +417,7 @@ def fields_section(result: RefineResult) -> list[Section]:
 
 def takeover_section(result: RefineResult) -> list[Section]:
     """The take-over poses of every iteration on the workspace (top view, with the markers)."""
-    from dockrl.evaluation.tasks import get_task
+    from dockrl.evaluation.tasks.registry import get_task
     from dockrl.pipeline.refine.report import takeover_figure
 
     fig = takeover_figure(result, get_task("dock-forward").landmarks)
@@ -478,7 +478,7 @@ def run_refine(
     exist in ``repo`` from an earlier run takes the first free
     ``<tag_prefix>run<k>-`` instead (:meth:`HubStore.claim_prefix`).
     """
-    from dockrl.datasets.hub import Hub
+    from dockrl.datasets.hub.store import Hub
 
     out = Path(out_dir)
     if recordings and overwrite:

@@ -49,8 +49,8 @@ from pathlib import Path
 from typing import Any
 
 from dockrl import __version__
-from dockrl.datasets.tomlio import read_toml_file
 from dockrl.errors import ConfigError, DockrlError, PipelineError
+from dockrl.io.tomlio import read_toml_file
 from dockrl.progress import Progress, prefixed, say
 
 STATE_FILE = ".dockrl-run.json"
@@ -296,7 +296,7 @@ class Runner:
             path = self.spec.path.resolve().parent / path
         if path.exists():
             return path, tree_hash(path)
-        from dockrl.datasets.hub import Hub, resolve_dataset
+        from dockrl.datasets.hub.store import Hub, resolve_dataset
 
         hub = Hub(self.spec.hub)
         try:
@@ -419,7 +419,7 @@ class Runner:
     def _commit(self, st: StageSpec, out_dir: Path, lineage: dict[str, str]) -> str:
         """Commit a dataset stage's output on the branch named after the stage
         (``repo@<stage>``), its inputs' revision ids (or content hashes) as lineage."""
-        from dockrl.datasets.hub import Hub
+        from dockrl.datasets.hub.store import Hub
 
         hub = Hub(self.spec.hub)
         rev = hub.commit(

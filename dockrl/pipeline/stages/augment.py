@@ -23,7 +23,7 @@ false``), its mirror (``--mirror``), ``K`` noisy copies of the original and,
 with ``--mirror``, ``K`` of the mirror (``--noise``, ``--copies K``). Each
 records ``source_episode``, ``transform`` (``identity`` | ``mirror`` |
 ``noise`` | ``mirror+noise``), ``params`` (sigma, seed, copy) and
-``augmented`` in its provenance record (:class:`~dockrl.datasets.sidecar.EpisodeProvenance`;
+``augmented`` in its provenance record (:class:`~dockrl.datasets.lerobot.sidecar.EpisodeProvenance`;
 the recording it came from, ``source_file`` / ``file_episode``, is kept). Noise of copy *k* of
 episode *e* is drawn from ``default_rng([seed, e, k, mirrored])``, so results
 do not depend on order or workers. The source dataset is only read.
@@ -31,7 +31,7 @@ do not depend on order or workers. The source dataset is only read.
 Pixels: an output episode whose pixels equal the source's (the original,
 noise copies, a mirror with ``images = false``) reuses the source's
 encoded video segment and pixel histogram (no decode, no re-encode; see
-:mod:`dockrl.datasets.reuse`); a mirrored episode (or one that lost frames
+:mod:`dockrl.datasets.lerobot.reuse`); a mirrored episode (or one that lost frames
 to the drop rule) decodes, flips and re-encodes its frames streaming, a
 few frames in memory.
 """
@@ -46,12 +46,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.datasets.discretize import Discretizer, SpecBundle, load_spec
-from dockrl.datasets.reader import DatasetReader
-from dockrl.datasets.reuse import Pixels, PixelSource
-from dockrl.datasets.sidecar import EpisodeProvenance
-from dockrl.datasets.stats import Stats
-from dockrl.datasets.values import EpisodeTasks
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.lerobot.reuse import Pixels, PixelSource
+from dockrl.datasets.lerobot.sidecar import EpisodeProvenance
+from dockrl.datasets.lerobot.stats import Stats
+from dockrl.datasets.lerobot.values import EpisodeTasks
+from dockrl.datasets.spec.discretizer import Discretizer, SpecBundle, load_spec
 from dockrl.errors import SpecError
 from dockrl.pipeline.stages.binding import Binding, bind_spec, require_discretized
 from dockrl.pipeline.stages.discretize import (
@@ -169,7 +169,7 @@ def resolve_noise(bundle: SpecBundle, noise: Noise | None) -> dict[str, float]:
     """Per-variable sigma: ``{"d": 0.5, "alpha": 0.02}`` explicitly, or a number
     scaling ``[augment.noise].sigma``.
 
-    >>> from dockrl.datasets.discretize import load_preset
+    >>> from dockrl.datasets.spec.discretizer import load_preset
     >>> resolve_noise(load_preset("dock-forward"), 2.0)
     {'d': 1.0, 'phi': 0.6, 'alpha': 0.02}
     >>> resolve_noise(load_preset("dock-forward"), {"alpha": 0.05})

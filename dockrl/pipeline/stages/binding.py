@@ -1,6 +1,6 @@
 """A discretization spec bound to a dataset: where each variable and the action live.
 
-:func:`bind_spec` checks a spec (:class:`~dockrl.datasets.discretize.SpecBundle`)
+:func:`bind_spec` checks a spec (:class:`~dockrl.datasets.spec.discretizer.SpecBundle`)
 against a dataset's features — every feature, component and action name must
 exist, else :class:`~dockrl.errors.SpecError` naming the spec file and field —
 and :func:`states_of` / :func:`actions_of` read an episode's continuous states
@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.datasets.discretize import Discretizer, SpecBundle
-from dockrl.datasets.info import Feature
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.lerobot.info import Feature
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.spec.discretizer import Discretizer, SpecBundle
 from dockrl.errors import NotDiscretizedError, SpecError
 
 

@@ -19,11 +19,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.datasets.discretize import Discretizer, SpecBundle, load_spec
-from dockrl.datasets.outputs import refuse_existing
-from dockrl.datasets.reader import DatasetReader
-from dockrl.datasets.tables import column_to_numpy
-from dockrl.evaluation.coverage import coverage_counts, coverage_summary
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.lerobot.tables import column_to_numpy
+from dockrl.datasets.spec.discretizer import Discretizer, SpecBundle, load_spec
+from dockrl.evaluation.visits import coverage_counts, coverage_summary
+from dockrl.io.outputs import refuse_existing
 from dockrl.pipeline.stages.binding import bind_spec, require_discretized, states_of
 
 COVERAGE_JSON = "coverage.json"

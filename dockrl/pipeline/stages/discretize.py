@@ -1,13 +1,13 @@
 """The ``discretize`` stage: add discrete state/action columns to a LeRobot dataset.
 
-A spec (TOML file or preset, :func:`dockrl.datasets.discretize.load_spec`)
+A spec (TOML file or preset, :func:`dockrl.datasets.spec.discretizer.load_spec`)
 is bound to the dataset (:func:`~dockrl.pipeline.stages.binding.bind_spec`:
 every feature, component and action name must exist — else
 :class:`~dockrl.errors.SpecError` naming the spec file and field, before
 anything is written). The output is a new
 dataset with every source feature plus ``observation.state_bins``
 int64[n_vars], ``observation.state_index`` int64[1] and ``action_index``
-int64[1]; its sidecar (:mod:`dockrl.datasets.sidecar`) is the source's
+int64[1]; its sidecar (:mod:`dockrl.datasets.lerobot.sidecar`) is the source's
 with the whole spec (so ``dockrl augment`` and trainers need none),
 ``runs["discretize"]`` (a summary) and the episodes' provenance. Only the parquet is read and
 written: an episode whose frames are all kept keeps its video segments (the
@@ -37,19 +37,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.datasets.discretize import SpecBundle, load_spec
-from dockrl.datasets.info import DEFAULT_FEATURE_NAMES, Feature
-from dockrl.datasets.outputs import refuse_existing
-from dockrl.datasets.reader import DatasetReader
-from dockrl.datasets.reuse import Pixels, PixelSource
-from dockrl.datasets.sidecar import EpisodeProvenance
-from dockrl.datasets.stats import Stats
-from dockrl.datasets.tables import column_to_numpy
-from dockrl.datasets.values import EpisodeTasks
-from dockrl.datasets.video import CODEC_NAMES, VideoConfig
-from dockrl.datasets.writer import DatasetWriter
+from dockrl.datasets.lerobot.info import DEFAULT_FEATURE_NAMES, Feature
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.lerobot.reuse import Pixels, PixelSource
+from dockrl.datasets.lerobot.sidecar import EpisodeProvenance
+from dockrl.datasets.lerobot.stats import Stats
+from dockrl.datasets.lerobot.tables import column_to_numpy
+from dockrl.datasets.lerobot.values import EpisodeTasks
+from dockrl.datasets.lerobot.video import CODEC_NAMES, VideoConfig
+from dockrl.datasets.lerobot.writer import DatasetWriter
+from dockrl.datasets.spec.discretizer import SpecBundle, load_spec
 from dockrl.errors import DatasetError, SpecError
-from dockrl.evaluation.coverage import coverage_counts
+from dockrl.evaluation.visits import coverage_counts
+from dockrl.io.outputs import refuse_existing
 from dockrl.pipeline.stages.binding import (
     Binding,
     actions_of,
@@ -176,7 +176,7 @@ def write_frames_dataset(
     recomputed, see :func:`unchanged_stats`).
 
     Numeric columns are written as whole episodes; each visual feature's
-    :class:`~dockrl.datasets.reuse.Pixels` is the source's encoded video or
+    :class:`~dockrl.datasets.lerobot.reuse.Pixels` is the source's encoded video or
     images (reused: not decoded, and the episode keeps its timestamps) or
     the changed frames, encoded streaming. ``metadata()`` is called after the
     last episode (so it can describe them) and its keys go to

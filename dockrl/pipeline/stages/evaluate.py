@@ -16,15 +16,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dockrl.datasets.outputs import refuse_existing
 from dockrl.errors import EvaluationError, PipelineError
 from dockrl.evaluation.rollouts import (
     EpisodeRecord,
     EvaluationResult,
     evaluate_policy,
 )
-from dockrl.evaluation.tasks import PERCEPTIONS, Task, get_task, task_for_gym_id
+from dockrl.evaluation.tasks.registry import PERCEPTIONS, Task, get_task, task_for_gym_id
 from dockrl.executors import Executor, using_executor
+from dockrl.io.outputs import refuse_existing
 from dockrl.progress import Progress
 
 SUMMARY = "summary.json"

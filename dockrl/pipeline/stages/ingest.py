@@ -3,7 +3,7 @@
 One streaming pass over the input files, in input order: each file is
 opened (mapped topics checked), its messages joined into frames by the
 as-of sync, the camera images decoded, and the frames streamed into one
-:class:`~dockrl.datasets.writer.DatasetWriter` episode by episode. With
+:class:`~dockrl.datasets.lerobot.writer.DatasetWriter` episode by episode. With
 ``workers >= 1`` the reading and decoding run in worker processes (file *i*
 on worker *i mod N*, bounded queues) while this process encodes the video,
 so decoding and encoding overlap; episodes keep input order, so the dataset
@@ -29,26 +29,26 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.datasets.mcap_source import decode_image
-from dockrl.datasets.outputs import refuse_existing
-from dockrl.datasets.recording import (
+from dockrl.datasets.lerobot.sidecar import EpisodeProvenance
+from dockrl.datasets.recordings.messages import decode_image
+from dockrl.datasets.recordings.model import (
     Recording,
     SourceMessage,
     find_recordings,
     require_cdr,
     require_topics,
 )
-from dockrl.datasets.ros2_schemas import (
+from dockrl.datasets.recordings.open import open_recording
+from dockrl.datasets.recordings.ros2_schemas import (
     as_header_says,
     byte_order_hint,
     byte_order_warnings,
     check_distro,
 )
-from dockrl.datasets.sidecar import EpisodeProvenance
-from dockrl.datasets.sources import open_recording
-from dockrl.datasets.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
-from dockrl.datasets.topic_map import TopicMap, load_topic_map
+from dockrl.datasets.recordings.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
+from dockrl.datasets.recordings.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
+from dockrl.io.outputs import refuse_existing
 from dockrl.progress import Progress, Tally, emit, say
 
 ON_ERROR = ("fail", "skip")
@@ -229,7 +229,7 @@ class _Options:
 
 
 def _features(tmap: TopicMap, frame: dict[str, Any], image_mode: bool) -> dict[str, Any]:
-    from dockrl.datasets.info import Feature
+    from dockrl.datasets.lerobot.info import Feature
 
     act = tmap.action
     feats: dict[str, Feature] = {
@@ -267,7 +267,7 @@ class _Attempt:
         self.frames = 0  # written so far, for progress inside long recordings
 
     def _open_writer(self, frame: dict[str, Any], path: str) -> None:
-        from dockrl.datasets.writer import DatasetWriter
+        from dockrl.datasets.lerobot.writer import DatasetWriter
 
         opt = self.opt
         self.shapes_from = self.shapes_from or path
@@ -433,7 +433,7 @@ def ingest_sidecar(
     tmap: TopicMap, episodes: dict[int, Any], summary: dict[str, Any]
 ) -> dict[str, Any]:
     """The ``meta/dockrl.json`` of an ingested dataset (as JSON keys, in order)."""
-    from dockrl.datasets.sidecar import Sidecar
+    from dockrl.datasets.lerobot.sidecar import Sidecar
 
     sidecar = Sidecar(
         actions=None if tmap.action.vector else tuple(tmap.action.names),
@@ -519,7 +519,7 @@ def ingest(
     ``"skip"`` (bad files left out, with their reason in the report).
     Returns the dataset path, the report path and the report.
     """
-    from dockrl.datasets.video import VideoConfig
+    from dockrl.datasets.lerobot.video import VideoConfig
 
     _check_args(on_error, workers, video_codec)
     tmap = topic_map if isinstance(topic_map, TopicMap) else load_topic_map(topic_map)

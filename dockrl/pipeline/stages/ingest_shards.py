@@ -6,7 +6,7 @@ own data and video files, statistics and encoder, with
 :func:`~dockrl.pipeline.stages.ingest.write_here` — the same code as a
 single writer) under a hidden directory beside the output, on the local
 process pool or as Ray tasks (:mod:`dockrl.executors`). Then
-:func:`dockrl.datasets.merge.merge_datasets` assembles the shards in order:
+:func:`dockrl.datasets.lerobot.merge.merge_datasets` assembles the shards in order:
 episodes keep input order, video files are adopted (hard links on the same
 file system) and renumbered, nothing is re-encoded, statistics are merged
 exactly and tasks re-indexed. Since every recording's episodes start a new
@@ -87,7 +87,7 @@ def write_sharded(
     report summary. Returns the files' report entries (episode indices of
     the merged dataset) and whether anything was written.
     """
-    from dockrl.datasets.merge import merge_datasets
+    from dockrl.datasets.lerobot.merge import merge_datasets
     from dockrl.executors import make_executor
     from dockrl.progress import Tally, say
 
@@ -134,8 +134,8 @@ def write_sharded(
         if not shards:
             return files, False
         # the sidecar one writer would have written: provenance as recorded, renumbered
-        from dockrl.datasets.reader import DatasetReader
-        from dockrl.datasets.sidecar import Sidecar
+        from dockrl.datasets.lerobot.reader import DatasetReader
+        from dockrl.datasets.lerobot.sidecar import Sidecar
 
         episodes: dict[int, Any] = {}
         for shard in shards:

@@ -1,8 +1,8 @@
 """Stage ``teleop-sim``: simulated tele-operated demonstrations, recorded as MCAP.
 
-The simulated operator (:class:`~dockrl.evaluation.docking.teleop.ExpertOperator`)
+The simulated operator (:class:`~dockrl.evaluation.envs.docking.teleop.ExpertOperator`)
 drives a docking env; every episode becomes one ROS 2 MCAP file
-(:mod:`dockrl.evaluation.docking.recorder`) with the topics a real robot
+(:mod:`dockrl.evaluation.envs.docking.recorder`) with the topics a real robot
 logs, and ``topic_map.toml`` beside them tells ``dockrl ingest`` how to read
 them (docs/topic-map.md). Only successful demonstrations are kept unless
 ``keep_failed``; the report (``teleop_report.json``) says how many were
@@ -29,9 +29,9 @@ from typing import Any
 import numpy as np
 
 from dockrl.errors import EvaluationError, OutputExistsError, PipelineError
-from dockrl.evaluation.docking.recorder import EpisodeRecorder, Topics
-from dockrl.evaluation.docking.robot import ACTIONS, Pose
-from dockrl.evaluation.docking.teleop import (
+from dockrl.evaluation.envs.docking.recorder import EpisodeRecorder, Topics
+from dockrl.evaluation.envs.docking.robot import ACTIONS, Pose
+from dockrl.evaluation.envs.docking.teleop import (
     END_MODES,
     ExpertOperator,
     OperatorNoise,
@@ -40,7 +40,7 @@ from dockrl.evaluation.docking.teleop import (
     teleoperate,
 )
 from dockrl.evaluation.rollouts import child_sequence
-from dockrl.evaluation.tasks import PERCEPTIONS, Task, get_task
+from dockrl.evaluation.tasks.registry import PERCEPTIONS, Task, get_task
 from dockrl.progress import Progress, Tally
 
 #: Simulated time between two action commands (s); the dataset's fps is its inverse.
@@ -95,7 +95,7 @@ def topic_map_toml(env: str, *, images: bool, topics: Topics | None = None) -> s
 
 def load_starts(path: str | Path) -> list[Pose]:
     """Start poses from a JSON file: a list of ``[x, y, yaw]`` (m, m, rad)."""
-    from dockrl.evaluation.docking.envs import parse_pose
+    from dockrl.evaluation.envs.docking.envs import parse_pose
     from dockrl.pipeline.stages.evaluate import load_start_list
 
     poses = []

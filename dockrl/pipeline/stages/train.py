@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.datasets.outputs import refuse_existing
-from dockrl.datasets.sidecar import Sidecar
+from dockrl.datasets.lerobot.sidecar import Sidecar
 from dockrl.errors import DockrlError, TrainingError
+from dockrl.io.outputs import refuse_existing
 from dockrl.progress import Progress, Tally
 from dockrl.training.activation import Activation, GaussianActivation, SingleActivation
 from dockrl.training.baselines import TabularBC
@@ -100,7 +100,7 @@ def _action_names(reader: Any, sidecar: Sidecar, root: Path) -> list[str]:
 def load_training_data(root: str | Path, *, include_augmented: bool = True) -> TrainingData:
     """Demonstrations and metadata of a discretized dataset (see module doc); without
     ``include_augmented`` the episodes made by augmentation are left out."""
-    from dockrl.datasets.reader import DatasetReader
+    from dockrl.datasets.lerobot.reader import DatasetReader
 
     root = Path(root)
     reader = DatasetReader(root)
@@ -213,7 +213,7 @@ def fit_policy(data: TrainingData, cfg: TrainConfig, progress: Progress | None =
 
 def write_fields_png(policy: Policy, data: TrainingData, out: Path) -> Path | None:
     """Fig. 7-style receptive field of the most demonstrated action (None for 1-D states)."""
-    from dockrl.datasets.discretize import Discretizer
+    from dockrl.datasets.spec.discretizer import Discretizer
     from dockrl.evaluation.plots.receptive_field import default_fixed_bins, plot_receptive_fields
 
     if len(data.shape) < 2:

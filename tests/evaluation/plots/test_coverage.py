@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dockrl.datasets.discretize import Discretizer, load_preset
+from dockrl.datasets.spec.discretizer import Discretizer, load_preset
 from dockrl.errors import EvaluationError
 from dockrl.evaluation.plots.coverage import (
     coverage_counts,

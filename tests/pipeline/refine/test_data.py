@@ -4,14 +4,14 @@ import math
 import numpy as np
 import pytest
 
-from dockrl.datasets.discretize import Discretizer
-from dockrl.datasets.hub import Hub
-from dockrl.datasets.info import Feature
-from dockrl.datasets.reader import DatasetReader
-from dockrl.datasets.sidecar import EpisodeProvenance
-from dockrl.datasets.writer import write_dataset
+from dockrl.datasets.hub.store import Hub
+from dockrl.datasets.lerobot.info import Feature
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.lerobot.sidecar import EpisodeProvenance
+from dockrl.datasets.lerobot.writer import write_dataset
+from dockrl.datasets.spec.discretizer import Discretizer
 from dockrl.errors import HubError, PipelineError
-from dockrl.evaluation.docking.scenario import BACKWARD, FORWARD
+from dockrl.evaluation.envs.docking.scenario import BACKWARD, FORWARD
 from dockrl.pipeline.refine.data import (
     HubStore,
     merge_datasets,

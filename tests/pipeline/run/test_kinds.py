@@ -67,7 +67,7 @@ def test_well_typed_values_pass_the_check():
 
 
 def test_ingest_stage_reads_a_bag_directory(tmp_path):
-    from dockrl.datasets.reader import DatasetReader
+    from dockrl.datasets.lerobot.reader import DatasetReader
     from tests.ros_builders import TURTLE_MAP, turtle_messages, write_rosbag2
 
     bag = write_rosbag2(tmp_path / "bag", turtle_messages(2.0))

@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.datasets.info import Feature
-from dockrl.datasets.writer import write_dataset
+from dockrl.datasets.lerobot.info import Feature
+from dockrl.datasets.lerobot.writer import write_dataset
 
 FIXTURES = Path(__file__).resolve().parents[2] / "fixtures" / "lerobot-0.4.4-written"
 H, W = 12, 16
@@ -86,7 +86,7 @@ def forward_dataset(
         episodes.append((cols, (tasks or ["dock forward"] * len(states))[e]))
     if not video:
         return write_dataset(root, episodes, fps=5, features=features, use_videos=False)
-    from dockrl.datasets.video import VideoConfig
+    from dockrl.datasets.lerobot.video import VideoConfig
 
     config = VideoConfig(codec="libx264", preset="ultrafast")
     return write_dataset(root, episodes, fps=5, features=features, video=config)
@@ -94,9 +94,9 @@ def forward_dataset(
 
 def forbid_pixel_work(monkeypatch: Any) -> None:
     """Make any video decode or encode (and PNG decode) fail the test."""
-    import dockrl.datasets.reader as reader_mod
-    import dockrl.datasets.reuse as reuse_mod
-    import dockrl.datasets.video_files as files_mod
+    import dockrl.datasets.lerobot._video_files as files_mod
+    import dockrl.datasets.lerobot.reader as reader_mod
+    import dockrl.datasets.lerobot.reuse as reuse_mod
 
     def forbidden(*args: Any, **kwargs: Any) -> Any:
         raise AssertionError("pixels were decoded or encoded")

@@ -10,10 +10,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from dockrl.datasets.discretize import SpecBundle, load_preset
-from dockrl.datasets.info import Feature
-from dockrl.datasets.reader import DatasetReader
-from dockrl.datasets.writer import write_dataset
+from dockrl.datasets.lerobot.info import Feature
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.lerobot.writer import write_dataset
+from dockrl.datasets.spec.discretizer import SpecBundle, load_preset
 from dockrl.errors import NotDiscretizedError, SpecError
 from dockrl.pipeline.stages.augment import (
     augment_dataset,
@@ -285,7 +285,7 @@ def _video_source(tmp_path: Path) -> Path:
 def test_noise_copies_reuse_the_source_video_without_decoding(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from dockrl.datasets.stats import ImageHistogram
+    from dockrl.datasets.lerobot.stats import ImageHistogram
     from tests.pipeline.stages.discretize_support import forbid_pixel_work
 
     src = _video_source(tmp_path)

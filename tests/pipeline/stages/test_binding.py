@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.errors import DatasetError, NotDiscretizedError
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.binding import require_discretized

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dockrl.datasets.discretize import load_preset
+from dockrl.datasets.spec.discretizer import load_preset
 from dockrl.errors import NotDiscretizedError, OutputExistsError
 from dockrl.pipeline.stages.coverage import coverage_report, dataset_state_indices
 from dockrl.pipeline.stages.discretize import discretize_dataset
@@ -37,7 +37,7 @@ def test_raw_coverage_skips_dropped_frames(tmp_path: Path) -> None:
     src = forward_dataset(tmp_path / "raw", [ramp(14)], images=False)
     raw = load_preset("dock-forward").to_dict()
     raw["variables"][0]["out_of_range"] = "drop"
-    from dockrl.datasets.discretize import SpecBundle
+    from dockrl.datasets.spec.discretizer import SpecBundle
 
     index, _ = dataset_state_indices(src, SpecBundle.from_dict(raw))
     assert len(index) == 12

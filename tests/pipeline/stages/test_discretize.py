@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dockrl.datasets.discretize import Discretizer, SpecBundle, load_preset
-from dockrl.datasets.info import Feature
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.lerobot.info import Feature
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.spec.discretizer import Discretizer, SpecBundle, load_preset
 from dockrl.errors import DatasetError, NotDiscretizedError, OutputExistsError, SpecError
 from dockrl.pipeline.stages.discretize import (
     ACTION_INDEX,
@@ -220,7 +220,7 @@ def test_absent_flag_and_nan_map_to_absent_bin(tmp_path: Path) -> None:
     st = np.array([[20.0, 20.0, 1.5], [np.nan, 30.0, 1.6], [25.0, 14.0, 1.7]])
     states = st  # size_left, size_right, head_pan
     src = tmp_path / "src"
-    from dockrl.datasets.writer import write_dataset
+    from dockrl.datasets.lerobot.writer import write_dataset
 
     feats = {
         "observation.state": Feature("float32", (3,), ["size_left", "size_right", "head_pan"]),
@@ -329,8 +329,8 @@ def test_discretized_and_augmented_datasets_load_in_lerobot(
 
 
 def test_h264_source_is_reencoded_as_h264(tmp_path: Path) -> None:
-    from dockrl.datasets.video import VideoConfig
-    from dockrl.datasets.writer import write_dataset
+    from dockrl.datasets.lerobot.video import VideoConfig
+    from dockrl.datasets.lerobot.writer import write_dataset
     from tests.pipeline.stages.discretize_support import H, W, image
 
     feats = {
@@ -358,8 +358,8 @@ def test_h264_source_is_reencoded_as_h264(tmp_path: Path) -> None:
 def test_output_metadata_keeps_the_source_sidecar_and_rewrites_its_own_keys() -> None:
     from types import SimpleNamespace
 
-    from dockrl.datasets.discretize import load_preset
-    from dockrl.datasets.sidecar import EpisodeProvenance, Sidecar
+    from dockrl.datasets.lerobot.sidecar import EpisodeProvenance, Sidecar
+    from dockrl.datasets.spec.discretizer import load_preset
 
     bundle = load_preset("dock-forward")
     source = {
@@ -440,7 +440,7 @@ def test_discretize_copies_pixel_stats_of_a_source_without_histograms(
 
 
 def test_discretize_reencodes_only_the_episode_that_lost_frames(tmp_path: Path) -> None:
-    from dockrl.datasets.stats import ImageHistogram
+    from dockrl.datasets.lerobot.stats import ImageHistogram
 
     # episode 1's last two frames have d < 15 and are dropped; episode 0 is kept whole
     src = forward_dataset(tmp_path / "raw", [ramp(5), ramp(14)], video=True)
@@ -465,7 +465,7 @@ def test_discretize_reencodes_only_the_episode_that_lost_frames(tmp_path: Path) 
 
 
 def test_importing_the_stage_leaves_matplotlib_alone() -> None:
-    # the coverage counts are data code (dockrl.evaluation.coverage): importing the
+    # the coverage counts are data code (dockrl.evaluation.visits): importing the
     # stage neither imports pyplot nor switches the process's matplotlib backend
     import subprocess
     import sys

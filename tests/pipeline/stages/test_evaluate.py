@@ -15,7 +15,7 @@ from dockrl.pipeline.stages.evaluate import evaluate
 
 def constant_policy(preset: str, action: str, out: Path) -> Path:
     """A saved policy that always prefers ``action`` (its weight is 1 in every state)."""
-    from dockrl.datasets.discretize import load_preset
+    from dockrl.datasets.spec.discretizer import load_preset
     from dockrl.training.activation import SingleActivation
     from dockrl.training.policy import Policy
     from dockrl.training.sarsa import SupervisedSarsa

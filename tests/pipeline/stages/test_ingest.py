@@ -13,9 +13,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from dockrl.datasets.reader import DatasetReader
-from dockrl.datasets.sidecar import EpisodeProvenance
-from dockrl.datasets.topic_map import parse_topic_map
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.lerobot.sidecar import EpisodeProvenance
+from dockrl.datasets.recordings.topic_map import parse_topic_map
 from dockrl.errors import (
     DockrlError,
     EncodingError,

@@ -19,8 +19,8 @@ import av
 import numpy as np
 import pytest
 
-from dockrl.datasets.merge import merge_datasets
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.lerobot.merge import merge_datasets
+from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.errors import EncodingError
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.discretize import discretize_dataset

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from dockrl.cli import main
-from dockrl.datasets.reader import DatasetReader
-from dockrl.datasets.recording import find_recordings
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.recordings.model import find_recordings
 from tests.corpus_cases import CASES, Case
 
 
@@ -117,7 +117,7 @@ def test_declared_topic_without_messages_mapped_is_an_error(corpus: Path, tmp_pa
 
 
 def test_publish_time_is_not_the_clock(corpus: Path, tmp_path: Path) -> None:
-    from dockrl.datasets.sources import open_recording
+    from dockrl.datasets.recordings.open import open_recording
 
     path = corpus / "ros2-mcap-plotjuggler-tests/test_publish_vs_log_time.mcap"
     with open_recording(path) as rec:
@@ -141,7 +141,7 @@ def test_talker_db3_stub_definition_fails_pointing_to_typestore_types(
 
 
 def test_empty_image_schema_decodes_with_the_humble_typestore(corpus: Path, tmp_path: Path) -> None:
-    from dockrl.datasets.sources import open_recording
+    from dockrl.datasets.recordings.open import open_recording
     from dockrl.pipeline.stages.ingest import ingest
 
     path = corpus / "ros2-mcap-nosummary-image/sample.mcap"
@@ -182,7 +182,7 @@ def test_a_damaged_png_is_one_line_on_stderr_and_no_libpng_chatter(
 
 
 def test_service_events_decode_to_consistent_requests_and_responses(corpus: Path) -> None:
-    from dockrl.datasets.sources import open_recording
+    from dockrl.datasets.recordings.open import open_recording
 
     path = corpus / "ros2-mcap-rosbag2-services/topics_and_services.mcap"
     with open_recording(path) as rec:

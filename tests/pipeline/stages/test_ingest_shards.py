@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.errors import EncodingError
 from dockrl.pipeline.stages.ingest import ingest
 from dockrl.pipeline.stages.ingest_shards import default_encoder_threads, shard_paths

@@ -18,8 +18,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from dockrl.datasets.reader import DatasetReader
-from dockrl.datasets.topic_map import parse_topic_map
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.datasets.recordings.topic_map import parse_topic_map
 from dockrl.errors import (
     DockrlError,
     EncodingError,

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from dockrl.datasets.reader import DatasetReader
+from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.pipeline.stages.augment import AugmentResult, augment_dataset
 from dockrl.pipeline.stages.coverage import CoverageReport, coverage_report
 from dockrl.pipeline.stages.discretize import DiscretizeResult, discretize_dataset

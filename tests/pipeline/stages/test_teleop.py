@@ -64,7 +64,7 @@ def test_topic_map_is_valid_toml_matching_the_recording() -> None:
 
 
 def test_ingest_reads_the_recordings(tmp_path: Path) -> None:
-    from dockrl.datasets.reader import DatasetReader
+    from dockrl.datasets.lerobot.reader import DatasetReader
     from dockrl.pipeline.stages.ingest import ingest
 
     rep = record_demonstrations("dock-backward", 2, tmp_path / "demos", seed=1)

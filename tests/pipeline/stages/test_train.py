@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dockrl.datasets.writer import DatasetWriter
+from dockrl.datasets.lerobot.writer import DatasetWriter
 from dockrl.errors import NotDiscretizedError, OutputExistsError, TrainingError
 from dockrl.experiments.table1 import Table1Config, write_teleop_dataset
 from dockrl.pipeline.stages.train import TrainConfig, load_training_data, train_policy
@@ -77,7 +77,7 @@ def test_exclude_augmented(tmp_path: Path, grid_dataset: Path) -> None:
 
 
 def test_errors(tmp_path: Path) -> None:
-    from dockrl.datasets.info import Feature
+    from dockrl.datasets.lerobot.info import Feature
 
     root = tmp_path / "raw"
     with DatasetWriter(root, fps=1, features={"observation.state": Feature("float32", (2,))}) as w:
@@ -97,7 +97,7 @@ def _grid(tmp_path: Path) -> Path:
 
 
 def test_missing_column(tmp_path: Path) -> None:
-    from dockrl.datasets.info import Feature
+    from dockrl.datasets.lerobot.info import Feature
 
     root = tmp_path / "nobins"
     with DatasetWriter(root, fps=1, features={"observation.state": Feature("float32", (2,))}) as w:
@@ -115,7 +115,7 @@ def test_missing_column(tmp_path: Path) -> None:
 
 
 def test_three_variable_dataset_with_absent_values(tmp_path: Path) -> None:
-    from dockrl.datasets.info import Feature
+    from dockrl.datasets.lerobot.info import Feature
 
     spec = {
         "variables": [

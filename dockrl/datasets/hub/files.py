@@ -1,0 +1,103 @@
+"""File-system helpers of the hub: the source dataset directory and read-only trees.
+
+What :meth:`dockrl.datasets.hub.store.Hub.commit` reads from the directory it stores
+(the file list, the ``meta/dockrl.json`` sidecar without its lineage, JSON
+parameters), and how the hub reports OS errors and removes the read-only
+trees it writes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fnmatch
+import json
+import os
+import shutil
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+from dockrl.datasets.hub.model import canonical_json
+from dockrl.errors import HubError
+from dockrl.io.jsonio import read_json_object
+
+META_SIDECAR = "meta/dockrl.json"
+
+
+def json_value(value: Any, where: str) -> Any:
+    """``value`` as plain JSON (canonical round trip); HubError naming ``where`` if it is not."""
+    try:
+        return json.loads(canonical_json(value))
+    except (TypeError, ValueError) as err:
+        msg = f"{where}: not JSON-serializable ({err})"
+        raise HubError(msg) from err
+
+
+def list_files(src: Path, exclude: Sequence[str]) -> list[str]:
+    """Sorted POSIX paths of the files under ``src``, minus the ``exclude`` glob patterns."""
+    out = []
+    for path in src.rglob("*"):
+        if not path.is_file():
+            continue
+        rel = path.relative_to(src).as_posix()
+        if any(fnmatch.fnmatchcase(rel, pat) for pat in exclude):
+            continue
+        out.append(rel)
+    return sorted(out)
+
+
+def read_sidecar(src: Path) -> dict[str, Any] | None:
+    """``meta/dockrl.json`` of ``src`` without its ``lineage`` (None when absent)."""
+    path = src / META_SIDECAR
+    if not path.is_file():
+        return None
+    data = read_json_object(path, HubError)
+    data.pop("lineage", None)
+    return data
+
+
+def check_dataset_dir(src: Path) -> Path:
+    """Return ``src`` if it is a directory with ``meta/info.json``; else HubError."""
+    info = src / "meta" / "info.json"
+    if not src.is_dir():
+        msg = f"{src}: directory: does not exist"
+        raise HubError(msg)
+    if not info.is_file():
+        msg = f"{src}: meta/info.json: missing, not a LeRobot dataset"
+        raise HubError(msg)
+    return src
+
+
+@contextlib.contextmanager
+def io_errors(where: Path) -> Iterator[None]:
+    """Re-raise an OSError as HubError naming the file (or ``where``)."""
+    try:
+        yield
+    except OSError as err:
+        name = err.filename if err.filename is not None else where
+        msg = f"{name}: io: {err.strerror or err}"
+        raise HubError(msg) from err
+
+
+def force_rmtree(path: Path) -> None:
+    """Remove a tree even when its files and directories are read-only."""
+    for root, dirs, _ in os.walk(path):
+        for d in dirs:
+            (Path(root) / d).chmod(0o755)
+    path.chmod(0o755)
+    shutil.rmtree(path)
+
+
+def clear_tmp(tmp: Path) -> int:
+    """Remove every entry of the hub's ``tmp/`` (call holding the writer lock: they
+    belong to dead writers); returns how many were removed."""
+    if not tmp.is_dir():
+        return 0
+    removed = 0
+    for child in tmp.iterdir():
+        if child.is_dir() and not child.is_symlink():
+            force_rmtree(child)
+        else:
+            child.unlink(missing_ok=True)
+        removed += 1
+    return removed

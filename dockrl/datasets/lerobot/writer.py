@@ -1,0 +1,589 @@
+"""Stream episodes into a LeRobot v3.0 dataset, atomically.
+
+>>> import tempfile, numpy as np
+>>> from dockrl.datasets.lerobot.info import Feature
+>>> root = Path(tempfile.mkdtemp()) / "demo"
+>>> feats = {"observation.state": Feature("float32", (2,), ["x", "y"]),
+...          "action": Feature("int64", (1,))}
+>>> with DatasetWriter(root, fps=10, features=feats) as w:
+...     for t in range(3):
+...         w.add_frame({"observation.state": [t, 0.0], "action": [t % 2]}, task="go")
+...     w.save_episode()
+0
+>>> sorted(p.name for p in (root / "meta").iterdir())
+['episodes', 'info.json', 'stats.json', 'tasks.parquet']
+>>> import shutil; shutil.rmtree(root.parent)
+
+Everything is written under a hidden sibling directory ``.{name}.tmp-XXXX``
+and moved to ``root`` by :meth:`DatasetWriter.finalize` (called on a clean
+exit of the ``with`` block); an exception, Ctrl-C or a killed process leaves
+nothing at ``root``. The temporary records its owner pid; a later writer of
+the same ``root`` removes one whose owner is gone (``temporaries.py``).
+Memory is bounded by one episode: numeric values and
+PNG bytes of the current episode are buffered, video frames are encoded as
+they arrive. Data/video files roll over at ``data_files_size_in_mb`` /
+``video_files_size_in_mb`` and ``chunks_size`` files per chunk directory.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import pyarrow as pa
+
+from dockrl.datasets.lerobot._data_files import DataFiles
+from dockrl.datasets.lerobot._episode_input import (
+    encode_frames,
+    episode_timestamps,
+    is_encoded,
+    numeric_columns,
+    reused_pixel_stats,
+    task_indices,
+)
+from dockrl.datasets.lerobot._video_files import CameraFiles, SourceVideo, Span
+from dockrl.datasets.lerobot.info import (
+    DEFAULT_CHUNKS_SIZE,
+    DEFAULT_DATA_FILE_SIZE_IN_MB,
+    DEFAULT_EPISODES_PATH,
+    DEFAULT_FEATURE_NAMES,
+    DEFAULT_VIDEO_FILE_SIZE_IN_MB,
+    HISTOGRAMS_PATH,
+    SIDECAR_PATH,
+    STATS_PATH,
+    TASKS_PATH,
+    DatasetInfo,
+    Feature,
+    default_features,
+    write_info,
+)
+from dockrl.datasets.lerobot.stats import ImageHistogram, Stats, dataset_stats, numeric_stats
+from dockrl.datasets.lerobot.tables import (
+    column_array,
+    data_schema,
+    encode_png,
+    episode_row,
+    write_episodes,
+    write_histograms,
+    write_tasks,
+)
+from dockrl.datasets.lerobot.values import (
+    EpisodeTasks,
+    check_image,
+    check_value,
+    encoded_images,
+)
+from dockrl.datasets.lerobot.video import VideoConfig, VideoEncoder, probe_video_info
+from dockrl.errors import DatasetError, FeatureError
+from dockrl.io.outputs import is_nonempty, refuse_existing
+from dockrl.io.temporaries import make_temp_dir, move_into_place
+
+NDArray = npt.NDArray[Any]
+
+
+class DatasetWriter:
+    """Write a LeRobot v3.0 dataset episode by episode (a context manager)."""
+
+    def __init__(
+        self,
+        root: str | Path,
+        *,
+        fps: int,
+        features: Mapping[str, Feature],
+        robot_type: str | None = None,
+        video: VideoConfig | None = None,
+        use_videos: bool = True,
+        overwrite: bool = False,
+        chunks_size: int = DEFAULT_CHUNKS_SIZE,
+        data_files_size_in_mb: float = DEFAULT_DATA_FILE_SIZE_IN_MB,
+        video_files_size_in_mb: float = DEFAULT_VIDEO_FILE_SIZE_IN_MB,
+    ) -> None:
+        self.root = Path(root)
+        if isinstance(fps, bool) or not isinstance(fps, int) or fps <= 0:
+            msg = f"{self.root}: fps: must be a positive integer, got {fps!r}"
+            raise DatasetError(msg)
+        if chunks_size <= 0:
+            msg = f"{self.root}: chunks_size: must be positive, got {chunks_size}"
+            raise DatasetError(msg)
+        refuse_existing(self.root, overwrite)
+        self.overwrite = overwrite
+        self.fps = fps
+        self.video_config = video or VideoConfig()
+        user: dict[str, Feature] = {}
+        for key, feat in features.items():
+            if key in DEFAULT_FEATURE_NAMES:
+                continue  # filled by the writer (e.g. features copied from a reader)
+            if not isinstance(feat, Feature):
+                msg = f"{self.root}: features.{key}: expected a Feature, got {type(feat).__name__}"
+                raise FeatureError(msg)
+            if feat.is_visual:
+                dtype = "video" if (feat.dtype == "video" and use_videos) else "image"
+                feat = Feature(dtype, feat.shape, feat.names or ["height", "width", "channels"])
+            user[key] = feat
+        if not user:
+            msg = f"{self.root}: features: need at least one feature besides the defaults"
+            raise FeatureError(msg)
+        self.features: dict[str, Feature] = {**user, **default_features()}
+        self._user = user
+        self._visual = [k for k, f in user.items() if f.is_visual]
+        self._videos = [k for k, f in user.items() if f.is_video]
+        self.info = DatasetInfo(
+            fps=fps,
+            features=self.features,
+            robot_type=robot_type,
+            chunks_size=chunks_size,
+            data_files_size_in_mb=data_files_size_in_mb,
+            video_files_size_in_mb=video_files_size_in_mb,
+        )
+        # owner pid recorded inside; siblings left by a killed writer are removed first
+        self.tmp = make_temp_dir(self.root.parent, self.root.name)
+        self._tasks: dict[str, int] = {}
+        self._metadata: dict[str, Any] = {}
+        self._episode_rows: list[dict[str, Any]] = []
+        self._episode_stats: list[dict[str, Stats]] = []
+        self._data = DataFiles(
+            self.tmp,
+            self.info.data_file,
+            chunks_size=chunks_size,
+            file_size_mb=data_files_size_in_mb,
+        )
+        self._cameras = {
+            k: CameraFiles(
+                self.tmp,
+                k,
+                self.info.video_file,
+                width=user[k].shape[1],
+                height=user[k].shape[0],
+                fps=fps,
+                config=self.video_config,
+                chunks_size=chunks_size,
+                file_size_mb=video_files_size_in_mb,
+            )
+            for k in self._videos
+        }
+        self._histograms: list[dict[str, ImageHistogram]] = []
+        self._hist_missing: set[str] = set()
+        self._dataset_stats: dict[str, Stats] = {}
+        self._total_frames = 0
+        self._closed = False
+        self._reset_episode()
+
+    # --- context manager -------------------------------------------------
+    def __enter__(self) -> DatasetWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if exc_type is not None:
+            self.abort()
+            return
+        if not self._closed:
+            try:
+                self.finalize()
+            except BaseException:
+                self.abort()
+                raise
+
+    # --- frames ----------------------------------------------------------
+    def _reset_episode(self) -> None:
+        self._buf: dict[str, list[Any]] = {k: [] for k in self._user}
+        self._buf_tasks: list[int] = []
+        self._buf_timestamps: list[float] = []
+        self._ep_hist = {k: ImageHistogram() for k in self._visual}
+        self._ep_video_from: dict[str, Span] = {}
+
+    @property
+    def num_episodes(self) -> int:
+        """Episodes saved so far."""
+        return len(self._episode_rows)
+
+    def _check_value(self, key: str, value: Any) -> NDArray:
+        feat = self._user[key]
+        where = f"{self.root}: frame {len(self._buf_tasks)} of episode {self.num_episodes}: {key}"
+        if feat.is_visual:
+            return check_image(value, feat, where)
+        return check_value(value, feat, where)
+
+    def add_frame(self, frame: Mapping[str, Any], task: str) -> None:
+        """Buffer one frame of the current episode (videos are encoded now).
+
+        ``frame`` maps every declared feature to its value; ``timestamp``
+        may be given (default ``frame_index / fps``); the other default
+        columns are filled by the writer and ignored if present.
+        """
+        if self._closed:
+            msg = f"{self.root}: writer is closed"
+            raise DatasetError(msg)
+        if not isinstance(task, str) or not task:
+            msg = f"{self.root}: task: expected a non-empty string, got {task!r}"
+            raise FeatureError(msg)
+        missing = [k for k in self._user if k not in frame]
+        if missing:
+            msg = f"{self.root}: frame {len(self._buf_tasks)}: missing feature(s) {missing}"
+            raise FeatureError(msg)
+        unknown = [k for k in frame if k not in self._user and k not in DEFAULT_FEATURE_NAMES]
+        if unknown:
+            msg = f"{self.root}: frame {len(self._buf_tasks)}: unknown feature(s) {unknown}"
+            raise FeatureError(msg)
+        values = {k: self._check_value(k, frame[k]) for k in self._user}
+        if not self._buf_tasks:
+            self._start_episode_videos()
+        for key, value in values.items():
+            feat = self._user[key]
+            if feat.is_video:  # queued first: the encoder thread works during the histogram
+                self._encoder(key).add(value)
+            if feat.is_visual:
+                self._ep_hist[key].add(value)
+            if feat.dtype == "image":
+                self._buf[key].append(encode_png(value))
+            elif not feat.is_video:
+                self._buf[key].append(value)
+        ts = frame.get("timestamp")
+        k = len(self._buf_tasks)
+        self._buf_timestamps.append(
+            float(np.asarray(ts).reshape(-1)[0]) if ts is not None else k / self.fps
+        )
+        self._buf_tasks.append(self._tasks.setdefault(task, len(self._tasks)))
+
+    def start_new_video_files(self) -> None:
+        """The next episode starts new video files (instead of appending to the open ones).
+
+        Ingest starts one per recording, so that how recordings are grouped
+        (one writer, or shards merged afterwards) never changes an encoding.
+        """
+        for camera in self._cameras.values():
+            camera.roll = True
+
+    def _start_episode_videos(self, keys: Iterable[str] | None = None) -> None:
+        for key in self._videos if keys is None else keys:
+            chunk, file, t0 = self._cameras[key].start_own()
+            self._ep_video_from[key] = Span(chunk, file, t0, t0)
+
+    # --- episodes ---------------------------------------------------------
+    def save_episode(self) -> int:
+        """Write the buffered frames as the next episode; returns its index."""
+        n = len(self._buf_tasks)
+        if n == 0:
+            msg = f"{self.root}: episode {self.num_episodes}: no frames were added"
+            raise FeatureError(msg)
+        columns: dict[str, Any] = {}
+        stats: dict[str, Stats] = {}
+        for key, feat in self._user.items():
+            if feat.is_video:
+                continue
+            columns[key] = self._buf[key]
+            if not feat.is_visual:
+                stats[key] = numeric_stats(np.stack(self._buf[key]))
+        spans = {k: self._own_span(k, n) for k in self._ep_video_from}
+        ep = self._commit(
+            columns,
+            stats,
+            np.asarray(self._buf_timestamps, dtype=np.float32),
+            np.asarray(self._buf_tasks, dtype=np.int64),
+            spans,
+            dict(self._ep_hist),
+        )
+        self._reset_episode()
+        return ep
+
+    def add_episode(
+        self,
+        columns: Mapping[str, Any],
+        tasks: Sequence[str] | EpisodeTasks,
+        *,
+        visual: Mapping[str, SourceVideo | NDArray | Iterable[NDArray]] | None = None,
+        histograms: Mapping[str, ImageHistogram] | None = None,
+        stats: Mapping[str, Stats] | None = None,
+    ) -> int:
+        """Write a whole episode at once (no frame loop); returns its index.
+
+        ``columns`` maps every numeric feature to its (T, ...) values (an
+        optional ``timestamp`` column is kept; other default columns are
+        ignored); ``tasks`` is the task text of each frame (or an
+        :class:`~dockrl.datasets.lerobot.values.EpisodeTasks`). ``stats`` may give
+        the episode statistics of numeric features (and of ``timestamp`` /
+        ``frame_index``) whose values are copied unchanged from a source,
+        so they are not recomputed. Each image/video
+        feature comes in ``visual`` as one of: a :class:`SourceVideo` segment
+        (video: its file is adopted, nothing decoded), an object array of
+        encoded image bytes (image: stored as they are), or an iterable of
+        (H, W, 3) uint8 frames (encoded streaming, one frame in memory). The
+        first two need the episode's pixel statistics: its exact
+        ``histograms[key]`` or, failing that, its ``stats[key]`` (then the
+        dataset statistics of that feature must be given with
+        :meth:`set_dataset_stats`).
+        """
+        if self._closed:
+            msg = f"{self.root}: writer is closed"
+            raise DatasetError(msg)
+        if self._buf_tasks:
+            msg = f"{self.root}: episode {self.num_episodes}: add_episode after add_frame"
+            raise DatasetError(msg)
+        n = len(tasks)
+        ep_where = f"{self.root}: episode {self.num_episodes}"
+        if n == 0:
+            msg = f"{ep_where}: no frames"
+            raise FeatureError(msg)
+        visual = dict(visual or {})
+        missing = [k for k in self._user if k not in columns and k not in visual]
+        if missing:
+            msg = f"{ep_where}: missing feature(s) {missing}"
+            raise FeatureError(msg)
+        given_h, given_s = dict(histograms or {}), dict(stats or {})
+        out_cols, ep_stats = numeric_columns(self._user, columns, n, given_s, ep_where)
+        task_ids = task_indices(tasks, self._task_id)
+        timestamps = episode_timestamps(columns, n, self.fps, ep_where)
+        hists: dict[str, ImageHistogram] = {}
+        spans: dict[str, Span] = {}
+        for key in self._visual:
+            value, feat = visual[key], self._user[key]
+            where = f"{ep_where}: {key}"
+            if isinstance(value, SourceVideo) or is_encoded(value):
+                pixel_stats = reused_pixel_stats(key, value, feat, given_h, given_s, where)
+                if isinstance(pixel_stats, ImageHistogram):
+                    hists[key] = pixel_stats
+                else:
+                    ep_stats[key] = pixel_stats
+                if isinstance(value, SourceVideo):
+                    spans[key] = self._cameras[key].adopt(value)
+                elif isinstance(value, np.ndarray):
+                    out_cols[key] = encoded_images(value, n, where)
+            elif feat.is_video:  # encoded streaming into this episode's video file
+                self._start_episode_videos([key])
+                hists[key], _ = encode_frames(value, feat, n, where, self._encoder(key).add)
+                spans[key] = self._own_span(key, n)
+            else:
+                hists[key], out_cols[key] = encode_frames(value, feat, n, where)
+        return self._commit(out_cols, ep_stats, timestamps, task_ids, spans, hists)
+
+    def _task_id(self, task: str) -> int:
+        known = self._tasks.get(task)
+        if known is not None:
+            return known
+        if not isinstance(task, str) or not task:
+            msg = f"{self.root}: task: expected a non-empty string, got {task!r}"
+            raise FeatureError(msg)
+        return self._tasks.setdefault(task, len(self._tasks))
+
+    def _own_span(self, key: str, n: int) -> Span:
+        """The span of this episode's ``n`` frames in ``key``'s own (encoded) video file."""
+        s = self._ep_video_from[key]
+        return Span(s.chunk, s.file, s.from_timestamp, s.from_timestamp + n / self.fps)
+
+    def _encoder(self, key: str) -> VideoEncoder:
+        encoder = self._cameras[key].encoder
+        if encoder is None:  # pragma: no cover - opened by _start_episode_videos
+            raise DatasetError(f"{self.root}: {key}: no open video file")
+        return encoder
+
+    def _commit(
+        self,
+        columns: dict[str, Any],
+        stats: dict[str, Stats],
+        timestamps: NDArray,
+        task_ids: NDArray,
+        spans: Mapping[str, Span],
+        hists: Mapping[str, ImageHistogram],
+    ) -> int:
+        """Write one episode's data rows and its meta/episodes row."""
+        n = len(task_ids)
+        ep = self.num_episodes
+        start = self._total_frames
+        defaults: dict[str, NDArray] = {
+            "timestamp": np.asarray(timestamps, dtype=np.float32),
+            "frame_index": np.arange(n, dtype=np.int64),
+            "episode_index": np.full(n, ep, dtype=np.int64),
+            "index": np.arange(start, start + n, dtype=np.int64),
+            "task_index": np.asarray(task_ids, dtype=np.int64),
+        }
+        for key, values in defaults.items():
+            columns[key] = values
+            if key not in stats:
+                stats[key] = numeric_stats(values[:, None])
+        for key, hist in hists.items():
+            stats[key] = hist.stats()
+        self._hist_missing.update(k for k in self._visual if k not in hists)
+        self._histograms.append(dict(hists))
+        # stats in feature order, as lerobot
+        stats = {k: stats[k] for k in self.features if k in stats}
+        self._write_data(columns)
+        uniq, first = np.unique(task_ids, return_index=True)
+        names = [int(i) for i in uniq[np.argsort(first)]]  # in order of appearance
+        by_index = {i: t for t, i in self._tasks.items()}
+        base: dict[str, Any] = {
+            "episode_index": ep,
+            "tasks": [by_index[i] for i in names],
+            "length": n,
+            "data/chunk_index": self._ep_data_loc[0],
+            "data/file_index": self._ep_data_loc[1],
+            "dataset_from_index": start,
+            "dataset_to_index": start + n,
+        }
+        for key in self._videos:
+            span = spans[key]
+            base[f"videos/{key}/chunk_index"] = span.chunk
+            base[f"videos/{key}/file_index"] = span.file
+            base[f"videos/{key}/from_timestamp"] = span.from_timestamp
+            base[f"videos/{key}/to_timestamp"] = span.to_timestamp
+        base["meta/episodes/chunk_index"] = 0
+        base["meta/episodes/file_index"] = 0
+        self._episode_rows.append(episode_row(base, stats))
+        self._episode_stats.append(stats)
+        self._total_frames += n
+        return ep
+
+    def _write_data(self, columns: dict[str, Any]) -> None:
+        schema = data_schema(self.features)
+        arrays = [column_array(columns[f.name], self.features[f.name]) for f in schema]
+        numeric = [f.name for f in schema if not self.features[f.name].is_visual]
+        table = pa.Table.from_arrays(arrays, schema=schema)
+        self._ep_data_loc = self._data.write(table, numeric)
+
+    # --- metadata -----------------------------------------------------------
+    def set_metadata(self, key: str, value: Any) -> None:
+        """Store ``value`` (JSON-serializable) under ``key`` in ``meta/dockrl.json``."""
+        try:
+            json.dumps(value)
+        except (TypeError, ValueError) as err:
+            msg = f"{self.root}: {SIDECAR_PATH}: {key}: not JSON-serializable: {err}"
+            raise DatasetError(msg) from err
+        self._metadata[str(key)] = value
+
+    def set_dataset_stats(self, key: str, stats: Stats) -> None:
+        """Give the dataset statistics of a feature (``meta/stats.json``), not computed.
+
+        Needed for an image/video feature when some episode came without an
+        exact histogram (pixels reused from a source that stores none);
+        otherwise the writer merges the episodes' histograms, which is exact.
+        For a feature whose every value is a source's, unchanged, its
+        statistics may be given so the column is not read back.
+        """
+        if key not in self.features:
+            msg = f"{self.root}: {key}: not a feature of the dataset"
+            raise FeatureError(msg)
+        self._dataset_stats[key] = {k: np.asarray(v) for k, v in stats.items()}
+
+    # --- finish ---------------------------------------------------------------
+    def _close_files(self) -> None:
+        self._data.close()
+        for camera in self._cameras.values():
+            camera.close()
+
+    def _global_stats(self) -> dict[str, Stats]:
+        missing = [
+            k for k in self._visual if k in self._hist_missing and k not in self._dataset_stats
+        ]
+        if missing:
+            msg = (
+                f"{self.root}: {missing[0]}: episodes without pixel histograms need the"
+                " dataset statistics (set_dataset_stats)"
+            )
+            raise DatasetError(msg)
+        return dataset_stats(
+            self.features,
+            self._episode_stats,
+            self._data.files,
+            self._histograms,
+            self._dataset_stats,
+            columns=self._data.cache,
+        )
+
+    def finalize(self) -> Path:
+        """Write the metadata and move the dataset into place; returns ``root``."""
+        if self._closed:
+            msg = f"{self.root}: writer is already finalized or aborted"
+            raise DatasetError(msg)
+        if self._buf_tasks:
+            msg = (
+                f"{self.root}: episode {self.num_episodes}: {len(self._buf_tasks)} frames "
+                "were added but save_episode() was not called"
+            )
+            raise DatasetError(msg)
+        if not self._episode_rows:
+            msg = f"{self.root}: no episodes were saved"
+            raise DatasetError(msg)
+        self._close_files()
+        for key in self._videos:
+            first = self._cameras[key].first_file
+            feat = self.features[key]
+            self.features[key] = Feature(
+                feat.dtype, feat.shape, feat.names, probe_video_info(first)
+            )
+        self.info.features = self.features
+        self.info.total_episodes = self.num_episodes
+        self.info.total_frames = self._total_frames
+        self.info.total_tasks = len(self._tasks)
+        self.info.splits = {"train": f"0:{self.num_episodes}"}
+        if not self._videos:
+            self.info.video_path = None
+        write_tasks(list(self._tasks), self.tmp / TASKS_PATH)
+        write_episodes(
+            self._episode_rows,
+            self.features,
+            self.tmp / DEFAULT_EPISODES_PATH.format(chunk_index=0, file_index=0),
+        )
+        from dockrl.datasets.lerobot.stats import write_stats
+
+        write_stats(self._global_stats(), self.tmp / STATS_PATH)
+        if self._visual and not self._hist_missing:
+            write_histograms(self._histograms, self._visual, self.tmp / HISTOGRAMS_PATH)
+        if self._metadata:
+            (self.tmp / SIDECAR_PATH).write_text(json.dumps(self._metadata, indent=2) + "\n")
+        write_info(self.info, self.tmp)
+        self._closed = True
+        self._move_into_place()
+        return self.root
+
+    def _move_into_place(self) -> None:
+        if is_nonempty(self.root) and not self.overwrite:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            msg = f"{self.root}: appeared while writing; not overwriting it"
+            raise DatasetError(msg)
+        move_into_place(self.tmp, self.root)
+
+    def abort(self) -> None:
+        """Discard everything written; ``root`` is left untouched."""
+        self._data.abort()
+        for camera in self._cameras.values():
+            camera.abort()
+        self._closed = True
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def write_dataset(
+    root: str | Path,
+    episodes: Iterable[tuple[Mapping[str, npt.ArrayLike], str]],
+    *,
+    fps: int,
+    features: Mapping[str, Feature],
+    metadata: Mapping[str, Any] | None = None,
+    **kwargs: Any,
+) -> Path:
+    """Write small data in one call: ``episodes`` yields ``(columns, task)``.
+
+    ``columns`` maps each feature to an array stacked over frames (T, ...);
+    ``kwargs`` go to :class:`DatasetWriter` (``robot_type``, ``video`` ...).
+    """
+    with DatasetWriter(root, fps=fps, features=features, **kwargs) as writer:
+        for key, value in (metadata or {}).items():
+            writer.set_metadata(key, value)
+        for columns, task in episodes:
+            arrays = {k: np.asarray(v) for k, v in columns.items()}
+            lengths = {len(v) for v in arrays.values()}
+            if len(lengths) != 1:
+                msg = f"{root}: episode {writer.num_episodes}: columns differ in length {lengths}"
+                raise FeatureError(msg)
+            for t in range(lengths.pop()):
+                writer.add_frame({k: v[t] for k, v in arrays.items()}, task)
+            writer.save_episode()
+        return writer.finalize()

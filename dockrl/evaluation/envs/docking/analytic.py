@@ -1,0 +1,129 @@
+"""Analytic perception: pinhole projection of the marker corners plus a fitted noise model.
+
+It stands in for rendering + ArUco detection in large sweeps (thousands of
+episodes per second instead of ~80 frames/s). The model of the renderer and
+detector (see docs/simulator.md for how it was fitted):
+
+* a marker can be detected when it is in front of the camera, all its
+  corners lie at least ``margin_frac`` × its apparent height inside the
+  image (the quiet zone must be visible) and the angle between its normal
+  and the viewing ray is at most ``max_view_deg`` -- the robot's detector's
+  limit (60°, :data:`~dockrl.evaluation.envs.docking.perception.DETECTOR_MAX_VIEW_DEG`;
+  the rendered ArUco pipeline alone reaches ~78°, so the rendered mode is
+  capped at the same angle);
+* its smaller apparent side (width or height, px at 320 px image width;
+  scaled with the width) decides: below ``min_side_px`` never detected, at
+  or above ``sure_side_px`` always, in between with probability
+  ``p_marginal`` (without a random generator: when at least half-way);
+* each detected corner gets Gaussian noise of σ ``corner_px`` (the
+  rasterisation and corner-refinement error of the rendered pipeline).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from dockrl.errors import EvaluationError
+from dockrl.evaluation.envs.docking.camera import CameraModel
+from dockrl.evaluation.envs.docking.perception import DETECTOR_MAX_VIEW_DEG, Detections
+from dockrl.evaluation.envs.docking.robot import Pose
+from dockrl.evaluation.envs.docking.scenario import MARKERS, Marker
+
+
+@dataclass(frozen=True)
+class AnalyticModel:
+    """Detection limits and corner noise of the rendered pipeline (fitted)."""
+
+    corner_px: float = 0.5
+    min_side_px: float = 5.0
+    sure_side_px: float = 12.0
+    p_marginal: float = 0.45
+    margin_frac: float = 0.05
+    max_view_deg: float = DETECTOR_MAX_VIEW_DEG
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not math.isfinite(value) or value < 0:
+                msg = f"AnalyticModel: {f.name}: must be a finite number >= 0, got {value!r}"
+                raise EvaluationError(msg)
+        if self.p_marginal > 1:
+            msg = f"AnalyticModel: p_marginal: must be <= 1, got {self.p_marginal}"
+            raise EvaluationError(msg)
+        if self.sure_side_px < self.min_side_px:
+            msg = (
+                f"AnalyticModel: sure_side_px: must be >= min_side_px ({self.min_side_px}), "
+                f"got {self.sure_side_px}"
+            )
+            raise EvaluationError(msg)
+
+
+class AnalyticPerception:
+    """Detections by projecting the markers' corners (no pybullet, no OpenCV).
+
+    >>> p = AnalyticPerception(CameraModel())
+    >>> sorted(p.detect((0.40, 0.0, math.pi), 0.0, None))
+    [0, 1, 2]
+    >>> sorted(p.detect((0.40, 0.0, 0.0), 0.0, None))  # facing away
+    []
+    """
+
+    def __init__(
+        self,
+        camera: CameraModel,
+        model: AnalyticModel | None = None,
+        markers: tuple[Marker, ...] = MARKERS,
+    ) -> None:
+        self.camera = camera
+        self.model = model or AnalyticModel()
+        self.markers = markers
+        self._ids = [m.marker_id for m in markers]
+        self._all_corners = np.concatenate([m.corners() for m in markers])  # (4M, 3)
+        self._centres = np.array([m.centre for m in markers])
+        self._cos_max_view = math.cos(math.radians(self.model.max_view_deg))
+
+    def visible(self, pose: Pose, pan: float, rng: np.random.Generator | None = None) -> Detections:
+        """Noise-free corners of the markers the detector finds (marginal ones by ``rng``)."""
+        cam = self.camera
+        model = self.model
+        eye = cam.eye(pose)
+        heading = pose[2] + pan
+        px = cam.project(self._all_corners, pose, pan).reshape(-1, 4, 2)
+        rays = self._centres - eye  # (M, 3)
+        norms = np.sqrt((rays * rays).sum(axis=1))
+        # the panel faces +x: the camera must be in front, the view not too oblique
+        cos_view = np.clip(-rays[:, 0] / norms, -1.0, 1.0)
+        ahead = math.cos(heading) * rays[:, 0] + math.sin(heading) * rays[:, 1]
+        ok = (rays[:, 0] < 0) & (cos_view >= self._cos_max_view) & (ahead > cam.near)
+        ok &= np.isfinite(px).all(axis=(1, 2))
+        edges = np.sqrt((np.diff(px[:, [0, 3, 1, 2, 0, 1, 3, 2]], axis=1)[:, ::2] ** 2).sum(axis=2))
+        height = 0.5 * (edges[:, 0] + edges[:, 1])  # left, right vertical edges
+        width = 0.5 * (edges[:, 2] + edges[:, 3])  # top, bottom edges
+        margin = model.margin_frac * height
+        with np.errstate(invalid="ignore"):
+            ok &= (px[:, :, 0].min(axis=1) >= margin) & (px[:, :, 1].min(axis=1) >= margin)
+            ok &= px[:, :, 0].max(axis=1) <= cam.width - 1 - margin
+            ok &= px[:, :, 1].max(axis=1) <= cam.height - 1 - margin
+            side = np.minimum(height, width) * (320.0 / cam.width)
+            ok &= side >= model.min_side_px
+        out: Detections = {}
+        for k in np.flatnonzero(ok):
+            if side[k] < model.sure_side_px:
+                if rng is None:
+                    if side[k] < 0.5 * (model.min_side_px + model.sure_side_px):
+                        continue
+                elif rng.random() >= model.p_marginal:
+                    continue
+            out[self._ids[k]] = px[k]
+        return out
+
+    def detect(self, pose: Pose, pan: float, rng: np.random.Generator | None) -> Detections:
+        """Visible markers' corners with the fitted corner noise (none without ``rng``)."""
+        det = self.visible(pose, pan, rng)
+        sigma = self.model.corner_px * self.camera.width / 320.0
+        if rng is None or sigma == 0:
+            return det
+        return {k: v + sigma * rng.standard_normal(v.shape) for k, v in det.items()}
