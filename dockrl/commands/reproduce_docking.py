@@ -65,7 +65,7 @@ def _run(table: str, **kw: Any) -> None:
     from rich.console import Console
 
     from dockrl.experiments.table23 import format_table, reproduce_docking
-    from dockrl.pipeline.stages.evaluate import write_json
+    from dockrl.pipeline.stages.evaluate import write_summary
 
     json_path = kw.pop("json_path")
     console = Console(stderr=True)
@@ -78,7 +78,7 @@ def _run(table: str, **kw: Any) -> None:
     for line in format_table(result):
         click.echo(line)
     if json_path is not None:
-        click.echo(f"JSON: {write_json(json_path, result.to_dict())}")
+        click.echo(f"JSON: {write_summary(json_path, result.to_dict())}")
     if result.workdir is not None:
         click.echo(f"artifacts: {result.workdir}")
 

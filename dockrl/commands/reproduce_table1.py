@@ -49,6 +49,6 @@ def command(
         result = reproduce_table1(cfg, workdir=workdir, progress=progress)
     click.echo(format_table1(result))
     if json_path is not None:
-        from dockrl.pipeline.stages.evaluate import write_json
+        from dockrl.pipeline.stages.evaluate import write_summary
 
-        click.echo(f"json: {write_json(json_path, result.to_dict())}")
+        click.echo(f"json: {write_summary(json_path, result.to_dict())}")

@@ -9,7 +9,6 @@ from rich.console import Console
 from rich.table import Table
 
 from dockrl.commands.progress_display import ProgressDisplay
-from dockrl.errors import ConfigError
 from dockrl.pipeline.run.runner import Runner, StageOutcome, load_pipeline
 from dockrl.progress import say
 
@@ -66,10 +65,6 @@ def command(pipeline: Path, force: tuple[str, ...], dry_run: bool) -> None:
 
     del kinds
     spec = load_pipeline(pipeline)
-    unknown = set(force) - {s.name for s in spec.stages} - {"all"}
-    if unknown:
-        msg = f"--force: no stage named {', '.join(sorted(unknown))} in {pipeline}"
-        raise ConfigError(msg)
     console = Console(stderr=True)
     display = ProgressDisplay(console=console)
 

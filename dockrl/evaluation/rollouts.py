@@ -34,6 +34,7 @@ from dockrl.errors import EvaluationError
 from dockrl.evaluation.metrics import step_stats, wilson_interval
 from dockrl.evaluation.tasks.registry import TASKS, task_for_gym_id, task_ids
 from dockrl.executors import Executor, using_executor
+from dockrl.io.jsonio import iter_json_lines
 from dockrl.progress import Progress, Tally
 from dockrl.training.selection import check_selection, select_action
 
@@ -188,18 +189,11 @@ class EvaluationResult:
 def load_trajectories(path: str | Path) -> list[EpisodeRecord]:
     """Read what :meth:`EvaluationResult.save_trajectories` wrote."""
     source = Path(path)
-    try:
-        lines = source.read_text(encoding="utf-8").splitlines()
-    except OSError as err:
-        msg = f"{source}: cannot read trajectories: {err.strerror}"
-        raise EvaluationError(msg) from err
     records = []
-    for lineno, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
+    for lineno, value in iter_json_lines(source, EvaluationError, "trajectories file"):
         try:
-            records.append(EpisodeRecord.from_dict(json.loads(line)))
-        except (json.JSONDecodeError, TypeError) as err:
+            records.append(EpisodeRecord.from_dict(value))
+        except (TypeError, AttributeError) as err:
             msg = f"{source}: line {lineno}: not an episode record ({err})"
             raise EvaluationError(msg) from err
     return records

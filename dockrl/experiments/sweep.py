@@ -47,6 +47,9 @@ from dockrl.errors import ConfigError
 from dockrl.evaluation.metrics import mean_interval
 from dockrl.executors import EXECUTORS, Executor, using_executor
 from dockrl.experiments.sweep_cells import CELL_KINDS, Cell, run_cell
+from dockrl.io.atomic import atomic_file, write_text_atomic
+from dockrl.io.jsonio import read_json_or_none
+from dockrl.io.table import check_keys
 from dockrl.io.tomlio import read_toml_file
 from dockrl.progress import Progress, Tally, say
 
@@ -86,15 +89,11 @@ def _fail(path: Path, where: str, what: str) -> ConfigError:
 
 def parse_sweep(data: dict[str, Any], path: Path) -> SweepSpec:
     """A :class:`SweepSpec` from the TOML tables; ConfigError names the file and key."""
-    unknown_tables = sorted(set(data) - {"sweep", "params", "grid"})
-    if unknown_tables:
-        raise _fail(path, unknown_tables[0], "unknown table (known: sweep, params, grid)")
+    check_keys(data, ("sweep", "params", "grid"), str(path), "", ConfigError, what="table")
     sw = data.get("sweep")
     if not isinstance(sw, dict):
         raise _fail(path, "sweep", "missing table [sweep]")
-    unknown = sorted(set(sw) - _SWEEP_KEYS)
-    if unknown:
-        raise _fail(path, f"sweep.{unknown[0]}", f"unknown key (known: {sorted(_SWEEP_KEYS)})")
+    check_keys(sw, _SWEEP_KEYS, str(path), "sweep", ConfigError)
     kind = sw.get("experiment")
     if kind not in CELL_KINDS:
         raise _fail(path, "sweep.experiment", f"{kind!r}: expected one of {sorted(CELL_KINDS)}")
@@ -180,18 +179,8 @@ class SweepResult:
     files: dict[str, Path] = field(default_factory=dict)
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
-
-
 def _cached(path: Path) -> dict[str, Any] | None:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
-        return None  # absent, or a half-written leftover: run the cell again
+    data = read_json_or_none(path)  # absent, or a damaged leftover: run the cell again
     metrics = data.get("metrics") if isinstance(data, dict) else None
     return metrics if isinstance(metrics, dict) else None
 
@@ -233,7 +222,7 @@ def run_sweep(
         cell = cells[i]
         metrics[i] = result
         record = {"kind": cell.kind, "params": cell.params, "seed": cell.seed, "metrics": result}
-        _write_atomic(cache / f"{cell_key(cell)}.json", json.dumps(record, indent=2) + "\n")
+        write_text_atomic(cache / f"{cell_key(cell)}.json", json.dumps(record, indent=2) + "\n")
         tally.advance(message=f"cell {len(metrics)}/{len(cells)} done: {_label(spec, cell)}")
 
     with using_executor(
@@ -313,22 +302,20 @@ def write_outputs(result: SweepResult) -> dict[str, Path]:
         "code": code_fingerprint(),
     }
     files["json"] = out / "results.json"
-    _write_atomic(files["json"], json.dumps({**meta, "rows": rows}, indent=2) + "\n")
+    write_text_atomic(files["json"], json.dumps({**meta, "rows": rows}, indent=2) + "\n")
     files["summary"] = out / "summary.json"
-    _write_atomic(files["summary"], json.dumps({**meta, "points": summary}, indent=2) + "\n")
+    write_text_atomic(files["summary"], json.dumps({**meta, "points": summary}, indent=2) + "\n")
     columns: dict[str, None] = {}
     for row in rows:
         columns.update(dict.fromkeys(row))
     files["csv"] = out / "results.csv"
-    tmp = files["csv"].with_name("results.csv.tmp")
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
+    with atomic_file(files["csv"], "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(columns))
         writer.writeheader()
         for row in rows:
             writer.writerow(
                 {k: json.dumps(v) if isinstance(v, list) else v for k, v in row.items()}
             )
-    tmp.replace(files["csv"])
     from dockrl.evaluation.plots.sweep import sweep_plot
 
     metrics = metric_names(spec, rows)

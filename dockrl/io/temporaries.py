@@ -22,6 +22,8 @@ import socket
 import uuid
 from pathlib import Path
 
+from dockrl.io.jsonio import read_json_or_none
+
 OWNER_FILE = ".dockrl-owner"
 log = logging.getLogger("dockrl")
 
@@ -44,10 +46,10 @@ def _owner_record() -> dict[str, object]:
 
 def owner_gone(tmp: Path) -> bool:
     """True when ``tmp`` records an owner on this host that is no longer running."""
+    owner = read_json_or_none(tmp / OWNER_FILE)
     try:
-        owner = json.loads((tmp / OWNER_FILE).read_text())
         pid = int(owner["pid"])
-    except (OSError, ValueError, KeyError, TypeError):
+    except (ValueError, KeyError, TypeError):
         return False  # no (readable) record: cannot tell, keep it
     if owner.get("host") != socket.gethostname():
         return False

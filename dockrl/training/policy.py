@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dockrl.errors import DockrlError, PolicyError
+from dockrl.io.jsonio import read_json
 from dockrl.io.outputs import refuse_existing
 from dockrl.training.activation import Activation, activation_from_dict
 from dockrl.training.baselines import TabularBC
@@ -211,14 +212,7 @@ class Policy:
         """Read a policy written by :meth:`save`."""
         root = Path(directory)
         cfg_path = root / CONFIG
-        try:
-            cfg = json.loads(cfg_path.read_text(encoding="utf-8"))
-        except FileNotFoundError as err:
-            msg = f"{cfg_path}: missing (not a policy directory)"
-            raise PolicyError(msg) from err
-        except (OSError, json.JSONDecodeError) as err:
-            msg = f"{cfg_path}: unreadable JSON: {err}"
-            raise PolicyError(msg) from err
+        cfg = read_json(cfg_path, PolicyError, "policy config", hint="not a policy directory?")
         if not isinstance(cfg, dict) or cfg.get("format") != FORMAT:
             msg = f"{cfg_path}: format: expected {FORMAT!r}"
             raise PolicyError(msg)

@@ -18,7 +18,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -28,6 +27,7 @@ from urllib.parse import quote
 
 from dockrl.datasets.hub.store import Hub, resolve_dataset
 from dockrl.errors import ViewerError
+from dockrl.io.atomic import atomic_file
 from dockrl.viewer.data import (
     dataset_layout,
     dataset_record,
@@ -154,27 +154,21 @@ def write_viewer(
     if ingest is not None:
         record["ingest"]["report"] = _url(ingest.path, out_dir)
     final = out_dir / "index.html"
-    fd, tmp_name = tempfile.mkstemp(prefix=".index.html.tmp-", dir=out_dir)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(head.replace("{{title}}", _html_text(f"dockrl view: {name}")))
-            for i in chosen:
-                ep = episode_record(
-                    reader,
-                    layout,
-                    i,
-                    video_source=video_source,
-                    image_sink=image_sink_for(i),
-                    ingest=ingest,
-                )
-                record["episodes"].append(episode_summary(ep, reader.info.fps))
-                _write_script(fh, EPISODE_ID.format(index=i), ep)
-            _write_script(fh, DATASET_ID, record)
-            fh.write(tail)
-        os.replace(tmp_name, final)
-    except BaseException:
-        Path(tmp_name).unlink(missing_ok=True)
-        raise
+    with atomic_file(final, "w") as fh:
+        fh.write(head.replace("{{title}}", _html_text(f"dockrl view: {name}")))
+        for i in chosen:
+            ep = episode_record(
+                reader,
+                layout,
+                i,
+                video_source=video_source,
+                image_sink=image_sink_for(i),
+                ingest=ingest,
+            )
+            record["episodes"].append(episode_summary(ep, reader.info.fps))
+            _write_script(fh, EPISODE_ID.format(index=i), ep)
+        _write_script(fh, DATASET_ID, record)
+        fh.write(tail)
     return ViewerResult(
         index_html=final,
         dataset=root,

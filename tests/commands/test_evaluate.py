@@ -82,7 +82,7 @@ def test_evaluate_bad_starts_file(tmp_path: Path) -> None:
     with pytest.raises(PipelineError, match=r"s.json: starts: expected a non-empty JSON list"):
         load_start_list(bad)
     bad.write_text("[")
-    with pytest.raises(PipelineError, match=r"s.json: not JSON"):
+    with pytest.raises(PipelineError, match=r"s.json: line 1: not valid JSON"):
         load_start_list(bad)
-    with pytest.raises(PipelineError, match=r"nope.json: cannot read start poses"):
+    with pytest.raises(PipelineError, match=r"nope.json: no such start-pose file"):
         load_start_list(tmp_path / "nope.json")

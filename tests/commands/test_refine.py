@@ -183,7 +183,7 @@ def test_refine_errors_are_one_line(base, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("dockrl: error: ") and "nope" in err and err.count("\n") == 1
     res = runner.invoke(app, _args(base, tmp_path / "o2", tmp_path / "h", "--add", "x.mcap"))
-    assert "state.json: missing" in str(res.exception)
+    assert "state.json: no such refine run file" in str(res.exception)
 
 
 def test_refine_refuses_a_non_empty_out_that_is_not_a_refine_run(base, tmp_path, capsys):

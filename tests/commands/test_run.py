@@ -88,5 +88,5 @@ def test_run_force_of_an_unknown_stage_names_the_flag(tmp_path: Path, capsys) ->
         main(["run", str(pipe), "--force", "zz"])
     assert exc.value.code == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [f"dockrl: error: --force: no stage named zz in {pipe}"]
+    assert err == [f"dockrl: error: force: no stage named zz in {pipe}"]
     assert not (tmp_path / "w").exists()  # refused before any stage ran

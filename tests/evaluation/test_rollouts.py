@@ -186,7 +186,7 @@ def test_bad_trajectories_file(tmp_path: Path) -> None:
     bad.write_text('{"index": 0}\n')
     with pytest.raises(EvaluationError, match=r"t.jsonl: line 1: not an episode record"):
         load_trajectories(bad)
-    with pytest.raises(EvaluationError, match=r"missing.jsonl: cannot read trajectories"):
+    with pytest.raises(EvaluationError, match=r"missing.jsonl: no such trajectories file"):
         load_trajectories(tmp_path / "missing.jsonl")
 
 

@@ -58,7 +58,7 @@ def test_missing_or_bad_stage_output_is_one_line_naming_the_file(tmp_path: Path)
     with pytest.raises(PipelineError, match=r"eval-gaussian/evaluation\.json: top level: expected"):
         comparison_section(by_name, tmp_path)
     path.unlink()
-    with pytest.raises(PipelineError, match=r"eval-gaussian/evaluation\.json: json: cannot parse"):
+    with pytest.raises(PipelineError, match=r"eval-gaussian/evaluation\.json: no such JSON file"):
         comparison_section(by_name, tmp_path)
 
 

@@ -148,7 +148,9 @@ def test_act_batch_with_absent_markers_matches_act(tmp_path: Path) -> None:
 
 
 def test_errors(tmp_path: Path) -> None:
-    with pytest.raises(PolicyError, match=r"config\.json: missing"):
+    with pytest.raises(
+        PolicyError, match=r"config\.json: no such policy config \(not a policy directory\?\)"
+    ):
         Policy.load(tmp_path)
     pol = _trained()
     pol.save(tmp_path / "p")
@@ -164,7 +166,7 @@ def test_errors(tmp_path: Path) -> None:
     with pytest.raises(PolicyError, match="weights: shape"):
         Policy.load(tmp_path / "p")
     cfg_path.write_text("{")
-    with pytest.raises(PolicyError, match="unreadable JSON"):
+    with pytest.raises(PolicyError, match=r"config\.json: line 1: not valid JSON"):
         Policy.load(tmp_path / "p")
     with pytest.raises(PolicyError, match="actions: 3 names"):
         Policy(SupervisedSarsa(25, 4, SingleActivation((5, 5))), SPEC, NAMES[:3])

@@ -22,6 +22,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from dockrl.datasets.hub.objects import FileEntry, sha256_file
+from dockrl.datasets.lerobot.info import SIDECAR_PATH, STATS_PATH
 from dockrl.datasets.lerobot.sidecar import stored_discretizer
 from dockrl.errors import DatasetError, HubError
 from dockrl.io.jsonio import read_json_object
@@ -175,7 +176,7 @@ def _distinct_states(table: pa.Table) -> set[int]:
 def _n_states(root: Path, meta: Mapping[str, Any]) -> int | None:
 
     try:
-        disc = stored_discretizer(meta, f"{root}/meta/dockrl.json")
+        disc = stored_discretizer(meta, f"{root}/{SIDECAR_PATH}")
     except DatasetError as err:
         raise HubError(str(err)) from err
     return disc.n_states if disc is not None else None
@@ -229,7 +230,7 @@ def diff_datasets(
     diff.episodes_removed = sorted(set(eps[0]) - set(eps[1]))
     diff.episodes_changed = sorted(e for e in set(eps[0]) & set(eps[1]) if eps[0][e] != eps[1][e])
 
-    stats = [_read_json(r / "meta" / "stats.json") for r in (a_root, b_root)]
+    stats = [_read_json(r / STATS_PATH) for r in (a_root, b_root)]
     diff.features_added = sorted(set(stats[1]) - set(stats[0]))
     diff.features_removed = sorted(set(stats[0]) - set(stats[1]))
     diff.stats_delta = _stats_delta(stats[0], stats[1])
@@ -242,7 +243,7 @@ def diff_datasets(
             covs.append(None)
             continue
         seen = _distinct_states(table)
-        meta = _read_json(root / "meta" / "dockrl.json")
+        meta = _read_json(root / SIDECAR_PATH)
         states.append(seen)
         covs.append(Coverage(len(seen), _n_states(root, meta)))
     diff.coverage_a, diff.coverage_b = covs

@@ -18,10 +18,9 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.datasets.hub.model import canonical_json
+from dockrl.datasets.lerobot.info import INFO_PATH, SIDECAR_PATH
 from dockrl.errors import HubError
 from dockrl.io.jsonio import read_json_object
-
-META_SIDECAR = "meta/dockrl.json"
 
 
 def json_value(value: Any, where: str) -> Any:
@@ -48,7 +47,7 @@ def list_files(src: Path, exclude: Sequence[str]) -> list[str]:
 
 def read_sidecar(src: Path) -> dict[str, Any] | None:
     """``meta/dockrl.json`` of ``src`` without its ``lineage`` (None when absent)."""
-    path = src / META_SIDECAR
+    path = src / SIDECAR_PATH
     if not path.is_file():
         return None
     data = read_json_object(path, HubError)
@@ -58,7 +57,7 @@ def read_sidecar(src: Path) -> dict[str, Any] | None:
 
 def check_dataset_dir(src: Path) -> Path:
     """Return ``src`` if it is a directory with ``meta/info.json``; else HubError."""
-    info = src / "meta" / "info.json"
+    info = src / INFO_PATH
     if not src.is_dir():
         msg = f"{src}: directory: does not exist"
         raise HubError(msg)

@@ -1,7 +1,7 @@
 """The hub's content-addressed object store: ``objects/ab/cdef…`` by sha256.
 
 Objects are written to a temporary file, fsynced, made read-only and moved
-into place with ``os.replace``, so an object path either does not exist or
+into place (:func:`dockrl.io.atomic.rename_into_place`), so an object path either does not exist or
 holds the complete content of its name. Reading an object re-hashes it and
 raises :class:`~dockrl.errors.HubCorruptError` on a mismatch.
 """
@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dockrl.errors import HubCorruptError, HubError
+from dockrl.io.atomic import rename_into_place
 
 CHUNK = 1 << 20
 READ_ONLY = 0o444
@@ -46,22 +47,6 @@ def is_sha256(text: str) -> bool:
     (True, False, False)
     """
     return len(text) == 64 and all(c in "0123456789abcdef" for c in text)
-
-
-def write_atomic(path: Path, data: bytes, tmp_dir: Path, *, mode: int = 0o644) -> None:
-    """Write ``data`` to ``path`` via a fsynced temp file in ``tmp_dir`` and os.replace."""
-    tmp_dir.mkdir(parents=True, exist_ok=True)
-    tmp = tmp_dir / f"{uuid.uuid4().hex}.tmp"
-    try:
-        with tmp.open("wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        tmp.chmod(mode)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def _mismatch(path: Path, sha: str, size: int, what: str) -> str:
@@ -133,9 +118,7 @@ class ObjectStore:
             if self.has(entry):
                 return entry, False
             tmp.chmod(READ_ONLY)
-            dest = self.path(sha)
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(tmp, dest)
+            rename_into_place(tmp, self.path(sha))
         finally:
             tmp.unlink(missing_ok=True)
         return entry, True

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import importlib
-import json
 import os
 import shutil
 import tempfile
@@ -23,7 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.datasets.hub.store import Hub, Revision, parse_ref
+from dockrl.datasets.lerobot.info import INFO_PATH
 from dockrl.errors import HubError
+from dockrl.io.jsonio import read_json_or_none
 
 REPO_TYPE = "dataset"
 #: Remote paths a push replaces (files of older revisions there are deleted).
@@ -112,10 +113,7 @@ def _api(api: HfApiLike | None) -> HfApiLike:
 
 
 def _codebase_version(root: Path) -> str | None:
-    try:
-        info = json.loads((root / "meta" / "info.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
+    info = read_json_or_none(root / INFO_PATH)
     version = info.get("codebase_version") if isinstance(info, dict) else None
     return version if isinstance(version, str) else None
 

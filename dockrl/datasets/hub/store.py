@@ -34,7 +34,6 @@ from typing import TYPE_CHECKING, Any
 
 from dockrl import __version__
 from dockrl.datasets.hub.files import (
-    META_SIDECAR,
     check_dataset_dir,
     clear_tmp,
     force_rmtree,
@@ -60,7 +59,8 @@ from dockrl.datasets.hub.model import (
     parse_ref,
     sha_bytes,
 )
-from dockrl.datasets.hub.objects import FileEntry, ObjectStore, sha256_file, write_atomic
+from dockrl.datasets.hub.objects import FileEntry, ObjectStore, sha256_file
+from dockrl.datasets.lerobot.info import INFO_PATH, SIDECAR_PATH
 from dockrl.errors import (
     DatasetError,
     HubCorruptError,
@@ -68,6 +68,8 @@ from dockrl.errors import (
     HubLockError,
     RevisionNotFoundError,
 )
+from dockrl.io.atomic import rename_into_place, write_atomic
+from dockrl.io.jsonio import parse_json
 from dockrl.io.outputs import refuse_existing
 from dockrl.io.temporaries import make_temp_dir, move_into_place
 from dockrl.progress import Progress, emit
@@ -190,8 +192,9 @@ class Hub:
         if actual != rev_id:
             msg = f"{path}: sha256: manifest hashes to {actual[:12]}…, not its name"
             raise HubCorruptError(msg)
+        data = parse_json(raw, str(path), HubCorruptError)
         try:
-            return Revision.from_manifest(rev_id, json.loads(raw))
+            return Revision.from_manifest(rev_id, data)
         except (ValueError, KeyError, TypeError, AttributeError) as err:
             msg = f"{path}: manifest: malformed ({err})"
             raise HubCorruptError(msg) from err
@@ -296,7 +299,7 @@ class Hub:
         else:
             inputs_v = json_value(list(inputs), f"{repo}: inputs")
         sidecar = read_sidecar(src)
-        paths = [p for p in list_files(src, exclude) if p != META_SIDECAR]
+        paths = [p for p in list_files(src, exclude) if p != SIDECAR_PATH]
         with self._writing():
             head = self.branches(repo).get(branch)
             if parents is None:
@@ -323,7 +326,7 @@ class Hub:
                     checkpoint("objects")
             tree_src = {p: [e.sha256, e.size] for p, e in files.items()}
             if sidecar is not None:
-                tree_src[META_SIDECAR] = [sha_bytes(canonical_json(sidecar)), -1]
+                tree_src[SIDECAR_PATH] = [sha_bytes(canonical_json(sidecar)), -1]
             tree = sha_bytes(canonical_json(tree_src))
             if head and not allow_empty and parent_ids == [head]:
                 prev = self.load(repo, head)
@@ -343,7 +346,7 @@ class Hub:
                 "time": datetime.now(UTC).isoformat(timespec="microseconds"),
             }
             meta = {**(sidecar or {}), "lineage": lineage}
-            files[META_SIDECAR] = self._put_bytes(
+            files[SIDECAR_PATH] = self._put_bytes(
                 (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode()
             )
             files = dict(sorted(files.items()))
@@ -478,8 +481,7 @@ class Hub:
             tmp.mkdir(parents=True)
             try:
                 self._populate(rev, tmp, link=True, mode=0o444)
-                path.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(tmp, path)
+                rename_into_place(tmp, path)
             finally:
                 if tmp.exists():
                     force_rmtree(tmp)
@@ -599,7 +601,7 @@ def resolve_dataset(spec: str | Path, hub: Hub | None = None) -> Path:
     """
     path = Path(spec).expanduser()
     if path.is_dir():
-        if not (path / "meta" / "info.json").is_file():
+        if not (path / INFO_PATH).is_file():
             msg = f"{path}: meta/info.json: missing, not a LeRobot dataset"
             raise DatasetError(msg)
         return path

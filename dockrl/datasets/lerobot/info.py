@@ -10,12 +10,12 @@ raises :class:`~dockrl.errors.DatasetVersionError` for anything but v3.0.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from dockrl.errors import DatasetError, DatasetVersionError, FeatureError
+from dockrl.io.jsonio import read_json, write_json
 
 CODEBASE_VERSION = "v3.0"
 INFO_PATH = "meta/info.json"
@@ -289,25 +289,12 @@ def _int_field(data: dict[str, Any], key: str, where: str, default: int | None =
 def load_info(root: str | Path) -> DatasetInfo:
     """Read ``root/meta/info.json``; one-line errors name the file and field."""
     path = Path(root) / INFO_PATH
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as err:
-        msg = f"{path}: not found (is {root} a LeRobot dataset?)"
-        raise DatasetError(msg) from err
-    except OSError as err:
-        msg = f"{path}: cannot read: {err}"
-        raise DatasetError(msg) from err
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        msg = f"{path}: invalid JSON at line {err.lineno}: {err.msg}"
-        raise DatasetError(msg) from err
+    data = read_json(path, DatasetError, "info file", hint=f"is {root} a LeRobot dataset?")
     return DatasetInfo.from_dict(data, where=str(path))
 
 
 def write_info(info: DatasetInfo, root: str | Path) -> Path:
     """Write ``root/meta/info.json`` (indent 4, as lerobot)."""
     path = Path(root) / INFO_PATH
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(info.to_dict(), indent=4, ensure_ascii=False) + "\n")
+    write_json(path, info.to_dict(), indent=4, ensure_ascii=False)
     return path

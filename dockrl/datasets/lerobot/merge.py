@@ -33,7 +33,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from dockrl.datasets.lerobot.info import DEFAULT_FEATURE_NAMES, Feature
+from dockrl.datasets.lerobot.info import DEFAULT_FEATURE_NAMES, INFO_PATH, Feature
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.datasets.lerobot.reuse import PixelSource
 from dockrl.datasets.lerobot.sidecar import Sidecar, agreement_problem, merge_sidecars
@@ -74,7 +74,7 @@ def _feature_mismatch(key: str, a: Feature, b: Feature) -> str | None:
 
 def check_compatible(first: DatasetReader, other: DatasetReader, name: str) -> None:
     """Raise a one-line DatasetError naming ``name`` and the field where they differ."""
-    where = f"{name}: {other.root / 'meta/info.json'}"
+    where = f"{name}: {other.root / INFO_PATH}"
     if other.info.fps != first.info.fps:
         msg = f"{where}: fps: {other.info.fps} differs from {first.info.fps} in {first.root}"
         raise DatasetError(msg)

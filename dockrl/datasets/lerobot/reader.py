@@ -30,6 +30,7 @@ from dockrl.datasets.lerobot._video_files import SourceVideo
 from dockrl.datasets.lerobot.info import (
     EPISODES_DIR,
     HISTOGRAMS_PATH,
+    INFO_PATH,
     SIDECAR_PATH,
     STATS_PATH,
     TASKS_PATH,
@@ -155,7 +156,7 @@ class DatasetReader:
         )
 
     def _check_consistency(self) -> None:
-        info_path = self.root / "meta/info.json"
+        info_path = self.root / INFO_PATH
         n_eps = len(self.episodes)
         if n_eps != self.info.total_episodes:
             msg = (

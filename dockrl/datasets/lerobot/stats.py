@@ -24,7 +24,6 @@ What dockrl computes, and how it differs from lerobot 0.4.4:
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -35,6 +34,7 @@ import numpy.typing as npt
 
 from dockrl.datasets.lerobot.info import Feature
 from dockrl.errors import DatasetError
+from dockrl.io.jsonio import read_json_object, write_json
 
 NDArray = npt.NDArray[Any]
 
@@ -294,8 +294,7 @@ def stats_to_json(stats: Mapping[str, Mapping[str, NDArray]]) -> dict[str, dict[
 def write_stats(stats: Mapping[str, Mapping[str, NDArray]], path: str | Path) -> Path:
     """Write ``meta/stats.json``."""
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(stats_to_json(stats), indent=4) + "\n")
+    write_json(out, stats_to_json(stats), indent=4)
     return out
 
 
@@ -304,14 +303,7 @@ def load_stats(path: str | Path) -> dict[str, Stats]:
     p = Path(path)
     if not p.exists():
         return {}
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as err:
-        msg = f"{p}: cannot read stats: {err}"
-        raise DatasetError(msg) from err
-    if not isinstance(data, dict):
-        msg = f"{p}: expected a JSON object of features"
-        raise DatasetError(msg)
+    data = read_json_object(p, DatasetError, "stats file")
     out: dict[str, Stats] = {}
     for key, feats in data.items():
         if not isinstance(feats, dict):

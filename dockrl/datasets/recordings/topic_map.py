@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.errors import TopicMapError
+from dockrl.io.table import Table
 from dockrl.io.tomlio import read_toml_file
 
 #: Default max age (seconds) of a joined topic.
@@ -212,37 +213,11 @@ def _err(source: str, key: str, text: str) -> TopicMapError:
     return TopicMapError(f"{source}: {key}: {text}")
 
 
-class _Table:
-    """Typed access to one TOML table, with errors naming file and key."""
+class _Table(Table):
+    """One table of a topic map (:class:`dockrl.io.table.Table`), with its topic helpers."""
 
     def __init__(self, data: Any, source: str, prefix: str, allowed: set[str]) -> None:
-        if not isinstance(data, Mapping):
-            raise _err(source, prefix, f"expected a table, got {type(data).__name__}")
-        self.data = data
-        self.source = source
-        self.prefix = prefix
-        unknown = sorted(set(data) - allowed)
-        if unknown:
-            raise _err(source, self.key(unknown[0]), f"unknown key (allowed: {sorted(allowed)})")
-
-    def key(self, name: str) -> str:
-        return f"{self.prefix}.{name}" if self.prefix else name
-
-    def has(self, name: str) -> bool:
-        return name in self.data
-
-    def get(self, name: str, kind: type, default: Any = None, *, required: bool = False) -> Any:
-        if name not in self.data:
-            if required:
-                raise _err(self.source, self.key(name), "missing")
-            return default
-        value = self.data[name]
-        ok = isinstance(value, kind) and not (kind in (int, float) and isinstance(value, bool))
-        if kind is float and isinstance(value, int) and not isinstance(value, bool):
-            value, ok = float(value), True
-        if not ok:
-            raise _err(self.source, self.key(name), f"expected {kind.__name__}, got {value!r}")
-        return value
+        super().__init__(data, source, prefix, allowed, TopicMapError)
 
     def topic(self, name: str = "topic") -> str:
         value: str = self.get(name, str, required=True)

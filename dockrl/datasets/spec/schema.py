@@ -24,6 +24,7 @@ import numpy as np
 
 from dockrl.datasets.spec.action_map import finite_float, spec_error
 from dockrl.errors import SpecError
+from dockrl.io.table import check_keys
 from dockrl.io.tomlio import read_toml_file
 
 #: Out-of-range policies a variable may use.
@@ -99,9 +100,7 @@ class VariableSpec:
         name = raw.get("name")
         if not isinstance(name, str) or not name:
             raise spec_error(where, "name", "must be a non-empty string")
-        unknown = sorted(set(raw) - _VARIABLE_KEYS)
-        if unknown:
-            raise spec_error(where, unknown[0], f"unknown key (allowed: {sorted(_VARIABLE_KEYS)})")
+        check_keys(raw, _VARIABLE_KEYS, where, "", SpecError)
         feature = raw.get("feature", "observation.state")
         if not isinstance(feature, str) or not feature:
             raise spec_error(where, "feature", "must be a non-empty string")

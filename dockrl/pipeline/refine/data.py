@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -27,6 +26,7 @@ from numpy.typing import NDArray
 
 from dockrl.datasets.lerobot.sidecar import REFINE
 from dockrl.errors import DatasetError, DockrlError, PipelineError
+from dockrl.io.jsonio import write_json
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.outcomes import DatasetSummary
 
@@ -93,11 +93,7 @@ def _annotate(out: Path, n_base: int, provenance: dict[str, dict[str, Any]]) -> 
         # a recording the loop wrote itself: relative to the refine output directory
         source = refine.get("recording", prov.source_file)
         episodes[i] = replace(prov, source_file=source, extra={**prov.extra, "refine": refine})
-    target = out / SIDECAR_PATH
-    tmp = target.with_name(target.name + ".tmp")
-    content = replace(side, episodes=episodes).to_dict()
-    tmp.write_text(json.dumps(content, indent=2) + "\n", encoding="utf-8")
-    tmp.replace(target)
+    write_json(out / SIDECAR_PATH, replace(side, episodes=episodes).to_dict())
 
 
 def summarize_dataset(dataset: Path | str) -> DatasetSummary:

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.errors import PipelineError
+from dockrl.io.jsonio import write_json
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.outcomes import (
     OUTCOMES,
@@ -56,7 +57,6 @@ from dockrl.pipeline.refine.outdir import (
 from dockrl.pipeline.refine.requests import (
     Describe,
     assign_recordings,
-    write_json,
     write_request_file,
 )
 from dockrl.pipeline.refine.strategies import (

@@ -10,12 +10,12 @@ finished ``DIR`` can move (the runner renames its stage outputs into place).
 
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 from typing import Any
 
 from dockrl.errors import OutputExistsError, PipelineError
+from dockrl.io.jsonio import read_json as io_read_json
 from dockrl.io.outputs import is_nonempty
 
 STATE_FILE = "state.json"
@@ -82,11 +82,6 @@ def iter_dir(out: Path, arm: str, iteration: int) -> Path:
 
 def read_json(path: Path) -> Any:
     """A JSON file of the run; PipelineError naming it when missing or invalid."""
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as err:
-        msg = f"{path}: missing (not a refine output directory?)"
-        raise PipelineError(msg) from err
-    except json.JSONDecodeError as err:
-        msg = f"{path}: line {err.lineno}: invalid JSON: {err.msg}"
-        raise PipelineError(msg) from err
+    return io_read_json(
+        path, PipelineError, "refine run file", hint="not a refine output directory?"
+    )

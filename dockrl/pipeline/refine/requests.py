@@ -11,13 +11,13 @@ style). :func:`assign_recordings` maps the recordings the operator made
 
 from __future__ import annotations
 
-import json
 import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from dockrl.errors import PipelineError
+from dockrl.io.jsonio import write_json
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.outcomes import EpisodeOutcomes, EpisodePath
 from dockrl.pipeline.refine.strategies import TAKEOVER, Request
@@ -44,14 +44,6 @@ def request_id(k: int, arm: str, i: int) -> str:
     'iteration-2-takeover-03'
     """
     return f"iteration-{k}-{arm}-{i:02d}"
-
-
-def write_json(path: Path, data: Any) -> None:
-    """Write ``data`` as JSON to ``path`` atomically (a temporary file, then renamed)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
-    tmp.replace(path)
 
 
 def write_request_file(

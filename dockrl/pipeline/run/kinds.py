@@ -34,12 +34,13 @@ library) and ``seed`` (the pipeline's seed) are set here.
 
 from __future__ import annotations
 
-import shutil
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from dockrl.errors import ConfigError
+from dockrl.io.atomic import rename_into_place
+from dockrl.io.table import check_keys
 from dockrl.pipeline.run.runner import StageContext, StageKind, register_stage
 from dockrl.pipeline.stages.defaults import default_of
 
@@ -85,11 +86,7 @@ def _take(
     A given value must have its default's type (an int where a float is
     expected is fine; ``number_lists`` keys also take a list of numbers).
     """
-    unknown = set(params) - set(allowed)
-    if unknown:
-        keys = ", ".join(sorted(unknown))
-        msg = f"stage {ctx.name!r}: unknown key(s) {keys} (allowed: {', '.join(sorted(allowed))})"
-        raise ConfigError(msg)
+    check_keys(params, allowed, f"stage {ctx.name!r}", "", ConfigError)
     for key, value in params.items():
         _check_type(ctx, key, value, allowed[key], key in number_lists)
     return {k: params.get(k, v) for k, v in allowed.items()}
@@ -169,7 +166,7 @@ def ingest_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
         progress=ctx.stage_progress,
     )
     # keep the report beside the dataset, inside the stage output
-    shutil.move(str(result.report_path), str(out / "meta" / "ingest-report.json"))
+    rename_into_place(result.report_path, out / "meta" / "ingest-report.json")
     totals = result.report.get("summary", {})
     return {k: totals.get(k) for k in ("episodes", "frames", "dropped", "files_skipped")}
 

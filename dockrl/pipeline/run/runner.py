@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import shutil
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -50,6 +49,9 @@ from typing import Any
 
 from dockrl import __version__
 from dockrl.errors import ConfigError, DockrlError, PipelineError
+from dockrl.io.atomic import rename_into_place
+from dockrl.io.jsonio import read_json_or_none, write_json
+from dockrl.io.table import check_keys
 from dockrl.io.tomlio import read_toml_file
 from dockrl.progress import Progress, prefixed, say
 
@@ -139,10 +141,7 @@ def parse_pipeline(raw: Mapping[str, Any], path: Path) -> PipelineSpec:
     if not isinstance(head, dict):
         msg = f"{path}: [pipeline] must be a table"
         raise ConfigError(msg)
-    unknown = set(head) - _PIPELINE_KEYS
-    if unknown:
-        msg = f"{path}: [pipeline]: unknown key(s) {', '.join(sorted(unknown))}"
-        raise ConfigError(msg)
+    check_keys(head, _PIPELINE_KEYS, str(path), "pipeline", ConfigError)
     stages_raw = raw.get("stage")
     if not isinstance(stages_raw, list) or not stages_raw:
         msg = f"{path}: needs at least one [[stage]] table"
@@ -271,19 +270,12 @@ class Runner:
         self.state_path = spec.workdir / STATE_FILE
 
     def _load_state(self) -> dict[str, Any]:
-        try:
-            data = json.loads(self.state_path.read_text())
-        except FileNotFoundError:
-            return {"stages": {}}
-        except (OSError, json.JSONDecodeError):
-            return {"stages": {}}  # a damaged state only costs re-running
+        data = read_json_or_none(self.state_path)  # absent or damaged: only costs re-running
         return data if isinstance(data, dict) and "stages" in data else {"stages": {}}
 
     def _save_state(self, state: dict[str, Any]) -> None:
         self.spec.workdir.mkdir(parents=True, exist_ok=True)
-        tmp = self.state_path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(state, indent=2, sort_keys=True))
-        os.replace(tmp, self.state_path)
+        write_json(self.state_path, state, sort_keys=True)
 
     def _resolve_input(self, ref: str, done: dict[str, StageOutcome]) -> tuple[Path, str]:
         """An input's directory and fingerprint: a stage's output (its revision id when
@@ -406,7 +398,7 @@ class Runner:
             raise PipelineError(msg)
         if out_dir.exists():
             shutil.rmtree(out_dir)
-        os.replace(tmp_out, out_dir)
+        rename_into_place(tmp_out, out_dir)
         shutil.rmtree(tmp_root, ignore_errors=True)
         seconds = time.perf_counter() - t0
         revision = None

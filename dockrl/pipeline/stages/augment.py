@@ -53,6 +53,7 @@ from dockrl.datasets.lerobot.stats import Stats
 from dockrl.datasets.lerobot.values import EpisodeTasks
 from dockrl.datasets.spec.discretizer import Discretizer, SpecBundle, load_spec
 from dockrl.errors import SpecError
+from dockrl.io.table import check_keys
 from dockrl.pipeline.stages.binding import Binding, bind_spec, require_discretized
 from dockrl.pipeline.stages.discretize import (
     Frames,
@@ -129,10 +130,7 @@ def parse_mirror(bundle: SpecBundle) -> MirrorSpec:
     if not isinstance(raw, Mapping):
         msg = f"{where}: missing (a [augment.mirror] table is needed for mirror=True)"
         raise SpecError(msg)
-    unknown = sorted(set(raw) - _MIRROR_KEYS)
-    if unknown:
-        msg = f"{where}.{unknown[0]}: unknown key (allowed: {sorted(_MIRROR_KEYS)})"
-        raise SpecError(msg)
+    check_keys(raw, _MIRROR_KEYS, bundle.source, "augment.mirror", SpecError)
     disc = bundle.discretizer
     negate = _names(raw.get("negate", []), f"{where}.negate")
     for name in negate:

@@ -9,7 +9,6 @@ chosen episodes (perceived vs true path, the paper's Fig. 8).
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -24,6 +23,7 @@ from dockrl.evaluation.rollouts import (
 )
 from dockrl.evaluation.tasks.registry import PERCEPTIONS, Task, get_task, task_for_gym_id
 from dockrl.executors import Executor, using_executor
+from dockrl.io.jsonio import read_json, write_json
 from dockrl.io.outputs import refuse_existing
 from dockrl.progress import Progress
 
@@ -35,14 +35,7 @@ def load_start_list(path: str | Path) -> list[list[float]]:
     """Start poses for evaluation: a JSON list of number lists (docking ``[x, y, yaw]``,
     grid world ``[x, y]``); the env validates each pose."""
     source = Path(path)
-    try:
-        data = json.loads(source.read_text(encoding="utf-8"))
-    except OSError as err:
-        msg = f"{source}: cannot read start poses: {err.strerror}"
-        raise PipelineError(msg) from err
-    except json.JSONDecodeError as err:
-        msg = f"{source}: not JSON: {err.msg} (line {err.lineno})"
-        raise PipelineError(msg) from err
+    data = read_json(source, PipelineError, "start-pose file")
     ok = isinstance(data, list) and data and all(isinstance(p, list) and p for p in data)
     if not ok or not all(
         isinstance(v, int | float) and not isinstance(v, bool) for p in data for v in p
@@ -127,11 +120,10 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def write_json(path: Path, data: dict[str, Any]) -> Path:
-    """Write ``data`` as JSON (NaN as null); errors name the file."""
+def write_summary(path: Path, data: dict[str, Any]) -> Path:
+    """Write ``data`` as JSON (NaN as null) atomically; errors name the file."""
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(_jsonable(data), indent=2) + "\n", encoding="utf-8")
+        write_json(path, _jsonable(data))
     except OSError as err:
         msg = f"{path}: cannot write JSON: {err.strerror}"
         raise PipelineError(msg) from err
@@ -249,7 +241,7 @@ def evaluate(
     if out_dir is not None:
         out = Path(out_dir)
         output.output = out
-        write_json(out / SUMMARY, summary)
+        write_summary(out / SUMMARY, summary)
         for rec in result.episodes:
             add_perceived_poses(rec, result.env_id)
         result.save_trajectories(out / TRAJECTORIES)
@@ -262,5 +254,5 @@ def evaluate(
                 plot_episode(rec, result.env_id, out / f"fig8_episode_{i}.png", title=title)
             )
     if json_path is not None:
-        output.json_path = write_json(Path(json_path), summary)
+        output.json_path = write_summary(Path(json_path), summary)
     return output

@@ -332,7 +332,7 @@ def record_demonstrations(
         sim.close()
     report.attempts = i + 1
     report.outcomes = dict(sorted(outcomes.items()))
-    from dockrl.pipeline.stages.evaluate import write_json
+    from dockrl.pipeline.stages.evaluate import write_summary
 
     try:
         report.topic_map.write_text(
@@ -341,5 +341,5 @@ def record_demonstrations(
     except OSError as err:
         msg = f"{report.topic_map}: cannot write the topic map: {err.strerror}"
         raise PipelineError(msg) from err
-    write_json(out / REPORT, report.to_dict())  # NaN (nothing kept) as null
+    write_summary(out / REPORT, report.to_dict())  # NaN (nothing kept) as null
     return report

@@ -128,7 +128,7 @@ def test_bad_inputs_raise_naming_the_file(tmp_path: Path) -> None:
     with pytest.raises(HubError, match=r"b/meta/dockrl.json: discretizer: expected an object"):
         diff_datasets(a, b)
     (a / "meta" / "stats.json").write_text("{broken")
-    with pytest.raises(HubError, match=r"a/meta/stats.json: json: cannot parse"):
+    with pytest.raises(HubError, match=r"a/meta/stats.json: line 1: not valid JSON"):
         diff_datasets(a, b)
     (b / "data" / "chunk-000" / "file-000.parquet").write_bytes(b"not parquet")
     with pytest.raises(HubError, match=r"file-000.parquet: parquet: cannot read"):

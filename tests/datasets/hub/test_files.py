@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 
 from dockrl.datasets.hub.files import (
-    META_SIDECAR,
     check_dataset_dir,
     force_rmtree,
     io_errors,
@@ -16,6 +15,7 @@ from dockrl.datasets.hub.files import (
     list_files,
     read_sidecar,
 )
+from dockrl.datasets.lerobot.info import SIDECAR_PATH
 from dockrl.errors import HubError
 
 
@@ -37,16 +37,16 @@ def test_list_files_sorted_posix_and_excluded(tmp_path: Path) -> None:
 def test_read_sidecar_drops_lineage_and_absent_is_none(tmp_path: Path) -> None:
     src = _tree(tmp_path / "ds")
     assert read_sidecar(src) is None
-    (src / META_SIDECAR).write_text(json.dumps({"actions": ["F"], "lineage": {"x": 1}}))
+    (src / SIDECAR_PATH).write_text(json.dumps({"actions": ["F"], "lineage": {"x": 1}}))
     assert read_sidecar(src) == {"actions": ["F"]}
 
 
 def test_read_sidecar_bad_json_and_not_an_object(tmp_path: Path) -> None:
     src = _tree(tmp_path / "ds")
-    (src / META_SIDECAR).write_text("{not json")
-    with pytest.raises(HubError, match=r"dockrl\.json: json: cannot parse"):
+    (src / SIDECAR_PATH).write_text("{not json")
+    with pytest.raises(HubError, match=r"dockrl\.json: line 1: not valid JSON"):
         read_sidecar(src)
-    (src / META_SIDECAR).write_text("[1, 2]")
+    (src / SIDECAR_PATH).write_text("[1, 2]")
     with pytest.raises(HubError, match=r"top level: expected a JSON object, got list"):
         read_sidecar(src)
 

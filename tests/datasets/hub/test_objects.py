@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from dockrl.datasets.hub.objects import FileEntry, ObjectStore, write_atomic
+from dockrl.datasets.hub.objects import FileEntry, ObjectStore
 from dockrl.errors import HubCorruptError
+from dockrl.io.atomic import write_atomic
 
 
 @pytest.fixture

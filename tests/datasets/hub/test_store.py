@@ -224,7 +224,7 @@ def test_commit_rejects_bad_sidecar_and_params(hub: Hub, tmp_path: Path) -> None
     with pytest.raises(HubError, match=r"meta/dockrl.json: top level: expected a JSON object"):
         hub.commit("lab/dock", src, message="m")
     (src / "meta" / "dockrl.json").write_text("{bad")
-    with pytest.raises(HubError, match=r"meta/dockrl.json: json: cannot parse"):
+    with pytest.raises(HubError, match=r"meta/dockrl.json: line 1: not valid JSON"):
         hub.commit("lab/dock", src, message="m")
     assert hub.repos() == []
 

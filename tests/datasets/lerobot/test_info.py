@@ -80,11 +80,13 @@ def test_unknown_version_gets_a_version_error(tmp_path: Path) -> None:
 
 
 def test_missing_and_invalid_info(tmp_path: Path) -> None:
-    with pytest.raises(DatasetError, match=r"meta/info\.json: not found"):
+    with pytest.raises(
+        DatasetError, match=r"meta/info\.json: no such info file \(is .* a LeRobot dataset\?\)"
+    ):
         load_info(tmp_path)
     (tmp_path / "meta").mkdir()
     (tmp_path / "meta/info.json").write_text("{not json")
-    with pytest.raises(DatasetError, match=r"info\.json: invalid JSON at line 1"):
+    with pytest.raises(DatasetError, match=r"info\.json: line 1: not valid JSON"):
         load_info(tmp_path)
 
 

@@ -158,5 +158,5 @@ def test_dockrl_metadata_sidecar_errors(tmp_path: Path) -> None:
     with pytest.raises(DatasetError, match=r"dockrl\.json: top level: expected a JSON object, got"):
         _ = DatasetReader(root).metadata
     (root / "meta/dockrl.json").write_text("{")
-    with pytest.raises(DatasetError, match=r"dockrl\.json: json: cannot parse"):
+    with pytest.raises(DatasetError, match=r"dockrl\.json: line 1: not valid JSON"):
         _ = DatasetReader(root).metadata

@@ -123,10 +123,10 @@ def test_stats_json_round_trip(tmp_path: Path) -> None:
 
 def test_load_stats_errors(tmp_path: Path) -> None:
     (tmp_path / "bad.json").write_text("[1")
-    with pytest.raises(DatasetError, match=r"bad\.json: cannot read stats"):
+    with pytest.raises(DatasetError, match=r"bad\.json: line 1: not valid JSON"):
         load_stats(tmp_path / "bad.json")
     (tmp_path / "list.json").write_text("[1]")
-    with pytest.raises(DatasetError, match=r"list\.json: expected a JSON object"):
+    with pytest.raises(DatasetError, match=r"list\.json: top level: expected a JSON object"):
         load_stats(tmp_path / "list.json")
     (tmp_path / "feat.json").write_text('{"x": 3}')
     with pytest.raises(DatasetError, match=r"feat\.json: x: expected an object of stats"):

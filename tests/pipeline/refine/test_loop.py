@@ -340,7 +340,7 @@ def test_bad_config_and_inputs_raise(tmp_path):
         RefineConfig(arms=("random", "random"))
     with pytest.raises(PipelineError, match=r"refine: arms: need at least one"):
         RefineConfig(arms=())
-    with pytest.raises(PipelineError, match=r"state.json: missing"):
+    with pytest.raises(PipelineError, match=r"state.json: no such refine run file"):
         load_config(tmp_path)
     with pytest.raises(PipelineError, match=r"outcome: need one of"):
         EpisodeOutcomes(np.zeros((1, 2)), ("crashed",), (1,))
@@ -353,7 +353,7 @@ def test_bad_config_and_inputs_raise(tmp_path):
     with pytest.raises(PipelineError, match=r"nope.mcap: recordings: no such recording"):
         Refiner(world.stages(human=True), cfg, out).resume([tmp_path / "nope.mcap"])
     (out / "state.json").write_text("{broken")
-    with pytest.raises(PipelineError, match=r"state.json: line 1: invalid JSON"):
+    with pytest.raises(PipelineError, match=r"state.json: line 1: not valid JSON"):
         load_config(out)
 
 

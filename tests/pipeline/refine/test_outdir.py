@@ -60,10 +60,12 @@ def test_recording_under_is_relative_for_the_loops_own_files_only(tmp_path):
 
 
 def test_read_json_names_a_missing_or_invalid_file(tmp_path):
-    with pytest.raises(PipelineError, match=r"state.json: missing \(not a refine output"):
+    with pytest.raises(
+        PipelineError, match=r"state.json: no such refine run file \(not a refine output"
+    ):
         read_json(tmp_path / "state.json")
     (tmp_path / "bad.json").write_text("{\n nope")
-    with pytest.raises(PipelineError, match=r"bad.json: line 2: invalid JSON"):
+    with pytest.raises(PipelineError, match=r"bad.json: line 2: not valid JSON"):
         read_json(tmp_path / "bad.json")
     (tmp_path / "ok.json").write_text('{"a": [1]}')
     assert read_json(tmp_path / "ok.json") == {"a": [1]}

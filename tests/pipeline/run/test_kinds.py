@@ -21,7 +21,7 @@ def test_builtin_kinds_are_registered():
 
 
 def test_unknown_stage_key_is_named(tmp_path):
-    with pytest.raises(ConfigError, match="stage 's': unknown key\\(s\\) trails"):
+    with pytest.raises(ConfigError, match=r"stage 's': trails: unknown key \(allowed: \['"):
         kinds.train_stage(_ctx(), [tmp_path], {"trails": 3}, tmp_path / "out")
 
 

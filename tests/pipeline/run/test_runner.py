@@ -120,7 +120,10 @@ def test_dry_run_plans_without_running(tmp_path):
         ("[pipeline]\nname='x'\n", "needs at least one \\[\\[stage\\]\\]"),
         ("[[stage]]\nkind='nope'\n", "stage\\[0\\]: kind: unknown stage kind 'nope'"),
         ("[[stage]]\nkind='fake'\n[[stage]]\nkind='fake'\n", "duplicate stage name 'fake'"),
-        ("[pipeline]\nbogus=1\n[[stage]]\nkind='fake'\n", "unknown key\\(s\\) bogus"),
+        (
+            "[pipeline]\nbogus=1\n[[stage]]\nkind='fake'\n",
+            r"pipe\.toml: pipeline\.bogus: unknown key \(allowed: ",
+        ),
         ("[pipeline]\nworkers=0\n[[stage]]\nkind='fake'\n", "workers: must be an integer >= 1"),
         ("[[stage]\n", "not valid TOML"),
     ],

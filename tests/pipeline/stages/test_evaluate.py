@@ -104,7 +104,7 @@ def test_bad_arguments(tmp_path: Path) -> None:
         evaluate(pol, "dock-forward", 1, perception="sonar")
     from dockrl.errors import PolicyError
 
-    with pytest.raises(PolicyError, match=r"config.json: missing"):
+    with pytest.raises(PolicyError, match=r"config.json: no such policy config"):
         evaluate(tmp_path / "nope", "dock-forward", 1)
 
 

@@ -134,12 +134,12 @@ def test_bad_inputs(tmp_path: Path) -> None:
     with pytest.raises(PipelineError, match=r"s.json: starts\[0\]: expected 3 finite numbers"):
         load_starts(bad)
     bad.write_text("{not json")
-    with pytest.raises(PipelineError, match=r"s.json: not JSON"):
+    with pytest.raises(PipelineError, match=r"s.json: line 1: not valid JSON"):
         load_starts(bad)
     bad.write_text("[]")
     with pytest.raises(PipelineError, match=r"s.json: starts: expected a non-empty JSON list"):
         load_starts(bad)
-    with pytest.raises(PipelineError, match=r"nope.json: cannot read start poses"):
+    with pytest.raises(PipelineError, match=r"nope.json: no such start-pose file"):
         load_starts(tmp_path / "nope.json")
 
 

@@ -62,6 +62,7 @@ from dockrl.evaluation.envs.docking.robot import (
     wrap_angle,
 )
 from dockrl.evaluation.envs.docking.scenario import BACKWARD, FORWARD, Scenario
+from dockrl.io.table import check_keys
 
 ObsArray = NDArray[np.float32]
 
@@ -92,11 +93,7 @@ def _coerce_noise(value: Any, cls: type[Any], field: str) -> Any:
     if value is False:
         return cls(**dict.fromkeys(cls.__dataclass_fields__, 0.0))
     if isinstance(value, Mapping):
-        unknown = sorted(set(value) - set(cls.__dataclass_fields__))
-        if unknown:
-            known = sorted(cls.__dataclass_fields__)
-            msg = f"{field}: {unknown[0]}: unknown noise parameter (known: {known})"
-            raise EvaluationError(msg)
+        check_keys(value, cls.__dataclass_fields__, field, "", EvaluationError)
         return cls(**{k: float(v) for k, v in value.items()})
     msg = f"{field}: expected {cls.__name__}, a dict, a bool or None, got {type(value).__name__}"
     raise EvaluationError(msg)

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from dockrl.errors import EvaluationError
+from dockrl.io.table import check_keys
 
 #: Action names in index order (the ``action`` feature's ``names``).
 ACTIONS: tuple[str, ...] = ("F", "B", "L", "R", "TL", "TR")
@@ -105,11 +106,7 @@ class ActuationNoise:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ActuationNoise:
         """Build from a dict; unknown keys raise :class:`EvaluationError`."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            msg = f"ActuationNoise: {unknown[0]}: unknown field (known: {sorted(known)})"
-            raise EvaluationError(msg)
+        check_keys(data, {f.name for f in fields(cls)}, "ActuationNoise", "", EvaluationError)
         return cls(**{k: float(v) for k, v in data.items()})
 
 

@@ -333,7 +333,7 @@ def test_rendered_episode_sees_what_analytic_sees() -> None:
         ({"render_mode": "human"}, "render_mode: unsupported 'human'"),
         ({"render_size": (8, 8)}, "render_size: must be within"),
         ({"render_size": "big"}, "render_size: expected"),
-        ({"noise": {"bogus": 1}}, "noise: bogus: unknown noise parameter"),
+        ({"noise": {"bogus": 1}}, "noise: bogus: unknown key"),
         ({"perception_noise": 3}, "perception_noise: expected PerceptionNoise"),
     ],
 )

@@ -135,6 +135,6 @@ def test_bad_noise_raises() -> None:
         ActuationNoise(side_stand=0.6, side_turn=0.3, side_opposite=0.2)
     with pytest.raises(EvaluationError, match="turn_stand \\+ turn_partial"):
         ActuationNoise(turn_stand=0.6, turn_partial=0.3, turn_opposite=0.2)
-    with pytest.raises(EvaluationError, match="bogus: unknown field"):
+    with pytest.raises(EvaluationError, match=r"ActuationNoise: bogus: unknown key \(allowed: \["):
         ActuationNoise.from_dict({"bogus": 1.0})
     assert ActuationNoise.from_dict({"side_stand": 0.5}).side_stand == 0.5
