@@ -44,6 +44,10 @@ class OutputExistsError(DockrlError):
     """A stage's output already exists and is not empty (and overwrite was not asked for)."""
 
 
+class OutputOverlapError(OutputExistsError):
+    """An output would replace an input, the hub, the current directory, ``/`` or home."""
+
+
 class SourceError(DockrlError):
     """An input recording (MCAP, ROS 1 or ROS 2 bag) cannot be read."""
 

@@ -32,9 +32,12 @@ def command(
     from dockrl.datasets.hub.merge import commit_merged, resolve_inputs
     from dockrl.datasets.hub.store import Hub
     from dockrl.datasets.lerobot.merge import merge_datasets
+    from dockrl.io.outputs import refuse_overlap
 
     needs_hub = repo is not None or any(not Path(d).expanduser().is_dir() for d in datasets)
     hub = Hub(hub_dir) if needs_hub else None
+    if hub is not None:  # --overwrite never takes the hub with it
+        refuse_overlap(out, [hub.root])
     inputs = resolve_inputs(list(datasets), hub)
     result = merge_datasets(
         [path for _, path, _ in inputs], out, names=list(datasets), overwrite=overwrite

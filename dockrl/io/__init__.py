@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from dockrl.io.jsonio import read_json_object
-    from dockrl.io.outputs import is_nonempty, refuse_existing
+    from dockrl.io.outputs import is_nonempty, refuse_existing, refuse_overlap
     from dockrl.io.temporaries import make_temp_dir, move_into_place, remove_stale
     from dockrl.io.tomlio import read_toml_file
 
@@ -25,6 +25,7 @@ _EXPORTS = {
     "read_toml_file": "dockrl.io.tomlio",
     "is_nonempty": "dockrl.io.outputs",
     "refuse_existing": "dockrl.io.outputs",
+    "refuse_overlap": "dockrl.io.outputs",
     "make_temp_dir": "dockrl.io.temporaries",
     "move_into_place": "dockrl.io.temporaries",
     "remove_stale": "dockrl.io.temporaries",
@@ -36,6 +37,7 @@ __all__ = [
     "read_json_object",
     "read_toml_file",
     "refuse_existing",
+    "refuse_overlap",
     "remove_stale",
 ]
 

@@ -28,6 +28,7 @@ from urllib.parse import quote
 
 from dockrl.datasets.hub.store import Hub, resolve_dataset
 from dockrl.errors import ViewerError
+from dockrl.io.outputs import refuse_overlap
 from dockrl.viewer.data import (
     dataset_layout,
     dataset_record,
@@ -117,6 +118,7 @@ def write_viewer(
     reader = open_reader(root)
     chosen = select_episodes(episodes, reader.num_episodes)
     out_dir = Path(out) if out is not None else default_out(spec, root)
+    refuse_overlap(out_dir, [root, *([hub.root] if hub is not None else [])])
     _prepare_out(out_dir)
     layout = dataset_layout(reader.info, reader.metadata)
     ingest = ingest_index(root, reader.metadata)

@@ -449,12 +449,13 @@ class Hub:
         Files are copies (writable) or, with ``link``, hardlinks to the
         read-only objects (fast, no extra space; replace files, do not edit
         them in place). A non-empty ``dest_dir`` is refused
-        (:class:`~dockrl.errors.OutputExistsError`) unless ``overwrite``.
+        (:class:`~dockrl.errors.OutputExistsError`) unless ``overwrite``, and
+        one that is or contains the hub always.
         The checkout is written beside it and renamed into place, so
         ``dest_dir`` is the old or the complete new one, never a mix.
         """
         rev = self.resolve(ref)
-        dest = refuse_existing(dest_dir, overwrite)
+        dest = refuse_existing(dest_dir, overwrite, inputs=[self.root])
         with io_errors(dest):
             tmp = make_temp_dir(dest.parent, dest.name)  # owner pid inside; stale ones go
             try:

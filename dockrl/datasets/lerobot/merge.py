@@ -40,6 +40,7 @@ from dockrl.datasets.lerobot.sidecar import Sidecar, agreement_problem, merge_si
 from dockrl.datasets.lerobot.values import EpisodeTasks
 from dockrl.datasets.lerobot.writer import DatasetWriter
 from dockrl.errors import DatasetError
+from dockrl.io.outputs import refuse_existing
 from dockrl.progress import Progress, emit
 
 #: Video stream properties that must agree (a segment is copied as encoded).
@@ -129,6 +130,7 @@ def merge_datasets(
         if reader.root.resolve() == dst.resolve():
             msg = f"{dst}: output is the input {label}; inputs are never modified"
             raise DatasetError(msg)
+    refuse_existing(dst, overwrite, inputs=[r.root for r in readers])
     first = readers[0]
     for reader, label in zip(readers[1:], labels[1:], strict=True):
         check_compatible(first, reader, label)

@@ -26,6 +26,7 @@ from dockrl.datasets.lerobot.sidecar import Sidecar
 from dockrl.errors import EvaluationError, PipelineError
 from dockrl.evaluation.report import Figure, ReportPaths, Section
 from dockrl.executors import Executor, using_executor
+from dockrl.io.outputs import refuse_overlap
 from dockrl.pipeline.refine.data import (
     HubStore,
     merge_datasets,
@@ -439,6 +440,7 @@ def _check_out(out: Path, overwrite: bool, dataset: Path, hub_root: Path) -> Non
         if path.exists() and where in (path.resolve(), *path.resolve().parents):
             msg = f"{out}: overwrite=True would delete the {what} {path} (it is inside)"
             raise PipelineError(msg)
+    refuse_overlap(out, [dataset, hub_root])  # nor the current directory, / or home
 
 
 def run_refine(

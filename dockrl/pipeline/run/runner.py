@@ -49,7 +49,9 @@ from pathlib import Path
 from typing import Any
 
 from dockrl import __version__
-from dockrl.errors import ConfigError, DockrlError, PipelineError
+from dockrl.errors import ConfigError, DockrlError, OutputExistsError, PipelineError
+from dockrl.io.outputs import refuse_overlap
+from dockrl.io.temporaries import move_into_place
 from dockrl.io.tomlio import read_toml_file
 from dockrl.progress import Progress, prefixed, say
 
@@ -373,6 +375,13 @@ class Runner:
         out_dir: Path,
         lineage: dict[str, str],
     ) -> StageOutcome:
+        try:  # replacing the stage's directory never takes an input or the hub with it
+            from dockrl.datasets.hub.model import default_root
+
+            refuse_overlap(out_dir, [*inputs, self.spec.hub or default_root()])
+        except OutputExistsError as err:
+            msg = f"{self.spec.path}: stage {st.name!r} ({st.kind}): {err}"
+            raise PipelineError(msg) from err
         self.on_event("start", StageOutcome(st.name, st.kind, "running", key, out_dir))
         tmp_root = self.spec.workdir / f".tmp-{st.name}"
         shutil.rmtree(tmp_root, ignore_errors=True)
@@ -404,9 +413,7 @@ class Runner:
             shutil.rmtree(tmp_root, ignore_errors=True)
             msg = f"stage {st.name!r} ({st.kind}) produced no output"
             raise PipelineError(msg)
-        if out_dir.exists():
-            shutil.rmtree(out_dir)
-        os.replace(tmp_out, out_dir)
+        move_into_place(tmp_out, out_dir)  # the old output removed once the new is in place
         shutil.rmtree(tmp_root, ignore_errors=True)
         seconds = time.perf_counter() - t0
         revision = None

@@ -367,7 +367,7 @@ def augment_dataset(
         raise SpecError(msg)
     if mirror_spec is not None:
         _action_permutation(binding, mirror_spec)
-    check_output(src, dst, overwrite)
+    check_output(src, dst, overwrite, spec)
     provenance = reader.sidecar
     result = AugmentResult(dst)
     episodes_meta: dict[int, EpisodeProvenance] = {}

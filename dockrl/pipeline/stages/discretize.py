@@ -233,12 +233,16 @@ def source_video_config(reader: DatasetReader) -> VideoConfig:
     return VideoConfig()
 
 
-def check_output(source: Path, out: Path, overwrite: bool) -> None:
-    """Refuse to write over the source or (without ``overwrite``) an existing dataset."""
+def check_output(
+    source: Path, out: Path, overwrite: bool, spec: str | Path | SpecBundle | None = None
+) -> None:
+    """Refuse to write over the source or (without ``overwrite``) an existing dataset,
+    or an ``out`` that contains the source or the spec file (:func:`refuse_existing`)."""
     if out.resolve() == source.resolve():
         msg = f"{out}: output is the source dataset; the source is never modified"
         raise DatasetError(msg)
-    refuse_existing(out, overwrite)
+    spec_file = [spec] if isinstance(spec, str | Path) else []
+    refuse_existing(out, overwrite, inputs=[source, *spec_file])
 
 
 def output_metadata(
@@ -303,9 +307,9 @@ def discretize_dataset(
     bundle = spec if isinstance(spec, SpecBundle) else load_spec(spec)
     reader = DatasetReader(src)
     binding = bind_spec(bundle, reader)
-    check_output(src, dst, overwrite)
+    check_output(src, dst, overwrite, spec)
     if coverage:  # the report beside the output follows the same rule
-        refuse_existing(coverage_dir_for(dst), overwrite)
+        refuse_existing(coverage_dir_for(dst), overwrite, inputs=[src, dst])
     provenance = reader.sidecar
     result = DiscretizeResult(dst, 0, 0, 0)
     episodes_meta: dict[int, EpisodeProvenance] = {}

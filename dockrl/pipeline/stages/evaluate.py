@@ -219,9 +219,10 @@ def evaluate(
     if plot_episodes and out_dir is None:
         msg = "plot_episodes: needs out_dir for the PNG files"
         raise PipelineError(msg)
+    policy_inputs = [policy] if isinstance(policy, str | Path) else []
     for target in (out_dir, json_path):
         if target is not None:
-            refuse_existing(target, overwrite)
+            refuse_existing(target, overwrite, inputs=policy_inputs)
     pol = load_policy(policy) if isinstance(policy, str | Path) else policy
     with using_executor(executor, workers=workers, address=address) as ex:
         result = _run(

@@ -48,7 +48,7 @@ from dockrl.datasets.recordings.ros2_schemas import (
 from dockrl.datasets.recordings.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.recordings.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
-from dockrl.io.outputs import refuse_existing
+from dockrl.io.outputs import refuse_existing, refuse_overlap
 from dockrl.progress import Progress, Tally, emit, say
 
 ON_ERROR = ("fail", "skip")
@@ -529,7 +529,9 @@ def ingest(
     out = Path(out)
     report_file = Path(report_path) if report_path is not None else default_report_path(out)
     paths = [str(p) for p in expand_inputs(inputs)]
-    refuse_existing(out, overwrite)
+    given = [*paths, *([topic_map] if isinstance(topic_map, str | Path) else [])]
+    refuse_existing(out, overwrite, inputs=given)
+    refuse_overlap(report_file, given)
     opt = _Options(
         tmap=tmap,
         out=out,

@@ -41,6 +41,7 @@ from dockrl.evaluation.envs.docking.teleop import (
 )
 from dockrl.evaluation.rollouts import child_sequence
 from dockrl.evaluation.tasks.registry import PERCEPTIONS, Task, get_task
+from dockrl.io.outputs import refuse_overlap
 from dockrl.progress import Progress, Tally
 
 #: Simulated time between two action commands (s); the dataset's fps is its inverse.
@@ -251,6 +252,8 @@ def record_demonstrations(
         msg = f"teleop-sim: suboptimal_prob: {err}"
         raise PipelineError(msg) from err
     out = Path(out_dir)
+    if overwrite:  # deletes the MCAP files there: never in /, home or around the cwd
+        refuse_overlap(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
         stale = sorted(out.glob("*.mcap"))

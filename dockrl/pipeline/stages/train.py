@@ -252,10 +252,11 @@ def train_policy(
 ) -> TrainResult:
     """Train on a discretized dataset and write the policy and ``fields.png`` to ``out``.
 
-    A non-empty ``out`` is refused before training unless ``overwrite``.
+    A non-empty ``out`` is refused before training unless ``overwrite``, and an
+    ``out`` that contains ``dataset`` always (:func:`~dockrl.io.outputs.refuse_existing`).
     """
     cfg = cfg or TrainConfig()
-    refuse_existing(out, overwrite)
+    refuse_existing(out, overwrite, inputs=[dataset])
     data = load_training_data(dataset, include_augmented=not cfg.exclude_augmented)
     policy = fit_policy(data, cfg, progress)
     out_dir = policy.save(out, overwrite=overwrite)
