@@ -34,16 +34,42 @@ def json_value(value: Any, where: str) -> Any:
 
 
 def list_files(src: Path, exclude: Sequence[str]) -> list[str]:
-    """Sorted POSIX paths of the files under ``src``, minus the ``exclude`` glob patterns."""
+    """Sorted POSIX paths of the files under ``src``, minus the ``exclude`` glob patterns.
+
+    The hub stores only the dataset: a symlink to a regular file inside ``src``
+    is listed (and stored as the file it points to); any other symlink (to
+    outside ``src``, to a directory, dangling) and anything that is neither a
+    directory nor a regular file (a fifo, a device) is a HubError naming it.
+    """
+    root = Path(os.path.realpath(src))
     out = []
-    for path in src.rglob("*"):
-        if not path.is_file():
-            continue
-        rel = path.relative_to(src).as_posix()
-        if any(fnmatch.fnmatchcase(rel, pat) for pat in exclude):
-            continue
-        out.append(rel)
+    for parent, dirs, names in os.walk(src):
+        for name in sorted([*dirs, *names]):
+            path = Path(parent) / name
+            rel = path.relative_to(src).as_posix()
+            if any(fnmatch.fnmatchcase(rel, pat) for pat in exclude):
+                continue
+            if path.is_symlink():
+                _check_link(path, root)
+            elif path.is_dir():
+                continue
+            elif not path.is_file():
+                msg = f"{path}: not a regular file or directory; the hub stores only those"
+                raise HubError(msg)
+            if name in names:
+                out.append(rel)
     return sorted(out)
+
+
+def _check_link(path: Path, root: Path) -> None:
+    """HubError unless the symlink ``path`` points at a regular file inside ``root``."""
+    target = Path(os.path.realpath(path))
+    if root not in target.parents:
+        msg = f"{path}: a symlink to {target}, outside the dataset; the hub stores only the dataset"
+        raise HubError(msg)
+    if not target.is_file():
+        msg = f"{path}: a symlink to {target}, not a regular file; the hub stores only files"
+        raise HubError(msg)
 
 
 def read_sidecar(src: Path) -> dict[str, Any] | None:

@@ -22,7 +22,9 @@ ENV_HUB = "DOCKRL_HUB"
 FORMAT = 1
 DEFAULT_BRANCH = "main"
 
-_NAME = r"[A-Za-z0-9][A-Za-z0-9._-]*"
+#: The longest repo part (org, name), branch or tag: far below a file name's 255 bytes.
+MAX_NAME = 100
+_NAME = rf"[A-Za-z0-9][A-Za-z0-9._-]{{0,{MAX_NAME - 1}}}"
 REPO_RE = re.compile(rf"^{_NAME}/{_NAME}$")
 NAME_RE = re.compile(rf"^{_NAME}$")
 
@@ -50,6 +52,9 @@ def parse_ref(spec: str) -> tuple[str, str | None]:
     if sep and not rev:
         msg = f"{spec}: revision: empty after '@'"
         raise RevisionNotFoundError(msg)
+    if len(rev) > MAX_NAME:  # no branch, tag or id is longer (an id is 64)
+        msg = f"{_shown(spec)}: revision: longer than {MAX_NAME} characters, no such ref"
+        raise RevisionNotFoundError(msg)
     return repo, (rev if sep else None)
 
 
@@ -60,16 +65,34 @@ def check_repo_name(repo: str) -> str:
     'lab/dock-forward'
     """
     if not REPO_RE.match(repo) or ".." in repo:
-        msg = f"{repo}: repo: not of the form org/name (letters, digits, '.', '_', '-')"
+        msg = (
+            f"{_shown(repo)}: repo: not of the form org/name (letters, digits, '.', '_', '-';"
+            f" each part at most {MAX_NAME} characters)"
+        )
         raise HubError(msg)
     return repo
 
 
 def check_name(name: str, kind: str) -> str:
+    """Return a branch or tag ``name`` if valid (the repo parts' rule, not a hash); else HubError.
+
+    >>> check_name("v1", "tag")
+    'v1'
+    """
     if not NAME_RE.match(name) or ".." in name or is_sha256(name):
-        msg = f"{name}: {kind}: invalid name (letters, digits, '.', '_', '-'; not a hash)"
+        msg = (
+            f"{_shown(name)}: {kind}: invalid name (letters, digits, '.', '_', '-';"
+            f" at most {MAX_NAME} characters; not a hash)"
+        )
         raise HubError(msg)
     return name
+
+
+def _shown(text: str, limit: int = 2 * MAX_NAME) -> str:
+    """``text`` cut for an error line (a 3000-character name is not echoed whole)."""
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}… ({len(text)} characters)"
 
 
 def canonical_json(obj: Any) -> bytes:

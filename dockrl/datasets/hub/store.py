@@ -16,9 +16,11 @@ A revision id is the sha256 of its canonical manifest: every file's path,
 sha256 and size, plus the lineage (parents, stage, parameters, input hashes,
 dockrl version, time, message). The hub writes the lineage into the stored
 ``meta/dockrl.json`` under ``"lineage"``. A commit writes objects, then the
-manifest, then moves refs, all under the lock: a crash at any point leaves
-the previous state intact (at most unreferenced objects, which ``gc``
-removes).
+manifest, then moves the branch and its tags in one step
+(:mod:`dockrl.datasets.hub.refs`), all under the lock: a crash at any point
+leaves the previous state or the new one, tags included (at most unreferenced
+objects, which ``gc`` removes). Names (repo, branch, tag) are checked before
+anything is written.
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ from dockrl.datasets.hub.model import (
     sha_bytes,
 )
 from dockrl.datasets.hub.objects import FileEntry, ObjectStore, sha256_file, write_atomic
+from dockrl.datasets.hub.refs import Moves, move_refs, read_refs
 from dockrl.errors import (
     DatasetError,
     HubCorruptError,
@@ -111,9 +114,6 @@ class Hub:
     def _rev_path(self, repo: str, rev_id: str) -> Path:
         return self._repo_dir(repo) / "revisions" / f"{rev_id}.json"
 
-    def _ref_path(self, repo: str, kind: str, name: str) -> Path:
-        return self._repo_dir(repo) / "refs" / kind / name
-
     @contextlib.contextmanager
     def _writing(self) -> Iterator[None]:
         """Hold the writer lock; on first entry, init the hub and clear dead writers' tmp/.
@@ -149,10 +149,11 @@ class Hub:
         return sorted(f"{o.name}/{n.name}" for o in base.iterdir() for n in o.iterdir())
 
     def _refs(self, repo: str, kind: str) -> dict[str, str]:
-        base = self._repo_dir(repo) / "refs" / kind
-        if not base.is_dir():
-            return {}
-        return {p.name: p.read_text(encoding="utf-8").strip() for p in sorted(base.iterdir())}
+        return read_refs(self._repo_dir(repo) / "refs", kind)
+
+    def _move_refs(self, repo: str, moves: Moves) -> None:
+        """Move a branch and its tags in one step (:mod:`dockrl.datasets.hub.refs`)."""
+        move_refs(self._repo_dir(repo) / "refs", moves, self.root / "tmp", checkpoint)
 
     def branches(self, repo: str) -> dict[str, str]:
         """Branch name → head revision id."""
@@ -207,9 +208,9 @@ class Hub:
     def _resolve_id(self, repo: str, rev: str, spec: str) -> str:
         for kind in ("heads", "tags"):
             if NAME_RE.match(rev) and ".." not in rev:
-                ref = self._ref_path(repo, kind, rev)
-                if ref.is_file():
-                    return ref.read_text(encoding="utf-8").strip()
+                found = self._refs(repo, kind).get(rev)
+                if found is not None:
+                    return found
         lowered = rev.lower()
         if len(lowered) >= MIN_PREFIX and all(c in "0123456789abcdef" for c in lowered):
             matches = [r for r in self._revision_ids(repo) if r.startswith(lowered)]
@@ -295,8 +296,9 @@ class Hub:
             inputs_v = json_value(dict(inputs) if inputs else None, f"{repo}: inputs")
         else:
             inputs_v = json_value(list(inputs), f"{repo}: inputs")
+        paths = list_files(src, exclude)  # refuses links out of the dataset before any read
         sidecar = read_sidecar(src)
-        paths = [p for p in list_files(src, exclude) if p != META_SIDECAR]
+        paths = [p for p in paths if p != META_SIDECAR]
         with self._writing():
             head = self.branches(repo).get(branch)
             if parents is None:
@@ -329,7 +331,7 @@ class Hub:
                 prev = self.load(repo, head)
                 same = (prev.tree, prev.stage, prev.params, prev.inputs)
                 if same == (tree, stage, params_v, inputs_v):
-                    self._write_tags(repo, tags, prev.id)
+                    self._move_refs(repo, {"tags": dict.fromkeys(tags, prev.id)})
                     return prev
             lineage = {
                 "repo": repo,
@@ -358,8 +360,7 @@ class Hub:
             self._check_tags(repo, tags, rev_id)
             write_atomic(self._rev_path(repo, rev_id), raw, self.root / "tmp", mode=0o444)
             checkpoint("revision")
-            self._write_ref(repo, "heads", branch, rev_id)
-            self._write_tags(repo, tags, rev_id)
+            self._move_refs(repo, {"heads": {branch: rev_id}, "tags": dict.fromkeys(tags, rev_id)})
             return self.load(repo, rev_id)
 
     def _parent_id(self, repo: str, ref: str) -> str:
@@ -383,10 +384,6 @@ class Hub:
             tmp.unlink(missing_ok=True)
         return entry
 
-    def _write_ref(self, repo: str, kind: str, name: str, rev_id: str) -> None:
-        data = f"{rev_id}\n".encode()
-        write_atomic(self._ref_path(repo, kind, name), data, self.root / "tmp")
-
     def _check_tags(self, repo: str, tags: Sequence[str], rev_id: str | None) -> None:
         """HubError if a tag exists on another revision than ``rev_id`` (tags never move).
 
@@ -399,10 +396,6 @@ class Hub:
                 msg = f"{repo}@{name}: tag: already exists (on {existing[:12]})"
                 raise HubError(msg)
 
-    def _write_tags(self, repo: str, tags: Sequence[str], rev_id: str) -> None:
-        for name in tags:
-            self._write_ref(repo, "tags", name, rev_id)
-
     def tag(self, ref: str, name: str) -> Revision:
         """Tag the revision ``ref`` as ``name`` (tags never move: HubError if taken)."""
         check_name(name, "tag")
@@ -412,7 +405,7 @@ class Hub:
             if existing is not None and existing != rev.id:
                 msg = f"{rev.repo}@{name}: tag: already exists (on {existing[:12]})"
                 raise HubError(msg)
-            self._write_ref(rev.repo, "tags", name, rev.id)
+            self._move_refs(rev.repo, {"tags": {name: rev.id}})
             return rev
 
     def create_branch(self, ref: str, name: str) -> Revision:
@@ -423,7 +416,7 @@ class Hub:
             if name in self.branches(rev.repo):
                 msg = f"{rev.repo}@{name}: branch: already exists"
                 raise HubError(msg)
-            self._write_ref(rev.repo, "heads", name, rev.id)
+            self._move_refs(rev.repo, {"heads": {name: rev.id}})
             return rev
 
     # --- checkouts ----------------------------------------------------------
@@ -586,7 +579,8 @@ class Hub:
 
 def checkpoint(point: str) -> None:
     """A commit's crash-consistency points (``objects`` stored, ``revision``
-    written, before the branch moves); nothing happens here. Crash tests replace
+    written, before the refs move; ``refs``: the branch and tags' journal written,
+    before the ref files are rewritten); nothing happens here. Crash tests replace
     this function in their own process to stop a commit there."""
     del point
 

@@ -413,7 +413,7 @@ hub = Hub({root!r}, lock_timeout=60)
 tmp = Path({tmp!r})
 for i in range({n}):
     src = make_dataset(tmp / f"{{i}}", offset=float({offset} + i))
-    hub.commit("lab/dock", src, message=f"{offset}-{{i}}")
+    hub.commit("lab/dock", src, message=f"{offset}-{{i}}", tags=[f"t{offset}-{{i}}"])
 """
 
 
@@ -445,9 +445,11 @@ def test_two_processes_committing_at_once_lose_nothing(hub: Hub, tmp_path: Path)
     assert hub.verify().ok
 
 
-@pytest.mark.parametrize("point", ["objects", "revision"])
+@pytest.mark.parametrize("point", ["objects", "revision", "refs"])
 def test_kill_9_mid_commit_leaves_the_hub_consistent(hub: Hub, tmp_path: Path, point: str) -> None:
-    base = hub.commit("lab/dock", make_dataset(tmp_path / "ds"), message="base")
+    """Killed before the refs' journal is in place: the old branch and tags; after:
+    the new branch and its tag together (never one without the other)."""
+    base = hub.commit("lab/dock", make_dataset(tmp_path / "ds"), message="base", tags=["v0"])
     marker = tmp_path / "paused"
     proc = _committer(hub, tmp_path / "p", 50, 1, pause=(point, str(marker)))
     deadline = time.monotonic() + 60
@@ -457,16 +459,24 @@ def test_kill_9_mid_commit_leaves_the_hub_consistent(hub: Hub, tmp_path: Path, p
         time.sleep(0.02)
     os.kill(proc.pid, signal.SIGKILL)
     assert proc.wait(timeout=10) == -signal.SIGKILL
-    assert hub.branches("lab/dock") == {"main": base.id}
+    head = hub.branches("lab/dock")["main"]
+    if point == "refs":  # the journal is the commit point: both moved
+        assert head != base.id and hub.tags("lab/dock") == {"t50-0": head, "v0": base.id}
+        assert hub.resolve("lab/dock@t50-0").message == "50-0"
+    else:
+        assert head == base.id and hub.tags("lab/dock") == {"v0": base.id}
     assert hub.verify().ok
     after = Hub(hub.root, lock_timeout=2.0).commit(
         "lab/dock", make_dataset(tmp_path / "n", offset=3), message="next"
     )
-    assert after.parents == (base.id,)
+    assert after.parents == (head,)
     assert not any((hub.root / "tmp").iterdir())
+    assert not (hub.root / "repos" / "lab" / "dock" / "refs" / "pending.json").exists()
+    assert (hub.root / "repos/lab/dock/refs/tags" / "t50-0").is_file() == (point == "refs")
     hub.gc()
     assert hub.verify().ok
-    assert [r.message for r in hub.log("lab/dock")] == ["next", "base"]
+    done = ["50-0"] if point == "refs" else []
+    assert [r.message for r in hub.log("lab/dock")] == ["next", *done, "base"]
 
 
 # --- the real lerobot reads hub checkouts -------------------------------------------
