@@ -110,6 +110,10 @@ class ReportError(EvaluationError):
     """A report (tables, figures) is malformed or cannot be written."""
 
 
+class TaskFileError(EvaluationError):
+    """A task file (docs/tasks.md) is invalid, or its env, hooks or operator misbehave."""
+
+
 class ViewerError(DockrlError):
     """The dataset viewer (``dockrl view``) cannot be written."""
 

@@ -48,11 +48,13 @@ def format_summary(s: dict[str, Any]) -> list[str]:
 
 @click.command(name="evaluate")
 @click.argument("policy", type=click.Path(path_type=Path))
+@click.option("--env", "env", default=None, type=choices.task_choice(), help="A registered task.")
 @click.option(
-    "--env",
-    "env",
-    required=True,
-    type=choices.task_choice(),
+    "--task",
+    "task",
+    default=None,
+    help="A task file (TOML, docs/tasks.md) or a registered task id; default with neither: "
+    "the task the policy's data came from.",
 )
 @click.option("--episodes", required=True, type=click.IntRange(min=1), help="Test trials.")
 @click.option("--seed", default=default_of(evaluate, "seed"), show_default=True, type=int)
@@ -104,7 +106,8 @@ def format_summary(s: dict[str, Any]) -> list[str]:
 @click.option("--overwrite", is_flag=True, help="Replace an existing --out / --json.")
 def command(
     policy: Path,
-    env: str,
+    env: str | None,
+    task: str | None,
     episodes: int,
     seed: int,
     json_path: Path | None,
@@ -123,6 +126,9 @@ def command(
     from dockrl.commands.parsing import parse_episode_list
     from dockrl.pipeline.stages.evaluate import load_start_list
 
+    if env is not None and task is not None:
+        msg = "--task: give --env ID or --task FILE, not both"
+        raise PipelineError(msg)
     plots = parse_episode_list(plot_episodes)
     bad = [i for i in plots if i >= episodes]
     if bad:
@@ -135,7 +141,7 @@ def command(
     with ProgressDisplay() as progress:
         out = evaluate(
             policy,
-            env,
+            task if task is not None else env,
             episodes,
             seed=seed,
             workers=workers,
@@ -151,6 +157,8 @@ def command(
             address=address,
             overwrite=overwrite,
         )
+    for warning in out.warnings:
+        click.echo(f"warning: {warning}", err=True)
     for line in format_summary(out.summary):
         click.echo(line)
     if out.json_path is not None:

@@ -10,7 +10,14 @@ and start options, teleop's tasks, evaluate's docking envs and landmarks,
 refine's scenarios, the CLI's ``--env`` choices) reads :data:`TASKS`.
 
 Adding a task is one :func:`register_task` call (tests use
-:func:`registered_task`, which also removes it again).
+:func:`registered_task`, which also removes it again). A task file
+(docs/tasks.md) becomes a :class:`Task` through :func:`task_from_definition`
+(``definition`` set: its env is built by
+:class:`~dockrl.evaluation.tasks.gym_task.TaskEnvFactory`, not by a gymnasium
+id); :func:`resolve_task` takes a registered id or a task file's path. Other
+packages register tasks through the entry-point group :data:`ENTRY_POINT_GROUP`
+(an entry point loads to a :class:`Task`, a task file's path, or a callable
+returning either), read on first use of the registry.
 
 >>> get_task("dock-forward").gym_id
 'dockrl/DockForward-v0'
@@ -23,9 +30,10 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-from dockrl.errors import EvaluationError
+from dockrl.errors import EvaluationError, TaskFileError
 from dockrl.evaluation.envs.docking.perceived import backward_perceived_pose, forward_perceived_pose
 from dockrl.evaluation.envs.docking.scenario import (
     BACKWARD,
@@ -35,6 +43,9 @@ from dockrl.evaluation.envs.docking.scenario import (
     RIGHT_ID,
     Scenario,
 )
+
+if TYPE_CHECKING:
+    from dockrl.evaluation.tasks.task_file import TaskDefinition
 
 PerceivedPose = Callable[[Sequence[float | None]], list[float | None]]
 
@@ -68,6 +79,8 @@ class Task:
     #: states may hold NaN (a marker not detected); ingest's ``allow_nan``
     allow_nan: bool = False
     perceived_pose: PerceivedPose | None = None
+    #: the parsed task file of a task-file task (None for dockrl's own envs)
+    definition: TaskDefinition | None = None
 
     def __post_init__(self) -> None:
         if len(self.state_units) != len(self.state_names):
@@ -94,18 +107,88 @@ class Task:
 #: CLI id -> task, in registration order.
 TASKS: dict[str, Task] = {}
 
+#: The Python entry-point group other packages register tasks in.
+ENTRY_POINT_GROUP = "dockrl.tasks"
+_plugins_loaded = False
+
 
 def register_task(task: Task) -> Task:
-    """Add ``task`` (and its gymnasium id); an id already taken is an error."""
+    """Add ``task`` (and its gymnasium id, unless a task file's); a taken id is an error."""
     import gymnasium as gym
 
     if task.id in TASKS:
         msg = f"task: {task.id!r} is already registered"
         raise EvaluationError(msg)
     TASKS[task.id] = task
-    if task.gym_id not in gym.registry:
+    if task.definition is None and task.gym_id not in gym.registry:
         gym.register(id=task.gym_id, entry_point=task.entry_point)
     return task
+
+
+def task_from_definition(definition: TaskDefinition) -> Task:
+    """The :class:`Task` of a parsed task file (its env comes from the definition)."""
+    from dockrl.evaluation.tasks.gym_task import GYM_PREFIX, TaskEnvFactory
+
+    return Task(
+        definition.name,
+        GYM_PREFIX + definition.name,
+        TaskEnvFactory(definition),
+        definition.state_names,
+        definition.state_units,
+        preset="",
+        task_text=definition.description or definition.name,
+        definition=definition,
+    )
+
+
+def _plugin_task(value: Any, where: str) -> Task:
+    from dockrl.evaluation.tasks.task_file import TaskDefinition, load_task_file
+
+    if callable(value) and not isinstance(value, Task):
+        value = value()
+    if isinstance(value, str | Path):
+        value = load_task_file(value)
+    if isinstance(value, TaskDefinition):
+        value = task_from_definition(value)
+    if not isinstance(value, Task):
+        msg = (
+            f"{where}: expected a Task, a task file path or a callable, got {type(value).__name__}"
+        )
+        raise TaskFileError(msg)
+    return value
+
+
+def load_plugins() -> list[str]:
+    """Register the tasks of the ``dockrl.tasks`` entry points (once); returns their ids."""
+    global _plugins_loaded
+    if _plugins_loaded:
+        return []
+    _plugins_loaded = True
+    from importlib.metadata import entry_points
+
+    added = []
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        where = f"entry point {ENTRY_POINT_GROUP}:{ep.name} ({ep.value})"
+        try:
+            value = ep.load()
+        except Exception as err:
+            msg = f"{where}: cannot import it ({err})"
+            raise TaskFileError(msg) from err
+        task = _plugin_task(value, where)
+        if task.id not in TASKS:
+            register_task(task)
+            added.append(task.id)
+    return added
+
+
+def resolve_task(name: str | Path, *, field: str = "task") -> Task:
+    """A registered task id (or gymnasium id), or a task file's path (``*.toml``)."""
+    from dockrl.evaluation.tasks.task_file import load_task_file
+
+    text = str(name)
+    if text.endswith(".toml") or Path(text).is_file():
+        return task_from_definition(load_task_file(text))
+    return get_task(text, field=field)
 
 
 @contextlib.contextmanager
@@ -128,6 +211,7 @@ def get_task(name: str, *, docking: bool = False, field: str = "env") -> Task:
 
     Errors name ``field`` (the parameter) and the choices.
     """
+    load_plugins()
     task = TASKS.get(name) or next((t for t in TASKS.values() if t.gym_id == name), None)
     if task is None or (docking and not task.docking):
         kind = "docking task" if docking else "task"
@@ -139,11 +223,13 @@ def get_task(name: str, *, docking: bool = False, field: str = "env") -> Task:
 
 def task_for_gym_id(gym_id: str) -> Task | None:
     """The registered task of a gymnasium id, if any."""
+    load_plugins()
     return next((t for t in TASKS.values() if t.gym_id == gym_id), None)
 
 
 def tasks(*, docking: bool = False) -> list[Task]:
     """Registered tasks sorted by id (docking tasks only with ``docking``)."""
+    load_plugins()
     return sorted((t for t in TASKS.values() if t.docking or not docking), key=lambda t: t.id)
 
 
@@ -190,3 +276,45 @@ for _task in (
     ),
 ):
     register_task(_task)
+
+
+def task_record_of(task: Task) -> dict[str, Any]:
+    """What a dataset's sidecar and a policy keep of ``task`` (its ``task`` key): a task
+    file's content, env, kwargs and versions, or a built-in task's id and gymnasium id."""
+    if task.definition is not None:
+        from dockrl.evaluation.tasks.gym_task import task_record
+
+        return task_record(task.definition)
+    import gymnasium
+
+    return {"name": task.id, "env_id": task.gym_id, "gymnasium_version": gymnasium.__version__}
+
+
+def recorded_task(record: Any, where: str) -> Task:
+    """The task of a :func:`task_record_of` record (``where`` names its holder)."""
+    from dockrl.evaluation.tasks.task_file import parse_task_text
+
+    if not isinstance(record, dict) or not isinstance(record.get("name"), str):
+        msg = f"{where}: task: expected an object with a name, got {record!r}"
+        raise TaskFileError(msg)
+    content = record.get("content")
+    if isinstance(content, str):
+        source = f"{where}: task {record['name']} ({record.get('file') or 'task.toml'})"
+        return task_from_definition(parse_task_text(content, source))
+    return get_task(record["name"], field=f"{where}: task")
+
+
+def task_mismatch(given: Task, record: Any, where: str) -> str | None:
+    """A warning naming both tasks when ``given`` is not the task ``record`` describes."""
+    if not isinstance(record, dict):
+        return None
+    mine = task_record_of(given)
+    keys = ("name", "content", "env_id", "entry_point", "kwargs", "max_episode_steps")
+    differ = [k for k in keys if k in record and mine.get(k) != record.get(k)]
+    if not differ:
+        return None
+    return (
+        f"task {given.id!r} ({mine.get('env_id') or mine.get('entry_point')}) differs from the"
+        f" task {record.get('name')!r} ({record.get('env_id') or record.get('entry_point')})"
+        f" recorded in {where} ({', '.join(differ)} differ)"
+    )

@@ -22,7 +22,14 @@ from dockrl.evaluation.rollouts import (
     EvaluationResult,
     evaluate_policy,
 )
-from dockrl.evaluation.tasks.registry import PERCEPTIONS, Task, get_task, task_for_gym_id
+from dockrl.evaluation.tasks.registry import (
+    PERCEPTIONS,
+    Task,
+    recorded_task,
+    resolve_task,
+    task_for_gym_id,
+    task_mismatch,
+)
 from dockrl.executors import Executor, using_executor
 from dockrl.io.outputs import refuse_existing
 from dockrl.progress import Progress
@@ -52,12 +59,14 @@ def load_start_list(path: str | Path) -> list[list[float]]:
     return [[float(v) for v in p] for p in data]
 
 
-def env_kwargs(env: str, perception: str) -> dict[str, Any]:
+def env_kwargs(env: str | Task, perception: str) -> dict[str, Any]:
     """gymnasium.make keyword arguments of ``env`` for a perception mode."""
     if perception not in PERCEPTIONS:
         msg = f"perception: unknown mode {perception!r} (known: {', '.join(PERCEPTIONS)})"
         raise PipelineError(msg)
-    if _task(env).docking:
+    task = _task(env)
+    env = task.id
+    if task.docking:
         return {"perception": perception}
     if perception != "analytic":
         msg = f"perception: {env} has no camera; only docking envs take {perception!r}"
@@ -74,17 +83,60 @@ class EvaluateOutput:
     output: Path | None = None  # ``out_dir``, None without one
     json_path: Path | None = None
     plots: list[Path] = field(default_factory=list)
+    #: e.g. the given task differs from the one the policy was trained for
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def trajectories(self) -> Path | None:
         return self.output / TRAJECTORIES if self.output is not None else None
 
 
-def _task(env: str) -> Task:
+def _task(env: str | Path | Task) -> Task:
+    if isinstance(env, Task):
+        return env
     try:
-        return get_task(env, field="env")
+        return resolve_task(env, field="env")
     except EvaluationError as err:
         raise PipelineError(str(err)) from err
+
+
+def policy_task(pol: Any, given: str | Path | Task | None, where: str) -> tuple[Task, list[str]]:
+    """The task to evaluate ``pol`` on: ``given``, else the one its training data came
+    from (``source.task``); a given task that differs from the recorded one is a warning
+    naming both. A task file's state names and labels must be the policy's."""
+    recorded = (getattr(pol, "source", None) or {}).get("task")
+    if given is None:
+        if recorded is None:
+            msg = f"{where}: task: the policy records no task; pass --task FILE or --env ID"
+            raise PipelineError(msg)
+        task = recorded_task(recorded, where)
+        warnings: list[str] = []
+    else:
+        task = _task(given)
+        warning = task_mismatch(task, recorded, where)
+        warnings = [warning] if warning else []
+    check_policy_fits(pol, task, where)
+    return task, warnings
+
+
+def check_policy_fits(pol: Any, task: Task, where: str) -> None:
+    """A task file's state components must be the policy's variables (in order) and
+    every policy action one of the task's labels."""
+    d = task.definition
+    spec = getattr(pol, "discretizer_spec", None)
+    if d is None or not isinstance(spec, dict):
+        return
+    comps = [str(v.get("component", v.get("name"))) for v in spec.get("variables", [])]
+    if comps != list(d.state_names):
+        msg = (
+            f"{d.source}: state: components {list(d.state_names)} are not the variables"
+            f" {comps} of the policy {where} (same names, same order)"
+        )
+        raise PipelineError(msg)
+    unknown = [a for a in getattr(pol, "action_names", []) if a not in d.actions]
+    if unknown:
+        msg = f"{d.source}: actions: the policy {where} has labels {unknown} the task lacks"
+        raise PipelineError(msg)
 
 
 def add_perceived_poses(record: EpisodeRecord, env_id: str) -> None:
@@ -97,10 +149,23 @@ def add_perceived_poses(record: EpisodeRecord, env_id: str) -> None:
         record.perceived_poses = [to_pose(s) for s in record.perceived]
 
 
-def plot_episode(record: EpisodeRecord, env_id: str, path: Path, *, title: str = "") -> Path:
-    """Fig. 8 of one evaluated episode (perceived poses reconstructed from the states)."""
+def plot_episode(
+    record: EpisodeRecord,
+    env_id: str,
+    path: Path,
+    *,
+    title: str = "",
+    task: Task | None = None,
+) -> Path:
+    """Fig. 8 of one evaluated episode (perceived poses reconstructed from the states);
+    a task file's episode is drawn as its state-space path."""
     from dockrl.evaluation.plots.trajectory import save_trajectory_plot, trajectory_figure
 
+    if task is not None and task.definition is not None:
+        from dockrl.evaluation.plots.state_path import state_path_figure
+
+        fig = state_path_figure(record.perceived, task.state_names, title=title)
+        return save_trajectory_plot(fig, path)
     task = task_for_gym_id(env_id)
     grid = task is None or task.perceived_pose is None
     if not record.perceived_poses:
@@ -147,7 +212,7 @@ def load_policy(policy_dir: str | Path) -> Any:
 
 def _run(
     pol: Any,
-    env: str,
+    env: Any,
     n_episodes: int,
     seed: int | None,
     workers: int,
@@ -177,7 +242,7 @@ def _run(
 
 def evaluate(
     policy: str | Path | Any,
-    env: str,
+    env: str | Path | Task | None,
     n_episodes: int,
     *,
     seed: int | None = 0,
@@ -207,11 +272,16 @@ def evaluate(
     ``greedy=True`` is a shorthand for ``selection="greedy"`` (``False`` keeps
     ``selection``). A non-empty ``out_dir`` or an existing ``json_path`` is
     refused before any episode runs unless ``overwrite``.
+
+    ``env``: a task id, a task file's path or a :class:`Task`; None takes the
+    task the policy's data came from (``source.task``). A task file's episodes
+    run in envs each worker builds from the file
+    (:class:`~dockrl.evaluation.tasks.gym_task.TaskEnvFactory`).
     """
     if greedy:
         selection = "greedy"
-    task = _task(env)
-    kwargs = env_kwargs(env, perception)
+    given = _task(env) if env is not None else None
+    kwargs = env_kwargs(given, perception) if given is not None else {}
     bad = [i for i in plot_episodes if not 0 <= i < n_episodes]
     if bad:
         msg = f"plot_episodes: {bad} outside the {n_episodes} evaluated episodes"
@@ -223,10 +293,14 @@ def evaluate(
         if target is not None:
             refuse_existing(target, overwrite)
     pol = load_policy(policy) if isinstance(policy, str | Path) else policy
+    task, warnings = policy_task(pol, given, str(policy) if isinstance(policy, str | Path) else "")
+    if given is None:
+        kwargs = env_kwargs(task, perception)
+    run_env: Any = task.entry_point if task.definition is not None else task.id
     with using_executor(executor, workers=workers, address=address) as ex:
         result = _run(
             pol,
-            env,
+            run_env,
             n_episodes,
             seed,
             workers,
@@ -244,8 +318,10 @@ def evaluate(
         seed=seed,
         perception=perception if task.docking else None,
         action_selection=selection,
+        task=task.id,
+        warnings=warnings,
     )
-    output = EvaluateOutput(result, summary)
+    output = EvaluateOutput(result, summary, warnings=warnings)
     if out_dir is not None:
         out = Path(out_dir)
         output.output = out
@@ -255,11 +331,12 @@ def evaluate(
         result.save_trajectories(out / TRAJECTORIES)
         for i in plot_episodes:
             rec = result.episodes[i]
-            title = (
-                f"{env} episode {i}: {rec.outcome}, {rec.steps} steps (red true, blue perceived)"
-            )
+            what = "state path" if task.definition else "red true, blue perceived"
+            title = f"{task.id} episode {i}: {rec.outcome}, {rec.steps} steps ({what})"
             output.plots.append(
-                plot_episode(rec, result.env_id, out / f"fig8_episode_{i}.png", title=title)
+                plot_episode(
+                    rec, result.env_id, out / f"fig8_episode_{i}.png", title=title, task=task
+                )
             )
     if json_path is not None:
         output.json_path = write_json(Path(json_path), summary)

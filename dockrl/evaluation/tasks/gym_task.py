@@ -1,0 +1,342 @@
+"""A task file's environment: any Gymnasium env behind dockrl's task conventions.
+
+:class:`TaskEnv` wraps the env a :class:`~dockrl.evaluation.tasks.task_file.TaskDefinition`
+names and speaks what dockrl's rollouts and recorders expect of a task env:
+
+- ``action_names`` and ``step(index)``: the policy's action index becomes the
+  file's Discrete index or Box vector (checked against the action space);
+- ``to_state(obs)``: the state components of the file, in its order (paths
+  into Box / Dict / Discrete observations, differences, or a hook);
+- ``info["outcome"]`` / ``info["abort_reason"]`` at the end of an episode (the
+  ``[outcome]`` table), ``info["true_pose"]`` = the state (the state-space path
+  evaluate plots);
+- an exception inside the env's ``reset`` / ``step`` is one
+  :class:`~dockrl.errors.TaskFileError` naming the file, the env and the step.
+
+:class:`TaskEnvFactory` is the picklable zero-argument factory an executor's
+worker calls: it holds the definition (data), never an env.
+
+>>> from dockrl.evaluation.tasks.task_file import EXAMPLE, parse_task_text
+>>> env = TaskEnvFactory(parse_task_text(EXAMPLE, "task.toml"))()
+>>> obs, info = env.reset(seed=0)
+>>> env.action_names, len(info["true_pose"])
+(('LEFT', 'RIGHT'), 2)
+>>> env.close()
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.util
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dockrl.errors import DockrlError, TaskFileError
+from dockrl.evaluation.tasks.task_file import StateComponent, TaskDefinition
+
+#: Gymnasium id prefix of task-file tasks registered in dockrl's task registry.
+GYM_PREFIX = "dockrl-task/"
+
+
+def load_object(spec: str, base_dir: str, where: str, key: str) -> Any:
+    """``"package.module:name"`` or ``"file.py:name"`` (relative to ``base_dir``).
+
+    Errors name the task file and key, e.g. ``task.toml: operator.function:
+    cannot import 'nope' (No module named 'nope')``.
+    """
+    module_part, _, attr = spec.rpartition(":")
+    if not module_part or not attr:
+        msg = f"{where}: {key}: {spec!r}: expected 'package.module:name' or 'file.py:name'"
+        raise TaskFileError(msg)
+    try:
+        if module_part.endswith(".py"):
+            module = _load_file_module(Path(base_dir) / module_part)
+        else:
+            module = importlib.import_module(module_part)
+    except (ImportError, OSError, SyntaxError) as err:
+        msg = f"{where}: {key}: cannot import {module_part!r} ({err})"
+        raise TaskFileError(msg) from err
+    obj = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            msg = f"{where}: {key}: {module_part!r} has no {attr!r}"
+            raise TaskFileError(msg)
+        obj = getattr(obj, part)
+    return obj
+
+
+def _load_file_module(path: Path) -> Any:
+    resolved = path.resolve()
+    name = "dockrl_task_" + hashlib.sha1(str(resolved).encode()).hexdigest()[:12]
+    if name in sys.modules:
+        return sys.modules[name]
+    if not resolved.is_file():
+        msg = f"no such file {path}"
+        raise ImportError(msg)
+    spec = importlib.util.spec_from_file_location(name, resolved)
+    if spec is None or spec.loader is None:  # pragma: no cover - a .py path always has one
+        msg = f"cannot load {path}"
+        raise ImportError(msg)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        sys.modules.pop(name, None)
+        raise
+    return module
+
+
+def _lookup(obs: Any, path: tuple[str | int, ...], where: str, key: str) -> float:
+    value = obs
+    shown = "observation"
+    for step in path[1:]:
+        try:
+            if isinstance(step, str):
+                if not isinstance(value, Mapping):
+                    raise KeyError(step)
+                value = value[step]
+                shown += f".{step}" if shown != "observation" else f"[{step!r}]"
+            else:
+                value = np.asarray(value).reshape(-1)[step] if np.ndim(value) else value[step]
+                shown += f"[{step}]"
+        except (KeyError, IndexError, TypeError):
+            have = sorted(value) if isinstance(value, Mapping) else f"shape {np.shape(value)}"
+            msg = f"{where}: {key}: {shown} has no {step!r} (the observation has {have})"
+            raise TaskFileError(msg) from None
+    if isinstance(value, Mapping) or np.size(value) != 1:
+        msg = f"{where}: {key}: {shown} is not one number (shape {np.shape(value)})"
+        raise TaskFileError(msg)
+    return float(np.asarray(value, dtype=np.float64).reshape(-1)[0])
+
+
+def component_value(comp: StateComponent, obs: Any, where: str) -> float:
+    """The value of one state component in observation ``obs``."""
+    key = f"state.{comp.name}"
+    values = [_lookup(obs, p, where, key) for p in comp.paths]
+    return values[0] - values[1] if len(values) == 2 else values[0]
+
+
+def make_base_env(d: TaskDefinition) -> Any:
+    """The env the file names (``gymnasium.make`` or the entry point), with its time limit."""
+    import gymnasium
+
+    kwargs = dict(d.kwargs)
+    if d.entry_point is not None:
+        creator = load_object(d.entry_point, d.base_dir, d.source, "env.entry_point")
+        try:
+            env = creator(**kwargs)
+        except DockrlError:
+            raise
+        except Exception as err:
+            msg = f"{d.source}: env.entry_point: {d.entry_point}(**kwargs) raised {err!r}"
+            raise TaskFileError(msg) from err
+        if d.max_episode_steps is not None:
+            env = gymnasium.wrappers.TimeLimit(env, d.max_episode_steps)
+        return env
+    if d.max_episode_steps is not None:
+        kwargs["max_episode_steps"] = d.max_episode_steps
+    try:
+        return gymnasium.make(str(d.env_id), **kwargs)
+    except (gymnasium.error.Error, ModuleNotFoundError, ImportError) as err:
+        msg = f"{d.source}: env.id: cannot make {d.env_id!r} ({err})"
+        raise TaskFileError(msg) from err
+    except TypeError as err:
+        msg = f"{d.source}: env.kwargs: {d.env_id} does not take them ({err})"
+        raise TaskFileError(msg) from err
+
+
+def _env_actions(d: TaskDefinition, space: Any) -> list[Any]:
+    """The env action of each label, checked against ``space`` (Discrete or Box)."""
+    import gymnasium
+
+    out: list[Any] = []
+    for label, value in d.actions.items():
+        key = f"actions.{label}"
+        if isinstance(space, gymnasium.spaces.Discrete):
+            if not isinstance(value, int):
+                msg = f"{d.source}: {key}: the action space is {space}; give an index"
+                raise TaskFileError(msg)
+            if not space.start <= value < space.start + space.n:
+                msg = f"{d.source}: {key}: index {value} is outside the action space {space}"
+                raise TaskFileError(msg)
+            out.append(np.int64(value))
+        elif isinstance(space, gymnasium.spaces.Box):
+            vec = np.asarray(value, dtype=space.dtype)
+            if isinstance(value, int) or vec.shape != space.shape:
+                shape = np.shape(value)
+                msg = f"{d.source}: {key}: shape {shape} does not fit the action space {space}"
+                raise TaskFileError(msg)
+            if not space.contains(vec):
+                msg = f"{d.source}: {key}: {list(value)} is outside the action space {space}"
+                raise TaskFileError(msg)
+            out.append(vec)
+        else:
+            msg = f"{d.source}: actions: action space {space} (only Discrete and Box)"
+            raise TaskFileError(msg)
+    return out
+
+
+class TaskEnv:
+    """A task file's env with dockrl's conventions (see the module docstring)."""
+
+    def __init__(self, definition: TaskDefinition) -> None:
+        self.definition = definition
+        self.env = make_base_env(definition)
+        self.action_names = definition.action_names
+        self._actions = _env_actions(definition, self.env.action_space)
+        hook = definition.state_hook
+        self._hook: Callable[[Any], Any] | None = (
+            load_object(hook, definition.base_dir, definition.source, "state.hook")
+            if hook
+            else None
+        )
+        self.spec = getattr(self.env, "spec", None)
+        self._steps = 0
+        self._seed: int | None = None
+
+    @property
+    def unwrapped(self) -> TaskEnv:
+        return self
+
+    @property
+    def action_space(self) -> Any:
+        return self.env.action_space
+
+    @property
+    def observation_space(self) -> Any:
+        return self.env.observation_space
+
+    def to_state(self, obs: Any) -> np.ndarray[Any, np.dtype[np.float64]]:
+        """The state components of ``obs`` in the file's order."""
+        d = self.definition
+        if self._hook is not None:
+            try:
+                values = np.asarray(self._hook(obs), dtype=np.float64).reshape(-1)
+            except Exception as err:
+                msg = f"{d.source}: state.hook: {d.state_hook} raised {err!r}"
+                raise TaskFileError(msg) from err
+            if values.size != len(d.state_names):
+                msg = (
+                    f"{d.source}: state.hook: returned {values.size} values for "
+                    f"{len(d.state_names)} names {list(d.state_names)}"
+                )
+                raise TaskFileError(msg)
+            return values
+        return np.array([component_value(c, obs, d.source) for c in d.state], dtype=np.float64)
+
+    def _call(self, what: str, fn: Callable[[], Any]) -> Any:
+        try:
+            return fn()
+        except DockrlError:
+            raise
+        except Exception as err:
+            d = self.definition
+            msg = (
+                f"{d.source}: env {d.env_label}: {what} raised {type(err).__name__}: {err}"
+                f" (reset seed {self._seed})"
+            )
+            raise TaskFileError(msg) from err
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        self._steps, self._seed = 0, seed
+        obs, info = self._call("reset", lambda: self.env.reset(seed=seed, options=options))
+        info = dict(info)
+        info["true_pose"] = self.to_state(obs).tolist()
+        return obs, info
+
+    def step(self, action: int) -> Any:
+        a = int(action)
+        if not 0 <= a < len(self._actions):
+            names = list(self.action_names)
+            msg = f"{self.definition.source}: actions: no action index {a} ({names})"
+            raise TaskFileError(msg)
+        self._steps += 1
+        obs, reward, terminated, truncated, info = self._call(
+            f"step {self._steps}", lambda: self.env.step(self._actions[a])
+        )
+        info = dict(info)
+        info["true_pose"] = self.to_state(obs).tolist()
+        outcome, reason = judge(self.definition, float(reward), terminated, truncated, info)
+        if outcome is not None:
+            info["outcome"], info["abort_reason"] = outcome, reason
+            terminated = terminated or not truncated  # an info-key end or a reward success
+        return obs, reward, bool(terminated), bool(truncated), info
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def judge(
+    d: TaskDefinition, reward: float, terminated: bool, truncated: bool, info: Mapping[str, Any]
+) -> tuple[str | None, str | None]:
+    """(outcome, abort reason) after one step, or (None, None) while the episode goes on.
+
+    Success first (``outcome.success``), then the ``info.<key>`` aborts, then
+    ``terminated`` / ``truncated`` (named by ``[outcome.aborts]``, else by the event).
+    """
+    events = {"terminated": bool(terminated), "truncated": bool(truncated)}
+    s = d.success
+    if s == "reward":
+        hit = d.reward_threshold is not None and reward >= d.reward_threshold
+    elif s.startswith("info."):
+        hit = bool(info.get(s[5:], False))
+    else:
+        hit = events[s]
+    if hit:
+        return "success", None
+    for event, reason in d.aborts.items():
+        if event.startswith("info.") and bool(info.get(event[5:], False)):
+            return "aborted", reason
+    for event in ("terminated", "truncated"):
+        if events[event]:
+            return "aborted", d.aborts.get(event, event)
+    return None, None
+
+
+@dataclass(frozen=True)
+class TaskEnvFactory:
+    """A picklable zero-argument factory of a task file's :class:`TaskEnv`."""
+
+    definition: TaskDefinition
+
+    @property
+    def env_id(self) -> str:
+        return GYM_PREFIX + self.definition.name
+
+    def __call__(self) -> TaskEnv:
+        return TaskEnv(self.definition)
+
+
+def check_task(d: TaskDefinition) -> None:
+    """Build the env once and read the state of a reset observation: a wrong env id,
+    entry point, state path, hook or action is an error before anything runs."""
+    env = TaskEnv(d)
+    try:
+        env.reset(seed=0)
+    finally:
+        env.close()
+
+
+def task_record(d: TaskDefinition) -> dict[str, Any]:
+    """:meth:`TaskDefinition.record` plus the Gymnasium and the env package's versions."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    import gymnasium
+
+    out = d.record()
+    out["gymnasium_version"] = gymnasium.__version__
+    label = d.entry_point or d.env_id or ""
+    package = label.split(":")[0].split(".")[0] if ":" in label else ""
+    if package and not package.endswith("py"):
+        try:
+            out["package_version"] = {package: version(package)}
+        except PackageNotFoundError:
+            out["package_version"] = {package: None}
+    return out
