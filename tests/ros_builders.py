@@ -109,15 +109,20 @@ def write_rosbag2(
     *,
     storage: str = "sqlite3",
     definitions: bool = True,
+    compression: str | None = None,
 ) -> Path:
     """A rosbag2 bag directory; ``definitions=False`` drops the message definitions
-    (as bags before Iron had none)."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    (as bags before Iron had none); ``compression``: ``"message"`` or ``"file"`` (zstd,
+    by rosbags' own writer)."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 
     store = _typestore("ros2")
     plugin = StoragePlugin.SQLITE3 if storage == "sqlite3" else StoragePlugin.MCAP
     conns: dict[str, Any] = {}
-    with Writer(path, version=8, storage_plugin=plugin) as writer:
+    bag = Writer(path, version=8, storage_plugin=plugin)
+    if compression is not None:
+        bag.set_compression(CompressionMode[compression.upper()], CompressionFormat.ZSTD)
+    with bag as writer:
         for m in messages:
             if m.topic not in conns:
                 conns[m.topic] = writer.add_connection(m.topic, m.msgtype, typestore=store)
@@ -129,6 +134,55 @@ def write_rosbag2(
             conn.execute("DELETE FROM message_definitions")
         conn.close()
     return path
+
+
+def _set_compression(meta: Path, mode: str, rename: dict[str, str]) -> None:
+    from ruamel.yaml import YAML
+
+    yaml = YAML(typ="safe", pure=True)
+    data = yaml.load(meta.read_text())
+    info = data["rosbag2_bagfile_information"]
+    info["compression_mode"], info["compression_format"] = mode, "zstd"
+    info["relative_file_paths"] = [rename.get(f, f) for f in info["relative_file_paths"]]
+    for entry in info.get("files") or []:
+        entry["path"] = rename.get(entry["path"], entry["path"])
+    with meta.open("w") as fh:
+        yaml.dump(data, fh)
+
+
+def compress_bag_files(bag: Path) -> Path:
+    """rosbag2's file mode done by hand, in place (on a copy): every storage file becomes
+    one zstd stream ``NAME.zstd`` and ``metadata.yaml`` says ``FILE`` / ``zstd`` and lists
+    the new names (what ``rosbag2_compression``'s SequentialCompressionWriter leaves)."""
+    import zstandard
+
+    rename: dict[str, str] = {}
+    for f in sorted(bag.iterdir()):
+        if f.name == "metadata.yaml" or f.suffix == ".zstd":
+            continue
+        with f.open("rb") as src, (f.parent / f"{f.name}.zstd").open("wb") as dst:
+            zstandard.ZstdCompressor().copy_stream(src, dst, size=f.stat().st_size)
+        f.unlink()
+        rename[f.name] = f"{f.name}.zstd"
+    _set_compression(bag / "metadata.yaml", "FILE", rename)
+    return bag
+
+
+def compress_db3_messages(bag: Path) -> Path:
+    """rosbag2's message mode done by hand, in place (on a copy): every payload of the
+    bag's ``.db3`` files becomes one zstd frame (with its content size, as
+    ``ZSTD_compress`` writes), and ``metadata.yaml`` says ``MESSAGE`` / ``zstd``."""
+    import zstandard
+
+    comp = zstandard.ZstdCompressor()
+    for db3 in sorted(bag.glob("*.db3")):
+        with sqlite3.connect(db3) as conn:
+            rows = conn.execute("SELECT id, data FROM messages").fetchall()
+            for mid, data in rows:
+                conn.execute("UPDATE messages SET data = ? WHERE id = ?", (comp.compress(data), mid))
+        conn.close()
+    _set_compression(bag / "metadata.yaml", "MESSAGE", {})
+    return bag
 
 
 def set_cdr_header(db3: Path, topic: str, header: bytes) -> None:

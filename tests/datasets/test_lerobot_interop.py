@@ -97,6 +97,7 @@ def probe_run(lerobot_py: str, tmp_path_factory: pytest.TempPathFactory) -> Path
     jobs.append(["load", str(base / "dockrl-merged"), str(base / "loaded-merged")])
     jobs.append(_two_camera_job(base))
     jobs += _corpus_jobs(base)
+    jobs += _compressed_jobs(base)
     run_probe_batch(lerobot_py, jobs, base)
     return base
 
@@ -142,6 +143,49 @@ def _corpus_jobs(base: Path) -> list[list[str]]:
         ingest([corpus / rel], case.map_path, ds, workers=0)
         jobs.append(["load", str(ds), str(base / f"loaded-corpus-{i:02d}")])
     return jobs
+
+
+#: a corpus bag compressed as rosbag2 does, per mode (tests/ros_builders.py)
+COMPRESSED = ("ros2-db3-inorbit-sensors", ("file", "message"))
+
+
+def _compressed_jobs(base: Path) -> list[list[str]]:
+    """Copies of a corpus bag compressed per file and per message, ingested; lerobot loads."""
+    import shutil
+
+    from dockrl.pipeline.stages.ingest import ingest
+    from tests.conftest import real_recordings_dir
+    from tests.corpus_cases import CASES
+    from tests.ros_builders import compress_bag_files, compress_db3_messages
+
+    corpus = real_recordings_dir()
+    if corpus is None:
+        return []
+    folder, modes = COMPRESSED
+    jobs = []
+    for mode in modes:
+        bag = base / f"zstd-{mode}" / folder
+        shutil.copytree(corpus / folder, bag)
+        (compress_bag_files if mode == "file" else compress_db3_messages)(bag)
+        ingest([bag], CASES[folder].map_path, base / f"dockrl-zstd-{mode}", workers=0)
+        jobs.append(["load", str(base / f"dockrl-zstd-{mode}"), str(base / f"loaded-zstd-{mode}")])
+    return jobs
+
+
+def test_lerobot_loads_compressed_bags_as_the_plain_one(probe_run: Path, corpus: Path) -> None:
+    from dockrl.pipeline.stages.ingest import ingest
+    from tests.corpus_cases import CASES
+
+    folder, modes = COMPRESSED
+    plain = ingest([corpus / folder], CASES[folder].map_path, probe_run / "plain-zstd", workers=0)
+    want = DatasetReader(plain.output).table(["observation.state", "action"])
+    for mode in modes:
+        got = np.load(probe_run / f"loaded-zstd-{mode}" / "frames.npz")
+        meta = json.loads((probe_run / f"loaded-zstd-{mode}" / "meta.json").read_text())
+        assert meta["num_frames"] == CASES[folder].frames, mode
+        for key in ("observation.state", "action"):
+            ref = np.array(want.column(key).to_pylist()).astype(got[key].dtype)
+            np.testing.assert_array_equal(got[key].reshape(ref.shape), ref, err_msg=mode)
 
 
 def test_lerobot_loads_every_ingested_corpus_recording(probe_run: Path, corpus: Path) -> None:

@@ -1,6 +1,7 @@
 """What a recording holds: per topic its type, encoding, count, rate and time span.
 
-:func:`summarize` reads one recording once, without decoding a message (of a
+:func:`summarize` reads one recording once, without decoding a message (a
+compressed rosbag2 bag's payloads are decompressed, and its compression named; of a
 ROS 2 ``cdr`` topic it also reads the first message's 2-byte CDR header: a
 big-endian one is rare, and a writer bug when the payload is little-endian;
 see the topic map's ``cdr_little_endian``);
@@ -68,11 +69,13 @@ class TopicSummary:
 
 @dataclass
 class RecordingSummary:
-    """One recording: its format and topics."""
+    """One recording: its format, compression (rosbag2's ``zstd (message)`` /
+    ``zstd (file)``, else None) and topics."""
 
     path: Path
     format: str
     topics: list[TopicSummary]
+    compression: str | None = None
 
     @property
     def messages(self) -> int:
@@ -102,6 +105,7 @@ class RecordingSummary:
         return {
             "path": str(self.path),
             "format": self.format,
+            "compression": self.compression,
             "duration_s": self.duration_s,
             "messages": self.messages,
             "start_ns": self.start_ns,
@@ -128,7 +132,8 @@ def summarize(path: str | Path, *, ros_distro: str | None = None) -> RecordingSu
                 t.first_ns = msg.log_time
             if t.last_ns is None or msg.log_time > t.last_ns:
                 t.last_ns = msg.log_time
-        return RecordingSummary(path, rec.format, list(topics.values()))
+        compression = getattr(rec, "compression", None)
+        return RecordingSummary(path, rec.format, list(topics.values()), compression)
 
 
 def cdr_header(data: bytes) -> str:
@@ -194,8 +199,9 @@ def inspect_json(summaries: Sequence[RecordingSummary]) -> dict[str, Any]:
 def format_summary(summary: RecordingSummary) -> str:
     """The text ``dockrl inspect`` prints for one recording (a topic whose CDR header says
     big-endian has ``(big-endian)`` after its encoding, and a note below the table)."""
+    packed = f", {summary.compression} compression" if summary.compression else ""
     head = (
-        f"{summary.path}  ({summary.format}, {summary.duration_s:.2f} s, "
+        f"{summary.path}  ({summary.format}{packed}, {summary.duration_s:.2f} s, "
         f"{summary.messages} messages)"
     )
     rows = [("topic", "type", "encoding", "count", "rate_hz", "first_s", "last_s")]

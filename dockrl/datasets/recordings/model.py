@@ -30,7 +30,7 @@ ORDERS = ("log_time", "file")
 #: The ROS 2 typestore used when a recording carries no message definitions.
 DEFAULT_ROS_DISTRO = "humble"
 #: Suffixes searched in directories (a bag directory is found by its metadata.yaml).
-RECORDING_SUFFIXES = (".mcap", ".bag", ".db3")
+RECORDING_SUFFIXES = (".mcap", ".bag", ".db3", ".zstd")
 BAG_METADATA = "metadata.yaml"
 
 

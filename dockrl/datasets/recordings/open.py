@@ -1,7 +1,8 @@
 """Open any recording: the reader is picked from the content, through one table.
 
 :func:`open_recording` picks the reader from the file's content (magic
-bytes, then the suffix; a bag directory by its ``metadata.yaml``), never from
+bytes, then the suffix; a bag directory by its ``metadata.yaml``; a zstd stream is a
+file-compressed rosbag2 storage file), never from
 the name alone (a bag directory may be called ``x.mcap``), through the
 :data:`OPENERS` table.
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
+from dockrl.datasets.recordings.compression import ZSTD_MAGIC
 from dockrl.datasets.recordings.mcap import McapSource
 from dockrl.datasets.recordings.model import BAG_METADATA, DEFAULT_ROS_DISTRO, Recording
 from dockrl.datasets.recordings.ros2_schemas import Ros2Definitions
@@ -18,25 +20,28 @@ from dockrl.datasets.recordings.rosbag import Ros1Bag, Rosbag2
 from dockrl.errors import SourceError
 
 
-def _open_mcap(path: Path, ros2: Ros2Definitions) -> Recording:
+def _open_mcap(path: Path, ros2: Ros2Definitions, scratch: Path | None) -> Recording:
     return McapSource(path, ros2=ros2)
 
 
-def _open_ros1(path: Path, ros2: Ros2Definitions) -> Recording:
+def _open_ros1(path: Path, ros2: Ros2Definitions, scratch: Path | None) -> Recording:
     return Ros1Bag(path)
 
 
-def _open_rosbag2(path: Path, ros2: Ros2Definitions) -> Recording:
+def _open_rosbag2(path: Path, ros2: Ros2Definitions, scratch: Path | None) -> Recording:
     return Rosbag2(
         path,
         ros_distro=ros2.distro,
         typestore_types=ros2.typestore_types,
         cdr_little_endian=ros2.cdr_little_endian,
+        scratch=scratch,
     )
 
 
-#: kind -> opener(path, ROS 2 definitions). ``rosbag2`` covers bag directories and lone ``.db3``.
-OPENERS: dict[str, Callable[[Path, Ros2Definitions], Recording]] = {
+#: kind -> opener(path, ROS 2 definitions, scratch directory). ``rosbag2`` covers bag
+#: directories and lone storage files (``.db3``, and zstd-compressed ``.db3.zstd`` /
+#: ``.mcap.zstd``).
+OPENERS: dict[str, Callable[[Path, Ros2Definitions, Path | None], Recording]] = {
     "mcap": _open_mcap,
     "ros1": _open_ros1,
     "rosbag2": _open_rosbag2,
@@ -46,9 +51,15 @@ MAGICS: tuple[tuple[bytes, str], ...] = (
     (b"\x89MCAP", "mcap"),
     (b"#ROSBAG V2.0\n", "ros1"),
     (b"SQLite format 3\x00", "rosbag2"),
+    (ZSTD_MAGIC, "rosbag2"),  # a file-compressed rosbag2 storage file
 )
 #: Suffix -> kind, when the content says nothing (the reader then names the problem).
-SUFFIXES: dict[str, str] = {".mcap": "mcap", ".bag": "ros1", ".db3": "rosbag2"}
+SUFFIXES: dict[str, str] = {
+    ".mcap": "mcap",
+    ".bag": "ros1",
+    ".db3": "rosbag2",
+    ".zstd": "rosbag2",
+}
 
 
 def recording_kind(path: Path) -> str:
@@ -83,6 +94,7 @@ def open_recording(
     ros_distro: str | None = None,
     typestore_types: Iterable[str] = (),
     cdr_little_endian: Iterable[str] = (),
+    scratch: str | Path | None = None,
 ) -> Recording:
     """Open any supported recording (a context manager).
 
@@ -93,8 +105,10 @@ def open_recording(
     decoded from that typestore; ``cdr_little_endian``: ROS 2 topics decoded
     little-endian whatever their CDR header says
     (:mod:`~dockrl.datasets.recordings.ros2_schemas`; a ROS 1 bag has no CDR header, so
-    the caller rejects the key for it: :func:`~dockrl.datasets.recordings.model.require_cdr`).
+    the caller rejects the key for it: :func:`~dockrl.datasets.recordings.model.require_cdr`);
+    ``scratch``: the directory a file-compressed rosbag2 storage file is decompressed
+    into (a private temporary inside it, removed on close; default: the system's).
     """
     path = Path(path)
     ros2 = Ros2Definitions(ros_distro or DEFAULT_ROS_DISTRO, typestore_types, cdr_little_endian)
-    return OPENERS[recording_kind(path)](path, ros2)
+    return OPENERS[recording_kind(path)](path, ros2, None if scratch is None else Path(scratch))

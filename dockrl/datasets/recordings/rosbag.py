@@ -29,6 +29,13 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path, PurePath
 from typing import Any
 
+from dockrl.datasets.recordings.compression import (
+    Decompressed,
+    check_compression,
+    decompress_message,
+    inner_head,
+    is_zstd,
+)
 from dockrl.datasets.recordings.model import (
     BAG_METADATA,
     ChannelInfo,
@@ -166,6 +173,11 @@ class SqliteStorage(Ros2Reports, _Closing):
             dec = self._decoders[tid] = _Lazy(build)
         return dec
 
+    def first_payload(self) -> bytes:
+        """The first stored message's bytes (b"" without messages)."""
+        rows = self._query("SELECT data FROM messages ORDER BY id LIMIT 1")
+        return bytes(rows[0][0]) if rows and rows[0][0] is not None else b""
+
     def iter_messages(
         self, topics: Iterable[str], *, order: str = "log_time"
     ) -> Iterator[SourceMessage]:
@@ -225,14 +237,15 @@ def read_bag_metadata(path: Path) -> dict[str, Any]:
     files = info.get("relative_file_paths")
     if not isinstance(files, list) or not files or not all(isinstance(f, str) for f in files):
         raise _yaml_error(path, "relative_file_paths", f"expected a list of files, got {files!r}")
-    mode = info.get("compression_mode") or ""
-    if not isinstance(mode, str) or mode.lower() not in ("", "none"):
-        raise _yaml_error(path, "compression_mode", f"compressed bags are not supported ({mode!r})")
+    compression = check_compression(
+        path, info.get("compression_mode"), info.get("compression_format")
+    )
     distro = info.get("ros_distro")
     return {
         "storage": storage,
         "files": files,
         "ros_distro": distro if isinstance(distro, str) else None,
+        "compression": compression,
     }
 
 
@@ -250,12 +263,16 @@ def _mcap_storage(path: Path, ros2: Ros2Definitions) -> Any:
 
 
 class Rosbag2(Ros2Reports, _Closing):
-    """A rosbag2 bag: a directory with ``metadata.yaml``, or one ``.db3`` file.
+    """A rosbag2 bag: a directory with ``metadata.yaml``, or one storage file alone.
 
     ``ros_distro``: the typestore when the bag names no distribution;
     ``typestore_types``: types decoded from the typestore, never from the
     bag's definitions; ``cdr_little_endian``: topics decoded little-endian
-    whatever their CDR header says (see :mod:`~dockrl.datasets.recordings.ros2_schemas`).
+    whatever their CDR header says (see :mod:`~dockrl.datasets.recordings.ros2_schemas`);
+    ``scratch``: where file-mode compressed storage files are decompressed
+    (:mod:`~dockrl.datasets.recordings.compression`; default: the system's
+    temporary directory). ``compression`` is ``None``, ``"zstd (message)"``
+    or ``"zstd (file)"``.
     """
 
     def __init__(
@@ -265,41 +282,59 @@ class Rosbag2(Ros2Reports, _Closing):
         ros_distro: str,
         typestore_types: Iterable[str] = (),
         cdr_little_endian: Iterable[str] = (),
+        scratch: Path | None = None,
     ) -> None:
         self.path = path
         check_distro(ros_distro)  # an unknown distribution fails before any reading
         self.ros2 = Ros2Definitions(ros_distro, typestore_types, cdr_little_endian)
         meta_distro: str | None = None
+        mode: str | None = None
         if path.is_dir():
-            meta = read_bag_metadata(path / BAG_METADATA)
-            if meta["storage"] not in STORAGES:
-                raise _yaml_error(
-                    path / BAG_METADATA,
-                    "storage_identifier",
-                    f"unsupported storage {meta['storage']!r} (supported: {sorted(STORAGES)})",
-                )
-            files = [path / PurePath(f).name for f in meta["files"]]
-            for f in files:
-                if not f.is_file():
-                    msg = f"{path / BAG_METADATA}: relative_file_paths: {f.name} does not exist"
-                    raise BagFormatError(msg)
-            storage = str(meta["storage"])
-            meta_distro = meta["ros_distro"]
+            files, storage, meta_distro, mode = _bag_files(path)
         else:
-            files, storage = [path], "sqlite3"
-        self.format, opener = STORAGES[storage]
+            files, storage = [path], None
         self._parts: list[Any] = []
+        self._temps: list[Decompressed] = []
         try:
             for f in files:
-                self._parts.append(opener(f, self.ros2))
+                storage, file_mode = self._open_part(f, storage, scratch)
+                mode = mode or file_mode
+            if mode is None and not path.is_dir():
+                mode = _lone_db3_mode(self._parts[0])
         except BaseException:
             self.close()
             raise
+        self.format = STORAGES[storage or "sqlite3"][0]
+        self._message_mode = mode == "message"
+        self.compression = f"zstd ({mode})" if mode else None
         candidates = [meta_distro, *(getattr(p, "file_distro", None) for p in self._parts)]
         self.distro = self.ros2.distro = next(
             (d for d in candidates if d in ROS2_DISTROS), ros_distro
         )
         self.channels = _merge_channels(self._parts)
+
+    def _open_part(
+        self, f: Path, storage: str | None, scratch: Path | None
+    ) -> tuple[str, str | None]:
+        """Open storage file ``f`` (decompressed first when its content is zstd): its
+        storage identifier and ``"file"`` when it was file-compressed."""
+        with f.open("rb") as fh:
+            head = fh.read(16)
+        if not is_zstd(head):
+            kind = storage or ("mcap" if head.startswith(b"\x89MCAP") else "sqlite3")
+            self._parts.append(STORAGES[kind][1](f, self.ros2))
+            return kind, None
+        inner = inner_head(f)
+        kind = storage or ("mcap" if inner.startswith(b"\x89MCAP") else "sqlite3")
+        temp = Decompressed(f, scratch)
+        self._temps.append(temp)
+        try:
+            part = STORAGES[kind][1](temp.path, self.ros2)
+        except SourceError as err:  # name the input, not the temporary copy
+            raise type(err)(str(err).replace(str(temp.path), str(f))) from err
+        part.path = f
+        self._parts.append(part)
+        return kind, "file"
 
     def iter_messages(
         self, topics: Iterable[str], *, order: str = "log_time"
@@ -309,15 +344,48 @@ class Rosbag2(Ros2Reports, _Closing):
         wanted = sorted(set(topics))
         streams = [p.iter_messages(wanted, order=order) for p in self._parts]
         if order == "file" or len(streams) == 1:
-            for stream in streams:
-                yield from stream
+            merged: Iterator[SourceMessage] = (m for stream in streams for m in stream)
+        else:
+            merged = heapq.merge(*streams, key=lambda m: m.log_time)
+        if not self._message_mode:
+            yield from merged
             return
-        yield from heapq.merge(*streams, key=lambda m: m.log_time)
+        for m in merged:
+            m.data = decompress_message(m.path, m.topic, m.data)
+            yield m
 
     def close(self) -> None:
         for part in self._parts:
             part.close()
         self._parts = []
+        for temp in getattr(self, "_temps", []):
+            temp.close()
+        self._temps = []
+
+
+def _bag_files(path: Path) -> tuple[list[Path], str, str | None, str | None]:
+    """A bag directory's storage files, storage, ROS distribution and compression mode."""
+    meta = read_bag_metadata(path / BAG_METADATA)
+    if meta["storage"] not in STORAGES:
+        raise _yaml_error(
+            path / BAG_METADATA,
+            "storage_identifier",
+            f"unsupported storage {meta['storage']!r} (supported: {sorted(STORAGES)})",
+        )
+    files = [path / PurePath(f).name for f in meta["files"]]
+    for i, f in enumerate(files):
+        if not f.is_file() and meta["compression"] == "file":
+            files[i] = f = f.with_name(f"{f.name}.zstd")  # listed by its uncompressed name
+        if not f.is_file():
+            msg = f"{path / BAG_METADATA}: relative_file_paths: {f.name} does not exist"
+            raise BagFormatError(msg)
+    return files, str(meta["storage"]), meta["ros_distro"], meta["compression"]
+
+
+def _lone_db3_mode(part: Any) -> str | None:
+    """``"message"`` when a lone storage file's first payload is a zstd frame."""
+    first = part.first_payload() if isinstance(part, SqliteStorage) else b""
+    return "message" if is_zstd(first) else None
 
 
 def _merge_channels(parts: list[Any]) -> dict[str, ChannelInfo]:

@@ -109,8 +109,11 @@ def frame_dict(frame: SyncedFrame, tmap: TopicMap, images: _ImageCache) -> dict[
     return out
 
 
-def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
+def file_events(path: str, tmap: TopicMap, scratch: Path | None = None) -> Iterator[Event]:
     """The events of one file; its errors come as a last ``("error", err)`` event.
+
+    ``scratch``: where a file-compressed rosbag2 storage file is decompressed (ingest
+    passes the output's parent directory; the copy is removed when the file is done).
 
     The last ``("stats", ...)`` event is the file's report entry: the sync's
     counts plus ``decoded_with`` (topic -> its definition, for the topics not
@@ -127,6 +130,7 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
             ros_distro=tmap.ros_distro,
             typestore_types=tmap.typestore_types,
             cdr_little_endian=tmap.cdr_little_endian,
+            scratch=scratch,
         ) as src:
             require_topics(src, tmap.topics(), nonempty=tmap.frame_topics())
             require_cdr(src, tmap.cdr_little_endian, tmap.source, "cdr_little_endian")
@@ -154,20 +158,23 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
 class _Thread:
     """One producer thread in this process (no pickling; the decoders release the GIL)."""
 
-    def __init__(self, paths: list[str], tmap: TopicMap) -> None:
+    def __init__(self, paths: list[str], tmap: TopicMap, scratch: Path | None) -> None:
         import threading
 
         self.queue: queue_mod.Queue[Event] = queue_mod.Queue(maxsize=_QUEUE_EVENTS)
         self.stop = threading.Event()
         self.thread = threading.Thread(
-            target=self._run, args=(paths, tmap), daemon=True, name="dockrl-ingest-reader"
+            target=self._run,
+            args=(paths, tmap, scratch),
+            daemon=True,
+            name="dockrl-ingest-reader",
         )
         self.thread.start()
 
-    def _run(self, paths: list[str], tmap: TopicMap) -> None:
+    def _run(self, paths: list[str], tmap: TopicMap, scratch: Path | None) -> None:
         for path in paths:
             try:
-                for event in file_events(path, tmap):
+                for event in file_events(path, tmap, scratch):
                     if not self._put(event):
                         return
             except Exception as err:  # a bug must still reach the consumer as one line
@@ -348,11 +355,14 @@ class _Attempt:
 
     def run(self) -> None:
         opt = self.opt
-        pool = _Thread(self.paths, opt.tmap) if opt.workers >= 1 else None
+        scratch = opt.out.parent  # file-compressed bags are decompressed beside the output
+        pool = _Thread(self.paths, opt.tmap, scratch) if opt.workers >= 1 else None
         files = Tally(opt.progress, "ingest", "files", total=len(self.paths))
         try:
             for pos, path in enumerate(self.paths):
-                events = pool.events(pos) if pool is not None else file_events(path, opt.tmap)
+                events = (
+                    pool.events(pos) if pool is not None else file_events(path, opt.tmap, scratch)
+                )
                 self._file(path, events)
                 files.advance(message=Path(path).name, item=path)
         except BaseException:

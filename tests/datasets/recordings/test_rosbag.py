@@ -189,7 +189,12 @@ def _bag_with_metadata(tmp_path: Path, edit: str, new: str) -> Path:
         ("storage_identifier: sqlite3", "storage_identifier: parquet", r"unsupported storage"),
         ("- b.db3", "- missing.db3", r"relative_file_paths: missing\.db3 does not exist"),
         ("rosbag2_bagfile_information:", "other:", r"rosbag2_bagfile_information: missing"),
-        ("compression_mode: ''", "compression_mode: FILE", r"compression_mode: compressed"),
+        ("compression_mode: ''", "compression_mode: SOLID", r"compression_mode: unknown mode"),
+        (
+            "compression_mode: ''",
+            "compression_mode: MESSAGE",
+            r"compression_format: unsupported format '' \(supported: zstd\)",
+        ),
         ("rosbag2_bagfile_information:", "rosbag2_bagfile_information: [: ", r"not valid YAML"),
     ],
 )
@@ -202,7 +207,12 @@ def test_bad_metadata_yaml_names_the_key(tmp_path: Path, edit: str, new: str, ma
 def test_read_bag_metadata(tmp_path: Path) -> None:
     bag = write_rosbag2(tmp_path / "b", turtle_messages(0.2))
     meta = read_bag_metadata(bag / "metadata.yaml")
-    assert meta == {"storage": "sqlite3", "files": ["b.db3"], "ros_distro": "rosbags"}
+    assert meta == {
+        "storage": "sqlite3",
+        "files": ["b.db3"],
+        "ros_distro": "rosbags",
+        "compression": None,
+    }
 
 
 def test_not_a_db3_and_not_a_bag(tmp_path: Path) -> None:
