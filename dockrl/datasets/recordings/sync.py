@@ -185,7 +185,7 @@ class _Sync:
             raise SourceError(text) from err
         values = self._vector(msg, part.field, len(index))
         out = np.empty(len(part.names), dtype=np.float64)
-        for k, name in enumerate(part.names):
+        for k, name in enumerate(part.lookup or part.names):
             i = index.get(name)
             if i is None:
                 text = (

@@ -60,7 +60,9 @@ class VectorPart:
 
     ``fields``: one scalar field per component; or ``field``: one array field
     with ``len(names)`` values (a scalar gives one component), selected by the
-    parallel name array ``by_name`` when given.
+    parallel name array ``by_name`` when given. ``names`` are the component
+    names in the dataset (after the part's ``rename`` and ``prefix``);
+    ``lookup`` the names looked up in ``by_name`` when they differ.
     """
 
     topic: str
@@ -69,6 +71,7 @@ class VectorPart:
     field: str | None
     max_age_ns: int
     by_name: str | None = None
+    lookup: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -272,11 +275,36 @@ def _field_source(data: Any, source: str, key: str) -> FieldSource:
     return FieldSource(t.topic(), t.get("field", str, "data"))
 
 
-_PART_KEYS = {"topic", "fields", "field", "names", "by_name", "max_age"}
+_PART_KEYS = {"topic", "fields", "field", "names", "by_name", "max_age", "prefix", "rename"}
+
+
+def _renamed(t: _Table, names: tuple[str, ...]) -> tuple[str, ...]:
+    """``names`` after the part's ``rename = {old = "new"}``, then its ``prefix``."""
+    rename = t.data.get("rename", {})
+    if not isinstance(rename, Mapping):
+        raise _err(t.source, t.key("rename"), f'expected a table {{old = "new"}}, got {rename!r}')
+    for old, new in rename.items():
+        if old not in names:
+            raise _err(
+                t.source, t.key(f"rename.{old}"), f"no component {old!r} (names: {list(names)})"
+            )
+        if not isinstance(new, str) or not new:
+            raise _err(
+                t.source, t.key(f"rename.{old}"), f"expected a non-empty string, got {new!r}"
+            )
+    prefix: str = t.get("prefix", str, "")
+    out = tuple(prefix + rename.get(n, n) for n in names)
+    if len(set(out)) != len(out):
+        dupes = sorted({n for n in out if out.count(n) > 1})
+        raise _err(t.source, t.key("rename"), f"component names {dupes} appear twice after rename")
+    return out
 
 
 def _part(t: _Table, *, path_names: bool) -> VectorPart:
-    """One vector part of a table (``fields`` | ``field`` + ``names`` [+ ``by_name``])."""
+    """One vector part of a table (``fields`` | ``field`` + ``names`` [+ ``by_name``]),
+    its component names renamed (``rename``) and prefixed (``prefix``); with
+    ``path_names`` (an action) a ``field`` without ``names`` is one component named
+    by the field path (a scalar)."""
     fields = t.names("fields", required=False)
     vector_field: str | None = t.get("field", str)
     if (fields is None) == (vector_field is None):
@@ -295,16 +323,18 @@ def _part(t: _Table, *, path_names: bool) -> VectorPart:
             key = t.key("fields")
             raise _err(t.source, key, f"component names {list(names)} are not unique (give names)")
     else:
-        if given is None:
+        if given is None and (not path_names or by_name is not None):
             raise _err(t.source, t.key("names"), "missing (one name per component of `field`)")
-        names = given
+        names = given or (str(vector_field),)
+    out = _renamed(t, names)
     return VectorPart(
         topic=t.topic(),
-        names=names,
+        names=out,
         fields=fields,
         field=vector_field,
         max_age_ns=t.max_age_ns(),
         by_name=by_name,
+        lookup=names if by_name is not None and out != names else None,
     )
 
 
@@ -360,7 +390,7 @@ def _action(data: Any, source: str) -> ActionSource:
         if not t.has("field"):
             t.data = {**t.data, "field": "data"}  # the default field, as for labels
         return ActionSource(parts=(_part(t, path_names=True),), vector=True, **numeric)
-    for key in ("by_name", "allow_nan", "dtype"):
+    for key in ("by_name", "allow_nan", "dtype", "prefix", "rename"):
         if t.has(key):
             raise _err(source, f"action.{key}", "only for a vector action (vector = true)")
     labels = t.names("names")

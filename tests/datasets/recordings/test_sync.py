@@ -411,6 +411,54 @@ def test_by_name_missing_name_is_an_error(tmp_path: Path) -> None:
         _ros_run(bag, JOINT_MAP)
 
 
+TWO_ARMS = """
+fps = 10
+task = "t"
+[clock]
+topic = "/left/joints"
+[[state.sources]]
+topic = "/left/joints"
+field = "position"
+by_name = "name"
+names = ["wrist", "elbow"]
+prefix = "left_"
+[[state.sources]]
+topic = "/right/joints"
+field = "position"
+by_name = "name"
+names = ["wrist", "elbow"]
+prefix = "right_"
+rename = { elbow = "forearm" }
+[action]
+topic = "/left/joints"
+field = "position"
+by_name = "name"
+names = ["gripper"]
+vector = true
+prefix = "left_"
+"""
+
+
+def test_two_arms_with_the_same_joint_names_are_prefixed(tmp_path: Path) -> None:
+    from tests.ros_builders import RosMsg, write_rosbag2
+
+    msgs = []
+    for k in range(3):
+        t = 10**18 + k * 10**8
+        for arm, off in (("/left/joints", 0.0), ("/right/joints", 50.0)):
+            values = {"elbow": 1.0 + k + off, "wrist": 10.0 + k + off, "gripper": 100.0 + off}
+            msgs.append(RosMsg(arm, t + int(off), "sensor_msgs/msg/JointState", values))
+    bag = write_rosbag2(tmp_path / "two", msgs)
+    frames, _, _ = _ros_run(bag, TWO_ARMS)
+    np.testing.assert_allclose(
+        [f.state for f in frames], [[11.0, 2.0, 60.0, 51.0], [12.0, 3.0, 61.0, 52.0]]
+    )
+    np.testing.assert_allclose([f.action[0] for f in frames], [100.0] * len(frames))
+    tm = parse_topic_map(tomllib.loads(TWO_ARMS))
+    assert tm.state.names == ("left_wrist", "left_elbow", "right_wrist", "right_forearm")
+    assert tm.action.names == ("left_gripper",)
+
+
 def _runs(tmp_path: Path, runs: list[int], *, cmd_from: int = 0, indexed: bool = True) -> Path:
     """One log with several runs that each restart the clock at 0 (JSON MCAP, file order)."""
     msgs: list[Msg] = []

@@ -83,6 +83,31 @@ def test_vector_state_rate_clock_and_task_topic() -> None:
     assert "/task" in tm.topics()
 
 
+def test_scalar_vector_action_is_named_by_its_field_path() -> None:
+    d = base()
+    d["action"] = {"topic": "/c", "field": "twist.linear.x", "vector": True}
+    assert parse_topic_map(d).action.names == ("twist.linear.x",)
+    d["action"] = {"topic": "/c", "vector": True}  # the default field
+    assert parse_topic_map(d).action.names == ("data",)
+
+
+def test_prefix_and_rename_name_two_identical_sources() -> None:
+    d = base()
+    arm = {"field": "position", "by_name": "name", "names": ["shoulder", "elbow"]}
+    d["state"] = {
+        "sources": [
+            {"topic": "/left/joints", "prefix": "left_", **arm},
+            {"topic": "/right/joints", "rename": {"elbow": "r_elbow"}, "prefix": "r_", **arm},
+        ]
+    }
+    tm = parse_topic_map(d)
+    assert tm.state.names == ("left_shoulder", "left_elbow", "r_shoulder", "r_r_elbow")
+    assert [p.lookup for p in tm.state.parts] == [("shoulder", "elbow")] * 2
+    d["state"] = {"topic": "/s", "fields": ["pose.d", "phi"], "rename": {"d": "dist"}}
+    assert parse_topic_map(d).state.names == ("dist", "phi")
+    assert parse_topic_map(d).state.parts[0].lookup is None  # fields: nothing looked up
+
+
 def test_load_topic_map_from_file(tmp_path: Path) -> None:
     p = tmp_path / "m.toml"
     p.write_text(FULL)
@@ -151,9 +176,41 @@ BAD: list[tuple[str, Any, str]] = [
         r"action\.names: expected 2 names",
     ),
     (
-        "vector field without names",
-        lambda d: d.update(action={"topic": "/c", "field": "v", "vector": True}),
+        "vector by_name without names",
+        lambda d: d.update(
+            action={"topic": "/c", "field": "v", "by_name": "name", "vector": True}
+        ),
         r"action\.names: missing",
+    ),
+    (
+        "rename of an unknown component",
+        lambda d: d["state"].update(rename={"q": "r"}),
+        r"state\.rename\.q: no component 'q' \(names: \['d', 'phi', 'alpha'\]\)",
+    ),
+    (
+        "rename to a non-string",
+        lambda d: d["state"].update(rename={"d": 3}),
+        r"state\.rename\.d: expected a non-empty string, got 3",
+    ),
+    (
+        "rename not a table",
+        lambda d: d["state"].update(rename=["d"]),
+        r"state\.rename: expected a table",
+    ),
+    (
+        "rename makes a duplicate",
+        lambda d: d["state"].update(rename={"d": "phi"}),
+        r"state\.rename: component names \['phi'\] appear twice after rename",
+    ),
+    (
+        "prefix not a string",
+        lambda d: d["state"].update(prefix=1),
+        r"state\.prefix: expected str, got 1",
+    ),
+    (
+        "prefix on a discrete action",
+        lambda d: d["action"].update(prefix="left_"),
+        r"action\.prefix: only for a vector action",
     ),
     (
         "by_name with fields",
