@@ -179,7 +179,8 @@ def compress_db3_messages(bag: Path) -> Path:
         with sqlite3.connect(db3) as conn:
             rows = conn.execute("SELECT id, data FROM messages").fetchall()
             for mid, data in rows:
-                conn.execute("UPDATE messages SET data = ? WHERE id = ?", (comp.compress(data), mid))
+                packed = comp.compress(data)
+                conn.execute("UPDATE messages SET data = ? WHERE id = ?", (packed, mid))
         conn.close()
     _set_compression(bag / "metadata.yaml", "MESSAGE", {})
     return bag

@@ -107,9 +107,7 @@ def test_file_mode_listed_by_uncompressed_name_finds_the_zstd_file(tmp_path: Pat
 
 
 @pytest.mark.parametrize("mode", ["message", "file"])
-def test_lone_compressed_storage_files_are_recognised_by_content(
-    tmp_path: Path, mode: str
-) -> None:
+def test_lone_compressed_storage_files_are_recognised_by_content(tmp_path: Path, mode: str) -> None:
     bag = write_rosbag2(tmp_path / "z", turtle_messages(0.4), compression=mode)
     storage = next(p for p in bag.iterdir() if p.name != "metadata.yaml")
     lone = tmp_path / ("lone.bin" if mode == "file" else "lone.db3")
@@ -128,8 +126,10 @@ def test_inspect_names_the_compression_and_reads_real_cdr_headers(tmp_path: Path
     assert summary.compression == "zstd (message)"
     assert summary.to_dict()["compression"] == "zstd (message)"
     assert {t.cdr_header for t in summary.topics} == {"CDR_LE"}  # not 0x28b5, the zstd magic
-    assert format_summary(summary).splitlines()[0].startswith(
-        f"{bag}  (rosbag2-sqlite, zstd (message) compression, "
+    assert (
+        format_summary(summary)
+        .splitlines()[0]
+        .startswith(f"{bag}  (rosbag2-sqlite, zstd (message) compression, ")
     )
     plain = summarize(write_rosbag2(tmp_path / "p", turtle_messages(0.4)))
     assert plain.compression is None and "compression" not in format_summary(plain)

@@ -177,9 +177,7 @@ BAD: list[tuple[str, Any, str]] = [
     ),
     (
         "vector by_name without names",
-        lambda d: d.update(
-            action={"topic": "/c", "field": "v", "by_name": "name", "vector": True}
-        ),
+        lambda d: d.update(action={"topic": "/c", "field": "v", "by_name": "name", "vector": True}),
         r"action\.names: missing",
     ),
     (
