@@ -5,8 +5,10 @@ A recording is a list of :class:`Msg` (topic, log time, kind, payload);
 ``write_*`` functions serialize a list with one of the official writers.
 Kinds: ``state`` (dict of floats), ``action`` (str label), ``bool``,
 ``float``, ``image`` (RGB uint8 array, written raw) and ``jpeg`` / ``png``
-(compressed), ``vector`` (list of floats), and for JSON only ``dict`` (the
-payload as given).
+(compressed), ``vector`` (list of floats), ``h264`` / ``h265`` / ``av1`` (one
+compressed-video packet, ``foxglove.CompressedVideo``; :func:`as_video` turns a
+recording's camera images into them), and for JSON only ``dict`` (the payload as
+given).
 """
 
 from __future__ import annotations
@@ -145,6 +147,57 @@ ROS2_DEFS = {
     ),
 }
 ROS2_DEFS["png"] = ROS2_DEFS["jpeg"]
+VIDEO_KINDS = ("h264", "h265", "av1")
+for _kind in VIDEO_KINDS:
+    ROS2_DEFS[_kind] = (
+        "foxglove_msgs/msg/CompressedVideo",
+        "builtin_interfaces/Time timestamp\nstring frame_id\nuint8[] data\nstring format\n"
+        + f"{_SEP}\nMSG: builtin_interfaces/Time\n{_TIME}",
+    )
+
+
+#: codec kind -> (PyAV encoder, its options): no B-frames, a keyframe every ``gop``.
+_ENCODERS = {
+    "h264": ("libx264", {"preset": "ultrafast", "bf": "0", "tune": "zerolatency"}),
+    "h265": ("libx265", {"preset": "ultrafast", "x265-params": "bframes=0:log-level=error"}),
+    "av1": ("libsvtav1", {"preset": "12"}),
+}
+
+
+def encode_packets(images: Sequence[np.ndarray], kind: str = "h264", gop: int = 5) -> list[bytes]:
+    """The images as compressed-video packets (one per image, a keyframe every ``gop``)."""
+    from fractions import Fraction
+
+    import av
+
+    name, options = _ENCODERS[kind]
+    h, w = images[0].shape[:2]
+    enc = av.CodecContext.create(name, "w")
+    enc.width, enc.height, enc.pix_fmt = w, h, "yuv420p"
+    enc.time_base, enc.framerate = Fraction(1, 10), 10
+    enc.options = {**options, "g": str(gop)}
+    packets: list[bytes] = []
+    for i, img in enumerate(images):
+        frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(img), format="rgb24")
+        frame = frame.reformat(format="yuv420p")
+        frame.pts = i
+        packets += [bytes(p) for p in enc.encode(frame)]
+    packets += [bytes(p) for p in enc.encode(None)]
+    assert len(packets) == len(images), (len(packets), len(images))
+    return packets
+
+
+def as_video(
+    messages: Sequence[Msg], kind: str = "h264", *, gop: int = 5, topic: str = TOPICS["image"]
+) -> list[Msg]:
+    """The recording with ``topic``'s images replaced by compressed-video packets."""
+    images = [m.value for m in messages if m.topic == topic]
+    packets = iter(encode_packets(images, kind, gop))
+    return [
+        Msg(m.topic, m.log_time, kind, next(packets)) if m.topic == topic else m for m in messages
+    ]
+
+
 ROS2_DEFS["bgr8"] = ROS2_DEFS["mono8"] = ROS2_DEFS["image"]
 
 
@@ -182,6 +235,13 @@ def _ros2_payload(m: Msg) -> dict[str, Any]:
         return {"header": header, "is_bigendian": 0, **_raw_fields(m.kind, m.value)}
     if m.kind in ("jpeg", "png"):
         return {"header": header, "format": m.kind, "data": _compress(m.value, m.kind)}
+    if m.kind in VIDEO_KINDS:
+        return {
+            "timestamp": _stamp(m.log_time),
+            "frame_id": "cam",
+            "data": m.value,
+            "format": m.kind,
+        }
     if m.kind == "vector":
         return {"data": [float(v) for v in m.value]}
     return {"data": m.value}
@@ -226,6 +286,10 @@ def _proto_payload(m: Msg) -> Any:
         return RawImage(**_raw_fields(m.kind, m.value))
     if m.kind in ("jpeg", "png"):
         return CompressedImage(format=m.kind, data=_compress(m.value, m.kind))
+    if m.kind in VIDEO_KINDS:
+        from foxglove_schemas_protobuf.CompressedVideo_pb2 import CompressedVideo
+
+        return CompressedVideo(format=m.kind, data=m.value)
     if m.kind in ("action", "string"):
         return wrappers_pb2.StringValue(value=m.value)
     if m.kind == "bool":
@@ -258,6 +322,8 @@ def _json_payload(m: Msg) -> dict[str, Any]:
         return {**fields, "data": base64.b64encode(fields["data"]).decode()}
     if m.kind in ("jpeg", "png"):
         return {"format": m.kind, "data": base64.b64encode(_compress(m.value, m.kind)).decode()}
+    if m.kind in VIDEO_KINDS:
+        return {"format": m.kind, "data": base64.b64encode(m.value).decode()}
     if m.kind == "vector":
         return {"data": [float(v) for v in m.value]}
     return {"data": m.value}
@@ -289,7 +355,9 @@ def write_json(
         for m in messages:
             if m.topic not in channels:
                 sid = writer.register_schema(
-                    name=m.kind, encoding="jsonschema", data=json.dumps({"type": "object"}).encode()
+                    name="foxglove.CompressedVideo" if m.kind in VIDEO_KINDS else m.kind,
+                    encoding="jsonschema",
+                    data=json.dumps({"type": "object"}).encode(),
                 )
                 channels[m.topic] = writer.register_channel(
                     topic=m.topic, message_encoding=message_encoding, schema_id=sid

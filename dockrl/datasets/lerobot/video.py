@@ -1,13 +1,14 @@
 """Video encode / decode through PyAV, as lerobot 0.4.4 stores camera streams.
 
 :class:`VideoConfig` holds the encoder settings (lerobot's defaults:
-``libsvtav1``, ``yuv420p``, ``g=2``, ``crf=30``, preset 12; ``libx264`` is the
-other option). :class:`VideoEncoder` appends RGB frames to one MP4 file as they
+``libsvtav1``, ``yuv420p``, ``g=2``, ``crf=30``, preset 12; ``libx264`` and
+``libx265`` are the other options). :class:`VideoEncoder` appends RGB frames to one MP4 file as they
 arrive — every episode of a file goes through the same encoder, one after the
 other, so the file is the concatenation lerobot makes and an episode starts at
 ``frames_before / fps`` seconds. :func:`decode_frames` seeks to an episode's
 ``from_timestamp`` and returns its frames; :func:`probe_video_info` gives the
-``info`` block of a video feature in ``info.json``.
+``info`` block of a video feature in ``info.json``. :class:`PacketMuxer`
+writes a recording's own encoded packets into an MP4 without decoding them.
 """
 
 from __future__ import annotations
@@ -31,7 +32,9 @@ from dockrl.errors import VideoError
 # SVT-AV1 prints a banner on every encoder open unless told otherwise.
 os.environ.setdefault("SVT_LOG", "1")
 
-CODEC_NAMES: dict[str, str] = {"libsvtav1": "av1", "libx264": "h264"}
+CODEC_NAMES: dict[str, str] = {"libsvtav1": "av1", "libx264": "h264", "libx265": "hevc"}
+#: The encoder that writes each codec (for a camera whose recorded packets are kept).
+ENCODER_OF: dict[str, str] = {codec: encoder for encoder, codec in CODEC_NAMES.items()}
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,8 @@ class VideoConfig:
                 out["svtav1-params"] = f"lp={self.threads}"
             else:
                 out["threads"] = str(self.threads)
+        if self.codec == "libx265":  # x265 prints its settings to stderr at every open
+            out["x265-params"] = "log-level=error"
         return out
 
 
@@ -267,6 +272,63 @@ class VideoEncoder:
         self._thread.join(timeout=30)
         with contextlib.suppress(Exception):
             self._container.close()
+
+
+class PacketMuxer:
+    """Write already-encoded packets (one frame each, in order) into one MP4, no decoding.
+
+    The packets of a camera that recorded compressed video (H.264 / H.265
+    Annex B, AV1 OBUs) are remuxed as they are: packet *i* is shown at
+    ``i / fps`` (decode order is display order: no B-frames). The first packet
+    must be a keyframe. FFmpeg's MP4 muxer builds the codec record (avcC /
+    hvcC / av1C) from the first packet's parameter sets.
+    """
+
+    def __init__(self, path: str | Path, *, codec: str, width: int, height: int, fps: int) -> None:
+        import av
+
+        self.path = Path(path)
+        self.fps = fps
+        self.frames = 0
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self._container: Any = av.open(str(self.path), "w", format="mp4")
+            stream: Any = self._container.add_stream(codec, rate=fps)
+            stream.width, stream.height = width, height
+            stream.pix_fmt = "yuv420p"
+            self._stream = stream
+        except (av.FFmpegError, ValueError) as err:
+            msg = f"{self.path}: cannot open an MP4 for {codec} packets: {err}"
+            raise VideoError(msg) from err
+
+    def add(self, data: bytes, *, keyframe: bool) -> None:
+        """Mux one packet as the next frame."""
+        import av
+
+        if self.frames == 0 and not keyframe:
+            msg = f"{self.path}: the first packet is not a keyframe"
+            raise VideoError(msg)
+        packet = av.Packet(data)
+        packet.stream = self._stream
+        packet.pts = packet.dts = self.frames
+        packet.time_base = Fraction(1, self.fps)
+        packet.is_keyframe = keyframe
+        try:
+            self._container.mux(packet)
+        except (av.FFmpegError, ValueError) as err:
+            msg = f"{self.path}: muxing packet {self.frames} failed: {err}"
+            raise VideoError(msg) from err
+        self.frames += 1
+
+    def close(self) -> None:
+        """Finish the file."""
+        import av
+
+        try:
+            self._container.close()
+        except av.FFmpegError as err:
+            msg = f"{self.path}: finishing the video failed: {err}"
+            raise VideoError(msg) from err
 
 
 def probe_video_info(path: str | Path) -> dict[str, Any]:

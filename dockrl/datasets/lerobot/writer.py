@@ -98,6 +98,7 @@ class DatasetWriter:
         features: Mapping[str, Feature],
         robot_type: str | None = None,
         video: VideoConfig | None = None,
+        camera_video: Mapping[str, VideoConfig] | None = None,
         use_videos: bool = True,
         overwrite: bool = False,
         chunks_size: int = DEFAULT_CHUNKS_SIZE,
@@ -161,7 +162,7 @@ class DatasetWriter:
                 width=user[k].shape[1],
                 height=user[k].shape[0],
                 fps=fps,
-                config=self.video_config,
+                config=(camera_video or {}).get(k, self.video_config),
                 chunks_size=chunks_size,
                 file_size_mb=video_files_size_in_mb,
             )
@@ -201,6 +202,8 @@ class DatasetWriter:
         self._buf_timestamps: list[float] = []
         self._ep_hist = {k: ImageHistogram() for k in self._visual}
         self._ep_video_from: dict[str, Span] = {}
+        #: videos of this episode adopted whole at save_episode (None in every frame)
+        self._deferred: set[str] = set()
 
     @property
     def num_episodes(self) -> int:
@@ -235,9 +238,13 @@ class DatasetWriter:
         if unknown:
             msg = f"{self.root}: frame {len(self._buf_tasks)}: unknown feature(s) {unknown}"
             raise FeatureError(msg)
-        values = {k: self._check_value(k, frame[k]) for k in self._user}
-        if not self._buf_tasks:
-            self._start_episode_videos()
+        first = not self._buf_tasks
+        if first:
+            self._deferred = {k for k in self._videos if frame[k] is None}
+        self._check_deferred(frame)
+        values = {k: self._check_value(k, frame[k]) for k in self._user if k not in self._deferred}
+        if first:
+            self._start_episode_videos([k for k in self._videos if k not in self._deferred])
         for key, value in values.items():
             feat = self._user[key]
             if feat.is_video:  # queued first: the encoder thread works during the histogram
@@ -255,6 +262,35 @@ class DatasetWriter:
         )
         self._buf_tasks.append(self._tasks.setdefault(task, len(self._tasks)))
 
+    def _check_deferred(self, frame: Mapping[str, Any]) -> None:
+        """A video given as None on an episode's first frame is None on all its frames."""
+        for key in self._videos:
+            if (frame[key] is None) != (key in self._deferred):
+                state = "None" if key in self._deferred else "given"
+                msg = (
+                    f"{self.root}: frame {len(self._buf_tasks)} of episode {self.num_episodes}: "
+                    f"{key}: the episode's frames so far are {state}; every frame must agree "
+                    "(fill_video switches a deferred video to frames)"
+                )
+                raise FeatureError(msg)
+
+    def fill_video(self, key: str, frames: Iterable[NDArray]) -> None:
+        """Encode a deferred video's frames so far; the episode's next frames give ``key``.
+
+        For a camera whose frames were deferred (``None`` in :meth:`add_frame`,
+        to be adopted whole by :meth:`save_episode`) that must be encoded after
+        all: ``frames`` are its images of the frames added so far, in order.
+        """
+        if key not in self._deferred:
+            msg = f"{self.root}: {key}: not a deferred video of the current episode"
+            raise DatasetError(msg)
+        n = len(self._buf_tasks)
+        self._start_episode_videos([key])
+        where = f"{self.root}: episode {self.num_episodes}: {key}"
+        hist, _ = encode_frames(frames, self._user[key], n, where, self._encoder(key).add)
+        self._ep_hist[key] = hist
+        self._deferred.discard(key)
+
     def start_new_video_files(self) -> None:
         """The next episode starts new video files (instead of appending to the open ones).
 
@@ -270,11 +306,25 @@ class DatasetWriter:
             self._ep_video_from[key] = Span(chunk, file, t0, t0)
 
     # --- episodes ---------------------------------------------------------
-    def save_episode(self) -> int:
-        """Write the buffered frames as the next episode; returns its index."""
+    def save_episode(
+        self, videos: Mapping[str, tuple[SourceVideo, ImageHistogram]] | None = None
+    ) -> int:
+        """Write the buffered frames as the next episode; returns its index.
+
+        ``videos`` gives each deferred video (``None`` in every frame) as an
+        encoded segment of exactly this episode's frames, adopted as it is
+        (nothing decoded), with the pixel histogram its statistics come from.
+        """
         n = len(self._buf_tasks)
         if n == 0:
             msg = f"{self.root}: episode {self.num_episodes}: no frames were added"
+            raise FeatureError(msg)
+        videos = dict(videos or {})
+        if set(videos) != self._deferred:
+            msg = (
+                f"{self.root}: episode {self.num_episodes}: videos: expected segments for "
+                f"{sorted(self._deferred)}, got {sorted(videos)}"
+            )
             raise FeatureError(msg)
         columns: dict[str, Any] = {}
         stats: dict[str, Stats] = {}
@@ -285,13 +335,17 @@ class DatasetWriter:
             if not feat.is_visual:
                 stats[key] = numeric_stats(np.stack(self._buf[key]))
         spans = {k: self._own_span(k, n) for k in self._ep_video_from}
+        hists = dict(self._ep_hist)
+        for key, (source, hist) in videos.items():
+            spans[key] = self._cameras[key].adopt(source)
+            hists[key] = hist
         ep = self._commit(
             columns,
             stats,
             np.asarray(self._buf_timestamps, dtype=np.float32),
             np.asarray(self._buf_tasks, dtype=np.int64),
             spans,
-            dict(self._ep_hist),
+            hists,
         )
         self._reset_episode()
         return ep

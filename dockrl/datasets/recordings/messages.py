@@ -21,7 +21,7 @@ from dockrl.datasets.recordings.model import SourceMessage
 from dockrl.errors import EncodingError
 
 _MISSING = object()
-__all__ = ["decode_image", "get_field", "png_problem"]
+__all__ = ["decode_image", "get_bytes", "get_field", "png_problem"]
 
 
 def _indexable(value: Any) -> bool:
@@ -73,7 +73,8 @@ def _field(msg: Any, name: str) -> Any:
         return None
 
 
-def _bytes(data: Any) -> bytes:
+def get_bytes(data: Any) -> bytes:
+    """A bytes field of any source: bytes, a list/array of ints, or base64 text (JSON)."""
     if isinstance(data, str):  # JSON: base64 (foxglove's convention)
         return base64.b64decode(data, validate=True)
     if isinstance(data, (bytes, bytearray, memoryview)):
@@ -88,7 +89,7 @@ def _raw_image(msg: Any) -> NDArray[np.uint8]:
     if channels is None:
         msg_ = f"image encoding {encoding!r} (supported: rgb8, bgr8, mono8)"
         raise EncodingError(msg_)
-    data = _bytes(_field(msg, "data"))
+    data = get_bytes(_field(msg, "data"))
     step = int(_field(msg, "step") or width * channels)
     if width <= 0 or height <= 0 or step < width * channels or len(data) < step * height:
         need = step * height
@@ -151,7 +152,7 @@ def _compressed_image(msg: Any) -> NDArray[np.uint8]:
     if not any(k in fmt for k in ("jpeg", "jpg", "png")):
         msg_ = f"compressed image format {fmt!r} (supported: jpeg, png)"
         raise EncodingError(msg_)
-    raw = _bytes(_field(msg, "data"))
+    raw = get_bytes(_field(msg, "data"))
     if raw.startswith(PNG_SIGNATURE) or ("png" in fmt and raw):
         problem = png_problem(raw)
         if problem is not None:

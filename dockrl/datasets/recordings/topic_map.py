@@ -142,6 +142,8 @@ class CameraSource:
     name: str
     topic: str
     max_age_ns: int
+    #: keep a compressed-video topic's packets as they are, where they are the frames
+    passthrough: bool = True
 
     @property
     def key(self) -> str:
@@ -384,8 +386,10 @@ def _cameras(data: Any, source: str) -> tuple[CameraSource, ...]:
     for name in data:
         if not name.replace("_", "").replace("-", "").isalnum():
             raise _err(source, f"cameras.{name}", "camera names are letters, digits, _ and -")
-        t = _Table(data[name], source, f"cameras.{name}", {"topic", "max_age"})
-        out.append(CameraSource(name, t.topic(), t.max_age_ns()))
+        t = _Table(data[name], source, f"cameras.{name}", {"topic", "max_age", "passthrough"})
+        out.append(
+            CameraSource(name, t.topic(), t.max_age_ns(), bool(t.get("passthrough", bool, True)))
+        )
     return tuple(out)
 
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import queue as queue_mod
 from collections import Counter
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -49,11 +49,16 @@ from dockrl.datasets.recordings.sync import EpisodeEnd, SyncedFrame, SyncStats, 
 from dockrl.datasets.recordings.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
 from dockrl.io.outputs import refuse_existing
+from dockrl.pipeline.stages.ingest_video import CODECS_KEY, Remuxes, Tracks, frame_shapes
 from dockrl.progress import Progress, Tally, emit, say
 
 ON_ERROR = ("fail", "skip")
 #: Encoder preset per codec (SVT-AV1 presets are numbers, x264's names).
-CODEC_PRESETS: dict[str, int | str] = {"libsvtav1": 12, "libx264": "veryfast"}
+CODEC_PRESETS: dict[str, int | str] = {
+    "libsvtav1": 12,
+    "libx264": "veryfast",
+    "libx265": "ultrafast",
+}
 _QUEUE_EVENTS = 8
 
 #: ("frame", (frame dict, task)) | ("end", EpisodeEnd) | ("stats", dict) | ("error", DockrlError)
@@ -94,8 +99,12 @@ class _ImageCache:
         return img
 
 
-def frame_dict(frame: SyncedFrame, tmap: TopicMap, images: _ImageCache) -> dict[str, Any]:
-    """The writer's frame of a synced frame (decodes the camera images)."""
+def frame_dict(
+    frame: SyncedFrame, tmap: TopicMap, images: _ImageCache, videos: Tracks | None = None
+) -> dict[str, Any] | None:
+    """The writer's frame of a synced frame (decodes the camera images; a compressed-video
+    camera's value is its packet where passthrough applies); None when a camera's frame
+    cannot be decoded (before the recording's first keyframe)."""
     out: dict[str, Any] = {
         "observation.state": frame.state,
         "action": frame.action,
@@ -105,7 +114,16 @@ def frame_dict(frame: SyncedFrame, tmap: TopicMap, images: _ImageCache) -> dict[
     if tmap.success is not None:
         out["next.success"] = np.array([frame.success], dtype=np.bool_)
     for cam in tmap.cameras:
-        out[cam.key] = images.get(cam.name, frame.images[cam.name])
+        msg = frame.images[cam.name]
+        if videos is not None and cam.name in videos.by_name:
+            value = videos.value(cam.name, msg)
+            if value is None:
+                return None
+            out[cam.key] = value
+        else:
+            out[cam.key] = images.get(cam.name, msg)
+    if videos is not None and videos.by_name:
+        out[CODECS_KEY] = videos.codecs()
     return out
 
 
@@ -136,19 +154,58 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
                     'restarts the clock, set [episodes] split = "clock_reset")'
                 )
             images = _ImageCache()
-            messages = src.iter_messages(tmap.topics(), order=tmap.order)
-            for event in sync_frames(messages, tmap, path, stats):
-                if isinstance(event, EpisodeEnd):
-                    yield "end", event
-                else:
-                    yield "frame", (frame_dict(event, tmap, images), event.task)
+            videos = Tracks(src, tmap)
+            messages = videos.observe(src.iter_messages(tmap.topics(), order=tmap.order))
+            yield from _frame_events(
+                sync_frames(messages, tmap, path, stats), tmap, images, videos, stats
+            )
             decoded_with = dict(sorted(src.decoded_with.items()))
             big_endian = dict(sorted(src.cdr_big_endian.items()))
     except DockrlError as err:
         yield "error", byte_order_hint(err, src.cdr_big_endian if src is not None else {})
         return
     stats.warnings.extend(byte_order_warnings(big_endian))
-    yield "stats", {**stats.to_dict(), "decoded_with": decoded_with, "cdr_big_endian": big_endian}
+    stats.warnings.extend(videos.warnings())
+    yield (
+        "stats",
+        {
+            **stats.to_dict(),
+            "decoded_with": decoded_with,
+            "cdr_big_endian": big_endian,
+            **({"video": videos.report()} if videos.by_topic else {}),
+        },
+    )
+
+
+def _frame_events(
+    events: Iterable[SyncedFrame | EpisodeEnd],
+    tmap: TopicMap,
+    images: _ImageCache,
+    videos: Tracks,
+    stats: SyncStats,
+) -> Iterator[Event]:
+    """The sync's frames as writer frames; a frame whose camera cannot be decoded is
+    dropped (``undecodable:<topic>``), an episode left without frames skipped."""
+    kept = 0
+    for event in events:
+        if isinstance(event, EpisodeEnd):
+            videos.start = True
+            if kept:
+                yield "end", event
+            else:
+                stats.episodes -= 1
+                stats.empty_episodes += 1
+            kept = 0
+            continue
+        frame = frame_dict(event, tmap, images, videos)
+        if frame is None:
+            stats.frames -= 1
+            lost = [c.topic for c in tmap.cameras if c.name in videos.by_name]
+            stats.dropped[f"undecodable:{lost[0]}"] += 1
+            continue
+        videos.start = False
+        kept += 1
+        yield "frame", (frame, event.task)
 
 
 class _Thread:
@@ -228,7 +285,9 @@ class _Options:
     shapes: tuple[str, dict[str, tuple[int, ...]]] | None = None
 
 
-def _features(tmap: TopicMap, frame: dict[str, Any], image_mode: bool) -> dict[str, Any]:
+def _features(
+    tmap: TopicMap, shapes: dict[str, tuple[int, ...]], image_mode: bool
+) -> dict[str, Any]:
     from dockrl.datasets.lerobot.info import Feature
 
     act = tmap.action
@@ -245,7 +304,7 @@ def _features(tmap: TopicMap, frame: dict[str, Any], image_mode: bool) -> dict[s
     if tmap.success is not None:
         feats["next.success"] = Feature("bool", (1,))
     for cam in tmap.cameras:
-        shape = tuple(int(s) for s in frame[cam.key].shape)
+        shape = tuple(int(s) for s in shapes[cam.key])
         feats[cam.key] = Feature(
             "image" if image_mode else "video", shape, ["height", "width", "channels"]
         )
@@ -265,8 +324,10 @@ class _Attempt:
         self.episodes: dict[str, list[int]] = {p: [] for p in paths}
         self.meta_episodes: dict[int, EpisodeProvenance] = {}
         self.frames = 0  # written so far, for progress inside long recordings
+        self.episode_frames = 0
+        self.remuxes = Remuxes(opt.tmap, opt.out)
 
-    def _open_writer(self, frame: dict[str, Any], path: str) -> None:
+    def _open_writer(self, shapes: dict[str, tuple[int, ...]], path: str) -> None:
         from dockrl.datasets.lerobot.writer import DatasetWriter
 
         opt = self.opt
@@ -274,14 +335,15 @@ class _Attempt:
         self.writer = DatasetWriter(
             opt.out,
             fps=opt.tmap.fps,
-            features=_features(opt.tmap, frame, opt.image_mode),
+            features=_features(opt.tmap, shapes, opt.image_mode),
             robot_type=opt.tmap.robot_type,
             video=opt.video,
+            camera_video=self.remuxes.camera_video(opt.video, CODEC_PRESETS),
             use_videos=not opt.image_mode,
             overwrite=opt.overwrite,
         )
 
-    def _check_images(self, frame: dict[str, Any], path: str) -> None:
+    def _check_images(self, got_shapes: dict[str, tuple[int, ...]], path: str) -> None:
         """Image sizes as in the first recording (``opt.shapes`` for a shard)."""
         if self.opt.shapes is not None:
             self.shapes_from, shapes = self.opt.shapes
@@ -291,7 +353,7 @@ class _Attempt:
             return
         for cam in self.opt.tmap.cameras:
             want = shapes[cam.key]
-            got = frame[cam.key].shape
+            got = got_shapes[cam.key]
             if tuple(got) != tuple(want):
                 msg = (
                     f"{path}: topic {cam.topic}: image size {list(got)} differs from "
@@ -317,7 +379,8 @@ class _Attempt:
             elif kind == "stats":
                 self.stats[path] = payload
             elif kind == "end":
-                idx = self.writer.save_episode()
+                idx = self.writer.save_episode(self.remuxes.episode_videos(self.episode_frames))
+                self.episode_frames = 0
                 self.episodes[path].append(idx)
                 self.meta_episodes[idx] = EpisodeProvenance(
                     source_file=path, file_episode=payload.episode
@@ -325,18 +388,20 @@ class _Attempt:
             else:
                 frame, task = payload
                 try:
-                    self._check_images(frame, path)
+                    frame = self.remuxes.take(frame, self.writer, path)
+                    self._check_images(self.remuxes.shapes(payload[0]), path)
                 except EncodingError as err:
                     self._fail(path, err, touched)
                     failed = True
                     continue
                 if self.writer is None:
-                    self._open_writer(frame, path)
+                    self._open_writer(self.remuxes.shapes(payload[0]), path)
                 elif not touched:  # one video file per recording (see start_new_video_files)
                     self.writer.start_new_video_files()
                 self.writer.add_frame(frame, task)
                 touched = True
                 self.frames += 1
+                self.episode_frames += 1
                 if self.frames % FRAMES_PER_EVENT == 0:
                     emit(
                         self.opt.progress,
@@ -362,6 +427,7 @@ class _Attempt:
         finally:
             if pool is not None:
                 pool.close()
+            self.remuxes.close()
 
 
 def _file_report(path: str, attempt: _Attempt, errors: dict[str, DockrlError]) -> dict[str, Any]:
@@ -422,8 +488,7 @@ def first_shapes(paths: list[str], tmap: TopicMap) -> tuple[str, dict[str, tuple
         try:
             for kind, payload in events:
                 if kind == "frame":
-                    frame = payload[0]
-                    return path, {c.key: tuple(frame[c.key].shape) for c in tmap.cameras}
+                    return path, frame_shapes(payload[0], tmap, path)
         finally:
             events.close()  # type: ignore[attr-defined]
     return None
