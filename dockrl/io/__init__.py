@@ -26,7 +26,7 @@ if TYPE_CHECKING:
         read_json_or_none,
         write_json,
     )
-    from dockrl.io.outputs import is_nonempty, refuse_existing
+    from dockrl.io.outputs import is_nonempty, refuse_existing, refuse_overlap
     from dockrl.io.table import Table, check_keys
     from dockrl.io.temporaries import make_temp_dir, move_into_place, remove_stale
     from dockrl.io.tomlio import read_toml_file
@@ -49,6 +49,7 @@ _EXPORTS = {
     "read_toml_file": "dockrl.io.tomlio",
     "is_nonempty": "dockrl.io.outputs",
     "refuse_existing": "dockrl.io.outputs",
+    "refuse_overlap": "dockrl.io.outputs",
     "make_temp_dir": "dockrl.io.temporaries",
     "move_into_place": "dockrl.io.temporaries",
     "remove_stale": "dockrl.io.temporaries",
@@ -67,6 +68,7 @@ __all__ = [
     "read_json_or_none",
     "read_toml_file",
     "refuse_existing",
+    "refuse_overlap",
     "remove_stale",
     "rename_into_place",
     "write_atomic",
