@@ -96,6 +96,7 @@ def probe_run(lerobot_py: str, tmp_path_factory: pytest.TempPathFactory) -> Path
     merge_datasets([base / "dockrl-video", base / "dockrl-rolled"], base / "dockrl-merged")
     jobs.append(["load", str(base / "dockrl-merged"), str(base / "loaded-merged")])
     jobs.append(_two_camera_job(base))
+    jobs += _passthrough_jobs(base)
     jobs += _corpus_jobs(base)
     run_probe_batch(lerobot_py, jobs, base)
     return base
@@ -110,6 +111,48 @@ def _two_camera_job(base: Path) -> list[str]:
     rec = _recording(base / "two-camera.mcap", 8)
     ingest([rec], _map(base), base / "dockrl-cameras", workers=0)
     return ["load", str(base / "dockrl-cameras"), str(base / "loaded-cameras")]
+
+
+PASSTHROUGH = ("h264", "h265")
+
+
+def _passthrough_jobs(base: Path) -> list[list[str]]:
+    """Recordings of compressed video (foxglove.CompressedVideo), ingested by passthrough:
+    two files, so two adopted MP4s per dataset (tests/pipeline/stages/test_ingest_video.py)."""
+    from dockrl.pipeline.stages.ingest import ingest
+    from tests.mcap_builders import as_video, docking_messages, topic_map_toml, write_protobuf
+
+    jobs = []
+    tmap = base / "video-map.toml"
+    tmap.write_text(topic_map_toml("protobuf"))
+    for kind in PASSTHROUGH:
+        recs = [
+            write_protobuf(
+                base / f"{kind}-{i}.mcap",
+                as_video(docking_messages(7 + i, camera=(H, W), start=10**18 + i), kind, gop=3),
+            )
+            for i in range(2)
+        ]
+        result = ingest(recs, tmap, base / f"dockrl-{kind}", workers=0)
+        assert all(
+            f["video"]["/camera/head/image_raw"]["decoded_frames"] == 0
+            for f in result.report["files"]
+        )
+        jobs.append(["load", str(base / f"dockrl-{kind}"), str(base / f"loaded-{kind}")])
+    return jobs
+
+
+@pytest.mark.parametrize("kind", PASSTHROUGH)
+def test_lerobot_decodes_passthrough_video(probe_run: Path, kind: str) -> None:
+    """LeRobot decodes the recorded packets dockrl remuxed, as dockrl's reader does."""
+    got = np.load(probe_run / f"loaded-{kind}" / "frames.npz")
+    meta = json.loads((probe_run / f"loaded-{kind}" / "meta.json").read_text())
+    ours = DatasetReader(probe_run / f"dockrl-{kind}")
+    assert meta["num_frames"] == 15 == ours.num_frames
+    key = "observation.images.head"
+    want = np.stack([f for e in range(2) for f in ours.iter_video_frames(e, key)])
+    assert got[key].shape == want.shape
+    assert np.abs(got[key].astype(float) - want).mean() < 1.0
 
 
 def test_lerobot_loads_both_cameras_of_an_ingested_recording(probe_run: Path) -> None:
