@@ -111,3 +111,33 @@ def test_image_mode_scrub_shows_the_frame(
     assert page.evaluate("document.querySelector('img.frame').naturalWidth") == 64
     assert page.locator("#cursor").get_attribute("data-frame") == "5"
     assert page.errors == []
+
+
+def test_passthrough_h264_plays_in_chromium(tmp_path: Path, browser_page: Any) -> None:
+    """A recording's own H.264 packets, remuxed by ingest, decode in the browser."""
+    from dockrl.pipeline.stages.ingest import ingest
+    from tests.mcap_builders import (
+        TOPICS,
+        as_video,
+        docking_messages,
+        topic_map_toml,
+        write_protobuf,
+    )
+
+    msgs = as_video(docking_messages(10, camera=(48, 64)), "h264", gop=4)
+    rec = write_protobuf(tmp_path / "rec.mcap", msgs)
+    tmap = tmp_path / "map.toml"
+    tmap.write_text(topic_map_toml("protobuf"))
+    report = ingest([rec], tmap, tmp_path / "ds").report
+    assert report["files"][0]["video"][TOPICS["image"]]["passthrough_frames"] == 10
+    result = write_viewer(tmp_path / "ds", tmp_path / "view")
+    page = browser_page
+    _open(page, result.index_html, episode=0)
+    assert page.evaluate("document.querySelector('video').readyState") >= 2
+    _seek_video(page, 0.65)  # frame 6 at fps 10
+    expected = DatasetReader(tmp_path / "ds").episode(0).frames[CAMERA]
+    shown = _video_pixels(page, expected.shape[1:3])
+    err6 = np.abs(shown - expected[6]).mean()
+    err0 = np.abs(shown - expected[0]).mean()
+    assert err6 < 12 and err0 > err6 + 3, (err6, err0)
+    assert page.errors == []
