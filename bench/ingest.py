@@ -26,7 +26,22 @@ Prints the breakdown, ``ratio_vs_lerobot``, ingest / max(decode, encode)
 and the machine's 1-minute load average; the last line is one JSON object
 with every figure.
 
+With ``--passthrough`` it measures instead a camera recorded as compressed
+video (``foxglove.CompressedVideo`` H.264, keyframe every 30 frames, made once
+with libx264): ingest keeping the recorded packets (passthrough, the default)
+against ingest re-encoding the same frames (``passthrough = false``: decoded,
+then encoded with ``--codec``), alternated, best of ``--repeat`` each; it
+prints ``passthrough_speedup`` (goal >= 20) and one JSON line.
+
+``ratio_vs_lerobot_end_to_end``: the peer a user would write without dockrl,
+LeRobot's writer fed by the ``mcap`` reader decoding the same file (every
+camera message a frame, the latest state and action joined;
+bench/lerobot_writer.py ``--from-mcap``; needs ``mcap`` and
+``mcap-ros2-support`` in the lerobot env), beside ``ratio_vs_lerobot`` (the
+peer fed from memory).
+
     .venv/bin/python bench/ingest.py [--seconds 20] [--codec libsvtav1] [--workers 1] [--repeat 3]
+    .venv/bin/python bench/ingest.py --passthrough [--seconds 20] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -95,11 +110,15 @@ def frame(k: int) -> np.ndarray:
     return img
 
 
-def make_recording(path: Path, seconds: float, cameras: int = 1) -> int:
+def make_recording(
+    path: Path, seconds: float, cameras: int = 1, video: list[bytes] | None = None
+) -> int:
     """Write the benchmark MCAP; returns the number of camera frames (per camera).
 
     ``cameras > 1``: more cameras of the same scene at the same rate, each
     image 1 us before the first camera's (so it joins that frame as of its time).
+    ``video``: the first camera's frames as these H.264 packets instead
+    (``foxglove_msgs/msg/CompressedVideo``).
     """
     from mcap_ros2.writer import Writer
 
@@ -128,11 +147,20 @@ def make_recording(path: Path, seconds: float, cameras: int = 1) -> int:
     with path.open("wb") as f:
         w = Writer(f)
         s_img = w.register_msgdef("sensor_msgs/msg/Image", image_def)
+        video_def = (
+            "builtin_interfaces/Time timestamp\nstring frame_id\nuint8[] data\nstring format\n"
+            + deps[deps.index("=" * 80, 1) :]
+        )
+        s_video = w.register_msgdef("foxglove_msgs/msg/CompressedVideo", video_def)
         s_state = w.register_msgdef("dockrl_msgs/msg/State", state_def)
         s_act = w.register_msgdef("std_msgs/msg/String", "string data\n")
         for t, kind, k in events:
             hdr = {"stamp": {"sec": t // NS, "nanosec": t % NS}, "frame_id": "cam"}
-            if kind == 0 or kind > 2:
+            if kind == 0 and video is not None:
+                msg = {"timestamp": hdr["stamp"], "frame_id": "cam", "data": video[k],
+                       "format": "h264"}  # fmt: skip
+                w.write_message(CAMERA, s_video, msg, log_time=t)
+            elif kind == 0 or kind > 2:
                 msg = {"header": hdr, "height": H, "width": W, "encoding": "rgb8",
                        "is_bigendian": 0, "step": 3 * W, "data": pool[k % len(pool)]}  # fmt: skip
                 topic = camera_topic(0 if kind == 0 else kind - 2)
@@ -143,6 +171,33 @@ def make_recording(path: Path, seconds: float, cameras: int = 1) -> int:
             else:
                 w.write_message("/teleop/action", s_act, {"data": "FBLR"[k % 4]}, log_time=t)
         w.finish()
+    return n_frames
+
+
+#: Keyframe interval of the compressed-video recording (--passthrough).
+VIDEO_GOP = 30
+
+
+def make_video_recording(path: Path, seconds: float) -> int:
+    """The benchmark recording with the camera as ``foxglove_msgs/msg/CompressedVideo``
+    H.264 (libx264 ultrafast, no B-frames, a keyframe every ``VIDEO_GOP``); the same state
+    and action topics. Returns the number of camera frames."""
+    from fractions import Fraction
+
+    import av
+
+    n_frames = int(seconds * FPS)
+    enc = av.CodecContext.create("libx264", "w")
+    enc.width, enc.height, enc.pix_fmt = W, H, "yuv420p"
+    enc.time_base, enc.framerate = Fraction(1, FPS), FPS
+    enc.options = {"preset": "ultrafast", "bf": "0", "g": str(VIDEO_GOP), "tune": "zerolatency"}
+    packets: list[bytes] = []
+    for k in range(n_frames):
+        vf = av.VideoFrame.from_ndarray(frame(k), format="rgb24").reformat(format="yuv420p")
+        vf.pts = k
+        packets += [bytes(p) for p in enc.encode(vf)]
+    packets += [bytes(p) for p in enc.encode(None)]
+    make_recording(path, seconds, video=packets)
     return n_frames
 
 
@@ -233,13 +288,22 @@ def _encode(mcap: Path, codec: str, n_frames: int, out: Path) -> dict[str, Any]:
     return {"frames": n_frames, "inner_s": time.perf_counter() - t}
 
 
-def _ingest(mcap: Path, codec: str, workers: int, out: Path) -> dict[str, Any]:
+def _ingest(
+    mcap: Path, codec: str, workers: int, out: Path, passthrough: str = ""
+) -> dict[str, Any]:
+    """One ingest; ``passthrough`` "true" / "false" sets the camera's topic-map key."""
     from dockrl.pipeline.stages.ingest import ingest
 
-    tm = out.parent / "bench-map.toml"
-    tm.write_text(TOPIC_MAP)
+    tm = out.parent / f"bench-map{passthrough}.toml"
+    text = TOPIC_MAP + (f"passthrough = {passthrough}\n" if passthrough else "")
+    tm.write_text(text)
     res = ingest([mcap], tm, out, workers=workers, video_codec=codec, overwrite=True)
-    return {"frames": res.report["summary"]["frames"], "dropped": res.report["summary"]["dropped"]}
+    files = res.report["files"][0]
+    return {
+        "frames": res.report["summary"]["frames"],
+        "dropped": res.report["summary"]["dropped"],
+        "video": files.get("video", {}).get(CAMERA),
+    }
 
 
 def _preload() -> None:
@@ -271,7 +335,7 @@ def child(argv: list[str]) -> None:
     elif what == "encode":
         info = _encode(mcap, argv[2], int(argv[3]), Path(argv[4]))
     else:
-        info = _ingest(mcap, argv[2], int(argv[3]), Path(argv[4]))
+        info = _ingest(mcap, argv[2], int(argv[3]), Path(argv[4]), *argv[5:])
     info["seconds"] = time.perf_counter() - t
     me, kids = (
         resource.getrusage(resource.RUSAGE_SELF),
@@ -290,12 +354,14 @@ def _vm_hwm_kb() -> int:
     return 0
 
 
-def run_lerobot(python: str, root: Path, n_frames: int) -> dict[str, Any]:
-    """One run of lerobot's writer (bench/lerobot_writer.py) in a fresh process."""
+def run_lerobot(python: str, root: Path, n_frames: int, mcap: Path | None = None) -> dict[str, Any]:
+    """One run of lerobot's writer (bench/lerobot_writer.py) in a fresh process; with
+    ``mcap`` fed by the mcap reader decoding that recording (end to end)."""
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HOME": str(root.parent / "hf-home")}
     script = Path(__file__).resolve().parent / "lerobot_writer.py"
+    source = ["--from-mcap", str(mcap)] if mcap is not None else []
     out = subprocess.run(
-        [python, str(script), str(root), str(n_frames)],
+        [python, str(script), str(root), str(n_frames), *source],
         check=True,
         capture_output=True,
         text=True,
@@ -313,6 +379,38 @@ def run_child(*args: str) -> dict[str, Any]:
     return result
 
 
+def main_passthrough(args: argparse.Namespace) -> None:
+    """--passthrough: recorded H.264 kept as it is vs decoded and re-encoded."""
+    load_start = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory(prefix="dockrl-bench-") as tmp:
+        d = Path(tmp)
+        rec = d / "video.mcap"
+        n = make_video_recording(rec, args.seconds)
+        print(f"recording: {n} frames {W}x{H} @ {FPS} fps as H.264 packets "
+              f"(keyframe every {VIDEO_GOP}; {rec.stat().st_size / 1e6:.1f} MB)")  # fmt: skip
+        best: dict[str, dict[str, Any]] = {}
+        for _ in range(args.repeat):  # alternated, best of --repeat each
+            for mode in ("true", "false"):
+                run = run_child("ingest", str(rec), args.codec, "1", str(d / f"ds-{mode}"), mode)
+                if mode not in best or run["seconds"] < best[mode]["seconds"]:
+                    best[mode] = run
+    kept, redone = best["true"], best["false"]
+    speedup = redone["seconds"] / kept["seconds"]
+    for mode, run in (("passthrough", kept), (f"re-encode ({args.codec})", redone)):
+        rate = run["frames"] / run["seconds"]
+        print(f"{mode:24s} {run['seconds']:7.2f} s  {rate:8.1f} frames/s  CPU {run['cpu_s']:.2f}"
+              f" s  peak RSS {run['rss_mb']:.0f} MB  {run['video']}")  # fmt: skip
+    print(f"passthrough_speedup = {speedup:.1f}  (goal >= 20; best of {args.repeat}, load average "
+          f"{load_start:.1f} -> {os.getloadavg()[0]:.1f})")  # fmt: skip
+    print(json.dumps({
+        "frames": n, "codec": args.codec, "repeat": args.repeat, "gop": VIDEO_GOP,
+        "passthrough_s": round(kept["seconds"], 3), "reencode_s": round(redone["seconds"], 3),
+        "passthrough_cpu_s": round(kept["cpu_s"], 2), "reencode_cpu_s": round(redone["cpu_s"], 2),
+        "passthrough_speedup": round(speedup, 2),
+        "load_avg_1m": [round(load_start, 2), round(os.getloadavg()[0], 2)],
+    }))  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0)
@@ -320,7 +418,11 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--long-factor", type=int, default=4)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--passthrough", action="store_true", help="recorded H.264: kept vs re-encoded")
     args = ap.parse_args()
+    if args.passthrough:
+        main_passthrough(args)
+        return
     lerobot_py = os.environ.get("DOCKRL_LEROBOT_PYTHON")
     load_start = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="dockrl-bench-") as tmp:
@@ -342,12 +444,15 @@ def main() -> None:
         enc = run_child("encode", str(short), args.codec, str(n1), str(d / "raw.mp4"))
         ing: dict[str, Any] = {"seconds": float("inf")}
         peer: dict[str, Any] = {"seconds": float("inf")}
+        e2e: dict[str, Any] = {"seconds": float("inf")}
         for rep in range(args.repeat):  # alternated, best of --repeat each
             run = run_child("ingest", str(short), args.codec, str(args.workers), str(d / "ds1"))
             ing = run if run["seconds"] < ing["seconds"] else ing
             if lerobot_py and args.codec == "libsvtav1":
                 got = run_lerobot(lerobot_py, d / f"lerobot-{rep}", n1)
                 peer = got if got["seconds"] < peer["seconds"] else peer
+                got = run_lerobot(lerobot_py, d / f"lerobot-mcap-{rep}", n1, short)
+                e2e = got if got["seconds"] < e2e["seconds"] else e2e
         ing4 = run_child("ingest", str(long_), args.codec, str(args.workers), str(d / "ds4"))
     floor = max(dec["seconds"], enc["seconds"])
     ratio = ing["seconds"] / floor
@@ -381,6 +486,13 @@ def main() -> None:
         print(f"ratio_vs_lerobot = {fps / peer_fps:.2f}  (dockrl {fps:.1f} frames/s incl. MCAP"
               f" decoding / lerobot {peer_fps:.1f} frames/s; goal >= 1.5)")  # fmt: skip
         out["cpu_lerobot_s"] = round(peer["cpu_s"], 2)
+        e2e_fps = e2e["frames"] / e2e["seconds"]
+        out["lerobot_end_to_end_s"] = round(e2e["seconds"], 3)
+        out["ratio_vs_lerobot_end_to_end"] = round(fps / e2e_fps, 3)
+        print(f"lerobot e2e {e2e['seconds']:7.2f} s  (the same writer fed by the mcap reader"
+              f" decoding the recording, best of {args.repeat})")  # fmt: skip
+        print(f"ratio_vs_lerobot_end_to_end = {fps / e2e_fps:.2f}  (dockrl {fps:.1f} / lerobot"
+              f" end to end {e2e_fps:.1f} frames/s)")  # fmt: skip
         print(f"CPU seconds: dockrl {ing['cpu_s']:.2f}, lerobot {peer['cpu_s']:.2f}, raw encode"
               f" {enc['cpu_s']:.2f}")  # fmt: skip
     else:
