@@ -93,8 +93,10 @@ def main(argv: list[str] | None = None) -> int:
 
             t0 = time.perf_counter()
             ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+            warm = _warm_ray_workers(2)
             out["ray_startup_s"] = round(time.perf_counter() - t0, 3)
-            print(f"ray start-up               {out['ray_startup_s']:8.2f} s (not in the runs)")
+            print(f"ray start-up               {out['ray_startup_s']:8.2f} s (not in the runs:"
+                  f" the cluster and {warm} worker processes with dockrl imported)")  # fmt: skip
 
         digests: dict[str, str] = {}
         speedups: dict[str, float] = {}
@@ -125,12 +127,16 @@ def main(argv: list[str] | None = None) -> int:
         if not out["ingest_identical"]:
             raise SystemExit(f"ingest outputs differ: {digests}")
         out["ingest_speedup_2_workers"] = speedups
-        for ex, ratio in speedups.items():
-            print(f"ingest speed-up 2 vs 1 workers ({ex}): x{ratio} (goal >= 1.7 on 2 cores)")
         busy = out.get("ingest_local_1_cores_busy")
         if busy:  # a reader thread + an encoder thread: one worker already overlaps work
+            out["ingest_speedup_bound"] = round(2 / busy, 3)
             print(f"one worker keeps {busy} cores busy (reader, writer and encoder threads):"
                   f" on 2 idle cores 2 workers can gain at most x{2 / busy:.2f}")  # fmt: skip
+        bound = f", bound x{out['ingest_speedup_bound']}" if busy else ""
+        for ex, ratio in speedups.items():
+            print(
+                f"ingest speed-up 2 vs 1 workers ({ex}): x{ratio}{bound} (goal >= 1.7 on 2 cores)"
+            )
         print("ingest datasets byte-identical for every executor and worker count")
         out["load_avg_1m_after_ingest"] = round(os.getloadavg()[0], 2)
         if args.no_evaluate:
@@ -169,6 +175,26 @@ def main(argv: list[str] | None = None) -> int:
     except BaseException:
         shutil.rmtree(work, ignore_errors=True)
         raise
+
+
+def _warm_ray_workers(n: int) -> int:
+    """Start ``n`` Ray worker processes with ingest's modules imported, before any timing
+    (a cold worker would otherwise charge its start-up to the first Ray run)."""
+    import ray
+
+    @ray.remote
+    def warm() -> int:
+        import os
+
+        import av  # noqa: F401
+
+        import dockrl.pipeline.stages.ingest
+        import dockrl.pipeline.stages.ingest_shards  # noqa: F401
+
+        time.sleep(1.0)  # held long enough that the tasks land on n processes
+        return os.getpid()
+
+    return len(set(ray.get([warm.remote() for _ in range(n)])))
 
 
 def _finish(out: dict[str, Any], work: Path) -> int:
