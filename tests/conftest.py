@@ -121,3 +121,31 @@ def browser_page(chromium_executable: str, tmp_path_factory: pytest.TempPathFact
             yield page
         finally:
             ctx.close()
+
+
+@pytest.fixture(scope="session")
+def _ray_owners() -> Any:
+    """The Ray instances the session started (closed at its end)."""
+    owners: list[Any] = []
+    yield owners
+    for owner in owners:
+        owner.close()
+
+
+@pytest.fixture
+def ray_session(_ray_owners: list[Any]) -> Any:
+    """One local Ray instance (2 CPUs) shared by the tests of the Ray executor's results.
+
+    Starting Ray takes seconds; executors built inside a test find it running and leave
+    it alone. A test of the executor's own start and shutdown runs without it (and shuts
+    it down first); the next user starts it again.
+    """
+    if os.environ.get("DOCKRL_REQUIRE_INTEROP") == "1":  # CI installs the ray extra
+        import ray
+    else:
+        ray = pytest.importorskip("ray")
+    if not ray.is_initialized():
+        from dockrl.executors import RayExecutor
+
+        _ray_owners.append(RayExecutor(workers=2))
+    return ray

@@ -45,6 +45,9 @@ def test_ray_local_instance_gives_identical_results():
     ray = pytest.importorskip("ray") if not _require_ray() else __import__("ray")
     from dockrl.executors import RayExecutor
 
+    if ray.is_initialized():  # the shared instance (conftest.ray_session): this test owns its own
+        ray.shutdown()
+
     items = list(range(9))
     with RayExecutor(workers=2) as ex:
         got = ex.map(_square, items)
@@ -135,9 +138,7 @@ def test_worker_count_must_be_a_positive_int():
         LocalExecutor(True)
 
 
-def test_ray_imap_matches_local_order():
-    if not _require_ray():
-        pytest.importorskip("ray")
+def test_ray_imap_matches_local_order(ray_session):
     from dockrl.executors import RayExecutor
 
     with RayExecutor(workers=2) as ex:

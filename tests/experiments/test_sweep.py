@@ -90,7 +90,7 @@ def test_results_are_identical_on_any_executor_and_cells_are_cached(tmp_path):
     reason="ray not installed (CI requires it)",
 )
 @pytest.mark.slow
-def test_ray_gives_the_same_table_as_the_local_pool(tmp_path):
+def test_ray_gives_the_same_table_as_the_local_pool(tmp_path, ray_session):
     text = TINY.replace("seeds = [0, 1]", "seeds = [0]").replace(
         "sigma = [0.5, 1.5]", "sigma = [1.0]"
     )

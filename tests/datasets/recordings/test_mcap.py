@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dockrl.datasets.recordings.mcap import McapSource, SourceMessage
@@ -306,34 +306,38 @@ corruption = st.one_of(
 )
 
 
-@settings(
-    max_examples=100,
-    deadline=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture],
-    derandomize=True,
-)
-@given(plain=st.booleans(), ops=st.lists(corruption, min_size=1, max_size=3))
-def test_fuzz_corrupted_bytes_raise_only_dockrl_errors(
-    tmp_path: Path, plain: bool, ops: list[tuple[str, float, float]]
-) -> None:
-    data = bytearray(_seed_bytes(tmp_path, plain))
-    for op, a, b in ops:
-        pos = int(a * (len(data) - 1)) if data else 0
-        if op == "truncate":
-            data = data[:pos]
-        elif op == "flip" and data:
-            data[pos] ^= int(b)
-        elif op == "splice" and data:  # copy a block of the file over another place
-            src = int(float(b) * (len(data) - 1))
-            block = data[src : src + 512]
-            data[pos : pos + len(block)] = block
-    path = tmp_path / "fuzz.mcap"
-    path.write_bytes(bytes(data))
-    try:
-        _read_everything(path)
-    except DockrlError as err:
-        assert str(err).startswith(str(path)), err
-        assert "\n" not in str(err)
+def test_fuzz_corrupted_bytes_raise_only_dockrl_errors(tmp_path: Path) -> None:
+    """Every corruption reads fine or raises one DockrlError line naming the file; the
+    error branch is reached (a reader that ignored damage would fail the count)."""
+    reached = {"error": 0, "read": 0}
+
+    @settings(max_examples=100, deadline=None, derandomize=True)
+    @given(plain=st.booleans(), ops=st.lists(corruption, min_size=1, max_size=3))
+    def one(plain: bool, ops: list[tuple[str, float, float]]) -> None:
+        data = bytearray(_seed_bytes(tmp_path, plain))
+        for op, a, b in ops:
+            pos = int(a * (len(data) - 1)) if data else 0
+            if op == "truncate":
+                data = data[:pos]
+            elif op == "flip" and data:
+                data[pos] ^= int(b)
+            elif op == "splice" and data:  # copy a block of the file over another place
+                src = int(float(b) * (len(data) - 1))
+                block = data[src : src + 512]
+                data[pos : pos + len(block)] = block
+        path = tmp_path / "fuzz.mcap"
+        path.write_bytes(bytes(data))
+        try:
+            _read_everything(path)
+        except DockrlError as err:
+            assert str(err).startswith(str(path)), err
+            assert "\n" not in str(err)
+            reached["error"] += 1
+        else:
+            reached["read"] += 1
+
+    one()
+    assert reached["error"] > 0, reached
 
 
 def test_a_big_endian_cdr_header_is_noted_and_cdr_little_endian_overrides_it(

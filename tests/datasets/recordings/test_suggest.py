@@ -85,12 +85,33 @@ def _write(tmp_path: Path, data: dict[str, object]) -> Path:
 
 
 def test_corpus_skeletons_ingest(corpus: Path, tmp_path: Path) -> None:
+    """The suggested map ingests as it says: one frame per clock message (inspect's count,
+    read apart from ingest), the state and action as wide as their field lists, and an
+    action field that is also a state field of the same topic holds the same values in
+    both columns (a frame dropped, a field read into the wrong column, or values of
+    another message fail it)."""
     for i, rel in enumerate(["ros2-mcap-evo-nav2/nav2_turtlebot.mcap", "ros2-db3-turtle-cmd-vel"]):
         (path,) = find_recordings([corpus / rel])
         text = _suggest([path])
         (tmp_path / f"m{i}.toml").write_text(text)
         res = ingest([path], tmp_path / f"m{i}.toml", tmp_path / f"ds{i}", workers=0)
-        assert DatasetReader(res.output).num_frames > 0
+        reader = DatasetReader(res.output)
+        tm = tomllib.loads(text)
+        counts = {t.topic: t.count for t in summarize(path).topics}
+        assert reader.num_frames == counts[tm["clock"]["topic"]] > 0
+        table = reader.episode_table(0, ["observation.state", "action"])
+        state = np.asarray(table.column("observation.state").to_pylist())
+        action = np.asarray(table.column("action").to_pylist())
+        assert state.shape == (reader.num_frames, len(tm["state"]["fields"]))
+        assert action.shape == (reader.num_frames, len(tm["action"]["fields"]))
+        assert tm["action"]["topic"] == tm["state"]["topic"]  # both corpus files: one topic
+        shared = [f for f in tm["action"]["fields"] if f in tm["state"]["fields"]]
+        assert shared
+        for name in shared:
+            a = action[:, tm["action"]["fields"].index(name)]
+            b = state[:, tm["state"]["fields"].index(name)]
+            np.testing.assert_allclose(a, b, rtol=1e-6)
+        assert np.ptp(state, axis=0).max() > 0  # not one repeated message
 
 
 def test_nothing_to_suggest_is_an_error(tmp_path: Path) -> None:

@@ -120,9 +120,10 @@ def test_transform_shapes_and_row_major_index() -> None:
     assert index.shape == (2, 2) and index.dtype == np.int64
     assert bins[0, 0].tolist() == [0, 0, 0]
     assert bins[0, 1].tolist() == [13, 13, 9]
-    assert index[0, 1] == np.ravel_multi_index((13, 13, 9), disc.shape)
-    expected = np.ravel_multi_index(tuple(bins.reshape(-1, 3).T), disc.shape).reshape(2, 2)
-    assert np.array_equal(index, expected)
+    # row-major over the (15, 15, 11) bins: (13 * 15 + 13) * 11 + 9 = 2297 (a column-major
+    # index would be 13 + 13 * 15 + 9 * 225 = 2233)
+    assert disc.shape == (15, 15, 11)
+    assert index.tolist() == [[0, 2297], [0, 2297]]
 
 
 def test_bin_edges_are_left_closed_and_last_bin_holds_hi() -> None:

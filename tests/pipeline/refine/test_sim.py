@@ -10,11 +10,16 @@ import pytest
 
 from dockrl.errors import OutputExistsError, PipelineError
 from dockrl.pipeline.refine.loop import RefineConfig, Request
-from dockrl.pipeline.refine.sim import SimStages, _scenario, run_refine, takeover_picture
+from dockrl.pipeline.refine.sim import (
+    SimStages,
+    _episode_path,
+    _scenario,
+    run_refine,
+    takeover_picture,
+)
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.ingest import ingest
 from dockrl.pipeline.stages.teleop import record_demonstrations
-from dockrl.training.policy import Policy
 
 
 @pytest.fixture(scope="module")
@@ -38,17 +43,39 @@ def test_given_held_out_poses_reproduce_the_sampled_evaluation(policy):
     assert sorted(first.paths) == first.failed() and first.failed()
 
 
-def test_failed_paths_flag_the_states_where_every_action_value_is_equal(policy):
+def test_failed_paths_follow_their_episodes(policy):
     sim = SimStages("dock-forward", _scenario("dock-forward"))
     ev = sim.evaluate(policy, 12, 5, None)
-    pol = Policy.load(policy)
+    assert ev.paths  # the loop below runs (12 starts, 5 steps: some fail)
     for i, path in ev.paths.items():
-        assert path.steps == ev.steps[i]
+        assert path.steps == ev.steps[i] and len(path.unlearnt) == len(path.lost) == path.steps + 1
         assert np.allclose(path.poses[0], ev.poses[i])
-        for state, flag, lost in zip(path.perceived, path.unlearnt, path.lost, strict=True):
-            q = pol.q_values(state)
-            assert flag == bool(np.all(q == q[0]))
-            assert lost == bool(np.isnan(state).all())  # forward: (NaN, NaN, NaN) = unseen
+
+
+class _PlantedPolicy:
+    """Q values fixed per state: equal (unlearnt) where the state's first value is 0."""
+
+    def q_values(self, state):
+        return np.array([1.0, 1.0, 1.0]) if state[0] == 0 else np.array([1.0, 2.0, 1.0])
+
+
+class _Episode:
+    def __init__(self) -> None:
+        self.true_poses = [[0.0, 0.0, 0.0]] * 4
+        self.actions = [0, 1, 2]
+        self.perceived = [[0.0, 1.0, 2.0], [0.5, 1.0, 2.0], [None] * 3, [None, None, 1.0]]
+
+
+def test_episode_path_flags_equal_action_values_and_unseen_markers():
+    """Planted: unlearnt only where all three Q values are equal (row 0); lost only where
+    all marker components are absent (row 2; row 3 sees one). A flag computed with
+    ``any`` instead of ``all``, or ``lost`` from a single component, fails it."""
+    path = _episode_path(_PlantedPolicy(), _Episode(), markers=3)
+    assert path.unlearnt == (True, False, False, False)
+    assert path.lost == (False, False, True, False)
+    assert path.actions == (0, 1, 2) and np.isnan(path.perceived[2]).all()
+    backward = _episode_path(_PlantedPolicy(), _Episode(), markers=2)
+    assert backward.lost == (False, False, True, True)  # the head pan does not count
 
 
 def test_collect_records_from_the_request_poses_with_provenance(tmp_path, policy):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from dockrl.datasets.spec.discretizer import load_preset
@@ -22,7 +21,10 @@ def test_coverage_of_discretized_and_raw_agree(tmp_path: Path) -> None:
     a = coverage_report(tmp_path / "disc", tmp_path / "cov-a")
     b = coverage_report(src, tmp_path / "cov-b", "dock-forward")
     disc = load_preset("dock-forward").discretizer
-    expected = len(np.unique(disc.transform(np.concatenate(states))[1]))
+    # d runs 44 -> 31.5 in 2.5 cm steps over bins 15/7 cm wide: 6 cells an episode;
+    # episode 1 repeats them, episode 2 starts phi 1 degree higher (1.0, 0.6, 0.2 against
+    # 0, -0.4, -0.8: other phi bins), so its 3 cells are new: 6 + 3 = 9
+    expected = 9
     for report in (a, b):
         data = json.loads(report.json_path.read_text())
         assert data["cells_visited"] == expected

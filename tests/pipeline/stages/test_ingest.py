@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dockrl.datasets.lerobot.reader import DatasetReader
@@ -131,8 +131,7 @@ def test_results_identical_whatever_workers(tmp_path: Path) -> None:
         np.testing.assert_array_equal(a, b)
 
 
-def test_ray_executor_writes_the_same_dataset(tmp_path: Path) -> None:
-    pytest.importorskip("ray")
+def test_ray_executor_writes_the_same_dataset(tmp_path: Path, ray_session: object) -> None:
     files = _recordings(tmp_path, "json", (3, 2, 4))
     local = ingest(files, _map(tmp_path, "json"), tmp_path / "local", workers=0, image_mode=True)
     ray = ingest(
@@ -328,26 +327,28 @@ def test_bad_parameters(tmp_path: Path) -> None:
 _SEED: dict[str, bytes] = {}
 
 
-@settings(
-    max_examples=40,
-    deadline=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture],
-    derandomize=True,
-)
-@given(ops=st.lists(CORRUPTION, min_size=1, max_size=3))
-def test_fuzz_file_events_yield_only_dockrl_errors(
-    tmp_path: Path, ops: list[tuple[str, float, float]]
-) -> None:
-    if "b" not in _SEED:
-        msgs = docking_messages(5, camera=(4, 6), image_kind="png")
-        _SEED["b"] = write_ros2(tmp_path / "seed.mcap", msgs, chunk_size=1024).read_bytes()
-    path = tmp_path / "fuzz.mcap"
-    path.write_bytes(corrupt(_SEED["b"], ops, block=256))
-    tm = parse_topic_map(tomllib.loads(topic_map_toml("ros2")), "map")
-    for kind, payload in file_events(str(path), tm):
-        if kind == "error":
-            assert isinstance(payload, DockrlError) and "\n" not in str(payload)
-            assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
+def test_fuzz_file_events_yield_only_dockrl_errors(tmp_path: Path) -> None:
+    """A corrupted recording's events are frames or one-line DockrlErrors (no wrapped bug);
+    the error event is reached (counted: a reader that ignored damage would fail)."""
+    errors = []
+
+    @settings(max_examples=40, deadline=None, derandomize=True)
+    @given(ops=st.lists(CORRUPTION, min_size=1, max_size=3))
+    def one(ops: list[tuple[str, float, float]]) -> None:
+        if "b" not in _SEED:
+            msgs = docking_messages(5, camera=(4, 6), image_kind="png")
+            _SEED["b"] = write_ros2(tmp_path / "seed.mcap", msgs, chunk_size=1024).read_bytes()
+        path = tmp_path / "fuzz.mcap"
+        path.write_bytes(corrupt(_SEED["b"], ops, block=256))
+        tm = parse_topic_map(tomllib.loads(topic_map_toml("ros2")), "map")
+        for kind, payload in file_events(str(path), tm):
+            if kind == "error":
+                assert isinstance(payload, DockrlError) and "\n" not in str(payload)
+                assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
+                errors.append(payload)
+
+    one()
+    assert errors
 
 
 def test_existing_output_needs_overwrite(tmp_path: Path) -> None:

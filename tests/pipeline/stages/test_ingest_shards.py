@@ -58,8 +58,7 @@ def test_dataset_is_byte_identical_whatever_workers(tmp_path: Path) -> None:
     assert report["summary"]["frames"] == 17
 
 
-def test_ray_shards_give_the_same_bytes(tmp_path: Path) -> None:
-    pytest.importorskip("ray")
+def test_ray_shards_give_the_same_bytes(tmp_path: Path, ray_session: object) -> None:
     files = _recordings(tmp_path, "json", (3, 2, 4))
     local = _ingest(tmp_path, files, "local", workers=1)
     ray = _ingest(tmp_path, files, "ray", workers=2, executor="ray")

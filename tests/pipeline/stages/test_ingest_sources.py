@@ -12,10 +12,11 @@ import re
 import shutil
 import tomllib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dockrl.datasets.lerobot.reader import DatasetReader
@@ -196,19 +197,30 @@ def _seed_bag(tmp_path: Path) -> Path:
     return bag
 
 
-@settings(
-    max_examples=40,
-    deadline=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture],
-    derandomize=True,
-)
-@given(
-    target=st.sampled_from(["ros1", "db3", "metadata.yaml"]),
-    ops=st.lists(CORRUPTION, min_size=1, max_size=3),
-)
-def test_fuzz_corrupted_bags_yield_only_dockrl_errors(
+def test_fuzz_corrupted_bags_yield_only_dockrl_errors(tmp_path: Path) -> None:
+    """Corrupted ROS 1 bags, db3 files and metadata.yaml give frames or one-line
+    DockrlErrors; the error event is reached for each of the three targets."""
+    errors: dict[str, int] = {}
+
+    @settings(max_examples=40, deadline=None, derandomize=True)
+    @given(
+        target=st.sampled_from(["ros1", "db3", "metadata.yaml"]),
+        ops=st.lists(CORRUPTION, min_size=1, max_size=3),
+    )
+    def one(target: str, ops: list[tuple[str, float, float]]) -> None:
+        for kind, payload in _fuzz_bag_events(tmp_path, target, ops):
+            if kind == "error":
+                assert isinstance(payload, DockrlError) and "\n" not in str(payload), payload
+                assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
+                errors[target] = errors.get(target, 0) + 1
+
+    one()
+    assert set(errors) == {"ros1", "db3", "metadata.yaml"}, errors
+
+
+def _fuzz_bag_events(
     tmp_path: Path, target: str, ops: list[tuple[str, float, float]]
-) -> None:
+) -> list[tuple[str, Any]]:
     if not _SEEDS:
         _SEEDS["ros1"] = write_ros1(tmp_path / "seed.bag", turtle_messages(1.0)).read_bytes()
         bag = _seed_bag(tmp_path)
@@ -227,10 +239,7 @@ def test_fuzz_corrupted_bags_yield_only_dockrl_errors(
         victim.write_bytes(corrupt(_SEEDS[target], ops))
         path = case
     tm = parse_topic_map(tomllib.loads(TURTLE_MAP), "map")
-    for kind, payload in file_events(str(path), tm):
-        if kind == "error":
-            assert isinstance(payload, DockrlError) and "\n" not in str(payload), payload
-            assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
+    return list(file_events(str(path), tm))
 
 
 FLOAT64_MAP = """

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from dockrl.errors import EvaluationError
@@ -366,9 +366,11 @@ def test_forward_state_is_mirror_symmetric(x: float, y: float, dyaw: float) -> N
     obs, info = env.reset(options={"pose": (x, y, math.pi + dyaw)})
     mirrored, info_m = env.reset(options={"pose": (x, -y, -(math.pi + dyaw))})
     # visibility at the image margin is not exactly symmetric (the principal point
-    # sits half a pixel off centre: CameraModel.pp_offset), the state is
-    if {1, 2} <= set(info["visible"]) and {1, 2} <= set(info_m["visible"]):
-        assert mirrored == pytest.approx([obs[0], -obs[1], -obs[2]], abs=1e-4)
+    # sits half a pixel off centre: CameraModel.pp_offset), the state is; a pose
+    # where either misses a marker is rejected, and hypothesis fails the test when it
+    # finds no pose that sees both (an env that never sees them would pass an `if`)
+    assume({1, 2} <= set(info["visible"]) and {1, 2} <= set(info_m["visible"]))
+    assert mirrored == pytest.approx([obs[0], -obs[1], -obs[2]], abs=1e-4)
 
 
 def test_forward_action_mirror() -> None:
