@@ -51,10 +51,32 @@ def format_summary(s: dict[str, Any]) -> list[str]:
 @click.option(
     "--env",
     "env",
-    required=True,
+    default=None,
     type=choices.task_choice(),
+    help="The simulator to test in (or --runs for runs recorded on the robot).",
 )
-@click.option("--episodes", required=True, type=click.IntRange(min=1), help="Test trials.")
+@click.option(
+    "--runs",
+    "runs",
+    multiple=True,
+    type=click.Path(path_type=Path),
+    help="Runs of POLICY recorded on the robot (MCAP / bags, files or directories; "
+    "needs --topic-map): their outcomes instead of a simulator's.",
+)
+@click.option(
+    "--topic-map",
+    "topic_map",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Topic map of the --runs (state, action and the [success] or [reward] topic).",
+)
+@click.option(
+    "--reward-threshold",
+    type=float,
+    default=None,
+    help="--runs without a [success] topic: success is a return of at least this.",
+)
+@click.option("--episodes", type=click.IntRange(min=1), default=None, help="Test trials.")
 @click.option("--seed", default=default_of(evaluate, "seed"), show_default=True, type=int)
 @click.option("--json", "json_path", type=click.Path(path_type=Path), default=None)
 @click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1))
@@ -104,8 +126,11 @@ def format_summary(s: dict[str, Any]) -> list[str]:
 @click.option("--overwrite", is_flag=True, help="Replace an existing --out / --json.")
 def command(
     policy: Path,
-    env: str,
-    episodes: int,
+    env: str | None,
+    runs: tuple[Path, ...],
+    topic_map: Path | None,
+    reward_threshold: float | None,
+    episodes: int | None,
     seed: int,
     json_path: Path | None,
     workers: int,
@@ -119,9 +144,17 @@ def command(
     address: str | None,
     overwrite: bool,
 ) -> None:
-    """Evaluate POLICY (a policy directory) for --episodes test trials in simulation."""
+    """Evaluate POLICY (a policy directory) for --episodes test trials in simulation,
+    or from its --runs recorded on the robot."""
     from dockrl.commands.parsing import parse_episode_list
     from dockrl.pipeline.stages.evaluate import load_start_list
+
+    if runs or topic_map is not None:
+        _robot_runs(policy, runs, topic_map, reward_threshold, env, out_dir, json_path, overwrite)
+        return
+    if env is None or episodes is None:
+        msg = "--env and --episodes: needed (or --runs DIR --topic-map MAP for robot runs)"
+        raise PipelineError(msg)
 
     plots = parse_episode_list(plot_episodes)
     bad = [i for i in plots if i >= episodes]
@@ -159,3 +192,39 @@ def command(
         click.echo(f"trajectories: {out.trajectories}")
         for p in out.plots:
             click.echo(f"Fig. 8:       {p}")
+
+
+def _robot_runs(
+    policy: Path,
+    runs: tuple[Path, ...],
+    topic_map: Path | None,
+    reward_threshold: float | None,
+    env: str | None,
+    out_dir: Path | None,
+    json_path: Path | None,
+    overwrite: bool,
+) -> None:
+    """``evaluate POLICY --runs RUNS --topic-map MAP``: the outcome table of robot runs."""
+    from dockrl.pipeline.stages.robot_runs import RUNS, evaluate_runs
+
+    if not runs or topic_map is None:
+        msg = "--runs and --topic-map: give both (the runs and how to read them)"
+        raise PipelineError(msg)
+    if env is not None:
+        msg = f"--env {env} and --runs: give one of them (a simulator or robot runs)"
+        raise PipelineError(msg)
+    out = evaluate_runs(
+        policy,
+        runs,
+        topic_map,
+        reward_threshold=reward_threshold,
+        out_dir=out_dir,
+        json_path=json_path,
+        overwrite=overwrite,
+    )
+    for line in format_summary(out.summary):
+        click.echo(line)
+    if out.json_path is not None:
+        click.echo(f"summary JSON: {out.json_path}")
+    if out.output is not None:
+        click.echo(f"runs:         {out.output / RUNS}")

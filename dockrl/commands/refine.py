@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import click
 
 from dockrl.commands import choices
 from dockrl.errors import PipelineError
-from dockrl.pipeline.refine.loop import RefineConfig
+from dockrl.evaluation.report import ReportPaths
+from dockrl.pipeline.refine.loop import RefineConfig, RefineResult
 from dockrl.pipeline.refine.sim import run_refine
 from dockrl.pipeline.stages.defaults import default_of
 
@@ -28,7 +30,33 @@ def _cells(text: str) -> tuple[int, ...]:
 @click.command(name="refine")
 @click.argument("dataset")
 @click.argument("more_recordings", nargs=-1, type=click.Path(path_type=Path))
-@click.option("--env", type=choices.docking_task_choice(), required=True)
+@click.option(
+    "--env",
+    type=choices.docking_task_choice(),
+    default=None,
+    help="The simulator (or --runs: runs recorded on the robot).",
+)
+@click.option(
+    "--runs",
+    "runs",
+    multiple=True,
+    type=click.Path(path_type=Path),
+    help="Runs recorded on the robot with the policy of this iteration (MCAP / bags): "
+    "evaluated instead of a simulator; needs --operator human and --topic-map.",
+)
+@click.option(
+    "--topic-map",
+    "topic_map",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Topic map of the --runs (state, action, [success] or [reward]).",
+)
+@click.option(
+    "--reward-threshold",
+    type=float,
+    default=None,
+    help="--runs without a [success] topic: success is a return of at least this.",
+)
 @click.option(
     "--iterations", type=int, default=R.iterations, show_default=True, help="Iteration budget."
 )
@@ -109,7 +137,10 @@ def _cells(text: str) -> tuple[int, ...]:
 def command(
     dataset: str,
     more_recordings: tuple[Path, ...],
-    env: str,
+    env: str | None,
+    runs: tuple[Path, ...],
+    topic_map: Path | None,
+    reward_threshold: float | None,
     iterations: int,
     demos_per_iteration: int,
     max_demos: int | None,
@@ -172,6 +203,19 @@ def command(
         stop_at_target=not run_budget,
         cells=_cells(cells),
     )
+    from dockrl.pipeline.refine.robot import is_robot_run
+
+    robot_run = is_robot_run(out)  # a run over robot runs keeps its settings
+    if runs or topic_map is not None or robot_run:
+        if env is not None or (operator != "human" and not robot_run):
+            msg = "--runs: robot runs take --operator human and no --env (there is no simulator)"
+            raise PipelineError(msg)
+        _robot(dataset, out, config, runs, topic_map, reward_threshold, recordings, hub, repo,
+               activation, trials, tag_prefix)  # fmt: skip
+        return
+    if env is None:
+        msg = "--env: needed (or --runs RUNS --topic-map MAP for runs recorded on the robot)"
+        raise PipelineError(msg)
     with ProgressDisplay(log_messages=True) as progress:
         result, paths = run_refine(
             dataset,
@@ -190,6 +234,11 @@ def command(
             progress=progress,
             overwrite=overwrite,
         )
+    _print(result, paths, config, f"dockrl refine {dataset} --env {env} --out {out}")
+
+
+def _print(result: RefineResult, paths: ReportPaths, config: RefineConfig, again: str) -> None:
+    """The rows, demos to target, what to do next and where the report is."""
     for row in result.rows:
         lo, hi = row["success_ci"]
         diff = ""
@@ -211,9 +260,49 @@ def command(
         )
     if result.request_file is not None:
         click.echo(f"requested demonstrations: {result.request_file}")
-        click.echo(
-            f"record them, then: dockrl refine {dataset} --env {env} --out {out} --add FILE..."
-        )
+        click.echo(f"record them, then: {again} --add FILE...")
+    elif result.runs_policy is not None:
+        click.echo(f"run this policy on the robot and record the runs: {result.runs_policy}")
+        click.echo(f"then: {again} --runs RUNS...")
     else:
         click.echo(f"stopped: {result.stop_reason}")
     click.echo(f"report: {paths.markdown} {paths.html} {paths.json}")
+
+
+def _robot(
+    dataset: str,
+    out: Path,
+    config: RefineConfig,
+    runs: tuple[Path, ...],
+    topic_map: Path | None,
+    reward_threshold: float | None,
+    recordings: list[Path],
+    hub: Path | None,
+    repo: str | None,
+    activation: str,
+    trials: int,
+    tag_prefix: str,
+) -> None:
+    """``refine --runs``: the loop over runs recorded on the robot."""
+    from dockrl.commands.progress_display import ProgressDisplay
+    from dockrl.pipeline.refine.robot import run_robot_refine
+
+    if config.arms == R.arms:  # the default arms: one arm on a robot
+        config = replace(config, arms=(R.arms[0],))
+    with ProgressDisplay(log_messages=True) as progress:
+        result, paths = run_robot_refine(
+            dataset,
+            out,
+            config,
+            runs=runs,
+            topic_map=topic_map,
+            recordings=recordings,
+            hub=hub,
+            repo=repo,
+            activation=activation,
+            trials=trials,
+            reward_threshold=reward_threshold,
+            tag_prefix=tag_prefix,
+            progress=progress,
+        )
+    _print(result, paths, config, f"dockrl refine {dataset} --out {out}")

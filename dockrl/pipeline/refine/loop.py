@@ -88,6 +88,7 @@ __all__ = [
     "RefineStages",
     "Refiner",
     "Request",
+    "RunsNeeded",
     "derive_seed",
     "load_config",
 ]
@@ -95,6 +96,16 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 #: The arm the others are compared with (when it is one of the arms).
 CONTROL_ARM = RANDOM
+
+
+class RunsNeeded(PipelineError):
+    """An evaluate stage without runs of ``policy`` yet (a robot): the loop pauses
+    (status ``awaiting_runs``) until :meth:`Refiner.resume_runs`."""
+
+    def __init__(self, policy: Path) -> None:
+        super().__init__(f"{policy}: no runs of this policy recorded yet")
+        self.policy = Path(policy)
+
 
 #: (recordings, out_dir, seed) -> [(recording, index of the request it answers)]
 Collect = Callable[[Sequence[Request], Path, int], list[tuple[Path, int]]]
@@ -218,6 +229,8 @@ class RefineResult:
     rows: list[dict[str, Any]]
     config: RefineConfig
     request_file: Path | None = None
+    #: the policy to record runs of on the robot (status ``awaiting_runs``)
+    runs_policy: Path | None = None
 
     def path(self, value: str) -> Path:
         """A row's ``policy`` / ``dataset`` entry as a path (relative ones are in ``out_dir``)."""
@@ -322,6 +335,8 @@ class Refiner:
         self.state = state
         if state.get("status") == "done":
             return self._result()
+        if state.get("status") == "awaiting_runs":
+            return self._runs_result()
         if state.get("status") == "awaiting_demos":
             result = self._result()
             result.request_file = (
@@ -346,6 +361,21 @@ class Refiner:
         self._add(assign_recordings(files, pending), pending)
         return self._loop()
 
+    def resume_runs(self) -> RefineResult:
+        """Continue a run paused for robot runs (the evaluate stage now has them)."""
+        self.state = read_json(self.out / STATE_FILE)
+        status = self.state.get("status")
+        if status != "awaiting_runs":
+            msg = f"{self.out / STATE_FILE}: status: no runs were requested (status {status})"
+            raise PipelineError(msg)
+        self.state["status"] = "running"
+        return self._loop()
+
+    def _runs_result(self) -> RefineResult:
+        result = self._result()
+        result.runs_policy = self.out / self.state["awaiting_runs"]["policy"]
+        return result
+
     # --- the loop -------------------------------------------------------------
     def _loop(self) -> RefineResult:
         cfg = self.config
@@ -353,7 +383,14 @@ class Refiner:
             pending = self.state.get("pending")
             if pending is None:  # evaluate the current iteration, then request demos
                 k = int(self.state["iteration"])
-                evals = self._evaluate(k)
+                try:
+                    evals = self._evaluate(k)
+                except RunsNeeded as need:
+                    waiting = {"iteration": k, "policy": relative(need.policy, self.out)}
+                    self.state.update(status="awaiting_runs", awaiting_runs=waiting)
+                    self._save()
+                    return self._runs_result()
+                self.state.pop("awaiting_runs", None)
                 emit(
                     self.progress,
                     "refine",
@@ -424,9 +461,7 @@ class Refiner:
             if st["revision"] in done:
                 policy, res = done[st["revision"]]
             else:
-                say(self.progress, "refine", f"{arm}: training on {st['revision']} (iteration {k})")
-                policy_dir = fresh(d / "policy")
-                policy = str(self.stages.train(Path(st["dataset"]), policy_dir, cfg.seed))
+                policy = self._policy(arm, k)
                 say(
                     self.progress,
                     "refine",
@@ -455,6 +490,15 @@ class Refiner:
         self.state["rows"] = rows
         self._save()
         return out
+
+    def _policy(self, arm: str, k: int) -> str:
+        """Train ``arm``'s policy of iteration ``k`` (kept when the loop paused for its runs)."""
+        st, d = self.state["arms"][arm], iter_dir(self.out, arm, k)
+        waiting = self.state.get("awaiting_runs") or {}
+        if waiting.get("iteration") == k and (d / "policy" / "config.json").is_file():
+            return str(d / "policy")
+        say(self.progress, "refine", f"{arm}: training on {st['revision']} (iteration {k})")
+        return str(self.stages.train(Path(st["dataset"]), fresh(d / "policy"), self.config.seed))
 
     def _stop_reason(self, k: int, evals: dict[str, EpisodeOutcomes]) -> str:
         cfg = self.config
