@@ -44,6 +44,10 @@ class OutputExistsError(DockrlError):
     """A stage's output already exists and is not empty (and overwrite was not asked for)."""
 
 
+class OutputOverlapError(OutputExistsError):
+    """An output would replace an input, the hub, the current directory, ``/`` or home."""
+
+
 class SourceError(DockrlError):
     """An input recording (MCAP, ROS 1 or ROS 2 bag) cannot be read."""
 
@@ -108,6 +112,10 @@ class PerceptionError(EvaluationError):
 
 class ReportError(EvaluationError):
     """A report (tables, figures) is malformed or cannot be written."""
+
+
+class TaskFileError(EvaluationError):
+    """A task file (docs/tasks.md) is invalid, or its env, hooks or operator misbehave."""
 
 
 class ViewerError(DockrlError):

@@ -48,12 +48,13 @@ def format_summary(s: dict[str, Any]) -> list[str]:
 
 @click.command(name="evaluate")
 @click.argument("policy", type=click.Path(path_type=Path))
+@click.option("--env", "env", default=None, type=choices.task_choice(), help="A registered task.")
 @click.option(
-    "--env",
-    "env",
+    "--task",
+    "task",
     default=None,
-    type=choices.task_choice(),
-    help="The simulator to test in (or --runs for runs recorded on the robot).",
+    help="A task file (TOML, docs/tasks.md) or a registered task id; default with neither: "
+    "the task the policy's data came from.",
 )
 @click.option(
     "--runs",
@@ -127,6 +128,7 @@ def format_summary(s: dict[str, Any]) -> list[str]:
 def command(
     policy: Path,
     env: str | None,
+    task: str | None,
     runs: tuple[Path, ...],
     topic_map: Path | None,
     reward_threshold: float | None,
@@ -150,12 +152,16 @@ def command(
     from dockrl.pipeline.stages.evaluate import load_start_list
 
     if runs or topic_map is not None:
-        _robot_runs(policy, runs, topic_map, reward_threshold, env, out_dir, json_path, overwrite)
+        _robot_runs(
+            policy, runs, topic_map, reward_threshold, env or task, out_dir, json_path, overwrite
+        )
         return
-    if env is None or episodes is None:
-        msg = "--env and --episodes: needed (or --runs DIR --topic-map MAP for robot runs)"
+    if episodes is None:
+        msg = "--episodes: needed (or --runs DIR --topic-map MAP for robot runs)"
         raise PipelineError(msg)
-
+    if env is not None and task is not None:
+        msg = "--task: give --env ID or --task FILE, not both"
+        raise PipelineError(msg)
     plots = parse_episode_list(plot_episodes)
     bad = [i for i in plots if i >= episodes]
     if bad:
@@ -168,7 +174,7 @@ def command(
     with ProgressDisplay() as progress:
         out = evaluate(
             policy,
-            env,
+            task if task is not None else env,
             episodes,
             seed=seed,
             workers=workers,
@@ -184,6 +190,8 @@ def command(
             address=address,
             overwrite=overwrite,
         )
+    for warning in out.warnings:
+        click.echo(f"warning: {warning}", err=True)
     for line in format_summary(out.summary):
         click.echo(line)
     if out.json_path is not None:
@@ -211,7 +219,7 @@ def _robot_runs(
         msg = "--runs and --topic-map: give both (the runs and how to read them)"
         raise PipelineError(msg)
     if env is not None:
-        msg = f"--env {env} and --runs: give one of them (a simulator or robot runs)"
+        msg = f"--env/--task {env} and --runs: give one of them (a simulator or robot runs)"
         raise PipelineError(msg)
     out = evaluate_runs(
         policy,

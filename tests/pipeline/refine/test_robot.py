@@ -158,7 +158,7 @@ def test_bad_runs_are_one_line_errors_and_write_nothing(robot, tmp_path, capsys)
     line = _error(["evaluate", str(robot["policy"]), "--runs", str(robot["runs"])], capsys)
     assert "--runs and --topic-map: give both" in line
     line = _error(["evaluate", str(robot["policy"])], capsys)
-    assert "--env and --episodes: needed (or --runs DIR --topic-map MAP" in line
+    assert "--episodes: needed (or --runs DIR --topic-map MAP" in line
     assert not out.exists()
 
 
