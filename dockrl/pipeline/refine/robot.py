@@ -51,6 +51,7 @@ from dockrl.pipeline.refine.loop import (
 )
 from dockrl.pipeline.refine.outdir import STATE_FILE, read_json
 from dockrl.pipeline.refine.report import write_refine_report
+from dockrl.pipeline.stages.robot_runs import RunsEvaluation
 from dockrl.progress import Progress
 
 #: ``state.json`` ``config.params.run.env`` of a robot run
@@ -112,7 +113,7 @@ class RobotStages:
             reward_threshold=self.reward_threshold,
             keep=self.takeover_back + 1,
         )
-        outcomes, offsets = ev.outcomes()
+        outcomes, offsets = runs_outcomes(ev)
         self.sources = {i: (ev.runs[i].file, off) for i, off in offsets.items()}
         return outcomes
 
@@ -123,6 +124,28 @@ class RobotStages:
             return {}
         file, offset = self.sources[int(prov["episode"])]
         return {"run": file, "frame": offset + int(prov.get("step", 0))}
+
+
+def _path(run: Any) -> tuple[EpisodePath, int]:
+    """A failed run's window as an :class:`EpisodePath`, and the frame of its first row."""
+    rows = np.array([f.state for f in run.window], dtype=np.float64)
+    actions = tuple(f.action for f in run.window[:-1])
+    path = EpisodePath(rows, rows, actions, tuple(f.unlearnt for f in run.window))
+    return path, int(run.window[0].index)
+
+
+def runs_outcomes(ev: RunsEvaluation) -> tuple[EpisodeOutcomes, dict[int, int]]:
+    """Scored runs as the loop's :class:`EpisodeOutcomes` (starts = first states; a
+    failed run's path is its window) and each path's first frame in its run."""
+    n = len(ev.runs)
+    starts = np.array([r.start for r in ev.runs], dtype=np.float64).reshape(n, -1)
+    paths, offsets = {}, {}
+    for i, r in enumerate(ev.runs):
+        if not r.success and r.window:
+            paths[i], offsets[i] = _path(r)
+    outcomes = tuple(r.outcome for r in ev.runs)
+    steps = tuple(r.frames for r in ev.runs)
+    return EpisodeOutcomes(starts, outcomes, steps, starts, paths), offsets
 
 
 def _identity(values: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -19,7 +19,7 @@ a run's frames). With the policy that drove the runs, every frame's state
 is also checked for *unlearnt* (all action values equal): the first such
 frame of a failed run, else the frames just before its end, are what
 ``dockrl refine --runs`` asks the operator to take over from
-(:meth:`RunsEvaluation.outcomes`).
+(:func:`dockrl.pipeline.refine.robot.runs_outcomes`).
 
 Memory is flat in run length: a run keeps its counts, the first unlearnt
 frame and a window of its last ``keep`` frames, never all its frames.
@@ -43,7 +43,6 @@ from dockrl.errors import PipelineError
 from dockrl.evaluation.metrics import step_stats, wilson_interval
 from dockrl.evaluation.rollouts import OUTCOMES
 from dockrl.io.outputs import refuse_existing
-from dockrl.pipeline.refine.outcomes import EpisodeOutcomes, EpisodePath
 
 FloatArray = NDArray[np.float64]
 #: ``out_dir`` files
@@ -93,17 +92,6 @@ class RobotRun:
             "start": [None if math.isnan(v) else v for v in self.start],
         }
 
-    def path(self) -> tuple[EpisodePath, int]:
-        """The window as an :class:`EpisodePath` and the frame index of its first row."""
-        rows = np.array([f.state for f in self.window], dtype=np.float64)
-        path = EpisodePath(
-            rows,
-            rows,
-            tuple(f.action for f in self.window[:-1]),
-            tuple(f.unlearnt for f in self.window),
-        )
-        return path, self.window[0].index
-
 
 @dataclass
 class RunsEvaluation:
@@ -129,23 +117,6 @@ class RunsEvaluation:
         out["std_steps_success"] = stats.std
         out["ci95_steps_success"] = stats.ci95
         return out
-
-    def outcomes(self) -> tuple[EpisodeOutcomes, dict[int, int]]:
-        """The runs as the refinement loop's :class:`EpisodeOutcomes` (starts = first
-        states; a failed run's path is its window) and each path's first frame."""
-        starts = np.array([r.start for r in self.runs], dtype=np.float64)
-        paths, offsets = {}, {}
-        for i, r in enumerate(self.runs):
-            if not r.success and len(r.window) >= 1:
-                paths[i], offsets[i] = r.path()
-        ev = EpisodeOutcomes(
-            starts.reshape(len(self.runs), -1),
-            tuple(r.outcome for r in self.runs),
-            tuple(r.frames for r in self.runs),
-            starts.reshape(len(self.runs), -1),
-            paths,
-        )
-        return ev, offsets
 
 
 def check_runs_map(
