@@ -225,9 +225,9 @@ class RunsOutput:
 
 
 def _write_json(path: Path, data: Any) -> Path:
-    from dockrl.pipeline.stages.evaluate import write_json
+    from dockrl.pipeline.stages.evaluate import write_summary
 
-    return write_json(path, data)
+    return write_summary(path, data)
 
 
 def evaluate_runs(
