@@ -57,6 +57,8 @@ class Layout:
     success_key: str | None
     #: (feature key, "video" | "image") in ``info.json`` order.
     cameras: list[tuple[str, str]] = field(default_factory=list)
+    #: video feature key -> its codec (``info.json``'s ``video.codec``), for messages.
+    codecs: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object the page reads (``dataset.layout``)."""
@@ -70,7 +72,9 @@ class Layout:
             },
             "reward": self.reward_key,
             "success": self.success_key,
-            "cameras": [{"key": k, "kind": kind} for k, kind in self.cameras],
+            "cameras": [
+                {"key": k, "kind": kind, "codec": self.codecs.get(k)} for k, kind in self.cameras
+            ],
         }
 
 
@@ -125,6 +129,7 @@ def dataset_layout(info: DatasetInfo, metadata: Mapping[str, Any]) -> Layout:
             [action_key] if discrete else _component_names(action_key, act.names, act.shape[0])
         )
     cameras = [(k, "video" if f.is_video else "image") for k, f in feats.items() if f.is_visual]
+    codecs = {k: str((f.info or {}).get("video.codec")) for k, f in feats.items() if f.is_video}
     return Layout(
         state_key=state_key,
         state_names=state_names,
@@ -135,6 +140,7 @@ def dataset_layout(info: DatasetInfo, metadata: Mapping[str, Any]) -> Layout:
         reward_key="next.reward" if "next.reward" in feats else None,
         success_key="next.success" if "next.success" in feats else None,
         cameras=cameras,
+        codecs=codecs,
     )
 
 

@@ -141,3 +141,25 @@ def test_passthrough_h264_plays_in_chromium(tmp_path: Path, browser_page: Any) -
     err0 = np.abs(shown - expected[0]).mean()
     assert err6 < 12 and err0 > err6 + 3, (err6, err0)
     assert page.errors == []
+
+
+def test_a_codec_the_browser_cannot_play_is_named(tmp_path: Path, browser_page: Any) -> None:
+    """Chromium has no H.265 decoder: the viewer says so, naming the codec."""
+    from dockrl.pipeline.stages.ingest import ingest
+    from tests.mcap_builders import as_video, docking_messages, topic_map_toml, write_protobuf
+
+    rec = write_protobuf(
+        tmp_path / "rec.mcap", as_video(docking_messages(6, camera=(48, 64)), "h265", gop=3)
+    )
+    tmap = tmp_path / "map.toml"
+    tmap.write_text(topic_map_toml("protobuf"))
+    ingest([rec], tmap, tmp_path / "ds")
+    result = write_viewer(tmp_path / "ds", tmp_path / "view")
+    page = browser_page
+    page.goto(result.index_html.resolve().as_uri() + "#episode=0")
+    page.wait_for_selector("#cameras .warn")
+    assert (
+        page.locator("#cameras .warn")
+        .inner_text()
+        .startswith("this browser cannot play hevc video: ")
+    )
