@@ -18,7 +18,9 @@ frames of the episode already remuxed are decoded back from the MP4 and
 encoded (:class:`Remuxes`, on the writing side). The reason goes to the
 ingest report (``video``) and one ``warning:`` line. Frames before the
 recording's first keyframe cannot be decoded by anyone: they are dropped
-(``undecodable:<topic>``).
+(``undecodable:<topic>``), as are, after a switch, the frames up to the next
+keyframe when the packets since the last one exceeded :data:`MAX_GOP_BYTES`
+(they are not held: memory stays bounded whatever the GOP).
 """
 
 from __future__ import annotations
@@ -44,8 +46,10 @@ from dockrl.datasets.recordings.video_packets import (
 )
 from dockrl.errors import EncodingError
 
-#: Packets kept since the last keyframe (a longer GOP cannot switch to decoding).
-MAX_GOP = 4096
+#: Bytes of packets kept since the last keyframe, so that a switch to decoding can
+#: start there; past it the packets are let go and, after a switch, frames up to the
+#: next keyframe cannot be decoded (memory stays bounded whatever the GOP).
+MAX_GOP_BYTES = 64 * 1024 * 1024
 #: Recent packets remembered per topic (the sync refers to a frame's packet late).
 _WINDOW = 64
 
@@ -66,7 +70,11 @@ class _Track:
     seq: int = 0
     window: OrderedDict[int, tuple[int, VideoPacket]] = field(default_factory=OrderedDict)
     gop: list[tuple[int, VideoPacket]] = field(default_factory=list)
-    seen_keyframe: bool = False
+    gop_bytes: int = 0
+    #: the packets since the last keyframe are all held (a decoder could start there)
+    gop_whole: bool = False
+    #: the decoder has had every packet since a keyframe (its output is valid)
+    decodable: bool = False
     decoder: PacketDecoder | None = None
     decoded: OrderedDict[int, Image] = field(default_factory=OrderedDict)
     last_seq: int | None = None
@@ -81,16 +89,21 @@ class _Track:
         while len(self.window) > _WINDOW:
             self.window.popitem(last=False)
         if packet.keyframe:
-            self.seen_keyframe = True
-            self.gop = []
+            self.gop, self.gop_bytes, self.gop_whole = [], 0, True
         if self.decoder is not None:
             self._decode(self.seq, packet)
-        elif len(self.gop) < MAX_GOP:
+        elif self.gop_whole:
             self.gop.append((self.seq, packet))
+            self.gop_bytes += len(packet.data)
+            if self.gop_bytes > MAX_GOP_BYTES:
+                self.gop, self.gop_bytes, self.gop_whole = [], 0, False
 
     def _decode(self, seq: int, packet: VideoPacket) -> None:
-        if self.decoder is None or not (self.seen_keyframe or packet.keyframe):
-            return  # before the first keyframe: nothing can decode it
+        if self.decoder is None:
+            return
+        self.decodable = self.decodable or packet.keyframe
+        if not self.decodable:
+            return  # no keyframe before it that the decoder saw: nothing can decode it
         for image in self.decoder.decode(packet):
             self.decoded[seq] = image
         while len(self.decoded) > _WINDOW:
@@ -101,9 +114,6 @@ class _Track:
         self.reason = reason
         codec = next(iter(self.window.values()))[1].codec
         self.decoder = PacketDecoder(codec, where)
-        if len(self.gop) >= MAX_GOP:
-            msg = f"{where}: more than {MAX_GOP} packets since the last keyframe: cannot decode"
-            raise EncodingError(msg)
         for seq, packet in self.gop:
             self._decode(seq, packet)
         self.gop = []

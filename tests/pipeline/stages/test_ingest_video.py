@@ -220,3 +220,21 @@ def test_a_corrupt_packet_and_an_unknown_format_are_one_line(tmp_path: Path) -> 
             VideoPacket(b"\x00\x00\x01\x65" + b"\xff" * 3, "h264", True, 0)
         )
     assert len(_decoded(packets)) == 3
+
+
+def test_a_gop_longer_than_the_byte_cap_is_not_held(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With the packets since the keyframe let go, a switch mid-GOP cannot decode the
+    frames up to the next keyframe: they are dropped, the rest re-encoded."""
+    import dockrl.pipeline.stages.ingest_video as ingest_video
+
+    monkeypatch.setattr(ingest_video, "MAX_GOP_BYTES", 1)
+    msgs = as_video(docking_messages(12, camera=SIZE, markers=(0, 6)), "h264", gop=4)
+    rec = write_protobuf(tmp_path / "rec.mcap", msgs)
+    extra = '[episodes]\nsplit = "marker"\ntopic = "/episode"\n'
+    result = ingest([rec], _map(tmp_path, extra=extra), tmp_path / "out")
+    entry = result.report["files"][0]
+    assert entry["dropped"] == {"undecodable:/camera/head/image_raw": 2}  # frames 6, 7
+    assert entry["frames"] == 10
+    assert len(_frames(tmp_path / "out", 1)) == 4  # from the keyframe at frame 8
