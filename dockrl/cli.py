@@ -27,6 +27,7 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "augment": ("augment", "command", "Mirror / perception-noise augmentation with provenance."),
     "coverage": ("discretize", "coverage_command", "State-space coverage report of a dataset."),
     "merge": ("merge", "command", "Merge datasets of the same features into one (no re-encode)."),
+    "verify": ("verify", "command", "Check a dataset's files against their recorded sha256."),
     "view": ("view", "command", "A static viewer (one index.html) of a dataset's episodes."),
     "train": ("train", "command", "Train supervised SARSA by replaying demonstrations."),
     "evaluate": ("evaluate", "command", "Evaluate a policy in simulation."),

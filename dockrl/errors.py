@@ -28,6 +28,11 @@ class DatasetConsistencyError(DatasetError):
     """The dataset's metadata disagrees with its files (totals, rows, paths)."""
 
 
+class DatasetIntegrityError(DatasetError):
+    """A dataset file differs from the size / SHA-256 recorded when it was written,
+    or a parquet page fails its checksum (bit rot, a bad copy, an edit)."""
+
+
 class FeatureError(DatasetError):
     """A frame or feature does not match the declared features."""
 

@@ -121,7 +121,8 @@ def read_data(root: Path) -> pa.Table | None:
     tables = []
     for path in sorted((root / "data").rglob("*.parquet")):
         try:
-            tables.append(pq.read_table(path).replace_schema_metadata(None))
+            table = pq.read_table(path, page_checksum_verification=True)
+            tables.append(table.replace_schema_metadata(None))
         except (OSError, pa.ArrowException) as err:
             msg = f"{path}: parquet: cannot read ({err})"
             raise HubError(msg) from err

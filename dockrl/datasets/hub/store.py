@@ -24,6 +24,7 @@ removes).
 from __future__ import annotations
 
 import contextlib
+import fnmatch
 import json
 import os
 import uuid
@@ -44,6 +45,7 @@ from dockrl.datasets.hub.files import (
     read_sidecar,
 )
 from dockrl.datasets.hub.lock import HubLock
+from dockrl.datasets.lerobot.verify import check_recorded_files
 from dockrl.datasets.hub.model import (
     DEFAULT_BRANCH,
     ENV_HUB,
@@ -296,6 +298,9 @@ class Hub:
         else:
             inputs_v = json_value(list(inputs), f"{repo}: inputs")
         sidecar = read_sidecar(src)
+        # a file that no longer matches the hash recorded at write time is not stored
+        skip = lambda rel: any(fnmatch.fnmatchcase(rel, p) for p in exclude)  # noqa: E731
+        check_recorded_files(src, sidecar, skip)
         paths = [p for p in list_files(src, exclude) if p != META_SIDECAR]
         with self._writing():
             head = self.branches(repo).get(branch)

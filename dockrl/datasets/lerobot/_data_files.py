@@ -4,7 +4,8 @@
 the open file until it reaches ``data_files_size_in_mb``, then starts the
 next one (``chunks_size`` files per chunk). Dictionary pages are used only
 for columns whose values repeat (integers, bools): on float columns they
-cost several times the rest of the write and save nothing. The numeric
+cost several times the rest of the write and save nothing. Every page
+carries a CRC32 (:data:`~dockrl.datasets.lerobot.tables.WRITE_OPTIONS`). The numeric
 columns are also kept in memory, up to :data:`STATS_CACHE_MB`, so the
 dataset quantiles need not read them back.
 """
@@ -17,6 +18,8 @@ from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from dockrl.datasets.lerobot.tables import WRITE_OPTIONS
 
 #: Numeric columns up to this size stay in memory for the dataset quantiles (else re-read).
 STATS_CACHE_MB = 64
@@ -66,7 +69,9 @@ class DataFiles:
             path = self.root / self._path_of(self.chunk, self.file)
             path.parent.mkdir(parents=True, exist_ok=True)
             repeat = [f.name for f in table.schema if not pa.types.is_floating(_element(f.type))]
-            self._writer = pq.ParquetWriter(path, table.schema, use_dictionary=repeat)
+            self._writer = pq.ParquetWriter(
+                path, table.schema, use_dictionary=repeat, **WRITE_OPTIONS
+            )
             self.files.append(path)
         where = (self.chunk, self.file)
         self._writer.write_table(table)

@@ -14,7 +14,11 @@ Two kinds share the sequence:
   next free index the first time one of its segments is used.
 
 So a stage whose pixels do not change never decodes them, and its output
-files are byte-identical to the source's.
+files are byte-identical to the source's. :meth:`CameraFiles.records` gives
+each file's size and SHA-256 for the sidecar; an adopted file whose source
+recorded one must still match it (else
+:class:`~dockrl.errors.DatasetIntegrityError` naming the source file: a
+rotten input is not blessed with a new record).
 """
 
 from __future__ import annotations
@@ -23,7 +27,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from dockrl.datasets.lerobot.checksums import FileRecord, file_record
 from dockrl.datasets.lerobot.video import VideoConfig, VideoEncoder, link_or_copy
+from dockrl.errors import DatasetIntegrityError
 
 
 @dataclass(frozen=True)
@@ -33,6 +39,8 @@ class SourceVideo:
     path: Path
     from_timestamp: float
     to_timestamp: float
+    #: the file's size and SHA-256 recorded by its dataset (None: not recorded)
+    record: FileRecord | None = None
 
 
 @dataclass(frozen=True)
@@ -81,6 +89,8 @@ class CameraFiles:
         self.encoder: VideoEncoder | None = None
         self._encoder_pos = (0, 0)
         self.adopted: dict[Path, tuple[int, int]] = {}
+        #: output path of an adopted file -> (its source, the source's record)
+        self._sources: dict[Path, tuple[Path, FileRecord | None]] = {}
         self.files: list[Path] = []
         #: the next :meth:`start_own` opens a new file whatever the size
         self.roll = False
@@ -116,6 +126,7 @@ class CameraFiles:
             pos, path = self._allocate()
             link_or_copy(src, path)
             self.adopted[src] = pos
+            self._sources[path] = (src, source.record)
         return Span(pos[0], pos[1], source.from_timestamp, source.to_timestamp)
 
     def close(self) -> None:
@@ -127,6 +138,21 @@ class CameraFiles:
         """Stop the own encoder (its file is discarded with the temporary directory)."""
         if self.encoder is not None:
             self.encoder.abort()
+
+    def records(self) -> dict[Path, FileRecord]:
+        """Each file's size and SHA-256 (call once the files are closed)."""
+        out: dict[Path, FileRecord] = {}
+        for path in self.files:
+            rec = out[path] = file_record(path)
+            src, expected = self._sources.get(path, (path, None))
+            if expected is not None and expected != rec:
+                msg = (
+                    f"{src}: sha256 {rec.sha256[:12]}... ({rec.size} bytes) differs from the one"
+                    f" its dataset recorded ({expected.sha256[:12]}..., {expected.size} bytes):"
+                    " the source video changed since it was written"
+                )
+                raise DatasetIntegrityError(msg)
+        return out
 
     @property
     def first_file(self) -> Path:

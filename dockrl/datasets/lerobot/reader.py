@@ -9,6 +9,14 @@ with ``meta/tasks.parquet``, ``meta/episodes`` and the data parquet row
 counts (:class:`~dockrl.errors.DatasetConsistencyError`). Every column of an
 episode is returned stacked over frames with shape ``(T, *feature.shape)``:
 state (T, n), action (T, 1), images/videos (T, H, W, 3) uint8.
+
+Corruption is an error, not data: parquet pages that carry a CRC32 are
+verified on every read, and a data file whose size and SHA-256 the sidecar
+records (``files``, :mod:`~dockrl.datasets.lerobot.checksums`) is compared
+with them the first time it is read
+(:class:`~dockrl.errors.DatasetIntegrityError` naming the file). Video files
+are checked by ``dockrl verify`` (and by a writer adopting them), not on
+every decode.
 """
 
 from __future__ import annotations
@@ -36,10 +44,13 @@ from dockrl.datasets.lerobot.info import (
     DatasetInfo,
     load_info,
 )
+from dockrl.datasets.lerobot.checksums import FileRecord, check_file, parse_records
 from dockrl.datasets.lerobot.sidecar import Sidecar
 from dockrl.datasets.lerobot.stats import ImageHistogram, Stats, load_stats
 from dockrl.datasets.lerobot.tables import (
+    READ_OPTIONS,
     column_to_numpy,
+    open_parquet,
     read_histograms,
     read_parquet,
     read_tasks,
@@ -95,6 +106,12 @@ class Episode:
         return len(self.frames["frame_index"]) if "frame_index" in self.frames else 0
 
 
+def _dataset(path: Path) -> pads.Dataset:
+    """One data file as a pyarrow dataset (page checksums verified)."""
+    scan = pads.ParquetFragmentScanOptions(**READ_OPTIONS)
+    return pads.dataset(str(path), format=pads.ParquetFileFormat(default_fragment_scan_options=scan))
+
+
 class DatasetReader:
     """Open a dataset root; see the module docstring for what is checked."""
 
@@ -107,6 +124,7 @@ class DatasetReader:
         self.tasks: list[str] = read_tasks(self.root / TASKS_PATH)
         self._stats_cache: tuple[int, dict[str, Stats]] | None = None
         self._files: dict[Path, tuple[pq.ParquetFile, list[tuple[int, int]]] | None] = {}
+        self._checked: set[Path] = set()
         self._rows = self._load_episode_rows()
         self.episodes: list[EpisodeInfo] = [self._episode_info(r) for r in self._rows]
         self._check_consistency()
@@ -251,6 +269,28 @@ class DatasetReader:
         return Sidecar.from_dict(self.metadata, str(self.root / SIDECAR_PATH), action_names=names)
 
     @cached_property
+    def file_records(self) -> dict[str, FileRecord] | None:
+        """The sidecar's ``files`` (relative path -> size, SHA-256); None when not recorded."""
+        raw = self.metadata.get("files")
+        return None if raw is None else parse_records(raw, f"{self.root / SIDECAR_PATH}: files")
+
+    def record_of(self, path: Path) -> FileRecord | None:
+        """The recorded size and SHA-256 of ``path`` (a file of this dataset), else None."""
+        records = self.file_records
+        if records is None:
+            return None
+        return records.get(path.relative_to(self.root).as_posix())
+
+    def check_data_file(self, path: Path) -> None:
+        """Compare a data file with its record the first time (no-op when unrecorded)."""
+        if path in self._checked:
+            return
+        record = self.record_of(path)
+        if record is not None:
+            check_file(path, record)
+        self._checked.add(path)
+
+    @cached_property
     def stats(self) -> dict[str, Stats]:
         """``meta/stats.json`` as arrays."""
         return load_stats(self.root / STATS_PATH)
@@ -310,7 +350,12 @@ class DatasetReader:
         path = self.root / self.info.video_file(
             key, int(span["chunk_index"]), int(span["file_index"])
         )
-        return SourceVideo(path, float(span["from_timestamp"]), float(span["to_timestamp"]))
+        return SourceVideo(
+            path,
+            float(span["from_timestamp"]),
+            float(span["to_timestamp"]),
+            self.record_of(path),
+        )
 
     def iter_video_frames(self, index: int, key: str) -> Iterator[NDArray]:
         """Episode ``index``'s frames of video feature ``key``, decoded one at a time."""
@@ -363,7 +408,8 @@ class DatasetReader:
     def _row_groups(self, path: Path) -> tuple[pq.ParquetFile, list[tuple[int, int]]] | None:
         """The file and each row group's (min, max) episode_index; None without statistics."""
         if path not in self._files:
-            pf = pq.ParquetFile(path)
+            self.check_data_file(path)
+            pf = open_parquet(path)
             leaves = [pf.schema.column(j).path for j in range(len(pf.schema))]
             col = leaves.index("episode_index") if "episode_index" in leaves else -1
             spans: list[tuple[int, int]] | None = []
@@ -385,7 +431,7 @@ class DatasetReader:
             names = (
                 indexed[0].schema_arrow.names
                 if indexed is not None
-                else pads.dataset(str(path), format="parquet").schema.names
+                else _dataset(path).schema.names
             )
             missing = [c for c in wanted or () if c not in names]
             if missing:
@@ -405,7 +451,7 @@ class DatasetReader:
                 else:
                     table = pf.read_row_groups(groups, columns=wanted)
             else:
-                table = pads.dataset(str(path), format="parquet").to_table(
+                table = _dataset(path).to_table(
                     columns=wanted, filter=pads.field("episode_index") == ep.index
                 )
         except FileNotFoundError as err:
@@ -435,5 +481,6 @@ class DatasetReader:
         """All data parquet rows (no video), optionally only some columns."""
         tables = []
         for path in self.data_files:
+            self.check_data_file(path)
             tables.append(read_parquet(path, columns=list(columns) if columns else None))
         return pa.concat_tables(tables)

@@ -14,6 +14,9 @@ LeRobot v3.0. Format version :data:`SIDECAR_VERSION` (2)::
       "runs": {"ingest": {...}, "discretize": {...}, "augment": {...}, "merge": {...}},
                              # the summary of each stage that produced the data
       "lineage": {...},      # the hub revision record (written by the hub only)
+      "files": {"data/chunk-000/file-000.parquet": {"size": N, "sha256": HEX}, ...},
+                             # every data and video file as written (optional; the
+                             #   writer records it, :mod:`~dockrl.datasets.lerobot.checksums`)
       ...                    # keys of other writers, carried through unchanged
     }
 
@@ -27,7 +30,8 @@ datasets keep loading. A version newer than this dockrl raises
 Read it as ``DatasetReader(root).sidecar`` (which completes a version-1 spec
 with the ``action`` feature's names). Stages derive an output's sidecar from their input's with
 :meth:`Sidecar.derive` (carries ``topic_map``, ``runs`` and other writers' keys,
-drops ``lineage``: a derived dataset is not the input's revision) and write it
+drops ``lineage`` and ``files``: a derived dataset is not the input's revision and
+its writer records its own files) and write it
 with :meth:`Sidecar.to_dict`. :func:`merge_sidecars` concatenates the episode
 provenance of datasets appended one after another.
 """
@@ -38,6 +42,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from dockrl.datasets.lerobot.checksums import FileRecord, parse_records, records_to_dict
 from dockrl.datasets.lerobot.info import SIDECAR_PATH
 from dockrl.datasets.spec.discretizer import Discretizer, SpecBundle
 from dockrl.errors import DatasetError, DatasetVersionError
@@ -153,6 +158,8 @@ class Sidecar:
     lineage: Mapping[str, Any] | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
     version: int = SIDECAR_VERSION
+    #: relative path -> size and SHA-256 at write time (None: not recorded)
+    files: Mapping[str, FileRecord] | None = None
 
     @property
     def action_names(self) -> tuple[str, ...] | None:
@@ -187,6 +194,7 @@ class Sidecar:
             runs=runs,
             lineage=None,
             version=SIDECAR_VERSION,
+            files=None,
         )
 
     # --- serialization --------------------------------------------------------------
@@ -257,6 +265,8 @@ class Sidecar:
         if lineage is not None and not isinstance(lineage, Mapping):
             msg = f"{where}: lineage: expected an object"
             raise DatasetError(msg)
+        raw_files = data.pop("files", None)
+        files = None if raw_files is None else parse_records(raw_files, f"{where}: files")
         return cls(
             spec=spec,
             actions=tuple(actions) if actions is not None else None,
@@ -266,6 +276,7 @@ class Sidecar:
             lineage=dict(lineage) if lineage is not None else None,
             extra=data,
             version=SIDECAR_VERSION,
+            files=files,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -283,6 +294,8 @@ class Sidecar:
             out["runs"] = dict(self.runs)
         if self.lineage is not None:
             out["lineage"] = dict(self.lineage)
+        if self.files is not None:
+            out["files"] = records_to_dict(self.files)
         for key, value in self.extra.items():
             out.setdefault(key, value)
         return out

@@ -238,7 +238,11 @@ def _numeric_column(data_files: Sequence[Path], key: str, cached: Sequence[Any] 
     if cached is None:
         for path in data_files:
             try:
-                chunks.append(pq.read_table(path, columns=[key]).column(key))
+                chunks.append(
+                    pq.read_table(path, columns=[key], page_checksum_verification=True).column(
+                        key
+                    )
+                )
             except (pa.ArrowException, OSError) as err:
                 msg = f"{path}: {key}: cannot read the column: {err}"
                 raise DatasetError(msg) from err

@@ -192,7 +192,7 @@ def write_tasks(tasks: Sequence[str], path: str | Path) -> Path:
     table = pa.table(
         {"task_index": list(range(len(tasks))), TASK_INDEX_COLUMN: list(tasks)}, schema=schema
     )
-    pq.write_table(table, out)
+    pq.write_table(table, out, **WRITE_OPTIONS)
     return out
 
 
@@ -224,10 +224,23 @@ def read_tasks(path: str | Path) -> list[str]:
     return ordered
 
 
+#: Keyword arguments of every parquet file dockrl writes: a CRC32 in each page header,
+#: so a flipped byte in a page is an error on reading rather than a changed value.
+WRITE_OPTIONS: dict[str, Any] = {"write_page_checksum": True}
+#: Keyword arguments of every parquet read: pages that carry a CRC32 are checked
+#: (files without them, e.g. written by lerobot, read as before).
+READ_OPTIONS: dict[str, Any] = {"page_checksum_verification": True}
+
+
+def open_parquet(path: Path) -> pq.ParquetFile:
+    """``pq.ParquetFile`` with the page checksums verified (:data:`READ_OPTIONS`)."""
+    return pq.ParquetFile(path, **READ_OPTIONS)
+
+
 def read_parquet(path: Path, **kwargs: Any) -> pa.Table:
-    """``pq.read_table`` with one-line errors naming the file."""
+    """``pq.read_table`` (page checksums verified) with one-line errors naming the file."""
     try:
-        return pq.read_table(path, **kwargs)
+        return pq.read_table(path, **READ_OPTIONS, **kwargs)
     except FileNotFoundError as err:
         msg = f"{path}: file not found"
         raise DatasetError(msg) from err
@@ -304,7 +317,7 @@ def write_episodes(
     out.parent.mkdir(parents=True, exist_ok=True)
     schema = episodes_schema(features)
     table = pa.Table.from_pylist([dict(r) for r in rows], schema=schema)
-    pq.write_table(table, out)
+    pq.write_table(table, out, **WRITE_OPTIONS)
     return out
 
 
@@ -341,7 +354,7 @@ def write_histograms(
             [r[key].counts.reshape(-1) for r in rows], type=pa.list_(pa.int64())
         )
         columns[f"{key}/frames"] = pa.array([r[key].frames for r in rows], type=pa.int64())
-    pq.write_table(pa.table(columns), out)
+    pq.write_table(pa.table(columns), out, **WRITE_OPTIONS)
     return out
 
 

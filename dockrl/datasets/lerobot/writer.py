@@ -11,7 +11,7 @@
 ...     w.save_episode()
 0
 >>> sorted(p.name for p in (root / "meta").iterdir())
-['episodes', 'info.json', 'stats.json', 'tasks.parquet']
+['dockrl.json', 'episodes', 'info.json', 'stats.json', 'tasks.parquet']
 >>> import shutil; shutil.rmtree(root.parent)
 
 Everything is written under a hidden sibling directory ``.{name}.tmp-XXXX``
@@ -19,6 +19,8 @@ and moved to ``root`` by :meth:`DatasetWriter.finalize` (called on a clean
 exit of the ``with`` block); an exception, Ctrl-C or a killed process leaves
 nothing at ``root``. The temporary records its owner pid; a later writer of
 the same ``root`` removes one whose owner is gone (``temporaries.py``).
+``meta/dockrl.json`` records each data and video file's size and SHA-256
+(:mod:`~dockrl.datasets.lerobot.checksums`); parquet pages carry CRC32s.
 Memory is bounded by one episode: numeric values and
 PNG bytes of the current episode are buffered, video frames are encoded as
 they arrive. Data/video files roll over at ``data_files_size_in_mb`` /
@@ -39,6 +41,7 @@ import numpy.typing as npt
 import pyarrow as pa
 
 from dockrl.datasets.lerobot._data_files import DataFiles
+from dockrl.datasets.lerobot.checksums import file_record, records_to_dict
 from dockrl.datasets.lerobot._episode_input import (
     encode_frames,
     episode_timestamps,
@@ -537,12 +540,20 @@ class DatasetWriter:
         write_stats(self._global_stats(), self.tmp / STATS_PATH)
         if self._visual and not self._hist_missing:
             write_histograms(self._histograms, self._visual, self.tmp / HISTOGRAMS_PATH)
-        if self._metadata:
-            (self.tmp / SIDECAR_PATH).write_text(json.dumps(self._metadata, indent=2) + "\n")
+        self._record_files()
+        (self.tmp / SIDECAR_PATH).write_text(json.dumps(self._metadata, indent=2) + "\n")
         write_info(self.info, self.tmp)
         self._closed = True
         self._move_into_place()
         return self.root
+
+    def _record_files(self) -> None:
+        """Every data and video file's size and SHA-256 -> the sidecar's ``files``."""
+        records = {p: file_record(p) for p in self._data.files}
+        for camera in self._cameras.values():
+            records.update(camera.records())
+        rel = {p.relative_to(self.tmp).as_posix(): r for p, r in records.items()}
+        self._metadata["files"] = records_to_dict(rel)
 
     def _move_into_place(self) -> None:
         if is_nonempty(self.root) and not self.overwrite:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import signal
@@ -131,8 +132,12 @@ def test_video_frames_are_encoded_as_they_arrive(tmp_path: Path) -> None:
 def test_sidecar_metadata_and_write_dataset(tmp_path: Path) -> None:
     eps = [({"observation.state": np.ones((3, 2)), "action": np.zeros((3, 1), np.int64)}, "a")]
     root = write_dataset(tmp_path / "ds", eps, fps=10, features=SMALL, metadata={"actions": ["F"]})
-    assert json.loads((root / "meta/dockrl.json").read_text()) == {"actions": ["F"]}
-    assert DatasetReader(root).metadata == {"actions": ["F"]}
+    side = json.loads((root / "meta/dockrl.json").read_text())
+    data = root / "data/chunk-000/file-000.parquet"
+    digest = hashlib.sha256(data.read_bytes()).hexdigest()
+    files = {"data/chunk-000/file-000.parquet": {"size": data.stat().st_size, "sha256": digest}}
+    assert side == {"actions": ["F"], "files": files}
+    assert DatasetReader(root).metadata == side
     bad = [({"observation.state": np.ones((3, 2)), "action": np.zeros((2, 1))}, "a")]
     with pytest.raises(FeatureError, match=r"episode 0: columns differ in length"):
         write_dataset(tmp_path / "bad", bad, fps=10, features=SMALL)
