@@ -65,6 +65,10 @@ class EncodingError(SourceError):
     """A message encoding, schema or image encoding that dockrl cannot decode."""
 
 
+class LimitError(SourceError):
+    """A recording declares a size over a cap (chunk, image): refused before allocating."""
+
+
 class TopicMapError(SourceError):
     """The topic map is malformed or does not match a recording."""
 

@@ -2,7 +2,8 @@
 
 Every module of dockrl reads and writes its files through this package:
 :func:`read_json_object` (one message format for a missing, unreadable or
-malformed file), :func:`read_toml_file`, :func:`refuse_existing` (the one
+malformed file), :func:`read_toml_file` (both through :func:`read_text_capped`:
+a size cap on every text input), :func:`refuse_existing` (the one
 ``--overwrite`` rule) and the ``.NAME.tmp-*`` temporaries that
 :func:`move_into_place` renames into place.
 """
@@ -16,6 +17,7 @@ if TYPE_CHECKING:
     from dockrl.io.jsonio import read_json_object
     from dockrl.io.outputs import is_nonempty, refuse_existing
     from dockrl.io.temporaries import make_temp_dir, move_into_place, remove_stale
+    from dockrl.io.textio import read_text_capped
     from dockrl.io.tomlio import read_toml_file
 
 #: Each exported name and the module that defines it (imported on first use,
@@ -28,12 +30,14 @@ _EXPORTS = {
     "make_temp_dir": "dockrl.io.temporaries",
     "move_into_place": "dockrl.io.temporaries",
     "remove_stale": "dockrl.io.temporaries",
+    "read_text_capped": "dockrl.io.textio",
 }
 __all__ = [
     "is_nonempty",
     "make_temp_dir",
     "move_into_place",
     "read_json_object",
+    "read_text_capped",
     "read_toml_file",
     "refuse_existing",
     "remove_stale",

@@ -19,12 +19,14 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.errors import DockrlError
+from dockrl.io.textio import read_text_capped
 
 
 def read_json_object(path: Path, error: type[DockrlError]) -> dict[str, Any]:
-    """The JSON object in ``path``; ``error`` naming the file if unreadable or not an object."""
+    """The JSON object in ``path``; ``error`` naming the file if unreadable, over the size
+    cap (:func:`~dockrl.io.textio.read_text_capped`) or not an object."""
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = json.loads(read_text_capped(path, "JSON", error))
     except (OSError, UnicodeDecodeError, ValueError) as err:
         msg = f"{path}: json: cannot parse ({err})"
         raise error(msg) from err

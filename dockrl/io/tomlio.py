@@ -23,15 +23,17 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.errors import DockrlError
+from dockrl.io.textio import read_text_capped
 
 
 def read_toml_file(path: str | Path, what: str, error: type[DockrlError]) -> dict[str, Any]:
     """The table in ``path``; ``error`` naming the file (and ``what`` it is) when it is
-    missing (``no such <what> file``), unreadable (``cannot read the <what> file: ...``)
-    or not TOML (``not valid TOML: ...``)."""
+    missing (``no such <what> file``), unreadable (``cannot read the <what> file: ...``),
+    over the size cap (:func:`~dockrl.io.textio.read_text_capped`) or not TOML
+    (``not valid TOML: ...``)."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = read_text_capped(p, what, error)
     except FileNotFoundError as err:
         msg = f"{p}: no such {what} file"
         raise error(msg) from err

@@ -45,7 +45,6 @@ from dockrl.datasets.hub.files import (
     read_sidecar,
 )
 from dockrl.datasets.hub.lock import HubLock
-from dockrl.datasets.lerobot.verify import check_recorded_files
 from dockrl.datasets.hub.model import (
     DEFAULT_BRANCH,
     ENV_HUB,
@@ -63,6 +62,7 @@ from dockrl.datasets.hub.model import (
     sha_bytes,
 )
 from dockrl.datasets.hub.objects import FileEntry, ObjectStore, sha256_file, write_atomic
+from dockrl.datasets.lerobot.verify import check_recorded_files
 from dockrl.errors import (
     DatasetError,
     HubCorruptError,

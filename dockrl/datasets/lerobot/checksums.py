@@ -99,14 +99,14 @@ def parse_records(raw: Any, where: str) -> dict[str, FileRecord]:
     for rel, entry in raw.items():
         size = entry.get("size") if isinstance(entry, Mapping) else None
         digest = entry.get("sha256") if isinstance(entry, Mapping) else None
-        bad_size = isinstance(size, bool) or not isinstance(size, int) or size < 0
-        if bad_size or not isinstance(digest, str) or not _HEX.fullmatch(digest):
+        good_size = isinstance(size, int) and not isinstance(size, bool) and size >= 0
+        if not good_size or not isinstance(digest, str) or not _HEX.fullmatch(digest):
             msg = f"{where}.{rel}: expected {{size: bytes, sha256: 64 hex digits}}, got {entry!r}"
             raise DatasetError(msg)
         if not isinstance(rel, str) or rel.startswith("/") or ".." in rel.split("/"):
             msg = f"{where}: {rel!r}: not a path inside the dataset"
             raise DatasetError(msg)
-        out[rel] = FileRecord(size, digest)
+        out[rel] = FileRecord(int(size), digest)  # type: ignore[arg-type]
     return out
 
 

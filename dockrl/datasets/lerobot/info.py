@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.errors import DatasetError, DatasetVersionError, FeatureError
+from dockrl.io.textio import read_text_capped
 
 CODEBASE_VERSION = "v3.0"
 INFO_PATH = "meta/info.json"
@@ -290,12 +291,15 @@ def load_info(root: str | Path) -> DatasetInfo:
     """Read ``root/meta/info.json``; one-line errors name the file and field."""
     path = Path(root) / INFO_PATH
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_text_capped(path, "info.json", DatasetError)
     except FileNotFoundError as err:
         msg = f"{path}: not found (is {root} a LeRobot dataset?)"
         raise DatasetError(msg) from err
     except OSError as err:
-        msg = f"{path}: cannot read: {err}"
+        msg = f"{path}: cannot read: {err.strerror or err}"
+        raise DatasetError(msg) from err
+    except UnicodeDecodeError as err:
+        msg = f"{path}: not UTF-8 text (byte {err.start}): not a LeRobot info.json"
         raise DatasetError(msg) from err
     try:
         data = json.loads(text)

@@ -35,6 +35,7 @@ import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 
 from dockrl.datasets.lerobot._video_files import SourceVideo
+from dockrl.datasets.lerobot.checksums import FileRecord, check_file, parse_records
 from dockrl.datasets.lerobot.info import (
     EPISODES_DIR,
     HISTOGRAMS_PATH,
@@ -44,7 +45,6 @@ from dockrl.datasets.lerobot.info import (
     DatasetInfo,
     load_info,
 )
-from dockrl.datasets.lerobot.checksums import FileRecord, check_file, parse_records
 from dockrl.datasets.lerobot.sidecar import Sidecar
 from dockrl.datasets.lerobot.stats import ImageHistogram, Stats, load_stats
 from dockrl.datasets.lerobot.tables import (
@@ -109,7 +109,9 @@ class Episode:
 def _dataset(path: Path) -> pads.Dataset:
     """One data file as a pyarrow dataset (page checksums verified)."""
     scan = pads.ParquetFragmentScanOptions(**READ_OPTIONS)
-    return pads.dataset(str(path), format=pads.ParquetFileFormat(default_fragment_scan_options=scan))
+    return pads.dataset(
+        str(path), format=pads.ParquetFileFormat(default_fragment_scan_options=scan)
+    )
 
 
 class DatasetReader:

@@ -35,6 +35,7 @@ import numpy.typing as npt
 
 from dockrl.datasets.lerobot.info import Feature
 from dockrl.errors import DatasetError
+from dockrl.io.textio import read_text_capped
 
 NDArray = npt.NDArray[Any]
 
@@ -239,9 +240,7 @@ def _numeric_column(data_files: Sequence[Path], key: str, cached: Sequence[Any] 
         for path in data_files:
             try:
                 chunks.append(
-                    pq.read_table(path, columns=[key], page_checksum_verification=True).column(
-                        key
-                    )
+                    pq.read_table(path, columns=[key], page_checksum_verification=True).column(key)
                 )
             except (pa.ArrowException, OSError) as err:
                 msg = f"{path}: {key}: cannot read the column: {err}"
@@ -309,8 +308,8 @@ def load_stats(path: str | Path) -> dict[str, Stats]:
     if not p.exists():
         return {}
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as err:
+        data = json.loads(read_text_capped(p, "stats", DatasetError))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         msg = f"{p}: cannot read stats: {err}"
         raise DatasetError(msg) from err
     if not isinstance(data, dict):

@@ -41,7 +41,6 @@ import numpy.typing as npt
 import pyarrow as pa
 
 from dockrl.datasets.lerobot._data_files import DataFiles
-from dockrl.datasets.lerobot.checksums import file_record, records_to_dict
 from dockrl.datasets.lerobot._episode_input import (
     encode_frames,
     episode_timestamps,
@@ -51,6 +50,7 @@ from dockrl.datasets.lerobot._episode_input import (
     task_indices,
 )
 from dockrl.datasets.lerobot._video_files import CameraFiles, SourceVideo, Span
+from dockrl.datasets.lerobot.checksums import file_record, records_to_dict
 from dockrl.datasets.lerobot.info import (
     DEFAULT_CHUNKS_SIZE,
     DEFAULT_DATA_FILE_SIZE_IN_MB,

@@ -11,6 +11,13 @@ service-event channel or a type of ``typestore_types`` through
 or a decoder becomes a one-line :class:`~dockrl.errors.McapFormatError` or
 :class:`~dockrl.errors.EncodingError` naming the file and topic.
 
+Chunks are inflated here, not by the official reader: each chunk's declared
+``uncompressed_size`` (in the chunk index and in the chunk itself) is checked
+against :class:`~dockrl.datasets.recordings.limits.Limits` before anything is
+inflated, and inflating stops at the declared size
+(:func:`~dockrl.datasets.recordings.limits.inflate`), so memory stays bounded
+by one capped chunk whatever the file claims.
+
 Field paths and images of any source's messages are read by
 :mod:`dockrl.datasets.recordings.messages`.
 """
@@ -18,12 +25,15 @@ Field paths and images of any source's messages are read by
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import heapq
 import io
 import json
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from dockrl.datasets.recordings.limits import Limits, check_chunk_size, inflate
 from dockrl.datasets.recordings.model import (
     DEFAULT_ROS_DISTRO,
     ChannelInfo,
@@ -33,7 +43,7 @@ from dockrl.datasets.recordings.model import (
     require_topics,
 )
 from dockrl.datasets.recordings.ros2_schemas import Ros2Definitions, Ros2Reports
-from dockrl.errors import EncodingError, McapFormatError
+from dockrl.errors import EncodingError, McapFormatError, SourceError
 
 MAGIC = b"\x89MCAP0\r\n"
 __all__ = ["ChannelInfo", "McapSource", "SourceMessage"]
@@ -107,9 +117,11 @@ class McapSource(Ros2Reports):
         typestore_types: Iterable[str] = (),
         cdr_little_endian: Iterable[str] = (),
         ros2: Ros2Definitions | None = None,
+        limits: Limits | None = None,
     ) -> None:
         from mcap.reader import SeekingReader
 
+        self.limits = limits or Limits()
         if ros2 is None:
             ros2 = Ros2Definitions(ros_distro, typestore_types, cdr_little_endian)
         self.ros2 = ros2
@@ -126,6 +138,9 @@ class McapSource(Ros2Reports):
                 "cannot read header",
             )
             self._summary = self._guard(self._reader.get_summary, "cannot read summary")
+            for ci in self._summary.chunk_indexes if self._summary is not None else ():
+                where = f"{self.path}: chunk at byte {ci.chunk_start_offset} (its index)"
+                check_chunk_size(where, ci.uncompressed_size, self.limits)
             self.channels = self._guard(self._read_channels, "cannot read channels")
         except BaseException:
             self._stream.close()
@@ -137,7 +152,7 @@ class McapSource(Ros2Reports):
     def _guard(self, fn: Callable[[], Any], what: str) -> Any:
         try:
             return fn()
-        except McapFormatError:
+        except SourceError:  # McapFormatError, LimitError: already one line
             raise
         except Exception as err:  # the reader raises many types on corrupt input
             msg = f"{self.path}: corrupt MCAP: {what}: {describe(err)}"
@@ -159,7 +174,8 @@ class McapSource(Ros2Reports):
                 )
             return out
         # No index: scan linearly (no decoding) to learn the topics.
-        for schema, ch, _ in self._reader.iter_messages(log_time_order=False):
+        self._stream.seek(0)
+        for schema, ch, _ in self._linear(None):
             if ch.topic not in out:
                 out[ch.topic] = ChannelInfo(
                     ch.topic,
@@ -259,31 +275,25 @@ class McapSource(Ros2Reports):
         self, topics: Iterable[str], *, order: str = "log_time"
     ) -> Iterator[SourceMessage]:
         """Messages of ``topics`` in ``order`` (see the class docstring)."""
-        from mcap.reader import NonSeekingReader, SeekingReader
-
         check_order(self.path, order)
         wanted = sorted(set(topics))
         self._stream.seek(0)
-        source: Any
         if order == "log_time" and self.indexed and not self.stored_out_of_order:
             it: Iterator[Any] = self._chunk_sorted(set(wanted))
         elif order == "log_time" and self.indexed:
-            # overlapping chunks: the official reader merges them by log time
-            source = SeekingReader(self._stream, validate_crcs=True, record_size_limit=self._size)
-            it = iter(source.iter_messages(topics=wanted, log_time_order=True))
+            it = self._merged(set(wanted))  # overlapping chunks: merged by log time
         else:
             # A linear pass, one chunk in memory at a time. (The seeking reader's
             # file-order mode reads every chunk before yielding the first message.)
-            source = NonSeekingReader(
-                self._stream, validate_crcs=True, record_size_limit=self._size
-            )
-            it = iter(source.iter_messages(topics=wanted, log_time_order=False))
+            it = self._linear(set(wanted))
         path = str(self.path)
         while True:
             try:
                 item = next(it)
             except StopIteration:
                 return
+            except SourceError:
+                raise
             except Exception as err:  # corrupt chunk, CRC mismatch, bad record ...
                 msg = f"{self.path}: corrupt MCAP: {describe(err)}"
                 raise McapFormatError(msg) from err
@@ -302,24 +312,83 @@ class McapSource(Ros2Reports):
         Only for files whose chunks' log-time ranges do not overlap, where this
         is the log-time order; one chunk in memory at a time, no heap.
         """
-        from mcap.data_stream import ReadDataStream
-        from mcap.records import Chunk, Message
-        from mcap.stream_reader import breakup_chunk
-
         summary = self._summary
         assert summary is not None
         ids = {cid for cid, ch in summary.channels.items() if ch.topic in wanted}
         for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
             if ci.message_index_offsets and not ids.intersection(ci.message_index_offsets):
                 continue  # the chunk holds none of the wanted channels
-            self._stream.seek(ci.chunk_start_offset + 1 + 8)  # opcode + record length
-            chunk = Chunk.read(ReadDataStream(self._stream))
-            records = breakup_chunk(chunk, validate_crc=True)
-            msgs = [r for r in records if isinstance(r, Message) and r.channel_id in ids]
-            msgs.sort(key=lambda m: m.log_time)
+            msgs = sorted(self._indexed_chunk(ci, ids), key=lambda m: m.log_time)
             for m in msgs:
                 channel = summary.channels[m.channel_id]
                 yield summary.schemas.get(channel.schema_id), channel, m
+
+    def _indexed_chunk(self, ci: Any, ids: set[int]) -> list[Any]:
+        """The messages of ``ids`` in the chunk ``ci`` points at (in chunk order)."""
+        from mcap.data_stream import ReadDataStream
+        from mcap.records import Chunk, Message
+
+        self._stream.seek(ci.chunk_start_offset + 1 + 8)  # opcode + record length
+        chunk = Chunk.read(ReadDataStream(self._stream))
+        records = self._chunk_records(chunk, f"at byte {ci.chunk_start_offset}")
+        return [r for r in records if isinstance(r, Message) and r.channel_id in ids]
+
+    def _chunk_records(self, chunk: Any, where: str) -> list[Any]:
+        """The records of a chunk, inflated no further than its capped declared size."""
+        from mcap.stream_reader import breakup_chunk
+
+        size = chunk.uncompressed_size
+        check_chunk_size(f"{self.path}: chunk {where}", size, self.limits)  # not corrupt: big
+        where = f"{self.path}: corrupt MCAP: chunk {where}"
+        raw = inflate(where, chunk.compression, chunk.data, size, self.limits, McapFormatError)
+        return breakup_chunk(dataclasses.replace(chunk, compression="", data=raw), True)
+
+    def _merged(self, wanted: set[str]) -> Iterator[tuple[Any, Any, Any]]:
+        """Messages of overlapping chunks in log-time order, as the official reader
+        merges them (ties by chunk offset, then position in the chunk)."""
+        summary = self._summary
+        assert summary is not None
+        ids = {cid for cid, ch in summary.channels.items() if ch.topic in wanted}
+        heap: list[tuple[int, int, int, Any]] = []
+        for ci in summary.chunk_indexes:
+            if not ci.message_index_offsets or ids.intersection(ci.message_index_offsets):
+                heap.append((ci.message_start_time, ci.chunk_start_offset, -1, ci))
+        heapq.heapify(heap)
+        while heap:
+            _, offset, index, item = heapq.heappop(heap)
+            if index >= 0:
+                channel = summary.channels[item.channel_id]
+                yield summary.schemas.get(channel.schema_id), channel, item
+                continue
+            for i, m in enumerate(self._indexed_chunk(item, ids)):
+                heapq.heappush(heap, (m.log_time, offset, i, m))
+
+    def _linear(self, wanted: set[str] | None) -> Iterator[tuple[Any, Any, Any]]:
+        """Messages of ``wanted`` topics (None: all) in file order, from the stream's
+        current position; one chunk in memory at a time."""
+        from mcap.records import Channel, Chunk, Message, Schema
+        from mcap.stream_reader import StreamReader
+
+        reader = StreamReader(
+            self._stream, emit_chunks=True, validate_crcs=True, record_size_limit=self._size
+        )
+        schemas: dict[int, Any] = {}
+        channels: dict[int, Any] = {}
+        n_chunks = 0
+        for record in reader.records:
+            inner = [record]
+            if isinstance(record, Chunk):
+                n_chunks += 1
+                inner = self._chunk_records(record, f"#{n_chunks} in file order")
+            for r in inner:
+                if isinstance(r, Schema):
+                    schemas[r.id] = r
+                elif isinstance(r, Channel):
+                    channels[r.id] = r
+                elif isinstance(r, Message):
+                    channel = channels.get(r.channel_id)
+                    if channel is not None and (wanted is None or channel.topic in wanted):
+                        yield schemas.get(channel.schema_id), channel, r
 
     def close(self) -> None:
         """Close the file."""

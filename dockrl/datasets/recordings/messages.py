@@ -4,7 +4,10 @@
 ``position[2]``) alike from ROS 1 / ROS 2 objects, protobuf messages and JSON
 dicts; :func:`decode_image` turns an image message (raw rgb8/bgr8/mono8 or
 compressed jpeg/png) into RGB uint8, checking a PNG's chunks first
-(:func:`png_problem`) so a damaged one is one clean error.
+(:func:`png_problem`) so a damaged one is one clean error, and the width and
+height an image declares (a raw image's fields, a PNG's IHDR, a JPEG's frame
+header) against the cap of :class:`~dockrl.datasets.recordings.limits.Limits`
+before any pixel is decoded.
 """
 
 from __future__ import annotations
@@ -17,8 +20,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from dockrl.datasets.recordings.limits import Limits, check_image_size, encoded_image_size
 from dockrl.datasets.recordings.model import SourceMessage
-from dockrl.errors import EncodingError
+from dockrl.errors import EncodingError, LimitError
 
 _MISSING = object()
 __all__ = ["decode_image", "get_field", "png_problem"]
@@ -81,8 +85,9 @@ def _bytes(data: Any) -> bytes:
     return bytes(bytearray(data))  # a list of ints
 
 
-def _raw_image(msg: Any) -> NDArray[np.uint8]:
+def _raw_image(msg: Any, limits: Limits) -> NDArray[np.uint8]:
     width, height = int(_field(msg, "width")), int(_field(msg, "height"))
+    check_image_size("raw image", width, height, limits)
     encoding = str(_field(msg, "encoding")).lower()
     channels = {"rgb8": 3, "bgr8": 3, "mono8": 1}.get(encoding)
     if channels is None:
@@ -145,7 +150,7 @@ def png_problem(data: bytes) -> str | None:
     return "no IEND chunk (truncated)"
 
 
-def _compressed_image(msg: Any) -> NDArray[np.uint8]:
+def _compressed_image(msg: Any, limits: Limits) -> NDArray[np.uint8]:
 
     fmt = str(_field(msg, "format")).lower()
     if not any(k in fmt for k in ("jpeg", "jpg", "png")):
@@ -157,6 +162,9 @@ def _compressed_image(msg: Any) -> NDArray[np.uint8]:
         if problem is not None:
             msg_ = f"cannot decode the {fmt} image ({len(raw)} bytes): {problem}"
             raise EncodingError(msg_)
+    size = encoded_image_size(raw)
+    if size is not None:
+        check_image_size(f"{fmt} image", *size, limits)
     import cv2
 
     data = np.frombuffer(raw, dtype=np.uint8)
@@ -167,16 +175,19 @@ def _compressed_image(msg: Any) -> NDArray[np.uint8]:
     return np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
 
 
-def decode_image(message: SourceMessage) -> NDArray[np.uint8]:
-    """The RGB uint8 (H, W, 3) image of an image message, or EncodingError."""
+def decode_image(message: SourceMessage, limits: Limits | None = None) -> NDArray[np.uint8]:
+    """The RGB uint8 (H, W, 3) image of an image message, or EncodingError
+    (:class:`~dockrl.errors.LimitError` when it declares more pixels than ``limits``)."""
     msg = message.decode()
+    limits = limits or Limits()
     try:
         if _field(msg, "format") is not None and _field(msg, "encoding") is None:
-            return _compressed_image(msg)
+            return _compressed_image(msg, limits)
         if _field(msg, "encoding") is not None and _field(msg, "width") is not None:
-            return _raw_image(msg)
+            return _raw_image(msg, limits)
         text = "not an image message (needs width/height/encoding/data or format/data)"
         raise EncodingError(text)
-    except (EncodingError, ValueError, TypeError) as err:
+    except (EncodingError, LimitError, ValueError, TypeError) as err:
+        kind = LimitError if isinstance(err, LimitError) else EncodingError
         text = f"{message.path}: topic {message.topic}: log_time {message.log_time}: {err}"
-        raise EncodingError(text) from err
+        raise kind(text) from err

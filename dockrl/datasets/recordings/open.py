@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
+from dockrl.datasets.recordings.limits import Limits
 from dockrl.datasets.recordings.mcap import McapSource
 from dockrl.datasets.recordings.model import BAG_METADATA, DEFAULT_ROS_DISTRO, Recording
 from dockrl.datasets.recordings.ros2_schemas import Ros2Definitions
@@ -18,15 +19,15 @@ from dockrl.datasets.recordings.rosbag import Ros1Bag, Rosbag2
 from dockrl.errors import SourceError
 
 
-def _open_mcap(path: Path, ros2: Ros2Definitions) -> Recording:
-    return McapSource(path, ros2=ros2)
+def _open_mcap(path: Path, ros2: Ros2Definitions, limits: Limits) -> Recording:
+    return McapSource(path, ros2=ros2, limits=limits)
 
 
-def _open_ros1(path: Path, ros2: Ros2Definitions) -> Recording:
-    return Ros1Bag(path)
+def _open_ros1(path: Path, ros2: Ros2Definitions, limits: Limits) -> Recording:
+    return Ros1Bag(path, limits)
 
 
-def _open_rosbag2(path: Path, ros2: Ros2Definitions) -> Recording:
+def _open_rosbag2(path: Path, ros2: Ros2Definitions, limits: Limits) -> Recording:
     return Rosbag2(
         path,
         ros_distro=ros2.distro,
@@ -35,8 +36,9 @@ def _open_rosbag2(path: Path, ros2: Ros2Definitions) -> Recording:
     )
 
 
-#: kind -> opener(path, ROS 2 definitions). ``rosbag2`` covers bag directories and lone ``.db3``.
-OPENERS: dict[str, Callable[[Path, Ros2Definitions], Recording]] = {
+#: kind -> opener(path, ROS 2 definitions, size caps). ``rosbag2`` covers bag directories
+#: and lone ``.db3``.
+OPENERS: dict[str, Callable[[Path, Ros2Definitions, Limits], Recording]] = {
     "mcap": _open_mcap,
     "ros1": _open_ros1,
     "rosbag2": _open_rosbag2,
@@ -83,6 +85,7 @@ def open_recording(
     ros_distro: str | None = None,
     typestore_types: Iterable[str] = (),
     cdr_little_endian: Iterable[str] = (),
+    limits: Limits | None = None,
 ) -> Recording:
     """Open any supported recording (a context manager).
 
@@ -93,8 +96,9 @@ def open_recording(
     decoded from that typestore; ``cdr_little_endian``: ROS 2 topics decoded
     little-endian whatever their CDR header says
     (:mod:`~dockrl.datasets.recordings.ros2_schemas`; a ROS 1 bag has no CDR header, so
-    the caller rejects the key for it: :func:`~dockrl.datasets.recordings.model.require_cdr`).
+    the caller rejects the key for it: :func:`~dockrl.datasets.recordings.model.require_cdr`);
+    ``limits``: the caps on declared chunk sizes (:mod:`~dockrl.datasets.recordings.limits`).
     """
     path = Path(path)
     ros2 = Ros2Definitions(ros_distro or DEFAULT_ROS_DISTRO, typestore_types, cdr_little_endian)
-    return OPENERS[recording_kind(path)](path, ros2)
+    return OPENERS[recording_kind(path)](path, ros2, limits or Limits())

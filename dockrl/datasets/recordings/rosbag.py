@@ -29,6 +29,7 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path, PurePath
 from typing import Any
 
+from dockrl.datasets.recordings.limits import Limits, check_chunk_size, inflate
 from dockrl.datasets.recordings.model import (
     BAG_METADATA,
     ChannelInfo,
@@ -337,12 +338,31 @@ def _merge_channels(parts: list[Any]) -> dict[str, ChannelInfo]:
 
 
 # --- ROS 1 -----------------------------------------------------------------------
+def _bound_chunks(reader: Any, path: Path, limits: Limits) -> None:
+    """Check each chunk's declared uncompressed ``size`` against the cap and make its
+    decompressor stop there (rosbags inflates a chunk whole, whatever it holds)."""
+    from rosbags.rosbag1.reader import Header, RecordType
+
+    for pos, chunk in reader.chunks.items():
+        reader.bio.seek(pos)
+        header = Header.read(reader.bio, RecordType.CHUNK)
+        declared, compression = header.get_uint32("size"), header.get_string("compression")
+        check_chunk_size(f"{path}: chunk at byte {pos}", declared, limits)
+        where = f"{path}: corrupt ROS 1 bag: chunk at byte {pos}"
+
+        def bounded(data: bytes, w: str = where, c: str = compression, n: int = declared) -> bytes:
+            return inflate(w, c, data, n, limits, BagFormatError)
+
+        reader.chunks[pos] = chunk._replace(decompressor=bounded)
+
+
 class Ros1Bag(_Closing):
-    """A ROS 1 bag (v2.0; uncompressed, bz2 or lz4 chunks), read in time order."""
+    """A ROS 1 bag (v2.0; uncompressed, bz2 or lz4 chunks), read in time order; each
+    chunk's declared size is capped by ``limits`` before it is inflated."""
 
     format = "ros1"
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, limits: Limits | None = None) -> None:
         from rosbags.rosbag1 import Reader
 
         self.path = path
@@ -354,6 +374,15 @@ class Ros1Bag(_Closing):
             msg = f"{path}: not a readable ROS 1 bag: {describe(err)}"
             raise BagFormatError(msg) from err
         self._reader = reader
+        try:
+            _bound_chunks(reader, path, limits or Limits())
+        except SourceError:
+            reader.close()
+            raise
+        except Exception as err:  # a chunk header rosbags read but we cannot
+            reader.close()
+            msg = f"{path}: not a readable ROS 1 bag: {describe(err)}"
+            raise BagFormatError(msg) from err
         channels: dict[str, ChannelInfo] = {}
         for conn in reader.connections:
             prev = channels.get(conn.topic)
@@ -402,6 +431,8 @@ class Ros1Bag(_Closing):
                 conn, stamp, data = next(it)
             except StopIteration:
                 return
+            except SourceError:  # a chunk over the cap or not inflating as it declares
+                raise
             except Exception as err:  # corrupt chunk, bad compression, bad record ...
                 msg = f"{self.path}: corrupt ROS 1 bag: {describe(err)}"
                 raise BagFormatError(msg) from err

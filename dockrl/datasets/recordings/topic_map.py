@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from dockrl.datasets.recordings.limits import Limits, limits_from_table
 from dockrl.errors import TopicMapError
 from dockrl.io.tomlio import read_toml_file
 
@@ -43,6 +44,7 @@ _TOP_KEYS = {
     "cameras",
     "reward",
     "success",
+    "limits",
 }
 
 
@@ -173,6 +175,8 @@ class TopicMap:
     typestore_types: tuple[str, ...] = ()
     #: mapped ROS 2 topics decoded little-endian whatever their CDR header says
     cdr_little_endian: tuple[str, ...] = ()
+    #: caps on declared chunk sizes and image pixels (``[limits]``)
+    limits: Limits = field(default_factory=Limits)
 
     @property
     def order(self) -> str:
@@ -464,6 +468,7 @@ def parse_topic_map(data: Any, source: str = "<topic map>") -> TopicMap:
         raw=dict(data),
         ros_distro=_ros_distro(top),
         typestore_types=_typestore_types(top),
+        limits=limits_from_table(data.get("limits"), source),
     )
     little = _cdr_little_endian(top, tmap.topics())
     return replace(tmap, cdr_little_endian=little) if little else tmap

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.datasets.lerobot.sidecar import EpisodeProvenance
+from dockrl.datasets.recordings.limits import Limits
 from dockrl.datasets.recordings.messages import decode_image
 from dockrl.datasets.recordings.model import (
     Recording,
@@ -82,14 +83,15 @@ def expand_inputs(inputs: Sequence[str | Path]) -> list[Path]:
 class _ImageCache:
     """Decode each camera message once (consecutive frames may share an image)."""
 
-    def __init__(self) -> None:
+    def __init__(self, limits: Limits) -> None:
         self.last: dict[str, tuple[SourceMessage, NDArray[np.uint8]]] = {}
+        self.limits = limits
 
     def get(self, name: str, msg: SourceMessage) -> NDArray[np.uint8]:
         hit = self.last.get(name)
         if hit is not None and hit[0] is msg:
             return hit[1]
-        img = decode_image(msg)
+        img = decode_image(msg, self.limits)
         self.last[name] = (msg, img)
         return img
 
@@ -127,6 +129,7 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
             ros_distro=tmap.ros_distro,
             typestore_types=tmap.typestore_types,
             cdr_little_endian=tmap.cdr_little_endian,
+            limits=tmap.limits,
         ) as src:
             require_topics(src, tmap.topics(), nonempty=tmap.frame_topics())
             require_cdr(src, tmap.cdr_little_endian, tmap.source, "cdr_little_endian")
@@ -135,7 +138,7 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
                     "stored out of log-time order: read sorted by log time (if each run "
                     'restarts the clock, set [episodes] split = "clock_reset")'
                 )
-            images = _ImageCache()
+            images = _ImageCache(tmap.limits)
             messages = src.iter_messages(tmap.topics(), order=tmap.order)
             for event in sync_frames(messages, tmap, path, stats):
                 if isinstance(event, EpisodeEnd):

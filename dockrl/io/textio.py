@@ -1,0 +1,56 @@
+"""Reading a text input with a size cap, so ``--topic-map /dev/zero`` is one line.
+
+Every text file a user hands dockrl (topic maps, specs, pipelines, task
+files, JSON sidecars and reports) is read through :func:`read_text_capped`:
+at most ``limit`` bytes (default :data:`TEXT_LIMIT_MB` MiB, far above any
+real one) are read, never the whole of an endless or huge input, and the
+error names the file and the cap.
+
+>>> import tempfile
+>>> from dockrl.errors import ConfigError
+>>> path = Path(tempfile.mkdtemp()) / "x.toml"
+>>> _ = path.write_text("a = 1")
+>>> read_text_capped(path, "sweep", ConfigError)
+'a = 1'
+>>> read_text_capped(path, "sweep", ConfigError, limit=3)  # doctest: +ELLIPSIS
+Traceback (most recent call last):
+...
+dockrl.errors.ConfigError: .../x.toml: the sweep file is larger than 3 bytes (not read ...
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from dockrl.errors import DockrlError
+
+#: Default cap on a text input (MiB).
+TEXT_LIMIT_MB = 64
+
+
+def _size(limit: int) -> str:
+    return f"{limit // 2**20} MiB" if limit >= 2**20 else f"{limit} bytes"
+
+
+def read_text_capped(
+    path: str | Path,
+    what: str,
+    error: type[DockrlError],
+    *,
+    limit: int = TEXT_LIMIT_MB * 2**20,
+) -> str:
+    """The UTF-8 text of ``path``, reading at most ``limit`` bytes.
+
+    OSError and UnicodeDecodeError pass through (the callers name them);
+    an input over the cap raises ``error`` naming the file and the cap.
+    """
+    p = Path(path)
+    with p.open("rb") as fh:
+        data = fh.read(limit + 1)
+    if len(data) > limit:
+        msg = (
+            f"{p}: the {what} file is larger than {_size(limit)} (not read further; is it"
+            f" the right file?)"
+        )
+        raise error(msg)
+    return data.decode("utf-8")
