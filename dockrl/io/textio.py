@@ -15,7 +15,7 @@ error names the file and the cap.
 >>> read_text_capped(path, "sweep", ConfigError, limit=3)  # doctest: +ELLIPSIS
 Traceback (most recent call last):
 ...
-dockrl.errors.ConfigError: .../x.toml: the sweep file is larger than 3 bytes (not read ...
+dockrl.errors.ConfigError: .../x.toml: sweep: larger than 3 bytes, not read further ...
 """
 
 from __future__ import annotations
@@ -48,9 +48,6 @@ def read_text_capped(
     with p.open("rb") as fh:
         data = fh.read(limit + 1)
     if len(data) > limit:
-        msg = (
-            f"{p}: the {what} file is larger than {_size(limit)} (not read further; is it"
-            f" the right file?)"
-        )
+        msg = f"{p}: {what}: larger than {_size(limit)}, not read further (is it the right file?)"
         raise error(msg)
     return data.decode("utf-8")

@@ -16,7 +16,9 @@ import json
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from dockrl.datasets.hub.objects import write_atomic
+from dockrl.errors import HubCorruptError
+from dockrl.io.atomic import write_atomic
+from dockrl.io.jsonio import parse_json
 
 #: The journal of a move in progress, beside ``refs/heads`` and ``refs/tags``.
 PENDING = "pending.json"
@@ -27,10 +29,15 @@ Moves = Mapping[str, Mapping[str, str]]
 
 
 def _pending(refs_dir: Path) -> dict[str, dict[str, str]]:
+    path = refs_dir / PENDING
     try:
-        raw = json.loads((refs_dir / PENDING).read_bytes())
+        data = path.read_bytes()
     except FileNotFoundError:
         return {}
+    raw = parse_json(data, str(path), HubCorruptError)
+    if not isinstance(raw, dict):
+        msg = f"{path}: top level: expected a JSON object, got {type(raw).__name__}"
+        raise HubCorruptError(msg)
     return {k: {str(n): str(i) for n, i in raw.get(k, {}).items()} for k in KINDS}
 
 

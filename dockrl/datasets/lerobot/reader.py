@@ -39,6 +39,7 @@ from dockrl.datasets.lerobot.checksums import FileRecord, check_file, parse_reco
 from dockrl.datasets.lerobot.info import (
     EPISODES_DIR,
     HISTOGRAMS_PATH,
+    INFO_PATH,
     SIDECAR_PATH,
     STATS_PATH,
     TASKS_PATH,
@@ -175,7 +176,7 @@ class DatasetReader:
         )
 
     def _check_consistency(self) -> None:
-        info_path = self.root / "meta/info.json"
+        info_path = self.root / INFO_PATH
         n_eps = len(self.episodes)
         if n_eps != self.info.total_episodes:
             msg = (
