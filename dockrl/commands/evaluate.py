@@ -11,7 +11,7 @@ import click
 from dockrl.commands import choices
 from dockrl.commands.progress_display import ProgressDisplay
 from dockrl.errors import PipelineError
-from dockrl.evaluation.rollouts import OUTCOMES
+from dockrl.evaluation.envs.outcome import OUTCOMES
 from dockrl.pipeline.stages.defaults import default_of
 from dockrl.pipeline.stages.evaluate import evaluate
 

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.errors import EvaluationError
+from dockrl.evaluation.envs.outcome import OUTCOMES, episode_outcome
 from dockrl.evaluation.metrics import step_stats, wilson_interval
 from dockrl.evaluation.tasks.registry import TASKS, task_for_gym_id, task_ids
 from dockrl.executors import Executor, using_executor
@@ -42,7 +43,6 @@ from dockrl.training.selection import check_selection, select_action
 _REGISTERING_MODULES = ("dockrl.evaluation.tasks.registration",)
 
 #: How an evaluated episode ends (``info["outcome"]``), the one list of them.
-OUTCOMES = ("success", "false_positive", "aborted")
 
 
 class ActingPolicy(Protocol):
@@ -258,16 +258,6 @@ def _action_names(env: Any) -> list[str] | None:
     return list(names) if names is not None else None
 
 
-def _outcome(terminated: bool, info: dict[str, Any]) -> str:
-    outcome = info.get("outcome")
-    if outcome is None:
-        return "success" if terminated else "aborted"
-    if outcome not in OUTCOMES:
-        msg = f"env: info.outcome: unknown outcome {outcome!r} (expected one of {OUTCOMES})"
-        raise EvaluationError(msg)
-    return str(outcome)
-
-
 def run_episode(
     env: Any,
     policy: ActingPolicy,
@@ -318,11 +308,7 @@ def run_episode(
             record.true_poses.append(_pose(info, obs))
             record.perceived.append(_floats(to_state(obs)))
         if terminated or truncated:
-            record.outcome = _outcome(bool(terminated), info)
-            reason = info.get("abort_reason")
-            if reason is None and record.outcome == "aborted":
-                reason = "max_steps" if truncated else None
-            record.abort_reason = reason
+            record.outcome, record.abort_reason = episode_outcome(terminated, truncated, info)
             break
         if max_steps is not None and steps >= max_steps:
             record.outcome, record.abort_reason = "aborted", "max_steps"

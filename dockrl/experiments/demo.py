@@ -26,6 +26,7 @@ from typing import Any
 from dockrl.errors import PipelineError
 from dockrl.pipeline.run.runner import Runner, StageOutcome, load_pipeline
 from dockrl.progress import Progress
+from dockrl.training.hyperparameters import TRIALS
 
 REPO = "demo/dock-forward"
 
@@ -35,7 +36,7 @@ class DemoSettings:
     """Sizes of a demo run; ``quick`` trades statistical power for time."""
 
     demos: int = 9  # the paper's forward protocol: 9 demonstrations
-    trials: int = 300
+    trials: int = TRIALS
     eval_episodes: int = 100
     refine_eval_episodes: int = 40
     demos_per_iteration: int = 6

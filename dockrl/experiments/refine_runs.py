@@ -28,6 +28,7 @@ from typing import Any
 from dockrl.errors import ConfigError
 from dockrl.evaluation.metrics import mean_interval, paired_difference
 from dockrl.pipeline.refine.strategies import RANDOM, check_strategies
+from dockrl.training.hyperparameters import TRIALS
 
 
 @dataclass(frozen=True)
@@ -43,7 +44,7 @@ class RefineExperiment:
     target_success: float = 0.9
     takeover_back: int = 3
     activation: str = "gaussian"
-    trials: int = 300
+    trials: int = TRIALS
     perception: str = "analytic"
     cells: tuple[int, ...] = (4, 4, 3)
     extra: dict[str, Any] = field(default_factory=dict)

@@ -38,6 +38,7 @@ from dockrl.evaluation.metrics import step_stats
 from dockrl.evaluation.rollouts import child_sequence
 from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
 from dockrl.progress import Progress, say
+from dockrl.training.hyperparameters import BETA, EPSILON, GAMMA, RADIUS, SIGMA, TRIALS
 from dockrl.training.selection import SELECTIONS
 
 #: The paper's Table 1 (mean steps, STD, 95% CI).
@@ -98,12 +99,12 @@ class Table1Config:
     goal: tuple[int, int] = (12, 24)
     wall: str = "stay"
     routes: tuple[tuple[tuple[int, int], ...], ...] | None = None  # None: paper_routes
-    trials: int = 300
-    sigma: float = 0.85
-    radius: float | None = 3.0
-    gamma: float = 0.65
-    epsilon: float = 0.5
-    beta: float = 500.0
+    trials: int = TRIALS
+    sigma: float = SIGMA
+    radius: float | None = RADIUS
+    gamma: float = GAMMA
+    epsilon: float = EPSILON
+    beta: float = BETA
     order: str = "cyclic"
     n_test: int = 100
     max_steps: int = 50_000

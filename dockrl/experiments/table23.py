@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from dockrl.errors import PipelineError
+from dockrl.training.hyperparameters import TRIALS
 
 ARMS = ("single", "gaussian")
 
@@ -54,7 +55,7 @@ PROTOCOLS: dict[str, DockingProtocol] = {
         "dock-backward",
         "dock-backward",
         demos=50,
-        trials=300,
+        trials=TRIALS,
         test_trials=10,
         paper_demo_steps=20.0,
         paper={
@@ -79,7 +80,7 @@ PROTOCOLS: dict[str, DockingProtocol] = {
         "dock-forward",
         "dock-forward",
         demos=9,
-        trials=300,
+        trials=TRIALS,
         test_trials=25,
         paper_demo_steps=12.0,
         paper={

@@ -1,6 +1,6 @@
 """The product's pipeline, in three layers (each imports only those before it):
 
-- :mod:`dockrl.pipeline.run.kinds` — one module per stage (teleop, ingest,
+- :mod:`dockrl.pipeline.stages` — one module per stage (teleop, ingest,
   discretize, augment, coverage, train, evaluate): library functions that turn
   dataset revisions into new ones;
 - :mod:`dockrl.pipeline.refine.loop` — the incremental refinement loop and its data,

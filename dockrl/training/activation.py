@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dockrl.errors import TrainingError
+from dockrl.training.hyperparameters import RADIUS, SIGMA
 
 IntArray = NDArray[np.int64]
 FloatArray = NDArray[np.float64]
@@ -131,8 +132,8 @@ class GaussianActivation:
     def __init__(
         self,
         shape: Sequence[int],
-        sigma: float | Sequence[float] = 0.85,
-        radius: float | None = 3.0,
+        sigma: float | Sequence[float] = SIGMA,
+        radius: float | None = RADIUS,
         absent_bin: Sequence[int | None] | None = None,
     ) -> None:
         self.shape = _check_shape(shape)
@@ -253,7 +254,7 @@ def activation_from_dict(spec: dict[str, Any]) -> Activation:
     builders: dict[str, Any] = {
         "single": lambda s: SingleActivation(s["shape"]),
         "gaussian": lambda s: GaussianActivation(
-            s["shape"], s.get("sigma", 0.85), s.get("radius", 3.0), s.get("absent_bin")
+            s["shape"], s.get("sigma", SIGMA), s.get("radius", RADIUS), s.get("absent_bin")
         ),
     }
     kind = spec.get("kind")

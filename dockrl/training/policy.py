@@ -30,6 +30,7 @@ from dockrl.io.jsonio import read_json
 from dockrl.io.outputs import refuse_existing
 from dockrl.training.activation import Activation, activation_from_dict
 from dockrl.training.baselines import TabularBC
+from dockrl.training.hyperparameters import BETA, EPSILON, GAMMA, LAMBDA
 from dockrl.training.sarsa import SupervisedSarsa
 from dockrl.training.sarsa_lambda import SarsaLambda
 from dockrl.training.selection import select_actions
@@ -66,9 +67,9 @@ def _sarsa_args(
         act.n_states,
         int(weights.shape[0]),
         act,
-        float(hp.get("gamma", 0.65)),
-        float(hp.get("epsilon", 0.5)),
-        float(hp.get("beta", 500.0)),
+        float(hp.get("gamma", GAMMA)),
+        float(hp.get("epsilon", EPSILON)),
+        float(hp.get("beta", BETA)),
         weights,
     )
     return args, hp
@@ -81,7 +82,7 @@ def _build_sarsa(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
 
 def _build_sarsa_lambda(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
     args, hp = _sarsa_args(cfg, weights)
-    return SarsaLambda(*args, lam=hp.get("lambda", 0.9), trace_tol=hp.get("trace_tol", 1e-6))
+    return SarsaLambda(*args, lam=hp.get("lambda", LAMBDA), trace_tol=hp.get("trace_tol", 1e-6))
 
 
 def _build_bc(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:

@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from dockrl.errors import TrainingError
 from dockrl.training.activation import Activation
 from dockrl.training.demos import Demonstration, check_demos
+from dockrl.training.hyperparameters import BETA, EPSILON, GAMMA, TRIALS
 from dockrl.training.selection import select_actions
 
 FloatArray = NDArray[np.float64]
@@ -124,9 +125,9 @@ class SupervisedSarsa:
         n_states: int,
         n_actions: int,
         activation: Activation,
-        gamma: float = 0.65,
-        epsilon: float = 0.5,
-        beta: float = 500.0,
+        gamma: float = GAMMA,
+        epsilon: float = EPSILON,
+        beta: float = BETA,
         weights: FloatArray | None = None,
     ) -> None:
         if activation.n_states != n_states:
@@ -225,7 +226,7 @@ class SupervisedSarsa:
     def fit(
         self,
         demos: Sequence[Demonstration],
-        trials: int = 300,
+        trials: int = TRIALS,
         order: str = "cyclic",
         seed: int | None = None,
         callback: Callable[[int, int], Any] | None = None,

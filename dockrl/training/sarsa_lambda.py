@@ -26,6 +26,7 @@ from typing import Any
 from dockrl.errors import TrainingError
 from dockrl.training.activation import Activation
 from dockrl.training.demos import Demonstration
+from dockrl.training.hyperparameters import BETA, EPSILON, GAMMA, LAMBDA
 from dockrl.training.sarsa import FloatArray, IntArray, SupervisedSarsa, td_error
 
 
@@ -39,11 +40,11 @@ class SarsaLambda(SupervisedSarsa):
         n_states: int,
         n_actions: int,
         activation: Activation,
-        gamma: float = 0.65,
-        epsilon: float = 0.5,
-        beta: float = 500.0,
+        gamma: float = GAMMA,
+        epsilon: float = EPSILON,
+        beta: float = BETA,
         weights: FloatArray | None = None,
-        lam: float = 0.9,
+        lam: float = LAMBDA,
         trace_tol: float = 1e-6,
     ) -> None:
         super().__init__(n_states, n_actions, activation, gamma, epsilon, beta, weights)

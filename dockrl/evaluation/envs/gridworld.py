@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.errors import EvaluationError
+from dockrl.training.hyperparameters import BETA
 from dockrl.training.selection import action_probs
 
 ACTION_NAMES = ("UP", "DOWN", "LEFT", "RIGHT")
@@ -230,7 +231,7 @@ def evaluate_q(
     starts: IntArray,
     *,
     mode: str = "softmax",
-    beta: float = 500.0,
+    beta: float = BETA,
     max_steps: int = 10_000,
     rng: np.random.Generator | None = None,
 ) -> GridEvaluation:
@@ -254,7 +255,7 @@ def evaluate_q_groups(
     rngs: Sequence[np.random.Generator],
     *,
     mode: str = "softmax",
-    beta: float = 500.0,
+    beta: float = BETA,
     max_steps: int = 10_000,
     block: int = 256,
 ) -> list[GridEvaluation]:

@@ -22,8 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.errors import PipelineError
+from dockrl.evaluation.envs.outcome import OUTCOMES
 from dockrl.evaluation.metrics import paired_difference, step_stats, wilson_interval
-from dockrl.evaluation.rollouts import OUTCOMES
 
 __all__ = ["OUTCOMES", "DatasetSummary", "EpisodeOutcomes", "EpisodePath"]
 

@@ -18,6 +18,7 @@ import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from dockrl.evaluation.envs.outcome import OUTCOMES
 from dockrl.evaluation.plots.refine import ArmPoint, failure_starts, pose_map, success_vs_demos
 from dockrl.evaluation.report import (
     Figure,
@@ -28,7 +29,6 @@ from dockrl.evaluation.report import (
     rate_cell,
     write_report,
 )
-from dockrl.evaluation.rollouts import OUTCOMES
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.loop import RefineResult
 

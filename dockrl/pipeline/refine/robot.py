@@ -53,6 +53,7 @@ from dockrl.pipeline.refine.outdir import STATE_FILE, read_json
 from dockrl.pipeline.refine.report import write_refine_report
 from dockrl.pipeline.stages.robot_runs import RunsEvaluation
 from dockrl.progress import Progress
+from dockrl.training.hyperparameters import TRIALS
 
 #: ``state.json`` ``config.params.run.env`` of a robot run
 ROBOT = "robot"
@@ -80,7 +81,7 @@ class RobotStages:
 
     topic_map: Path
     activation: str = "gaussian"
-    trials: int = 300
+    trials: int = TRIALS
     reward_threshold: float | None = None
     takeover_back: int = 3
     #: the runs for the next evaluation (consumed by it; None: ask for them)
@@ -196,7 +197,7 @@ def run_robot_refine(
     hub: Any = None,
     repo: str | None = None,
     activation: str = "gaussian",
-    trials: int = 300,
+    trials: int = TRIALS,
     reward_threshold: float | None = None,
     tag_prefix: str = "",
     progress: Progress | None = None,

@@ -49,6 +49,7 @@ from dockrl.pipeline.refine.loop import (
 from dockrl.pipeline.refine.outdir import STATE_FILE, check_out_dir
 from dockrl.pipeline.refine.report import write_refine_report
 from dockrl.progress import Progress, say
+from dockrl.training.hyperparameters import TRIALS
 
 #: Who records the requested demonstrations: the simulated tele-operator or a human.
 OPERATORS = ("sim", "human")
@@ -141,7 +142,7 @@ class SimStages:
     env: str
     scenario: Any
     activation: str = "gaussian"
-    trials: int = 300
+    trials: int = TRIALS
     perception: str = "analytic"
     workers: int = 1
     operator_noise: float = 0.1
@@ -310,7 +311,7 @@ def build_sim_refiner(
     operator: str = "sim",
     perception: str = "analytic",
     workers: int = 1,
-    trials: int = 300,
+    trials: int = TRIALS,
     record_perception: str | None = None,
     executor: Executor | None = None,
 ) -> tuple[Refiner, Workspace]:
@@ -455,7 +456,7 @@ def run_refine(
     operator: str = "sim",
     perception: str = "analytic",
     workers: int = 1,
-    trials: int = 300,
+    trials: int = TRIALS,
     recordings: Sequence[Path] = (),
     tag_prefix: str = "",
     progress: Progress | None = None,

@@ -5,7 +5,7 @@ A stage's defaults live in its config dataclass (``TrainConfig``,
 ``ingest``, ``augment_dataset``, ``evaluate``, ``run_refine``). The CLI
 options (``dockrl/commands``) and the ``dockrl run`` stage kinds
 (``pipeline/run/kinds.py``) read them through :func:`default_of` instead of
-repeating the numbers; ``tests/pipeline/run/test_defaults.py`` checks that
+repeating the numbers; ``tests/pipeline/stages/test_defaults.py`` checks that
 CLI, TOML and library agree for every shared key.
 """
 

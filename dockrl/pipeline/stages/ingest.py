@@ -4,10 +4,13 @@ One streaming pass over the input files, in input order: each file is
 opened (mapped topics checked), its messages joined into frames by the
 as-of sync, the camera images decoded, and the frames streamed into one
 :class:`~dockrl.datasets.lerobot.writer.DatasetWriter` episode by episode. With
-``workers >= 1`` the reading and decoding run in worker processes (file *i*
-on worker *i mod N*, bounded queues) while this process encodes the video,
-so decoding and encoding overlap; episodes keep input order, so the dataset
-is identical whatever ``workers``. ``workers=0`` runs all in this process.
+``workers=1`` the reading and decoding run in a reader thread (a bounded queue)
+while this process encodes the video, so decoding and encoding overlap; with
+``workers >= 2`` the recordings are split into that many contiguous shards,
+written in parallel by worker processes (or Ray tasks) and merged without
+re-encoding (:mod:`dockrl.pipeline.stages.ingest_shards`). Episodes keep input
+order, so the dataset is identical whatever ``workers``. ``workers=0`` runs all
+in this process.
 
 Errors: the writer is atomic, so with ``on_error="fail"`` the first bad file
 fails the run and nothing appears at ``out``. With ``on_error="skip"`` a bad

@@ -40,8 +40,8 @@ from numpy.typing import NDArray
 
 from dockrl.datasets.recordings.topic_map import TopicMap
 from dockrl.errors import PipelineError
+from dockrl.evaluation.envs.outcome import OUTCOMES
 from dockrl.evaluation.metrics import step_stats, wilson_interval
-from dockrl.evaluation.rollouts import OUTCOMES
 from dockrl.io.outputs import refuse_existing
 
 FloatArray = NDArray[np.float64]

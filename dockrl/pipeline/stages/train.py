@@ -27,6 +27,7 @@ from dockrl.progress import Progress, Tally
 from dockrl.training.activation import Activation, GaussianActivation, SingleActivation
 from dockrl.training.baselines import TabularBC
 from dockrl.training.demos import Demonstration
+from dockrl.training.hyperparameters import BETA, EPSILON, GAMMA, LAMBDA, RADIUS, SIGMA, TRIALS
 from dockrl.training.policy import Policy
 from dockrl.training.sarsa import SupervisedSarsa
 from dockrl.training.sarsa_lambda import SarsaLambda
@@ -41,15 +42,15 @@ class TrainConfig:
 
     algorithm: str = "sarsa"  # sarsa | sarsa-lambda | bc
     activation: str = "gaussian"  # gaussian | single
-    sigma: float | tuple[float, ...] = 0.85
-    radius: float | None = 3.0
-    trials: int = 300
+    sigma: float | tuple[float, ...] = SIGMA
+    radius: float | None = RADIUS
+    trials: int = TRIALS
     order: str = "cyclic"  # cyclic | shuffled
     seed: int | None = None
-    gamma: float = 0.65
-    epsilon: float = 0.5
-    beta: float = 500.0
-    lam: float = 0.9
+    gamma: float = GAMMA
+    epsilon: float = EPSILON
+    beta: float = BETA
+    lam: float = LAMBDA
     exclude_augmented: bool = False
 
 

@@ -50,6 +50,7 @@ from dockrl.evaluation.envs.docking.robot import (
     wrap_angle,
 )
 from dockrl.evaluation.envs.docking.scenario import LEFT_ID, RIGHT_ID, Scenario
+from dockrl.evaluation.envs.outcome import episode_outcome
 
 #: Weight of the Euclidean term of the goal cost: among equally good moves it
 #: prefers reducing the largest error first (e.g. correcting a lateral offset
@@ -236,8 +237,7 @@ def teleoperate(
         obs, _r, terminated, truncated, info = env.step(action)
         pose = tuple(float(v) for v in info["true_pose"])  # type: ignore[assignment]
         if terminated or truncated:
-            episode.outcome = str(info.get("outcome", "aborted"))
-            episode.abort_reason = info.get("abort_reason")
+            episode.outcome, episode.abort_reason = episode_outcome(terminated, truncated, info)
             if end_on == "operator" and episode.outcome != "aborted":
                 episode.outcome, episode.abort_reason = "aborted", "env_terminated"
             break
