@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Build the lerobot 0.4.4 reference environment used by the interop tests.
+# Build the lerobot 0.4.4 reference environment used by the interop tests:
+# LeRobotDataset (the reader) and what `lerobot-train`, `lerobot-dataset-viz`
+# and `aggregate_datasets` need on CPU (the trainer tests).
 #
 # lerobot is the reference *reader* in tests, never a runtime dependency of
 # dockrl. lerobot 0.4.4 pins torch<2.11, which would pull a multi-GB CUDA
@@ -19,6 +21,10 @@ lib.define("nms(Tensor dets, Tensor scores, float iou_threshold) -> Tensor")
 lib.define("qnms(Tensor dets, Tensor scores, float iou_threshold) -> Tensor")
 import torchcodec  # noqa: F401
 from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: F401
+import lerobot.scripts.lerobot_train  # noqa: F401  (diffusers, opencv, gymnasium, wandb...)
+import lerobot.policies.act.modeling_act  # noqa: F401
+import lerobot.policies.diffusion.modeling_diffusion  # noqa: F401
+import lerobot.scripts.lerobot_dataset_viz  # noqa: F401  (rerun)
 PY
 }
 
@@ -37,7 +43,7 @@ if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
   fi
 fi
 
-"$py" -m venv "$venv"
+[ -x "$venv/bin/python" ] || "$py" -m venv "$venv"
 pip="$venv/bin/python -m pip"
 $pip install -q --upgrade pip
 $pip install -q torch==2.13.0
@@ -47,6 +53,13 @@ $pip install -q torchvision==0.28.0 torchcodec==0.13.0 "datasets>=4,<5" \
 # lerobot's own runtime imports that --no-deps skipped.
 $pip install -q "draccus==0.10.0" jsonlines packaging "pyarrow>=21" pandas einops \
   "imageio[ffmpeg]" termcolor "deepdiff" "rerun-sdk" 2>/dev/null || true
+# The rest of lerobot 0.4.4's requirements (its METADATA, no extras), for
+# lerobot-train; torch, torchvision and torchcodec stay the CPU builds above.
+$pip install -q "diffusers>=0.27.2,<0.36" "huggingface-hub[cli,hf-transfer]>=0.34.2,<0.36" \
+  "setuptools>=71,<81" "cmake>=3.29.0.1,<4.2" "einops>=0.8,<0.9" \
+  "opencv-python-headless>=4.9,<4.13" "jsonlines>=4,<5" "packaging>=24.2,<26" \
+  "pynput>=1.7.7,<1.9" "pyserial>=3.5,<4" "wandb>=0.24,<0.25" "gymnasium>=1.1.1,<2" \
+  "rerun-sdk>=0.24,<0.27" "deepdiff>=7.0.1,<9" "imageio[ffmpeg]>=2.34,<3" "termcolor>=2.4,<4"
 if ! check_env; then
   echo "lerobot env: $venv was built but LeRobotDataset does not import" >&2
   exit 1

@@ -75,6 +75,14 @@ from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
     "definitions whose metadata names no distribution, empty MCAP schemas; default: the "
     "topic map's ros_distro, else humble).",
 )
+@click.option(
+    "--environment-state/--no-environment-state",
+    "environment_state",
+    default=None,
+    help="Write observation.environment_state (= the state) when there is no camera, for "
+    "image-free LeRobot policies (default: the topic map's environment_state; "
+    "teleop-sim's maps turn it on).",
+)
 def command(
     inputs: tuple[Path, ...],
     topic_map: Path,
@@ -89,6 +97,7 @@ def command(
     executor: str,
     address: str | None,
     ros_distro: str | None,
+    environment_state: bool | None,
 ) -> None:
     """Ingest INPUTS into one LeRobot v3.0 dataset.
 
@@ -113,6 +122,7 @@ def command(
             address=address,
             ros_distro=ros_distro,
             encoder_threads=encoder_threads,
+            environment_state=environment_state,
         )
     summary = result.report["summary"]
     click.echo(

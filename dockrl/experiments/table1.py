@@ -119,6 +119,7 @@ STREAM = {"greedy": 1, "greedy-random": 2, "softmax": 3}
 def write_teleop_dataset(root: Path, cfg: Table1Config) -> Path:
     """Write the tele-operated demonstrations as a discretized LeRobot v3.0 dataset."""
     from dockrl.datasets.lerobot.info import Feature
+    from dockrl.datasets.lerobot.layout import commands_metadata
     from dockrl.datasets.lerobot.sidecar import Sidecar
     from dockrl.datasets.lerobot.writer import DatasetWriter
     from dockrl.datasets.spec.discretizer import ActionMap, Discretizer, SpecBundle
@@ -131,17 +132,18 @@ def write_teleop_dataset(root: Path, cfg: Table1Config) -> Path:
         disc = Discretizer.integer_grid({"x": (0, cfg.size - 1), "y": (0, cfg.size - 1)})
     features = {
         "observation.state": Feature("float32", (2,), ["x", "y"]),
-        "action": Feature("int64", (1,), list(ACTION_NAMES)),
+        "action": Feature("float32", (2,), ["dx", "dy"]),  # the move (layout 3)
         "next.reward": Feature("float32", (1,)),
         "next.done": Feature("bool", (1,)),
         "next.success": Feature("bool", (1,)),
         "observation.state_bins": Feature("int64", (2,), ["x", "y"]),
         "observation.state_index": Feature("int64", (1,)),
-        "action_index": Feature("int64", (1,)),
+        "action_index": Feature("int64", (1,), list(ACTION_NAMES)),
     }
+    commands = commands_metadata(ACTION_NAMES, ["dx", "dy"], MOVES.tolist())
     with DatasetWriter(root, fps=1, features=features, robot_type="gridworld") as writer:
         spec = SpecBundle(disc, ActionMap(tuple(ACTION_NAMES)), {}, "table1 grid world")
-        for key, value in Sidecar(spec=spec).to_dict().items():
+        for key, value in Sidecar(spec=spec, action_commands=commands).to_dict().items():
             writer.set_metadata(key, value)
         for k, wps in enumerate(routes):
             cells, acts = route_actions(wps)
@@ -156,7 +158,7 @@ def write_teleop_dataset(root: Path, cfg: Table1Config) -> Path:
                 writer.add_frame(
                     {
                         "observation.state": cells[t].astype(np.float32),
-                        "action": acts[t],
+                        "action": MOVES[acts[t]].astype(np.float32),
                         "next.reward": 1.0 if last else 0.0,
                         "next.done": last,
                         "next.success": last,

@@ -26,6 +26,7 @@ import numpy.typing as npt
 
 from dockrl.datasets.hub.store import Hub
 from dockrl.datasets.lerobot.info import DatasetInfo
+from dockrl.datasets.lerobot.layout import STATE, STATE_PRESENT, action_index_feature
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.datasets.lerobot.sidecar import Sidecar
 from dockrl.errors import DatasetError, DockrlError, ViewerError
@@ -108,7 +109,9 @@ def dataset_layout(info: DatasetInfo, metadata: Mapping[str, Any]) -> Layout:
         if state_key
         else []
     )
-    action_key = "action" if "action" in feats else None
+    action_key: str | None = action_index_feature(feats)  # the label when there is one
+    if action_key not in feats:
+        action_key = None
     action_names: list[str] = []
     action_labels: list[str] | None = None
     discrete = False
@@ -224,6 +227,10 @@ def episode_record(
         for k in (layout.state_key, layout.action_key, layout.reward_key, layout.success_key)
         if k is not None
     ]
+    has_present = layout.state_key == STATE and STATE_PRESENT in info.features
+    present = STATE_PRESENT if has_present else None
+    if present is not None:
+        numeric.append(present)
     table = reader.episode_table(index, ["timestamp", *numeric, *image_keys])
     data_file = reader.root / info.data_file(ep.data_chunk_index, ep.data_file_index)
 
@@ -252,6 +259,8 @@ def episode_record(
     }
     if layout.state_key:
         state = column(layout.state_key)
+        if present is not None:  # an absent component is a gap, not its 0.0 fill
+            state = np.where(column(present) == 0.0, np.nan, state.astype(np.float64))
         record["state"] = {
             name: json_floats(state[:, i]) for i, name in enumerate(layout.state_names)
         }

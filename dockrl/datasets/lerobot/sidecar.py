@@ -1,10 +1,16 @@
 """The typed ``meta/dockrl.json`` sidecar: the one reader and writer of it.
 
 lerobot ignores the file; dockrl keeps in it what a dataset needs beyond
-LeRobot v3.0. Format version :data:`SIDECAR_VERSION` (2)::
+LeRobot v3.0. Format version :data:`SIDECAR_VERSION` (3)::
 
     {
-      "version": 2,
+      "version": 3,
+      "layout": 3,           # the column layout (dockrl.datasets.lerobot.layout):
+                             #   3 = action vector + action_index, finite state +
+                             #   *_present; 2 = action index in `action`, NaN state
+      "action_commands": {"names": [...], "commands": {"F": [...], ...}},
+                             # the command vector each label stands for (label
+                             #   actions written as vectors); absent otherwise
       "spec": {...},         # the whole discretization spec (SpecBundle.to_dict():
                              #   variables, actions = action map, augment table);
                              #   discretized datasets only
@@ -17,7 +23,9 @@ LeRobot v3.0. Format version :data:`SIDECAR_VERSION` (2)::
       ...                    # keys of other writers, carried through unchanged
     }
 
-Files without ``version`` are version 1 (dockrl before issue #10: the spec split
+A version-2 file is migrated to ``layout = 2`` (its columns are the old ones;
+a stage deriving a dataset from it keeps that layout). Files without
+``version`` are version 1 (dockrl before issue #10: the spec split
 into ``discretizer`` / ``actions`` / ``action_map`` / ``augment``, ``ingest`` =
 ``{topic_map, report}``, ``discretize`` / ``augment_run`` summaries, refine's
 ``refine: true``); :meth:`Sidecar.from_dict` migrates them on read, so old
@@ -39,10 +47,11 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from dockrl.datasets.lerobot.info import SIDECAR_PATH
+from dockrl.datasets.lerobot.layout import LAYOUT, LEGACY_LAYOUT
 from dockrl.datasets.spec.discretizer import Discretizer, SpecBundle
 from dockrl.errors import DatasetError, DatasetVersionError
 
-SIDECAR_VERSION = 2
+SIDECAR_VERSION = 3
 
 #: ``EpisodeProvenance.origin`` of an episode recorded as a demonstration.
 RECORDING = "recording"
@@ -153,6 +162,8 @@ class Sidecar:
     lineage: Mapping[str, Any] | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
     version: int = SIDECAR_VERSION
+    layout: int = LAYOUT
+    action_commands: Mapping[str, Any] | None = None
 
     @property
     def action_names(self) -> tuple[str, ...] | None:
@@ -216,6 +227,16 @@ class Sidecar:
             raise DatasetVersionError(msg)
         if version == 1:
             data = _migrate_v1(data, action_names)
+        layout = data.pop("layout", LEGACY_LAYOUT if version < 3 else LAYOUT)
+        if isinstance(layout, bool) or not isinstance(layout, int) or layout < 1:
+            msg = f"{where}: layout: expected a positive integer, got {layout!r}"
+            raise DatasetError(msg)
+        commands = data.pop("action_commands", None)
+        if commands is not None and not (
+            isinstance(commands, Mapping) and isinstance(commands.get("commands"), Mapping)
+        ):
+            msg = f"{where}: action_commands: expected an object with `commands`"
+            raise DatasetError(msg)
         spec = None
         if data.get("spec") is not None:
             raw_spec = data.pop("spec")
@@ -266,11 +287,15 @@ class Sidecar:
             lineage=dict(lineage) if lineage is not None else None,
             extra=data,
             version=SIDECAR_VERSION,
+            layout=layout,
+            action_commands=dict(commands) if commands is not None else None,
         )
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON content (current version; empty fields left out)."""
-        out: dict[str, Any] = {"version": SIDECAR_VERSION}
+        out: dict[str, Any] = {"version": SIDECAR_VERSION, "layout": self.layout}
+        if self.action_commands is not None:
+            out["action_commands"] = dict(self.action_commands)
         if self.spec is not None:
             out["spec"] = self.spec.to_dict()
         elif self.actions is not None:
@@ -350,6 +375,10 @@ def agreement_problem(first: Sidecar, other: Sidecar) -> str | None:
     b = other.spec.to_dict() if other.spec is not None else None
     if a != b:
         return "spec: differs from the first dataset's"
+    if first.layout != other.layout:
+        return f"layout: {other.layout} differs from the first dataset's {first.layout}"
+    if first.action_commands != other.action_commands:
+        return "action_commands: differs from the first dataset's"
     if first.action_names != other.action_names:
         theirs, ours = list(other.action_names or []), list(first.action_names or [])
         return f"actions: differs from the first dataset's ({theirs} vs {ours})"

@@ -43,6 +43,7 @@ _TOP_KEYS = {
     "cameras",
     "reward",
     "success",
+    "environment_state",
 }
 
 
@@ -107,17 +108,38 @@ class StateSource:
 
 @dataclass(frozen=True)
 class ActionSource:
-    """The action: a label / index into ``labels`` (one part), or a numeric vector."""
+    """The action: a label / index into ``labels`` (one part), or a numeric vector.
+
+    A label action is written as the command vector each label stands for
+    (``commands``, one row per label, components ``command_names``; without
+    them the label's one-hot vector) plus the label's index (docs/datasets.md).
+    """
 
     parts: tuple[VectorPart, ...]
     vector: bool
     allow_nan: bool = False
     dtype: str = "float32"
+    commands: tuple[tuple[float, ...], ...] | None = None
+    command_names: tuple[str, ...] = ()
 
     @property
     def names(self) -> tuple[str, ...]:
         """The action names (discrete) or the vector's component names."""
         return tuple(n for p in self.parts for n in p.names)
+
+    @property
+    def vector_names(self) -> tuple[str, ...]:
+        """The components of the written ``action`` vector."""
+        if self.vector:
+            return self.names
+        return self.command_names if self.commands is not None else self.names
+
+    def command_table(self) -> tuple[tuple[float, ...], ...]:
+        """Per label (in ``names`` order) its command vector (one-hot without ``commands``)."""
+        if self.commands is not None:
+            return self.commands
+        n = len(self.names)
+        return tuple(tuple(1.0 if i == j else 0.0 for j in range(n)) for i in range(n))
 
     @property
     def topic(self) -> str:
@@ -173,6 +195,8 @@ class TopicMap:
     typestore_types: tuple[str, ...] = ()
     #: mapped ROS 2 topics decoded little-endian whatever their CDR header says
     cdr_little_endian: tuple[str, ...] = ()
+    #: write ``observation.environment_state`` (= the state) when there is no camera
+    environment_state: bool = False
 
     @property
     def order(self) -> str:
@@ -346,10 +370,46 @@ def _state(data: Any, source: str) -> StateSource:
     return StateSource(parts=parts, allow_nan=t.get("allow_nan", bool, False), dtype=_dtype(t))
 
 
+def _commands(
+    t: _Table, labels: tuple[str, ...]
+) -> tuple[tuple[tuple[float, ...], ...] | None, tuple[str, ...]]:
+    """``commands`` (label -> vector, every label once) and ``command_names``."""
+    if not t.has("commands"):
+        if t.has("command_names"):
+            raise _err(t.source, "action.command_names", "only with `commands`")
+        return None, ()
+    table = t.get("commands", dict)
+    names = t.names("command_names")
+    assert names is not None  # required=True never returns None
+    if sorted(table) != sorted(labels):
+        raise _err(t.source, "action.commands", f"needs one vector per label {list(labels)}")
+    rows = []
+    for label in labels:
+        row = table[label]
+        ok = isinstance(row, list) and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in row
+        )
+        if not ok or len(row) != len(names):
+            raise _err(
+                t.source,
+                f"action.commands.{label}",
+                f"expected {len(names)} finite numbers (command_names {list(names)}), got {row!r}",
+            )
+        rows.append(tuple(float(v) for v in row))
+    return tuple(rows), names
+
+
 def _action(data: Any, source: str) -> ActionSource:
-    t = _Table(data, source, "action", {*_PART_KEYS, "vector", "sources", "allow_nan", "dtype"})
+    t = _Table(
+        data,
+        source,
+        "action",
+        {*_PART_KEYS, "vector", "sources", "allow_nan", "dtype", "commands", "command_names"},
+    )
     vector: bool | None = t.get("vector", bool)
     numeric = {"allow_nan": t.get("allow_nan", bool, False), "dtype": _dtype(t)}
+    if (t.has("sources") or t.has("fields") or vector) and t.has("commands"):
+        raise _err(source, "action.commands", "only for a label action (names = [...])")
     if t.has("sources") or t.has("fields"):
         what = "sources" if t.has("sources") else "fields"
         if vector is False:
@@ -372,7 +432,8 @@ def _action(data: Any, source: str) -> ActionSource:
         field=t.get("field", str, "data"),
         max_age_ns=t.max_age_ns(),
     )
-    return ActionSource(parts=(part,), vector=False)
+    commands, command_names = _commands(t, labels)
+    return ActionSource(parts=(part,), vector=False, commands=commands, command_names=command_names)
 
 
 def _cameras(data: Any, source: str) -> tuple[CameraSource, ...]:
@@ -464,6 +525,7 @@ def parse_topic_map(data: Any, source: str = "<topic map>") -> TopicMap:
         raw=dict(data),
         ros_distro=_ros_distro(top),
         typestore_types=_typestore_types(top),
+        environment_state=top.get("environment_state", bool, False),
     )
     little = _cdr_little_endian(top, tmap.topics())
     return replace(tmap, cdr_little_endian=little) if little else tmap

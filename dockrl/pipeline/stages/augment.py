@@ -17,6 +17,8 @@ Variable names refer to the spec's variables; the transforms act on the
 source's continuous feature components, and every episode is re-discretized
 afterwards (so the output always has the discrete columns, and the drop
 rule of :mod:`dockrl.pipeline.stages.discretize` applies to noisy states).
+A mirrored label's ``action`` vector is that label's command (the sidecar's
+``action_commands``, layout 3); noise leaves a value marked absent at its fill.
 
 Output episodes, per source episode *e* in order: the original (``augmented
 false``), its mirror (``--mirror``), ``K`` noisy copies of the original and,
@@ -46,6 +48,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from dockrl.datasets.lerobot.layout import ACTION, ACTION_INDEX, commands_of
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.datasets.lerobot.reuse import Pixels, PixelSource
 from dockrl.datasets.lerobot.sidecar import EpisodeProvenance
@@ -252,6 +255,22 @@ def _action_permutation(binding: Binding, mirror: MirrorSpec) -> NDArray[np.int6
     return np.asarray(perm, dtype=np.int64)
 
 
+def _mirrored_commands(
+    index: NDArray[Any], commands: NDArray[Any], binding: Binding
+) -> NDArray[Any]:
+    """The ``action`` vectors of the mirrored labels (layout 3: the command of each label)."""
+    if np.dtype(commands.dtype).kind in "iu":  # an index column of its own: already swapped
+        return commands
+    table = binding.action_commands
+    if table is None:
+        msg = (
+            f"{binding.bundle.source}: augment.mirror: action: the dataset's meta/dockrl.json"
+            " has no action_commands to write the mirrored labels' command vectors"
+        )
+        raise SpecError(msg)
+    return commands_of(index, table).astype(commands.dtype)
+
+
 def mirror_frames(frames: Frames, binding: Binding, mirror: MirrorSpec) -> Frames:
     """The mirrored episode (continuous columns, actions, images); an involution."""
     disc = binding.discretizer
@@ -283,6 +302,8 @@ def mirror_frames(frames: Frames, binding: Binding, mirror: MirrorSpec) -> Frame
     perm = _action_permutation(binding, mirror)
     action = np.asarray(frames[binding.action_feature])
     out[binding.action_feature] = perm[action.astype(np.int64)].astype(action.dtype)
+    if binding.action_feature == ACTION_INDEX and ACTION in frames:
+        out[ACTION] = _mirrored_commands(out[ACTION_INDEX], frames[ACTION], binding)
     if mirror.images:  # decoded images in ``frames`` (the stage itself flips a pixel stream)
         for key, value in frames.items():
             arr = np.asarray(value)
@@ -294,7 +315,8 @@ def mirror_frames(frames: Frames, binding: Binding, mirror: MirrorSpec) -> Frame
 def noise_frames(
     frames: Frames, binding: Binding, sigma: Mapping[str, float], rng: np.random.Generator
 ) -> Frames:
-    """Gaussian perception noise on the configured variables (NaN stays NaN)."""
+    """Gaussian perception noise on the configured variables (NaN stays NaN, a value an
+    absent flag marks absent keeps its fill)."""
     disc = binding.discretizer
     out = dict(frames)
     touched: dict[str, NDArray[Any]] = {}
@@ -305,6 +327,11 @@ def noise_frames(
         arr = touched.setdefault(feature, np.array(frames[feature], copy=True))
         jitter = rng.normal(0.0, sigma[name], size=len(arr))
         arr[:, pos] = (arr[:, pos].astype(np.float64) + jitter).astype(arr.dtype)
+    for j, feature, pos, when in binding.flags:  # an absent value keeps its fill
+        vf, vp = binding.columns[j]
+        if vf in touched:
+            absent = np.asarray(frames[feature])[:, pos] == when
+            touched[vf][absent, vp] = np.asarray(frames[vf])[absent, vp]
     out.update(touched)
     return out
 

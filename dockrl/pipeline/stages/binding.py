@@ -4,9 +4,14 @@
 against a dataset's features — every feature, component and action name must
 exist, else :class:`~dockrl.errors.SpecError` naming the spec file and field —
 and :func:`states_of` / :func:`actions_of` read an episode's continuous states
-and action indices through the binding. Shared by the discretize, augment and
-coverage stages (which is why it is its own module: coverage and discretize
-both need it, and discretize writes coverage reports).
+and action indices through the binding. A spec's ``actions.feature = "action"`` reads
+the label from ``action_index`` when the dataset has it (layout 3, where ``action``
+is the command vector); an ``absent_flag`` column may be missing from a layout-2
+dataset, whose NaN values mark absence themselves, and ``observation.state_present``
+from any dataset (ingest writes it only for a state with ``allow_nan``).
+Shared by the discretize, augment and coverage stages (which is why it is its
+own module: coverage and discretize both need it, and discretize writes
+coverage reports).
 """
 
 from __future__ import annotations
@@ -19,6 +24,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.datasets.lerobot.info import Feature
+from dockrl.datasets.lerobot.layout import (
+    ACTION,
+    ACTION_INDEX,
+    STATE_PRESENT,
+    absent_columns_missing_ok,
+    action_index_feature,
+    command_table,
+)
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.datasets.spec.discretizer import Discretizer, SpecBundle
 from dockrl.errors import NotDiscretizedError, SpecError
@@ -34,6 +47,10 @@ class Binding:
     action_feature: str
     action_mode: str  # "index" | "prototype"
     dataset_action_names: tuple[str, ...] | None
+    #: per dataset label (``dataset_action_names`` order) the command vector of the
+    #: ``action`` column, when the label is read from ``action_index`` and the
+    #: sidecar has ``action_commands`` (layout 3)
+    action_commands: NDArray[np.float32] | None = None
 
     @property
     def discretizer(self) -> Discretizer:
@@ -67,15 +84,21 @@ def bind_spec(bundle: SpecBundle, reader: DatasetReader) -> Binding:
     src = f"{bundle.source} (dataset {reader.root})"
     columns = []
     flags = []
+    legacy = absent_columns_missing_ok(reader.sidecar.layout)
     for j, var in enumerate(bundle.discretizer.variables):
         where = f"{src}: variables[{j}]"
         columns.append((var.feature, _component(feats, var.feature, var.component, where)))
         if var.absent_flag is not None:
             flag = var.absent_flag
+            if flag.feature not in feats and (legacy or flag.feature == STATE_PRESENT):
+                continue  # no presence column: the dataset has no absent values but NaN
             pos = _component(feats, flag.feature, flag.component, f"{where}.absent_flag")
             flags.append((j, flag.feature, pos, flag.absent_when))
     actions = bundle.actions
-    feat = feats.get(actions.feature)
+    action_feature = actions.feature
+    if action_feature == ACTION:
+        action_feature = action_index_feature(feats)
+    feat = feats.get(action_feature)
     if feat is None:
         msg = f"{src}: actions.feature: {actions.feature!r} is not a feature of the dataset"
         raise SpecError(msg)
@@ -105,7 +128,10 @@ def bind_spec(bundle: SpecBundle, reader: DatasetReader) -> Binding:
                 f" has {feat.shape[0]} components"
             )
             raise SpecError(msg)
-    return Binding(bundle, tuple(columns), tuple(flags), actions.feature, mode, names)
+    commands = None
+    if action_feature == ACTION_INDEX and names is not None:
+        commands = command_table(reader.sidecar.action_commands, names)
+    return Binding(bundle, tuple(columns), tuple(flags), action_feature, mode, names, commands)
 
 
 def states_of(frames: Mapping[str, NDArray[Any]], binding: Binding) -> NDArray[np.float64]:

@@ -95,13 +95,29 @@ class _ImageCache:
 
 
 def frame_dict(frame: SyncedFrame, tmap: TopicMap, images: _ImageCache) -> dict[str, Any]:
-    """The writer's frame of a synced frame (decodes the camera images)."""
+    """The writer's frame of a synced frame (decodes the camera images; the column
+    layout of :mod:`dockrl.datasets.lerobot.layout`)."""
+    from dockrl.datasets.lerobot import layout
+
     out: dict[str, Any] = {
-        "observation.state": frame.state,
-        "action": frame.action,
         "next.reward": np.array([frame.reward], dtype=np.float32),
         "next.done": np.array([frame.done], dtype=np.bool_),
     }
+    state = frame.state
+    if tmap.state.allow_nan:
+        state, out[layout.STATE_PRESENT] = layout.filled(state)
+    out[layout.STATE] = state
+    if tmap.environment_state and not tmap.cameras:
+        out[layout.ENV_STATE] = state
+    act = tmap.action
+    if act.vector:
+        action = frame.action
+        if act.allow_nan:
+            action, out[layout.ACTION_PRESENT] = layout.filled(action)
+        out[layout.ACTION] = action
+    else:
+        out[layout.ACTION_INDEX] = frame.action
+        out[layout.ACTION] = layout.commands_of(frame.action, act.command_table())[0]
     if tmap.success is not None:
         out["next.success"] = np.array([frame.success], dtype=np.bool_)
     for cam in tmap.cameras:
@@ -229,19 +245,30 @@ class _Options:
 
 
 def _features(tmap: TopicMap, frame: dict[str, Any], image_mode: bool) -> dict[str, Any]:
+    from dockrl.datasets.lerobot import layout
     from dockrl.datasets.lerobot.info import Feature
 
     act = tmap.action
+    state_names = list(tmap.state.names)
+    n = len(state_names)
     feats: dict[str, Feature] = {
-        "observation.state": Feature(
-            tmap.state.dtype, (len(tmap.state.names),), list(tmap.state.names)
+        layout.STATE: Feature(tmap.state.dtype, (n,), state_names),
+        layout.ACTION: Feature(
+            act.dtype if act.vector else "float32",
+            (len(act.vector_names),),
+            list(act.vector_names),
         ),
-        "action": Feature(act.dtype, (len(act.names),), list(act.names))
-        if act.vector
-        else Feature("int64", (1,), list(act.names)),
         "next.reward": Feature("float32", (1,)),
         "next.done": Feature("bool", (1,)),
     }
+    if tmap.state.allow_nan:
+        feats[layout.STATE_PRESENT] = Feature("float32", (n,), state_names)
+    if tmap.environment_state and not tmap.cameras:
+        feats[layout.ENV_STATE] = Feature(tmap.state.dtype, (n,), state_names)
+    if act.vector and act.allow_nan:
+        feats[layout.ACTION_PRESENT] = Feature("float32", (len(act.names),), list(act.names))
+    if not act.vector:
+        feats[layout.ACTION_INDEX] = Feature("int64", (1,), list(act.names))
     if tmap.success is not None:
         feats["next.success"] = Feature("bool", (1,))
     for cam in tmap.cameras:
@@ -433,10 +460,15 @@ def ingest_sidecar(
     tmap: TopicMap, episodes: dict[int, Any], summary: dict[str, Any]
 ) -> dict[str, Any]:
     """The ``meta/dockrl.json`` of an ingested dataset (as JSON keys, in order)."""
+    from dockrl.datasets.lerobot.layout import commands_metadata
     from dockrl.datasets.lerobot.sidecar import Sidecar
 
+    act = tmap.action
     sidecar = Sidecar(
-        actions=None if tmap.action.vector else tuple(tmap.action.names),
+        actions=None if act.vector else tuple(act.names),
+        action_commands=None
+        if act.vector
+        else commands_metadata(act.names, act.vector_names, act.command_table()),
         topic_map=tmap.to_dict(),
         episodes=episodes,
         runs={"ingest": summary},
@@ -499,6 +531,7 @@ def ingest(
     address: str | None = None,
     ros_distro: str | None = None,
     encoder_threads: int | None = None,
+    environment_state: bool | None = None,
 ) -> IngestResult:
     """Ingest recordings ``inputs`` (files, bag directories or directories of them) into
     a dataset at ``out``.
@@ -514,7 +547,9 @@ def ingest(
     ``ros_distro``: the ROS 2 typestore for topics the recordings do not
     define (bags without definitions whose metadata names no distribution,
     empty MCAP schemas; default: the topic map's ``ros_distro``, else
-    humble); ``on_error``:
+    humble); ``environment_state``: write ``observation.environment_state`` (the
+    state) when there is no camera (default: the topic map's ``environment_state``);
+    ``on_error``:
     ``"fail"`` (the first bad file fails the run, nothing is written) or
     ``"skip"`` (bad files left out, with their reason in the report).
     Returns the dataset path, the report path and the report.
@@ -526,6 +561,8 @@ def ingest(
     if ros_distro is not None:  # --ros-distro: the typestore when a bag names none
         check_distro(ros_distro)
         tmap = replace(tmap, ros_distro=ros_distro)
+    if environment_state is not None:
+        tmap = replace(tmap, environment_state=environment_state)
     out = Path(out)
     report_file = Path(report_path) if report_path is not None else default_report_path(out)
     paths = [str(p) for p in expand_inputs(inputs)]

@@ -30,7 +30,7 @@ import numpy as np
 
 from dockrl.errors import EvaluationError, OutputExistsError, PipelineError
 from dockrl.evaluation.envs.docking.recorder import EpisodeRecorder, Topics
-from dockrl.evaluation.envs.docking.robot import ACTIONS, Pose
+from dockrl.evaluation.envs.docking.robot import ACTIONS, NOMINAL, Pose
 from dockrl.evaluation.envs.docking.teleop import (
     END_MODES,
     ExpertOperator,
@@ -66,6 +66,7 @@ def topic_map_toml(env: str, *, images: bool, topics: Topics | None = None) -> s
         f"fps = {round(1.0 / STEP_PERIOD_S)}",
         'robot_type = "nao-sim"',
         f"task = {q(task.task_text)}",
+        "environment_state = true  # no camera: observation.environment_state = the state",
         "",
         "[episodes]",
         'split = "file"',
@@ -86,6 +87,11 @@ def topic_map_toml(env: str, *, images: bool, topics: Topics | None = None) -> s
         f"topic = {q(t.action)}",
         'field = "data"',
         "names = [" + ", ".join(q(a) for a in ACTIONS) + "]",
+        "# the step each label commands: forward (m), lateral (m, left +), turn (rad, left +)",
+        'command_names = ["forward", "lateral", "turn"]',
+        "commands = { "
+        + ", ".join(f"{a} = [{', '.join(repr(float(v)) for v in NOMINAL[a])}]" for a in ACTIONS)
+        + " }",
     ]
     if images:
         lines += ["", "[cameras.head]", f"topic = {q(t.image)}", "max_age = 0.1"]

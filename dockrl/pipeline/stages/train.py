@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from dockrl.datasets.lerobot.layout import label_names
 from dockrl.datasets.lerobot.sidecar import Sidecar
 from dockrl.errors import DockrlError, TrainingError
 from dockrl.io.outputs import refuse_existing
@@ -89,8 +90,7 @@ class TrainResult:
 def _action_names(reader: Any, sidecar: Sidecar, root: Path) -> list[str]:
     names: Any = sidecar.action_names
     if not names:
-        feat = reader.features.get("action")
-        names = getattr(feat, "names", None) if feat is not None else None
+        names = label_names(reader.info.features)
     if not names or not all(isinstance(n, str) for n in names):
         msg = f"{root}: meta/dockrl.json: actions: missing (list of action names)"
         raise TrainingError(msg)
