@@ -81,7 +81,7 @@ def test_round_trip_of_every_field() -> None:
         extra={"other": [1, 2]},
     )
     raw = json.loads(json.dumps(side.to_dict()))
-    assert raw["version"] == 2 and "actions" not in raw  # the spec holds them
+    assert raw["version"] == 3 and "actions" not in raw  # the spec holds them
     back = Sidecar.from_dict(raw)
     assert back.spec is not None and back.spec.to_dict() == side.spec.to_dict()  # type: ignore[union-attr]
     assert back.episodes == side.episodes
@@ -95,8 +95,8 @@ def test_round_trip_of_every_field() -> None:
 
 
 def test_bad_sidecars_name_the_field() -> None:
-    with pytest.raises(DatasetVersionError, match=r"x\.json: version: 3 is newer"):
-        Sidecar.from_dict({"version": 3}, "x.json")
+    with pytest.raises(DatasetVersionError, match=r"x\.json: version: 4 is newer"):
+        Sidecar.from_dict({"version": 4}, "x.json")
     with pytest.raises(DatasetError, match=r"x\.json: version: expected a positive integer"):
         Sidecar.from_dict({"version": "2"}, "x.json")
     with pytest.raises(DatasetError, match=r"x\.json: episodes\.0\.file_episode: expected an int"):

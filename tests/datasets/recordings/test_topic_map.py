@@ -208,6 +208,38 @@ BAD: list[tuple[str, Any, str]] = [
         r"cdr_little_endian: expected a non-empty list of strings",
     ),
     (
+        "commands without names",
+        lambda d: d["action"].update(commands={n: [1.0] for n in d["action"]["names"]}),
+        r"action\.command_names: missing",
+    ),
+    (
+        "command_names without commands",
+        lambda d: d["action"].update(command_names=["f"]),
+        r"action\.command_names: only with `commands`",
+    ),
+    (
+        "commands miss a label",
+        lambda d: d["action"].update(commands={"F": [1.0]}, command_names=["f"]),
+        r"action\.commands: needs one vector per label",
+    ),
+    (
+        "command of the wrong length",
+        lambda d: d["action"].update(
+            commands={n: [1.0, 2.0] for n in d["action"]["names"]}, command_names=["f"]
+        ),
+        r"action\.commands\.\w+: expected 1 finite numbers",
+    ),
+    (
+        "commands on a vector action",
+        lambda d: d["action"].update(vector=True, commands={}, command_names=["f"]),
+        r"action\.commands: only for a label action",
+    ),
+    (
+        "environment_state not a bool",
+        lambda d: d.update(environment_state="yes"),
+        r"environment_state: expected bool",
+    ),
+    (
         "clock_reset with topic",
         lambda d: d.update(episodes={"split": "clock_reset", "topic": "/e"}),
         r"episodes\.topic: only with",
@@ -219,6 +251,22 @@ BAD: list[tuple[str, Any, str]] = [
 def test_bad_topic_maps_name_the_key(label: str, edit: Any, match: str) -> None:
     with pytest.raises(TopicMapError, match=match):
         parse_topic_map(_edit(edit), "m.toml")
+
+
+def test_label_commands_make_the_action_vector() -> None:
+    d = base()
+    names = d["action"]["names"]
+    d["action"].update(
+        commands={n: [float(i), -float(i)] for i, n in enumerate(names)},
+        command_names=["a", "b"],
+    )
+    d["environment_state"] = True
+    tm = parse_topic_map(d, "m.toml")
+    assert tm.action.vector_names == ("a", "b") and tm.environment_state
+    assert tm.action.command_table()[2] == (2.0, -2.0)
+    plain = parse_topic_map(base(), "m.toml").action  # no commands: one-hot vectors
+    assert plain.vector_names == plain.names and not parse_topic_map(base()).environment_state
+    assert plain.command_table()[1] == tuple(1.0 if j == 1 else 0.0 for j in range(len(names)))
 
 
 def test_load_errors_name_the_file(tmp_path: Path) -> None:
