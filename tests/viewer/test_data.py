@@ -134,3 +134,30 @@ def test_hub_record_names_the_revision_and_its_history(tmp_path: Path) -> None:
     assert rec["id"] == second.id and rec["parents"] == [first.id]
     assert [h["short"] for h in rec["history"]] == [second.short, first.short]
     assert [h["message"] for h in rec["history"]] == ["discretize", "ingest"]
+
+
+def test_a_layout_3_dataset_shows_the_label_and_absent_values_as_gaps(tmp_path: Path) -> None:
+    from dockrl.datasets.lerobot.info import Feature
+    from dockrl.datasets.lerobot.writer import write_dataset
+
+    feats = {
+        "observation.state": Feature("float32", (2,), ["d", "phi"]),
+        "observation.state_present": Feature("float32", (2,), ["d", "phi"]),
+        "action": Feature("float32", (1,), ["forward"]),
+        "action_index": Feature("int64", (1,), ["F", "B"]),
+    }
+    columns = {
+        "observation.state": np.array([[30.0, 1.0], [0.0, 0.0], [28.0, 0.5]], np.float32),
+        "observation.state_present": np.array([[1, 1], [0, 0], [1, 1]], np.float32),
+        "action": np.array([[1.0], [-1.0], [1.0]], np.float32),
+        "action_index": np.array([[0], [1], [0]], np.int64),
+    }
+    root = write_dataset(tmp_path / "ds", [(columns, "dock")], fps=2, features=feats)
+    reader = DatasetReader(root)
+    layout = dataset_layout(reader.info, reader.metadata)
+    assert layout.action_key == "action_index" and layout.action_labels == ["F", "B"]
+    rec = episode_record(
+        reader, layout, 0, video_source=lambda k, p: p.name, image_sink=lambda *_: None
+    )
+    assert rec["action"] == {"action_index": [0, 1, 0]}
+    assert rec["state"] == {"d": [30.0, None, 28.0], "phi": [1.0, None, 0.5]}

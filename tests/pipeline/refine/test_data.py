@@ -74,7 +74,7 @@ def test_merge_appends_episodes_and_reindexes_provenance(tmp_path):
     assert side.spec is not None and side.spec.discretizer == DISC
     assert side.lineage is None and "lineage" not in r.metadata  # a new dataset, no revision
     sources = side.runs["merge"]["sources"]
-    assert r.metadata["version"] == 2 and [s["dataset"] for s in sources] == [str(base), str(add)]
+    assert r.metadata["version"] == 3 and [s["dataset"] for s in sources] == [str(base), str(add)]
     assert "refine" not in side.episodes[0].extra
     # without provenance for a recording: an empty refine entry
     bare = DatasetReader(merge_datasets(base, add, tmp_path / "bare")).sidecar

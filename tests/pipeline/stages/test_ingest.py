@@ -64,13 +64,15 @@ def test_ingest_writes_dataset_metadata_and_report(tmp_path: Path, flavor: str) 
     reader = DatasetReader(res.output)
     assert reader.num_episodes == 3 and reader.num_frames == 15
     assert reader.info.fps == 10 and reader.info.robot_type == "nao"
-    assert reader.info.features["action"].names == ["F", "B", "L", "R", "TL", "TR"]
+    assert reader.info.features["action_index"].names == ["F", "B", "L", "R", "TL", "TR"]
+    assert reader.info.features["action"].names == ["F", "B", "L", "R", "TL", "TR"]  # one-hot
     assert reader.info.features["observation.state"].names == (
         ["x", "y", "z"] if flavor == "protobuf" else ["d", "phi", "alpha"]
     )
     ep = reader.episode(1)
     assert ep.task == "dock forward"
-    assert ep.frames["action"].ravel().tolist() == [0, 1, 2, 3, 4, 5]
+    assert ep.frames["action_index"].ravel().tolist() == [0, 1, 2, 3, 4, 5]
+    np.testing.assert_array_equal(ep.frames["action"], np.eye(6))
     np.testing.assert_allclose(ep.frames["observation.state"][:, 0], 100.0 - 10 * np.arange(6))
     assert ep.frames["next.done"].ravel().tolist() == [False] * 5 + [True]
     assert ep.frames["next.success"].ravel().tolist() == [False] * 5 + [True]
@@ -79,7 +81,7 @@ def test_ingest_writes_dataset_metadata_and_report(tmp_path: Path, flavor: str) 
     assert images.shape == (6, 16, 24, 3)
     np.testing.assert_array_equal(images[3], frame_image(3))
     meta = reader.metadata
-    assert meta["version"] == 2
+    assert meta["version"] == 3 and meta["layout"] == 3
     assert meta["actions"] == ["F", "B", "L", "R", "TL", "TR"]
     want = EpisodeProvenance(source_file=str(files[2]), file_episode=0)
     assert reader.sidecar.episodes[2] == want
