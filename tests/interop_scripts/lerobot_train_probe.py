@@ -95,7 +95,8 @@ RUNNERS = {"train": run_train, "viz": run_viz, "aggregate": run_aggregate}
 
 
 def main() -> None:
-    jobs = json.loads(Path(sys.argv[1]).read_text())
+    jobs_file, results_file = Path(sys.argv[1]), Path(sys.argv[2])  # jobs rewrite sys.argv
+    jobs = json.loads(jobs_file.read_text())
     results = []
     for job in jobs:
         out: dict[str, Any] = {"name": job["name"], "kind": job["kind"], "ok": False, "error": None}
@@ -105,7 +106,7 @@ def main() -> None:
         except BaseException as err:  # SystemExit from argument parsing too
             out["error"] = f"{type(err).__name__}: {err}\n{traceback.format_exc()[-3000:]}"
         results.append(out)
-        Path(sys.argv[2]).write_text(json.dumps(results, indent=1))
+        results_file.write_text(json.dumps(results, indent=1))
 
 
 if __name__ == "__main__":

@@ -83,19 +83,23 @@ def commands_of(
     return np.asarray(rows[np.asarray(index, dtype=np.int64).reshape(-1)], dtype=np.float32)
 
 
+def _is_int(feat: Feature | None) -> bool:
+    return feat is not None and not feat.is_visual and np.dtype(feat.dtype).kind in "iu"
+
+
 def action_index_feature(features: Mapping[str, Feature]) -> str:
-    """The column holding the discrete action label: ``action_index`` when the
-    dataset has it, else ``action`` (layout 2 and user datasets of int actions)."""
-    feat = features.get(ACTION_INDEX)
-    if feat is not None and np.dtype(feat.dtype).kind in "iu":
-        return ACTION_INDEX
-    return ACTION
+    """The column holding the discrete action label: ``action`` when it is an
+    integer (layout 2, user datasets of int actions: as before), else
+    ``action_index`` when the dataset has it (layout 3), else ``action``."""
+    if _is_int(features.get(ACTION)) or not _is_int(features.get(ACTION_INDEX)):
+        return ACTION
+    return ACTION_INDEX
 
 
 def label_names(features: Mapping[str, Feature]) -> tuple[str, ...] | None:
     """The action labels in ``info.json`` (of :func:`action_index_feature`), if named."""
     feat = features.get(action_index_feature(features))
-    if feat is None or not feat.names or np.dtype(feat.dtype).kind not in "iu":
+    if feat is None or not feat.names or not _is_int(feat):
         return None
     return tuple(feat.names)
 

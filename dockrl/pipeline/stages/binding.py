@@ -84,13 +84,14 @@ def bind_spec(bundle: SpecBundle, reader: DatasetReader) -> Binding:
     src = f"{bundle.source} (dataset {reader.root})"
     columns = []
     flags = []
-    legacy = absent_columns_missing_ok(reader.sidecar.layout)
     for j, var in enumerate(bundle.discretizer.variables):
         where = f"{src}: variables[{j}]"
         columns.append((var.feature, _component(feats, var.feature, var.component, where)))
         if var.absent_flag is not None:
             flag = var.absent_flag
-            if flag.feature not in feats and (legacy or flag.feature == STATE_PRESENT):
+            if flag.feature not in feats and (
+                flag.feature == STATE_PRESENT or absent_columns_missing_ok(reader.sidecar.layout)
+            ):
                 continue  # no presence column: the dataset has no absent values but NaN
             pos = _component(feats, flag.feature, flag.component, f"{where}.absent_flag")
             flags.append((j, flag.feature, pos, flag.absent_when))

@@ -49,6 +49,8 @@ def test_the_label_column_is_action_index_when_there_is_one() -> None:
     }
     old = {"action": Feature("int64", (1,), ["F", "B"])}
     vector = {"action": Feature("float32", (2,), ["vx", "wz"])}
+    both = {**old, "action_index": Feature("int64", (1,), ["B", "F"])}  # layout 2, discretized
+    assert action_index_feature(both) == "action" and label_names(both) == ("F", "B")
     assert action_index_feature(new) == "action_index" and label_names(new) == ("F", "B")
     assert action_index_feature(old) == "action" and label_names(old) == ("F", "B")
     assert label_names(vector) is None
