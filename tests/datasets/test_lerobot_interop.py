@@ -96,7 +96,9 @@ def probe_run(lerobot_py: str, tmp_path_factory: pytest.TempPathFactory) -> Path
     merge_datasets([base / "dockrl-video", base / "dockrl-rolled"], base / "dockrl-merged")
     jobs.append(["load", str(base / "dockrl-merged"), str(base / "loaded-merged")])
     jobs.append(_two_camera_job(base))
+    jobs += _passthrough_jobs(base)
     jobs += _corpus_jobs(base)
+    jobs += _compressed_jobs(base)
     run_probe_batch(lerobot_py, jobs, base)
     return base
 
@@ -110,6 +112,48 @@ def _two_camera_job(base: Path) -> list[str]:
     rec = _recording(base / "two-camera.mcap", 8)
     ingest([rec], _map(base), base / "dockrl-cameras", workers=0)
     return ["load", str(base / "dockrl-cameras"), str(base / "loaded-cameras")]
+
+
+PASSTHROUGH = ("h264", "h265")
+
+
+def _passthrough_jobs(base: Path) -> list[list[str]]:
+    """Recordings of compressed video (foxglove.CompressedVideo), ingested by passthrough:
+    two files, so two adopted MP4s per dataset (tests/pipeline/stages/test_ingest_video.py)."""
+    from dockrl.pipeline.stages.ingest import ingest
+    from tests.mcap_builders import as_video, docking_messages, topic_map_toml, write_protobuf
+
+    jobs = []
+    tmap = base / "video-map.toml"
+    tmap.write_text(topic_map_toml("protobuf"))
+    for kind in PASSTHROUGH:
+        recs = [
+            write_protobuf(
+                base / f"{kind}-{i}.mcap",
+                as_video(docking_messages(7 + i, camera=(H, W), start=10**18 + i), kind, gop=3),
+            )
+            for i in range(2)
+        ]
+        result = ingest(recs, tmap, base / f"dockrl-{kind}", workers=0)
+        assert all(
+            f["video"]["/camera/head/image_raw"]["decoded_frames"] == 0
+            for f in result.report["files"]
+        )
+        jobs.append(["load", str(base / f"dockrl-{kind}"), str(base / f"loaded-{kind}")])
+    return jobs
+
+
+@pytest.mark.parametrize("kind", PASSTHROUGH)
+def test_lerobot_decodes_passthrough_video(probe_run: Path, kind: str) -> None:
+    """LeRobot decodes the recorded packets dockrl remuxed, as dockrl's reader does."""
+    got = np.load(probe_run / f"loaded-{kind}" / "frames.npz")
+    meta = json.loads((probe_run / f"loaded-{kind}" / "meta.json").read_text())
+    ours = DatasetReader(probe_run / f"dockrl-{kind}")
+    assert meta["num_frames"] == 15 == ours.num_frames
+    key = "observation.images.head"
+    want = np.stack([f for e in range(2) for f in ours.iter_video_frames(e, key)])
+    assert got[key].shape == want.shape
+    assert np.abs(got[key].astype(float) - want).mean() < 1.0
 
 
 def test_lerobot_loads_both_cameras_of_an_ingested_recording(probe_run: Path) -> None:
@@ -142,6 +186,49 @@ def _corpus_jobs(base: Path) -> list[list[str]]:
         ingest([corpus / rel], case.map_path, ds, workers=0)
         jobs.append(["load", str(ds), str(base / f"loaded-corpus-{i:02d}")])
     return jobs
+
+
+#: a corpus bag compressed as rosbag2 does, per mode (tests/ros_builders.py)
+COMPRESSED = ("ros2-db3-inorbit-sensors", ("file", "message"))
+
+
+def _compressed_jobs(base: Path) -> list[list[str]]:
+    """Copies of a corpus bag compressed per file and per message, ingested; lerobot loads."""
+    import shutil
+
+    from dockrl.pipeline.stages.ingest import ingest
+    from tests.conftest import real_recordings_dir
+    from tests.corpus_cases import CASES
+    from tests.ros_builders import compress_bag_files, compress_db3_messages
+
+    corpus = real_recordings_dir()
+    if corpus is None:
+        return []
+    folder, modes = COMPRESSED
+    jobs = []
+    for mode in modes:
+        bag = base / f"zstd-{mode}" / folder
+        shutil.copytree(corpus / folder, bag)
+        (compress_bag_files if mode == "file" else compress_db3_messages)(bag)
+        ingest([bag], CASES[folder].map_path, base / f"dockrl-zstd-{mode}", workers=0)
+        jobs.append(["load", str(base / f"dockrl-zstd-{mode}"), str(base / f"loaded-zstd-{mode}")])
+    return jobs
+
+
+def test_lerobot_loads_compressed_bags_as_the_plain_one(probe_run: Path, corpus: Path) -> None:
+    from dockrl.pipeline.stages.ingest import ingest
+    from tests.corpus_cases import CASES
+
+    folder, modes = COMPRESSED
+    plain = ingest([corpus / folder], CASES[folder].map_path, probe_run / "plain-zstd", workers=0)
+    want = DatasetReader(plain.output).table(["observation.state", "action"])
+    for mode in modes:
+        got = np.load(probe_run / f"loaded-zstd-{mode}" / "frames.npz")
+        meta = json.loads((probe_run / f"loaded-zstd-{mode}" / "meta.json").read_text())
+        assert meta["num_frames"] == CASES[folder].frames, mode
+        for key in ("observation.state", "action"):
+            ref = np.array(want.column(key).to_pylist()).astype(got[key].dtype)
+            np.testing.assert_array_equal(got[key].reshape(ref.shape), ref, err_msg=mode)
 
 
 def test_lerobot_loads_every_ingested_corpus_recording(probe_run: Path, corpus: Path) -> None:

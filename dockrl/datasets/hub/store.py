@@ -16,14 +16,17 @@ A revision id is the sha256 of its canonical manifest: every file's path,
 sha256 and size, plus the lineage (parents, stage, parameters, input hashes,
 dockrl version, time, message). The hub writes the lineage into the stored
 ``meta/dockrl.json`` under ``"lineage"``. A commit writes objects, then the
-manifest, then moves refs, all under the lock: a crash at any point leaves
-the previous state intact (at most unreferenced objects, which ``gc``
-removes).
+manifest, then moves the branch and its tags in one step
+(:mod:`dockrl.datasets.hub.refs`), all under the lock: a crash at any point
+leaves the previous state or the new one, tags included (at most unreferenced
+objects, which ``gc`` removes). Names (repo, branch, tag) are checked before
+anything is written.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fnmatch
 import json
 import os
 import uuid
@@ -34,7 +37,6 @@ from typing import TYPE_CHECKING, Any
 
 from dockrl import __version__
 from dockrl.datasets.hub.files import (
-    META_SIDECAR,
     check_dataset_dir,
     clear_tmp,
     force_rmtree,
@@ -60,7 +62,10 @@ from dockrl.datasets.hub.model import (
     parse_ref,
     sha_bytes,
 )
-from dockrl.datasets.hub.objects import FileEntry, ObjectStore, sha256_file, write_atomic
+from dockrl.datasets.hub.objects import FileEntry, ObjectStore, sha256_file
+from dockrl.datasets.hub.refs import Moves, move_refs, read_refs
+from dockrl.datasets.lerobot.info import INFO_PATH, SIDECAR_PATH
+from dockrl.datasets.lerobot.verify import check_recorded_files
 from dockrl.errors import (
     DatasetError,
     HubCorruptError,
@@ -68,6 +73,8 @@ from dockrl.errors import (
     HubLockError,
     RevisionNotFoundError,
 )
+from dockrl.io.atomic import rename_into_place, write_atomic
+from dockrl.io.jsonio import parse_json
 from dockrl.io.outputs import refuse_existing
 from dockrl.io.temporaries import make_temp_dir, move_into_place
 from dockrl.progress import Progress, emit
@@ -111,9 +118,6 @@ class Hub:
     def _rev_path(self, repo: str, rev_id: str) -> Path:
         return self._repo_dir(repo) / "revisions" / f"{rev_id}.json"
 
-    def _ref_path(self, repo: str, kind: str, name: str) -> Path:
-        return self._repo_dir(repo) / "refs" / kind / name
-
     @contextlib.contextmanager
     def _writing(self) -> Iterator[None]:
         """Hold the writer lock; on first entry, init the hub and clear dead writers' tmp/.
@@ -149,10 +153,11 @@ class Hub:
         return sorted(f"{o.name}/{n.name}" for o in base.iterdir() for n in o.iterdir())
 
     def _refs(self, repo: str, kind: str) -> dict[str, str]:
-        base = self._repo_dir(repo) / "refs" / kind
-        if not base.is_dir():
-            return {}
-        return {p.name: p.read_text(encoding="utf-8").strip() for p in sorted(base.iterdir())}
+        return read_refs(self._repo_dir(repo) / "refs", kind)
+
+    def _move_refs(self, repo: str, moves: Moves) -> None:
+        """Move a branch and its tags in one step (:mod:`dockrl.datasets.hub.refs`)."""
+        move_refs(self._repo_dir(repo) / "refs", moves, self.root / "tmp", checkpoint)
 
     def branches(self, repo: str) -> dict[str, str]:
         """Branch name → head revision id."""
@@ -190,8 +195,9 @@ class Hub:
         if actual != rev_id:
             msg = f"{path}: sha256: manifest hashes to {actual[:12]}…, not its name"
             raise HubCorruptError(msg)
+        data = parse_json(raw, str(path), HubCorruptError)
         try:
-            return Revision.from_manifest(rev_id, json.loads(raw))
+            return Revision.from_manifest(rev_id, data)
         except (ValueError, KeyError, TypeError, AttributeError) as err:
             msg = f"{path}: manifest: malformed ({err})"
             raise HubCorruptError(msg) from err
@@ -207,9 +213,9 @@ class Hub:
     def _resolve_id(self, repo: str, rev: str, spec: str) -> str:
         for kind in ("heads", "tags"):
             if NAME_RE.match(rev) and ".." not in rev:
-                ref = self._ref_path(repo, kind, rev)
-                if ref.is_file():
-                    return ref.read_text(encoding="utf-8").strip()
+                found = self._refs(repo, kind).get(rev)
+                if found is not None:
+                    return found
         lowered = rev.lower()
         if len(lowered) >= MIN_PREFIX and all(c in "0123456789abcdef" for c in lowered):
             matches = [r for r in self._revision_ids(repo) if r.startswith(lowered)]
@@ -295,8 +301,12 @@ class Hub:
             inputs_v = json_value(dict(inputs) if inputs else None, f"{repo}: inputs")
         else:
             inputs_v = json_value(list(inputs), f"{repo}: inputs")
+        paths = list_files(src, exclude)  # refuses links out of the dataset before any read
         sidecar = read_sidecar(src)
-        paths = [p for p in list_files(src, exclude) if p != META_SIDECAR]
+        # a file that no longer matches the hash recorded at write time is not stored
+        skip = lambda rel: any(fnmatch.fnmatchcase(rel, p) for p in exclude)  # noqa: E731
+        check_recorded_files(src, sidecar, skip)
+        paths = [p for p in paths if p != SIDECAR_PATH]
         with self._writing():
             head = self.branches(repo).get(branch)
             if parents is None:
@@ -323,13 +333,13 @@ class Hub:
                     checkpoint("objects")
             tree_src = {p: [e.sha256, e.size] for p, e in files.items()}
             if sidecar is not None:
-                tree_src[META_SIDECAR] = [sha_bytes(canonical_json(sidecar)), -1]
+                tree_src[SIDECAR_PATH] = [sha_bytes(canonical_json(sidecar)), -1]
             tree = sha_bytes(canonical_json(tree_src))
             if head and not allow_empty and parent_ids == [head]:
                 prev = self.load(repo, head)
                 same = (prev.tree, prev.stage, prev.params, prev.inputs)
                 if same == (tree, stage, params_v, inputs_v):
-                    self._write_tags(repo, tags, prev.id)
+                    self._move_refs(repo, {"tags": dict.fromkeys(tags, prev.id)})
                     return prev
             lineage = {
                 "repo": repo,
@@ -343,7 +353,7 @@ class Hub:
                 "time": datetime.now(UTC).isoformat(timespec="microseconds"),
             }
             meta = {**(sidecar or {}), "lineage": lineage}
-            files[META_SIDECAR] = self._put_bytes(
+            files[SIDECAR_PATH] = self._put_bytes(
                 (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode()
             )
             files = dict(sorted(files.items()))
@@ -358,8 +368,7 @@ class Hub:
             self._check_tags(repo, tags, rev_id)
             write_atomic(self._rev_path(repo, rev_id), raw, self.root / "tmp", mode=0o444)
             checkpoint("revision")
-            self._write_ref(repo, "heads", branch, rev_id)
-            self._write_tags(repo, tags, rev_id)
+            self._move_refs(repo, {"heads": {branch: rev_id}, "tags": dict.fromkeys(tags, rev_id)})
             return self.load(repo, rev_id)
 
     def _parent_id(self, repo: str, ref: str) -> str:
@@ -383,10 +392,6 @@ class Hub:
             tmp.unlink(missing_ok=True)
         return entry
 
-    def _write_ref(self, repo: str, kind: str, name: str, rev_id: str) -> None:
-        data = f"{rev_id}\n".encode()
-        write_atomic(self._ref_path(repo, kind, name), data, self.root / "tmp")
-
     def _check_tags(self, repo: str, tags: Sequence[str], rev_id: str | None) -> None:
         """HubError if a tag exists on another revision than ``rev_id`` (tags never move).
 
@@ -399,10 +404,6 @@ class Hub:
                 msg = f"{repo}@{name}: tag: already exists (on {existing[:12]})"
                 raise HubError(msg)
 
-    def _write_tags(self, repo: str, tags: Sequence[str], rev_id: str) -> None:
-        for name in tags:
-            self._write_ref(repo, "tags", name, rev_id)
-
     def tag(self, ref: str, name: str) -> Revision:
         """Tag the revision ``ref`` as ``name`` (tags never move: HubError if taken)."""
         check_name(name, "tag")
@@ -412,7 +413,7 @@ class Hub:
             if existing is not None and existing != rev.id:
                 msg = f"{rev.repo}@{name}: tag: already exists (on {existing[:12]})"
                 raise HubError(msg)
-            self._write_ref(rev.repo, "tags", name, rev.id)
+            self._move_refs(rev.repo, {"tags": {name: rev.id}})
             return rev
 
     def create_branch(self, ref: str, name: str) -> Revision:
@@ -423,7 +424,7 @@ class Hub:
             if name in self.branches(rev.repo):
                 msg = f"{rev.repo}@{name}: branch: already exists"
                 raise HubError(msg)
-            self._write_ref(rev.repo, "heads", name, rev.id)
+            self._move_refs(rev.repo, {"heads": {name: rev.id}})
             return rev
 
     # --- checkouts ----------------------------------------------------------
@@ -449,12 +450,13 @@ class Hub:
         Files are copies (writable) or, with ``link``, hardlinks to the
         read-only objects (fast, no extra space; replace files, do not edit
         them in place). A non-empty ``dest_dir`` is refused
-        (:class:`~dockrl.errors.OutputExistsError`) unless ``overwrite``.
+        (:class:`~dockrl.errors.OutputExistsError`) unless ``overwrite``, and
+        one that is or contains the hub always.
         The checkout is written beside it and renamed into place, so
         ``dest_dir`` is the old or the complete new one, never a mix.
         """
         rev = self.resolve(ref)
-        dest = refuse_existing(dest_dir, overwrite)
+        dest = refuse_existing(dest_dir, overwrite, inputs=[self.root])
         with io_errors(dest):
             tmp = make_temp_dir(dest.parent, dest.name)  # owner pid inside; stale ones go
             try:
@@ -478,8 +480,7 @@ class Hub:
             tmp.mkdir(parents=True)
             try:
                 self._populate(rev, tmp, link=True, mode=0o444)
-                path.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(tmp, path)
+                rename_into_place(tmp, path)
             finally:
                 if tmp.exists():
                     force_rmtree(tmp)
@@ -585,7 +586,8 @@ class Hub:
 
 def checkpoint(point: str) -> None:
     """A commit's crash-consistency points (``objects`` stored, ``revision``
-    written, before the branch moves); nothing happens here. Crash tests replace
+    written, before the refs move; ``refs``: the branch and tags' journal written,
+    before the ref files are rewritten); nothing happens here. Crash tests replace
     this function in their own process to stop a commit there."""
     del point
 
@@ -599,7 +601,7 @@ def resolve_dataset(spec: str | Path, hub: Hub | None = None) -> Path:
     """
     path = Path(spec).expanduser()
     if path.is_dir():
-        if not (path / "meta" / "info.json").is_file():
+        if not (path / INFO_PATH).is_file():
             msg = f"{path}: meta/info.json: missing, not a LeRobot dataset"
             raise DatasetError(msg)
         return path

@@ -23,12 +23,15 @@ and :func:`absent_columns_missing_ok` tell readers which one they hold.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.datasets.lerobot.info import Feature
+
+if TYPE_CHECKING:
+    from dockrl.datasets.recordings.topic_map import TopicMap
 
 #: The layout this dockrl writes (the sidecar's ``layout``).
 LAYOUT = 3
@@ -133,3 +136,62 @@ def command_table(
     if not isinstance(commands, Mapping) or any(lab not in commands for lab in labels):
         return None
     return command_rows([commands[lab] for lab in labels])
+
+
+def ingest_features(tmap: TopicMap) -> dict[str, Feature]:
+    """The numeric features ``ingest`` writes for a topic map (cameras and the
+    reward / done / success columns aside), in this layout."""
+    act = tmap.action
+    state_names = list(tmap.state.names)
+    n = len(state_names)
+    feats = {
+        STATE: Feature(tmap.state.dtype, (n,), state_names),
+        ACTION: Feature(
+            act.dtype if act.vector else "float32",
+            (len(act.vector_names),),
+            list(act.vector_names),
+        ),
+    }
+    if tmap.state.allow_nan:
+        feats[STATE_PRESENT] = Feature("float32", (n,), state_names)
+    if tmap.environment_state and not tmap.cameras:
+        feats[ENV_STATE] = Feature(tmap.state.dtype, (n,), state_names)
+    if act.vector and act.allow_nan:
+        feats[ACTION_PRESENT] = Feature("float32", (len(act.names),), list(act.names))
+    if not act.vector:
+        feats[ACTION_INDEX] = Feature("int64", (1,), list(act.names))
+    return feats
+
+
+def ingest_values(
+    state: NDArray[Any], action: NDArray[Any], tmap: TopicMap
+) -> dict[str, NDArray[Any]]:
+    """One frame's values of :func:`ingest_features` from the synced state and action
+    (a label action: its index ``[i]``)."""
+    out: dict[str, NDArray[Any]] = {}
+    if tmap.state.allow_nan:
+        state, out[STATE_PRESENT] = filled(state)
+    out[STATE] = state
+    if tmap.environment_state and not tmap.cameras:
+        out[ENV_STATE] = state
+    act = tmap.action
+    if act.vector:
+        if act.allow_nan:
+            action, out[ACTION_PRESENT] = filled(action)
+        out[ACTION] = action
+    else:
+        out[ACTION_INDEX] = action
+        out[ACTION] = commands_of(action, act.command_table())[0]
+    return out
+
+
+def ingest_sidecar_fields(tmap: TopicMap) -> dict[str, Any]:
+    """The sidecar fields of an ingested dataset that come from the action map:
+    ``actions`` (labels) and ``action_commands`` (label action), or neither."""
+    act = tmap.action
+    if act.vector:
+        return {"actions": None, "action_commands": None}
+    return {
+        "actions": tuple(act.names),
+        "action_commands": commands_metadata(act.names, act.vector_names, act.command_table()),
+    }

@@ -33,13 +33,14 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from dockrl.datasets.lerobot.info import DEFAULT_FEATURE_NAMES, Feature
+from dockrl.datasets.lerobot.info import DEFAULT_FEATURE_NAMES, INFO_PATH, Feature
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.datasets.lerobot.reuse import PixelSource
 from dockrl.datasets.lerobot.sidecar import Sidecar, agreement_problem, merge_sidecars
 from dockrl.datasets.lerobot.values import EpisodeTasks
 from dockrl.datasets.lerobot.writer import DatasetWriter
 from dockrl.errors import DatasetError
+from dockrl.io.outputs import refuse_existing
 from dockrl.progress import Progress, emit
 
 #: Video stream properties that must agree (a segment is copied as encoded).
@@ -74,7 +75,7 @@ def _feature_mismatch(key: str, a: Feature, b: Feature) -> str | None:
 
 def check_compatible(first: DatasetReader, other: DatasetReader, name: str) -> None:
     """Raise a one-line DatasetError naming ``name`` and the field where they differ."""
-    where = f"{name}: {other.root / 'meta/info.json'}"
+    where = f"{name}: {other.root / INFO_PATH}"
     if other.info.fps != first.info.fps:
         msg = f"{where}: fps: {other.info.fps} differs from {first.info.fps} in {first.root}"
         raise DatasetError(msg)
@@ -129,6 +130,7 @@ def merge_datasets(
         if reader.root.resolve() == dst.resolve():
             msg = f"{dst}: output is the input {label}; inputs are never modified"
             raise DatasetError(msg)
+    refuse_existing(dst, overwrite, inputs=[r.root for r in readers])
     first = readers[0]
     for reader, label in zip(readers[1:], labels[1:], strict=True):
         check_compatible(first, reader, label)

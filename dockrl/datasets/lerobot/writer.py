@@ -11,7 +11,7 @@
 ...     w.save_episode()
 0
 >>> sorted(p.name for p in (root / "meta").iterdir())
-['episodes', 'info.json', 'stats.json', 'tasks.parquet']
+['dockrl.json', 'episodes', 'info.json', 'stats.json', 'tasks.parquet']
 >>> import shutil; shutil.rmtree(root.parent)
 
 Everything is written under a hidden sibling directory ``.{name}.tmp-XXXX``
@@ -19,6 +19,8 @@ and moved to ``root`` by :meth:`DatasetWriter.finalize` (called on a clean
 exit of the ``with`` block); an exception, Ctrl-C or a killed process leaves
 nothing at ``root``. The temporary records its owner pid; a later writer of
 the same ``root`` removes one whose owner is gone (``temporaries.py``).
+``meta/dockrl.json`` records each data and video file's size and SHA-256
+(:mod:`~dockrl.datasets.lerobot.checksums`); parquet pages carry CRC32s.
 Memory is bounded by one episode: numeric values and
 PNG bytes of the current episode are buffered, video frames are encoded as
 they arrive. Data/video files roll over at ``data_files_size_in_mb`` /
@@ -48,6 +50,7 @@ from dockrl.datasets.lerobot._episode_input import (
     task_indices,
 )
 from dockrl.datasets.lerobot._video_files import CameraFiles, SourceVideo, Span
+from dockrl.datasets.lerobot.checksums import file_record, records_to_dict
 from dockrl.datasets.lerobot.info import (
     DEFAULT_CHUNKS_SIZE,
     DEFAULT_DATA_FILE_SIZE_IN_MB,
@@ -98,6 +101,7 @@ class DatasetWriter:
         features: Mapping[str, Feature],
         robot_type: str | None = None,
         video: VideoConfig | None = None,
+        camera_video: Mapping[str, VideoConfig] | None = None,
         use_videos: bool = True,
         overwrite: bool = False,
         chunks_size: int = DEFAULT_CHUNKS_SIZE,
@@ -161,7 +165,7 @@ class DatasetWriter:
                 width=user[k].shape[1],
                 height=user[k].shape[0],
                 fps=fps,
-                config=self.video_config,
+                config=(camera_video or {}).get(k, self.video_config),
                 chunks_size=chunks_size,
                 file_size_mb=video_files_size_in_mb,
             )
@@ -201,6 +205,8 @@ class DatasetWriter:
         self._buf_timestamps: list[float] = []
         self._ep_hist = {k: ImageHistogram() for k in self._visual}
         self._ep_video_from: dict[str, Span] = {}
+        #: videos of this episode adopted whole at save_episode (None in every frame)
+        self._deferred: set[str] = set()
 
     @property
     def num_episodes(self) -> int:
@@ -235,9 +241,13 @@ class DatasetWriter:
         if unknown:
             msg = f"{self.root}: frame {len(self._buf_tasks)}: unknown feature(s) {unknown}"
             raise FeatureError(msg)
-        values = {k: self._check_value(k, frame[k]) for k in self._user}
-        if not self._buf_tasks:
-            self._start_episode_videos()
+        first = not self._buf_tasks
+        if first:
+            self._deferred = {k for k in self._videos if frame[k] is None}
+        self._check_deferred(frame)
+        values = {k: self._check_value(k, frame[k]) for k in self._user if k not in self._deferred}
+        if first:
+            self._start_episode_videos([k for k in self._videos if k not in self._deferred])
         for key, value in values.items():
             feat = self._user[key]
             if feat.is_video:  # queued first: the encoder thread works during the histogram
@@ -255,6 +265,35 @@ class DatasetWriter:
         )
         self._buf_tasks.append(self._tasks.setdefault(task, len(self._tasks)))
 
+    def _check_deferred(self, frame: Mapping[str, Any]) -> None:
+        """A video given as None on an episode's first frame is None on all its frames."""
+        for key in self._videos:
+            if (frame[key] is None) != (key in self._deferred):
+                state = "None" if key in self._deferred else "given"
+                msg = (
+                    f"{self.root}: frame {len(self._buf_tasks)} of episode {self.num_episodes}: "
+                    f"{key}: the episode's frames so far are {state}; every frame must agree "
+                    "(fill_video switches a deferred video to frames)"
+                )
+                raise FeatureError(msg)
+
+    def fill_video(self, key: str, frames: Iterable[NDArray]) -> None:
+        """Encode a deferred video's frames so far; the episode's next frames give ``key``.
+
+        For a camera whose frames were deferred (``None`` in :meth:`add_frame`,
+        to be adopted whole by :meth:`save_episode`) that must be encoded after
+        all: ``frames`` are its images of the frames added so far, in order.
+        """
+        if key not in self._deferred:
+            msg = f"{self.root}: {key}: not a deferred video of the current episode"
+            raise DatasetError(msg)
+        n = len(self._buf_tasks)
+        self._start_episode_videos([key])
+        where = f"{self.root}: episode {self.num_episodes}: {key}"
+        hist, _ = encode_frames(frames, self._user[key], n, where, self._encoder(key).add)
+        self._ep_hist[key] = hist
+        self._deferred.discard(key)
+
     def start_new_video_files(self) -> None:
         """The next episode starts new video files (instead of appending to the open ones).
 
@@ -270,11 +309,25 @@ class DatasetWriter:
             self._ep_video_from[key] = Span(chunk, file, t0, t0)
 
     # --- episodes ---------------------------------------------------------
-    def save_episode(self) -> int:
-        """Write the buffered frames as the next episode; returns its index."""
+    def save_episode(
+        self, videos: Mapping[str, tuple[SourceVideo, ImageHistogram]] | None = None
+    ) -> int:
+        """Write the buffered frames as the next episode; returns its index.
+
+        ``videos`` gives each deferred video (``None`` in every frame) as an
+        encoded segment of exactly this episode's frames, adopted as it is
+        (nothing decoded), with the pixel histogram its statistics come from.
+        """
         n = len(self._buf_tasks)
         if n == 0:
             msg = f"{self.root}: episode {self.num_episodes}: no frames were added"
+            raise FeatureError(msg)
+        videos = dict(videos or {})
+        if set(videos) != self._deferred:
+            msg = (
+                f"{self.root}: episode {self.num_episodes}: videos: expected segments for "
+                f"{sorted(self._deferred)}, got {sorted(videos)}"
+            )
             raise FeatureError(msg)
         columns: dict[str, Any] = {}
         stats: dict[str, Stats] = {}
@@ -285,13 +338,17 @@ class DatasetWriter:
             if not feat.is_visual:
                 stats[key] = numeric_stats(np.stack(self._buf[key]))
         spans = {k: self._own_span(k, n) for k in self._ep_video_from}
+        hists = dict(self._ep_hist)
+        for key, (source, hist) in videos.items():
+            spans[key] = self._cameras[key].adopt(source)
+            hists[key] = hist
         ep = self._commit(
             columns,
             stats,
             np.asarray(self._buf_timestamps, dtype=np.float32),
             np.asarray(self._buf_tasks, dtype=np.int64),
             spans,
-            dict(self._ep_hist),
+            hists,
         )
         self._reset_episode()
         return ep
@@ -537,12 +594,20 @@ class DatasetWriter:
         write_stats(self._global_stats(), self.tmp / STATS_PATH)
         if self._visual and not self._hist_missing:
             write_histograms(self._histograms, self._visual, self.tmp / HISTOGRAMS_PATH)
-        if self._metadata:
-            (self.tmp / SIDECAR_PATH).write_text(json.dumps(self._metadata, indent=2) + "\n")
+        self._record_files()
+        (self.tmp / SIDECAR_PATH).write_text(json.dumps(self._metadata, indent=2) + "\n")
         write_info(self.info, self.tmp)
         self._closed = True
         self._move_into_place()
         return self.root
+
+    def _record_files(self) -> None:
+        """Every data and video file's size and SHA-256 -> the sidecar's ``files``."""
+        records = {p: file_record(p) for p in self._data.files}
+        for camera in self._cameras.values():
+            records.update(camera.records())
+        rel = {p.relative_to(self.tmp).as_posix(): r for p, r in records.items()}
+        self._metadata["files"] = records_to_dict(rel)
 
     def _move_into_place(self) -> None:
         if is_nonempty(self.root) and not self.overwrite:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import queue as queue_mod
 from collections import Counter
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.datasets.lerobot.sidecar import EpisodeProvenance
+from dockrl.datasets.recordings.limits import Limits
 from dockrl.datasets.recordings.messages import decode_image
 from dockrl.datasets.recordings.model import (
     Recording,
@@ -48,12 +49,17 @@ from dockrl.datasets.recordings.ros2_schemas import (
 from dockrl.datasets.recordings.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.recordings.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
-from dockrl.io.outputs import refuse_existing
+from dockrl.io.outputs import refuse_existing, refuse_overlap
+from dockrl.pipeline.stages.ingest_video import CODECS_KEY, Remuxes, Tracks, frame_shapes
 from dockrl.progress import Progress, Tally, emit, say
 
 ON_ERROR = ("fail", "skip")
 #: Encoder preset per codec (SVT-AV1 presets are numbers, x264's names).
-CODEC_PRESETS: dict[str, int | str] = {"libsvtav1": 12, "libx264": "veryfast"}
+CODEC_PRESETS: dict[str, int | str] = {
+    "libsvtav1": 12,
+    "libx264": "veryfast",
+    "libx265": "ultrafast",
+}
 _QUEUE_EVENTS = 8
 
 #: ("frame", (frame dict, task)) | ("end", EpisodeEnd) | ("stats", dict) | ("error", DockrlError)
@@ -82,51 +88,52 @@ def expand_inputs(inputs: Sequence[str | Path]) -> list[Path]:
 class _ImageCache:
     """Decode each camera message once (consecutive frames may share an image)."""
 
-    def __init__(self) -> None:
+    def __init__(self, limits: Limits) -> None:
         self.last: dict[str, tuple[SourceMessage, NDArray[np.uint8]]] = {}
+        self.limits = limits
 
     def get(self, name: str, msg: SourceMessage) -> NDArray[np.uint8]:
         hit = self.last.get(name)
         if hit is not None and hit[0] is msg:
             return hit[1]
-        img = decode_image(msg)
+        img = decode_image(msg, self.limits)
         self.last[name] = (msg, img)
         return img
 
 
-def frame_dict(frame: SyncedFrame, tmap: TopicMap, images: _ImageCache) -> dict[str, Any]:
-    """The writer's frame of a synced frame (decodes the camera images; the column
-    layout of :mod:`dockrl.datasets.lerobot.layout`)."""
-    from dockrl.datasets.lerobot import layout
+def frame_dict(
+    frame: SyncedFrame, tmap: TopicMap, images: _ImageCache, videos: Tracks | None = None
+) -> dict[str, Any] | None:
+    """The writer's frame of a synced frame (decodes the camera images; a compressed-video
+    camera's value is its packet where passthrough applies); None when a camera's frame
+    cannot be decoded (before the recording's first keyframe). State and action in the
+    column layout of :mod:`dockrl.datasets.lerobot.layout`."""
+    from dockrl.datasets.lerobot.layout import ingest_values
 
-    out: dict[str, Any] = {
-        "next.reward": np.array([frame.reward], dtype=np.float32),
-        "next.done": np.array([frame.done], dtype=np.bool_),
-    }
-    state = frame.state
-    if tmap.state.allow_nan:
-        state, out[layout.STATE_PRESENT] = layout.filled(state)
-    out[layout.STATE] = state
-    if tmap.environment_state and not tmap.cameras:
-        out[layout.ENV_STATE] = state
-    act = tmap.action
-    if act.vector:
-        action = frame.action
-        if act.allow_nan:
-            action, out[layout.ACTION_PRESENT] = layout.filled(action)
-        out[layout.ACTION] = action
-    else:
-        out[layout.ACTION_INDEX] = frame.action
-        out[layout.ACTION] = layout.commands_of(frame.action, act.command_table())[0]
+    out: dict[str, Any] = ingest_values(frame.state, frame.action, tmap)
+    out["next.reward"] = np.array([frame.reward], dtype=np.float32)
+    out["next.done"] = np.array([frame.done], dtype=np.bool_)
     if tmap.success is not None:
         out["next.success"] = np.array([frame.success], dtype=np.bool_)
     for cam in tmap.cameras:
-        out[cam.key] = images.get(cam.name, frame.images[cam.name])
+        msg = frame.images[cam.name]
+        if videos is not None and cam.name in videos.by_name:
+            value = videos.value(cam.name, msg)
+            if value is None:
+                return None
+            out[cam.key] = value
+        else:
+            out[cam.key] = images.get(cam.name, msg)
+    if videos is not None and videos.by_name:
+        out[CODECS_KEY] = videos.codecs()
     return out
 
 
-def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
+def file_events(path: str, tmap: TopicMap, scratch: Path | None = None) -> Iterator[Event]:
     """The events of one file; its errors come as a last ``("error", err)`` event.
+
+    ``scratch``: where a file-compressed rosbag2 storage file is decompressed (ingest
+    passes the output's parent directory; the copy is removed when the file is done).
 
     The last ``("stats", ...)`` event is the file's report entry: the sync's
     counts plus ``decoded_with`` (topic -> its definition, for the topics not
@@ -143,6 +150,8 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
             ros_distro=tmap.ros_distro,
             typestore_types=tmap.typestore_types,
             cdr_little_endian=tmap.cdr_little_endian,
+            limits=tmap.limits,
+            scratch=scratch,
         ) as src:
             require_topics(src, tmap.topics(), nonempty=tmap.frame_topics())
             require_cdr(src, tmap.cdr_little_endian, tmap.source, "cdr_little_endian")
@@ -151,39 +160,81 @@ def file_events(path: str, tmap: TopicMap) -> Iterator[Event]:
                     "stored out of log-time order: read sorted by log time (if each run "
                     'restarts the clock, set [episodes] split = "clock_reset")'
                 )
-            images = _ImageCache()
-            messages = src.iter_messages(tmap.topics(), order=tmap.order)
-            for event in sync_frames(messages, tmap, path, stats):
-                if isinstance(event, EpisodeEnd):
-                    yield "end", event
-                else:
-                    yield "frame", (frame_dict(event, tmap, images), event.task)
+            images = _ImageCache(tmap.limits)
+            videos = Tracks(src, tmap)
+            messages = videos.observe(src.iter_messages(tmap.topics(), order=tmap.order))
+            yield from _frame_events(
+                sync_frames(messages, tmap, path, stats), tmap, images, videos, stats
+            )
             decoded_with = dict(sorted(src.decoded_with.items()))
             big_endian = dict(sorted(src.cdr_big_endian.items()))
     except DockrlError as err:
         yield "error", byte_order_hint(err, src.cdr_big_endian if src is not None else {})
         return
     stats.warnings.extend(byte_order_warnings(big_endian))
-    yield "stats", {**stats.to_dict(), "decoded_with": decoded_with, "cdr_big_endian": big_endian}
+    stats.warnings.extend(videos.warnings())
+    yield (
+        "stats",
+        {
+            **stats.to_dict(),
+            "decoded_with": decoded_with,
+            "cdr_big_endian": big_endian,
+            **({"video": videos.report()} if videos.by_topic else {}),
+        },
+    )
+
+
+def _frame_events(
+    events: Iterable[SyncedFrame | EpisodeEnd],
+    tmap: TopicMap,
+    images: _ImageCache,
+    videos: Tracks,
+    stats: SyncStats,
+) -> Iterator[Event]:
+    """The sync's frames as writer frames; a frame whose camera cannot be decoded is
+    dropped (``undecodable:<topic>``), an episode left without frames skipped."""
+    kept = 0
+    for event in events:
+        if isinstance(event, EpisodeEnd):
+            videos.start = True
+            if kept:
+                yield "end", event
+            else:
+                stats.episodes -= 1
+                stats.empty_episodes += 1
+            kept = 0
+            continue
+        frame = frame_dict(event, tmap, images, videos)
+        if frame is None:
+            stats.frames -= 1
+            lost = [c.topic for c in tmap.cameras if c.name in videos.by_name]
+            stats.dropped[f"undecodable:{lost[0]}"] += 1
+            continue
+        videos.start = False
+        kept += 1
+        yield "frame", (frame, event.task)
 
 
 class _Thread:
     """One producer thread in this process (no pickling; the decoders release the GIL)."""
 
-    def __init__(self, paths: list[str], tmap: TopicMap) -> None:
+    def __init__(self, paths: list[str], tmap: TopicMap, scratch: Path | None) -> None:
         import threading
 
         self.queue: queue_mod.Queue[Event] = queue_mod.Queue(maxsize=_QUEUE_EVENTS)
         self.stop = threading.Event()
         self.thread = threading.Thread(
-            target=self._run, args=(paths, tmap), daemon=True, name="dockrl-ingest-reader"
+            target=self._run,
+            args=(paths, tmap, scratch),
+            daemon=True,
+            name="dockrl-ingest-reader",
         )
         self.thread.start()
 
-    def _run(self, paths: list[str], tmap: TopicMap) -> None:
+    def _run(self, paths: list[str], tmap: TopicMap, scratch: Path | None) -> None:
         for path in paths:
             try:
-                for event in file_events(path, tmap):
+                for event in file_events(path, tmap, scratch):
                     if not self._put(event):
                         return
             except Exception as err:  # a bug must still reach the consumer as one line
@@ -244,35 +295,19 @@ class _Options:
     shapes: tuple[str, dict[str, tuple[int, ...]]] | None = None
 
 
-def _features(tmap: TopicMap, frame: dict[str, Any], image_mode: bool) -> dict[str, Any]:
-    from dockrl.datasets.lerobot import layout
+def _features(
+    tmap: TopicMap, shapes: dict[str, tuple[int, ...]], image_mode: bool
+) -> dict[str, Any]:
     from dockrl.datasets.lerobot.info import Feature
+    from dockrl.datasets.lerobot.layout import ingest_features
 
-    act = tmap.action
-    state_names = list(tmap.state.names)
-    n = len(state_names)
-    feats: dict[str, Feature] = {
-        layout.STATE: Feature(tmap.state.dtype, (n,), state_names),
-        layout.ACTION: Feature(
-            act.dtype if act.vector else "float32",
-            (len(act.vector_names),),
-            list(act.vector_names),
-        ),
-        "next.reward": Feature("float32", (1,)),
-        "next.done": Feature("bool", (1,)),
-    }
-    if tmap.state.allow_nan:
-        feats[layout.STATE_PRESENT] = Feature("float32", (n,), state_names)
-    if tmap.environment_state and not tmap.cameras:
-        feats[layout.ENV_STATE] = Feature(tmap.state.dtype, (n,), state_names)
-    if act.vector and act.allow_nan:
-        feats[layout.ACTION_PRESENT] = Feature("float32", (len(act.names),), list(act.names))
-    if not act.vector:
-        feats[layout.ACTION_INDEX] = Feature("int64", (1,), list(act.names))
+    feats: dict[str, Feature] = ingest_features(tmap)
+    feats["next.reward"] = Feature("float32", (1,))
+    feats["next.done"] = Feature("bool", (1,))
     if tmap.success is not None:
         feats["next.success"] = Feature("bool", (1,))
     for cam in tmap.cameras:
-        shape = tuple(int(s) for s in frame[cam.key].shape)
+        shape = tuple(int(s) for s in shapes[cam.key])
         feats[cam.key] = Feature(
             "image" if image_mode else "video", shape, ["height", "width", "channels"]
         )
@@ -292,8 +327,10 @@ class _Attempt:
         self.episodes: dict[str, list[int]] = {p: [] for p in paths}
         self.meta_episodes: dict[int, EpisodeProvenance] = {}
         self.frames = 0  # written so far, for progress inside long recordings
+        self.episode_frames = 0
+        self.remuxes = Remuxes(opt.tmap, opt.out)
 
-    def _open_writer(self, frame: dict[str, Any], path: str) -> None:
+    def _open_writer(self, shapes: dict[str, tuple[int, ...]], path: str) -> None:
         from dockrl.datasets.lerobot.writer import DatasetWriter
 
         opt = self.opt
@@ -301,14 +338,15 @@ class _Attempt:
         self.writer = DatasetWriter(
             opt.out,
             fps=opt.tmap.fps,
-            features=_features(opt.tmap, frame, opt.image_mode),
+            features=_features(opt.tmap, shapes, opt.image_mode),
             robot_type=opt.tmap.robot_type,
             video=opt.video,
+            camera_video=self.remuxes.camera_video(opt.video, CODEC_PRESETS),
             use_videos=not opt.image_mode,
             overwrite=opt.overwrite,
         )
 
-    def _check_images(self, frame: dict[str, Any], path: str) -> None:
+    def _check_images(self, got_shapes: dict[str, tuple[int, ...]], path: str) -> None:
         """Image sizes as in the first recording (``opt.shapes`` for a shard)."""
         if self.opt.shapes is not None:
             self.shapes_from, shapes = self.opt.shapes
@@ -318,7 +356,7 @@ class _Attempt:
             return
         for cam in self.opt.tmap.cameras:
             want = shapes[cam.key]
-            got = frame[cam.key].shape
+            got = got_shapes[cam.key]
             if tuple(got) != tuple(want):
                 msg = (
                     f"{path}: topic {cam.topic}: image size {list(got)} differs from "
@@ -344,7 +382,8 @@ class _Attempt:
             elif kind == "stats":
                 self.stats[path] = payload
             elif kind == "end":
-                idx = self.writer.save_episode()
+                idx = self.writer.save_episode(self.remuxes.episode_videos(self.episode_frames))
+                self.episode_frames = 0
                 self.episodes[path].append(idx)
                 self.meta_episodes[idx] = EpisodeProvenance(
                     source_file=path, file_episode=payload.episode
@@ -352,18 +391,20 @@ class _Attempt:
             else:
                 frame, task = payload
                 try:
-                    self._check_images(frame, path)
+                    frame = self.remuxes.take(frame, self.writer, path)
+                    self._check_images(self.remuxes.shapes(payload[0]), path)
                 except EncodingError as err:
                     self._fail(path, err, touched)
                     failed = True
                     continue
                 if self.writer is None:
-                    self._open_writer(frame, path)
+                    self._open_writer(self.remuxes.shapes(payload[0]), path)
                 elif not touched:  # one video file per recording (see start_new_video_files)
                     self.writer.start_new_video_files()
                 self.writer.add_frame(frame, task)
                 touched = True
                 self.frames += 1
+                self.episode_frames += 1
                 if self.frames % FRAMES_PER_EVENT == 0:
                     emit(
                         self.opt.progress,
@@ -375,11 +416,14 @@ class _Attempt:
 
     def run(self) -> None:
         opt = self.opt
-        pool = _Thread(self.paths, opt.tmap) if opt.workers >= 1 else None
+        scratch = opt.out.parent  # file-compressed bags are decompressed beside the output
+        pool = _Thread(self.paths, opt.tmap, scratch) if opt.workers >= 1 else None
         files = Tally(opt.progress, "ingest", "files", total=len(self.paths))
         try:
             for pos, path in enumerate(self.paths):
-                events = pool.events(pos) if pool is not None else file_events(path, opt.tmap)
+                events = (
+                    pool.events(pos) if pool is not None else file_events(path, opt.tmap, scratch)
+                )
                 self._file(path, events)
                 files.advance(message=Path(path).name, item=path)
         except BaseException:
@@ -389,6 +433,7 @@ class _Attempt:
         finally:
             if pool is not None:
                 pool.close()
+            self.remuxes.close()
 
 
 def _file_report(path: str, attempt: _Attempt, errors: dict[str, DockrlError]) -> dict[str, Any]:
@@ -449,8 +494,7 @@ def first_shapes(paths: list[str], tmap: TopicMap) -> tuple[str, dict[str, tuple
         try:
             for kind, payload in events:
                 if kind == "frame":
-                    frame = payload[0]
-                    return path, {c.key: tuple(frame[c.key].shape) for c in tmap.cameras}
+                    return path, frame_shapes(payload[0], tmap, path)
         finally:
             events.close()  # type: ignore[attr-defined]
     return None
@@ -460,15 +504,11 @@ def ingest_sidecar(
     tmap: TopicMap, episodes: dict[int, Any], summary: dict[str, Any]
 ) -> dict[str, Any]:
     """The ``meta/dockrl.json`` of an ingested dataset (as JSON keys, in order)."""
-    from dockrl.datasets.lerobot.layout import commands_metadata
+    from dockrl.datasets.lerobot.layout import ingest_sidecar_fields
     from dockrl.datasets.lerobot.sidecar import Sidecar
 
-    act = tmap.action
     sidecar = Sidecar(
-        actions=None if act.vector else tuple(act.names),
-        action_commands=None
-        if act.vector
-        else commands_metadata(act.names, act.vector_names, act.command_table()),
+        **ingest_sidecar_fields(tmap),
         topic_map=tmap.to_dict(),
         episodes=episodes,
         runs={"ingest": summary},
@@ -566,7 +606,9 @@ def ingest(
     out = Path(out)
     report_file = Path(report_path) if report_path is not None else default_report_path(out)
     paths = [str(p) for p in expand_inputs(inputs)]
-    refuse_existing(out, overwrite)
+    given = [*paths, *([topic_map] if isinstance(topic_map, str | Path) else [])]
+    refuse_existing(out, overwrite, inputs=given)
+    refuse_overlap(report_file, given)
     opt = _Options(
         tmap=tmap,
         out=out,

@@ -41,6 +41,7 @@ from dockrl.evaluation.envs.docking.teleop import (
 )
 from dockrl.evaluation.rollouts import child_sequence
 from dockrl.evaluation.tasks.registry import PERCEPTIONS, Task, get_task
+from dockrl.io.outputs import refuse_overlap
 from dockrl.progress import Progress, Tally
 
 #: Simulated time between two action commands (s); the dataset's fps is its inverse.
@@ -257,6 +258,8 @@ def record_demonstrations(
         msg = f"teleop-sim: suboptimal_prob: {err}"
         raise PipelineError(msg) from err
     out = Path(out_dir)
+    if overwrite:  # deletes the MCAP files there: never in /, home or around the cwd
+        refuse_overlap(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
         stale = sorted(out.glob("*.mcap"))
@@ -338,7 +341,7 @@ def record_demonstrations(
         sim.close()
     report.attempts = i + 1
     report.outcomes = dict(sorted(outcomes.items()))
-    from dockrl.pipeline.stages.evaluate import write_json
+    from dockrl.pipeline.stages.evaluate import write_summary
 
     try:
         report.topic_map.write_text(
@@ -347,5 +350,5 @@ def record_demonstrations(
     except OSError as err:
         msg = f"{report.topic_map}: cannot write the topic map: {err.strerror}"
         raise PipelineError(msg) from err
-    write_json(out / REPORT, report.to_dict())  # NaN (nothing kept) as null
+    write_summary(out / REPORT, report.to_dict())  # NaN (nothing kept) as null
     return report
