@@ -109,13 +109,13 @@ def frame_dict(
 ) -> dict[str, Any] | None:
     """The writer's frame of a synced frame (decodes the camera images; a compressed-video
     camera's value is its packet where passthrough applies); None when a camera's frame
-    cannot be decoded (before the recording's first keyframe)."""
-    out: dict[str, Any] = {
-        "observation.state": frame.state,
-        "action": frame.action,
-        "next.reward": np.array([frame.reward], dtype=np.float32),
-        "next.done": np.array([frame.done], dtype=np.bool_),
-    }
+    cannot be decoded (before the recording's first keyframe). State and action in the
+    column layout of :mod:`dockrl.datasets.lerobot.layout`."""
+    from dockrl.datasets.lerobot.layout import ingest_values
+
+    out: dict[str, Any] = ingest_values(frame.state, frame.action, tmap)
+    out["next.reward"] = np.array([frame.reward], dtype=np.float32)
+    out["next.done"] = np.array([frame.done], dtype=np.bool_)
     if tmap.success is not None:
         out["next.success"] = np.array([frame.success], dtype=np.bool_)
     for cam in tmap.cameras:
@@ -302,18 +302,11 @@ def _features(
     tmap: TopicMap, shapes: dict[str, tuple[int, ...]], image_mode: bool
 ) -> dict[str, Any]:
     from dockrl.datasets.lerobot.info import Feature
+    from dockrl.datasets.lerobot.layout import ingest_features
 
-    act = tmap.action
-    feats: dict[str, Feature] = {
-        "observation.state": Feature(
-            tmap.state.dtype, (len(tmap.state.names),), list(tmap.state.names)
-        ),
-        "action": Feature(act.dtype, (len(act.names),), list(act.names))
-        if act.vector
-        else Feature("int64", (1,), list(act.names)),
-        "next.reward": Feature("float32", (1,)),
-        "next.done": Feature("bool", (1,)),
-    }
+    feats: dict[str, Feature] = ingest_features(tmap)
+    feats["next.reward"] = Feature("float32", (1,))
+    feats["next.done"] = Feature("bool", (1,))
     if tmap.success is not None:
         feats["next.success"] = Feature("bool", (1,))
     for cam in tmap.cameras:
@@ -514,10 +507,11 @@ def ingest_sidecar(
     tmap: TopicMap, episodes: dict[int, Any], summary: dict[str, Any]
 ) -> dict[str, Any]:
     """The ``meta/dockrl.json`` of an ingested dataset (as JSON keys, in order)."""
+    from dockrl.datasets.lerobot.layout import ingest_sidecar_fields
     from dockrl.datasets.lerobot.sidecar import Sidecar
 
     sidecar = Sidecar(
-        actions=None if tmap.action.vector else tuple(tmap.action.names),
+        **ingest_sidecar_fields(tmap),
         topic_map=tmap.to_dict(),
         episodes=episodes,
         runs={"ingest": summary},
@@ -580,6 +574,7 @@ def ingest(
     address: str | None = None,
     ros_distro: str | None = None,
     encoder_threads: int | None = None,
+    environment_state: bool | None = None,
 ) -> IngestResult:
     """Ingest recordings ``inputs`` (files, bag directories or directories of them) into
     a dataset at ``out``.
@@ -595,7 +590,9 @@ def ingest(
     ``ros_distro``: the ROS 2 typestore for topics the recordings do not
     define (bags without definitions whose metadata names no distribution,
     empty MCAP schemas; default: the topic map's ``ros_distro``, else
-    humble); ``on_error``:
+    humble); ``environment_state``: write ``observation.environment_state`` (the
+    state) when there is no camera (default: the topic map's ``environment_state``);
+    ``on_error``:
     ``"fail"`` (the first bad file fails the run, nothing is written) or
     ``"skip"`` (bad files left out, with their reason in the report).
     Returns the dataset path, the report path and the report.
@@ -607,6 +604,8 @@ def ingest(
     if ros_distro is not None:  # --ros-distro: the typestore when a bag names none
         check_distro(ros_distro)
         tmap = replace(tmap, ros_distro=ros_distro)
+    if environment_state is not None:
+        tmap = replace(tmap, environment_state=environment_state)
     out = Path(out)
     report_file = Path(report_path) if report_path is not None else default_report_path(out)
     paths = [str(p) for p in expand_inputs(inputs)]
