@@ -37,6 +37,8 @@ from dockrl.training.selection import select_actions
 FORMAT = "dockrl.policy"
 FORMAT_VERSION = 1
 CONFIG = "config.json"
+#: most discrete states whose q-values a policy memoizes (Policy.q_values)
+Q_CACHE = 1 << 16
 WEIGHTS = "weights.npz"
 
 
@@ -103,6 +105,11 @@ class Policy:
     source: dict[str, Any] = field(default_factory=dict)
     _discretizer: Any = field(default=None, init=False, repr=False)
     _rng: np.random.Generator | None = field(default=None, init=False, repr=False)
+    #: q-values per discrete state (bins tuple), for the weights they were computed from
+    _q_cache: dict[tuple[int, ...], NDArray[np.float64]] = field(
+        default_factory=dict, init=False, repr=False
+    )
+    _q_weights: Any = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if len(self.action_names) != self.model.n_actions:
@@ -139,8 +146,29 @@ class Policy:
         return out
 
     def q_values(self, state: ArrayLike) -> NDArray[np.float64]:
-        """Net activations of the action units at a continuous state."""
-        return self.model.q_values(self.bins(state))
+        """Net activations of the action units at a continuous state ``(n,)`` (read-only).
+
+        Memoized per discrete state (a rollout revisits its states): the
+        weights are frozen once wrapped in a policy; replacing the model's
+        weights array clears the memo. At most :data:`Q_CACHE` states are kept.
+        """
+        arr = np.asarray(state, dtype=np.float64)
+        if arr.ndim != 1:
+            return self.model.q_values(self.bins(arr))
+        try:
+            key = self.discretizer.digitize_one(arr)
+        except DockrlError as err:
+            msg = f"policy: state: {err}"
+            raise PolicyError(msg) from err
+        if self._q_weights is not self.model.weights or len(self._q_cache) >= Q_CACHE:
+            self._q_cache.clear()
+            self._q_weights = self.model.weights
+        q = self._q_cache.get(key)
+        if q is None:
+            q = np.array(self.model.q_values(np.array(key, dtype=np.int64)), dtype=np.float64)
+            q.setflags(write=False)
+            self._q_cache[key] = q
+        return q
 
     def act_bins(
         self, bins: ArrayLike, *, greedy: bool = True, rng: np.random.Generator | None = None

@@ -68,9 +68,10 @@ def greedy_random(q: ArrayLike, rng: np.random.Generator) -> int:
     >>> greedy_random([0.0, 2.0, 1.0], np.random.default_rng(0))
     1
     """
-    arr = np.asarray(q, dtype=np.float64).reshape(-1)
-    best = np.flatnonzero(arr == arr.max())
-    return int(best[0] if len(best) == 1 else best[int(rng.integers(len(best)))])
+    values = np.asarray(q, dtype=np.float64).reshape(-1).tolist()  # a few actions: plain floats
+    top = max(values)
+    best = [i for i, v in enumerate(values) if v == top]
+    return best[0] if len(best) == 1 else best[int(rng.integers(len(best)))]
 
 
 def select_action(

@@ -57,7 +57,7 @@ def test_wrong_states_are_one_line_errors(tmp_path: Path) -> None:
         pol.act({"x": 1.0})
     with pytest.raises(PolicyError, match=r"state: 3 values for 2 \['x', 'y'\]"):
         pol.act([1.0, 2.0, 3.0])
-    with pytest.raises(PolicyError, match=r"nowhere/config.json: missing \(not a policy"):
+    with pytest.raises(PolicyError, match=r"nowhere/config.json: .*\(not a policy directory"):
         load(tmp_path / "nowhere")
 
 

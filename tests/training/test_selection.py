@@ -30,7 +30,8 @@ class TablePolicy:
 
 def test_one_list_of_modes_everywhere() -> None:
     from dockrl.commands.choices import SELECTION_CHOICES
-    from dockrl.evaluation import gridworld, rollouts
+    from dockrl.evaluation import rollouts
+    from dockrl.evaluation.envs import gridworld
 
     assert SELECTIONS == ("greedy-random", "greedy", "softmax")
     assert list(SELECTIONS) == SELECTION_CHOICES

@@ -34,8 +34,9 @@ otherwise.
 
 from __future__ import annotations
 
+import bisect
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -94,6 +95,11 @@ class Discretizer:
         self._lo = np.array([v.edges[0] for v in spec.variables], dtype=np.float64)
         self._hi = np.array([v.edges[-1] for v in spec.variables], dtype=np.float64)
         self._n_bins = np.array([v.n_bins for v in spec.variables], dtype=np.int64)
+        #: per variable (inner edges, outer low, outer high, last bin) for digitize_one
+        self._scalar = [
+            ([float(e) for e in v.edges[1:-1]], float(v.edges[0]), float(v.edges[-1]), v.n_bins - 1)
+            for v in spec.variables
+        ]
         self._centers = [
             np.asarray(v.edges, dtype=np.float64)[:-1] + np.diff(np.asarray(v.edges)) / 2.0
             for v in spec.variables
@@ -257,6 +263,31 @@ class Discretizer:
                 idx = np.where(nan, var.n_bins, idx)
             bins[..., j] = idx
         return bins
+
+    def digitize_one(self, state: Sequence[float] | NDArray[np.float64]) -> tuple[int, ...]:
+        """:meth:`digitize` of one state ``(n,)``, as a tuple of bins.
+
+        In-range values take a pure-Python path (a control loop acts on one
+        state at a time, where numpy's per-call cost dominates); NaN and
+        out-of-range values go through :meth:`digitize` (same result, same errors).
+
+        >>> d = Discretizer.from_dict({"variables": [
+        ...     {"name": "a", "range": [0, 1], "bins": 4, "absent": True}]})
+        >>> d.digitize_one([0.3]), d.digitize_one([1.0]), d.digitize_one([float("nan")])
+        ((1,), (3,), (4,))
+        """
+        values = state.tolist() if isinstance(state, np.ndarray) else list(state)
+        if len(values) == len(self._scalar):
+            out = []
+            for (inner, lo, hi, last), x in zip(self._scalar, values, strict=True):
+                v = float(x)
+                if not lo <= v <= hi:  # NaN or out of range: the array path
+                    break
+                out.append(min(bisect.bisect_right(inner, v), last))
+            else:
+                return tuple(out)
+        bins = self.digitize(np.asarray(state, dtype=np.float64).reshape(-1))
+        return tuple(int(b) for b in bins)
 
     def ravel(self, bins: ArrayLike) -> NDArray[np.int64]:
         """Flat row-major index ``(...)`` of bins ``(..., n)``.

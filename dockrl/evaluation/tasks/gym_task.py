@@ -93,7 +93,30 @@ def _load_file_module(path: Path) -> Any:
     return module
 
 
+def _fast_lookup(obs: Any, path: tuple[str | int, ...]) -> float | None:
+    """``_lookup`` for dict keys and indices into 1-D arrays (None: take the full path)."""
+    value = obs
+    for step in path[1:]:
+        if isinstance(step, str):
+            if type(value) is not dict or step not in value:
+                return None
+        elif (
+            type(value) is not np.ndarray or value.ndim != 1 or not -value.size <= step < value.size
+        ):
+            return None
+        value = value[step]
+    if type(value) is np.ndarray or isinstance(value, Mapping | str | bytes):
+        return None
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return None
+
+
 def _lookup(obs: Any, path: tuple[str | int, ...], where: str, key: str) -> float:
+    fast = _fast_lookup(obs, path)
+    if fast is not None:
+        return fast
     value = obs
     shown = "observation"
     for step in path[1:]:
@@ -166,7 +189,7 @@ def _env_actions(d: TaskDefinition, space: Any) -> list[Any]:
             if not space.start <= value < space.start + space.n:
                 msg = f"{d.source}: {key}: index {value} is outside the action space {space}"
                 raise TaskFileError(msg)
-            out.append(np.int64(value))
+            out.append(int(value))  # a Python int: Discrete.contains checks it fastest
         elif isinstance(space, gymnasium.spaces.Box):
             vec = np.asarray(value, dtype=space.dtype)
             if isinstance(value, int) or vec.shape != space.shape:
@@ -200,6 +223,16 @@ class TaskEnv:
         self.spec = getattr(self.env, "spec", None)
         self._steps = 0
         self._seed: int | None = None
+        #: the last observation from reset / step and its state (to_state of it again is free)
+        self._last: tuple[Any, np.ndarray[Any, np.dtype[np.float64]]] | None = None
+        #: ``observation[i]`` components only: their indices (one numpy take per state)
+        simple = all(len(c.paths) == 1 and len(c.paths[0]) == 2 for c in definition.state)
+        ints = [c.paths[0][1] for c in definition.state] if simple else []
+        self._take = (
+            np.array(ints, dtype=np.int64)
+            if ints and all(isinstance(i, int) for i in ints) and self._hook is None
+            else None
+        )
 
     @property
     def unwrapped(self) -> TaskEnv:
@@ -215,7 +248,25 @@ class TaskEnv:
 
     def to_state(self, obs: Any) -> np.ndarray[Any, np.dtype[np.float64]]:
         """The state components of ``obs`` in the file's order."""
+        last = self._last
+        if last is not None and last[0] is obs:  # computed by the reset / step that returned it
+            return last[1].copy()
+        return self._compute_state(obs)
+
+    def _observed(self, obs: Any) -> list[float]:
+        """The state of a new observation (kept for to_state), as the info's true pose."""
+        state = self._compute_state(obs)
+        self._last = (obs, state)
+        return state.tolist()  # type: ignore[no-any-return]
+
+    def _compute_state(self, obs: Any) -> np.ndarray[Any, np.dtype[np.float64]]:
         d = self.definition
+        take = self._take
+        if take is not None and type(obs) is np.ndarray and obs.ndim == 1:
+            try:
+                return np.asarray(obs, dtype=np.float64)[take]
+            except IndexError:
+                pass  # the component-wise path names the bad one
         if self._hook is not None:
             try:
                 values = np.asarray(self._hook(obs), dtype=np.float64).reshape(-1)
@@ -248,7 +299,7 @@ class TaskEnv:
         self._steps, self._seed = 0, seed
         obs, info = self._call("reset", lambda: self.env.reset(seed=seed, options=options))
         info = dict(info)
-        info["true_pose"] = self.to_state(obs).tolist()
+        info["true_pose"] = self._observed(obs)
         return obs, info
 
     def step(self, action: int) -> Any:
@@ -262,7 +313,7 @@ class TaskEnv:
             f"step {self._steps}", lambda: self.env.step(self._actions[a])
         )
         info = dict(info)
-        info["true_pose"] = self.to_state(obs).tolist()
+        info["true_pose"] = self._observed(obs)
         outcome, reason = judge(self.definition, float(reward), terminated, truncated, info)
         if outcome is not None:
             info["outcome"], info["abort_reason"] = outcome, reason
