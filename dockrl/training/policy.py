@@ -152,7 +152,7 @@ class Policy:
         weights are frozen once wrapped in a policy; replacing the model's
         weights array clears the memo. At most :data:`Q_CACHE` states are kept.
         """
-        arr = np.asarray(state, dtype=np.float64)
+        arr = state if type(state) is np.ndarray else np.asarray(state, dtype=np.float64)
         if arr.ndim != 1:
             return self.model.q_values(self.bins(arr))
         try:

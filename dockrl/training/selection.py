@@ -68,7 +68,8 @@ def greedy_random(q: ArrayLike, rng: np.random.Generator) -> int:
     >>> greedy_random([0.0, 2.0, 1.0], np.random.default_rng(0))
     1
     """
-    values = np.asarray(q, dtype=np.float64).reshape(-1).tolist()  # a few actions: plain floats
+    arr = q if type(q) is np.ndarray and q.ndim == 1 else np.asarray(q, dtype=np.float64)
+    values = arr.reshape(-1).tolist()  # a few actions: plain floats
     top = max(values)
     best = [i for i, v in enumerate(values) if v == top]
     return best[0] if len(best) == 1 else best[int(rng.integers(len(best)))]

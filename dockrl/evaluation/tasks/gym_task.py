@@ -288,12 +288,15 @@ class TaskEnv:
         except DockrlError:
             raise
         except Exception as err:
-            d = self.definition
-            msg = (
-                f"{d.source}: env {d.env_label}: {what} raised {type(err).__name__}: {err}"
-                f" (reset seed {self._seed})"
-            )
-            raise TaskFileError(msg) from err
+            raise self._failed(what, err) from err
+
+    def _failed(self, what: str, err: Exception) -> TaskFileError:
+        d = self.definition
+        msg = (
+            f"{d.source}: env {d.env_label}: {what} raised {type(err).__name__}: {err}"
+            f" (reset seed {self._seed})"
+        )
+        return TaskFileError(msg)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
         self._steps, self._seed = 0, seed
@@ -309,9 +312,12 @@ class TaskEnv:
             msg = f"{self.definition.source}: actions: no action index {a} ({names})"
             raise TaskFileError(msg)
         self._steps += 1
-        obs, reward, terminated, truncated, info = self._call(
-            f"step {self._steps}", lambda: self.env.step(self._actions[a])
-        )
+        try:  # as _call, without building the label every step
+            obs, reward, terminated, truncated, info = self.env.step(self._actions[a])
+        except DockrlError:
+            raise
+        except Exception as err:
+            raise self._failed(f"step {self._steps}", err) from err
         info = dict(info)
         info["true_pose"] = self._observed(obs)
         outcome, reason = judge(self.definition, float(reward), terminated, truncated, info)
