@@ -3,7 +3,8 @@
 Every module of dockrl reads and writes its files through this package:
 :func:`read_json` / :func:`read_json_object` (one message format for a
 missing, unreadable or malformed file) and :func:`write_json` (atomic),
-:func:`read_toml_file`, :func:`write_atomic` / :func:`atomic_file` (the one
+:func:`read_toml_file` (both read through :func:`read_text_capped`: a size cap
+on every text input), :func:`write_atomic` / :func:`atomic_file` (the one
 write-temporary-then-rename), :class:`Table` / :func:`check_keys` (one message
 for an unknown key of a config table), :func:`refuse_existing` (the one
 ``--overwrite`` rule) and the ``.NAME.tmp-*`` directories that
@@ -29,6 +30,7 @@ if TYPE_CHECKING:
     from dockrl.io.outputs import is_nonempty, refuse_existing, refuse_overlap
     from dockrl.io.table import Table, check_keys
     from dockrl.io.temporaries import make_temp_dir, move_into_place, remove_stale
+    from dockrl.io.textio import read_text_capped
     from dockrl.io.tomlio import read_toml_file
 
 #: Each exported name and the module that defines it (imported on first use,
@@ -53,6 +55,7 @@ _EXPORTS = {
     "make_temp_dir": "dockrl.io.temporaries",
     "move_into_place": "dockrl.io.temporaries",
     "remove_stale": "dockrl.io.temporaries",
+    "read_text_capped": "dockrl.io.textio",
 }
 __all__ = [
     "Table",
@@ -66,6 +69,7 @@ __all__ = [
     "read_json",
     "read_json_object",
     "read_json_or_none",
+    "read_text_capped",
     "read_toml_file",
     "refuse_existing",
     "refuse_overlap",
