@@ -28,7 +28,7 @@ sources are only read; an error leaves nothing at ``out``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -105,6 +105,7 @@ def merge_datasets(
     metadata: dict[str, Any] | None = None,
     origins: Sequence[str | None] | None = None,
     sidecar: Sidecar | None = None,
+    annotate: Callable[[Sidecar], Sidecar] | None = None,
     progress: Progress | None = None,
 ) -> MergeResult:
     """Merge dataset directories ``sources`` into ``out`` (see the module docstring).
@@ -115,7 +116,9 @@ def merge_datasets(
     keep) set the episodes' ``origin`` (e.g. ``"refine"`` for a refine
     iteration's additions). Provenance: :func:`~dockrl.datasets.lerobot.sidecar.merge_sidecars`,
     unless ``sidecar`` is given (written as it is: e.g. the shards of one
-    ingest, whose merged dataset is that ingest's).
+    ingest, whose merged dataset is that ingest's); ``annotate`` maps the
+    merged sidecar before it is written (e.g. the refine loop's provenance of
+    the added episodes).
     """
     if not sources:
         msg = "merge: no input dataset given"
@@ -152,6 +155,8 @@ def merge_datasets(
             summary={"sources": sources_run},
         )
     sidecar = replace(sidecar, extra={**sidecar.extra, **(metadata or {})})
+    if annotate is not None:
+        sidecar = annotate(sidecar)
     n_frames = 0
     with DatasetWriter(
         dst,

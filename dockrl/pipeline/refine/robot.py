@@ -36,8 +36,9 @@ from numpy.typing import NDArray
 
 from dockrl.errors import PipelineError
 from dockrl.evaluation.report import ReportPaths
-from dockrl.pipeline.refine.data import HubStore, merge_datasets, summarize_dataset
+from dockrl.pipeline.refine.additions import add_demonstrations, summarize_dataset
 from dockrl.pipeline.refine.failure_regions import Workspace
+from dockrl.pipeline.refine.hub_store import HubStore
 from dockrl.pipeline.refine.loop import (
     EpisodeOutcomes,
     EpisodePath,
@@ -164,7 +165,7 @@ def build_robot_refiner(
         evaluate=stages.evaluate,
         ingest=ingest_like,
         discretize=discretize_like,
-        merge=merge_datasets,
+        merge=add_demonstrations,
         summarize=summarize_dataset,
         commit=store.commit,
         workspace=workspace,

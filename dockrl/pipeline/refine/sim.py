@@ -7,7 +7,7 @@ docking simulator, start poses as the scenario's start parameters),
 ``collect`` (the simulated tele-operator recording MCAP from the requested
 starts; ``None`` with ``operator="human"``), ``ingest`` with the base
 dataset's topic map, ``discretize`` with its spec, merge, and commits to a
-hub (:class:`~dockrl.pipeline.refine.data.HubStore`). :func:`run_refine`
+hub (:class:`~dockrl.pipeline.refine.hub_store.HubStore`). :func:`run_refine`
 runs (or, with recordings, resumes) it and writes the report.
 """
 
@@ -27,15 +27,9 @@ from dockrl.errors import EvaluationError, PipelineError
 from dockrl.evaluation.report import Figure, ReportPaths, Section
 from dockrl.executors import Executor, using_executor
 from dockrl.io.outputs import refuse_overlap
-from dockrl.pipeline.refine.data import (
-    HubStore,
-    merge_datasets,
-    poses_to_starts,
-    start_to_pose,
-    start_workspace,
-    summarize_dataset,
-)
+from dockrl.pipeline.refine.additions import add_demonstrations, summarize_dataset
 from dockrl.pipeline.refine.failure_regions import Workspace
+from dockrl.pipeline.refine.hub_store import HubStore
 from dockrl.pipeline.refine.loop import (
     EpisodeOutcomes,
     EpisodePath,
@@ -48,6 +42,7 @@ from dockrl.pipeline.refine.loop import (
 )
 from dockrl.pipeline.refine.outdir import STATE_FILE, check_out_dir
 from dockrl.pipeline.refine.report import write_refine_report
+from dockrl.pipeline.refine.starts import poses_to_starts, start_to_pose, start_workspace
 from dockrl.progress import Progress, say
 from dockrl.training.hyperparameters import TRIALS
 
@@ -336,7 +331,7 @@ def build_sim_refiner(
         evaluate=sim.evaluate,
         ingest=ingest_like,
         discretize=discretize_like,
-        merge=merge_datasets,
+        merge=add_demonstrations,
         summarize=summarize_dataset,
         commit=store.commit,
         workspace=workspace,

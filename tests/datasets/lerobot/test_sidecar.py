@@ -139,7 +139,7 @@ def test_merge_sidecars_renumbers_and_refuses_other_specs() -> None:
 
 
 def test_provenance_is_kept_from_the_recording_through_every_stage(tmp_path: Path) -> None:
-    from dockrl.pipeline.refine.data import merge_datasets
+    from dockrl.pipeline.refine.additions import add_demonstrations
     from dockrl.pipeline.stages.augment import augment_dataset
     from dockrl.pipeline.stages.discretize import discretize_dataset
     from dockrl.pipeline.stages.ingest import ingest
@@ -165,7 +165,7 @@ def test_provenance_is_kept_from_the_recording_through_every_stage(tmp_path: Pat
     ]
     assert [p.source_episode for p in side.episodes.values()] == [0, 0, 1, 1, 2, 2]
     assert [p.transform for p in side.episodes.values()] == ["identity", "mirror"] * 3
-    merged = DatasetReader(merge_datasets(aug, disc, tmp_path / "merged")).sidecar
+    merged = DatasetReader(add_demonstrations(aug, disc, tmp_path / "merged")).sidecar
     added = [merged.episodes[i] for i in range(6, 9)]
     assert [(p.source_file, p.file_episode, p.origin) for p in added] == [
         (f, e, REFINE) for f, e in recs
