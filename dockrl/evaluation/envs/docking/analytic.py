@@ -15,8 +15,21 @@ detector (see docs/simulator.md for how it was fitted):
   scaled with the width) decides: below ``min_side_px`` never detected, at
   or above ``sure_side_px`` always, in between with probability
   ``p_marginal`` (without a random generator: when at least half-way);
-* each detected corner gets Gaussian noise of σ ``corner_px`` (the
-  rasterisation and corner-refinement error of the rendered pipeline).
+* the renderer draws small markers slightly smaller than their projection
+  (texture filtering of the black border into the white quiet zone): each
+  detected quad is scaled about its centre so that its apparent height
+  changes by ``size_bias_px[0] + size_bias_px[1] * h`` px (h its projected
+  height at 320 px width), clipped to ``size_bias_clip_px`` -- about -0.35 px
+  at 40 cm (h ≈ 20 px), 0 at h ≈ 40 px; a deterministic function of the pose,
+  as the renderer's error is;
+* ``corner_px`` (default 0): optional Gaussian noise per detected corner and
+  frame. The rendered pipeline's remaining corner error (σ ≈ 0.45 px) is
+  aliasing: a fixed function of the pose, not frame-to-frame noise, so the
+  default adds none -- the real robot's frame-to-frame noise is
+  :class:`~dockrl.evaluation.envs.docking.perception.PerceptionNoise`, which
+  both modes carry. (Until issue 22 the default was 0.5 px per frame on top
+  of ``PerceptionNoise``: forward docking through the surrogate lost a third
+  of its closed-loop successes; see docs/simulator.md.)
 """
 
 from __future__ import annotations
@@ -25,6 +38,7 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
+from numpy.typing import NDArray
 
 from dockrl.errors import EvaluationError
 from dockrl.evaluation.envs.docking.camera import CameraModel
@@ -37,15 +51,30 @@ from dockrl.evaluation.envs.docking.scenario import MARKERS, Marker
 class AnalyticModel:
     """Detection limits and corner noise of the rendered pipeline (fitted)."""
 
-    corner_px: float = 0.5
+    corner_px: float = 0.0
     min_side_px: float = 5.0
     sure_side_px: float = 12.0
     p_marginal: float = 0.45
     margin_frac: float = 0.05
     max_view_deg: float = DETECTOR_MAX_VIEW_DEG
+    #: apparent-height change (px at 320 px width) = ``[0] + [1] * h``
+    size_bias_px: tuple[float, float] = (-0.62, 0.0148)
+    #: clip of that change (px)
+    size_bias_clip_px: tuple[float, float] = (-0.45, 0.15)
 
     def __post_init__(self) -> None:
+        pairs = ("size_bias_px", "size_bias_clip_px")
+        for name in pairs:
+            value = getattr(self, name)
+            if len(value) != 2 or not all(math.isfinite(v) for v in value):
+                msg = f"AnalyticModel: {name}: must be two finite numbers, got {value!r}"
+                raise EvaluationError(msg)
+        if self.size_bias_clip_px[0] > self.size_bias_clip_px[1]:
+            msg = f"AnalyticModel: size_bias_clip_px: low > high in {self.size_bias_clip_px!r}"
+            raise EvaluationError(msg)
         for f in fields(self):
+            if f.name in pairs:
+                continue
             value = getattr(self, f.name)
             if not math.isfinite(value) or value < 0:
                 msg = f"AnalyticModel: {f.name}: must be a finite number >= 0, got {value!r}"
@@ -117,8 +146,19 @@ class AnalyticPerception:
                         continue
                 elif rng.random() >= model.p_marginal:
                     continue
-            out[self._ids[k]] = px[k]
+            out[self._ids[k]] = self._biased(px[k], float(height[k]))
         return out
+
+    def _biased(self, quad: NDArray[np.float64], height: float) -> NDArray[np.float64]:
+        """``quad`` scaled about its centre by the renderer's apparent-size bias."""
+        scale_px = 320.0 / self.camera.width
+        c0, c1 = self.model.size_bias_px
+        lo, hi = self.model.size_bias_clip_px
+        dh = min(hi, max(lo, c0 + c1 * height * scale_px)) / scale_px
+        if dh == 0 or height <= 0:
+            return quad
+        centre = quad.mean(axis=0)
+        return centre + (quad - centre) * (1.0 + dh / height)
 
     def detect(self, pose: Pose, pan: float, rng: np.random.Generator | None) -> Detections:
         """Visible markers' corners with the fitted corner noise (none without ``rng``)."""

@@ -18,8 +18,10 @@ from dockrl.evaluation.envs.docking.perception import (
     DETECTOR_MAX_VIEW_DEG,
     Detections,
     drop_oblique,
+    view_angle_deg,
 )
 from dockrl.evaluation.envs.docking.robot import Pose
+from dockrl.evaluation.envs.docking.scenario import MARKERS
 from dockrl.evaluation.envs.docking.world import DockWorld
 
 
@@ -64,7 +66,15 @@ class RenderedPerception:
 
     ArUco finds markers up to ~78° off their normal; markers seen more
     obliquely than the robot's detector allows (``max_view_deg``, 60°) are
-    dropped, as in the analytic mode. ``last_image`` keeps the most recent frame.
+    dropped, as in the analytic mode. ``last_image`` keeps the most recent
+    frame, or None when no frame was needed.
+
+    Work that cannot change the result is skipped (same detections, fewer
+    frames): when no marker within ``max_view_deg`` projects into the image
+    (all behind the camera or their quads entirely outside it) nothing could
+    be detected and no frame is rendered; a repeated ``(pose, pan)`` (the
+    backward head tracker holding still) reuses the last frame's detections.
+    ``frames`` / ``skipped`` count both.
     """
 
     def __init__(
@@ -78,12 +88,44 @@ class RenderedPerception:
         self.world = DockWorld(camera, scene=scene)
         self.detector = MarkerDetector()
         self.last_image: NDArray[np.uint8] | None = None
+        self.frames = 0
+        self.skipped = 0
+        self._markers = MARKERS
+        self._corners = np.concatenate([m.corners() for m in MARKERS])  # (4M, 3)
+        self._last: tuple[tuple[float, float, float, float], Detections] | None = None
 
     def detect(self, pose: Pose, pan: float, rng: np.random.Generator | None) -> Detections:
         """Render the view from ``pose`` / ``pan`` and detect the markers (deterministic)."""
-        self.last_image = self.world.render(pose, pan)
-        det = self.detector.detect(self.last_image)
-        return drop_oblique(det, pose, self.camera, self.max_view_deg)
+        key = (float(pose[0]), float(pose[1]), float(pose[2]), float(pan))
+        if self._last is not None and self._last[0] == key:
+            self.skipped += 1
+            return {k: v.copy() for k, v in self._last[1].items()}
+        if not self.could_see(pose, pan):
+            self.skipped += 1
+            self.last_image = None
+            det: Detections = {}
+        else:
+            self.frames += 1
+            self.last_image = self.world.render(pose, pan)
+            det = drop_oblique(
+                self.detector.detect(self.last_image), pose, self.camera, self.max_view_deg
+            )
+        self._last = (key, det)
+        return {k: v.copy() for k, v in det.items()}
+
+    def could_see(self, pose: Pose, pan: float) -> bool:
+        """Whether any marker within ``max_view_deg`` projects (partly) into the image:
+        in front of the camera and its quad's bounding box overlapping the frame."""
+        cam = self.camera
+        z = cam.to_camera(self._corners, pose, pan)[:, 2].reshape(-1, 4)
+        px = cam.project(self._corners, pose, pan).reshape(-1, 4, 2)
+        for k, m in enumerate(self._markers):
+            if (z[k] <= cam.near).any() or view_angle_deg(pose, m, cam) > self.max_view_deg:
+                continue
+            lo, hi = px[k].min(axis=0), px[k].max(axis=0)
+            if hi[0] >= 0 and hi[1] >= 0 and lo[0] <= cam.width - 1 and lo[1] <= cam.height - 1:
+                return True
+        return False
 
     def close(self) -> None:
         """Release the pybullet client."""

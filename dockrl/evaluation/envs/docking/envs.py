@@ -317,7 +317,7 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         det = self._perception.detect(self.pose, self.head_pan, detect_rng)
         if self.perception_mode == "rendered":
             self._image = getattr(self._perception, "last_image", None)
-        elif self.record_images:
+        if self._image is None and self.record_images:
             self._image = self._render_image()
         det = apply_noise(det, self.perception_noise, self.camera, rng)
         state, seen = self._state(det, measured)
