@@ -1,18 +1,26 @@
 """Paired per-pose comparison of the two perception modes on real rollout poses.
 
 Collects true poses (and head pans) along docking rollouts -- the expert
-tele-operator with a high suboptimal-key rate and random-action walks from
-the test starts, so the oblique views and the marker-lost band are visited
--- and perceives each pose with both modes, noise-free (the rendered
-pipeline is deterministic; the analytic one without its corner noise and
-with deterministic marginal detections) and with each mode's noise. Prints
-per task and region (near the goal, mid range, far; oblique views; the
-marker-lost band at the image edge) the detection rate of each small
-marker, the rate of the "not detected" state, the bias and spread of each
-state variable (analytic - rendered), and the goal-test hit rate at
-noise-free goal poses. Last line: one JSON object.
+tele-operator with a high suboptimal-key rate, and random-action walks from
+the test starts, so that oblique views and the marker-lost band are visited
+-- and perceives each pose with the rendered pipeline (camera + ArUco) and
+with analytic models: ``old`` (the surrogate before issue 22: 0.5 px fresh
+corner noise per frame, no size bias) and ``new`` (the default). Every
+frame then gets the env's common perception noise (``PerceptionNoise``:
+corner jitter, drop-outs), ``--draws`` times per pose. Per task and region
+(near the goal, mid range, start range, oblique views, the marker-lost band
+at the image's side edges) it prints
 
-    .venv/bin/python bench/perception_poses.py --episodes 40
+* the detection rate of each small marker and the rate of the "not
+  detected" state (noise-free);
+* per state variable the bias (median per pose, model - rendered, averaged)
+  and the frame-to-frame spread of each mode (σ over the draws, RMS over the
+  poses);
+* the goal-test hit rate at poses whose true pose is docked (noisy draws).
+
+Last line: one JSON object.
+
+    nice -n 10 .venv/bin/python bench/perception_poses.py --episodes 30 --draws 30
 """
 
 from __future__ import annotations
@@ -24,14 +32,21 @@ from collections import defaultdict
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from dockrl.evaluation.envs.docking.analytic import AnalyticModel, AnalyticPerception
 from dockrl.evaluation.envs.docking.aruco import RenderedPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.envs import DockBackwardEnv, DockForwardEnv
 from dockrl.evaluation.envs.docking.perception import (
+    BACKWARD_NAMES,
+    FORWARD_NAMES,
     LEFT_ID,
     RIGHT_ID,
+    Detections,
+    Perception,
+    PerceptionNoise,
+    apply_noise,
     backward_goal,
     backward_state,
     forward_goal,
@@ -41,23 +56,27 @@ from dockrl.evaluation.envs.docking.perception import (
 from dockrl.evaluation.envs.docking.scenario import BACKWARD, FORWARD, MARKERS
 from dockrl.evaluation.envs.docking.teleop import ExpertOperator, OperatorNoise
 
-TASKS = {"forward": (DockForwardEnv, FORWARD), "backward": (DockBackwardEnv, BACKWARD)}
+TASKS: dict[str, Any] = {
+    "forward": (DockForwardEnv, FORWARD),
+    "backward": (DockBackwardEnv, BACKWARD),
+}
+OLD = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0))
+PoseRow = tuple[tuple[float, float, float], float]
 
 
-def rollout_poses(task: str, episodes: int, seed: int) -> list[tuple[tuple[float, float, float], float]]:
+def rollout_poses(task: str, episodes: int, seed: int) -> list[PoseRow]:
     """(pose, head pan) along expert (noisy) and random-walk rollouts."""
     cls, scenario = TASKS[task]
     env = cls(perception="analytic")
     op = ExpertOperator(scenario, OperatorNoise(0.3))
     rng = np.random.default_rng(seed)
-    out = []
+    out: list[PoseRow] = []
     for ep in range(episodes):
         _obs, info = env.reset(seed=seed * 10_000 + ep)
-        walk = ep % 2 == 1
         for _ in range(60):
             pose = tuple(float(v) for v in info["true_pose"])
-            out.append((pose, float(info["head_pan"])))
-            a = int(rng.integers(6)) if walk else op.act(pose, rng)[0]  # type: ignore[arg-type]
+            out.append((pose, float(info["head_pan"])))  # type: ignore[arg-type]
+            a = int(rng.integers(6)) if ep % 2 else op.act(pose, rng)[0]  # type: ignore[arg-type]
             _obs, _r, term, trunc, info = env.step(a)
             if term or trunc:
                 break
@@ -65,91 +84,120 @@ def rollout_poses(task: str, episodes: int, seed: int) -> list[tuple[tuple[float
     return out
 
 
-def region(task: str, pose: tuple[float, float, float], pan: float, cam: CameraModel) -> list[str]:
+def regions(pose: tuple[float, float, float], pan: float, cam: CameraModel) -> list[str]:
+    """The regions a pose belongs to (``all`` always)."""
     dist = math.hypot(pose[0], pose[1])
-    view = max(view_angle_deg(pose, m, cam) for m in MARKERS if m.marker_id in (LEFT_ID, RIGHT_ID))
-    out = ["all"]
-    out.append("near (<0.22 m)" if dist < 0.22 else ("mid (0.22-0.35)" if dist < 0.35 else "far (>=0.35)"))
-    if view > 35:
-        out.append("oblique (>35 deg)")
-    # marker-lost band: a small marker's projected centre near the image's side edges
-    u = [float(cam.project(m.centre[None, :], pose, pan)[0, 0]) for m in MARKERS if m.marker_id in (LEFT_ID, RIGHT_ID)]
-    if any(not math.isfinite(x) or x < 0.12 * cam.width or x > 0.88 * cam.width for x in u):
-        out.append("edge band (|u-c|>0.38 W)")
+    small = [m for m in MARKERS if m.marker_id in (LEFT_ID, RIGHT_ID)]
+    out = ["all", "near <0.22 m" if dist < 0.22 else "mid" if dist < 0.35 else "start >=0.35 m"]
+    if max(view_angle_deg(pose, m, cam) for m in small) > 35:
+        out.append("oblique >35 deg")
+    us = [float(cam.project(m.centre[None, :], pose, pan)[0, 0]) for m in small]
+    if any(not math.isfinite(u) or abs(u - cam.cx) > 0.38 * cam.width for u in us):
+        out.append("edge band")
     return out
 
 
-def state(task: str, det: dict[int, Any], cam: CameraModel, pan: float) -> np.ndarray:
+def state(task: str, det: Detections, cam: CameraModel, pan: float) -> NDArray[np.float64]:
     if task == "forward":
         s = forward_state(det, cam)
         return np.full(3, np.nan) if s is None else s
     return backward_state(det, cam, pan)
 
 
+def draws(
+    task: str, perc: Perception, pose: PoseRow, n: int, rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """``n`` noisy states at one pose (the mode's own noise + the common noise)."""
+    cam = perc.camera
+    noise = PerceptionNoise()
+    rows = []
+    for _ in range(n):
+        det = apply_noise(perc.detect(pose[0], pose[1], rng), noise, cam, rng)
+        rows.append(state(task, det, cam, pose[1]))
+    return np.array(rows)
+
+
+def per_pose(task: str, percs: dict[str, Perception], pose: PoseRow, n: int, rng: Any) -> Any:
+    """Noise-free detections and noisy draws of one pose per mode."""
+    clean = {
+        "rendered": percs["rendered"].detect(pose[0], pose[1], None),
+        "new": percs["new"].visible(pose[0], pose[1]),  # type: ignore[attr-defined]
+    }
+    noisy = {k: draws(task, p, pose, n, rng) for k, p in percs.items()}
+    return clean, noisy
+
+
+def summarise(task: str, acc: dict[str, Any]) -> dict[str, Any]:
+    names = FORWARD_NAMES if task == "forward" else BACKWARD_NAMES
+    row: dict[str, Any] = {"poses": len(acc["lost"]["rendered"])}
+    for key in ("det_left", "det_right", "lost"):
+        row[key] = {k: round(float(np.mean(v)), 3) for k, v in acc[key].items()}
+    for model in ("old", "new"):
+        d = np.array(acc["bias"][model])
+        row[f"bias_{model}"] = {
+            n: round(float(np.nanmean(d[:, i])), 3) for i, n in enumerate(names)
+        }
+    for mode in ("rendered", "old", "new"):
+        s = np.array(acc["spread"][mode])
+        row[f"spread_{mode}"] = {
+            n: round(float(np.sqrt(np.nanmean(s[:, i] ** 2))), 3) for i, n in enumerate(names)
+        }
+    row["goal_hits"] = {k: [int(np.sum(v)), len(v)] for k, v in acc["goal"].items()}
+    return row
+
+
+def run_task(task: str, args: argparse.Namespace, percs: dict[str, Perception]) -> dict[str, Any]:
+    cam = percs["rendered"].camera
+    goal_test = forward_goal if task == "forward" else backward_goal
+    docked = TASKS[task][1].at_goal
+    rng = np.random.default_rng(args.seed)
+    accs: dict[str, Any] = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
+    for pose in rollout_poses(task, args.episodes, args.seed):
+        clean, noisy = per_pose(task, percs, pose, args.draws, rng)
+        med = {k: np.nanmedian(v, axis=0) for k, v in noisy.items()}
+        for reg in regions(pose[0], pose[1], cam):
+            a = accs[reg]
+            for mode, det in clean.items():
+                a["det_left"][mode].append(LEFT_ID in det)
+                a["det_right"][mode].append(RIGHT_ID in det)
+                a["lost"][mode].append(bool(np.isnan(state(task, det, cam, pose[1])[:2]).all()))
+            for model in ("old", "new"):
+                a["bias"][model].append(med[model] - med["rendered"])
+            for mode, v in noisy.items():
+                ok = v[np.isfinite(v[:, :2]).all(axis=1)]
+                a["spread"][mode].append(ok.std(axis=0) if len(ok) > 2 else np.full(3, np.nan))
+                if docked(pose[0]):
+                    a["goal"][mode] += [bool(goal_test(s)) for s in v]
+    return {reg: summarise(task, a) for reg, a in accs.items()}
+
+
+def show(task: str, out: dict[str, Any]) -> None:
+    for reg, r in out.items():
+        print(f"-- {task} {reg}: {r['poses']} poses")
+        print(f"   detected left {r['det_left']} right {r['det_right']}; not-detected {r['lost']}")
+        for key in ("bias_old", "bias_new", "spread_rendered", "spread_old", "spread_new"):
+            print(f"   {key:16s} " + "  ".join(f"{n} {v:+.3f}" for n, v in r[key].items()))
+        print(f"   goal-test hits at docked poses (noisy draws): {r['goal_hits']}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
-    ap.add_argument("--episodes", type=int, default=40)
+    ap.add_argument("--episodes", type=int, default=30)
+    ap.add_argument("--draws", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--tasks", nargs="+", default=["forward", "backward"])
+    ap.add_argument("--tasks", nargs="+", default=["forward", "backward"], choices=sorted(TASKS))
     args = ap.parse_args()
     cam = CameraModel()
     rendered = RenderedPerception(cam)
-    exact = AnalyticPerception(cam, AnalyticModel(corner_px=0.0))
-    noisy = AnalyticPerception(cam)
-    rng = np.random.default_rng(args.seed)
-    summary: dict[str, Any] = {}
+    percs: dict[str, Perception] = {
+        "rendered": rendered,
+        "old": AnalyticPerception(cam, OLD),
+        "new": AnalyticPerception(cam),
+    }
+    summary = {}
     for task in args.tasks:
-        goal_ok = FORWARD.at_goal if task == "forward" else BACKWARD.at_goal
-        goal_test = forward_goal if task == "forward" else backward_goal
-        poses = rollout_poses(task, args.episodes, args.seed)
-        acc: dict[str, dict[str, list[Any]]] = defaultdict(lambda: defaultdict(list))
-        for pose, pan in poses:
-            dr = rendered.detect(pose, pan, None)
-            de = exact.visible(pose, pan)
-            dn = noisy.detect(pose, pan, rng)
-            sr, se, sn = (state(task, d, cam, pan) for d in (dr, de, dn))
-            at_goal = goal_ok(pose)
-            for reg in region(task, pose, pan, cam):
-                a = acc[reg]
-                a["n"].append(1)
-                for mid in (LEFT_ID, RIGHT_ID):
-                    a[f"det{mid}_r"].append(mid in dr)
-                    a[f"det{mid}_a"].append(mid in de)
-                a["lost_r"].append(bool(np.isnan(sr[:2]).all()))
-                a["lost_a"].append(bool(np.isnan(se[:2]).all()))
-                a["diff_exact"].append(se - sr)
-                a["diff_noisy"].append(sn - sr)
-                if at_goal:
-                    a["goal_r"].append(goal_test(sr))
-                    a["goal_a"].append(goal_test(se))
-                    a["goal_an"].append(goal_test(sn))
-        names = ("d", "phi", "alpha") if task == "forward" else ("size_left", "size_right", "head_pan")
-        out: dict[str, Any] = {}
-        print(f"== {task}: {len(poses)} poses")
-        for reg, a in acc.items():
-            row: dict[str, Any] = {"poses": len(a["n"])}
-            for key in ("det1_r", "det1_a", "det2_r", "det2_a", "lost_r", "lost_a"):
-                row[key] = round(float(np.mean(a[key])), 3)
-            for key in ("diff_exact", "diff_noisy"):
-                d = np.array(a[key])
-                both = np.isfinite(d).all(axis=1) if task == "forward" else np.isfinite(d[:, :2]).all(axis=1)
-                d = d[both]
-                row[key] = {
-                    n: [round(float(np.mean(d[:, i])), 3), round(float(np.std(d[:, i])), 3)]
-                    for i, n in enumerate(names)
-                    if len(d)
-                }
-            for key in ("goal_r", "goal_a", "goal_an"):
-                row[key] = [int(np.sum(a[key])), len(a[key])]
-            out[reg] = row
-            print(f"-- {reg}: {row['poses']} poses")
-            print(f"   detected L r/a {row['det1_r']}/{row['det1_a']}  R r/a {row['det2_r']}/{row['det2_a']}  "
-                  f"not-detected state r/a {row['lost_r']}/{row['lost_a']}")
-            for key in ("diff_exact", "diff_noisy"):
-                cells = "  ".join(f"{n} {m:+.3f}±{s:.3f}" for n, (m, s) in row[key].items())
-                print(f"   analytic{'(exact)' if key == 'diff_exact' else '(noisy)'} - rendered: {cells}")
-            print(f"   goal test at true goal poses: rendered {row['goal_r']}, analytic exact {row['goal_a']}, analytic noisy {row['goal_an']}")
-        summary[task] = out
+        summary[task] = run_task(task, args, percs)
+        show(task, summary[task])
     rendered.close()
     print(json.dumps(summary))
 

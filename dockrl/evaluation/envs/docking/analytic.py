@@ -158,7 +158,8 @@ class AnalyticPerception:
         if dh == 0 or height <= 0:
             return quad
         centre = quad.mean(axis=0)
-        return centre + (quad - centre) * (1.0 + dh / height)
+        out: NDArray[np.float64] = centre + (quad - centre) * (1.0 + dh / height)
+        return out
 
     def detect(self, pose: Pose, pan: float, rng: np.random.Generator | None) -> Detections:
         """Visible markers' corners with the fitted corner noise (none without ``rng``)."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -11,12 +12,12 @@ from dockrl.errors import EvaluationError
 from dockrl.evaluation.envs.docking.analytic import AnalyticModel, AnalyticPerception
 from dockrl.evaluation.envs.docking.aruco import RenderedPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
+from dockrl.evaluation.envs.docking.envs import DockForwardEnv
 from dockrl.evaluation.envs.docking.perception import (
     DETECTOR_MAX_VIEW_DEG,
     HEAD_PAN_LIMIT,
     backward_state,
     drop_oblique,
-    forward_state,
     markers_bearing,
     view_angle_deg,
 )
@@ -46,25 +47,62 @@ def rendered() -> RenderedPerception:
     r.close()
 
 
-def test_rendered_and_analytic_agree_forward(rendered: RenderedPerception) -> None:
-    """Same variables on the same poses; the rendered pipeline's own error (pixel
-    aliasing of ~20 px markers: ~2% in distance at 320x240) sets the tolerance."""
-    cam = rendered.camera
-    analytic = AnalyticPerception(cam)
-    d_err, phi_err = [], []
-    for pose in FORWARD_POSES:
-        det_r = rendered.detect(pose, 0.0, None)
-        det_a = analytic.visible(pose, 0.0)
-        assert {1, 2} <= set(det_r) and {1, 2} <= set(det_a), pose
-        s_r, s_a = forward_state(det_r, cam), forward_state(det_a, cam)
-        assert s_r is not None and s_a is not None
-        assert s_r[0] == pytest.approx(s_a[0], rel=0.07), pose
-        assert s_r[1] == pytest.approx(s_a[1], abs=3.0), pose
-        assert s_r[2] == pytest.approx(s_a[2], abs=0.01), pose
-        d_err.append(s_r[0] / s_a[0] - 1)
-        phi_err.append(s_r[1] - s_a[1])
-    assert np.mean(np.abs(d_err)) < 0.03
-    assert np.sqrt(np.mean(np.square(phi_err))) < 1.5
+#: the pre-issue-22 surrogate: the renderer's corner error as fresh noise every
+#: frame (on top of the real robot's PerceptionNoise), no apparent-size bias
+OLD_MODEL = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0))
+
+#: forward approach poses at the start range (35-43 cm), where most of an episode is spent
+APPROACH = [
+    (
+        0.35 + 0.08 * (k % 5) / 4,
+        0.09 * ((k * 7) % 9 - 4) / 4,
+        math.pi + 0.07 * ((k * 5) % 7 - 3) / 3,
+    )
+    for k in range(24)
+]
+
+
+def _observations(env: DockForwardEnv, pose: tuple[float, float, float], n: int) -> np.ndarray:
+    """``n`` perceived states at one pose (independent perception noise draws)."""
+    rows = [env.reset(seed=s, options={"pose": pose})[0] for s in range(n)]
+    return np.asarray(rows, dtype=np.float64)
+
+
+def _statistics(model: AnalyticModel | None) -> tuple[float, float, float]:
+    """(mean d difference analytic - rendered over the approach poses (cm), ratio of the
+    frame-to-frame spread of d and of phi (analytic / rendered), pooled over the poses)."""
+    analytic = DockForwardEnv(perception="analytic", analytic_model=model)
+    rendered = DockForwardEnv(perception="rendered")
+    try:
+        d_diff, spread_a, spread_r = [], [], []
+        for pose in APPROACH:
+            a, r = _observations(analytic, pose, 60), _observations(rendered, pose, 60)
+            a, r = a[np.isfinite(a).all(axis=1)], r[np.isfinite(r).all(axis=1)]
+            assert len(a) > 40 and len(r) > 40, pose
+            d_diff.append(float(np.median(a[:, 0]) - np.median(r[:, 0])))
+            spread_a.append(a[:, :2].std(axis=0))
+            spread_r.append(r[:, :2].std(axis=0))
+        ratio = np.sqrt(np.mean(np.square(spread_a), axis=0) / np.mean(np.square(spread_r), axis=0))
+        return float(np.mean(d_diff)), float(ratio[0]), float(ratio[1])
+    finally:
+        analytic.close()
+        rendered.close()
+
+
+def test_surrogate_matches_the_camera_on_what_decides_an_episode() -> None:
+    """The guard of issue 22. What decided the closed loop was the frame-to-frame
+    spread of the perceived state (the old surrogate added the renderer's corner error
+    as fresh noise every frame: spread x1.4, forward success 0.55 instead of 0.88) and
+    the distance bias at the start range (the renderer draws ~20 px markers ~0.35 px
+    small: d +0.9 cm at 40 cm, 0.4 of a d bin). Both are checked over 24 approach
+    poses; the pre-issue-22 model fails the same check."""
+    bias, ratio_d, ratio_phi = _statistics(None)
+    assert abs(bias) < 0.4
+    assert 0.85 < ratio_d < 1.15
+    assert 0.85 < ratio_phi < 1.15
+    old_bias, old_d, old_phi = _statistics(OLD_MODEL)
+    assert old_bias < -0.6
+    assert old_d > 1.25 and old_phi > 1.25
 
 
 def test_rendered_and_analytic_agree_backward(rendered: RenderedPerception) -> None:
@@ -120,9 +158,12 @@ def test_detection_limits() -> None:
         ({"corner_px": -1.0}, "corner_px: must be a finite"),
         ({"p_marginal": 1.5}, "p_marginal: must be <= 1"),
         ({"min_side_px": 10.0, "sure_side_px": 8.0}, "sure_side_px: must be >= min_side_px"),
+        ({"size_bias_px": (0.0, math.nan)}, "size_bias_px: must be two finite numbers"),
+        ({"size_bias_px": (0.0,)}, "size_bias_px: must be two finite numbers"),
+        ({"size_bias_clip_px": (0.2, -0.2)}, "size_bias_clip_px: low > high"),
     ],
 )
-def test_bad_model_raises(kwargs: dict[str, float], match: str) -> None:
+def test_bad_model_raises(kwargs: dict[str, Any], match: str) -> None:
     with pytest.raises(EvaluationError, match=match):
         AnalyticModel(**kwargs)
 
@@ -138,3 +179,18 @@ def test_rendered_mode_is_capped_at_the_detectors_view_angle(
     assert 0 not in rendered.detect(pose, 0.0, None)
     assert rendered.max_view_deg == DETECTOR_MAX_VIEW_DEG
     assert drop_oblique(raw, pose, rendered.camera, 75.0).keys() == raw.keys()
+
+
+def test_size_bias_scales_the_quad_about_its_centre() -> None:
+    cam = CameraModel()
+    pose = (0.40, 0.0, math.pi)
+    plain = AnalyticPerception(cam, AnalyticModel(size_bias_px=(0.0, 0.0))).visible(pose, 0.0)
+    biased = AnalyticPerception(cam, AnalyticModel(size_bias_px=(-0.5, 0.0))).visible(pose, 0.0)
+    h = 0.5 * (
+        np.linalg.norm(plain[1][3] - plain[1][0]) + np.linalg.norm(plain[1][2] - plain[1][1])
+    )
+    hb = 0.5 * (
+        np.linalg.norm(biased[1][3] - biased[1][0]) + np.linalg.norm(biased[1][2] - biased[1][1])
+    )
+    assert hb - h == pytest.approx(-0.45)  # clipped at size_bias_clip_px[0]
+    np.testing.assert_allclose(biased[1].mean(axis=0), plain[1].mean(axis=0))

@@ -12,6 +12,7 @@ from dockrl.errors import PerceptionError
 from dockrl.evaluation.envs.docking.aruco import MarkerDetector, RenderedPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.markers import texture_image
+from dockrl.evaluation.envs.docking.perception import drop_oblique
 
 
 def test_detects_a_synthetic_marker_with_ordered_corners() -> None:
@@ -49,3 +50,31 @@ def test_rendered_perception_sees_the_station() -> None:
         assert perception.detect((0.40, 0.0, 0.0), 0.0, None) == {}
     finally:
         perception.close()
+
+
+def test_rendered_perception_skips_only_frames_without_a_marker() -> None:
+    """A frame is skipped only when no marker could be in it: rendering it anyway
+    detects nothing; a repeated (pose, pan) reuses the detections."""
+    perc = RenderedPerception(CameraModel())
+    try:
+        rng = np.random.default_rng(0)
+        skipped = 0
+        for _ in range(60):
+            pose = (float(rng.uniform(0.1, 0.6)), float(rng.uniform(-0.3, 0.3)), 0.0)
+            pose = (pose[0], pose[1], math.pi + float(rng.uniform(-1.2, 1.2)))
+            if perc.could_see(pose, 0.0):
+                continue
+            skipped += 1
+            raw = perc.detector.detect(perc.world.render(pose, 0.0))
+            assert drop_oblique(raw, pose, perc.camera, perc.max_view_deg) == {}
+            assert perc.detect(pose, 0.0, None) == {}
+            assert perc.last_image is None
+        assert skipped > 5
+        pose = (0.40, 0.0, math.pi)
+        frames = perc.frames
+        first = perc.detect(pose, 0.0, None)
+        again = perc.detect(pose, 0.0, None)
+        assert perc.frames == frames + 1 and sorted(first) == sorted(again) == [0, 1, 2]
+        assert all(np.array_equal(first[k], again[k]) for k in first)
+    finally:
+        perc.close()
