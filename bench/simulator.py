@@ -7,11 +7,18 @@ Measures in one run (same machine load):
 * ``detect``: ArUco detection calls/s on those frames;
 * ``env_rendered`` / ``env_analytic``: ``DockForwardEnv.step`` calls/s with
   each perception mode (random actions, auto-reset);
+* ``episodes_<task>_<mode>``: whole tele-operated episodes per second (the
+  expert with 10 % suboptimal keys, the same ``--episodes`` seeds in every
+  mode), rendered also with ``--workers`` processes (the executor the
+  evaluation uses); per task and mode also the frames actually rendered per
+  step (the rendered mode skips frames that cannot contain a marker and
+  repeated poses);
 
 and prints each as a ratio to ``render_empty`` plus the analytic/rendered
 speed-up. Last line: one JSON object with all figures.
 
-    .venv/bin/python bench/simulator.py [--frames 200] [--size 320x240]
+    .venv/bin/python bench/simulator.py [--frames 200] [--size 320x240] \
+        [--episodes 20] [--workers 2]
 """
 
 from __future__ import annotations
@@ -31,10 +38,55 @@ def _rate(fn: object, n: int) -> float:
     return n / (time.perf_counter() - t0)
 
 
+def episode(item: tuple[str, str, int]) -> tuple[int, int, int]:
+    """One expert episode: (steps, frames rendered, frames skipped)."""
+    from dockrl.evaluation.envs.docking.envs import DockBackwardEnv, DockForwardEnv
+    from dockrl.evaluation.envs.docking.scenario import BACKWARD, FORWARD
+    from dockrl.evaluation.envs.docking.teleop import ExpertOperator, teleoperate
+
+    task, mode, seed = item
+    cls, scenario = (DockForwardEnv, FORWARD) if task == "forward" else (DockBackwardEnv, BACKWARD)
+    env = cls(perception=mode)
+    try:
+        ep = teleoperate(env, ExpertOperator(scenario), seed=seed)
+        perc = env._perception
+        return ep.steps, getattr(perc, "frames", 0), getattr(perc, "skipped", 0)
+    finally:
+        env.close()
+
+
+def episode_rates(n: int, workers: int) -> dict[str, float]:
+    """Episodes/s per task and mode (rendered also on ``workers`` processes)."""
+    from dockrl.executors import make_executor
+
+    out: dict[str, float] = {}
+    for task in ("forward", "backward"):
+        runs = [("analytic", 1), ("rendered", 1)]
+        if workers > 1:
+            runs.append(("rendered", workers))
+        for mode, w in runs:
+            items = [(task, mode, seed) for seed in range(n)]
+            with make_executor("local", workers=w) as ex:
+                if w > 1:
+                    ex.map(episode, items[:w])  # start the pool outside the timing
+                t0 = time.perf_counter()
+                res = ex.map(episode, items)
+                elapsed = time.perf_counter() - t0
+            key = f"episodes_{task}_{mode}" + (f"_x{w}" if w > 1 else "")
+            out[key] = n / elapsed
+            steps = sum(r[0] for r in res)
+            if mode == "rendered" and w == 1:
+                out[f"frames_per_step_{task}"] = sum(r[1] for r in res) / max(steps, 1)
+                out[f"skipped_per_step_{task}"] = sum(r[2] for r in res) / max(steps, 1)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=200)
     ap.add_argument("--size", default="320x240")
+    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     w, h = (int(v) for v in args.size.split("x"))
 
@@ -90,9 +142,17 @@ def main() -> None:
 
     figures["env_rendered"] = env_rate("rendered", args.frames)
     figures["env_analytic"] = env_rate("analytic", args.frames * 20)
+    episodes = episode_rates(args.episodes, args.workers)
     base = figures["render_empty"]
     for k, v in figures.items():
         print(f"{k:14s} {v:10.1f} /s   ratio to render_empty {v / base:6.2f}")
+    for k, v in episodes.items():
+        unit = "" if k.startswith(("frames", "skipped")) else " /s"
+        print(f"{k:30s} {v:10.2f}{unit}")
+    for task in ("forward", "backward"):
+        a, r = episodes[f"episodes_{task}_analytic"], episodes[f"episodes_{task}_rendered"]
+        print(f"{task} episodes: analytic / rendered {a / r:.1f}x")
+    figures.update(episodes)
     speedup = figures["env_analytic"] / figures["env_rendered"]
     print(f"analytic / rendered env speed-up: {speedup:.1f}x")
     world.close()
