@@ -90,6 +90,11 @@ class AnalyticModel:
             raise EvaluationError(msg)
 
 
+#: Pure geometry: no corner noise, no apparent-size bias (the envs' exact perception,
+#: ``perception_noise=False`` without an ``analytic_model``).
+EXACT_MODEL = AnalyticModel(corner_px=0.0, size_bias_px=(0.0, 0.0))
+
+
 class AnalyticPerception:
     """Detections by projecting the markers' corners (no pybullet, no OpenCV).
 

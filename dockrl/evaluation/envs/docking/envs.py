@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.errors import EvaluationError
-from dockrl.evaluation.envs.docking.analytic import AnalyticModel, AnalyticPerception
+from dockrl.evaluation.envs.docking.analytic import EXACT_MODEL, AnalyticModel, AnalyticPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.perception import (
     BACKWARD_NAMES,
@@ -124,8 +124,9 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
 
     ``noise`` / ``perception_noise``: None or True = the defaults, False = none,
     a dict overrides fields. ``perception_noise=False`` (without an explicit
-    ``analytic_model``) also makes the analytic perception exact (no fitted
-    renderer noise); the rendered mode keeps its own pixel aliasing.
+    ``analytic_model``) also makes the analytic perception exact (pure
+    geometry: no fitted renderer size bias); the rendered mode keeps its own
+    pixel aliasing.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012
@@ -177,10 +178,10 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         self.render_mode = render_mode
         self.record_images = record_images
         # perception_noise=False without an explicit analytic model: exact analytic
-        # perception (no fitted corner noise, deterministic marginal detections)
+        # perception (pure geometry: no size bias, deterministic marginal detections)
         self._exact = perception_noise is False and analytic_model is None
         if self._exact:
-            analytic_model = AnalyticModel(corner_px=0.0)
+            analytic_model = EXACT_MODEL
         self._perception = PERCEPTION_MODES[perception](self.camera, analytic_model)
         self._analytic = AnalyticPerception(self.camera, analytic_model)
         self._world: Any = None

@@ -11,13 +11,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dockrl.errors import EvaluationError
-from dockrl.evaluation.envs.docking.analytic import AnalyticModel
+from dockrl.evaluation.envs.docking.analytic import EXACT_MODEL, AnalyticModel
 from dockrl.evaluation.envs.docking.envs import DockBackwardEnv, DockEnv, DockForwardEnv, parse_pose
 from dockrl.evaluation.envs.docking.perception import ABSENT_SENTINEL, to_nan
 from dockrl.evaluation.envs.docking.robot import ACTIONS
 from dockrl.evaluation.envs.docking.scenario import BACKWARD, FORWARD, MARKER_HALF_SPACING
 
-EXACT = {"noise": False, "perception_noise": False, "analytic_model": AnalyticModel(corner_px=0.0)}
+EXACT = {"noise": False, "perception_noise": False, "analytic_model": EXACT_MODEL}
 
 
 @pytest.mark.parametrize("cls", [DockForwardEnv, DockBackwardEnv])
@@ -413,7 +413,8 @@ def test_perception_noise_false_is_exact_in_analytic_mode() -> None:
     assert all(np.array_equal(a[0], x) for x in a)
     exact = DockForwardEnv(**EXACT).reset(options={"pose": (0.30, 0.02, math.pi)})[0]
     np.testing.assert_array_equal(a[0], exact)
-    # the fitted renderer noise stays when the model is given explicitly
-    env = DockForwardEnv(noise=False, perception_noise=False, analytic_model=AnalyticModel())
+    # an explicitly given model keeps its own corner noise
+    noisy = AnalyticModel(corner_px=0.5)
+    env = DockForwardEnv(noise=False, perception_noise=False, analytic_model=noisy)
     b = [env.reset(seed=s, options={"pose": (0.30, 0.02, math.pi)})[0] for s in range(5)]
     assert len({x.tobytes() for x in b}) == 5
