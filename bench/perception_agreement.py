@@ -7,7 +7,12 @@ policy is evaluated in *both* perception modes on the same test seeds, hence
 the same start poses and the same actuation-noise streams. Per table and
 arm it prints each mode's success and false-positive rate over all seeds
 and the paired difference (analytic - rendered, per start) with its 95 %
-interval (normal approximation on the per-start differences). Last line:
+interval (normal approximation on the per-start differences).
+``--modes`` adds ``analytic-old``: the surrogate before issue 22 (0.5 px
+fresh corner noise per frame, no size bias) on the same policies and starts;
+``--pool FILE`` summarises the per-seed lines of ``--jsonl`` files (a mode
+measured in a separate run of the same table and seed is merged in: the
+demonstrations and policies are a pure function of the seed). Last line:
 one JSON object::
 
     {"table3": {"gaussian": {"analytic": 0.9, "rendered": 0.88, "diff": 0.02,
@@ -30,10 +35,24 @@ from typing import Any
 
 import numpy as np
 
+from dockrl.evaluation.envs.docking.analytic import AnalyticModel
+from dockrl.evaluation.rollouts import evaluate_policy
 from dockrl.experiments.table23 import ARMS, PROTOCOLS, reproduce_docking
-from dockrl.pipeline.stages.evaluate import evaluate
+from dockrl.pipeline.stages.evaluate import evaluate, load_policy
 
 MODES = ("analytic", "rendered")
+#: the surrogate before issue 22
+OLD_MODEL = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0))
+ALL_MODES = (*MODES, "analytic-old")
+
+
+def outcomes(policy_dir: Path, env: str, n: int, seed: int, mode: str, workers: int) -> Any:
+    """The evaluated episodes of one policy in one perception mode."""
+    if mode == "analytic-old":
+        kwargs = {"perception": "analytic", "analytic_model": OLD_MODEL}
+        return evaluate_policy(load_policy(policy_dir), env, n, seed=seed, env_kwargs=kwargs)
+    w = workers if mode == "rendered" else 1
+    return evaluate(policy_dir, env, n, seed=seed, workers=w, perception=mode).result
 
 
 def test_seed(seed: int) -> int:
@@ -41,7 +60,9 @@ def test_seed(seed: int) -> int:
     return int(np.random.SeedSequence(seed).spawn(3)[2].generate_state(1)[0])
 
 
-def one_seed(table: str, seed: int, n: int, workers: int, demo_mode: str) -> dict[str, Any]:
+def one_seed(
+    table: str, seed: int, n: int, workers: int, demo_mode: str, modes: list[str]
+) -> dict[str, Any]:
     """Outcome lists per arm and mode for one table and seed."""
     proto = PROTOCOLS[table]
     t0 = time.perf_counter()
@@ -51,13 +72,10 @@ def one_seed(table: str, seed: int, n: int, workers: int, demo_mode: str) -> dic
         reproduce_docking(table, test_trials=1, seed=seed, perception=demo_mode, workdir=root)
         for arm in ARMS:
             out[arm] = {}
-            for mode in MODES:
-                res = evaluate(
-                    root / f"policy-{arm}", proto.env, n, seed=test_seed(seed),
-                    workers=workers if mode == "rendered" else 1, perception=mode,
-                )  # fmt: skip
-                out[arm][mode] = [rec.outcome for rec in res.result.episodes]
-                out[arm][f"{mode}_starts"] = [rec.start for rec in res.result.episodes]
+            for mode in modes:
+                res = outcomes(root / f"policy-{arm}", proto.env, n, test_seed(seed), mode, workers)
+                out[arm][mode] = [rec.outcome for rec in res.episodes]
+                out[arm][f"{mode}_starts"] = [rec.start for rec in res.episodes]
     out["seconds"] = round(time.perf_counter() - t0, 1)
     return out
 
@@ -71,20 +89,45 @@ def paired(a: list[float], b: list[float]) -> tuple[float, float, float]:
 
 
 def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
-    """Per arm: each mode's rates and the paired differences."""
+    """Per arm: each mode's rates and the paired differences to ``rendered``."""
     out: dict[str, Any] = {}
     for arm in ARMS:
-        outcomes = {m: [o for r in runs for o in r[arm][m]] for m in MODES}
-        row: dict[str, Any] = {"episodes": len(outcomes["analytic"])}
+        have = [m for m in ALL_MODES if all(m in r[arm] for r in runs)]
+        eps = {m: [o for r in runs for o in r[arm][m]] for m in have}
+        row: dict[str, Any] = {"episodes": len(eps["rendered"]) if "rendered" in eps else 0}
         for key, label in (("success", ""), ("false_positive", "fp_")):
-            hits = {m: [float(o == key) for o in outcomes[m]] for m in MODES}
-            for m in MODES:
+            hits = {m: [float(o == key) for o in eps[m]] for m in have}
+            for m in have:
                 row[f"{label}{m}"] = round(float(np.mean(hits[m])), 4)
-            diff, lo, hi = paired(hits["analytic"], hits["rendered"])
-            row[f"{label}diff"] = round(diff, 4)
-            row[f"{label}diff_ci"] = [round(lo, 4), round(hi, 4)]
+            for m in [m for m in have if m != "rendered" and "rendered" in have]:
+                diff, lo, hi = paired(hits[m], hits["rendered"])
+                tag = "" if m == "analytic" else "old_"
+                row[f"{label}{tag}diff"] = round(diff, 4)
+                row[f"{label}{tag}diff_ci"] = [round(lo, 4), round(hi, 4)]
         out[arm] = row
     return out
+
+
+def merged(stored: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One run per (table, seed), the modes of all its lines merged."""
+    by_key: dict[tuple[str, int], dict[str, Any]] = {}
+    for r in stored:
+        run = by_key.setdefault((r["table"], r["seed"]), {"table": r["table"], "seed": r["seed"]})
+        for arm in ARMS:
+            run.setdefault(arm, {}).update(r[arm])
+    return list(by_key.values())
+
+
+def show(table: str, arm: str, r: dict[str, Any]) -> None:
+    """One line per measure: each mode's rate, the paired differences to rendered."""
+    for label, name in (("", "success"), ("fp_", "false pos.")):
+        cells = [f"{m} {r[label + m]:.3f}" for m in ALL_MODES if label + m in r]
+        for tag, who in (("", "analytic"), ("old_", "analytic-old")):
+            key = f"{label}{tag}diff"
+            if key in r:
+                lo, hi = r[key + "_ci"]
+                cells.append(f"{who} - rendered {r[key]:+.3f} [{lo:+.3f}, {hi:+.3f}]")
+        print(f"{table} {arm:>8} {name} ({r['episodes']} paired starts): " + "; ".join(cells))
 
 
 def main() -> None:
@@ -94,6 +137,7 @@ def main() -> None:
     ap.add_argument("--test-trials", type=int, default=200)
     ap.add_argument("--workers", type=int, default=1, help="processes for rendered episodes")
     ap.add_argument("--demo-perception", choices=MODES, default="analytic")
+    ap.add_argument("--modes", nargs="+", choices=ALL_MODES, default=list(MODES))
     ap.add_argument("--jsonl", type=Path, default=None, help="append each seed's outcomes here")
     ap.add_argument(
         "--pool", type=Path, default=None, help="only summarise the runs of a --jsonl file"
@@ -104,7 +148,7 @@ def main() -> None:
     stored: list[dict[str, Any]] = []
     if args.pool is not None:
         lines = args.pool.read_text(encoding="utf-8").splitlines()
-        stored = [json.loads(line) for line in lines if line.strip()]
+        stored = merged([json.loads(line) for line in lines if line.strip()])
         args.tables = sorted({r["table"] for r in stored}, reverse=True)
         args.seeds = sorted({r["seed"] for r in stored})
         args.test_trials = sorted({len(r[ARMS[0]]["analytic"]) for r in stored})
@@ -114,36 +158,32 @@ def main() -> None:
             if args.pool is not None:
                 runs += [r for r in stored if r["table"] == table and r["seed"] == seed]
                 continue
-            run = one_seed(table, seed, args.test_trials, args.workers, args.demo_perception)
-            same = all(run[a]["analytic_starts"] == run[a]["rendered_starts"] for a in ARMS)
+            run = one_seed(
+                table, seed, args.test_trials, args.workers, args.demo_perception, args.modes
+            )
+            first = args.modes[0]
+            same = all(
+                run[a][f"{m}_starts"] == run[a][f"{first}_starts"] for a in ARMS for m in args.modes
+            )
             if not same:
                 raise SystemExit(f"{table} seed {seed}: the two modes started from different poses")
             runs.append(run)
             cells = "; ".join(
-                f"{arm} ok a/r {run[arm]['analytic'].count('success')}/"
-                f"{run[arm]['rendered'].count('success')} fp a/r "
-                f"{run[arm]['analytic'].count('false_positive')}/"
-                f"{run[arm]['rendered'].count('false_positive')}"
+                f"{arm} {m} ok {run[arm][m].count('success')} fp "
+                f"{run[arm][m].count('false_positive')}"
                 for arm in ARMS
+                for m in args.modes
             )
             print(f"{table} seed {seed} ({run['seconds']} s): {cells}", flush=True)
             if args.jsonl is not None:
                 slim = {k: v for k, v in run.items() if k not in ARMS}
                 slim["demo_perception"] = args.demo_perception
-                slim.update({a: {m: run[a][m] for m in MODES} for a in ARMS})
+                slim.update({a: {m: run[a][m] for m in args.modes} for a in ARMS})
                 with args.jsonl.open("a", encoding="utf-8") as fh:
                     fh.write(json.dumps(slim) + "\n")
         summary[table] = summarise(runs)
         for arm in ARMS:
-            r = summary[table][arm]
-            print(
-                f"{table} {arm:>8} ({r['episodes']} paired starts): success analytic "
-                f"{r['analytic']:.3f} rendered {r['rendered']:.3f} diff {r['diff']:+.3f} "
-                f"[{r['diff_ci'][0]:+.3f}, {r['diff_ci'][1]:+.3f}]; false pos. analytic "
-                f"{r['fp_analytic']:.3f} rendered {r['fp_rendered']:.3f} diff {r['fp_diff']:+.3f} "
-                f"[{r['fp_diff_ci'][0]:+.3f}, {r['fp_diff_ci'][1]:+.3f}]",
-                flush=True,
-            )
+            show(table, arm, summary[table][arm])
     summary["protocol"] = {
         "seeds": args.seeds,
         "test_trials": args.test_trials,

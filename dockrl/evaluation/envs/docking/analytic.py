@@ -20,20 +20,24 @@ detector (see docs/simulator.md for how it was fitted):
   detected quad is scaled about its centre so that its apparent height
   changes by ``size_bias_px[0] + size_bias_px[1] * h`` px (h its projected
   height at 320 px width), clipped to ``size_bias_clip_px`` -- about -0.35 px
-  at 40 cm (h ≈ 20 px), 0 at h ≈ 40 px; a deterministic function of the pose,
-  as the renderer's error is;
-* ``corner_px`` (default 0): optional Gaussian noise per detected corner and
-  frame. The rendered pipeline's remaining corner error (σ ≈ 0.45 px) is
-  aliasing: a fixed function of the pose, not frame-to-frame noise, so the
-  default adds none -- the real robot's frame-to-frame noise is
+  at 40 cm (h ≈ 20 px), 0 at h ≈ 40 px;
+* the rendered corners' remaining error is aliasing: σ ≈ ``aliasing_px`` per
+  corner, a *fixed function of the pose* (the same pose renders the same
+  image) that is uncorrelated between the poses of consecutive steps (lag-1
+  correlation 0.07 for d and 0.11 for phi along expert rollouts). The model
+  draws it from a generator seeded by the pose, the pan and the marker id:
+  the same at a repeated pose (a failed step that stood still), independent
+  between steps, deterministic (``visible`` includes it);
+* ``corner_px`` (default 0): optional extra Gaussian noise per corner and
+  frame. The real robot's frame-to-frame noise is
   :class:`~dockrl.evaluation.envs.docking.perception.PerceptionNoise`, which
-  both modes carry. (Until issue 22 the default was 0.5 px per frame on top
-  of ``PerceptionNoise``: forward docking through the surrogate lost a third
-  of its closed-loop successes; see docs/simulator.md.)
+  both modes carry on top of their detections. (Until issue 22 the model was
+  ``corner_px=0.5`` fresh per frame and no size bias; see docs/simulator.md.)
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, fields
 
@@ -61,6 +65,8 @@ class AnalyticModel:
     size_bias_px: tuple[float, float] = (-0.62, 0.0148)
     #: clip of that change (px)
     size_bias_clip_px: tuple[float, float] = (-0.45, 0.15)
+    #: σ (px at 320 px width) of the per-pose corner aliasing
+    aliasing_px: float = 0.45
 
     def __post_init__(self) -> None:
         pairs = ("size_bias_px", "size_bias_clip_px")
@@ -92,7 +98,7 @@ class AnalyticModel:
 
 #: Pure geometry: no corner noise, no apparent-size bias (the envs' exact perception,
 #: ``perception_noise=False`` without an ``analytic_model``).
-EXACT_MODEL = AnalyticModel(corner_px=0.0, size_bias_px=(0.0, 0.0))
+EXACT_MODEL = AnalyticModel(corner_px=0.0, size_bias_px=(0.0, 0.0), aliasing_px=0.0)
 
 
 class AnalyticPerception:
@@ -151,7 +157,22 @@ class AnalyticPerception:
                         continue
                 elif rng.random() >= model.p_marginal:
                     continue
-            out[self._ids[k]] = self._biased(px[k], float(height[k]))
+            out[self._ids[k]] = self._aliased(
+                self._biased(px[k], float(height[k])), pose, pan, self._ids[k]
+            )
+        return out
+
+    def _aliased(
+        self, quad: NDArray[np.float64], pose: Pose, pan: float, marker_id: int
+    ) -> NDArray[np.float64]:
+        """``quad`` plus the renderer's per-pose aliasing (a function of the pose)."""
+        sigma = self.model.aliasing_px * self.camera.width / 320.0
+        if sigma == 0:
+            return quad
+        key = np.array([*pose, pan], dtype=np.float64).tobytes() + bytes([marker_id & 0xFF])
+        seed = np.frombuffer(hashlib.blake2b(key, digest_size=16).digest(), dtype=np.uint32)
+        offsets = np.random.default_rng(seed).standard_normal(quad.shape)
+        out: NDArray[np.float64] = quad + sigma * offsets
         return out
 
     def _biased(self, quad: NDArray[np.float64], height: float) -> NDArray[np.float64]:

@@ -9,19 +9,23 @@ import numpy as np
 import pytest
 
 from dockrl.errors import EvaluationError
-from dockrl.evaluation.envs.docking.analytic import AnalyticModel, AnalyticPerception
+from dockrl.evaluation.envs.docking.analytic import (
+    EXACT_MODEL,
+    AnalyticModel,
+    AnalyticPerception,
+)
 from dockrl.evaluation.envs.docking.aruco import RenderedPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
-from dockrl.evaluation.envs.docking.envs import DockForwardEnv
 from dockrl.evaluation.envs.docking.perception import (
     DETECTOR_MAX_VIEW_DEG,
     HEAD_PAN_LIMIT,
     backward_state,
     drop_oblique,
+    forward_state,
     markers_bearing,
     view_angle_deg,
 )
-from dockrl.evaluation.envs.docking.scenario import MARKERS
+from dockrl.evaluation.envs.docking.scenario import FORWARD, MARKERS
 
 #: forward poses (head fixed) and backward poses (head tracking) within the tasks' workspaces
 FORWARD_POSES = [
@@ -47,62 +51,61 @@ def rendered() -> RenderedPerception:
     r.close()
 
 
-#: the pre-issue-22 surrogate: the renderer's corner error as fresh noise every
-#: frame (on top of the real robot's PerceptionNoise), no apparent-size bias
-OLD_MODEL = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0))
+#: the pre-issue-22 surrogate: fresh 0.5 px corner noise every frame, no size bias
+OLD_MODEL = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0)
+#: the first issue-22 attempt: size bias, but no aliasing (too clean along a rollout)
+NO_ALIASING = AnalyticModel(aliasing_px=0.0)
 
-#: forward approach poses at the start range (35-43 cm), where most of an episode is spent
-APPROACH = [
-    (
-        0.35 + 0.08 * (k % 5) / 4,
-        0.09 * ((k * 7) % 9 - 4) / 4,
-        math.pi + 0.07 * ((k * 5) % 7 - 3) / 3,
-    )
-    for k in range(24)
-]
+#: 64 forward start poses (the test starts' distribution: 37-43 cm, ±15° off the
+#: normal, facing the markers ±5°), where an episode spends most of its steps
+APPROACH = [FORWARD.sample_start(np.random.default_rng(k)) for k in range(64)]
 
 
-def _observations(env: DockForwardEnv, pose: tuple[float, float, float], n: int) -> np.ndarray:
-    """``n`` perceived states at one pose (independent perception noise draws)."""
-    rows = [env.reset(seed=s, options={"pose": pose})[0] for s in range(n)]
-    return np.asarray(rows, dtype=np.float64)
+def _errors(perception: AnalyticPerception | RenderedPerception) -> np.ndarray:
+    """(d, phi) minus the exact geometry's at every approach pose (noise-free frames)."""
+    cam = perception.camera
+    exact = AnalyticPerception(cam, EXACT_MODEL)
+    rng = np.random.default_rng(0)
+    rows = []
+    for pose in APPROACH:
+        s = forward_state(perception.detect(pose, 0.0, rng), cam)
+        x = forward_state(exact.visible(pose, 0.0), cam)
+        assert s is not None and x is not None, pose
+        rows.append((s - x)[:2])
+    return np.array(rows)
 
 
-def _statistics(model: AnalyticModel | None) -> tuple[float, float, float]:
-    """(mean d difference analytic - rendered over the approach poses (cm), ratio of the
-    frame-to-frame spread of d and of phi (analytic / rendered), pooled over the poses)."""
-    analytic = DockForwardEnv(perception="analytic", analytic_model=model)
-    rendered = DockForwardEnv(perception="rendered")
-    try:
-        d_diff, spread_a, spread_r = [], [], []
-        for pose in APPROACH:
-            a, r = _observations(analytic, pose, 60), _observations(rendered, pose, 60)
-            a, r = a[np.isfinite(a).all(axis=1)], r[np.isfinite(r).all(axis=1)]
-            assert len(a) > 40 and len(r) > 40, pose
-            d_diff.append(float(np.median(a[:, 0]) - np.median(r[:, 0])))
-            spread_a.append(a[:, :2].std(axis=0))
-            spread_r.append(r[:, :2].std(axis=0))
-        ratio = np.sqrt(np.mean(np.square(spread_a), axis=0) / np.mean(np.square(spread_r), axis=0))
-        return float(np.mean(d_diff)), float(ratio[0]), float(ratio[1])
-    finally:
-        analytic.close()
-        rendered.close()
+def _agrees(model: AnalyticModel, rendered_err: np.ndarray) -> bool:
+    err = _errors(AnalyticPerception(CameraModel(), model))
+    bias_ok = abs(err[:, 0].mean() - rendered_err[:, 0].mean()) < 0.3
+    ratio = err.std(axis=0) / rendered_err.std(axis=0)
+    return bool(bias_ok and np.all((ratio > 0.75) & (ratio < 1.33)))
 
 
-def test_surrogate_matches_the_camera_on_what_decides_an_episode() -> None:
-    """The guard of issue 22. What decided the closed loop was the frame-to-frame
-    spread of the perceived state (the old surrogate added the renderer's corner error
-    as fresh noise every frame: spread x1.4, forward success 0.55 instead of 0.88) and
-    the distance bias at the start range (the renderer draws ~20 px markers ~0.35 px
-    small: d +0.9 cm at 40 cm, 0.4 of a d bin). Both are checked over 24 approach
-    poses; the pre-issue-22 model fails the same check."""
-    bias, ratio_d, ratio_phi = _statistics(None)
-    assert abs(bias) < 0.4
-    assert 0.85 < ratio_d < 1.15
-    assert 0.85 < ratio_phi < 1.15
-    old_bias, old_d, old_phi = _statistics(OLD_MODEL)
-    assert old_bias < -0.6
-    assert old_d > 1.25 and old_phi > 1.25
+def test_surrogate_matches_the_camera_on_what_decides_an_episode(
+    rendered: RenderedPerception,
+) -> None:
+    """The guard of issue 22: the state error each mode makes along the approach (the
+    start range, where the distance bins are decided) -- its bias in d and its spread
+    over distinct poses in d and phi, which a rollout meets as step-to-step noise. The
+    renderer's error is a bias (~20 px markers drawn ~0.35 px small: d +0.7 cm at
+    40 cm) plus aliasing (σ ≈ 1.2 cm in phi there); the pre-issue-22 model lacked the
+    bias, the first fix lacked the aliasing: both fail the same check."""
+    rendered_err = _errors(rendered)
+    assert rendered_err[:, 0].mean() > 0.4  # the renderer's bias is there to be matched
+    assert _agrees(AnalyticModel(), rendered_err)
+    assert not _agrees(OLD_MODEL, rendered_err)
+    assert not _agrees(NO_ALIASING, rendered_err)
+
+
+def test_aliasing_is_a_function_of_the_pose() -> None:
+    p = AnalyticPerception(CameraModel())
+    pose = (0.40, 0.02, math.pi)
+    a, b = p.detect(pose, 0.0, None), p.detect(pose, 0.0, np.random.default_rng(3))
+    assert all(np.array_equal(a[k], b[k]) for k in a)  # the same pose, the same frame
+    c = p.detect((0.40, 0.02 + 1e-4, math.pi), 0.0, None)
+    moved = np.concatenate([c[k] - a[k] for k in a]).ravel()
+    assert np.std(moved) > 0.2  # a different pose aliases anew
 
 
 def test_rendered_and_analytic_agree_backward(rendered: RenderedPerception) -> None:
@@ -184,8 +187,12 @@ def test_rendered_mode_is_capped_at_the_detectors_view_angle(
 def test_size_bias_scales_the_quad_about_its_centre() -> None:
     cam = CameraModel()
     pose = (0.40, 0.0, math.pi)
-    plain = AnalyticPerception(cam, AnalyticModel(size_bias_px=(0.0, 0.0))).visible(pose, 0.0)
-    biased = AnalyticPerception(cam, AnalyticModel(size_bias_px=(-0.5, 0.0))).visible(pose, 0.0)
+    plain = AnalyticPerception(
+        cam, AnalyticModel(size_bias_px=(0.0, 0.0), aliasing_px=0.0)
+    ).visible(pose, 0.0)
+    biased = AnalyticPerception(
+        cam, AnalyticModel(size_bias_px=(-0.5, 0.0), aliasing_px=0.0)
+    ).visible(pose, 0.0)
     h = 0.5 * (
         np.linalg.norm(plain[1][3] - plain[1][0]) + np.linalg.norm(plain[1][2] - plain[1][1])
     )
