@@ -13,9 +13,13 @@ at the image's side edges) it prints
 
 * the detection rate of each small marker and the rate of the "not
   detected" state (noise-free);
+* per state variable the error of each mode's own perception (rendered:
+  the frame; analytic: its model, before the common noise) against the exact
+  geometry: mean and spread over the poses (``error_<mode>``) -- what a
+  rollout meets step by step, as consecutive poses differ;
 * per state variable the bias (median per pose, model - rendered, averaged)
-  and the frame-to-frame spread of each mode (σ over the draws, RMS over the
-  poses);
+  and the frame-to-frame spread of each mode at a fixed pose (σ over the
+  draws, RMS over the poses);
 * the goal-test hit rate at poses whose true pose is docked (noisy draws).
 
 Last line: one JSON object.
@@ -34,7 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.evaluation.envs.docking.analytic import AnalyticModel, AnalyticPerception
+from dockrl.evaluation.envs.docking.analytic import EXACT_MODEL, AnalyticModel, AnalyticPerception
 from dockrl.evaluation.envs.docking.aruco import RenderedPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.envs import DockBackwardEnv, DockForwardEnv
@@ -60,7 +64,8 @@ TASKS: dict[str, Any] = {
     "forward": (DockForwardEnv, FORWARD),
     "backward": (DockBackwardEnv, BACKWARD),
 }
-OLD = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0))
+OLD = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0)
+EXACT = AnalyticPerception(CameraModel(), EXACT_MODEL)
 PoseRow = tuple[tuple[float, float, float], float]
 
 
@@ -124,7 +129,11 @@ def per_pose(task: str, percs: dict[str, Perception], pose: PoseRow, n: int, rng
         "new": percs["new"].visible(pose[0], pose[1]),  # type: ignore[attr-defined]
     }
     noisy = {k: draws(task, p, pose, n, rng) for k, p in percs.items()}
-    return clean, noisy
+    cam = percs["rendered"].camera
+    exact = state(task, EXACT.visible(pose[0], pose[1]), cam, pose[1])
+    own = {**clean, "old": percs["old"].detect(pose[0], pose[1], rng)}
+    errors = {k: state(task, d, cam, pose[1]) - exact for k, d in own.items()}
+    return clean, noisy, errors
 
 
 def summarise(task: str, acc: dict[str, Any]) -> dict[str, Any]:
@@ -138,6 +147,13 @@ def summarise(task: str, acc: dict[str, Any]) -> dict[str, Any]:
             n: round(float(np.nanmean(d[:, i])), 3) for i, n in enumerate(names)
         }
     for mode in ("rendered", "old", "new"):
+        e = np.array(acc["error"][mode])
+        e = e[np.isfinite(e[:, :2]).all(axis=1)]
+        row[f"error_{mode}"] = {
+            n: [round(float(e[:, i].mean()), 3), round(float(e[:, i].std()), 3)]
+            for i, n in enumerate(names)
+            if len(e)
+        }
         s = np.array(acc["spread"][mode])
         row[f"spread_{mode}"] = {
             n: round(float(np.sqrt(np.nanmean(s[:, i] ** 2))), 3) for i, n in enumerate(names)
@@ -153,7 +169,7 @@ def run_task(task: str, args: argparse.Namespace, percs: dict[str, Perception]) 
     rng = np.random.default_rng(args.seed)
     accs: dict[str, Any] = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
     for pose in rollout_poses(task, args.episodes, args.seed):
-        clean, noisy = per_pose(task, percs, pose, args.draws, rng)
+        clean, noisy, errors = per_pose(task, percs, pose, args.draws, rng)
         med = {k: np.nanmedian(v, axis=0) for k, v in noisy.items()}
         for reg in regions(pose[0], pose[1], cam):
             a = accs[reg]
@@ -163,6 +179,8 @@ def run_task(task: str, args: argparse.Namespace, percs: dict[str, Perception]) 
                 a["lost"][mode].append(bool(np.isnan(state(task, det, cam, pose[1])[:2]).all()))
             for model in ("old", "new"):
                 a["bias"][model].append(med[model] - med["rendered"])
+            for mode, e in errors.items():
+                a["error"][mode].append(e)
             for mode, v in noisy.items():
                 ok = v[np.isfinite(v[:, :2]).all(axis=1)]
                 a["spread"][mode].append(ok.std(axis=0) if len(ok) > 2 else np.full(3, np.nan))
@@ -175,6 +193,9 @@ def show(task: str, out: dict[str, Any]) -> None:
     for reg, r in out.items():
         print(f"-- {task} {reg}: {r['poses']} poses")
         print(f"   detected left {r['det_left']} right {r['det_right']}; not-detected {r['lost']}")
+        for key in ("error_rendered", "error_old", "error_new"):
+            cells = "  ".join(f"{n} {m:+.3f}±{sd:.3f}" for n, (m, sd) in r[key].items())
+            print(f"   {key:16s} {cells}")
         for key in ("bias_old", "bias_new", "spread_rendered", "spread_old", "spread_new"):
             print(f"   {key:16s} " + "  ".join(f"{n} {v:+.3f}" for n, v in r[key].items()))
         print(f"   goal-test hits at docked poses (noisy draws): {r['goal_hits']}")
