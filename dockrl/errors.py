@@ -28,6 +28,11 @@ class DatasetConsistencyError(DatasetError):
     """The dataset's metadata disagrees with its files (totals, rows, paths)."""
 
 
+class DatasetIntegrityError(DatasetError):
+    """A dataset file differs from the size / SHA-256 recorded when it was written,
+    or a parquet page fails its checksum (bit rot, a bad copy, an edit)."""
+
+
 class FeatureError(DatasetError):
     """A frame or feature does not match the declared features."""
 
@@ -44,6 +49,10 @@ class OutputExistsError(DockrlError):
     """A stage's output already exists and is not empty (and overwrite was not asked for)."""
 
 
+class OutputOverlapError(OutputExistsError):
+    """An output would replace an input, the hub, the current directory, ``/`` or home."""
+
+
 class SourceError(DockrlError):
     """An input recording (MCAP, ROS 1 or ROS 2 bag) cannot be read."""
 
@@ -58,6 +67,10 @@ class BagFormatError(SourceError):
 
 class EncodingError(SourceError):
     """A message encoding, schema or image encoding that dockrl cannot decode."""
+
+
+class LimitError(SourceError):
+    """A recording declares a size over a cap (chunk, image): refused before allocating."""
 
 
 class TopicMapError(SourceError):
@@ -108,6 +121,10 @@ class PerceptionError(EvaluationError):
 
 class ReportError(EvaluationError):
     """A report (tables, figures) is malformed or cannot be written."""
+
+
+class TaskFileError(EvaluationError):
+    """A task file (docs/tasks.md) is invalid, or its env, hooks or operator misbehave."""
 
 
 class ViewerError(DockrlError):

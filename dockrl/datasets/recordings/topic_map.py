@@ -22,7 +22,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from dockrl.datasets.recordings.limits import Limits, limits_from_table
 from dockrl.errors import TopicMapError
+from dockrl.io.table import Table
 from dockrl.io.tomlio import read_toml_file
 
 #: Default max age (seconds) of a joined topic.
@@ -43,6 +45,8 @@ _TOP_KEYS = {
     "cameras",
     "reward",
     "success",
+    "environment_state",
+    "limits",
 }
 
 
@@ -60,7 +64,9 @@ class VectorPart:
 
     ``fields``: one scalar field per component; or ``field``: one array field
     with ``len(names)`` values (a scalar gives one component), selected by the
-    parallel name array ``by_name`` when given.
+    parallel name array ``by_name`` when given. ``names`` are the component
+    names in the dataset (after the part's ``rename`` and ``prefix``);
+    ``lookup`` the names looked up in ``by_name`` when they differ.
     """
 
     topic: str
@@ -69,6 +75,7 @@ class VectorPart:
     field: str | None
     max_age_ns: int
     by_name: str | None = None
+    lookup: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -107,17 +114,38 @@ class StateSource:
 
 @dataclass(frozen=True)
 class ActionSource:
-    """The action: a label / index into ``labels`` (one part), or a numeric vector."""
+    """The action: a label / index into ``labels`` (one part), or a numeric vector.
+
+    A label action is written as the command vector each label stands for
+    (``commands``, one row per label, components ``command_names``; without
+    them the label's one-hot vector) plus the label's index (docs/datasets.md).
+    """
 
     parts: tuple[VectorPart, ...]
     vector: bool
     allow_nan: bool = False
     dtype: str = "float32"
+    commands: tuple[tuple[float, ...], ...] | None = None
+    command_names: tuple[str, ...] = ()
 
     @property
     def names(self) -> tuple[str, ...]:
         """The action names (discrete) or the vector's component names."""
         return tuple(n for p in self.parts for n in p.names)
+
+    @property
+    def vector_names(self) -> tuple[str, ...]:
+        """The components of the written ``action`` vector."""
+        if self.vector:
+            return self.names
+        return self.command_names if self.commands is not None else self.names
+
+    def command_table(self) -> tuple[tuple[float, ...], ...]:
+        """Per label (in ``names`` order) its command vector (one-hot without ``commands``)."""
+        if self.commands is not None:
+            return self.commands
+        n = len(self.names)
+        return tuple(tuple(1.0 if i == j else 0.0 for j in range(n)) for i in range(n))
 
     @property
     def topic(self) -> str:
@@ -142,6 +170,8 @@ class CameraSource:
     name: str
     topic: str
     max_age_ns: int
+    #: keep a compressed-video topic's packets as they are, where they are the frames
+    passthrough: bool = True
 
     @property
     def key(self) -> str:
@@ -173,6 +203,10 @@ class TopicMap:
     typestore_types: tuple[str, ...] = ()
     #: mapped ROS 2 topics decoded little-endian whatever their CDR header says
     cdr_little_endian: tuple[str, ...] = ()
+    #: write ``observation.environment_state`` (= the state) when there is no camera
+    environment_state: bool = False
+    #: caps on declared chunk sizes and image pixels (``[limits]``)
+    limits: Limits = field(default_factory=Limits)
 
     @property
     def order(self) -> str:
@@ -212,37 +246,11 @@ def _err(source: str, key: str, text: str) -> TopicMapError:
     return TopicMapError(f"{source}: {key}: {text}")
 
 
-class _Table:
-    """Typed access to one TOML table, with errors naming file and key."""
+class _Table(Table):
+    """One table of a topic map (:class:`dockrl.io.table.Table`), with its topic helpers."""
 
     def __init__(self, data: Any, source: str, prefix: str, allowed: set[str]) -> None:
-        if not isinstance(data, Mapping):
-            raise _err(source, prefix, f"expected a table, got {type(data).__name__}")
-        self.data = data
-        self.source = source
-        self.prefix = prefix
-        unknown = sorted(set(data) - allowed)
-        if unknown:
-            raise _err(source, self.key(unknown[0]), f"unknown key (allowed: {sorted(allowed)})")
-
-    def key(self, name: str) -> str:
-        return f"{self.prefix}.{name}" if self.prefix else name
-
-    def has(self, name: str) -> bool:
-        return name in self.data
-
-    def get(self, name: str, kind: type, default: Any = None, *, required: bool = False) -> Any:
-        if name not in self.data:
-            if required:
-                raise _err(self.source, self.key(name), "missing")
-            return default
-        value = self.data[name]
-        ok = isinstance(value, kind) and not (kind in (int, float) and isinstance(value, bool))
-        if kind is float and isinstance(value, int) and not isinstance(value, bool):
-            value, ok = float(value), True
-        if not ok:
-            raise _err(self.source, self.key(name), f"expected {kind.__name__}, got {value!r}")
-        return value
+        super().__init__(data, source, prefix, allowed, TopicMapError)
 
     def topic(self, name: str = "topic") -> str:
         value: str = self.get(name, str, required=True)
@@ -272,11 +280,36 @@ def _field_source(data: Any, source: str, key: str) -> FieldSource:
     return FieldSource(t.topic(), t.get("field", str, "data"))
 
 
-_PART_KEYS = {"topic", "fields", "field", "names", "by_name", "max_age"}
+_PART_KEYS = {"topic", "fields", "field", "names", "by_name", "max_age", "prefix", "rename"}
+
+
+def _renamed(t: _Table, names: tuple[str, ...]) -> tuple[str, ...]:
+    """``names`` after the part's ``rename = {old = "new"}``, then its ``prefix``."""
+    rename = t.data.get("rename", {})
+    if not isinstance(rename, Mapping):
+        raise _err(t.source, t.key("rename"), f'expected a table {{old = "new"}}, got {rename!r}')
+    for old, new in rename.items():
+        if old not in names:
+            raise _err(
+                t.source, t.key(f"rename.{old}"), f"no component {old!r} (names: {list(names)})"
+            )
+        if not isinstance(new, str) or not new:
+            raise _err(
+                t.source, t.key(f"rename.{old}"), f"expected a non-empty string, got {new!r}"
+            )
+    prefix: str = t.get("prefix", str, "")
+    out = tuple(prefix + rename.get(n, n) for n in names)
+    if len(set(out)) != len(out):
+        dupes = sorted({n for n in out if out.count(n) > 1})
+        raise _err(t.source, t.key("rename"), f"component names {dupes} appear twice after rename")
+    return out
 
 
 def _part(t: _Table, *, path_names: bool) -> VectorPart:
-    """One vector part of a table (``fields`` | ``field`` + ``names`` [+ ``by_name``])."""
+    """One vector part of a table (``fields`` | ``field`` + ``names`` [+ ``by_name``]),
+    its component names renamed (``rename``) and prefixed (``prefix``); with
+    ``path_names`` (an action) a ``field`` without ``names`` is one component named
+    by the field path (a scalar)."""
     fields = t.names("fields", required=False)
     vector_field: str | None = t.get("field", str)
     if (fields is None) == (vector_field is None):
@@ -295,16 +328,18 @@ def _part(t: _Table, *, path_names: bool) -> VectorPart:
             key = t.key("fields")
             raise _err(t.source, key, f"component names {list(names)} are not unique (give names)")
     else:
-        if given is None:
+        if given is None and (not path_names or by_name is not None):
             raise _err(t.source, t.key("names"), "missing (one name per component of `field`)")
-        names = given
+        names = given or (str(vector_field),)
+    out = _renamed(t, names)
     return VectorPart(
         topic=t.topic(),
-        names=names,
+        names=out,
         fields=fields,
         field=vector_field,
         max_age_ns=t.max_age_ns(),
         by_name=by_name,
+        lookup=names if by_name is not None and out != names else None,
     )
 
 
@@ -346,10 +381,46 @@ def _state(data: Any, source: str) -> StateSource:
     return StateSource(parts=parts, allow_nan=t.get("allow_nan", bool, False), dtype=_dtype(t))
 
 
+def _commands(
+    t: _Table, labels: tuple[str, ...]
+) -> tuple[tuple[tuple[float, ...], ...] | None, tuple[str, ...]]:
+    """``commands`` (label -> vector, every label once) and ``command_names``."""
+    if not t.has("commands"):
+        if t.has("command_names"):
+            raise _err(t.source, "action.command_names", "only with `commands`")
+        return None, ()
+    table = t.get("commands", dict)
+    names = t.names("command_names")
+    assert names is not None  # required=True never returns None
+    if sorted(table) != sorted(labels):
+        raise _err(t.source, "action.commands", f"needs one vector per label {list(labels)}")
+    rows = []
+    for label in labels:
+        row = table[label]
+        ok = isinstance(row, list) and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in row
+        )
+        if not ok or len(row) != len(names):
+            raise _err(
+                t.source,
+                f"action.commands.{label}",
+                f"expected {len(names)} finite numbers (command_names {list(names)}), got {row!r}",
+            )
+        rows.append(tuple(float(v) for v in row))
+    return tuple(rows), names
+
+
 def _action(data: Any, source: str) -> ActionSource:
-    t = _Table(data, source, "action", {*_PART_KEYS, "vector", "sources", "allow_nan", "dtype"})
+    t = _Table(
+        data,
+        source,
+        "action",
+        {*_PART_KEYS, "vector", "sources", "allow_nan", "dtype", "commands", "command_names"},
+    )
     vector: bool | None = t.get("vector", bool)
     numeric = {"allow_nan": t.get("allow_nan", bool, False), "dtype": _dtype(t)}
+    if (t.has("sources") or t.has("fields") or vector) and t.has("commands"):
+        raise _err(source, "action.commands", "only for a label action (names = [...])")
     if t.has("sources") or t.has("fields"):
         what = "sources" if t.has("sources") else "fields"
         if vector is False:
@@ -360,7 +431,7 @@ def _action(data: Any, source: str) -> ActionSource:
         if not t.has("field"):
             t.data = {**t.data, "field": "data"}  # the default field, as for labels
         return ActionSource(parts=(_part(t, path_names=True),), vector=True, **numeric)
-    for key in ("by_name", "allow_nan", "dtype"):
+    for key in ("by_name", "allow_nan", "dtype", "prefix", "rename"):
         if t.has(key):
             raise _err(source, f"action.{key}", "only for a vector action (vector = true)")
     labels = t.names("names")
@@ -372,7 +443,8 @@ def _action(data: Any, source: str) -> ActionSource:
         field=t.get("field", str, "data"),
         max_age_ns=t.max_age_ns(),
     )
-    return ActionSource(parts=(part,), vector=False)
+    commands, command_names = _commands(t, labels)
+    return ActionSource(parts=(part,), vector=False, commands=commands, command_names=command_names)
 
 
 def _cameras(data: Any, source: str) -> tuple[CameraSource, ...]:
@@ -384,8 +456,10 @@ def _cameras(data: Any, source: str) -> tuple[CameraSource, ...]:
     for name in data:
         if not name.replace("_", "").replace("-", "").isalnum():
             raise _err(source, f"cameras.{name}", "camera names are letters, digits, _ and -")
-        t = _Table(data[name], source, f"cameras.{name}", {"topic", "max_age"})
-        out.append(CameraSource(name, t.topic(), t.max_age_ns()))
+        t = _Table(data[name], source, f"cameras.{name}", {"topic", "max_age", "passthrough"})
+        out.append(
+            CameraSource(name, t.topic(), t.max_age_ns(), bool(t.get("passthrough", bool, True)))
+        )
     return tuple(out)
 
 
@@ -464,6 +538,8 @@ def parse_topic_map(data: Any, source: str = "<topic map>") -> TopicMap:
         raw=dict(data),
         ros_distro=_ros_distro(top),
         typestore_types=_typestore_types(top),
+        environment_state=top.get("environment_state", bool, False),
+        limits=limits_from_table(data.get("limits"), source),
     )
     little = _cdr_little_endian(top, tmap.topics())
     return replace(tmap, cdr_little_endian=little) if little else tmap

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from dockrl.datasets.lerobot.layout import label_names
 from dockrl.datasets.lerobot.sidecar import Sidecar
 from dockrl.errors import DockrlError, TrainingError
 from dockrl.io.outputs import refuse_existing
@@ -89,8 +90,7 @@ class TrainResult:
 def _action_names(reader: Any, sidecar: Sidecar, root: Path) -> list[str]:
     names: Any = sidecar.action_names
     if not names:
-        feat = reader.features.get("action")
-        names = getattr(feat, "names", None) if feat is not None else None
+        names = label_names(reader.info.features)
     if not names or not all(isinstance(n, str) for n in names):
         msg = f"{root}: meta/dockrl.json: actions: missing (list of action names)"
         raise TrainingError(msg)
@@ -252,10 +252,11 @@ def train_policy(
 ) -> TrainResult:
     """Train on a discretized dataset and write the policy and ``fields.png`` to ``out``.
 
-    A non-empty ``out`` is refused before training unless ``overwrite``.
+    A non-empty ``out`` is refused before training unless ``overwrite``, and an
+    ``out`` that contains ``dataset`` always (:func:`~dockrl.io.outputs.refuse_existing`).
     """
     cfg = cfg or TrainConfig()
-    refuse_existing(out, overwrite)
+    refuse_existing(out, overwrite, inputs=[dataset])
     data = load_training_data(dataset, include_augmented=not cfg.exclude_augmented)
     policy = fit_policy(data, cfg, progress)
     out_dir = policy.save(out, overwrite=overwrite)

@@ -83,6 +83,31 @@ def test_vector_state_rate_clock_and_task_topic() -> None:
     assert "/task" in tm.topics()
 
 
+def test_scalar_vector_action_is_named_by_its_field_path() -> None:
+    d = base()
+    d["action"] = {"topic": "/c", "field": "twist.linear.x", "vector": True}
+    assert parse_topic_map(d).action.names == ("twist.linear.x",)
+    d["action"] = {"topic": "/c", "vector": True}  # the default field
+    assert parse_topic_map(d).action.names == ("data",)
+
+
+def test_prefix_and_rename_name_two_identical_sources() -> None:
+    d = base()
+    arm = {"field": "position", "by_name": "name", "names": ["shoulder", "elbow"]}
+    d["state"] = {
+        "sources": [
+            {"topic": "/left/joints", "prefix": "left_", **arm},
+            {"topic": "/right/joints", "rename": {"elbow": "r_elbow"}, "prefix": "r_", **arm},
+        ]
+    }
+    tm = parse_topic_map(d)
+    assert tm.state.names == ("left_shoulder", "left_elbow", "r_shoulder", "r_r_elbow")
+    assert [p.lookup for p in tm.state.parts] == [("shoulder", "elbow")] * 2
+    d["state"] = {"topic": "/s", "fields": ["pose.d", "phi"], "rename": {"d": "dist"}}
+    assert parse_topic_map(d).state.names == ("dist", "phi")
+    assert parse_topic_map(d).state.parts[0].lookup is None  # fields: nothing looked up
+
+
 def test_load_topic_map_from_file(tmp_path: Path) -> None:
     p = tmp_path / "m.toml"
     p.write_text(FULL)
@@ -151,9 +176,39 @@ BAD: list[tuple[str, Any, str]] = [
         r"action\.names: expected 2 names",
     ),
     (
-        "vector field without names",
-        lambda d: d.update(action={"topic": "/c", "field": "v", "vector": True}),
+        "vector by_name without names",
+        lambda d: d.update(action={"topic": "/c", "field": "v", "by_name": "name", "vector": True}),
         r"action\.names: missing",
+    ),
+    (
+        "rename of an unknown component",
+        lambda d: d["state"].update(rename={"q": "r"}),
+        r"state\.rename\.q: no component 'q' \(names: \['d', 'phi', 'alpha'\]\)",
+    ),
+    (
+        "rename to a non-string",
+        lambda d: d["state"].update(rename={"d": 3}),
+        r"state\.rename\.d: expected a non-empty string, got 3",
+    ),
+    (
+        "rename not a table",
+        lambda d: d["state"].update(rename=["d"]),
+        r"state\.rename: expected a table",
+    ),
+    (
+        "rename makes a duplicate",
+        lambda d: d["state"].update(rename={"d": "phi"}),
+        r"state\.rename: component names \['phi'\] appear twice after rename",
+    ),
+    (
+        "prefix not a string",
+        lambda d: d["state"].update(prefix=1),
+        r"state\.prefix: expected str, got 1",
+    ),
+    (
+        "prefix on a discrete action",
+        lambda d: d["action"].update(prefix="left_"),
+        r"action\.prefix: only for a vector action",
     ),
     (
         "by_name with fields",
@@ -208,6 +263,38 @@ BAD: list[tuple[str, Any, str]] = [
         r"cdr_little_endian: expected a non-empty list of strings",
     ),
     (
+        "commands without names",
+        lambda d: d["action"].update(commands={n: [1.0] for n in d["action"]["names"]}),
+        r"action\.command_names: missing",
+    ),
+    (
+        "command_names without commands",
+        lambda d: d["action"].update(command_names=["f"]),
+        r"action\.command_names: only with `commands`",
+    ),
+    (
+        "commands miss a label",
+        lambda d: d["action"].update(commands={"F": [1.0]}, command_names=["f"]),
+        r"action\.commands: needs one vector per label",
+    ),
+    (
+        "command of the wrong length",
+        lambda d: d["action"].update(
+            commands={n: [1.0, 2.0] for n in d["action"]["names"]}, command_names=["f"]
+        ),
+        r"action\.commands\.\w+: expected 1 finite numbers",
+    ),
+    (
+        "commands on a vector action",
+        lambda d: d["action"].update(vector=True, commands={}, command_names=["f"]),
+        r"action\.commands: only for a label action",
+    ),
+    (
+        "environment_state not a bool",
+        lambda d: d.update(environment_state="yes"),
+        r"environment_state: expected bool",
+    ),
+    (
         "clock_reset with topic",
         lambda d: d.update(episodes={"split": "clock_reset", "topic": "/e"}),
         r"episodes\.topic: only with",
@@ -219,6 +306,22 @@ BAD: list[tuple[str, Any, str]] = [
 def test_bad_topic_maps_name_the_key(label: str, edit: Any, match: str) -> None:
     with pytest.raises(TopicMapError, match=match):
         parse_topic_map(_edit(edit), "m.toml")
+
+
+def test_label_commands_make_the_action_vector() -> None:
+    d = base()
+    names = d["action"]["names"]
+    d["action"].update(
+        commands={n: [float(i), -float(i)] for i, n in enumerate(names)},
+        command_names=["a", "b"],
+    )
+    d["environment_state"] = True
+    tm = parse_topic_map(d, "m.toml")
+    assert tm.action.vector_names == ("a", "b") and tm.environment_state
+    assert tm.action.command_table()[2] == (2.0, -2.0)
+    plain = parse_topic_map(base(), "m.toml").action  # no commands: one-hot vectors
+    assert plain.vector_names == plain.names and not parse_topic_map(base()).environment_state
+    assert plain.command_table()[1] == tuple(1.0 if j == 1 else 0.0 for j in range(len(names)))
 
 
 def test_load_errors_name_the_file(tmp_path: Path) -> None:
