@@ -40,11 +40,11 @@ from dockrl.evaluation.envs.docking.perception import (
     backward_state,
     markers_bearing,
 )
-from dockrl.evaluation.envs.docking.scenario import BACKWARD
 from dockrl.evaluation.envs.docking.teleop import ExpertOperator, OperatorNoise, teleoperate
 from dockrl.experiments.table23 import ARMS, reproduce_docking
 
 CAM = CameraModel()
+BACKWARD = DockBackwardEnv.scenario
 EXACT = AnalyticPerception(CAM)
 
 

@@ -57,12 +57,12 @@ from dockrl.evaluation.envs.docking.perception import (
     forward_state,
     view_angle_deg,
 )
-from dockrl.evaluation.envs.docking.scenario import BACKWARD, FORWARD, MARKERS
+from dockrl.evaluation.envs.docking.scenario import MARKERS
 from dockrl.evaluation.envs.docking.teleop import ExpertOperator, OperatorNoise
 
 TASKS: dict[str, Any] = {
-    "forward": (DockForwardEnv, FORWARD),
-    "backward": (DockBackwardEnv, BACKWARD),
+    "forward": (DockForwardEnv, DockForwardEnv.scenario),
+    "backward": (DockBackwardEnv, DockBackwardEnv.scenario),
 }
 OLD = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0)
 EXACT = AnalyticPerception(CameraModel(), EXACT_MODEL)

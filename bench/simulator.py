@@ -41,14 +41,13 @@ def _rate(fn: object, n: int) -> float:
 def episode(item: tuple[str, str, int]) -> tuple[int, int, int]:
     """One expert episode: (steps, frames rendered, frames skipped)."""
     from dockrl.evaluation.envs.docking.envs import DockBackwardEnv, DockForwardEnv
-    from dockrl.evaluation.envs.docking.scenario import BACKWARD, FORWARD
     from dockrl.evaluation.envs.docking.teleop import ExpertOperator, teleoperate
 
     task, mode, seed = item
-    cls, scenario = (DockForwardEnv, FORWARD) if task == "forward" else (DockBackwardEnv, BACKWARD)
+    cls = DockForwardEnv if task == "forward" else DockBackwardEnv
     env = cls(perception=mode)
     try:
-        ep = teleoperate(env, ExpertOperator(scenario), seed=seed)
+        ep = teleoperate(env, ExpertOperator(cls.scenario), seed=seed)
         perc = env._perception
         return ep.steps, getattr(perc, "frames", 0), getattr(perc, "skipped", 0)
     finally:
