@@ -93,8 +93,15 @@ def main(argv: list[str] | None = None) -> Any:
     """Entry point of the console script; returns the process exit code."""
     try:
         return app.main(args=argv, prog_name="dockrl", standalone_mode=False)
-    except DockrlError as err:
-        click.echo(f"dockrl: error: {err}", err=True)
+    except DockrlError as err:  # temporaries are gone by now: named as their targets
+        from dockrl.io.oserrors import shown_path
+
+        click.echo(f"dockrl: error: {shown_path(str(err))}", err=True)
+        sys.exit(1)
+    except OSError as err:  # disk full, name too long, permissions: one line, not a traceback
+        from dockrl.io.oserrors import os_error_line
+
+        click.echo(f"dockrl: error: {os_error_line(err)}", err=True)
         sys.exit(1)
     except click.exceptions.Abort:
         click.echo("dockrl: aborted", err=True)

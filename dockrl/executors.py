@@ -52,6 +52,26 @@ from dockrl.errors import DockrlError, ExecutorError
 T = TypeVar("T")
 R = TypeVar("R")
 
+
+def watch_parent(pid: int, every: float = 0.5) -> None:
+    """A worker's initializer: exit as soon as process ``pid`` (the one that started
+    the pool) is gone, so a ``kill -9`` of it leaves no worker writing on."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while True:
+            time.sleep(every)
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:
+                continue  # alive (or its pid reused by another user's process)
+
+    threading.Thread(target=watch, name="dockrl-watch-parent", daemon=True).start()
+
+
 #: The start method of every local worker process dockrl starts.
 START_METHOD = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
 
@@ -146,7 +166,12 @@ class LocalExecutor:
             pool.shutdown(wait=True, cancel_futures=True)
 
     def _new_pool(self, n: int) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(max_workers=n, mp_context=mp_context(self.preload))
+        return ProcessPoolExecutor(
+            max_workers=n,
+            mp_context=mp_context(self.preload),
+            initializer=watch_parent,
+            initargs=(os.getpid(),),
+        )
 
     def map(
         self,
@@ -232,6 +257,11 @@ def _unwrap(get: Callable[[], R]) -> R:
         return get()
     except DockrlError:
         raise
+    except OSError as err:  # disk full, permissions ... in a worker: the one-line form
+        from dockrl.io.oserrors import os_error_line
+
+        msg = f"executor: a worker failed: {os_error_line(err)}"
+        raise ExecutorError(msg) from err
     except Exception as err:  # a bug or a dead worker: keep the message short
         msg = f"executor: a worker failed: {type(err).__name__}: {err}"
         raise ExecutorError(msg) from err

@@ -81,6 +81,7 @@ from dockrl.datasets.lerobot.values import (
 )
 from dockrl.datasets.lerobot.video import VideoConfig, VideoEncoder, probe_video_info
 from dockrl.errors import DatasetError, FeatureError
+from dockrl.io.oserrors import os_errors_as
 from dockrl.io.outputs import is_nonempty, refuse_existing
 from dockrl.io.temporaries import make_temp_dir, move_into_place
 
@@ -90,6 +91,7 @@ NDArray = npt.NDArray[Any]
 class DatasetWriter:
     """Write a LeRobot v3.0 dataset episode by episode (a context manager)."""
 
+    @os_errors_as(DatasetError)
     def __init__(
         self,
         root: str | Path,
@@ -217,6 +219,7 @@ class DatasetWriter:
             return check_image(value, feat, where)
         return check_value(value, feat, where)
 
+    @os_errors_as(DatasetError)
     def add_frame(self, frame: Mapping[str, Any], task: str) -> None:
         """Buffer one frame of the current episode (videos are encoded now).
 
@@ -274,6 +277,7 @@ class DatasetWriter:
                 )
                 raise FeatureError(msg)
 
+    @os_errors_as(DatasetError)
     def fill_video(self, key: str, frames: Iterable[NDArray]) -> None:
         """Encode a deferred video's frames so far; the episode's next frames give ``key``.
 
@@ -306,6 +310,7 @@ class DatasetWriter:
             self._ep_video_from[key] = Span(chunk, file, t0, t0)
 
     # --- episodes ---------------------------------------------------------
+    @os_errors_as(DatasetError)
     def save_episode(
         self, videos: Mapping[str, tuple[SourceVideo, ImageHistogram]] | None = None
     ) -> int:
@@ -350,6 +355,7 @@ class DatasetWriter:
         self._reset_episode()
         return ep
 
+    @os_errors_as(DatasetError)
     def add_episode(
         self,
         columns: Mapping[str, Any],
@@ -552,6 +558,7 @@ class DatasetWriter:
             columns=self._data.cache,
         )
 
+    @os_errors_as(DatasetError)
     def finalize(self) -> Path:
         """Write the metadata and move the dataset into place; returns ``root``."""
         if self._closed:

@@ -49,6 +49,8 @@ from dockrl.datasets.recordings.sync import EpisodeEnd, SyncedFrame, SyncStats, 
 from dockrl.datasets.recordings.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
 from dockrl.io.outputs import refuse_existing, refuse_overlap
+from dockrl.io.temporaries import remove_stale
+from dockrl.pipeline.stages.ingest_shards import shards_name
 from dockrl.pipeline.stages.ingest_video import CODECS_KEY, Remuxes, Tracks, frame_shapes
 from dockrl.progress import Progress, Tally, emit, say
 
@@ -607,6 +609,7 @@ def ingest(
     given = [*paths, *([topic_map] if isinstance(topic_map, str | Path) else [])]
     refuse_existing(out, overwrite, inputs=given)
     refuse_overlap(report_file, given)
+    remove_stale(out.parent, shards_name(out))  # shards of a killed sharded ingest
     opt = _Options(
         tmap=tmap,
         out=out,

@@ -21,11 +21,12 @@ from __future__ import annotations
 
 import os
 import shutil
-import uuid
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
+
+from dockrl.io.temporaries import make_temp_dir
 
 #: Write some recordings into ``opt.out`` in this process: (files' report entries, written?).
 #: The ingest stage passes its ``write_here`` (this module does not import the stage).
@@ -65,6 +66,11 @@ def default_encoder_threads(workers: int) -> int:
     return max(1, (os.cpu_count() or 1) // max(1, workers))
 
 
+def shards_name(out: Path) -> str:
+    """The shards' temporary beside ``out`` is ``.<this>.tmp-XXXXXXXX``."""
+    return f"{out.name}.shards"
+
+
 def write_shard(job: tuple[WriteFn, list[str], Any]) -> tuple[list[dict[str, Any]], bool]:
     """Worker body: one shard, written like a single ingest (reader thread + writer)."""
     write, paths, opt = job
@@ -95,8 +101,8 @@ def write_sharded(
     threads = opt.encoder_threads or default_encoder_threads(len(groups))
     video = replace(opt.video, threads=threads)
     first = shapes(paths, opt.tmap)  # every shard checks images against the first
-    tmp = opt.out.parent / f".{opt.out.name}.shards-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir(parents=True)
+    # owned by this process: the next ingest of opt.out removes it if we are killed
+    tmp = make_temp_dir(opt.out.parent, shards_name(opt.out))
     try:
         jobs = [
             (
