@@ -257,11 +257,6 @@ def _unwrap(get: Callable[[], R]) -> R:
         return get()
     except DockrlError:
         raise
-    except OSError as err:  # disk full, permissions ... in a worker: the one-line form
-        from dockrl.io.oserrors import os_error_line
-
-        msg = f"executor: a worker failed: {os_error_line(err)}"
-        raise ExecutorError(msg) from err
     except Exception as err:  # a bug or a dead worker: keep the message short
         msg = f"executor: a worker failed: {type(err).__name__}: {err}"
         raise ExecutorError(msg) from err

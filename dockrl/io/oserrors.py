@@ -31,8 +31,10 @@ _SHARD = re.compile(
     r"(?<![^/\s'\"(])\.([^/\s'\"]+)\.shards\.tmp-[0-9a-f]{8}/\.?shard-\d+(\.tmp-[0-9a-f]{8})?"
 )
 #: A writer's temporary: ``.NAME.tmp-XXXXXXXX`` (:mod:`dockrl.io.temporaries`) or
-#: ``.NAME.tmp-XXXX...`` (a temporary file, e.g. the viewer's page).
-_TEMPORARY = re.compile(r"(?<![^/\s'\"(])\.([^/\s'\"]+)\.tmp-[0-9A-Za-z_]{6,}")
+#: ``.NAME.XXXXXXXX.tmp`` (a file written whole, :mod:`dockrl.io.atomic`).
+_TEMPORARY = re.compile(
+    r"(?<![^/\s'\"(])\.([^/\s'\"]+?)(?:\.tmp-[0-9A-Za-z_]{6,}|\.[0-9a-f]{8}\.tmp)(?![^/\s'\":)])"
+)
 
 #: What a user did, by errno, when the system's own words do not say it.
 _HINTS = {
@@ -53,6 +55,8 @@ def shown_path(path: str | os.PathLike[str]) -> str:
     '/data/demos/videos/x.mp4'
     >>> shown_path("/d/.demos.shards.tmp-1a2b3c4d/.shard-001.tmp-00ff00ff/data/f.parquet: x")
     '/d/demos/data/f.parquet: x'
+    >>> shown_path("'/data/out/.report.json.0a1b2c3d.tmp': no space")
+    "'/data/out/report.json': no space"
     >>> shown_path("/data/demos/meta/info.json")
     '/data/demos/meta/info.json'
     """

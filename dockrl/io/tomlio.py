@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.errors import DockrlError
+from dockrl.io.oserrors import what_it_is
 
 
 def read_toml_file(path: str | Path, what: str, error: type[DockrlError]) -> dict[str, Any]:
@@ -30,6 +31,10 @@ def read_toml_file(path: str | Path, what: str, error: type[DockrlError]) -> dic
     missing (``no such <what> file``), unreadable (``cannot read the <what> file: ...``)
     or not TOML (``not valid TOML: ...``)."""
     p = Path(path)
+    kind = what_it_is(p)
+    if kind is not None:  # a fifo would block, a device never end
+        msg = f"{p}: {kind}, not a {what} file"
+        raise error(msg)
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError as err:

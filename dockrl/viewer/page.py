@@ -26,8 +26,10 @@ from typing import IO, Any
 from urllib.parse import quote
 
 from dockrl.datasets.hub.store import Hub, resolve_dataset
+from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.errors import ViewerError
 from dockrl.io.atomic import atomic_file
+from dockrl.io.oserrors import reraise_as
 from dockrl.io.outputs import refuse_overlap
 from dockrl.viewer.data import (
     dataset_layout,
@@ -44,6 +46,9 @@ from dockrl.viewer.data import (
 DATA_MARKER = "<!-- dockrl:data -->"
 #: The generator tag that marks a directory as a viewer dockrl may overwrite.
 GENERATOR = '<meta name="generator" content="dockrl view">'
+#: Written first into a viewer directory: a failed or killed view's leftovers are
+#: still recognised as a viewer (and replaced) by the next run.
+VIEW_MARKER = ".dockrl-view"
 DATASET_ID = "dockrl-dataset"
 EPISODE_ID = "dockrl-episode-{index}"
 
@@ -84,19 +89,41 @@ def default_out(spec: str, root: Path) -> Path:
     return Path(f"{spec.partition('@')[0].replace('/', '-')}.view")
 
 
+def _inside_videos(path: Path, root: Path) -> Path:
+    """``path`` relative to ``root/videos``; ViewerError for a ``video_path`` that leads
+    out of it (``..`` in ``meta/info.json``): nothing outside the dataset is copied."""
+    base = Path(os.path.realpath(root / "videos"))
+    real = Path(os.path.realpath(path))
+    if base not in real.parents:
+        msg = f"{root}: meta/info.json: video_path: {path} is outside {root / 'videos'}"
+        raise ViewerError(msg)
+    return real.relative_to(base)
+
+
 def _prepare_out(out: Path) -> None:
+    """Make ``out`` ready for a new page: absent, empty, or a dockrl viewer (its page, or
+    the :data:`VIEW_MARKER` of a view that failed or was killed before its page).
+
+    The old page goes first, then its ``frames/``, ``videos/`` and a killed writer's
+    ``.index.html.*.tmp``, so a view that fails part way leaves no page that points
+    at missing files. The marker is written before anything else.
+    """
     if out.exists() and not out.is_dir():
         msg = f"{out}: out: exists and is not a directory"
         raise ViewerError(msg)
     if out.is_dir() and any(out.iterdir()):
         index = out / "index.html"
         head = index.read_text(encoding="utf-8", errors="replace")[:2000] if index.is_file() else ""
-        if GENERATOR not in head:
+        if GENERATOR not in head and not (out / VIEW_MARKER).is_file():
             msg = f"{out}: out: not empty and not a dockrl viewer; choose another directory"
             raise ViewerError(msg)
+        index.unlink(missing_ok=True)
         for sub in ("frames", "videos"):
             shutil.rmtree(out / sub, ignore_errors=True)
+        for stale in out.glob(".index.html.*.tmp"):
+            stale.unlink(missing_ok=True)
     out.mkdir(parents=True, exist_ok=True)
+    (out / VIEW_MARKER).write_text(GENERATOR + "\n", encoding="utf-8")
 
 
 def write_viewer(
@@ -107,7 +134,11 @@ def write_viewer(
     copy_videos: bool = False,
     hub: Hub | None = None,
 ) -> ViewerResult:
-    """Write ``OUT/index.html`` for a dataset directory or a hub reference ``org/name[@rev]``."""
+    """Write ``OUT/index.html`` for a dataset directory or a hub reference ``org/name[@rev]``.
+
+    An OSError (disk full, permissions) is a ViewerError naming ``OUT``; a view that
+    fails leaves no page (the next run replaces what it left).
+    """
     spec = str(dataset)
     is_dir = Path(spec).expanduser().is_dir()
     root = resolve_dataset(spec, hub)
@@ -119,43 +150,68 @@ def write_viewer(
     chosen = select_episodes(episodes, reader.num_episodes)
     out_dir = Path(out) if out is not None else default_out(spec, root)
     refuse_overlap(out_dir, [root, *([hub.root] if hub is not None else [])])
-    _prepare_out(out_dir)
-    layout = dataset_layout(reader.info, reader.metadata)
-    ingest = ingest_index(root, reader.metadata)
-    copied: dict[Path, Path] = {}
-    frames_written = 0
+    name = f"{spec} ({hub_info['repo']}@{hub_info['id'][:12]})" if hub_info else root.resolve().name
+    with reraise_as(ViewerError, out_dir):
+        _prepare_out(out_dir)
+        files = _PageFiles(root, out_dir, copy_videos)
+        final = _write_page(reader, files, chosen, name, hub_info)
+    return ViewerResult(
+        index_html=final,
+        dataset=root,
+        episodes=chosen,
+        copied_videos=sorted(files.copied.values()),
+        image_frames=files.frames_written,
+    )
 
-    def video_source(key: str, path: Path) -> str:
-        if not copy_videos:
-            return _url(path, out_dir)
-        dest = out_dir / "videos" / path.relative_to(root / "videos")
-        if path not in copied:
+
+class _PageFiles:
+    """The files a page refers to: the dataset's videos (or copies beside the page)
+    and image-mode frames written under ``frames/``."""
+
+    def __init__(self, root: Path, out_dir: Path, copy_videos: bool) -> None:
+        self.root, self.out_dir, self.copy_videos = root, out_dir, copy_videos
+        self.copied: dict[Path, Path] = {}
+        self.frames_written = 0
+
+    def video_source(self, key: str, path: Path) -> str:
+        if not self.copy_videos:
+            return _url(path, self.out_dir)
+        dest = self.out_dir / "videos" / _inside_videos(path, self.root)
+        if path not in self.copied:
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(path, dest)
-            copied[path] = dest
-        return _url(dest, out_dir)
+            self.copied[path] = dest
+        return _url(dest, self.out_dir)
 
-    def image_sink_for(index: int) -> Any:
+    def image_sink_for(self, index: int) -> Any:
         def sink(key: str, k: int, data: bytes) -> str:
-            nonlocal frames_written
-            dest = out_dir / "frames" / key / f"episode-{index:06d}" / f"{k:06d}.png"
+            dest = self.out_dir / "frames" / key / f"episode-{index:06d}" / f"{k:06d}.png"
             dest.parent.mkdir(parents=True, exist_ok=True)
             dest.write_bytes(data)
-            frames_written += 1
-            return _url(dest, out_dir)
+            self.frames_written += 1
+            return _url(dest, self.out_dir)
 
         return sink
 
+
+def _write_page(
+    reader: DatasetReader,
+    files: _PageFiles,
+    chosen: Sequence[int],
+    name: str,
+    hub_info: dict[str, Any] | None,
+) -> Path:
     head, marker, tail = template().partition(DATA_MARKER)
     if not marker:  # pragma: no cover - the packaged template has it
         msg = "dockrl/viewer/viewer.html: template has no data marker"
         raise ViewerError(msg)
-    name = f"{spec} ({hub_info['repo']}@{hub_info['id'][:12]})" if hub_info else root.resolve().name
+    layout = dataset_layout(reader.info, reader.metadata)
+    ingest = ingest_index(files.root, reader.metadata)
     record = dataset_record(reader, layout, name=name, ingest=ingest)
     record["hub"] = hub_info
     if ingest is not None:
-        record["ingest"]["report"] = _url(ingest.path, out_dir)
-    final = out_dir / "index.html"
+        record["ingest"]["report"] = _url(ingest.path, files.out_dir)
+    final = files.out_dir / "index.html"
     with atomic_file(final, "w") as fh:
         fh.write(head.replace("{{title}}", _html_text(f"dockrl view: {name}")))
         for i in chosen:
@@ -163,21 +219,15 @@ def write_viewer(
                 reader,
                 layout,
                 i,
-                video_source=video_source,
-                image_sink=image_sink_for(i),
+                video_source=files.video_source,
+                image_sink=files.image_sink_for(i),
                 ingest=ingest,
             )
             record["episodes"].append(episode_summary(ep, reader.info.fps))
             _write_script(fh, EPISODE_ID.format(index=i), ep)
         _write_script(fh, DATASET_ID, record)
         fh.write(tail)
-    return ViewerResult(
-        index_html=final,
-        dataset=root,
-        episodes=chosen,
-        copied_videos=sorted(copied.values()),
-        image_frames=frames_written,
-    )
+    return final
 
 
 def _html_text(text: str) -> str:

@@ -73,6 +73,7 @@ from dockrl.errors import (
 )
 from dockrl.io.atomic import rename_into_place, write_atomic
 from dockrl.io.jsonio import parse_json
+from dockrl.io.oserrors import what_it_is
 from dockrl.io.outputs import refuse_existing
 from dockrl.io.temporaries import make_temp_dir, move_into_place
 from dockrl.progress import Progress, emit
@@ -602,6 +603,9 @@ def resolve_dataset(spec: str | Path, hub: Hub | None = None) -> Path:
         return path
     text = str(spec)
     repo = text.partition("@")[0]
+    if path.exists():  # a file, a fifo, a device: say what it is
+        msg = f"{text}: dataset: {what_it_is(path) or 'a file'}, not a dataset directory"
+        raise DatasetError(msg)
     if not REPO_RE.match(repo):
         msg = f"{text}: dataset: no such directory, and not a hub reference org/name[@rev]"
         raise DatasetError(msg)

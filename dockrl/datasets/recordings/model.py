@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from dockrl.errors import McapFormatError, SourceError, TopicMapError
+from dockrl.io.oserrors import what_it_is
 
 _MISSING = object()
 #: Reading orders: ``log_time`` (default; the readers sort) or ``file`` (as stored).
@@ -187,7 +188,12 @@ def find_recordings(inputs: Sequence[str | Path]) -> list[Path]:
         elif path.is_file():
             out.append(path)
         else:
-            msg = f"{path}: no such file or directory"
+            kind = what_it_is(path)  # a fifo or a device is not "missing"
+            msg = (
+                f"{path}: {kind}, not a recording file"
+                if kind
+                else f"{path}: no such file or directory"
+            )
             raise SourceError(msg)
     if not out:
         msg = "inputs: no recording given"

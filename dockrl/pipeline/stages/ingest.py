@@ -18,7 +18,6 @@ then is work repeated).
 
 from __future__ import annotations
 
-import json
 import queue as queue_mod
 from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
@@ -48,6 +47,8 @@ from dockrl.datasets.recordings.ros2_schemas import (
 from dockrl.datasets.recordings.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.recordings.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
+from dockrl.io.jsonio import write_json
+from dockrl.io.oserrors import reraise_as
 from dockrl.io.outputs import refuse_existing, refuse_overlap
 from dockrl.io.temporaries import remove_stale
 from dockrl.pipeline.stages.ingest_shards import shards_name
@@ -647,6 +648,6 @@ def ingest(
         raise SourceError(msg)
     summary = _summary(files)
     report = {"dataset": str(out), "topic_map": tmap.source, "summary": summary, "files": files}
-    report_file.parent.mkdir(parents=True, exist_ok=True)
-    report_file.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    with reraise_as(PipelineError, report_file):  # complete or absent; the dataset stays
+        write_json(report_file, report)
     return IngestResult(out, report_file, report)
