@@ -28,6 +28,11 @@ class DatasetConsistencyError(DatasetError):
     """The dataset's metadata disagrees with its files (totals, rows, paths)."""
 
 
+class DatasetIntegrityError(DatasetError):
+    """A dataset file differs from the size / SHA-256 recorded when it was written,
+    or a parquet page fails its checksum (bit rot, a bad copy, an edit)."""
+
+
 class FeatureError(DatasetError):
     """A frame or feature does not match the declared features."""
 
@@ -62,6 +67,10 @@ class BagFormatError(SourceError):
 
 class EncodingError(SourceError):
     """A message encoding, schema or image encoding that dockrl cannot decode."""
+
+
+class LimitError(SourceError):
+    """A recording declares a size over a cap (chunk, image): refused before allocating."""
 
 
 class TopicMapError(SourceError):

@@ -43,11 +43,12 @@ from typing import Any
 
 from dockrl.errors import DockrlError
 from dockrl.io.atomic import write_text_atomic
+from dockrl.io.textio import read_text_capped
 
 
 def _read_text(path: Path, what: str, error: type[DockrlError], hint: str) -> str:
     try:
-        return path.read_text(encoding="utf-8")
+        return read_text_capped(path, what, error)
     except FileNotFoundError as err:
         msg = f"{path}: no such {what}{f' ({hint})' if hint else ''}"
         raise error(msg) from err

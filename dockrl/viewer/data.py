@@ -26,6 +26,7 @@ import numpy.typing as npt
 
 from dockrl.datasets.hub.store import Hub
 from dockrl.datasets.lerobot.info import DatasetInfo
+from dockrl.datasets.lerobot.layout import STATE, STATE_PRESENT, action_index_feature
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.datasets.lerobot.sidecar import Sidecar
 from dockrl.errors import DatasetError, DockrlError, ViewerError
@@ -57,6 +58,8 @@ class Layout:
     success_key: str | None
     #: (feature key, "video" | "image") in ``info.json`` order.
     cameras: list[tuple[str, str]] = field(default_factory=list)
+    #: video feature key -> its codec (``info.json``'s ``video.codec``), for messages.
+    codecs: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object the page reads (``dataset.layout``)."""
@@ -70,7 +73,9 @@ class Layout:
             },
             "reward": self.reward_key,
             "success": self.success_key,
-            "cameras": [{"key": k, "kind": kind} for k, kind in self.cameras],
+            "cameras": [
+                {"key": k, "kind": kind, "codec": self.codecs.get(k)} for k, kind in self.cameras
+            ],
         }
 
 
@@ -108,7 +113,9 @@ def dataset_layout(info: DatasetInfo, metadata: Mapping[str, Any]) -> Layout:
         if state_key
         else []
     )
-    action_key = "action" if "action" in feats else None
+    action_key: str | None = action_index_feature(feats)  # the label when there is one
+    if action_key not in feats:
+        action_key = None
     action_names: list[str] = []
     action_labels: list[str] | None = None
     discrete = False
@@ -125,6 +132,7 @@ def dataset_layout(info: DatasetInfo, metadata: Mapping[str, Any]) -> Layout:
             [action_key] if discrete else _component_names(action_key, act.names, act.shape[0])
         )
     cameras = [(k, "video" if f.is_video else "image") for k, f in feats.items() if f.is_visual]
+    codecs = {k: str((f.info or {}).get("video.codec")) for k, f in feats.items() if f.is_video}
     return Layout(
         state_key=state_key,
         state_names=state_names,
@@ -135,6 +143,7 @@ def dataset_layout(info: DatasetInfo, metadata: Mapping[str, Any]) -> Layout:
         reward_key="next.reward" if "next.reward" in feats else None,
         success_key="next.success" if "next.success" in feats else None,
         cameras=cameras,
+        codecs=codecs,
     )
 
 
@@ -224,6 +233,10 @@ def episode_record(
         for k in (layout.state_key, layout.action_key, layout.reward_key, layout.success_key)
         if k is not None
     ]
+    has_present = layout.state_key == STATE and STATE_PRESENT in info.features
+    present = STATE_PRESENT if has_present else None
+    if present is not None:
+        numeric.append(present)
     table = reader.episode_table(index, ["timestamp", *numeric, *image_keys])
     data_file = reader.root / info.data_file(ep.data_chunk_index, ep.data_file_index)
 
@@ -252,6 +265,8 @@ def episode_record(
     }
     if layout.state_key:
         state = column(layout.state_key)
+        if present is not None:  # an absent component is a gap, not its 0.0 fill
+            state = np.where(column(present) == 0.0, np.nan, state.astype(np.float64))
         record["state"] = {
             name: json_floats(state[:, i]) for i, name in enumerate(layout.state_names)
         }

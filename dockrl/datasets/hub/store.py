@@ -26,6 +26,7 @@ anything is written.
 from __future__ import annotations
 
 import contextlib
+import fnmatch
 import json
 import os
 import uuid
@@ -64,6 +65,7 @@ from dockrl.datasets.hub.model import (
 from dockrl.datasets.hub.objects import FileEntry, ObjectStore, sha256_file
 from dockrl.datasets.hub.refs import Moves, move_refs, read_refs
 from dockrl.datasets.lerobot.info import INFO_PATH, SIDECAR_PATH
+from dockrl.datasets.lerobot.verify import check_recorded_files
 from dockrl.errors import (
     DatasetError,
     HubCorruptError,
@@ -302,6 +304,9 @@ class Hub:
             inputs_v = json_value(list(inputs), f"{repo}: inputs")
         paths = list_files(src, exclude)  # refuses links out of the dataset before any read
         sidecar = read_sidecar(src)
+        # a file that no longer matches the hash recorded at write time is not stored
+        skip = lambda rel: any(fnmatch.fnmatchcase(rel, p) for p in exclude)  # noqa: E731
+        check_recorded_files(src, sidecar, skip)
         paths = [p for p in paths if p != SIDECAR_PATH]
         with self._writing():
             head = self.branches(repo).get(branch)

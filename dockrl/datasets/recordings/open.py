@@ -13,6 +13,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from dockrl.datasets.recordings.compression import ZSTD_MAGIC
+from dockrl.datasets.recordings.limits import Limits
 from dockrl.datasets.recordings.mcap import McapSource
 from dockrl.datasets.recordings.model import BAG_METADATA, DEFAULT_ROS_DISTRO, Recording
 from dockrl.datasets.recordings.ros2_schemas import Ros2Definitions
@@ -20,15 +21,21 @@ from dockrl.datasets.recordings.rosbag import Ros1Bag, Rosbag2
 from dockrl.errors import SourceError
 
 
-def _open_mcap(path: Path, ros2: Ros2Definitions, scratch: Path | None) -> Recording:
-    return McapSource(path, ros2=ros2)
+def _open_mcap(
+    path: Path, ros2: Ros2Definitions, scratch: Path | None, limits: Limits
+) -> Recording:
+    return McapSource(path, ros2=ros2, limits=limits)
 
 
-def _open_ros1(path: Path, ros2: Ros2Definitions, scratch: Path | None) -> Recording:
-    return Ros1Bag(path)
+def _open_ros1(
+    path: Path, ros2: Ros2Definitions, scratch: Path | None, limits: Limits
+) -> Recording:
+    return Ros1Bag(path, limits)
 
 
-def _open_rosbag2(path: Path, ros2: Ros2Definitions, scratch: Path | None) -> Recording:
+def _open_rosbag2(
+    path: Path, ros2: Ros2Definitions, scratch: Path | None, limits: Limits
+) -> Recording:
     return Rosbag2(
         path,
         ros_distro=ros2.distro,
@@ -38,10 +45,10 @@ def _open_rosbag2(path: Path, ros2: Ros2Definitions, scratch: Path | None) -> Re
     )
 
 
-#: kind -> opener(path, ROS 2 definitions, scratch directory). ``rosbag2`` covers bag
-#: directories and lone storage files (``.db3``, and zstd-compressed ``.db3.zstd`` /
-#: ``.mcap.zstd``).
-OPENERS: dict[str, Callable[[Path, Ros2Definitions, Path | None], Recording]] = {
+#: kind -> opener(path, ROS 2 definitions, scratch directory, size caps). ``rosbag2``
+#: covers bag directories and lone storage files (``.db3``, and zstd-compressed
+#: ``.db3.zstd`` / ``.mcap.zstd``).
+OPENERS: dict[str, Callable[[Path, Ros2Definitions, Path | None, Limits], Recording]] = {
     "mcap": _open_mcap,
     "ros1": _open_ros1,
     "rosbag2": _open_rosbag2,
@@ -95,6 +102,7 @@ def open_recording(
     typestore_types: Iterable[str] = (),
     cdr_little_endian: Iterable[str] = (),
     scratch: str | Path | None = None,
+    limits: Limits | None = None,
 ) -> Recording:
     """Open any supported recording (a context manager).
 
@@ -108,7 +116,10 @@ def open_recording(
     the caller rejects the key for it: :func:`~dockrl.datasets.recordings.model.require_cdr`);
     ``scratch``: the directory a file-compressed rosbag2 storage file is decompressed
     into (a private temporary inside it, removed on close; default: the system's).
+    ``limits``: the caps on declared chunk sizes (:mod:`~dockrl.datasets.recordings.limits`).
     """
     path = Path(path)
     ros2 = Ros2Definitions(ros_distro or DEFAULT_ROS_DISTRO, typestore_types, cdr_little_endian)
-    return OPENERS[recording_kind(path)](path, ros2, None if scratch is None else Path(scratch))
+    return OPENERS[recording_kind(path)](
+        path, ros2, None if scratch is None else Path(scratch), limits or Limits()
+    )

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dockrl.datasets.lerobot.reader import DatasetReader
@@ -64,13 +64,15 @@ def test_ingest_writes_dataset_metadata_and_report(tmp_path: Path, flavor: str) 
     reader = DatasetReader(res.output)
     assert reader.num_episodes == 3 and reader.num_frames == 15
     assert reader.info.fps == 10 and reader.info.robot_type == "nao"
-    assert reader.info.features["action"].names == ["F", "B", "L", "R", "TL", "TR"]
+    assert reader.info.features["action_index"].names == ["F", "B", "L", "R", "TL", "TR"]
+    assert reader.info.features["action"].names == ["F", "B", "L", "R", "TL", "TR"]  # one-hot
     assert reader.info.features["observation.state"].names == (
         ["x", "y", "z"] if flavor == "protobuf" else ["d", "phi", "alpha"]
     )
     ep = reader.episode(1)
     assert ep.task == "dock forward"
-    assert ep.frames["action"].ravel().tolist() == [0, 1, 2, 3, 4, 5]
+    assert ep.frames["action_index"].ravel().tolist() == [0, 1, 2, 3, 4, 5]
+    np.testing.assert_array_equal(ep.frames["action"], np.eye(6))
     np.testing.assert_allclose(ep.frames["observation.state"][:, 0], 100.0 - 10 * np.arange(6))
     assert ep.frames["next.done"].ravel().tolist() == [False] * 5 + [True]
     assert ep.frames["next.success"].ravel().tolist() == [False] * 5 + [True]
@@ -79,7 +81,7 @@ def test_ingest_writes_dataset_metadata_and_report(tmp_path: Path, flavor: str) 
     assert images.shape == (6, 16, 24, 3)
     np.testing.assert_array_equal(images[3], frame_image(3))
     meta = reader.metadata
-    assert meta["version"] == 2
+    assert meta["version"] == 3 and meta["layout"] == 3
     assert meta["actions"] == ["F", "B", "L", "R", "TL", "TR"]
     want = EpisodeProvenance(source_file=str(files[2]), file_episode=0)
     assert reader.sidecar.episodes[2] == want
@@ -131,8 +133,7 @@ def test_results_identical_whatever_workers(tmp_path: Path) -> None:
         np.testing.assert_array_equal(a, b)
 
 
-def test_ray_executor_writes_the_same_dataset(tmp_path: Path) -> None:
-    pytest.importorskip("ray")
+def test_ray_executor_writes_the_same_dataset(tmp_path: Path, ray_session: object) -> None:
     files = _recordings(tmp_path, "json", (3, 2, 4))
     local = ingest(files, _map(tmp_path, "json"), tmp_path / "local", workers=0, image_mode=True)
     ray = ingest(
@@ -328,26 +329,28 @@ def test_bad_parameters(tmp_path: Path) -> None:
 _SEED: dict[str, bytes] = {}
 
 
-@settings(
-    max_examples=40,
-    deadline=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture],
-    derandomize=True,
-)
-@given(ops=st.lists(CORRUPTION, min_size=1, max_size=3))
-def test_fuzz_file_events_yield_only_dockrl_errors(
-    tmp_path: Path, ops: list[tuple[str, float, float]]
-) -> None:
-    if "b" not in _SEED:
-        msgs = docking_messages(5, camera=(4, 6), image_kind="png")
-        _SEED["b"] = write_ros2(tmp_path / "seed.mcap", msgs, chunk_size=1024).read_bytes()
-    path = tmp_path / "fuzz.mcap"
-    path.write_bytes(corrupt(_SEED["b"], ops, block=256))
-    tm = parse_topic_map(tomllib.loads(topic_map_toml("ros2")), "map")
-    for kind, payload in file_events(str(path), tm):
-        if kind == "error":
-            assert isinstance(payload, DockrlError) and "\n" not in str(payload)
-            assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
+def test_fuzz_file_events_yield_only_dockrl_errors(tmp_path: Path) -> None:
+    """A corrupted recording's events are frames or one-line DockrlErrors (no wrapped bug);
+    the error event is reached (counted: a reader that ignored damage would fail)."""
+    errors = []
+
+    @settings(max_examples=40, deadline=None, derandomize=True)
+    @given(ops=st.lists(CORRUPTION, min_size=1, max_size=3))
+    def one(ops: list[tuple[str, float, float]]) -> None:
+        if "b" not in _SEED:
+            msgs = docking_messages(5, camera=(4, 6), image_kind="png")
+            _SEED["b"] = write_ros2(tmp_path / "seed.mcap", msgs, chunk_size=1024).read_bytes()
+        path = tmp_path / "fuzz.mcap"
+        path.write_bytes(corrupt(_SEED["b"], ops, block=256))
+        tm = parse_topic_map(tomllib.loads(topic_map_toml("ros2")), "map")
+        for kind, payload in file_events(str(path), tm):
+            if kind == "error":
+                assert isinstance(payload, DockrlError) and "\n" not in str(payload)
+                assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
+                errors.append(payload)
+
+    one()
+    assert errors
 
 
 def test_existing_output_needs_overwrite(tmp_path: Path) -> None:
