@@ -28,7 +28,8 @@ def test_under_the_cap_reads_the_text(tmp_path: Path) -> None:
 
 @pytest.mark.skipif(not ZERO.exists(), reason="no /dev/zero on this system")
 def test_endless_inputs_stop_at_the_cap() -> None:
-    with pytest.raises(TopicMapError, match=r"/dev/zero: topic map: larger than 64 MiB"):
+    # the TOML reader refuses a device before reading (io.oserrors.what_it_is)
+    with pytest.raises(TopicMapError, match=r"/dev/zero: a character device, not a topic map"):
         read_toml_file(ZERO, "topic map", TopicMapError)
     with pytest.raises(DatasetError, match=r"/dev/zero: JSON file: larger than 64 MiB"):
         read_json_object(ZERO, DatasetError)
@@ -44,5 +45,5 @@ def test_topic_map_dev_zero_is_one_line(tmp_path: Path) -> None:
         app, ["ingest", str(rec), "--topic-map", str(ZERO), "--out", str(tmp_path / "o")]
     )
     assert result.exit_code != 0
-    assert "/dev/zero: topic map: larger than 64 MiB" in str(result.exception)
+    assert "/dev/zero: a character device, not a topic map file" in str(result.exception)
     assert not (tmp_path / "o").exists()
