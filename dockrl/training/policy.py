@@ -30,6 +30,7 @@ from dockrl.io.jsonio import read_json
 from dockrl.io.outputs import refuse_existing
 from dockrl.training.activation import Activation, activation_from_dict
 from dockrl.training.baselines import TabularBC
+from dockrl.training.hyperparameters import BETA, EPSILON, GAMMA, LAMBDA
 from dockrl.training.sarsa import SupervisedSarsa
 from dockrl.training.sarsa_lambda import SarsaLambda
 from dockrl.training.selection import select_actions
@@ -37,6 +38,8 @@ from dockrl.training.selection import select_actions
 FORMAT = "dockrl.policy"
 FORMAT_VERSION = 1
 CONFIG = "config.json"
+#: most discrete states whose q-values a policy memoizes (Policy.q_values)
+Q_CACHE = 1 << 16
 WEIGHTS = "weights.npz"
 
 
@@ -66,9 +69,9 @@ def _sarsa_args(
         act.n_states,
         int(weights.shape[0]),
         act,
-        float(hp.get("gamma", 0.65)),
-        float(hp.get("epsilon", 0.5)),
-        float(hp.get("beta", 500.0)),
+        float(hp.get("gamma", GAMMA)),
+        float(hp.get("epsilon", EPSILON)),
+        float(hp.get("beta", BETA)),
         weights,
     )
     return args, hp
@@ -81,7 +84,7 @@ def _build_sarsa(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
 
 def _build_sarsa_lambda(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
     args, hp = _sarsa_args(cfg, weights)
-    return SarsaLambda(*args, lam=hp.get("lambda", 0.9), trace_tol=hp.get("trace_tol", 1e-6))
+    return SarsaLambda(*args, lam=hp.get("lambda", LAMBDA), trace_tol=hp.get("trace_tol", 1e-6))
 
 
 def _build_bc(cfg: dict[str, Any], weights: NDArray[np.float64]) -> Model:
@@ -103,6 +106,11 @@ class Policy:
     source: dict[str, Any] = field(default_factory=dict)
     _discretizer: Any = field(default=None, init=False, repr=False)
     _rng: np.random.Generator | None = field(default=None, init=False, repr=False)
+    #: q-values per discrete state (bins tuple), for the weights they were computed from
+    _q_cache: dict[tuple[int, ...], NDArray[np.float64]] = field(
+        default_factory=dict, init=False, repr=False
+    )
+    _q_weights: Any = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if len(self.action_names) != self.model.n_actions:
@@ -139,8 +147,29 @@ class Policy:
         return out
 
     def q_values(self, state: ArrayLike) -> NDArray[np.float64]:
-        """Net activations of the action units at a continuous state."""
-        return self.model.q_values(self.bins(state))
+        """Net activations of the action units at a continuous state ``(n,)`` (read-only).
+
+        Memoized per discrete state (a rollout revisits its states): the
+        weights are frozen once wrapped in a policy; replacing the model's
+        weights array clears the memo. At most :data:`Q_CACHE` states are kept.
+        """
+        arr = state if type(state) is np.ndarray else np.asarray(state, dtype=np.float64)
+        if arr.ndim != 1:
+            return self.model.q_values(self.bins(arr))
+        try:
+            key = self.discretizer.digitize_one(arr)
+        except DockrlError as err:
+            msg = f"policy: state: {err}"
+            raise PolicyError(msg) from err
+        if self._q_weights is not self.model.weights or len(self._q_cache) >= Q_CACHE:
+            self._q_cache.clear()
+            self._q_weights = self.model.weights
+        q = self._q_cache.get(key)
+        if q is None:
+            q = np.array(self.model.q_values(np.array(key, dtype=np.int64)), dtype=np.float64)
+            q.setflags(write=False)
+            self._q_cache[key] = q
+        return q
 
     def act_bins(
         self, bins: ArrayLike, *, greedy: bool = True, rng: np.random.Generator | None = None
