@@ -336,11 +336,13 @@ def write_json(
     message_encoding: str = "json",
     indexed: bool = True,
     chunk_size: int = 1024 * 1024,
+    schema_names: dict[str, str] | None = None,
 ) -> Path:
     """Write with mcap's Writer, JSON messages with jsonschema schemas.
 
     ``indexed=False`` writes no chunks and no index (a reader must scan it in
-    file order); a small ``chunk_size`` gives several chunks.
+    file order); a small ``chunk_size`` gives several chunks; ``schema_names``:
+    topic -> schema name (default: the message kind).
     """
     from mcap.writer import IndexType, Writer
 
@@ -354,8 +356,9 @@ def write_json(
         channels: dict[str, int] = {}
         for m in messages:
             if m.topic not in channels:
+                kind = "foxglove.CompressedVideo" if m.kind in VIDEO_KINDS else m.kind
                 sid = writer.register_schema(
-                    name="foxglove.CompressedVideo" if m.kind in VIDEO_KINDS else m.kind,
+                    name=(schema_names or {}).get(m.topic, kind),
                     encoding="jsonschema",
                     data=json.dumps({"type": "object"}).encode(),
                 )

@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from dockrl.commands import choices
+from dockrl.datasets.recordings.plausible import implausible
 from dockrl.datasets.recordings.ros2_schemas import ROS2_DISTROS
 from dockrl.pipeline.stages.defaults import default_of
 from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
@@ -120,6 +121,8 @@ def command(
         f", {summary['files_skipped']} file(s) skipped)"
     )
     click.echo(f"report: {result.report_path}")
+    for line in implausible(result.report):
+        click.echo(f"warning: {line}", err=True)
     big = big_endian_as_is(result.report)
     if big:
         click.echo(

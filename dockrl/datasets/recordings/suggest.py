@@ -1,12 +1,14 @@
 """A commented topic-map skeleton guessed from recordings (``dockrl inspect --suggest-map``).
 
-Guesses by message type (and topic name): image types become cameras;
-``JointState`` / ``Odometry`` / pose types state candidates, with their
-numeric fields listed one per line; ``Twist`` / ``Joy`` / ``String`` /
-command-named topics action candidates; the clock is the action topic
-(commands are events). Every guess is marked ``GUESS`` for the user to
+Image types become cameras; the state, the action and the clock are chosen
+by the tele-operation conventions of
+:mod:`~dockrl.datasets.recordings.suggest_roles` (commands for the action,
+observations for the state, actual over desired, a busy topic as the clock,
+leader / follower arm pairs as prefixed sources), their numeric fields listed
+one per line. Every guess is marked ``GUESS`` with its reason for the user to
 confirm; the skeleton is a valid topic map as written, and stays one when
-whole lines (a field, a ``[section]`` with its keys) are deleted.
+whole lines (a field, a ``[section]`` with its keys) are deleted. A topic whose
+first message cannot be decoded, or that has none, is never suggested.
 """
 
 from __future__ import annotations
@@ -14,52 +16,26 @@ from __future__ import annotations
 import dataclasses
 import json
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dockrl.datasets.recordings.inspect import RecordingSummary, TopicSummary
+from dockrl.datasets.recordings.inspect import RecordingSummary
 from dockrl.datasets.recordings.open import open_recording
+from dockrl.datasets.recordings.suggest_roles import (
+    Candidate,
+    Choice,
+    choose,
+    prefer_paths,
+    usable,
+)
 from dockrl.errors import DockrlError, SourceError
 
-CAMERA_TYPES = {"Image", "CompressedImage", "RawImage"}
-STATE_TYPES = {
-    "JointState",
-    "Odometry",
-    "Pose",
-    "PoseStamped",
-    "PoseWithCovarianceStamped",
-    "Pose2D",
-    "PoseInFrame",
-    "TransformStamped",
-    "Imu",
-    "Vector3Stamped",
-    "Point",
-    "PointStamped",
-}
-ACTION_TYPES = {"Twist", "TwistStamped", "Joy", "String", "Int32", "Int64"}
-ACTION_WORDS = ("cmd", "command", "action", "teleop", "joy")
+CAMERA_TYPES = {"Image", "CompressedImage", "RawImage", "CompressedVideo"}
 #: Labels of a String action topic read at most from this many messages.
 LABEL_SCAN = 2000
 MAX_ARRAY = 64
-
-
-@dataclass
-class Candidate:
-    """One decodable topic with its numeric fields."""
-
-    topic: TopicSummary
-    scalars: list[str] = field(default_factory=list)
-    arrays: dict[str, int] = field(default_factory=dict)
-    names: dict[str, list[str]] = field(default_factory=dict)
-    labels: list[str] = field(default_factory=list)
-
-    @property
-    def short_type(self) -> str:
-        """``Twist`` of ``geometry_msgs/msg/Twist`` (or of ``foxglove.Twist``)."""
-        return self.topic.type.replace(".", "/").rsplit("/", 1)[-1]
 
 
 def _children(obj: Any) -> list[tuple[str, Any]] | None:
@@ -127,8 +103,8 @@ def _candidates(
                     _walk(first.decode(), "", cand)
                     if cand.short_type == "String":
                         cand.labels = _labels(rec.iter_messages([t.topic]))
-                except (DockrlError, StopIteration):
-                    continue  # undecodable: not suggested
+                except (DockrlError, StopIteration, ValueError, TypeError, AttributeError):
+                    continue  # undecodable (or a shape the walk cannot read): not suggested
                 seen.add(t.topic)
                 yield cand
 
@@ -144,21 +120,9 @@ def _labels(messages: Iterator[Any]) -> list[str]:
     return out
 
 
-def _role(c: Candidate) -> str | None:
+def _is_camera(c: Candidate) -> bool:
     kind = c.short_type
-    if kind in CAMERA_TYPES or kind.endswith("Image"):
-        return "camera"
-    if not (c.scalars or c.arrays or c.labels):
-        return None  # nothing but stamps and strings
-    if kind in ACTION_TYPES or any(w in c.topic.topic.lower() for w in ACTION_WORDS):
-        return "action"
-    return "state" if kind in STATE_TYPES else "other"
-
-
-def _action_rank(c: Candidate) -> tuple[int, int]:
-    order = ("Twist", "TwistStamped", "Joy", "String")
-    kind = c.short_type
-    return (order.index(kind) if kind in order else len(order), -c.topic.count)
+    return kind in CAMERA_TYPES or kind.endswith("Image")
 
 
 def _q(text: str) -> str:
@@ -175,23 +139,31 @@ def _describe(c: Candidate) -> str:
     return f"{c.topic.type} on {c.topic.topic}, {c.topic.count} msgs{hz}"
 
 
+#: Array fields read by a parallel name array, in order of preference per role.
+_NAMED_ARRAYS = {False: ("position", "positions"), True: ("position", "positions", "velocity")}
+
+
 def _vector_lines(c: Candidate, *, action: bool) -> list[str]:
-    """``topic`` + the fields of a vector (state or vector action) candidate."""
+    """``topic`` + the fields of a vector (state or vector action) candidate (one with
+    numeric fields: :func:`~dockrl.datasets.recordings.suggest_roles.usable`); set-point
+    paths left out of a state and measured ones out of an action where others exist."""
     lines = [f"topic = {_q(c.topic.topic)}"]
-    joint = next((n for n in c.names if n.endswith("name")), None)
-    array = next((a for a in ("position", "axes") if a in c.arrays), None)
-    if joint is not None and "position" in c.arrays and c.names[joint]:
-        lines += ['field = "position"', f"by_name = {_q(joint)}"]
+    scalars = prefer_paths(c.scalars, action=action)
+    arrays = {k: c.arrays[k] for k in prefer_paths(list(c.arrays), action=action)}
+    joint = next(
+        (n for n in c.names if n.rsplit(".", 1)[-1] in ("name", "names", "joint_names")), None
+    )
+    named = [a for a in arrays if a.rsplit(".", 1)[-1] in _NAMED_ARRAYS[action]]
+    if joint is not None and named and len(c.names[joint]) == arrays[named[0]]:
+        lines += [f"field = {_q(named[0])}", f"by_name = {_q(joint)}"]
         lines += _list_lines("names", c.names[joint])
-    elif array is not None and not c.scalars:
-        lines.append(f"field = {_q(array)}")
-        lines += _list_lines("names", [f"{array}{i}" for i in range(c.arrays[array])])
-    elif c.scalars:
-        lines += _list_lines("fields", c.scalars)
-    else:
-        name, size = next(iter(c.arrays.items()))
+    elif scalars and not (named and len(scalars) < 2):
+        lines += _list_lines("fields", scalars)
+    elif arrays:
+        name = named[0] if named else next(iter(arrays))
         lines.append(f"field = {_q(name)}")
-        lines += _list_lines("names", [f"{name}{i}" for i in range(size)])
+        last = name.rsplit(".", 1)[-1]
+        lines += _list_lines("names", [f"{last}{i}" for i in range(arrays[name])])
     if action and not any(line.startswith("fields") for line in lines):
         lines.append("vector = true")
     return lines
@@ -215,63 +187,81 @@ def _byte_order_lines(used: Sequence[Candidate]) -> list[str]:
     ]
 
 
+def _part_lines(table: str, parts: list[Candidate], choice: Choice, *, action: bool) -> list[str]:
+    """One ``[table]`` (one part) or ``[[table.sources]]`` (an arm group, prefixed)."""
+    clock = choice.clock.topic.topic
+    if len(parts) == 1:
+        c = parts[0]
+        out = _vector_lines(c, action=action)
+        if c.topic.topic != clock or not action:
+            out.append(f"max_age = {_max_age(c)}  # seconds")
+        return out
+    out = []
+    for c in parts:
+        out += ["", f"[[{table}.sources]]  # GUESS ({_describe(c)})"]
+        out += [ln for ln in _vector_lines(c, action=action) if ln != "vector = true"]
+        out.append(
+            f"prefix = {_q(choice.prefixes.get(c.topic.topic, ''))}  # GUESS: tells the arms apart"
+        )
+        out.append(f"max_age = {_max_age(c)}  # seconds")
+    return out
+
+
 def suggest_map(
-    paths: Sequence[Path], summaries: Sequence[RecordingSummary], *, ros_distro: str | None = None
+    paths: Sequence[Path],
+    summaries: Sequence[RecordingSummary],
+    *,
+    ros_distro: str | None = None,
+    state_topic: str | None = None,
+    action_topic: str | None = None,
 ) -> str:
-    """The commented topic-map skeleton (TOML text) for ``paths``."""
+    """The commented topic-map skeleton (TOML text) for ``paths``; ``state_topic`` /
+    ``action_topic`` fix a role instead of guessing it (the only way both are one topic
+    when the recording has a command topic)."""
     cands = list(_candidates(paths, summaries, ros_distro))
-    by_role: dict[str, list[Candidate]] = {"camera": [], "state": [], "action": [], "other": []}
-    for c in cands:
-        role = _role(c)
-        if role is not None:
-            by_role[role].append(c)
-    actions = sorted(by_role["action"], key=_action_rank) or by_role["other"]
-    states = [c for c in by_role["state"] + by_role["other"] if c not in actions[:1]]
-    states.sort(key=lambda c: (c not in by_role["state"], -c.topic.count))
-    if not actions and not states:
-        msg = f"{paths[0]}: no decodable topic with numeric or label fields to suggest a map from"
+    cameras = [c for c in cands if _is_camera(c)]
+    choice = choose(
+        [c for c in cands if not _is_camera(c)], state_topic=state_topic, action_topic=action_topic
+    )
+    if choice is None:
+        msg = (
+            f"{paths[0]}: no decodable topic with numeric fields to suggest a map from "
+            "(a state needs numbers; text-only topics cannot make one)"
+        )
         raise SourceError(msg)
-    note = ""
-    if not actions:  # no command topic: the state topic's velocities (Odometry's twist), if any
-        base = states[0]
-        twist = [f for f in base.scalars if ".twist." in f".{f}"]
-        actions = [dataclasses.replace(base, scalars=twist or base.scalars)]
-        note = "  # GUESS: no command topic found; the state topic's own values"
-    action = actions[0]
-    state = states[0] if states else action
+    action, state = choice.actions[0], choice.states[0]
     discrete = action.short_type == "String" and bool(action.labels)
-    if action.short_type == "String" and not action.labels:
-        action = next((c for c in actions if c.short_type != "String"), state)
-    event_rate = action.topic.rate_hz
-    fps = max(1, min(1000, round(event_rate))) if event_rate else 10
+    rate = choice.clock.topic.rate_hz
+    fps = max(1, min(1000, round(rate))) if rate else 10
     out = [
         "# dockrl topic map suggested by `dockrl inspect --suggest-map` from:",
         *(f"#   {p}" for p in paths),
         "# Every guess is marked GUESS: confirm it, and delete what does not apply (a field's",
         "# line, or a [section] with its keys). Format: docs/topic-map.md.",
-        f"fps = {fps}  # GUESS: frame rate in info.json (clock topic ~{event_rate or 0:.1f} Hz)",
+        f"fps = {fps}  # GUESS: frame rate in info.json (clock topic ~{rate or 0:.1f} Hz)",
         'task = "describe the task"  # GUESS: a constant task string',
-        *_byte_order_lines([action, state, *by_role["camera"]]),
+        *_byte_order_lines([*choice.actions, *choice.states, *cameras]),
         "",
         "[clock]",
-        f"topic = {_q(action.topic.topic)}  # GUESS: one frame per command message",
+        f"topic = {_q(choice.clock.topic.topic)}  # GUESS: {choice.clock_why}",
         f"# rate_hz = {fps}  # or frames at a fixed rate (instead of topic)",
         "",
-        f"[state]  # GUESS ({_describe(state)}): keep the fields you need",
-        *_vector_lines(state, action=False),
-        f"max_age = {_max_age(state)}  # seconds",
+        f"[state]  # GUESS ({_describe(state)}): {choice.state_why}",
+        *_part_lines("state", choice.states, choice, action=False),
     ]
-    for other in states[1:6]:
-        out.append(f"# other state candidate: {_describe(other)}")
-    out += ["", f"[action]  # GUESS ({_describe(action)}){note}"]
+    used = {c.topic.topic for c in (*choice.actions, *choice.states)}
+    others = [c for c in cands if c.topic.topic not in used and not _is_camera(c)]
+    for other in [c for c in others if usable(c)][:5]:
+        out.append(f"# other candidate: {_describe(other)}")
+    out += ["", f"[action]  # GUESS ({_describe(action)}): {choice.action_why}"]
     if discrete:
         out += [f"topic = {_q(action.topic.topic)}", 'field = "data"']
         out += _list_lines("names", action.labels)
+        if action.topic.topic != choice.clock.topic.topic:
+            out.append(f"max_age = {_max_age(action)}  # seconds")
     else:
-        out += _vector_lines(action, action=True)
-    for other in actions[1:6]:
-        out.append(f"# other action candidate: {_describe(other)}")
-    for cam in by_role["camera"]:
+        out += _part_lines("action", choice.actions, choice, action=True)
+    for cam in cameras:
         name = "".join(ch if ch.isalnum() else "_" for ch in cam.topic.topic.strip("/")) or "cam"
         out += ["", f"[cameras.{name}]  # GUESS ({_describe(cam)})"]
         out += [f"topic = {_q(cam.topic.topic)}", f"max_age = {_max_age(cam)}"]

@@ -39,6 +39,7 @@ from dockrl.datasets.recordings.model import (
     require_topics,
 )
 from dockrl.datasets.recordings.open import open_recording
+from dockrl.datasets.recordings.plausible import ActionWatch, frame_warnings, map_warnings
 from dockrl.datasets.recordings.ros2_schemas import (
     as_header_says,
     byte_order_hint,
@@ -160,9 +161,10 @@ def file_events(path: str, tmap: TopicMap, scratch: Path | None = None) -> Itera
             images = _ImageCache()
             videos = Tracks(src, tmap)
             messages = videos.observe(src.iter_messages(tmap.topics(), order=tmap.order))
-            yield from _frame_events(
-                sync_frames(messages, tmap, path, stats), tmap, images, videos, stats
-            )
+            actions = ActionWatch(tmap)  # implausible results: plausible.py
+            frames = actions.watch(sync_frames(messages, tmap, path, stats))
+            yield from _frame_events(frames, tmap, images, videos, stats)
+            checks = frame_warnings(src, tmap, stats) + actions.found
             decoded_with = dict(sorted(src.decoded_with.items()))
             big_endian = dict(sorted(src.cdr_big_endian.items()))
     except DockrlError as err:
@@ -170,10 +172,12 @@ def file_events(path: str, tmap: TopicMap, scratch: Path | None = None) -> Itera
         return
     stats.warnings.extend(byte_order_warnings(big_endian))
     stats.warnings.extend(videos.warnings())
+    stats.warnings.extend(checks)
     yield (
         "stats",
         {
             **stats.to_dict(),
+            "checks": checks,
             "decoded_with": decoded_with,
             "cdr_big_endian": big_endian,
             **({"video": videos.report()} if videos.by_topic else {}),
@@ -449,6 +453,7 @@ def _file_report(path: str, attempt: _Attempt, errors: dict[str, DockrlError]) -
             dropped={},
             sync_age_s={},
             warnings=[],
+            checks=[],
             decoded_with={},
             cdr_big_endian={},
         )
@@ -644,6 +649,7 @@ def ingest(
         raise SourceError(msg)
     summary = _summary(files)
     report = {"dataset": str(out), "topic_map": tmap.source, "summary": summary, "files": files}
+    report["warnings"] = map_warnings(tmap)
     report_file.parent.mkdir(parents=True, exist_ok=True)
     report_file.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     return IngestResult(out, report_file, report)

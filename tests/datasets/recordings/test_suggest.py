@@ -27,14 +27,15 @@ def test_turtle_skeleton_guesses_and_ingests_after_deleting(tmp_path: Path) -> N
     bag = write_ros1(tmp_path / "t.bag", turtle_messages(2.0))
     text = _suggest([bag])
     data = tomllib.loads(text)
-    assert data["clock"] == {"topic": CMD}
+    assert data["clock"] == {"topic": POSE}  # the busy topic (50 Hz), not the 5 Hz commands
     assert data["state"]["topic"] == POSE
     assert data["state"]["fields"] == ["x", "y", "theta", "linear_velocity", "angular_velocity"]
     assert data["action"] == {
         "topic": CMD,
         "fields": ["linear.x", "linear.y", "linear.z", "angular.x", "angular.y", "angular.z"],
+        "max_age": 0.6,
     }
-    assert data["fps"] == 5 and text.count("GUESS") >= 4
+    assert data["fps"] == 50 and text.count("GUESS") >= 4
     # the user deletes what does not apply: whole lines only
     drop = ('"linear_velocity",', '"angular_velocity",', '"linear.y",', '"linear.z",',
             '"angular.x",', '"angular.y",')  # fmt: skip
@@ -44,7 +45,7 @@ def test_turtle_skeleton_guesses_and_ingests_after_deleting(tmp_path: Path) -> N
     assert tm.state.names == ("x", "y", "theta") and tm.action.names == ("linear.x", "angular.z")
     res = ingest([bag], tmp_path / "map.toml", tmp_path / "ds", workers=0)
     reader = DatasetReader(res.output)
-    assert reader.num_frames == 10
+    assert reader.num_frames == 94  # the poses from the first command on
     assert reader.info.features["action"].names == ["linear.x", "angular.z"]
 
 
