@@ -103,6 +103,9 @@ def test_ingest_command_warns_about_topics_decoded_big_endian(
         out, err = capsys.readouterr()
         assert "dataset: " in out
         warning = [line for line in err.splitlines() if line.startswith("warning:")]
+        same = f"warning: {tm}: state and action read the same fields (/good data)"
+        assert warning[0].startswith(same)  # this map's action is its state (plausible.py)
+        warning = warning[1:]
         if name == "as-is":
             assert warning == [
                 "warning: /good: the CDR header says big-endian, decoded as such (rare in ROS 2; "

@@ -69,3 +69,39 @@ def test_inspect_flags_a_big_endian_cdr_header(tmp_path: Path) -> None:
     }
     res = CliRunner().invoke(app, ["inspect", str(le)], catch_exceptions=False)
     assert "big-endian" not in res.output and "note:" not in res.output
+
+
+def test_inspect_on_error_skip_goes_on_past_a_bad_bag(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    good = write_ros1(tmp_path / "a.bag", turtle_messages(1.0))
+    bad = tmp_path / "b.bag"
+    bad.write_bytes(b"#ROSBAG V2.0\n" + b"\xff" * 40)
+    with pytest.raises(SystemExit) as exit_:
+        main(["inspect", str(tmp_path)])
+    assert exit_.value.code == 1 and "Traceback" not in capsys.readouterr().err
+    skel = tmp_path / "m.toml"
+    main(["inspect", str(tmp_path), "--on-error", "skip", "--suggest-map", str(skel)])
+    out, err = capsys.readouterr()
+    assert out.splitlines()[0].startswith(f"{good}  (ros1, ")
+    lines = err.splitlines()
+    assert lines[0].startswith(f"warning: skipped: {bad}: not a readable ROS 1 bag")
+    assert str(bad) not in skel.read_text()
+    bad2 = tmp_path / "only" / "c.bag"
+    bad2.parent.mkdir()
+    bad2.write_bytes(bad.read_bytes())
+    with pytest.raises(SystemExit):
+        main(["inspect", str(bad2.parent), "--on-error", "skip"])
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"dockrl: error: {bad2.parent}: no input could be read (every one was skipped)"
+    )
+
+
+def test_inspect_asked_topics_fix_the_roles(tmp_path: Path) -> None:
+    bag = write_ros1(tmp_path / "a.bag", turtle_messages(1.0))
+    skel = tmp_path / "m.toml"
+    argv = ["inspect", str(bag), "--suggest-map", str(skel), "--action-topic", POSE]
+    res = CliRunner().invoke(app, [*argv, "--state-topic", POSE], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    data = tomllib.loads(skel.read_text())
+    assert data["state"]["topic"] == data["action"]["topic"] == POSE

@@ -6,8 +6,9 @@ action gives an action that is the state. Ingest runs these checks and puts
 each finding, as one line, in the file's report entry (``checks``, also in
 ``warnings``) and ``dockrl ingest`` prints a ``warning:`` line for it:
 
-- **few frames** (:func:`frame_warnings`): far fewer frames than the state
-  topic has messages (under 1 in :data:`FEW_FRAMES_RATIO`, with at least
+- **few frames** (:func:`frame_warnings`): with a clock topic (a ``rate_hz``
+  clock resamples on purpose), far fewer frames than the state topic has
+  messages (under 1 in :data:`FEW_FRAMES_RATIO`, with at least
   :data:`FEW_FRAMES_MIN` state messages), naming the clock and its count;
 - **constant action** (:class:`ActionWatch`): an action identical in every
   frame of an episode of at least :data:`CONSTANT_MIN_FRAMES` frames;
@@ -63,15 +64,14 @@ def map_warnings(tmap: TopicMap) -> list[str]:
 
 def frame_warnings(rec: Any, tmap: TopicMap, stats: SyncStats) -> list[str]:
     """The few-frames finding of one file (``rec``: its open recording)."""
-    state = tmap.state.topic
+    state, clock_topic = tmap.state.topic, tmap.clock_topic
     count = rec.channels[state].message_count if state in rec.channels else None
-    if not count or count < FEW_FRAMES_MIN or stats.frames * FEW_FRAMES_RATIO >= count:
+    if clock_topic is None or not count or count < FEW_FRAMES_MIN:
+        return []  # a rate_hz clock resamples on purpose
+    if stats.frames * FEW_FRAMES_RATIO >= count:
         return []
-    if tmap.clock_topic is None:
-        clock = f"the clock is rate_hz = {tmap.rate_hz:g}"
-    else:
-        n = rec.channels[tmap.clock_topic].message_count
-        clock = f"the clock topic {tmap.clock_topic} has {n:,} message{'s' * (n != 1)}"
+    n = rec.channels[clock_topic].message_count or 0
+    clock = f"the clock topic {clock_topic} has {n:,} message{'s' * (n != 1)}"
     frames = f"{stats.frames:,} frame{'s' * (stats.frames != 1)}"
     return [f"{frames} from {count:,} messages of {state}: {clock}"]
 

@@ -1,5 +1,5 @@
 """Ingest warns when a valid map makes an implausible dataset: one ``warning:`` line per
-finding on stderr, and the same text in the ingest report (dockrl/datasets/recordings/plausible.py)."""
+finding on stderr, and the same text in the ingest report (recordings/plausible.py)."""
 
 from __future__ import annotations
 
