@@ -18,10 +18,9 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.datasets.hub.model import canonical_json
+from dockrl.datasets.lerobot.info import INFO_PATH, SIDECAR_PATH
 from dockrl.errors import HubError
 from dockrl.io.jsonio import read_json_object
-
-META_SIDECAR = "meta/dockrl.json"
 
 
 def json_value(value: Any, where: str) -> Any:
@@ -34,21 +33,47 @@ def json_value(value: Any, where: str) -> Any:
 
 
 def list_files(src: Path, exclude: Sequence[str]) -> list[str]:
-    """Sorted POSIX paths of the files under ``src``, minus the ``exclude`` glob patterns."""
+    """Sorted POSIX paths of the files under ``src``, minus the ``exclude`` glob patterns.
+
+    The hub stores only the dataset: a symlink to a regular file inside ``src``
+    is listed (and stored as the file it points to); any other symlink (to
+    outside ``src``, to a directory, dangling) and anything that is neither a
+    directory nor a regular file (a fifo, a device) is a HubError naming it.
+    """
+    root = Path(os.path.realpath(src))
     out = []
-    for path in src.rglob("*"):
-        if not path.is_file():
-            continue
-        rel = path.relative_to(src).as_posix()
-        if any(fnmatch.fnmatchcase(rel, pat) for pat in exclude):
-            continue
-        out.append(rel)
+    for parent, dirs, names in os.walk(src):
+        for name in sorted([*dirs, *names]):
+            path = Path(parent) / name
+            rel = path.relative_to(src).as_posix()
+            if any(fnmatch.fnmatchcase(rel, pat) for pat in exclude):
+                continue
+            if path.is_symlink():
+                _check_link(path, root)
+            elif path.is_dir():
+                continue
+            elif not path.is_file():
+                msg = f"{path}: not a regular file or directory; the hub stores only those"
+                raise HubError(msg)
+            if name in names:
+                out.append(rel)
     return sorted(out)
+
+
+def _check_link(path: Path, root: Path) -> None:
+    """HubError unless the symlink ``path`` points at a regular file inside ``root``."""
+    target = Path(os.path.realpath(path))
+    if root not in target.parents:
+        msg = f"{path}: a symlink to {target}, outside the dataset; the hub stores only the dataset"
+        raise HubError(msg)
+    if not target.is_file():
+        msg = f"{path}: a symlink to {target}, not a regular file; the hub stores only files"
+        raise HubError(msg)
 
 
 def read_sidecar(src: Path) -> dict[str, Any] | None:
     """``meta/dockrl.json`` of ``src`` without its ``lineage`` (None when absent)."""
-    path = src / META_SIDECAR
+    path = src / SIDECAR_PATH
     if not path.is_file():
         return None
     data = read_json_object(path, HubError)
@@ -58,7 +83,7 @@ def read_sidecar(src: Path) -> dict[str, Any] | None:
 
 def check_dataset_dir(src: Path) -> Path:
     """Return ``src`` if it is a directory with ``meta/info.json``; else HubError."""
-    info = src / "meta" / "info.json"
+    info = src / INFO_PATH
     if not src.is_dir():
         msg = f"{src}: directory: does not exist"
         raise HubError(msg)

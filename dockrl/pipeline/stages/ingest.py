@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.datasets.lerobot.sidecar import EpisodeProvenance
+from dockrl.datasets.recordings.limits import Limits
 from dockrl.datasets.recordings.messages import decode_image
 from dockrl.datasets.recordings.model import (
     Recording,
@@ -88,14 +89,15 @@ def expand_inputs(inputs: Sequence[str | Path]) -> list[Path]:
 class _ImageCache:
     """Decode each camera message once (consecutive frames may share an image)."""
 
-    def __init__(self) -> None:
+    def __init__(self, limits: Limits) -> None:
         self.last: dict[str, tuple[SourceMessage, NDArray[np.uint8]]] = {}
+        self.limits = limits
 
     def get(self, name: str, msg: SourceMessage) -> NDArray[np.uint8]:
         hit = self.last.get(name)
         if hit is not None and hit[0] is msg:
             return hit[1]
-        img = decode_image(msg)
+        img = decode_image(msg, self.limits)
         self.last[name] = (msg, img)
         return img
 
@@ -105,13 +107,13 @@ def frame_dict(
 ) -> dict[str, Any] | None:
     """The writer's frame of a synced frame (decodes the camera images; a compressed-video
     camera's value is its packet where passthrough applies); None when a camera's frame
-    cannot be decoded (before the recording's first keyframe)."""
-    out: dict[str, Any] = {
-        "observation.state": frame.state,
-        "action": frame.action,
-        "next.reward": np.array([frame.reward], dtype=np.float32),
-        "next.done": np.array([frame.done], dtype=np.bool_),
-    }
+    cannot be decoded (before the recording's first keyframe). State and action in the
+    column layout of :mod:`dockrl.datasets.lerobot.layout`."""
+    from dockrl.datasets.lerobot.layout import ingest_values
+
+    out: dict[str, Any] = ingest_values(frame.state, frame.action, tmap)
+    out["next.reward"] = np.array([frame.reward], dtype=np.float32)
+    out["next.done"] = np.array([frame.done], dtype=np.bool_)
     if tmap.success is not None:
         out["next.success"] = np.array([frame.success], dtype=np.bool_)
     for cam in tmap.cameras:
@@ -149,6 +151,7 @@ def file_events(path: str, tmap: TopicMap, scratch: Path | None = None) -> Itera
             ros_distro=tmap.ros_distro,
             typestore_types=tmap.typestore_types,
             cdr_little_endian=tmap.cdr_little_endian,
+            limits=tmap.limits,
             scratch=scratch,
         ) as src:
             require_topics(src, tmap.topics(), nonempty=tmap.frame_topics())
@@ -158,7 +161,7 @@ def file_events(path: str, tmap: TopicMap, scratch: Path | None = None) -> Itera
                     "stored out of log-time order: read sorted by log time (if each run "
                     'restarts the clock, set [episodes] split = "clock_reset")'
                 )
-            images = _ImageCache()
+            images = _ImageCache(tmap.limits)
             videos = Tracks(src, tmap)
             messages = videos.observe(src.iter_messages(tmap.topics(), order=tmap.order))
             actions = ActionWatch(tmap)  # implausible results: plausible.py
@@ -300,18 +303,11 @@ def _features(
     tmap: TopicMap, shapes: dict[str, tuple[int, ...]], image_mode: bool
 ) -> dict[str, Any]:
     from dockrl.datasets.lerobot.info import Feature
+    from dockrl.datasets.lerobot.layout import ingest_features
 
-    act = tmap.action
-    feats: dict[str, Feature] = {
-        "observation.state": Feature(
-            tmap.state.dtype, (len(tmap.state.names),), list(tmap.state.names)
-        ),
-        "action": Feature(act.dtype, (len(act.names),), list(act.names))
-        if act.vector
-        else Feature("int64", (1,), list(act.names)),
-        "next.reward": Feature("float32", (1,)),
-        "next.done": Feature("bool", (1,)),
-    }
+    feats: dict[str, Feature] = ingest_features(tmap)
+    feats["next.reward"] = Feature("float32", (1,))
+    feats["next.done"] = Feature("bool", (1,))
     if tmap.success is not None:
         feats["next.success"] = Feature("bool", (1,))
     for cam in tmap.cameras:
@@ -513,10 +509,11 @@ def ingest_sidecar(
     tmap: TopicMap, episodes: dict[int, Any], summary: dict[str, Any]
 ) -> dict[str, Any]:
     """The ``meta/dockrl.json`` of an ingested dataset (as JSON keys, in order)."""
+    from dockrl.datasets.lerobot.layout import ingest_sidecar_fields
     from dockrl.datasets.lerobot.sidecar import Sidecar
 
     sidecar = Sidecar(
-        actions=None if tmap.action.vector else tuple(tmap.action.names),
+        **ingest_sidecar_fields(tmap),
         topic_map=tmap.to_dict(),
         episodes=episodes,
         runs={"ingest": summary},
@@ -579,6 +576,7 @@ def ingest(
     address: str | None = None,
     ros_distro: str | None = None,
     encoder_threads: int | None = None,
+    environment_state: bool | None = None,
 ) -> IngestResult:
     """Ingest recordings ``inputs`` (files, bag directories or directories of them) into
     a dataset at ``out``.
@@ -594,7 +592,9 @@ def ingest(
     ``ros_distro``: the ROS 2 typestore for topics the recordings do not
     define (bags without definitions whose metadata names no distribution,
     empty MCAP schemas; default: the topic map's ``ros_distro``, else
-    humble); ``on_error``:
+    humble); ``environment_state``: write ``observation.environment_state`` (the
+    state) when there is no camera (default: the topic map's ``environment_state``);
+    ``on_error``:
     ``"fail"`` (the first bad file fails the run, nothing is written) or
     ``"skip"`` (bad files left out, with their reason in the report).
     Returns the dataset path, the report path and the report.
@@ -606,6 +606,8 @@ def ingest(
     if ros_distro is not None:  # --ros-distro: the typestore when a bag names none
         check_distro(ros_distro)
         tmap = replace(tmap, ros_distro=ros_distro)
+    if environment_state is not None:
+        tmap = replace(tmap, environment_state=environment_state)
     out = Path(out)
     report_file = Path(report_path) if report_path is not None else default_report_path(out)
     paths = [str(p) for p in expand_inputs(inputs)]
