@@ -4,10 +4,13 @@ One streaming pass over the input files, in input order: each file is
 opened (mapped topics checked), its messages joined into frames by the
 as-of sync, the camera images decoded, and the frames streamed into one
 :class:`~dockrl.datasets.lerobot.writer.DatasetWriter` episode by episode. With
-``workers >= 1`` the reading and decoding run in worker processes (file *i*
-on worker *i mod N*, bounded queues) while this process encodes the video,
-so decoding and encoding overlap; episodes keep input order, so the dataset
-is identical whatever ``workers``. ``workers=0`` runs all in this process.
+``workers=1`` the reading and decoding run in a reader thread (a bounded queue)
+while this process encodes the video, so decoding and encoding overlap; with
+``workers >= 2`` the recordings are split into that many contiguous shards,
+written in parallel by worker processes (or Ray tasks) and merged without
+re-encoding (:mod:`dockrl.pipeline.stages.ingest_shards`). Episodes keep input
+order, so the dataset is identical whatever ``workers``. ``workers=0`` runs all
+in this process.
 
 Errors: the writer is atomic, so with ``on_error="fail"`` the first bad file
 fails the run and nothing appears at ``out``. With ``on_error="skip"`` a bad
@@ -18,7 +21,6 @@ then is work repeated).
 
 from __future__ import annotations
 
-import json
 import queue as queue_mod
 from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
@@ -50,7 +52,11 @@ from dockrl.datasets.recordings.ros2_schemas import (
 from dockrl.datasets.recordings.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.recordings.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
+from dockrl.io.jsonio import write_json
+from dockrl.io.oserrors import reraise_as
 from dockrl.io.outputs import refuse_existing, refuse_overlap
+from dockrl.io.temporaries import remove_stale
+from dockrl.pipeline.stages.ingest_shards import shards_name
 from dockrl.pipeline.stages.ingest_video import CODECS_KEY, Remuxes, Tracks, frame_shapes
 from dockrl.progress import Progress, Tally, emit, say
 
@@ -614,6 +620,7 @@ def ingest(
     given = [*paths, *([topic_map] if isinstance(topic_map, str | Path) else [])]
     refuse_existing(out, overwrite, inputs=given)
     refuse_overlap(report_file, given)
+    remove_stale(out.parent, shards_name(out))  # shards of a killed sharded ingest
     opt = _Options(
         tmap=tmap,
         out=out,
@@ -652,6 +659,6 @@ def ingest(
     summary = _summary(files)
     report = {"dataset": str(out), "topic_map": tmap.source, "summary": summary, "files": files}
     report["warnings"] = map_warnings(tmap)
-    report_file.parent.mkdir(parents=True, exist_ok=True)
-    report_file.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    with reraise_as(PipelineError, report_file):  # complete or absent; the dataset stays
+        write_json(report_file, report)
     return IngestResult(out, report_file, report)
