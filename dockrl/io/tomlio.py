@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.errors import DockrlError
+from dockrl.io.oserrors import what_it_is
 from dockrl.io.textio import read_text_capped
 
 
@@ -32,6 +33,10 @@ def read_toml_file(path: str | Path, what: str, error: type[DockrlError]) -> dic
     over the size cap (:func:`~dockrl.io.textio.read_text_capped`) or not TOML
     (``not valid TOML: ...``)."""
     p = Path(path)
+    kind = what_it_is(p)
+    if kind is not None:  # a fifo would block, a device never end
+        msg = f"{p}: {kind}, not a {what} file"
+        raise error(msg)
     try:
         text = read_text_capped(p, what, error)
     except FileNotFoundError as err:
