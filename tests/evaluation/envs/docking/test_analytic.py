@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
 
 from dockrl.errors import EvaluationError
-from dockrl.evaluation.envs.docking.analytic import AnalyticModel, AnalyticPerception
+from dockrl.evaluation.envs.docking.analytic import (
+    EXACT_MODEL,
+    AnalyticModel,
+    AnalyticPerception,
+)
 from dockrl.evaluation.envs.docking.aruco import RenderedPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.perception import (
@@ -20,7 +25,7 @@ from dockrl.evaluation.envs.docking.perception import (
     markers_bearing,
     view_angle_deg,
 )
-from dockrl.evaluation.envs.docking.scenario import MARKERS
+from dockrl.evaluation.envs.docking.scenario import FORWARD, MARKERS
 
 #: forward poses (head fixed) and backward poses (head tracking) within the tasks' workspaces
 FORWARD_POSES = [
@@ -46,25 +51,61 @@ def rendered() -> RenderedPerception:
     r.close()
 
 
-def test_rendered_and_analytic_agree_forward(rendered: RenderedPerception) -> None:
-    """Same variables on the same poses; the rendered pipeline's own error (pixel
-    aliasing of ~20 px markers: ~2% in distance at 320x240) sets the tolerance."""
-    cam = rendered.camera
-    analytic = AnalyticPerception(cam)
-    d_err, phi_err = [], []
-    for pose in FORWARD_POSES:
-        det_r = rendered.detect(pose, 0.0, None)
-        det_a = analytic.visible(pose, 0.0)
-        assert {1, 2} <= set(det_r) and {1, 2} <= set(det_a), pose
-        s_r, s_a = forward_state(det_r, cam), forward_state(det_a, cam)
-        assert s_r is not None and s_a is not None
-        assert s_r[0] == pytest.approx(s_a[0], rel=0.07), pose
-        assert s_r[1] == pytest.approx(s_a[1], abs=3.0), pose
-        assert s_r[2] == pytest.approx(s_a[2], abs=0.01), pose
-        d_err.append(s_r[0] / s_a[0] - 1)
-        phi_err.append(s_r[1] - s_a[1])
-    assert np.mean(np.abs(d_err)) < 0.03
-    assert np.sqrt(np.mean(np.square(phi_err))) < 1.5
+#: the pre-issue-22 surrogate: fresh 0.5 px corner noise every frame, no size bias
+OLD_MODEL = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0)
+#: the first issue-22 attempt: size bias, but no aliasing (too clean along a rollout)
+NO_ALIASING = AnalyticModel(aliasing_px=0.0)
+
+#: 64 forward start poses (the test starts' distribution: 37-43 cm, ±15° off the
+#: normal, facing the markers ±5°), where an episode spends most of its steps
+APPROACH = [FORWARD.sample_start(np.random.default_rng(k)) for k in range(64)]
+
+
+def _errors(perception: AnalyticPerception | RenderedPerception) -> np.ndarray:
+    """(d, phi) minus the exact geometry's at every approach pose (noise-free frames)."""
+    cam = perception.camera
+    exact = AnalyticPerception(cam, EXACT_MODEL)
+    rng = np.random.default_rng(0)
+    rows = []
+    for pose in APPROACH:
+        s = forward_state(perception.detect(pose, 0.0, rng), cam)
+        x = forward_state(exact.visible(pose, 0.0), cam)
+        assert s is not None and x is not None, pose
+        rows.append((s - x)[:2])
+    return np.array(rows)
+
+
+def _agrees(model: AnalyticModel, rendered_err: np.ndarray) -> bool:
+    err = _errors(AnalyticPerception(CameraModel(), model))
+    bias_ok = abs(err[:, 0].mean() - rendered_err[:, 0].mean()) < 0.3
+    ratio = err.std(axis=0) / rendered_err.std(axis=0)
+    return bool(bias_ok and np.all((ratio > 0.75) & (ratio < 1.33)))
+
+
+def test_surrogate_matches_the_camera_on_what_decides_an_episode(
+    rendered: RenderedPerception,
+) -> None:
+    """The guard of issue 22: the state error each mode makes along the approach (the
+    start range, where the distance bins are decided) -- its bias in d and its spread
+    over distinct poses in d and phi, which a rollout meets as step-to-step noise. The
+    renderer's error is a bias (~20 px markers drawn ~0.35 px small: d +0.7 cm at
+    40 cm) plus aliasing (σ ≈ 1.2 cm in phi there); the pre-issue-22 model lacked the
+    bias, the first fix lacked the aliasing: both fail the same check."""
+    rendered_err = _errors(rendered)
+    assert rendered_err[:, 0].mean() > 0.4  # the renderer's bias is there to be matched
+    assert _agrees(AnalyticModel(), rendered_err)
+    assert not _agrees(OLD_MODEL, rendered_err)
+    assert not _agrees(NO_ALIASING, rendered_err)
+
+
+def test_aliasing_is_a_function_of_the_pose() -> None:
+    p = AnalyticPerception(CameraModel())
+    pose = (0.40, 0.02, math.pi)
+    a, b = p.detect(pose, 0.0, None), p.detect(pose, 0.0, np.random.default_rng(3))
+    assert all(np.array_equal(a[k], b[k]) for k in a)  # the same pose, the same frame
+    c = p.detect((0.40, 0.02 + 1e-4, math.pi), 0.0, None)
+    moved = np.concatenate([c[k] - a[k] for k in a]).ravel()
+    assert np.std(moved) > 0.2  # a different pose aliases anew
 
 
 def test_rendered_and_analytic_agree_backward(rendered: RenderedPerception) -> None:
@@ -120,9 +161,12 @@ def test_detection_limits() -> None:
         ({"corner_px": -1.0}, "corner_px: must be a finite"),
         ({"p_marginal": 1.5}, "p_marginal: must be <= 1"),
         ({"min_side_px": 10.0, "sure_side_px": 8.0}, "sure_side_px: must be >= min_side_px"),
+        ({"size_bias_px": (0.0, math.nan)}, "size_bias_px: must be two finite numbers"),
+        ({"size_bias_px": (0.0,)}, "size_bias_px: must be two finite numbers"),
+        ({"size_bias_clip_px": (0.2, -0.2)}, "size_bias_clip_px: low > high"),
     ],
 )
-def test_bad_model_raises(kwargs: dict[str, float], match: str) -> None:
+def test_bad_model_raises(kwargs: dict[str, Any], match: str) -> None:
     with pytest.raises(EvaluationError, match=match):
         AnalyticModel(**kwargs)
 
@@ -138,3 +182,22 @@ def test_rendered_mode_is_capped_at_the_detectors_view_angle(
     assert 0 not in rendered.detect(pose, 0.0, None)
     assert rendered.max_view_deg == DETECTOR_MAX_VIEW_DEG
     assert drop_oblique(raw, pose, rendered.camera, 75.0).keys() == raw.keys()
+
+
+def test_size_bias_scales_the_quad_about_its_centre() -> None:
+    cam = CameraModel()
+    pose = (0.40, 0.0, math.pi)
+    plain = AnalyticPerception(
+        cam, AnalyticModel(size_bias_px=(0.0, 0.0), aliasing_px=0.0)
+    ).visible(pose, 0.0)
+    biased = AnalyticPerception(
+        cam, AnalyticModel(size_bias_px=(-0.5, 0.0), aliasing_px=0.0)
+    ).visible(pose, 0.0)
+    h = 0.5 * (
+        np.linalg.norm(plain[1][3] - plain[1][0]) + np.linalg.norm(plain[1][2] - plain[1][1])
+    )
+    hb = 0.5 * (
+        np.linalg.norm(biased[1][3] - biased[1][0]) + np.linalg.norm(biased[1][2] - biased[1][1])
+    )
+    assert hb - h == pytest.approx(-0.45)  # clipped at size_bias_clip_px[0]
+    np.testing.assert_allclose(biased[1].mean(axis=0), plain[1].mean(axis=0))
