@@ -8,6 +8,7 @@ registered after the command module was imported is accepted.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -34,6 +35,41 @@ class RegistryChoice(click.Choice[str]):
     @choices.setter
     def choices(self, _value: Any) -> None:
         """Ignored: ``click.Choice.__init__`` assigns the (empty) initial choices."""
+
+
+def lazy_choice(module: str, name: str) -> RegistryChoice:
+    """A choice of the names in ``module.name`` (a tuple or a dict), imported when click
+    first uses it (so ``dockrl --help`` does not import every stage)."""
+
+    def read() -> list[str]:
+        return list(getattr(importlib.import_module(module), name))
+
+    return RegistryChoice(read)
+
+
+def on_error_choice() -> RegistryChoice:
+    """``--on-error`` of ingest and inspect: :data:`dockrl.pipeline.stages.ingest.ON_ERROR`."""
+    return lazy_choice("dockrl.pipeline.stages.ingest", "ON_ERROR")
+
+
+def video_codec_choice() -> RegistryChoice:
+    """``--video-codec``: the encoders of :data:`dockrl.pipeline.stages.ingest.CODEC_PRESETS`."""
+    return lazy_choice("dockrl.pipeline.stages.ingest", "CODEC_PRESETS")
+
+
+def operator_choice() -> RegistryChoice:
+    """``refine --operator``: :data:`dockrl.pipeline.refine.sim.OPERATORS`."""
+    return lazy_choice("dockrl.pipeline.refine.sim", "OPERATORS")
+
+
+def wall_choice() -> RegistryChoice:
+    """``reproduce table1 --wall``: :data:`dockrl.evaluation.envs.gridworld.WALL_MODES`."""
+    return lazy_choice("dockrl.evaluation.envs.gridworld", "WALL_MODES")
+
+
+def order_choice() -> RegistryChoice:
+    """``train --order``: the replay orders of :data:`dockrl.training.sarsa.ORDERS`."""
+    return lazy_choice("dockrl.training.sarsa", "ORDERS")
 
 
 def tasks() -> list[str]:

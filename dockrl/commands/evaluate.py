@@ -15,6 +15,9 @@ from dockrl.evaluation.envs.outcome import OUTCOMES
 from dockrl.pipeline.stages.defaults import default_of
 from dockrl.pipeline.stages.evaluate import evaluate
 
+#: The library's parameter names in its errors -> this command's flags.
+FLAGS = {"plot_episodes": "--plot-episodes", "out_dir": "--out DIR", "n_episodes": "--episodes"}
+
 
 def format_summary(s: dict[str, Any]) -> list[str]:
     """Human-readable lines of an evaluation summary.
@@ -148,7 +151,7 @@ def command(
 ) -> None:
     """Evaluate POLICY (a policy directory) for --episodes test trials in simulation,
     or from its --runs recorded on the robot."""
-    from dockrl.commands.parsing import parse_episode_list
+    from dockrl.commands.parsing import as_flags, parse_episode_list
     from dockrl.pipeline.stages.evaluate import load_start_list
 
     if runs or topic_map is not None:
@@ -163,15 +166,8 @@ def command(
         msg = "--task: give --env ID or --task FILE, not both"
         raise PipelineError(msg)
     plots = parse_episode_list(plot_episodes)
-    bad = [i for i in plots if i >= episodes]
-    if bad:
-        msg = f"--plot-episodes: {bad} outside the {episodes} evaluated episodes (--episodes)"
-        raise PipelineError(msg)
-    if plots and out_dir is None:
-        msg = "--plot-episodes: needs --out DIR for the PNG files"
-        raise PipelineError(msg)
     start_poses = load_start_list(starts) if starts is not None else None
-    with ProgressDisplay() as progress:
+    with as_flags(FLAGS), ProgressDisplay() as progress:
         out = evaluate(
             policy,
             task if task is not None else env,

@@ -40,7 +40,7 @@ from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
 )
 @click.option(
     "--on-error",
-    type=click.Choice(["fail", "skip"]),
+    type=choices.on_error_choice(),
     default=default_of(ingest, "on_error"),
     show_default=True,
     help="fail: a bad file stops the run, nothing is written; skip: leave it out.",
@@ -53,7 +53,7 @@ from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
 )
 @click.option(
     "--video-codec",
-    type=click.Choice(["libsvtav1", "libx264"]),
+    type=choices.video_codec_choice(),
     default=default_of(ingest, "video_codec"),
     show_default=True,
 )

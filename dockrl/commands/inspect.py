@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from dockrl.commands import choices
 from dockrl.datasets.recordings.ros2_schemas import ROS2_DISTROS
 
 
@@ -40,7 +41,7 @@ from dockrl.datasets.recordings.ros2_schemas import ROS2_DISTROS
 )
 @click.option(
     "--on-error",
-    type=click.Choice(["fail", "skip"]),
+    type=choices.on_error_choice(),
     default="fail",
     show_default=True,
     help="fail: the first unreadable input stops; skip: it is left out with a warning line.",

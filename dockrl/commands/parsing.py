@@ -6,7 +6,11 @@ errors name parameters (``sigma``), these errors name the flags (``--sigma``).
 
 from __future__ import annotations
 
-from dockrl.errors import EvaluationError, PipelineError, SpecError, TrainingError
+import re
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+
+from dockrl.errors import DockrlError, EvaluationError, PipelineError, SpecError, TrainingError
 
 
 def parse_sigma(text: str) -> float | tuple[float, ...]:
@@ -88,3 +92,28 @@ def parse_noise(text: str | None) -> float | dict[str, float] | None:
         except ValueError as err:
             raise SpecError(msg) from err
     return sigma
+
+
+@contextmanager
+def as_flags(names: Mapping[str, str]) -> Iterator[None]:
+    """Re-word a library error that names parameters (``names``: parameter -> flag) with
+    the flags, so the library alone validates and the CLI still names its options.
+
+    >>> from dockrl.errors import PipelineError
+    >>> with as_flags({"plot_episodes": "--plot-episodes", "out_dir": "--out DIR"}):
+    ...     raise PipelineError("plot_episodes: needs out_dir for the PNG files")
+    Traceback (most recent call last):
+    ...
+    dockrl.errors.PipelineError: --plot-episodes: needs --out DIR for the PNG files
+    """
+    try:
+        yield
+    except DockrlError as err:
+        text = str(err)
+        param = next((p for p in names if text.startswith(f"{p}: ")), None)
+        if param is None:
+            raise
+        rest = text[len(param) + 2 :]
+        for other, flag in names.items():
+            rest = re.sub(rf"\b{re.escape(other)}\b", flag, rest)
+        raise type(err)(f"{names[param]}: {rest}") from err

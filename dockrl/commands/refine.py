@@ -109,7 +109,7 @@ def _cells(text: str) -> tuple[int, ...]:
 )
 @click.option(
     "--operator",
-    type=click.Choice(["sim", "human"]),
+    type=choices.operator_choice(),
     default="sim",
     show_default=True,
     help="sim: the simulated tele-operator records; human: write requests and stop.",

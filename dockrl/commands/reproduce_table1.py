@@ -23,7 +23,7 @@ from dockrl.commands import choices
     help="Test mode of the main rows (all modes are reported).",
 )
 @click.option("--goal", default="12,24", show_default=True, help="Goal cell x,y.")
-@click.option("--wall", type=click.Choice(["stay", "end"]), default="stay", show_default=True)
+@click.option("--wall", type=choices.wall_choice(), default="stay", show_default=True)
 @click.option("--workdir", default=None, type=click.Path(path_type=Path), help="Keep the dataset.")
 def command(
     seeds: int,

@@ -33,9 +33,7 @@ D = TrainConfig()  # the defaults (one place: the config dataclass)
 )
 @click.option("--radius", default=D.radius, show_default=True, type=float, help="Kernel cut, in σ.")
 @click.option("--trials", default=D.trials, show_default=True, type=click.IntRange(min=0))
-@click.option(
-    "--order", type=click.Choice(["cyclic", "shuffled"]), default=D.order, show_default=True
-)
+@click.option("--order", type=choices.order_choice(), default=D.order, show_default=True)
 @click.option("--seed", default=D.seed, type=int, help="Seed of the shuffled order.")
 @click.option("--gamma", default=D.gamma, show_default=True, type=float)
 @click.option("--epsilon", default=D.epsilon, show_default=True, type=float)

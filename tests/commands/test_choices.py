@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+import pytest
 from click.testing import CliRunner
 
 from dockrl.cli import app
@@ -65,3 +66,40 @@ def test_registry_choice_reads_its_source_on_every_use() -> None:
     assert choice.convert("a", None, None) == "a"
     source.append("b")
     assert choice.choices == ("a", "b") and choice.convert("b", None, None) == "b"
+
+
+def test_no_command_writes_a_choice_list_literally() -> None:
+    """Every ``click.Choice`` of dockrl/commands reads its list from the library (a literal
+    ``click.Choice(["fail", "skip"])`` beside the library's own tuple would drift)."""
+    import ast
+
+    import dockrl.commands
+
+    literal = []
+    for path in sorted(Path(dockrl.commands.__file__).parent.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (
+                isinstance(node, ast.Call)
+                and isinstance(node.func, ast.Attribute)
+                and node.func.attr == "Choice"
+                and node.args
+                and isinstance(node.args[0], ast.List | ast.Tuple | ast.Set)
+            ):
+                literal.append(f"{path.name}:{node.lineno}")
+    assert literal == []
+
+
+@pytest.mark.parametrize(
+    ("choice", "expected"),
+    [
+        ("on_error_choice", ("fail", "skip")),
+        ("operator_choice", ("sim", "human")),
+        ("wall_choice", ("stay", "end")),
+        ("order_choice", ("cyclic", "shuffled")),
+    ],
+)
+def test_lazy_choices_are_the_librarys(choice: str, expected: tuple[str, ...]) -> None:
+    from dockrl.commands import choices
+
+    assert getattr(choices, choice)().choices == expected
+    assert choices.video_codec_choice().choices[0] == "libsvtav1"
