@@ -285,24 +285,14 @@ def _robot(
 ) -> None:
     """``refine --runs``: the loop over runs recorded on the robot."""
     from dockrl.commands.progress_display import ProgressDisplay
-    from dockrl.pipeline.refine.robot import run_robot_refine
+    from dockrl.pipeline.refine.robot import RobotSettings, run_robot_refine
 
     if config.arms == R.arms:  # the default arms: one arm on a robot
         config = replace(config, arms=(R.arms[0],))
+    settings = RobotSettings(activation, trials, repo, tag_prefix, topic_map, reward_threshold)
     with ProgressDisplay(log_messages=True) as progress:
         result, paths = run_robot_refine(
-            dataset,
-            out,
-            config,
-            runs=runs,
-            topic_map=topic_map,
-            recordings=recordings,
-            hub=hub,
-            repo=repo,
-            activation=activation,
-            trials=trials,
-            reward_threshold=reward_threshold,
-            tag_prefix=tag_prefix,
+            dataset, out, config, settings, runs=runs, recordings=recordings, hub=hub,
             progress=progress,
-        )
+        )  # fmt: skip
     _print(result, paths, config, f"dockrl refine {dataset} --out {out}")

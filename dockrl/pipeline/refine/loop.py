@@ -383,14 +383,9 @@ class Refiner:
             pending = self.state.get("pending")
             if pending is None:  # evaluate the current iteration, then request demos
                 k = int(self.state["iteration"])
-                try:
-                    evals = self._evaluate(k)
-                except RunsNeeded as need:
-                    waiting = {"iteration": k, "policy": relative(need.policy, self.out)}
-                    self.state.update(status="awaiting_runs", awaiting_runs=waiting)
-                    self._save()
+                evals = self._evaluate_or_pause(k)
+                if evals is None:  # paused for robot runs of the new policy
                     return self._runs_result()
-                self.state.pop("awaiting_runs", None)
                 emit(
                     self.progress,
                     "refine",
@@ -490,6 +485,18 @@ class Refiner:
         self.state["rows"] = rows
         self._save()
         return out
+
+    def _evaluate_or_pause(self, k: int) -> dict[str, EpisodeOutcomes] | None:
+        """:meth:`_evaluate`, or None after saving status ``awaiting_runs`` (a robot)."""
+        try:
+            evals = self._evaluate(k)
+        except RunsNeeded as need:
+            waiting = {"iteration": k, "policy": relative(need.policy, self.out)}
+            self.state.update(status="awaiting_runs", awaiting_runs=waiting)
+            self._save()
+            return None
+        self.state.pop("awaiting_runs", None)
+        return evals
 
     def _policy(self, arm: str, k: int) -> str:
         """Train ``arm``'s policy of iteration ``k`` (kept when the loop paused for its runs)."""

@@ -186,72 +186,97 @@ def is_robot_run(out: Path | str) -> bool:
     return bool(run.get("env") == ROBOT)
 
 
+@dataclass(frozen=True)
+class RobotSettings:
+    """A robot refine run's own settings (kept in ``state.json`` as ``params.run``)."""
+
+    activation: str = "gaussian"
+    trials: int = TRIALS
+    repo: str | None = None
+    tag_prefix: str = ""
+    topic_map: Path | None = None
+    reward_threshold: float | None = None
+
+    def params(self, repo: str) -> dict[str, Any]:
+        """``params.run`` of ``state.json`` (``env = "robot"``)."""
+        tmap = None if self.topic_map is None else str(Path(self.topic_map).resolve())
+        return {
+            "env": ROBOT,
+            "activation": self.activation,
+            "operator": "human",
+            "trials": self.trials,
+            "repo": repo,
+            "tag_prefix": self.tag_prefix,
+            "topic_map": tmap,
+            "reward_threshold": self.reward_threshold,
+        }
+
+
+def _settings(
+    out: Path, config: RefineConfig, given: RobotSettings
+) -> tuple[bool, RefineConfig, RobotSettings]:
+    """(started, config, settings): a started run's saved ones (its topic map unless
+    given again), else the given ones."""
+    if not (out / STATE_FILE).is_file():
+        return False, config, given
+    config = load_config(out)
+    saved = dict(config.params.get("run", {}))
+    settings = RobotSettings(
+        saved["activation"],
+        int(saved["trials"]),
+        saved["repo"],
+        saved["tag_prefix"],
+        given.topic_map or Path(saved["topic_map"]),
+        saved.get("reward_threshold"),
+    )
+    return True, config, settings
+
+
+def _check(started: bool, runs: Sequence[Path], recordings: Sequence[Path], s: RobotSettings,
+           config: RefineConfig) -> None:  # fmt: skip
+    """PipelineError before any work for a combination a robot run cannot take."""
+    if runs and recordings:
+        msg = "--runs and --add: give one of them (runs after the policy, demos after requests)"
+        raise PipelineError(msg)
+    if not started and not runs:
+        msg = "--runs: a robot refine run starts from runs of the base policy (and --topic-map)"
+        raise PipelineError(msg)
+    if s.topic_map is None:
+        msg = "--topic-map: needed with --runs (how to read the runs)"
+        raise PipelineError(msg)
+    if len(config.arms) != 1:
+        msg = f"--arms {','.join(config.arms)}: robot runs refine one arm (e.g. --arms takeover)"
+        raise PipelineError(msg)
+
+
 def run_robot_refine(
     dataset: str | Path,
     out_dir: Path | str,
     config: RefineConfig,
+    settings: RobotSettings,
     *,
     runs: Sequence[Path] = (),
-    topic_map: Path | None = None,
     recordings: Sequence[Path] = (),
     hub: Any = None,
-    repo: str | None = None,
-    activation: str = "gaussian",
-    trials: int = TRIALS,
-    reward_threshold: float | None = None,
-    tag_prefix: str = "",
     progress: Progress | None = None,
 ) -> tuple[RefineResult, ReportPaths]:
     """Start, or continue with ``runs`` / ``recordings``, a refine run over robot runs.
 
-    A new run needs ``runs`` and ``topic_map``; a continued one takes its
+    A new run needs ``runs`` and ``settings.topic_map``; a continued one takes its
     settings from ``DIR/state.json`` (the topic map too, unless given again).
     """
     from dockrl.datasets.hub.store import Hub
     from dockrl.pipeline.refine.sim import default_repo
 
     out = Path(out_dir)
-    if runs and recordings:
-        msg = "--runs and --add: give one of them (runs after the policy, demos after requests)"
-        raise PipelineError(msg)
+    started, config, s = _settings(out, config, settings)
+    _check(started, runs, recordings, s, config)
     hub_obj = hub if isinstance(hub, Hub) else Hub(hub)
-    started = (out / STATE_FILE).is_file()
-    if started:
-        config = load_config(out)
-        saved = dict(config.params.get("run", {}))
-        activation, trials = saved["activation"], int(saved["trials"])
-        repo, tag_prefix = saved["repo"], saved["tag_prefix"]
-        reward_threshold = saved.get("reward_threshold")
-        topic_map = topic_map or Path(saved["topic_map"])
-    if not started and not runs:
-        msg = "--runs: a robot refine run starts from runs of the base policy (and --topic-map)"
-        raise PipelineError(msg)
-    if topic_map is None:
-        msg = "--topic-map: needed with --runs (how to read the runs)"
-        raise PipelineError(msg)
-    if len(config.arms) != 1:
-        msg = f"--arms {','.join(config.arms)}: robot runs refine one arm (e.g. --arms takeover)"
-        raise PipelineError(msg)
-    store = HubStore(hub_obj, repo or default_repo(dataset), tag_prefix=tag_prefix)
-    run = {
-        "env": ROBOT,
-        "activation": activation,
-        "operator": "human",
-        "trials": trials,
-        "repo": store.repo,
-        "tag_prefix": tag_prefix,
-        "topic_map": str(Path(topic_map).resolve()),
-        "reward_threshold": reward_threshold,
-    }
-    config = replace(config, params={**config.params, "run": run})
-    stages = RobotStages(
-        Path(topic_map),
-        activation,
-        trials,
-        reward_threshold,
-        config.takeover_back,
-        [Path(p) for p in runs] if runs else None,
-    )
+    store = HubStore(hub_obj, s.repo or default_repo(dataset), tag_prefix=s.tag_prefix)
+    config = replace(config, params={**config.params, "run": s.params(store.repo)})
+    given_runs = [Path(p) for p in runs] if runs else None
+    stages = RobotStages(Path(str(s.topic_map)), s.activation, s.trials, s.reward_threshold,
+                         config.takeover_back, given_runs)  # fmt: skip
     if started:
         workspace = Workspace.from_dict(read_json(out / STATE_FILE)["workspace"])
         refiner = build_robot_refiner(stages, out, config, store, workspace)
@@ -263,11 +288,6 @@ def run_robot_refine(
         refiner = build_robot_refiner(stages, out, config, store, workspace)
         refiner.progress = progress
         result = refiner.run(local, revision)
-    meta = {"dataset": str(dataset), "env": ROBOT, "repo": store.repo, "activation": activation}
-    paths = write_refine_report(
-        result,
-        workspace,
-        title=f"Incremental refinement on the robot: {dataset} ({activation} activation)",
-        metadata=meta,
-    )
-    return result, paths
+    meta = {"dataset": str(dataset), "env": ROBOT, "repo": store.repo, "activation": s.activation}
+    title = f"Incremental refinement on the robot: {dataset} ({s.activation} activation)"
+    return result, write_refine_report(result, workspace, title=title, metadata=meta)
