@@ -215,12 +215,7 @@ class DatasetInfo:
         if not isinstance(data, dict):
             msg = f"{where}: expected a JSON object"
             raise DatasetError(msg)
-        version = data.get("codebase_version")
-        if version != CODEBASE_VERSION:
-            hint = " (convert it with lerobot's v2.1 -> v3.0 script)"
-            hint = hint if isinstance(version, str) and version.startswith("v2") else ""
-            msg = f"{where}: codebase_version: {version!r} is not {CODEBASE_VERSION!r}{hint}"
-            raise DatasetVersionError(msg)
+        _check_version(data.get("codebase_version"), where)
         raw_features = data.get("features")
         if not isinstance(raw_features, dict) or not raw_features:
             msg = f"{where}: features: expected a non-empty object"
@@ -228,21 +223,6 @@ class DatasetInfo:
         features = {
             str(k): Feature.from_dict(v, where=f"{where}: features.{k}")
             for k, v in raw_features.items()
-        }
-        known = {
-            "codebase_version",
-            "robot_type",
-            "total_episodes",
-            "total_frames",
-            "total_tasks",
-            "chunks_size",
-            "data_files_size_in_mb",
-            "video_files_size_in_mb",
-            "fps",
-            "splits",
-            "data_path",
-            "video_path",
-            "features",
         }
         try:
             info = cls(
@@ -262,7 +242,7 @@ class DatasetInfo:
                 data_path=str(data.get("data_path", DEFAULT_DATA_PATH)),
                 video_path=data.get("video_path"),
                 splits=dict(data.get("splits") or {}),
-                extra={k: v for k, v in data.items() if k not in known},
+                extra={k: v for k, v in data.items() if k not in _INFO_KEYS},
             )
         except (TypeError, ValueError) as err:
             msg = f"{where}: {err}"
@@ -274,6 +254,34 @@ class DatasetInfo:
             msg = f"{where}: video_path: missing but there are video features"
             raise DatasetError(msg)
         return info
+
+
+#: The keys of ``info.json`` :class:`DatasetInfo` reads (others are kept in ``extra``).
+_INFO_KEYS = frozenset(
+    {
+        "codebase_version",
+        "robot_type",
+        "total_episodes",
+        "total_frames",
+        "total_tasks",
+        "chunks_size",
+        "data_files_size_in_mb",
+        "video_files_size_in_mb",
+        "fps",
+        "splits",
+        "data_path",
+        "video_path",
+        "features",
+    }
+)
+
+
+def _check_version(version: Any, where: str) -> None:
+    if version != CODEBASE_VERSION:
+        hint = " (convert it with lerobot's v2.1 -> v3.0 script)"
+        hint = hint if isinstance(version, str) and version.startswith("v2") else ""
+        msg = f"{where}: codebase_version: {version!r} is not {CODEBASE_VERSION!r}{hint}"
+        raise DatasetVersionError(msg)
 
 
 def _int_field(data: dict[str, Any], key: str, where: str, default: int | None = None) -> int:

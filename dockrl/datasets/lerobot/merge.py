@@ -28,7 +28,7 @@ sources are only read; an error leaves nothing at ``out``.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -120,43 +120,21 @@ def merge_datasets(
     merged sidecar before it is written (e.g. the refine loop's provenance of
     the added episodes).
     """
-    if not sources:
-        msg = "merge: no input dataset given"
-        raise DatasetError(msg)
-    labels = [str(s) for s in (names if names is not None else sources)]
-    if len(labels) != len(sources):
-        msg = "merge: names: one per source needed"
-        raise DatasetError(msg)
+    labels = _labels(sources, names)
     dst = Path(out)
-    readers = [DatasetReader(s) for s in sources]
-    for reader, label in zip(readers, labels, strict=True):
-        if reader.root.resolve() == dst.resolve():
-            msg = f"{dst}: output is the input {label}; inputs are never modified"
-            raise DatasetError(msg)
-    refuse_existing(dst, overwrite, inputs=[r.root for r in readers])
+    readers = _open_inputs(sources, labels, dst, overwrite)
+    if sidecar is None:
+        sidecar = _merged_sidecar(readers, labels, origins)
+    sidecar = replace(sidecar, extra={**sidecar.extra, **(metadata or {})})
+    if annotate is not None:
+        sidecar = annotate(sidecar)
     first = readers[0]
-    for reader, label in zip(readers[1:], labels[1:], strict=True):
-        check_compatible(first, reader, label)
     numeric = [
         k
         for k, f in first.info.features.items()
         if k not in DEFAULT_FEATURE_NAMES and not f.is_visual
     ]
     total = sum(r.num_episodes for r in readers)
-    sources_run = [
-        {"dataset": label, "episodes": r.num_episodes, "frames": r.num_frames}
-        for r, label in zip(readers, labels, strict=True)
-    ]
-    if sidecar is None:
-        sidecar = merge_sidecars(
-            [(r.sidecar, r.num_episodes) for r in readers],
-            labels=labels,
-            origins=origins,
-            summary={"sources": sources_run},
-        )
-    sidecar = replace(sidecar, extra={**sidecar.extra, **(metadata or {})})
-    if annotate is not None:
-        sidecar = annotate(sidecar)
     n_frames = 0
     with DatasetWriter(
         dst,
@@ -166,25 +144,73 @@ def merge_datasets(
         overwrite=overwrite,
     ) as writer:
         for reader in readers:
-            pixels = PixelSource(reader)
-            for i in range(reader.num_episodes):
-                ep = reader.episode(i, decode_video=False, decode_images=False)
-                stored = reader.episode_stats(i)
-                columns = {k: ep.frames[k] for k in [*numeric, "timestamp"]}
-                px = pixels.episode(i, ep.frames)
-                stats = {
-                    k: stored[k] for k in [*numeric, "timestamp", "frame_index"] if k in stored
-                }
-                stats.update({k: p.stats for k, p in px.items() if p.stats is not None})
-                new = writer.add_episode(
-                    columns,
-                    EpisodeTasks(reader.tasks, ep.frames["task_index"].reshape(-1)),
-                    visual={k: p.value for k, p in px.items()},
-                    histograms={k: p.histogram for k, p in px.items() if p.histogram is not None},
-                    stats=stats,
-                )
-                n_frames += ep.length
+            for new, length in _copy_episodes(reader, writer, numeric):
+                n_frames += length
                 emit(progress, "merge", unit="episodes", done=new + 1, total=total)
         for key, value in sidecar.to_dict().items():
             writer.set_metadata(key, value)
     return MergeResult(dst, total, n_frames, tuple(labels))
+
+
+def _merged_sidecar(
+    readers: list[DatasetReader], labels: list[str], origins: Sequence[str | None] | None
+) -> Sidecar:
+    sources_run = [
+        {"dataset": label, "episodes": r.num_episodes, "frames": r.num_frames}
+        for r, label in zip(readers, labels, strict=True)
+    ]
+    return merge_sidecars(
+        [(r.sidecar, r.num_episodes) for r in readers],
+        labels=labels,
+        origins=origins,
+        summary={"sources": sources_run},
+    )
+
+
+def _labels(sources: Sequence[str | Path], names: Sequence[str] | None) -> list[str]:
+    if not sources:
+        msg = "merge: no input dataset given"
+        raise DatasetError(msg)
+    labels = [str(s) for s in (names if names is not None else sources)]
+    if len(labels) != len(sources):
+        msg = "merge: names: one per source needed"
+        raise DatasetError(msg)
+    return labels
+
+
+def _open_inputs(
+    sources: Sequence[str | Path], labels: list[str], dst: Path, overwrite: bool
+) -> list[DatasetReader]:
+    """The readers of ``sources``, checked: none is the output, all agree with the first."""
+    readers = [DatasetReader(s) for s in sources]
+    for reader, label in zip(readers, labels, strict=True):
+        if reader.root.resolve() == dst.resolve():
+            msg = f"{dst}: output is the input {label}; inputs are never modified"
+            raise DatasetError(msg)
+    refuse_existing(dst, overwrite, inputs=[r.root for r in readers])
+    for reader, label in zip(readers[1:], labels[1:], strict=True):
+        check_compatible(readers[0], reader, label)
+    return readers
+
+
+def _copy_episodes(
+    reader: DatasetReader, writer: DatasetWriter, numeric: list[str]
+) -> Iterator[tuple[int, int]]:
+    """Append every episode of ``reader`` to ``writer`` (pixels reused as encoded, stored
+    statistics of the ``numeric`` features kept); yields each new episode's index, length."""
+    pixels = PixelSource(reader)
+    for i in range(reader.num_episodes):
+        ep = reader.episode(i, decode_video=False, decode_images=False)
+        stored = reader.episode_stats(i)
+        columns = {k: ep.frames[k] for k in [*numeric, "timestamp"]}
+        px = pixels.episode(i, ep.frames)
+        stats = {k: stored[k] for k in [*numeric, "timestamp", "frame_index"] if k in stored}
+        stats.update({k: p.stats for k, p in px.items() if p.stats is not None})
+        new = writer.add_episode(
+            columns,
+            EpisodeTasks(reader.tasks, ep.frames["task_index"].reshape(-1)),
+            visual={k: p.value for k, p in px.items()},
+            histograms={k: p.histogram for k, p in px.items() if p.histogram is not None},
+            stats=stats,
+        )
+        yield new, ep.length
