@@ -46,6 +46,18 @@ def docking_tasks() -> list[str]:
     return task_ids(docking=True)
 
 
+def teleop_tasks() -> list[str]:
+    """The ids of the tasks ``teleop-sim`` can drive: docking tasks and task files'."""
+    from dockrl.evaluation.tasks.registry import tasks as all_tasks
+
+    return [t.id for t in all_tasks() if t.docking or t.definition is not None]
+
+
+def teleop_task_choice() -> RegistryChoice:
+    """``--env`` of teleop-sim: docking tasks and registered task-file tasks."""
+    return RegistryChoice(teleop_tasks)
+
+
 def task_choice() -> RegistryChoice:
     """``--env`` of commands that take any task (evaluate)."""
     return RegistryChoice(tasks)

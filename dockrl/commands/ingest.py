@@ -75,6 +75,13 @@ from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
     "definitions whose metadata names no distribution, empty MCAP schemas; default: the "
     "topic map's ros_distro, else humble).",
 )
+@click.option(
+    "--task",
+    "task",
+    default=None,
+    help="The task the recordings were made in (a task file or task id), kept in the "
+    "sidecar (default: the task of a teleop_report.json in an input directory).",
+)
 def command(
     inputs: tuple[Path, ...],
     topic_map: Path,
@@ -89,6 +96,7 @@ def command(
     executor: str,
     address: str | None,
     ros_distro: str | None,
+    task: str | None,
 ) -> None:
     """Ingest INPUTS into one LeRobot v3.0 dataset.
 
@@ -113,6 +121,7 @@ def command(
             address=address,
             ros_distro=ros_distro,
             encoder_threads=encoder_threads,
+            task=task,
         )
     summary = result.report["summary"]
     click.echo(

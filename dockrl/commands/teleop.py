@@ -18,9 +18,15 @@ from dockrl.pipeline.stages.teleop import record_demonstrations
 @click.option(
     "--env",
     "env",
-    required=True,
-    type=choices.docking_task_choice(),
-    help="Docking task to demonstrate.",
+    default=None,
+    type=choices.teleop_task_choice(),
+    help="Registered task to demonstrate (a docking task or a task file's).",
+)
+@click.option(
+    "--task",
+    "task",
+    default=None,
+    help="A task file (TOML, docs/tasks.md) whose operator drives its env, or a task id.",
 )
 @click.option(
     "--episodes",
@@ -74,7 +80,8 @@ from dockrl.pipeline.stages.teleop import record_demonstrations
     help="Per episode.",
 )
 def command(
-    env: str,
+    env: str | None,
+    task: str | None,
     episodes: int | None,
     out: Path,
     seed: int,
@@ -86,16 +93,22 @@ def command(
     overwrite: bool,
     max_steps: int,
 ) -> None:
-    """Record simulated tele-operated docking demonstrations, one MCAP file per episode."""
+    """Record simulated tele-operated demonstrations, one MCAP file per episode.
+
+    A docking task's expert operator, or a task file's operator function.
+    """
     from dockrl.pipeline.stages.teleop import load_starts
 
+    if (env is None) == (task is None):
+        msg = "--task: give --env ID or --task FILE (one of them)"
+        raise PipelineError(msg)
     poses = load_starts(starts) if starts is not None else None
     if episodes is None and poses is None:
         msg = "--episodes: required without --starts"
         raise PipelineError(msg)
     with ProgressDisplay() as progress:
         report = record_demonstrations(
-            env,
+            task if task is not None else str(env),
             episodes,
             out,
             seed=seed,

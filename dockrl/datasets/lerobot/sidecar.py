@@ -10,6 +10,9 @@ LeRobot v3.0. Format version :data:`SIDECAR_VERSION` (2)::
                              #   discretized datasets only
       "actions": [...],      # action names, when there is no spec (ingested data)
       "topic_map": {...},    # the topic map the recordings were ingested with
+      "task": {...},         # optional: the task the demonstrations came from (a task
+                             #   file's name, content, env id / entry point, kwargs,
+                             #   gymnasium / package versions; docs/tasks.md)
       "episodes": {"0": {...EpisodeProvenance...}, ...},
       "runs": {"ingest": {...}, "discretize": {...}, "augment": {...}, "merge": {...}},
                              # the summary of each stage that produced the data
@@ -148,6 +151,8 @@ class Sidecar:
     spec: SpecBundle | None = None
     actions: tuple[str, ...] | None = None
     topic_map: Mapping[str, Any] | None = None
+    #: the task the demonstrations came from (``task_record_of``), carried by every stage
+    task: Mapping[str, Any] | None = None
     episodes: Mapping[int, EpisodeProvenance] = field(default_factory=dict)
     runs: Mapping[str, Any] = field(default_factory=dict)
     lineage: Mapping[str, Any] | None = None
@@ -235,6 +240,10 @@ class Sidecar:
         if topic_map is not None and not isinstance(topic_map, Mapping):
             msg = f"{where}: topic_map: expected an object"
             raise DatasetError(msg)
+        task = data.pop("task", None)
+        if task is not None and not isinstance(task, Mapping):
+            msg = f"{where}: task: expected an object"
+            raise DatasetError(msg)
         raw_eps = data.pop("episodes", None) or {}
         if not isinstance(raw_eps, Mapping):
             msg = f"{where}: episodes: expected an object (episode index -> provenance)"
@@ -261,6 +270,7 @@ class Sidecar:
             spec=spec,
             actions=tuple(actions) if actions is not None else None,
             topic_map=dict(topic_map) if topic_map is not None else None,
+            task=dict(task) if task is not None else None,
             episodes=dict(sorted(episodes.items())),
             runs=dict(runs),
             lineage=dict(lineage) if lineage is not None else None,
@@ -277,6 +287,8 @@ class Sidecar:
             out["actions"] = list(self.actions)
         if self.topic_map is not None:
             out["topic_map"] = dict(self.topic_map)
+        if self.task is not None:
+            out["task"] = dict(self.task)
         if self.episodes:
             out["episodes"] = {str(i): p.to_dict() for i, p in sorted(self.episodes.items())}
         if self.runs:

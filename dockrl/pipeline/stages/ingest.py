@@ -18,6 +18,7 @@ then is work repeated).
 
 from __future__ import annotations
 
+import functools
 import json
 import queue as queue_mod
 from collections import Counter
@@ -290,6 +291,8 @@ class _Options:
     encoder_threads: int | None = None
     #: (recording, camera key -> image shape) every frame must have (shards: the first's)
     shapes: tuple[str, dict[str, tuple[int, ...]]] | None = None
+    #: the sidecar's ``task`` record (docs/tasks.md), None when the task is unknown
+    task: dict[str, Any] | None = None
 
 
 def _features(
@@ -505,7 +508,10 @@ def first_shapes(paths: list[str], tmap: TopicMap) -> tuple[str, dict[str, tuple
 
 
 def ingest_sidecar(
-    tmap: TopicMap, episodes: dict[int, Any], summary: dict[str, Any]
+    tmap: TopicMap,
+    episodes: dict[int, Any],
+    summary: dict[str, Any],
+    task: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The ``meta/dockrl.json`` of an ingested dataset (as JSON keys, in order)."""
     from dockrl.datasets.lerobot.sidecar import Sidecar
@@ -513,6 +519,7 @@ def ingest_sidecar(
     sidecar = Sidecar(
         actions=None if tmap.action.vector else tuple(tmap.action.names),
         topic_map=tmap.to_dict(),
+        task=task,
         episodes=episodes,
         runs={"ingest": summary},
     )
@@ -537,7 +544,8 @@ def write_here(paths: list[str], opt: _Options) -> tuple[list[dict[str, Any]], b
         return files, False
     tmap = opt.tmap
     try:
-        for key, value in ingest_sidecar(tmap, attempt.meta_episodes, _summary(files)).items():
+        side = ingest_sidecar(tmap, attempt.meta_episodes, _summary(files), opt.task)
+        for key, value in side.items():
             writer.set_metadata(key, value)
         writer.finalize()
     except BaseException:
@@ -574,6 +582,7 @@ def ingest(
     address: str | None = None,
     ros_distro: str | None = None,
     encoder_threads: int | None = None,
+    task: str | Path | None = None,
 ) -> IngestResult:
     """Ingest recordings ``inputs`` (files, bag directories or directories of them) into
     a dataset at ``out``.
@@ -591,7 +600,10 @@ def ingest(
     empty MCAP schemas; default: the topic map's ``ros_distro``, else
     humble); ``on_error``:
     ``"fail"`` (the first bad file fails the run, nothing is written) or
-    ``"skip"`` (bad files left out, with their reason in the report).
+    ``"skip"`` (bad files left out, with their reason in the report);
+    ``task``: the task the recordings were made in (a task file or a task id,
+    kept in the sidecar's ``task``; default: the ``task`` of a
+    ``teleop_report.json`` in an input directory, as ``teleop-sim`` writes).
     Returns the dataset path, the report path and the report.
     """
     from dockrl.datasets.lerobot.video import VideoConfig
@@ -605,6 +617,9 @@ def ingest(
     report_file = Path(report_path) if report_path is not None else default_report_path(out)
     paths = [str(p) for p in expand_inputs(inputs)]
     given = [*paths, *([topic_map] if isinstance(topic_map, str | Path) else [])]
+    from dockrl.pipeline.stages.teleop_task import recordings_task
+
+    task_record = recordings_task(inputs, task)
     refuse_existing(out, overwrite, inputs=given)
     refuse_overlap(report_file, given)
     opt = _Options(
@@ -621,6 +636,7 @@ def ingest(
         executor=executor,
         address=address,
         encoder_threads=encoder_threads,
+        task=task_record,
     )
     if executor not in ("local", "ray"):
         msg = f"executor: unknown executor {executor!r} (choose from local, ray)"
@@ -635,7 +651,7 @@ def ingest(
             opt,
             write=write_here,
             shapes=first_shapes,
-            sidecar=ingest_sidecar,
+            sidecar=functools.partial(ingest_sidecar, task=task_record),
             summary=_summary,
         )
     if not wrote:

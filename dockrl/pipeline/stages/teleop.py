@@ -40,7 +40,7 @@ from dockrl.evaluation.envs.docking.teleop import (
     teleoperate,
 )
 from dockrl.evaluation.rollouts import child_sequence
-from dockrl.evaluation.tasks.registry import PERCEPTIONS, Task, get_task
+from dockrl.evaluation.tasks.registry import PERCEPTIONS, Task, get_task, resolve_task
 from dockrl.io.outputs import refuse_overlap
 from dockrl.progress import Progress, Tally
 
@@ -193,8 +193,19 @@ def _write_episode(path: Path, task: Task, ep: TeleopEpisode, meta: dict[str, An
         rec.add_metadata("dockrl.teleop", meta)
 
 
+def _task_file_task(env: str | Path | Task) -> Task | None:
+    """The task of ``env`` when it is a task file's (path or registered), else None."""
+    if isinstance(env, Task):
+        return env if env.definition is not None else None
+    try:
+        task = resolve_task(env, field="env")
+    except EvaluationError as err:
+        raise PipelineError(str(err)) from err
+    return task if task.definition is not None else None
+
+
 def record_demonstrations(
-    env: str,
+    env: str | Path | Task,
     n_episodes: int | None,
     out_dir: str | Path,
     *,
@@ -228,7 +239,33 @@ def record_demonstrations(
     event after every attempt, with its :class:`TeleopEpisode` as ``item``
     (the total is known only without retries and ``until_kept``). Returns the
     report.
+
+    ``env`` may be a task file (a path, or a registered task-file task): its
+    operator then drives its env (:mod:`dockrl.pipeline.stages.teleop_task`;
+    ``starts``, ``perception`` and ``end_on`` are the docking tasks' only).
     """
+    generic = _task_file_task(env)
+    if generic is not None:
+        if starts is not None or n_episodes is None:
+            msg = (
+                f"teleop-sim: starts: task {generic.id!r} starts from reset seeds; give n_episodes"
+            )
+            raise PipelineError(msg)
+        from dockrl.pipeline.stages.teleop_task import record_task_demonstrations
+
+        return record_task_demonstrations(
+            generic,
+            n_episodes,
+            out_dir,
+            seed=seed,
+            suboptimal_prob=suboptimal_prob,
+            keep_failed=keep_failed,
+            max_steps=generic.definition.max_episode_steps or max_steps,  # type: ignore[union-attr]
+            until_kept=until_kept,
+            overwrite=overwrite,
+            progress=progress,
+        )
+    env = str(env)
     task = _task(env)
     if perception not in PERCEPTIONS:
         msg = (

@@ -138,6 +138,8 @@ def load_training_data(root: str | Path, *, include_augmented: bool = True) -> T
         "frames": len(ep),
         "exclude_augmented": not include_augmented,
     }
+    if sidecar.task is not None:  # the task travels on: evaluate/refine default to it
+        source["task"] = dict(sidecar.task)
     lineage = sidecar.lineage
     if lineage is not None and lineage.get("revision"):
         source["revision"] = lineage["revision"]
