@@ -1,0 +1,78 @@
+"""Each example folder end to end at a small size, only through its files:
+operator demos (teleop-sim) -> ingest -> discretize -> train single and Gaussian ->
+evaluate (the task read back from the policy, as ``dockrl evaluate POLICY`` does)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from dockrl.pipeline.stages.discretize import discretize_dataset
+from dockrl.pipeline.stages.evaluate import evaluate
+from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.train import TrainConfig, train_policy
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+#: example -> (demonstrations, operator noise, gamma, evaluation episodes)
+SIZES = {
+    "mountaincar": (6, 0.0, 0.95, 10),
+    "cartpole": (5, 0.1, 0.99, 6),
+    "frozenlake": (8, 0.1, 0.65, 10),
+}
+
+
+def run_example(name: str, tmp_path: Path) -> dict[str, dict]:
+    """The example's pipeline; returns evaluate's summary per activation."""
+    folder = EXAMPLES / name
+    demos, noise, gamma, episodes = SIZES[name]
+    report = record_demonstrations(
+        folder / "task.toml", demos, tmp_path / "rec", seed=0, suboptimal_prob=noise,
+        until_kept=True,
+    )  # fmt: skip
+    assert report.kept == demos
+    ingest([tmp_path / "rec"], tmp_path / "rec" / "topic_map.toml", tmp_path / "ds", workers=0)
+    discretize_dataset(tmp_path / "ds", tmp_path / "dsd", folder / "spec.toml", coverage=False)
+    out = {}
+    for activation in ("single", "gaussian"):
+        cfg = TrainConfig(activation=activation, gamma=gamma, trials=300)
+        train_policy(tmp_path / "dsd", tmp_path / activation, cfg)
+        res = evaluate(tmp_path / activation, None, episodes, seed=1)  # the recorded task
+        assert res.summary["task"] == name and res.warnings == []
+        out[activation] = res.summary
+        out[activation]["mean_steps"] = sum(e.steps for e in res.result.episodes) / episodes
+    return out
+
+
+def test_mountaincar(tmp_path: Path) -> None:
+    s = run_example("mountaincar", tmp_path)
+    assert s["gaussian"]["success"] >= 8 and s["single"]["success"] >= 8
+    assert s["gaussian"]["abort_reasons"] in ({}, {"time_limit": 10 - s["gaussian"]["success"]})
+
+
+def test_frozenlake(tmp_path: Path) -> None:
+    s = run_example("frozenlake", tmp_path)
+    assert s["gaussian"]["success"] == 10 and s["single"]["success"] == 10
+    assert s["gaussian"]["mean_steps_success"] == pytest.approx(6.0)  # a shortest path
+
+
+def test_cartpole(tmp_path: Path) -> None:
+    from dockrl.evaluation.rollouts import evaluate_policy
+    from dockrl.evaluation.tasks.registry import resolve_task
+
+    s = run_example("cartpole", tmp_path)
+    task = resolve_task(EXAMPLES / "cartpole" / "task.toml")
+
+    class Untrained:  # every action tied: a random policy
+        action_names = ("PUSH_LEFT", "PUSH_RIGHT")
+
+        def act(self, state, *, greedy=True, rng=None):
+            return int(rng.integers(2))
+
+    base = evaluate_policy(Untrained(), task.entry_point, 6, seed=1, record_trajectories=False)
+    random_steps = sum(e.steps for e in base.episodes) / 6
+    steps = s["gaussian"]["mean_steps"]
+    print(f"cartpole: trained {steps:.1f} steps vs random {random_steps:.1f}")
+    assert s["gaussian"]["episodes"] == 6 and steps > 2 * random_steps
