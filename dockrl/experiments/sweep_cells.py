@@ -9,6 +9,11 @@ Kinds (:data:`CELL_KINDS`; ``[sweep] experiment = ...``):
   ``perception_noise`` (1 = the simulator's default, 0 = none). Metrics:
   success / false positive / aborted rates, mean steps on success (None
   without a success).
+- ``task``: the same protocol on a task file (docs/tasks.md): ``task`` (the
+  file), ``spec`` (a spec TOML or preset), ``demos`` from the file's operator,
+  ``activation`` / ``sigma`` / ``gamma`` / ``trials``, ``episodes`` in envs
+  built from the file. Metrics: success / false positive / aborted rates,
+  mean steps on success.
 - ``refine``: one seed of :class:`~dockrl.experiments.refine_runs.RefineExperiment`
   (parameters: its fields). Metrics: final success, false positives and
   demonstrations to the target per arm, the paired difference to random.
@@ -124,6 +129,69 @@ def docking_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
     }
 
 
+TASK_DEFAULTS: dict[str, Any] = {
+    "task": "",
+    "spec": "",
+    "demos": 10,
+    "activation": "gaussian",
+    "sigma": 0.85,
+    "gamma": 0.65,
+    "trials": 300,
+    "episodes": 200,
+    "operator_noise": 0.0,
+}
+
+
+def task_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
+    """The ``task`` kind (see the module docstring)."""
+    p = _merge("task", TASK_DEFAULTS, params)
+    for key in ("task", "spec"):
+        if not p[key]:
+            msg = f"sweep: task: {key}: required (a file path)"
+            raise ConfigError(msg)
+    from dockrl.evaluation.metrics import step_stats
+    from dockrl.evaluation.rollouts import evaluate_policy
+    from dockrl.evaluation.tasks.registry import resolve_task
+    from dockrl.pipeline.stages.discretize import discretize_dataset
+    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
+
+    task = resolve_task(str(p["task"]))
+    teleop_seed, train_seed, test_seed = (
+        int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(3)
+    )
+    with tempfile.TemporaryDirectory(prefix="dockrl-cell-") as tmp:
+        root = Path(tmp)
+        rep = record_demonstrations(
+            task, int(p["demos"]), root / "mcap", seed=teleop_seed, until_kept=True,
+            suboptimal_prob=float(p["operator_noise"]),
+        )  # fmt: skip
+        ingest([root / "mcap"], rep.topic_map, root / "raw", workers=0)
+        discretize_dataset(root / "raw", root / "discrete", str(p["spec"]), coverage=False)
+        cfg = TrainConfig(
+            activation=str(p["activation"]),
+            sigma=float(p["sigma"]),
+            gamma=float(p["gamma"]),
+            trials=int(p["trials"]),
+            seed=train_seed,
+        )
+        policy = fit_policy(load_training_data(root / "discrete"), cfg)
+    res = evaluate_policy(
+        policy, task.entry_point, int(p["episodes"]), seed=test_seed, record_trajectories=False
+    )
+    n = res.n_episodes
+    steps = step_stats(res.success_steps).mean
+    return {
+        "success": res.count("success") / n,
+        "false_positive": res.count("false_positive") / n,
+        "aborted": res.count("aborted") / n,
+        "mean_steps_success": None if math.isnan(steps) else steps,
+        "demos_kept": rep.kept,
+        "episodes": n,
+    }
+
+
 def refine_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
     """The ``refine`` kind: one seed of a refine experiment."""
     from dockrl.experiments.refine_runs import RefineExperiment, run_refine_seed
@@ -153,6 +221,7 @@ def refine_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
 #: kind -> cell(params, seed) -> metrics
 CELL_KINDS: dict[str, Callable[[dict[str, Any], int], dict[str, Any]]] = {
     "docking": docking_cell,
+    "task": task_cell,
     "refine": refine_cell,
 }
 

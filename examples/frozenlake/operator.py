@@ -7,7 +7,7 @@ The 4 x 4 map (S start, F frozen, H hole, G goal)::
     FFFH
     HFFG
 
-``act`` maps each cell to the move of a shortest path that avoids the holes
+``row_col`` is task.toml's state hook (the cell as row and column); ``act`` maps each cell to the move of a shortest path that avoids the holes
 (with ``--operator-noise`` some moves are replaced, so demonstrations also
 visit cells off the path and recover from them). It is what
 ``dockrl teleop-sim --task task.toml`` calls after every step.
@@ -24,6 +24,12 @@ MOVES = {
     8: "RIGHT", 9: "DOWN", 10: "DOWN",
     13: "RIGHT", 14: "RIGHT",
 }  # fmt: skip
+
+
+def row_col(observation: Any) -> list[float]:
+    """The state hook of task.toml: the cell index as (row, column)."""
+    cell = int(observation)
+    return [float(cell // 4), float(cell % 4)]
 
 
 def act(observation: Any, info: dict[str, Any]) -> str:

@@ -16,18 +16,18 @@ from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
-#: example -> (demonstrations, operator noise, gamma, evaluation episodes)
+#: example -> (demonstrations, operator noise, gamma, Gaussian sigma, evaluation episodes)
 SIZES = {
-    "mountaincar": (6, 0.0, 0.95, 10),
-    "cartpole": (5, 0.1, 0.99, 6),
-    "frozenlake": (8, 0.1, 0.65, 10),
+    "mountaincar": (6, 0.0, 0.95, 0.85, 10),
+    "cartpole": (5, 0.1, 0.99, 0.85, 6),
+    "frozenlake": (4, 0.1, 0.65, 0.5, 10),
 }
 
 
 def run_example(name: str, tmp_path: Path) -> dict[str, dict]:
     """The example's pipeline; returns evaluate's summary per activation."""
     folder = EXAMPLES / name
-    demos, noise, gamma, episodes = SIZES[name]
+    demos, noise, gamma, sigma, episodes = SIZES[name]
     report = record_demonstrations(
         folder / "task.toml", demos, tmp_path / "rec", seed=0, suboptimal_prob=noise,
         until_kept=True,
@@ -37,7 +37,7 @@ def run_example(name: str, tmp_path: Path) -> dict[str, dict]:
     discretize_dataset(tmp_path / "ds", tmp_path / "dsd", folder / "spec.toml", coverage=False)
     out = {}
     for activation in ("single", "gaussian"):
-        cfg = TrainConfig(activation=activation, gamma=gamma, trials=300)
+        cfg = TrainConfig(activation=activation, gamma=gamma, sigma=sigma, trials=300)
         train_policy(tmp_path / "dsd", tmp_path / activation, cfg)
         res = evaluate(tmp_path / activation, None, episodes, seed=1)  # the recorded task
         assert res.summary["task"] == name and res.warnings == []
@@ -76,3 +76,16 @@ def test_cartpole(tmp_path: Path) -> None:
     steps = s["gaussian"]["mean_steps"]
     print(f"cartpole: trained {steps:.1f} steps vs random {random_steps:.1f}")
     assert s["gaussian"]["episodes"] == 6 and steps > 2 * random_steps
+
+
+def test_sweep_task_cell_runs_an_example() -> None:
+    from dockrl.errors import ConfigError
+    from dockrl.experiments.sweep_cells import Cell, run_cell
+
+    folder = EXAMPLES / "frozenlake"
+    params = {"task": str(folder / "task.toml"), "spec": str(folder / "spec.toml")}
+    cell = {**params, "demos": 3, "episodes": 10, "sigma": 0.5, "operator_noise": 0.1}
+    out = run_cell(Cell("task", cell, seed=2))
+    assert out["success"] == 1.0 and out["episodes"] == 10 and out["mean_steps_success"] == 6.0
+    with pytest.raises(ConfigError, match=r"sweep: task: spec: required"):
+        run_cell(Cell("task", {"task": params["task"]}, seed=0))

@@ -300,7 +300,9 @@ def recorded_task(record: Any, where: str) -> Task:
     content = record.get("content")
     if isinstance(content, str):
         source = f"{where}: task {record['name']} ({record.get('file') or 'task.toml'})"
-        return task_from_definition(parse_task_text(content, source))
+        base = record.get("base_dir")
+        base_dir = base if isinstance(base, str) else "."
+        return task_from_definition(parse_task_text(content, source, base_dir))
     return get_task(record["name"], field=f"{where}: task")
 
 
@@ -310,6 +312,7 @@ def task_mismatch(given: Task, record: Any, where: str) -> str | None:
         return None
     mine = task_record_of(given)
     keys = ("name", "content", "env_id", "entry_point", "kwargs", "max_episode_steps")
+    # (not base_dir: the same file content elsewhere is the same task)
     differ = [k for k in keys if k in record and mine.get(k) != record.get(k)]
     if not differ:
         return None

@@ -135,6 +135,8 @@ class TaskDefinition:
             "entry_point": self.entry_point,
             "kwargs": dict(self.kwargs),
             "max_episode_steps": self.max_episode_steps,
+            # where relative ``file.py:name`` hooks were found (they resolve from it)
+            "base_dir": self.base_dir,
         }
 
 
