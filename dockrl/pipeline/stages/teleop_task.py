@@ -271,7 +271,7 @@ def _finish(
     record: dict[str, Any],
 ) -> None:
     """Write the recordings, topic map, task copy and report (after every episode ran)."""
-    from dockrl.pipeline.stages.evaluate import write_json
+    from dockrl.pipeline.stages.evaluate import write_summary
 
     _prepare(out, overwrite)
     for path, ep, meta in pending:
@@ -288,7 +288,7 @@ def _finish(
     data = report.to_dict()
     data["task"] = record
     data["task_file"] = TASK_FILE
-    write_json(out / REPORT, data)
+    write_summary(out / REPORT, data)
 
 
 def recordings_task(inputs: Sequence[str | Path], task: str | Path | None) -> dict[str, Any] | None:
