@@ -19,10 +19,8 @@ fps = 2
 from __future__ import annotations
 
 import json
-import math
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -39,16 +37,15 @@ from dockrl.evaluation.envs.docking.teleop import (
     never_goal,
     teleoperate,
 )
-from dockrl.evaluation.rollouts import child_sequence
 from dockrl.evaluation.tasks.registry import PERCEPTIONS, Task, get_task, resolve_task
 from dockrl.io.outputs import refuse_overlap
+from dockrl.pipeline.stages.teleop_common import (
+    REPORT,
+    STEP_PERIOD_S,
+    TeleopReport,
+    attempt_seed,
+)
 from dockrl.progress import Progress, Tally
-
-#: Simulated time between two action commands (s); the dataset's fps is its inverse.
-STEP_PERIOD_S = 0.5
-
-TOPIC_MAP = "topic_map.toml"
-REPORT = "teleop_report.json"
 
 
 def _task(env: str) -> Task:
@@ -107,63 +104,6 @@ def load_starts(path: str | Path) -> list[Pose]:
             msg = f"{path}: {err}"
             raise PipelineError(msg) from err
     return poses
-
-
-@dataclass
-class TeleopReport:
-    """Summary of a ``teleop-sim`` run (also written as ``teleop_report.json``)."""
-
-    env: str
-    output: Path  # the directory of MCAP files
-    attempts: int
-    files: list[Path] = field(default_factory=list)
-    outcomes: dict[str, int] = field(default_factory=dict)
-    steps_kept: list[int] = field(default_factory=list)
-    suboptimal_actions: int = 0
-    episodes: list[dict[str, Any]] = field(default_factory=list)
-
-    @property
-    def kept(self) -> int:
-        return len(self.files)
-
-    @property
-    def discarded(self) -> int:
-        return self.attempts - self.kept
-
-    @property
-    def topic_map(self) -> Path:
-        return self.output / TOPIC_MAP
-
-    @property
-    def summary(self) -> dict[str, Any]:
-        """``teleop_report.json`` without the per-episode and per-file lists."""
-        return {k: v for k, v in self.to_dict().items() if k not in ("episodes", "files")}
-
-    def to_dict(self) -> dict[str, Any]:
-        steps = np.asarray(self.steps_kept, dtype=np.float64)
-        return {
-            "env": self.env,
-            "attempts": self.attempts,
-            "kept": self.kept,
-            "discarded": self.discarded,
-            "outcomes": self.outcomes,
-            "mean_steps_kept": float(steps.mean()) if steps.size else math.nan,
-            "std_steps_kept": float(steps.std(ddof=1)) if steps.size > 1 else math.nan,
-            "suboptimal_actions": self.suboptimal_actions,
-            "topic_map": self.topic_map.name,
-            "files": [p.name for p in self.files],
-            "episodes": self.episodes,
-        }
-
-
-def attempt_seed(root: np.random.SeedSequence, i: int) -> int:
-    """The env seed of attempt ``i`` (the i-th child of ``root``, as ``root.spawn``).
-
-    >>> root = np.random.SeedSequence(5)
-    >>> attempt_seed(root, 1) == int(root.spawn(2)[1].generate_state(1)[0])
-    True
-    """
-    return int(child_sequence(root, i).generate_state(1)[0])
 
 
 def _make_env(env: str, perception: str, end_on: str) -> Any:

@@ -33,7 +33,7 @@ from dockrl.evaluation.envs.docking.recorder import EpisodeRecorder, Topics
 from dockrl.evaluation.tasks.gym_task import TaskEnv, load_object
 from dockrl.evaluation.tasks.registry import Task, task_record_of
 from dockrl.evaluation.tasks.task_file import HUMAN, TaskDefinition
-from dockrl.pipeline.stages.teleop import (
+from dockrl.pipeline.stages.teleop_common import (
     REPORT,
     STEP_PERIOD_S,
     TeleopReport,
