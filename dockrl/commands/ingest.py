@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from dockrl.commands import choices
+from dockrl.datasets.recordings.plausible import implausible
 from dockrl.datasets.recordings.ros2_schemas import ROS2_DISTROS
 from dockrl.pipeline.stages.defaults import default_of
 from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
@@ -82,6 +83,14 @@ from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
     help="The task the recordings were made in (a task file or task id), kept in the "
     "sidecar (default: the task of a teleop_report.json in an input directory).",
 )
+@click.option(
+    "--environment-state/--no-environment-state",
+    "environment_state",
+    default=None,
+    help="Write observation.environment_state (= the state) when there is no camera, for "
+    "image-free LeRobot policies (default: the topic map's environment_state; "
+    "teleop-sim's maps turn it on).",
+)
 def command(
     inputs: tuple[Path, ...],
     topic_map: Path,
@@ -97,6 +106,7 @@ def command(
     address: str | None,
     ros_distro: str | None,
     task: str | None,
+    environment_state: bool | None,
 ) -> None:
     """Ingest INPUTS into one LeRobot v3.0 dataset.
 
@@ -122,6 +132,7 @@ def command(
             ros_distro=ros_distro,
             encoder_threads=encoder_threads,
             task=task,
+            environment_state=environment_state,
         )
     summary = result.report["summary"]
     click.echo(
@@ -129,6 +140,8 @@ def command(
         f", {summary['files_skipped']} file(s) skipped)"
     )
     click.echo(f"report: {result.report_path}")
+    for line in implausible(result.report):
+        click.echo(f"warning: {line}", err=True)
     big = big_endian_as_is(result.report)
     if big:
         click.echo(

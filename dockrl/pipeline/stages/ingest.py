@@ -4,10 +4,13 @@ One streaming pass over the input files, in input order: each file is
 opened (mapped topics checked), its messages joined into frames by the
 as-of sync, the camera images decoded, and the frames streamed into one
 :class:`~dockrl.datasets.lerobot.writer.DatasetWriter` episode by episode. With
-``workers >= 1`` the reading and decoding run in worker processes (file *i*
-on worker *i mod N*, bounded queues) while this process encodes the video,
-so decoding and encoding overlap; episodes keep input order, so the dataset
-is identical whatever ``workers``. ``workers=0`` runs all in this process.
+``workers=1`` the reading and decoding run in a reader thread (a bounded queue)
+while this process encodes the video, so decoding and encoding overlap; with
+``workers >= 2`` the recordings are split into that many contiguous shards,
+written in parallel by worker processes (or Ray tasks) and merged without
+re-encoding (:mod:`dockrl.pipeline.stages.ingest_shards`). Episodes keep input
+order, so the dataset is identical whatever ``workers``. ``workers=0`` runs all
+in this process.
 
 Errors: the writer is atomic, so with ``on_error="fail"`` the first bad file
 fails the run and nothing appears at ``out``. With ``on_error="skip"`` a bad
@@ -19,7 +22,6 @@ then is work repeated).
 from __future__ import annotations
 
 import functools
-import json
 import queue as queue_mod
 from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
@@ -41,6 +43,7 @@ from dockrl.datasets.recordings.model import (
     require_topics,
 )
 from dockrl.datasets.recordings.open import open_recording
+from dockrl.datasets.recordings.plausible import ActionWatch, frame_warnings, map_warnings
 from dockrl.datasets.recordings.ros2_schemas import (
     as_header_says,
     byte_order_hint,
@@ -50,7 +53,11 @@ from dockrl.datasets.recordings.ros2_schemas import (
 from dockrl.datasets.recordings.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.recordings.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
+from dockrl.io.jsonio import write_json
+from dockrl.io.oserrors import reraise_as
 from dockrl.io.outputs import refuse_existing, refuse_overlap
+from dockrl.io.temporaries import remove_stale
+from dockrl.pipeline.stages.ingest_shards import shards_name
 from dockrl.pipeline.stages.ingest_video import CODECS_KEY, Remuxes, Tracks, frame_shapes
 from dockrl.progress import Progress, Tally, emit, say
 
@@ -107,13 +114,13 @@ def frame_dict(
 ) -> dict[str, Any] | None:
     """The writer's frame of a synced frame (decodes the camera images; a compressed-video
     camera's value is its packet where passthrough applies); None when a camera's frame
-    cannot be decoded (before the recording's first keyframe)."""
-    out: dict[str, Any] = {
-        "observation.state": frame.state,
-        "action": frame.action,
-        "next.reward": np.array([frame.reward], dtype=np.float32),
-        "next.done": np.array([frame.done], dtype=np.bool_),
-    }
+    cannot be decoded (before the recording's first keyframe). State and action in the
+    column layout of :mod:`dockrl.datasets.lerobot.layout`."""
+    from dockrl.datasets.lerobot.layout import ingest_values
+
+    out: dict[str, Any] = ingest_values(frame.state, frame.action, tmap)
+    out["next.reward"] = np.array([frame.reward], dtype=np.float32)
+    out["next.done"] = np.array([frame.done], dtype=np.bool_)
     if tmap.success is not None:
         out["next.success"] = np.array([frame.success], dtype=np.bool_)
     for cam in tmap.cameras:
@@ -164,9 +171,10 @@ def file_events(path: str, tmap: TopicMap, scratch: Path | None = None) -> Itera
             images = _ImageCache(tmap.limits)
             videos = Tracks(src, tmap)
             messages = videos.observe(src.iter_messages(tmap.topics(), order=tmap.order))
-            yield from _frame_events(
-                sync_frames(messages, tmap, path, stats), tmap, images, videos, stats
-            )
+            actions = ActionWatch(tmap)  # implausible results: plausible.py
+            frames = actions.watch(sync_frames(messages, tmap, path, stats))
+            yield from _frame_events(frames, tmap, images, videos, stats)
+            checks = frame_warnings(src, tmap, stats) + actions.found
             decoded_with = dict(sorted(src.decoded_with.items()))
             big_endian = dict(sorted(src.cdr_big_endian.items()))
     except DockrlError as err:
@@ -174,10 +182,12 @@ def file_events(path: str, tmap: TopicMap, scratch: Path | None = None) -> Itera
         return
     stats.warnings.extend(byte_order_warnings(big_endian))
     stats.warnings.extend(videos.warnings())
+    stats.warnings.extend(checks)
     yield (
         "stats",
         {
             **stats.to_dict(),
+            "checks": checks,
             "decoded_with": decoded_with,
             "cdr_big_endian": big_endian,
             **({"video": videos.report()} if videos.by_topic else {}),
@@ -302,18 +312,11 @@ def _features(
     tmap: TopicMap, shapes: dict[str, tuple[int, ...]], image_mode: bool
 ) -> dict[str, Any]:
     from dockrl.datasets.lerobot.info import Feature
+    from dockrl.datasets.lerobot.layout import ingest_features
 
-    act = tmap.action
-    feats: dict[str, Feature] = {
-        "observation.state": Feature(
-            tmap.state.dtype, (len(tmap.state.names),), list(tmap.state.names)
-        ),
-        "action": Feature(act.dtype, (len(act.names),), list(act.names))
-        if act.vector
-        else Feature("int64", (1,), list(act.names)),
-        "next.reward": Feature("float32", (1,)),
-        "next.done": Feature("bool", (1,)),
-    }
+    feats: dict[str, Feature] = ingest_features(tmap)
+    feats["next.reward"] = Feature("float32", (1,))
+    feats["next.done"] = Feature("bool", (1,))
     if tmap.success is not None:
         feats["next.success"] = Feature("bool", (1,))
     for cam in tmap.cameras:
@@ -455,6 +458,7 @@ def _file_report(path: str, attempt: _Attempt, errors: dict[str, DockrlError]) -
             dropped={},
             sync_age_s={},
             warnings=[],
+            checks=[],
             decoded_with={},
             cdr_big_endian={},
         )
@@ -517,10 +521,11 @@ def ingest_sidecar(
     task: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The ``meta/dockrl.json`` of an ingested dataset (as JSON keys, in order)."""
+    from dockrl.datasets.lerobot.layout import ingest_sidecar_fields
     from dockrl.datasets.lerobot.sidecar import Sidecar
 
     sidecar = Sidecar(
-        actions=None if tmap.action.vector else tuple(tmap.action.names),
+        **ingest_sidecar_fields(tmap),
         topic_map=tmap.to_dict(),
         task=task,
         episodes=episodes,
@@ -586,6 +591,7 @@ def ingest(
     ros_distro: str | None = None,
     encoder_threads: int | None = None,
     task: str | Path | None = None,
+    environment_state: bool | None = None,
 ) -> IngestResult:
     """Ingest recordings ``inputs`` (files, bag directories or directories of them) into
     a dataset at ``out``.
@@ -601,7 +607,9 @@ def ingest(
     ``ros_distro``: the ROS 2 typestore for topics the recordings do not
     define (bags without definitions whose metadata names no distribution,
     empty MCAP schemas; default: the topic map's ``ros_distro``, else
-    humble); ``on_error``:
+    humble); ``environment_state``: write ``observation.environment_state`` (the
+    state) when there is no camera (default: the topic map's ``environment_state``);
+    ``on_error``:
     ``"fail"`` (the first bad file fails the run, nothing is written) or
     ``"skip"`` (bad files left out, with their reason in the report);
     ``task``: the task the recordings were made in (a task file or a task id,
@@ -616,6 +624,8 @@ def ingest(
     if ros_distro is not None:  # --ros-distro: the typestore when a bag names none
         check_distro(ros_distro)
         tmap = replace(tmap, ros_distro=ros_distro)
+    if environment_state is not None:
+        tmap = replace(tmap, environment_state=environment_state)
     out = Path(out)
     report_file = Path(report_path) if report_path is not None else default_report_path(out)
     paths = [str(p) for p in expand_inputs(inputs)]
@@ -625,6 +635,7 @@ def ingest(
     task_record = recordings_task(inputs, task)
     refuse_existing(out, overwrite, inputs=given)
     refuse_overlap(report_file, given)
+    remove_stale(out.parent, shards_name(out))  # shards of a killed sharded ingest
     opt = _Options(
         tmap=tmap,
         out=out,
@@ -663,6 +674,7 @@ def ingest(
         raise SourceError(msg)
     summary = _summary(files)
     report = {"dataset": str(out), "topic_map": tmap.source, "summary": summary, "files": files}
-    report_file.parent.mkdir(parents=True, exist_ok=True)
-    report_file.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    report["warnings"] = map_warnings(tmap)
+    with reraise_as(PipelineError, report_file):  # complete or absent; the dataset stays
+        write_json(report_file, report)
     return IngestResult(out, report_file, report)
