@@ -14,7 +14,7 @@ sidecar) are written beside them too.
 Attempt *i* resets the env with seed :func:`~dockrl.pipeline.stages.teleop.attempt_seed`
 and writes ``episode_{i:04d}.mcap``; only successes are kept unless ``keep_failed``.
 
->>> print(task_topic_map(("position", "velocity"), ("LEFT", "RIGHT"), "t").splitlines()[11])
+>>> print(task_topic_map(("position", "velocity"), ("LEFT", "RIGHT"), "t").splitlines()[13])
 fields = ["position", "velocity"]
 """
 
@@ -56,6 +56,7 @@ def task_topic_map(names: Sequence[str], actions: Sequence[str], task_text: str)
         f"fps = {round(1.0 / STEP_PERIOD_S)}",
         'robot_type = "gymnasium"',
         f"task = {q(task_text)}",
+        "environment_state = true  # no camera: observation.environment_state = the state",
         "",
         "[episodes]",
         'split = "file"',
