@@ -12,7 +12,7 @@ see the topic map's ``cdr_little_endian``);
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -76,6 +76,8 @@ class RecordingSummary:
     format: str
     topics: list[TopicSummary]
     compression: str | None = None
+    #: what the reader worked around (a ROS 1 bag's damaged index), one line each
+    notes: list[str] = field(default_factory=list)
 
     @property
     def messages(self) -> int:
@@ -106,6 +108,7 @@ class RecordingSummary:
             "path": str(self.path),
             "format": self.format,
             "compression": self.compression,
+            "notes": list(self.notes),
             "duration_s": self.duration_s,
             "messages": self.messages,
             "start_ns": self.start_ns,
@@ -133,7 +136,8 @@ def summarize(path: str | Path, *, ros_distro: str | None = None) -> RecordingSu
             if t.last_ns is None or msg.log_time > t.last_ns:
                 t.last_ns = msg.log_time
         compression = getattr(rec, "compression", None)
-        return RecordingSummary(path, rec.format, list(topics.values()), compression)
+        notes = list(getattr(rec, "reader_warnings", []))
+        return RecordingSummary(path, rec.format, list(topics.values()), compression, notes)
 
 
 def cdr_header(data: bytes) -> str:
@@ -220,6 +224,7 @@ def format_summary(summary: RecordingSummary) -> str:
             for i, (c, w) in enumerate(zip(r, widths, strict=True))
         ]
         lines.append("  " + "  ".join(cells).rstrip())
+    lines += [f"  note: {note}" for note in summary.notes]
     big = [t.topic for t in summary.topics if t.big_endian]
     if big:
         lines.append(

@@ -206,11 +206,19 @@ def find_recordings(inputs: Sequence[str | Path]) -> list[Path]:
 
 
 def _search(root: Path) -> list[Path]:
+    """The recordings under ``root``; symlinked directories are followed, each real
+    directory searched once (a link back up the tree is a loop, not searched again)."""
     if (root / BAG_METADATA).is_file():
         return [root]
     found: list[Path] = []
-    for dirpath, dirnames, filenames in os.walk(root):
+    seen: set[str] = set()
+    for dirpath, dirnames, filenames in os.walk(root, followlinks=True):
         here = Path(dirpath)
+        real = os.path.realpath(here)
+        if real in seen:
+            dirnames[:] = []  # a symlink loop, or a second link to a searched directory
+            continue
+        seen.add(real)
         if here != root and BAG_METADATA in filenames:
             found.append(here)
             dirnames[:] = []

@@ -56,7 +56,7 @@ OPENERS: dict[str, Callable[[Path, Ros2Definitions, Path | None, Limits], Record
 #: Leading bytes -> kind (the content decides, not the name).
 MAGICS: tuple[tuple[bytes, str], ...] = (
     (b"\x89MCAP", "mcap"),
-    (b"#ROSBAG V2.0\n", "ros1"),
+    (b"#ROSBAG V", "ros1"),  # 2.0 is read; another version is a one-line error
     (b"SQLite format 3\x00", "rosbag2"),
     (ZSTD_MAGIC, "rosbag2"),  # a file-compressed rosbag2 storage file
 )

@@ -45,6 +45,7 @@ from dockrl.datasets.recordings.model import (
     describe,
     require_topics,
 )
+from dockrl.datasets.recordings.ros1_scan import ScannedBag, check_version
 from dockrl.datasets.recordings.ros2_schemas import (
     ROS2_DISTROS,
     Decoder,
@@ -425,8 +426,10 @@ def _bound_chunks(reader: Any, path: Path, limits: Limits) -> None:
 
 
 class Ros1Bag(_Closing):
-    """A ROS 1 bag (v2.0; uncompressed, bz2 or lz4 chunks), read in time order; each
-    chunk's declared size is capped by ``limits`` before it is inflated."""
+    """A ROS 1 bag (v2.0; uncompressed, bz2 or lz4 chunks), read in time order through its
+    index, or by scanning its chunks when the index is damaged (``reader_warnings`` says
+    so) and for file order (:mod:`~dockrl.datasets.recordings.ros1_scan`); each chunk's
+    declared size is capped by ``limits`` before it is inflated."""
 
     format = "ros1"
 
@@ -434,34 +437,68 @@ class Ros1Bag(_Closing):
         from rosbags.rosbag1 import Reader
 
         self.path = path
+        self.limits = limits or Limits()
         self._reader: Any = None
+        self._scanned: ScannedBag | None = None
+        #: one line per problem the reader worked around (a damaged index)
+        self.reader_warnings: list[str] = []
+        try:
+            with path.open("rb") as fh:
+                check_version(path, fh.read(16))
+        except OSError as err:
+            msg = f"{path}: cannot open: {err.strerror or err}"
+            raise BagFormatError(msg) from err
         try:
             reader = Reader(path)
             reader.open()
-        except Exception as err:  # rosbags raises ReaderError and lower-level errors
-            msg = f"{path}: not a readable ROS 1 bag: {describe(err)}"
-            raise BagFormatError(msg) from err
-        self._reader = reader
-        try:
-            _bound_chunks(reader, path, limits or Limits())
-        except SourceError:
-            reader.close()
-            raise
-        except Exception as err:  # a chunk header rosbags read but we cannot
-            reader.close()
-            msg = f"{path}: not a readable ROS 1 bag: {describe(err)}"
-            raise BagFormatError(msg) from err
-        channels: dict[str, ChannelInfo] = {}
-        for conn in reader.connections:
-            prev = channels.get(conn.topic)
-            count = int(conn.msgcount) + (prev.message_count or 0 if prev else 0)
-            channels[conn.topic] = ChannelInfo(conn.topic, "ros1", conn.msgtype, "ros1msg", count)
-        self.channels = channels
+        except Exception as err:  # rosbags raises ReaderError, AssertionError and others
+            self._scan_instead(err)
+        else:
+            self._reader = reader
+            self._bound(reader)
+        self.channels = self._channels()
         self._decoders: dict[tuple[str, str], Decoder] = {}
         #: always empty: a ROS 1 bag carries every connection's definition
         self.decoded_with: dict[str, str] = {}
         #: always empty: ROS 1 serialization has no CDR header (it is always little-endian)
         self.cdr_big_endian: dict[str, str] = {}
+
+    def _bound(self, reader: Any) -> None:
+        try:
+            _bound_chunks(reader, self.path, self.limits)
+        except SourceError:
+            reader.close()
+            raise
+        except Exception as err:  # a chunk header rosbags read but we cannot
+            reader.close()
+            msg = f"{self.path}: not a readable ROS 1 bag: {describe(err)}"
+            raise BagFormatError(msg) from err
+
+    def _scan_instead(self, err: Exception) -> None:
+        """Read by scanning the chunks after the index failed ``err`` (else the error)."""
+        try:
+            self._scanned = ScannedBag(self.path, self.limits)
+        except BagFormatError:
+            msg = f"{self.path}: not a readable ROS 1 bag: {describe(err)}"
+            raise BagFormatError(msg) from err
+        self.reader_warnings.append(
+            f"its index is damaged or inconsistent ({describe(err)}): read by scanning its "
+            f"{len(self._scanned.chunks)} chunk(s), as `rosbag reindex` would"
+        )
+
+    def _channels(self) -> dict[str, ChannelInfo]:
+        if self._reader is not None:
+            conns = [(c, int(c.msgcount)) for c in self._reader.connections]
+        else:
+            assert self._scanned is not None  # one of the two is set by __init__
+            counts = self._scanned.counts()
+            conns = [(c, counts[i]) for i, c in sorted(self._scanned.connections.items())]
+        channels: dict[str, ChannelInfo] = {}
+        for conn, n in conns:
+            prev = channels.get(conn.topic)
+            count = n + (prev.message_count or 0 if prev else 0)
+            channels[conn.topic] = ChannelInfo(conn.topic, "ros1", conn.msgtype, "ros1msg", count)
+        return channels
 
     def _decoder(self, conn: Any) -> Decoder:
         key = (conn.msgtype, conn.digest)
@@ -480,20 +517,21 @@ class Ros1Bag(_Closing):
     def iter_messages(
         self, topics: Iterable[str], *, order: str = "log_time"
     ) -> Iterator[SourceMessage]:
-        """Messages of ``topics`` in time order (the reader sorts the chunks' index)."""
+        """Messages of ``topics`` in time order (through the index, sorted) or as stored
+        (``order="file"``: by scanning the chunks)."""
         check_order(self.path, order)
-        if order == "file":
-            msg = (
-                f"{self.path}: a ROS 1 bag is read in time order only (its index is sorted); "
-                '[episodes] split = "clock_reset" needs file order'
-            )
-            raise SourceError(msg)
         wanted = set(topics)
-        conns = [c for c in self._reader.connections if c.topic in wanted]
-        if not conns:
-            return
+        if order == "file" and self._scanned is None:
+            self._scanned = ScannedBag(self.path, self.limits)
+        if self._scanned is not None:
+            conns = [i for i, c in self._scanned.connections.items() if c.topic in wanted]
+            it = iter(self._scanned.messages(conns, order=order))
+        else:
+            chosen = [c for c in self._reader.connections if c.topic in wanted]
+            if not chosen:
+                return
+            it = iter(self._reader.messages(connections=chosen))
         path = str(self.path)
-        it = iter(self._reader.messages(connections=conns))
         while True:
             try:
                 conn, stamp, data = next(it)
@@ -512,3 +550,6 @@ class Ros1Bag(_Closing):
         if self._reader is not None:
             self._reader.close()
             self._reader = None
+        if self._scanned is not None:
+            self._scanned.close()
+            self._scanned = None

@@ -173,7 +173,8 @@ def file_events(path: str, tmap: TopicMap, scratch: Path | None = None) -> Itera
             actions = ActionWatch(tmap)  # implausible results: plausible.py
             frames = actions.watch(sync_frames(messages, tmap, path, stats))
             yield from _frame_events(frames, tmap, images, videos, stats)
-            checks = frame_warnings(src, tmap, stats) + actions.found
+            checks = [*getattr(src, "reader_warnings", []), *frame_warnings(src, tmap, stats)]
+            checks += actions.found
             decoded_with = dict(sorted(src.decoded_with.items()))
             big_endian = dict(sorted(src.cdr_big_endian.items()))
     except DockrlError as err:

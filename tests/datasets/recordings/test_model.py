@@ -31,6 +31,29 @@ def test_a_bag_directory_is_one_input(tmp_path: Path) -> None:
         find_recordings([root, bag])
 
 
+def test_symlinked_directories_are_followed_and_loops_searched_once(tmp_path: Path) -> None:
+    elsewhere = tmp_path / "elsewhere"
+    (elsewhere / "deep").mkdir(parents=True)
+    ros1 = write_ros1(elsewhere / "deep" / "a.bag", turtle_messages(0.2))
+    bag = write_rosbag2(elsewhere / "bagdir", turtle_messages(0.2))
+    root = tmp_path / "data"
+    (root / "sub").mkdir(parents=True)
+    (root / "linked").symlink_to(elsewhere, target_is_directory=True)
+    (root / "sub" / "up").symlink_to(root, target_is_directory=True)  # a loop
+    (root / "again").symlink_to(elsewhere, target_is_directory=True)  # a second link
+    found = find_recordings([root])
+    assert found == [root / "again" / "bagdir", root / "again" / "deep" / "a.bag"]
+    assert {p.resolve() for p in found} == {bag.resolve(), ros1.resolve()}
+    lone = tmp_path / "only-link"
+    lone.mkdir()
+    (lone / "l").symlink_to(elsewhere / "deep", target_is_directory=True)
+    assert find_recordings([lone]) == [lone / "l" / "a.bag"]
+    (tmp_path / "loop").mkdir()
+    (tmp_path / "loop" / "self").symlink_to(tmp_path / "loop", target_is_directory=True)
+    with pytest.raises(SourceError, match=r"loop: directory holds no recording"):
+        find_recordings([tmp_path / "loop"])
+
+
 def test_decode_errors_name_topic_and_time() -> None:
     def broken(data: bytes) -> object:
         raise ValueError("short buffer")

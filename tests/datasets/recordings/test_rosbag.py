@@ -63,10 +63,73 @@ def test_ros1_unsorted_chunks_are_read_in_time_order(tmp_path: Path) -> None:
     assert times == sorted(m.log_time for m in msgs)
 
 
-def test_ros1_file_order_is_refused_naming_clock_reset(tmp_path: Path) -> None:
-    path = write_ros1(tmp_path / "t.bag", turtle_messages(0.2))
-    with Ros1Bag(path) as bag, pytest.raises(SourceError, match=r"t\.bag: .*clock_reset"):
-        list(bag.iter_messages([POSE], order="file"))
+def test_ros1_file_order_reads_as_stored_by_scanning(tmp_path: Path) -> None:
+    msgs = turtle_messages(1.0)
+    runs = msgs + [RosMsg(m.topic, m.log_time - 10**9, m.msgtype, m.values) for m in msgs]
+    path = write_ros1(tmp_path / "t.bag", runs, chunk_threshold=512)  # the clock restarts
+    with Ros1Bag(path) as bag:
+        as_stored = [m.log_time for m in bag.iter_messages([POSE, CMD], order="file")]
+        by_time = [m.log_time for m in bag.iter_messages([POSE, CMD])]
+        assert bag.reader_warnings == []
+    assert as_stored == [m.log_time for m in runs]
+    assert by_time == sorted(m.log_time for m in runs)
+
+
+def _patch_first(path: Path, marker: bytes, value: int) -> None:
+    """Overwrite the uint32 after the first ``marker`` of ``path``."""
+    data = bytearray(path.read_bytes())
+    at = data.index(marker) + len(marker)
+    data[at : at + 4] = value.to_bytes(4, "little")
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("compression", [None, "bz2", "lz4"])
+def test_ros1_inconsistent_index_is_read_by_scanning_the_chunks(
+    tmp_path: Path, compression: str | None
+) -> None:
+    from rosbags.rosbag1 import Reader
+
+    msgs = turtle_messages(1.0)
+    path = write_ros1(tmp_path / "i.bag", msgs, compression=compression, chunk_threshold=512)
+    # the first index record's count no longer fits its size (count x 12), as in a 2010 bag
+    _patch_first(path, b"\x0a\x00\x00\x00count=", 9999)
+    with pytest.raises(AssertionError):
+        Reader(path).open()  # the reference reader gives up
+    with Ros1Bag(path) as bag:
+        assert bag.channels[POSE].message_count == 50
+        got = [(m.topic, m.log_time, m.decode()) for m in bag.iter_messages([POSE, CMD])]
+        (warning,) = bag.reader_warnings
+    assert [(t, s) for t, s, _ in got] == [(m.topic, m.log_time) for m in msgs]
+    assert got[0][2].x == pytest.approx(1.0)
+    assert warning.startswith("its index is damaged or inconsistent (AssertionError")
+    assert "read by scanning its" in warning and "as `rosbag reindex` would" in warning
+
+
+def test_ros1_bag_without_index_is_read_by_scanning(tmp_path: Path) -> None:
+    path = write_ros1(tmp_path / "n.bag", turtle_messages(0.4))
+    data = bytearray(path.read_bytes())
+    at = data.index(b"index_pos=") + len(b"index_pos=")
+    data[at : at + 8] = bytes(8)  # index_pos = 0: "not indexed" (a recording cut off)
+    path.write_bytes(bytes(data))
+    with Ros1Bag(path) as bag:
+        assert len(list(bag.iter_messages([POSE]))) == 20
+        assert "Bag is not indexed" in bag.reader_warnings[0]
+
+
+def test_ros1_format_1_2_and_unscannable_bags_are_one_line(tmp_path: Path) -> None:
+    old = tmp_path / "old.bag"
+    old.write_bytes(b"#ROSBAG V1.2\n" + bytes(64))
+    with pytest.raises(BagFormatError, match=r"old\.bag: ROS 1 bag format 1\.2 \(rosbag before"):
+        Ros1Bag(old)
+    from dockrl.datasets.recordings.open import open_recording
+
+    with pytest.raises(BagFormatError, match=r"only format 2\.0 is read"):
+        open_recording(old)
+    cut = tmp_path / "cut.bag"
+    whole = write_ros1(tmp_path / "w.bag", turtle_messages(0.4)).read_bytes()
+    cut.write_bytes(whole[: len(whole) // 2])
+    with pytest.raises(BagFormatError, match=r"cut\.bag: not a readable ROS 1 bag: "):
+        Ros1Bag(cut)
 
 
 def test_rosbag2_sqlite_dir_uses_recorded_definitions(tmp_path: Path) -> None:
