@@ -12,6 +12,7 @@ import dockrl
 
 #: Bottom to top; a module may import only its own layer or those before it.
 LAYERS = (
+    "dockrl._exports",
     "dockrl.errors",
     "dockrl.progress",
     "dockrl.executors",

@@ -14,8 +14,9 @@ calls ``json.load`` on a file or renames a file into place (a test checks).
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from dockrl._exports import lazy_exports
 
 if TYPE_CHECKING:
     from dockrl.io.atomic import atomic_file, rename_into_place, write_atomic, write_text_atomic
@@ -81,9 +82,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        msg = f"module {__name__!r} has no attribute {name!r}"
-        raise AttributeError(msg)
-    return getattr(importlib.import_module(module), name)
+__getattr__ = lazy_exports(__name__, _EXPORTS)
