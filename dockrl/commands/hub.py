@@ -309,6 +309,13 @@ def verify_cmd(ctx: click.Context, repo: str | None) -> None:
     click.echo(
         f"ok: {report.revisions} revisions, {report.objects} objects ({_size(report.bytes)})"
     )
+    if report.unreachable_objects or report.unreachable_revisions:
+        click.echo(
+            f"unreachable: {report.unreachable_objects} objects and "
+            f"{report.unreachable_revisions} revisions no branch or tag reaches; "
+            f"'dockrl hub gc' would free {_size(report.unreachable_bytes)}"
+            f" ({report.unreachable_bytes} B)"
+        )
 
 
 @group.command(name="gc")

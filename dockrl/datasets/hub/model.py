@@ -191,6 +191,11 @@ class VerifyReport:
     problems: list[str] = field(default_factory=list)
     #: stale tmp/ entries of dead writers removed on the way (not a problem)
     temporaries_removed: int = 0
+    #: what ``gc`` would free (whole-hub verify only): manifests and objects no branch
+    #: or tag reaches (e.g. left by killed commits), and their bytes on disk
+    unreachable_revisions: int = 0
+    unreachable_objects: int = 0
+    unreachable_bytes: int = 0
 
     @property
     def ok(self) -> bool:

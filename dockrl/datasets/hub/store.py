@@ -550,7 +550,29 @@ class Hub:
                     total=len(revs),
                     message=f"{name}@{rev.short}",
                 )
+        if repo is None:  # what gc would free (objects may be shared across repos)
+            _, lost_revs, lost_objs = self._unreachable()
+            report.unreachable_revisions = len(lost_revs)
+            report.unreachable_objects = len(lost_objs)
+            report.unreachable_bytes = sum(p.stat().st_size for p in [*lost_revs, *lost_objs])
         return report
+
+    def _unreachable(self) -> tuple[set[str], list[Path], list[Path]]:
+        """(ids of the revisions some branch or tag reaches, the manifests and the
+        objects no such revision uses): what :meth:`gc` removes."""
+        keep_revs: set[str] = set()
+        keep_objs: set[str] = set()
+        revs: list[Path] = []
+        for name in self.repos():
+            reachable = {r.id: r for r in self.log(name)}
+            keep_revs.update(reachable)
+            for rev in reachable.values():
+                keep_objs.update(e.sha256 for e in rev.files.values())
+            revs += [
+                self._rev_path(name, r) for r in self._revision_ids(name) if r not in reachable
+            ]
+        objs = [path for sha, path in self.objects.iter_all() if sha not in keep_objs]
+        return keep_revs, revs, objs
 
     def gc(self) -> GcReport:
         """Remove objects, revisions and checkouts unreachable from any branch or tag."""
@@ -558,24 +580,15 @@ class Hub:
         before = self.temporaries_removed
         with self._writing():
             report.temporaries_removed = self.temporaries_removed - before
-            keep_revs: set[str] = set()
-            keep_objs: set[str] = set()
-            for name in self.repos():
-                reachable = {r.id: r for r in self.log(name)}
-                keep_revs.update(reachable)
-                for rev in reachable.values():
-                    keep_objs.update(e.sha256 for e in rev.files.values())
-                for rev_id in self._revision_ids(name):
-                    if rev_id not in reachable:
-                        path = self._rev_path(name, rev_id)
-                        report.bytes_freed += path.stat().st_size
-                        path.unlink()
-                        report.revisions_removed += 1
-            for sha, path in list(self.objects.iter_all()):
-                if sha not in keep_objs:
-                    report.bytes_freed += path.stat().st_size
-                    path.unlink()
-                    report.objects_removed += 1
+            keep_revs, revs, objs = self._unreachable()
+            for path in revs:
+                report.bytes_freed += path.stat().st_size
+                path.unlink()
+                report.revisions_removed += 1
+            for path in objs:
+                report.bytes_freed += path.stat().st_size
+                path.unlink()
+                report.objects_removed += 1
             checkouts = self.root / "checkouts"
             if checkouts.is_dir():
                 for co in checkouts.iterdir():
