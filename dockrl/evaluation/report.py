@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.errors import ReportError
+from dockrl.io.display import mark_controls, markdown_text
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -223,7 +224,14 @@ def _check(report: Report) -> None:
 
 
 def _md_cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
+    """A table cell, title or caption: shown as the text it is (a recording's strings
+    reach the tables), :func:`~dockrl.io.display.markdown_text`."""
+    return markdown_text(text)
+
+
+def _e(text: str) -> str:
+    """HTML-escaped, bidi controls shown (:func:`~dockrl.io.display.mark_controls`)."""
+    return mark_controls(html.escape(text))
 
 
 def _md_table(table: Table) -> list[str]:
@@ -242,14 +250,14 @@ def _md_table(table: Table) -> list[str]:
 
 def render_markdown(report: Report, figure_dir: str = "figures") -> str:
     """Markdown text; figures are referenced as ``figure_dir/<name>.png``."""
-    out = [f"# {report.title}", ""]
+    out = [f"# {_md_cell(report.title)}", ""]
     if report.intro:
         out += [report.intro, ""]
     if report.links:
         out += [f"- [{_md_cell(link.text)}]({link.href})" for link in report.links]
         out.append("")
     for sec in report.sections:
-        out += [f"## {sec.heading}", ""]
+        out += [f"## {_md_cell(sec.heading)}", ""]
         if sec.text:
             out += [sec.text, ""]
         for table in sec.tables:
@@ -261,7 +269,7 @@ def render_markdown(report: Report, figure_dir: str = "figures") -> str:
         out += ["## Details", ""]
         for table in details_tables(report.metadata):
             out += _md_table(table)
-    return "\n".join(out)
+    return mark_controls("\n".join(out))  # the authored text too
 
 
 _CSS = (
@@ -282,14 +290,14 @@ def _breakable(text: str) -> str:
     >>> _breakable("lab/dock@3f2a <x>")
     'lab/<wbr>dock@<wbr>3f2a &lt;x&gt;'
     """
-    out = html.escape(text)
+    out = _e(text)
     for ch in "/@_,":
         out = out.replace(ch, ch + "<wbr>")
     return out
 
 
 def _html_table(table: Table) -> list[str]:
-    e = html.escape
+    e = _e
     out = ["<table>"]
     if table.title:
         out.append(f"<caption>{e(table.title)}</caption>")
@@ -303,7 +311,7 @@ def _html_table(table: Table) -> list[str]:
 
 def render_html(report: Report) -> str:
     """One self-contained HTML document (inline CSS, PNGs as data URIs)."""
-    e = html.escape
+    e = _e
     out = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',

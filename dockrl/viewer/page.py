@@ -29,6 +29,7 @@ from dockrl.datasets.hub.store import Hub, resolve_dataset
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.errors import ViewerError
 from dockrl.io.atomic import atomic_file
+from dockrl.io.display import mark_controls
 from dockrl.io.oserrors import reraise_as
 from dockrl.io.outputs import refuse_overlap
 from dockrl.viewer.data import (
@@ -75,7 +76,8 @@ def script_json(obj: Any) -> str:
     >>> script_json({"a": "</script>"})
     '{"a": "\\\\u003c/script>"}'
     """
-    return json.dumps(obj, allow_nan=False, ensure_ascii=False).replace("<", "\\u003c")
+    text = json.dumps(obj, allow_nan=False, ensure_ascii=False).replace("<", "\\u003c")
+    return mark_controls(text)  # a bidi override in a recording's string is shown, not obeyed
 
 
 def _url(path: Path, base: Path) -> str:
@@ -231,7 +233,8 @@ def _write_page(
 
 
 def _html_text(text: str) -> str:
-    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    escaped = text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    return mark_controls(escaped)
 
 
 def _write_script(fh: IO[str], element_id: str, obj: Any) -> None:
