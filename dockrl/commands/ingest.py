@@ -77,6 +77,13 @@ from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
     "topic map's ros_distro, else humble).",
 )
 @click.option(
+    "--task",
+    "task",
+    default=None,
+    help="The task the recordings were made in (a task file or task id), kept in the "
+    "sidecar (default: the task of a teleop_report.json in an input directory).",
+)
+@click.option(
     "--environment-state/--no-environment-state",
     "environment_state",
     default=None,
@@ -98,6 +105,7 @@ def command(
     executor: str,
     address: str | None,
     ros_distro: str | None,
+    task: str | None,
     environment_state: bool | None,
 ) -> None:
     """Ingest INPUTS into one LeRobot v3.0 dataset.
@@ -123,6 +131,7 @@ def command(
             address=address,
             ros_distro=ros_distro,
             encoder_threads=encoder_threads,
+            task=task,
             environment_state=environment_state,
         )
     summary = result.report["summary"]
