@@ -33,6 +33,7 @@ from dockrl.evaluation.envs.docking.recorder import EpisodeRecorder, Topics
 from dockrl.evaluation.tasks.gym_task import TaskEnv, load_object
 from dockrl.evaluation.tasks.registry import Task, task_record_of
 from dockrl.evaluation.tasks.task_file import HUMAN, TaskDefinition
+from dockrl.io.jsonio import read_json
 from dockrl.pipeline.stages.teleop_common import (
     REPORT,
     STEP_PERIOD_S,
@@ -304,11 +305,7 @@ def recordings_task(inputs: Sequence[str | Path], task: str | Path | None) -> di
         report = Path(item) / REPORT
         if not report.is_file():
             continue
-        try:
-            data = json.loads(report.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as err:
-            msg = f"{report}: cannot read the teleop report: {err}"
-            raise PipelineError(msg) from err
+        data = read_json(report, PipelineError, "teleop report")
         record = data.get("task") if isinstance(data, dict) else None
         if isinstance(record, dict):
             return record
