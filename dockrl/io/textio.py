@@ -26,6 +26,7 @@ from dockrl.errors import DockrlError
 
 #: Default cap on a text input (MiB).
 TEXT_LIMIT_MB = 64
+_BLOCK = 1 << 20
 
 
 def _size(limit: int) -> str:
@@ -45,8 +46,13 @@ def read_text_capped(
     an input over the cap raises ``error`` naming the file and the cap.
     """
     p = Path(path)
-    with p.open("rb") as fh:
-        data = fh.read(limit + 1)
+    parts: list[bytes] = []
+    total = 0
+    with p.open("rb") as fh:  # in blocks: memory follows the input, not the cap
+        while total <= limit and (block := fh.read(min(_BLOCK, limit + 1 - total))):
+            parts.append(block)
+            total += len(block)
+    data = b"".join(parts)
     if len(data) > limit:
         msg = f"{p}: {what}: larger than {_size(limit)}, not read further (is it the right file?)"
         raise error(msg)

@@ -232,6 +232,35 @@ class DatasetReader:
                 f"parquet files have {rows} rows"
             )
             raise DatasetConsistencyError(msg)
+        if self.data_files:
+            self._check_shapes(self.data_files[0])
+
+    def _check_shapes(self, path: Path) -> None:
+        """Each numeric feature's declared shape against the values per frame in the first
+        data file (before anything is allocated by that shape)."""
+        try:
+            pf = open_parquet(path)
+            schema = pf.schema_arrow
+            for key, feat in self.info.features.items():
+                if feat.is_visual or key not in schema.names:
+                    continue
+                typ = schema.field(key).type
+                if pa.types.is_fixed_size_list(typ):
+                    width = typ.list_size
+                elif pa.types.is_list(typ):  # lerobot's variable lists: the first value's
+                    first = pf.read_row_group(0, columns=[key]).column(0)
+                    width = len(first[0]) if len(first) and first[0].is_valid else feat.shape[0]
+                else:
+                    width = 1
+                if (width,) != feat.shape:
+                    msg = (
+                        f"{self.root / 'meta/info.json'}: features.{key}.shape: declares"
+                        f" {list(feat.shape)} but {path} holds {width} value(s) per frame"
+                    )
+                    raise DatasetConsistencyError(msg)
+        except (pa.ArrowException, OSError) as err:
+            msg = f"{path}: not a readable parquet file: {err}"
+            raise DatasetError(msg) from err
 
     # --- properties -----------------------------------------------------------
     @property

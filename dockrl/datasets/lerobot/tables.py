@@ -25,6 +25,7 @@ import pyarrow.parquet as pq
 
 from dockrl.datasets.lerobot.info import Feature
 from dockrl.datasets.lerobot.stats import QUANTILES, STAT_NAMES, ImageHistogram
+from dockrl.datasets.recordings.limits import Limits, encoded_image_size
 from dockrl.errors import DatasetConsistencyError, DatasetError, FeatureError
 
 NDArray = npt.NDArray[Any]
@@ -96,10 +97,31 @@ def encode_png(image: NDArray) -> bytes:
     return bytes(buf.tobytes())
 
 
-def decode_png(data: bytes, where: str) -> npt.NDArray[np.uint8]:
-    """(H, W, 3) uint8 RGB from PNG (or any OpenCV-readable) bytes."""
+def decode_png(
+    data: bytes, where: str, shape: tuple[int, ...] | None = None
+) -> npt.NDArray[np.uint8]:
+    """(H, W, 3) uint8 RGB from PNG (or any OpenCV-readable) bytes.
+
+    The width and height the PNG / JPEG header declares are checked first,
+    before OpenCV allocates anything: against the feature's ``shape`` when
+    given, and against the pixel cap
+    (:data:`~dockrl.datasets.recordings.limits.DEFAULT_MAX_IMAGE_MEGAPIXELS`).
+    """
     import cv2
 
+    size = encoded_image_size(data)
+    if size is not None:
+        width, height = size
+        if shape is not None and (height, width) != tuple(shape[:2]):
+            msg = (
+                f"{where}: image of {width}x{height} pixels, but the feature's shape"
+                f" is {list(shape)}"
+            )
+            raise DatasetError(msg)
+        if width * height > Limits().max_image_pixels:
+            cap = Limits().max_image_megapixels
+            msg = f"{where}: image of {width}x{height} pixels: over the limit of {cap:g} megapixels"
+            raise DatasetError(msg)
     img = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_COLOR)
     if img is None:
         msg = f"{where}: image bytes cannot be decoded"
@@ -133,7 +155,7 @@ def column_to_numpy(column: pa.ChunkedArray | pa.Array, feature: Feature, where:
             if data is None:
                 msg = f"{where}: row {i}: image has no embedded bytes"
                 raise DatasetError(msg)
-            images.append(decode_png(data, f"{where}: row {i}"))
+            images.append(decode_png(data, f"{where}: row {i}", feature.shape))
         if not images:
             return np.zeros((0, *feature.shape), dtype=np.uint8)
         return np.stack(images)

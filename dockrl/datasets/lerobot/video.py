@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from dockrl.datasets.recordings.limits import Limits
 from dockrl.errors import VideoError
 
 # SVT-AV1 prints a banner on every encoder open unless told otherwise.
@@ -358,6 +359,20 @@ def probe_video_info(path: str | Path) -> dict[str, Any]:
         raise VideoError(msg) from err
 
 
+def _cap_pixels(path: str | Path, context: Any) -> None:
+    """VideoError when a stream's header declares more pixels per frame than the cap
+    (before any frame is decoded); FFmpeg also refuses a larger frame (``max_pixels``)."""
+    cap = Limits().max_image_pixels
+    width, height = int(context.width or 0), int(context.height or 0)
+    if width * height > cap:
+        msg = (
+            f"{path}: video frames of {width}x{height} pixels ({width * height / 1e6:.1f}"
+            f" megapixels) are over the limit of {cap / 1e6:g} (not decoded)"
+        )
+        raise VideoError(msg)
+    context.options = {**context.options, "max_pixels": str(cap)}
+
+
 def iter_frames(
     path: str | Path, *, from_timestamp: float, num_frames: int, fps: int
 ) -> Iterator[npt.NDArray[np.uint8]]:
@@ -376,6 +391,7 @@ def iter_frames(
     try:
         with av.open(str(path)) as container:
             stream = container.streams.video[0]
+            _cap_pixels(path, stream.codec_context)
             if from_timestamp > 0 and stream.time_base is not None:
                 target = int(max(from_timestamp - half, 0.0) / stream.time_base)
                 container.seek(target, stream=stream, backward=True, any_frame=False)

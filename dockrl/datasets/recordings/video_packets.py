@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from dockrl.datasets.recordings.limits import Limits
 from dockrl.datasets.recordings.messages import get_bytes, get_field
 from dockrl.datasets.recordings.model import SourceMessage
 from dockrl.errors import EncodingError
@@ -128,7 +129,7 @@ def video_packet(message: SourceMessage) -> VideoPacket:
 class PacketDecoder:
     """Decode one topic's packets, in order, into RGB uint8 frames."""
 
-    def __init__(self, codec: str, where: str) -> None:
+    def __init__(self, codec: str, where: str, max_pixels: int | None = None) -> None:
         import av
 
         self.where = where
@@ -136,7 +137,9 @@ class PacketDecoder:
             # dav1d would hold frames back to decode in parallel: one packet, one frame
             name, options = _DECODERS.get(codec, (codec, {}))
             self.context: Any = av.CodecContext.create(name, "r")
-            self.context.options = dict(options)
+            # FFmpeg refuses a frame over the pixel cap before allocating it
+            cap = max_pixels or Limits().max_image_pixels
+            self.context.options = {**options, "max_pixels": str(cap)}
         except (av.FFmpegError, ValueError) as err:
             msg = f"{where}: no {codec} decoder: {err}"
             raise EncodingError(msg) from err
