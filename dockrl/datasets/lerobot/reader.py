@@ -50,6 +50,7 @@ from dockrl.datasets.lerobot.sidecar import Sidecar
 from dockrl.datasets.lerobot.stats import ImageHistogram, Stats, load_stats
 from dockrl.datasets.lerobot.tables import (
     READ_OPTIONS,
+    arrow_problem,
     column_to_numpy,
     open_parquet,
     read_histograms,
@@ -224,7 +225,7 @@ class DatasetReader:
                 msg = f"{path}: data file not found"
                 raise DatasetConsistencyError(msg) from err
             except (pa.ArrowException, OSError) as err:
-                msg = f"{path}: not a readable parquet file: {err}"
+                msg = f"{path}: not a readable parquet file: {arrow_problem(err)}"
                 raise DatasetError(msg) from err
         if rows != self.info.total_frames:
             msg = (
@@ -259,7 +260,7 @@ class DatasetReader:
                     )
                     raise DatasetConsistencyError(msg)
         except (pa.ArrowException, OSError) as err:
-            msg = f"{path}: not a readable parquet file: {err}"
+            msg = f"{path}: not a readable parquet file: {arrow_problem(err)}"
             raise DatasetError(msg) from err
 
     # --- properties -----------------------------------------------------------
@@ -465,7 +466,8 @@ class DatasetReader:
                 if indexed is not None
                 else _dataset(path).schema.names
             )
-            missing = [c for c in wanted or () if c not in names]
+            needed = dict.fromkeys([*(wanted or ()), "frame_index", "episode_index"])
+            missing = [c for c in needed if c not in names]
             if missing:
                 msg = f"{path}: column(s) {missing} missing"
                 raise DatasetConsistencyError(msg)
@@ -490,7 +492,7 @@ class DatasetReader:
             msg = f"{path}: data file not found"
             raise DatasetError(msg) from err
         except (pa.ArrowException, OSError) as err:
-            msg = f"{path}: not a readable parquet file: {err}"
+            msg = f"{path}: not a readable parquet file: {arrow_problem(err)}"
             raise DatasetError(msg) from err
         if table.num_rows != ep.length:
             msg = (

@@ -241,7 +241,8 @@ def _numeric_column(data_files: Sequence[Path], key: str, cached: Sequence[Any] 
                 table = pq.read_table(path, columns=[key], page_checksum_verification=True)
                 chunks.append(table.column(key))
             except (pa.ArrowException, OSError) as err:
-                msg = f"{path}: {key}: cannot read the column: {err}"
+                problem = "; ".join(x.strip() for x in str(err).splitlines() if x.strip())
+                msg = f"{path}: {key}: cannot read the column: {problem}"
                 raise DatasetError(msg) from err
     col = pa.chunked_array([c for chunk in chunks for c in chunk.chunks]).combine_chunks()
     if pa.types.is_fixed_size_list(col.type):

@@ -254,6 +254,15 @@ WRITE_OPTIONS: dict[str, Any] = {"write_page_checksum": True}
 READ_OPTIONS: dict[str, Any] = {"page_checksum_verification": True}
 
 
+def arrow_problem(err: BaseException) -> str:
+    """An Arrow / parquet error on one line (Arrow's messages may span several).
+
+    >>> arrow_problem(OSError("Couldn't deserialize thrift\\nDeserializing page header failed."))
+    "Couldn't deserialize thrift; Deserializing page header failed."
+    """
+    return "; ".join(line.strip() for line in str(err).splitlines() if line.strip())
+
+
 def open_parquet(path: Path) -> pq.ParquetFile:
     """``pq.ParquetFile`` with the page checksums verified (:data:`READ_OPTIONS`)."""
     return pq.ParquetFile(path, **READ_OPTIONS)
@@ -267,7 +276,7 @@ def read_parquet(path: Path, **kwargs: Any) -> pa.Table:
         msg = f"{path}: file not found"
         raise DatasetError(msg) from err
     except (pa.ArrowException, OSError) as err:
-        msg = f"{path}: not a readable parquet file: {err}"
+        msg = f"{path}: not a readable parquet file: {arrow_problem(err)}"
         raise DatasetError(msg) from err
 
 

@@ -1,12 +1,13 @@
 """``dockrl verify DATASET``: is every file of a dataset as it was written?
 
-:func:`verify_dataset` opens the dataset (the reader's consistency checks:
-totals, rows, paths), then
+:func:`verify_dataset`
 
 1. compares every file the sidecar records (``files``: size and SHA-256 at
-   write time, :mod:`~dockrl.datasets.lerobot.checksums`) with its record, and
-   refuses a data or video file the episodes use that is not recorded;
-2. reads every data parquet file whole, one row group at a time, verifying
+   write time, :mod:`~dockrl.datasets.lerobot.checksums`) with its record,
+   before anything else reads them, and refuses a data or video file the
+   episodes use that is not recorded;
+2. opens the dataset (the reader's consistency checks: totals, rows, paths)
+   and reads every data parquet file whole, one row group at a time, verifying
    the page CRC32s of the pages that carry one;
 3. for video files without a record, opens each one's stream (a file that
    is not a video is found; a flipped byte inside the stream is not).
@@ -31,9 +32,10 @@ import pyarrow as pa
 from dockrl.datasets.lerobot.checksums import check_file, parse_records
 from dockrl.datasets.lerobot.info import SIDECAR_PATH
 from dockrl.datasets.lerobot.reader import DatasetReader
-from dockrl.datasets.lerobot.tables import open_parquet
+from dockrl.datasets.lerobot.tables import arrow_problem, open_parquet
 from dockrl.datasets.lerobot.video import probe_video_info
-from dockrl.errors import DatasetIntegrityError
+from dockrl.errors import DatasetError, DatasetIntegrityError
+from dockrl.io.jsonio import read_json_object
 
 
 @dataclass(frozen=True)
@@ -88,14 +90,19 @@ def _read_whole(path: Path) -> None:
         for i in range(pf.metadata.num_row_groups):
             pf.read_row_group(i)
     except (pa.ArrowException, OSError) as err:
-        msg = f"{path}: corrupt parquet file: {err}"
+        msg = f"{path}: corrupt parquet file: {arrow_problem(err)}"
         raise DatasetIntegrityError(msg) from err
 
 
 def verify_dataset(root: str | Path) -> VerifyReport:
     """Check the dataset at ``root`` (see the module docstring)."""
+    root = Path(root)
+    sidecar = root / SIDECAR_PATH
+    # the hashes first: a changed file is named as such, not by the symptom it causes
+    hashed = check_recorded_files(
+        root, read_json_object(sidecar, DatasetError) if sidecar.is_file() else None
+    )
     reader = DatasetReader(root)
-    root = reader.root
     records = reader.file_records
     videos = sorted(
         {
@@ -113,7 +120,6 @@ def verify_dataset(root: str | Path) -> VerifyReport:
                     " (added or renamed after the dataset was written)"
                 )
                 raise DatasetIntegrityError(msg)
-    hashed = check_recorded_files(root, reader.metadata)
     for path in reader.data_files:
         _read_whole(path)
     if records is None:
