@@ -16,7 +16,15 @@ Video-mode writing runs with 1x and 4x as many episodes (same episode
 length) to show that memory is bounded by one episode (RSS flat).
 Prints ratios writer / floor and ends with one JSON line.
 
+``--checksums`` measures instead what the integrity checks cost: the writer
+(video mode, as ingest writes; and numeric only) and the reader (every
+episode of the numeric dataset) with the parquet page checksums and the
+sidecar's SHA-256 records against the same run with both switched off in
+the child process; the two alternate, best of ``--repeat``, and the ratios
+with / without are printed.
+
     .venv/bin/python bench/datasets_format.py [--episodes 4] [--length 150] [--size 240x320]
+    .venv/bin/python bench/datasets_format.py --checksums [--repeat 3]
 """
 
 from __future__ import annotations
@@ -43,6 +51,18 @@ def frames(e: int, n: int, h: int, w: int) -> np.ndarray:
         out[k, ..., 1] = (y + 2 * k) % 256
         out[k, ..., 2] = ((x + y) // 4 + k) % 256
     return out
+
+
+def no_checksums() -> None:
+    """Switch the integrity checks off in this (child) process: the baseline."""
+    from dockrl.datasets.lerobot import tables
+    from dockrl.datasets.lerobot.reader import DatasetReader
+    from dockrl.datasets.lerobot.writer import DatasetWriter
+
+    tables.WRITE_OPTIONS["write_page_checksum"] = False
+    tables.READ_OPTIONS["page_checksum_verification"] = False
+    DatasetWriter._record_files = lambda self: None  # type: ignore[method-assign]
+    DatasetReader.check_data_file = lambda self, path: None  # type: ignore[method-assign]
 
 
 def child(mode: str, episodes: int, length: int, h: int, w: int, tmp: str) -> dict[str, Any]:
@@ -93,6 +113,11 @@ def child(mode: str, episodes: int, length: int, h: int, w: int, tmp: str) -> di
             }
         )
         pq.write_table(table, root / "x.parquet")
+    elif mode == "read_numeric":
+        reader = DatasetReader(Path(tmp) / "write_numeric")
+        n_frames = 0
+        for i in range(reader.num_episodes):
+            n_frames += len(reader.episode(i).frames["action"])
     elif mode == "write_numeric":
         n_frames = episodes * length * 100
         with DatasetWriter(root, fps=30, features=feats) as wr:
@@ -118,9 +143,12 @@ def child(mode: str, episodes: int, length: int, h: int, w: int, tmp: str) -> di
     return {"seconds": seconds, "frames": n_frames, "rss_mb": rss_mb}
 
 
-def run(mode: str, episodes: int, length: int, h: int, w: int, tmp: str) -> dict[str, Any]:
+def run(
+    mode: str, episodes: int, length: int, h: int, w: int, tmp: str, *, checks: bool = True
+) -> dict[str, Any]:
     cmd = [sys.executable, __file__, "--child", mode, "--episodes", str(episodes)]
     cmd += ["--length", str(length), "--size", f"{h}x{w}", "--tmp", tmp]
+    cmd += [] if checks else ["--no-checksums"]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True)
     return dict(json.loads(out.stdout.strip().splitlines()[-1]))
 
@@ -130,12 +158,20 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=4)
     parser.add_argument("--length", type=int, default=150)
     parser.add_argument("--size", default="240x320")
+    parser.add_argument("--checksums", action="store_true", help="the integrity checks' cost")
+    parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--child")
+    parser.add_argument("--no-checksums", action="store_true")
     parser.add_argument("--tmp")
     args = parser.parse_args()
     h, w = (int(v) for v in args.size.split("x"))
     if args.child:
+        if args.no_checksums:
+            no_checksums()
         print(json.dumps(child(args.child, args.episodes, args.length, h, w, args.tmp)))
+        return
+    if args.checksums:
+        checksum_costs(args.episodes, args.length, h, w, args.repeat)
         return
     results: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -168,6 +204,38 @@ def main() -> None:
                 "episodes": args.episodes,
                 "length": args.length,
                 "results": results,
+                "ratios": ratios,
+            }
+        )
+    )
+
+
+def checksum_costs(episodes: int, length: int, h: int, w: int, repeat: int) -> None:
+    """Each mode with and without the integrity checks, alternated, best of ``repeat``."""
+    best: dict[tuple[str, bool], dict[str, Any]] = {}
+    for _ in range(repeat):
+        for checks in (True, False):
+            with tempfile.TemporaryDirectory() as tmp:
+                for mode in ("write_video", "write_numeric", "read_numeric"):
+                    r = run(mode, episodes, length, h, w, tmp, checks=checks)
+                    key = (mode, checks)
+                    if key not in best or r["seconds"] < best[key]["seconds"]:
+                        best[key] = r
+    ratios = {}
+    for mode in ("write_video", "write_numeric", "read_numeric"):
+        on, off = best[(mode, True)], best[(mode, False)]
+        ratios[mode] = on["seconds"] / off["seconds"]
+        print(
+            f"{mode:14s} {on['frames']:7d} frames  with checks {on['seconds']:6.2f} s"
+            f"  without {off['seconds']:6.2f} s  ratio {ratios[mode]:5.2f}"
+        )
+    print(
+        json.dumps(
+            {
+                "size": f"{h}x{w}",
+                "episodes": episodes,
+                "length": length,
+                "repeat": repeat,
                 "ratios": ratios,
             }
         )

@@ -255,7 +255,7 @@ class DatasetReader:
                     width = 1
                 if (width,) != feat.shape:
                     msg = (
-                        f"{self.root / 'meta/info.json'}: features.{key}.shape: declares"
+                        f"{self.root / INFO_PATH}: features.{key}.shape: declares"
                         f" {list(feat.shape)} but {path} holds {width} value(s) per frame"
                     )
                     raise DatasetConsistencyError(msg)
