@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from dockrl.commands import choices
+from dockrl.datasets.recordings.plausible import implausible
 from dockrl.datasets.recordings.ros2_schemas import ROS2_DISTROS
 from dockrl.pipeline.stages.defaults import default_of
 from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
@@ -75,6 +76,14 @@ from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
     "definitions whose metadata names no distribution, empty MCAP schemas; default: the "
     "topic map's ros_distro, else humble).",
 )
+@click.option(
+    "--environment-state/--no-environment-state",
+    "environment_state",
+    default=None,
+    help="Write observation.environment_state (= the state) when there is no camera, for "
+    "image-free LeRobot policies (default: the topic map's environment_state; "
+    "teleop-sim's maps turn it on).",
+)
 def command(
     inputs: tuple[Path, ...],
     topic_map: Path,
@@ -89,6 +98,7 @@ def command(
     executor: str,
     address: str | None,
     ros_distro: str | None,
+    environment_state: bool | None,
 ) -> None:
     """Ingest INPUTS into one LeRobot v3.0 dataset.
 
@@ -113,6 +123,7 @@ def command(
             address=address,
             ros_distro=ros_distro,
             encoder_threads=encoder_threads,
+            environment_state=environment_state,
         )
     summary = result.report["summary"]
     click.echo(
@@ -120,6 +131,8 @@ def command(
         f", {summary['files_skipped']} file(s) skipped)"
     )
     click.echo(f"report: {result.report_path}")
+    for line in implausible(result.report):
+        click.echo(f"warning: {line}", err=True)
     big = big_endian_as_is(result.report)
     if big:
         click.echo(

@@ -81,7 +81,7 @@ def test_round_trip_of_every_field() -> None:
         extra={"other": [1, 2]},
     )
     raw = json.loads(json.dumps(side.to_dict()))
-    assert raw["version"] == 2 and "actions" not in raw  # the spec holds them
+    assert raw["version"] == 3 and "actions" not in raw  # the spec holds them
     back = Sidecar.from_dict(raw)
     assert back.spec is not None and back.spec.to_dict() == side.spec.to_dict()  # type: ignore[union-attr]
     assert back.episodes == side.episodes
@@ -95,8 +95,8 @@ def test_round_trip_of_every_field() -> None:
 
 
 def test_bad_sidecars_name_the_field() -> None:
-    with pytest.raises(DatasetVersionError, match=r"x\.json: version: 3 is newer"):
-        Sidecar.from_dict({"version": 3}, "x.json")
+    with pytest.raises(DatasetVersionError, match=r"x\.json: version: 4 is newer"):
+        Sidecar.from_dict({"version": 4}, "x.json")
     with pytest.raises(DatasetError, match=r"x\.json: version: expected a positive integer"):
         Sidecar.from_dict({"version": "2"}, "x.json")
     with pytest.raises(DatasetError, match=r"x\.json: episodes\.0\.file_episode: expected an int"):
@@ -139,7 +139,7 @@ def test_merge_sidecars_renumbers_and_refuses_other_specs() -> None:
 
 
 def test_provenance_is_kept_from_the_recording_through_every_stage(tmp_path: Path) -> None:
-    from dockrl.pipeline.refine.data import merge_datasets
+    from dockrl.pipeline.refine.additions import add_demonstrations
     from dockrl.pipeline.stages.augment import augment_dataset
     from dockrl.pipeline.stages.discretize import discretize_dataset
     from dockrl.pipeline.stages.ingest import ingest
@@ -165,7 +165,7 @@ def test_provenance_is_kept_from_the_recording_through_every_stage(tmp_path: Pat
     ]
     assert [p.source_episode for p in side.episodes.values()] == [0, 0, 1, 1, 2, 2]
     assert [p.transform for p in side.episodes.values()] == ["identity", "mirror"] * 3
-    merged = DatasetReader(merge_datasets(aug, disc, tmp_path / "merged")).sidecar
+    merged = DatasetReader(add_demonstrations(aug, disc, tmp_path / "merged")).sidecar
     added = [merged.episodes[i] for i in range(6, 9)]
     assert [(p.source_file, p.file_episode, p.origin) for p in added] == [
         (f, e, REFINE) for f, e in recs

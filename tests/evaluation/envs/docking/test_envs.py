@@ -7,17 +7,17 @@ import math
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from dockrl.errors import EvaluationError
-from dockrl.evaluation.envs.docking.analytic import AnalyticModel
+from dockrl.evaluation.envs.docking.analytic import EXACT_MODEL, AnalyticModel
 from dockrl.evaluation.envs.docking.envs import DockBackwardEnv, DockEnv, DockForwardEnv, parse_pose
 from dockrl.evaluation.envs.docking.perception import ABSENT_SENTINEL, to_nan
 from dockrl.evaluation.envs.docking.robot import ACTIONS
 from dockrl.evaluation.envs.docking.scenario import BACKWARD, FORWARD, MARKER_HALF_SPACING
 
-EXACT = {"noise": False, "perception_noise": False, "analytic_model": AnalyticModel(corner_px=0.0)}
+EXACT = {"noise": False, "perception_noise": False, "analytic_model": EXACT_MODEL}
 
 
 @pytest.mark.parametrize("cls", [DockForwardEnv, DockBackwardEnv])
@@ -366,9 +366,11 @@ def test_forward_state_is_mirror_symmetric(x: float, y: float, dyaw: float) -> N
     obs, info = env.reset(options={"pose": (x, y, math.pi + dyaw)})
     mirrored, info_m = env.reset(options={"pose": (x, -y, -(math.pi + dyaw))})
     # visibility at the image margin is not exactly symmetric (the principal point
-    # sits half a pixel off centre: CameraModel.pp_offset), the state is
-    if {1, 2} <= set(info["visible"]) and {1, 2} <= set(info_m["visible"]):
-        assert mirrored == pytest.approx([obs[0], -obs[1], -obs[2]], abs=1e-4)
+    # sits half a pixel off centre: CameraModel.pp_offset), the state is; a pose
+    # where either misses a marker is rejected, and hypothesis fails the test when it
+    # finds no pose that sees both (an env that never sees them would pass an `if`)
+    assume({1, 2} <= set(info["visible"]) and {1, 2} <= set(info_m["visible"]))
+    assert mirrored == pytest.approx([obs[0], -obs[1], -obs[2]], abs=1e-4)
 
 
 def test_forward_action_mirror() -> None:
@@ -413,7 +415,8 @@ def test_perception_noise_false_is_exact_in_analytic_mode() -> None:
     assert all(np.array_equal(a[0], x) for x in a)
     exact = DockForwardEnv(**EXACT).reset(options={"pose": (0.30, 0.02, math.pi)})[0]
     np.testing.assert_array_equal(a[0], exact)
-    # the fitted renderer noise stays when the model is given explicitly
-    env = DockForwardEnv(noise=False, perception_noise=False, analytic_model=AnalyticModel())
+    # an explicitly given model keeps its own corner noise
+    noisy = AnalyticModel(corner_px=0.5)
+    env = DockForwardEnv(noise=False, perception_noise=False, analytic_model=noisy)
     b = [env.reset(seed=s, options={"pose": (0.30, 0.02, math.pi)})[0] for s in range(5)]
     assert len({x.tobytes() for x in b}) == 5
