@@ -50,6 +50,7 @@ from dockrl.datasets.lerobot.sidecar import Sidecar
 from dockrl.datasets.lerobot.stats import ImageHistogram, Stats, load_stats
 from dockrl.datasets.lerobot.tables import (
     READ_OPTIONS,
+    arrow_problem,
     column_to_numpy,
     open_parquet,
     read_histograms,
@@ -224,7 +225,7 @@ class DatasetReader:
                 msg = f"{path}: data file not found"
                 raise DatasetConsistencyError(msg) from err
             except (pa.ArrowException, OSError) as err:
-                msg = f"{path}: not a readable parquet file: {err}"
+                msg = f"{path}: not a readable parquet file: {arrow_problem(err)}"
                 raise DatasetError(msg) from err
         if rows != self.info.total_frames:
             msg = (
@@ -232,6 +233,35 @@ class DatasetReader:
                 f"parquet files have {rows} rows"
             )
             raise DatasetConsistencyError(msg)
+        if self.data_files:
+            self._check_shapes(self.data_files[0])
+
+    def _check_shapes(self, path: Path) -> None:
+        """Each numeric feature's declared shape against the values per frame in the first
+        data file (before anything is allocated by that shape)."""
+        try:
+            pf = open_parquet(path)
+            schema = pf.schema_arrow
+            for key, feat in self.info.features.items():
+                if feat.is_visual or key not in schema.names:
+                    continue
+                typ = schema.field(key).type
+                if pa.types.is_fixed_size_list(typ):
+                    width = typ.list_size
+                elif pa.types.is_list(typ):  # lerobot's variable lists: the first value's
+                    first = pf.read_row_group(0, columns=[key]).column(0)
+                    width = len(first[0]) if len(first) and first[0].is_valid else feat.shape[0]
+                else:
+                    width = 1
+                if (width,) != feat.shape:
+                    msg = (
+                        f"{self.root / INFO_PATH}: features.{key}.shape: declares"
+                        f" {list(feat.shape)} but {path} holds {width} value(s) per frame"
+                    )
+                    raise DatasetConsistencyError(msg)
+        except (pa.ArrowException, OSError) as err:
+            msg = f"{path}: not a readable parquet file: {arrow_problem(err)}"
+            raise DatasetError(msg) from err
 
     # --- properties -----------------------------------------------------------
     @property
@@ -436,7 +466,8 @@ class DatasetReader:
                 if indexed is not None
                 else _dataset(path).schema.names
             )
-            missing = [c for c in wanted or () if c not in names]
+            needed = dict.fromkeys([*(wanted or ()), "frame_index", "episode_index"])
+            missing = [c for c in needed if c not in names]
             if missing:
                 msg = f"{path}: column(s) {missing} missing"
                 raise DatasetConsistencyError(msg)
@@ -461,7 +492,7 @@ class DatasetReader:
             msg = f"{path}: data file not found"
             raise DatasetError(msg) from err
         except (pa.ArrowException, OSError) as err:
-            msg = f"{path}: not a readable parquet file: {err}"
+            msg = f"{path}: not a readable parquet file: {arrow_problem(err)}"
             raise DatasetError(msg) from err
         if table.num_rows != ep.length:
             msg = (
