@@ -4,7 +4,11 @@
 
 Ingests every input of the third-party corpus (``DOCKRL_REAL_RECORDINGS``, else
 ``../shared/real-recordings``) in place with its map from tests/corpus_cases.py,
-exactly as the corpus tests do, and writes the table. Nothing is copied.
+exactly as the corpus tests do, and writes the table (with the ingest's
+plausibility warnings); then what ``dockrl inspect --suggest-map`` guesses for
+each input; then the corpus's rosbag2 sqlite bags compressed as rosbag2 does
+(zstd per file and per message; copies in a temporary directory, never in the
+repository) and ingested against the plain bag. The inputs are only read.
 """
 
 from __future__ import annotations
@@ -63,7 +67,52 @@ def _row(corpus: Path, rel: str, case: Case, work: Path) -> list[str]:
     for entry in res.report["files"]:  # topics not decoded with the recording's own definition
         text += "".join(f"; `{t}`: {how}" for t, how in entry["decoded_with"].items())
         text += "".join(f"; `{t}`: {how}" for t, how in entry["cdr_big_endian"].items())
-    return [*row, "ok", text]
+        text += "".join(f"; warning: {c}" for c in entry.get("checks", []))
+    text += "".join(f"; warning: {w}" for w in res.report.get("warnings", []))
+    text = text.replace(str(corpus) + "/", "").replace(str(ROOT) + "/", "")
+    return [*row, "ok", text.replace("|", "\\|")]
+
+
+def _suggested(corpus: Path, rel: str) -> list[str]:
+    """What ``--suggest-map`` guesses for one input (or its one-line error)."""
+    import tomllib
+
+    from dockrl.datasets.recordings.inspect import summarize
+    from dockrl.datasets.recordings.suggest import suggest_map
+
+    path = corpus / rel
+    try:
+        data = tomllib.loads(suggest_map([path], [summarize(path)]))
+    except DockrlError as err:
+        return [f"`{rel}`", "-", "-", "-", str(err).replace(str(path), "").lstrip(": ")]
+
+    def topics(table: dict[str, object]) -> str:
+        parts = table.get("sources", [table])
+        return ", ".join(f"`{p['topic']}`" for p in parts)  # type: ignore[index, union-attr]
+
+    return [f"`{rel}`", f"`{data['clock']['topic']}`", topics(data["state"]),
+            topics(data["action"]), "ok"]  # fmt: skip
+
+
+def _compressed(corpus: Path, work: Path) -> list[list[str]]:
+    """The corpus's sqlite bags compressed per file and per message, ingested."""
+    import shutil
+
+    from tests.ros_builders import compress_bag_files, compress_db3_messages
+
+    rows = []
+    for rel in sorted(r for r in CASES if r.startswith("ros2-db3-") and CASES[r].error is None):
+        plain = ingest([corpus / rel], CASES[rel].map_path, work / "plain" / rel, workers=0)
+        want = DatasetReader(plain.output).table(["observation.state", "action"]).to_pylist()
+        for mode, pack in (("file", compress_bag_files), ("message", compress_db3_messages)):
+            bag = work / mode / rel
+            shutil.copytree(corpus / rel, bag)
+            pack(bag)
+            res = ingest([bag], CASES[rel].map_path, work / f"{mode}-ds" / rel, workers=0)
+            got = DatasetReader(res.output).table(["observation.state", "action"]).to_pylist()
+            same = "identical" if got == want else "DIFFERENT"
+            rows.append([f"`{rel}`", f"zstd ({mode})", str(len(got)), same])
+    return rows
 
 
 def main() -> None:
@@ -79,6 +128,8 @@ def main() -> None:
         sys.exit(f"corpus inputs without a case in tests/corpus_cases.py: {missing}")
     with tempfile.TemporaryDirectory() as tmp:
         rows = [_row(corpus, rel, CASES[rel], Path(tmp)) for rel in inputs]
+        packed = _compressed(corpus, Path(tmp) / "compressed")
+    guesses = [_suggested(corpus, rel) for rel in inputs]
     ok = sum(r[4] == "ok" for r in rows)
     lines = [
         "# The third-party recordings corpus through `dockrl ingest`",
@@ -101,6 +152,29 @@ def main() -> None:
         "| files | format | map | mapped | outcome | frames written / error |",
         "|---|---|---|---|---|---|",
         *("| " + " | ".join(r) + " |" for r in rows),
+        "",
+        "## What `dockrl inspect --suggest-map` guesses",
+        "",
+        f"{sum(g[4] == 'ok' for g in guesses)} of {len(guesses)} inputs get a skeleton"
+        " (the rules: [topic-map.md](topic-map.md#starting-from-a-recording-dockrl-inspect));"
+        " the others a one-line error, never a traceback (`tests/datasets/recordings/"
+        "test_suggest_table.py`).",
+        "",
+        "| input | clock | state | action | outcome |",
+        "|---|---|---|---|---|",
+        *("| " + " | ".join(g) + " |" for g in guesses),
+        "",
+        "## Compressed copies of the sqlite bags",
+        "",
+        "Each rosbag2 sqlite bag of the corpus, copied to a temporary directory and"
+        " compressed as rosbag2 specifies (file mode: every storage file one zstd stream"
+        " `NAME.zstd`, listed so in `metadata.yaml`; message mode: every payload one zstd"
+        " frame; `tests/ros_builders.py`), then ingested with the same map: state and action"
+        " compared with the plain bag's dataset.",
+        "",
+        "| bag | compression | frames | state and action vs the plain bag |",
+        "|---|---|---|---|",
+        *("| " + " | ".join(r) + " |" for r in packed),
         "",
     ]
     args.out.write_text("\n".join(lines), encoding="utf-8")
