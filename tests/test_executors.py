@@ -41,6 +41,7 @@ def test_unknown_executor_and_bad_workers():
         LocalExecutor(0)
 
 
+@pytest.mark.slow
 def test_ray_local_instance_gives_identical_results():
     ray = pytest.importorskip("ray") if not _require_ray() else __import__("ray")
     from dockrl.executors import RayExecutor
@@ -138,6 +139,7 @@ def test_worker_count_must_be_a_positive_int():
         LocalExecutor(True)
 
 
+@pytest.mark.slow
 def test_ray_imap_matches_local_order(ray_session):
     from dockrl.executors import RayExecutor
 

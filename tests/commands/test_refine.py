@@ -186,6 +186,7 @@ def test_refine_errors_are_one_line(base, tmp_path, capsys):
     assert "state.json: no such refine run file" in str(res.exception)
 
 
+@pytest.mark.slow
 def test_refine_refuses_a_non_empty_out_that_is_not_a_refine_run(base, tmp_path, capsys):
     from dockrl.cli import main
 

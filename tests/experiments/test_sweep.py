@@ -101,6 +101,7 @@ def test_ray_gives_the_same_table_as_the_local_pool(tmp_path, ray_session):
     assert ray.rows == local.rows
 
 
+@pytest.mark.slow
 def test_outputs_table_csv_summary_and_one_plot_per_swept_parameter(tmp_path):
     text = TINY.replace("sigma = [0.5, 1.5]", 'sigma = [0.5]\nactivation = ["single", "gaussian"]')
     res = run_sweep(_spec(tmp_path, text))

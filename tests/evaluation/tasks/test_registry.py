@@ -83,6 +83,7 @@ def test_unknown_and_invalid_tasks_name_the_parameter() -> None:
     assert "dock-forward" in TASKS
 
 
+@pytest.mark.slow
 def test_a_task_registered_in_one_place_runs_every_stage(tmp_path: Path) -> None:
     from dockrl.commands import choices
     from dockrl.datasets.lerobot.reader import DatasetReader

@@ -14,6 +14,7 @@ from dockrl.pipeline.stages.discretize import discretize_dataset
 from tests.pipeline.stages.discretize_support import forward_dataset, ramp
 
 
+@pytest.mark.slow
 def test_coverage_of_discretized_and_raw_agree(tmp_path: Path) -> None:
     states = [ramp(6), ramp(6), ramp(3, 2)]  # episode 1 repeats episode 0's cells
     src = forward_dataset(tmp_path / "raw", states, images=False)

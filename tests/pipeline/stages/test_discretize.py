@@ -291,6 +291,7 @@ def test_load_demonstration_arrays(tmp_path: Path) -> None:
         load_demonstration_arrays(src)
 
 
+@pytest.mark.slow
 @pytest.mark.interop
 def test_discretized_and_augmented_datasets_load_in_lerobot(
     lerobot_py: str, tmp_path: Path

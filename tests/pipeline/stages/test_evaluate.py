@@ -108,6 +108,7 @@ def test_bad_arguments(tmp_path: Path) -> None:
         evaluate(tmp_path / "nope", "dock-forward", 1)
 
 
+@pytest.mark.slow
 def test_ray_executor_gives_the_local_results(tmp_path: Path, ray_session: object) -> None:
     pol = constant_policy("dock-forward", "F", tmp_path / "pol")
     local = evaluate(pol, "dock-forward", 6, seed=11, workers=1)

@@ -133,6 +133,7 @@ def test_results_identical_whatever_workers(tmp_path: Path) -> None:
         np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.slow
 def test_ray_executor_writes_the_same_dataset(tmp_path: Path, ray_session: object) -> None:
     files = _recordings(tmp_path, "json", (3, 2, 4))
     local = ingest(files, _map(tmp_path, "json"), tmp_path / "local", workers=0, image_mode=True)

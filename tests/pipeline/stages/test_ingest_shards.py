@@ -39,6 +39,7 @@ def _ingest(tmp_path: Path, files: list[Path], name: str, **kw: object) -> Path:
     return res.output
 
 
+@pytest.mark.slow
 def test_dataset_is_byte_identical_whatever_workers(tmp_path: Path) -> None:
     files = _recordings(tmp_path, "json", (3, 5, 4, 2, 3))
     one = _ingest(tmp_path, files, "w1", workers=1)
@@ -58,6 +59,7 @@ def test_dataset_is_byte_identical_whatever_workers(tmp_path: Path) -> None:
     assert report["summary"]["frames"] == 17
 
 
+@pytest.mark.slow
 def test_ray_shards_give_the_same_bytes(tmp_path: Path, ray_session: object) -> None:
     files = _recordings(tmp_path, "json", (3, 2, 4))
     local = _ingest(tmp_path, files, "local", workers=1)

@@ -197,6 +197,7 @@ def _seed_bag(tmp_path: Path) -> Path:
     return bag
 
 
+@pytest.mark.slow
 def test_fuzz_corrupted_bags_yield_only_dockrl_errors(tmp_path: Path) -> None:
     """Corrupted ROS 1 bags, db3 files and metadata.yaml give frames or one-line
     DockrlErrors; the error event is reached for each of the three targets."""
