@@ -29,8 +29,7 @@ class DatasetConsistencyError(DatasetError):
 
 
 class DatasetIntegrityError(DatasetError):
-    """A dataset file differs from the size / SHA-256 recorded when it was written,
-    or a parquet page fails its checksum (bit rot, a bad copy, an edit)."""
+    """A dataset file differs from the size and SHA-256 recorded when it was written."""
 
 
 class FeatureError(DatasetError):
