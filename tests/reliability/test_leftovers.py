@@ -63,7 +63,7 @@ def test_killing_a_sharded_ingest_leaves_no_worker_and_the_next_run_cleans_up(
     recs = tmp_path / "recs"
     recs.mkdir()
     for i in range(4):
-        write_ros2(recs / f"r{i}.mcap", docking_messages(300))
+        write_ros2(recs / f"r{i}.mcap", docking_messages(150))
     tmap = tmp_path / "map.toml"
     tmap.write_text(topic_map_toml("ros2"))
     out = tmp_path / "ds"
@@ -77,7 +77,11 @@ def test_killing_a_sharded_ingest_leaves_no_worker_and_the_next_run_cleans_up(
     assert proc.wait(timeout=10) == -signal.SIGKILL
     _wait_for(lambda: not any(_alive(p) for p in workers), "workers outlived their parent")
     assert list(tmp_path.glob(".ds.shards.tmp-*"))  # left by the kill ...
-    done = subprocess.run([*argv, "--out", str(out), "--workers", "0"], check=False)
+    small = tmp_path / "small"  # the next ingest of the same --out, a quick one
+    small.mkdir()
+    write_ros2(small / "a.mcap", docking_messages(3))
+    again = [sys.executable, "-m", "dockrl", "ingest", str(small), "--topic-map", str(tmap)]
+    done = subprocess.run([*again, "--out", str(out), "--workers", "0"], check=False)
     assert done.returncode == 0
     assert not list(tmp_path.glob(".ds.shards.tmp-*"))  # ... removed by the next ingest
     assert (out / "meta" / "info.json").is_file()

@@ -101,7 +101,9 @@ def coverage_report(
 ) -> CoverageReport:
     """The ``dockrl coverage`` stage: report of ``dataset`` into ``out_dir`` (a non-empty
     ``out_dir`` is refused before any work unless ``overwrite``)."""
-    refuse_existing(out_dir, overwrite)
+    refuse_existing(
+        out_dir, overwrite, inputs=[dataset, *([spec] if isinstance(spec, str | Path) else [])]
+    )
     index, disc = dataset_state_indices(dataset, spec)
     counts = coverage_counts(index, disc)
     return write_coverage_report(
