@@ -144,6 +144,13 @@ def ingest_features(tmap: TopicMap) -> dict[str, Feature]:
     act = tmap.action
     state_names = list(tmap.state.names)
     n = len(state_names)
+    if tmap.layout < LAYOUT:  # layout 2: the index in `action`, NaN kept
+        return {
+            STATE: Feature(tmap.state.dtype, (n,), state_names),
+            ACTION: Feature(act.dtype, (len(act.names),), list(act.names))
+            if act.vector
+            else Feature("int64", (1,), list(act.names)),
+        }
     feats = {
         STATE: Feature(tmap.state.dtype, (n,), state_names),
         ACTION: Feature(
@@ -168,6 +175,8 @@ def ingest_values(
 ) -> dict[str, NDArray[Any]]:
     """One frame's values of :func:`ingest_features` from the synced state and action
     (a label action: its index ``[i]``)."""
+    if tmap.layout < LAYOUT:
+        return {STATE: state, ACTION: action}
     out: dict[str, NDArray[Any]] = {}
     if tmap.state.allow_nan:
         state, out[STATE_PRESENT] = filled(state)
@@ -187,8 +196,11 @@ def ingest_values(
 
 def ingest_sidecar_fields(tmap: TopicMap) -> dict[str, Any]:
     """The sidecar fields of an ingested dataset that come from the action map:
-    ``actions`` (labels) and ``action_commands`` (label action), or neither."""
+    ``actions`` (labels) and ``action_commands`` (label action), or neither; ``layout``
+    when it is not this one."""
     act = tmap.action
+    if tmap.layout < LAYOUT:
+        return {"actions": None if act.vector else tuple(act.names), "layout": tmap.layout}
     if act.vector:
         return {"actions": None, "action_commands": None}
     return {

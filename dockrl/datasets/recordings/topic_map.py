@@ -205,6 +205,9 @@ class TopicMap:
     cdr_little_endian: tuple[str, ...] = ()
     #: write ``observation.environment_state`` (= the state) when there is no camera
     environment_state: bool = False
+    #: the column layout ingest writes (not a TOML key): 3, or 2 to append to a dataset
+    #: written before issue 23 (``dockrl.datasets.lerobot.layout``)
+    layout: int = 3
     #: caps on declared chunk sizes and image pixels (``[limits]``)
     limits: Limits = field(default_factory=Limits)
 

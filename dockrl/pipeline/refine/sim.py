@@ -98,6 +98,8 @@ def ingest_like(recordings: Sequence[Path], reference: Path, out: Path) -> Path:
     if raw is None:
         raise _missing(reference, "topic_map")
     tmap = parse_topic_map(raw, f"{reference}/meta/dockrl.json: topic_map")
+    # the reference's column layout, so that the new episodes append to it
+    tmap = replace(tmap, layout=_reference_sidecar(reference).layout)
     report = out.parent / f"{out.name}.ingest-report.json"
     return Path(ingest(list(recordings), tmap, out, workers=0, report_path=report).output)
 
