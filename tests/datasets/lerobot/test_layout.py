@@ -94,3 +94,21 @@ def test_datasets_of_other_layouts_or_commands_do_not_merge() -> None:
     assert agreement_problem(a, a) is None
     assert "layout: 2 differs" in str(agreement_problem(a, b))
     assert "action_commands: differs" in str(agreement_problem(a, c))
+
+
+def test_a_user_mapped_nan_vector_action_is_filled_with_its_presence() -> None:
+    import tomllib
+
+    from dockrl.datasets.lerobot.layout import ingest_features, ingest_values
+    from dockrl.datasets.recordings.topic_map import parse_topic_map
+    from tests.mcap_builders import topic_map_toml
+
+    raw = tomllib.loads(topic_map_toml(camera=False))
+    raw["action"] = {"topic": "/cmd", "fields": ["vx", "wz"], "allow_nan": True}
+    tmap = parse_topic_map(raw, "m.toml")
+    feats = ingest_features(tmap)
+    assert feats["action_present"].names == ["vx", "wz"] and "action_index" not in feats
+    state = np.array([1.0, 2.0, 3.0], np.float32)
+    out = ingest_values(state, np.array([0.5, np.nan], np.float32), tmap)
+    assert out["action"].tolist() == [0.5, ABSENT_FILL] and out["action_present"].tolist() == [1, 0]
+    assert set(out) == {"observation.state", "action", "action_present"}  # no NaN state column

@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 
 from dockrl.datasets.lerobot.layout import ABSENT_FILL
+from dockrl.datasets.lerobot.merge import merge_datasets
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.datasets.spec.discretizer import load_preset
+from dockrl.experiments.table1 import Table1Config, write_teleop_dataset
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.binding import bind_spec, states_of
 from dockrl.pipeline.stages.discretize import discretize_dataset
@@ -130,8 +132,16 @@ def test_every_derived_kind_keeps_stats_finite_and_the_mirror_commands(tmp_path:
     root = _ingested(tmp_path, camera=True)
     disc = discretize_dataset(root, tmp_path / "disc", "dock-forward", coverage=False).output
     aug = augment_dataset(disc, tmp_path / "aug", mirror=True, noise=1.0).output
-    for path in (disc, aug):
+    merged = merge_datasets([disc, aug], tmp_path / "merged").output
+    grid = write_teleop_dataset(tmp_path / "grid", Table1Config())
+    for path in (disc, aug, merged, grid):
         _finite_stats(path)
+    g = DatasetReader(grid)
+    assert g.info.features["action"].names == ["dx", "dy"]
+    moves = {"UP": [0, 1], "DOWN": [0, -1], "LEFT": [-1, 0], "RIGHT": [1, 0]}
+    ep = g.episode(0).frames
+    labels = [g.info.features["action_index"].names[int(a)] for a in ep["action_index"].ravel()]
+    np.testing.assert_array_equal(ep["action"], [moves[lab] for lab in labels])
     r = DatasetReader(aug)
     d = DatasetReader(disc)
     bins = d.episode(0).frames["observation.state_bins"]
