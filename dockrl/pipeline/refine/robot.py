@@ -36,8 +36,9 @@ from numpy.typing import NDArray
 
 from dockrl.errors import PipelineError
 from dockrl.evaluation.report import ReportPaths
-from dockrl.pipeline.refine.data import HubStore, merge_datasets, summarize_dataset
+from dockrl.pipeline.refine.additions import add_demonstrations, summarize_dataset
 from dockrl.pipeline.refine.failure_regions import Workspace
+from dockrl.pipeline.refine.hub_store import HubStore
 from dockrl.pipeline.refine.loop import (
     EpisodeOutcomes,
     EpisodePath,
@@ -53,6 +54,7 @@ from dockrl.pipeline.refine.outdir import STATE_FILE, read_json
 from dockrl.pipeline.refine.report import write_refine_report
 from dockrl.pipeline.stages.robot_runs import RunsEvaluation
 from dockrl.progress import Progress
+from dockrl.training.hyperparameters import TRIALS
 
 #: ``state.json`` ``config.params.run.env`` of a robot run
 ROBOT = "robot"
@@ -80,7 +82,7 @@ class RobotStages:
 
     topic_map: Path
     activation: str = "gaussian"
-    trials: int = 300
+    trials: int = TRIALS
     reward_threshold: float | None = None
     takeover_back: int = 3
     #: the runs for the next evaluation (consumed by it; None: ask for them)
@@ -163,7 +165,7 @@ def build_robot_refiner(
         evaluate=stages.evaluate,
         ingest=ingest_like,
         discretize=discretize_like,
-        merge=merge_datasets,
+        merge=add_demonstrations,
         summarize=summarize_dataset,
         commit=store.commit,
         workspace=workspace,
@@ -196,7 +198,7 @@ def run_robot_refine(
     hub: Any = None,
     repo: str | None = None,
     activation: str = "gaussian",
-    trials: int = 300,
+    trials: int = TRIALS,
     reward_threshold: float | None = None,
     tag_prefix: str = "",
     progress: Progress | None = None,

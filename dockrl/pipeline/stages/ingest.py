@@ -4,10 +4,13 @@ One streaming pass over the input files, in input order: each file is
 opened (mapped topics checked), its messages joined into frames by the
 as-of sync, the camera images decoded, and the frames streamed into one
 :class:`~dockrl.datasets.lerobot.writer.DatasetWriter` episode by episode. With
-``workers >= 1`` the reading and decoding run in worker processes (file *i*
-on worker *i mod N*, bounded queues) while this process encodes the video,
-so decoding and encoding overlap; episodes keep input order, so the dataset
-is identical whatever ``workers``. ``workers=0`` runs all in this process.
+``workers=1`` the reading and decoding run in a reader thread (a bounded queue)
+while this process encodes the video, so decoding and encoding overlap; with
+``workers >= 2`` the recordings are split into that many contiguous shards,
+written in parallel by worker processes (or Ray tasks) and merged without
+re-encoding (:mod:`dockrl.pipeline.stages.ingest_shards`). Episodes keep input
+order, so the dataset is identical whatever ``workers``. ``workers=0`` runs all
+in this process.
 
 Errors: the writer is atomic, so with ``on_error="fail"`` the first bad file
 fails the run and nothing appears at ``out``. With ``on_error="skip"`` a bad
@@ -18,7 +21,6 @@ then is work repeated).
 
 from __future__ import annotations
 
-import json
 import queue as queue_mod
 from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
@@ -40,6 +42,7 @@ from dockrl.datasets.recordings.model import (
     require_topics,
 )
 from dockrl.datasets.recordings.open import open_recording
+from dockrl.datasets.recordings.plausible import ActionWatch, frame_warnings, map_warnings
 from dockrl.datasets.recordings.ros2_schemas import (
     as_header_says,
     byte_order_hint,
@@ -49,7 +52,11 @@ from dockrl.datasets.recordings.ros2_schemas import (
 from dockrl.datasets.recordings.sync import EpisodeEnd, SyncedFrame, SyncStats, sync_frames
 from dockrl.datasets.recordings.topic_map import TopicMap, load_topic_map
 from dockrl.errors import DockrlError, EncodingError, PipelineError, SourceError
+from dockrl.io.jsonio import write_json
+from dockrl.io.oserrors import reraise_as
 from dockrl.io.outputs import refuse_existing, refuse_overlap
+from dockrl.io.temporaries import remove_stale
+from dockrl.pipeline.stages.ingest_shards import shards_name
 from dockrl.pipeline.stages.ingest_video import CODECS_KEY, Remuxes, Tracks, frame_shapes
 from dockrl.progress import Progress, Tally, emit, say
 
@@ -163,9 +170,10 @@ def file_events(path: str, tmap: TopicMap, scratch: Path | None = None) -> Itera
             images = _ImageCache(tmap.limits)
             videos = Tracks(src, tmap)
             messages = videos.observe(src.iter_messages(tmap.topics(), order=tmap.order))
-            yield from _frame_events(
-                sync_frames(messages, tmap, path, stats), tmap, images, videos, stats
-            )
+            actions = ActionWatch(tmap)  # implausible results: plausible.py
+            frames = actions.watch(sync_frames(messages, tmap, path, stats))
+            yield from _frame_events(frames, tmap, images, videos, stats)
+            checks = frame_warnings(src, tmap, stats) + actions.found
             decoded_with = dict(sorted(src.decoded_with.items()))
             big_endian = dict(sorted(src.cdr_big_endian.items()))
     except DockrlError as err:
@@ -173,10 +181,12 @@ def file_events(path: str, tmap: TopicMap, scratch: Path | None = None) -> Itera
         return
     stats.warnings.extend(byte_order_warnings(big_endian))
     stats.warnings.extend(videos.warnings())
+    stats.warnings.extend(checks)
     yield (
         "stats",
         {
             **stats.to_dict(),
+            "checks": checks,
             "decoded_with": decoded_with,
             "cdr_big_endian": big_endian,
             **({"video": videos.report()} if videos.by_topic else {}),
@@ -445,6 +455,7 @@ def _file_report(path: str, attempt: _Attempt, errors: dict[str, DockrlError]) -
             dropped={},
             sync_age_s={},
             warnings=[],
+            checks=[],
             decoded_with={},
             cdr_big_endian={},
         )
@@ -609,6 +620,7 @@ def ingest(
     given = [*paths, *([topic_map] if isinstance(topic_map, str | Path) else [])]
     refuse_existing(out, overwrite, inputs=given)
     refuse_overlap(report_file, given)
+    remove_stale(out.parent, shards_name(out))  # shards of a killed sharded ingest
     opt = _Options(
         tmap=tmap,
         out=out,
@@ -646,6 +658,7 @@ def ingest(
         raise SourceError(msg)
     summary = _summary(files)
     report = {"dataset": str(out), "topic_map": tmap.source, "summary": summary, "files": files}
-    report_file.parent.mkdir(parents=True, exist_ok=True)
-    report_file.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    report["warnings"] = map_warnings(tmap)
+    with reraise_as(PipelineError, report_file):  # complete or absent; the dataset stays
+        write_json(report_file, report)
     return IngestResult(out, report_file, report)
