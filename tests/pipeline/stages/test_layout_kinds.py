@@ -167,7 +167,7 @@ def test_every_derived_kind_keeps_stats_finite_and_the_mirror_commands(tmp_path:
 
 def test_refine_appends_to_a_dataset_written_before_in_its_layout(tmp_path: Path) -> None:
     """A layout-2 base (the sidecar-v1 fixture: index in `action`) gets layout-2 additions."""
-    from dockrl.pipeline.refine.data import merge_datasets
+    from dockrl.pipeline.refine.additions import add_demonstrations
     from dockrl.pipeline.refine.sim import discretize_like, ingest_like
     from dockrl.pipeline.stages.teleop import record_demonstrations
 
@@ -180,6 +180,6 @@ def test_refine_appends_to_a_dataset_written_before_in_its_layout(tmp_path: Path
     assert r.info.features["action"].dtype == "int64" and "action_index" not in r.info.features
     assert r.sidecar.layout == 2 and r.sidecar.action_commands is None
     disc = discretize_like(raw, base, tmp_path / "disc")
-    merged = DatasetReader(merge_datasets(base, disc, tmp_path / "merged"))
+    merged = DatasetReader(add_demonstrations(base, disc, tmp_path / "merged"))
     assert merged.num_episodes == DatasetReader(base).num_episodes + 1
     assert merged.sidecar.layout == 2
