@@ -33,7 +33,11 @@ from tests.corpus_cases import CASES
 pytestmark = pytest.mark.interop
 
 PROBE = Path(__file__).resolve().parents[1] / "interop_scripts" / "lerobot_train_probe.py"
-CORPUS_FILE = "ros2-mcap-rerun-sensor-msgs/rosbag2_2025_09_10-13_03_56_0.mcap"
+#: a real `ros2 bag record` (two-component state and action, no camera: so with
+#: observation.environment_state, the ingest option under test). A recording whose
+#: action has one component does not train: lerobot reads a shape-(1,) feature as a
+#: plain column (docs/datasets.md).
+CORPUS_FILE = "ros2-db3-turtle-cmd-vel/turtle_cmd_vel.mcap"
 MAPS = Path(__file__).resolve().parents[1] / "corpus_maps"
 
 #: Small models so that a step takes seconds on a CPU; what is tested is that the
@@ -109,7 +113,11 @@ def _datasets(tmp: Path, corpus: Path | None) -> dict[str, Path]:
     if corpus is not None:
         case = CASES[CORPUS_FILE]
         out["corpus"] = ingest(
-            [corpus / CORPUS_FILE], MAPS / case.map, tmp / "corpus", workers=0
+            [corpus / CORPUS_FILE],
+            MAPS / case.map,
+            tmp / "corpus",
+            workers=0,
+            environment_state=True,
         ).output
     return out
 
