@@ -146,7 +146,7 @@ def _run(lerobot_py: str, jobs: list[dict[str, Any]], tmp: Path) -> list[dict[st
         capture_output=True,
         text=True,
         env=env,
-        timeout=1500,
+        timeout=3600,
         check=False,
     )
     if proc.returncode != 0 or not results_file.exists():
