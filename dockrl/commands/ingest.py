@@ -40,7 +40,7 @@ from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
 )
 @click.option(
     "--on-error",
-    type=click.Choice(["fail", "skip"]),
+    type=choices.on_error_choice(),
     default=default_of(ingest, "on_error"),
     show_default=True,
     help="fail: a bad file stops the run, nothing is written; skip: leave it out.",
@@ -53,7 +53,7 @@ from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
 )
 @click.option(
     "--video-codec",
-    type=click.Choice(["libsvtav1", "libx264"]),
+    type=choices.video_codec_choice(),
     default=default_of(ingest, "video_codec"),
     show_default=True,
 )
@@ -77,6 +77,13 @@ from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
     "topic map's ros_distro, else humble).",
 )
 @click.option(
+    "--task",
+    "task",
+    default=None,
+    help="The task the recordings were made in (a task file or task id), kept in the "
+    "sidecar (default: the task of a teleop_report.json in an input directory).",
+)
+@click.option(
     "--environment-state/--no-environment-state",
     "environment_state",
     default=None,
@@ -98,6 +105,7 @@ def command(
     executor: str,
     address: str | None,
     ros_distro: str | None,
+    task: str | None,
     environment_state: bool | None,
 ) -> None:
     """Ingest INPUTS into one LeRobot v3.0 dataset.
@@ -123,6 +131,7 @@ def command(
             address=address,
             ros_distro=ros_distro,
             encoder_threads=encoder_threads,
+            task=task,
             environment_state=environment_state,
         )
     summary = result.report["summary"]
