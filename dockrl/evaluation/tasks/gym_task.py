@@ -13,6 +13,10 @@ names and speaks what dockrl's rollouts and recorders expect of a task env:
 - an exception inside the env's ``reset`` / ``step`` is one
   :class:`~dockrl.errors.TaskFileError` naming the file, the env and the step.
 
+:func:`replay_prefix` reaches a step of a recorded episode again (reset with its seed,
+replay its actions, check the states match): a take-over point in an env that cannot
+be put into a state.
+
 :class:`TaskEnvFactory` is the picklable zero-argument factory an executor's
 worker calls: it holds the definition (data), never an env.
 
@@ -30,7 +34,7 @@ import hashlib
 import importlib
 import importlib.util
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -397,3 +401,46 @@ def task_record(d: TaskDefinition) -> dict[str, Any]:
         except PackageNotFoundError:
             out["package_version"] = {package: None}
     return out
+
+
+def replay_prefix(
+    env: TaskEnv,
+    seed: int,
+    actions: Sequence[int],
+    states: Sequence[Sequence[float | None]],
+    *,
+    where: str = "",
+    atol: float = 1e-9,
+) -> tuple[Any, dict[str, Any]]:
+    """Reach step ``len(actions)`` of a recorded episode again: ``reset(seed=seed)``,
+    then its actions, checking every state against the recorded ``states`` (one per
+    visited state: the start and after each action). Returns the observation and info
+    there (where a take-over would start).
+
+    A generic env cannot be put into a state, so this is how a take-over point is
+    reached; an env that does not reproduce the recording (not deterministic under
+    reset-with-seed + replay) is a :class:`~dockrl.errors.TaskFileError` naming the step.
+    """
+    d = env.definition
+    if len(states) < len(actions) + 1:
+        msg = f"{where}: replay: {len(states)} recorded states for {len(actions)} actions"
+        raise TaskFileError(msg)
+    obs, info = env.reset(seed=seed)
+    for t in range(len(actions) + 1):
+        got = env.to_state(obs)
+        want = np.array([np.nan if v is None else v for v in states[t]], dtype=np.float64)
+        same = got.shape == want.shape and np.allclose(got, want, atol=atol, equal_nan=True)
+        if not same:
+            msg = (
+                f"{where}: {d.source}: env {d.env_label} is not deterministic under replay:"
+                f" after reset(seed={seed}) and {t} recorded actions the state is"
+                f" {got.tolist()}, the recording has {want.tolist()}"
+            )
+            raise TaskFileError(msg)
+        if t == len(actions):
+            break
+        obs, _r, terminated, truncated, info = env.step(int(actions[t]))
+        if (terminated or truncated) and t + 1 < len(actions):
+            msg = f"{where}: {d.source}: replay: the episode ended at step {t + 1}, too early"
+            raise TaskFileError(msg)
+    return obs, info

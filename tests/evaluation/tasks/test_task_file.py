@@ -178,3 +178,26 @@ def test_env_raising_mid_episode_is_one_line(tmp_path: Path) -> None:
         r"RuntimeError: motor fault \(reset seed 4\)",
     ):
         env.step(0)
+
+
+def test_replay_reaches_a_recorded_step_and_detects_nondeterminism(tmp_path: Path) -> None:
+    from dockrl.evaluation.tasks.gym_task import replay_prefix
+
+    env = TaskEnvFactory(load_task_file(MOUNTAINCAR))()
+    obs, _ = env.reset(seed=11)
+    states, actions = [env.to_state(obs).tolist()], [0, 0, 2, 2, 1]
+    for a in actions:
+        obs, *_ = env.step(a)
+        states.append(env.to_state(obs).tolist())
+    again, _ = replay_prefix(env, 11, actions[:3], states, where="episode 4")
+    assert env.to_state(again).tolist() == states[3]
+    with pytest.raises(
+        TaskFileError,
+        match=r"episode 4: .*task.toml: env MountainCar-v0 is not "
+        r"deterministic under replay: after reset\(seed=12\) and 0 recorded",
+    ):
+        replay_prefix(env, 12, actions, states, where="episode 4")
+    states[2] = [states[2][0] + 0.01, states[2][1]]
+    with pytest.raises(TaskFileError, match=r"and 2 recorded actions the state is"):
+        replay_prefix(env, 11, actions, states, where="episode 4")
+    env.close()
