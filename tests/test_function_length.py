@@ -22,12 +22,9 @@ PENDING = {
     "dockrl/pipeline/stages/teleop_task.py::record_task_demonstrations": "new, by h21a",
     "dockrl/pipeline/stages/ingest.py::ingest": "ingest edited by h24a, h19a, h19b",
     "dockrl/datasets/hub/store.py::commit": "hub commits edited by h19a",
-    "dockrl/datasets/lerobot/writer.py::__init__": "writer edited by h23 and the lead",
-    "dockrl/datasets/lerobot/writer.py::add_episode": "writer edited by h23 and the lead",
     "dockrl/datasets/lerobot/sidecar.py::from_dict": "sidecar fields added by h23, h19b",
     "dockrl/pipeline/stages/augment.py::augment_dataset": "not reached (h20)",
     "dockrl/pipeline/stages/discretize.py::discretize_dataset": "not reached (h20)",
-    "dockrl/pipeline/stages/ingest_shards.py::write_sharded": "not reached (h20)",
 }
 
 

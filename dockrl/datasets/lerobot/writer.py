@@ -91,6 +91,27 @@ from dockrl.io.temporaries import make_temp_dir, move_into_place
 NDArray = npt.NDArray[Any]
 
 
+def _user_features(
+    root: Path, features: Mapping[str, Feature], use_videos: bool
+) -> dict[str, Feature]:
+    """The features the caller fills (defaults left out), visual ones as video or image."""
+    user: dict[str, Feature] = {}
+    for key, feat in features.items():
+        if key in DEFAULT_FEATURE_NAMES:
+            continue  # filled by the writer (e.g. features copied from a reader)
+        if not isinstance(feat, Feature):
+            msg = f"{root}: features.{key}: expected a Feature, got {type(feat).__name__}"
+            raise FeatureError(msg)
+        if feat.is_visual:
+            dtype = "video" if (feat.dtype == "video" and use_videos) else "image"
+            feat = Feature(dtype, feat.shape, feat.names or ["height", "width", "channels"])
+        user[key] = feat
+    if not user:
+        msg = f"{root}: features: need at least one feature besides the defaults"
+        raise FeatureError(msg)
+    return user
+
+
 class DatasetWriter:
     """Write a LeRobot v3.0 dataset episode by episode (a context manager)."""
 
@@ -121,20 +142,7 @@ class DatasetWriter:
         self.overwrite = overwrite
         self.fps = fps
         self.video_config = video or VideoConfig()
-        user: dict[str, Feature] = {}
-        for key, feat in features.items():
-            if key in DEFAULT_FEATURE_NAMES:
-                continue  # filled by the writer (e.g. features copied from a reader)
-            if not isinstance(feat, Feature):
-                msg = f"{self.root}: features.{key}: expected a Feature, got {type(feat).__name__}"
-                raise FeatureError(msg)
-            if feat.is_visual:
-                dtype = "video" if (feat.dtype == "video" and use_videos) else "image"
-                feat = Feature(dtype, feat.shape, feat.names or ["height", "width", "channels"])
-            user[key] = feat
-        if not user:
-            msg = f"{self.root}: features: need at least one feature besides the defaults"
-            raise FeatureError(msg)
+        user = _user_features(self.root, features, use_videos)
         self.features: dict[str, Feature] = {**user, **default_features()}
         self._user = user
         self._visual = [k for k, f in user.items() if f.is_visual]
@@ -159,26 +167,31 @@ class DatasetWriter:
             chunks_size=chunks_size,
             file_size_mb=data_files_size_in_mb,
         )
-        self._cameras = {
-            k: CameraFiles(
-                self.tmp,
-                k,
-                self.info.video_file,
-                width=user[k].shape[1],
-                height=user[k].shape[0],
-                fps=fps,
-                config=(camera_video or {}).get(k, self.video_config),
-                chunks_size=chunks_size,
-                file_size_mb=video_files_size_in_mb,
-            )
-            for k in self._videos
-        }
+        self._cameras = self._camera_files(camera_video or {})
         self._histograms: list[dict[str, ImageHistogram]] = []
         self._hist_missing: set[str] = set()
         self._dataset_stats: dict[str, Stats] = {}
         self._total_frames = 0
         self._closed = False
         self._reset_episode()
+
+    def _camera_files(self, camera_video: Mapping[str, VideoConfig]) -> dict[str, CameraFiles]:
+        """Each video feature's file sequence (its encoder settings: ``camera_video`` or
+        the writer's)."""
+        return {
+            k: CameraFiles(
+                self.tmp,
+                k,
+                self.info.video_file,
+                width=self._user[k].shape[1],
+                height=self._user[k].shape[0],
+                fps=self.fps,
+                config=camera_video.get(k, self.video_config),
+                chunks_size=self.info.chunks_size,
+                file_size_mb=self.info.video_files_size_in_mb,
+            )
+            for k in self._videos
+        }
 
     # --- context manager -------------------------------------------------
     def __enter__(self) -> DatasetWriter:
@@ -409,25 +422,43 @@ class DatasetWriter:
         hists: dict[str, ImageHistogram] = {}
         spans: dict[str, Span] = {}
         for key in self._visual:
-            value, feat = visual[key], self._user[key]
-            where = f"{ep_where}: {key}"
-            if isinstance(value, SourceVideo) or is_encoded(value):
-                pixel_stats = reused_pixel_stats(key, value, feat, given_h, given_s, where)
-                if isinstance(pixel_stats, ImageHistogram):
-                    hists[key] = pixel_stats
-                else:
-                    ep_stats[key] = pixel_stats
-                if isinstance(value, SourceVideo):
-                    spans[key] = self._cameras[key].adopt(value)
-                elif isinstance(value, np.ndarray):
-                    out_cols[key] = encoded_images(value, n, where)
-            elif feat.is_video:  # encoded streaming into this episode's video file
-                self._start_episode_videos([key])
-                hists[key], _ = encode_frames(value, feat, n, where, self._encoder(key).add)
-                spans[key] = self._own_span(key, n)
-            else:
-                hists[key], out_cols[key] = encode_frames(value, feat, n, where)
+            given = (given_h, given_s)
+            self._episode_visual(
+                key, visual[key], n, given, ep_where, out_cols, ep_stats, hists, spans
+            )
         return self._commit(out_cols, ep_stats, timestamps, task_ids, spans, hists)
+
+    def _episode_visual(
+        self,
+        key: str,
+        value: Any,
+        n: int,
+        given: tuple[dict[str, ImageHistogram], dict[str, Stats]],
+        ep_where: str,
+        out_cols: dict[str, Any],
+        ep_stats: dict[str, Stats],
+        hists: dict[str, ImageHistogram],
+        spans: dict[str, Span],
+    ) -> None:
+        """One image/video feature of :meth:`add_episode`: adopted, stored or encoded."""
+        feat = self._user[key]
+        where = f"{ep_where}: {key}"
+        if isinstance(value, SourceVideo) or is_encoded(value):
+            pixel_stats = reused_pixel_stats(key, value, feat, *given, where)
+            if isinstance(pixel_stats, ImageHistogram):
+                hists[key] = pixel_stats
+            else:
+                ep_stats[key] = pixel_stats
+            if isinstance(value, SourceVideo):
+                spans[key] = self._cameras[key].adopt(value)
+            elif isinstance(value, np.ndarray):
+                out_cols[key] = encoded_images(value, n, where)
+        elif feat.is_video:  # encoded streaming into this episode's video file
+            self._start_episode_videos([key])
+            hists[key], _ = encode_frames(value, feat, n, where, self._encoder(key).add)
+            spans[key] = self._own_span(key, n)
+        else:
+            hists[key], out_cols[key] = encode_frames(value, feat, n, where)
 
     def _task_id(self, task: str) -> int:
         known = self._tasks.get(task)

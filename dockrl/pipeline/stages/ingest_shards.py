@@ -77,6 +77,67 @@ def write_shard(job: tuple[WriteFn, list[str], Any]) -> tuple[list[dict[str, Any
     return write(paths, opt)
 
 
+ShardResult = tuple[list[dict[str, Any]], bool]
+
+
+def _run_shards(
+    jobs: list[tuple[WriteFn, list[str], Any]], groups: list[list[str]], n_files: int, opt: Any
+) -> list[ShardResult]:
+    """Every shard written on the executor, their files counted as shards finish."""
+    from dockrl.executors import make_executor
+    from dockrl.progress import Tally
+
+    with make_executor(opt.executor, workers=len(jobs), address=opt.address) as ex:
+        files_done = Tally(opt.progress, "ingest", "files", total=n_files)
+
+        def done(i: int, result: ShardResult) -> None:
+            # shards finish in any order: count their files as they come
+            files_done.advance(len(groups[i]), message=f"shard {i + 1} of {len(groups)}")
+
+        return ex.map(write_shard, jobs, on_result=done)
+
+
+def _renumbered(
+    jobs: list[tuple[WriteFn, list[str], Any]], results: list[ShardResult]
+) -> tuple[list[dict[str, Any]], list[Path]]:
+    """The files' report entries with merged episode indices, and the shards written."""
+    files: list[dict[str, Any]] = []
+    shards: list[Path] = []
+    offset = 0
+    for (_, _, job_opt), (entries, wrote) in zip(jobs, results, strict=True):
+        for entry in entries:
+            entry["episode_indices"] = [offset + i for i in entry["episode_indices"]]
+        files.extend(entries)
+        if wrote:
+            shards.append(job_opt.out)
+            offset += sum(e["episodes"] for e in entries)
+    return files, shards
+
+
+def _merge_shards(
+    shards: list[Path],
+    files: list[dict[str, Any]],
+    opt: Any,
+    sidecar: Callable[[Any, dict[int, Any], dict[str, Any]], dict[str, Any]],
+    summary: Callable[[list[dict[str, Any]]], dict[str, Any]],
+) -> None:
+    """Merge the shards into ``opt.out`` with the sidecar one writer would have written
+    (provenance as recorded, renumbered)."""
+    from dockrl.datasets.lerobot.merge import merge_datasets
+    from dockrl.datasets.lerobot.reader import DatasetReader
+    from dockrl.datasets.lerobot.sidecar import Sidecar
+    from dockrl.progress import say
+
+    episodes: dict[int, Any] = {}
+    for shard in shards:
+        side = DatasetReader(shard).sidecar
+        for j in range(len(side.episodes)):
+            episodes[len(episodes)] = side.provenance(j)
+    merged = Sidecar.from_dict(sidecar(opt.tmap, episodes, summary(files)))
+    say(opt.progress, "ingest", f"merging {len(shards)} shards into {opt.out}")
+    merge_datasets(shards, opt.out, overwrite=opt.overwrite, sidecar=merged, progress=opt.progress)
+
+
 def write_sharded(
     paths: list[str],
     opt: Any,
@@ -93,10 +154,6 @@ def write_sharded(
     report summary. Returns the files' report entries (episode indices of
     the merged dataset) and whether anything was written.
     """
-    from dockrl.datasets.lerobot.merge import merge_datasets
-    from dockrl.executors import make_executor
-    from dockrl.progress import Tally, say
-
     groups = shard_paths(paths, max(1, opt.workers))
     threads = opt.encoder_threads or default_encoder_threads(len(groups))
     video = replace(opt.video, threads=threads)
@@ -119,40 +176,11 @@ def write_sharded(
             )
             for k, group in enumerate(groups)
         ]
-        with make_executor(opt.executor, workers=len(jobs), address=opt.address) as ex:
-            files_done = Tally(opt.progress, "ingest", "files", total=len(paths))
-
-            def done(i: int, result: tuple[list[dict[str, Any]], bool]) -> None:
-                # shards finish in any order: count their files as they come
-                files_done.advance(len(groups[i]), message=f"shard {i + 1} of {len(groups)}")
-
-            results = ex.map(write_shard, jobs, on_result=done)
-        files: list[dict[str, Any]] = []
-        shards: list[Path] = []
-        offset = 0
-        for (_, _, job_opt), (entries, wrote) in zip(jobs, results, strict=True):
-            for entry in entries:
-                entry["episode_indices"] = [offset + i for i in entry["episode_indices"]]
-            files.extend(entries)
-            if wrote:
-                shards.append(job_opt.out)
-                offset += sum(e["episodes"] for e in entries)
+        results = _run_shards(jobs, groups, len(paths), opt)
+        files, shards = _renumbered(jobs, results)
         if not shards:
             return files, False
-        # the sidecar one writer would have written: provenance as recorded, renumbered
-        from dockrl.datasets.lerobot.reader import DatasetReader
-        from dockrl.datasets.lerobot.sidecar import Sidecar
-
-        episodes: dict[int, Any] = {}
-        for shard in shards:
-            side = DatasetReader(shard).sidecar
-            for j in range(len(side.episodes)):
-                episodes[len(episodes)] = side.provenance(j)
-        merged = Sidecar.from_dict(sidecar(opt.tmap, episodes, summary(files)))
-        say(opt.progress, "ingest", f"merging {len(shards)} shards into {opt.out}")
-        merge_datasets(
-            shards, opt.out, overwrite=opt.overwrite, sidecar=merged, progress=opt.progress
-        )
+        _merge_shards(shards, files, opt, sidecar, summary)
         return files, True
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
