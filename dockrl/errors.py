@@ -33,6 +33,10 @@ class DatasetIntegrityError(DatasetError):
     or a parquet page fails its checksum (bit rot, a bad copy, an edit)."""
 
 
+class DatasetPathError(DatasetError):
+    """A data or video path of a dataset leads outside its directory (``..``, absolute, symlink)."""
+
+
 class FeatureError(DatasetError):
     """A frame or feature does not match the declared features."""
 

@@ -238,7 +238,7 @@ def episode_record(
     if present is not None:
         numeric.append(present)
     table = reader.episode_table(index, ["timestamp", *numeric, *image_keys])
-    data_file = reader.root / info.data_file(ep.data_chunk_index, ep.data_file_index)
+    data_file = reader.data_file(ep)
 
     def column(key: str) -> NDArray:
         arr: NDArray = np.asarray(table.column(key).to_numpy(zero_copy_only=False))
@@ -285,9 +285,7 @@ def episode_record(
     for key, kind in layout.cameras:
         if kind == "video":
             span = ep.videos[key]
-            path = reader.root / info.video_file(
-                key, int(span["chunk_index"]), int(span["file_index"])
-            )
+            path = reader.video_file(key, span)
             record["cameras"][key] = {
                 "kind": "video",
                 "src": video_source(key, path),

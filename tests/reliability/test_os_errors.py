@@ -280,7 +280,7 @@ def test_video_path_out_of_the_dataset_is_one_line_for_copy_videos(
     text = info.read_text(encoding="utf-8")
     info.write_text(text.replace('"videos/{video_key}', '"videos/../../outside/{video_key}'))
     line = one_line(["view", ds, "--out", tmp_path / "v", "--copy-videos"], capsys)
-    assert f"{ds}: meta/info.json: video_path: " in line and f"is outside {ds / 'videos'}" in line
+    assert f"{ds}/meta/info.json: video_path: " in line and "climbs out of the dataset" in line
     assert not (tmp_path / "v" / "index.html").exists()
     assert not (tmp_path / "v" / "videos").exists()
 

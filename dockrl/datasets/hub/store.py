@@ -46,6 +46,7 @@ from dockrl.datasets.hub.files import (
     read_sidecar,
 )
 from dockrl.datasets.hub.lock import HubLock
+from dockrl.datasets.hub.maintenance import HubMaintenance
 from dockrl.datasets.hub.model import (
     DEFAULT_BRANCH,
     ENV_HUB,
@@ -70,7 +71,6 @@ from dockrl.errors import (
     DatasetError,
     HubCorruptError,
     HubError,
-    HubLockError,
     RevisionNotFoundError,
 )
 from dockrl.io.atomic import rename_into_place, write_atomic
@@ -102,8 +102,9 @@ __all__ = [
 ]
 
 
-class Hub:
-    """A local versioned dataset store; see the module docstring for the layout."""
+class Hub(HubMaintenance):
+    """A local versioned dataset store; see the module docstring for the layout
+    (``verify`` and ``gc`` are :mod:`dockrl.datasets.hub.maintenance`'s)."""
 
     def __init__(self, root: Path | str | None = None, *, lock_timeout: float = 60.0) -> None:
         self.root = Path(root).expanduser() if root is not None else default_root()
@@ -136,14 +137,6 @@ class Hub:
                     if not marker.exists():
                         write_atomic(marker, canonical_json({"format": FORMAT}), tmp)
                 yield
-
-    def _clear_tmp_if_unlocked(self) -> int:
-        """verify's cleanup: the tmp/ entries, only when no writer holds the lock now."""
-        try:
-            with HubLock(self.root / "lock", timeout=0):
-                return clear_tmp(self.root / "tmp")
-        except HubLockError:
-            return 0
 
     # --- listing ------------------------------------------------------------
     def repos(self) -> list[str]:
@@ -502,100 +495,6 @@ class Hub:
                 sides.append((self.materialize(rev.spec), f"{rev.repo}@{rev.short}", rev.files))
         (ra, la, fa), (rb, lb, fb) = sides
         return diff_datasets(ra, rb, a_label=la, b_label=lb, a_files=fa, b_files=fb)
-
-    # --- integrity ----------------------------------------------------------
-    def verify(self, repo: str | None = None, *, progress: Progress | None = None) -> VerifyReport:
-        """Re-hash every manifest and object (of ``repo`` or of all repos)."""
-        report = VerifyReport()
-        if (self.root / "tmp").is_dir():
-            report.temporaries_removed = self._clear_tmp_if_unlocked()
-        repos = [repo] if repo is not None else self.repos()
-        if repo is not None and not self._repo_dir(repo).is_dir():
-            msg = f"{repo}: repo: no repo {repo!r} in hub {self.root}"
-            raise RevisionNotFoundError(msg)
-        checked: dict[str, str | None] = {}
-        for name in repos:
-            ids = set(self._revision_ids(name))
-            for kind in ("heads", "tags"):
-                for ref, rev_id in self._refs(name, kind).items():
-                    if rev_id not in ids:
-                        report.problems.append(f"{name}: refs/{kind}/{ref}: missing {rev_id[:12]}")
-            revs = sorted(ids)
-            for i, rev_id in enumerate(revs):
-                try:
-                    rev = self.load(name, rev_id)
-                except HubError as err:
-                    report.problems.append(str(err))
-                    continue
-                report.revisions += 1
-                report.problems.extend(
-                    f"{name}@{rev_id[:12]}: parent: missing {p[:12]}"
-                    for p in rev.parents
-                    if p not in ids
-                )
-                for rel, entry in rev.files.items():
-                    if entry.sha256 not in checked:
-                        checked[entry.sha256] = self.objects.problem(entry)
-                        if checked[entry.sha256] is None:
-                            report.objects += 1
-                            report.bytes += entry.size
-                    problem = checked[entry.sha256]
-                    if problem is not None:
-                        report.problems.append(f"{name}@{rev.short}:{rel}: {problem}")
-                emit(
-                    progress,
-                    "hub",
-                    unit="revisions",
-                    done=i + 1,
-                    total=len(revs),
-                    message=f"{name}@{rev.short}",
-                )
-        if repo is None:  # what gc would free (objects may be shared across repos)
-            _, lost_revs, lost_objs = self._unreachable()
-            report.unreachable_revisions = len(lost_revs)
-            report.unreachable_objects = len(lost_objs)
-            report.unreachable_bytes = sum(p.stat().st_size for p in [*lost_revs, *lost_objs])
-        return report
-
-    def _unreachable(self) -> tuple[set[str], list[Path], list[Path]]:
-        """(ids of the revisions some branch or tag reaches, the manifests and the
-        objects no such revision uses): what :meth:`gc` removes."""
-        keep_revs: set[str] = set()
-        keep_objs: set[str] = set()
-        revs: list[Path] = []
-        for name in self.repos():
-            reachable = {r.id: r for r in self.log(name)}
-            keep_revs.update(reachable)
-            for rev in reachable.values():
-                keep_objs.update(e.sha256 for e in rev.files.values())
-            revs += [
-                self._rev_path(name, r) for r in self._revision_ids(name) if r not in reachable
-            ]
-        objs = [path for sha, path in self.objects.iter_all() if sha not in keep_objs]
-        return keep_revs, revs, objs
-
-    def gc(self) -> GcReport:
-        """Remove objects, revisions and checkouts unreachable from any branch or tag."""
-        report = GcReport()
-        before = self.temporaries_removed
-        with self._writing():
-            report.temporaries_removed = self.temporaries_removed - before
-            keep_revs, revs, objs = self._unreachable()
-            for path in revs:
-                report.bytes_freed += path.stat().st_size
-                path.unlink()
-                report.revisions_removed += 1
-            for path in objs:
-                report.bytes_freed += path.stat().st_size
-                path.unlink()
-                report.objects_removed += 1
-            checkouts = self.root / "checkouts"
-            if checkouts.is_dir():
-                for co in checkouts.iterdir():
-                    if co.name not in keep_revs:
-                        force_rmtree(co)
-                        report.checkouts_removed += 1
-        return report
 
 
 def checkpoint(point: str) -> None:

@@ -11,10 +11,10 @@ raises :class:`~dockrl.errors.DatasetVersionError` for anything but v3.0.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePosixPath, PureWindowsPath
 from typing import Any
 
-from dockrl.errors import DatasetError, DatasetVersionError, FeatureError
+from dockrl.errors import DatasetError, DatasetPathError, DatasetVersionError, FeatureError
 from dockrl.io.jsonio import read_json, write_json
 
 CODEBASE_VERSION = "v3.0"
@@ -253,6 +253,9 @@ class DatasetInfo:
         if info.video_keys and not info.video_path:
             msg = f"{where}: video_path: missing but there are video features"
             raise DatasetError(msg)
+        check_template(info.data_path, "data_path", where)
+        if info.video_path is not None:
+            check_template(str(info.video_path), "video_path", where)
         return info
 
 
@@ -274,6 +277,25 @@ _INFO_KEYS = frozenset(
         "features",
     }
 )
+
+
+def check_template(template: str, field_name: str, where: str) -> None:
+    """Refuse a path template that is absolute, climbs out with ``..`` or does not
+    format with ``video_key``, ``chunk_index``, ``file_index`` (DatasetPathError /
+    DatasetError naming ``where`` and ``field_name``). Symlinks are the reader's check.
+    """
+    try:
+        sample = template.format(video_key="key", chunk_index=0, file_index=0)
+    except (KeyError, IndexError, ValueError) as err:
+        msg = f"{where}: {field_name}: {template!r} is not a path template ({err!r})"
+        raise DatasetError(msg) from err
+    path = PurePosixPath(sample.replace("\\", "/"))
+    if path.is_absolute() or PureWindowsPath(sample).drive:
+        msg = f"{where}: {field_name}: {template!r} is absolute (must be inside the dataset)"
+        raise DatasetPathError(msg)
+    if ".." in path.parts:
+        msg = f"{where}: {field_name}: {template!r} climbs out of the dataset with '..'"
+        raise DatasetPathError(msg)
 
 
 def _check_version(version: Any, where: str) -> None:

@@ -10,6 +10,12 @@ counts (:class:`~dockrl.errors.DatasetConsistencyError`). Every column of an
 episode is returned stacked over frames with shape ``(T, *feature.shape)``:
 state (T, n), action (T, 1), images/videos (T, H, W, 3) uint8.
 
+Nothing outside the dataset is read: every data and video path built from
+``info.json``'s templates and the episodes table is resolved (symlinks
+followed) and must lie under the dataset root, checked when the reader opens,
+before any data or video file is touched
+(:class:`~dockrl.errors.DatasetPathError` naming ``info.json`` and the field).
+
 Corruption is an error, not data: parquet pages that carry a CRC32 are
 verified on every read, and a data file whose size and SHA-256 the sidecar
 records (``files``, :mod:`~dockrl.datasets.lerobot.checksums`) is compared
@@ -59,7 +65,7 @@ from dockrl.datasets.lerobot.tables import (
     stats_from_row,
 )
 from dockrl.datasets.lerobot.video import decode_frames, iter_frames
-from dockrl.errors import DatasetConsistencyError, DatasetError
+from dockrl.errors import DatasetConsistencyError, DatasetError, DatasetPathError
 from dockrl.io.jsonio import read_json_object
 
 NDArray = npt.NDArray[Any]
@@ -129,6 +135,8 @@ class DatasetReader:
         self._stats_cache: tuple[int, dict[str, Stats]] | None = None
         self._files: dict[Path, tuple[pq.ParquetFile, list[tuple[int, int]]] | None] = {}
         self._checked: set[Path] = set()
+        self._real_root = self.root.resolve()
+        self._contained: set[Path] = set()
         self._rows = self._load_episode_rows()
         self.episodes: list[EpisodeInfo] = [self._episode_info(r) for r in self._rows]
         self._check_consistency()
@@ -205,9 +213,7 @@ class DatasetReader:
                 raise DatasetConsistencyError(msg)
             expected = ep.dataset_to_index
             for key, span in ep.videos.items():
-                path = self.root / self.info.video_file(
-                    key, int(span["chunk_index"]), int(span["file_index"])
-                )
+                path = self.video_file(key, span)
                 if not path.is_file():
                     msg = f"{path}: video file of episode {pos} ({key}) not found"
                     raise DatasetConsistencyError(msg)
@@ -268,7 +274,33 @@ class DatasetReader:
     def data_files(self) -> list[Path]:
         """The data parquet files the episodes point at, in order."""
         seen = dict.fromkeys((e.data_chunk_index, e.data_file_index) for e in self.episodes)
-        return [self.root / self.info.data_file(c, f) for c, f in seen]
+        return [self._inside(self.info.data_file(c, f), "data_path") for c, f in seen]
+
+    def data_file(self, ep: EpisodeInfo) -> Path:
+        """The data parquet file of episode ``ep`` (checked to be inside the dataset)."""
+        return self._inside(
+            self.info.data_file(ep.data_chunk_index, ep.data_file_index), "data_path"
+        )
+
+    def video_file(self, key: str, span: dict[str, float]) -> Path:
+        """The video file of one episode's ``span`` of ``key`` (checked to be inside)."""
+        rel = self.info.video_file(key, int(span["chunk_index"]), int(span["file_index"]))
+        return self._inside(rel, "video_path")
+
+    def _inside(self, rel: str, field_name: str) -> Path:
+        """``root / rel``, or DatasetPathError naming info.json and ``field_name`` when it
+        resolves (``..``, absolute, a symlink on the way) outside the dataset root."""
+        path = self.root / rel
+        if path not in self._contained:
+            resolved = path.resolve()
+            if not resolved.is_relative_to(self._real_root):
+                msg = (
+                    f"{self.root / INFO_PATH}: {field_name}: {rel} resolves to {resolved}, "
+                    f"outside the dataset {self._real_root}"
+                )
+                raise DatasetPathError(msg)
+            self._contained.add(path)
+        return path
 
     @property
     def num_episodes(self) -> int:
@@ -351,7 +383,7 @@ class DatasetReader:
         """
         self._check_index(index)
         ep = self.episodes[index]
-        path = self.root / self.info.data_file(ep.data_chunk_index, ep.data_file_index)
+        path = self.data_file(ep)
         table = self._episode_table(path, ep)
         frames: dict[str, NDArray] = {}
         for key, feat in self.info.features.items():
@@ -380,9 +412,7 @@ class DatasetReader:
         """Where episode ``index``'s frames of video feature ``key`` are."""
         self._check_index(index)
         span = self.episodes[index].videos[key]
-        path = self.root / self.info.video_file(
-            key, int(span["chunk_index"]), int(span["file_index"])
-        )
+        path = self.video_file(key, span)
         return SourceVideo(
             path,
             float(span["from_timestamp"]),
@@ -435,7 +465,7 @@ class DatasetReader:
         """
         self._check_index(index)
         ep = self.episodes[index]
-        path = self.root / self.info.data_file(ep.data_chunk_index, ep.data_file_index)
+        path = self.data_file(ep)
         return self._episode_table(path, ep, columns)
 
     def _row_groups(self, path: Path) -> tuple[pq.ParquetFile, list[tuple[int, int]]] | None:
