@@ -26,8 +26,9 @@ import shutil
 from pathlib import Path
 from typing import Any
 
+from dockrl.datasets.recordings.limits import CHUNK_KEY, Limits, inflate
 from dockrl.datasets.recordings.model import describe
-from dockrl.errors import BagFormatError
+from dockrl.errors import BagFormatError, LimitError
 
 #: The first four bytes of every zstd frame (RFC 8878).
 ZSTD_MAGIC = b"\x28\xb5\x2f\xfd"
@@ -60,15 +61,37 @@ def check_compression(path: Path, mode: object, fmt: object) -> str | None:
     return found
 
 
-def decompress_message(path: str, topic: str, data: bytes) -> bytes:
-    """One message-mode payload decompressed (a frame without its size header too)."""
+def decompress_message(path: str, topic: str, data: bytes, limits: Limits | None = None) -> bytes:
+    """One message-mode payload decompressed, within ``limits`` (the chunk cap of
+    :mod:`~dockrl.datasets.recordings.limits`): a frame declaring its size is inflated
+    to exactly that (checked against the cap first); one without is read to the cap."""
     import zstandard
 
+    limits = limits or Limits()
+    where = f"{path}: topic {topic}: zstd message payload"
     try:
-        return bytes(zstandard.ZstdDecompressor().decompressobj().decompress(data))
+        declared = zstandard.frame_content_size(data)
     except zstandard.ZstdError as err:
         msg = f"{path}: topic {topic}: corrupt zstd message payload: {describe(err)}"
         raise BagFormatError(msg) from err
+    if declared >= 0:
+        return inflate(where, "zstd", data, declared, limits, BagFormatError)
+    out = bytearray()
+    try:
+        with zstandard.ZstdDecompressor().stream_reader(data) as reader:
+            while block := reader.read(1 << 20):
+                out += block
+                if len(out) > limits.max_chunk_bytes:  # no size declared: stop at the cap
+                    msg = (
+                        f"{where}: declares no size and inflates past the limit of "
+                        f"{limits.max_chunk_mb:g} MiB (if the recording is genuine, raise "
+                        f"{CHUNK_KEY} in the topic map)"
+                    )
+                    raise LimitError(msg)
+    except zstandard.ZstdError as err:
+        msg = f"{path}: topic {topic}: corrupt zstd message payload: {describe(err)}"
+        raise BagFormatError(msg) from err
+    return bytes(out)
 
 
 def inner_head(path: Path, size: int = 16) -> bytes:

@@ -42,6 +42,7 @@ def _open_rosbag2(
         typestore_types=ros2.typestore_types,
         cdr_little_endian=ros2.cdr_little_endian,
         scratch=scratch,
+        limits=limits,
     )
 
 

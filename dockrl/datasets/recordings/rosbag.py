@@ -273,8 +273,8 @@ class Rosbag2(Ros2Reports, _Closing):
     whatever their CDR header says (see :mod:`~dockrl.datasets.recordings.ros2_schemas`);
     ``scratch``: where file-mode compressed storage files are decompressed
     (:mod:`~dockrl.datasets.recordings.compression`; default: the system's
-    temporary directory). ``compression`` is ``None``, ``"zstd (message)"``
-    or ``"zstd (file)"``.
+    temporary directory); ``limits``: the size cap of a message-mode payload.
+    ``compression`` is ``None``, ``"zstd (message)"`` or ``"zstd (file)"``.
     """
 
     def __init__(
@@ -285,8 +285,10 @@ class Rosbag2(Ros2Reports, _Closing):
         typestore_types: Iterable[str] = (),
         cdr_little_endian: Iterable[str] = (),
         scratch: Path | None = None,
+        limits: Limits | None = None,
     ) -> None:
         self.path = path
+        self.limits = limits or Limits()
         check_distro(ros_distro)  # an unknown distribution fails before any reading
         self.ros2 = Ros2Definitions(ros_distro, typestore_types, cdr_little_endian)
         meta_distro: str | None = None
@@ -353,7 +355,7 @@ class Rosbag2(Ros2Reports, _Closing):
             yield from merged
             return
         for m in merged:
-            m.data = decompress_message(m.path, m.topic, m.data)
+            m.data = decompress_message(m.path, m.topic, m.data, self.limits)
             yield m
 
     def close(self) -> None:

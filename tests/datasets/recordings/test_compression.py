@@ -188,3 +188,22 @@ def test_zstd_of_something_else_names_the_input_not_the_copy(tmp_path: Path) -> 
     with pytest.raises(BagFormatError, match=r"y\.db3\.zstd: ") as info:
         open_recording(bad, scratch=tmp_path / "s")
     assert "dockrl-unzstd" not in str(info.value)
+
+
+def test_message_payloads_stay_within_the_chunk_cap() -> None:
+    import zstandard
+
+    from dockrl.datasets.recordings.limits import Limits
+    from dockrl.errors import LimitError
+
+    big = zstandard.ZstdCompressor().compress(bytes(3 * 2**20))  # declares 3 MiB
+    small = Limits(max_chunk_mb=1)
+    with pytest.raises(LimitError, match=r"b\.db3: topic /t: zstd message payload: declares 3\.0"):
+        decompress_message("b.db3", "/t", big, small)
+    assert len(decompress_message("b.db3", "/t", big)) == 3 * 2**20  # the default cap: 512 MiB
+    stream = zstandard.ZstdCompressor(write_content_size=False).compressobj()
+    unsized = stream.compress(bytes(3 * 2**20)) + stream.flush()
+    assert zstandard.frame_content_size(unsized) == -1
+    with pytest.raises(LimitError, match=r"payload: declares no size and inflates past the limit"):
+        decompress_message("b.db3", "/t", unsized, small)
+    assert decompress_message("b.db3", "/t", unsized) == bytes(3 * 2**20)

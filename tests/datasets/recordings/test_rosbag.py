@@ -351,3 +351,26 @@ def test_ros1_bag_has_no_cdr_header(tmp_path: Path) -> None:
     path = write_ros1(tmp_path / "t.bag", turtle_messages(0.2))
     with Ros1Bag(path) as bag:
         assert [m.decode() for m in bag.iter_messages([POSE])] and bag.cdr_big_endian == {}
+
+
+@pytest.mark.parametrize(
+    "rel",
+    [
+        "ros1-bag-tilt-laser/tilt_laser.bag",  # 2 uncompressed chunks, custom types
+        "ros1-bag-evo-tf/tf_example.bag",  # lz4
+        "ros1-bag-inorbit-sensors/fake_sensors_sample.bag",
+    ],
+)
+def test_corpus_ros1_bags_read_the_same_by_scanning(corpus: Path, tmp_path: Path, rel: str) -> None:
+    with Ros1Bag(corpus / rel) as bag:
+        topics = sorted(bag.channels)
+        want = [(m.topic, m.log_time, m.data) for m in bag.iter_messages(topics)]
+        stored = [(m.topic, m.log_time) for m in bag.iter_messages(topics, order="file")]
+        channels = bag.channels
+    copy = tmp_path / "damaged.bag"
+    shutil.copy(corpus / rel, copy)
+    _patch_first(copy, b"\x0a\x00\x00\x00count=", 123456)  # an index that does not add up
+    with Ros1Bag(copy) as bag:
+        assert bag.reader_warnings and bag.channels == channels
+        assert [(m.topic, m.log_time, m.data) for m in bag.iter_messages(topics)] == want
+    assert sorted(stored) == sorted((t, s) for t, s, _ in want)
