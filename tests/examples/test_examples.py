@@ -89,3 +89,59 @@ def test_sweep_task_cell_runs_an_example() -> None:
     assert out["success"] == 1.0 and out["episodes"] == 10 and out["mean_steps_success"] == 6.0
     with pytest.raises(ConfigError, match=r"sweep: task: spec: required"):
         run_cell(Cell("task", {"task": params["task"]}, seed=0))
+
+
+def test_a_dockrl_run_pipeline_on_a_task_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """teleop-sim and evaluate stages take a task file as env (relative to the cwd)."""
+    import json
+
+    from click.testing import CliRunner
+
+    from dockrl.cli import app
+
+    folder = EXAMPLES / "frozenlake"
+    (tmp_path / "task.toml").write_text((folder / "task.toml").read_text())
+    (tmp_path / "operator.py").write_text((folder / "operator.py").read_text())
+    pipe = tmp_path / "pipeline.toml"
+    pipe.write_text(
+        f"""[pipeline]
+name = "frozenlake"
+workdir = "run"
+seed = 3
+
+[[stage]]
+name = "recordings"
+kind = "teleop-sim"
+env = "task.toml"
+episodes = 3
+
+[[stage]]
+name = "raw"
+kind = "ingest"
+
+[[stage]]
+name = "data"
+kind = "discretize"
+spec = "{folder / "spec.toml"}"
+
+[[stage]]
+name = "policy"
+kind = "train"
+activation = "single"
+
+[[stage]]
+name = "eval"
+kind = "evaluate"
+env = "task.toml"
+episodes = 5
+"""
+    )
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(app, ["run", str(pipe)], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    summary = json.loads((tmp_path / "run" / "eval" / "evaluation.json").read_text())
+    assert summary["task"] == "frozenlake" and summary["success"] == 5
+    side = json.loads((tmp_path / "run" / "data" / "meta" / "dockrl.json").read_text())
+    assert side["task"]["name"] == "frozenlake"  # recorded at ingest, carried by discretize
