@@ -180,6 +180,42 @@ def _prepare(out: Path, overwrite: bool) -> None:
         raise PipelineError(msg) from err
 
 
+def _checked(task: Task, n_episodes: int, suboptimal_prob: float) -> TaskDefinition:
+    """The task's definition, after the arguments' checks."""
+    d = task.definition
+    if d is None:
+        msg = f"teleop-sim: task {task.id!r} is not a task file's"
+        raise PipelineError(msg)
+    if n_episodes < 1:
+        msg = f"teleop-sim: n_episodes: must be >= 1, got {n_episodes}"
+        raise PipelineError(msg)
+    if not 0.0 <= suboptimal_prob <= 1.0:
+        msg = f"teleop-sim: suboptimal_prob: must be in [0, 1], got {suboptimal_prob}"
+        raise PipelineError(msg)
+    return d
+
+
+def _entry(attempt: int, seed: int, ep: _Episode) -> dict[str, Any]:
+    """The report entry of one attempt (``file`` None until it is kept)."""
+    return {
+        "attempt": attempt,
+        "seed": seed,
+        "start": ep.states[0] if ep.states else [],
+        "outcome": ep.outcome,
+        "abort_reason": ep.abort_reason,
+        "steps": len(ep.actions),
+        "suboptimal": ep.suboptimal,
+        "file": None,
+    }
+
+
+def _keep(report: TeleopReport, entry: dict[str, Any], path: Path, ep: _Episode) -> None:
+    report.files.append(path)
+    entry["file"] = path.name
+    if ep.outcome == "success":
+        report.steps_kept.append(len(ep.actions))
+
+
 def record_task_demonstrations(
     task: Task,
     n_episodes: int,
@@ -199,16 +235,7 @@ def record_task_demonstrations(
     ``n_episodes`` demonstrations are kept. Everything is checked (operator
     importable, env made, the first state read) before any file is written.
     """
-    d = task.definition
-    if d is None:
-        msg = f"teleop-sim: task {task.id!r} is not a task file's"
-        raise PipelineError(msg)
-    if n_episodes < 1:
-        msg = f"teleop-sim: n_episodes: must be >= 1, got {n_episodes}"
-        raise PipelineError(msg)
-    if not 0.0 <= suboptimal_prob <= 1.0:
-        msg = f"teleop-sim: suboptimal_prob: must be in [0, 1], got {suboptimal_prob}"
-        raise PipelineError(msg)
+    d = _checked(task, n_episodes, suboptimal_prob)
     operator = operator_of(d)
     env = TaskEnv(d)
     out = Path(out_dir)
@@ -217,50 +244,34 @@ def record_task_demonstrations(
     root = np.random.SeedSequence(seed)
     max_attempts = 3 * n_episodes + 10 if until_kept else n_episodes
     attempts = Tally(progress, "teleop-sim", "attempts", total=None if until_kept else n_episodes)
-    record = task_record_of(task)
     pending: list[tuple[Path, _Episode, dict[str, Any]]] = []
     try:
         i = -1
         while i + 1 < max_attempts and not (until_kept and report.kept >= n_episodes):
             i += 1
             ep_seed = attempt_seed(root, i)
+            where = f"attempt {i}, reset seed {ep_seed}"
             ep = operate(
-                env,
-                operator,
-                ep_seed,
-                max_steps=max_steps,
-                suboptimal_prob=suboptimal_prob,
-                where=f"attempt {i}, reset seed {ep_seed}",
-            )
+                env, operator, ep_seed, max_steps=max_steps, suboptimal_prob=suboptimal_prob,
+                where=where,
+            )  # fmt: skip
             key = ep.outcome if ep.abort_reason is None else f"{ep.outcome}:{ep.abort_reason}"
             outcomes[key] += 1
-            report.suboptimal_actions += ep.suboptimal
-            entry: dict[str, Any] = {
-                "attempt": i,
-                "seed": ep_seed,
-                "start": ep.states[0] if ep.states else [],
-                "outcome": ep.outcome,
-                "abort_reason": ep.abort_reason,
-                "steps": len(ep.actions),
-                "suboptimal": ep.suboptimal,
-                "file": None,
-            }
+            entry = _entry(i, ep_seed, ep)
             if (ep.outcome == "success" or keep_failed) and ep.actions:
                 path = out / f"episode_{i:04d}.mcap"
                 meta = {k: v for k, v in entry.items() if k != "file"}
                 meta.update(env=task.id, task=d.name, suboptimal_prob=suboptimal_prob)
                 pending.append((path, ep, meta))
-                report.files.append(path)
-                entry["file"] = path.name
-                if ep.outcome == "success":
-                    report.steps_kept.append(len(ep.actions))
+                _keep(report, entry, path, ep)
+            report.suboptimal_actions += ep.suboptimal
             report.episodes.append(entry)
             attempts.advance(message=f"attempt {i}: {key} ({report.kept} kept)", item=ep)
     finally:
         env.close()
     report.attempts = i + 1
     report.outcomes = dict(sorted(outcomes.items()))
-    _finish(out, overwrite, d, pending, report, record)
+    _finish(out, overwrite, d, pending, report, task_record_of(task))
     return report
 
 
