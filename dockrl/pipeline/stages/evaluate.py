@@ -232,6 +232,34 @@ def _run(
     )
 
 
+def _check_plots(plot_episodes: Sequence[int], n_episodes: int, out_dir: Any) -> None:
+    bad = [i for i in plot_episodes if not 0 <= i < n_episodes]
+    if bad:
+        msg = f"plot_episodes: {bad} outside the {n_episodes} evaluated episodes"
+        raise PipelineError(msg)
+    if plot_episodes and out_dir is None:
+        msg = "plot_episodes: needs out_dir for the PNG files"
+        raise PipelineError(msg)
+
+
+def _write_outputs(
+    output: EvaluateOutput, out: Path, task: Task, plot_episodes: Sequence[int]
+) -> None:
+    """summary.json, trajectories.jsonl and the plots of ``plot_episodes`` into ``out``."""
+    result = output.result
+    output.output = out
+    write_summary(out / SUMMARY, output.summary)
+    for rec in result.episodes:
+        add_perceived_poses(rec, result.env_id)
+    result.save_trajectories(out / TRAJECTORIES)
+    for i in plot_episodes:
+        rec = result.episodes[i]
+        what = "state path" if task.definition else "red true, blue perceived"
+        title = f"{task.id} episode {i}: {rec.outcome}, {rec.steps} steps ({what})"
+        png = out / f"fig8_episode_{i}.png"
+        output.plots.append(plot_episode(rec, result.env_id, png, title=title, task=task))
+
+
 def evaluate(
     policy: str | Path | Any,
     env: str | Path | Task | None,
@@ -273,64 +301,31 @@ def evaluate(
     if greedy:
         selection = "greedy"
     given = _task(env) if env is not None else None
-    kwargs = env_kwargs(given, perception) if given is not None else {}
-    bad = [i for i in plot_episodes if not 0 <= i < n_episodes]
-    if bad:
-        msg = f"plot_episodes: {bad} outside the {n_episodes} evaluated episodes"
-        raise PipelineError(msg)
-    if plot_episodes and out_dir is None:
-        msg = "plot_episodes: needs out_dir for the PNG files"
-        raise PipelineError(msg)
+    if given is not None:
+        env_kwargs(given, perception)  # a wrong perception fails before anything runs
+    _check_plots(plot_episodes, n_episodes, out_dir)
     policy_inputs = [policy] if isinstance(policy, str | Path) else []
     for target in (out_dir, json_path):
         if target is not None:
             refuse_existing(target, overwrite, inputs=policy_inputs)
     pol = load_policy(policy) if isinstance(policy, str | Path) else policy
     task, warnings = policy_task(pol, given, str(policy) if isinstance(policy, str | Path) else "")
-    if given is None:
-        kwargs = env_kwargs(task, perception)
+    kwargs = env_kwargs(task, perception)
     run_env: Any = task.entry_point if task.definition is not None else task.id
     with using_executor(executor, workers=workers, address=address) as ex:
         result = _run(
-            pol,
-            run_env,
-            n_episodes,
-            seed,
-            workers,
-            starts,
-            out_dir,
-            max_steps,
-            kwargs,
-            progress,
-            selection,
-            ex,
-        )
+            pol, run_env, n_episodes, seed, workers, starts, out_dir, max_steps, kwargs,
+            progress, selection, ex,
+        )  # fmt: skip
     summary = result.summary()
     summary.update(
         policy=str(policy) if isinstance(policy, str | Path) else type(policy).__name__,
-        seed=seed,
-        perception=perception if task.docking else None,
-        action_selection=selection,
-        task=task.id,
-        warnings=warnings,
-    )
+        seed=seed, perception=perception if task.docking else None,
+        action_selection=selection, task=task.id, warnings=warnings,
+    )  # fmt: skip
     output = EvaluateOutput(result, summary, warnings=warnings)
     if out_dir is not None:
-        out = Path(out_dir)
-        output.output = out
-        write_summary(out / SUMMARY, summary)
-        for rec in result.episodes:
-            add_perceived_poses(rec, result.env_id)
-        result.save_trajectories(out / TRAJECTORIES)
-        for i in plot_episodes:
-            rec = result.episodes[i]
-            what = "state path" if task.definition else "red true, blue perceived"
-            title = f"{task.id} episode {i}: {rec.outcome}, {rec.steps} steps ({what})"
-            output.plots.append(
-                plot_episode(
-                    rec, result.env_id, out / f"fig8_episode_{i}.png", title=title, task=task
-                )
-            )
+        _write_outputs(output, Path(out_dir), task, plot_episodes)
     if json_path is not None:
         output.json_path = write_summary(Path(json_path), summary)
     return output
