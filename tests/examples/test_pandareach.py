@@ -1,7 +1,7 @@
 """examples/pandareach end to end at a small size: panda-gym's PandaReach-v3 (pybullet).
 
-Demonstrations of the example's operator (recorded as MCAP, ingested with a topic
-map) -> discretize with the example's spec -> train single and Gaussian ->
+Demonstrations of the example's operator (``dockrl teleop-sim --task``'s recorder:
+MCAP and a topic map) -> discretize with the example's spec -> train single and Gaussian ->
 evaluate both on the task file (Dict observation, continuous actions through the
 prototypes, ``info["is_success"]``). Needs the optional extra
 (``pip install -e '.[examples]'``): skipped without it, except where
@@ -24,55 +24,13 @@ from dockrl.evaluation.tasks.task_file import load_task_file, parse_task_text
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.evaluate import evaluate
 from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.teleop import record_demonstrations
 from dockrl.pipeline.stages.train import TrainConfig, train_policy
-from tests.mcap_builders import MS, T0, Msg, write_ros2
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "pandareach"
 
 if os.environ.get("DOCKRL_REQUIRE_EXAMPLES") != "1":
     pytest.importorskip("panda_gym", reason="the optional extra: pip install -e '.[examples]'")
-
-TOPIC_MAP = """
-fps = 25
-task = "reach"
-[clock]
-topic = "/teleop/action"
-[state]
-topic = "/state_vec"
-field = "data"
-names = ["dx", "dy", "dz"]
-[action]
-topic = "/teleop/action"
-field = "data"
-names = ["XP", "XN", "YP", "YN", "ZP", "ZN"]
-[success]
-topic = "/docked"
-field = "data"
-"""
-
-
-def _demonstrations(out: Path, n: int) -> list[Path]:
-    """``n`` operator episodes in the task env, one MCAP each (state, label, success)."""
-    env = TaskEnvFactory(load_task_file(EXAMPLE / "task.toml"))()
-    act = load_object("operator.py:act", str(EXAMPLE), "operator", "function")
-    out.mkdir(parents=True, exist_ok=True)
-    files = []
-    for k in range(n):
-        obs, info = env.reset(seed=100 + k)
-        msgs: list[Msg] = []
-        t, done = T0, False
-        while not done:
-            label = act(obs, info)
-            msgs.append(Msg("/state_vec", t, "vector", [float(v) for v in env.to_state(obs)]))
-            msgs.append(Msg("/teleop/action", t + MS, "action", label))
-            obs, _r, terminated, truncated, info = env.step(env.action_names.index(label))
-            done = terminated or truncated
-            ok = info.get("outcome") == "success"
-            msgs.append(Msg("/docked", t + 2 * MS, "bool", bool(done and ok)))
-            t += 40 * MS
-        files.append(write_ros2(out / f"demo-{k:02d}.mcap", msgs))
-    env.close()
-    return files
 
 
 def test_the_operator_reaches_every_goal() -> None:
@@ -94,16 +52,19 @@ def test_the_operator_reaches_every_goal() -> None:
 
 
 def test_pandareach_demos_ingest_discretize_train_evaluate(tmp_path: Path) -> None:
-    files = _demonstrations(tmp_path / "rec", 12)
-    (tmp_path / "map.toml").write_text(TOPIC_MAP)
-    ingest(files, tmp_path / "map.toml", tmp_path / "raw", workers=0)
+    # dockrl teleop-sim --task: the operator's demonstrations as MCAP, with their topic map
+    report = record_demonstrations(EXAMPLE / "task.toml", 12, tmp_path / "rec", seed=0)
+    assert report.kept >= 10
+    ingest([tmp_path / "rec"], tmp_path / "rec" / "topic_map.toml", tmp_path / "raw", workers=0)
     discretize_dataset(tmp_path / "raw", tmp_path / "disc", EXAMPLE / "spec.toml", coverage=False)
     results: dict[str, Any] = {}
     for activation in ("single", "gaussian"):
         pol = train_policy(
             tmp_path / "disc", tmp_path / activation, TrainConfig(activation=activation, trials=60)
         ).output
-        results[activation] = evaluate(pol, EXAMPLE / "task.toml", 20, seed=3).summary
+        res = evaluate(pol, None, 20, seed=3)  # the task recorded with the demonstrations
+        assert res.summary["task"] == "pandareach" and res.warnings == []
+        results[activation] = res.summary
     for s in results.values():
         assert s["episodes"] == 20
         assert s["success"] + s["aborted"] == 20
