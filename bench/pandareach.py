@@ -8,7 +8,8 @@ recorder, MCAP) -> ingest with the recorded topic map -> discretize with
 measured in the same run on the same episodes: an untrained policy (every action
 value tied, so ``greedy-random`` acts at random).
 
-Prints one line per policy (success k / n with its interval, mean steps on success)
+Prints one line per policy (success k / n with its interval, mean steps on success,
+the abort reasons)
 and the Gaussian-to-random success ratio; the last line is one JSON object.
 
     .venv/bin/python bench/pandareach.py [--demos 20] [--episodes 200] [--trials 300]
@@ -30,9 +31,11 @@ def _line(name: str, s: dict[str, Any]) -> str:
     lo, hi = s["success_ci"]
     steps = s["mean_steps_success"]
     mean = f"{steps:.1f}" if steps == steps else "n/a"  # NaN without a success
+    reasons = ", ".join(f"{k} {v}" for k, v in (s.get("abort_reasons") or {}).items())
     return (
         f"{name:<10} success {s['success']:>3} / {s['episodes']}  "
-        f"[{100 * lo:.1f}, {100 * hi:.1f}] %  steps on success {mean}"
+        f"[{100 * lo:.1f}, {100 * hi:.1f}] %  steps on success {mean}  "
+        f"aborted by: {reasons or '-'}"
     )
 
 
@@ -63,7 +66,8 @@ def main() -> None:
             summary = evaluate(root / activation, task, args.episodes, seed=1).summary
             print(_line(activation, summary))
             out[activation] = {
-                k: summary[k] for k in ("success", "success_ci", "mean_steps_success")
+                k: summary[k]
+                for k in ("success", "success_ci", "mean_steps_success", "abort_reasons")
             }
     base = max(out["untrained"]["success"], 1)
     ratio = out["gaussian"]["success"] / base
