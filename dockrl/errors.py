@@ -10,6 +10,8 @@ Raise in the style ``msg = f"{path}: ..."; raise XError(msg) from err``.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 
 class DockrlError(Exception):
     """Base of every error dockrl raises on purpose."""
@@ -29,8 +31,7 @@ class DatasetConsistencyError(DatasetError):
 
 
 class DatasetIntegrityError(DatasetError):
-    """A dataset file differs from the size / SHA-256 recorded when it was written,
-    or a parquet page fails its checksum (bit rot, a bad copy, an edit)."""
+    """A dataset file differs from its recorded size / SHA-256, or fails a page checksum."""
 
 
 class DatasetPathError(DatasetError):
@@ -146,3 +147,11 @@ class ConfigError(PipelineError):
 
 class ExecutorError(PipelineError):
     """A worker pool or Ray cluster could not run the work."""
+
+
+class RunsNeeded(PipelineError):
+    """A refine loop on a robot paused: the policy has no recorded runs yet."""
+
+    def __init__(self, policy: Path) -> None:
+        super().__init__(f"{policy}: no runs of this policy recorded yet")
+        self.policy = Path(policy)

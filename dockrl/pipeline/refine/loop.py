@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.errors import PipelineError
+from dockrl.errors import PipelineError, RunsNeeded
 from dockrl.io.jsonio import write_json
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.outcomes import (
@@ -96,15 +96,6 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 #: The arm the others are compared with (when it is one of the arms).
 CONTROL_ARM = RANDOM
-
-
-class RunsNeeded(PipelineError):
-    """An evaluate stage without runs of ``policy`` yet (a robot): the loop pauses
-    (status ``awaiting_runs``) until :meth:`Refiner.resume_runs`."""
-
-    def __init__(self, policy: Path) -> None:
-        super().__init__(f"{policy}: no runs of this policy recorded yet")
-        self.policy = Path(policy)
 
 
 #: (recordings, out_dir, seed) -> [(recording, index of the request it answers)]

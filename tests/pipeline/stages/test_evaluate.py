@@ -50,8 +50,13 @@ def test_forward_always_F_outputs(tmp_path: Path) -> None:
     recs = load_trajectories(tmp_path / "ev" / "trajectories.jsonl")
     assert len(recs) == 4
     assert all(set(r.actions) == {"F"} for r in recs)
+    seen = [r for r in recs if r.perceived[0][0] is not None]  # markers detected at the start
+    assert len(seen) >= 3  # one start of seed 3 has them lost (a drop-out): its pose is None
     for r in recs:  # perceived poses reconstructed, one per state, near the true ones at start
         assert len(r.perceived_poses) == len(r.perceived) == r.steps + 1
+        if r not in seen:
+            assert r.perceived_poses[0] == [None, None, None]
+            continue
         # the perceived heading comes from phi over the 7 cm marker spacing, so at 40 cm a
         # 1 cm phi error moves the reconstructed pose by several cm
         assert abs(r.perceived_poses[0][0] - r.true_poses[0][0]) < 0.10
