@@ -152,6 +152,8 @@ class RefineStages:
     to_start: PoseMap = identity
     pose_names: tuple[str, ...] | None = None
     describe: Describe | None = None
+    #: take-over requests carry the episode's action / state prefix (PlanContext.prefix)
+    takeover_prefix: bool = False
 
 
 @dataclass(frozen=True)
@@ -541,6 +543,7 @@ class Refiner:
                 back=cfg.takeover_back,
                 to_pose=self.stages.to_pose,
                 to_start=self.stages.to_start,
+                prefix=self.stages.takeover_prefix,
             )
             out[arm] = plan_requests(arm, n, evals[arm], ctx)
             _write_json(

@@ -145,6 +145,10 @@ class PlanContext:
     back: int = 3
     to_pose: PoseMap = identity
     to_start: PoseMap = identity
+    #: keep the episode's actions and states up to the take-over step in the
+    #: provenance (``prefix_actions`` / ``prefix_states``: a generic env reaches
+    #: the take-over point by replaying them, :mod:`dockrl.pipeline.refine.task`)
+    prefix: bool = False
 
 
 def _takeover(n: int, ev: EpisodeOutcomes, ctx: PlanContext) -> list[Request]:
@@ -170,9 +174,16 @@ def _takeover(n: int, ev: EpisodeOutcomes, ctx: PlanContext) -> list[Request]:
             "failure_step": failure_step(path),
             "steps": path.steps,
         }
+        if ctx.prefix:
+            provenance["prefix_actions"] = list(path.actions[:t])
+            provenance["prefix_states"] = [_nan_free(row) for row in path.perceived[: t + 1]]
         start = ctx.to_start(pose.reshape(1, -1))[0]
         out.append(Request(tuple(pose.tolist()), tuple(start.tolist()), provenance))
     return out
+
+
+def _nan_free(row: FloatArray) -> list[float | None]:
+    return [None if np.isnan(v) else float(v) for v in row]
 
 
 def _from_starts(strategy: str, starts: FloatArray, ctx: PlanContext) -> list[Request]:

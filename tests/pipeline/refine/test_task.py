@@ -1,0 +1,128 @@
+"""``refine --task``: the loop on a task defined only by a task file (MountainCar
+through a TOML file and an operator in tmp_path, no dockrl change):
+teleop -> ingest -> discretize -> train -> evaluate -> refine, take-over and random."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from dockrl.datasets.lerobot.reader import DatasetReader
+from dockrl.errors import TaskFileError
+from dockrl.pipeline.refine.loop import RefineConfig
+from dockrl.pipeline.refine.task import run_task_refine
+from dockrl.pipeline.stages.discretize import discretize_dataset
+from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.teleop import record_demonstrations
+
+TASK = """
+name = "tiny-car"
+[env]
+id = "MountainCar-v0"
+max_episode_steps = 200
+[state]
+position = "observation[0]"
+velocity = "observation[1]"
+[actions]
+LEFT = 0
+NONE = 1
+RIGHT = 2
+[outcome]
+success = "terminated"
+[outcome.aborts]
+truncated = "time_limit"
+[operator]
+function = "drive.py:act"
+"""
+
+OPERATOR = """
+def act(observation, info):
+    return "RIGHT" if float(observation[1]) >= 0.0 else "LEFT"
+"""
+
+SPEC = """
+name = "tiny-car"
+[[variables]]
+name = "position"
+feature = "observation.state"
+component = "position"
+range = [-1.2, 0.6]
+bins = 18
+out_of_range = "clip"
+[[variables]]
+name = "velocity"
+feature = "observation.state"
+component = "velocity"
+range = [-0.07, 0.07]
+bins = 14
+out_of_range = "clip"
+[actions]
+feature = "action"
+names = ["LEFT", "NONE", "RIGHT"]
+"""
+
+#: a MountainCar whose reset ignores the seed on replays: not deterministic
+SHAKY = """
+import gymnasium
+from gymnasium.envs.classic_control.mountain_car import MountainCarEnv
+
+class Shaky(MountainCarEnv):
+    calls = 0
+    def reset(self, *, seed=None, options=None):
+        Shaky.calls += 1
+        return super().reset(seed=None if seed is None else seed + Shaky.calls, options=options)
+"""
+
+
+def _base(tmp_path: Path, task_text: str = TASK) -> tuple[Path, Path]:
+    (tmp_path / "drive.py").write_text(OPERATOR)
+    (tmp_path / "shaky.py").write_text(SHAKY)
+    task = tmp_path / "task.toml"
+    task.write_text(task_text)
+    (tmp_path / "spec.toml").write_text(SPEC)
+    rec = tmp_path / "rec"
+    record_demonstrations(task, 2, rec, seed=0, until_kept=True)
+    ingest([rec], rec / "topic_map.toml", tmp_path / "ds", workers=0)
+    discretize_dataset(tmp_path / "ds", tmp_path / "dsd", tmp_path / "spec.toml", coverage=False)
+    return task, tmp_path / "dsd"
+
+
+def test_refine_on_a_task_file_grows_the_dataset(tmp_path: Path) -> None:
+    _task, base = _base(tmp_path)
+    n_base = DatasetReader(base).info.total_episodes
+    cfg = RefineConfig(iterations=1, demos_per_iteration=2, eval_episodes=4, seed=0,
+                       stop_at_target=False)  # fmt: skip
+    # no --task: the dataset's recorded task
+    result, paths = run_task_refine(base, None, tmp_path / "out", cfg, hub=tmp_path / "hub",
+                                    activation="single",
+                                    trials=30)  # fmt: skip
+    assert result.status == "done" and paths.markdown.is_file()
+    assert set(result.arms) == {"takeover", "random"}
+    ev = result.outcomes("takeover", 0)
+    failed_seeds = {int(ev.poses[i][0]) for i in ev.failed()}
+    reqs = result.requests("takeover", 0)
+    assert reqs and {int(r.pose[0]) for r in reqs} <= failed_seeds
+    for r in reqs:  # the replayed prefix is the evaluation's up to the take-over step
+        assert len(r.provenance["prefix_actions"]) == r.provenance["step"] == int(r.pose[1])
+    for arm in ("takeover", "random"):
+        last = result.arm_rows(arm)[-1]
+        grown = DatasetReader(result.path(last["dataset"])).info.total_episodes
+        assert grown == n_base + last["demos_added"] and last["demos_added"] >= 1
+    random_seeds = {int(r.pose[0]) for r in result.requests("random", 0)}
+    assert random_seeds.isdisjoint(failed_seeds)
+
+
+def test_takeover_on_a_nondeterministic_env_is_one_error(tmp_path: Path) -> None:
+    shaky = TASK.replace('id = "MountainCar-v0"', 'entry_point = "shaky.py:Shaky"')
+    _task, base = _base(tmp_path, shaky)
+    cfg = RefineConfig(iterations=1, demos_per_iteration=1, eval_episodes=3, seed=0,
+                       arms=("takeover",), stop_at_target=False)  # fmt: skip
+    with pytest.raises(TaskFileError, match=r"not deterministic under replay.*--arms random"):
+        run_task_refine(base, tmp_path / "task.toml", tmp_path / "out", cfg,
+                        hub=tmp_path / "hub", trials=30, activation="single")  # fmt: skip
+    cfg = RefineConfig(iterations=1, demos_per_iteration=1, eval_episodes=3, seed=0,
+                       arms=("random",), stop_at_target=False)  # fmt: skip
+    result, _ = run_task_refine(base, tmp_path / "task.toml", tmp_path / "out2", cfg,
+                                hub=tmp_path / "hub", trials=30, activation="single")  # fmt: skip
+    assert result.arm_rows("random")[-1]["demos_added"] == 1
