@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.errors import PipelineError
+from dockrl.errors import PipelineError, RunsNeeded
 from dockrl.io.jsonio import write_json
 from dockrl.pipeline.refine.failure_regions import Workspace
 from dockrl.pipeline.refine.outcomes import (
@@ -98,15 +98,6 @@ FloatArray = NDArray[np.float64]
 CONTROL_ARM = RANDOM
 
 
-class RunsNeeded(PipelineError):
-    """An evaluate stage without runs of ``policy`` yet (a robot): the loop pauses
-    (status ``awaiting_runs``) until :meth:`Refiner.resume_runs`."""
-
-    def __init__(self, policy: Path) -> None:
-        super().__init__(f"{policy}: no runs of this policy recorded yet")
-        self.policy = Path(policy)
-
-
 #: (recordings, out_dir, seed) -> [(recording, index of the request it answers)]
 Collect = Callable[[Sequence[Request], Path, int], list[tuple[Path, int]]]
 
@@ -152,6 +143,8 @@ class RefineStages:
     to_start: PoseMap = identity
     pose_names: tuple[str, ...] | None = None
     describe: Describe | None = None
+    #: take-over requests carry the episode's action / state prefix (PlanContext.prefix)
+    takeover_prefix: bool = False
 
 
 @dataclass(frozen=True)
@@ -541,6 +534,7 @@ class Refiner:
                 back=cfg.takeover_back,
                 to_pose=self.stages.to_pose,
                 to_start=self.stages.to_start,
+                prefix=self.stages.takeover_prefix,
             )
             out[arm] = plan_requests(arm, n, evals[arm], ctx)
             _write_json(
