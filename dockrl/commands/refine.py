@@ -37,6 +37,13 @@ def _cells(text: str) -> tuple[int, ...]:
     help="The simulator (or --runs: runs recorded on the robot).",
 )
 @click.option(
+    "--task",
+    "task",
+    default=None,
+    help="A task file (or registered task id): refine on its env with its operator "
+    "(default without --env: the task recorded in DATASET).",
+)
+@click.option(
     "--runs",
     "runs",
     multiple=True,
@@ -138,6 +145,7 @@ def command(
     dataset: str,
     more_recordings: tuple[Path, ...],
     env: str | None,
+    task: str | None,
     runs: tuple[Path, ...],
     topic_map: Path | None,
     reward_threshold: float | None,
@@ -213,8 +221,12 @@ def command(
         _robot(dataset, out, config, runs, topic_map, reward_threshold, recordings, hub, repo,
                activation, trials, tag_prefix)  # fmt: skip
         return
+    if task is not None or (env is None and _recorded_task(dataset, hub)):
+        _task(dataset, task, out, config, recordings, operator, hub, repo, activation, trials,
+              workers, tag_prefix, overwrite, env)  # fmt: skip
+        return
     if env is None:
-        msg = "--env: needed (or --runs RUNS --topic-map MAP for runs recorded on the robot)"
+        msg = "--env: needed (or --task FILE, or --runs RUNS --topic-map MAP for robot runs)"
         raise PipelineError(msg)
     with ProgressDisplay(log_messages=True) as progress:
         result, paths = run_refine(
@@ -296,3 +308,50 @@ def _robot(
             progress=progress,
         )  # fmt: skip
     _print(result, paths, config, f"dockrl refine {dataset} --out {out}")
+
+
+def _recorded_task(dataset: str, hub: Path | None) -> bool:
+    """Whether DATASET records a task file's task (refine then runs on it)."""
+    from dockrl.errors import DockrlError
+    from dockrl.pipeline.refine.task import dataset_task
+
+    try:
+        found = dataset_task(dataset, hub)
+    except DockrlError:
+        return False  # the docking path reports the dataset's problems
+    return found is not None and found.definition is not None
+
+
+def _task(
+    dataset: str,
+    task: str | None,
+    out: Path,
+    config: RefineConfig,
+    recordings: list[Path],
+    operator: str,
+    hub: Path | None,
+    repo: str | None,
+    activation: str,
+    trials: int,
+    workers: int,
+    tag_prefix: str,
+    overwrite: bool,
+    env: str | None,
+) -> None:
+    """``refine --task``: the loop on a task file's env with its operator."""
+    from dockrl.commands.progress_display import ProgressDisplay
+    from dockrl.pipeline.refine.task import run_task_refine
+
+    if env is not None:
+        msg = f"--task {task} and --env {env}: give one of them"
+        raise PipelineError(msg)
+    if recordings or operator != "sim":
+        msg = "--task: the task's operator records the demonstrations (no --add / --operator human)"
+        raise PipelineError(msg)
+    with ProgressDisplay(log_messages=True) as progress:
+        result, paths = run_task_refine(
+            dataset, task, out, config, hub=hub, repo=repo, activation=activation, trials=trials,
+            workers=workers, tag_prefix=tag_prefix, progress=progress, overwrite=overwrite,
+        )  # fmt: skip
+    where = f" --task {task}" if task is not None else ""
+    _print(result, paths, config, f"dockrl refine {dataset}{where} --out {out}")

@@ -19,7 +19,8 @@ Strategies:
   prefix is the policy's, not the operator's). An env that does not replay
   deterministically is one :class:`~dockrl.errors.TaskFileError` line that
   says ``--arms random`` still works.
-- ``failed-starts`` draws new seeds uniformly too (seeds have no neighbourhood).
+- ``failed-starts`` draws seeds near the failed episodes' seeds, which means nothing
+  for an env (reset seeds have no neighbourhood); use ``takeover`` or ``random``.
 
 Recordings go through the real stages: MCAP files written by the teleop
 recorder, ingested with the base dataset's topic map, discretized with its

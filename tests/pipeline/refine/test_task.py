@@ -4,7 +4,9 @@ teleop -> ingest -> discretize -> train -> evaluate -> refine, take-over and ran
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -126,3 +128,31 @@ def test_takeover_on_a_nondeterministic_env_is_one_error(tmp_path: Path) -> None
     result, _ = run_task_refine(base, tmp_path / "task.toml", tmp_path / "out2", cfg,
                                 hub=tmp_path / "hub", trials=30, activation="single")  # fmt: skip
     assert result.arm_rows("random")[-1]["demos_added"] == 1
+
+
+def _cli(base: Path, tmp_path: Path, capsys: Any, *extra: str) -> str:
+    """``dockrl refine`` through the console entry point: its one stderr line (exit 1)."""
+    from dockrl.cli import main
+
+    args = ["refine", str(base), "--out", str(tmp_path / "cli-out"), "--hub",
+            str(tmp_path / "hub"), "--iterations", "1", "--eval-episodes", "3",
+            "--demos-per-iteration", "1", "--activation", "single", "--trials", "30",
+            "--run-budget", *extra]  # fmt: skip
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 1
+    lines = str(capsys.readouterr().err).splitlines()  # progress lines, then the error
+    errors = [ln for ln in lines if ln.startswith("dockrl: error: ")]
+    assert len(errors) == 1 and lines[-1] == errors[0]
+    return errors[0]
+
+
+def test_cli_refine_task_errors_are_one_line(tmp_path: Path, capsys: Any) -> None:
+    shaky = TASK.replace('id = "MountainCar-v0"', 'entry_point = "shaky.py:Shaky"')
+    task, base = _base(tmp_path, shaky)
+    err = _cli(base, tmp_path, capsys, "--task", str(task), "--arms", "takeover")
+    assert re.search(r"task.toml: env .* not deterministic under replay.*--arms random", err)
+    err = _cli(base, tmp_path, capsys, "--task", str(task), "--env", "dock-forward")
+    assert "--env dock-forward: give one of them" in err
+    err = _cli(base, tmp_path, capsys, "--task", str(task), "--operator", "human")
+    assert "no --add / --operator human" in err
