@@ -296,6 +296,8 @@ def _ingest(
 
     tm = out.parent / f"bench-map{passthrough}.toml"
     text = TOPIC_MAP + (f"passthrough = {passthrough}\n" if passthrough else "")
+    if passthrough == "none":  # the same ingest without the camera: what the video adds
+        text = TOPIC_MAP[: TOPIC_MAP.index("[cameras.head]")]
     tm.write_text(text)
     res = ingest([mcap], tm, out, workers=workers, video_codec=codec, overwrite=True)
     files = res.report["files"][0]
@@ -390,23 +392,32 @@ def main_passthrough(args: argparse.Namespace) -> None:
               f"(keyframe every {VIDEO_GOP}; {rec.stat().st_size / 1e6:.1f} MB)")  # fmt: skip
         best: dict[str, dict[str, Any]] = {}
         for _ in range(args.repeat):  # alternated, best of --repeat each
-            for mode in ("true", "false"):
+            for mode in ("true", "false", "none"):
                 run = run_child("ingest", str(rec), args.codec, "1", str(d / f"ds-{mode}"), mode)
                 if mode not in best or run["seconds"] < best[mode]["seconds"]:
                     best[mode] = run
-    kept, redone = best["true"], best["false"]
+    kept, redone, bare = best["true"], best["false"], best["none"]
     speedup = redone["seconds"] / kept["seconds"]
+    # the camera's own cost: the run minus the same ingest without the camera
+    cam_kept = max(kept["seconds"] - bare["seconds"], 1e-3)
+    cam_speedup = (redone["seconds"] - bare["seconds"]) / cam_kept
     for mode, run in (("passthrough", kept), (f"re-encode ({args.codec})", redone)):
         rate = run["frames"] / run["seconds"]
         print(f"{mode:24s} {run['seconds']:7.2f} s  {rate:8.1f} frames/s  CPU {run['cpu_s']:.2f}"
               f" s  peak RSS {run['rss_mb']:.0f} MB  {run['video']}")  # fmt: skip
-    print(f"passthrough_speedup = {speedup:.1f}  (goal >= 20; best of {args.repeat}, load average "
-          f"{load_start:.1f} -> {os.getloadavg()[0]:.1f})")  # fmt: skip
+    print(f"{'without the camera':24s} {bare['seconds']:7.2f} s  (state and action only: the"
+          " reading and writing both runs pay)")  # fmt: skip
+    print(f"passthrough_speedup = {speedup:.1f}  (whole ingest; goal >= 20; best of {args.repeat},"
+          f" load average {load_start:.1f} -> {os.getloadavg()[0]:.1f})")  # fmt: skip
+    cam_redone = redone["seconds"] - bare["seconds"]
+    print(f"camera_speedup = {cam_speedup:.1f}  (the camera's own cost: each run minus the one"
+          f" without the camera, {cam_redone:.2f} s vs {cam_kept:.2f} s)")  # fmt: skip
     print(json.dumps({
         "frames": n, "codec": args.codec, "repeat": args.repeat, "gop": VIDEO_GOP,
         "passthrough_s": round(kept["seconds"], 3), "reencode_s": round(redone["seconds"], 3),
         "passthrough_cpu_s": round(kept["cpu_s"], 2), "reencode_cpu_s": round(redone["cpu_s"], 2),
-        "passthrough_speedup": round(speedup, 2),
+        "passthrough_speedup": round(speedup, 2), "no_camera_s": round(bare["seconds"], 3),
+        "camera_speedup": round(cam_speedup, 2),
         "load_avg_1m": [round(load_start, 2), round(os.getloadavg()[0], 2)],
     }))  # fmt: skip
 
