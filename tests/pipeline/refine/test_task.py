@@ -156,3 +156,38 @@ def test_cli_refine_task_errors_are_one_line(tmp_path: Path, capsys: Any) -> Non
     assert "--env dock-forward: give one of them" in err
     err = _cli(base, tmp_path, capsys, "--task", str(task), "--operator", "human")
     assert "no --add / --operator human" in err
+
+
+def test_takeover_replays_the_prefix_and_records_the_continuation(tmp_path: Path) -> None:
+    import numpy as np
+
+    from dockrl.evaluation.tasks.gym_task import TaskEnv
+    from dockrl.evaluation.tasks.registry import resolve_task
+    from dockrl.pipeline.refine.loop import Request
+    from dockrl.pipeline.refine.task import TaskStages
+    from dockrl.pipeline.stages.teleop_task import operator_of
+
+    task, base = _base(tmp_path)
+    ts = TaskStages(resolve_task(task), activation="gaussian", trials=30, operator_noise=0.0)
+    policy = ts.train(base, tmp_path / "policy", 0)
+    ev = ts.evaluate(policy, 3, 5, None)
+    i, path = next((i, p) for i, p in ev.paths.items() if p.steps > 60)
+    t, seed = 50, int(ev.poses[i][0])
+    prov = {
+        "strategy": "takeover",
+        "step": t,
+        "prefix_actions": list(path.actions[:t]),
+        "prefix_states": path.perceived[: t + 1].tolist(),
+    }
+    req = Request((float(seed), float(t)), (float(seed),), prov)
+    env = TaskEnv(ts.definition)
+    ep = ts._demonstrate(env, operator_of(ts.definition), req, np.random.default_rng(0), "r")
+    env.close()
+    # the continuation starts at the evaluation's state of step t, within the time limit left
+    assert ep.states[0] == pytest.approx(path.perceived[t].tolist())
+    assert 1 <= len(ep.actions) <= 200 - t
+    bad = {**prov, "prefix_states": (path.perceived[: t + 1] + 0.01).tolist()}
+    env = TaskEnv(ts.definition)
+    with pytest.raises(TaskFileError, match=r"after reset\(seed=\d+\) and 0 recorded actions"):
+        ts._demonstrate(env, None, Request(req.pose, req.start, bad), None, "r")
+    env.close()
