@@ -226,7 +226,7 @@ def command(
               workers, tag_prefix, overwrite, env)  # fmt: skip
         return
     if env is None:
-        msg = "--env: needed (or --task FILE, or --runs RUNS --topic-map MAP for robot runs)"
+        msg = "--env: needed (or --runs RUNS --topic-map MAP for robot runs, or --task FILE)"
         raise PipelineError(msg)
     with ProgressDisplay(log_messages=True) as progress:
         result, paths = run_refine(
