@@ -58,7 +58,7 @@ from dockrl.pipeline.refine.loop import (
 )
 from dockrl.pipeline.refine.outdir import STATE_FILE
 from dockrl.pipeline.refine.report import write_refine_report
-from dockrl.progress import Progress
+from dockrl.progress import Progress, say
 from dockrl.training.hyperparameters import TRIALS
 
 FloatArray = NDArray[np.float64]
@@ -226,34 +226,41 @@ def _write_episode(path: Path, d: Any, ep: Any, meta: dict[str, Any]) -> None:
     _write(path, d, ep, meta)
 
 
-def dataset_task(dataset: str | Path, hub: Any) -> Task | None:
-    """The task recorded in the dataset's sidecar (None: none recorded)."""
+def _recorded(dataset: str | Path, hub: Any) -> Any:
     from dockrl.datasets.hub.store import resolve_dataset
     from dockrl.datasets.lerobot.reader import DatasetReader
+
+    return DatasetReader(resolve_dataset(str(dataset), hub=hub)).sidecar.task
+
+
+def dataset_task(dataset: str | Path, hub: Any) -> Task | None:
+    """The task recorded in the dataset's sidecar (None: none recorded)."""
     from dockrl.evaluation.tasks.registry import recorded_task
 
-    local = resolve_dataset(str(dataset), hub=hub)
-    record = DatasetReader(local).sidecar.task
+    record = _recorded(dataset, hub)
     return None if record is None else recorded_task(record, f"{dataset}: meta/dockrl.json")
 
 
-def _task_of(dataset: str | Path, task: str | Path | Task | None, hub: Any) -> Task:
-    from dockrl.evaluation.tasks.registry import resolve_task
+def task_of(
+    dataset: str | Path, task: str | Path | Task | None, hub: Any
+) -> tuple[Task, str | None]:
+    """The task to refine on (``task``, else the dataset's) and a warning naming both
+    when a given task is not the one recorded in the dataset (None: they agree)."""
+    from dockrl.evaluation.tasks.registry import resolve_task, task_mismatch
 
-    if isinstance(task, Task):
-        found = task
-    elif task is not None:
-        found = resolve_task(task, field="task")
-    else:
-        recorded = dataset_task(dataset, hub)
-        if recorded is None:
+    warning = None
+    if task is None:
+        found = dataset_task(dataset, hub)
+        if found is None:
             msg = f"{dataset}: meta/dockrl.json: task: none recorded; give --task FILE|ID"
             raise PipelineError(msg)
-        found = recorded
+    else:
+        found = task if isinstance(task, Task) else resolve_task(task, field="task")
+        warning = task_mismatch(found, _recorded(dataset, hub), f"{dataset}: meta/dockrl.json")
     if found.definition is None:
         msg = f"task: {found.id!r} is a built-in docking task; use --env {found.id}"
         raise PipelineError(msg)
-    return found
+    return found, warning
 
 
 def run_task_refine(
@@ -275,6 +282,9 @@ def run_task_refine(
 ) -> tuple[RefineResult, ReportPaths]:
     """Run the loop on a task file's task (default: the dataset's recorded one); write the report.
 
+    A given ``task`` that is not the dataset's recorded one is a warning (on
+    ``progress``) naming both, and the run goes on with the given one.
+
     The simulated operator records every request (``operator="human"`` and
     ``--add`` are the docking and robot loops' only, for now). An ``out_dir``
     holding the same run continues it (:meth:`Refiner.run`).
@@ -283,7 +293,9 @@ def run_task_refine(
     from dockrl.pipeline.refine.sim import _check_out, default_repo
 
     hub_obj = hub if isinstance(hub, Hub) else Hub(hub)
-    found = _task_of(dataset, task, hub_obj)
+    found, warning = task_of(dataset, task, hub_obj)
+    if warning is not None:
+        say(progress, "refine", f"warning: {warning}")
     out = Path(out_dir)
     _check_out(out, overwrite, Path(str(dataset)).expanduser(), hub_obj.root)
     store = HubStore(hub_obj, repo or default_repo(dataset), tag_prefix=tag_prefix)

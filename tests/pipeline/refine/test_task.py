@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 
 from dockrl.datasets.lerobot.reader import DatasetReader
-from dockrl.errors import TaskFileError
+from dockrl.errors import PipelineError, TaskFileError
 from dockrl.pipeline.refine.loop import RefineConfig
 from dockrl.pipeline.refine.task import run_task_refine
 from dockrl.pipeline.stages.discretize import discretize_dataset
@@ -191,3 +191,21 @@ def test_takeover_replays_the_prefix_and_records_the_continuation(tmp_path: Path
     with pytest.raises(TaskFileError, match=r"after reset\(seed=\d+\) and 0 recorded actions"):
         ts._demonstrate(env, None, Request(req.pose, req.start, bad), None, "r")
     env.close()
+
+
+def test_task_of_warns_when_the_given_task_is_not_the_recorded_one(tmp_path: Path) -> None:
+    from dockrl.pipeline.refine.task import task_of
+
+    task, base = _base(tmp_path)
+    found, warning = task_of(base, None, tmp_path / "hub")
+    assert found.definition is not None and found.definition.name == "tiny-car"
+    assert task_of(base, task, tmp_path / "hub")[1] is None
+    other = tmp_path / "other.toml"
+    other.write_text(TASK.replace("max_episode_steps = 200", "max_episode_steps = 150"))
+    found, warning = task_of(base, other, tmp_path / "hub")
+    assert found.definition is not None and found.definition.max_episode_steps == 150
+    assert warning is not None and re.search(
+        r"differs from the task 'tiny-car'.*meta/dockrl.json", warning
+    )
+    with pytest.raises(PipelineError, match=r"'dock-forward' is a built-in docking task"):
+        task_of(base, "dock-forward", tmp_path / "hub")
