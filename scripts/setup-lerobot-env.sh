@@ -60,6 +60,8 @@ $pip install -q "diffusers>=0.27.2,<0.36" "huggingface-hub[cli,hf-transfer]>=0.3
   "opencv-python-headless>=4.9,<4.13" "jsonlines>=4,<5" "packaging>=24.2,<26" \
   "pynput>=1.7.7,<1.9" "pyserial>=3.5,<4" "wandb>=0.24,<0.25" "gymnasium>=1.1.1,<2" \
   "rerun-sdk>=0.24,<0.27" "deepdiff>=7.0.1,<9" "imageio[ffmpeg]>=2.34,<3" "termcolor>=2.4,<4"
+# bench/ingest.py's end-to-end peer reads the MCAP the way a user would (pure Python).
+$pip install -q "mcap>=1.2" "mcap-ros2-support>=0.5"
 if ! check_env; then
   echo "lerobot env: $venv was built but LeRobotDataset does not import" >&2
   exit 1
