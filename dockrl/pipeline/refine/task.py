@@ -58,6 +58,7 @@ from dockrl.pipeline.refine.loop import (
 )
 from dockrl.pipeline.refine.outdir import STATE_FILE
 from dockrl.pipeline.refine.report import write_refine_report
+from dockrl.pipeline.stages.teleop_task import drive
 from dockrl.progress import Progress, say
 from dockrl.training.hyperparameters import TRIALS
 
@@ -192,32 +193,7 @@ class TaskStages:
             except TaskFileError as err:
                 msg = f"{err} (take-over needs a deterministic env; --arms random still works)"
                 raise TaskFileError(msg) from err
-        return _continue(env, operator, obs, info, rng, self.operator_noise, self.max_steps, where)
-
-
-def _continue(
-    env: Any, operator: Any, obs: Any, info: Any, rng: Any, noise: float, max_steps: int, where: str
-) -> Any:
-    """The operator drives ``env`` from ``obs`` until the episode ends (the recorded part)."""
-    from dockrl.pipeline.stages.teleop_task import _Episode, _label
-
-    d = env.definition
-    names = list(d.action_names)
-    ep = _Episode()
-    for t in range(max_steps):
-        label = _label(operator, d, obs, info, f"{where}, step {t}")
-        if len(names) > 1 and rng.random() < noise:
-            label = str(rng.choice([n for n in names if n != label]))
-            ep.suboptimal += 1
-        ep.states.append(env.to_state(obs).tolist())
-        ep.actions.append(label)
-        obs, _r, terminated, truncated, info = env.step(names.index(label))
-        if terminated or truncated:
-            ep.outcome = str(info.get("outcome", "aborted"))
-            ep.abort_reason = info.get("abort_reason")
-            return ep
-    ep.abort_reason = "max_steps"
-    return ep
+        return drive(env, operator, obs, info, rng, self.operator_noise, self.max_steps, where)
 
 
 def _write_episode(path: Path, d: Any, ep: Any, meta: dict[str, Any]) -> None:

@@ -128,14 +128,29 @@ def operate(
     where: str,
 ) -> _Episode:
     """Run one tele-operated episode from ``env.reset(seed=seed)``."""
-    d = env.definition
+    obs, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
+    return drive(env, operator, obs, info, rng, suboptimal_prob, max_steps, where)
+
+
+def drive(
+    env: TaskEnv,
+    operator: Any,
+    obs: Any,
+    info: Any,
+    rng: np.random.Generator,
+    noise: float,
+    max_steps: int,
+    where: str,
+) -> _Episode:
+    """The operator drives ``env`` from ``obs`` until the episode ends (or ``max_steps``);
+    with probability ``noise`` a step takes another label (counted as suboptimal)."""
+    d = env.definition
     names = list(d.action_names)
     ep = _Episode()
-    obs, info = env.reset(seed=seed)
     for t in range(max_steps):
         label = _label(operator, d, obs, info, f"{where}, step {t}")
-        if len(names) > 1 and rng.random() < suboptimal_prob:
+        if len(names) > 1 and rng.random() < noise:
             label = str(rng.choice([n for n in names if n != label]))
             ep.suboptimal += 1
         ep.states.append(env.to_state(obs).tolist())
