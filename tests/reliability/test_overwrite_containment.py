@@ -211,3 +211,24 @@ def test_run_refuses_a_stage_whose_directory_holds_its_input(tmp_path: Path) -> 
         assert (keep / "data.txt").read_text() == "precious"
     finally:
         R.STAGE_KINDS.pop("fake-contain", None)
+
+
+def test_teleop_on_a_task_file_never_deletes_recordings_around_the_cwd_or_home(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """teleop-sim --task --overwrite deletes the MCAP files of its output: the same rule as
+    the docking teleop (one shared prepare_output), checked before any deletion."""
+    from dockrl.evaluation.tasks.registry import resolve_task
+    from dockrl.pipeline.stages.teleop_task import record_task_demonstrations
+
+    task = resolve_task(str(Path(__file__).resolve().parents[2] / "examples/mountaincar/task.toml"))
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / "run.mcap").write_bytes(b"keep")
+    monkeypatch.setenv("HOME", str(home))
+    with pytest.raises(OutputOverlapError, match="home directory"):
+        record_task_demonstrations(task, 1, home, overwrite=True)
+    monkeypatch.chdir(home)
+    with pytest.raises(OutputOverlapError, match="current directory"):
+        record_task_demonstrations(task, 1, tmp_path, overwrite=True)
+    assert (home / "run.mcap").read_bytes() == b"keep"

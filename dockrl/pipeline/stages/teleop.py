@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.errors import EvaluationError, OutputExistsError, PipelineError
+from dockrl.errors import EvaluationError, PipelineError
 from dockrl.evaluation.envs.docking.recorder import EpisodeRecorder, Topics
 from dockrl.evaluation.envs.docking.robot import ACTIONS, NOMINAL, Pose
 from dockrl.evaluation.envs.docking.teleop import (
@@ -38,12 +38,12 @@ from dockrl.evaluation.envs.docking.teleop import (
     teleoperate,
 )
 from dockrl.evaluation.tasks.registry import PERCEPTIONS, Task, get_task, resolve_task
-from dockrl.io.outputs import refuse_overlap
 from dockrl.pipeline.stages.teleop_common import (
     REPORT,
     STEP_PERIOD_S,
     TeleopReport,
     attempt_seed,
+    prepare_output,
 )
 from dockrl.progress import Progress, Tally
 
@@ -235,22 +235,7 @@ def record_demonstrations(
         msg = f"teleop-sim: suboptimal_prob: {err}"
         raise PipelineError(msg) from err
     out = Path(out_dir)
-    if overwrite:  # deletes the MCAP files there: never in /, home or around the cwd
-        refuse_overlap(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        stale = sorted(out.glob("*.mcap"))
-        if stale and not overwrite:
-            msg = (
-                f"{out}: already holds {len(stale)} MCAP files (e.g. {stale[0].name}); "
-                "pass overwrite=True / --overwrite to replace them"
-            )
-            raise OutputExistsError(msg)
-        for old in stale:
-            old.unlink()
-    except OSError as err:
-        msg = f"{out}: cannot prepare output directory: {err.strerror}"
-        raise PipelineError(msg) from err
+    prepare_output(out, overwrite)
     if end_on not in END_MODES:
         msg = f"teleop-sim: end_on: expected one of {', '.join(END_MODES)}, got {end_on!r}"
         raise PipelineError(msg)

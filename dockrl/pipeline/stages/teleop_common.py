@@ -13,7 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from dockrl.errors import OutputExistsError, PipelineError
 from dockrl.evaluation.rollouts import child_sequence
+from dockrl.io.outputs import refuse_overlap
 
 #: Simulated time between two action commands (s); the dataset's fps is its inverse.
 STEP_PERIOD_S = 0.5
@@ -77,3 +79,24 @@ def attempt_seed(root: np.random.SeedSequence, i: int) -> int:
     True
     """
     return int(child_sequence(root, i).generate_state(1)[0])
+
+
+def prepare_output(out: Path, overwrite: bool) -> None:
+    """Make the recordings directory; its MCAP files are refused, or with ``overwrite``
+    deleted (never in /, home or around the cwd: :func:`refuse_overlap`)."""
+    if overwrite:
+        refuse_overlap(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        stale = sorted(out.glob("*.mcap"))
+        if stale and not overwrite:
+            msg = (
+                f"{out}: already holds {len(stale)} MCAP files (e.g. {stale[0].name}); "
+                "pass overwrite=True / --overwrite to replace them"
+            )
+            raise OutputExistsError(msg)
+        for old in stale:
+            old.unlink()
+    except OSError as err:
+        msg = f"{out}: cannot prepare output directory: {err.strerror}"
+        raise PipelineError(msg) from err

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.errors import OutputExistsError, PipelineError, TaskFileError
+from dockrl.errors import PipelineError, TaskFileError
 from dockrl.evaluation.envs.docking.recorder import EpisodeRecorder, Topics
 from dockrl.evaluation.tasks.gym_task import TaskEnv, load_object
 from dockrl.evaluation.tasks.registry import Task, task_record_of
@@ -39,6 +39,7 @@ from dockrl.pipeline.stages.teleop_common import (
     STEP_PERIOD_S,
     TeleopReport,
     attempt_seed,
+    prepare_output,
 )
 from dockrl.progress import Progress, Tally
 
@@ -178,23 +179,6 @@ def _write(path: Path, d: TaskDefinition, ep: _Episode, meta: dict[str, Any]) ->
         rec.add_metadata("dockrl.teleop", meta)
 
 
-def _prepare(out: Path, overwrite: bool) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        stale = sorted(out.glob("*.mcap"))
-        if stale and not overwrite:
-            msg = (
-                f"{out}: already holds {len(stale)} MCAP files (e.g. {stale[0].name}); "
-                "pass overwrite=True / --overwrite to replace them"
-            )
-            raise OutputExistsError(msg)
-        for old in stale:
-            old.unlink()
-    except OSError as err:
-        msg = f"{out}: cannot prepare output directory: {err.strerror}"
-        raise PipelineError(msg) from err
-
-
 def _checked(task: Task, n_episodes: int, suboptimal_prob: float) -> TaskDefinition:
     """The task's definition, after the arguments' checks."""
     d = task.definition
@@ -301,7 +285,7 @@ def _finish(
     """Write the recordings, topic map, task copy and report (after every episode ran)."""
     from dockrl.pipeline.stages.evaluate import write_summary
 
-    _prepare(out, overwrite)
+    prepare_output(out, overwrite)
     for path, ep, meta in pending:
         _write(path, d, ep, meta)
     try:
