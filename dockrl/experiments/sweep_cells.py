@@ -6,9 +6,14 @@ Kinds (:data:`CELL_KINDS`; ``[sweep] experiment = ...``):
   simulated tele-operated demonstrations (MCAP -> ingest -> discretize),
   supervised SARSA (``activation``, ``sigma`` in cells, ``trials``), then
   ``episodes`` test starts with the perception noise scaled by
-  ``perception_noise`` (1 = the simulator's default, 0 = none). Metrics:
-  success / false positive / aborted rates, mean steps on success (None
-  without a success).
+  ``perception_noise`` (1 = the simulator's default, 0 = none), through the
+  ``test_perception`` mode (``analytic``, or ``rendered``: the camera + ArUco;
+  the demonstrations are always recorded with the analytic perception, so a
+  rendered cell tests the same policy as its analytic twin). The station's
+  marker geometry ``marker_size`` / ``marker_spacing`` / ``marker_offset_y``
+  (m; the docking envs' parameters, defaults the simulator's station) holds for
+  the demonstrations and the tests. Metrics: success / false positive /
+  aborted rates, mean steps on success (None without a success).
 - ``task``: the same protocol on a task file (docs/tasks.md): ``task`` (the
   file), ``spec`` (a spec TOML or preset), ``demos`` from the file's operator,
   ``activation`` / ``sigma`` / ``gamma`` / ``trials``, ``episodes`` in envs
@@ -35,7 +40,8 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.errors import ConfigError
+from dockrl.errors import ConfigError, EvaluationError
+from dockrl.evaluation.envs.docking.scenario import DEFAULT_GEOMETRY, GEOMETRY_KEYS, StationGeometry
 
 
 @dataclass(frozen=True)
@@ -56,7 +62,23 @@ DOCKING_DEFAULTS: dict[str, Any] = {
     "episodes": 200,
     "perception_noise": 1.0,
     "operator_noise": 0.1,
+    "test_perception": "analytic",
+    "marker_size": DEFAULT_GEOMETRY.marker_size,
+    "marker_spacing": DEFAULT_GEOMETRY.marker_spacing,
+    "marker_offset_y": DEFAULT_GEOMETRY.marker_offset_y,
 }
+
+
+def _geometry(p: dict[str, Any]) -> dict[str, float]:
+    """The cell's marker geometry kwargs, empty at the default station (so a default
+    cell runs exactly as before the geometry was a parameter)."""
+    values = {k: p[k] for k in GEOMETRY_KEYS}
+    try:
+        geometry = StationGeometry(**values)
+    except EvaluationError as err:
+        msg = f"sweep: docking: {err}"
+        raise ConfigError(msg) from err
+    return {} if geometry.is_default else {k: float(v) for k, v in values.items()}
 
 
 def _merge(kind: str, defaults: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
@@ -87,6 +109,11 @@ def docking_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
     from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
 
     env = str(p["env"])
+    geometry = _geometry(p)
+    test_perception = str(p["test_perception"])
+    if test_perception not in ("analytic", "rendered"):
+        msg = f"sweep: docking: test_perception: expected analytic or rendered, got {test_perception!r}"
+        raise ConfigError(msg)
     teleop_seed, train_seed, test_seed = (
         int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(3)
     )
@@ -94,7 +121,7 @@ def docking_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
         root = Path(tmp)
         rep = record_demonstrations(
             env, int(p["demos"]), root / "mcap", seed=teleop_seed, until_kept=True,
-            suboptimal_prob=float(p["operator_noise"]),
+            suboptimal_prob=float(p["operator_noise"]), geometry=geometry or None,
         )  # fmt: skip
         ingest(rep.files, rep.topic_map, root / "raw", workers=0)
         discretize_dataset(root / "raw", root / "discrete", env, coverage=False)
@@ -106,7 +133,7 @@ def docking_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
         )
         policy = fit_policy(load_training_data(root / "discrete"), cfg)
     noise = float(p["perception_noise"])
-    env_kwargs: dict[str, Any] = {"perception": "analytic"}
+    env_kwargs: dict[str, Any] = {"perception": test_perception, **geometry}
     if noise != 1.0:
         env_kwargs["perception_noise"] = _scaled_noise(noise) if noise > 0 else False
     res = evaluate_policy(

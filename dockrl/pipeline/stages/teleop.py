@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +29,7 @@ import numpy as np
 from dockrl.errors import EvaluationError, PipelineError
 from dockrl.evaluation.envs.docking.recorder import EpisodeRecorder, Topics
 from dockrl.evaluation.envs.docking.robot import ACTIONS, NOMINAL, Pose
+from dockrl.evaluation.envs.docking.scenario import GEOMETRY_KEYS
 from dockrl.evaluation.envs.docking.teleop import (
     END_MODES,
     ExpertOperator,
@@ -112,13 +113,29 @@ def load_starts(path: str | Path) -> list[Pose]:
     return poses
 
 
-def _make_env(env: str, perception: str, end_on: str) -> Any:
+def _make_env(
+    env: str, perception: str, end_on: str, geometry: Mapping[str, float] | None = None
+) -> Any:
     from gymnasium.envs.registration import load_env_creator
 
     entry = _task(env).entry_point
     cls = load_env_creator(entry) if isinstance(entry, str) else entry
     goal = never_goal if end_on == "operator" else None
-    return cls(perception=perception, goal_test=goal, record_images=perception == "rendered")
+    extra = dict(geometry or {})
+    unknown = sorted(set(extra) - set(GEOMETRY_KEYS))
+    if unknown:
+        msg = f"teleop-sim: geometry: {unknown[0]}: unknown key (known: {', '.join(GEOMETRY_KEYS)})"
+        raise PipelineError(msg)
+    try:
+        return cls(
+            perception=perception,
+            goal_test=goal,
+            record_images=perception == "rendered",
+            **extra,
+        )
+    except EvaluationError as err:
+        msg = f"teleop-sim: geometry: {err}"
+        raise PipelineError(msg) from err
 
 
 def _write_episode(path: Path, task: Task, ep: TeleopEpisode, meta: dict[str, Any]) -> None:
@@ -167,6 +184,7 @@ def record_demonstrations(
     progress: Progress | None = None,
     tries_per_start: int = 3,
     start_metadata: Sequence[dict[str, Any]] | None = None,
+    geometry: Mapping[str, float] | None = None,
 ) -> TeleopReport:
     """Tele-operate ``n_episodes`` episodes of ``env`` and write them to ``out_dir``.
 
@@ -189,6 +207,9 @@ def record_demonstrations(
     ``env`` may be a task file (a path, or a registered task-file task): its
     operator then drives its env (:mod:`dockrl.pipeline.stages.teleop_task`;
     ``starts``, ``perception`` and ``end_on`` are the docking tasks' only).
+    ``geometry`` (docking tasks): the station's marker geometry, the docking
+    envs' ``marker_size`` / ``marker_spacing`` / ``marker_offset_y`` (m); given,
+    it is recorded in every episode's metadata.
     """
     generic = _task_file_task(env)
     if generic is not None:
@@ -239,7 +260,7 @@ def record_demonstrations(
     if end_on not in END_MODES:
         msg = f"teleop-sim: end_on: expected one of {', '.join(END_MODES)}, got {end_on!r}"
         raise PipelineError(msg)
-    sim = _make_env(env, perception, end_on)
+    sim = _make_env(env, perception, end_on, geometry)
     operator = ExpertOperator(sim.scenario, noise=noise, hfov=sim.camera.hfov)
     report = TeleopReport(env=env, output=out, attempts=n_episodes)
     outcomes: Counter[str] = Counter()
@@ -287,6 +308,8 @@ def record_demonstrations(
                 meta.update(
                     env=env, perception=perception, suboptimal_prob=suboptimal_prob, end_on=end_on
                 )
+                if geometry:
+                    meta["geometry"] = {k: float(v) for k, v in geometry.items()}
                 if start_metadata is not None and starts is not None:
                     meta.update(start_metadata[slot % len(starts)])
                 _write_episode(path, task, ep, meta)

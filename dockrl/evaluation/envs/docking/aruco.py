@@ -21,7 +21,7 @@ from dockrl.evaluation.envs.docking.perception import (
     view_angle_deg,
 )
 from dockrl.evaluation.envs.docking.robot import Pose
-from dockrl.evaluation.envs.docking.scenario import MARKERS
+from dockrl.evaluation.envs.docking.scenario import MARKERS, Marker
 from dockrl.evaluation.envs.docking.world import DockWorld
 
 
@@ -74,7 +74,9 @@ class RenderedPerception:
     (all behind the camera or their quads entirely outside it) nothing could
     be detected and no frame is rendered; a repeated ``(pose, pan)`` (the
     backward head tracker holding still) reuses the last frame's detections.
-    ``frames`` / ``skipped`` count both.
+    ``frames`` / ``skipped`` count both. ``markers``: the station's (its
+    :class:`~dockrl.evaluation.envs.docking.scenario.StationGeometry`), drawn in
+    the world and used for the view-angle limit.
     """
 
     def __init__(
@@ -82,16 +84,17 @@ class RenderedPerception:
         camera: CameraModel,
         scene: str = "plate",
         max_view_deg: float = DETECTOR_MAX_VIEW_DEG,
+        markers: tuple[Marker, ...] = MARKERS,
     ) -> None:
         self.camera = camera
         self.max_view_deg = max_view_deg
-        self.world = DockWorld(camera, scene=scene)
+        self.world = DockWorld(camera, markers=markers, scene=scene)
         self.detector = MarkerDetector()
         self.last_image: NDArray[np.uint8] | None = None
         self.frames = 0
         self.skipped = 0
-        self._markers = MARKERS
-        self._corners = np.concatenate([m.corners() for m in MARKERS])  # (4M, 3)
+        self._markers = markers
+        self._corners = np.concatenate([m.corners() for m in markers])  # (4M, 3)
         self._last: tuple[tuple[float, float, float, float], Detections] | None = None
 
     def detect(self, pose: Pose, pan: float, rng: np.random.Generator | None) -> Detections:
@@ -108,7 +111,11 @@ class RenderedPerception:
             self.frames += 1
             self.last_image = self.world.render(pose, pan)
             det = drop_oblique(
-                self.detector.detect(self.last_image), pose, self.camera, self.max_view_deg
+                self.detector.detect(self.last_image),
+                pose,
+                self.camera,
+                self.max_view_deg,
+                self._markers,
             )
         self._last = (key, det)
         return {k: v.copy() for k, v in det.items()}

@@ -61,25 +61,37 @@ from dockrl.evaluation.envs.docking.robot import (
     noisy_displacement,
     wrap_angle,
 )
-from dockrl.evaluation.envs.docking.scenario import BACKWARD, FORWARD, Scenario
+from dockrl.evaluation.envs.docking.scenario import (
+    BACKWARD,
+    DEFAULT_GEOMETRY,
+    FORWARD,
+    Marker,
+    Scenario,
+    StationGeometry,
+)
 from dockrl.io.table import check_keys
 
 ObsArray = NDArray[np.float32]
 
 
-def _make_analytic(camera: CameraModel, model: AnalyticModel | None) -> Perception:
-    return AnalyticPerception(camera, model)
+def _make_analytic(
+    camera: CameraModel, model: AnalyticModel | None, markers: tuple[Marker, ...]
+) -> Perception:
+    return AnalyticPerception(camera, model, markers)
 
 
-def _make_rendered(camera: CameraModel, model: AnalyticModel | None) -> Perception:
+def _make_rendered(
+    camera: CameraModel, model: AnalyticModel | None, markers: tuple[Marker, ...]
+) -> Perception:
     from dockrl.evaluation.envs.docking.aruco import RenderedPerception
 
-    perception: Perception = RenderedPerception(camera)
+    perception: Perception = RenderedPerception(camera, markers=markers)
     return perception
 
 
-#: perception mode -> factory(camera, analytic model)
-PERCEPTION_MODES: dict[str, Callable[[CameraModel, AnalyticModel | None], Perception]] = {
+PerceptionFactory = Callable[[CameraModel, AnalyticModel | None, tuple[Marker, ...]], Perception]
+#: perception mode -> factory(camera, analytic model, the station's markers)
+PERCEPTION_MODES: dict[str, PerceptionFactory] = {
     "analytic": _make_analytic,
     "rendered": _make_rendered,
 }
@@ -124,10 +136,20 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
     ``analytic_model``) also makes the analytic perception exact (pure
     geometry: no fitted renderer size bias); the rendered mode keeps its own
     pixel aliasing.
+
+    ``marker_size``, ``marker_spacing``, ``marker_offset_y`` (m): the station's
+    open marker geometry (:class:`~dockrl.evaluation.envs.docking.scenario.StationGeometry`,
+    validated there: an invalid value is an :class:`EvaluationError` naming it).
+    Every consumer takes the resulting markers: the rendered world and its
+    ArUco view limit, the analytic model, the perceived states (marker sizes),
+    the scenario (``self.scenario.markers``: the start poses about the
+    markers' centre, the expert tele-operator's view). The goal pose, the
+    contacts, the tolerances and the goal test (the preset's goal cell) do not
+    move. The defaults are the simulator's station.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012
-    scenario: ClassVar[Scenario]
+    scenario: Scenario
     state_names: ClassVar[tuple[str, ...]]
     action_names: ClassVar[tuple[str, ...]] = ACTIONS
 
@@ -144,6 +166,9 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         goal_test: GoalTest | None = None,
         render_mode: str | None = None,
         record_images: bool = False,
+        marker_size: float = DEFAULT_GEOMETRY.marker_size,
+        marker_spacing: float = DEFAULT_GEOMETRY.marker_spacing,
+        marker_offset_y: float = DEFAULT_GEOMETRY.marker_offset_y,
     ) -> None:
         if perception not in PERCEPTION_MODES:
             msg = f"perception: unknown mode {perception!r} (known: {sorted(PERCEPTION_MODES)})"
@@ -163,6 +188,10 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         except (TypeError, ValueError) as err:
             msg = f"render_size: expected (width, height), got {render_size!r}"
             raise EvaluationError(msg) from err
+        self.geometry = StationGeometry(marker_size, marker_spacing, marker_offset_y)
+        if not self.geometry.is_default:
+            self.scenario = type(self).scenario.with_geometry(self.geometry)
+        markers = self.scenario.markers
         self.camera = CameraModel(width=width, height=height)
         self.perception_mode = perception
         self.actuation_noise: ActuationNoise = _coerce_noise(noise, ActuationNoise, "noise")
@@ -179,8 +208,8 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
         self._exact = perception_noise is False and analytic_model is None
         if self._exact:
             analytic_model = EXACT_MODEL
-        self._perception = PERCEPTION_MODES[perception](self.camera, analytic_model)
-        self._analytic = AnalyticPerception(self.camera, analytic_model)
+        self._perception = PERCEPTION_MODES[perception](self.camera, analytic_model, markers)
+        self._analytic = AnalyticPerception(self.camera, analytic_model, markers)
         self._world: Any = None
         self.action_space = gym.spaces.Discrete(len(ACTIONS))
         self.box: gym.spaces.Box = self._obs_space()
@@ -329,7 +358,7 @@ class DockEnv(gym.Env[ObsArray, np.int64]):
             if self._world is None:
                 from dockrl.evaluation.envs.docking.world import DockWorld
 
-                self._world = DockWorld(self.camera)
+                self._world = DockWorld(self.camera, markers=self.scenario.markers)
             world = self._world
         image: NDArray[np.uint8] = world.render(self.pose, self.head_pan)
         return image
@@ -371,7 +400,7 @@ class DockForwardEnv(DockEnv):
     def _state(
         self, det: dict[int, NDArray[np.float64]], measured_pan: float
     ) -> tuple[NDArray[Any], bool]:
-        state = forward_state(det, self.camera)
+        state = forward_state(det, self.camera, self.scenario.markers)
         if state is None:
             return np.full(3, math.nan), False
         return state, True
@@ -452,7 +481,7 @@ class DockBackwardEnv(DockEnv):
     def _state(
         self, det: dict[int, NDArray[np.float64]], measured_pan: float
     ) -> tuple[NDArray[Any], bool]:
-        state = backward_state(det, self.camera, measured_pan)
+        state = backward_state(det, self.camera, measured_pan, self.scenario.markers)
         seen = bool(np.isfinite(state[:2]).any())
         if not math.isnan(self.absent_value):
             state[:2] = np.where(np.isnan(state[:2]), self.absent_value, state[:2])

@@ -21,11 +21,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dockrl.errors import EvaluationError
+from dockrl.evaluation.envs.docking.scenario import QUIET_ZONE_FRACTION
 
 #: The ArUco dictionary of the station's markers.
 DICTIONARY = cv2.aruco.DICT_4X4_50
 #: White border around the marker on its quad, as a fraction of the marker side.
-BORDER_FRACTION = 0.25
+BORDER_FRACTION = QUIET_ZONE_FRACTION
 
 
 def dictionary() -> cv2.aruco.Dictionary:

@@ -37,26 +37,28 @@ def _pose_from_depths(
     return [x, y, (yaw + math.pi) % (2.0 * math.pi) - math.pi]
 
 
-def forward_perceived_pose(state: Sequence[float | None]) -> list[float | None]:
-    """The pose the robot perceives from ``(d, phi, alpha)`` (forward docking; head fixed).
+def forward_perceived_pose(
+    state: Sequence[float | None], half_spacing: float = MARKER_HALF_SPACING
+) -> list[float | None]:
+    """The pose the robot perceives from ``(d, phi, alpha)`` (forward docking; head fixed);
+    ``half_spacing`` (m): half the small markers' spacing (the default station's).
 
     >>> [round(v, 3) + 0.0 for v in forward_perceived_pose([40.0, 0.0, 0.0])]
     [0.4, 0.0, -3.142]
     """
     d, phi, alpha = (math.nan if v is None else float(v) for v in state[:3])
-    return _pose_from_depths(d + phi / 2, d - phi / 2, alpha, 0.0, _half_spacing())
+    return _pose_from_depths(d + phi / 2, d - phi / 2, alpha, 0.0, float(half_spacing))
 
 
-def backward_perceived_pose(state: Sequence[float | None]) -> list[float | None]:
+def backward_perceived_pose(
+    state: Sequence[float | None], half_spacing: float = MARKER_HALF_SPACING
+) -> list[float | None]:
     """The pose the robot perceives from ``(size_left, size_right, head_pan)``;
     None where a marker is absent (the head keeps the markers centred: alpha = 0).
+    Relative to the markers' midpoint; ``half_spacing`` as in :func:`forward_perceived_pose`.
 
     >>> [round(v, 2) + 0.0 for v in backward_perceived_pose([30.0, 30.0, math.pi / 2])]
     [0.3, 0.0, 1.57]
     """
     sl, sr, pan = (math.nan if v is None else float(v) for v in state[:3])
-    return _pose_from_depths(sl, sr, 0.0, pan, _half_spacing())
-
-
-def _half_spacing() -> float:
-    return float(MARKER_HALF_SPACING)
+    return _pose_from_depths(sl, sr, 0.0, pan, float(half_spacing))

@@ -1,8 +1,10 @@
 """Docking geometry and outcome tests (pure numpy): station, markers, goals, workspace.
 
 World frame: metres, z up. The station's marker panel is the plane x = 0
-facing +x; the markers' centre line is at y = 0 at camera height. Seen from
-the front, the *left* small marker (ArUco id 1) is at y < 0 and the *right*
+facing +x; the markers' centre line is at camera height, at y = 0 for the
+default station (:class:`StationGeometry` holds the open marker geometry:
+size, spacing, the pair's offset along the panel; the envs take it as
+``marker_size``, ``marker_spacing``, ``marker_offset_y``). Seen from the front, the *left* small marker (ArUco id 1) is at y < 0 and the *right*
 one (id 2) at y > 0; the big marker (id 0) is above them (only the coarse
 approach, which is not simulated, would use it).
 
@@ -24,11 +26,12 @@ False
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from dockrl.errors import EvaluationError
 from dockrl.evaluation.envs.docking.robot import Pose, wrap_angle
 
 
@@ -93,16 +96,89 @@ BIG_MARKER = 0.08
 #: the goal's yaw tolerance.
 MARKER_HALF_SPACING = 0.035
 
-MARKERS: tuple[Marker, ...] = (
-    Marker(0, 0.0, CAMERA_HEIGHT + 0.075, BIG_MARKER),
-    Marker(1, -MARKER_HALF_SPACING, CAMERA_HEIGHT, SMALL_MARKER),
-    Marker(2, MARKER_HALF_SPACING, CAMERA_HEIGHT, SMALL_MARKER),
-)
+#: Height (m) of the big marker's centre above the small pair's (only the coarse
+#: approach, which is not simulated, would use it: not an open parameter).
+BIG_MARKER_RISE = 0.075
+#: White quiet zone around a marker on the panel, as a fraction of its side
+#: (each edge; the detector needs it). ``markers.BORDER_FRACTION`` is this.
+QUIET_ZONE_FRACTION = 0.25
+#: The marker panel (and the station body behind it).
+PANEL = Box2D(-0.10, 0.0, -0.25, 0.25)
+
+
+@dataclass(frozen=True)
+class StationGeometry:
+    """The station's marker geometry that the paper leaves open (m).
+
+    ``marker_size``: the side of each small marker (its black square, without
+    the quiet zone); ``marker_spacing``: the centre-to-centre distance of the
+    two small markers; ``marker_offset_y``: where the pair's midpoint sits
+    along the panel (+y) relative to the goal pose's line y = 0 (forward: the
+    grasp position; backward: the contact pose). The big marker stays
+    ``BIG_MARKER_RISE`` above the pair's midpoint. Validated on construction
+    (:class:`~dockrl.errors.EvaluationError` naming the field): finite sizes
+    > 0, the two markers' quiet zones do not overlap, everything on the panel.
+    The defaults are the simulator's station (docs/simulator.md).
+
+    >>> [round(m.y, 3) for m in StationGeometry(marker_offset_y=0.01).markers()]
+    [0.01, -0.025, 0.045]
+    """
+
+    marker_size: float = SMALL_MARKER
+    marker_spacing: float = 2 * MARKER_HALF_SPACING
+    marker_offset_y: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("marker_size", "marker_spacing", "marker_offset_y"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                msg = f"{name}: expected a number (m), got {value!r}"
+                raise EvaluationError(msg)
+            if not math.isfinite(value):
+                msg = f"{name}: must be finite (m), got {value!r}"
+                raise EvaluationError(msg)
+        if self.marker_size <= 0:
+            msg = f"marker_size: must be > 0 (m), got {self.marker_size!r}"
+            raise EvaluationError(msg)
+        outer = self.marker_size * (1 + 2 * QUIET_ZONE_FRACTION)  # with its quiet zone
+        if self.marker_spacing < outer:
+            msg = (
+                f"marker_spacing: must be >= {outer:.4g} m (the markers' side with their quiet "
+                f"zones: they would overlap), got {self.marker_spacing!r}"
+            )
+            raise EvaluationError(msg)
+        half_panel = 0.5 * (PANEL.y1 - PANEL.y0)
+        reach = abs(self.marker_offset_y) + 0.5 * self.marker_spacing + 0.5 * outer
+        if reach > half_panel:
+            msg = (
+                f"marker_offset_y: the pair must stay on the panel (|y| <= {half_panel} m), "
+                f"its outer edge is at {reach:.4g} m (marker_offset_y={self.marker_offset_y!r}, "
+                f"marker_spacing={self.marker_spacing!r}, marker_size={self.marker_size!r})"
+            )
+            raise EvaluationError(msg)
+
+    @property
+    def is_default(self) -> bool:
+        """The simulator's station (the module constants)."""
+        return self == DEFAULT_GEOMETRY
+
+    def markers(self) -> tuple[Marker, ...]:
+        """The big marker and the two small ones (ids 0, 1 = left, 2 = right)."""
+        half, o = 0.5 * self.marker_spacing, self.marker_offset_y
+        return (
+            Marker(0, o, CAMERA_HEIGHT + BIG_MARKER_RISE, BIG_MARKER),
+            Marker(1, o - half, CAMERA_HEIGHT, self.marker_size),
+            Marker(2, o + half, CAMERA_HEIGHT, self.marker_size),
+        )
+
+
+DEFAULT_GEOMETRY = StationGeometry()
+#: The docking envs' keyword arguments of the geometry (StationGeometry's fields).
+GEOMETRY_KEYS: tuple[str, ...] = ("marker_size", "marker_spacing", "marker_offset_y")
+MARKERS: tuple[Marker, ...] = DEFAULT_GEOMETRY.markers()
 #: Ids of the two small markers used for precise docking: (left, right).
 LEFT_ID, RIGHT_ID = 1, 2
 
-#: The marker panel (and the station body behind it).
-PANEL = Box2D(-0.10, 0.0, -0.25, 0.25)
 #: The charging block behind the robot at the backward contact pose.
 CHARGER = Box2D(0.04, 0.24, -0.30, -0.085)
 
@@ -144,6 +220,21 @@ class Scenario:
     face_offset: float = 0.0
     clearances: tuple[float, ...] | None = None
     markers: tuple[Marker, ...] = field(default=MARKERS)
+
+    @property
+    def marker_centre_y(self) -> float:
+        """y (m) of the small markers' midpoint (0 for the default station)."""
+        ys = [m.y for m in self.markers if m.marker_id in (LEFT_ID, RIGHT_ID)]
+        return 0.5 * (ys[0] + ys[1])
+
+    def with_geometry(self, geometry: StationGeometry) -> Scenario:
+        """This task at a station with ``geometry``'s markers (the goal pose, the
+        contacts and the tolerances stay; the starts are about the markers' centre).
+
+        >>> BACKWARD.with_geometry(DEFAULT_GEOMETRY) == BACKWARD
+        True
+        """
+        return replace(self, markers=geometry.markers())
 
     def pose_error(self, pose: Pose) -> tuple[float, float, float]:
         """(dx, dy, dyaw) of ``pose`` from the goal pose (world axes)."""
@@ -195,6 +286,9 @@ class Scenario:
         direction = float(rng.uniform(*self.start_direction))
         # the robot stands at `dist` from the markers' centre, seen from `direction`
         x, y = dist * math.cos(direction), dist * math.sin(direction)
+        centre = self.marker_centre_y
+        if centre != 0.0:
+            y += centre
         jitter = float(rng.uniform(-self.start_yaw_jitter, self.start_yaw_jitter))
         yaw = self.nominal_yaw_at(direction) + jitter
         return (x, y, wrap_angle(yaw))

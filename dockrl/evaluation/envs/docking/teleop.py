@@ -124,7 +124,8 @@ class ExpertOperator:
         """Both small markers inside the camera's view (the head tracks in backward docking)."""
         pan = 0.0
         if self.scenario.head_tracking:
-            pan = max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, markers_bearing(pose)))
+            bearing = markers_bearing(pose, self.scenario.markers)
+            pan = max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, bearing))
         half = self.hfov / 2.0 - self.view_margin
         for m in self.scenario.markers:
             if m.marker_id not in (LEFT_ID, RIGHT_ID):
