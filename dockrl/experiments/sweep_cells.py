@@ -112,7 +112,10 @@ def docking_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
     geometry = _geometry(p)
     test_perception = str(p["test_perception"])
     if test_perception not in ("analytic", "rendered"):
-        msg = f"sweep: docking: test_perception: expected analytic or rendered, got {test_perception!r}"
+        msg = (
+            "sweep: docking: test_perception: expected analytic or rendered, "
+            f"got {test_perception!r}"
+        )
         raise ConfigError(msg)
     teleop_seed, train_seed, test_seed = (
         int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(3)

@@ -186,6 +186,12 @@ def test_bad_sweep_files_name_the_file_and_key(data, message):
 def test_unknown_cell_parameters_and_files_are_errors_and_the_cli_prints_one_line(tmp_path):
     with pytest.raises(ConfigError, match=r"sweep: docking: sigmaa: unknown parameter"):
         run_cell(Cell("docking", {"sigmaa": 1.0}, 0))
+    with pytest.raises(ConfigError, match=r"^sweep: docking: marker_spacing: must be >= 0.045"):
+        run_cell(Cell("docking", {"marker_spacing": 0.01}, 0))
+    with pytest.raises(ConfigError, match=r"^sweep: docking: marker_size: expected a number"):
+        run_cell(Cell("docking", {"marker_size": "big"}, 0))
+    with pytest.raises(ConfigError, match=r"^sweep: docking: test_perception: expected analytic"):
+        run_cell(Cell("docking", {"test_perception": "lidar"}, 0))
     with pytest.raises(ConfigError, match=r"nope.toml: no such sweep file"):
         load_sweep(tmp_path / "nope.toml")
     with pytest.raises(
@@ -200,3 +206,29 @@ def test_unknown_cell_parameters_and_files_are_errors_and_the_cli_prints_one_lin
     bad.write_text("[sweep\n")
     res = CliRunner().invoke(app, ["sweep", str(bad)])
     assert res.exit_code != 0 and "bad.toml: not valid TOML" in str(res.exception)
+
+
+def test_a_docking_cell_runs_demonstrations_and_tests_at_its_station(monkeypatch):
+    import dockrl.evaluation.rollouts as rollouts
+    import dockrl.pipeline.stages.teleop as teleop
+
+    seen = {}
+    record, evaluate = teleop.record_demonstrations, rollouts.evaluate_policy
+
+    def spy_record(*args, **kwargs):
+        seen["teleop"] = kwargs.get("geometry")
+        return record(*args, **kwargs)
+
+    def spy_evaluate(*args, **kwargs):
+        seen["test"] = dict(kwargs.get("env_kwargs") or {})
+        return evaluate(*args, **kwargs)
+
+    monkeypatch.setattr(teleop, "record_demonstrations", spy_record)
+    monkeypatch.setattr(rollouts, "evaluate_policy", spy_evaluate)
+    params = {"demos": 1, "trials": 2, "episodes": 2, "marker_spacing": 0.09}
+    out = run_cell(Cell("docking", params, 0))
+    want = {"marker_size": 0.03, "marker_spacing": 0.09, "marker_offset_y": 0.0}
+    assert seen == {"teleop": want, "test": {"perception": "analytic", **want}}
+    assert out["episodes"] == 2
+    run_cell(Cell("docking", {"demos": 1, "trials": 2, "episodes": 2}, 0))
+    assert seen == {"teleop": None, "test": {"perception": "analytic"}}  # default: as before

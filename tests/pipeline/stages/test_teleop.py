@@ -189,3 +189,21 @@ def test_report_is_strict_json_when_nothing_is_kept(tmp_path: Path) -> None:
     report = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in the report"))
     assert report["mean_steps_kept"] is None and report["std_steps_kept"] is None
     assert report["outcomes"] == {"aborted:workspace": 3}
+
+
+def test_geometry_drives_the_station_and_is_recorded(tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    geometry = {"marker_spacing": 0.09, "marker_size": 0.035}
+    rep = record_demonstrations("dock-forward", 1, tmp_path / "g", seed=4, geometry=geometry)
+    with rep.files[0].open("rb") as fh:
+        meta = {r.name: r.metadata for r in make_reader(fh).iter_metadata()}
+    assert json.loads(meta["dockrl.teleop"]["geometry"]) == geometry
+    plain = record_demonstrations("dock-forward", 1, tmp_path / "p", seed=4)
+    with plain.files[0].open("rb") as fh:
+        meta = {r.name: r.metadata for r in make_reader(fh).iter_metadata()}
+    assert "geometry" not in meta["dockrl.teleop"]  # the default station records nothing new
+    with pytest.raises(PipelineError, match=r"^teleop-sim: geometry: marker_width: unknown key"):
+        record_demonstrations("dock-forward", 1, tmp_path / "x", geometry={"marker_width": 0.1})
+    with pytest.raises(PipelineError, match=r"^teleop-sim: geometry: marker_size: must be > 0"):
+        record_demonstrations("dock-forward", 1, tmp_path / "y", geometry={"marker_size": 0})

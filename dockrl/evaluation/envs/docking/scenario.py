@@ -4,8 +4,9 @@ World frame: metres, z up. The station's marker panel is the plane x = 0
 facing +x; the markers' centre line is at camera height, at y = 0 for the
 default station (:class:`StationGeometry` holds the open marker geometry:
 size, spacing, the pair's offset along the panel; the envs take it as
-``marker_size``, ``marker_spacing``, ``marker_offset_y``). Seen from the front, the *left* small marker (ArUco id 1) is at y < 0 and the *right*
-one (id 2) at y > 0; the big marker (id 0) is above them (only the coarse
+``marker_size``, ``marker_spacing``, ``marker_offset_y``). Seen from the
+front, the *left* small marker (ArUco id 1) is at y < 0 and the *right* one
+(id 2) at y > 0 of the pair's midpoint; the big marker (id 0) is above them (only the coarse
 approach, which is not simulated, would use it).
 
 * Forward docking (grasping): the robot faces the panel; goal: camera 15 cm
@@ -150,8 +151,10 @@ class StationGeometry:
         half_panel = 0.5 * (PANEL.y1 - PANEL.y0)
         reach = abs(self.marker_offset_y) + 0.5 * self.marker_spacing + 0.5 * outer
         if reach > half_panel:
+            centred_fits = reach - abs(self.marker_offset_y) <= half_panel
+            name = "marker_offset_y" if centred_fits else "marker_spacing"
             msg = (
-                f"marker_offset_y: the pair must stay on the panel (|y| <= {half_panel} m), "
+                f"{name}: the pair must stay on the panel (|y| <= {half_panel} m), "
                 f"its outer edge is at {reach:.4g} m (marker_offset_y={self.marker_offset_y!r}, "
                 f"marker_spacing={self.marker_spacing!r}, marker_size={self.marker_size!r})"
             )

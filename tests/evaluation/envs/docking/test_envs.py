@@ -335,6 +335,10 @@ def test_rendered_episode_sees_what_analytic_sees() -> None:
         ({"render_size": "big"}, "render_size: expected"),
         ({"noise": {"bogus": 1}}, "noise: bogus: unknown key"),
         ({"perception_noise": 3}, "perception_noise: expected PerceptionNoise"),
+        ({"marker_size": -0.03}, r"^marker_size: must be > 0 \(m\), got -0.03"),
+        ({"marker_spacing": 0.02}, r"^marker_spacing: must be >= 0.045 m"),
+        ({"marker_offset_y": 0.5}, r"^marker_offset_y: the pair must stay on the panel"),
+        ({"marker_offset_y": "left"}, r"^marker_offset_y: expected a number \(m\), got 'left'"),
     ],
 )
 def test_bad_config_raises(kwargs: dict[str, object], match: str) -> None:
@@ -420,3 +424,65 @@ def test_perception_noise_false_is_exact_in_analytic_mode() -> None:
     env = DockForwardEnv(noise=False, perception_noise=False, analytic_model=noisy)
     b = [env.reset(seed=s, options={"pose": (0.30, 0.02, math.pi)})[0] for s in range(5)]
     assert len({x.tobytes() for x in b}) == 5
+
+
+# --- the station's marker geometry (env parameters) --------------------------
+def test_marker_spacing_and_size_reach_the_perceived_state() -> None:
+    pose = (0.30, 0.0, math.pi - 0.1)
+    obs = {}
+    for spacing, size in ((0.07, 0.03), (0.10, 0.03), (0.10, 0.02)):
+        env = DockForwardEnv(marker_spacing=spacing, marker_size=size, **EXACT)
+        obs[spacing, size], _ = env.reset(options={"pose": pose})
+    # phi = d_left - d_right = spacing * sin(yaw error) (cm): it scales with the spacing
+    assert abs(obs[0.07, 0.03][1]) == pytest.approx(7.0 * math.sin(0.1), rel=0.02)
+    assert abs(obs[0.10, 0.03][1]) == pytest.approx(10.0 * math.sin(0.1), rel=0.02)
+    # the perceived distance divides by the marker's own size: the same d for 2 and 3 cm
+    assert obs[0.10, 0.02] == pytest.approx(obs[0.10, 0.03], abs=2e-3)  # 3/2 x if not
+
+
+def test_marker_offset_moves_the_pan_but_not_the_goal_cell() -> None:
+    gx = BACKWARD.goal_pose[0]
+    pans = {}
+    for offset in (0.01, 0.03):
+        env = DockBackwardEnv(marker_offset_y=offset, **EXACT)
+        obs, info = env.reset(options={"pose": BACKWARD.goal_pose})
+        # the head centres the pair, which sits `offset` along the panel from the contacts
+        assert obs[2] == pytest.approx(math.pi / 2 - math.atan2(offset, gx), abs=1e-4)
+        pans[offset] = info["perceived_goal"]
+    # the goal test is the preset's cell (pan 83.3-96.7 deg): 1 cm stays in it, 3 cm not
+    assert pans == {0.01: True, 0.03: False}
+    # random starts are about the markers' centre
+    env = DockBackwardEnv(marker_offset_y=0.03)
+    ref = DockBackwardEnv()
+    _, info = env.reset(seed=5)
+    _, info_ref = ref.reset(seed=5)
+    assert info["true_pose"][1] == pytest.approx(info_ref["true_pose"][1] + 0.03)
+
+
+def test_the_rendered_world_draws_the_geometry() -> None:
+    geometry = {"marker_size": 0.04, "marker_spacing": 0.10}
+    env_r = DockForwardEnv(perception="rendered", **geometry, **EXACT)
+    env_a = DockForwardEnv(**geometry, **EXACT)
+    default = DockForwardEnv(**EXACT)
+    pose = (0.35, 0.0, math.pi)
+    try:
+        seen = env_r._perception.detect(pose, 0.0, None)
+    finally:
+        env_r.close()
+    want = env_a._analytic.visible(pose, 0.0)
+    old = default._analytic.visible(pose, 0.0)
+    assert sorted(seen) == sorted(want) == [0, 1, 2]
+    for mid in (1, 2):
+        assert np.abs(seen[mid] - want[mid]).max() < 1.5
+        assert np.abs(seen[mid] - old[mid]).max() > 5.0  # not the default station
+
+
+def test_gym_make_takes_the_geometry() -> None:
+    import gymnasium as gym
+
+    import dockrl.evaluation.tasks.registration  # noqa: F401
+
+    env = gym.make("dockrl/DockBackward-v0", marker_spacing=0.09, marker_offset_y=0.01)
+    ys = sorted(m.y for m in env.unwrapped.scenario.markers if m.marker_id in (1, 2))  # type: ignore[attr-defined]
+    assert ys == pytest.approx([-0.035, 0.055])
+    assert DockBackwardEnv.scenario is BACKWARD  # the class's station is untouched

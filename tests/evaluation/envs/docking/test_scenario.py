@@ -7,13 +7,21 @@ import math
 import numpy as np
 import pytest
 
+from dockrl.errors import EvaluationError
 from dockrl.evaluation.envs.docking.scenario import (
     BACKWARD,
+    BIG_MARKER,
+    BIG_MARKER_RISE,
+    CAMERA_HEIGHT,
+    DEFAULT_GEOMETRY,
     FORWARD,
     LEFT_ID,
+    MARKER_HALF_SPACING,
     MARKERS,
     RIGHT_ID,
+    SMALL_MARKER,
     Box2D,
+    StationGeometry,
 )
 
 
@@ -76,3 +84,69 @@ def test_start_distribution(scenario: object) -> None:
     dist = np.hypot(poses[:, 0], poses[:, 1])
     assert dist.min() >= 0.36 and dist.max() <= 0.43
     assert dist.std() > 0.01 and poses[:, 2].std() > 0.03
+
+
+def test_default_geometry_is_the_simulator_station() -> None:
+    g = DEFAULT_GEOMETRY
+    assert (g.marker_size, g.marker_spacing, g.marker_offset_y) == (
+        SMALL_MARKER,
+        2 * MARKER_HALF_SPACING,
+        0.0,
+    )
+    by_id = {m.marker_id: m for m in g.markers()}
+    # exactly the constants the simulator had before the geometry was a parameter
+    assert (by_id[LEFT_ID].y, by_id[RIGHT_ID].y) == (-0.035, 0.035)
+    assert by_id[0].z == CAMERA_HEIGHT + 0.075 and by_id[0].size == BIG_MARKER
+    assert g.markers() == MARKERS and g.is_default
+    assert BACKWARD.with_geometry(g) == BACKWARD and BACKWARD.marker_centre_y == 0.0
+
+
+def test_geometry_places_the_markers() -> None:
+    g = StationGeometry(marker_size=0.04, marker_spacing=0.09, marker_offset_y=-0.01)
+    by_id = {m.marker_id: m for m in g.markers()}
+    assert by_id[LEFT_ID].y == pytest.approx(-0.055) and by_id[RIGHT_ID].y == pytest.approx(0.035)
+    assert by_id[LEFT_ID].size == by_id[RIGHT_ID].size == 0.04
+    assert (by_id[0].y, by_id[0].z, by_id[0].size) == (
+        -0.01,
+        CAMERA_HEIGHT + BIG_MARKER_RISE,
+        BIG_MARKER,
+    )
+    scen = BACKWARD.with_geometry(g)
+    assert not g.is_default and scen.marker_centre_y == pytest.approx(-0.01)
+    # the goal pose, the contacts and the tolerances stay
+    assert (scen.goal_pose, scen.tol_xy, scen.obstacles) == (
+        BACKWARD.goal_pose,
+        BACKWARD.tol_xy,
+        BACKWARD.obstacles,
+    )
+
+
+def test_starts_are_sampled_about_the_markers_centre() -> None:
+    scen = FORWARD.with_geometry(StationGeometry(marker_offset_y=0.02))
+    a = FORWARD.sample_start(np.random.default_rng(3))
+    b = scen.sample_start(np.random.default_rng(3))
+    assert (b[0], b[2]) == (a[0], a[2]) and b[1] == pytest.approx(a[1] + 0.02)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"marker_size": 0.0}, r"^marker_size: must be > 0 \(m\), got 0.0"),
+        ({"marker_size": "3cm"}, r"^marker_size: expected a number \(m\), got '3cm'"),
+        ({"marker_size": True}, r"^marker_size: expected a number"),
+        ({"marker_spacing": math.nan}, r"^marker_spacing: must be finite \(m\), got nan"),
+        ({"marker_offset_y": math.inf}, r"^marker_offset_y: must be finite"),
+        (
+            {"marker_spacing": 0.04},
+            r"^marker_spacing: must be >= 0.045 m \(the markers' side with their quiet zones",
+        ),
+        (
+            {"marker_offset_y": 0.2},
+            r"^marker_offset_y: the pair must stay on the panel \(\|y\| <= 0.25 m\)",
+        ),
+        ({"marker_spacing": 0.47}, r"^marker_spacing: the pair must stay on the panel"),
+    ],
+)
+def test_bad_geometry_names_the_field(kwargs: dict[str, object], match: str) -> None:
+    with pytest.raises(EvaluationError, match=match):
+        StationGeometry(**kwargs)  # type: ignore[arg-type]

@@ -10,7 +10,7 @@ import pytest
 from dockrl.errors import EvaluationError
 from dockrl.evaluation.envs.docking.envs import DockBackwardEnv, DockForwardEnv
 from dockrl.evaluation.envs.docking.robot import ACTIONS, NO_NOISE, apply_action
-from dockrl.evaluation.envs.docking.scenario import BACKWARD, FORWARD
+from dockrl.evaluation.envs.docking.scenario import BACKWARD, FORWARD, StationGeometry
 from dockrl.evaluation.envs.docking.teleop import (
     ExpertOperator,
     OperatorNoise,
@@ -137,3 +137,12 @@ def test_bad_operator_settings() -> None:
         OperatorNoise(1.5)
     with pytest.raises(EvaluationError, match=r"ExpertOperator: preference: must order all"):
         ExpertOperator(FORWARD, preference=["F", "B"])
+
+
+def test_the_expert_keeps_its_own_station_in_view() -> None:
+    far = StationGeometry(marker_offset_y=0.15)  # the pair 15 cm along the panel
+    pose = (0.20, 0.0, math.pi)  # facing the default pair
+    assert ExpertOperator(FORWARD).markers_in_view(pose)
+    assert not ExpertOperator(FORWARD.with_geometry(far)).markers_in_view(pose)
+    # backward: the head tracks the pair where it is (a 90 deg pan would miss it)
+    assert ExpertOperator(BACKWARD.with_geometry(far)).markers_in_view(BACKWARD.goal_pose)
