@@ -223,10 +223,12 @@ def measure(stage: str, data: Path, out: Path) -> dict[str, float]:
 def refine_template(root: Path) -> Path:
     """One simulated demonstration (camera rendered), ingested: the refine base's format."""
     from dockrl.pipeline.stages.ingest import ingest
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
     rec = root / "recordings"
-    record_demonstrations("dock-forward", 1, rec, perception="rendered", seed=0)
+    record_demonstrations(
+        "dock-forward", rec, TeleopOptions(n_episodes=1, perception="rendered", seed=0)
+    )
     return ingest([rec], rec / "topic_map.toml", root / "ingested", workers=0).output
 
 

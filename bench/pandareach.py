@@ -43,7 +43,7 @@ def main() -> None:
     from dockrl.pipeline.stages.discretize import discretize_dataset
     from dockrl.pipeline.stages.evaluate import evaluate
     from dockrl.pipeline.stages.ingest import ingest
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
     from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -55,7 +55,7 @@ def main() -> None:
     out: dict[str, Any] = {"demos": args.demos, "episodes": args.episodes}
     with tempfile.TemporaryDirectory(prefix="pandareach-") as tmp:
         root = Path(tmp)
-        record_demonstrations(task, args.demos, root / "rec", seed=0)
+        record_demonstrations(task, root / "rec", TeleopOptions(n_episodes=args.demos, seed=0))
         ingest([root / "rec"], root / "rec" / "topic_map.toml", root / "ds", workers=0)
         discretize_dataset(root / "ds", root / "dsd", EXAMPLE / "spec.toml", coverage=False)
         for activation in ("single", "gaussian", "untrained"):

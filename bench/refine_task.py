@@ -27,7 +27,7 @@ from dockrl.pipeline.refine.loop import RefineConfig
 from dockrl.pipeline.refine.task import run_task_refine
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.ingest import ingest
-from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "mountaincar"
 
@@ -35,7 +35,9 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "mountaincar"
 def run_seed(args: argparse.Namespace, seed: int, tmp: Path) -> dict[str, list[float]]:
     """One seed: base demonstrations, then refine; success rate per arm per iteration."""
     rec = tmp / "rec"
-    record_demonstrations(args.task, args.base_demos, rec, seed=seed, until_kept=True)
+    record_demonstrations(
+        args.task, rec, TeleopOptions(n_episodes=args.base_demos, seed=seed, until_kept=True)
+    )
     ingest([rec], rec / "topic_map.toml", tmp / "ds", workers=0)
     discretize_dataset(tmp / "ds", tmp / "dsd", args.spec, coverage=False)
     cfg = RefineConfig(

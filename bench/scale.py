@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     from dockrl.pipeline.stages.discretize import discretize_dataset
     from dockrl.pipeline.stages.evaluate import evaluate
     from dockrl.pipeline.stages.ingest import ingest
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
     from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
     executors = ["local"] if args.no_ray else ["local", "ray"]
@@ -143,7 +143,9 @@ def main(argv: list[str] | None = None) -> int:
             return _finish(out, work)
 
         demos = work / "demos"
-        record_demonstrations("dock-forward", 8, demos, seed=0, until_kept=True)
+        record_demonstrations(
+            "dock-forward", demos, TeleopOptions(n_episodes=8, seed=0, until_kept=True)
+        )
         demo_ds = ingest([demos], demos / "topic_map.toml", work / "demo-ds", workers=0).output
         disc = discretize_dataset(demo_ds, work / "disc", "dock-forward", coverage=False).output
         policy = train_policy(disc, work / "policy", TrainConfig(trials=100, seed=0)).output

@@ -14,7 +14,7 @@ from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.evaluate import evaluate
 from dockrl.pipeline.stages.ingest import ingest
-from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 from dockrl.pipeline.stages.train import TrainConfig, train_policy
 from dockrl.progress import ProgressEvent, Tally, emit, prefixed, say
 
@@ -85,7 +85,10 @@ def chain(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Recorder]:
     root = tmp_path_factory.mktemp("progress")
     rec = Recorder()
     tele = record_demonstrations(
-        "dock-forward", 3, root / "rec", seed=1, max_steps=80, progress=rec
+        "dock-forward",
+        root / "rec",
+        TeleopOptions(n_episodes=3, seed=1, max_steps=80),
+        progress=rec,
     )
     raw = ingest([root / "rec"], tele.topic_map, root / "raw", workers=0, progress=rec)
     disc = discretize_dataset(
@@ -159,7 +162,9 @@ def test_evaluate_reports_each_episode_record_in_order(chain: tuple[Path, Record
 
 
 def test_sharded_ingest_counts_files_as_shards_finish(tmp_path: Path) -> None:
-    tele = record_demonstrations("dock-forward", 3, tmp_path / "rec", seed=2, max_steps=60)
+    tele = record_demonstrations(
+        "dock-forward", tmp_path / "rec", TeleopOptions(n_episodes=3, seed=2, max_steps=60)
+    )
     rec = Recorder()
     ingest([tmp_path / "rec"], tele.topic_map, tmp_path / "raw", workers=2, progress=rec)
     check_counts(rec.counted("ingest", "files"), len(tele.files))

@@ -7,11 +7,24 @@ from pathlib import Path
 import click
 
 from dockrl.commands import choices
+from dockrl.commands.parsing import as_flags
 from dockrl.commands.progress_display import ProgressDisplay
 from dockrl.errors import PipelineError
 from dockrl.evaluation.envs.docking.teleop import END_MODES
 from dockrl.pipeline.stages.defaults import default_of
-from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
+
+#: The options' parameters -> their flags (library errors re-worded with them).
+FLAGS = {
+    "n_episodes": "--episodes",
+    "starts": "--starts",
+    "suboptimal_prob": "--operator-noise",
+    "perception": "--perception",
+    "end_on": "--end-on",
+    "max_steps": "--max-steps",
+    "seed": "--seed",
+}
+STAGE = "teleop-sim: "
 
 
 @click.command(name="teleop-sim")
@@ -37,7 +50,7 @@ from dockrl.pipeline.stages.teleop import record_demonstrations
 @click.option("--out", required=True, type=click.Path(path_type=Path), help="Output directory.")
 @click.option(
     "--seed",
-    default=default_of(record_demonstrations, "seed"),
+    default=default_of(TeleopOptions, "seed"),
     show_default=True,
     type=int,
     help="Seed of the whole run.",
@@ -45,7 +58,7 @@ from dockrl.pipeline.stages.teleop import record_demonstrations
 @click.option(
     "--perception",
     type=click.Choice(choices.PERCEPTION_CHOICES),
-    default=default_of(record_demonstrations, "perception"),
+    default=default_of(TeleopOptions, "perception"),
     show_default=True,
     help="rendered: pybullet camera + ArUco, and camera images in the MCAP.",
 )
@@ -58,14 +71,14 @@ from dockrl.pipeline.stages.teleop import record_demonstrations
 @click.option(
     "--operator-noise",
     type=click.FloatRange(0.0, 1.0),
-    default=default_of(record_demonstrations, "suboptimal_prob"),
+    default=default_of(TeleopOptions, "suboptimal_prob"),
     show_default=True,
     help="Probability that the operator presses a suboptimal key.",
 )
 @click.option(
     "--end-on",
     type=click.Choice(END_MODES),
-    default=default_of(record_demonstrations, "end_on"),
+    default=default_of(TeleopOptions, "end_on"),
     show_default=True,
     help="perception: a demo ends when the robot's goal test fires (as at test time); "
     "operator: as soon as the true pose is docked.",
@@ -75,7 +88,7 @@ from dockrl.pipeline.stages.teleop import record_demonstrations
 @click.option(
     "--max-steps",
     type=click.IntRange(min=1),
-    default=default_of(record_demonstrations, "max_steps"),
+    default=default_of(TeleopOptions, "max_steps"),
     show_default=True,
     help="Per episode.",
 )
@@ -103,14 +116,9 @@ def command(
         msg = "--task: give --env ID or --task FILE (one of them)"
         raise PipelineError(msg)
     poses = load_starts(starts) if starts is not None else None
-    if episodes is None and poses is None:
-        msg = "--episodes: required without --starts"
-        raise PipelineError(msg)
-    with ProgressDisplay() as progress:
-        report = record_demonstrations(
-            task if task is not None else str(env),
-            episodes,
-            out,
+    try:
+        options = TeleopOptions(
+            n_episodes=episodes,
             seed=seed,
             perception=perception,
             starts=poses,
@@ -119,7 +127,13 @@ def command(
             max_steps=max_steps,
             end_on=end_on,
             overwrite=overwrite,
-            progress=progress,
+        )
+    except PipelineError as err:  # "teleop-sim: n_episodes: ..." -> "--episodes: ..."
+        with as_flags(FLAGS):
+            raise PipelineError(str(err).removeprefix(STAGE)) from err
+    with ProgressDisplay() as progress:
+        report = record_demonstrations(
+            task if task is not None else str(env), out, options, progress=progress
         )
     summary = report.to_dict()
     mean = f"mean {summary['mean_steps_kept']:.1f} steps" if report.kept else "none kept"

@@ -83,11 +83,10 @@ def _run(exp: RefineExperiment, seed: int, root: Path) -> dict[str, Any]:
     from dockrl.pipeline.refine.sim import run_refine
     from dockrl.pipeline.stages.discretize import discretize_dataset
     from dockrl.pipeline.stages.ingest import ingest
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
-    rep = record_demonstrations(
-        exp.env, exp.base_demos, root / "base-rec", seed=seed, until_kept=True, overwrite=True
-    )
+    options = TeleopOptions(n_episodes=exp.base_demos, seed=seed, until_kept=True, overwrite=True)
+    rep = record_demonstrations(exp.env, root / "base-rec", options)
     ingest(rep.files, rep.topic_map, root / "base-raw", workers=0)
     base = discretize_dataset(root / "base-raw", root / "base", exp.env, coverage=False).output
     cfg = RefineConfig(

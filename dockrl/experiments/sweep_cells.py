@@ -83,7 +83,7 @@ def docking_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
     from dockrl.evaluation.rollouts import evaluate_policy
     from dockrl.pipeline.stages.discretize import discretize_dataset
     from dockrl.pipeline.stages.ingest import ingest
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
     from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
 
     env = str(p["env"])
@@ -92,10 +92,11 @@ def docking_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
     )
     with tempfile.TemporaryDirectory(prefix="dockrl-cell-") as tmp:
         root = Path(tmp)
-        rep = record_demonstrations(
-            env, int(p["demos"]), root / "mcap", seed=teleop_seed, until_kept=True,
+        options = TeleopOptions(
+            n_episodes=int(p["demos"]), seed=teleop_seed, until_kept=True,
             suboptimal_prob=float(p["operator_noise"]),
         )  # fmt: skip
+        rep = record_demonstrations(env, root / "mcap", options)
         ingest(rep.files, rep.topic_map, root / "raw", workers=0)
         discretize_dataset(root / "raw", root / "discrete", env, coverage=False)
         cfg = TrainConfig(
@@ -154,7 +155,7 @@ def task_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
     from dockrl.evaluation.tasks.registry import resolve_task
     from dockrl.pipeline.stages.discretize import discretize_dataset
     from dockrl.pipeline.stages.ingest import ingest
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
     from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
 
     task = resolve_task(str(p["task"]))
@@ -163,10 +164,11 @@ def task_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
     )
     with tempfile.TemporaryDirectory(prefix="dockrl-cell-") as tmp:
         root = Path(tmp)
-        rep = record_demonstrations(
-            task, int(p["demos"]), root / "mcap", seed=teleop_seed, until_kept=True,
+        options = TeleopOptions(
+            n_episodes=int(p["demos"]), seed=teleop_seed, until_kept=True,
             suboptimal_prob=float(p["operator_noise"]),
         )  # fmt: skip
+        rep = record_demonstrations(task, root / "mcap", options)
         ingest([root / "mcap"], rep.topic_map, root / "raw", workers=0)
         discretize_dataset(root / "raw", root / "discrete", str(p["spec"]), coverage=False)
         cfg = TrainConfig(

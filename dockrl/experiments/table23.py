@@ -243,7 +243,7 @@ def _run(
     from dockrl.pipeline.stages.discretize import discretize_dataset
     from dockrl.pipeline.stages.evaluate import evaluate
     from dockrl.pipeline.stages.ingest import ingest
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
     from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
 
     def say(text: str) -> None:
@@ -259,10 +259,11 @@ def _run(
         msg = f"{root}: cannot create work directory: {err.strerror}"
         raise PipelineError(msg) from err
     say(f"tele-operating {n_demos} demonstrations ({proto.env})")
-    rep = record_demonstrations(
-        proto.env, n_demos, root / "mcap", seed=teleop_seed, perception=perception,
-        until_kept=True, overwrite=True, suboptimal_prob=operator_noise,
+    options = TeleopOptions(
+        n_episodes=n_demos, seed=teleop_seed, perception=perception, until_kept=True,
+        overwrite=True, suboptimal_prob=operator_noise,
     )  # fmt: skip
+    rep = record_demonstrations(proto.env, root / "mcap", options)
     if rep.kept == 0:
         msg = f"reproduce {proto.table}: no successful demonstration in {rep.attempts} attempts"
         raise PipelineError(msg)

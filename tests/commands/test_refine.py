@@ -14,13 +14,13 @@ from dockrl.datasets.hub.store import Hub
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.ingest import ingest
-from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
 
 @pytest.fixture(scope="module")
 def base(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("refine-base")
-    rep = record_demonstrations("dock-forward", 3, root / "rec", seed=0)
+    rep = record_demonstrations("dock-forward", root / "rec", TeleopOptions(n_episodes=3, seed=0))
     ingest(rep.files, rep.topic_map, root / "raw", workers=0)
     return discretize_dataset(root / "raw", root / "base", "dock-forward", coverage=False).output
 
@@ -135,7 +135,9 @@ def test_refine_with_a_human_operator_requests_takeovers_then_adds_recordings(ba
 
     # the "operator" records from the requested take-over poses
     poses = [tuple(r["pose"].values()) for r in req["requests"]]
-    rec = record_demonstrations("dock-forward", None, tmp_path / "rec", starts=poses, seed=1)
+    rec = record_demonstrations(
+        "dock-forward", tmp_path / "rec", TeleopOptions(starts=poses, seed=1)
+    )
     assert rec.files
     files = []
     for f, e in zip(rec.files, [e for e in rec.episodes if e["file"]], strict=True):

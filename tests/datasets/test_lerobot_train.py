@@ -27,7 +27,7 @@ from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.ingest import ingest
-from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 from tests.corpus_cases import CASES
 
 pytestmark = pytest.mark.interop
@@ -89,9 +89,15 @@ def _datasets(tmp: Path, corpus: Path | None) -> dict[str, Path]:
     rendered = tmp / "rec-rendered"
     analytic = tmp / "rec-analytic"
     record_demonstrations(
-        "dock-forward", 2, rendered, seed=1, perception="rendered", max_steps=12, keep_failed=True
+        "dock-forward",
+        rendered,
+        TeleopOptions(n_episodes=2, seed=1, perception="rendered", max_steps=12, keep_failed=True),
     )
-    record_demonstrations("dock-forward", 3, analytic, seed=2, max_steps=12, keep_failed=True)
+    record_demonstrations(
+        "dock-forward",
+        analytic,
+        TeleopOptions(n_episodes=3, seed=2, max_steps=12, keep_failed=True),
+    )
     out: dict[str, Path] = {}
     out["camera-ingest"] = ingest(
         [rendered], rendered / "topic_map.toml", tmp / "camera-ingest", workers=0

@@ -11,7 +11,7 @@ import pytest
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.evaluate import evaluate
 from dockrl.pipeline.stages.ingest import ingest
-from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -28,10 +28,8 @@ def run_example(name: str, tmp_path: Path) -> dict[str, dict]:
     """The example's pipeline; returns evaluate's summary per activation."""
     folder = EXAMPLES / name
     demos, noise, gamma, sigma, episodes = SIZES[name]
-    report = record_demonstrations(
-        folder / "task.toml", demos, tmp_path / "rec", seed=0, suboptimal_prob=noise,
-        until_kept=True,
-    )  # fmt: skip
+    options = TeleopOptions(n_episodes=demos, seed=0, suboptimal_prob=noise, until_kept=True)
+    report = record_demonstrations(folder / "task.toml", tmp_path / "rec", options)
     assert report.kept == demos
     ingest([tmp_path / "rec"], tmp_path / "rec" / "topic_map.toml", tmp_path / "ds", workers=0)
     discretize_dataset(tmp_path / "ds", tmp_path / "dsd", folder / "spec.toml", coverage=False)

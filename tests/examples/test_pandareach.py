@@ -24,7 +24,7 @@ from dockrl.evaluation.tasks.task_file import load_task_file, parse_task_text
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.evaluate import evaluate
 from dockrl.pipeline.stages.ingest import ingest
-from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "pandareach"
@@ -53,7 +53,9 @@ def test_the_operator_reaches_every_goal() -> None:
 
 def test_pandareach_demos_ingest_discretize_train_evaluate(tmp_path: Path) -> None:
     # dockrl teleop-sim --task: the operator's demonstrations as MCAP, with their topic map
-    report = record_demonstrations(EXAMPLE / "task.toml", 12, tmp_path / "rec", seed=0)
+    report = record_demonstrations(
+        EXAMPLE / "task.toml", tmp_path / "rec", TeleopOptions(n_episodes=12, seed=0)
+    )
     assert report.kept >= 10
     ingest([tmp_path / "rec"], tmp_path / "rec" / "topic_map.toml", tmp_path / "raw", workers=0)
     discretize_dataset(tmp_path / "raw", tmp_path / "disc", EXAMPLE / "spec.toml", coverage=False)

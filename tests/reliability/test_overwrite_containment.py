@@ -219,6 +219,7 @@ def test_teleop_on_a_task_file_never_deletes_recordings_around_the_cwd_or_home(
     """teleop-sim --task --overwrite deletes the MCAP files of its output: the same rule as
     the docking teleop (one shared prepare_output), checked before any deletion."""
     from dockrl.evaluation.tasks.registry import resolve_task
+    from dockrl.pipeline.stages.teleop import TeleopOptions
     from dockrl.pipeline.stages.teleop_task import record_task_demonstrations
 
     task = resolve_task(str(Path(__file__).resolve().parents[2] / "examples/mountaincar/task.toml"))
@@ -227,8 +228,8 @@ def test_teleop_on_a_task_file_never_deletes_recordings_around_the_cwd_or_home(
     (home / "run.mcap").write_bytes(b"keep")
     monkeypatch.setenv("HOME", str(home))
     with pytest.raises(OutputOverlapError, match="home directory"):
-        record_task_demonstrations(task, 1, home, overwrite=True)
+        record_task_demonstrations(task, home, TeleopOptions(n_episodes=1, overwrite=True))
     monkeypatch.chdir(home)
     with pytest.raises(OutputOverlapError, match="current directory"):
-        record_task_demonstrations(task, 1, tmp_path, overwrite=True)
+        record_task_demonstrations(task, tmp_path, TeleopOptions(n_episodes=1, overwrite=True))
     assert (home / "run.mcap").read_bytes() == b"keep"

@@ -201,20 +201,18 @@ class SimStages:
         A request it fails to demonstrate (3 tries) is left out; each file
         comes with the index of the request it answers.
         """
-        from dockrl.pipeline.stages.teleop import record_demonstrations
+        from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
         if not requests:
             return []
-        report = record_demonstrations(
-            self.env,
-            None,
-            out,
+        options = TeleopOptions(
             seed=seed,
             perception=self.record_perception or self.perception,
             starts=[(r.pose[0], r.pose[1], r.pose[2]) for r in requests],
             suboptimal_prob=self.operator_noise,
             start_metadata=[{"refine": r.provenance} for r in requests],
         )
+        report = record_demonstrations(self.env, out, options)
         return [(out / str(e["file"]), int(e["start_index"])) for e in report.episodes if e["file"]]
 
     def to_pose(self, starts: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -101,7 +101,7 @@ def _one_input(ctx: StageContext, inputs: list[Path]) -> Path:
 
 def teleop_keys(seed: int) -> Params:
     """Keys of the ``teleop-sim`` kind and their defaults."""
-    from dockrl.pipeline.stages.teleop import record_demonstrations as fn
+    from dockrl.pipeline.stages.teleop import TeleopOptions as fn
 
     keys: Params = {"env": "dock-forward", "episodes": 9, "seed": seed}
     keys.update({k: default_of(fn, k) for k in ("perception", "suboptimal_prob", "max_steps")})
@@ -109,21 +109,19 @@ def teleop_keys(seed: int) -> Params:
 
 
 def teleop_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
     p = _take(ctx, params, teleop_keys(ctx.seed))
     ctx.say(f"tele-operating {p['episodes']} {p['env']} demonstrations")
-    report = record_demonstrations(
-        p["env"],
-        int(p["episodes"]),
-        out,
+    options = TeleopOptions(
+        n_episodes=int(p["episodes"]),
         seed=int(p["seed"]),
         perception=str(p["perception"]),
         suboptimal_prob=float(p["suboptimal_prob"]),
         max_steps=int(p["max_steps"]),
         until_kept=True,
-        progress=ctx.stage_progress,
     )
+    report = record_demonstrations(p["env"], out, options, progress=ctx.stage_progress)
     return {
         "files": len(report.files),
         "attempts": report.attempts,

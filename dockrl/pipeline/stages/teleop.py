@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 from collections import Counter
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -30,22 +29,30 @@ from dockrl.errors import EvaluationError, PipelineError
 from dockrl.evaluation.envs.docking.recorder import EpisodeRecorder, Topics
 from dockrl.evaluation.envs.docking.robot import ACTIONS, NOMINAL, Pose
 from dockrl.evaluation.envs.docking.teleop import (
-    END_MODES,
     ExpertOperator,
     OperatorNoise,
     TeleopEpisode,
     never_goal,
     teleoperate,
 )
-from dockrl.evaluation.tasks.registry import PERCEPTIONS, Task, get_task, resolve_task
+from dockrl.evaluation.tasks.registry import Task, get_task, resolve_task
 from dockrl.pipeline.stages.teleop_common import (
     REPORT,
     STEP_PERIOD_S,
+    TeleopOptions,
     TeleopReport,
     attempt_seed,
     prepare_output,
 )
 from dockrl.progress import Progress, Tally
+
+__all__ = [
+    "TeleopOptions",
+    "TeleopReport",
+    "load_starts",
+    "record_demonstrations",
+    "topic_map_toml",
+]
 
 
 def _task(env: str) -> Task:
@@ -152,165 +159,166 @@ def _task_file_task(env: str | Path | Task) -> Task | None:
 
 def record_demonstrations(
     env: str | Path | Task,
-    n_episodes: int | None,
     out_dir: str | Path,
+    options: TeleopOptions,
     *,
-    seed: int | None = 0,
-    perception: str = "analytic",
-    starts: Sequence[Pose] | None = None,
-    suboptimal_prob: float = 0.1,
-    keep_failed: bool = False,
-    max_steps: int = 80,
-    until_kept: bool = False,
-    end_on: str = "perception",
-    overwrite: bool = False,
     progress: Progress | None = None,
-    tries_per_start: int = 3,
-    start_metadata: Sequence[dict[str, Any]] | None = None,
 ) -> TeleopReport:
-    """Tele-operate ``n_episodes`` episodes of ``env`` and write them to ``out_dir``.
+    """Tele-operate ``options.episodes`` episodes of ``env`` and write them to ``out_dir``.
 
-    ``starts`` fixes the start poses (cycled; ``n_episodes=None`` means one
-    episode per start); a discarded attempt is redone from the same start
-    (new seed) up to ``tries_per_start`` attempts in all, as an operator asked
-    for a demonstration from a given pose would (not with ``keep_failed`` or
-    ``until_kept``). With ``until_kept`` it keeps attempting until
-    ``n_episodes`` demonstrations are kept (at most ``3 n + 10`` attempts).
-    An ``out_dir`` that already holds ``.mcap`` files is refused (an
-    ``ingest`` of the directory would mix them in) unless ``overwrite``,
-    which deletes them first. ``start_metadata`` (one dict per start) is
-    added to the recording's ``dockrl.teleop`` metadata (e.g. the refine
-    loop's take-over provenance); every report entry names its ``start_index``
-    when ``starts`` are given. ``progress`` gets a ``("teleop-sim", "attempts")``
-    event after every attempt, with its :class:`TeleopEpisode` as ``item``
-    (the total is known only without retries and ``until_kept``). Returns the
-    report.
+    ``options`` (:class:`TeleopOptions`, checked on construction) says how
+    many, from which starts, with how much operator noise and how often a
+    start is retried. An ``out_dir`` that already holds ``.mcap`` files is
+    refused (an ``ingest`` of the directory would mix them in) unless
+    ``options.overwrite``, which deletes them first. Every report entry names
+    its ``start_index`` when ``starts`` are given. ``progress`` gets a
+    ``("teleop-sim", "attempts")`` event after every attempt, with its
+    :class:`TeleopEpisode` as ``item`` (the total is known only without
+    retries and ``until_kept``). Returns the report.
 
     ``env`` may be a task file (a path, or a registered task-file task): its
     operator then drives its env (:mod:`dockrl.pipeline.stages.teleop_task`;
-    ``starts``, ``perception`` and ``end_on`` are the docking tasks' only).
+    it starts from reset seeds, so ``starts`` is refused and ``n_episodes``
+    required).
     """
     generic = _task_file_task(env)
     if generic is not None:
-        if starts is not None or n_episodes is None:
+        if options.starts is not None or options.n_episodes is None:
             msg = (
                 f"teleop-sim: starts: task {generic.id!r} starts from reset seeds; give n_episodes"
             )
             raise PipelineError(msg)
         from dockrl.pipeline.stages.teleop_task import record_task_demonstrations
 
-        return record_task_demonstrations(
-            generic,
-            n_episodes,
-            out_dir,
-            seed=seed,
-            suboptimal_prob=suboptimal_prob,
-            keep_failed=keep_failed,
-            max_steps=generic.definition.max_episode_steps or max_steps,  # type: ignore[union-attr]
-            until_kept=until_kept,
-            overwrite=overwrite,
-            progress=progress,
-        )
+        return record_task_demonstrations(generic, out_dir, options, progress=progress)
     env = str(env)
     task = _task(env)
-    if perception not in PERCEPTIONS:
-        msg = (
-            f"teleop-sim: perception: unknown mode {perception!r} (known: {', '.join(PERCEPTIONS)})"
-        )
-        raise PipelineError(msg)
-    if n_episodes is None:
-        if starts is None:
-            msg = "teleop-sim: n_episodes: required without starts"
-            raise PipelineError(msg)
-        n_episodes = len(starts)
-    if n_episodes < 1:
-        msg = f"teleop-sim: n_episodes: must be >= 1, got {n_episodes}"
-        raise PipelineError(msg)
-    if starts is not None and len(starts) == 0:
-        msg = "teleop-sim: starts: no start poses"
-        raise PipelineError(msg)
-    try:
-        noise = OperatorNoise(suboptimal_prob)
-    except EvaluationError as err:
-        msg = f"teleop-sim: suboptimal_prob: {err}"
-        raise PipelineError(msg) from err
     out = Path(out_dir)
-    prepare_output(out, overwrite)
-    if end_on not in END_MODES:
-        msg = f"teleop-sim: end_on: expected one of {', '.join(END_MODES)}, got {end_on!r}"
-        raise PipelineError(msg)
-    sim = _make_env(env, perception, end_on)
-    operator = ExpertOperator(sim.scenario, noise=noise, hfov=sim.camera.hfov)
-    report = TeleopReport(env=env, output=out, attempts=n_episodes)
-    outcomes: Counter[str] = Counter()
-    root = np.random.SeedSequence(seed)
-    max_attempts = 3 * n_episodes + 10 if until_kept else n_episodes
-    retry = starts is not None and not (until_kept or keep_failed)
-    if retry:
-        if not isinstance(tries_per_start, int) or tries_per_start < 1:
-            msg = f"teleop-sim: tries_per_start: must be an integer >= 1, got {tries_per_start!r}"
-            raise PipelineError(msg)
-        max_attempts = tries_per_start * n_episodes
-    k = tries = 0  # current start (retry mode) and attempts made from it
-    fixed = not (retry or until_kept)
-    attempts = Tally(progress, "teleop-sim", "attempts", total=max_attempts if fixed else None)
+    prepare_output(out, options.overwrite)
+    sim = _make_env(env, options.perception, options.end_on)
     try:
-        i = -1
-        while i + 1 < max_attempts and not (until_kept and report.kept >= n_episodes):
-            if retry and k >= n_episodes:
-                break
-            i += 1
-            ep_seed = attempt_seed(root, i)
-            slot = k if retry else i
-            start = starts[slot % len(starts)] if starts is not None else None
-            ep = teleoperate(
-                sim, operator, seed=ep_seed, start=start, max_steps=max_steps, end_on=end_on
-            )
-            key = ep.outcome if ep.abort_reason is None else f"{ep.outcome}:{ep.abort_reason}"
-            outcomes[key] += 1
-            report.suboptimal_actions += ep.suboptimal
-            entry: dict[str, Any] = {
-                "attempt": i,
-                "seed": ep_seed,
-                "start": [float(v) for v in ep.start],
-                "outcome": ep.outcome,
-                "abort_reason": ep.abort_reason,
-                "steps": ep.steps,
-                "suboptimal": ep.suboptimal,
-                "file": None,
-            }
-            if starts is not None:
-                entry["start_index"] = slot % len(starts)
-            if ep.success or keep_failed:
-                path = out / f"episode_{i:04d}.mcap"
-                meta = {k: v for k, v in entry.items() if k != "file"}
-                meta.update(
-                    env=env, perception=perception, suboptimal_prob=suboptimal_prob, end_on=end_on
-                )
-                if start_metadata is not None and starts is not None:
-                    meta.update(start_metadata[slot % len(starts)])
-                _write_episode(path, task, ep, meta)
-                report.files.append(path)
-                entry["file"] = path.name
-                if ep.success:
-                    report.steps_kept.append(ep.steps)
-            report.episodes.append(entry)
-            tries += 1
-            if ep.success or tries >= tries_per_start:
-                k, tries = k + 1, 0
-            attempts.advance(message=f"attempt {i}: {key} ({report.kept} kept)", item=ep)
+        report = _Session(sim, task, env, out, options).run(progress)
     finally:
         sim.close()
-    report.attempts = i + 1
-    report.outcomes = dict(sorted(outcomes.items()))
     from dockrl.pipeline.stages.evaluate import write_summary
 
     try:
         report.topic_map.write_text(
-            topic_map_toml(env, images=perception == "rendered"), encoding="utf-8"
+            topic_map_toml(env, images=options.perception == "rendered"), encoding="utf-8"
         )
     except OSError as err:
         msg = f"{report.topic_map}: cannot write the topic map: {err.strerror}"
         raise PipelineError(msg) from err
     write_summary(out / REPORT, report.to_dict())  # NaN (nothing kept) as null
     return report
+
+
+class _Schedule:
+    """Which start each attempt uses, and when to stop.
+
+    Retry mode (``starts`` without ``until_kept`` / ``keep_failed``): a start
+    is attempted until one is kept or ``tries_per_start`` are made, then the
+    next. ``until_kept``: attempts until ``n`` are kept (at most ``3 n + 10``).
+    Else exactly ``n`` attempts, attempt ``i`` from start ``i`` (cycled).
+    """
+
+    def __init__(self, o: TeleopOptions) -> None:
+        self.n = o.episodes
+        self.until_kept = o.until_kept
+        self.retry = o.starts is not None and not (o.until_kept or o.keep_failed)
+        self.tries_per_start = o.tries_per_start
+        self.max_attempts = 3 * self.n + 10 if o.until_kept else self.n
+        if self.retry:
+            self.max_attempts = o.tries_per_start * self.n
+        self.fixed = not (self.retry or self.until_kept)  # the total is known
+        self.attempt = -1  # the last attempt made
+        self.start = self.tries = 0  # current start (retry mode) and attempts made from it
+
+    def next_slot(self, kept: int) -> int | None:
+        """The slot (start number, before cycling) of the next attempt, or None to stop."""
+        if self.attempt + 1 >= self.max_attempts or (self.until_kept and kept >= self.n):
+            return None
+        if self.retry and self.start >= self.n:
+            return None
+        self.attempt += 1
+        return self.start if self.retry else self.attempt
+
+    def done(self, success: bool) -> None:
+        """The attempt just made ended (kept a success or not)."""
+        self.tries += 1
+        if success or self.tries >= self.tries_per_start:
+            self.start, self.tries = self.start + 1, 0
+
+
+class _Session:
+    """One ``record_demonstrations`` run on a docking env: attempts into a report."""
+
+    def __init__(self, sim: Any, task: Task, env: str, out: Path, options: TeleopOptions) -> None:
+        self.sim, self.task, self.env, self.out, self.o = sim, task, env, out, options
+        noise = OperatorNoise(options.suboptimal_prob)
+        self.operator = ExpertOperator(sim.scenario, noise=noise, hfov=sim.camera.hfov)
+        self.report = TeleopReport(env=env, output=out, attempts=options.episodes)
+        self.outcomes: Counter[str] = Counter()
+        self.root = np.random.SeedSequence(options.seed)
+
+    def run(self, progress: Progress | None) -> TeleopReport:
+        """Make the attempts; the report with its counts (files written as kept)."""
+        plan = _Schedule(self.o)
+        total = plan.max_attempts if plan.fixed else None
+        attempts = Tally(progress, "teleop-sim", "attempts", total=total)
+        report = self.report
+        while (slot := plan.next_slot(report.kept)) is not None:
+            ep, key = self._attempt(plan.attempt, slot)
+            plan.done(ep.success)
+            message = f"attempt {plan.attempt}: {key} ({report.kept} kept)"
+            attempts.advance(message=message, item=ep)
+        report.attempts = plan.attempt + 1
+        report.outcomes = dict(sorted(self.outcomes.items()))
+        return report
+
+    def _attempt(self, i: int, slot: int) -> tuple[TeleopEpisode, str]:
+        """Attempt ``i`` from start ``slot``: its report entry, its file if kept."""
+        o, report = self.o, self.report
+        starts = o.starts
+        ep_seed = attempt_seed(self.root, i)
+        start = starts[slot % len(starts)] if starts is not None else None
+        ep = teleoperate(
+            self.sim, self.operator, seed=ep_seed, start=start, max_steps=o.max_steps,
+            end_on=o.end_on,
+        )  # fmt: skip
+        key = ep.outcome if ep.abort_reason is None else f"{ep.outcome}:{ep.abort_reason}"
+        self.outcomes[key] += 1
+        report.suboptimal_actions += ep.suboptimal
+        entry: dict[str, Any] = {
+            "attempt": i,
+            "seed": ep_seed,
+            "start": [float(v) for v in ep.start],
+            "outcome": ep.outcome,
+            "abort_reason": ep.abort_reason,
+            "steps": ep.steps,
+            "suboptimal": ep.suboptimal,
+            "file": None,
+        }
+        if starts is not None:
+            entry["start_index"] = slot % len(starts)
+        if ep.success or o.keep_failed:
+            self._keep(i, entry, ep)
+        report.episodes.append(entry)
+        return ep, key
+
+    def _keep(self, i: int, entry: dict[str, Any], ep: TeleopEpisode) -> None:
+        """Write attempt ``i`` as ``episode_{i:04d}.mcap`` and enter it in the report."""
+        o = self.o
+        path = self.out / f"episode_{i:04d}.mcap"
+        meta = {k: v for k, v in entry.items() if k != "file"}
+        meta.update(
+            env=self.env, perception=o.perception, suboptimal_prob=o.suboptimal_prob,
+            end_on=o.end_on,
+        )  # fmt: skip
+        if o.start_metadata is not None and "start_index" in entry:
+            meta.update(o.start_metadata[entry["start_index"]])
+        _write_episode(path, self.task, ep, meta)
+        self.report.files.append(path)
+        entry["file"] = path.name
+        if ep.success:
+            self.report.steps_kept.append(ep.steps)

@@ -1,12 +1,15 @@
-"""What both tele-operation stages share: the report, the files' names, the seeds.
+"""What both tele-operation stages share: the options, the report, the files' names, the seeds.
 
 :mod:`dockrl.pipeline.stages.teleop` (the docking tasks) and
 :mod:`dockrl.pipeline.stages.teleop_task` (task files) both import from here.
+:class:`TeleopOptions` is checked once, on construction (``PipelineError``
+``teleop-sim: FIELD: ...``); the stages and the CLI only build it.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,7 +17,10 @@ from typing import Any
 import numpy as np
 
 from dockrl.errors import OutputExistsError, PipelineError
+from dockrl.evaluation.envs.docking.robot import Pose
+from dockrl.evaluation.envs.docking.teleop import END_MODES
 from dockrl.evaluation.rollouts import child_sequence
+from dockrl.evaluation.tasks.registry import PERCEPTIONS
 from dockrl.io.outputs import refuse_overlap
 
 #: Simulated time between two action commands (s); the dataset's fps is its inverse.
@@ -22,6 +28,111 @@ STEP_PERIOD_S = 0.5
 
 TOPIC_MAP = "topic_map.toml"
 REPORT = "teleop_report.json"
+
+
+def _fail(name: str, text: str) -> PipelineError:
+    return PipelineError(f"teleop-sim: {name}: {text}")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+@dataclass(frozen=True)
+class TeleopOptions:
+    """The ``teleop-sim`` options (one place for their defaults and checks).
+
+    ``n_episodes``: demonstrations to attempt (None with ``starts``: one per
+    start); ``starts``: start poses ``(x, y, yaw)`` (m, m, rad), cycled; a
+    discarded attempt from a start is redone (new seed) up to
+    ``tries_per_start`` attempts in all (not with ``keep_failed`` or
+    ``until_kept``); ``until_kept``: attempt until ``n_episodes`` are kept (at
+    most ``3 n + 10`` attempts); ``suboptimal_prob``: operator noise;
+    ``end_on``: ``perception`` (the robot's goal test) or ``operator`` (the
+    true pose docked); ``overwrite``: delete the ``.mcap`` files already in the
+    output; ``start_metadata``: one dict per start, added to its recordings'
+    ``dockrl.teleop`` metadata. ``perception``, ``starts`` and ``end_on`` are
+    the docking tasks' only.
+
+    >>> TeleopOptions(n_episodes=3).episodes, TeleopOptions(starts=[(0.4, 0, 3.1)]).episodes
+    (3, 1)
+    >>> TeleopOptions(n_episodes=0)
+    Traceback (most recent call last):
+    ...
+    dockrl.errors.PipelineError: teleop-sim: n_episodes: must be >= 1, got 0
+    """
+
+    n_episodes: int | None = None
+    seed: int | None = 0
+    perception: str = "analytic"
+    starts: Sequence[Pose] | None = None
+    suboptimal_prob: float = 0.1
+    keep_failed: bool = False
+    max_steps: int = 80
+    until_kept: bool = False
+    end_on: str = "perception"
+    overwrite: bool = False
+    tries_per_start: int = 3
+    start_metadata: Sequence[dict[str, Any]] | None = None
+
+    def __post_init__(self) -> None:
+        if self.perception not in PERCEPTIONS:
+            known = ", ".join(PERCEPTIONS)
+            raise _fail("perception", f"unknown mode {self.perception!r} (known: {known})")
+        self._check_counts()
+        if self.starts is not None:
+            object.__setattr__(self, "starts", _poses(self.starts))
+        if self.n_episodes is None and self.starts is None:
+            raise _fail("n_episodes", "required without starts")
+        p = self.suboptimal_prob
+        if not (isinstance(p, int | float) and math.isfinite(p) and 0.0 <= p <= 1.0):
+            raise _fail("suboptimal_prob", f"must be in [0, 1], got {p!r}")
+        if self.end_on not in END_MODES:
+            raise _fail("end_on", f"expected one of {', '.join(END_MODES)}, got {self.end_on!r}")
+        if self.start_metadata is not None:
+            object.__setattr__(self, "start_metadata", self._metadata(self.start_metadata))
+
+    def _check_counts(self) -> None:
+        n = self.n_episodes
+        if n is not None and (not _is_int(n) or n < 1):
+            raise _fail("n_episodes", f"must be >= 1, got {n!r}")
+        if not _is_int(self.max_steps) or self.max_steps < 1:
+            raise _fail("max_steps", f"must be an integer >= 1, got {self.max_steps!r}")
+        if not _is_int(self.tries_per_start) or self.tries_per_start < 1:
+            raise _fail("tries_per_start", f"must be an integer >= 1, got {self.tries_per_start!r}")
+        if self.seed is not None and (not _is_int(self.seed) or self.seed < 0):
+            raise _fail("seed", f"must be an integer >= 0 or None, got {self.seed!r}")
+
+    def _metadata(self, items: Sequence[dict[str, Any]]) -> tuple[dict[str, Any], ...]:
+        if self.starts is None or len(items) != len(self.starts):
+            given = "no starts" if self.starts is None else f"{len(self.starts)} starts"
+            raise _fail("start_metadata", f"needs one dict per start ({len(items)} for {given})")
+        if not all(isinstance(m, dict) for m in items):
+            raise _fail("start_metadata", "every item must be a dict")
+        return tuple(items)
+
+    @property
+    def episodes(self) -> int:
+        """The number of demonstrations asked for (``n_episodes``, else one per start)."""
+        if self.n_episodes is not None:
+            return self.n_episodes
+        return len(self.starts or ())
+
+
+def _poses(starts: Sequence[Pose]) -> tuple[Pose, ...]:
+    """``starts`` as a tuple of ``(x, y, yaw)`` floats; empty or malformed is an error."""
+    if len(starts) == 0:
+        raise _fail("starts", "no start poses")
+    out = []
+    for i, pose in enumerate(starts):
+        try:
+            x, y, yaw = (float(v) for v in pose)
+        except (TypeError, ValueError) as err:
+            raise _fail(f"starts[{i}]", f"expected 3 numbers (x, y, yaw), got {pose!r}") from err
+        if not all(math.isfinite(v) for v in (x, y, yaw)):
+            raise _fail(f"starts[{i}]", f"expected 3 finite numbers, got {pose!r}")
+        out.append((x, y, yaw))
+    return tuple(out)
 
 
 @dataclass

@@ -37,6 +37,7 @@ from dockrl.io.jsonio import read_json
 from dockrl.pipeline.stages.teleop_common import (
     REPORT,
     STEP_PERIOD_S,
+    TeleopOptions,
     TeleopReport,
     attempt_seed,
     prepare_output,
@@ -179,17 +180,11 @@ def _write(path: Path, d: TaskDefinition, ep: _Episode, meta: dict[str, Any]) ->
         rec.add_metadata("dockrl.teleop", meta)
 
 
-def _checked(task: Task, n_episodes: int, suboptimal_prob: float) -> TaskDefinition:
-    """The task's definition, after the arguments' checks."""
+def _definition(task: Task) -> TaskDefinition:
+    """The task's definition (a task file's task only)."""
     d = task.definition
     if d is None:
         msg = f"teleop-sim: task {task.id!r} is not a task file's"
-        raise PipelineError(msg)
-    if n_episodes < 1:
-        msg = f"teleop-sim: n_episodes: must be >= 1, got {n_episodes}"
-        raise PipelineError(msg)
-    if not 0.0 <= suboptimal_prob <= 1.0:
-        msg = f"teleop-sim: suboptimal_prob: must be in [0, 1], got {suboptimal_prob}"
         raise PipelineError(msg)
     return d
 
@@ -217,50 +212,52 @@ def _keep(report: TeleopReport, entry: dict[str, Any], path: Path, ep: _Episode)
 
 def record_task_demonstrations(
     task: Task,
-    n_episodes: int,
     out_dir: str | Path,
+    options: TeleopOptions,
     *,
-    seed: int | None = 0,
-    suboptimal_prob: float = 0.0,
-    keep_failed: bool = False,
-    max_steps: int = 1000,
-    until_kept: bool = False,
-    overwrite: bool = False,
     progress: Progress | None = None,
 ) -> TeleopReport:
-    """Tele-operate ``n_episodes`` episodes of a task file's task into ``out_dir``.
+    """Tele-operate ``options.n_episodes`` episodes of a task file's task into ``out_dir``.
 
-    ``until_kept`` keeps attempting (at most ``3 n + 10`` attempts) until
-    ``n_episodes`` demonstrations are kept. Everything is checked (operator
-    importable, env made, the first state read) before any file is written.
+    ``options.until_kept`` keeps attempting (at most ``3 n + 10`` attempts)
+    until ``n_episodes`` demonstrations are kept; an episode is cut after the
+    task file's ``max_episode_steps``, else ``options.max_steps``
+    (``starts``, ``perception``, ``end_on`` and ``tries_per_start`` are the
+    docking tasks' and ignored). Everything is checked (operator importable,
+    env made, the first state read) before any file is written.
     """
-    d = _checked(task, n_episodes, suboptimal_prob)
+    d = _definition(task)
+    if options.n_episodes is None:
+        msg = f"teleop-sim: n_episodes: required (task {task.id!r} starts from reset seeds)"
+        raise PipelineError(msg)
+    n, until_kept = options.n_episodes, options.until_kept
+    max_steps = d.max_episode_steps or options.max_steps
     operator = operator_of(d)
     env = TaskEnv(d)
     out = Path(out_dir)
-    report = TeleopReport(env=task.id, output=out, attempts=n_episodes)
+    report = TeleopReport(env=task.id, output=out, attempts=n)
     outcomes: Counter[str] = Counter()
-    root = np.random.SeedSequence(seed)
-    max_attempts = 3 * n_episodes + 10 if until_kept else n_episodes
-    attempts = Tally(progress, "teleop-sim", "attempts", total=None if until_kept else n_episodes)
+    root = np.random.SeedSequence(options.seed)
+    max_attempts = 3 * n + 10 if until_kept else n
+    attempts = Tally(progress, "teleop-sim", "attempts", total=None if until_kept else n)
     pending: list[tuple[Path, _Episode, dict[str, Any]]] = []
     try:
         i = -1
-        while i + 1 < max_attempts and not (until_kept and report.kept >= n_episodes):
+        while i + 1 < max_attempts and not (until_kept and report.kept >= n):
             i += 1
             ep_seed = attempt_seed(root, i)
             where = f"attempt {i}, reset seed {ep_seed}"
             ep = operate(
-                env, operator, ep_seed, max_steps=max_steps, suboptimal_prob=suboptimal_prob,
-                where=where,
+                env, operator, ep_seed, max_steps=max_steps,
+                suboptimal_prob=options.suboptimal_prob, where=where,
             )  # fmt: skip
             key = ep.outcome if ep.abort_reason is None else f"{ep.outcome}:{ep.abort_reason}"
             outcomes[key] += 1
             entry = _entry(i, ep_seed, ep)
-            if (ep.outcome == "success" or keep_failed) and ep.actions:
+            if (ep.outcome == "success" or options.keep_failed) and ep.actions:
                 path = out / f"episode_{i:04d}.mcap"
                 meta = {k: v for k, v in entry.items() if k != "file"}
-                meta.update(env=task.id, task=d.name, suboptimal_prob=suboptimal_prob)
+                meta.update(env=task.id, task=d.name, suboptimal_prob=options.suboptimal_prob)
                 pending.append((path, ep, meta))
                 _keep(report, entry, path, ep)
             report.suboptimal_actions += ep.suboptimal
@@ -270,7 +267,7 @@ def record_task_demonstrations(
         env.close()
     report.attempts = i + 1
     report.outcomes = dict(sorted(outcomes.items()))
-    _finish(out, overwrite, d, pending, report, task_record_of(task))
+    _finish(out, options.overwrite, d, pending, report, task_record_of(task))
     return report
 
 

@@ -91,12 +91,14 @@ def test_a_task_registered_in_one_place_runs_every_stage(tmp_path: Path) -> None
     from dockrl.pipeline.stages.discretize import discretize_dataset
     from dockrl.pipeline.stages.evaluate import evaluate
     from dockrl.pipeline.stages.ingest import ingest
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
     from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
     with registered_task(FAKE):
         assert "dock-short" in choices.docking_tasks()
-        rep = record_demonstrations("dock-short", 3, tmp_path / "rec", seed=2)
+        rep = record_demonstrations(
+            "dock-short", tmp_path / "rec", TeleopOptions(n_episodes=3, seed=2)
+        )
         assert rep.kept >= 1
         schemas = {m.schema.name for m in read_ros2_messages(str(rep.files[0]))}
         assert "test_msgs/msg/ShortDockState" in schemas

@@ -16,7 +16,7 @@ from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.defaults import default_of
 from dockrl.pipeline.stages.evaluate import evaluate
 from dockrl.pipeline.stages.ingest import ingest
-from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.teleop import TeleopOptions
 from dockrl.pipeline.stages.train import TrainConfig
 
 
@@ -39,10 +39,10 @@ def _arms(text: str) -> list[str]:
 
 #: (kind, TOML key, CLI command, CLI option, library source, library name, CLI value -> library)
 SHARED: list[tuple[str, str, str, str, Any, str, Any]] = [
-    ("teleop-sim", "perception", "teleop", "perception", record_demonstrations, "perception", None),
-    ("teleop-sim", "suboptimal_prob", "teleop", "operator_noise", record_demonstrations,
+    ("teleop-sim", "perception", "teleop", "perception", TeleopOptions, "perception", None),
+    ("teleop-sim", "suboptimal_prob", "teleop", "operator_noise", TeleopOptions,
      "suboptimal_prob", None),
-    ("teleop-sim", "max_steps", "teleop", "max_steps", record_demonstrations, "max_steps", None),
+    ("teleop-sim", "max_steps", "teleop", "max_steps", TeleopOptions, "max_steps", None),
     ("ingest", "on_error", "ingest", "on_error", ingest, "on_error", None),
     ("ingest", "video_codec", "ingest", "video_codec", ingest, "video_codec", None),
     ("augment", "copies", "augment", "copies", augment_dataset, "copies", None),

@@ -169,12 +169,14 @@ def test_refine_appends_to_a_dataset_written_before_in_its_layout(tmp_path: Path
     """A layout-2 base (the sidecar-v1 fixture: index in `action`) gets layout-2 additions."""
     from dockrl.pipeline.refine.additions import add_demonstrations
     from dockrl.pipeline.refine.sim import discretize_like, ingest_like
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
     base = Path(__file__).resolve().parents[2] / "fixtures" / "sidecar-v1" / "merged"
     assert DatasetReader(base).sidecar.layout == 2
     rec = tmp_path / "rec"
-    record_demonstrations("dock-forward", 1, rec, seed=4, max_steps=10, keep_failed=True)
+    record_demonstrations(
+        "dock-forward", rec, TeleopOptions(n_episodes=1, seed=4, max_steps=10, keep_failed=True)
+    )
     raw = ingest_like(sorted(rec.glob("*.mcap")), base, tmp_path / "raw")
     r = DatasetReader(raw)
     assert r.info.features["action"].dtype == "int64" and "action_index" not in r.info.features

@@ -16,7 +16,7 @@ from dockrl.pipeline.stages.discretize import DiscretizeResult, discretize_datas
 from dockrl.pipeline.stages.evaluate import EvaluateOutput, evaluate
 from dockrl.pipeline.stages.ingest import IngestResult, ingest
 from dockrl.pipeline.stages.result import StageResult
-from dockrl.pipeline.stages.teleop import TeleopReport, record_demonstrations
+from dockrl.pipeline.stages.teleop import TeleopOptions, TeleopReport, record_demonstrations
 from dockrl.pipeline.stages.train import TrainConfig, TrainResult, train_policy
 
 RESULTS = (
@@ -51,7 +51,9 @@ def test_output_is_a_field_and_no_old_name_remains(cls: type) -> None:
 
 
 def test_every_stage_returns_output_and_summary(tmp_path: Path) -> None:
-    rec = record_demonstrations("dock-forward", 2, tmp_path / "rec", seed=1, until_kept=True)
+    rec = record_demonstrations(
+        "dock-forward", tmp_path / "rec", TeleopOptions(n_episodes=2, seed=1, until_kept=True)
+    )
     raw = ingest([rec.output], rec.topic_map, tmp_path / "raw", workers=0)
     disc = discretize_dataset(raw.output, tmp_path / "disc", "dock-forward", coverage=False)
     aug = augment_dataset(disc.output, tmp_path / "aug", mirror=True)

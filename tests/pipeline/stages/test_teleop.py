@@ -6,17 +6,26 @@ import json
 import math
 import tomllib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 
 from dockrl.errors import OutputExistsError, PipelineError
-from dockrl.pipeline.stages.teleop import load_starts, record_demonstrations, topic_map_toml
+from dockrl.pipeline.stages.teleop import (
+    TeleopOptions,
+    load_starts,
+    record_demonstrations,
+    topic_map_toml,
+)
 
 
 def test_forward_demos_files_topics_and_report(tmp_path: Path) -> None:
-    rep = record_demonstrations("dock-forward", 3, tmp_path / "demos", seed=4)
+    rep = record_demonstrations(
+        "dock-forward", tmp_path / "demos", TeleopOptions(n_episodes=3, seed=4)
+    )
     assert rep.attempts == 3 and rep.kept + rep.discarded == 3 and rep.kept >= 2
     names = sorted(p.name for p in (tmp_path / "demos").glob("*.mcap"))
     assert names == sorted(p.name for p in rep.files)
@@ -42,8 +51,8 @@ def test_forward_demos_files_topics_and_report(tmp_path: Path) -> None:
 
 
 def test_same_seed_same_recordings(tmp_path: Path) -> None:
-    a = record_demonstrations("dock-backward", 2, tmp_path / "a", seed=9)
-    b = record_demonstrations("dock-backward", 2, tmp_path / "b", seed=9)
+    a = record_demonstrations("dock-backward", tmp_path / "a", TeleopOptions(n_episodes=2, seed=9))
+    b = record_demonstrations("dock-backward", tmp_path / "b", TeleopOptions(n_episodes=2, seed=9))
     assert [p.name for p in a.files] == [p.name for p in b.files]
     for pa, pb in zip(a.files, b.files, strict=True):
         ma = [(m.channel.topic, m.log_time_ns) for m in read_ros2_messages(str(pa))]
@@ -67,7 +76,9 @@ def test_ingest_reads_the_recordings(tmp_path: Path) -> None:
     from dockrl.datasets.lerobot.reader import DatasetReader
     from dockrl.pipeline.stages.ingest import ingest
 
-    rep = record_demonstrations("dock-backward", 2, tmp_path / "demos", seed=1)
+    rep = record_demonstrations(
+        "dock-backward", tmp_path / "demos", TeleopOptions(n_episodes=2, seed=1)
+    )
     ingest([tmp_path / "demos"], rep.topic_map, tmp_path / "ds", image_mode=True)
     ds = DatasetReader(tmp_path / "ds")
     assert ds.num_episodes == rep.kept
@@ -81,7 +92,7 @@ def test_starts_file(tmp_path: Path) -> None:
     starts = tmp_path / "starts.json"
     starts.write_text(json.dumps([[0.40, 0.02, math.pi], [0.38, -0.03, 3.0]]))
     poses = load_starts(starts)
-    rep = record_demonstrations("dock-forward", None, tmp_path / "d", starts=poses, seed=0)
+    rep = record_demonstrations("dock-forward", tmp_path / "d", TeleopOptions(starts=poses, seed=0))
     assert rep.attempts == 2
     got = [e["start"] for e in rep.episodes]
     assert got[0][:2] == pytest.approx([0.40, 0.02]) and got[1][:2] == pytest.approx([0.38, -0.03])
@@ -90,45 +101,47 @@ def test_starts_file(tmp_path: Path) -> None:
 def test_failed_demo_from_a_start_is_redone_from_the_same_start(tmp_path: Path) -> None:
     pose = [(0.40, 0.02, math.pi)]
     # 2 steps never dock: three attempts from the one start, all discarded
-    rep = record_demonstrations("dock-forward", None, tmp_path / "a", starts=pose, max_steps=2)
+    rep = record_demonstrations(
+        "dock-forward", tmp_path / "a", TeleopOptions(starts=pose, max_steps=2)
+    )
     assert rep.attempts == 3 and rep.kept == 0
     assert [e["start"][:2] for e in rep.episodes] == [pytest.approx([0.40, 0.02])] * 3
     assert len({e["seed"] for e in rep.episodes}) == 3
     once = record_demonstrations(
-        "dock-forward", None, tmp_path / "b", starts=pose, max_steps=2, tries_per_start=1
+        "dock-forward", tmp_path / "b", TeleopOptions(starts=pose, max_steps=2, tries_per_start=1)
     )
     assert once.attempts == 1
     # a successful demo moves on to the next start at once
-    ok = record_demonstrations("dock-forward", None, tmp_path / "c", starts=pose * 2, seed=0)
+    ok = record_demonstrations(
+        "dock-forward", tmp_path / "c", TeleopOptions(starts=pose * 2, seed=0)
+    )
     assert ok.attempts == ok.kept == 2
     with pytest.raises(PipelineError, match=r"tries_per_start: must be an integer >= 1, got 0"):
-        record_demonstrations("dock-forward", None, tmp_path / "e", starts=pose, tries_per_start=0)
+        record_demonstrations(
+            "dock-forward", tmp_path / "e", TeleopOptions(starts=pose, tries_per_start=0)
+        )
 
 
 def test_keep_failed_keeps_aborted_demos(tmp_path: Path) -> None:
     rep = record_demonstrations(
-        "dock-forward", 2, tmp_path / "d", seed=0, max_steps=2, keep_failed=True
+        "dock-forward",
+        tmp_path / "d",
+        TeleopOptions(n_episodes=2, seed=0, max_steps=2, keep_failed=True),
     )
     assert rep.kept == 2 and rep.steps_kept == []
     assert rep.outcomes == {"aborted:max_steps": 2}
     msgs = list(read_ros2_messages(str(rep.files[0])))
     assert not any(m.ros_msg.data for m in msgs if m.channel.topic == "/docking/docked")
-    dropped = record_demonstrations("dock-forward", 2, tmp_path / "e", seed=0, max_steps=2)
+    dropped = record_demonstrations(
+        "dock-forward", tmp_path / "e", TeleopOptions(n_episodes=2, seed=0, max_steps=2)
+    )
     assert dropped.kept == 0 and dropped.discarded == 2
 
 
 def test_bad_inputs(tmp_path: Path) -> None:
     known = r"\(known: dock-backward, dock-forward\)"
     with pytest.raises(PipelineError, match=rf"^env: unknown docking task 'gridworld' {known}"):
-        record_demonstrations("gridworld", 1, tmp_path)
-    with pytest.raises(PipelineError, match=r"perception: unknown mode 'lidar'"):
-        record_demonstrations("dock-forward", 1, tmp_path, perception="lidar")
-    with pytest.raises(PipelineError, match=r"n_episodes: must be >= 1"):
-        record_demonstrations("dock-forward", 0, tmp_path)
-    with pytest.raises(PipelineError, match=r"n_episodes: required without starts"):
-        record_demonstrations("dock-forward", None, tmp_path)
-    with pytest.raises(PipelineError, match=r"teleop-sim: suboptimal_prob: .*suboptimal_prob"):
-        record_demonstrations("dock-forward", 1, tmp_path, suboptimal_prob=2.0)
+        record_demonstrations("gridworld", tmp_path, TeleopOptions(n_episodes=1))
     bad = tmp_path / "s.json"
     bad.write_text("[[0.4, 0.0]]")
     with pytest.raises(PipelineError, match=r"s.json: starts\[0\]: expected 3 finite numbers"):
@@ -143,13 +156,66 @@ def test_bad_inputs(tmp_path: Path) -> None:
         load_starts(tmp_path / "nope.json")
 
 
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"n_episodes": 1, "perception": "lidar"}, r"perception: unknown mode 'lidar' \(known: "),
+        ({"n_episodes": 0}, r"n_episodes: must be >= 1, got 0"),
+        ({"n_episodes": 2.5}, r"n_episodes: must be >= 1, got 2.5"),
+        ({}, r"n_episodes: required without starts"),
+        ({"n_episodes": 1, "suboptimal_prob": 2.0},
+         r"suboptimal_prob: must be in \[0, 1\], got 2.0"),
+        ({"n_episodes": 1, "suboptimal_prob": math.nan}, r"suboptimal_prob: must be in \[0, 1\]"),
+        ({"n_episodes": 1, "end_on": "never"}, r"end_on: expected one of perception, operator"),
+        ({"n_episodes": 1, "max_steps": 0}, r"max_steps: must be an integer >= 1, got 0"),
+        ({"n_episodes": 1, "seed": -1}, r"seed: must be an integer >= 0 or None, got -1"),
+        ({"starts": []}, r"starts: no start poses"),
+        ({"starts": [(0.4, 0.0)]}, r"starts\[0\]: expected 3 numbers \(x, y, yaw\)"),
+        ({"starts": [(0.4, 0.0, math.inf)]}, r"starts\[0\]: expected 3 finite numbers"),
+        ({"starts": [(0.4, 0.0, 3.0)], "start_metadata": [{}, {}]},
+         r"start_metadata: needs one dict per start \(2 for 1 starts\)"),
+        ({"n_episodes": 1, "start_metadata": [{}]}, r"start_metadata: .*\(1 for no starts\)"),
+        ({"starts": [(0.4, 0.0, 3.0)], "start_metadata": ["x"]},
+         r"start_metadata: every item must be a dict"),
+    ],
+)  # fmt: skip
+def test_options_are_checked_on_construction(kwargs: dict[str, Any], message: str) -> None:
+    with pytest.raises(PipelineError, match=rf"^teleop-sim: {message}"):
+        TeleopOptions(**kwargs)
+
+
+def test_options_hold_the_starts_as_float_tuples() -> None:
+    opts = TeleopOptions(starts=[[0.4, np.float64(0.02), 3]], start_metadata=[{"a": 1}])
+    assert opts.starts == ((0.4, 0.02, 3.0),) and opts.episodes == 1
+    assert all(type(v) is float for v in opts.starts[0])
+    assert opts.start_metadata == ({"a": 1},)
+
+
+def test_start_metadata_goes_into_each_start_s_recording(tmp_path: Path) -> None:
+    starts = [(0.40, 0.02, math.pi), (0.38, -0.03, 3.0)]
+    meta = [{"refine": {"request": 0}}, {"refine": {"request": 1}}]
+    opts = TeleopOptions(starts=starts, start_metadata=meta, seed=0)
+    rep = record_demonstrations("dock-forward", tmp_path / "d", opts)
+    kept = [e for e in rep.episodes if e["file"]]
+    assert {e["start_index"] for e in kept} == {0, 1}
+    for entry in kept:
+        with (tmp_path / "d" / entry["file"]).open("rb") as f:
+            records = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+        refine = json.loads(records["dockrl.teleop"]["refine"])
+        assert refine == {"request": entry["start_index"]}
+
+
 def test_until_kept_attempts_until_enough_demos(tmp_path: Path) -> None:
     rep = record_demonstrations(
-        "dock-forward", 3, tmp_path / "d", seed=2, max_steps=13, until_kept=True
+        "dock-forward",
+        tmp_path / "d",
+        TeleopOptions(n_episodes=3, seed=2, max_steps=13, until_kept=True),
     )
     assert rep.kept == 3 and rep.discarded >= 1  # 13 steps are too few for some starts
     assert rep.attempts == rep.kept + rep.discarded == len(rep.episodes)
-    plain = record_demonstrations("dock-forward", 3, tmp_path / "e", seed=2, max_steps=13)
+    plain = record_demonstrations(
+        "dock-forward", tmp_path / "e", TeleopOptions(n_episodes=3, seed=2, max_steps=13)
+    )
     assert plain.attempts == 3 and plain.kept < 3
     # the same attempts are the same episodes
     assert [e["seed"] for e in plain.episodes] == [e["seed"] for e in rep.episodes[:3]]
@@ -157,17 +223,21 @@ def test_until_kept_attempts_until_enough_demos(tmp_path: Path) -> None:
 
 def test_refuses_directory_with_mcap_files_unless_overwrite(tmp_path: Path) -> None:
     out = tmp_path / "d"
-    first = record_demonstrations("dock-forward", 3, out, seed=0)
+    first = record_demonstrations("dock-forward", out, TeleopOptions(n_episodes=3, seed=0))
     with pytest.raises(OutputExistsError, match=r"d: already holds \d+ MCAP files"):
-        record_demonstrations("dock-forward", 1, out, seed=0)
-    again = record_demonstrations("dock-forward", 1, out, seed=0, overwrite=True)
+        record_demonstrations("dock-forward", out, TeleopOptions(n_episodes=1, seed=0))
+    again = record_demonstrations(
+        "dock-forward", out, TeleopOptions(n_episodes=1, seed=0, overwrite=True)
+    )
     assert sorted(p.name for p in out.glob("*.mcap")) == [p.name for p in again.files]
     assert len(first.files) >= 2 > len(again.files)
 
 
 def test_rendered_perception_logs_rgb8_images(tmp_path: Path) -> None:
     rep = record_demonstrations(
-        "dock-forward", 1, tmp_path / "r", perception="rendered", max_steps=2, keep_failed=True
+        "dock-forward",
+        tmp_path / "r",
+        TeleopOptions(n_episodes=1, perception="rendered", max_steps=2, keep_failed=True),
     )
     msgs = [
         m for m in read_ros2_messages(str(rep.files[0])) if m.channel.topic == "/camera/image_raw"
@@ -183,7 +253,9 @@ def test_rendered_perception_logs_rgb8_images(tmp_path: Path) -> None:
 
 
 def test_report_is_strict_json_when_nothing_is_kept(tmp_path: Path) -> None:
-    rep = record_demonstrations("dock-forward", 1, tmp_path / "d", starts=[(9.0, 9.0, 0.0)])
+    rep = record_demonstrations(
+        "dock-forward", tmp_path / "d", TeleopOptions(n_episodes=1, starts=[(9.0, 9.0, 0.0)])
+    )
     assert rep.kept == 0 and rep.attempts == 3  # outside the workspace, tried 3 times
     text = (tmp_path / "d" / "teleop_report.json").read_text()
     report = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in the report"))

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from dockrl.errors import PipelineError, TaskFileError
-from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 from dockrl.pipeline.stages.teleop_task import recordings_task
 
 EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "frozenlake"
@@ -34,7 +34,9 @@ def task_copy(
 
 def test_recordings_topic_map_and_task_copy(tmp_path: Path) -> None:
     out = tmp_path / "rec"
-    report = record_demonstrations(EXAMPLE / "task.toml", 3, out, seed=0, suboptimal_prob=0.0)
+    report = record_demonstrations(
+        EXAMPLE / "task.toml", out, TeleopOptions(n_episodes=3, seed=0, suboptimal_prob=0.0)
+    )
     assert report.kept == 3 and report.steps_kept == [6, 6, 6]
     assert sorted(p.name for p in out.iterdir()) == [
         "episode_0000.mcap", "episode_0001.mcap", "episode_0002.mcap",
@@ -78,23 +80,27 @@ def test_recordings_topic_map_and_task_copy(tmp_path: Path) -> None:
 def test_bad_operators_write_nothing(tmp_path: Path, body: str, match: str) -> None:
     out = tmp_path / "rec"
     with pytest.raises(TaskFileError, match=match):
-        record_demonstrations(task_copy(tmp_path, body), 2, out, seed=0)
+        record_demonstrations(task_copy(tmp_path, body), out, TeleopOptions(n_episodes=2, seed=0))
     assert not out.exists()
 
 
 def test_human_operator_and_starts_are_refused(tmp_path: Path) -> None:
     human = task_copy(tmp_path, text_edit=('"operator.py:act"', '"human"'))
     with pytest.raises(TaskFileError, match=r"task.toml: operator.function: is 'human'"):
-        record_demonstrations(human, 1, tmp_path / "rec")
+        record_demonstrations(human, tmp_path / "rec", TeleopOptions(n_episodes=1))
     with pytest.raises(PipelineError, match=r"teleop-sim: starts: task 'frozenlake' starts from"):
-        record_demonstrations(EXAMPLE / "task.toml", 1, tmp_path / "rec", starts=[(0, 0, 0)])
+        record_demonstrations(
+            EXAMPLE / "task.toml", tmp_path / "rec", TeleopOptions(n_episodes=1, starts=[(0, 0, 0)])
+        )
     assert not (tmp_path / "rec").exists()
 
 
 def test_operator_noise_and_failed_episodes(tmp_path: Path) -> None:
     out = tmp_path / "rec"
     report = record_demonstrations(
-        EXAMPLE / "task.toml", 12, out, seed=1, suboptimal_prob=0.3, keep_failed=True
+        EXAMPLE / "task.toml",
+        out,
+        TeleopOptions(n_episodes=12, seed=1, suboptimal_prob=0.3, keep_failed=True),
     )
     assert report.suboptimal_actions > 0 and report.kept == 12
     assert set(report.outcomes) <= {"success", "aborted:hole", "aborted:time_limit"}
