@@ -20,6 +20,13 @@ issue's goals are met. Last line: one JSON object.
     .venv/bin/python bench/refine_targeting.py [--env dock-forward] [--base-demos 9]
         [--iterations 6] [--demos 5] [--episodes 200] [--seeds 0 1 2 3 4]
         [--arms takeover,random] [--workers 2] [--executor local|ray] [--address ...]
+        [--jsonl FILE]            # append each seed's record as its batch finishes
+    .venv/bin/python bench/refine_targeting.py --pool FILE [FILE ...]   # summarise saved seeds
+
+``--jsonl`` writes one line per seed (the experiment, the seed's curves and its
+final outcomes), a batch of ``--workers`` seeds at a time, so a long run that is
+stopped keeps what it finished; ``--pool`` summarises such files as one run
+(refusing records of a different experiment; a seed measured twice must agree).
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ import argparse
 import functools
 import json
 import time
+from pathlib import Path
 from typing import Any
 
 from dockrl.executors import EXECUTORS, using_executor
@@ -73,6 +81,10 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2, help="seeds in parallel")
     ap.add_argument("--executor", default="local", choices=sorted(EXECUTORS))
     ap.add_argument("--address", default=None)
+    ap.add_argument("--jsonl", type=Path, default=None, help="append each seed's record here")
+    ap.add_argument(
+        "--pool", type=Path, nargs="+", default=None, help="summarise these --jsonl files"
+    )
     args = ap.parse_args()
     exp = RefineExperiment(
         env=args.env,
@@ -87,10 +99,54 @@ def main() -> None:
         activation=args.activation,
     )
 
+    if args.pool:
+        exp, per_seed, seconds = pooled(args.pool)
+        report(exp, per_seed, seconds, f"pooled from {len(args.pool)} file(s)")
+        return
     t0 = time.perf_counter()
+    per_seed = []
+    seeds = list(args.seeds)
     with using_executor(args.executor, workers=args.workers, address=args.address) as ex:
-        per_seed = ex.map(functools.partial(run_refine_seed, exp), list(args.seeds))
+        for i in range(0, len(seeds), max(args.workers, 1)):
+            batch = seeds[i : i + max(args.workers, 1)]
+            t1 = time.perf_counter()
+            done = ex.map(functools.partial(run_refine_seed, exp), batch)
+            per_seed += done
+            if args.jsonl is not None:
+                with args.jsonl.open("a", encoding="utf-8") as fh:
+                    for s in done:
+                        share = (time.perf_counter() - t1) / len(batch)  # of the wall time
+                        rec = {"experiment": exp.to_dict(), "seconds": share}
+                        fh.write(json.dumps({**rec, **s}) + "\n")
     seconds = time.perf_counter() - t0
+    report(exp, per_seed, seconds, f"on {args.executor} with {args.workers} workers")
+
+
+def pooled(files: list[Path]) -> tuple[RefineExperiment, list[dict[str, Any]], float]:
+    """The experiment, per-seed records (by seed) and summed seconds of ``--jsonl`` files."""
+    by_seed: dict[int, dict[str, Any]] = {}
+    spec: dict[str, Any] | None = None
+    seconds = 0.0
+    for f in files:
+        for n, line in enumerate(f.read_text(encoding="utf-8").splitlines(), 1):
+            rec = json.loads(line)
+            e = rec.pop("experiment")
+            seconds += float(rec.pop("seconds", 0.0))
+            if spec is not None and e != spec:
+                raise SystemExit(f"{f}:{n}: experiment differs from the first record's")
+            spec = e
+            old = by_seed.setdefault(int(rec["seed"]), rec)
+            if old["arms"] != rec["arms"]:
+                raise SystemExit(f"{f}:{n}: seed {rec['seed']} measured twice, differently")
+    if spec is None:
+        raise SystemExit("--pool: no records")
+    fields = {k: v for k, v in spec.items() if k not in ("arms", "cells")}
+    exp = RefineExperiment(**fields, arms=tuple(spec["arms"]), cells=tuple(spec["cells"]))
+    return exp, [by_seed[k] for k in sorted(by_seed)], seconds
+
+
+def report(exp: RefineExperiment, per_seed: list[dict[str, Any]], seconds: float, how: str) -> None:
+    """Print the per-seed curves, the per-arm summary, the goals and the JSON line."""
     for s in per_seed:
         print(f"seed {s['seed']}: base demos kept {s['base_demos_kept']}")
         for arm, a in s["arms"].items():
@@ -121,12 +177,12 @@ def main() -> None:
     goals = _goals(exp, summary)
     for key, value in goals.items():
         print(f"{key}: {value}")
-    print(f"{seconds:.1f} s on {args.executor} with {args.workers} workers")
+    print(f"{seconds:.1f} s {how}")
     print(
         json.dumps(
             {
                 "experiment": exp.to_dict(),
-                "seeds": args.seeds,
+                "seeds": [s["seed"] for s in per_seed],
                 **summary,
                 "goals": goals,
                 "per_seed": [
