@@ -2,8 +2,8 @@
 
 What :meth:`dockrl.datasets.hub.store.Hub.commit` reads from the directory it stores
 (the file list, the ``meta/dockrl.json`` sidecar without its lineage, JSON
-parameters), and how the hub reports OS errors and removes the read-only
-trees it writes.
+parameters; checked together before the lock by :class:`StagedDataset`), and how
+the hub reports OS errors and removes the read-only trees it writes.
 """
 
 from __future__ import annotations
@@ -13,12 +13,15 @@ import fnmatch
 import json
 import os
 import shutil
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dockrl.datasets.hub.model import canonical_json
+from dockrl.datasets.hub.model import canonical_json, check_name, check_repo_name, sha_bytes
+from dockrl.datasets.hub.objects import FileEntry
 from dockrl.datasets.lerobot.info import INFO_PATH, SIDECAR_PATH
+from dockrl.datasets.lerobot.verify import check_recorded_files
 from dockrl.errors import HubError
 from dockrl.io.jsonio import read_json_object
 
@@ -126,3 +129,53 @@ def clear_tmp(tmp: Path) -> int:
             child.unlink(missing_ok=True)
         removed += 1
     return removed
+
+
+@dataclass(frozen=True)
+class StagedDataset:
+    """A commit's checked inputs, before the hub's lock: the dataset directory, the
+    files to store (the sidecar apart), the sidecar without its lineage, and the
+    JSON values of ``params`` and ``inputs``."""
+
+    src: Path
+    paths: list[str]
+    sidecar: dict[str, Any] | None
+    params: Any
+    inputs: Any
+
+    @classmethod
+    def check(
+        cls,
+        repo: str,
+        branch: str,
+        tags: Sequence[str],
+        src_dir: Path,
+        params: Mapping[str, Any] | None,
+        inputs: Mapping[str, str] | Sequence[str] | None,
+        exclude: Sequence[str],
+    ) -> StagedDataset:
+        """Names, parameters and files checked before anything is written."""
+        check_repo_name(repo)
+        check_name(branch, "branch")
+        for name in tags:
+            check_name(name, "tag")
+        src = check_dataset_dir(src_dir)
+        params_v = json_value(dict(params or {}), f"{repo}: params")
+        if inputs is None or isinstance(inputs, Mapping):
+            inputs_v = json_value(dict(inputs) if inputs else None, f"{repo}: inputs")
+        else:
+            inputs_v = json_value(list(inputs), f"{repo}: inputs")
+        paths = list_files(src, exclude)  # refuses links out of the dataset before any read
+        sidecar = read_sidecar(src)
+        # a file that no longer matches the hash recorded at write time is not stored
+        skip = lambda rel: any(fnmatch.fnmatchcase(rel, p) for p in exclude)  # noqa: E731
+        check_recorded_files(src, sidecar, skip)
+        paths = [p for p in paths if p != SIDECAR_PATH]
+        return cls(src, paths, sidecar, params_v, inputs_v)
+
+    def tree(self, files: Mapping[str, FileEntry]) -> str:
+        """The content hash of the stored files and the sidecar (lineage apart)."""
+        tree_src = {p: [e.sha256, e.size] for p, e in files.items()}
+        if self.sidecar is not None:
+            tree_src[SIDECAR_PATH] = [sha_bytes(canonical_json(self.sidecar)), -1]
+        return sha_bytes(canonical_json(tree_src))

@@ -26,7 +26,6 @@ anything is written.
 from __future__ import annotations
 
 import contextlib
-import fnmatch
 import json
 import os
 import uuid
@@ -37,13 +36,11 @@ from typing import TYPE_CHECKING, Any
 
 from dockrl import __version__
 from dockrl.datasets.hub.files import (
+    StagedDataset,
     check_dataset_dir,
     clear_tmp,
     force_rmtree,
     io_errors,
-    json_value,
-    list_files,
-    read_sidecar,
 )
 from dockrl.datasets.hub.lock import HubLock
 from dockrl.datasets.hub.maintenance import HubMaintenance
@@ -66,7 +63,6 @@ from dockrl.datasets.hub.model import (
 from dockrl.datasets.hub.objects import FileEntry, ObjectStore, sha256_file
 from dockrl.datasets.hub.refs import Moves, move_refs, read_refs
 from dockrl.datasets.lerobot.info import INFO_PATH, SIDECAR_PATH
-from dockrl.datasets.lerobot.verify import check_recorded_files
 from dockrl.errors import (
     DatasetError,
     HubCorruptError,
@@ -285,54 +281,17 @@ class Hub(HubMaintenance):
         of a new revision, unless ``allow_empty``. ``exclude``: glob patterns
         (``fnmatch``, ``*`` crosses ``/``) of relative paths to leave out.
         """
-        check_repo_name(repo)
-        check_name(branch, "branch")
-        for name in tags:
-            check_name(name, "tag")
-        src = check_dataset_dir(Path(src_dir))
-        params_v = json_value(dict(params or {}), f"{repo}: params")
-        if inputs is None or isinstance(inputs, Mapping):
-            inputs_v = json_value(dict(inputs) if inputs else None, f"{repo}: inputs")
-        else:
-            inputs_v = json_value(list(inputs), f"{repo}: inputs")
-        paths = list_files(src, exclude)  # refuses links out of the dataset before any read
-        sidecar = read_sidecar(src)
-        # a file that no longer matches the hash recorded at write time is not stored
-        skip = lambda rel: any(fnmatch.fnmatchcase(rel, p) for p in exclude)  # noqa: E731
-        check_recorded_files(src, sidecar, skip)
-        paths = [p for p in paths if p != SIDECAR_PATH]
+        staged = StagedDataset.check(repo, branch, tags, Path(src_dir), params, inputs, exclude)
         with self._writing():
             head = self.branches(repo).get(branch)
-            if parents is None:
-                parent_ids = [head] if head else []
-            else:
-                parent_ids = [self._parent_id(repo, p) for p in parents]
-                for p in parent_ids:
-                    self.load(repo, p)
-                if head and not force and not self._is_ancestor(repo, head, parent_ids):
-                    msg = (
-                        f"{repo}@{branch}: parents: the head {head[:12]} is not an ancestor "
-                        "of the given parents; it would become unreachable (use force)"
-                    )
-                    raise HubError(msg)
+            parent_ids = self._parents_of(repo, branch, head, parents, force)
             self._check_tags(repo, tags, head)
-            files: dict[str, FileEntry] = {}
-            before = self.load(repo, parent_ids[0]).files if parent_ids else {}
-            for i, rel in enumerate(paths):
-                old = before.get(rel)
-                same_size = old is not None and old.size == (src / rel).stat().st_size
-                files[rel], _ = self.objects.put(src / rel, likely_stored=same_size)
-                emit(progress, "hub", unit="files", done=i + 1, total=len(paths), message=rel)
-                if i == 0:
-                    checkpoint("objects")
-            tree_src = {p: [e.sha256, e.size] for p, e in files.items()}
-            if sidecar is not None:
-                tree_src[SIDECAR_PATH] = [sha_bytes(canonical_json(sidecar)), -1]
-            tree = sha_bytes(canonical_json(tree_src))
+            files = self._store_files(repo, staged, parent_ids, progress)
+            tree = staged.tree(files)
             if head and not allow_empty and parent_ids == [head]:
                 prev = self.load(repo, head)
                 same = (prev.tree, prev.stage, prev.params, prev.inputs)
-                if same == (tree, stage, params_v, inputs_v):
+                if same == (tree, stage, staged.params, staged.inputs):
                     self._move_refs(repo, {"tags": dict.fromkeys(tags, prev.id)})
                     return prev
             lineage = {
@@ -341,29 +300,84 @@ class Hub(HubMaintenance):
                 "parents": parent_ids,
                 "message": message,
                 "stage": stage,
-                "params": params_v,
-                "inputs": inputs_v,
+                "params": staged.params,
+                "inputs": staged.inputs,
                 "dockrl_version": __version__,
                 "time": datetime.now(UTC).isoformat(timespec="microseconds"),
             }
-            meta = {**(sidecar or {}), "lineage": lineage}
-            files[SIDECAR_PATH] = self._put_bytes(
-                (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode()
-            )
-            files = dict(sorted(files.items()))
-            manifest = {
-                "format": FORMAT,
-                **lineage,
-                "tree": tree,
-                "files": {p: {"sha256": e.sha256, "size": e.size} for p, e in files.items()},
-            }
-            raw = canonical_json(manifest)
-            rev_id = sha_bytes(raw)
-            self._check_tags(repo, tags, rev_id)
-            write_atomic(self._rev_path(repo, rev_id), raw, self.root / "tmp", mode=0o444)
-            checkpoint("revision")
+            rev_id = self._write_revision(repo, lineage, files, staged.sidecar, tree, tags)
             self._move_refs(repo, {"heads": {branch: rev_id}, "tags": dict.fromkeys(tags, rev_id)})
             return self.load(repo, rev_id)
+
+    def _parents_of(
+        self,
+        repo: str,
+        branch: str,
+        head: str | None,
+        parents: Sequence[str] | None,
+        force: bool,
+    ) -> list[str]:
+        """The parent ids of a commit on ``branch`` (default: its head); the head must stay
+        reachable from them unless ``force``."""
+        if parents is None:
+            return [head] if head else []
+        parent_ids = [self._parent_id(repo, p) for p in parents]
+        for p in parent_ids:
+            self.load(repo, p)
+        if head and not force and not self._is_ancestor(repo, head, parent_ids):
+            msg = (
+                f"{repo}@{branch}: parents: the head {head[:12]} is not an ancestor "
+                "of the given parents; it would become unreachable (use force)"
+            )
+            raise HubError(msg)
+        return parent_ids
+
+    def _store_files(
+        self, repo: str, staged: StagedDataset, parent_ids: list[str], progress: Progress | None
+    ) -> dict[str, FileEntry]:
+        """Put the staged files into the object store (a file of the first parent's size
+        is likely stored already); relative path -> its entry."""
+        files: dict[str, FileEntry] = {}
+        before = self.load(repo, parent_ids[0]).files if parent_ids else {}
+        src, paths = staged.src, staged.paths
+        for i, rel in enumerate(paths):
+            old = before.get(rel)
+            same_size = old is not None and old.size == (src / rel).stat().st_size
+            files[rel], _ = self.objects.put(src / rel, likely_stored=same_size)
+            emit(progress, "hub", unit="files", done=i + 1, total=len(paths), message=rel)
+            if i == 0:
+                checkpoint("objects")
+        return files
+
+    def _write_revision(
+        self,
+        repo: str,
+        lineage: dict[str, Any],
+        files: dict[str, FileEntry],
+        sidecar: dict[str, Any] | None,
+        tree: str,
+        tags: Sequence[str],
+    ) -> str:
+        """Store the sidecar with its ``lineage`` and the manifest; the new revision id
+        (refs not moved yet)."""
+        meta = {**(sidecar or {}), "lineage": lineage}
+        files = dict(files)
+        files[SIDECAR_PATH] = self._put_bytes(
+            (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode()
+        )
+        files = dict(sorted(files.items()))
+        manifest = {
+            "format": FORMAT,
+            **lineage,
+            "tree": tree,
+            "files": {p: {"sha256": e.sha256, "size": e.size} for p, e in files.items()},
+        }
+        raw = canonical_json(manifest)
+        rev_id = sha_bytes(raw)
+        self._check_tags(repo, tags, rev_id)
+        write_atomic(self._rev_path(repo, rev_id), raw, self.root / "tmp", mode=0o444)
+        checkpoint("revision")
+        return rev_id
 
     def _parent_id(self, repo: str, ref: str) -> str:
         """A parent given as a ref within ``repo`` or as ``org/name@rev`` of the same repo."""

@@ -228,16 +228,7 @@ class Sidecar:
         version-1 spec that stored a discretizer but no action names.
         """
         data = dict(raw)
-        version = data.pop("version", 1)
-        if isinstance(version, bool) or not isinstance(version, int) or version < 1:
-            msg = f"{where}: version: expected a positive integer, got {version!r}"
-            raise DatasetError(msg)
-        if version > SIDECAR_VERSION:
-            msg = (
-                f"{where}: version: {version} is newer than this dockrl reads"
-                f" ({SIDECAR_VERSION}); upgrade dockrl"
-            )
-            raise DatasetVersionError(msg)
+        version = _version(data.pop("version", 1), where)
         if version == 1:
             data = _migrate_v1(data, action_names)
         layout = data.pop("layout", LEGACY_LAYOUT if version < 3 else LAYOUT)
@@ -250,61 +241,28 @@ class Sidecar:
         ):
             msg = f"{where}: action_commands: expected an object with `commands`"
             raise DatasetError(msg)
-        spec = None
-        if data.get("spec") is not None:
-            raw_spec = data.pop("spec")
-            if not isinstance(raw_spec, Mapping):
-                msg = f"{where}: spec: expected an object"
-                raise DatasetError(msg)
-            spec = SpecBundle.from_dict(raw_spec, f"{where}: spec")  # SpecError names the field
-        else:
-            data.pop("spec", None)
+        spec = _spec(data, where)
         actions = data.pop("actions", None)
         if actions is not None and (
             not isinstance(actions, list) or not all(isinstance(a, str) for a in actions)
         ):
             msg = f"{where}: actions: expected a list of action names"
             raise DatasetError(msg)
-        topic_map = data.pop("topic_map", None)
-        if topic_map is not None and not isinstance(topic_map, Mapping):
-            msg = f"{where}: topic_map: expected an object"
-            raise DatasetError(msg)
-        task = data.pop("task", None)
-        if task is not None and not isinstance(task, Mapping):
-            msg = f"{where}: task: expected an object"
-            raise DatasetError(msg)
-        raw_eps = data.pop("episodes", None) or {}
-        if not isinstance(raw_eps, Mapping):
-            msg = f"{where}: episodes: expected an object (episode index -> provenance)"
-            raise DatasetError(msg)
-        episodes: dict[int, EpisodeProvenance] = {}
-        for key, entry in raw_eps.items():
-            try:
-                index = int(key)
-            except (TypeError, ValueError):
-                msg = f"{where}: episodes: key {key!r} is not an episode index"
-                raise DatasetError(msg) from None
-            episodes[index] = EpisodeProvenance.from_dict(
-                entry, f"{where}: episodes.{key}", version
-            )
-        runs = data.pop("runs", None) or {}
-        if not isinstance(runs, Mapping):
-            msg = f"{where}: runs: expected an object (stage -> summary)"
-            raise DatasetError(msg)
-        lineage = data.pop("lineage", None)
-        if lineage is not None and not isinstance(lineage, Mapping):
-            msg = f"{where}: lineage: expected an object"
-            raise DatasetError(msg)
+        topic_map = _object(data.pop("topic_map", None), where, "topic_map")
+        task = _object(data.pop("task", None), where, "task")
+        episodes = _episodes(data.pop("episodes", None) or {}, where, version)
+        runs = _object(data.pop("runs", None) or {}, where, "runs", " (stage -> summary)")
+        lineage = _object(data.pop("lineage", None), where, "lineage")
         raw_files = data.pop("files", None)
         files = None if raw_files is None else parse_records(raw_files, f"{where}: files")
         return cls(
             spec=spec,
             actions=tuple(actions) if actions is not None else None,
-            topic_map=dict(topic_map) if topic_map is not None else None,
-            task=dict(task) if task is not None else None,
-            episodes=dict(sorted(episodes.items())),
-            runs=dict(runs),
-            lineage=dict(lineage) if lineage is not None else None,
+            topic_map=topic_map,
+            task=task,
+            episodes=episodes,
+            runs=runs or {},
+            lineage=lineage,
             extra=data,
             version=SIDECAR_VERSION,
             layout=layout,
@@ -427,6 +385,57 @@ def _opt_int(data: Mapping[str, Any], key: str, where: str) -> int | None:
         msg = f"{where}.{key}: expected an integer, got {value!r}"
         raise DatasetError(msg)
     return value
+
+
+def _version(version: Any, where: str) -> int:
+    """The stored format version, checked (DatasetVersionError when newer than this dockrl)."""
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        msg = f"{where}: version: expected a positive integer, got {version!r}"
+        raise DatasetError(msg)
+    if version > SIDECAR_VERSION:
+        msg = (
+            f"{where}: version: {version} is newer than this dockrl reads"
+            f" ({SIDECAR_VERSION}); upgrade dockrl"
+        )
+        raise DatasetVersionError(msg)
+    return version
+
+
+def _object(value: Any, where: str, key: str, what: str = "") -> dict[str, Any] | None:
+    """``value`` (the sidecar's ``key``) as a dict, None when absent; else DatasetError."""
+    if value is None:
+        return None
+    if not isinstance(value, Mapping):
+        msg = f"{where}: {key}: expected an object{what}"
+        raise DatasetError(msg)
+    return dict(value)
+
+
+def _spec(data: dict[str, Any], where: str) -> SpecBundle | None:
+    """Pop and parse ``spec`` (None when absent or null; SpecError names the field)."""
+    raw_spec = data.pop("spec", None)
+    if raw_spec is None:
+        return None
+    if not isinstance(raw_spec, Mapping):
+        msg = f"{where}: spec: expected an object"
+        raise DatasetError(msg)
+    return SpecBundle.from_dict(raw_spec, f"{where}: spec")
+
+
+def _episodes(raw_eps: Any, where: str, version: int) -> dict[int, EpisodeProvenance]:
+    """The ``episodes`` object (index -> provenance), sorted by index."""
+    if not isinstance(raw_eps, Mapping):
+        msg = f"{where}: episodes: expected an object (episode index -> provenance)"
+        raise DatasetError(msg)
+    episodes: dict[int, EpisodeProvenance] = {}
+    for key, entry in raw_eps.items():
+        try:
+            index = int(key)
+        except (TypeError, ValueError):
+            msg = f"{where}: episodes: key {key!r} is not an episode index"
+            raise DatasetError(msg) from None
+        episodes[index] = EpisodeProvenance.from_dict(entry, f"{where}: episodes.{key}", version)
+    return dict(sorted(episodes.items()))
 
 
 def _migrate_v1(data: dict[str, Any], fallback: Sequence[str] | None) -> dict[str, Any]:

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from dockrl.datasets.hub.files import (
+    StagedDataset,
     check_dataset_dir,
     force_rmtree,
     io_errors,
@@ -79,3 +81,36 @@ def test_io_errors_names_the_file(tmp_path: Path) -> None:
     missing = tmp_path / "missing.txt"
     with pytest.raises(HubError, match=r"missing\.txt: io: No such file"), io_errors(tmp_path):
         missing.read_text(encoding="utf-8")
+
+
+def test_staged_dataset_lists_files_without_the_sidecar_and_hashes_the_sidecar(
+    tmp_path: Path,
+) -> None:
+    src = _tree(tmp_path / "ds")
+    (src / SIDECAR_PATH).write_text(json.dumps({"actions": ["F"], "lineage": {"x": 1}}))
+    staged = StagedDataset.check("lab/d", "main", ["v1"], src, {"k": (1, 2)}, ["a"], ["*.tmp"])
+    assert staged.paths == ["data/a.parquet", "meta/info.json"]
+    assert staged.sidecar == {"actions": ["F"]}
+    assert staged.params == {"k": [1, 2]} and staged.inputs == ["a"]
+    assert StagedDataset.check("lab/d", "main", (), src, None, None, ()).inputs is None
+    tree = staged.tree({})
+    (src / SIDECAR_PATH).write_text(json.dumps({"actions": ["B"]}))
+    other = StagedDataset.check("lab/d", "main", (), src, None, None, ())
+    assert other.tree({}) != tree  # the sidecar's content is in the tree hash
+
+
+@pytest.mark.parametrize(
+    ("repo", "branch", "tags", "params", "message"),
+    [
+        ("nope", "main", (), None, r"nope: repo: not of the form org/name"),
+        ("lab/d", "a b", (), None, r"a b: branch: invalid name"),
+        ("lab/d", "main", ("..",), None, r"\.\.: tag: invalid name"),
+        ("lab/d", "main", (), {"x": object()}, r"lab/d: params"),
+    ],
+)
+def test_staged_dataset_checks_names_and_params_first(
+    tmp_path: Path, repo: str, branch: str, tags: tuple[str, ...], params: Any, message: str
+) -> None:
+    src = _tree(tmp_path / "ds")
+    with pytest.raises(HubError, match=message):
+        StagedDataset.check(repo, branch, tags, src, params, None, ())

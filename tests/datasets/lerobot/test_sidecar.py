@@ -109,6 +109,32 @@ def test_bad_sidecars_name_the_field() -> None:
         Sidecar.from_dict({"version": 2, "actions": "F"}, "x.json")
 
 
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"layout": 0}, r"layout: expected a positive integer, got 0"),
+        ({"layout": True}, r"layout: expected a positive integer, got True"),
+        ({"action_commands": {"names": []}}, r"action_commands: expected an object with `comm"),
+        ({"spec": ["x"]}, r"spec: expected an object$"),
+        ({"topic_map": "m.toml"}, r"topic_map: expected an object$"),
+        ({"task": 3}, r"task: expected an object$"),
+        ({"episodes": [{}]}, r"episodes: expected an object \(episode index -> provenance\)"),
+        ({"episodes": {"0": 5}}, r"episodes\.0: expected an object, got int"),
+        ({"runs": ["ingest"]}, r"runs: expected an object \(stage -> summary\)"),
+        ({"lineage": "r1"}, r"lineage: expected an object$"),
+    ],
+)  # fmt: skip
+def test_every_malformed_field_is_named(fields: dict[str, object], message: str) -> None:
+    with pytest.raises(DatasetError, match=rf"^x\.json: {message}"):
+        Sidecar.from_dict({"version": 3, **fields}, "x.json")
+
+
+def test_empty_runs_and_episodes_and_null_spec_read_as_absent() -> None:
+    side = Sidecar.from_dict({"version": 3, "runs": None, "episodes": {}, "spec": None, "k": 1})
+    assert side.runs == {} and side.episodes == {} and side.spec is None
+    assert side.extra == {"k": 1} and side.to_dict() == {"version": 3, "layout": 3, "k": 1}
+
+
 def test_v1_discretizer_without_names_takes_the_action_feature_names() -> None:
     disc = load_preset("gridworld-25").discretizer.to_dict()
     side = Sidecar.from_dict({"discretizer": disc}, action_names=["UP", "DOWN", "LEFT", "RIGHT"])
