@@ -291,12 +291,19 @@ def _seed_bytes(tmp: Path, plain: bool) -> bytes:
     return _FUZZ_SEED[plain]
 
 
-def _read_everything(path: Path) -> None:
+def _read_everything(path: Path, phase: list[str] | None = None) -> None:
+    """Open, iterate and decode every message; ``phase[0]`` says where it was (``open``,
+    ``messages``: the next message of the iterator, ``decode``) when it raised."""
+    where = phase if phase is not None else ["open"]
+    where[0] = "open"
     with McapSource(path) as src:
+        where[0] = "messages"
         for msg in src.iter_messages(src.channels):
+            where[0] = "decode"
             msg.decode()
             if msg.topic == TOPICS["image"]:
                 decode_image(msg)
+            where[0] = "messages"
 
 
 corruption = st.one_of(
@@ -308,8 +315,10 @@ corruption = st.one_of(
 
 def test_fuzz_corrupted_bytes_raise_only_dockrl_errors(tmp_path: Path) -> None:
     """Every corruption reads fine or raises one DockrlError line naming the file; the
-    error branch is reached (a reader that ignored damage would fail the count)."""
-    reached = {"error": 0, "read": 0}
+    error branch is reached both when the file is opened (magic, summary) and while its
+    messages are read (chunks, CRCs, records): counted per phase, so a reader that let
+    damage past its header checks fails the count."""
+    reached = {"open": 0, "messages": 0, "decode": 0, "read": 0}
 
     @settings(max_examples=100, deadline=None, derandomize=True)
     @given(plain=st.booleans(), ops=st.lists(corruption, min_size=1, max_size=3))
@@ -327,17 +336,20 @@ def test_fuzz_corrupted_bytes_raise_only_dockrl_errors(tmp_path: Path) -> None:
                 data[pos : pos + len(block)] = block
         path = tmp_path / "fuzz.mcap"
         path.write_bytes(bytes(data))
+        phase = ["open"]
         try:
-            _read_everything(path)
+            _read_everything(path, phase)
         except DockrlError as err:
             assert str(err).startswith(str(path)), err
             assert "\n" not in str(err)
-            reached["error"] += 1
+            reached[phase[0]] += 1
         else:
             reached["read"] += 1
 
     one()
-    assert reached["error"] > 0, reached
+    # measured (hypothesis 6.177, derandomized): open 70, messages 10, decode 1, read 19;
+    # a decode error is too rare in 100 examples to demand
+    assert reached["open"] > 0 and reached["messages"] > 0, reached
 
 
 def test_a_big_endian_cdr_header_is_noted_and_cdr_little_endian_overrides_it(
