@@ -45,12 +45,18 @@ def fixtures_dir() -> Path:
 def real_recordings_dir() -> Path | None:
     """The third-party corpus (read in place, never copied into the repository).
 
-    ``DOCKRL_REAL_RECORDINGS`` wins; else ``<repo>/../shared/real-recordings``;
-    else ``/work/shared/real-recordings``. None when none holds SOURCES.md.
+    ``DOCKRL_REAL_RECORDINGS`` wins when set; else the nearest ``shared/real-recordings``
+    beside the repository or one of its ancestors (a checkout in a folder of worktrees
+    finds the same corpus as the main one). Only a folder holding SOURCES.md counts;
+    None when there is none.
     """
-    env = os.environ.get("DOCKRL_REAL_RECORDINGS")
+    return find_corpus(ROOT, os.environ.get("DOCKRL_REAL_RECORDINGS"))
+
+
+def find_corpus(root: Path, env: str | None) -> Path | None:
+    """:func:`real_recordings_dir` for a repository at ``root`` and that variable's value."""
     candidates = [Path(env)] if env else []
-    candidates += [ROOT.parent / "shared" / "real-recordings", Path("/work/shared/real-recordings")]
+    candidates += [up / "shared" / "real-recordings" for up in root.parents]
     return next((c for c in candidates if (c / "SOURCES.md").is_file()), None)
 
 
