@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -129,29 +130,69 @@ def browser_page(chromium_executable: str, tmp_path_factory: pytest.TempPathFact
             ctx.close()
 
 
+#: ``ray.init`` calls of this session, counted from the first use of ``ray_session``
+#: (each is a local instance's start or a connection: seconds). More than one fails the
+#: session; the count is printed in the summary.
+RAY_STARTS: list[str] = []
+
+
+def _count_ray_inits(ray: Any) -> Callable[[], None]:
+    """Make ``ray.init`` count its calls in :data:`RAY_STARTS`; returns the undo."""
+    real = ray.init
+
+    def counting(*args: Any, **kwargs: Any) -> Any:
+        RAY_STARTS.append(str(kwargs.get("address") or "local"))
+        return real(*args, **kwargs)
+
+    ray.init = counting
+
+    def undo() -> None:
+        ray.init = real
+
+    return undo
+
+
 @pytest.fixture(scope="session")
-def _ray_owners() -> Any:
-    """The Ray instances the session started (closed at its end)."""
-    owners: list[Any] = []
-    yield owners
-    for owner in owners:
-        owner.close()
-
-
-@pytest.fixture
-def ray_session(_ray_owners: list[Any]) -> Any:
-    """One local Ray instance (2 CPUs) shared by the tests of the Ray executor's results.
-
-    Starting Ray takes seconds; executors built inside a test find it running and leave
-    it alone. A test of the executor's own start and shutdown runs without it (and shuts
-    it down first); the next user starts it again.
-    """
+def _shared_ray() -> Any:
+    """The session's one local Ray instance (2 CPUs): started on first use by a
+    ``RayExecutor`` (which owns it), shut down at the end of the session."""
     if os.environ.get("DOCKRL_REQUIRE_INTEROP") == "1":  # CI installs the ray extra
         import ray
     else:
         ray = pytest.importorskip("ray")
-    if not ray.is_initialized():
-        from dockrl.executors import RayExecutor
+    from dockrl.executors import RayExecutor
 
-        _ray_owners.append(RayExecutor(workers=2))
-    return ray
+    if ray.is_initialized():
+        RAY_STARTS.append("before ray_session")  # a test started Ray without the fixture
+    undo = _count_ray_inits(ray)
+    owner = RayExecutor(workers=2)
+    yield ray
+    owner.close()
+    undo()
+
+
+@pytest.fixture
+def ray_session(_shared_ray: Any) -> Any:
+    """The shared Ray instance, for every test that runs Ray tasks.
+
+    Starting Ray takes seconds, so it starts once a session: executors built inside a
+    test find it running and leave it alone (their ``close`` does not shut it down). A
+    test that shut it down would force a second start; the next user fails instead.
+    """
+    if not _shared_ray.is_initialized():
+        pytest.fail("ray_session: the shared Ray instance was shut down by an earlier test")
+    return _shared_ray
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    """More than one Ray start in a session fails it (see :data:`RAY_STARTS`)."""
+    if len(RAY_STARTS) > 1 and exitstatus == pytest.ExitCode.OK:
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+def pytest_terminal_summary(terminalreporter: Any) -> None:
+    if RAY_STARTS:
+        verdict = "" if len(RAY_STARTS) == 1 else " (more than one: the session fails)"
+        terminalreporter.write_line(
+            f"ray: {len(RAY_STARTS)} start(s) in this session: {RAY_STARTS}{verdict}"
+        )

@@ -38,4 +38,3 @@ def test_the_variable_wins_and_a_folder_without_sources_md_does_not_count(
     (beside / "SOURCES.md").unlink()
     assert find_corpus(repo, None) is None
     assert find_corpus(repo, str(tmp_path / "empty")) is None
-

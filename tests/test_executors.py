@@ -42,12 +42,8 @@ def test_unknown_executor_and_bad_workers():
 
 
 @pytest.mark.slow
-def test_ray_local_instance_gives_identical_results():
-    ray = pytest.importorskip("ray") if not _require_ray() else __import__("ray")
+def test_ray_gives_the_local_results_and_leaves_the_shared_instance_running(ray_session):
     from dockrl.executors import RayExecutor
-
-    if ray.is_initialized():  # the shared instance (conftest.ray_session): this test owns its own
-        ray.shutdown()
 
     items = list(range(9))
     with RayExecutor(workers=2) as ex:
@@ -55,14 +51,77 @@ def test_ray_local_instance_gives_identical_results():
         with pytest.raises(SpecError, match="item 2: bad"):
             ex.map(_fail, [1, 2, 3])
     assert got == LocalExecutor(2).map(_square, items)
-    assert not ray.is_initialized()
+    assert ray_session.is_initialized()  # not started here, so not shut down here
 
 
-def _require_ray() -> bool:
-    """CI installs the ray extra; there a missing Ray is a failure, not a skip."""
-    import os
+class _FakeRay:
+    """Stands in for the ``ray`` module: records init / shutdown (no real start)."""
 
-    return os.environ.get("DOCKRL_REQUIRE_INTEROP") == "1"
+    def __init__(self, fail: Exception | None = None) -> None:
+        self.up = False
+        self.calls: list[tuple[str, dict[str, object]]] = []
+        self.fail = fail
+
+    def is_initialized(self) -> bool:
+        return self.up
+
+    def init(self, **kwargs: object) -> None:
+        self.calls.append(("init", kwargs))
+        if self.fail is not None:
+            raise self.fail
+        self.up = True
+
+    def shutdown(self) -> None:
+        self.calls.append(("shutdown", {}))
+        self.up = False
+
+
+def test_ray_executor_shuts_down_only_the_instance_it_started(monkeypatch):
+    import sys
+
+    from dockrl.executors import RayExecutor
+
+    fake = _FakeRay()
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    with RayExecutor(workers=3):
+        assert fake.up
+    (name, kwargs), (last, _) = fake.calls
+    assert (name, kwargs["num_cpus"], kwargs["include_dashboard"], last) == (
+        "init",
+        3,
+        False,
+        "shutdown",
+    )
+    fake.calls.clear()
+    fake.up = True  # already running (another owner's instance, or a cluster)
+    with RayExecutor(workers=2):
+        pass
+    assert fake.calls == [] and fake.up
+    fake.up = False
+    RayExecutor(workers=1, address="ray://head:10001").close()
+    assert fake.calls == [
+        ("init", {"address": "ray://head:10001", "log_to_driver": False}),
+        ("shutdown", {}),
+    ]
+
+
+def test_ray_executor_errors_are_one_line(monkeypatch):
+    import sys
+
+    from dockrl.executors import RayExecutor
+
+    monkeypatch.setitem(sys.modules, "ray", _FakeRay(ConnectionError("no head at ray://x")))
+    with pytest.raises(
+        ExecutorError, match=r"^executor ray: cannot connect to ray://x: no head at ray://x$"
+    ):
+        RayExecutor(address="ray://x")
+    with pytest.raises(ExecutorError, match=r"cannot connect to a local instance: no head"):
+        RayExecutor()
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    with pytest.raises(
+        ExecutorError, match=r"executor ray: Ray is not installed \(pip install 'dockrl\[ray\]'\)"
+    ):
+        RayExecutor()
 
 
 def _pid(_: int) -> int:
