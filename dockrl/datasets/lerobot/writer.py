@@ -25,6 +25,11 @@ Memory is bounded by one episode: numeric values and
 PNG bytes of the current episode are buffered, video frames are encoded as
 they arrive. Data/video files roll over at ``data_files_size_in_mb`` /
 ``video_files_size_in_mb`` and ``chunks_size`` files per chunk directory.
+
+The writer's private parts: ``_episode_input`` checks a whole episode's
+columns, ``_data_files`` appends the data parquet files, ``_cameras`` (over
+``_video_files``) holds every camera's video files, and ``_episode_index``
+the tasks, ``meta/episodes`` rows and statistics written at ``finalize``.
 """
 
 from __future__ import annotations
@@ -40,7 +45,9 @@ import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
 
+from dockrl.datasets.lerobot._cameras import Cameras
 from dockrl.datasets.lerobot._data_files import DataFiles
+from dockrl.datasets.lerobot._episode_index import EpisodeIndex
 from dockrl.datasets.lerobot._episode_input import (
     encode_frames,
     episode_timestamps,
@@ -49,32 +56,24 @@ from dockrl.datasets.lerobot._episode_input import (
     reused_pixel_stats,
     task_indices,
 )
-from dockrl.datasets.lerobot._video_files import CameraFiles, SourceVideo, Span
+from dockrl.datasets.lerobot._video_files import SourceVideo, Span
 from dockrl.datasets.lerobot.checksums import file_record, records_to_dict
 from dockrl.datasets.lerobot.info import (
     DEFAULT_CHUNKS_SIZE,
     DEFAULT_DATA_FILE_SIZE_IN_MB,
-    DEFAULT_EPISODES_PATH,
     DEFAULT_FEATURE_NAMES,
     DEFAULT_VIDEO_FILE_SIZE_IN_MB,
-    HISTOGRAMS_PATH,
     SIDECAR_PATH,
-    STATS_PATH,
-    TASKS_PATH,
     DatasetInfo,
     Feature,
     default_features,
     write_info,
 )
-from dockrl.datasets.lerobot.stats import ImageHistogram, Stats, dataset_stats, numeric_stats
+from dockrl.datasets.lerobot.stats import ImageHistogram, Stats, numeric_stats
 from dockrl.datasets.lerobot.tables import (
     column_array,
     data_schema,
     encode_png,
-    episode_row,
-    write_episodes,
-    write_histograms,
-    write_tasks,
 )
 from dockrl.datasets.lerobot.values import (
     EpisodeTasks,
@@ -82,7 +81,7 @@ from dockrl.datasets.lerobot.values import (
     check_value,
     encoded_images,
 )
-from dockrl.datasets.lerobot.video import VideoConfig, VideoEncoder, probe_video_info
+from dockrl.datasets.lerobot.video import VideoConfig
 from dockrl.errors import DatasetError, FeatureError
 from dockrl.io.oserrors import os_errors_as
 from dockrl.io.outputs import is_nonempty, refuse_existing
@@ -157,41 +156,20 @@ class DatasetWriter:
         )
         # owner pid recorded inside; siblings left by a killed writer are removed first
         self.tmp = make_temp_dir(self.root.parent, self.root.name)
-        self._tasks: dict[str, int] = {}
+        self._index = EpisodeIndex(self.root, self.features, self._visual, self._videos)
         self._metadata: dict[str, Any] = {}
-        self._episode_rows: list[dict[str, Any]] = []
-        self._episode_stats: list[dict[str, Stats]] = []
         self._data = DataFiles(
             self.tmp,
             self.info.data_file,
             chunks_size=chunks_size,
             file_size_mb=data_files_size_in_mb,
         )
-        self._cameras = self._camera_files(camera_video or {})
-        self._histograms: list[dict[str, ImageHistogram]] = []
-        self._hist_missing: set[str] = set()
-        self._dataset_stats: dict[str, Stats] = {}
-        self._total_frames = 0
+        videos = {k: user[k] for k in self._videos}
+        self._cameras = Cameras(
+            self.root, self.tmp, self.info, videos, self.video_config, camera_video or {}
+        )
         self._closed = False
         self._reset_episode()
-
-    def _camera_files(self, camera_video: Mapping[str, VideoConfig]) -> dict[str, CameraFiles]:
-        """Each video feature's file sequence (its encoder settings: ``camera_video`` or
-        the writer's)."""
-        return {
-            k: CameraFiles(
-                self.tmp,
-                k,
-                self.info.video_file,
-                width=self._user[k].shape[1],
-                height=self._user[k].shape[0],
-                fps=self.fps,
-                config=camera_video.get(k, self.video_config),
-                chunks_size=self.info.chunks_size,
-                file_size_mb=self.info.video_files_size_in_mb,
-            )
-            for k in self._videos
-        }
 
     # --- context manager -------------------------------------------------
     def __enter__(self) -> DatasetWriter:
@@ -219,14 +197,14 @@ class DatasetWriter:
         self._buf_tasks: list[int] = []
         self._buf_timestamps: list[float] = []
         self._ep_hist = {k: ImageHistogram() for k in self._visual}
-        self._ep_video_from: dict[str, Span] = {}
+        self._cameras.new_episode()
         #: videos of this episode adopted whole at save_episode (None in every frame)
         self._deferred: set[str] = set()
 
     @property
     def num_episodes(self) -> int:
         """Episodes saved so far."""
-        return len(self._episode_rows)
+        return self._index.num_episodes
 
     def _check_value(self, key: str, value: Any) -> NDArray:
         feat = self._user[key]
@@ -263,11 +241,11 @@ class DatasetWriter:
         self._check_deferred(frame)
         values = {k: self._check_value(k, frame[k]) for k in self._user if k not in self._deferred}
         if first:
-            self._start_episode_videos([k for k in self._videos if k not in self._deferred])
+            self._cameras.start([k for k in self._videos if k not in self._deferred])
         for key, value in values.items():
             feat = self._user[key]
             if feat.is_video:  # queued first: the encoder thread works during the histogram
-                self._encoder(key).add(value)
+                self._cameras.encoder(key).add(value)
             if feat.is_visual:
                 self._ep_hist[key].add(value)
             if feat.dtype == "image":
@@ -279,7 +257,7 @@ class DatasetWriter:
         self._buf_timestamps.append(
             float(np.asarray(ts).reshape(-1)[0]) if ts is not None else k / self.fps
         )
-        self._buf_tasks.append(self._tasks.setdefault(task, len(self._tasks)))
+        self._buf_tasks.append(self._index.task_id(task))
 
     def _check_deferred(self, frame: Mapping[str, Any]) -> None:
         """A video given as None on an episode's first frame is None on all its frames."""
@@ -305,9 +283,10 @@ class DatasetWriter:
             msg = f"{self.root}: {key}: not a deferred video of the current episode"
             raise DatasetError(msg)
         n = len(self._buf_tasks)
-        self._start_episode_videos([key])
+        self._cameras.start([key])
         where = f"{self.root}: episode {self.num_episodes}: {key}"
-        hist, _ = encode_frames(frames, self._user[key], n, where, self._encoder(key).add)
+        encode = self._cameras.encoder(key).add
+        hist, _ = encode_frames(frames, self._user[key], n, where, encode)
         self._ep_hist[key] = hist
         self._deferred.discard(key)
 
@@ -317,13 +296,7 @@ class DatasetWriter:
         Ingest starts one per recording, so that how recordings are grouped
         (one writer, or shards merged afterwards) never changes an encoding.
         """
-        for camera in self._cameras.values():
-            camera.roll = True
-
-    def _start_episode_videos(self, keys: Iterable[str] | None = None) -> None:
-        for key in self._videos if keys is None else keys:
-            chunk, file, t0 = self._cameras[key].start_own()
-            self._ep_video_from[key] = Span(chunk, file, t0, t0)
+        self._cameras.roll()
 
     # --- episodes ---------------------------------------------------------
     @os_errors_as(DatasetError)
@@ -355,10 +328,10 @@ class DatasetWriter:
             columns[key] = self._buf[key]
             if not feat.is_visual:
                 stats[key] = numeric_stats(np.stack(self._buf[key]))
-        spans = {k: self._own_span(k, n) for k in self._ep_video_from}
+        spans = {k: self._cameras.own_span(k, n) for k in self._cameras.starts}
         hists = dict(self._ep_hist)
         for key, (source, hist) in videos.items():
-            spans[key] = self._cameras[key].adopt(source)
+            spans[key] = self._cameras.adopt(key, source)
             hists[key] = hist
         ep = self._commit(
             columns,
@@ -417,7 +390,7 @@ class DatasetWriter:
             raise FeatureError(msg)
         given_h, given_s = dict(histograms or {}), dict(stats or {})
         out_cols, ep_stats = numeric_columns(self._user, columns, n, given_s, ep_where)
-        task_ids = task_indices(tasks, self._task_id)
+        task_ids = task_indices(tasks, self._index.task_id)
         timestamps = episode_timestamps(columns, n, self.fps, ep_where)
         hists: dict[str, ImageHistogram] = {}
         spans: dict[str, Span] = {}
@@ -450,35 +423,15 @@ class DatasetWriter:
             else:
                 ep_stats[key] = pixel_stats
             if isinstance(value, SourceVideo):
-                spans[key] = self._cameras[key].adopt(value)
+                spans[key] = self._cameras.adopt(key, value)
             elif isinstance(value, np.ndarray):
                 out_cols[key] = encoded_images(value, n, where)
         elif feat.is_video:  # encoded streaming into this episode's video file
-            self._start_episode_videos([key])
-            hists[key], _ = encode_frames(value, feat, n, where, self._encoder(key).add)
-            spans[key] = self._own_span(key, n)
+            self._cameras.start([key])
+            hists[key], _ = encode_frames(value, feat, n, where, self._cameras.encoder(key).add)
+            spans[key] = self._cameras.own_span(key, n)
         else:
             hists[key], out_cols[key] = encode_frames(value, feat, n, where)
-
-    def _task_id(self, task: str) -> int:
-        known = self._tasks.get(task)
-        if known is not None:
-            return known
-        if not isinstance(task, str) or not task:
-            msg = f"{self.root}: task: expected a non-empty string, got {task!r}"
-            raise FeatureError(msg)
-        return self._tasks.setdefault(task, len(self._tasks))
-
-    def _own_span(self, key: str, n: int) -> Span:
-        """The span of this episode's ``n`` frames in ``key``'s own (encoded) video file."""
-        s = self._ep_video_from[key]
-        return Span(s.chunk, s.file, s.from_timestamp, s.from_timestamp + n / self.fps)
-
-    def _encoder(self, key: str) -> VideoEncoder:
-        encoder = self._cameras[key].encoder
-        if encoder is None:  # pragma: no cover - opened by _start_episode_videos
-            raise DatasetError(f"{self.root}: {key}: no open video file")
-        return encoder
 
     def _commit(
         self,
@@ -489,59 +442,18 @@ class DatasetWriter:
         spans: Mapping[str, Span],
         hists: Mapping[str, ImageHistogram],
     ) -> int:
-        """Write one episode's data rows and its meta/episodes row."""
-        n = len(task_ids)
-        ep = self.num_episodes
-        start = self._total_frames
-        defaults: dict[str, NDArray] = {
-            "timestamp": np.asarray(timestamps, dtype=np.float32),
-            "frame_index": np.arange(n, dtype=np.int64),
-            "episode_index": np.full(n, ep, dtype=np.int64),
-            "index": np.arange(start, start + n, dtype=np.int64),
-            "task_index": np.asarray(task_ids, dtype=np.int64),
-        }
-        for key, values in defaults.items():
-            columns[key] = values
-            if key not in stats:
-                stats[key] = numeric_stats(values[:, None])
-        for key, hist in hists.items():
-            stats[key] = hist.stats()
-        self._hist_missing.update(k for k in self._visual if k not in hists)
-        self._histograms.append(dict(hists))
-        # stats in feature order, as lerobot
-        stats = {k: stats[k] for k in self.features if k in stats}
-        self._write_data(columns)
-        uniq, first = np.unique(task_ids, return_index=True)
-        names = [int(i) for i in uniq[np.argsort(first)]]  # in order of appearance
-        by_index = {i: t for t, i in self._tasks.items()}
-        base: dict[str, Any] = {
-            "episode_index": ep,
-            "tasks": [by_index[i] for i in names],
-            "length": n,
-            "data/chunk_index": self._ep_data_loc[0],
-            "data/file_index": self._ep_data_loc[1],
-            "dataset_from_index": start,
-            "dataset_to_index": start + n,
-        }
-        for key in self._videos:
-            span = spans[key]
-            base[f"videos/{key}/chunk_index"] = span.chunk
-            base[f"videos/{key}/file_index"] = span.file
-            base[f"videos/{key}/from_timestamp"] = span.from_timestamp
-            base[f"videos/{key}/to_timestamp"] = span.to_timestamp
-        base["meta/episodes/chunk_index"] = 0
-        base["meta/episodes/file_index"] = 0
-        self._episode_rows.append(episode_row(base, stats))
-        self._episode_stats.append(stats)
-        self._total_frames += n
-        return ep
+        """Write one episode's data rows and record its meta/episodes row."""
+        self._index.fill_defaults(columns, stats, timestamps, task_ids)
+        data_loc = self._write_data(columns)
+        return self._index.add(stats, task_ids, data_loc, spans, hists)
 
-    def _write_data(self, columns: dict[str, Any]) -> None:
+    def _write_data(self, columns: dict[str, Any]) -> tuple[int, int]:
+        """Append the episode's rows to the data files; its (chunk, file)."""
         schema = data_schema(self.features)
         arrays = [column_array(columns[f.name], self.features[f.name]) for f in schema]
         numeric = [f.name for f in schema if not self.features[f.name].is_visual]
         table = pa.Table.from_arrays(arrays, schema=schema)
-        self._ep_data_loc = self._data.write(table, numeric)
+        return self._data.write(table, numeric)
 
     # --- metadata -----------------------------------------------------------
     def set_metadata(self, key: str, value: Any) -> None:
@@ -565,32 +477,12 @@ class DatasetWriter:
         if key not in self.features:
             msg = f"{self.root}: {key}: not a feature of the dataset"
             raise FeatureError(msg)
-        self._dataset_stats[key] = {k: np.asarray(v) for k, v in stats.items()}
+        self._index.dataset_stats[key] = {k: np.asarray(v) for k, v in stats.items()}
 
     # --- finish ---------------------------------------------------------------
     def _close_files(self) -> None:
         self._data.close()
-        for camera in self._cameras.values():
-            camera.close()
-
-    def _global_stats(self) -> dict[str, Stats]:
-        missing = [
-            k for k in self._visual if k in self._hist_missing and k not in self._dataset_stats
-        ]
-        if missing:
-            msg = (
-                f"{self.root}: {missing[0]}: episodes without pixel histograms need the"
-                " dataset statistics (set_dataset_stats)"
-            )
-            raise DatasetError(msg)
-        return dataset_stats(
-            self.features,
-            self._episode_stats,
-            self._data.files,
-            self._histograms,
-            self._dataset_stats,
-            columns=self._data.cache,
-        )
+        self._cameras.close()
 
     @os_errors_as(DatasetError)
     def finalize(self) -> Path:
@@ -604,34 +496,19 @@ class DatasetWriter:
                 "were added but save_episode() was not called"
             )
             raise DatasetError(msg)
-        if not self._episode_rows:
+        if not self.num_episodes:
             msg = f"{self.root}: no episodes were saved"
             raise DatasetError(msg)
         self._close_files()
-        for key in self._videos:
-            first = self._cameras[key].first_file
-            feat = self.features[key]
-            self.features[key] = Feature(
-                feat.dtype, feat.shape, feat.names, probe_video_info(first)
-            )
+        self._cameras.with_video_info(self.features)
         self.info.features = self.features
         self.info.total_episodes = self.num_episodes
-        self.info.total_frames = self._total_frames
-        self.info.total_tasks = len(self._tasks)
+        self.info.total_frames = self._index.total_frames
+        self.info.total_tasks = len(self._index.tasks)
         self.info.splits = {"train": f"0:{self.num_episodes}"}
         if not self._videos:
             self.info.video_path = None
-        write_tasks(list(self._tasks), self.tmp / TASKS_PATH)
-        write_episodes(
-            self._episode_rows,
-            self.features,
-            self.tmp / DEFAULT_EPISODES_PATH.format(chunk_index=0, file_index=0),
-        )
-        from dockrl.datasets.lerobot.stats import write_stats
-
-        write_stats(self._global_stats(), self.tmp / STATS_PATH)
-        if self._visual and not self._hist_missing:
-            write_histograms(self._histograms, self._visual, self.tmp / HISTOGRAMS_PATH)
+        self._index.write(self.tmp, self._data.files, self._data.cache)
         self._record_files()
         (self.tmp / SIDECAR_PATH).write_text(json.dumps(self._metadata, indent=2) + "\n")
         write_info(self.info, self.tmp)
@@ -642,8 +519,7 @@ class DatasetWriter:
     def _record_files(self) -> None:
         """Every data and video file's size and SHA-256 -> the sidecar's ``files``."""
         records = {p: file_record(p) for p in self._data.files}
-        for camera in self._cameras.values():
-            records.update(camera.records())
+        records.update(self._cameras.records())
         rel = {p.relative_to(self.tmp).as_posix(): r for p, r in records.items()}
         self._metadata["files"] = records_to_dict(rel)
 
@@ -657,8 +533,7 @@ class DatasetWriter:
     def abort(self) -> None:
         """Discard everything written; ``root`` is left untouched."""
         self._data.abort()
-        for camera in self._cameras.values():
-            camera.abort()
+        self._cameras.abort()
         self._closed = True
         shutil.rmtree(self.tmp, ignore_errors=True)
 

@@ -125,7 +125,7 @@ def test_video_frames_are_encoded_as_they_arrive(tmp_path: Path) -> None:
         for k in range(4):
             w.add_frame(fixture_frame(0, k, 4), "t")
         assert w._buf["observation.images.head"] == []
-        assert w._cameras["observation.images.head"].encoder.frames == 4  # type: ignore[union-attr]
+        assert w._cameras.encoder("observation.images.head").frames == 4
         w.save_episode()
 
 
