@@ -127,7 +127,7 @@ def test_view_onto_a_full_tmpfs_is_one_line_and_leaves_no_page(
     [
         "pyarrow.parquet.ParquetWriter.write_table",  # the data file writer
         "dockrl.datasets.lerobot.writer.write_info",  # finalize's last file
-        "dockrl.datasets.lerobot.writer.write_episodes",  # finalize's episodes table
+        "dockrl.datasets.lerobot._episode_index.write_episodes",  # finalize's episodes table
     ],
 )
 def test_disk_full_while_writing_a_dataset_is_one_line(
