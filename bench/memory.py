@@ -159,22 +159,15 @@ def stage_call(stage: str, data: Path, out: Path) -> Callable[[], Any]:
 
         return hub_diff
     if stage == "refine":
+        from dockrl.pipeline.refine.docking_run import run_refine
         from dockrl.pipeline.refine.loop import RefineConfig
-        from dockrl.pipeline.refine.sim import run_refine
+        from dockrl.pipeline.refine.options import RefineOptions
 
         config = RefineConfig(
             iterations=1, demos_per_iteration=1, eval_episodes=4, control=False, seed=0
         )
-        return lambda: run_refine(
-            data / "refine-disc",
-            "dock-forward",
-            out,
-            config,
-            hub=out / "hub",
-            repo="bench/mem",
-            trials=20,
-            perception="rendered",
-        )
+        options = RefineOptions(repo="bench/mem", trials=20, perception="rendered")
+        return lambda: run_refine(data / "refine-disc", out, config, options, hub=out / "hub")
     if stage == "read-parquet":
         import pyarrow.parquet as pq
 

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.pipeline.refine.loop import RefineConfig
+from dockrl.pipeline.refine.options import TaskRefineOptions
 from dockrl.pipeline.refine.task import run_task_refine
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.ingest import ingest
@@ -45,9 +46,8 @@ def run_seed(args: argparse.Namespace, seed: int, tmp: Path) -> dict[str, list[f
         seed=seed,
         stop_at_target=False,
     )
-    result, _ = run_task_refine(
-        tmp / "dsd", None, tmp / "out", cfg, hub=tmp / "hub", activation=args.activation
-    )
+    options = TaskRefineOptions(activation=args.activation)
+    result, _ = run_task_refine(tmp / "dsd", tmp / "out", cfg, options, hub=tmp / "hub")
     return {arm: [float(r["success_rate"]) for r in result.arm_rows(arm)] for arm in result.arms}
 
 

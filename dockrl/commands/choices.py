@@ -58,8 +58,8 @@ def video_codec_choice() -> RegistryChoice:
 
 
 def operator_choice() -> RegistryChoice:
-    """``refine --operator``: :data:`dockrl.pipeline.refine.sim.OPERATORS`."""
-    return lazy_choice("dockrl.pipeline.refine.sim", "OPERATORS")
+    """``refine --operator``: :data:`dockrl.pipeline.refine.options.OPERATORS`."""
+    return lazy_choice("dockrl.pipeline.refine.options", "OPERATORS")
 
 
 def wall_choice() -> RegistryChoice:

@@ -8,14 +8,17 @@ from pathlib import Path
 import click
 
 from dockrl.commands import choices
+from dockrl.commands.parsing import as_flags
 from dockrl.errors import PipelineError
 from dockrl.evaluation.report import ReportPaths
 from dockrl.pipeline.refine.loop import RefineConfig, RefineResult
-from dockrl.pipeline.refine.sim import run_refine
+from dockrl.pipeline.refine.options import RefineOptions, TaskRefineOptions
 from dockrl.pipeline.stages.defaults import default_of
 
 R = RefineConfig()  # the loop's defaults (one place: the config dataclass)
 ARMS = ",".join(R.arms)
+#: library parameters -> the flags that give them (errors name the flags)
+FLAGS = {"recordings and overwrite=True": "--add and --overwrite", "overwrite": "--overwrite"}
 
 
 def _cells(text: str) -> tuple[int, ...]:
@@ -83,9 +86,9 @@ def _cells(text: str) -> tuple[int, ...]:
 @click.option(
     "--activation",
     type=click.Choice(choices.ACTIVATION_CHOICES),
-    default=default_of(run_refine, "activation"),
+    default=default_of(RefineOptions, "activation"),
 )
-@click.option("--trials", type=int, default=default_of(run_refine, "trials"), show_default=True)
+@click.option("--trials", type=int, default=default_of(RefineOptions, "trials"), show_default=True)
 @click.option("--seed", type=int, default=R.seed, show_default=True)
 @click.option(
     "--strategy",
@@ -117,14 +120,14 @@ def _cells(text: str) -> tuple[int, ...]:
 @click.option(
     "--operator",
     type=choices.operator_choice(),
-    default="sim",
+    default=default_of(RefineOptions, "operator"),
     show_default=True,
     help="sim: the simulated tele-operator records; human: write requests and stop.",
 )
 @click.option(
     "--perception",
     type=click.Choice(choices.PERCEPTION_CHOICES),
-    default=default_of(run_refine, "perception"),
+    default=default_of(RefineOptions, "perception"),
 )
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True)
 @click.option("--tag-prefix", default="", help="Prefix of the hub tags and branches.")
@@ -185,20 +188,16 @@ def command(
     unless --overwrite.
     """
     from dockrl.commands.progress_display import ProgressDisplay
+    from dockrl.pipeline.refine.docking_run import run_refine
+    from dockrl.pipeline.refine.outdir import check_resume
+    from dockrl.pipeline.refine.robot import is_robot_run
 
     if more_recordings and not add:
         msg = f"{more_recordings[0]}: unexpected argument (recordings go after --add)"
         raise PipelineError(msg)
     recordings = [*add, *more_recordings]
-    if recordings and overwrite:
-        msg = "--add and --overwrite: give one of them (--overwrite starts a new run)"
-        raise PipelineError(msg)
-    arm_list = tuple(a.strip() for a in arms.split(",") if a.strip())
-    if strategy is not None:
-        if arms != ARMS and arm_list != (strategy,):
-            msg = f"--strategy {strategy} and --arms {arms}: give one of them"
-            raise PipelineError(msg)
-        arm_list = (strategy,)
+    with as_flags(FLAGS):
+        check_resume(recordings, overwrite)
     config = RefineConfig(
         iterations=iterations,
         demos_per_iteration=demos_per_iteration,
@@ -206,13 +205,11 @@ def command(
         target_success=target_success,
         max_demos=max_demos,
         seed=seed,
-        arms=arm_list,
+        arms=_arms(arms, strategy),
         takeover_back=takeover_back,
         stop_at_target=not run_budget,
         cells=_cells(cells),
     )
-    from dockrl.pipeline.refine.robot import is_robot_run
-
     robot_run = is_robot_run(out)  # a run over robot runs keeps its settings
     if runs or topic_map is not None or robot_run:
         if env is not None or (operator != "human" and not robot_run):
@@ -222,31 +219,39 @@ def command(
                activation, trials, tag_prefix)  # fmt: skip
         return
     if task is not None or (env is None and _recorded_task(dataset, hub)):
-        _task(dataset, task, out, config, recordings, operator, hub, repo, activation, trials,
-              workers, tag_prefix, overwrite, env)  # fmt: skip
+        if env is not None:
+            msg = f"--task {task} and --env {env}: give one of them"
+            raise PipelineError(msg)
+        if recordings or operator != "sim":
+            msg = "--task: the task's operator records the demonstrations "
+            msg += "(no --add / --operator human)"
+            raise PipelineError(msg)
+        options = TaskRefineOptions(activation, trials, repo, tag_prefix, task=task,
+                                    workers=workers)  # fmt: skip
+        _task(dataset, out, config, options, hub, overwrite)
         return
     if env is None:
         msg = "--env: needed (or --runs RUNS --topic-map MAP for robot runs, or --task FILE)"
         raise PipelineError(msg)
-    with ProgressDisplay(log_messages=True) as progress:
+    opts = RefineOptions(activation, trials, repo, tag_prefix, env=env, operator=operator,
+                         perception=perception, workers=workers)  # fmt: skip
+    with ProgressDisplay(log_messages=True) as progress, as_flags(FLAGS):
         result, paths = run_refine(
-            dataset,
-            env,
-            out,
-            config,
-            hub=hub,
-            repo=repo,
-            activation=activation,
-            operator=operator,
-            perception=perception,
-            workers=workers,
-            trials=trials,
-            recordings=recordings,
-            tag_prefix=tag_prefix,
+            dataset, out, config, opts, hub=hub, recordings=recordings, overwrite=overwrite,
             progress=progress,
-            overwrite=overwrite,
-        )
+        )  # fmt: skip
     _print(result, paths, config, f"dockrl refine {dataset} --env {env} --out {out}")
+
+
+def _arms(arms: str, strategy: str | None) -> tuple[str, ...]:
+    """``--arms`` as a tuple; ``--strategy S`` is ``--arms S`` (not both, unless the same)."""
+    arm_list = tuple(a.strip() for a in arms.split(",") if a.strip())
+    if strategy is not None:
+        if arms != ARMS and arm_list != (strategy,):
+            msg = f"--strategy {strategy} and --arms {arms}: give one of them"
+            raise PipelineError(msg)
+        arm_list = (strategy,)
+    return arm_list
 
 
 def _print(result: RefineResult, paths: ReportPaths, config: RefineConfig, again: str) -> None:
@@ -324,34 +329,19 @@ def _recorded_task(dataset: str, hub: Path | None) -> bool:
 
 def _task(
     dataset: str,
-    task: str | None,
     out: Path,
     config: RefineConfig,
-    recordings: list[Path],
-    operator: str,
+    options: TaskRefineOptions,
     hub: Path | None,
-    repo: str | None,
-    activation: str,
-    trials: int,
-    workers: int,
-    tag_prefix: str,
     overwrite: bool,
-    env: str | None,
 ) -> None:
     """``refine --task``: the loop on a task file's env with its operator."""
     from dockrl.commands.progress_display import ProgressDisplay
     from dockrl.pipeline.refine.task import run_task_refine
 
-    if env is not None:
-        msg = f"--task {task} and --env {env}: give one of them"
-        raise PipelineError(msg)
-    if recordings or operator != "sim":
-        msg = "--task: the task's operator records the demonstrations (no --add / --operator human)"
-        raise PipelineError(msg)
     with ProgressDisplay(log_messages=True) as progress:
         result, paths = run_task_refine(
-            dataset, task, out, config, hub=hub, repo=repo, activation=activation, trials=trials,
-            workers=workers, tag_prefix=tag_prefix, progress=progress, overwrite=overwrite,
-        )  # fmt: skip
-    where = f" --task {task}" if task is not None else ""
+            dataset, out, config, options, hub=hub, progress=progress, overwrite=overwrite
+        )
+    where = f" --task {options.task}" if options.task is not None else ""
     _print(result, paths, config, f"dockrl refine {dataset}{where} --out {out}")

@@ -79,8 +79,9 @@ def run_refine_seed(
 
 
 def _run(exp: RefineExperiment, seed: int, root: Path) -> dict[str, Any]:
+    from dockrl.pipeline.refine.docking_run import run_refine
     from dockrl.pipeline.refine.loop import RefineConfig
-    from dockrl.pipeline.refine.sim import run_refine
+    from dockrl.pipeline.refine.options import RefineOptions
     from dockrl.pipeline.stages.discretize import discretize_dataset
     from dockrl.pipeline.stages.ingest import ingest
     from dockrl.pipeline.stages.teleop import record_demonstrations
@@ -101,17 +102,14 @@ def _run(exp: RefineExperiment, seed: int, root: Path) -> dict[str, Any]:
         stop_at_target=False,
         cells=exp.cells,
     )
-    result, _ = run_refine(
-        base,
-        exp.env,
-        root / "refine",
-        cfg,
-        hub=root / "hub",
+    options = RefineOptions(
+        env=exp.env,
         repo=f"bench/seed-{seed}",
         activation=exp.activation,
         perception=exp.perception,
         trials=exp.trials,
     )
+    result, _ = run_refine(base, root / "refine", cfg, options, hub=root / "hub")
     arms: dict[str, Any] = {}
     for arm in exp.arms:
         rows = result.arm_rows(arm)

@@ -2,15 +2,31 @@
 
 Each arm's revisions are committed to a :class:`~dockrl.datasets.hub.store.Hub`
 repo: arm ``<arm>`` on branch ``refine-<arm>`` tagged ``<arm>-iteration-<k>``
-(with a run prefix when the repo holds an earlier run's names).
+(with a run prefix when the repo holds an earlier run's names); without a
+repo given, :func:`default_repo` names one after the base dataset.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+
+def default_repo(dataset: str | Path) -> str:
+    """``local/<name>`` for a directory, the ref's repo for a hub ref.
+
+    >>> default_repo("lab/dock@v1"), default_repo("/tmp/my demos")
+    ('lab/dock', 'local/my-demos')
+    """
+    path = Path(str(dataset)).expanduser()
+    text = str(dataset)
+    if not path.is_dir() and re.match(r"^[A-Za-z0-9][\w.-]*/[A-Za-z0-9][\w.-]*(@.*)?$", text):
+        return text.partition("@")[0]
+    name = re.sub(r"[^A-Za-z0-9._-]+", "-", path.name).strip("-.") or "dataset"
+    return f"local/{name}"
 
 
 @dataclass

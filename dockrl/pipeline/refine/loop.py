@@ -15,7 +15,7 @@ pair (:func:`dockrl.pipeline.refine.outcomes.paired_columns`).
 
 The stages are injected (:class:`RefineStages`), so the loop is tested with
 fakes and wired to the real simulator, tele-operator, ingest, discretize,
-train and hub by :func:`dockrl.pipeline.refine.sim.build_sim_refiner`.
+train and hub by :func:`dockrl.pipeline.refine.docking.build_docking_refiner`.
 Without a ``collect`` stage (a real robot) the loop writes the requests
 (start or take-over poses; for take-over also the perceived state and a
 picture of the failed path) to ``DIR/requests/iteration-<k>.json`` and
@@ -26,7 +26,7 @@ continues. All progress is kept in ``DIR/state.json``.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 from dockrl.errors import PipelineError, RunsNeeded
 from dockrl.io.jsonio import write_json
 from dockrl.pipeline.refine.failure_regions import Workspace
+from dockrl.pipeline.refine.options import CONTROL_ARM, RefineConfig
 from dockrl.pipeline.refine.outcomes import (
     OUTCOMES,
     DatasetSummary,
@@ -67,7 +68,6 @@ from dockrl.pipeline.refine.strategies import (
     PlanContext,
     PoseMap,
     Request,
-    check_strategies,
     identity,
     plan_requests,
 )
@@ -94,10 +94,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-#: The arm the others are compared with (when it is one of the arms).
-CONTROL_ARM = RANDOM
-
-
 #: (recordings, out_dir, seed) -> [(recording, index of the request it answers)]
 Collect = Callable[[Sequence[Request], Path, int], list[tuple[Path, int]]]
 
@@ -145,62 +141,6 @@ class RefineStages:
     describe: Describe | None = None
     #: take-over requests carry the episode's action / state prefix (PlanContext.prefix)
     takeover_prefix: bool = False
-
-
-@dataclass(frozen=True)
-class RefineConfig:
-    """Loop parameters (the ``dockrl refine`` options).
-
-    ``arms``: the strategies compared (each an arm; ``random`` is the
-    control arm); ``takeover_back``: take over this many steps before the
-    failure when the policy never entered an unlearnt state;
-    ``stop_at_target``: stop once every arm reached ``target_success``
-    (else run the whole budget, e.g. to compare final success).
-    """
-
-    iterations: int = 3
-    demos_per_iteration: int = 5
-    eval_episodes: int = 200
-    target_success: float = 0.9
-    max_demos: int | None = None
-    seed: int = 0
-    arms: tuple[str, ...] = (TAKEOVER, RANDOM)
-    takeover_back: int = 3
-    stop_at_target: bool = True
-    cells: tuple[int, ...] = (4, 4, 3)
-    params: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        checks = {
-            "iterations": self.iterations >= 0,
-            "demos_per_iteration": self.demos_per_iteration >= 1,
-            "eval_episodes": self.eval_episodes >= 1,
-            "target_success": 0.0 <= self.target_success <= 1.0,
-            "max_demos": self.max_demos is None or self.max_demos >= 0,
-            "takeover_back": self.takeover_back >= 0,
-        }
-        for name, ok in checks.items():
-            if not ok:
-                msg = f"refine: {name}: out of range ({getattr(self, name)!r})"
-                raise PipelineError(msg)
-        object.__setattr__(self, "arms", check_strategies(self.arms))
-
-    @property
-    def control_arm(self) -> str | None:
-        """The arm the others are compared with (``random``), if it runs."""
-        return CONTROL_ARM if CONTROL_ARM in self.arms else None
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-able form."""
-        d = asdict(self)
-        d["cells"] = list(self.cells)
-        d["arms"] = list(self.arms)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> RefineConfig:
-        """Inverse of :meth:`to_dict`."""
-        return cls(**{**d, "cells": tuple(d["cells"]), "arms": tuple(d["arms"])})
 
 
 def derive_seed(*parts: int) -> int:
@@ -261,9 +201,6 @@ class RefineResult:
         if not reqs:
             return None
         return np.asarray([r.start for r in reqs], dtype=np.float64)
-
-
-_write_json = write_json
 
 
 class Refiner:
@@ -371,67 +308,77 @@ class Refiner:
 
     # --- the loop -------------------------------------------------------------
     def _loop(self) -> RefineResult:
-        cfg = self.config
         while True:
             pending = self.state.get("pending")
             if pending is None:  # evaluate the current iteration, then request demos
-                k = int(self.state["iteration"])
-                evals = self._evaluate_or_pause(k)
-                if evals is None:  # paused for robot runs of the new policy
-                    return self._runs_result()
-                emit(
-                    self.progress,
-                    "refine",
-                    unit="iterations",
-                    done=k,
-                    total=cfg.iterations,
-                    message=f"iteration {k} evaluated",
-                )
-                reason = self._stop_reason(k, evals)
-                if reason:
-                    self.state.update(status="done", stop_reason=reason, pending=None)
-                    self._save()
-                    return self._result()
-                requests = self._requests(k, self._next_batch_size(), evals)
-                pending = {
-                    "iteration": k + 1,
-                    "requests": {a: [r.to_dict() for r in rs] for a, rs in requests.items()},
-                    "added": [],
-                }
-                self.state["pending"] = pending
-                if self.stages.collect is None:
-                    path = write_request_file(
-                        self.out,
-                        pending,
-                        evals,
-                        workspace=self.stages.workspace,
-                        pose_names=self.stages.pose_names,
-                        describe=self.stages.describe,
-                    )
-                    self.state["status"] = "awaiting_demos"
-                    self._save()
-                    result = self._result()
-                    result.request_file = path
-                    return result
-                self._save()
+                step = self._evaluate_and_request()
+                if isinstance(step, RefineResult):  # done, or paused for runs or demos
+                    return step
+                pending = step
             if self.stages.collect is None:  # pragma: no cover - resume() handles this state
                 msg = f"{self.out / STATE_FILE}: demonstrations are pending; pass their recordings"
                 raise PipelineError(msg)
-            k1 = int(pending["iteration"])
-            by_arm: dict[str, list[tuple[Path, int | None]]] = {}
-            for arm, reqs in pending["requests"].items():
-                say(
-                    self.progress,
-                    "refine",
-                    f"{arm}: recording {len(reqs)} demonstrations (iteration {k1})",
-                )
-                rec_dir = fresh(iter_dir(self.out, arm, k1) / "recordings")
-                seed = derive_seed(cfg.seed, k1, STRATEGIES.index(arm), 7)
-                got = self.stages.collect([Request.from_dict(r) for r in reqs], rec_dir, seed)
-                by_arm[arm] = [(Path(f), int(i)) for f, i in got]
-            # a simulated operator may fail from some poses: every arm keeps the same count
-            n_kept = min(len(files) for files in by_arm.values())
-            self._add({arm: files[:n_kept] for arm, files in by_arm.items()}, pending)
+            self._add(self._collect(pending, self.stages.collect), pending)
+
+    def _evaluate_and_request(self) -> RefineResult | dict[str, Any]:
+        """Evaluate the current iteration and plan the next requests: the pending
+        requests, or the result when the loop stops or pauses (robot runs; a human's
+        demonstrations, after writing the request file)."""
+        cfg = self.config
+        k = int(self.state["iteration"])
+        evals = self._evaluate_or_pause(k)
+        if evals is None:  # paused for robot runs of the new policy
+            return self._runs_result()
+        emit(self.progress, "refine", unit="iterations", done=k, total=cfg.iterations,
+             message=f"iteration {k} evaluated")  # fmt: skip
+        reason = self._stop_reason(k, evals)
+        if reason:
+            self.state.update(status="done", stop_reason=reason, pending=None)
+            self._save()
+            return self._result()
+        requests = self._requests(k, self._next_batch_size(), evals)
+        pending = {
+            "iteration": k + 1,
+            "requests": {a: [r.to_dict() for r in rs] for a, rs in requests.items()},
+            "added": [],
+        }
+        self.state["pending"] = pending
+        if self.stages.collect is None:
+            path = write_request_file(
+                self.out,
+                pending,
+                evals,
+                workspace=self.stages.workspace,
+                pose_names=self.stages.pose_names,
+                describe=self.stages.describe,
+            )
+            self.state["status"] = "awaiting_demos"
+            self._save()
+            result = self._result()
+            result.request_file = path
+            return result
+        self._save()
+        return pending
+
+    def _collect(
+        self, pending: dict[str, Any], collect: Collect
+    ) -> dict[str, list[tuple[Path, int | None]]]:
+        """Each arm's recordings of its pending requests; a simulated operator may
+        fail from some poses: every arm keeps the same count."""
+        k1 = int(pending["iteration"])
+        by_arm: dict[str, list[tuple[Path, int | None]]] = {}
+        for arm, reqs in pending["requests"].items():
+            say(
+                self.progress,
+                "refine",
+                f"{arm}: recording {len(reqs)} demonstrations (iteration {k1})",
+            )
+            rec_dir = fresh(iter_dir(self.out, arm, k1) / "recordings")
+            seed = derive_seed(self.config.seed, k1, STRATEGIES.index(arm), 7)
+            got = collect([Request.from_dict(r) for r in reqs], rec_dir, seed)
+            by_arm[arm] = [(Path(f), int(i)) for f, i in got]
+        n_kept = min(len(files) for files in by_arm.values())
+        return {arm: files[:n_kept] for arm, files in by_arm.items()}
 
     def _evaluate(self, k: int) -> dict[str, EpisodeOutcomes]:
         """Train and evaluate every arm at iteration ``k`` on the held-out starts.
@@ -461,7 +408,7 @@ class Refiner:
                 if held is None and res.poses is not None:
                     self.state["heldout"] = res.poses.tolist()
                 done[st["revision"]] = (policy, res)
-            _write_json(d / "evaluation.json", {**res.to_dict(), "seed": eval_seed})
+            write_json(d / "evaluation.json", {**res.to_dict(), "seed": eval_seed})
             out[arm] = res
         rows = [r for r in self.state["rows"] if r["iteration"] != k]
         control = cfg.control_arm
@@ -537,7 +484,7 @@ class Refiner:
                 prefix=self.stages.takeover_prefix,
             )
             out[arm] = plan_requests(arm, n, evals[arm], ctx)
-            _write_json(
+            write_json(
                 iter_dir(self.out, arm, k) / "requested.json",
                 {"requests": [r.to_dict() for r in out[arm]]},
             )
@@ -600,7 +547,7 @@ class Refiner:
         self._save()
 
     def _save(self) -> None:
-        _write_json(self.out / STATE_FILE, self.state)
+        write_json(self.out / STATE_FILE, self.state)
 
     def _result(self) -> RefineResult:
         return RefineResult(

@@ -3,7 +3,8 @@
 ``DIR/state.json`` holds a run's progress; each arm's iteration lives in
 ``DIR/arms/<arm>/iteration-<k>/``. :func:`check_out_dir` is the refine form
 of the one overwrite rule: a refine run is continued, a missing or empty
-directory starts one, anything else is refused unless ``overwrite``.
+directory starts one, anything else is refused unless ``overwrite``
+(:func:`check_run_out` adds: never one holding the base dataset or the hub).
 Paths kept in the state are relative to ``DIR`` when inside it, so a
 finished ``DIR`` can move (the runner renames its stage outputs into place).
 """
@@ -16,7 +17,7 @@ from typing import Any
 
 from dockrl.errors import OutputExistsError, PipelineError
 from dockrl.io.jsonio import read_json as io_read_json
-from dockrl.io.outputs import is_nonempty
+from dockrl.io.outputs import is_nonempty, refuse_overlap
 
 STATE_FILE = "state.json"
 
@@ -36,6 +37,27 @@ def check_out_dir(out_dir: Path | str, overwrite: bool = False) -> Path:
         msg = f"{out}: already exists and is not a refine run (no {STATE_FILE}); "
         raise OutputExistsError(msg + "pass overwrite=True / --overwrite to replace it")
     return out
+
+
+def check_resume(recordings: object, overwrite: bool) -> None:
+    """PipelineError when a run is both resumed (``recordings``) and replaced (``overwrite``)."""
+    if recordings and overwrite:
+        msg = "recordings and overwrite=True: give one of them (overwrite starts a new run)"
+        raise PipelineError(msg)
+
+
+def check_run_out(out: Path, overwrite: bool, dataset: Path, hub_root: Path) -> None:
+    """:func:`check_out_dir`, and ``overwrite`` must not delete the dataset or the hub
+    (nor the current directory, ``/`` or home: :func:`~dockrl.io.outputs.refuse_overlap`)."""
+    check_out_dir(out, overwrite)
+    if not overwrite or not out.exists():
+        return
+    where = out.resolve()
+    for what, path in (("dataset", dataset), ("hub", hub_root)):
+        if path.exists() and where in (path.resolve(), *path.resolve().parents):
+            msg = f"{out}: overwrite=True would delete the {what} {path} (it is inside)"
+            raise PipelineError(msg)
+    refuse_overlap(out, [dataset, hub_root])
 
 
 def fresh(path: Path) -> Path:

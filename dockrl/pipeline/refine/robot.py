@@ -36,22 +36,22 @@ from numpy.typing import NDArray
 
 from dockrl.errors import PipelineError
 from dockrl.evaluation.report import ReportPaths
-from dockrl.pipeline.refine.additions import add_demonstrations, summarize_dataset
 from dockrl.pipeline.refine.failure_regions import Workspace
-from dockrl.pipeline.refine.hub_store import HubStore
+from dockrl.pipeline.refine.hub_store import HubStore, default_repo
 from dockrl.pipeline.refine.loop import (
     EpisodeOutcomes,
     EpisodePath,
     RefineConfig,
     Refiner,
     RefineResult,
-    RefineStages,
     Request,
     RunsNeeded,
     load_config,
 )
+from dockrl.pipeline.refine.options import RunSettings
 from dockrl.pipeline.refine.outdir import STATE_FILE, read_json
 from dockrl.pipeline.refine.report import write_refine_report
+from dockrl.pipeline.refine.wiring import train_stage, wire_stages
 from dockrl.pipeline.stages.robot_runs import RunsEvaluation
 from dockrl.progress import Progress
 from dockrl.training.hyperparameters import TRIALS
@@ -92,10 +92,7 @@ class RobotStages:
 
     def train(self, dataset: Path, out: Path, seed: int) -> Path:
         """Supervised SARSA on ``dataset``; returns the policy directory."""
-        from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
-
-        cfg = TrainConfig(activation=self.activation, trials=self.trials, seed=seed)
-        return Path(fit_policy(load_training_data(dataset), cfg).save(out))
+        return train_stage(self.activation, self.trials)(dataset, out, seed)
 
     def evaluate(
         self, policy: Path, n: int, seed: int, poses: NDArray[np.float64] | None
@@ -150,28 +147,16 @@ def runs_outcomes(ev: RunsEvaluation) -> tuple[EpisodeOutcomes, dict[int, int]]:
     return EpisodeOutcomes(starts, outcomes, steps, starts, paths), offsets
 
 
-def _identity(values: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.asarray(values, dtype=np.float64)
-
-
 def build_robot_refiner(
     stages: RobotStages, out: Path, config: RefineConfig, store: HubStore, workspace: Workspace
 ) -> Refiner:
-    """A refiner whose evaluations are robot runs and whose operator is a human."""
-    from dockrl.pipeline.refine.sim import discretize_like, ingest_like
-
-    wired = RefineStages(
+    """A refiner whose evaluations are robot runs and whose operator is a human
+    (no ``collect``; workspace coordinates are the poses)."""
+    wired = wire_stages(
+        store,
+        workspace,
         train=stages.train,
         evaluate=stages.evaluate,
-        ingest=ingest_like,
-        discretize=discretize_like,
-        merge=add_demonstrations,
-        summarize=summarize_dataset,
-        commit=store.commit,
-        workspace=workspace,
-        collect=None,
-        to_pose=_identity,
-        to_start=_identity,
         pose_names=workspace.names,
         describe=stages.describe,
     )
@@ -188,13 +173,10 @@ def is_robot_run(out: Path | str) -> bool:
 
 
 @dataclass(frozen=True)
-class RobotSettings:
-    """A robot refine run's own settings (kept in ``state.json`` as ``params.run``)."""
+class RobotSettings(RunSettings):
+    """A robot refine run's own settings (kept in ``state.json`` as ``params.run``):
+    the :class:`~dockrl.pipeline.refine.options.RunSettings` and how to read the runs."""
 
-    activation: str = "gaussian"
-    trials: int = TRIALS
-    repo: str | None = None
-    tag_prefix: str = ""
     topic_map: Path | None = None
     reward_threshold: float | None = None
 
@@ -267,7 +249,6 @@ def run_robot_refine(
     settings from ``DIR/state.json`` (the topic map too, unless given again).
     """
     from dockrl.datasets.hub.store import Hub
-    from dockrl.pipeline.refine.sim import default_repo
 
     out = Path(out_dir)
     started, config, s = _settings(out, config, settings)

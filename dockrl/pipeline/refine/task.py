@@ -25,7 +25,7 @@ Strategies:
 Recordings go through the real stages: MCAP files written by the teleop
 recorder, ingested with the base dataset's topic map, discretized with its
 spec, merged and committed to the hub, as the docking loop does
-(:mod:`dockrl.pipeline.refine.sim`). A request the operator fails (3 tries
+(:mod:`dockrl.pipeline.refine.wiring`). A request the operator fails (3 tries
 with fresh operator noise) is left out.
 """
 
@@ -43,9 +43,8 @@ from dockrl.errors import PipelineError, TaskFileError
 from dockrl.evaluation.report import ReportPaths
 from dockrl.evaluation.tasks.registry import Task
 from dockrl.executors import Executor, using_executor
-from dockrl.pipeline.refine.additions import add_demonstrations, summarize_dataset
 from dockrl.pipeline.refine.failure_regions import Workspace
-from dockrl.pipeline.refine.hub_store import HubStore
+from dockrl.pipeline.refine.hub_store import HubStore, default_repo
 from dockrl.pipeline.refine.loop import (
     EpisodeOutcomes,
     EpisodePath,
@@ -56,8 +55,10 @@ from dockrl.pipeline.refine.loop import (
     Request,
     derive_seed,
 )
-from dockrl.pipeline.refine.outdir import STATE_FILE
+from dockrl.pipeline.refine.options import TaskRefineOptions
+from dockrl.pipeline.refine.outdir import STATE_FILE, check_run_out
 from dockrl.pipeline.refine.report import write_refine_report
+from dockrl.pipeline.refine.wiring import train_stage, unlearnt_flags, wire_stages
 from dockrl.pipeline.stages.teleop_task import drive
 from dockrl.progress import Progress, say
 from dockrl.training.hyperparameters import TRIALS
@@ -92,12 +93,8 @@ def _episode_path(policy: Any, episode: Any) -> EpisodePath:
     perceived = np.array(
         [[np.nan if v is None else v for v in row] for row in episode.perceived], dtype=np.float64
     )
-    unlearnt = []
-    for state in perceived:
-        q = np.asarray(policy.q_values(state), dtype=np.float64)
-        unlearnt.append(bool(np.all(q == q[0])))
     poses = np.array([[float(episode.seed), float(t)] for t in range(len(perceived))])
-    return EpisodePath(poses, perceived, tuple(episode.actions), tuple(unlearnt))
+    return EpisodePath(poses, perceived, tuple(episode.actions), unlearnt_flags(policy, perceived))
 
 
 @dataclass
@@ -122,10 +119,7 @@ class TaskStages:
 
     def train(self, dataset: Path, out: Path, seed: int) -> Path:
         """Supervised SARSA on ``dataset``; returns the policy directory."""
-        from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
-
-        cfg = TrainConfig(activation=self.activation, trials=self.trials, seed=seed)
-        return Path(fit_policy(load_training_data(dataset), cfg).save(out))
+        return train_stage(self.activation, self.trials)(dataset, out, seed)
 
     def evaluate(
         self, policy: Path, n: int, seed: int, poses: FloatArray | None
@@ -241,24 +235,17 @@ def task_of(
 
 def run_task_refine(
     dataset: str | Path,
-    task: str | Path | Task | None,
     out_dir: Path | str,
     config: RefineConfig,
+    options: TaskRefineOptions,
     *,
     hub: Any = None,
-    repo: str | None = None,
-    activation: str = "gaussian",
-    trials: int = TRIALS,
-    workers: int = 1,
-    operator_noise: float = 0.1,
-    tag_prefix: str = "",
-    progress: Progress | None = None,
-    executor: str | Executor = "local",
     overwrite: bool = False,
+    progress: Progress | None = None,
 ) -> tuple[RefineResult, ReportPaths]:
-    """Run the loop on a task file's task (default: the dataset's recorded one); write the report.
+    """Run the loop on ``options.task`` (None: the dataset's recorded task); write the report.
 
-    A given ``task`` that is not the dataset's recorded one is a warning (on
+    A given task that is not the dataset's recorded one is a warning (on
     ``progress``) naming both, and the run goes on with the given one.
 
     The simulated operator records every request (``operator="human"`` and
@@ -266,50 +253,46 @@ def run_task_refine(
     holding the same run continues it (:meth:`Refiner.run`).
     """
     from dockrl.datasets.hub.store import Hub
-    from dockrl.pipeline.refine.sim import _check_out, default_repo
 
+    o = options
     hub_obj = hub if isinstance(hub, Hub) else Hub(hub)
-    found, warning = task_of(dataset, task, hub_obj)
+    found, warning = task_of(dataset, o.task, hub_obj)
     if warning is not None:
         say(progress, "refine", f"warning: {warning}")
     out = Path(out_dir)
-    _check_out(out, overwrite, Path(str(dataset)).expanduser(), hub_obj.root)
-    store = HubStore(hub_obj, repo or default_repo(dataset), tag_prefix=tag_prefix)
+    check_run_out(out, overwrite, Path(str(dataset)).expanduser(), hub_obj.root)
+    store = HubStore(hub_obj, o.repo or default_repo(dataset), tag_prefix=o.tag_prefix)
+    tag_prefix = o.tag_prefix
     if (overwrite or not (out / STATE_FILE).is_file()) and store.claim_prefix(
         config.arms
     ) != tag_prefix:
         tag_prefix = store.tag_prefix
-    run = {"task": found.id, "activation": activation, "trials": trials, "repo": store.repo,
+    run = {"task": found.id, "activation": o.activation, "trials": o.trials, "repo": store.repo,
            "tag_prefix": tag_prefix}  # fmt: skip
     config = replace(config, params={**config.params, "run": run})
-    with using_executor(executor, workers=workers) as ex:
-        ts = TaskStages(found, activation, trials, workers, operator_noise, ex)
+    with using_executor(o.executor, workers=o.workers) as ex:
+        ts = TaskStages(found, o.activation, o.trials, o.workers, o.operator_noise, ex)
         refiner = Refiner(_stages(ts, store), config, out)
         refiner.progress = progress
         local, spec = store.base(dataset)
         result = refiner.run(local, spec, overwrite=overwrite)
-    meta = {"dataset": str(dataset), "task": found.id, "repo": store.repo, "activation": activation}
+    meta = {"dataset": str(dataset), "task": found.id, "repo": store.repo,
+            "activation": o.activation}  # fmt: skip
     paths = write_refine_report(
         result,
         SEED_WORKSPACE,
-        title=f"Incremental refinement: {dataset} (task {found.id}, {activation} activation)",
+        title=f"Incremental refinement: {dataset} (task {found.id}, {o.activation} activation)",
         metadata=meta,
     )
     return result, paths
 
 
 def _stages(ts: TaskStages, store: HubStore) -> RefineStages:
-    from dockrl.pipeline.refine.sim import discretize_like, ingest_like
-
-    return RefineStages(
+    return wire_stages(
+        store,
+        SEED_WORKSPACE,
         train=ts.train,
         evaluate=ts.evaluate,
-        ingest=ingest_like,
-        discretize=discretize_like,
-        merge=add_demonstrations,
-        summarize=summarize_dataset,
-        commit=store.commit,
-        workspace=SEED_WORKSPACE,
         collect=ts.collect,
         to_pose=seeds_to_poses,
         to_start=poses_to_seeds,

@@ -283,24 +283,25 @@ def evaluate_stage(ctx: StageContext, inputs: list[Path], params: Params, out: P
 
 
 def refine_keys(seed: int) -> Params:
-    """Keys of the ``refine`` kind and their defaults (``RefineConfig``'s, ``run_refine``'s)."""
+    """Keys of the ``refine`` kind and their defaults (``RefineConfig``'s, ``RefineOptions``')."""
     from dockrl.pipeline.refine.loop import RefineConfig
-    from dockrl.pipeline.refine.sim import run_refine
+    from dockrl.pipeline.refine.options import RefineOptions
 
     names = ("iterations", "demos_per_iteration", "eval_episodes", "target_success")
     keys: Params = {"env": "dock-forward"}
     keys.update({k: default_of(RefineConfig, k) for k in names})
-    keys.update({k: default_of(run_refine, k) for k in ("activation", "trials")})
+    keys.update({k: default_of(RefineOptions, k) for k in ("activation", "trials")})
     keys["arms"] = list(default_of(RefineConfig, "arms"))
     keys["takeover_back"] = default_of(RefineConfig, "takeover_back")
-    keys["perception"] = default_of(run_refine, "perception")
+    keys["perception"] = default_of(RefineOptions, "perception")
     keys["seed"] = seed
     return keys
 
 
 def refine_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
+    from dockrl.pipeline.refine.docking_run import run_refine
     from dockrl.pipeline.refine.loop import RefineConfig
-    from dockrl.pipeline.refine.sim import run_refine
+    from dockrl.pipeline.refine.options import RefineOptions
 
     p = _take(ctx, params, refine_keys(ctx.seed))
     cfg = RefineConfig(
@@ -312,21 +313,19 @@ def refine_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
         arms=tuple(str(a) for a in p["arms"]),
         takeover_back=int(p["takeover_back"]),
     )
-    result, paths = run_refine(
-        _one_input(ctx, inputs),
-        str(p["env"]),
-        out,
-        cfg,
-        hub=ctx.hub_root,
+    options = RefineOptions(
+        env=str(p["env"]),
         repo=ctx.repo,
         activation=str(p["activation"]),
         perception=str(p["perception"]),
         workers=ctx.workers,
         trials=int(p["trials"]),
         tag_prefix=f"{ctx.name}-",
-        progress=ctx.stage_progress,
         executor=ctx.executor_name,
         address=ctx.address,
+    )
+    result, paths = run_refine(
+        _one_input(ctx, inputs), out, cfg, options, hub=ctx.hub_root, progress=ctx.stage_progress
     )
     # relative to the stage output: the stage runs in a temporary directory renamed after
     final = {arm: result.arm_rows(arm)[-1]["revision"] for arm in result.arms}

@@ -1,4 +1,5 @@
-"""The simulator wiring of the refine loop: held-out starts, failed paths, take-over recordings."""
+"""The docking simulator's stages of the refine loop: held-out starts, failed paths,
+take-over recordings and pictures."""
 
 from __future__ import annotations
 
@@ -8,18 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dockrl.errors import OutputExistsError, PipelineError
-from dockrl.pipeline.refine.loop import RefineConfig, Request
-from dockrl.pipeline.refine.sim import (
-    SimStages,
-    _episode_path,
-    _scenario,
-    run_refine,
-    takeover_picture,
-)
+from dockrl.pipeline.refine.docking import DockingStages, _episode_path, takeover_picture
+from dockrl.pipeline.refine.loop import Request
+from dockrl.pipeline.refine.options import RefineOptions
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.ingest import ingest
 from dockrl.pipeline.stages.teleop import record_demonstrations
+
+SCENARIO = RefineOptions(env="dock-forward").scenario
 
 
 @pytest.fixture(scope="module")
@@ -28,13 +25,11 @@ def policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     rep = record_demonstrations("dock-forward", 2, root / "rec", seed=0)
     ingest(rep.files, rep.topic_map, root / "raw", workers=0)
     base = discretize_dataset(root / "raw", root / "base", "dock-forward", coverage=False).output
-    return SimStages("dock-forward", _scenario("dock-forward"), trials=30).train(
-        Path(base), root / "policy", 0
-    )
+    return DockingStages("dock-forward", SCENARIO, trials=30).train(Path(base), root / "policy", 0)
 
 
 def test_given_held_out_poses_reproduce_the_sampled_evaluation(policy):
-    sim = SimStages("dock-forward", _scenario("dock-forward"))
+    sim = DockingStages("dock-forward", SCENARIO)
     first = sim.evaluate(policy, 12, 5, None)
     assert first.poses is not None and first.poses.shape == (12, 3)
     again = sim.evaluate(policy, 12, 5, first.poses)
@@ -44,7 +39,7 @@ def test_given_held_out_poses_reproduce_the_sampled_evaluation(policy):
 
 
 def test_failed_paths_follow_their_episodes(policy):
-    sim = SimStages("dock-forward", _scenario("dock-forward"))
+    sim = DockingStages("dock-forward", SCENARIO)
     ev = sim.evaluate(policy, 12, 5, None)
     assert ev.paths  # the loop below runs (12 starts, 5 steps: some fail)
     for i, path in ev.paths.items():
@@ -79,7 +74,7 @@ def test_episode_path_flags_equal_action_values_and_unseen_markers():
 
 
 def test_collect_records_from_the_request_poses_with_provenance(tmp_path, policy):
-    sim = SimStages("dock-forward", _scenario("dock-forward"))
+    sim = DockingStages("dock-forward", SCENARIO)
     ev = sim.evaluate(policy, 12, 5, None)
     i = ev.failed()[0]
     path = ev.paths[i]
@@ -99,7 +94,7 @@ def test_collect_records_from_the_request_poses_with_provenance(tmp_path, policy
 
 
 def test_takeover_picture_and_request_fields(tmp_path, policy):
-    sim = SimStages("dock-forward", _scenario("dock-forward"))
+    sim = DockingStages("dock-forward", SCENARIO)
     ev = sim.evaluate(policy, 12, 5, None)
     i = ev.failed()[0]
     path = ev.paths[i]
@@ -114,18 +109,3 @@ def test_takeover_picture_and_request_fields(tmp_path, policy):
     assert fields["picture"] == "iteration-1-takeover-00.png"
     assert list(fields["perceived_state"]) == ["d", "phi", "alpha"]
     assert sim.describe(req, None, tmp_path / "x") == {}
-
-
-def test_run_refine_checks_out_dir_before_any_work(tmp_path):
-    out, hub = tmp_path / "out", tmp_path / "hub"
-    (out / "base").mkdir(parents=True)
-    (out / "base" / "x").write_text("data")
-    with pytest.raises(OutputExistsError, match=r"out: already exists and is not a refine run"):
-        run_refine(out / "base", "dock-forward", out, RefineConfig(), hub=hub)
-    with pytest.raises(PipelineError, match=r"out: overwrite=True would delete the dataset"):
-        run_refine(out / "base", "dock-forward", out, RefineConfig(), hub=hub, overwrite=True)
-    with pytest.raises(PipelineError, match=r"out: overwrite=True would delete the hub"):
-        run_refine(tmp_path / "ds", "dock-forward", out, RefineConfig(), hub=out, overwrite=True)
-    with pytest.raises(PipelineError, match=r"recordings and overwrite=True: give one of them"):
-        run_refine(out, "dock-forward", out, RefineConfig(), recordings=[out], overwrite=True)
-    assert (out / "base" / "x").read_text() == "data" and not (hub / "repos").exists()

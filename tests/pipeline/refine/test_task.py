@@ -13,6 +13,7 @@ import pytest
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.errors import PipelineError, TaskFileError
 from dockrl.pipeline.refine.loop import RefineConfig
+from dockrl.pipeline.refine.options import TaskRefineOptions
 from dockrl.pipeline.refine.task import run_task_refine
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.ingest import ingest
@@ -96,9 +97,8 @@ def test_refine_on_a_task_file_grows_the_dataset(tmp_path: Path) -> None:
     cfg = RefineConfig(iterations=1, demos_per_iteration=2, eval_episodes=4, seed=0,
                        stop_at_target=False)  # fmt: skip
     # no --task: the dataset's recorded task
-    result, paths = run_task_refine(base, None, tmp_path / "out", cfg, hub=tmp_path / "hub",
-                                    activation="single",
-                                    trials=30)  # fmt: skip
+    opts = TaskRefineOptions(activation="single", trials=30)
+    result, paths = run_task_refine(base, tmp_path / "out", cfg, opts, hub=tmp_path / "hub")
     assert result.status == "done" and paths.markdown.is_file()
     assert set(result.arms) == {"takeover", "random"}
     ev = result.outcomes("takeover", 0)
@@ -120,13 +120,12 @@ def test_takeover_on_a_nondeterministic_env_is_one_error(tmp_path: Path) -> None
     _task, base = _base(tmp_path, shaky)
     cfg = RefineConfig(iterations=1, demos_per_iteration=1, eval_episodes=3, seed=0,
                        arms=("takeover",), stop_at_target=False)  # fmt: skip
+    opts = TaskRefineOptions(task=tmp_path / "task.toml", trials=30, activation="single")
     with pytest.raises(TaskFileError, match=r"not deterministic under replay.*--arms random"):
-        run_task_refine(base, tmp_path / "task.toml", tmp_path / "out", cfg,
-                        hub=tmp_path / "hub", trials=30, activation="single")  # fmt: skip
+        run_task_refine(base, tmp_path / "out", cfg, opts, hub=tmp_path / "hub")
     cfg = RefineConfig(iterations=1, demos_per_iteration=1, eval_episodes=3, seed=0,
                        arms=("random",), stop_at_target=False)  # fmt: skip
-    result, _ = run_task_refine(base, tmp_path / "task.toml", tmp_path / "out2", cfg,
-                                hub=tmp_path / "hub", trials=30, activation="single")  # fmt: skip
+    result, _ = run_task_refine(base, tmp_path / "out2", cfg, opts, hub=tmp_path / "hub")
     assert result.arm_rows("random")[-1]["demos_added"] == 1
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from dockrl.commands.parsing import parse_sigma
 from dockrl.pipeline.refine.loop import RefineConfig
-from dockrl.pipeline.refine.sim import run_refine
+from dockrl.pipeline.refine.options import RefineOptions
 from dockrl.pipeline.run import kinds
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.defaults import default_of
@@ -64,9 +64,9 @@ SHARED: list[tuple[str, str, str, str, Any, str, Any]] = [
      None),
     ("refine", "takeover_back", "refine", "takeover_back", RefineConfig, "takeover_back", None),
     ("refine", "arms", "refine", "arms", RefineConfig, "arms", _arms),
-    ("refine", "activation", "refine", "activation", run_refine, "activation", None),
-    ("refine", "trials", "refine", "trials", run_refine, "trials", None),
-    ("refine", "perception", "refine", "perception", run_refine, "perception", None),
+    ("refine", "activation", "refine", "activation", RefineOptions, "activation", None),
+    ("refine", "trials", "refine", "trials", RefineOptions, "trials", None),
+    ("refine", "perception", "refine", "perception", RefineOptions, "perception", None),
 ]  # fmt: skip
 
 

@@ -168,7 +168,7 @@ def test_every_derived_kind_keeps_stats_finite_and_the_mirror_commands(tmp_path:
 def test_refine_appends_to_a_dataset_written_before_in_its_layout(tmp_path: Path) -> None:
     """A layout-2 base (the sidecar-v1 fixture: index in `action`) gets layout-2 additions."""
     from dockrl.pipeline.refine.additions import add_demonstrations
-    from dockrl.pipeline.refine.sim import discretize_like, ingest_like
+    from dockrl.pipeline.refine.wiring import discretize_like, ingest_like
     from dockrl.pipeline.stages.teleop import record_demonstrations
 
     base = Path(__file__).resolve().parents[2] / "fixtures" / "sidecar-v1" / "merged"
