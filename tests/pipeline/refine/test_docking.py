@@ -14,7 +14,7 @@ from dockrl.pipeline.refine.loop import Request
 from dockrl.pipeline.refine.options import RefineOptions
 from dockrl.pipeline.stages.discretize import discretize_dataset
 from dockrl.pipeline.stages.ingest import ingest
-from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
 SCENARIO = RefineOptions(env="dock-forward").scenario
 
@@ -22,7 +22,7 @@ SCENARIO = RefineOptions(env="dock-forward").scenario
 @pytest.fixture(scope="module")
 def policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("refine-sim")
-    rep = record_demonstrations("dock-forward", 2, root / "rec", seed=0)
+    rep = record_demonstrations("dock-forward", root / "rec", TeleopOptions(n_episodes=2, seed=0))
     ingest(rep.files, rep.topic_map, root / "raw", workers=0)
     base = discretize_dataset(root / "raw", root / "base", "dock-forward", coverage=False).output
     return DockingStages("dock-forward", SCENARIO, trials=30).train(Path(base), root / "policy", 0)
