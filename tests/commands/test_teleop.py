@@ -70,6 +70,11 @@ def test_teleop_sim_with_nothing_kept_says_so(tmp_path: Path) -> None:
     ("extra", "code", "message"),
     [
         ([], 1, "dockrl: error: --episodes: required without --starts"),
+        (
+            ["--episodes", "1", "--seed", "-1"],
+            1,
+            "dockrl: error: --seed: must be an integer >= 0 or None, got -1",
+        ),
         (["--starts", "EMPTY"], 1, "{EMPTY}: starts: expected a non-empty JSON list"),
         (["--episodes", "1", "--operator-noise", "1.5"], 2, "Invalid value for '--operator-noise'"),
         (["--episodes", "1", "--end-on", "never"], 2, "Invalid value for '--end-on'"),
