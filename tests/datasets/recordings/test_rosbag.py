@@ -374,3 +374,55 @@ def test_corpus_ros1_bags_read_the_same_by_scanning(corpus: Path, tmp_path: Path
         assert bag.reader_warnings and bag.channels == channels
         assert [(m.topic, m.log_time, m.data) for m in bag.iter_messages(topics)] == want
     assert sorted(stored) == sorted((t, s) for t, s, _ in want)
+
+
+def test_damage_inside_a_ros1_chunk_is_found_while_reading(tmp_path: Path) -> None:
+    """A bag whose index is intact opens; a message record damaged in the middle (its
+    first header field declares 10**6 bytes) ends the reading with one line, after the
+    messages before it (the branch the fuzz test's random bytes rarely reach)."""
+    data = bytearray(write_ros1(tmp_path / "w.bag", turtle_messages(1.0)).read_bytes())
+    records = [i for i in range(len(data)) if data[i : i + 4] == b"op=\x02"]
+    assert len(records) == 55
+    at = records[27] - 4  # the field's length, just before "op=\x02"
+    data[at : at + 4] = (10**6).to_bytes(4, "little")
+    bad = tmp_path / "bad.bag"
+    bad.write_bytes(bytes(data))
+    seen = 0
+    with (
+        Ros1Bag(bad) as rec,
+        pytest.raises(
+            BagFormatError, match=r"bad\.bag: corrupt ROS 1 bag: ReaderError: Declared field"
+        ) as caught,
+    ):
+        for _ in rec.iter_messages(list(rec.channels)):
+            seen += 1
+    assert 0 < seen < 55 and "\n" not in str(caught.value)
+
+
+def test_damage_inside_a_db3_row_is_found_while_reading(tmp_path: Path) -> None:
+    """The per-topic counts read at opening never decode a message's data; a row whose
+    blob declares more bytes than it holds is found when it is read, in one line."""
+    import sqlite3
+
+    bag = write_rosbag2(tmp_path / "b2", turtle_messages(1.0))
+    db = next(bag.glob("*.db3"))
+    with sqlite3.connect(db) as con:
+        rows = con.execute("SELECT data FROM messages ORDER BY id").fetchall()
+    con.close()
+    blob = bytes(rows[len(rows) // 2][0])
+    raw = bytearray(db.read_bytes())
+    at = raw.index(blob) - 9  # the record header's serial type of the data column
+    assert (raw.count(blob), raw[at]) == (1, 12 + 2 * len(blob))  # one blob of 24 bytes
+    raw[at] += 2 * 21  # declares 45 bytes
+    db.write_bytes(bytes(raw))
+    seen = 0
+    with (
+        Rosbag2(bag, ros_distro="humble") as rec,
+        pytest.raises(
+            BagFormatError,
+            match=r"b2\.db3: corrupt rosbag2 sqlite3 file: DatabaseError: database disk image",
+        ) as caught,
+    ):
+        for _ in rec.iter_messages(list(rec.channels)):
+            seen += 1
+    assert 0 < seen < len(rows) and "\n" not in str(caught.value)
