@@ -332,8 +332,10 @@ _SEED: dict[str, bytes] = {}
 
 def test_fuzz_file_events_yield_only_dockrl_errors(tmp_path: Path) -> None:
     """A corrupted recording's events are frames or one-line DockrlErrors (no wrapped bug);
-    the error event is reached (counted: a reader that ignored damage would fail)."""
-    errors = []
+    the error event is reached both for files the reader refuses to open and for files
+    it opens whose messages then fail (counted apart: a reader that let damage past its
+    header checks would fail the second count)."""
+    errors = {"open": 0, "read": 0}
 
     @settings(max_examples=40, deadline=None, derandomize=True)
     @given(ops=st.lists(CORRUPTION, min_size=1, max_size=3))
@@ -344,14 +346,26 @@ def test_fuzz_file_events_yield_only_dockrl_errors(tmp_path: Path) -> None:
         path = tmp_path / "fuzz.mcap"
         path.write_bytes(corrupt(_SEED["b"], ops, block=256))
         tm = parse_topic_map(tomllib.loads(topic_map_toml("ros2")), "map")
+        phase = "read" if _opens(path) else "open"
         for kind, payload in file_events(str(path), tm):
             if kind == "error":
                 assert isinstance(payload, DockrlError) and "\n" not in str(payload)
                 assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
-                errors.append(payload)
+                errors[phase] += 1
 
     one()
-    assert errors
+    assert errors["open"] > 0 and errors["read"] > 0, errors  # measured: 25 and 11 of 40
+
+
+def _opens(path: Path) -> bool:
+    """Whether the MCAP reader opens ``path`` (magic, header, summary) at all."""
+    from dockrl.datasets.recordings.mcap import McapSource
+
+    try:
+        McapSource(path).close()
+    except DockrlError:
+        return False
+    return True
 
 
 def test_existing_output_needs_overwrite(tmp_path: Path) -> None:
