@@ -333,9 +333,9 @@ _SEED: dict[str, bytes] = {}
 def test_fuzz_file_events_yield_only_dockrl_errors(tmp_path: Path) -> None:
     """A corrupted recording's events are frames or one-line DockrlErrors (no wrapped bug);
     the error event is reached both for files the reader refuses to open and for files
-    it opens whose messages then fail (counted apart: a reader that let damage past its
-    header checks would fail the second count)."""
-    errors = {"open": 0, "read": 0}
+    it opens whose messages then fail to read (counted apart by where the MCAP reader
+    alone fails: a reader that let damage past its header checks fails the count)."""
+    errors = {"open": 0, "messages": 0, "decode": 0}
 
     @settings(max_examples=40, deadline=None, derandomize=True)
     @given(ops=st.lists(CORRUPTION, min_size=1, max_size=3))
@@ -346,26 +346,32 @@ def test_fuzz_file_events_yield_only_dockrl_errors(tmp_path: Path) -> None:
         path = tmp_path / "fuzz.mcap"
         path.write_bytes(corrupt(_SEED["b"], ops, block=256))
         tm = parse_topic_map(tomllib.loads(topic_map_toml("ros2")), "map")
-        phase = "read" if _opens(path) else "open"
         for kind, payload in file_events(str(path), tm):
             if kind == "error":
                 assert isinstance(payload, DockrlError) and "\n" not in str(payload)
                 assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
-                errors[phase] += 1
+                errors[_failing_phase(path)] += 1
 
     one()
-    assert errors["open"] > 0 and errors["read"] > 0, errors  # measured: 25 and 11 of 40
+    assert errors["open"] > 0 and errors["messages"] > 0, errors  # measured: 32 and 3
 
 
-def _opens(path: Path) -> bool:
-    """Whether the MCAP reader opens ``path`` (magic, header, summary) at all."""
+def _failing_phase(path: Path) -> str:
+    """Where the MCAP reader alone fails on ``path``: ``open`` (magic, header, summary),
+    ``messages`` (a chunk, a record) or neither (``decode``: a message's contents)."""
     from dockrl.datasets.recordings.mcap import McapSource
 
     try:
-        McapSource(path).close()
+        src = McapSource(path)
     except DockrlError:
-        return False
-    return True
+        return "open"
+    with src:
+        try:
+            for _ in src.iter_messages(src.channels):
+                pass
+        except DockrlError:
+            return "messages"
+    return "decode"
 
 
 def test_existing_output_needs_overwrite(tmp_path: Path) -> None:
