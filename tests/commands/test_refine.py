@@ -34,6 +34,7 @@ def _args(base: Path, out: Path, hub: Path, *extra: str) -> list[str]:
     ]  # fmt: skip
 
 
+@pytest.mark.slow
 def test_refine_in_simulation_commits_iterations_and_writes_the_report(base, tmp_path):
     out, hub_dir = tmp_path / "out", tmp_path / "hub"
     res = CliRunner().invoke(app, _args(base, out, hub_dir), catch_exceptions=False)
@@ -113,6 +114,7 @@ def test_refine_in_simulation_commits_iterations_and_writes_the_report(base, tmp
     assert not any(t.startswith("run3-") for t in hub.tags("lab/dock"))
 
 
+@pytest.mark.slow
 def test_refine_with_a_human_operator_requests_takeovers_then_adds_recordings(base, tmp_path):
     out, hub_dir = tmp_path / "out", tmp_path / "hub"
     runner = CliRunner()

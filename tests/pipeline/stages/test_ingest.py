@@ -277,6 +277,7 @@ def test_skip_leaves_bad_file_out_with_reason(
     assert DatasetReader(res.output).metadata["episodes"]["0"]["source_file"] == str(good)
 
 
+@pytest.mark.slow
 def test_undecodable_image_fails_or_is_skipped_after_restart(tmp_path: Path) -> None:
     _bad_image(tmp_path / "bad.mcap")
     good = write_json(tmp_path / "good.mcap", docking_messages(3, image_kind="jpeg"))

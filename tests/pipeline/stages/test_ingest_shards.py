@@ -67,6 +67,7 @@ def test_ray_shards_give_the_same_bytes(tmp_path: Path, ray_session: object) -> 
     assert tree_hashes(ray) == tree_hashes(local)
 
 
+@pytest.mark.slow
 def test_image_sizes_are_checked_against_the_first_recording_across_shards(
     tmp_path: Path,
 ) -> None:

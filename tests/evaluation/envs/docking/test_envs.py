@@ -64,6 +64,7 @@ def test_forward_state_signs() -> None:
     assert obs[0] == pytest.approx(30.0 * math.cos(0.2), abs=0.3)
 
 
+@pytest.mark.slow
 def test_forward_tolerance_covers_the_goal_cell() -> None:
     """Every exact pose whose noise-free state is in the goal cell is docked (no false
     positive without noise), and the tolerance is not much wider than that region."""
