@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -144,37 +145,7 @@ def _cells(text: str) -> tuple[int, ...]:
     is_flag=True,
     help="Replace a non-empty --out (a refine run there is otherwise continued).",
 )
-def command(
-    dataset: str,
-    more_recordings: tuple[Path, ...],
-    env: str | None,
-    task: str | None,
-    runs: tuple[Path, ...],
-    topic_map: Path | None,
-    reward_threshold: float | None,
-    iterations: int,
-    demos_per_iteration: int,
-    max_demos: int | None,
-    eval_episodes: int,
-    target_success: float,
-    out: Path,
-    hub: Path | None,
-    repo: str | None,
-    activation: str,
-    trials: int,
-    seed: int,
-    strategy: str | None,
-    arms: str,
-    takeover_back: int,
-    run_budget: bool,
-    cells: str,
-    operator: str,
-    perception: str,
-    workers: int,
-    tag_prefix: str,
-    add: tuple[Path, ...],
-    overwrite: bool,
-) -> None:
+def command(**given: Any) -> None:
     """Train, evaluate, ask for demonstrations where the policy fails, retrain.
 
     DATASET is a discretized dataset directory or a hub ref org/name[@rev].
@@ -187,60 +158,78 @@ def command(
     the same --out continues that run; any other non-empty --out is refused
     unless --overwrite.
     """
-    from dockrl.commands.progress_display import ProgressDisplay
-    from dockrl.pipeline.refine.docking_run import run_refine
     from dockrl.pipeline.refine.outdir import check_resume
     from dockrl.pipeline.refine.robot import is_robot_run
 
-    if more_recordings and not add:
-        msg = f"{more_recordings[0]}: unexpected argument (recordings go after --add)"
-        raise PipelineError(msg)
-    recordings = [*add, *more_recordings]
+    f = _Flags(**given)
+    recordings = f.recordings()
     with as_flags(FLAGS):
-        check_resume(recordings, overwrite)
-    config = RefineConfig(
-        iterations=iterations,
-        demos_per_iteration=demos_per_iteration,
-        eval_episodes=eval_episodes,
-        target_success=target_success,
-        max_demos=max_demos,
-        seed=seed,
-        arms=_arms(arms, strategy),
-        takeover_back=takeover_back,
-        stop_at_target=not run_budget,
-        cells=_cells(cells),
-    )
-    robot_run = is_robot_run(out)  # a run over robot runs keeps its settings
-    if runs or topic_map is not None or robot_run:
-        if env is not None or (operator != "human" and not robot_run):
-            msg = "--runs: robot runs take --operator human and no --env (there is no simulator)"
+        check_resume(recordings, f.overwrite)
+    config = f.config()
+    robot_run = is_robot_run(f.out)  # a run over robot runs keeps its settings
+    if f.runs or f.topic_map is not None or robot_run:
+        _robot(f, config, recordings, robot_run)
+    elif f.task is not None or (f.env is None and _recorded_task(f.dataset, f.hub)):
+        _task(f, config, recordings)
+    else:
+        _docking(f, config, recordings)
+
+
+@dataclass(frozen=True)
+class _Flags:
+    """The command line as given (click's parameters, one field each)."""
+
+    dataset: str
+    more_recordings: tuple[Path, ...]
+    env: str | None
+    task: str | None
+    runs: tuple[Path, ...]
+    topic_map: Path | None
+    reward_threshold: float | None
+    iterations: int
+    demos_per_iteration: int
+    max_demos: int | None
+    eval_episodes: int
+    target_success: float
+    out: Path
+    hub: Path | None
+    repo: str | None
+    activation: str
+    trials: int
+    seed: int
+    strategy: str | None
+    arms: str
+    takeover_back: int
+    run_budget: bool
+    cells: str
+    operator: str
+    perception: str
+    workers: int
+    tag_prefix: str
+    add: tuple[Path, ...]
+    overwrite: bool
+
+    def recordings(self) -> list[Path]:
+        """``--add FILE...`` (the files after the first one come as arguments)."""
+        if self.more_recordings and not self.add:
+            msg = f"{self.more_recordings[0]}: unexpected argument (recordings go after --add)"
             raise PipelineError(msg)
-        _robot(dataset, out, config, runs, topic_map, reward_threshold, recordings, hub, repo,
-               activation, trials, tag_prefix)  # fmt: skip
-        return
-    if task is not None or (env is None and _recorded_task(dataset, hub)):
-        if env is not None:
-            msg = f"--task {task} and --env {env}: give one of them"
-            raise PipelineError(msg)
-        if recordings or operator != "sim":
-            msg = "--task: the task's operator records the demonstrations "
-            msg += "(no --add / --operator human)"
-            raise PipelineError(msg)
-        options = TaskRefineOptions(activation, trials, repo, tag_prefix, task=task,
-                                    workers=workers)  # fmt: skip
-        _task(dataset, out, config, options, hub, overwrite)
-        return
-    if env is None:
-        msg = "--env: needed (or --runs RUNS --topic-map MAP for robot runs, or --task FILE)"
-        raise PipelineError(msg)
-    opts = RefineOptions(activation, trials, repo, tag_prefix, env=env, operator=operator,
-                         perception=perception, workers=workers)  # fmt: skip
-    with ProgressDisplay(log_messages=True) as progress, as_flags(FLAGS):
-        result, paths = run_refine(
-            dataset, out, config, opts, hub=hub, recordings=recordings, overwrite=overwrite,
-            progress=progress,
-        )  # fmt: skip
-    _print(result, paths, config, f"dockrl refine {dataset} --env {env} --out {out}")
+        return [*self.add, *self.more_recordings]
+
+    def config(self) -> RefineConfig:
+        """The loop's configuration."""
+        return RefineConfig(
+            iterations=self.iterations,
+            demos_per_iteration=self.demos_per_iteration,
+            eval_episodes=self.eval_episodes,
+            target_success=self.target_success,
+            max_demos=self.max_demos,
+            seed=self.seed,
+            arms=_arms(self.arms, self.strategy),
+            takeover_back=self.takeover_back,
+            stop_at_target=not self.run_budget,
+            cells=_cells(self.cells),
+        )
 
 
 def _arms(arms: str, strategy: str | None) -> tuple[str, ...]:
@@ -286,33 +275,43 @@ def _print(result: RefineResult, paths: ReportPaths, config: RefineConfig, again
     click.echo(f"report: {paths.markdown} {paths.html} {paths.json}")
 
 
-def _robot(
-    dataset: str,
-    out: Path,
-    config: RefineConfig,
-    runs: tuple[Path, ...],
-    topic_map: Path | None,
-    reward_threshold: float | None,
-    recordings: list[Path],
-    hub: Path | None,
-    repo: str | None,
-    activation: str,
-    trials: int,
-    tag_prefix: str,
-) -> None:
+def _docking(f: _Flags, config: RefineConfig, recordings: list[Path]) -> None:
+    """``refine --env``: the loop on the docking simulator."""
+    from dockrl.commands.progress_display import ProgressDisplay
+    from dockrl.pipeline.refine.docking_run import run_refine
+
+    if f.env is None:
+        msg = "--env: needed (or --runs RUNS --topic-map MAP for robot runs, or --task FILE)"
+        raise PipelineError(msg)
+    options = RefineOptions(f.activation, f.trials, f.repo, f.tag_prefix, env=f.env,
+                            operator=f.operator, perception=f.perception,
+                            workers=f.workers)  # fmt: skip
+    with ProgressDisplay(log_messages=True) as progress, as_flags(FLAGS):
+        result, paths = run_refine(
+            f.dataset, f.out, config, options, hub=f.hub, recordings=recordings,
+            overwrite=f.overwrite, progress=progress,
+        )  # fmt: skip
+    _print(result, paths, config, f"dockrl refine {f.dataset} --env {f.env} --out {f.out}")
+
+
+def _robot(f: _Flags, config: RefineConfig, recordings: list[Path], robot_run: bool) -> None:
     """``refine --runs``: the loop over runs recorded on the robot."""
     from dockrl.commands.progress_display import ProgressDisplay
     from dockrl.pipeline.refine.robot import RobotSettings, run_robot_refine
 
+    if f.env is not None or (f.operator != "human" and not robot_run):
+        msg = "--runs: robot runs take --operator human and no --env (there is no simulator)"
+        raise PipelineError(msg)
     if config.arms == R.arms:  # the default arms: one arm on a robot
         config = replace(config, arms=(R.arms[0],))
-    settings = RobotSettings(activation, trials, repo, tag_prefix, topic_map, reward_threshold)
+    settings = RobotSettings(f.activation, f.trials, f.repo, f.tag_prefix, f.topic_map,
+                             f.reward_threshold)  # fmt: skip
     with ProgressDisplay(log_messages=True) as progress:
         result, paths = run_robot_refine(
-            dataset, out, config, settings, runs=runs, recordings=recordings, hub=hub,
+            f.dataset, f.out, config, settings, runs=f.runs, recordings=recordings, hub=f.hub,
             progress=progress,
         )  # fmt: skip
-    _print(result, paths, config, f"dockrl refine {dataset} --out {out}")
+    _print(result, paths, config, f"dockrl refine {f.dataset} --out {f.out}")
 
 
 def _recorded_task(dataset: str, hub: Path | None) -> bool:
@@ -327,21 +326,23 @@ def _recorded_task(dataset: str, hub: Path | None) -> bool:
     return found is not None and found.definition is not None
 
 
-def _task(
-    dataset: str,
-    out: Path,
-    config: RefineConfig,
-    options: TaskRefineOptions,
-    hub: Path | None,
-    overwrite: bool,
-) -> None:
+def _task(f: _Flags, config: RefineConfig, recordings: list[Path]) -> None:
     """``refine --task``: the loop on a task file's env with its operator."""
     from dockrl.commands.progress_display import ProgressDisplay
     from dockrl.pipeline.refine.task import run_task_refine
 
+    if f.env is not None:
+        msg = f"--task {f.task} and --env {f.env}: give one of them"
+        raise PipelineError(msg)
+    if recordings or f.operator != "sim":
+        msg = "--task: the task's operator records the demonstrations "
+        msg += "(no --add / --operator human)"
+        raise PipelineError(msg)
+    options = TaskRefineOptions(f.activation, f.trials, f.repo, f.tag_prefix, task=f.task,
+                                workers=f.workers)  # fmt: skip
     with ProgressDisplay(log_messages=True) as progress:
         result, paths = run_task_refine(
-            dataset, out, config, options, hub=hub, progress=progress, overwrite=overwrite
+            f.dataset, f.out, config, options, hub=f.hub, progress=progress, overwrite=f.overwrite
         )
-    where = f" --task {options.task}" if options.task is not None else ""
-    _print(result, paths, config, f"dockrl refine {dataset}{where} --out {out}")
+    where = f" --task {f.task}" if f.task is not None else ""
+    _print(result, paths, config, f"dockrl refine {f.dataset}{where} --out {f.out}")
