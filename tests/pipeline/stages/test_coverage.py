@@ -21,7 +21,6 @@ def test_coverage_of_discretized_and_raw_agree(tmp_path: Path) -> None:
     discretize_dataset(src, tmp_path / "disc", "dock-forward", coverage=False)
     a = coverage_report(tmp_path / "disc", tmp_path / "cov-a")
     b = coverage_report(src, tmp_path / "cov-b", "dock-forward")
-    disc = load_preset("dock-forward").discretizer
     # d runs 44 -> 31.5 in 2.5 cm steps over bins 15/7 cm wide: 6 cells an episode;
     # episode 1 repeats them, episode 2 starts phi 1 degree higher (1.0, 0.6, 0.2 against
     # 0, -0.4, -0.8: other phi bins), so its 3 cells are new: 6 + 3 = 9
@@ -30,7 +29,8 @@ def test_coverage_of_discretized_and_raw_agree(tmp_path: Path) -> None:
         data = json.loads(report.json_path.read_text())
         assert data["cells_visited"] == expected
         assert data["n_frames"] == 15
-        assert data["fraction_visited"] == pytest.approx(expected / disc.n_states, abs=1e-6)
+        # 15 x 15 x 11 = 2475 cells in the dock-forward preset
+        assert (data["n_states"], data["fraction_visited"]) == (2475, round(9 / 2475, 6))
         assert sum(data["per_variable"]["d"]) == 15
         assert report.png_path.read_bytes()[:4] == b"\x89PNG"
     assert a.summary["dataset"] == str(tmp_path / "disc")
