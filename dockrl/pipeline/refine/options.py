@@ -1,8 +1,8 @@
 """The options of a refine run: the loop's and those of each kind of run.
 
 Each is a frozen dataclass validated once, on construction (one
-:class:`~dockrl.errors.PipelineError` line ``refine: <field>: ...``); the CLI
-and ``dockrl run`` build them and the front doors take them:
+:class:`~dockrl.errors.PipelineError` line naming the field, ``refine: <field>: ...``);
+the CLI and ``dockrl run`` build them and the front doors take them:
 
 - :class:`RefineConfig`: the loop's parameters (iterations, demonstrations,
   evaluation starts, target, arms, ...), kept in ``state.json`` and compared
