@@ -164,7 +164,7 @@ def stage_call(stage: str, data: Path, out: Path) -> Callable[[], Any]:
         from dockrl.pipeline.refine.options import RefineOptions
 
         config = RefineConfig(
-            iterations=1, demos_per_iteration=1, eval_episodes=4, control=False, seed=0
+            iterations=1, demos_per_iteration=1, eval_episodes=4, arms=("takeover",), seed=0
         )
         options = RefineOptions(repo="bench/mem", trials=20, perception="rendered")
         return lambda: run_refine(data / "refine-disc", out, config, options, hub=out / "hub")
