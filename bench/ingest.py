@@ -239,7 +239,7 @@ def _reading(mcap: Path, upto: str) -> dict[str, Any]:
     """dockrl's reading side up to ``upto``: cdr | image | sync."""
     from dockrl.datasets.recordings.mcap import McapSource
     from dockrl.datasets.recordings.messages import decode_image
-    from dockrl.pipeline.stages.ingest import file_events
+    from dockrl.pipeline.stages.ingest_read import file_events
 
     tmap = _topic_map_of(mcap.parent)
     n = 0
@@ -273,7 +273,7 @@ def _encode(mcap: Path, codec: str, n_frames: int, out: Path) -> dict[str, Any]:
     import av
 
     from dockrl.datasets.lerobot.video import VideoConfig
-    from dockrl.pipeline.stages.ingest import CODEC_PRESETS
+    from dockrl.pipeline.stages.ingest_write import CODEC_PRESETS
 
     cfg = VideoConfig(codec=codec, preset=CODEC_PRESETS[codec])
     pool = [frame(k) for k in range(60)]
@@ -292,14 +292,14 @@ def _ingest(
     mcap: Path, codec: str, workers: int, out: Path, passthrough: str = ""
 ) -> dict[str, Any]:
     """One ingest; ``passthrough`` "true" / "false" sets the camera's topic-map key."""
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 
     tm = out.parent / f"bench-map{passthrough}.toml"
     text = TOPIC_MAP + (f"passthrough = {passthrough}\n" if passthrough else "")
     if passthrough == "none":  # the same ingest without the camera: what the video adds
         text = TOPIC_MAP[: TOPIC_MAP.index("[cameras.head]")]
     tm.write_text(text)
-    res = ingest([mcap], tm, out, workers=workers, video_codec=codec, overwrite=True)
+    res = ingest([mcap], tm, out, IngestOptions(workers=workers, video_codec=codec, overwrite=True))
     files = res.report["files"][0]
     return {
         "frames": res.report["summary"]["frames"],

@@ -30,7 +30,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from dockrl.datasets.recordings.topic_map import load_topic_map  # noqa: E402
-from dockrl.pipeline.stages.ingest import file_events, ingest  # noqa: E402
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest  # noqa: E402
+from dockrl.pipeline.stages.ingest_read import file_events  # noqa: E402
 from tests.conftest import real_recordings_dir  # noqa: E402
 
 LARGE = "ros2-mcap-plotjuggler-tests/test_large_file.mcap"
@@ -111,7 +112,9 @@ def bench(name: str, path: Path, tmap: Path, bare: Callable[[Path], int], repeat
                 best["read"], timed(lambda: sum(1 for _ in file_events(str(path), parsed)))
             )
             start = time.perf_counter()
-            res = ingest([path], tmap, out, workers=0, report_path=work / f"r{k}.json")
+            res = ingest(
+                [path], tmap, out, IngestOptions(workers=0, report_path=work / f"r{k}.json")
+            )
             best["ingest"] = min(best["ingest"], time.perf_counter() - start)
             frames = res.report["summary"]["frames"]
             shutil.rmtree(out)

@@ -41,12 +41,12 @@ def _vm_hwm_mb() -> float:
 def child(stage: str, work: Path) -> None:
     from dockrl.pipeline.stages.augment import augment_dataset
     from dockrl.pipeline.stages.discretize import discretize_dataset
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
     t0 = time.perf_counter()
     if stage == "ingest":
-        ingest([work / "long.mcap"], work / "map.toml", work / "raw", workers=1)
+        ingest([work / "long.mcap"], work / "map.toml", work / "raw", IngestOptions(workers=1))
     elif stage == "discretize":
         discretize_dataset(work / "raw", work / "disc", "dock-forward", coverage=False)
     elif stage == "augment-noise":

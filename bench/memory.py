@@ -145,9 +145,11 @@ def stage_call(stage: str, data: Path, out: Path) -> Callable[[], Any]:
 
         return lambda: train_policy(disc, out, TrainConfig(trials=30, seed=0))
     if stage == "evaluate":
-        from dockrl.pipeline.stages.evaluate import evaluate
+        from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
 
-        return lambda: evaluate(data / "policy", "dock-forward", 20, seed=0, out_dir=out)
+        return lambda: evaluate(
+            data / "policy", "dock-forward", EvaluateOptions(episodes=20, seed=0, out_dir=out)
+        )
     if stage == "hub-diff":
         from dockrl.datasets.hub.store import Hub
 
@@ -222,12 +224,12 @@ def measure(stage: str, data: Path, out: Path) -> dict[str, float]:
 
 def refine_template(root: Path) -> Path:
     """One simulated demonstration (camera rendered), ingested: the refine base's format."""
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from dockrl.pipeline.stages.teleop import record_demonstrations
 
     rec = root / "recordings"
     record_demonstrations("dock-forward", 1, rec, perception="rendered", seed=0)
-    return ingest([rec], rec / "topic_map.toml", root / "ingested", workers=0).output
+    return ingest([rec], rec / "topic_map.toml", root / "ingested", IngestOptions(workers=0)).output
 
 
 def prepare(

@@ -41,8 +41,8 @@ def _line(name: str, s: dict[str, Any]) -> str:
 
 def main() -> None:
     from dockrl.pipeline.stages.discretize import discretize_dataset
-    from dockrl.pipeline.stages.evaluate import evaluate
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from dockrl.pipeline.stages.teleop import record_demonstrations
     from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
@@ -56,14 +56,18 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="pandareach-") as tmp:
         root = Path(tmp)
         record_demonstrations(task, args.demos, root / "rec", seed=0)
-        ingest([root / "rec"], root / "rec" / "topic_map.toml", root / "ds", workers=0)
+        ingest(
+            [root / "rec"], root / "rec" / "topic_map.toml", root / "ds", IngestOptions(workers=0)
+        )
         discretize_dataset(root / "ds", root / "dsd", EXAMPLE / "spec.toml", coverage=False)
         for activation in ("single", "gaussian", "untrained"):
             trials = 0 if activation == "untrained" else args.trials
             kind = "single" if activation == "untrained" else activation
             cfg = TrainConfig(activation=kind, trials=trials)
             train_policy(root / "dsd", root / activation, cfg)
-            summary = evaluate(root / activation, task, args.episodes, seed=1).summary
+            summary = evaluate(
+                root / activation, task, EvaluateOptions(episodes=args.episodes, seed=1)
+            ).summary
             print(_line(activation, summary))
             out[activation] = {
                 k: summary[k]

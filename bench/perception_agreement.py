@@ -38,7 +38,7 @@ import numpy as np
 from dockrl.evaluation.envs.docking.analytic import AnalyticModel
 from dockrl.evaluation.rollouts import evaluate_policy
 from dockrl.experiments.table23 import ARMS, PROTOCOLS, reproduce_docking
-from dockrl.pipeline.stages.evaluate import evaluate, load_policy
+from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate, load_policy
 
 MODES = ("analytic", "rendered")
 #: the surrogate before issue 22
@@ -52,7 +52,9 @@ def outcomes(policy_dir: Path, env: str, n: int, seed: int, mode: str, workers: 
         kwargs = {"perception": "analytic", "analytic_model": OLD_MODEL}
         return evaluate_policy(load_policy(policy_dir), env, n, seed=seed, env_kwargs=kwargs)
     w = workers if mode == "rendered" else 1
-    return evaluate(policy_dir, env, n, seed=seed, workers=w, perception=mode).result
+    return evaluate(
+        policy_dir, env, EvaluateOptions(episodes=n, seed=seed, workers=w, perception=mode)
+    ).result
 
 
 def test_seed(seed: int) -> int:

@@ -26,7 +26,7 @@ from dockrl.datasets.recordings.model import find_recordings  # noqa: E402
 from dockrl.datasets.recordings.open import open_recording  # noqa: E402
 from dockrl.datasets.recordings.topic_map import TopicMap, load_topic_map  # noqa: E402
 from dockrl.errors import DockrlError  # noqa: E402
-from dockrl.pipeline.stages.ingest import ingest  # noqa: E402
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest  # noqa: E402
 from tests.conftest import real_recordings_dir  # noqa: E402
 from tests.corpus_cases import CASES, Case  # noqa: E402
 
@@ -56,7 +56,7 @@ def _row(corpus: Path, rel: str, case: Case, work: Path) -> list[str]:
     names = "<br>".join(f"`{f.relative_to(corpus)}`" for f in files)
     row = [names, fmt, f"[{case.map}](../tests/corpus_maps/{case.map})", _mapped(tm)]
     try:
-        res = ingest([path], case.map_path, work / rel.replace("/", "_"), workers=0)
+        res = ingest([path], case.map_path, work / rel.replace("/", "_"), IngestOptions(workers=0))
     except DockrlError as err:
         message = str(err).replace(str(corpus) + "/", "").replace("|", "\\|")
         return [*row, "error", message]
@@ -102,13 +102,17 @@ def _compressed(corpus: Path, work: Path) -> list[list[str]]:
 
     rows = []
     for rel in sorted(r for r in CASES if r.startswith("ros2-db3-") and CASES[r].error is None):
-        plain = ingest([corpus / rel], CASES[rel].map_path, work / "plain" / rel, workers=0)
+        plain = ingest(
+            [corpus / rel], CASES[rel].map_path, work / "plain" / rel, IngestOptions(workers=0)
+        )
         want = DatasetReader(plain.output).table(["observation.state", "action"]).to_pylist()
         for mode, pack in (("file", compress_bag_files), ("message", compress_db3_messages)):
             bag = work / mode / rel
             shutil.copytree(corpus / rel, bag)
             pack(bag)
-            res = ingest([bag], CASES[rel].map_path, work / f"{mode}-ds" / rel, workers=0)
+            res = ingest(
+                [bag], CASES[rel].map_path, work / f"{mode}-ds" / rel, IngestOptions(workers=0)
+            )
             got = DatasetReader(res.output).table(["observation.state", "action"]).to_pylist()
             same = "identical" if got == want else "DIFFERENT"
             rows.append([f"`{rel}`", f"zstd ({mode})", str(len(got)), same])

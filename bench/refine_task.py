@@ -26,7 +26,7 @@ from typing import Any
 from dockrl.pipeline.refine.loop import RefineConfig
 from dockrl.pipeline.refine.task import run_task_refine
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from dockrl.pipeline.stages.teleop import record_demonstrations
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "mountaincar"
@@ -36,7 +36,7 @@ def run_seed(args: argparse.Namespace, seed: int, tmp: Path) -> dict[str, list[f
     """One seed: base demonstrations, then refine; success rate per arm per iteration."""
     rec = tmp / "rec"
     record_demonstrations(args.task, args.base_demos, rec, seed=seed, until_kept=True)
-    ingest([rec], rec / "topic_map.toml", tmp / "ds", workers=0)
+    ingest([rec], rec / "topic_map.toml", tmp / "ds", IngestOptions(workers=0))
     discretize_dataset(tmp / "ds", tmp / "dsd", args.spec, coverage=False)
     cfg = RefineConfig(
         iterations=args.iterations,

@@ -58,8 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     import os
 
     from dockrl.pipeline.stages.discretize import discretize_dataset
-    from dockrl.pipeline.stages.evaluate import evaluate
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from dockrl.pipeline.stages.teleop import record_demonstrations
     from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
@@ -107,7 +107,12 @@ def main(argv: list[str] | None = None) -> int:
                     name = f"ingest_{ex}_{workers}"
                     dest = work / f"{name}-{rep}"
                     c0, t0 = os.times(), time.perf_counter()
-                    ingest([rec], tmap, dest, workers=workers, executor=ex, encoder_threads=1)
+                    ingest(
+                        [rec],
+                        tmap,
+                        dest,
+                        IngestOptions(workers=workers, executor=ex, encoder_threads=1),
+                    )
                     wall = time.perf_counter() - t0
                     if workers == 1 and ex == "local":  # in this process: its CPU is ours
                         c1 = os.times()
@@ -144,7 +149,9 @@ def main(argv: list[str] | None = None) -> int:
 
         demos = work / "demos"
         record_demonstrations("dock-forward", 8, demos, seed=0, until_kept=True)
-        demo_ds = ingest([demos], demos / "topic_map.toml", work / "demo-ds", workers=0).output
+        demo_ds = ingest(
+            [demos], demos / "topic_map.toml", work / "demo-ds", IngestOptions(workers=0)
+        ).output
         disc = discretize_dataset(demo_ds, work / "disc", "dock-forward", coverage=False).output
         policy = train_policy(disc, work / "policy", TrainConfig(trials=100, seed=0)).output
 
@@ -154,7 +161,9 @@ def main(argv: list[str] | None = None) -> int:
                 name = f"evaluate_{ex}_{workers}"
                 t0 = time.perf_counter()
                 res = evaluate(
-                    policy, "dock-forward", args.episodes, seed=0, workers=workers, executor=ex
+                    policy,
+                    "dock-forward",
+                    EvaluateOptions(episodes=args.episodes, seed=0, workers=workers, executor=ex),
                 )
                 out[f"{name}_s"] = round(time.perf_counter() - t0, 3)
                 out[f"{name}_episodes_per_s"] = round(args.episodes / out[f"{name}_s"], 1)

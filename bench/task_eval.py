@@ -78,9 +78,11 @@ def train(out: Path, n_demos: int) -> Path:
 
 
 def dockrl_eval(policy: Path, episodes: int) -> dict[str, Any]:
-    from dockrl.pipeline.stages.evaluate import evaluate
+    from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
 
-    return evaluate(policy, str(EXAMPLE / "task.toml"), episodes, seed=0, workers=1).summary
+    return evaluate(
+        policy, str(EXAMPLE / "task.toml"), EvaluateOptions(episodes=episodes, seed=0, workers=1)
+    ).summary
 
 
 def recorded_actions(policy: Path, episodes: int) -> list[tuple[int, list[int]]]:

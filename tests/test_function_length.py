@@ -17,9 +17,7 @@ ROOTS = ("dockrl/pipeline", "dockrl/datasets")
 PENDING = {
     "dockrl/pipeline/refine/loop.py::_loop": "refine task API in progress (h21a)",
     "dockrl/pipeline/refine/sim.py::run_refine": "refine task API in progress (h21a, h21b)",
-    "dockrl/pipeline/stages/evaluate.py::evaluate": "evaluate --task in progress (h21a)",
     "dockrl/pipeline/stages/teleop.py::record_demonstrations": "teleop --task (h21a)",
-    "dockrl/pipeline/stages/ingest.py::ingest": "ingest edited by h24a, h19a, h19b",
     "dockrl/datasets/hub/store.py::commit": "hub commits edited by h19a",
     "dockrl/datasets/lerobot/sidecar.py::from_dict": "sidecar fields added by h23, h19b",
     "dockrl/pipeline/stages/augment.py::augment_dataset": "not reached (h20)",

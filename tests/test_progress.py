@@ -12,8 +12,8 @@ from dockrl.evaluation.envs.docking.teleop import TeleopEpisode
 from dockrl.evaluation.rollouts import EpisodeRecord
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.evaluate import evaluate
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from dockrl.pipeline.stages.teleop import record_demonstrations
 from dockrl.pipeline.stages.train import TrainConfig, train_policy
 from dockrl.progress import ProgressEvent, Tally, emit, prefixed, say
@@ -87,13 +87,15 @@ def chain(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Recorder]:
     tele = record_demonstrations(
         "dock-forward", 3, root / "rec", seed=1, max_steps=80, progress=rec
     )
-    raw = ingest([root / "rec"], tele.topic_map, root / "raw", workers=0, progress=rec)
+    raw = ingest(
+        [root / "rec"], tele.topic_map, root / "raw", IngestOptions(workers=0), progress=rec
+    )
     disc = discretize_dataset(
         raw.output, root / "disc", "dock-forward", coverage=False, progress=rec
     )
     aug = augment_dataset(disc.output, root / "aug", mirror=True, progress=rec)
     pol = train_policy(aug.output, root / "pol", TrainConfig(trials=4, seed=0), progress=rec)
-    evaluate(pol.output, "dock-forward", 3, seed=0, progress=rec)
+    evaluate(pol.output, "dock-forward", EvaluateOptions(episodes=3, seed=0), progress=rec)
     return root, rec
 
 
@@ -119,7 +121,7 @@ def test_ingest_counts_files_naming_each(chain: tuple[Path, Recorder]) -> None:
 def test_ingest_counts_frames_inside_long_recordings(
     chain: tuple[Path, Recorder], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import dockrl.pipeline.stages.ingest as ingest_mod
+    import dockrl.pipeline.stages.ingest_write as ingest_mod
     from dockrl.datasets.lerobot.reader import DatasetReader
 
     root, _ = chain
@@ -161,7 +163,9 @@ def test_evaluate_reports_each_episode_record_in_order(chain: tuple[Path, Record
 def test_sharded_ingest_counts_files_as_shards_finish(tmp_path: Path) -> None:
     tele = record_demonstrations("dock-forward", 3, tmp_path / "rec", seed=2, max_steps=60)
     rec = Recorder()
-    ingest([tmp_path / "rec"], tele.topic_map, tmp_path / "raw", workers=2, progress=rec)
+    ingest(
+        [tmp_path / "rec"], tele.topic_map, tmp_path / "raw", IngestOptions(workers=2), progress=rec
+    )
     check_counts(rec.counted("ingest", "files"), len(tele.files))
     assert any(m.startswith("merging 2 shards") for m in rec.messages("ingest"))
     check_counts(rec.counted("merge", "episodes"), len(tele.files))

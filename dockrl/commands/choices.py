@@ -53,8 +53,9 @@ def on_error_choice() -> RegistryChoice:
 
 
 def video_codec_choice() -> RegistryChoice:
-    """``--video-codec``: the encoders of :data:`dockrl.pipeline.stages.ingest.CODEC_PRESETS`."""
-    return lazy_choice("dockrl.pipeline.stages.ingest", "CODEC_PRESETS")
+    """``--video-codec``: the encoders of
+    :data:`dockrl.pipeline.stages.ingest_write.CODEC_PRESETS`."""
+    return lazy_choice("dockrl.pipeline.stages.ingest_write", "CODEC_PRESETS")
 
 
 def operator_choice() -> RegistryChoice:

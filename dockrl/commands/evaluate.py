@@ -13,10 +13,10 @@ from dockrl.commands.progress_display import ProgressDisplay
 from dockrl.errors import PipelineError
 from dockrl.evaluation.envs.outcome import OUTCOMES
 from dockrl.pipeline.stages.defaults import default_of
-from dockrl.pipeline.stages.evaluate import evaluate
+from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
 
 #: The library's parameter names in its errors -> this command's flags.
-FLAGS = {"plot_episodes": "--plot-episodes", "out_dir": "--out DIR", "n_episodes": "--episodes"}
+FLAGS = {"plot_episodes": "--plot-episodes", "out_dir": "--out DIR"}
 
 
 def format_summary(s: dict[str, Any]) -> list[str]:
@@ -81,13 +81,13 @@ def format_summary(s: dict[str, Any]) -> list[str]:
     help="--runs without a [success] topic: success is a return of at least this.",
 )
 @click.option("--episodes", type=click.IntRange(min=1), default=None, help="Test trials.")
-@click.option("--seed", default=default_of(evaluate, "seed"), show_default=True, type=int)
+@click.option("--seed", default=default_of(EvaluateOptions, "seed"), show_default=True, type=int)
 @click.option("--json", "json_path", type=click.Path(path_type=Path), default=None)
 @click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1))
 @click.option(
     "--perception",
     type=click.Choice(choices.PERCEPTION_CHOICES),
-    default=default_of(evaluate, "perception"),
+    default=default_of(EvaluateOptions, "perception"),
     show_default=True,
 )
 @click.option(
@@ -105,7 +105,7 @@ def format_summary(s: dict[str, Any]) -> list[str]:
 @click.option(
     "--selection",
     type=click.Choice(choices.SELECTION_CHOICES),
-    default=default_of(evaluate, "selection"),
+    default=default_of(EvaluateOptions, "selection"),
     show_default=True,
     help="Arg-max with random ties (random where nothing was learnt), arg-max with the "
     "policy's tie rule, or the softmax of Eq. 3.",
@@ -165,27 +165,24 @@ def command(
     if env is not None and task is not None:
         msg = "--task: give --env ID or --task FILE, not both"
         raise PipelineError(msg)
-    plots = parse_episode_list(plot_episodes)
-    start_poses = load_start_list(starts) if starts is not None else None
-    with as_flags(FLAGS), ProgressDisplay() as progress:
-        out = evaluate(
-            policy,
-            task if task is not None else env,
-            episodes,
+    with as_flags(FLAGS):
+        options = EvaluateOptions(
+            episodes=episodes,
             seed=seed,
             workers=workers,
             perception=perception,
-            plot_episodes=plots,
+            plot_episodes=parse_episode_list(plot_episodes),
             out_dir=out_dir,
             json_path=json_path,
             selection=selection,
             max_steps=max_steps,
-            starts=start_poses,
-            progress=progress,
+            starts=load_start_list(starts) if starts is not None else None,
             executor=executor,
             address=address,
             overwrite=overwrite,
         )
+    with as_flags(FLAGS), ProgressDisplay() as progress:
+        out = evaluate(policy, task if task is not None else env, options, progress=progress)
     for warning in out.warnings:
         click.echo(f"warning: {warning}", err=True)
     for line in format_summary(out.summary):

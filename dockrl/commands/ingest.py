@@ -10,7 +10,8 @@ from dockrl.commands import choices
 from dockrl.datasets.recordings.plausible import implausible
 from dockrl.datasets.recordings.ros2_schemas import ROS2_DISTROS
 from dockrl.pipeline.stages.defaults import default_of
-from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
+from dockrl.pipeline.stages.ingest_report import big_endian_as_is
 
 
 @click.command(name="ingest")
@@ -41,7 +42,7 @@ from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
 @click.option(
     "--on-error",
     type=choices.on_error_choice(),
-    default=default_of(ingest, "on_error"),
+    default=default_of(IngestOptions, "on_error"),
     show_default=True,
     help="fail: a bad file stops the run, nothing is written; skip: leave it out.",
 )
@@ -54,7 +55,7 @@ from dockrl.pipeline.stages.ingest import big_endian_as_is, ingest
 @click.option(
     "--video-codec",
     type=choices.video_codec_choice(),
-    default=default_of(ingest, "video_codec"),
+    default=default_of(IngestOptions, "video_codec"),
     show_default=True,
 )
 @click.option("--image-mode", is_flag=True, help="Store images as PNG in the parquet, not video.")
@@ -116,17 +117,13 @@ def command(
     from dockrl.commands.progress_display import ProgressDisplay
 
     with ProgressDisplay() as progress:
-        result = ingest(
-            list(inputs),
-            topic_map,
-            out,
+        options = IngestOptions(
             workers=workers,
             on_error=on_error,
             report_path=report,
             video_codec=video_codec,
             image_mode=image_mode,
             overwrite=overwrite,
-            progress=progress,
             executor=executor,
             address=address,
             ros_distro=ros_distro,
@@ -134,6 +131,7 @@ def command(
             task=task,
             environment_state=environment_state,
         )
+        result = ingest(list(inputs), topic_map, out, options, progress=progress)
     summary = result.report["summary"]
     click.echo(
         f"dataset: {result.output} ({summary['episodes']} episodes, {summary['frames']} frames"

@@ -82,13 +82,13 @@ def _run(exp: RefineExperiment, seed: int, root: Path) -> dict[str, Any]:
     from dockrl.pipeline.refine.loop import RefineConfig
     from dockrl.pipeline.refine.sim import run_refine
     from dockrl.pipeline.stages.discretize import discretize_dataset
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from dockrl.pipeline.stages.teleop import record_demonstrations
 
     rep = record_demonstrations(
         exp.env, exp.base_demos, root / "base-rec", seed=seed, until_kept=True, overwrite=True
     )
-    ingest(rep.files, rep.topic_map, root / "base-raw", workers=0)
+    ingest(rep.files, rep.topic_map, root / "base-raw", IngestOptions(workers=0))
     base = discretize_dataset(root / "base-raw", root / "base", exp.env, coverage=False).output
     cfg = RefineConfig(
         iterations=exp.iterations,

@@ -82,7 +82,7 @@ def docking_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
     from dockrl.evaluation.metrics import step_stats
     from dockrl.evaluation.rollouts import evaluate_policy
     from dockrl.pipeline.stages.discretize import discretize_dataset
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from dockrl.pipeline.stages.teleop import record_demonstrations
     from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
 
@@ -96,7 +96,7 @@ def docking_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
             env, int(p["demos"]), root / "mcap", seed=teleop_seed, until_kept=True,
             suboptimal_prob=float(p["operator_noise"]),
         )  # fmt: skip
-        ingest(rep.files, rep.topic_map, root / "raw", workers=0)
+        ingest(rep.files, rep.topic_map, root / "raw", IngestOptions(workers=0))
         discretize_dataset(root / "raw", root / "discrete", env, coverage=False)
         cfg = TrainConfig(
             activation=str(p["activation"]),
@@ -153,7 +153,7 @@ def task_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
     from dockrl.evaluation.rollouts import evaluate_policy
     from dockrl.evaluation.tasks.registry import resolve_task
     from dockrl.pipeline.stages.discretize import discretize_dataset
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from dockrl.pipeline.stages.teleop import record_demonstrations
     from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
 
@@ -167,7 +167,7 @@ def task_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
             task, int(p["demos"]), root / "mcap", seed=teleop_seed, until_kept=True,
             suboptimal_prob=float(p["operator_noise"]),
         )  # fmt: skip
-        ingest([root / "mcap"], rep.topic_map, root / "raw", workers=0)
+        ingest([root / "mcap"], rep.topic_map, root / "raw", IngestOptions(workers=0))
         discretize_dataset(root / "raw", root / "discrete", str(p["spec"]), coverage=False)
         cfg = TrainConfig(
             activation=str(p["activation"]),

@@ -241,8 +241,8 @@ def _run(
     operator_noise: float,
 ) -> TableResult:
     from dockrl.pipeline.stages.discretize import discretize_dataset
-    from dockrl.pipeline.stages.evaluate import evaluate
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from dockrl.pipeline.stages.teleop import record_demonstrations
     from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
 
@@ -267,7 +267,7 @@ def _run(
         msg = f"reproduce {proto.table}: no successful demonstration in {rep.attempts} attempts"
         raise PipelineError(msg)
     say("ingest MCAP -> LeRobot v3.0")
-    ingest([root / "mcap"], rep.topic_map, root / "raw", overwrite=True)
+    ingest([root / "mcap"], rep.topic_map, root / "raw", IngestOptions(overwrite=True))
     say(f"discretize (preset {proto.preset})")
     discretize_dataset(
         root / "raw", root / "discrete", proto.preset, overwrite=True, coverage=False
@@ -279,11 +279,12 @@ def _run(
         cfg = TrainConfig(activation=arm, trials=proto.trials, seed=train_seed)
         fit_policy(data, cfg).save(root / f"policy-{arm}", overwrite=True)
         say(f"evaluate {arm} on {n_test} test trials")
-        out = evaluate(
-            root / f"policy-{arm}", proto.env, n_test, seed=test_seed, workers=workers,
-            perception=perception, out_dir=root / f"eval-{arm}", selection=selection,
+        options = EvaluateOptions(
+            episodes=n_test, seed=test_seed, workers=workers, perception=perception,
+            out_dir=root / f"eval-{arm}", selection=selection,
             plot_episodes=[0] if keep else [], overwrite=True,
         )  # fmt: skip
+        out = evaluate(root / f"policy-{arm}", proto.env, options)
         arms[arm] = out.summary
     demo_summary = {k: v for k, v in rep.to_dict().items() if k not in ("episodes", "files")}
     return TableResult(

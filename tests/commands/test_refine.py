@@ -13,7 +13,7 @@ from dockrl.cli import app
 from dockrl.datasets.hub.store import Hub
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from dockrl.pipeline.stages.teleop import record_demonstrations
 
 
@@ -21,7 +21,7 @@ from dockrl.pipeline.stages.teleop import record_demonstrations
 def base(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("refine-base")
     rep = record_demonstrations("dock-forward", 3, root / "rec", seed=0)
-    ingest(rep.files, rep.topic_map, root / "raw", workers=0)
+    ingest(rep.files, rep.topic_map, root / "raw", IngestOptions(workers=0))
     return discretize_dataset(root / "raw", root / "base", "dock-forward", coverage=False).output
 
 

@@ -106,11 +106,11 @@ def probe_run(lerobot_py: str, tmp_path_factory: pytest.TempPathFactory) -> Path
 def _two_camera_job(base: Path) -> list[str]:
     """An ingested recording with two cameras (head 48x64 raw at 10 Hz, wrist 32x40 JPEG
     at 5 Hz; tests/pipeline/stages/test_ingest_cameras.py)."""
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from tests.pipeline.stages.test_ingest_cameras import _map, _recording
 
     rec = _recording(base / "two-camera.mcap", 8)
-    ingest([rec], _map(base), base / "dockrl-cameras", workers=0)
+    ingest([rec], _map(base), base / "dockrl-cameras", IngestOptions(workers=0))
     return ["load", str(base / "dockrl-cameras"), str(base / "loaded-cameras")]
 
 
@@ -120,7 +120,7 @@ PASSTHROUGH = ("h264", "h265")
 def _passthrough_jobs(base: Path) -> list[list[str]]:
     """Recordings of compressed video (foxglove.CompressedVideo), ingested by passthrough:
     two files, so two adopted MP4s per dataset (tests/pipeline/stages/test_ingest_video.py)."""
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from tests.mcap_builders import as_video, docking_messages, topic_map_toml, write_protobuf
 
     jobs = []
@@ -134,7 +134,7 @@ def _passthrough_jobs(base: Path) -> list[list[str]]:
             )
             for i in range(2)
         ]
-        result = ingest(recs, tmap, base / f"dockrl-{kind}", workers=0)
+        result = ingest(recs, tmap, base / f"dockrl-{kind}", IngestOptions(workers=0))
         assert all(
             f["video"]["/camera/head/image_raw"]["decoded_frames"] == 0
             for f in result.report["files"]
@@ -173,7 +173,7 @@ def test_lerobot_loads_both_cameras_of_an_ingested_recording(probe_run: Path) ->
 
 def _corpus_jobs(base: Path) -> list[list[str]]:
     """Ingest every corpus input that ingests (tests/corpus_cases.py); lerobot loads each."""
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from tests.conftest import real_recordings_dir
     from tests.corpus_cases import ok_cases
 
@@ -183,7 +183,7 @@ def _corpus_jobs(base: Path) -> list[list[str]]:
     jobs = []
     for i, (rel, case) in enumerate(sorted(ok_cases().items())):
         ds = base / f"corpus-{i:02d}"
-        ingest([corpus / rel], case.map_path, ds, workers=0)
+        ingest([corpus / rel], case.map_path, ds, IngestOptions(workers=0))
         jobs.append(["load", str(ds), str(base / f"loaded-corpus-{i:02d}")])
     return jobs
 
@@ -196,7 +196,7 @@ def _compressed_jobs(base: Path) -> list[list[str]]:
     """Copies of a corpus bag compressed per file and per message, ingested; lerobot loads."""
     import shutil
 
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from tests.conftest import real_recordings_dir
     from tests.corpus_cases import CASES
     from tests.ros_builders import compress_bag_files, compress_db3_messages
@@ -210,17 +210,24 @@ def _compressed_jobs(base: Path) -> list[list[str]]:
         bag = base / f"zstd-{mode}" / folder
         shutil.copytree(corpus / folder, bag)
         (compress_bag_files if mode == "file" else compress_db3_messages)(bag)
-        ingest([bag], CASES[folder].map_path, base / f"dockrl-zstd-{mode}", workers=0)
+        ingest(
+            [bag], CASES[folder].map_path, base / f"dockrl-zstd-{mode}", IngestOptions(workers=0)
+        )
         jobs.append(["load", str(base / f"dockrl-zstd-{mode}"), str(base / f"loaded-zstd-{mode}")])
     return jobs
 
 
 def test_lerobot_loads_compressed_bags_as_the_plain_one(probe_run: Path, corpus: Path) -> None:
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from tests.corpus_cases import CASES
 
     folder, modes = COMPRESSED
-    plain = ingest([corpus / folder], CASES[folder].map_path, probe_run / "plain-zstd", workers=0)
+    plain = ingest(
+        [corpus / folder],
+        CASES[folder].map_path,
+        probe_run / "plain-zstd",
+        IngestOptions(workers=0),
+    )
     want = DatasetReader(plain.output).table(["observation.state", "action"])
     for mode in modes:
         got = np.load(probe_run / f"loaded-zstd-{mode}" / "frames.npz")

@@ -26,7 +26,7 @@ from dockrl.datasets.lerobot.merge import merge_datasets
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from dockrl.pipeline.stages.teleop import record_demonstrations
 from tests.corpus_cases import CASES
 
@@ -94,10 +94,10 @@ def _datasets(tmp: Path, corpus: Path | None) -> dict[str, Path]:
     record_demonstrations("dock-forward", 3, analytic, seed=2, max_steps=12, keep_failed=True)
     out: dict[str, Path] = {}
     out["camera-ingest"] = ingest(
-        [rendered], rendered / "topic_map.toml", tmp / "camera-ingest", workers=0
+        [rendered], rendered / "topic_map.toml", tmp / "camera-ingest", IngestOptions(workers=0)
     ).output
     out["state-only"] = ingest(
-        [analytic], analytic / "topic_map.toml", tmp / "state-only", workers=0
+        [analytic], analytic / "topic_map.toml", tmp / "state-only", IngestOptions(workers=0)
     ).output
     # the demo's dataset: `dockrl demo` ingests rendered demonstrations and discretizes them
     out["demo"] = discretize_dataset(
@@ -116,8 +116,7 @@ def _datasets(tmp: Path, corpus: Path | None) -> dict[str, Path]:
             [corpus / CORPUS_FILE],
             MAPS / case.map,
             tmp / "corpus",
-            workers=0,
-            environment_state=True,
+            IngestOptions(workers=0, environment_state=True),
         ).output
     return out
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.evaluate import evaluate
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from dockrl.pipeline.stages.teleop import record_demonstrations
 from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
@@ -33,13 +33,20 @@ def run_example(name: str, tmp_path: Path) -> dict[str, dict]:
         until_kept=True,
     )  # fmt: skip
     assert report.kept == demos
-    ingest([tmp_path / "rec"], tmp_path / "rec" / "topic_map.toml", tmp_path / "ds", workers=0)
+    ingest(
+        [tmp_path / "rec"],
+        tmp_path / "rec" / "topic_map.toml",
+        tmp_path / "ds",
+        IngestOptions(workers=0),
+    )
     discretize_dataset(tmp_path / "ds", tmp_path / "dsd", folder / "spec.toml", coverage=False)
     out = {}
     for activation in ("single", "gaussian"):
         cfg = TrainConfig(activation=activation, gamma=gamma, sigma=sigma, trials=300)
         train_policy(tmp_path / "dsd", tmp_path / activation, cfg)
-        res = evaluate(tmp_path / activation, None, episodes, seed=1)  # the recorded task
+        res = evaluate(
+            tmp_path / activation, None, EvaluateOptions(episodes=episodes, seed=1)
+        )  # the recorded task
         assert res.summary["task"] == name and res.warnings == []
         out[activation] = res.summary
         out[activation]["mean_steps"] = sum(e.steps for e in res.result.episodes) / episodes

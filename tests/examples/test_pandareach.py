@@ -22,8 +22,8 @@ from dockrl.errors import TaskFileError
 from dockrl.evaluation.tasks.gym_task import TaskEnvFactory, load_object
 from dockrl.evaluation.tasks.task_file import load_task_file, parse_task_text
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.evaluate import evaluate
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from dockrl.pipeline.stages.teleop import record_demonstrations
 from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
@@ -55,14 +55,21 @@ def test_pandareach_demos_ingest_discretize_train_evaluate(tmp_path: Path) -> No
     # dockrl teleop-sim --task: the operator's demonstrations as MCAP, with their topic map
     report = record_demonstrations(EXAMPLE / "task.toml", 12, tmp_path / "rec", seed=0)
     assert report.kept >= 10
-    ingest([tmp_path / "rec"], tmp_path / "rec" / "topic_map.toml", tmp_path / "raw", workers=0)
+    ingest(
+        [tmp_path / "rec"],
+        tmp_path / "rec" / "topic_map.toml",
+        tmp_path / "raw",
+        IngestOptions(workers=0),
+    )
     discretize_dataset(tmp_path / "raw", tmp_path / "disc", EXAMPLE / "spec.toml", coverage=False)
     results: dict[str, Any] = {}
     for activation in ("single", "gaussian"):
         pol = train_policy(
             tmp_path / "disc", tmp_path / activation, TrainConfig(activation=activation, trials=60)
         ).output
-        res = evaluate(pol, None, 20, seed=3)  # the task recorded with the demonstrations
+        res = evaluate(
+            pol, None, EvaluateOptions(episodes=20, seed=3)
+        )  # the task recorded with the demonstrations
         assert res.summary["task"] == "pandareach" and res.warnings == []
         results[activation] = res.summary
     for s in results.values():

@@ -88,7 +88,7 @@ def _missing(reference: Path, key: str) -> PipelineError:
 def ingest_like(recordings: Sequence[Path], reference: Path, out: Path) -> Path:
     """Ingest MCAP ``recordings`` with the topic map stored in ``reference``."""
     from dockrl.datasets.recordings.topic_map import parse_topic_map
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 
     raw = _reference_sidecar(reference).topic_map
     if raw is None:
@@ -97,7 +97,8 @@ def ingest_like(recordings: Sequence[Path], reference: Path, out: Path) -> Path:
     # the reference's column layout, so that the new episodes append to it
     tmap = replace(tmap, layout=_reference_sidecar(reference).layout)
     report = out.parent / f"{out.name}.ingest-report.json"
-    return Path(ingest(list(recordings), tmap, out, workers=0, report_path=report).output)
+    options = IngestOptions(workers=0, report_path=report)
+    return Path(ingest(list(recordings), tmap, out, options).output)
 
 
 def discretize_like(dataset: Path, reference: Path, out: Path) -> Path:

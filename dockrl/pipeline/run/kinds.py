@@ -135,7 +135,7 @@ def teleop_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
 
 def ingest_keys(seed: int) -> Params:
     """Keys of the ``ingest`` kind and their defaults (``ros_distro`` "" = the bag's)."""
-    from dockrl.pipeline.stages.ingest import ingest as fn
+    from dockrl.pipeline.stages.ingest import IngestOptions as fn
 
     keys: Params = {"topic_map": None, "ros_distro": ""}
     keys.update({k: default_of(fn, k) for k in ("on_error", "video_codec")})
@@ -143,7 +143,7 @@ def ingest_keys(seed: int) -> Params:
 
 
 def ingest_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 
     src = _one_input(ctx, inputs)
     p = _take(ctx, params, ingest_keys(ctx.seed))
@@ -156,13 +156,15 @@ def ingest_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Pat
         [src],
         tmap,
         out,
-        workers=ctx.workers,
-        on_error=str(p["on_error"]),
-        report_path=out.parent / "ingest-report.json",
-        video_codec=str(p["video_codec"]),
-        executor=ctx.executor_name,
-        address=ctx.address,
-        ros_distro=str(p["ros_distro"]) or None,
+        IngestOptions(
+            workers=ctx.workers,
+            on_error=str(p["on_error"]),
+            report_path=out.parent / "ingest-report.json",
+            video_codec=str(p["video_codec"]),
+            executor=ctx.executor_name,
+            address=ctx.address,
+            ros_distro=str(p["ros_distro"]) or None,
+        ),
         progress=ctx.stage_progress,
     )
     # keep the report beside the dataset, inside the stage output
@@ -246,7 +248,7 @@ def train_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path
 
 def evaluate_keys(seed: int) -> Params:
     """Keys of the ``evaluate`` kind and their defaults."""
-    from dockrl.pipeline.stages.evaluate import evaluate as fn
+    from dockrl.pipeline.stages.evaluate import EvaluateOptions as fn
 
     return {
         "env": "dock-forward",
@@ -259,24 +261,26 @@ def evaluate_keys(seed: int) -> Params:
 
 
 def evaluate_stage(ctx: StageContext, inputs: list[Path], params: Params, out: Path) -> Params:
-    from dockrl.pipeline.stages.evaluate import evaluate
+    from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
 
     p = _take(ctx, params, evaluate_keys(ctx.seed))
     ctx.say(f"evaluating {p['episodes']} episodes on {p['env']}")
     res = evaluate(
         _one_input(ctx, inputs),
         str(p["env"]),
-        int(p["episodes"]),
-        seed=int(p["seed"]),
-        workers=ctx.workers,
-        perception=str(p["perception"]),
-        plot_episodes=list(p["plot_episodes"]),
-        out_dir=out,
-        json_path=out / "evaluation.json",
-        greedy=bool(p["greedy"]),
+        EvaluateOptions(
+            episodes=int(p["episodes"]),
+            seed=int(p["seed"]),
+            workers=ctx.workers,
+            perception=str(p["perception"]),
+            plot_episodes=list(p["plot_episodes"]),
+            out_dir=out,
+            json_path=out / "evaluation.json",
+            greedy=bool(p["greedy"]),
+            executor=ctx.executor_name,
+            address=ctx.address,
+        ),
         progress=ctx.stage_progress,
-        executor=ctx.executor_name,
-        address=ctx.address,
     )
     keys = ("episodes", "success", "false_positive", "aborted", "mean_steps_success")
     return {k: res.summary.get(k) for k in keys}

@@ -1,8 +1,8 @@
 """Stage defaults, read from the one place that sets them.
 
 A stage's defaults live in its config dataclass (``TrainConfig``,
-``RefineConfig``) or in its function's signature (``record_demonstrations``,
-``ingest``, ``augment_dataset``, ``evaluate``, ``run_refine``). The CLI
+``RefineConfig``, ``IngestOptions``, ``EvaluateOptions``) or in its function's
+signature (``record_demonstrations``, ``augment_dataset``, ``run_refine``). The CLI
 options (``dockrl/commands``) and the ``dockrl run`` stage kinds
 (``pipeline/run/kinds.py``) read them through :func:`default_of` instead of
 repeating the numbers; ``tests/pipeline/stages/test_defaults.py`` checks that

@@ -29,10 +29,11 @@ from dockrl.evaluation.tasks.registry import (
     task_for_gym_id,
     task_mismatch,
 )
-from dockrl.executors import Executor, using_executor
+from dockrl.executors import EXECUTORS, Executor, using_executor
 from dockrl.io.jsonio import read_json, write_json
 from dockrl.io.outputs import refuse_existing
 from dockrl.progress import Progress
+from dockrl.training.selection import SELECTIONS
 
 SUMMARY = "summary.json"
 TRAJECTORIES = "trajectories.jsonl"
@@ -53,10 +54,9 @@ def load_start_list(path: str | Path) -> list[list[float]]:
 
 
 def env_kwargs(env: str | Task, perception: str) -> dict[str, Any]:
-    """gymnasium.make keyword arguments of ``env`` for a perception mode."""
-    if perception not in PERCEPTIONS:
-        msg = f"perception: unknown mode {perception!r} (known: {', '.join(PERCEPTIONS)})"
-        raise PipelineError(msg)
+    """gymnasium.make keyword arguments of ``env`` for a perception mode (one of
+    :data:`PERCEPTIONS`, as :class:`EvaluateOptions` checks); a camera-less env takes
+    only ``analytic``."""
     task = _task(env)
     env = task.id
     if task.docking:
@@ -65,6 +65,80 @@ def env_kwargs(env: str | Task, perception: str) -> dict[str, Any]:
         msg = f"perception: {env} has no camera; only docking envs take {perception!r}"
         raise PipelineError(msg)
     return {}
+
+
+@dataclass(frozen=True)
+class EvaluateOptions:
+    """How :func:`evaluate` runs, checked once when built (one-line
+    :class:`~dockrl.errors.PipelineError` naming the field).
+
+    ``episodes``: test trials (>= 0); ``workers`` >= 1; ``perception``: one of
+    :data:`~dockrl.evaluation.tasks.registry.PERCEPTIONS` (an env without a
+    camera takes only ``analytic``, checked by :func:`evaluate`);
+    ``plot_episodes``: episode indices (< ``episodes``) drawn as Fig. 8 PNGs
+    into ``out_dir``, which they need; ``selection``: see
+    :func:`dockrl.evaluation.rollouts.select_action`, ``greedy=True`` a
+    shorthand for ``selection="greedy"`` (``False`` / None keep
+    ``selection``); ``starts``: start poses, cycled; ``max_steps`` >= 1 or
+    None (the env's limit); ``executor`` (a name or an
+    :class:`~dockrl.executors.Executor`, which is left open): ``"ray"`` runs
+    the episodes as Ray tasks (``address`` of an existing cluster, or a local
+    instance), with the local pool's results; ``overwrite``: replace an
+    existing ``out_dir`` / ``json_path``.
+
+    >>> EvaluateOptions(episodes=4, greedy=True).selection
+    'greedy'
+    >>> EvaluateOptions(episodes=2, plot_episodes=[5], out_dir="ev")
+    Traceback (most recent call last):
+    ...
+    dockrl.errors.PipelineError: plot_episodes: [5] outside the 2 evaluated episodes
+    """
+
+    episodes: int
+    seed: int | None = 0
+    workers: int = 1
+    perception: str = "analytic"
+    plot_episodes: Sequence[int] = ()
+    out_dir: str | Path | None = None
+    json_path: str | Path | None = None
+    selection: str = "greedy-random"
+    greedy: bool | None = None
+    starts: Sequence[Sequence[float]] | None = None
+    max_steps: int | None = None
+    executor: str | Executor = "local"
+    address: str | None = None
+    overwrite: bool = False
+
+    def __post_init__(self) -> None:
+        if self.greedy:
+            object.__setattr__(self, "selection", "greedy")
+        _check_count("episodes", self.episodes, 0)
+        _check_count("workers", self.workers, 1)
+        if self.max_steps is not None:
+            _check_count("max_steps", self.max_steps, 1)
+        if self.perception not in PERCEPTIONS:
+            msg = f"perception: unknown mode {self.perception!r} (known: {', '.join(PERCEPTIONS)})"
+            raise PipelineError(msg)
+        if self.selection not in SELECTIONS:
+            msg = f"selection: expected one of {list(SELECTIONS)}, got {self.selection!r}"
+            raise PipelineError(msg)
+        if isinstance(self.executor, str) and self.executor not in EXECUTORS:
+            known = ", ".join(sorted(EXECUTORS))
+            msg = f"executor: unknown executor {self.executor!r} (choose from {known})"
+            raise PipelineError(msg)
+        bad = [i for i in self.plot_episodes if not 0 <= i < self.episodes]
+        if bad:
+            msg = f"plot_episodes: {bad} outside the {self.episodes} evaluated episodes"
+            raise PipelineError(msg)
+        if self.plot_episodes and self.out_dir is None:
+            msg = "plot_episodes: needs out_dir for the PNG files"
+            raise PipelineError(msg)
+
+
+def _check_count(name: str, value: Any, least: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < least:
+        msg = f"{name}: expected an integer >= {least}, got {value!r}"
+        raise PipelineError(msg)
 
 
 @dataclass
@@ -202,46 +276,6 @@ def load_policy(policy_dir: str | Path) -> Any:
     return Policy.load(policy_dir)
 
 
-def _run(
-    pol: Any,
-    env: Any,
-    n_episodes: int,
-    seed: int | None,
-    workers: int,
-    starts: Sequence[Sequence[float]] | None,
-    out_dir: str | Path | None,
-    max_steps: int | None,
-    kwargs: dict[str, Any],
-    progress: Progress | None,
-    selection: str,
-    ex: Executor,
-) -> Any:
-    return evaluate_policy(
-        pol,
-        env,
-        n_episodes,
-        seed=seed,
-        workers=workers,
-        starts=starts,
-        record_trajectories=out_dir is not None,
-        max_steps=max_steps,
-        env_kwargs=kwargs,
-        progress=progress,
-        selection=selection,
-        executor=ex,
-    )
-
-
-def _check_plots(plot_episodes: Sequence[int], n_episodes: int, out_dir: Any) -> None:
-    bad = [i for i in plot_episodes if not 0 <= i < n_episodes]
-    if bad:
-        msg = f"plot_episodes: {bad} outside the {n_episodes} evaluated episodes"
-        raise PipelineError(msg)
-    if plot_episodes and out_dir is None:
-        msg = "plot_episodes: needs out_dir for the PNG files"
-        raise PipelineError(msg)
-
-
 def _write_outputs(
     output: EvaluateOutput, out: Path, task: Task, plot_episodes: Sequence[int]
 ) -> None:
@@ -263,69 +297,62 @@ def _write_outputs(
 def evaluate(
     policy: str | Path | Any,
     env: str | Path | Task | None,
-    n_episodes: int,
+    options: EvaluateOptions,
     *,
-    seed: int | None = 0,
-    workers: int = 1,
-    perception: str = "analytic",
-    plot_episodes: Sequence[int] = (),
-    out_dir: str | Path | None = None,
-    json_path: str | Path | None = None,
-    selection: str = "greedy-random",
-    greedy: bool | None = None,
-    starts: Sequence[Sequence[float]] | None = None,
-    max_steps: int | None = None,
     progress: Progress | None = None,
-    executor: str | Executor = "local",
-    address: str | None = None,
-    overwrite: bool = False,
 ) -> EvaluateOutput:
     """Evaluate a policy (a directory or a loaded policy) on ``env`` and write the outputs.
-
-    ``executor`` (a name or an :class:`~dockrl.executors.Executor`, which is
-    left open): ``"ray"`` runs the episodes as Ray tasks (``address`` of an
-    existing cluster, or a local instance); the results are identical to the
-    local pool's.
-
-    ``plot_episodes`` needs ``out_dir``; indices must be < ``n_episodes``.
-    ``selection``: see :func:`dockrl.evaluation.rollouts.select_action`;
-    ``greedy=True`` is a shorthand for ``selection="greedy"`` (``False`` keeps
-    ``selection``). A non-empty ``out_dir`` or an existing ``json_path`` is
-    refused before any episode runs unless ``overwrite``.
 
     ``env``: a task id, a task file's path or a :class:`Task`; None takes the
     task the policy's data came from (``source.task``). A task file's episodes
     run in envs each worker builds from the file
-    (:class:`~dockrl.evaluation.tasks.gym_task.TaskEnvFactory`).
+    (:class:`~dockrl.evaluation.tasks.gym_task.TaskEnvFactory`). ``options``:
+    see :class:`EvaluateOptions` (checked when built; here only what needs the
+    task: ``perception`` of an env without a camera). A non-empty ``out_dir`` or
+    an existing ``json_path`` is refused before any episode runs unless
+    ``overwrite``.
     """
-    if greedy:
-        selection = "greedy"
+    opt = options
     given = _task(env) if env is not None else None
     if given is not None:
-        env_kwargs(given, perception)  # a wrong perception fails before anything runs
-    _check_plots(plot_episodes, n_episodes, out_dir)
-    policy_inputs = [policy] if isinstance(policy, str | Path) else []
-    for target in (out_dir, json_path):
+        env_kwargs(given, opt.perception)  # a wrong perception fails before anything runs
+    from_dir = isinstance(policy, str | Path)
+    for target in (opt.out_dir, opt.json_path):
         if target is not None:
-            refuse_existing(target, overwrite, inputs=policy_inputs)
-    pol = load_policy(policy) if isinstance(policy, str | Path) else policy
-    task, warnings = policy_task(pol, given, str(policy) if isinstance(policy, str | Path) else "")
-    kwargs = env_kwargs(task, perception)
-    run_env: Any = task.entry_point if task.definition is not None else task.id
-    with using_executor(executor, workers=workers, address=address) as ex:
-        result = _run(
-            pol, run_env, n_episodes, seed, workers, starts, out_dir, max_steps, kwargs,
-            progress, selection, ex,
-        )  # fmt: skip
+            refuse_existing(target, opt.overwrite, inputs=[policy] if from_dir else [])
+    pol = load_policy(policy) if from_dir else policy
+    task, warnings = policy_task(pol, given, str(policy) if from_dir else "")
+    result = _run(pol, task, opt, progress)
     summary = result.summary()
     summary.update(
-        policy=str(policy) if isinstance(policy, str | Path) else type(policy).__name__,
-        seed=seed, perception=perception if task.docking else None,
-        action_selection=selection, task=task.id, warnings=warnings,
+        policy=str(policy) if from_dir else type(policy).__name__,
+        seed=opt.seed, perception=opt.perception if task.docking else None,
+        action_selection=opt.selection, task=task.id, warnings=warnings,
     )  # fmt: skip
     output = EvaluateOutput(result, summary, warnings=warnings)
-    if out_dir is not None:
-        _write_outputs(output, Path(out_dir), task, plot_episodes)
-    if json_path is not None:
-        output.json_path = write_summary(Path(json_path), summary)
+    if opt.out_dir is not None:
+        _write_outputs(output, Path(opt.out_dir), task, opt.plot_episodes)
+    if opt.json_path is not None:
+        output.json_path = write_summary(Path(opt.json_path), summary)
     return output
+
+
+def _run(pol: Any, task: Task, opt: EvaluateOptions, progress: Progress | None) -> Any:
+    """The episodes of ``opt`` on ``task`` (a task file's env by its entry point)."""
+    kwargs = env_kwargs(task, opt.perception)
+    run_env: Any = task.entry_point if task.definition is not None else task.id
+    with using_executor(opt.executor, workers=opt.workers, address=opt.address) as ex:
+        return evaluate_policy(
+            pol,
+            run_env,
+            opt.episodes,
+            seed=opt.seed,
+            workers=opt.workers,
+            starts=opt.starts,
+            record_trajectories=opt.out_dir is not None,
+            max_steps=opt.max_steps,
+            env_kwargs=kwargs,
+            progress=progress,
+            selection=opt.selection,
+            executor=ex,
+        )

@@ -3,7 +3,7 @@
 A robot without a simulator is evaluated from its own recordings: each run
 (an MCAP file or a bag; one episode per file, or as the map's
 ``[episodes] split`` says) is read through the ingest path
-(:func:`dockrl.pipeline.stages.ingest.file_events`: the same topic map, as-of
+(:func:`dockrl.pipeline.stages.ingest_read.file_events`: the same topic map, as-of
 sync and drop rules; camera topics are not decoded) and scored:
 
 - **success** is the run's ``[success]`` topic at its end (the latest
@@ -186,7 +186,8 @@ def score_runs(
     keep: int = 4,
 ) -> RunsEvaluation:
     """Read and score every run under ``runs`` (files or directories) with ``policy``."""
-    from dockrl.pipeline.stages.ingest import expand_inputs, file_events
+    from dockrl.pipeline.stages.ingest import expand_inputs
+    from dockrl.pipeline.stages.ingest_read import file_events
 
     names = tuple(policy.discretizer.names)
     check_runs_map(tmap, names, reward_threshold)

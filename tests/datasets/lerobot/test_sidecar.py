@@ -142,7 +142,7 @@ def test_provenance_is_kept_from_the_recording_through_every_stage(tmp_path: Pat
     from dockrl.pipeline.refine.additions import add_demonstrations
     from dockrl.pipeline.stages.augment import augment_dataset
     from dockrl.pipeline.stages.discretize import discretize_dataset
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 
     rec = tmp_path / "rec"
     rec.mkdir()
@@ -151,7 +151,9 @@ def test_provenance_is_kept_from_the_recording_through_every_stage(tmp_path: Pat
     tmap = tmp_path / "map.toml"
     split = '[episodes]\nsplit = "marker"\ntopic = "/episode"\n'
     tmap.write_text(topic_map_toml("ros2", camera=False, extra=split))
-    raw = ingest([rec / "a.mcap", rec / "b.mcap"], tmap, tmp_path / "raw", workers=0).output
+    raw = ingest(
+        [rec / "a.mcap", rec / "b.mcap"], tmap, tmp_path / "raw", IngestOptions(workers=0)
+    ).output
     recs = [(str(rec / "a.mcap"), 0), (str(rec / "a.mcap"), 1), (str(rec / "b.mcap"), 0)]
     got = DatasetReader(raw).sidecar.episodes
     assert [(p.source_file, p.file_episode) for p in got.values()] == recs

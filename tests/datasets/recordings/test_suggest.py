@@ -14,7 +14,7 @@ from dockrl.datasets.recordings.model import find_recordings
 from dockrl.datasets.recordings.suggest import suggest_map
 from dockrl.datasets.recordings.topic_map import parse_topic_map
 from dockrl.errors import SourceError
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from tests.mcap_builders import write_float64
 from tests.ros_builders import CMD, POSE, T0, RosMsg, turtle_messages, write_ros1, write_rosbag2
 
@@ -43,7 +43,7 @@ def test_turtle_skeleton_guesses_and_ingests_after_deleting(tmp_path: Path) -> N
     (tmp_path / "map.toml").write_text(kept)
     tm = parse_topic_map(tomllib.loads(kept))
     assert tm.state.names == ("x", "y", "theta") and tm.action.names == ("linear.x", "angular.z")
-    res = ingest([bag], tmp_path / "map.toml", tmp_path / "ds", workers=0)
+    res = ingest([bag], tmp_path / "map.toml", tmp_path / "ds", IngestOptions(workers=0))
     reader = DatasetReader(res.output)
     assert reader.num_frames == 94  # the poses from the first command on
     assert reader.info.features["action"].names == ["linear.x", "angular.z"]
@@ -64,7 +64,7 @@ def test_joint_state_skeleton_selects_by_name(tmp_path: Path) -> None:
         "names": ["a", "b"],
         "max_age": 0.3,
     }
-    res = ingest([bag], _write(tmp_path, data), tmp_path / "ds", workers=0)
+    res = ingest([bag], _write(tmp_path, data), tmp_path / "ds", IngestOptions(workers=0))
     assert DatasetReader(res.output).num_frames == 5
 
 
@@ -95,7 +95,7 @@ def test_corpus_skeletons_ingest(corpus: Path, tmp_path: Path) -> None:
         (path,) = find_recordings([corpus / rel])
         text = _suggest([path])
         (tmp_path / f"m{i}.toml").write_text(text)
-        res = ingest([path], tmp_path / f"m{i}.toml", tmp_path / f"ds{i}", workers=0)
+        res = ingest([path], tmp_path / f"m{i}.toml", tmp_path / f"ds{i}", IngestOptions(workers=0))
         reader = DatasetReader(res.output)
         tm = tomllib.loads(text)
         counts = {t.topic: t.count for t in summarize(path).topics}
@@ -138,7 +138,7 @@ def test_big_endian_topics_get_a_commented_cdr_little_endian(tmp_path: Path) -> 
     fixed = text.replace("# cdr_little_endian", "cdr_little_endian")
     tm = parse_topic_map(tomllib.loads(fixed), "s.toml")
     assert tm.cdr_little_endian == ("/a", "/b")
-    res = ingest([pj], tm, tmp_path / "ds", workers=0)
+    res = ingest([pj], tm, tmp_path / "ds", IngestOptions(workers=0))
     values = DatasetReader(res.output).table(["observation.state", "action"]).to_pylist()
     flat = [v for row in values for col in row.values() for v in np.ravel(col)]
     assert all(abs(v) <= 6.6 for v in flat) and max(flat) == pytest.approx(6.6)

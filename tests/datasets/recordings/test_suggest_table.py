@@ -22,7 +22,7 @@ from dockrl.datasets.recordings.inspect import summarize
 from dockrl.datasets.recordings.model import find_recordings
 from dockrl.datasets.recordings.suggest import suggest_map
 from dockrl.errors import SourceError
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from tests.mcap_builders import Msg, write_json
 
 T0 = 1_700_000_000_000_000_000
@@ -208,7 +208,7 @@ def test_suggested_choices(tmp_path: Path, label: str) -> None:
         after = text.split(line, 1)[1]
         assert "# GUESS" in line or "# GUESS" in after.split("\n[", 1)[0], section
     (tmp_path / "m.toml").write_text(text)
-    res = ingest([path], tmp_path / "m.toml", tmp_path / "ds", workers=0)
+    res = ingest([path], tmp_path / "m.toml", tmp_path / "ds", IngestOptions(workers=0))
     assert DatasetReader(res.output).num_frames > 10  # never a handful of frames
 
 
@@ -218,7 +218,7 @@ def test_leader_follower_sources_are_prefixed_apart(tmp_path: Path) -> None:
     assert [s["prefix"] for s in data["state"]["sources"]] == ["left_", "right_"]
     assert [s["prefix"] for s in data["action"]["sources"]] == ["left_", "right_"]
     (tmp_path / "m.toml").write_text(suggest_map([path], [summarize(path)]))
-    res = ingest([path], tmp_path / "m.toml", tmp_path / "ds", workers=0)
+    res = ingest([path], tmp_path / "m.toml", tmp_path / "ds", IngestOptions(workers=0))
     names = DatasetReader(res.output).info.features["observation.state"].names
     assert names == [f"{s}_{j}" for s in ("left", "right") for j in JOINTS]
 
@@ -244,7 +244,12 @@ def test_mostly_text_bag_suggests_without_crashing(tmp_path: Path) -> None:
     assert data["state"]["topic"] == data["action"]["topic"] == "/battery"  # nothing else numeric
     assert "no command topic found: the state topic's own values (same topic" in text
     (tmp_path / "m.toml").write_text(text)
-    assert ingest([path], tmp_path / "m.toml", tmp_path / "ds", workers=0).summary["frames"] == 20
+    assert (
+        ingest([path], tmp_path / "m.toml", tmp_path / "ds", IngestOptions(workers=0)).summary[
+            "frames"
+        ]
+        == 20
+    )
 
 
 def test_text_only_bag_is_a_one_line_error(tmp_path: Path) -> None:

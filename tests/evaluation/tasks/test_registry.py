@@ -89,8 +89,8 @@ def test_a_task_registered_in_one_place_runs_every_stage(tmp_path: Path) -> None
     from dockrl.datasets.lerobot.reader import DatasetReader
     from dockrl.datasets.recordings.topic_map import load_topic_map
     from dockrl.pipeline.stages.discretize import discretize_dataset
-    from dockrl.pipeline.stages.evaluate import evaluate
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from dockrl.pipeline.stages.teleop import record_demonstrations
     from dockrl.pipeline.stages.train import TrainConfig, train_policy
 
@@ -100,7 +100,9 @@ def test_a_task_registered_in_one_place_runs_every_stage(tmp_path: Path) -> None
         assert rep.kept >= 1
         schemas = {m.schema.name for m in read_ros2_messages(str(rep.files[0]))}
         assert "test_msgs/msg/ShortDockState" in schemas
-        raw = ingest(rep.files, load_topic_map(rep.topic_map), tmp_path / "raw", workers=0)
+        raw = ingest(
+            rep.files, load_topic_map(rep.topic_map), tmp_path / "raw", IngestOptions(workers=0)
+        )
         reader = DatasetReader(raw.output)
         assert reader.episode(0).task == "dock short"
         disc = discretize_dataset(raw.output, tmp_path / "disc", FAKE.preset, coverage=False)
@@ -108,11 +110,13 @@ def test_a_task_registered_in_one_place_runs_every_stage(tmp_path: Path) -> None
         out = evaluate(
             tmp_path / "policy",
             "dock-short",
-            3,
-            seed=0,
-            out_dir=tmp_path / "eval",
-            plot_episodes=[0],
-            perception="analytic",
+            EvaluateOptions(
+                episodes=3,
+                seed=0,
+                out_dir=tmp_path / "eval",
+                plot_episodes=[0],
+                perception="analytic",
+            ),
         )
         assert out.summary["env"] == "dockrl-test/DockShort-v0"
         assert out.summary["perception"] == "analytic"  # a docking task

@@ -17,7 +17,7 @@ from click.testing import CliRunner
 from dockrl.cli import app, main
 from dockrl.datasets.hub.store import Hub
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from dockrl.pipeline.stages.robot_runs import evaluate_runs
 from dockrl.pipeline.stages.train import TrainConfig, train_policy
 from dockrl.training.runtime import load
@@ -65,7 +65,7 @@ def robot(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     (root / "map.toml").write_text(topic_map_toml(camera=False))
     (root / "spec.toml").write_text(SPEC)
     demos = [_run(root / f"demo-{i}.mcap", on_path, True) for i in range(3)]
-    ingest(demos, root / "map.toml", root / "raw", workers=0)
+    ingest(demos, root / "map.toml", root / "raw", IngestOptions(workers=0))
     discretize_dataset(root / "raw", root / "base", root / "spec.toml", coverage=False)
     train_policy(root / "base", root / "policy", TrainConfig(trials=30))
     runs = root / "runs"

@@ -18,7 +18,7 @@ from dockrl.pipeline.refine.sim import (
     takeover_picture,
 )
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from dockrl.pipeline.stages.teleop import record_demonstrations
 
 
@@ -26,7 +26,7 @@ from dockrl.pipeline.stages.teleop import record_demonstrations
 def policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("refine-sim")
     rep = record_demonstrations("dock-forward", 2, root / "rec", seed=0)
-    ingest(rep.files, rep.topic_map, root / "raw", workers=0)
+    ingest(rep.files, rep.topic_map, root / "raw", IngestOptions(workers=0))
     base = discretize_dataset(root / "raw", root / "base", "dock-forward", coverage=False).output
     return SimStages("dock-forward", _scenario("dock-forward"), trials=30).train(
         Path(base), root / "policy", 0

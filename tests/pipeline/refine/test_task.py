@@ -15,7 +15,7 @@ from dockrl.errors import PipelineError, TaskFileError
 from dockrl.pipeline.refine.loop import RefineConfig
 from dockrl.pipeline.refine.task import run_task_refine
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from dockrl.pipeline.stages.teleop import record_demonstrations
 
 TASK = """
@@ -85,7 +85,7 @@ def _base(tmp_path: Path, task_text: str = TASK) -> tuple[Path, Path]:
     (tmp_path / "spec.toml").write_text(SPEC)
     rec = tmp_path / "rec"
     record_demonstrations(task, 2, rec, seed=0, until_kept=True)
-    ingest([rec], rec / "topic_map.toml", tmp_path / "ds", workers=0)
+    ingest([rec], rec / "topic_map.toml", tmp_path / "ds", IngestOptions(workers=0))
     discretize_dataset(tmp_path / "ds", tmp_path / "dsd", tmp_path / "spec.toml", coverage=False)
     return task, tmp_path / "dsd"
 

@@ -14,8 +14,8 @@ from dockrl.pipeline.refine.sim import run_refine
 from dockrl.pipeline.run import kinds
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.defaults import default_of
-from dockrl.pipeline.stages.evaluate import evaluate
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
+from dockrl.pipeline.stages.ingest import IngestOptions
 from dockrl.pipeline.stages.teleop import record_demonstrations
 from dockrl.pipeline.stages.train import TrainConfig
 
@@ -43,8 +43,8 @@ SHARED: list[tuple[str, str, str, str, Any, str, Any]] = [
     ("teleop-sim", "suboptimal_prob", "teleop", "operator_noise", record_demonstrations,
      "suboptimal_prob", None),
     ("teleop-sim", "max_steps", "teleop", "max_steps", record_demonstrations, "max_steps", None),
-    ("ingest", "on_error", "ingest", "on_error", ingest, "on_error", None),
-    ("ingest", "video_codec", "ingest", "video_codec", ingest, "video_codec", None),
+    ("ingest", "on_error", "ingest", "on_error", IngestOptions, "on_error", None),
+    ("ingest", "video_codec", "ingest", "video_codec", IngestOptions, "video_codec", None),
     ("augment", "copies", "augment", "copies", augment_dataset, "copies", None),
     ("augment", "mirror", "augment", "mirror", augment_dataset, "mirror", None),
     ("augment", "noise", "augment", "noise", augment_dataset, "noise", None),
@@ -55,7 +55,8 @@ SHARED: list[tuple[str, str, str, str, Any, str, Any]] = [
     ("train", "sigma", "train", "sigma", TrainConfig, "sigma", parse_sigma),
     ("train", "exclude_augmented", "train", "exclude_augmented", TrainConfig,
      "exclude_augmented", None),
-    ("evaluate", "perception", "evaluate", "perception", evaluate, "perception", None),
+    ("evaluate", "perception", "evaluate", "perception", EvaluateOptions, "perception",
+     None),
     ("refine", "iterations", "refine", "iterations", RefineConfig, "iterations", None),
     ("refine", "demos_per_iteration", "refine", "demos_per_iteration", RefineConfig,
      "demos_per_iteration", None),

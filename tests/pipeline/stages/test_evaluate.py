@@ -10,7 +10,7 @@ import pytest
 
 from dockrl.errors import OutputExistsError, PipelineError
 from dockrl.evaluation.rollouts import load_trajectories
-from dockrl.pipeline.stages.evaluate import evaluate
+from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
 
 
 def constant_policy(preset: str, action: str, out: Path) -> Path:
@@ -35,11 +35,13 @@ def test_forward_always_F_outputs(tmp_path: Path) -> None:
     out = evaluate(
         pol,
         "dock-forward",
-        4,
-        seed=3,
-        out_dir=tmp_path / "ev",
-        json_path=tmp_path / "s.json",
-        plot_episodes=[0, 2],
+        EvaluateOptions(
+            episodes=4,
+            seed=3,
+            out_dir=tmp_path / "ev",
+            json_path=tmp_path / "s.json",
+            plot_episodes=[0, 2],
+        ),
     )
     s = json.loads((tmp_path / "s.json").read_text())
     assert s == json.loads((tmp_path / "ev" / "summary.json").read_text())
@@ -70,7 +72,11 @@ def test_forward_always_F_outputs(tmp_path: Path) -> None:
 def test_gridworld_always_up(tmp_path: Path) -> None:
     pol = constant_policy("gridworld-25", "UP", tmp_path / "pol")
     out = evaluate(
-        pol, "gridworld", 6, seed=0, out_dir=tmp_path / "ev", plot_episodes=[1], max_steps=60
+        pol,
+        "gridworld",
+        EvaluateOptions(
+            episodes=6, seed=0, out_dir=tmp_path / "ev", plot_episodes=[1], max_steps=60
+        ),
     )
     for rec in out.result.episodes:
         x0, y0 = rec.start
@@ -86,8 +92,8 @@ def test_gridworld_always_up(tmp_path: Path) -> None:
 
 def test_workers_do_not_change_results(tmp_path: Path) -> None:
     pol = constant_policy("dock-backward", "L", tmp_path / "pol")
-    a = evaluate(pol, "dock-backward", 3, seed=5)
-    b = evaluate(pol, "dock-backward", 3, seed=5, workers=2)
+    a = evaluate(pol, "dock-backward", EvaluateOptions(episodes=3, seed=5))
+    b = evaluate(pol, "dock-backward", EvaluateOptions(episodes=3, seed=5, workers=2))
     assert [(e.outcome, e.steps) for e in a.result.episodes] == [
         (e.outcome, e.steps) for e in b.result.episodes
     ]
@@ -97,27 +103,31 @@ def test_bad_arguments(tmp_path: Path) -> None:
     pol = constant_policy("dock-forward", "F", tmp_path / "pol")
     known = r"\(known: dock-backward, dock-forward, gridworld\)"
     with pytest.raises(PipelineError, match=rf"^env: unknown task 'moon' {known}"):
-        evaluate(pol, "moon", 1)
+        evaluate(pol, "moon", EvaluateOptions(episodes=1))
     # library errors name the parameters (the CLI's flags are in commands/parsing.py)
     with pytest.raises(PipelineError, match=r"^plot_episodes: \[5\] outside the 2"):
-        evaluate(pol, "dock-forward", 2, plot_episodes=[5], out_dir=tmp_path)
+        evaluate(
+            pol, "dock-forward", EvaluateOptions(episodes=2, plot_episodes=[5], out_dir=tmp_path)
+        )
     with pytest.raises(PipelineError, match=r"^plot_episodes: needs out_dir"):
-        evaluate(pol, "dock-forward", 2, plot_episodes=[0])
+        evaluate(pol, "dock-forward", EvaluateOptions(episodes=2, plot_episodes=[0]))
     with pytest.raises(PipelineError, match=r"^perception: gridworld has no camera"):
-        evaluate(pol, "gridworld", 1, perception="rendered")
+        evaluate(pol, "gridworld", EvaluateOptions(episodes=1, perception="rendered"))
     with pytest.raises(PipelineError, match=r"^perception: unknown mode 'sonar'"):
-        evaluate(pol, "dock-forward", 1, perception="sonar")
+        evaluate(pol, "dock-forward", EvaluateOptions(episodes=1, perception="sonar"))
     from dockrl.errors import PolicyError
 
     with pytest.raises(PolicyError, match=r"config.json: no such policy config"):
-        evaluate(tmp_path / "nope", "dock-forward", 1)
+        evaluate(tmp_path / "nope", "dock-forward", EvaluateOptions(episodes=1))
 
 
 @pytest.mark.slow
 def test_ray_executor_gives_the_local_results(tmp_path: Path, ray_session: object) -> None:
     pol = constant_policy("dock-forward", "F", tmp_path / "pol")
-    local = evaluate(pol, "dock-forward", 6, seed=11, workers=1)
-    ray = evaluate(pol, "dock-forward", 6, seed=11, workers=2, executor="ray")
+    local = evaluate(pol, "dock-forward", EvaluateOptions(episodes=6, seed=11, workers=1))
+    ray = evaluate(
+        pol, "dock-forward", EvaluateOptions(episodes=6, seed=11, workers=2, executor="ray")
+    )
     key = [(e.start, e.outcome, e.steps) for e in local.result.episodes]
     assert key == [(e.start, e.outcome, e.steps) for e in ray.result.episodes]
     assert ray.summary["episodes"] == 6
@@ -129,14 +139,21 @@ def test_existing_outputs_refused_unless_overwrite(tmp_path: Path) -> None:
     (tmp_path / "ev" / "old.txt").write_text("old")
     (tmp_path / "s.json").write_text("{}")
     with pytest.raises(OutputExistsError, match=r"ev: already exists \(pass overwrite=True"):
-        evaluate(pol, "gridworld", 2, out_dir=tmp_path / "ev", max_steps=5)
+        evaluate(
+            pol, "gridworld", EvaluateOptions(episodes=2, out_dir=tmp_path / "ev", max_steps=5)
+        )
     with pytest.raises(OutputExistsError, match=r"s.json: already exists"):
-        evaluate(pol, "gridworld", 2, json_path=tmp_path / "s.json", max_steps=5)
+        evaluate(
+            pol,
+            "gridworld",
+            EvaluateOptions(episodes=2, json_path=tmp_path / "s.json", max_steps=5),
+        )
     assert (tmp_path / "s.json").read_text() == "{}"
     assert sorted(p.name for p in (tmp_path / "ev").iterdir()) == ["old.txt"]
-    evaluate(
-        pol, "gridworld", 2, out_dir=tmp_path / "ev", json_path=tmp_path / "s.json",
-        max_steps=5, overwrite=True,
+    options = EvaluateOptions(
+        episodes=2, out_dir=tmp_path / "ev", json_path=tmp_path / "s.json", max_steps=5,
+        overwrite=True,
     )  # fmt: skip
+    evaluate(pol, "gridworld", options)
     assert json.loads((tmp_path / "s.json").read_text())["episodes"] == 2
     assert json.loads((tmp_path / "ev" / "summary.json").read_text())["episodes"] == 2

@@ -11,7 +11,7 @@ import pytest
 from dockrl.cli import main
 from dockrl.errors import PipelineError
 from dockrl.evaluation.rollouts import load_trajectories
-from dockrl.pipeline.stages.evaluate import evaluate
+from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
 
 EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "mountaincar"
 
@@ -49,7 +49,9 @@ def weighted_policy(out: Path, prefer: dict[str, float], task: dict | None = Non
 def test_evaluate_a_task_file_with_plots(tmp_path: Path) -> None:
     pol = weighted_policy(tmp_path / "pol", {"RIGHT": 1.0})
     out = evaluate(
-        pol, EXAMPLE / "task.toml", 3, seed=1, out_dir=tmp_path / "ev", plot_episodes=[0]
+        pol,
+        EXAMPLE / "task.toml",
+        EvaluateOptions(episodes=3, seed=1, out_dir=tmp_path / "ev", plot_episodes=[0]),
     )
     s = out.summary
     assert s["task"] == "mountaincar" and s["env"] == "dockrl-task/mountaincar"
@@ -62,8 +64,12 @@ def test_evaluate_a_task_file_with_plots(tmp_path: Path) -> None:
 
 def test_workers_give_the_same_result(tmp_path: Path) -> None:
     pol = weighted_policy(tmp_path / "pol", {})  # nothing learnt: random ties everywhere
-    one = evaluate(pol, EXAMPLE / "task.toml", 4, seed=2, workers=1).summary
-    two = evaluate(pol, EXAMPLE / "task.toml", 4, seed=2, workers=2).summary
+    one = evaluate(
+        pol, EXAMPLE / "task.toml", EvaluateOptions(episodes=4, seed=2, workers=1)
+    ).summary
+    two = evaluate(
+        pol, EXAMPLE / "task.toml", EvaluateOptions(episodes=4, seed=2, workers=2)
+    ).summary
     assert one == two
 
 
@@ -74,7 +80,7 @@ def test_recorded_task_is_the_default_and_a_mismatch_warns(
 
     record = task_record_of(resolve_task(EXAMPLE / "task.toml"))
     pol = weighted_policy(tmp_path / "pol", {"RIGHT": 1.0}, task=record)
-    out = evaluate(pol, None, 1, seed=0)
+    out = evaluate(pol, None, EvaluateOptions(episodes=1, seed=0))
     assert out.summary["task"] == "mountaincar" and out.warnings == []
     other = tmp_path / "task.toml"
     other.write_text(
@@ -82,7 +88,7 @@ def test_recorded_task_is_the_default_and_a_mismatch_warns(
         .read_text()
         .replace("max_episode_steps = 200", "max_episode_steps = 50")
     )
-    out = evaluate(pol, other, 1, seed=0)
+    out = evaluate(pol, other, EvaluateOptions(episodes=1, seed=0))
     assert out.result.episodes[0].steps == 50
     assert len(out.warnings) == 1 and "max_episode_steps" in out.warnings[0]
     assert "'mountaincar'" in out.warnings[0] and str(pol) in out.warnings[0]
@@ -98,12 +104,12 @@ def test_policy_and_task_must_agree(tmp_path: Path) -> None:
         evaluate(
             pol,
             _renamed(tmp_path, 'velocity = "observation[1]"', 'speed = "observation[1]"'),
-            1,
+            EvaluateOptions(episodes=1),
         )
     with pytest.raises(PipelineError, match=r"actions: the policy .* has labels \['NONE'\]"):
-        evaluate(pol, _renamed(tmp_path, "NONE = 1\n", ""), 1)
+        evaluate(pol, _renamed(tmp_path, "NONE = 1\n", ""), EvaluateOptions(episodes=1))
     with pytest.raises(PipelineError, match=r"task: the policy records no task"):
-        evaluate(pol, None, 1)
+        evaluate(pol, None, EvaluateOptions(episodes=1))
 
 
 def _renamed(tmp_path: Path, old: str, new: str) -> Path:

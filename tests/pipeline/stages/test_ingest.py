@@ -26,7 +26,9 @@ from dockrl.errors import (
     SyncError,
     TopicMapError,
 )
-from dockrl.pipeline.stages.ingest import default_report_path, expand_inputs, file_events, ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, expand_inputs, ingest
+from dockrl.pipeline.stages.ingest_read import file_events
+from dockrl.pipeline.stages.ingest_report import default_report_path
 from tests.corruption import CORRUPTION, corrupt
 from tests.mcap_builders import (
     WRITERS,
@@ -60,7 +62,9 @@ def _recordings(
 @pytest.mark.parametrize("flavor", sorted(WRITERS))
 def test_ingest_writes_dataset_metadata_and_report(tmp_path: Path, flavor: str) -> None:
     files = _recordings(tmp_path, flavor)
-    res = ingest(files, _map(tmp_path, flavor), tmp_path / "ds", workers=0, image_mode=True)
+    res = ingest(
+        files, _map(tmp_path, flavor), tmp_path / "ds", IngestOptions(workers=0, image_mode=True)
+    )
     reader = DatasetReader(res.output)
     assert reader.num_episodes == 3 and reader.num_frames == 15
     assert reader.info.fps == 10 and reader.info.robot_type == "nao"
@@ -101,7 +105,10 @@ def test_video_mode_with_x264(tmp_path: Path) -> None:
     msgs = docking_messages(5, camera=(64, 96))
     write_ros2(tmp_path / "a.mcap", msgs)
     res = ingest(
-        [tmp_path / "a.mcap"], _map(tmp_path), tmp_path / "ds", workers=0, video_codec="libx264"
+        [tmp_path / "a.mcap"],
+        _map(tmp_path),
+        tmp_path / "ds",
+        IngestOptions(workers=0, video_codec="libx264"),
     )
     reader = DatasetReader(res.output)
     assert reader.info.features["observation.images.head"].dtype == "video"
@@ -119,8 +126,7 @@ def test_results_identical_whatever_workers(tmp_path: Path) -> None:
             files,
             _map(tmp_path, "json"),
             tmp_path / f"ds{workers}",
-            workers=workers,
-            image_mode=True,
+            IngestOptions(workers=workers, image_mode=True),
         )
         reader = DatasetReader(res.output)
         tables.append(reader.table())
@@ -136,20 +142,20 @@ def test_results_identical_whatever_workers(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_ray_executor_writes_the_same_dataset(tmp_path: Path, ray_session: object) -> None:
     files = _recordings(tmp_path, "json", (3, 2, 4))
-    local = ingest(files, _map(tmp_path, "json"), tmp_path / "local", workers=0, image_mode=True)
+    local = ingest(
+        files, _map(tmp_path, "json"), tmp_path / "local", IngestOptions(workers=0, image_mode=True)
+    )
     ray = ingest(
         files,
         _map(tmp_path, "json"),
         tmp_path / "ray",
-        workers=2,
-        image_mode=True,
-        executor="ray",
+        IngestOptions(workers=2, image_mode=True, executor="ray"),
     )
     a, b = DatasetReader(local.output), DatasetReader(ray.output)
     assert a.table().equals(b.table())
     assert a.metadata["episodes"] == b.metadata["episodes"]
     with pytest.raises(PipelineError, match="unknown executor 'dask'"):
-        ingest(files, _map(tmp_path, "json"), tmp_path / "x", executor="dask")
+        ingest(files, _map(tmp_path, "json"), tmp_path / "x", IngestOptions(executor="dask"))
     assert not (tmp_path / "x").exists()
 
 
@@ -160,7 +166,9 @@ def test_directory_inputs_are_sorted(tmp_path: Path) -> None:
     write_json(d / "a.mcap", docking_messages(3))
     write_json(d / "sub" / "c.mcap", docking_messages(4))
     assert [p.name for p in expand_inputs([d])] == ["a.mcap", "b.mcap", "c.mcap"]
-    res = ingest([d], _map(tmp_path, "json"), tmp_path / "ds", workers=0, image_mode=True)
+    res = ingest(
+        [d], _map(tmp_path, "json"), tmp_path / "ds", IngestOptions(workers=0, image_mode=True)
+    )
     assert [e.length for e in DatasetReader(res.output).episodes] == [3, 2, 4]
 
 
@@ -248,7 +256,7 @@ def test_bad_file_fails_before_anything_is_written(
     make(tmp_path / "bad.mcap")
     flavor_map = _map(tmp_path, "ros2")
     with pytest.raises(err, match=match):
-        ingest([good, tmp_path / "bad.mcap"], flavor_map, tmp_path / "ds", workers=0)
+        ingest([good, tmp_path / "bad.mcap"], flavor_map, tmp_path / "ds", IngestOptions(workers=0))
     assert not (tmp_path / "ds").exists()
     assert not default_report_path(tmp_path / "ds").exists()
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".ds")] == []
@@ -264,9 +272,7 @@ def test_skip_leaves_bad_file_out_with_reason(
         [tmp_path / "bad.mcap", good],
         _map(tmp_path),
         tmp_path / "ds",
-        workers=2,
-        on_error="skip",
-        image_mode=True,
+        IngestOptions(workers=2, on_error="skip", image_mode=True),
     )
     assert DatasetReader(res.output).num_episodes == 1
     bad_entry, good_entry = res.report["files"]
@@ -285,11 +291,13 @@ def test_undecodable_image_fails_or_is_skipped_after_restart(tmp_path: Path) -> 
     write_json(inputs[2], docking_messages(2, image_kind="jpeg"))
     for workers in (0, 2):
         with pytest.raises(EncodingError, match=r"bad\.mcap: topic /camera/head/image_raw: .*jpeg"):
-            ingest(inputs, tm, tmp_path / f"ds{workers}", workers=workers)
+            ingest(inputs, tm, tmp_path / f"ds{workers}", IngestOptions(workers=workers))
         assert not (tmp_path / f"ds{workers}").exists()
         # the bad image is the file's last frame: its first frames were written, so the
         # write restarts without the file
-        res = ingest(inputs, tm, tmp_path / f"ds{workers}", workers=workers, on_error="skip")
+        res = ingest(
+            inputs, tm, tmp_path / f"ds{workers}", IngestOptions(workers=workers, on_error="skip")
+        )
         reader = DatasetReader(res.output)
         assert [e.length for e in reader.episodes] == [3, 2]
         assert [f["status"] for f in res.report["files"]] == ["ok", "skipped", "ok"]
@@ -302,26 +310,30 @@ def test_image_size_must_agree_across_files(tmp_path: Path) -> None:
     b = write_json(tmp_path / "b.mcap", docking_messages(2, camera=(8, 8)))
     tm = _map(tmp_path, "json")
     with pytest.raises(EncodingError, match=r"b\.mcap: topic /camera/head/image_raw: image size"):
-        ingest([a, b], tm, tmp_path / "ds", workers=0)
-    res = ingest([a, b], tm, tmp_path / "ds", workers=0, on_error="skip", image_mode=True)
+        ingest([a, b], tm, tmp_path / "ds", IngestOptions(workers=0))
+    res = ingest(
+        [a, b], tm, tmp_path / "ds", IngestOptions(workers=0, on_error="skip", image_mode=True)
+    )
     assert res.report["summary"]["files_skipped"] == 1
 
 
 def test_all_files_bad_in_skip_mode(tmp_path: Path) -> None:
     _empty(tmp_path / "x.mcap")
     with pytest.raises(SourceError, match=r"x\.mcap: no input file could be ingested"):
-        ingest([tmp_path / "x.mcap"], _map(tmp_path), tmp_path / "ds", on_error="skip")
+        ingest(
+            [tmp_path / "x.mcap"], _map(tmp_path), tmp_path / "ds", IngestOptions(on_error="skip")
+        )
 
 
 def test_bad_parameters(tmp_path: Path) -> None:
     f = write_json(tmp_path / "a.mcap", docking_messages(2))
     tm = _map(tmp_path, "json")
     with pytest.raises(PipelineError, match=r"on_error: expected one of"):
-        ingest([f], tm, tmp_path / "ds", on_error="ignore")
+        ingest([f], tm, tmp_path / "ds", IngestOptions(on_error="ignore"))
     with pytest.raises(PipelineError, match=r"workers: expected an integer >= 0"):
-        ingest([f], tm, tmp_path / "ds", workers=-1)
+        ingest([f], tm, tmp_path / "ds", IngestOptions(workers=-1))
     with pytest.raises(PipelineError, match=r"video_codec: expected one of"):
-        ingest([f], tm, tmp_path / "ds", video_codec="mjpeg")
+        ingest([f], tm, tmp_path / "ds", IngestOptions(video_codec="mjpeg"))
     with pytest.raises(TopicMapError, match=r"missing\.toml: no such topic map"):
         ingest([f], tmp_path / "missing.toml", tmp_path / "ds")
 
@@ -360,8 +372,10 @@ def test_existing_output_needs_overwrite(tmp_path: Path) -> None:
     (tmp_path / "ds").mkdir()
     (tmp_path / "ds" / "keep.txt").write_text("x")
     with pytest.raises(OutputExistsError, match=r"ds: already exists \(pass overwrite=True"):
-        ingest([f], tm, tmp_path / "ds", workers=0)
+        ingest([f], tm, tmp_path / "ds", IngestOptions(workers=0))
     assert (tmp_path / "ds" / "keep.txt").exists()
-    res = ingest([f], tm, tmp_path / "ds", workers=0, overwrite=True, image_mode=True)
+    res = ingest(
+        [f], tm, tmp_path / "ds", IngestOptions(workers=0, overwrite=True, image_mode=True)
+    )
     assert DatasetReader(res.output).num_frames == 2
     assert not (tmp_path / "ds" / "keep.txt").exists()

@@ -24,7 +24,7 @@ from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.errors import EncodingError
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from dockrl.viewer.page import write_viewer
 from tests.mcap_builders import (
     WRIST,
@@ -69,13 +69,13 @@ def two_camera(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Two recordings (6 and 4 steps) ingested in video mode: a 2-episode dataset."""
     base = tmp_path_factory.mktemp("cams")
     files = [_recording(base / f"rec-{i}.mcap", n, i) for i, n in enumerate((6, 4))]
-    ingest(files, _map(base), base / "ds", workers=0, encoder_threads=1)
+    ingest(files, _map(base), base / "ds", IngestOptions(workers=0, encoder_threads=1))
     return base / "ds"
 
 
 def test_image_mode_joins_each_camera_as_of_the_frame_time(tmp_path: Path) -> None:
     rec = _recording(tmp_path / "rec.mcap", 10)
-    res = ingest([rec], _map(tmp_path), tmp_path / "ds", workers=0, image_mode=True)
+    res = ingest([rec], _map(tmp_path), tmp_path / "ds", IngestOptions(workers=0, image_mode=True))
     assert res.summary["frames"] == 10 and res.summary["dropped"] == {}
     ages = res.report["files"][0]["sync_age_s"]
     assert ages[WRIST_TOPIC]["p95"] == pytest.approx(0.102, abs=1e-3)  # the odd steps
@@ -95,7 +95,9 @@ def test_image_mode_joins_each_camera_as_of_the_frame_time(tmp_path: Path) -> No
 
 def test_a_stale_camera_drops_the_frame(tmp_path: Path) -> None:
     rec = _recording(tmp_path / "rec.mcap", 10)
-    res = ingest([rec], _map(tmp_path, 0.05), tmp_path / "ds", workers=0, image_mode=True)
+    res = ingest(
+        [rec], _map(tmp_path, 0.05), tmp_path / "ds", IngestOptions(workers=0, image_mode=True)
+    )
     assert res.summary["frames"] == 5
     assert res.report["files"][0]["dropped"] == {f"stale:{WRIST_TOPIC}": 5}
     assert res.summary["dropped"] == {f"stale:{WRIST_TOPIC}": 5}
@@ -112,7 +114,7 @@ def test_a_camera_that_starts_late_drops_frames_as_missing(tmp_path: Path) -> No
     first_wrist = 10**18 + 200_000_000  # the wrist's images of steps 0 (and 1) are gone
     msgs = [m for m in msgs if m.topic != WRIST_TOPIC or m.log_time >= first_wrist]
     rec = write_ros2(tmp_path / "rec.mcap", msgs)
-    res = ingest([rec], _map(tmp_path), tmp_path / "ds", workers=0, image_mode=True)
+    res = ingest([rec], _map(tmp_path), tmp_path / "ds", IngestOptions(workers=0, image_mode=True))
     assert res.summary["dropped"] == {f"missing:{WRIST_TOPIC}": 2}
     ep = DatasetReader(res.output).episode(0)
     np.testing.assert_array_equal(ep.frames[KEYS[0]][0], frame_image(2, *HEAD_SIZE))
@@ -125,7 +127,7 @@ def test_second_camera_size_is_checked_across_shards(tmp_path: Path) -> None:
     b = write_ros2(tmp_path / "b.mcap", msgs)
     match = rf"b\.mcap: topic {WRIST_TOPIC}: image size \[16, 16, 3\] differs from \[32, 40, 3\]"
     with pytest.raises(EncodingError, match=match):
-        ingest([a, b], _map(tmp_path), tmp_path / "ds", workers=2, image_mode=True)
+        ingest([a, b], _map(tmp_path), tmp_path / "ds", IngestOptions(workers=2, image_mode=True))
     assert not (tmp_path / "ds").exists()
 
 
@@ -172,8 +174,8 @@ def test_per_camera_image_stats(two_camera: Path) -> None:
 def test_sharded_ingest_is_byte_identical(tmp_path: Path) -> None:
     files = [_recording(tmp_path / f"rec-{i}.mcap", n, i) for i, n in enumerate((3, 5, 4))]
     tm = _map(tmp_path)
-    one = ingest(files, tm, tmp_path / "w1", workers=1, encoder_threads=1).output
-    two = ingest(files, tm, tmp_path / "w2", workers=2, encoder_threads=1).output
+    one = ingest(files, tm, tmp_path / "w1", IngestOptions(workers=1, encoder_threads=1)).output
+    two = ingest(files, tm, tmp_path / "w2", IngestOptions(workers=2, encoder_threads=1)).output
     reference = tree_hashes(one)
     assert {k for p in reference for k in KEYS if p.startswith(f"videos/{k}/")} == set(KEYS)
     assert tree_hashes(two) == reference
@@ -215,8 +217,7 @@ def test_merge_keeps_both_cameras(two_camera: Path, tmp_path: Path) -> None:
         [_recording(tmp_path / "rec.mcap", 3, 7)],
         _map(tmp_path),
         tmp_path / "other",
-        workers=0,
-        encoder_threads=1,
+        IngestOptions(workers=0, encoder_threads=1),
     ).output
     merged = merge_datasets([two_camera, other], tmp_path / "merged").output
     reader = DatasetReader(merged)

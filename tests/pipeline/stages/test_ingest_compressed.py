@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from dockrl.datasets.lerobot.reader import DatasetReader
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from tests.corpus_cases import CASES
 from tests.ros_builders import compress_bag_files, compress_db3_messages
 
@@ -36,8 +36,8 @@ def test_compressed_corpus_bag_ingests_as_the_plain_one(
     (compress_bag_files if mode == "file" else compress_db3_messages)(bag)
     before = _digest(bag)
     tmap = CASES[FOLDER].map_path
-    plain = ingest([corpus / FOLDER], tmap, tmp_path / "plain" / "ds", workers=0)
-    res = ingest([bag], tmap, tmp_path / "out" / "ds", workers=workers)
+    plain = ingest([corpus / FOLDER], tmap, tmp_path / "plain" / "ds", IngestOptions(workers=0))
+    res = ingest([bag], tmap, tmp_path / "out" / "ds", IngestOptions(workers=workers))
     assert res.summary["frames"] == plain.summary["frames"] == CASES[FOLDER].frames
     a, b = DatasetReader(plain.output).episode(0), DatasetReader(res.output).episode(0)
     for key in ("observation.state", "action"):

@@ -64,9 +64,14 @@ def test_corpus_input_ingests_or_fails_in_one_line(
 
 
 def _arrays(corpus: Path, tmp_path: Path, rel: str) -> dict[str, np.ndarray]:
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 
-    res = ingest([corpus / rel], CASES[rel].map_path, tmp_path / rel.replace("/", "_"), workers=0)
+    res = ingest(
+        [corpus / rel],
+        CASES[rel].map_path,
+        tmp_path / rel.replace("/", "_"),
+        IngestOptions(workers=0),
+    )
     ep = DatasetReader(res.output).episode(0)
     return {k: ep.frames[k] for k in ("observation.state", "action")}
 
@@ -91,11 +96,11 @@ def test_twin_recordings_give_the_same_frames(
 # --- the traps, one test each ------------------------------------------------------
 def _ingest_error(path: Path, text: str, tmp_path: Path) -> str:
     from dockrl.errors import DockrlError
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 
     (tmp_path / "m.toml").write_text(text)
     with pytest.raises(DockrlError) as info:
-        ingest([path], tmp_path / "m.toml", tmp_path / "ds", workers=0)
+        ingest([path], tmp_path / "m.toml", tmp_path / "ds", IngestOptions(workers=0))
     assert not (tmp_path / "ds").exists()
     return str(info.value)
 
@@ -142,7 +147,7 @@ def test_talker_db3_stub_definition_fails_pointing_to_typestore_types(
 
 def test_empty_image_schema_decodes_with_the_humble_typestore(corpus: Path, tmp_path: Path) -> None:
     from dockrl.datasets.recordings.open import open_recording
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 
     path = corpus / "ros2-mcap-nosummary-image/sample.mcap"
     with open_recording(path) as rec:
@@ -156,7 +161,7 @@ def test_empty_image_schema_decodes_with_the_humble_typestore(corpus: Path, tmp_
     # without the camera (its first PNG is corrupt) the file ingests, and the report says how
     text = CASES["ros2-mcap-nosummary-image/sample.mcap"].map_path.read_text()
     (tmp_path / "m.toml").write_text(text.split("[cameras.cam]")[0])
-    res = ingest([path], tmp_path / "m.toml", tmp_path / "ds", workers=0)
+    res = ingest([path], tmp_path / "m.toml", tmp_path / "ds", IngestOptions(workers=0))
     assert res.summary["frames"] == 3
     assert res.report["files"][0]["decoded_with"] == {
         "/camera/image": "sensor_msgs/msg/CompressedImage of the ROS 2 humble typestore "
@@ -217,10 +222,10 @@ PJ_BIG_ENDIAN = {  # file -> its mapped topics, every one with header 00 00 (CDR
 def test_plotjuggler_maps_decode_little_endian_as_written(
     corpus: Path, tmp_path: Path, name: str
 ) -> None:
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 
     case = CASES[PJ + name]
-    res = ingest([corpus / PJ / name], case.map_path, tmp_path / "ds", workers=0)
+    res = ingest([corpus / PJ / name], case.map_path, tmp_path / "ds", IngestOptions(workers=0))
     entry = res.report["files"][0]
     assert entry["cdr_big_endian"] == {
         t: "CDR_BE header: decoded little-endian (cdr_little_endian)" for t in PJ_BIG_ENDIAN[name]

@@ -10,7 +10,7 @@ import pytest
 
 from dockrl.cli import main
 from dockrl.datasets.lerobot.reader import DatasetReader
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from tests.ros_builders import TURTLE_MAP, RosMsg, turtle_messages, write_ros1
 
 
@@ -25,7 +25,7 @@ def _runs(path: Path, n: int) -> Path:
 def test_clock_reset_splits_a_ros1_bag_into_its_runs(tmp_path: Path) -> None:
     bag = _runs(tmp_path / "runs.bag", 3)
     (tmp_path / "m.toml").write_text(TURTLE_MAP + '[episodes]\nsplit = "clock_reset"\n')
-    res = ingest([bag], tmp_path / "m.toml", tmp_path / "ds", workers=0)
+    res = ingest([bag], tmp_path / "m.toml", tmp_path / "ds", IngestOptions(workers=0))
     reader = DatasetReader(res.output)
     assert reader.num_episodes == 3 and res.summary["frames"] == 15
     assert [len(reader.episode(i).frames["action"]) for i in range(3)] == [5, 5, 5]

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.errors import EncodingError
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from dockrl.pipeline.stages.ingest_shards import default_encoder_threads, shard_paths
 from tests.mcap_builders import docking_messages, write_json
 from tests.pipeline.stages.discretize_support import tree_hashes
@@ -34,8 +35,9 @@ def test_shards_are_contiguous_non_empty_and_balanced_by_bytes(tmp_path: Path) -
     assert default_encoder_threads(2) >= 1
 
 
-def _ingest(tmp_path: Path, files: list[Path], name: str, **kw: object) -> Path:
-    res = ingest(files, _map(tmp_path, "json"), tmp_path / name, encoder_threads=1, **kw)
+def _ingest(tmp_path: Path, files: list[Path], name: str, **kw: Any) -> Path:
+    options = IngestOptions(encoder_threads=1, **kw)
+    res = ingest(files, _map(tmp_path, "json"), tmp_path / name, options)
     return res.output
 
 
@@ -76,9 +78,11 @@ def test_image_sizes_are_checked_against_the_first_recording_across_shards(
     tm = _map(tmp_path, "json")
     match = r"b\.mcap: topic .*: image size \[8, 8, 3\] differs from \[16, 24, 3\] in .*a\.mcap$"
     with pytest.raises(EncodingError, match=match):
-        ingest([a, b, c], tm, tmp_path / "ds", workers=3, image_mode=True)
+        ingest([a, b, c], tm, tmp_path / "ds", IngestOptions(workers=3, image_mode=True))
     assert not (tmp_path / "ds").exists()
-    res = ingest([a, b, c], tm, tmp_path / "ds", workers=3, on_error="skip", image_mode=True)
+    res = ingest(
+        [a, b, c], tm, tmp_path / "ds", IngestOptions(workers=3, on_error="skip", image_mode=True)
+    )
     assert [f["status"] for f in res.report["files"]] == ["ok", "skipped", "ok"]
     assert [f["episode_indices"] for f in res.report["files"]] == [[0], [], [1]]
     assert [e.length for e in DatasetReader(res.output).episodes] == [2, 3]

@@ -1,4 +1,4 @@
-"""Tests of ingest's reading side (dockrl/pipeline/stages/ingest.py) on ROS bags and real logs.
+"""Tests of ingest's reading side (dockrl/pipeline/stages/ingest_read.py) on ROS bags and real logs.
 
 The three recordings a new user brings: a ROS 1 turtlesim-style bag, a ROS 2
 sqlite bag and a multi-run RL log whose clock restarts every run.
@@ -29,7 +29,9 @@ from dockrl.errors import (
     SyncError,
     TopicMapError,
 )
-from dockrl.pipeline.stages.ingest import big_endian_as_is, expand_inputs, file_events, ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, expand_inputs, ingest
+from dockrl.pipeline.stages.ingest_read import file_events
+from dockrl.pipeline.stages.ingest_report import big_endian_as_is
 from tests.corruption import CORRUPTION, corrupt
 from tests.mcap_builders import MS, TOPICS, Msg, topic_map_toml, write_float64, write_json
 from tests.ros_builders import (
@@ -60,7 +62,7 @@ def test_ros1_turtle_bags_become_one_dataset(tmp_path: Path) -> None:
     recs.mkdir()
     write_ros1(recs / "a.bag", turtle_messages(2.0))
     write_ros1(recs / "b.bag", turtle_messages(1.0), compression="lz4")
-    res = ingest([recs], _map(tmp_path, TURTLE_MAP), tmp_path / "ds", workers=0)
+    res = ingest([recs], _map(tmp_path, TURTLE_MAP), tmp_path / "ds", IngestOptions(workers=0))
     reader = DatasetReader(res.output)
     assert [e.length for e in reader.episodes] == [10, 5]
     feats = reader.info.features
@@ -76,7 +78,7 @@ def test_ros2_sqlite_bag_dir_and_wal_input_unchanged(tmp_path: Path) -> None:
     bag = write_rosbag2(tmp_path / "turtle.mcap", turtle_messages(2.0))  # a dir named .mcap
     set_wal(next(bag.glob("*.db3")))
     before = _hashes(bag)
-    res = ingest([bag], _map(tmp_path, TURTLE_MAP), tmp_path / "ds", workers=1)
+    res = ingest([bag], _map(tmp_path, TURTLE_MAP), tmp_path / "ds", IngestOptions(workers=1))
     assert _hashes(bag) == before  # no -wal / -shm, nothing touched
     assert res.report["files"][0]["path"] == str(bag)  # the bag counts as one input
     assert DatasetReader(res.output).num_frames == 10
@@ -85,7 +87,7 @@ def test_ros2_sqlite_bag_dir_and_wal_input_unchanged(tmp_path: Path) -> None:
 def test_ros2_bag_without_definitions_uses_the_ros_distro(tmp_path: Path) -> None:
     bag = write_rosbag2(tmp_path / "b", turtle_messages(1.0), definitions=False)
     with pytest.raises(EncodingError, match=r"turtlesim/msg/Pose: .*\(try another ros_distro\)"):
-        ingest([bag], _map(tmp_path, TURTLE_MAP), tmp_path / "ds", workers=0)
+        ingest([bag], _map(tmp_path, TURTLE_MAP), tmp_path / "ds", IngestOptions(workers=0))
     assert not (tmp_path / "ds").exists()
 
 
@@ -94,7 +96,12 @@ def test_report_lists_topics_decoded_with_a_typestore(tmp_path: Path) -> None:
     bad = tmp_path / "bad.db3"
     bad.write_bytes(b"SQLite format 3\x00" + bytes(100))  # a broken .db3: skipped
     text = 'typestore_types = ["geometry_msgs/msg/Twist"]\n' + TURTLE_MAP
-    res = ingest([good, bad], _map(tmp_path, text), tmp_path / "ds", workers=1, on_error="skip")
+    res = ingest(
+        [good, bad],
+        _map(tmp_path, text),
+        tmp_path / "ds",
+        IngestOptions(workers=1, on_error="skip"),
+    )
     ok, skipped = res.report["files"]
     assert ok["decoded_with"] == {
         "/turtle1/cmd_vel": "geometry_msgs/msg/Twist of the ROS 2 humble typestore "
@@ -122,7 +129,7 @@ def test_multi_run_rl_log_with_clock_reset(tmp_path: Path) -> None:
     log = _rl_log(tmp_path / "rl.mcap", [3, 4, 2, 5])
     text = topic_map_toml("json", camera=False, success=False, extra="")
     text += '[episodes]\nsplit = "clock_reset"\n'
-    res = ingest([log], _map(tmp_path, text), tmp_path / "ds", workers=0)
+    res = ingest([log], _map(tmp_path, text), tmp_path / "ds", IngestOptions(workers=0))
     reader = DatasetReader(res.output)
     assert [e.length for e in reader.episodes] == [4, 2, 5]
     assert res.report["summary"]["empty_episodes"] == 1
@@ -134,7 +141,7 @@ def test_multi_run_rl_log_with_clock_reset(tmp_path: Path) -> None:
     no_reset = _map(tmp_path, text.replace('split = "clock_reset"', 'split = "file"'))
     unindexed = _rl_log(tmp_path / "u.mcap", [2, 2], indexed=False)
     with pytest.raises(SyncError, match=r'must not decrease; .*split = "clock_reset"'):
-        ingest([unindexed], no_reset, tmp_path / "ds2", workers=0)
+        ingest([unindexed], no_reset, tmp_path / "ds2", IngestOptions(workers=0))
 
 
 def test_unmapped_undecodable_topic_does_not_stop_the_file(tmp_path: Path) -> None:
@@ -157,14 +164,14 @@ def test_unmapped_undecodable_topic_does_not_stop_the_file(tmp_path: Path) -> No
             w.add_message(act, log_time=t + 1, data=b'{"data": "F"}', publish_time=t + 1)
         w.finish()
     text = topic_map_toml("json", camera=False, success=False)
-    res = ingest([path], _map(tmp_path, text), tmp_path / "ds", workers=0)
+    res = ingest([path], _map(tmp_path, text), tmp_path / "ds", IngestOptions(workers=0))
     assert DatasetReader(res.output).num_frames == 3
     mapped = "\n".join(
         line.replace(TOPICS["state"], "/junk") if line.startswith("topic") else line
         for line in text.splitlines()
     )
     with pytest.raises(EncodingError, match=r"r\.mcap: topic /junk: unknown message encoding"):
-        ingest([path], _map(tmp_path, mapped), tmp_path / "ds2", workers=0)
+        ingest([path], _map(tmp_path, mapped), tmp_path / "ds2", IngestOptions(workers=0))
     assert not (tmp_path / "ds2").exists()
 
 
@@ -181,7 +188,7 @@ def test_out_of_order_chunks_are_read_sorted_with_a_warning(tmp_path: Path) -> N
     half = len(msgs) // 2
     path = write_json(tmp_path / "r.mcap", msgs[half:] + msgs[:half], chunk_size=300)
     text = topic_map_toml("json", camera=False)
-    res = ingest([path], _map(tmp_path, text), tmp_path / "ds", workers=0)
+    res = ingest([path], _map(tmp_path, text), tmp_path / "ds", IngestOptions(workers=0))
     assert DatasetReader(res.output).num_frames == 8
     assert any("stored out of log-time order" in w for w in res.report["files"][0]["warnings"])
 
@@ -267,7 +274,7 @@ def test_a_big_endian_cdr_header_is_reported_and_cdr_little_endian_decodes_it(
 ) -> None:
     values = [0.0, 3.3, 6.6, 9.9, 13.2]
     rec = write_float64(tmp_path / "pj.mcap", {"/good": values, "/unmapped": values})
-    res = ingest([rec], _map(tmp_path, FLOAT64_MAP), tmp_path / "a", workers=0)
+    res = ingest([rec], _map(tmp_path, FLOAT64_MAP), tmp_path / "a", IngestOptions(workers=0))
     entry = res.report["files"][0]
     assert entry["cdr_big_endian"] == {"/good": "CDR_BE header: decoded big-endian"}
     assert any("/good: its CDR header says big-endian" in w for w in entry["warnings"])
@@ -275,7 +282,7 @@ def test_a_big_endian_cdr_header_is_reported_and_cdr_little_endian_decodes_it(
     state = DatasetReader(res.output).table(["observation.state"]).column(0).to_pylist()
     assert abs(np.ravel(state)[1]) > 1e100  # garbage: what the header says
     fixed = 'cdr_little_endian = ["/good"]\n' + FLOAT64_MAP
-    res = ingest([rec], _map(tmp_path, fixed), tmp_path / "b", workers=1)
+    res = ingest([rec], _map(tmp_path, fixed), tmp_path / "b", IngestOptions(workers=1))
     entry = res.report["files"][0]
     assert entry["cdr_big_endian"] == {
         "/good": "CDR_BE header: decoded little-endian (cdr_little_endian)"
@@ -294,7 +301,7 @@ def test_a_value_error_on_a_big_endian_topic_hints_at_cdr_little_endian(tmp_path
         r"note: the CDR header of /good says big-endian \(rare in ROS 2\): if its payload is "
         r"little-endian, list it in the topic map's cdr_little_endian instead$",
     ):
-        ingest([rec], _map(tmp_path, as_float32), tmp_path / "ds", workers=0)
+        ingest([rec], _map(tmp_path, as_float32), tmp_path / "ds", IngestOptions(workers=0))
     assert not (tmp_path / "ds").exists()
 
 
@@ -306,4 +313,4 @@ def test_cdr_little_endian_on_a_ros1_bag_is_one_error_naming_map_and_key(tmp_pat
         match=rf"^{re.escape(str(tmap))}: cdr_little_endian: topic /turtle1/cmd_vel of "
         r".*t\.bag: a ROS 1 bag has no CDR header",
     ):
-        ingest([bag], tmap, tmp_path / "ds", workers=0)
+        ingest([bag], tmap, tmp_path / "ds", IngestOptions(workers=0))

@@ -17,7 +17,7 @@ from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.datasets.lerobot.video import VideoEncoder
 from dockrl.datasets.recordings.video_packets import PacketDecoder, VideoPacket, is_keyframe
 from dockrl.errors import EncodingError
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from tests.mcap_builders import (
     MS,
     TOPICS,
@@ -202,7 +202,7 @@ def test_workers_give_the_same_dataset(tmp_path: Path) -> None:
         recs.append(write_protobuf(tmp_path / f"r{i}.mcap", msgs))
     tmap = _map(tmp_path)
     for workers in (0, 1, 2):
-        ingest(recs, tmap, tmp_path / f"w{workers}", workers=workers)
+        ingest(recs, tmap, tmp_path / f"w{workers}", IngestOptions(workers=workers))
     base = [_frames(tmp_path / "w0", e) for e in range(3)]
     for workers in (1, 2):
         for e in range(3):

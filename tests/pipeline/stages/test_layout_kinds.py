@@ -20,7 +20,7 @@ from dockrl.experiments.table1 import Table1Config, write_teleop_dataset
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.binding import bind_spec, states_of
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from tests.mcap_builders import docking_messages, topic_map_toml, write_ros2
 
 NAN_AT = (1, 3)  # steps whose state is "marker not detected"
@@ -62,7 +62,7 @@ def _ingested(tmp_path: Path, *, camera: bool, commands: bool = True, env: bool 
     tmap = tmp_path / "map.toml"
     tmap.write_text(text)
     out = tmp_path / ("cam" if camera else "state-only")
-    ingest([rec], tmap, out, workers=0, image_mode=True)
+    ingest([rec], tmap, out, IngestOptions(workers=0, image_mode=True))
     return out
 
 

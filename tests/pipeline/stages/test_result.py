@@ -13,8 +13,8 @@ from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.pipeline.stages.augment import AugmentResult, augment_dataset
 from dockrl.pipeline.stages.coverage import CoverageReport, coverage_report
 from dockrl.pipeline.stages.discretize import DiscretizeResult, discretize_dataset
-from dockrl.pipeline.stages.evaluate import EvaluateOutput, evaluate
-from dockrl.pipeline.stages.ingest import IngestResult, ingest
+from dockrl.pipeline.stages.evaluate import EvaluateOptions, EvaluateOutput, evaluate
+from dockrl.pipeline.stages.ingest import IngestOptions, IngestResult, ingest
 from dockrl.pipeline.stages.result import StageResult
 from dockrl.pipeline.stages.teleop import TeleopReport, record_demonstrations
 from dockrl.pipeline.stages.train import TrainConfig, TrainResult, train_policy
@@ -52,11 +52,13 @@ def test_output_is_a_field_and_no_old_name_remains(cls: type) -> None:
 
 def test_every_stage_returns_output_and_summary(tmp_path: Path) -> None:
     rec = record_demonstrations("dock-forward", 2, tmp_path / "rec", seed=1, until_kept=True)
-    raw = ingest([rec.output], rec.topic_map, tmp_path / "raw", workers=0)
+    raw = ingest([rec.output], rec.topic_map, tmp_path / "raw", IngestOptions(workers=0))
     disc = discretize_dataset(raw.output, tmp_path / "disc", "dock-forward", coverage=False)
     aug = augment_dataset(disc.output, tmp_path / "aug", mirror=True)
     pol = train_policy(aug.output, tmp_path / "pol", TrainConfig(trials=3, seed=0))
-    ev = evaluate(pol.output, "dock-forward", 2, seed=0, out_dir=tmp_path / "ev")
+    ev = evaluate(
+        pol.output, "dock-forward", EvaluateOptions(episodes=2, seed=0, out_dir=tmp_path / "ev")
+    )
     cov = coverage_report(aug.output, tmp_path / "cov")
     results = (rec, raw, disc, aug, pol, ev, cov)
     assert all(isinstance(r, StageResult) for r in results)

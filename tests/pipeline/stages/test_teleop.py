@@ -65,10 +65,10 @@ def test_topic_map_is_valid_toml_matching_the_recording() -> None:
 
 def test_ingest_reads_the_recordings(tmp_path: Path) -> None:
     from dockrl.datasets.lerobot.reader import DatasetReader
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 
     rep = record_demonstrations("dock-backward", 2, tmp_path / "demos", seed=1)
-    ingest([tmp_path / "demos"], rep.topic_map, tmp_path / "ds", image_mode=True)
+    ingest([tmp_path / "demos"], rep.topic_map, tmp_path / "ds", IngestOptions(image_mode=True))
     ds = DatasetReader(tmp_path / "ds")
     assert ds.num_episodes == rep.kept
     assert ds.num_frames == sum(rep.steps_kept)
