@@ -5,7 +5,7 @@ A Gaussian-activation policy is trained on demonstrations of
 one run, best of ``--repeats``:
 
 - **dockrl**: ``dockrl.pipeline.stages.evaluate.evaluate(policy, task.toml,
-  N)`` -- what ``dockrl evaluate POLICY --task task.toml --episodes N`` runs
+  EvaluateOptions(episodes=N))`` -- what ``dockrl evaluate POLICY --task task.toml --episodes N`` runs
   (task file parsed, env built from it, observation -> state, discretize,
   action values, greedy choice, outcome, summary), one worker, in-process;
 - **bare**: ``gymnasium.make("MountainCar-v0")`` and ``env.step`` over the

@@ -20,8 +20,6 @@ PENDING = {
     "dockrl/pipeline/stages/teleop.py::record_demonstrations": "teleop --task (h21a)",
     "dockrl/datasets/hub/store.py::commit": "hub commits edited by h19a",
     "dockrl/datasets/lerobot/sidecar.py::from_dict": "sidecar fields added by h23, h19b",
-    "dockrl/pipeline/stages/augment.py::augment_dataset": "not reached (h20)",
-    "dockrl/pipeline/stages/discretize.py::discretize_dataset": "not reached (h20)",
 }
 
 

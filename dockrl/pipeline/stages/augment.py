@@ -393,46 +393,78 @@ def augment_dataset(
     if mirror_spec is not None:
         _action_permutation(binding, mirror_spec)
     check_output(src, dst, overwrite, spec)
-    provenance = reader.sidecar
-    result = AugmentResult(dst)
-    episodes_meta: dict[int, EpisodeProvenance] = {}
+    plan = _Augmentation(reader, binding, mirror_spec, sigma, (copies, seed), AugmentResult(dst))
+    features = discrete_features(reader.info.features, bundle)
+    write_frames_dataset(
+        dst, reader, features, plan.produce(progress), lambda: plan.metadata(bundle),
+        overwrite=overwrite,
+    )  # fmt: skip
+    return plan.result
 
-    pixels = PixelSource(reader)
-    flip = mirror_spec is not None and mirror_spec.images
 
-    def variants(
-        frames: Frames, e: int
-    ) -> Iterator[tuple[Frames, str, dict[str, Any], bool, bool]]:
+Variant = tuple[Frames, str, dict[str, Any], bool, bool]
+
+
+class _Augmentation:
+    """The source's episodes with their mirrored / noisy copies, one at a time (memory
+    flat), counted into ``result`` as the writer pulls them."""
+
+    def __init__(
+        self,
+        reader: DatasetReader,
+        binding: Binding,
+        mirror: MirrorSpec | None,
+        sigma: dict[str, float],
+        copies_seed: tuple[int, int],
+        result: AugmentResult,
+    ) -> None:
+        self.reader = reader
+        self.binding = binding
+        self.mirror = mirror
+        self.sigma = sigma
+        self.copies, self.seed = copies_seed
+        self.result = result
+        self.provenance = reader.sidecar
+        self.meta: dict[int, EpisodeProvenance] = {}
+        self.pixels = PixelSource(reader)
+        self.flip = mirror is not None and mirror.images
+
+    def variants(self, frames: Frames, e: int) -> Iterator[Variant]:
         """(frames, transform, params, augmented, pixels flipped) of source episode ``e``."""
-        before = provenance.provenance(e)
+        mirror_spec, sigma, seed = self.mirror, self.sigma, self.seed
+        before = self.provenance.provenance(e)
         # the original keeps its own history (an input episode may be augmented already)
         yield frames, before.transform, dict(before.params), before.augmented, False
         sources = [(frames, False)]
         if mirror_spec is not None:
-            mirrored = mirror_frames(frames, binding, mirror_spec)
+            mirrored = mirror_frames(frames, self.binding, mirror_spec)
             sources.append((mirrored, True))
-            yield mirrored, "mirror", mirror_spec.to_dict(), True, flip
+            yield mirrored, "mirror", mirror_spec.to_dict(), True, self.flip
         for origin, is_mirror in sources if sigma else []:
-            for k in range(copies):
+            for k in range(self.copies):
                 rng = np.random.default_rng([seed, e, k, int(is_mirror)])
                 params: dict[str, Any] = {"sigma": dict(sigma), "seed": seed, "copy": k}
                 if is_mirror and mirror_spec is not None:
                     params["mirror"] = mirror_spec.to_dict()
                 name = "mirror+noise" if is_mirror else "noise"
-                noisy = noise_frames(origin, binding, sigma, rng)
-                yield noisy, name, params, True, flip and is_mirror
+                noisy = noise_frames(origin, self.binding, sigma, rng)
+                yield noisy, name, params, True, self.flip and is_mirror
 
-    def produce() -> Iterator[tuple[Frames, EpisodeTasks, dict[str, Pixels], dict[str, Stats]]]:
+    def produce(
+        self, progress: Progress | None
+    ) -> Iterator[tuple[Frames, EpisodeTasks, dict[str, Pixels], dict[str, Stats]]]:
+        """``write_frames_dataset``'s episodes: every variant's kept frames."""
+        reader, result, src = self.reader, self.result, self.reader.root
         for i in range(reader.num_episodes):
             ep = reader.episode(i, decode_video=False, decode_images=False)
             tasks = frame_tasks(ep.frames, reader)
-            for frames, transform, params, augmented, flipped in variants(ep.frames, ep.index):
+            for frames, transform, params, augmented, flipped in self.variants(ep.frames, ep.index):
                 where = f"{src}: episode {ep.index} ({transform})"
-                kept, keep = discretize_frames(frames, binding, where)
+                kept, keep = discretize_frames(frames, self.binding, where)
                 result.dropped_frames += int(len(keep) - keep.sum())
                 if kept is None:
                     continue
-                episodes_meta[result.n_episodes] = provenance.provenance(ep.index).derived(
+                self.meta[result.n_episodes] = self.provenance.provenance(ep.index).derived(
                     ep.index, str(src), transform=transform, params=params, augmented=augmented
                 )
                 result.n_episodes += 1
@@ -440,21 +472,19 @@ def augment_dataset(
                 result.n_frames += int(keep.sum())
                 result.transforms[transform] = result.transforms.get(transform, 0) + 1
                 copied = unchanged_stats(kept, ep.frames, reader, i)
-                px = pixels.episode(i, ep.frames, keep, flip=flipped)
+                px = self.pixels.episode(i, ep.frames, keep, flip=flipped)
                 yield kept, kept_tasks(tasks, keep), px, copied
             emit(progress, "augment", unit="episodes", done=ep.index + 1, total=reader.num_episodes)
 
-    def metadata() -> dict[str, Any]:
+    def metadata(self, bundle: SpecBundle) -> dict[str, Any]:
+        """The output's sidecar, once every episode is written."""
+        result, sigma, src = self.result, self.sigma, self.reader.root
         summary = {
             "source": str(src),
-            "mirror": mirror_spec.to_dict() if mirror_spec else None,
-            "noise": {"sigma": sigma, "copies": copies, "seed": seed} if sigma else None,
+            "mirror": self.mirror.to_dict() if self.mirror else None,
+            "noise": {"sigma": sigma, "copies": self.copies, "seed": self.seed} if sigma else None,
             "dropped_frames": result.dropped_frames,
             "transforms": result.transforms,
         }
         run = ("augment", summary)
-        return output_metadata(reader, bundle, src, result.n_episodes, run, episodes_meta)
-
-    features = discrete_features(reader.info.features, bundle)
-    write_frames_dataset(dst, reader, features, produce(), metadata, overwrite=overwrite)
-    return result
+        return output_metadata(self.reader, bundle, src, result.n_episodes, run, self.meta)

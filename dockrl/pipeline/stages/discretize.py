@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from dockrl.datasets.lerobot.info import DEFAULT_FEATURE_NAMES, Feature
 from dockrl.datasets.lerobot.reader import DatasetReader
 from dockrl.datasets.lerobot.reuse import Pixels, PixelSource
-from dockrl.datasets.lerobot.sidecar import EpisodeProvenance
+from dockrl.datasets.lerobot.sidecar import EpisodeProvenance, Sidecar
 from dockrl.datasets.lerobot.stats import Stats
 from dockrl.datasets.lerobot.tables import column_to_numpy
 from dockrl.datasets.lerobot.values import EpisodeTasks
@@ -311,62 +311,23 @@ def discretize_dataset(
     if coverage:  # the report beside the output follows the same rule
         refuse_existing(coverage_dir_for(dst), overwrite, inputs=[src, dst])
     provenance = reader.sidecar
-    result = DiscretizeResult(dst, 0, 0, 0)
-    episodes_meta: dict[int, EpisodeProvenance] = {}
-    indices: list[NDArray[np.int64]] = []
-
     pixels = PixelSource(reader)
     if pixels.keys and not pixels.stored and every_frame_kept(reader, binding):
         pixels = PixelSource(reader, copy_stats=True)  # the source's pixel stats hold as they are
-
-    def produce() -> Iterator[tuple[Frames, EpisodeTasks, dict[str, Pixels], dict[str, Stats]]]:
-        for i in range(reader.num_episodes):
-            ep = reader.episode(i, decode_video=False, decode_images=False)
-            where = f"{src}: episode {ep.index}"
-            tasks = frame_tasks(ep.frames, reader)
-            kept, keep = discretize_frames(ep.frames, binding, where)
-            result.dropped_frames += int(len(keep) - keep.sum())
-            emit(
-                progress,
-                "discretize",
-                unit="episodes",
-                done=ep.index + 1,
-                total=reader.num_episodes,
-            )
-            if kept is None:
-                result.dropped_episodes.append(ep.index)
-                continue
-            episodes_meta[result.n_episodes] = provenance.provenance(ep.index).derived(
-                ep.index, str(src)
-            )
-            result.n_episodes += 1
-            result.n_frames += int(keep.sum())
-            indices.append(kept[STATE_INDEX].reshape(-1))
-            copied = unchanged_stats(kept, ep.frames, reader, i)
-            yield kept, kept_tasks(tasks, keep), pixels.episode(i, ep.frames, keep), copied
-
-    def metadata() -> dict[str, Any]:
-        summary = {
-            "source": str(src),
-            "spec": bundle.source,
-            "dropped_frames": result.dropped_frames,
-            "dropped_episodes": result.dropped_episodes,
-        }
-        run = ("discretize", summary)
-        return output_metadata(reader, bundle, src, result.n_episodes, run, episodes_meta)
-
+    episodes = _Episodes(reader, binding, provenance, pixels, DiscretizeResult(dst, 0, 0, 0))
     features = discrete_features(reader.info.features, bundle)
     write_frames_dataset(
         dst,
         reader,
         features,
-        produce(),
-        metadata,
+        episodes.produce(progress),
+        lambda: episodes.metadata(bundle),
         overwrite=overwrite,
         dataset_stats=pixels.dataset_stats if pixels.copy_stats else None,
     )
+    result = episodes.result
     if coverage:
-        counts = coverage_counts(np.concatenate(indices), bundle.discretizer)
+        counts = coverage_counts(np.concatenate(episodes.indices), bundle.discretizer)
         report = write_coverage_report(
             counts,
             bundle.discretizer,
@@ -378,6 +339,69 @@ def discretize_dataset(
         result.coverage_dir = report.output
         result.coverage = report.summary
     return result
+
+
+class _Episodes:
+    """The source's episodes discretized, one at a time (memory flat), with what they kept
+    and dropped counted into ``result`` as the writer pulls them."""
+
+    def __init__(
+        self,
+        reader: DatasetReader,
+        binding: Binding,
+        provenance: Sidecar,
+        pixels: PixelSource,
+        result: DiscretizeResult,
+    ) -> None:
+        self.reader = reader
+        self.binding = binding
+        self.provenance = provenance
+        self.pixels = pixels
+        self.result = result
+        self.meta: dict[int, EpisodeProvenance] = {}
+        self.indices: list[NDArray[np.int64]] = []  # state indices, for the coverage
+
+    def produce(
+        self, progress: Progress | None
+    ) -> Iterator[tuple[Frames, EpisodeTasks, dict[str, Pixels], dict[str, Stats]]]:
+        """``write_frames_dataset``'s episodes: the kept frames of each (none: skipped)."""
+        reader, result, src = self.reader, self.result, self.reader.root
+        for i in range(reader.num_episodes):
+            ep = reader.episode(i, decode_video=False, decode_images=False)
+            where = f"{src}: episode {ep.index}"
+            tasks = frame_tasks(ep.frames, reader)
+            kept, keep = discretize_frames(ep.frames, self.binding, where)
+            result.dropped_frames += int(len(keep) - keep.sum())
+            emit(
+                progress,
+                "discretize",
+                unit="episodes",
+                done=ep.index + 1,
+                total=reader.num_episodes,
+            )
+            if kept is None:
+                result.dropped_episodes.append(ep.index)
+                continue
+            self.meta[result.n_episodes] = self.provenance.provenance(ep.index).derived(
+                ep.index, str(src)
+            )
+            result.n_episodes += 1
+            result.n_frames += int(keep.sum())
+            self.indices.append(kept[STATE_INDEX].reshape(-1))
+            copied = unchanged_stats(kept, ep.frames, reader, i)
+            yield kept, kept_tasks(tasks, keep), self.pixels.episode(i, ep.frames, keep), copied
+
+    def metadata(self, bundle: SpecBundle) -> dict[str, Any]:
+        """The output's sidecar, once every episode is written."""
+        result, src = self.result, self.reader.root
+        summary = {
+            "source": str(src),
+            "spec": bundle.source,
+            "dropped_frames": result.dropped_frames,
+            "dropped_episodes": result.dropped_episodes,
+        }
+        run = ("discretize", summary)
+        return output_metadata(self.reader, bundle, src, result.n_episodes, run, self.meta)
 
 
 def load_demonstration_arrays(

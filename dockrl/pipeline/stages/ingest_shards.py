@@ -3,7 +3,7 @@
 The recordings are split into N contiguous groups of about equal bytes
 (:func:`shard_paths`); worker *k* ingests group *k* into its own shard (its
 own data and video files, statistics and encoder, with
-:func:`~dockrl.pipeline.stages.ingest.write_here` — the same code as a
+:func:`~dockrl.pipeline.stages.ingest_write.write_here` — the same code as a
 single writer) under a hidden directory beside the output, on the local
 process pool or as Ray tasks (:mod:`dockrl.executors`). Then
 :func:`dockrl.datasets.lerobot.merge.merge_datasets` assembles the shards in order:

@@ -121,6 +121,24 @@ def test_bad_arguments(tmp_path: Path) -> None:
         evaluate(tmp_path / "nope", "dock-forward", EvaluateOptions(episodes=1))
 
 
+def test_options_are_checked_when_built() -> None:
+    # before the policy is loaded: one line naming the field
+    cases = [
+        ({"episodes": -1}, r"^episodes: expected an integer >= 0, got -1"),
+        ({"episodes": 2, "workers": 0}, r"^workers: expected an integer >= 1, got 0"),
+        ({"episodes": 2, "max_steps": 0}, r"^max_steps: expected an integer >= 1, got 0"),
+        ({"episodes": 2, "selection": "best"}, r"^selection: expected one of \['greedy-random'"),
+        ({"episodes": 2, "executor": "dask"}, r"^executor: unknown executor 'dask'"),
+        ({"episodes": 2, "perception": "sonar"}, r"^perception: unknown mode 'sonar'"),
+        ({"episodes": 2, "plot_episodes": [-1], "out_dir": "x"}, r"^plot_episodes: \[-1\]"),
+    ]
+    for kwargs, match in cases:
+        with pytest.raises(PipelineError, match=match):
+            EvaluateOptions(**kwargs)
+    assert EvaluateOptions(episodes=2, greedy=True).selection == "greedy"
+    assert EvaluateOptions(episodes=2, greedy=False, selection="softmax").selection == "softmax"
+
+
 @pytest.mark.slow
 def test_ray_executor_gives_the_local_results(tmp_path: Path, ray_session: object) -> None:
     pol = constant_policy("dock-forward", "F", tmp_path / "pol")

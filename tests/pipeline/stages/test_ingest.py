@@ -338,6 +338,19 @@ def test_bad_parameters(tmp_path: Path) -> None:
         ingest([f], tmp_path / "missing.toml", tmp_path / "ds")
 
 
+def test_options_are_checked_when_built() -> None:
+    # before any input is looked at: one line naming the field
+    with pytest.raises(PipelineError, match=r"^workers: expected an integer >= 0, got True"):
+        IngestOptions(workers=True)
+    with pytest.raises(PipelineError, match=r"^encoder_threads: expected an integer >= 1, got 0"):
+        IngestOptions(encoder_threads=0)
+    with pytest.raises(PipelineError, match=r"^executor: unknown executor 'dask'"):
+        IngestOptions(executor="dask")
+    with pytest.raises(SourceError, match=r"^ros_distro: unknown ROS 2 distribution 'rolling2'"):
+        IngestOptions(ros_distro="rolling2")
+    assert IngestOptions(encoder_threads=2, ros_distro="jazzy").ros_distro == "jazzy"
+
+
 # --- fuzz: corrupted recordings through the whole read path ------------------------
 _SEED: dict[str, bytes] = {}
 
