@@ -161,22 +161,15 @@ def stage_call(stage: str, data: Path, out: Path) -> Callable[[], Any]:
 
         return hub_diff
     if stage == "refine":
+        from dockrl.pipeline.refine.docking_run import run_refine
         from dockrl.pipeline.refine.loop import RefineConfig
-        from dockrl.pipeline.refine.sim import run_refine
+        from dockrl.pipeline.refine.options import RefineOptions
 
         config = RefineConfig(
             iterations=1, demos_per_iteration=1, eval_episodes=4, control=False, seed=0
         )
-        return lambda: run_refine(
-            data / "refine-disc",
-            "dock-forward",
-            out,
-            config,
-            hub=out / "hub",
-            repo="bench/mem",
-            trials=20,
-            perception="rendered",
-        )
+        options = RefineOptions(repo="bench/mem", trials=20, perception="rendered")
+        return lambda: run_refine(data / "refine-disc", out, config, options, hub=out / "hub")
     if stage == "read-parquet":
         import pyarrow.parquet as pq
 
@@ -225,10 +218,12 @@ def measure(stage: str, data: Path, out: Path) -> dict[str, float]:
 def refine_template(root: Path) -> Path:
     """One simulated demonstration (camera rendered), ingested: the refine base's format."""
     from dockrl.pipeline.stages.ingest import IngestOptions, ingest
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
     rec = root / "recordings"
-    record_demonstrations("dock-forward", 1, rec, perception="rendered", seed=0)
+    record_demonstrations(
+        "dock-forward", rec, TeleopOptions(n_episodes=1, perception="rendered", seed=0)
+    )
     return ingest([rec], rec / "topic_map.toml", root / "ingested", IngestOptions(workers=0)).output
 
 

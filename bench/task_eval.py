@@ -5,9 +5,9 @@ A Gaussian-activation policy is trained on demonstrations of
 one run, best of ``--repeats``:
 
 - **dockrl**: ``dockrl.pipeline.stages.evaluate.evaluate(policy, task.toml,
-  EvaluateOptions(episodes=N))`` -- what ``dockrl evaluate POLICY --task task.toml --episodes N`` runs
-  (task file parsed, env built from it, observation -> state, discretize,
-  action values, greedy choice, outcome, summary), one worker, in-process;
+  EvaluateOptions(episodes=N))`` -- what ``dockrl evaluate POLICY --task task.toml
+  --episodes N`` runs (task file parsed, env built from it, observation -> state,
+  discretize, action values, greedy choice, outcome, summary), one worker, in-process;
 - **bare**: ``gymnasium.make("MountainCar-v0")`` and ``env.step`` over the
   *same* actions from the same reset seeds (taken from one recorded dockrl
   evaluation), nothing else.

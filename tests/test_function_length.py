@@ -14,13 +14,7 @@ from pathlib import Path
 LIMIT = 60
 REPO = Path(__file__).resolve().parents[1]
 ROOTS = ("dockrl/pipeline", "dockrl/datasets")
-PENDING = {
-    "dockrl/pipeline/refine/loop.py::_loop": "refine task API in progress (h21a)",
-    "dockrl/pipeline/refine/sim.py::run_refine": "refine task API in progress (h21a, h21b)",
-    "dockrl/pipeline/stages/teleop.py::record_demonstrations": "teleop --task (h21a)",
-    "dockrl/datasets/hub/store.py::commit": "hub commits edited by h19a",
-    "dockrl/datasets/lerobot/sidecar.py::from_dict": "sidecar fields added by h23, h19b",
-}
+PENDING: dict[str, str] = {}
 
 
 def long_functions(source: str, name: str) -> dict[str, int]:

@@ -243,7 +243,7 @@ def _run(
     from dockrl.pipeline.stages.discretize import discretize_dataset
     from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
     from dockrl.pipeline.stages.ingest import IngestOptions, ingest
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
     from dockrl.pipeline.stages.train import TrainConfig, fit_policy, load_training_data
 
     def say(text: str) -> None:
@@ -259,10 +259,11 @@ def _run(
         msg = f"{root}: cannot create work directory: {err.strerror}"
         raise PipelineError(msg) from err
     say(f"tele-operating {n_demos} demonstrations ({proto.env})")
-    rep = record_demonstrations(
-        proto.env, n_demos, root / "mcap", seed=teleop_seed, perception=perception,
-        until_kept=True, overwrite=True, suboptimal_prob=operator_noise,
+    options = TeleopOptions(
+        n_episodes=n_demos, seed=teleop_seed, perception=perception, until_kept=True,
+        overwrite=True, suboptimal_prob=operator_noise,
     )  # fmt: skip
+    rep = record_demonstrations(proto.env, root / "mcap", options)
     if rep.kept == 0:
         msg = f"reproduce {proto.table}: no successful demonstration in {rep.attempts} attempts"
         raise PipelineError(msg)
@@ -279,12 +280,12 @@ def _run(
         cfg = TrainConfig(activation=arm, trials=proto.trials, seed=train_seed)
         fit_policy(data, cfg).save(root / f"policy-{arm}", overwrite=True)
         say(f"evaluate {arm} on {n_test} test trials")
-        options = EvaluateOptions(
+        eval_options = EvaluateOptions(
             episodes=n_test, seed=test_seed, workers=workers, perception=perception,
             out_dir=root / f"eval-{arm}", selection=selection,
             plot_episodes=[0] if keep else [], overwrite=True,
         )  # fmt: skip
-        out = evaluate(root / f"policy-{arm}", proto.env, options)
+        out = evaluate(root / f"policy-{arm}", proto.env, eval_options)
         arms[arm] = out.summary
     demo_summary = {k: v for k, v in rep.to_dict().items() if k not in ("episodes", "files")}
     return TableResult(
