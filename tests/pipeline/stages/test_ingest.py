@@ -283,6 +283,7 @@ def test_skip_leaves_bad_file_out_with_reason(
     assert DatasetReader(res.output).metadata["episodes"]["0"]["source_file"] == str(good)
 
 
+@pytest.mark.slow
 def test_undecodable_image_fails_or_is_skipped_after_restart(tmp_path: Path) -> None:
     _bad_image(tmp_path / "bad.mcap")
     good = write_json(tmp_path / "good.mcap", docking_messages(3, image_kind="jpeg"))
@@ -357,8 +358,10 @@ _SEED: dict[str, bytes] = {}
 
 def test_fuzz_file_events_yield_only_dockrl_errors(tmp_path: Path) -> None:
     """A corrupted recording's events are frames or one-line DockrlErrors (no wrapped bug);
-    the error event is reached (counted: a reader that ignored damage would fail)."""
-    errors = []
+    the error event is reached both for files the reader refuses to open and for files
+    it opens whose messages then fail to read (counted apart by where the MCAP reader
+    alone fails: a reader that let damage past its header checks fails the count)."""
+    errors = {"open": 0, "messages": 0, "decode": 0}
 
     @settings(max_examples=40, deadline=None, derandomize=True)
     @given(ops=st.lists(CORRUPTION, min_size=1, max_size=3))
@@ -373,10 +376,28 @@ def test_fuzz_file_events_yield_only_dockrl_errors(tmp_path: Path) -> None:
             if kind == "error":
                 assert isinstance(payload, DockrlError) and "\n" not in str(payload)
                 assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
-                errors.append(payload)
+                errors[_failing_phase(path)] += 1
 
     one()
-    assert errors
+    assert errors["open"] > 0 and errors["messages"] > 0, errors  # measured: 32 and 3
+
+
+def _failing_phase(path: Path) -> str:
+    """Where the MCAP reader alone fails on ``path``: ``open`` (magic, header, summary),
+    ``messages`` (a chunk, a record) or neither (``decode``: a message's contents)."""
+    from dockrl.datasets.recordings.mcap import McapSource
+
+    try:
+        src = McapSource(path)
+    except DockrlError:
+        return "open"
+    with src:
+        try:
+            for _ in src.iter_messages(src.channels):
+                pass
+        except DockrlError:
+            return "messages"
+    return "decode"
 
 
 def test_existing_output_needs_overwrite(tmp_path: Path) -> None:
