@@ -14,12 +14,7 @@ from pathlib import Path
 LIMIT = 60
 REPO = Path(__file__).resolve().parents[1]
 ROOTS = ("dockrl/pipeline", "dockrl/datasets")
-PENDING = {
-    "dockrl/pipeline/stages/evaluate.py::evaluate": "evaluate --task in progress (h21a)",
-    "dockrl/pipeline/stages/ingest.py::ingest": "ingest edited by h24a, h19a, h19b",
-    "dockrl/pipeline/stages/augment.py::augment_dataset": "not reached (h20)",
-    "dockrl/pipeline/stages/discretize.py::discretize_dataset": "not reached (h20)",
-}
+PENDING: dict[str, str] = {}
 
 
 def long_functions(source: str, name: str) -> dict[str, int]:
