@@ -27,7 +27,7 @@ from dockrl.pipeline.refine.loop import RefineConfig
 from dockrl.pipeline.refine.options import TaskRefineOptions
 from dockrl.pipeline.refine.task import run_task_refine
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "mountaincar"
@@ -39,7 +39,7 @@ def run_seed(args: argparse.Namespace, seed: int, tmp: Path) -> dict[str, list[f
     record_demonstrations(
         args.task, rec, TeleopOptions(n_episodes=args.base_demos, seed=seed, until_kept=True)
     )
-    ingest([rec], rec / "topic_map.toml", tmp / "ds", workers=0)
+    ingest([rec], rec / "topic_map.toml", tmp / "ds", IngestOptions(workers=0))
     discretize_dataset(tmp / "ds", tmp / "dsd", args.spec, coverage=False)
     cfg = RefineConfig(
         iterations=args.iterations,

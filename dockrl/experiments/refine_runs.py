@@ -83,12 +83,12 @@ def _run(exp: RefineExperiment, seed: int, root: Path) -> dict[str, Any]:
     from dockrl.pipeline.refine.loop import RefineConfig
     from dockrl.pipeline.refine.options import RefineOptions
     from dockrl.pipeline.stages.discretize import discretize_dataset
-    from dockrl.pipeline.stages.ingest import ingest
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
     from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
     options = TeleopOptions(n_episodes=exp.base_demos, seed=seed, until_kept=True, overwrite=True)
     rep = record_demonstrations(exp.env, root / "base-rec", options)
-    ingest(rep.files, rep.topic_map, root / "base-raw", workers=0)
+    ingest(rep.files, rep.topic_map, root / "base-raw", IngestOptions(workers=0))
     base = discretize_dataset(root / "base-raw", root / "base", exp.env, coverage=False).output
     cfg = RefineConfig(
         iterations=exp.iterations,
