@@ -145,9 +145,11 @@ def stage_call(stage: str, data: Path, out: Path) -> Callable[[], Any]:
 
         return lambda: train_policy(disc, out, TrainConfig(trials=30, seed=0))
     if stage == "evaluate":
-        from dockrl.pipeline.stages.evaluate import evaluate
+        from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
 
-        return lambda: evaluate(data / "policy", "dock-forward", 20, seed=0, out_dir=out)
+        return lambda: evaluate(
+            data / "policy", "dock-forward", EvaluateOptions(episodes=20, seed=0, out_dir=out)
+        )
     if stage == "hub-diff":
         from dockrl.datasets.hub.store import Hub
 
@@ -159,22 +161,15 @@ def stage_call(stage: str, data: Path, out: Path) -> Callable[[], Any]:
 
         return hub_diff
     if stage == "refine":
+        from dockrl.pipeline.refine.docking_run import run_refine
         from dockrl.pipeline.refine.loop import RefineConfig
-        from dockrl.pipeline.refine.sim import run_refine
+        from dockrl.pipeline.refine.options import RefineOptions
 
         config = RefineConfig(
-            iterations=1, demos_per_iteration=1, eval_episodes=4, control=False, seed=0
+            iterations=1, demos_per_iteration=1, eval_episodes=4, arms=("takeover",), seed=0
         )
-        return lambda: run_refine(
-            data / "refine-disc",
-            "dock-forward",
-            out,
-            config,
-            hub=out / "hub",
-            repo="bench/mem",
-            trials=20,
-            perception="rendered",
-        )
+        options = RefineOptions(repo="bench/mem", trials=20, perception="rendered")
+        return lambda: run_refine(data / "refine-disc", out, config, options, hub=out / "hub")
     if stage == "read-parquet":
         import pyarrow.parquet as pq
 
@@ -222,12 +217,14 @@ def measure(stage: str, data: Path, out: Path) -> dict[str, float]:
 
 def refine_template(root: Path) -> Path:
     """One simulated demonstration (camera rendered), ingested: the refine base's format."""
-    from dockrl.pipeline.stages.ingest import ingest
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
     rec = root / "recordings"
-    record_demonstrations("dock-forward", 1, rec, perception="rendered", seed=0)
-    return ingest([rec], rec / "topic_map.toml", root / "ingested", workers=0).output
+    record_demonstrations(
+        "dock-forward", rec, TeleopOptions(n_episodes=1, perception="rendered", seed=0)
+    )
+    return ingest([rec], rec / "topic_map.toml", root / "ingested", IngestOptions(workers=0)).output
 
 
 def prepare(

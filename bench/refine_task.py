@@ -24,10 +24,11 @@ from pathlib import Path
 from typing import Any
 
 from dockrl.pipeline.refine.loop import RefineConfig
+from dockrl.pipeline.refine.options import TaskRefineOptions
 from dockrl.pipeline.refine.task import run_task_refine
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.ingest import ingest
-from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
+from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "mountaincar"
 
@@ -35,8 +36,10 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "mountaincar"
 def run_seed(args: argparse.Namespace, seed: int, tmp: Path) -> dict[str, list[float]]:
     """One seed: base demonstrations, then refine; success rate per arm per iteration."""
     rec = tmp / "rec"
-    record_demonstrations(args.task, args.base_demos, rec, seed=seed, until_kept=True)
-    ingest([rec], rec / "topic_map.toml", tmp / "ds", workers=0)
+    record_demonstrations(
+        args.task, rec, TeleopOptions(n_episodes=args.base_demos, seed=seed, until_kept=True)
+    )
+    ingest([rec], rec / "topic_map.toml", tmp / "ds", IngestOptions(workers=0))
     discretize_dataset(tmp / "ds", tmp / "dsd", args.spec, coverage=False)
     cfg = RefineConfig(
         iterations=args.iterations,
@@ -45,9 +48,8 @@ def run_seed(args: argparse.Namespace, seed: int, tmp: Path) -> dict[str, list[f
         seed=seed,
         stop_at_target=False,
     )
-    result, _ = run_task_refine(
-        tmp / "dsd", None, tmp / "out", cfg, hub=tmp / "hub", activation=args.activation
-    )
+    options = TaskRefineOptions(activation=args.activation)
+    result, _ = run_task_refine(tmp / "dsd", tmp / "out", cfg, options, hub=tmp / "hub")
     return {arm: [float(r["success_rate"]) for r in result.arm_rows(arm)] for arm in result.arms}
 
 

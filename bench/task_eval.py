@@ -5,9 +5,9 @@ A Gaussian-activation policy is trained on demonstrations of
 one run, best of ``--repeats``:
 
 - **dockrl**: ``dockrl.pipeline.stages.evaluate.evaluate(policy, task.toml,
-  N)`` -- what ``dockrl evaluate POLICY --task task.toml --episodes N`` runs
-  (task file parsed, env built from it, observation -> state, discretize,
-  action values, greedy choice, outcome, summary), one worker, in-process;
+  EvaluateOptions(episodes=N))`` -- what ``dockrl evaluate POLICY --task task.toml
+  --episodes N`` runs (task file parsed, env built from it, observation -> state,
+  discretize, action values, greedy choice, outcome, summary), one worker, in-process;
 - **bare**: ``gymnasium.make("MountainCar-v0")`` and ``env.step`` over the
   *same* actions from the same reset seeds (taken from one recorded dockrl
   evaluation), nothing else.
@@ -78,9 +78,11 @@ def train(out: Path, n_demos: int) -> Path:
 
 
 def dockrl_eval(policy: Path, episodes: int) -> dict[str, Any]:
-    from dockrl.pipeline.stages.evaluate import evaluate
+    from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
 
-    return evaluate(policy, str(EXAMPLE / "task.toml"), episodes, seed=0, workers=1).summary
+    return evaluate(
+        policy, str(EXAMPLE / "task.toml"), EvaluateOptions(episodes=episodes, seed=0, workers=1)
+    ).summary
 
 
 def recorded_actions(policy: Path, episodes: int) -> list[tuple[int, list[int]]]:

@@ -2,20 +2,24 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import click
 
 from dockrl.commands import choices
+from dockrl.commands.parsing import as_flags
 from dockrl.errors import PipelineError
 from dockrl.evaluation.report import ReportPaths
 from dockrl.pipeline.refine.loop import RefineConfig, RefineResult
-from dockrl.pipeline.refine.sim import run_refine
+from dockrl.pipeline.refine.options import RefineOptions, TaskRefineOptions
 from dockrl.pipeline.stages.defaults import default_of
 
 R = RefineConfig()  # the loop's defaults (one place: the config dataclass)
 ARMS = ",".join(R.arms)
+#: library parameters -> the flags that give them (errors name the flags)
+FLAGS = {"recordings and overwrite=True": "--add and --overwrite", "overwrite": "--overwrite"}
 
 
 def _cells(text: str) -> tuple[int, ...]:
@@ -83,9 +87,9 @@ def _cells(text: str) -> tuple[int, ...]:
 @click.option(
     "--activation",
     type=click.Choice(choices.ACTIVATION_CHOICES),
-    default=default_of(run_refine, "activation"),
+    default=default_of(RefineOptions, "activation"),
 )
-@click.option("--trials", type=int, default=default_of(run_refine, "trials"), show_default=True)
+@click.option("--trials", type=int, default=default_of(RefineOptions, "trials"), show_default=True)
 @click.option("--seed", type=int, default=R.seed, show_default=True)
 @click.option(
     "--strategy",
@@ -117,14 +121,14 @@ def _cells(text: str) -> tuple[int, ...]:
 @click.option(
     "--operator",
     type=choices.operator_choice(),
-    default="sim",
+    default=default_of(RefineOptions, "operator"),
     show_default=True,
     help="sim: the simulated tele-operator records; human: write requests and stop.",
 )
 @click.option(
     "--perception",
     type=click.Choice(choices.PERCEPTION_CHOICES),
-    default=default_of(run_refine, "perception"),
+    default=default_of(RefineOptions, "perception"),
 )
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True)
 @click.option("--tag-prefix", default="", help="Prefix of the hub tags and branches.")
@@ -141,37 +145,7 @@ def _cells(text: str) -> tuple[int, ...]:
     is_flag=True,
     help="Replace a non-empty --out (a refine run there is otherwise continued).",
 )
-def command(
-    dataset: str,
-    more_recordings: tuple[Path, ...],
-    env: str | None,
-    task: str | None,
-    runs: tuple[Path, ...],
-    topic_map: Path | None,
-    reward_threshold: float | None,
-    iterations: int,
-    demos_per_iteration: int,
-    max_demos: int | None,
-    eval_episodes: int,
-    target_success: float,
-    out: Path,
-    hub: Path | None,
-    repo: str | None,
-    activation: str,
-    trials: int,
-    seed: int,
-    strategy: str | None,
-    arms: str,
-    takeover_back: int,
-    run_budget: bool,
-    cells: str,
-    operator: str,
-    perception: str,
-    workers: int,
-    tag_prefix: str,
-    add: tuple[Path, ...],
-    overwrite: bool,
-) -> None:
+def command(**given: Any) -> None:
     """Train, evaluate, ask for demonstrations where the policy fails, retrain.
 
     DATASET is a discretized dataset directory or a hub ref org/name[@rev].
@@ -184,69 +158,89 @@ def command(
     the same --out continues that run; any other non-empty --out is refused
     unless --overwrite.
     """
-    from dockrl.commands.progress_display import ProgressDisplay
+    from dockrl.pipeline.refine.outdir import check_resume
+    from dockrl.pipeline.refine.robot import is_robot_run
 
-    if more_recordings and not add:
-        msg = f"{more_recordings[0]}: unexpected argument (recordings go after --add)"
-        raise PipelineError(msg)
-    recordings = [*add, *more_recordings]
-    if recordings and overwrite:
-        msg = "--add and --overwrite: give one of them (--overwrite starts a new run)"
-        raise PipelineError(msg)
+    f = _Flags(**given)
+    recordings = f.recordings()
+    with as_flags(FLAGS):
+        check_resume(recordings, f.overwrite)
+    config = f.config()
+    robot_run = is_robot_run(f.out)  # a run over robot runs keeps its settings
+    if f.runs or f.topic_map is not None or robot_run:
+        _robot(f, config, recordings, robot_run)
+    elif f.task is not None or (f.env is None and _recorded_task(f.dataset, f.hub)):
+        _task(f, config, recordings)
+    else:
+        _docking(f, config, recordings)
+
+
+@dataclass(frozen=True)
+class _Flags:
+    """The command line as given (click's parameters, one field each)."""
+
+    dataset: str
+    more_recordings: tuple[Path, ...]
+    env: str | None
+    task: str | None
+    runs: tuple[Path, ...]
+    topic_map: Path | None
+    reward_threshold: float | None
+    iterations: int
+    demos_per_iteration: int
+    max_demos: int | None
+    eval_episodes: int
+    target_success: float
+    out: Path
+    hub: Path | None
+    repo: str | None
+    activation: str
+    trials: int
+    seed: int
+    strategy: str | None
+    arms: str
+    takeover_back: int
+    run_budget: bool
+    cells: str
+    operator: str
+    perception: str
+    workers: int
+    tag_prefix: str
+    add: tuple[Path, ...]
+    overwrite: bool
+
+    def recordings(self) -> list[Path]:
+        """``--add FILE...`` (the files after the first one come as arguments)."""
+        if self.more_recordings and not self.add:
+            msg = f"{self.more_recordings[0]}: unexpected argument (recordings go after --add)"
+            raise PipelineError(msg)
+        return [*self.add, *self.more_recordings]
+
+    def config(self) -> RefineConfig:
+        """The loop's configuration."""
+        return RefineConfig(
+            iterations=self.iterations,
+            demos_per_iteration=self.demos_per_iteration,
+            eval_episodes=self.eval_episodes,
+            target_success=self.target_success,
+            max_demos=self.max_demos,
+            seed=self.seed,
+            arms=_arms(self.arms, self.strategy),
+            takeover_back=self.takeover_back,
+            stop_at_target=not self.run_budget,
+            cells=_cells(self.cells),
+        )
+
+
+def _arms(arms: str, strategy: str | None) -> tuple[str, ...]:
+    """``--arms`` as a tuple; ``--strategy S`` is ``--arms S`` (not both, unless the same)."""
     arm_list = tuple(a.strip() for a in arms.split(",") if a.strip())
     if strategy is not None:
         if arms != ARMS and arm_list != (strategy,):
             msg = f"--strategy {strategy} and --arms {arms}: give one of them"
             raise PipelineError(msg)
         arm_list = (strategy,)
-    config = RefineConfig(
-        iterations=iterations,
-        demos_per_iteration=demos_per_iteration,
-        eval_episodes=eval_episodes,
-        target_success=target_success,
-        max_demos=max_demos,
-        seed=seed,
-        arms=arm_list,
-        takeover_back=takeover_back,
-        stop_at_target=not run_budget,
-        cells=_cells(cells),
-    )
-    from dockrl.pipeline.refine.robot import is_robot_run
-
-    robot_run = is_robot_run(out)  # a run over robot runs keeps its settings
-    if runs or topic_map is not None or robot_run:
-        if env is not None or (operator != "human" and not robot_run):
-            msg = "--runs: robot runs take --operator human and no --env (there is no simulator)"
-            raise PipelineError(msg)
-        _robot(dataset, out, config, runs, topic_map, reward_threshold, recordings, hub, repo,
-               activation, trials, tag_prefix)  # fmt: skip
-        return
-    if task is not None or (env is None and _recorded_task(dataset, hub)):
-        _task(dataset, task, out, config, recordings, operator, hub, repo, activation, trials,
-              workers, tag_prefix, overwrite, env)  # fmt: skip
-        return
-    if env is None:
-        msg = "--env: needed (or --runs RUNS --topic-map MAP for robot runs, or --task FILE)"
-        raise PipelineError(msg)
-    with ProgressDisplay(log_messages=True) as progress:
-        result, paths = run_refine(
-            dataset,
-            env,
-            out,
-            config,
-            hub=hub,
-            repo=repo,
-            activation=activation,
-            operator=operator,
-            perception=perception,
-            workers=workers,
-            trials=trials,
-            recordings=recordings,
-            tag_prefix=tag_prefix,
-            progress=progress,
-            overwrite=overwrite,
-        )
-    _print(result, paths, config, f"dockrl refine {dataset} --env {env} --out {out}")
+    return arm_list
 
 
 def _print(result: RefineResult, paths: ReportPaths, config: RefineConfig, again: str) -> None:
@@ -281,33 +275,43 @@ def _print(result: RefineResult, paths: ReportPaths, config: RefineConfig, again
     click.echo(f"report: {paths.markdown} {paths.html} {paths.json}")
 
 
-def _robot(
-    dataset: str,
-    out: Path,
-    config: RefineConfig,
-    runs: tuple[Path, ...],
-    topic_map: Path | None,
-    reward_threshold: float | None,
-    recordings: list[Path],
-    hub: Path | None,
-    repo: str | None,
-    activation: str,
-    trials: int,
-    tag_prefix: str,
-) -> None:
+def _docking(f: _Flags, config: RefineConfig, recordings: list[Path]) -> None:
+    """``refine --env``: the loop on the docking simulator."""
+    from dockrl.commands.progress_display import ProgressDisplay
+    from dockrl.pipeline.refine.docking_run import run_refine
+
+    if f.env is None:
+        msg = "--env: needed (or --runs RUNS --topic-map MAP for robot runs, or --task FILE)"
+        raise PipelineError(msg)
+    options = RefineOptions(f.activation, f.trials, f.repo, f.tag_prefix, env=f.env,
+                            operator=f.operator, perception=f.perception,
+                            workers=f.workers)  # fmt: skip
+    with ProgressDisplay(log_messages=True) as progress, as_flags(FLAGS):
+        result, paths = run_refine(
+            f.dataset, f.out, config, options, hub=f.hub, recordings=recordings,
+            overwrite=f.overwrite, progress=progress,
+        )  # fmt: skip
+    _print(result, paths, config, f"dockrl refine {f.dataset} --env {f.env} --out {f.out}")
+
+
+def _robot(f: _Flags, config: RefineConfig, recordings: list[Path], robot_run: bool) -> None:
     """``refine --runs``: the loop over runs recorded on the robot."""
     from dockrl.commands.progress_display import ProgressDisplay
     from dockrl.pipeline.refine.robot import RobotSettings, run_robot_refine
 
+    if f.env is not None or (f.operator != "human" and not robot_run):
+        msg = "--runs: robot runs take --operator human and no --env (there is no simulator)"
+        raise PipelineError(msg)
     if config.arms == R.arms:  # the default arms: one arm on a robot
         config = replace(config, arms=(R.arms[0],))
-    settings = RobotSettings(activation, trials, repo, tag_prefix, topic_map, reward_threshold)
+    settings = RobotSettings(f.activation, f.trials, f.repo, f.tag_prefix, f.topic_map,
+                             f.reward_threshold)  # fmt: skip
     with ProgressDisplay(log_messages=True) as progress:
         result, paths = run_robot_refine(
-            dataset, out, config, settings, runs=runs, recordings=recordings, hub=hub,
+            f.dataset, f.out, config, settings, runs=f.runs, recordings=recordings, hub=f.hub,
             progress=progress,
         )  # fmt: skip
-    _print(result, paths, config, f"dockrl refine {dataset} --out {out}")
+    _print(result, paths, config, f"dockrl refine {f.dataset} --out {f.out}")
 
 
 def _recorded_task(dataset: str, hub: Path | None) -> bool:
@@ -322,36 +326,23 @@ def _recorded_task(dataset: str, hub: Path | None) -> bool:
     return found is not None and found.definition is not None
 
 
-def _task(
-    dataset: str,
-    task: str | None,
-    out: Path,
-    config: RefineConfig,
-    recordings: list[Path],
-    operator: str,
-    hub: Path | None,
-    repo: str | None,
-    activation: str,
-    trials: int,
-    workers: int,
-    tag_prefix: str,
-    overwrite: bool,
-    env: str | None,
-) -> None:
+def _task(f: _Flags, config: RefineConfig, recordings: list[Path]) -> None:
     """``refine --task``: the loop on a task file's env with its operator."""
     from dockrl.commands.progress_display import ProgressDisplay
     from dockrl.pipeline.refine.task import run_task_refine
 
-    if env is not None:
-        msg = f"--task {task} and --env {env}: give one of them"
+    if f.env is not None:
+        msg = f"--task {f.task} and --env {f.env}: give one of them"
         raise PipelineError(msg)
-    if recordings or operator != "sim":
-        msg = "--task: the task's operator records the demonstrations (no --add / --operator human)"
+    if recordings or f.operator != "sim":
+        msg = "--task: the task's operator records the demonstrations "
+        msg += "(no --add / --operator human)"
         raise PipelineError(msg)
+    options = TaskRefineOptions(f.activation, f.trials, f.repo, f.tag_prefix, task=f.task,
+                                workers=f.workers)  # fmt: skip
     with ProgressDisplay(log_messages=True) as progress:
         result, paths = run_task_refine(
-            dataset, task, out, config, hub=hub, repo=repo, activation=activation, trials=trials,
-            workers=workers, tag_prefix=tag_prefix, progress=progress, overwrite=overwrite,
-        )  # fmt: skip
-    where = f" --task {task}" if task is not None else ""
-    _print(result, paths, config, f"dockrl refine {dataset}{where} --out {out}")
+            f.dataset, f.out, config, options, hub=f.hub, progress=progress, overwrite=f.overwrite
+        )
+    where = f" --task {f.task}" if f.task is not None else ""
+    _print(result, paths, config, f"dockrl refine {f.dataset}{where} --out {f.out}")

@@ -79,16 +79,16 @@ def run_refine_seed(
 
 
 def _run(exp: RefineExperiment, seed: int, root: Path) -> dict[str, Any]:
+    from dockrl.pipeline.refine.docking_run import run_refine
     from dockrl.pipeline.refine.loop import RefineConfig
-    from dockrl.pipeline.refine.sim import run_refine
+    from dockrl.pipeline.refine.options import RefineOptions
     from dockrl.pipeline.stages.discretize import discretize_dataset
-    from dockrl.pipeline.stages.ingest import ingest
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.stages.ingest import IngestOptions, ingest
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
-    rep = record_demonstrations(
-        exp.env, exp.base_demos, root / "base-rec", seed=seed, until_kept=True, overwrite=True
-    )
-    ingest(rep.files, rep.topic_map, root / "base-raw", workers=0)
+    options = TeleopOptions(n_episodes=exp.base_demos, seed=seed, until_kept=True, overwrite=True)
+    rep = record_demonstrations(exp.env, root / "base-rec", options)
+    ingest(rep.files, rep.topic_map, root / "base-raw", IngestOptions(workers=0))
     base = discretize_dataset(root / "base-raw", root / "base", exp.env, coverage=False).output
     cfg = RefineConfig(
         iterations=exp.iterations,
@@ -101,17 +101,14 @@ def _run(exp: RefineExperiment, seed: int, root: Path) -> dict[str, Any]:
         stop_at_target=False,
         cells=exp.cells,
     )
-    result, _ = run_refine(
-        base,
-        exp.env,
-        root / "refine",
-        cfg,
-        hub=root / "hub",
+    refine_options = RefineOptions(
+        env=exp.env,
         repo=f"bench/seed-{seed}",
         activation=exp.activation,
         perception=exp.perception,
         trials=exp.trials,
     )
+    result, _ = run_refine(base, root / "refine", cfg, refine_options, hub=root / "hub")
     arms: dict[str, Any] = {}
     for arm in exp.arms:
         rows = result.arm_rows(arm)

@@ -216,7 +216,7 @@ def test_a_docking_cell_runs_demonstrations_and_tests_at_its_station(monkeypatch
     record, evaluate = teleop.record_demonstrations, rollouts.evaluate_policy
 
     def spy_record(*args, **kwargs):
-        seen["teleop"] = kwargs.get("geometry")
+        seen["teleop"] = args[2].geometry  # record_demonstrations(env, out, options)
         return record(*args, **kwargs)
 
     def spy_evaluate(*args, **kwargs):

@@ -10,13 +10,13 @@ import pytest
 
 from dockrl.commands.parsing import parse_sigma
 from dockrl.pipeline.refine.loop import RefineConfig
-from dockrl.pipeline.refine.sim import run_refine
+from dockrl.pipeline.refine.options import RefineOptions
 from dockrl.pipeline.run import kinds
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.defaults import default_of
-from dockrl.pipeline.stages.evaluate import evaluate
-from dockrl.pipeline.stages.ingest import ingest
-from dockrl.pipeline.stages.teleop import record_demonstrations
+from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
+from dockrl.pipeline.stages.ingest import IngestOptions
+from dockrl.pipeline.stages.teleop import TeleopOptions
 from dockrl.pipeline.stages.train import TrainConfig
 
 
@@ -39,12 +39,12 @@ def _arms(text: str) -> list[str]:
 
 #: (kind, TOML key, CLI command, CLI option, library source, library name, CLI value -> library)
 SHARED: list[tuple[str, str, str, str, Any, str, Any]] = [
-    ("teleop-sim", "perception", "teleop", "perception", record_demonstrations, "perception", None),
-    ("teleop-sim", "suboptimal_prob", "teleop", "operator_noise", record_demonstrations,
+    ("teleop-sim", "perception", "teleop", "perception", TeleopOptions, "perception", None),
+    ("teleop-sim", "suboptimal_prob", "teleop", "operator_noise", TeleopOptions,
      "suboptimal_prob", None),
-    ("teleop-sim", "max_steps", "teleop", "max_steps", record_demonstrations, "max_steps", None),
-    ("ingest", "on_error", "ingest", "on_error", ingest, "on_error", None),
-    ("ingest", "video_codec", "ingest", "video_codec", ingest, "video_codec", None),
+    ("teleop-sim", "max_steps", "teleop", "max_steps", TeleopOptions, "max_steps", None),
+    ("ingest", "on_error", "ingest", "on_error", IngestOptions, "on_error", None),
+    ("ingest", "video_codec", "ingest", "video_codec", IngestOptions, "video_codec", None),
     ("augment", "copies", "augment", "copies", augment_dataset, "copies", None),
     ("augment", "mirror", "augment", "mirror", augment_dataset, "mirror", None),
     ("augment", "noise", "augment", "noise", augment_dataset, "noise", None),
@@ -55,7 +55,8 @@ SHARED: list[tuple[str, str, str, str, Any, str, Any]] = [
     ("train", "sigma", "train", "sigma", TrainConfig, "sigma", parse_sigma),
     ("train", "exclude_augmented", "train", "exclude_augmented", TrainConfig,
      "exclude_augmented", None),
-    ("evaluate", "perception", "evaluate", "perception", evaluate, "perception", None),
+    ("evaluate", "perception", "evaluate", "perception", EvaluateOptions, "perception",
+     None),
     ("refine", "iterations", "refine", "iterations", RefineConfig, "iterations", None),
     ("refine", "demos_per_iteration", "refine", "demos_per_iteration", RefineConfig,
      "demos_per_iteration", None),
@@ -64,9 +65,9 @@ SHARED: list[tuple[str, str, str, str, Any, str, Any]] = [
      None),
     ("refine", "takeover_back", "refine", "takeover_back", RefineConfig, "takeover_back", None),
     ("refine", "arms", "refine", "arms", RefineConfig, "arms", _arms),
-    ("refine", "activation", "refine", "activation", run_refine, "activation", None),
-    ("refine", "trials", "refine", "trials", run_refine, "trials", None),
-    ("refine", "perception", "refine", "perception", run_refine, "perception", None),
+    ("refine", "activation", "refine", "activation", RefineOptions, "activation", None),
+    ("refine", "trials", "refine", "trials", RefineOptions, "trials", None),
+    ("refine", "perception", "refine", "perception", RefineOptions, "perception", None),
 ]  # fmt: skip
 
 

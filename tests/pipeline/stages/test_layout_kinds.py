@@ -20,7 +20,7 @@ from dockrl.experiments.table1 import Table1Config, write_teleop_dataset
 from dockrl.pipeline.stages.augment import augment_dataset
 from dockrl.pipeline.stages.binding import bind_spec, states_of
 from dockrl.pipeline.stages.discretize import discretize_dataset
-from dockrl.pipeline.stages.ingest import ingest
+from dockrl.pipeline.stages.ingest import IngestOptions, ingest
 from tests.mcap_builders import docking_messages, topic_map_toml, write_ros2
 
 NAN_AT = (1, 3)  # steps whose state is "marker not detected"
@@ -62,7 +62,7 @@ def _ingested(tmp_path: Path, *, camera: bool, commands: bool = True, env: bool 
     tmap = tmp_path / "map.toml"
     tmap.write_text(text)
     out = tmp_path / ("cam" if camera else "state-only")
-    ingest([rec], tmap, out, workers=0, image_mode=True)
+    ingest([rec], tmap, out, IngestOptions(workers=0, image_mode=True))
     return out
 
 
@@ -168,13 +168,15 @@ def test_every_derived_kind_keeps_stats_finite_and_the_mirror_commands(tmp_path:
 def test_refine_appends_to_a_dataset_written_before_in_its_layout(tmp_path: Path) -> None:
     """A layout-2 base (the sidecar-v1 fixture: index in `action`) gets layout-2 additions."""
     from dockrl.pipeline.refine.additions import add_demonstrations
-    from dockrl.pipeline.refine.sim import discretize_like, ingest_like
-    from dockrl.pipeline.stages.teleop import record_demonstrations
+    from dockrl.pipeline.refine.wiring import discretize_like, ingest_like
+    from dockrl.pipeline.stages.teleop import TeleopOptions, record_demonstrations
 
     base = Path(__file__).resolve().parents[2] / "fixtures" / "sidecar-v1" / "merged"
     assert DatasetReader(base).sidecar.layout == 2
     rec = tmp_path / "rec"
-    record_demonstrations("dock-forward", 1, rec, seed=4, max_steps=10, keep_failed=True)
+    record_demonstrations(
+        "dock-forward", rec, TeleopOptions(n_episodes=1, seed=4, max_steps=10, keep_failed=True)
+    )
     raw = ingest_like(sorted(rec.glob("*.mcap")), base, tmp_path / "raw")
     r = DatasetReader(raw)
     assert r.info.features["action"].dtype == "int64" and "action_index" not in r.info.features
