@@ -24,7 +24,6 @@ then is work repeated).
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -40,10 +39,9 @@ from dockrl.io.jsonio import write_json
 from dockrl.io.oserrors import reraise_as
 from dockrl.io.outputs import refuse_existing, refuse_overlap
 from dockrl.io.temporaries import remove_stale
-from dockrl.pipeline.stages.ingest_read import first_shapes
 from dockrl.pipeline.stages.ingest_report import default_report_path, summarize
 from dockrl.pipeline.stages.ingest_shards import shards_name
-from dockrl.pipeline.stages.ingest_write import CODEC_PRESETS, WriteJob, ingest_sidecar, write_here
+from dockrl.pipeline.stages.ingest_write import CODEC_PRESETS, WriteJob, write_here
 from dockrl.progress import Progress
 
 ON_ERROR = ("fail", "skip")
@@ -226,11 +224,4 @@ def _write(paths: list[str], job: WriteJob) -> tuple[list[dict[str, Any]], bool]
         return write_here(paths, job)
     from dockrl.pipeline.stages.ingest_shards import write_sharded
 
-    return write_sharded(
-        paths,
-        job,
-        write=write_here,
-        shapes=first_shapes,
-        sidecar=functools.partial(ingest_sidecar, task=job.task),
-        summary=summarize,
-    )
+    return write_sharded(paths, job)

@@ -21,16 +21,14 @@ from __future__ import annotations
 
 import os
 import shutil
-from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from dockrl.io.temporaries import make_temp_dir
-
-#: Write some recordings into ``opt.out`` in this process: (files' report entries, written?).
-#: The ingest stage passes its ``write_here`` (this module does not import the stage).
-WriteFn = Callable[[list[str], Any], tuple[list[dict[str, Any]], bool]]
+from dockrl.pipeline.stages.ingest_read import first_shapes
+from dockrl.pipeline.stages.ingest_report import summarize
+from dockrl.pipeline.stages.ingest_write import WriteJob, ingest_sidecar, write_here
 
 
 def shard_paths(paths: list[str], n: int) -> list[list[str]]:
@@ -71,17 +69,17 @@ def shards_name(out: Path) -> str:
     return f"{out.name}.shards"
 
 
-def write_shard(job: tuple[WriteFn, list[str], Any]) -> tuple[list[dict[str, Any]], bool]:
+def write_shard(job: tuple[list[str], WriteJob]) -> tuple[list[dict[str, Any]], bool]:
     """Worker body: one shard, written like a single ingest (reader thread + writer)."""
-    write, paths, opt = job
-    return write(paths, opt)
+    paths, opt = job
+    return write_here(paths, opt)
 
 
 ShardResult = tuple[list[dict[str, Any]], bool]
 
 
 def _run_shards(
-    jobs: list[tuple[WriteFn, list[str], Any]], groups: list[list[str]], n_files: int, opt: Any
+    jobs: list[tuple[list[str], WriteJob]], groups: list[list[str]], n_files: int, opt: WriteJob
 ) -> list[ShardResult]:
     """Every shard written on the executor, their files counted as shards finish."""
     from dockrl.executors import make_executor
@@ -98,13 +96,13 @@ def _run_shards(
 
 
 def _renumbered(
-    jobs: list[tuple[WriteFn, list[str], Any]], results: list[ShardResult]
+    jobs: list[tuple[list[str], WriteJob]], results: list[ShardResult]
 ) -> tuple[list[dict[str, Any]], list[Path]]:
     """The files' report entries with merged episode indices, and the shards written."""
     files: list[dict[str, Any]] = []
     shards: list[Path] = []
     offset = 0
-    for (_, _, job_opt), (entries, wrote) in zip(jobs, results, strict=True):
+    for (_, job_opt), (entries, wrote) in zip(jobs, results, strict=True):
         for entry in entries:
             entry["episode_indices"] = [offset + i for i in entry["episode_indices"]]
         files.extend(entries)
@@ -114,13 +112,7 @@ def _renumbered(
     return files, shards
 
 
-def _merge_shards(
-    shards: list[Path],
-    files: list[dict[str, Any]],
-    opt: Any,
-    sidecar: Callable[[Any, dict[int, Any], dict[str, Any]], dict[str, Any]],
-    summary: Callable[[list[dict[str, Any]]], dict[str, Any]],
-) -> None:
+def _merge_shards(shards: list[Path], files: list[dict[str, Any]], opt: WriteJob) -> None:
     """Merge the shards into ``opt.out`` with the sidecar one writer would have written
     (provenance as recorded, renumbered)."""
     from dockrl.datasets.lerobot.merge import merge_datasets
@@ -133,37 +125,26 @@ def _merge_shards(
         side = DatasetReader(shard).sidecar
         for j in range(len(side.episodes)):
             episodes[len(episodes)] = side.provenance(j)
-    merged = Sidecar.from_dict(sidecar(opt.tmap, episodes, summary(files)))
+    merged = Sidecar.from_dict(ingest_sidecar(opt.tmap, episodes, summarize(files), opt.task))
     say(opt.progress, "ingest", f"merging {len(shards)} shards into {opt.out}")
     merge_datasets(shards, opt.out, overwrite=opt.overwrite, sidecar=merged, progress=opt.progress)
 
 
-def write_sharded(
-    paths: list[str],
-    opt: Any,
-    *,
-    write: WriteFn,
-    shapes: Callable[[list[str], Any], Any],
-    sidecar: Callable[[Any, dict[int, Any], dict[str, Any]], dict[str, Any]],
-    summary: Callable[[list[dict[str, Any]]], dict[str, Any]],
-) -> tuple[list[dict[str, Any]], bool]:
+def write_sharded(paths: list[str], opt: WriteJob) -> tuple[list[dict[str, Any]], bool]:
     """Write ``paths`` as shards in parallel and merge them into ``opt.out``.
 
-    ``opt`` is the stage's options; ``write`` / ``shapes`` / ``sidecar`` /
-    ``summary`` its single-writer function, first image shapes, sidecar and
-    report summary. Returns the files' report entries (episode indices of
-    the merged dataset) and whether anything was written.
+    Returns the files' report entries (episode indices of the merged dataset)
+    and whether anything was written.
     """
     groups = shard_paths(paths, max(1, opt.workers))
     threads = opt.encoder_threads or default_encoder_threads(len(groups))
     video = replace(opt.video, threads=threads)
-    first = shapes(paths, opt.tmap)  # every shard checks images against the first
+    first = first_shapes(paths, opt.tmap)  # every shard checks images against the first
     # owned by this process: the next ingest of opt.out removes it if we are killed
     tmp = make_temp_dir(opt.out.parent, shards_name(opt.out))
     try:
         jobs = [
             (
-                write,
                 group,
                 replace(
                     opt,
@@ -180,7 +161,7 @@ def write_sharded(
         files, shards = _renumbered(jobs, results)
         if not shards:
             return files, False
-        _merge_shards(shards, files, opt, sidecar, summary)
+        _merge_shards(shards, files, opt)
         return files, True
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
