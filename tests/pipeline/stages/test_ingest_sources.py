@@ -207,28 +207,38 @@ def _seed_bag(tmp_path: Path) -> Path:
 @pytest.mark.slow
 def test_fuzz_corrupted_bags_yield_only_dockrl_errors(tmp_path: Path) -> None:
     """Corrupted ROS 1 bags, db3 files and metadata.yaml give frames or one-line
-    DockrlErrors; the error event is reached for each of the three targets."""
+    DockrlErrors; the error event is reached for each target, and for ``ros1-chunks``
+    (bytes damaged inside the chunk only, the index intact) also by bags that open and
+    then fail while their messages are read: errors anywhere else in a bag are all
+    raised at opening, and a reader that ended its messages quietly at a damaged chunk
+    would pass the per-target count."""
     errors: dict[str, int] = {}
+    phases: dict[str, int] = {}
 
-    @settings(max_examples=40, deadline=None, derandomize=True)
+    @settings(max_examples=60, deadline=None, derandomize=True)
     @given(
-        target=st.sampled_from(["ros1", "db3", "metadata.yaml"]),
+        target=st.sampled_from(["ros1", "ros1-chunks", "db3", "metadata.yaml"]),
         ops=st.lists(CORRUPTION, min_size=1, max_size=3),
     )
     def one(target: str, ops: list[tuple[str, float, float]]) -> None:
-        for kind, payload in _fuzz_bag_events(tmp_path, target, ops):
+        path, events = _fuzz_bag_events(tmp_path, target, ops)
+        for kind, payload in events:
             if kind == "error":
                 assert isinstance(payload, DockrlError) and "\n" not in str(payload), payload
                 assert not isinstance(payload, PipelineError), payload  # not a wrapped bug
                 errors[target] = errors.get(target, 0) + 1
+                if target == "ros1-chunks":
+                    where = _failing_phase(path)
+                    phases[where] = phases.get(where, 0) + 1
 
     one()
-    assert set(errors) == {"ros1", "db3", "metadata.yaml"}, errors
+    assert set(errors) == {"ros1", "ros1-chunks", "db3", "metadata.yaml"}, errors
+    assert phases.get("messages", 0) > 0, phases  # measured: open 6, messages 4
 
 
 def _fuzz_bag_events(
     tmp_path: Path, target: str, ops: list[tuple[str, float, float]]
-) -> list[tuple[str, Any]]:
+) -> tuple[Path, list[tuple[str, Any]]]:
     if not _SEEDS:
         _SEEDS["ros1"] = write_ros1(tmp_path / "seed.bag", turtle_messages(1.0)).read_bytes()
         bag = _seed_bag(tmp_path)
@@ -237,17 +247,43 @@ def _fuzz_bag_events(
     case = tmp_path / f"case-{target}"
     if case.exists():
         shutil.rmtree(case)
-    if target == "ros1":
+    if target.startswith("ros1"):
         case.mkdir()
         path = case / "fuzz.bag"
-        path.write_bytes(corrupt(_SEEDS["ros1"], ops))
+        seed = _SEEDS["ros1"]
+        path.write_bytes(corrupt(seed, ops) if target == "ros1" else _corrupt_chunk(seed, ops))
     else:
         shutil.copytree(_seed_bag(tmp_path), case)
         victim = next(case.glob("*.db3")) if target == "db3" else case / "metadata.yaml"
         victim.write_bytes(corrupt(_SEEDS[target], ops))
         path = case
     tm = parse_topic_map(tomllib.loads(TURTLE_MAP), "map")
-    return list(file_events(str(path), tm))
+    return path, list(file_events(str(path), tm))
+
+
+def _corrupt_chunk(bag: bytes, ops: list[tuple[str, float, float]]) -> bytes:
+    """``bag`` with only the bytes of its chunk damaged (from the chunk record, op 0x05,
+    to the first index record, op 0x04), its length kept: truncations become flips."""
+    lo, hi = bag.index(b"op=\x05"), bag.index(b"op=\x04")
+    kept = [("flip" if kind == "truncate" else kind, a, b) for kind, a, b in ops]
+    return bag[:lo] + corrupt(bag[lo:hi], kept)[: hi - lo] + bag[hi:]
+
+
+def _failing_phase(path: Path) -> str:
+    """Where the reader alone fails on ``path``: ``open``, ``messages`` or neither."""
+    from dockrl.datasets.recordings.open import open_recording
+
+    try:
+        src = open_recording(path)
+    except DockrlError:
+        return "open"
+    with src:
+        try:
+            for _ in src.iter_messages(list(src.channels)):
+                pass
+        except DockrlError:
+            return "messages"
+    return "decode"
 
 
 FLOAT64_MAP = """
