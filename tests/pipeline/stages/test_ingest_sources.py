@@ -209,9 +209,9 @@ def test_fuzz_corrupted_bags_yield_only_dockrl_errors(tmp_path: Path) -> None:
     """Corrupted ROS 1 bags, db3 files and metadata.yaml give frames or one-line
     DockrlErrors; the error event is reached for each target, and for ``ros1-chunks``
     (bytes damaged inside the chunk only, the index intact) also by bags that open and
-    then fail while their messages are read: errors anywhere else in a bag are all
-    raised at opening, and a reader that ended its messages quietly at a damaged chunk
-    would pass the per-target count."""
+    then fail while their messages are read. Damage anywhere in a file mostly fails at
+    opening (all 24 errors of the three-target version did), so a reader that ended its
+    messages quietly at a damaged chunk passed the per-target count."""
     errors: dict[str, int] = {}
     phases: dict[str, int] = {}
 
