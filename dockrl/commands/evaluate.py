@@ -13,7 +13,7 @@ from dockrl.commands.progress_display import ProgressDisplay
 from dockrl.errors import PipelineError
 from dockrl.evaluation.envs.outcome import OUTCOMES
 from dockrl.pipeline.stages.defaults import default_of
-from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate
+from dockrl.pipeline.stages.evaluate import EvaluateOptions, EvaluateOutput, evaluate
 
 #: The library's parameter names in its errors -> this command's flags.
 FLAGS = {"plot_episodes": "--plot-episodes", "out_dir": "--out DIR"}
@@ -183,6 +183,11 @@ def command(
         )
     with as_flags(FLAGS), ProgressDisplay() as progress:
         out = evaluate(policy, task if task is not None else env, options, progress=progress)
+    _echo(out)
+
+
+def _echo(out: EvaluateOutput) -> None:
+    """The warnings, the outcome table and where the outputs are."""
     for warning in out.warnings:
         click.echo(f"warning: {warning}", err=True)
     for line in format_summary(out.summary):
