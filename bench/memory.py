@@ -35,9 +35,12 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from dockrl.datasets.lerobot.info import Feature
 
 H, W, FPS = 480, 640, 10
 STAGES = (
@@ -104,19 +107,50 @@ def write_raw(
         for key, value in meta.items():
             writer.set_metadata(key, value)
         for e, n in enumerate(lengths):
-            last = np.arange(n) == n - 1
-            cols: dict[str, Any] = {
-                "observation.state": states(n, e),
-                "action": (np.arange(n) * 7 + e) % 6,
-                "next.reward": last.astype(np.float32),
-                "next.done": last,
-                "next.success": last,
-            }
+            cols = columns(feats, meta, n, e)
             visual = {
                 k: (frame(i, feats[k].shape[0], feats[k].shape[1]) for i in range(n)) for k in cams
             }
             writer.add_episode(cols, ["dock forward"] * n, visual=visual)
     return root
+
+
+def columns(feats: dict[str, Feature], meta: dict[str, Any], n: int, e: int) -> dict[str, Any]:
+    """Episode ``e``'s numeric columns (``n`` frames) for ``feats``.
+
+    The labels cycle through the six docking actions. A layout-3 template (an
+    ``action_index`` feature) gets the labels there, each label's command from
+    the sidecar's ``action_commands`` in ``action``, and every state component
+    present; otherwise the label is the ``action`` itself.
+    """
+    from dockrl.datasets.lerobot.layout import (
+        ACTION,
+        ACTION_INDEX,
+        STATE,
+        STATE_PRESENT,
+        command_table,
+        commands_of,
+    )
+
+    last = np.arange(n) == n - 1
+    labels = (np.arange(n) * 7 + e) % 6
+    cols: dict[str, Any] = {
+        STATE: states(n, e),
+        "next.reward": last.astype(np.float32),
+        "next.done": last,
+        "next.success": last,
+    }
+    if ACTION_INDEX in feats:
+        table = command_table(meta.get("action_commands"), feats[ACTION_INDEX].names or [])
+        if table is None:
+            raise SystemExit("template: meta/dockrl.json has no action_commands for its labels")
+        cols[ACTION_INDEX] = labels
+        cols[ACTION] = commands_of(labels, table)
+    else:
+        cols[ACTION] = labels
+    if STATE_PRESENT in feats:
+        cols[STATE_PRESENT] = np.ones((n, feats[STATE].shape[0]), dtype=np.float32)
+    return cols
 
 
 # --- child: one stage in a fresh process ------------------------------------------------
@@ -167,7 +201,9 @@ def stage_call(stage: str, data: Path, out: Path) -> Callable[[], Any]:
             iterations=1, demos_per_iteration=1, eval_episodes=4, arms=("takeover",), seed=0
         )
         options = RefineOptions(repo="bench/mem", trials=20, perception="rendered")
-        return lambda: run_refine(data / "refine-disc", out, config, options, hub=out / "hub")
+        return lambda: run_refine(
+            data / "refine-disc", out / "run", config, options, hub=out / "hub"
+        )
     if stage == "read-parquet":
         import pyarrow.parquet as pq
 
