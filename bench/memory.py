@@ -120,12 +120,14 @@ def columns(feats: dict[str, Feature], meta: dict[str, Any], n: int, e: int) -> 
 
     The labels cycle through the six docking actions. A layout-3 template (an
     ``action_index`` feature) gets the labels there, each label's command from
-    the sidecar's ``action_commands`` in ``action``, and every state component
-    present; otherwise the label is the ``action`` itself.
+    the sidecar's ``action_commands`` in ``action``, every state component
+    present and, without a camera, the state again as the environment state;
+    otherwise the label is the ``action`` itself.
     """
     from dockrl.datasets.lerobot.layout import (
         ACTION,
         ACTION_INDEX,
+        ENV_STATE,
         STATE,
         STATE_PRESENT,
         command_table,
@@ -150,6 +152,8 @@ def columns(feats: dict[str, Feature], meta: dict[str, Any], n: int, e: int) -> 
         cols[ACTION] = labels
     if STATE_PRESENT in feats:
         cols[STATE_PRESENT] = np.ones((n, feats[STATE].shape[0]), dtype=np.float32)
+    if ENV_STATE in feats:
+        cols[ENV_STATE] = cols[STATE]
     return cols
 
 
