@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 from collections import Counter
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -119,13 +120,20 @@ def load_starts(path: str | Path) -> list[Pose]:
     return poses
 
 
-def _make_env(env: str, perception: str, end_on: str) -> Any:
+def _make_env(
+    env: str, perception: str, end_on: str, geometry: Mapping[str, float] | None = None
+) -> Any:
     from gymnasium.envs.registration import load_env_creator
 
     entry = _task(env).entry_point
     cls = load_env_creator(entry) if isinstance(entry, str) else entry
     goal = never_goal if end_on == "operator" else None
-    return cls(perception=perception, goal_test=goal, record_images=perception == "rendered")
+    return cls(
+        perception=perception,
+        goal_test=goal,
+        record_images=perception == "rendered",
+        **dict(geometry or {}),
+    )
 
 
 def _write_episode(path: Path, task: Task, ep: TeleopEpisode, meta: dict[str, Any]) -> None:
@@ -195,7 +203,7 @@ def record_demonstrations(
     task = _task(env)
     out = Path(out_dir)
     prepare_output(out, options.overwrite)
-    sim = _make_env(env, options.perception, options.end_on)
+    sim = _make_env(env, options.perception, options.end_on, options.geometry)
     try:
         report = _Session(sim, task, env, out, options).run(progress)
     finally:
@@ -315,6 +323,8 @@ class _Session:
             env=self.env, perception=o.perception, suboptimal_prob=o.suboptimal_prob,
             end_on=o.end_on,
         )  # fmt: skip
+        if o.geometry:
+            meta["geometry"] = dict(o.geometry)
         if o.start_metadata is not None and "start_index" in entry:
             meta.update(o.start_metadata[entry["start_index"]])
         _write_episode(path, self.task, ep, meta)

@@ -9,14 +9,14 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dockrl.errors import OutputExistsError, PipelineError
+from dockrl.errors import EvaluationError, OutputExistsError, PipelineError
 from dockrl.evaluation.envs.docking.robot import Pose
 from dockrl.evaluation.envs.docking.teleop import END_MODES
 from dockrl.evaluation.rollouts import child_sequence
@@ -51,8 +51,10 @@ class TeleopOptions:
     ``end_on``: ``perception`` (the robot's goal test) or ``operator`` (the
     true pose docked); ``overwrite``: delete the ``.mcap`` files already in the
     output; ``start_metadata``: one dict per start, added to its recordings'
-    ``dockrl.teleop`` metadata. ``perception``, ``starts`` and ``end_on`` are
-    the docking tasks' only.
+    ``dockrl.teleop`` metadata; ``geometry``: the station's marker geometry,
+    the docking envs' ``marker_size`` / ``marker_spacing`` / ``marker_offset_y``
+    (m; given, it is recorded in every recording's metadata). ``perception``,
+    ``starts``, ``end_on`` and ``geometry`` are the docking tasks' only.
 
     >>> TeleopOptions(n_episodes=3).episodes, TeleopOptions(starts=[(0.4, 0, 3.1)]).episodes
     (3, 1)
@@ -74,6 +76,7 @@ class TeleopOptions:
     overwrite: bool = False
     tries_per_start: int = 3
     start_metadata: Sequence[dict[str, Any]] | None = None
+    geometry: Mapping[str, float] | None = None
 
     def __post_init__(self) -> None:
         if self.perception not in PERCEPTIONS:
@@ -91,6 +94,8 @@ class TeleopOptions:
             raise _fail("end_on", f"expected one of {', '.join(END_MODES)}, got {self.end_on!r}")
         if self.start_metadata is not None:
             object.__setattr__(self, "start_metadata", self._metadata(self.start_metadata))
+        if self.geometry is not None:
+            object.__setattr__(self, "geometry", _geometry(self.geometry))
 
     def _check_counts(self) -> None:
         n = self.n_episodes
@@ -117,6 +122,22 @@ class TeleopOptions:
         if self.n_episodes is not None:
             return self.n_episodes
         return len(self.starts or ())
+
+
+def _geometry(values: Mapping[str, Any]) -> dict[str, float]:
+    """``values`` checked as the docking envs' marker geometry (one-line errors)."""
+    from dockrl.evaluation.envs.docking.scenario import GEOMETRY_KEYS, StationGeometry
+
+    if not isinstance(values, Mapping):
+        raise _fail("geometry", f"expected a table of {', '.join(GEOMETRY_KEYS)}")
+    unknown = sorted(set(values) - set(GEOMETRY_KEYS))
+    if unknown:
+        raise _fail("geometry", f"{unknown[0]}: unknown key (known: {', '.join(GEOMETRY_KEYS)})")
+    try:
+        StationGeometry(**values)
+    except EvaluationError as err:
+        raise _fail("geometry", str(err)) from err
+    return {k: float(v) for k, v in values.items()}
 
 
 def _poses(starts: Sequence[Pose]) -> tuple[Pose, ...]:

@@ -261,3 +261,24 @@ def test_report_is_strict_json_when_nothing_is_kept(tmp_path: Path) -> None:
     report = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in the report"))
     assert report["mean_steps_kept"] is None and report["std_steps_kept"] is None
     assert report["outcomes"] == {"aborted:workspace": 3}
+
+
+def test_geometry_drives_the_station_and_is_recorded(tmp_path: Path) -> None:
+    geometry = {"marker_spacing": 0.09, "marker_size": 0.035}
+    options = TeleopOptions(n_episodes=1, seed=4, geometry=geometry)
+    rep = record_demonstrations("dock-forward", tmp_path / "g", options)
+    with rep.files[0].open("rb") as fh:
+        meta = {r.name: r.metadata for r in make_reader(fh).iter_metadata()}
+    assert json.loads(meta["dockrl.teleop"]["geometry"]) == geometry
+    plain = record_demonstrations(
+        "dock-forward", tmp_path / "p", TeleopOptions(n_episodes=1, seed=4)
+    )
+    with plain.files[0].open("rb") as fh:
+        meta = {r.name: r.metadata for r in make_reader(fh).iter_metadata()}
+    assert "geometry" not in meta["dockrl.teleop"]  # the default station records nothing new
+    with pytest.raises(PipelineError, match=r"^teleop-sim: geometry: marker_width: unknown key"):
+        TeleopOptions(n_episodes=1, geometry={"marker_width": 0.1})
+    with pytest.raises(PipelineError, match=r"^teleop-sim: geometry: marker_size: must be > 0"):
+        TeleopOptions(n_episodes=1, geometry={"marker_size": 0})
+    with pytest.raises(PipelineError, match=r"^teleop-sim: geometry: expected a table"):
+        TeleopOptions(n_episodes=1, geometry=[0.03])  # type: ignore[arg-type]
