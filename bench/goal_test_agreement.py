@@ -9,12 +9,17 @@ perception, then the env's common ``PerceptionNoise``, as
 perceived state passes the goal test (the preset's goal cell), inside and
 outside the true tolerance and per violated tolerance, with the paired
 difference ``new - rendered`` over the poses (mean ± 1.96 standard errors).
+``--region band`` draws instead from where forward false positives end
+(measured at their end poses: |dy| 2-4 cm and |dyaw| 8.5-11 deg of one sign,
+the lateral-offset-with-yaw ambiguity, |dx| < 2 cm; poses inside the
+tolerance skipped).
 Issue 22's closed-loop run left forward Gaussian false positives at +0.033
 (surrogate - camera); this separates "the goal test fires differently at a
 pose" from "the loop takes the robot to different poses". Last line: one
 JSON object.
 
     nice -n 10 .venv/bin/python bench/goal_test_agreement.py --poses 2000 --draws 12
+    nice -n 10 .venv/bin/python bench/goal_test_agreement.py --region band --poses 1500
 """
 
 from __future__ import annotations
@@ -38,7 +43,18 @@ MODES = ("rendered", "new", "old")
 Row = dict[str, Any]
 
 
-def sample(n: int, box: float, n_draws: int, seed: int) -> list[Row]:
+def _offset(rng: np.random.Generator, region: str, box: float) -> tuple[float, float, float]:
+    """(dx, dy, dyaw) of one pose from the goal pose, drawn from ``region``."""
+    sc = DockForwardEnv.scenario
+    if region == "band":
+        sign = float(rng.choice([-1.0, 1.0]))
+        dyaw = sign * math.radians(float(rng.uniform(8.5, 11.0)))
+        return float(rng.uniform(-0.02, 0.02)), sign * float(rng.uniform(0.02, 0.04)), dyaw
+    dx, dy = (float(rng.uniform(-box * t, box * t)) for t in sc.tol_xy)
+    return dx, dy, float(rng.uniform(-box * sc.tol_yaw, box * sc.tol_yaw))
+
+
+def sample(n: int, box: float, n_draws: int, seed: int, region: str = "box") -> list[Row]:
     """``n`` poses near the goal with each mode's goal-test firing rate."""
     sc = DockForwardEnv.scenario
     cam = CameraModel()
@@ -51,10 +67,9 @@ def sample(n: int, box: float, n_draws: int, seed: int) -> list[Row]:
     gx, gy, gyaw = sc.goal_pose
     rows: list[Row] = []
     while len(rows) < n:
-        dx, dy = (float(rng.uniform(-box * t, box * t)) for t in sc.tol_xy)
-        dyaw = float(rng.uniform(-box * sc.tol_yaw, box * sc.tol_yaw))
+        dx, dy, dyaw = _offset(rng, region, box)
         pose = (gx + dx, gy + dy, gyaw + dyaw)
-        if sc.collides(pose):
+        if sc.collides(pose) or (region == "band" and sc.at_goal(pose)):
             continue
         row: Row = {"dx": dx, "dy": dy, "dyaw": dyaw, "inside": sc.at_goal(pose)}
         for mode, perc in percs.items():
@@ -109,8 +124,9 @@ def main() -> None:
     ap.add_argument("--draws", type=int, default=12)
     ap.add_argument("--box", type=float, default=1.6, help="box half-width in tolerances")
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--region", choices=["box", "band"], default="box")
     args = ap.parse_args()
-    result = summary(sample(args.poses, args.box, args.draws, args.seed))
+    result = summary(sample(args.poses, args.box, args.draws, args.seed, args.region))
     for name, r in result.items():
         d, h = r["new_minus_rendered"]
         rates = "  ".join(f"{m} {r[m]:.3f}" for m in MODES)
