@@ -101,7 +101,6 @@ def _scaled_noise(scale: float) -> dict[str, float]:
 def docking_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
     """The ``docking`` kind (see the module docstring)."""
     p = _merge("docking", DOCKING_DEFAULTS, params)
-    from dockrl.evaluation.metrics import step_stats
     from dockrl.evaluation.rollouts import evaluate_policy
     from dockrl.pipeline.stages.discretize import discretize_dataset
     from dockrl.pipeline.stages.ingest import IngestOptions, ingest
@@ -148,6 +147,14 @@ def docking_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
         record_trajectories=False,
         env_kwargs=env_kwargs,
     )
+    return _outcome_row(res, rep.kept)
+
+
+def _outcome_row(res: Any, demos_kept: int) -> dict[str, Any]:
+    """A docking or task cell's figures: outcome rates, mean steps on success (None
+    without a success), the demonstrations kept and the episodes evaluated."""
+    from dockrl.evaluation.metrics import step_stats
+
     n = res.n_episodes
     steps = step_stats(res.success_steps).mean
     return {
@@ -155,7 +162,7 @@ def docking_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
         "false_positive": res.count("false_positive") / n,
         "aborted": res.count("aborted") / n,
         "mean_steps_success": None if math.isnan(steps) else steps,
-        "demos_kept": rep.kept,
+        "demos_kept": demos_kept,
         "episodes": n,
     }
 
@@ -180,7 +187,6 @@ def task_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
         if not p[key]:
             msg = f"sweep: task: {key}: required (a file path)"
             raise ConfigError(msg)
-    from dockrl.evaluation.metrics import step_stats
     from dockrl.evaluation.rollouts import evaluate_policy
     from dockrl.evaluation.tasks.registry import resolve_task
     from dockrl.pipeline.stages.discretize import discretize_dataset
@@ -212,16 +218,7 @@ def task_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:
     res = evaluate_policy(
         policy, task.entry_point, int(p["episodes"]), seed=test_seed, record_trajectories=False
     )
-    n = res.n_episodes
-    steps = step_stats(res.success_steps).mean
-    return {
-        "success": res.count("success") / n,
-        "false_positive": res.count("false_positive") / n,
-        "aborted": res.count("aborted") / n,
-        "mean_steps_success": None if math.isnan(steps) else steps,
-        "demos_kept": rep.kept,
-        "episodes": n,
-    }
+    return _outcome_row(res, rep.kept)
 
 
 def refine_cell(params: dict[str, Any], seed: int) -> dict[str, Any]:

@@ -44,6 +44,7 @@ from dockrl.pipeline.stages.teleop_common import (
     TeleopReport,
     attempt_seed,
     prepare_output,
+    topic_map_head,
 )
 from dockrl.progress import Progress, Tally
 
@@ -68,23 +69,7 @@ def topic_map_toml(env: str, *, images: bool, topics: Topics | None = None) -> s
     task = _task(env)
     t = topics or Topics()
     q = json.dumps
-    lines = [
-        f"fps = {round(1.0 / STEP_PERIOD_S)}",
-        'robot_type = "nao-sim"',
-        f"task = {q(task.task_text)}",
-        "environment_state = true  # no camera: observation.environment_state = the state",
-        "",
-        "[episodes]",
-        'split = "file"',
-        "",
-        "[clock]",
-        f"topic = {q(t.action)}",
-        "",
-        "[state]",
-        f"topic = {q(t.state)}",
-        "fields = [" + ", ".join(q(n) for n in task.state_names) + "]",
-        "max_age = 0.1",
-    ]
+    lines = topic_map_head("nao-sim", task.task_text, t.action, t.state, task.state_names)
     if task.allow_nan:
         lines.append("allow_nan = true  # NaN = marker not detected")
     lines += [

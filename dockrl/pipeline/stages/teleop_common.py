@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -201,6 +202,32 @@ class TeleopReport:
             "files": [p.name for p in self.files],
             "episodes": self.episodes,
         }
+
+
+def topic_map_head(
+    robot_type: str, task_text: str, clock: str, state: str, names: Sequence[str]
+) -> list[str]:
+    """The lines every simulated recording's topic map opens with: fps, robot type,
+    task, one episode per file, the clock topic and the ``[state]`` table (without
+    its optional keys), one line each."""
+    q = json.dumps
+    return [
+        f"fps = {round(1.0 / STEP_PERIOD_S)}",
+        f"robot_type = {q(robot_type)}",
+        f"task = {q(task_text)}",
+        "environment_state = true  # no camera: observation.environment_state = the state",
+        "",
+        "[episodes]",
+        'split = "file"',
+        "",
+        "[clock]",
+        f"topic = {q(clock)}",
+        "",
+        "[state]",
+        f"topic = {q(state)}",
+        "fields = [" + ", ".join(q(n) for n in names) + "]",
+        "max_age = 0.1",
+    ]
 
 
 def attempt_seed(root: np.random.SeedSequence, i: int) -> int:

@@ -41,6 +41,7 @@ from dockrl.pipeline.stages.teleop_common import (
     TeleopReport,
     attempt_seed,
     prepare_output,
+    topic_map_head,
 )
 from dockrl.progress import Progress, Tally
 
@@ -55,22 +56,8 @@ TASK_FILE = "task.toml"
 def task_topic_map(names: Sequence[str], actions: Sequence[str], task_text: str) -> str:
     """The ingest topic map (docs/topic-map.md) of a task's recordings."""
     q = json.dumps
-    lines = [
-        f"fps = {round(1.0 / STEP_PERIOD_S)}",
-        'robot_type = "gymnasium"',
-        f"task = {q(task_text)}",
-        "environment_state = true  # no camera: observation.environment_state = the state",
-        "",
-        "[episodes]",
-        'split = "file"',
-        "",
-        "[clock]",
-        f"topic = {q(TOPICS.action)}",
-        "",
-        "[state]",
-        f"topic = {q(TOPICS.state)}",
-        "fields = [" + ", ".join(q(n) for n in names) + "]",
-        "max_age = 0.1",
+    lines = topic_map_head("gymnasium", task_text, TOPICS.action, TOPICS.state, names)
+    lines += [
         "",
         "[action]",
         f"topic = {q(TOPICS.action)}",
