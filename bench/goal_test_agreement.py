@@ -84,7 +84,7 @@ def sample(n: int, box: float, n_draws: int, seed: int, region: str = "box") -> 
 def groups() -> dict[str, Callable[[Row], bool]]:
     """Named pose groups by which true tolerance they violate."""
     sc = DockForwardEnv.scenario
-    tx, ty = sc.tol_xy
+    ty = sc.tol_xy[1]
     tw = sc.tol_yaw
 
     def out(r: Row) -> bool:
@@ -97,7 +97,7 @@ def groups() -> dict[str, Callable[[Row], bool]]:
         "outside: dy only": lambda r: out(r) and abs(r["dy"]) > ty and abs(r["dyaw"]) <= tw,
         "outside: dx only": lambda r: out(r) and abs(r["dy"]) <= ty and abs(r["dyaw"]) <= tw,
         "outside, closer (dx < 0)": lambda r: out(r) and r["dx"] < 0,
-        "outside, farther (dx > 0)": lambda r: out(r) and r["dx"] > 0 and abs(r["dx"]) > tx,
+        "outside, farther (dx > 0)": lambda r: out(r) and r["dx"] > 0,
     }
 
 
