@@ -16,10 +16,11 @@ import argparse
 import json
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 
-from dockrl.evaluation.envs.docking.analytic import AnalyticModel, AnalyticPerception
+from dockrl.evaluation.envs.docking.analytic import EXACT_MODEL, AnalyticModel, AnalyticPerception
 from dockrl.evaluation.envs.docking.aruco import RenderedPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.scenario import MARKERS
@@ -49,7 +50,7 @@ def main() -> None:
     # the analytic model without limits: which projections does the renderer detect?
     loose = AnalyticPerception(
         cam,
-        AnalyticModel(corner_px=0, min_side_px=0, sure_side_px=0, margin_frac=0, max_view_deg=89.9),
+        replace(EXACT_MODEL, min_side_px=0, sure_side_px=0, margin_frac=0, max_view_deg=89.9),
     )
     fitted = AnalyticPerception(cam, AnalyticModel(corner_px=0))
     rng = np.random.default_rng(args.seed)

@@ -8,8 +8,10 @@ the same start poses and the same actuation-noise streams. Per table and
 arm it prints each mode's success and false-positive rate over all seeds
 and the paired difference (analytic - rendered, per start) with its 95 %
 interval (normal approximation on the per-start differences).
-``--modes`` adds ``analytic-old``: the surrogate before issue 22 (0.5 px
-fresh corner noise per frame, no size bias) on the same policies and starts;
+``--modes`` adds ``analytic-old`` (the surrogate before issue 22: 0.5 px
+fresh corner noise per frame, no size bias) and ``analytic-prev`` (issue 22's
+first round: a mean size bias and random aliasing, no row snapping) on the
+same policies and starts;
 ``--pool FILE`` summarises the per-seed lines of ``--jsonl`` files (a mode
 measured in a separate run of the same table and seed is merged in: the
 demonstrations and policies are a pure function of the seed). Last line:
@@ -35,21 +37,23 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.evaluation.envs.docking.analytic import AnalyticModel
+from dockrl.evaluation.envs.docking.analytic import SIZE_BIAS_MODEL, AnalyticModel
 from dockrl.evaluation.rollouts import evaluate_policy
 from dockrl.experiments.table23 import ARMS, PROTOCOLS, reproduce_docking
 from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate, load_policy
 
 MODES = ("analytic", "rendered")
 #: the surrogate before issue 22
-OLD_MODEL = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0))
-ALL_MODES = (*MODES, "analytic-old")
+OLD_MODEL = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), row_snap=False)
+#: extra analytic models, by mode name: before issue 22, and issue 22's first round
+EXTRA_MODELS = {"analytic-old": OLD_MODEL, "analytic-prev": SIZE_BIAS_MODEL}
+ALL_MODES = (*MODES, *EXTRA_MODELS)
 
 
 def outcomes(policy_dir: Path, env: str, n: int, seed: int, mode: str, workers: int) -> Any:
     """The evaluated episodes of one policy in one perception mode."""
-    if mode == "analytic-old":
-        kwargs = {"perception": "analytic", "analytic_model": OLD_MODEL}
+    if mode in EXTRA_MODELS:
+        kwargs = {"perception": "analytic", "analytic_model": EXTRA_MODELS[mode]}
         return evaluate_policy(load_policy(policy_dir), env, n, seed=seed, env_kwargs=kwargs)
     w = workers if mode == "rendered" else 1
     return evaluate(
@@ -103,7 +107,7 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
                 row[f"{label}{m}"] = round(float(np.mean(hits[m])), 4)
             for m in [m for m in have if m != "rendered" and "rendered" in have]:
                 diff, lo, hi = paired(hits[m], hits["rendered"])
-                tag = "" if m == "analytic" else "old_"
+                tag = "" if m == "analytic" else m.split("-")[1] + "_"
                 row[f"{label}{tag}diff"] = round(diff, 4)
                 row[f"{label}{tag}diff_ci"] = [round(lo, 4), round(hi, 4)]
         out[arm] = row
@@ -124,7 +128,7 @@ def show(table: str, arm: str, r: dict[str, Any]) -> None:
     """One line per measure: each mode's rate, the paired differences to rendered."""
     for label, name in (("", "success"), ("fp_", "false pos.")):
         cells = [f"{m} {r[label + m]:.3f}" for m in ALL_MODES if label + m in r]
-        for tag, who in (("", "analytic"), ("old_", "analytic-old")):
+        for tag, who in (("", "analytic"), *((m.split("-")[1] + "_", m) for m in EXTRA_MODELS)):
             key = f"{label}{tag}diff"
             if key in r:
                 lo, hi = r[key + "_ci"]

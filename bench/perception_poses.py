@@ -64,7 +64,7 @@ TASKS: dict[str, Any] = {
     "forward": (DockForwardEnv, DockForwardEnv.scenario),
     "backward": (DockBackwardEnv, DockBackwardEnv.scenario),
 }
-OLD = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0)
+OLD = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0, row_snap=False)
 EXACT = AnalyticPerception(CameraModel(), EXACT_MODEL)
 PoseRow = tuple[tuple[float, float, float], float]
 

@@ -15,24 +15,39 @@ detector (see docs/simulator.md for how it was fitted):
   scaled with the width) decides: below ``min_side_px`` never detected, at
   or above ``sure_side_px`` always, in between with probability
   ``p_marginal`` (without a random generator: when at least half-way);
-* the renderer draws small markers slightly smaller than their projection
-  (texture filtering of the black border into the white quiet zone): each
-  detected quad is scaled about its centre so that its apparent height
-  changes by ``size_bias_px[0] + size_bias_px[1] * h`` px (h its projected
-  height at 320 px width), clipped to ``size_bias_clip_px`` -- about -0.35 px
-  at 40 cm (h ≈ 20 px), 0 at h ≈ 40 px;
-* the rendered corners' remaining error is aliasing: σ ≈ ``aliasing_px`` per
-  corner, a *fixed function of the pose* (the same pose renders the same
-  image) that is uncorrelated between the poses of consecutive steps (lag-1
-  correlation 0.07 for d and 0.11 for phi along expert rollouts). The model
-  draws it from a generator seeded by the pose, the pan and the marker id:
-  the same at a repeated pose (a failed step that stood still), independent
-  between steps, deterministic (``visible`` includes it);
+* the renderer draws hard edges (no anti-aliasing) and the detector's
+  sub-pixel refinement settles on the pixel-row boundaries, so each corner's
+  *row* snaps to the grid (``row_snap``, issue 22's second round): a top
+  corner at row v goes to ``ceil(v - t) - 1 + f``, a bottom one to
+  ``floor(v + t) + 1 - f``, with the threshold ``t = -0.035 + 0.0037 h`` px
+  (h the quad's height) and the inset ``f = 0.5 + 0.58 / (2w + 1)``, the window
+  ``w = round(0.3 * side / 6)`` in 1..5 (side the quad's mean side, px) --
+  f = 0.69 below ~30 px, 0.62 to ~50 px, 0.58 to ~70 px. The small markers
+  sit at camera height, symmetric about the centre row, so their heights are
+  a staircase in 2 px steps of the projected height, a fixed function of the
+  distance (and both markers snap alike at frontal views): the rendered
+  marker distance's error is that staircase, not a random draw; fitted on
+  ~40,000 rendered markers (``bench/fit_analytic_perception.py --rows``), it
+  matches the renderer's height within 0.1 px at 92 % of the small markers
+  along rollouts (a random aliasing of the right spread: 12 %);
+* the columns' remaining error is aliasing: σ ≈ ``aliasing_px`` per corner
+  (u only under ``row_snap``), a *fixed function of the pose* (the same pose
+  renders the same image) that is uncorrelated between the poses of
+  consecutive steps. The model draws it from a generator seeded by the pose,
+  the pan and the marker id: the same at a repeated pose (a failed step that
+  stood still), independent between steps, deterministic (``visible``
+  includes it); alpha (the markers' midpoint) hardly feels it;
+* ``size_bias_px`` (default none; :data:`SIZE_BIAS_MODEL`, issue 22's first
+  round, modelled the staircase's mean instead): each detected quad scaled
+  about its centre so that its apparent height changes by ``size_bias_px[0]
+  + size_bias_px[1] * h`` px (h at 320 px width), clipped to
+  ``size_bias_clip_px``;
 * ``corner_px`` (default 0): optional extra Gaussian noise per corner and
   frame. The real robot's frame-to-frame noise is
   :class:`~dockrl.evaluation.envs.docking.perception.PerceptionNoise`, which
   both modes carry on top of their detections. (Until issue 22 the model was
-  ``corner_px=0.5`` fresh per frame and no size bias; see docs/simulator.md.)
+  ``corner_px=0.5`` fresh per frame and no size bias; its first round had the
+  size bias and random aliasing in rows and columns; see docs/simulator.md.)
 """
 
 from __future__ import annotations
@@ -62,14 +77,22 @@ class AnalyticModel:
     margin_frac: float = 0.05
     max_view_deg: float = DETECTOR_MAX_VIEW_DEG
     #: apparent-height change (px at 320 px width) = ``[0] + [1] * h``
-    size_bias_px: tuple[float, float] = (-0.62, 0.0148)
+    size_bias_px: tuple[float, float] = (0.0, 0.0)
     #: clip of that change (px)
     size_bias_clip_px: tuple[float, float] = (-0.45, 0.15)
-    #: σ (px at 320 px width) of the per-pose corner aliasing
+    #: σ (px at 320 px width) of the per-pose corner aliasing (columns only when
+    #: ``row_snap``: the rows are the rasteriser's, below)
     aliasing_px: float = 0.45
+    #: the rasteriser's rows: each corner's row snaps to the pixel grid (issue 22, below)
+    row_snap: bool = True
+    #: snap threshold (px beyond a row boundary) = ``[0] + [1] * h``, h the quad's height
+    snap_threshold_px: tuple[float, float] = (-0.035, 0.0037)
+    #: refined corner's inset past the boundary = ``0.5 + [1] / (2 w + 1)``, the window
+    #: ``w = round([0] * side / 6)`` clipped to 1..5 (side: the quad's mean side, px)
+    snap_inset: tuple[float, float] = (0.3, 0.58)
 
     def __post_init__(self) -> None:
-        pairs = ("size_bias_px", "size_bias_clip_px")
+        pairs = ("size_bias_px", "size_bias_clip_px", "snap_threshold_px", "snap_inset")
         for name in pairs:
             value = getattr(self, name)
             if len(value) != 2 or not all(math.isfinite(v) for v in value):
@@ -79,7 +102,7 @@ class AnalyticModel:
             msg = f"AnalyticModel: size_bias_clip_px: low > high in {self.size_bias_clip_px!r}"
             raise EvaluationError(msg)
         for f in fields(self):
-            if f.name in pairs:
+            if f.name in pairs or f.name == "row_snap":
                 continue
             value = getattr(self, f.name)
             if not math.isfinite(value) or value < 0:
@@ -98,7 +121,10 @@ class AnalyticModel:
 
 #: Pure geometry: no corner noise, no apparent-size bias (the envs' exact perception,
 #: ``perception_noise=False`` without an ``analytic_model``).
-EXACT_MODEL = AnalyticModel(corner_px=0.0, size_bias_px=(0.0, 0.0), aliasing_px=0.0)
+EXACT_MODEL = AnalyticModel(corner_px=0.0, size_bias_px=(0.0, 0.0), aliasing_px=0.0, row_snap=False)
+#: The surrogate of issue 22's first round: a mean apparent-size bias and random aliasing
+#: in rows and columns, no row snapping (kept for the benches' and tests' comparisons).
+SIZE_BIAS_MODEL = AnalyticModel(size_bias_px=(-0.62, 0.0148), row_snap=False)
 
 
 class AnalyticPerception:
@@ -157,9 +183,33 @@ class AnalyticPerception:
                         continue
                 elif rng.random() >= model.p_marginal:
                     continue
-            out[self._ids[k]] = self._aliased(
-                self._biased(px[k], float(height[k])), pose, pan, self._ids[k]
-            )
+            quad = self._biased(px[k], float(height[k]))
+            if model.row_snap:
+                quad = self._snapped(quad, float(height[k]), 0.5 * float(height[k] + width[k]))
+            out[self._ids[k]] = self._aliased(quad, pose, pan, self._ids[k])
+        return out
+
+    def _snapped(
+        self, quad: NDArray[np.float64], height: float, side: float
+    ) -> NDArray[np.float64]:
+        """``quad`` with its corners' rows where the rasteriser + refinement put them.
+
+        The tiny renderer draws hard edges (no anti-aliasing): a marker's top edge
+        lands on the first pixel row below it, its bottom edge on the last row above,
+        and the sub-pixel refinement then places the corner a fixed inset past that
+        row boundary (it depends on the refinement window, which grows with the
+        marker). Top corners (0, 1) snap up to ``ceil(v - t) - 1 + f``, bottom ones
+        (2, 3) to ``floor(v + t) + 1 - f``: the height becomes a staircase in the
+        projected height (2 px steps for the small markers, which sit at camera
+        height, symmetric about the centre row), not a random error.
+        """
+        t = self.model.snap_threshold_px[0] + self.model.snap_threshold_px[1] * height
+        rel, gain = self.model.snap_inset
+        w = min(5.0, max(1.0, math.floor(rel * side / 6.0 + 0.5)))
+        f = 0.5 + gain / (2.0 * w + 1.0)
+        out = quad.copy()
+        out[:2, 1] = np.ceil(quad[:2, 1] - t) - 1.0 + f
+        out[2:, 1] = np.floor(quad[2:, 1] + t) + 1.0 - f
         return out
 
     def _aliased(
@@ -172,6 +222,8 @@ class AnalyticPerception:
         key = np.array([*pose, pan], dtype=np.float64).tobytes() + bytes([marker_id & 0xFF])
         seed = np.frombuffer(hashlib.blake2b(key, digest_size=16).digest(), dtype=np.uint32)
         offsets = np.random.default_rng(seed).standard_normal(quad.shape)
+        if self.model.row_snap:
+            offsets[:, 1] = 0.0  # the rows are the rasteriser's (``_snapped``)
         out: NDArray[np.float64] = quad + sigma * offsets
         return out
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -11,6 +12,7 @@ import pytest
 from dockrl.errors import EvaluationError
 from dockrl.evaluation.envs.docking.analytic import (
     EXACT_MODEL,
+    SIZE_BIAS_MODEL,
     AnalyticModel,
     AnalyticPerception,
 )
@@ -52,9 +54,9 @@ def rendered() -> RenderedPerception:
 
 
 #: the pre-issue-22 surrogate: fresh 0.5 px corner noise every frame, no size bias
-OLD_MODEL = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0)
+OLD_MODEL = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0, row_snap=False)
 #: the first issue-22 attempt: size bias, but no aliasing (too clean along a rollout)
-NO_ALIASING = AnalyticModel(aliasing_px=0.0)
+NO_ALIASING = replace(SIZE_BIAS_MODEL, aliasing_px=0.0)
 
 #: 64 forward start poses (the test starts' distribution: 37-43 cm, ±15° off the
 #: normal, facing the markers ±5°), where an episode spends most of its steps
@@ -96,6 +98,58 @@ def test_surrogate_matches_the_camera_on_what_decides_an_episode(
     assert _agrees(AnalyticModel(), rendered_err)
     assert not _agrees(OLD_MODEL, rendered_err)
     assert not _agrees(NO_ALIASING, rendered_err)
+
+
+def _heights(det: dict[int, Any]) -> dict[int, float]:
+    return {k: 0.5 * float(q[3, 1] - q[0, 1] + q[2, 1] - q[1, 1]) for k, q in det.items()}
+
+
+def test_surrogate_draws_the_renderers_heights_pose_by_pose(rendered: RenderedPerception) -> None:
+    """The guard of issue 22's second round: the small markers' apparent heights (what d,
+    phi and the backward sizes are computed from) are the renderer's *at each pose*, not
+    only in bias and spread. The renderer snaps the rows to a staircase (2 px steps, the
+    markers at camera height); issue 22's first model drew a random aliasing with the
+    right spread instead, and misses at most poses -- which along a rollout is what
+    decides phi at frontal views (both markers snap alike, phi ≈ 0, unlike two independent
+    draws)."""
+    cam = rendered.camera
+    poses = [(p, 0.0) for p in APPROACH[:32]] + [
+        (p, max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, markers_bearing(p)))) for p in BACKWARD_POSES
+    ]
+
+    def close_rate(model: AnalyticModel) -> float:
+        analytic = AnalyticPerception(cam, model)
+        close = total = 0
+        for pose, pan in poses:
+            hr = _heights(rendered.detect(pose, pan, None))
+            ha = _heights(analytic.visible(pose, pan))
+            for k in set(hr) & set(ha) - {0}:
+                total += 1
+                close += abs(hr[k] - ha[k]) < 0.1
+        assert total > 60
+        return close / total
+
+    assert close_rate(AnalyticModel()) > 0.85
+    assert close_rate(SIZE_BIAS_MODEL) < 0.35
+    assert close_rate(OLD_MODEL) < 0.35
+
+
+def test_row_snap_puts_the_rows_on_the_grid() -> None:
+    """Top corners at ``k + f``, bottom ones at ``k + 1 - f`` (f the refinement inset):
+    the height of a marker centred on the centre row moves in 2 px steps."""
+    cam = CameraModel()
+    p = AnalyticPerception(cam, replace(AnalyticModel(), aliasing_px=0.0))
+    exact = AnalyticPerception(cam, EXACT_MODEL)
+    heights = []
+    for x in np.linspace(0.30, 0.45, 40):
+        q = p.visible((float(x), 0.0, math.pi), 0.0)[1]
+        frac_top, frac_bottom = np.mod(q[:2, 1], 1.0), np.mod(q[2:, 1], 1.0)
+        np.testing.assert_allclose(frac_top, 0.5 + 0.58 / 3)  # the 3 px window at ~20 px
+        np.testing.assert_allclose(frac_bottom, 0.5 - 0.58 / 3)
+        np.testing.assert_allclose(q[:, 0], exact.visible((float(x), 0.0, math.pi), 0.0)[1][:, 0])
+        heights.append(_heights({1: q})[1])
+    steps = np.unique(np.round(np.diff(heights), 6))
+    np.testing.assert_allclose(steps, [-2.0, 0.0])  # farther: smaller, in whole steps
 
 
 def test_aliasing_is_a_function_of_the_pose() -> None:
@@ -188,10 +242,10 @@ def test_size_bias_scales_the_quad_about_its_centre() -> None:
     cam = CameraModel()
     pose = (0.40, 0.0, math.pi)
     plain = AnalyticPerception(
-        cam, AnalyticModel(size_bias_px=(0.0, 0.0), aliasing_px=0.0)
+        cam, AnalyticModel(size_bias_px=(0.0, 0.0), aliasing_px=0.0, row_snap=False)
     ).visible(pose, 0.0)
     biased = AnalyticPerception(
-        cam, AnalyticModel(size_bias_px=(-0.5, 0.0), aliasing_px=0.0)
+        cam, AnalyticModel(size_bias_px=(-0.5, 0.0), aliasing_px=0.0, row_snap=False)
     ).visible(pose, 0.0)
     h = 0.5 * (
         np.linalg.norm(plain[1][3] - plain[1][0]) + np.linalg.norm(plain[1][2] - plain[1][1])

@@ -1,0 +1,120 @@
+"""Check the analytic model's row snapping against the renderer, pose by pose.
+
+The rendered pipeline (pybullet's tiny renderer, hard edges, + ArUco
+sub-pixel refinement) puts every corner's *row* on a fixed inset past a
+pixel-row boundary; ``AnalyticModel.row_snap`` models it. Along real rollout
+poses (``perception_poses.rollout_poses``: the expert with 30 % suboptimal
+keys and random walks, forward and backward) plus the fit's random views
+(``fit_analytic_perception.sample_pose``), per small marker it compares the
+apparent height (what d, phi and the backward sizes come from) of each model
+with the renderer's, at the same pose, noise-free:
+
+* the rendered rows' fractional positions by refinement window (the inset f);
+* per model (``new`` = today's default, ``prev`` = issue 22's first round:
+  mean size bias + random aliasing, ``old`` = before issue 22): the share of
+  markers whose height is within 0.1 px of the renderer's, and the mean and
+  spread of the height difference.
+
+Last line: one JSON object.
+
+    nice -n 10 .venv/bin/python bench/row_snap.py --episodes 40 --random 1000
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from typing import Any
+
+import numpy as np
+from fit_analytic_perception import sample_pose
+from perception_poses import OLD, rollout_poses
+
+from dockrl.evaluation.envs.docking.analytic import (
+    SIZE_BIAS_MODEL,
+    AnalyticModel,
+    AnalyticPerception,
+)
+from dockrl.evaluation.envs.docking.aruco import RenderedPerception
+from dockrl.evaluation.envs.docking.camera import CameraModel
+from dockrl.evaluation.envs.docking.perception import LEFT_ID, RIGHT_ID
+
+MODELS = {"new": AnalyticModel(), "prev": SIZE_BIAS_MODEL, "old": OLD}
+#: side ranges (px) of the refinement windows 1..4 (``AnalyticPerception._snapped``)
+WINDOWS = ((0.0, 30.0), (30.0, 50.0), (50.0, 70.0), (70.0, 90.0))
+
+
+def heights(quad: np.ndarray) -> float:
+    """Mean of the two vertical edges (px)."""
+    return 0.5 * float(quad[3, 1] - quad[0, 1] + quad[2, 1] - quad[1, 1])
+
+
+def collect(args: argparse.Namespace) -> list[tuple[tuple[float, float, float], float]]:
+    """Rollout poses of both tasks plus random views."""
+    poses = rollout_poses("forward", args.episodes, args.seed)
+    poses += rollout_poses("backward", args.episodes, args.seed)
+    rng = np.random.default_rng(args.seed)
+    poses += [sample_pose(rng) for _ in range(args.random)]
+    return poses
+
+
+def measure(poses: list[Any], cam: CameraModel) -> dict[str, Any]:
+    rendered = RenderedPerception(cam)
+    models = {k: AnalyticPerception(cam, m) for k, m in MODELS.items()}
+    diffs: dict[str, list[float]] = {k: [] for k in MODELS}
+    fracs: list[tuple[float, float]] = []
+    for pose, pan in poses:
+        det_r = rendered.detect(pose, pan, None)
+        dets = {k: p.visible(pose, pan) for k, p in models.items()}
+        for k in (LEFT_ID, RIGHT_ID):
+            if k not in det_r or not all(k in d for d in dets.values()):
+                continue
+            q = det_r[k]
+            side = 0.25 * float(sum(np.linalg.norm(q[i] - q[(i + 1) % 4]) for i in range(4)))
+            fracs.extend((side, float(v % 1.0)) for v in q[:2, 1])
+            for name, d in dets.items():
+                diffs[name].append(heights(d[k]) - heights(q))
+    rendered.close()
+    out: dict[str, Any] = {"markers": len(diffs["new"])}
+    arr = np.array(fracs)
+    out["inset"] = {}
+    for lo, hi in WINDOWS:
+        sel = (arr[:, 0] >= lo) & (arr[:, 0] < hi)
+        if sel.sum() >= 10:
+            out["inset"][f"{lo:.0f}-{hi:.0f}px"] = round(float(np.median(arr[sel, 1])), 3)
+    for name, d in diffs.items():
+        a = np.array(d)
+        out[name] = {
+            "within_0.1px": round(float((np.abs(a) < 0.1).mean()), 3),
+            "mean_px": round(float(a.mean()), 3),
+            "sd_px": round(float(a.std()), 3),
+        }
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=40, help="rollouts per task")
+    ap.add_argument("--random", type=int, default=1000, help="random views")
+    ap.add_argument("--seed", type=int, default=2)
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    cam = CameraModel()
+    poses = collect(args)
+    out = measure(poses, cam)
+    out["poses"] = len(poses)
+    out["seconds"] = round(time.perf_counter() - t0, 1)
+    print(f"{out['markers']} small markers at {len(poses)} poses ({out['seconds']} s)")
+    print("rendered top-row inset by window:", out["inset"])
+    for name in MODELS:
+        r = out[name]
+        print(
+            f"{name:>5}: height within 0.1 px of the renderer's {r['within_0.1px']:.1%}, "
+            f"difference {r['mean_px']:+.3f} ± {r['sd_px']:.3f} px"
+        )
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
