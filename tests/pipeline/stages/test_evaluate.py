@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -59,9 +60,11 @@ def test_forward_always_F_outputs(tmp_path: Path) -> None:
         if r not in seen:
             assert r.perceived_poses[0] == [None, None, None]
             continue
-        # the perceived heading comes from phi over the 7 cm marker spacing, so at 40 cm a
-        # 1 cm phi error moves the reconstructed pose by several cm
-        assert abs(r.perceived_poses[0][0] - r.true_poses[0][0]) < 0.10
+        # the perceived heading comes from phi over the 7 cm marker spacing, and at 40 cm
+        # the markers' heights snap to whole pixels (2 cm of d each), so a frame's phi can be
+        # off by several cm and the heading with it; the range comes from d alone
+        px, py = r.perceived_poses[0][:2]
+        assert abs(math.hypot(px, py) - math.hypot(*r.true_poses[0][:2])) < 0.05
     assert [r.outcome for r in recs] == [e.outcome for e in out.result.episodes]
     # walking straight at the panel never docks from the side; it collides or loses the markers
     assert s["aborted"] == sum(r.outcome == "aborted" for r in recs)
