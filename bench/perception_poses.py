@@ -5,7 +5,9 @@ tele-operator with a high suboptimal-key rate, and random-action walks from
 the test starts, so that oblique views and the marker-lost band are visited
 -- and perceives each pose with the rendered pipeline (camera + ArUco) and
 with analytic models: ``old`` (the surrogate before issue 22: 0.5 px fresh
-corner noise per frame, no size bias) and ``new`` (the default). Every
+corner noise per frame, no size bias), ``prev`` (issue 22's first round,
+``SIZE_BIAS_MODEL``: a mean size bias, random aliasing) and ``new`` (the
+default: the renderer's row snapping). Every
 frame then gets the env's common perception noise (``PerceptionNoise``:
 corner jitter, drop-outs), ``--draws`` times per pose. Per task and region
 (near the goal, mid range, start range, oblique views, the marker-lost band
@@ -38,7 +40,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dockrl.evaluation.envs.docking.analytic import EXACT_MODEL, AnalyticModel, AnalyticPerception
+from dockrl.evaluation.envs.docking.analytic import (
+    EXACT_MODEL,
+    SIZE_BIAS_MODEL,
+    AnalyticModel,
+    AnalyticPerception,
+)
 from dockrl.evaluation.envs.docking.aruco import RenderedPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.envs import DockBackwardEnv, DockForwardEnv
@@ -65,6 +72,8 @@ TASKS: dict[str, Any] = {
     "backward": (DockBackwardEnv, DockBackwardEnv.scenario),
 }
 OLD = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0, row_snap=False)
+#: the analytic models compared with the renderer: before issue 22, its first round, today's
+MODELS = ("old", "prev", "new")
 EXACT = AnalyticPerception(CameraModel(), EXACT_MODEL)
 PoseRow = tuple[tuple[float, float, float], float]
 
@@ -127,6 +136,7 @@ def per_pose(task: str, percs: dict[str, Perception], pose: PoseRow, n: int, rng
     clean = {
         "rendered": percs["rendered"].detect(pose[0], pose[1], None),
         "new": percs["new"].visible(pose[0], pose[1]),  # type: ignore[attr-defined]
+        "prev": percs["prev"].visible(pose[0], pose[1]),  # type: ignore[attr-defined]
     }
     noisy = {k: draws(task, p, pose, n, rng) for k, p in percs.items()}
     cam = percs["rendered"].camera
@@ -141,12 +151,12 @@ def summarise(task: str, acc: dict[str, Any]) -> dict[str, Any]:
     row: dict[str, Any] = {"poses": len(acc["lost"]["rendered"])}
     for key in ("det_left", "det_right", "lost"):
         row[key] = {k: round(float(np.mean(v)), 3) for k, v in acc[key].items()}
-    for model in ("old", "new"):
+    for model in MODELS:
         d = np.array(acc["bias"][model])
         row[f"bias_{model}"] = {
             n: round(float(np.nanmean(d[:, i])), 3) for i, n in enumerate(names)
         }
-    for mode in ("rendered", "old", "new"):
+    for mode in ("rendered", *MODELS):
         e = np.array(acc["error"][mode])
         e = e[np.isfinite(e[:, :2]).all(axis=1)]
         row[f"error_{mode}"] = {
@@ -177,7 +187,7 @@ def run_task(task: str, args: argparse.Namespace, percs: dict[str, Perception]) 
                 a["det_left"][mode].append(LEFT_ID in det)
                 a["det_right"][mode].append(RIGHT_ID in det)
                 a["lost"][mode].append(bool(np.isnan(state(task, det, cam, pose[1])[:2]).all()))
-            for model in ("old", "new"):
+            for model in MODELS:
                 a["bias"][model].append(med[model] - med["rendered"])
             for mode, e in errors.items():
                 a["error"][mode].append(e)
@@ -193,10 +203,11 @@ def show(task: str, out: dict[str, Any]) -> None:
     for reg, r in out.items():
         print(f"-- {task} {reg}: {r['poses']} poses")
         print(f"   detected left {r['det_left']} right {r['det_right']}; not-detected {r['lost']}")
-        for key in ("error_rendered", "error_old", "error_new"):
+        for key in ("error_rendered", *(f"error_{m}" for m in MODELS)):
             cells = "  ".join(f"{n} {m:+.3f}±{sd:.3f}" for n, (m, sd) in r[key].items())
             print(f"   {key:16s} {cells}")
-        for key in ("bias_old", "bias_new", "spread_rendered", "spread_old", "spread_new"):
+        keys = (*(f"bias_{m}" for m in MODELS), "spread_rendered", *(f"spread_{m}" for m in MODELS))
+        for key in keys:
             print(f"   {key:16s} " + "  ".join(f"{n} {v:+.3f}" for n, v in r[key].items()))
         print(f"   goal-test hits at docked poses (noisy draws): {r['goal_hits']}")
 
@@ -213,6 +224,7 @@ def main() -> None:
     percs: dict[str, Perception] = {
         "rendered": rendered,
         "old": AnalyticPerception(cam, OLD),
+        "prev": AnalyticPerception(cam, SIZE_BIAS_MODEL),
         "new": AnalyticPerception(cam),
     }
     summary = {}
