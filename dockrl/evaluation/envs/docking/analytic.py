@@ -26,10 +26,10 @@ detector (see docs/simulator.md for how it was fitted):
   sit at camera height, symmetric about the centre row, so their heights are
   a staircase in 2 px steps of the projected height, a fixed function of the
   distance (and both markers snap alike at frontal views): the rendered
-  marker distance's error is that staircase, not a random draw; fitted on
-  ~40,000 rendered markers (``bench/fit_analytic_perception.py --rows``), it
-  matches the renderer's height within 0.1 px at 92 % of the small markers
-  along rollouts (a random aliasing of the right spread: 12 %);
+  marker distance's error is that staircase, not a random draw; it matches
+  the renderer's height within 0.1 px at 90 % of the small markers along
+  rollouts (a random aliasing of the right spread: 12 %; ``bench/row_snap.py``,
+  figures in docs/simulator.md);
 * the columns' remaining error is aliasing: σ ≈ ``aliasing_px`` per corner
   (u only under ``row_snap``), a *fixed function of the pose* (the same pose
   renders the same image) that is uncorrelated between the poses of
