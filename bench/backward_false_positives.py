@@ -5,9 +5,12 @@ perception unless ``--perception``) with ``--test-trials`` test trials; for
 every test episode that ended ``false_positive`` (the perceived state in the
 goal cell, the true pose not on the contacts) it asks at the true end pose:
 
-* ``noise_free_in_cell``: the noise-free state there -- exact projection,
-  the head centred on the markers (no tracking or encoder error) -- is in
-  the goal cell too: the state space cannot tell this pose from contact;
+* ``noise_free_in_cell``: the noise-free state there -- the default analytic
+  perception's image of the pose without frame-to-frame noise (its row
+  snapping and column aliasing are functions of the pose, as the camera's
+  are; ``analytic.EXACT_MODEL`` would be pure geometry), the head centred on
+  the markers (no tracking or encoder error) -- is in the goal cell too: the
+  state space cannot tell this pose from contact;
 * ``by_noise``: the noise-free state is not in the goal cell: perception /
   encoder noise put the perceived state there.
 
@@ -45,13 +48,13 @@ from dockrl.experiments.table23 import ARMS, reproduce_docking
 
 CAM = CameraModel()
 BACKWARD = DockBackwardEnv.scenario
-EXACT = AnalyticPerception(CAM)
+NOISE_FREE = AnalyticPerception(CAM)  # the camera's deterministic image, no PerceptionNoise
 
 
 def noise_free_in_cell(pose: tuple[float, float, float]) -> bool:
     """The noise-free state at ``pose`` (head centred on the markers) is in the goal cell."""
     pan = max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, markers_bearing(pose)))
-    return bool(backward_goal(backward_state(EXACT.visible(pose, pan), CAM, pan)))
+    return bool(backward_goal(backward_state(NOISE_FREE.visible(pose, pan), CAM, pan)))
 
 
 def error_cm_deg(pose: tuple[float, float, float]) -> list[float]:
