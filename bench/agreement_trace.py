@@ -16,8 +16,8 @@ and noise streams). It prints
 * per discordant pair the first different action and both modes' perceived
   state at that step;
 * at the true poses of the rendered episodes: the small markers' apparent
-  heights, the analytic model against the renderer (head centred on the
-  markers, noise-free), per height band: share within 0.1 px, mean and
+  heights, the analytic model against the renderer (noise-free; backward with
+  the head centred on the markers, forward at pan 0), per height band: share within 0.1 px, mean and
   spread of the difference.
 
 Last line: one JSON object.
@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 from perception_agreement import test_seed
+from row_snap import heights
 
 from dockrl.evaluation.envs.docking.analytic import AnalyticPerception
 from dockrl.evaluation.envs.docking.aruco import RenderedPerception
@@ -137,19 +138,18 @@ def discordant(eps: dict[str, list[Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def heights_by_band(poses: set[tuple[float, ...]]) -> dict[str, Any]:
-    """Small-marker heights, analytic model - renderer, at ``poses`` (noise-free)."""
+def heights_by_band(poses: set[tuple[float, ...]], track_head: bool) -> dict[str, Any]:
+    """Small-marker heights, analytic model - renderer, at ``poses`` (noise-free; the
+    head centred on the markers when ``track_head``, as backward docking does, else 0)."""
     cam = CameraModel()
     rendered, analytic = RenderedPerception(cam), AnalyticPerception(cam)
     rows = []
     for pose in sorted(poses):
         p = (pose[0], pose[1], pose[2])
-        pan = max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, markers_bearing(p)))
+        pan = max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, markers_bearing(p))) if track_head else 0.0
         dr, da = rendered.detect(p, pan, None), analytic.visible(p, pan)
         for k in set(dr) & set(da) - {0}:
-            hr = 0.5 * float(dr[k][3, 1] - dr[k][0, 1] + dr[k][2, 1] - dr[k][1, 1])
-            ha = 0.5 * float(da[k][3, 1] - da[k][0, 1] + da[k][2, 1] - da[k][1, 1])
-            rows.append((hr, ha - hr))
+            rows.append((heights(dr[k]), heights(da[k]) - heights(dr[k])))
     arr = np.array(rows, dtype=np.float64).reshape(-1, 2)
     out: dict[str, Any] = {"poses": len(poses), "markers": len(arr)}
     for lo, hi in BANDS:
@@ -192,7 +192,7 @@ def main() -> None:
             f"{r['split_step']} {r.get('actions', '(same actions)')} {r.get('perceived', '')}"
         )
     poses = {tuple(p) for e in eps["rendered"] for p in e.true_poses}
-    bands = heights_by_band(poses)
+    bands = heights_by_band(poses, track_head=args.table == "table2")
     print(f"small-marker heights, analytic - rendered, at the rendered episodes' poses: {bands}")
     print(
         json.dumps(
