@@ -150,6 +150,7 @@ def heights_by_band(poses: set[tuple[float, ...]], track_head: bool) -> dict[str
         dr, da = rendered.detect(p, pan, None), analytic.visible(p, pan)
         for k in set(dr) & set(da) - {0}:
             rows.append((heights(dr[k]), heights(da[k]) - heights(dr[k])))
+    rendered.close()
     arr = np.array(rows, dtype=np.float64).reshape(-1, 2)
     out: dict[str, Any] = {"poses": len(poses), "markers": len(arr)}
     for lo, hi in BANDS:
