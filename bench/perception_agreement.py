@@ -37,14 +37,12 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.evaluation.envs.docking.analytic import SIZE_BIAS_MODEL, AnalyticModel
+from dockrl.evaluation.envs.docking.analytic import OLD_MODEL, SIZE_BIAS_MODEL
 from dockrl.evaluation.rollouts import evaluate_policy
 from dockrl.experiments.table23 import ARMS, PROTOCOLS, reproduce_docking
 from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate, load_policy
 
 MODES = ("analytic", "rendered")
-#: the surrogate before issue 22
-OLD_MODEL = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), row_snap=False)
 #: extra analytic models, by mode name: before issue 22, and issue 22's first round
 EXTRA_MODELS = {"analytic-old": OLD_MODEL, "analytic-prev": SIZE_BIAS_MODEL}
 ALL_MODES = (*MODES, *EXTRA_MODELS)

@@ -42,8 +42,8 @@ from numpy.typing import NDArray
 
 from dockrl.evaluation.envs.docking.analytic import (
     EXACT_MODEL,
+    OLD_MODEL,
     SIZE_BIAS_MODEL,
-    AnalyticModel,
     AnalyticPerception,
 )
 from dockrl.evaluation.envs.docking.aruco import RenderedPerception
@@ -71,7 +71,7 @@ TASKS: dict[str, Any] = {
     "forward": (DockForwardEnv, DockForwardEnv.scenario),
     "backward": (DockBackwardEnv, DockBackwardEnv.scenario),
 }
-OLD = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0, row_snap=False)
+OLD = OLD_MODEL
 #: the analytic models compared with the renderer: before issue 22, its first round, today's
 MODELS = ("old", "prev", "new")
 EXACT = AnalyticPerception(CameraModel(), EXACT_MODEL)

@@ -125,6 +125,9 @@ EXACT_MODEL = AnalyticModel(corner_px=0.0, size_bias_px=(0.0, 0.0), aliasing_px=
 #: The surrogate of issue 22's first round: a mean apparent-size bias and random aliasing
 #: in rows and columns, no row snapping (kept for the benches' and tests' comparisons).
 SIZE_BIAS_MODEL = AnalyticModel(size_bias_px=(-0.62, 0.0148), row_snap=False)
+#: The surrogate before issue 22: 0.5 px fresh corner noise per frame, no size bias, no
+#: aliasing, no row snapping (kept for the benches' and tests' comparisons).
+OLD_MODEL = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0, row_snap=False)
 
 
 class AnalyticPerception:

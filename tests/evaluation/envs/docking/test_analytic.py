@@ -12,6 +12,7 @@ import pytest
 from dockrl.errors import EvaluationError
 from dockrl.evaluation.envs.docking.analytic import (
     EXACT_MODEL,
+    OLD_MODEL,
     SIZE_BIAS_MODEL,
     AnalyticModel,
     AnalyticPerception,
@@ -54,7 +55,6 @@ def rendered() -> RenderedPerception:
 
 
 #: the pre-issue-22 surrogate: fresh 0.5 px corner noise every frame, no size bias
-OLD_MODEL = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0, row_snap=False)
 #: the first issue-22 attempt: size bias, but no aliasing (too clean along a rollout)
 NO_ALIASING = replace(SIZE_BIAS_MODEL, aliasing_px=0.0)
 
