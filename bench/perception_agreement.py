@@ -10,8 +10,10 @@ and the paired difference (analytic - rendered, per start) with its 95 %
 interval (normal approximation on the per-start differences).
 ``--modes`` adds ``analytic-old`` (the surrogate before issue 22: 0.5 px
 fresh corner noise per frame, no size bias) and ``analytic-prev`` (issue 22's
-first round: a mean size bias and random aliasing, no row snapping) on the
-same policies and starts;
+first round: a mean size bias and random aliasing, no row snapping) and
+``analytic-r2`` (its second round: row snapping with a threshold growing with
+the height, corners projected from the panel face) on the same policies and
+starts;
 ``--pool FILE`` summarises the per-seed lines of ``--jsonl`` files (a mode
 measured in a separate run of the same table and seed is merged in: the
 demonstrations and policies are a pure function of the seed). Last line:
@@ -37,14 +39,18 @@ from typing import Any
 
 import numpy as np
 
-from dockrl.evaluation.envs.docking.analytic import OLD_MODEL, SIZE_BIAS_MODEL
+from dockrl.evaluation.envs.docking.analytic import OLD_MODEL, ROW_SNAP_MODEL, SIZE_BIAS_MODEL
 from dockrl.evaluation.rollouts import evaluate_policy
 from dockrl.experiments.table23 import ARMS, PROTOCOLS, reproduce_docking
 from dockrl.pipeline.stages.evaluate import EvaluateOptions, evaluate, load_policy
 
 MODES = ("analytic", "rendered")
 #: extra analytic models, by mode name: before issue 22, and issue 22's first round
-EXTRA_MODELS = {"analytic-old": OLD_MODEL, "analytic-prev": SIZE_BIAS_MODEL}
+EXTRA_MODELS = {
+    "analytic-old": OLD_MODEL,
+    "analytic-prev": SIZE_BIAS_MODEL,
+    "analytic-r2": ROW_SNAP_MODEL,
+}
 ALL_MODES = (*MODES, *EXTRA_MODELS)
 
 

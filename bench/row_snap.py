@@ -10,8 +10,10 @@ apparent height (what d, phi and the backward sizes come from) of each model
 with the renderer's, at the same pose, noise-free:
 
 * the rendered rows' fractional positions by refinement window (the inset f);
-* per model (``new`` = today's default, ``prev`` = issue 22's first round:
-  mean size bias + random aliasing, ``old`` = before issue 22): the share of
+* per model (``new`` = today's default, ``r2`` = issue 22's second round:
+  a snap threshold growing with the height, corners projected from the panel
+  face; ``prev`` = its first round: mean size bias + random aliasing, ``old`` =
+  before issue 22): the share of
   markers whose height is within 0.1 px of the renderer's, and the mean and
   spread of the height difference.
 
@@ -32,6 +34,7 @@ from fit_analytic_perception import sample_pose
 from perception_poses import OLD, rollout_poses
 
 from dockrl.evaluation.envs.docking.analytic import (
+    ROW_SNAP_MODEL,
     SIZE_BIAS_MODEL,
     AnalyticModel,
     AnalyticPerception,
@@ -40,7 +43,7 @@ from dockrl.evaluation.envs.docking.aruco import RenderedPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.perception import LEFT_ID, RIGHT_ID
 
-MODELS = {"new": AnalyticModel(), "prev": SIZE_BIAS_MODEL, "old": OLD}
+MODELS = {"new": AnalyticModel(), "r2": ROW_SNAP_MODEL, "prev": SIZE_BIAS_MODEL, "old": OLD}
 #: side ranges (px) of the refinement windows 1..4 (``AnalyticPerception._snapped``)
 WINDOWS = ((0.0, 30.0), (30.0, 50.0), (50.0, 70.0), (70.0, 90.0))
 

@@ -15,21 +15,29 @@ detector (see docs/simulator.md for how it was fitted):
   scaled with the width) decides: below ``min_side_px`` never detected, at
   or above ``sure_side_px`` always, in between with probability
   ``p_marginal`` (without a random generator: when at least half-way);
+* the renderer draws the marker quads ``face_offset_m`` (1 mm,
+  :data:`~dockrl.evaluation.envs.docking.scenario.MARKER_FACE_OFFSET_M`) in
+  front of the panel face, so the corners are projected from that plane
+  (issue 22's third round; from the face itself the markers' heights came out
+  ~0.6 % small near the contacts, which the second round absorbed into a snap
+  threshold growing with the height);
 * the renderer draws hard edges (no anti-aliasing) and the detector's
   sub-pixel refinement settles on the pixel-row boundaries, so each corner's
   *row* snaps to the grid (``row_snap``, issue 22's second round): a top
   corner at row v goes to ``ceil(v - t) - 1 + f``, a bottom one to
-  ``floor(v + t) + 1 - f``, with the threshold ``t = -0.035 + 0.0037 h`` px
-  (h the quad's height) and the inset ``f = 0.5 + 0.58 / (2w + 1)``, the window
-  ``w = round(0.3 * side / 6)`` in 1..5 (side the quad's mean side, px) --
-  f = 0.69 below ~30 px, 0.62 to ~50 px, 0.58 to ~70 px. The small markers
+  ``floor(v + t) + 1 - f``, with the threshold ``t = snap_threshold_px[0] +
+  snap_threshold_px[1] h`` (h the quad's height; 0 once projected from the
+  quads' plane: the boundary itself) and the inset ``f = 0.5 + 0.58 / (2w + 1)``,
+  the window ``w = round(0.3 * side / 6)`` in 1..5 (side the quad's mean side, px)
+  -- f = 0.69 below ~30 px, 0.61 to ~50 px, 0.58 to ~70 px. The small markers
   sit at camera height, symmetric about the centre row, so their heights are
   a staircase in 2 px steps of the projected height, a fixed function of the
   distance (and both markers snap alike at frontal views): the rendered
-  marker distance's error is that staircase, not a random draw; it matches
-  the renderer's height within 0.1 px at 90 % of the small markers along
-  rollouts (a random aliasing of the right spread: 12 %; ``bench/row_snap.py``,
-  figures in docs/simulator.md);
+  marker distance's error is that staircase, not a random draw. Along backward
+  rollouts the model's corner rows fall on the renderer's pixel row at 98.4 %
+  of the corners (a threshold fitted from the panel face: 97.6 %), and the
+  height error has RMS < 0.1 px from the start range to the contacts
+  (``bench/row_snap.py``, figures in docs/simulator.md);
 * the columns' remaining error is aliasing: σ ≈ ``aliasing_px`` per corner
   (u only under ``row_snap``), a *fixed function of the pose* (the same pose
   renders the same image) that is uncorrelated between the poses of
@@ -63,7 +71,7 @@ from dockrl.errors import EvaluationError
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.perception import DETECTOR_MAX_VIEW_DEG, Detections
 from dockrl.evaluation.envs.docking.robot import Pose
-from dockrl.evaluation.envs.docking.scenario import MARKERS, Marker
+from dockrl.evaluation.envs.docking.scenario import MARKER_FACE_OFFSET_M, MARKERS, Marker
 
 
 @dataclass(frozen=True)
@@ -85,8 +93,11 @@ class AnalyticModel:
     aliasing_px: float = 0.45
     #: the rasteriser's rows: each corner's row snaps to the pixel grid (issue 22, below)
     row_snap: bool = True
+    #: the plane (m in front of the panel face) the corners are projected from: the
+    #: rendered world draws the marker quads there (issue 22's third round)
+    face_offset_m: float = MARKER_FACE_OFFSET_M
     #: snap threshold (px beyond a row boundary) = ``[0] + [1] * h``, h the quad's height
-    snap_threshold_px: tuple[float, float] = (-0.035, 0.0037)
+    snap_threshold_px: tuple[float, float] = (0.0, 0.0)
     #: refined corner's inset past the boundary = ``0.5 + [1] / (2 w + 1)``, the window
     #: ``w = round([0] * side / 6)`` clipped to 1..5 (side: the quad's mean side, px)
     snap_inset: tuple[float, float] = (0.3, 0.58)
@@ -121,13 +132,20 @@ class AnalyticModel:
 
 #: Pure geometry: no corner noise, no apparent-size bias (the envs' exact perception,
 #: ``perception_noise=False`` without an ``analytic_model``).
-EXACT_MODEL = AnalyticModel(corner_px=0.0, size_bias_px=(0.0, 0.0), aliasing_px=0.0, row_snap=False)
+EXACT_MODEL = AnalyticModel(
+    corner_px=0.0, size_bias_px=(0.0, 0.0), aliasing_px=0.0, row_snap=False, face_offset_m=0.0
+)
 #: The surrogate of issue 22's first round: a mean apparent-size bias and random aliasing
 #: in rows and columns, no row snapping (kept for the benches' and tests' comparisons).
-SIZE_BIAS_MODEL = AnalyticModel(size_bias_px=(-0.62, 0.0148), row_snap=False)
+SIZE_BIAS_MODEL = AnalyticModel(size_bias_px=(-0.62, 0.0148), row_snap=False, face_offset_m=0.0)
 #: The surrogate before issue 22: 0.5 px fresh corner noise per frame, no size bias, no
 #: aliasing, no row snapping (kept for the benches' and tests' comparisons).
-OLD_MODEL = AnalyticModel(corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0, row_snap=False)
+OLD_MODEL = AnalyticModel(
+    corner_px=0.5, size_bias_px=(0.0, 0.0), aliasing_px=0.0, row_snap=False, face_offset_m=0.0
+)
+#: Issue 22's second round: row snapping with a threshold growing with the height, the
+#: corners projected from the panel face (kept for the benches' and tests' comparisons).
+ROW_SNAP_MODEL = AnalyticModel(snap_threshold_px=(-0.035, 0.0037), face_offset_m=0.0)
 
 
 class AnalyticPerception:
@@ -151,6 +169,7 @@ class AnalyticPerception:
         self.markers = markers
         self._ids = [m.marker_id for m in markers]
         self._all_corners = np.concatenate([m.corners() for m in markers])  # (4M, 3)
+        self._all_corners[:, 0] += self.model.face_offset_m
         self._centres = np.array([m.centre for m in markers])
         self._cos_max_view = math.cos(math.radians(self.model.max_view_deg))
 

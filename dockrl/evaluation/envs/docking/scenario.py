@@ -105,6 +105,10 @@ BIG_MARKER_RISE = 0.075
 QUIET_ZONE_FRACTION = 0.25
 #: The marker panel (and the station body behind it).
 PANEL = Box2D(-0.10, 0.0, -0.25, 0.25)
+#: The marker quads sit this far (m) in front of the panel face (x = 0), against
+#: z-fighting; the rendered world draws them there and the analytic model projects
+#: their corners from there (a 1 mm nearer plane: +0.6 % apparent size at 16 cm).
+MARKER_FACE_OFFSET_M = 0.001
 
 
 @dataclass(frozen=True)

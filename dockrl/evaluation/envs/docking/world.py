@@ -22,7 +22,14 @@ from dockrl.errors import EvaluationError
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.markers import BORDER_FRACTION, floor_texture_file, texture_file
 from dockrl.evaluation.envs.docking.robot import Pose
-from dockrl.evaluation.envs.docking.scenario import CHARGER, MARKERS, PANEL, Box2D, Marker
+from dockrl.evaluation.envs.docking.scenario import (
+    CHARGER,
+    MARKER_FACE_OFFSET_M,
+    MARKERS,
+    PANEL,
+    Box2D,
+    Marker,
+)
 
 #: Texture u/v of the quad corners (TL, TR, BR, BL as seen from the front).
 #: The tiny renderer samples textures with v flipped; with these uvs the
@@ -134,7 +141,7 @@ class DockWorld:
         SCENES[self.scene](self)
         for m in self.markers:
             h = m.size / 2 * (1 + 2 * BORDER_FRACTION)
-            x = 0.001  # just in front of the panel face
+            x = MARKER_FACE_OFFSET_M  # just in front of the panel face
             verts = [
                 [x, m.y - h, m.z + h],
                 [x, m.y + h, m.z + h],

@@ -13,6 +13,7 @@ from dockrl.errors import EvaluationError
 from dockrl.evaluation.envs.docking.analytic import (
     EXACT_MODEL,
     OLD_MODEL,
+    ROW_SNAP_MODEL,
     SIZE_BIAS_MODEL,
     AnalyticModel,
     AnalyticPerception,
@@ -28,7 +29,7 @@ from dockrl.evaluation.envs.docking.perception import (
     markers_bearing,
     view_angle_deg,
 )
-from dockrl.evaluation.envs.docking.scenario import FORWARD, MARKERS
+from dockrl.evaluation.envs.docking.scenario import FORWARD, MARKER_FACE_OFFSET_M, MARKERS
 
 #: forward poses (head fixed) and backward poses (head tracking) within the tasks' workspaces
 FORWARD_POSES = [
@@ -139,7 +140,7 @@ def test_row_snap_puts_the_rows_on_the_grid() -> None:
     the height of a marker centred on the centre row moves in 2 px steps."""
     cam = CameraModel()
     p = AnalyticPerception(cam, replace(AnalyticModel(), aliasing_px=0.0))
-    exact = AnalyticPerception(cam, EXACT_MODEL)
+    exact = AnalyticPerception(cam, replace(EXACT_MODEL, face_offset_m=MARKER_FACE_OFFSET_M))
     heights = []
     for x in np.linspace(0.30, 0.45, 40):
         q = p.visible((float(x), 0.0, math.pi), 0.0)[1]
@@ -150,6 +151,39 @@ def test_row_snap_puts_the_rows_on_the_grid() -> None:
         heights.append(_heights({1: q})[1])
     steps = np.unique(np.round(np.diff(heights), 6))
     np.testing.assert_allclose(steps, [-2.0, 0.0])  # farther: smaller, in whole steps
+
+
+def _height_rms(rendered: RenderedPerception, model: AnalyticModel, poses: list[Any]) -> float:
+    """RMS (px) of the small markers' height, model minus renderer, over ``poses``."""
+    analytic = AnalyticPerception(rendered.camera, model)
+    diffs = []
+    for pose, pan in poses:
+        hr = _heights(rendered.detect(pose, pan, None))
+        ha = _heights(analytic.visible(pose, pan))
+        diffs += [ha[k] - hr[k] for k in set(hr) & set(ha) - {0}]
+    assert len(diffs) > 80
+    return float(np.sqrt(np.mean(np.square(diffs))))
+
+
+@pytest.mark.parametrize("near, far", [(0.125, 0.16), (0.16, 0.22), (0.30, 0.42)])
+def test_surrogate_heights_from_the_start_to_the_contacts(
+    rendered: RenderedPerception, near: float, far: float
+) -> None:
+    """The guard of issue 22's third round: backward poses from the start range (~20 px
+    markers) to the contacts (50-67 px), the head on the markers. The renderer draws the
+    marker quads 1 mm in front of the panel; projected from there, the rows snap at the
+    pixel boundary itself and the heights are the renderer's to a few hundredths of a
+    pixel (RMS < 0.1 px). The second round projected from the panel face and fitted a
+    snap threshold growing with the height instead: it misses a row by a whole pixel at
+    some poses of every band (RMS 0.16-0.21 px)."""
+    rng = np.random.default_rng(0)
+    poses = []
+    for _ in range(60):
+        x, y = float(rng.uniform(near, far)), float(rng.uniform(-0.02, 0.02))
+        pose = (x, y, math.pi / 2 + float(rng.uniform(-0.1, 0.1)))
+        poses.append((pose, max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, markers_bearing(pose)))))
+    assert _height_rms(rendered, AnalyticModel(), poses) < 0.1
+    assert _height_rms(rendered, ROW_SNAP_MODEL, poses) > 0.12
 
 
 def test_aliasing_is_a_function_of_the_pose() -> None:
