@@ -14,8 +14,10 @@ with the renderer's, at the same pose, noise-free:
   a snap threshold growing with the height, corners projected from the panel
   face; ``prev`` = its first round: mean size bias + random aliasing, ``old`` =
   before issue 22): the share of
-  markers whose height is within 0.1 px of the renderer's, and the mean and
-  spread of the height difference.
+  markers whose height is within 0.1 px of the renderer's, the mean, spread
+  and RMS of the height difference, the share whose four corner rows are on
+  the renderer's pixel rows -- overall and by rendered height band (the
+  start range's ~20 px to the contacts' 50-70 px).
 
 Last line: one JSON object.
 
@@ -62,11 +64,28 @@ def collect(args: argparse.Namespace) -> list[tuple[tuple[float, float, float], 
     return poses
 
 
+#: rendered height bands (px) of the per-band figures: the start range to the contacts
+BANDS = ((0.0, 30.0), (30.0, 40.0), (40.0, 60.0), (60.0, 1000.0))
+
+
+def summary(diffs: np.ndarray, rows_hit: np.ndarray) -> dict[str, float]:
+    """Share within 0.1 px, mean, spread and RMS of height differences; rows on the pixel row."""
+    return {
+        "within_0.1px": round(float((np.abs(diffs) < 0.1).mean()), 3),
+        "mean_px": round(float(diffs.mean()), 3),
+        "sd_px": round(float(diffs.std()), 3),
+        "rms_px": round(float(np.sqrt(np.mean(diffs**2))), 3),
+        "rows_on_pixel_row": round(float(rows_hit.mean()), 4),
+    }
+
+
 def measure(poses: list[Any], cam: CameraModel) -> dict[str, Any]:
     rendered = RenderedPerception(cam)
     models = {k: AnalyticPerception(cam, m) for k, m in MODELS.items()}
     diffs: dict[str, list[float]] = {k: [] for k in MODELS}
+    hits: dict[str, list[bool]] = {k: [] for k in MODELS}
     fracs: list[tuple[float, float]] = []
+    rendered_h: list[float] = []
     for pose, pan in poses:
         det_r = rendered.detect(pose, pan, None)
         dets = {k: p.visible(pose, pan) for k, p in models.items()}
@@ -76,8 +95,11 @@ def measure(poses: list[Any], cam: CameraModel) -> dict[str, Any]:
             q = det_r[k]
             side = 0.25 * float(sum(np.linalg.norm(q[i] - q[(i + 1) % 4]) for i in range(4)))
             fracs.extend((side, float(v % 1.0)) for v in q[:2, 1])
+            rendered_h.append(heights(q))
             for name, d in dets.items():
                 diffs[name].append(heights(d[k]) - heights(q))
+                # the same pixel row as the renderer's corner (the insets differ < 0.5 px)
+                hits[name].append(bool(np.all(np.abs(d[k][:, 1] - q[:, 1]) < 0.5)))
     rendered.close()
     out: dict[str, Any] = {"markers": len(diffs["new"])}
     arr = np.array(fracs)
@@ -86,13 +108,16 @@ def measure(poses: list[Any], cam: CameraModel) -> dict[str, Any]:
         sel = (arr[:, 0] >= lo) & (arr[:, 0] < hi)
         if sel.sum() >= 10:
             out["inset"][f"{lo:.0f}-{hi:.0f}px"] = round(float(np.median(arr[sel, 1])), 3)
-    for name, d in diffs.items():
-        a = np.array(d)
-        out[name] = {
-            "within_0.1px": round(float((np.abs(a) < 0.1).mean()), 3),
-            "mean_px": round(float(a.mean()), 3),
-            "sd_px": round(float(a.std()), 3),
-        }
+    h = np.array(rendered_h)
+    for name in MODELS:
+        a, hit = np.array(diffs[name]), np.array(hits[name])
+        out[name] = summary(a, hit)
+        out[name]["bands"] = {}
+        for lo, hi in BANDS:
+            sel = (h >= lo) & (h < hi)
+            if sel.sum() >= 10:
+                band = summary(a[sel], hit[sel]) | {"markers": int(sel.sum())}
+                out[name]["bands"][f"{lo:.0f}-{hi:.0f}px"] = band
     return out
 
 
@@ -114,8 +139,14 @@ def main() -> None:
         r = out[name]
         print(
             f"{name:>5}: height within 0.1 px of the renderer's {r['within_0.1px']:.1%}, "
-            f"difference {r['mean_px']:+.3f} ± {r['sd_px']:.3f} px"
+            f"difference {r['mean_px']:+.3f} ± {r['sd_px']:.3f} px (RMS {r['rms_px']:.3f}), "
+            f"all four rows on the renderer's pixel row {r['rows_on_pixel_row']:.1%}"
         )
+        for band, b in r["bands"].items():
+            print(
+                f"       {band:>9} ({b['markers']}): within 0.1 px {b['within_0.1px']:.1%}, "
+                f"{b['mean_px']:+.3f} ± {b['sd_px']:.3f} px, RMS {b['rms_px']:.3f}"
+            )
     print(json.dumps(out))
 
 
