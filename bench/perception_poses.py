@@ -6,8 +6,9 @@ the test starts, so that oblique views and the marker-lost band are visited
 -- and perceives each pose with the rendered pipeline (camera + ArUco) and
 with analytic models: ``old`` (the surrogate before issue 22: 0.5 px fresh
 corner noise per frame, no size bias), ``prev`` (issue 22's first round,
-``SIZE_BIAS_MODEL``: a mean size bias, random aliasing) and ``new`` (the
-default: the renderer's row snapping). Every
+``SIZE_BIAS_MODEL``: a mean size bias, random aliasing), ``r2`` (its second
+round, ``ROW_SNAP_MODEL``: row snapping from the panel face) and ``new`` (the
+default: row snapping from the plane the renderer draws the quads on). Every
 frame then gets the env's common perception noise (``PerceptionNoise``:
 corner jitter, drop-outs), ``--draws`` times per pose. Per task and region
 (near the goal, mid range, start range, oblique views, the marker-lost band
@@ -43,6 +44,7 @@ from numpy.typing import NDArray
 from dockrl.evaluation.envs.docking.analytic import (
     EXACT_MODEL,
     OLD_MODEL,
+    ROW_SNAP_MODEL,
     SIZE_BIAS_MODEL,
     AnalyticPerception,
 )
@@ -73,7 +75,7 @@ TASKS: dict[str, Any] = {
 }
 OLD = OLD_MODEL
 #: the analytic models compared with the renderer: before issue 22, its first round, today's
-MODELS = ("old", "prev", "new")
+MODELS = ("old", "prev", "r2", "new")
 EXACT = AnalyticPerception(CameraModel(), EXACT_MODEL)
 PoseRow = tuple[tuple[float, float, float], float]
 
@@ -137,6 +139,7 @@ def per_pose(task: str, percs: dict[str, Perception], pose: PoseRow, n: int, rng
         "rendered": percs["rendered"].detect(pose[0], pose[1], None),
         "new": percs["new"].visible(pose[0], pose[1]),  # type: ignore[attr-defined]
         "prev": percs["prev"].visible(pose[0], pose[1]),  # type: ignore[attr-defined]
+        "r2": percs["r2"].visible(pose[0], pose[1]),  # type: ignore[attr-defined]
     }
     noisy = {k: draws(task, p, pose, n, rng) for k, p in percs.items()}
     cam = percs["rendered"].camera
@@ -225,6 +228,7 @@ def main() -> None:
         "rendered": rendered,
         "old": AnalyticPerception(cam, OLD),
         "prev": AnalyticPerception(cam, SIZE_BIAS_MODEL),
+        "r2": AnalyticPerception(cam, ROW_SNAP_MODEL),
         "new": AnalyticPerception(cam),
     }
     summary = {}
