@@ -10,8 +10,8 @@ mean over seeds with its 95 % t interval. The default station's rows are the
 cells whose geometry parameters are all at their defaults (the spacing
 sweep's 0.07 point), wherever they are. Last line: one JSON object.
 
-    .venv/bin/python bench/geometry_study.py runs/backward-marker-spacing \\
-        runs/backward-marker-offset runs/backward-marker-size
+    .venv/bin/python bench/geometry_study.py sweeps/runs/backward-marker-spacing \\
+        sweeps/runs/backward-marker-offset sweeps/runs/backward-marker-size
 """
 
 from __future__ import annotations
