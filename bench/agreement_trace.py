@@ -46,8 +46,7 @@ from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.perception import (
     BACKWARD_NAMES,
     FORWARD_NAMES,
-    HEAD_PAN_LIMIT,
-    markers_bearing,
+    centred_pan,
 )
 from dockrl.evaluation.rollouts import evaluate_policy
 from dockrl.experiments.table23 import ARMS, PROTOCOLS, reproduce_docking
@@ -146,7 +145,7 @@ def heights_by_band(poses: set[tuple[float, ...]], track_head: bool) -> dict[str
     rows = []
     for pose in sorted(poses):
         p = (pose[0], pose[1], pose[2])
-        pan = max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, markers_bearing(p))) if track_head else 0.0
+        pan = centred_pan(p) if track_head else 0.0
         dr, da = rendered.detect(p, pan, None), analytic.visible(p, pan)
         for k in set(dr) & set(da) - {0}:
             rows.append((heights(dr[k]), heights(da[k]) - heights(dr[k])))

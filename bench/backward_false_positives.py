@@ -38,10 +38,9 @@ from dockrl.evaluation.envs.docking.analytic import AnalyticPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.envs import DockBackwardEnv
 from dockrl.evaluation.envs.docking.perception import (
-    HEAD_PAN_LIMIT,
     backward_goal,
     backward_state,
-    markers_bearing,
+    centred_pan,
 )
 from dockrl.evaluation.envs.docking.teleop import ExpertOperator, OperatorNoise, teleoperate
 from dockrl.experiments.table23 import ARMS, reproduce_docking
@@ -53,7 +52,7 @@ NOISE_FREE = AnalyticPerception(CAM)  # the camera's deterministic image, no Per
 
 def noise_free_in_cell(pose: tuple[float, float, float]) -> bool:
     """The noise-free state at ``pose`` (head centred on the markers) is in the goal cell."""
-    pan = max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, markers_bearing(pose)))
+    pan = centred_pan(pose)
     return bool(backward_goal(backward_state(NOISE_FREE.visible(pose, pan), CAM, pan)))
 
 

@@ -31,9 +31,9 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from perception_poses import OLD, draws
+from perception_poses import draws
 
-from dockrl.evaluation.envs.docking.analytic import AnalyticPerception
+from dockrl.evaluation.envs.docking.analytic import OLD_MODEL, AnalyticPerception
 from dockrl.evaluation.envs.docking.aruco import RenderedPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.envs import DockForwardEnv
@@ -61,7 +61,7 @@ def sample(n: int, box: float, n_draws: int, seed: int, region: str = "box") -> 
     percs: dict[str, Perception] = {
         "rendered": RenderedPerception(cam),
         "new": AnalyticPerception(cam),
-        "old": AnalyticPerception(cam, OLD),
+        "old": AnalyticPerception(cam, OLD_MODEL),
     }
     rng = np.random.default_rng(seed)
     gx, gy, gyaw = sc.goal_pose

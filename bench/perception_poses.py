@@ -73,7 +73,6 @@ TASKS: dict[str, Any] = {
     "forward": (DockForwardEnv, DockForwardEnv.scenario),
     "backward": (DockBackwardEnv, DockBackwardEnv.scenario),
 }
-OLD = OLD_MODEL
 #: the analytic models compared with the renderer: before issue 22, its first round, today's
 MODELS = ("old", "prev", "r2", "new")
 EXACT = AnalyticPerception(CameraModel(), EXACT_MODEL)
@@ -137,9 +136,8 @@ def per_pose(task: str, percs: dict[str, Perception], pose: PoseRow, n: int, rng
     """Noise-free detections and noisy draws of one pose per mode."""
     clean = {
         "rendered": percs["rendered"].detect(pose[0], pose[1], None),
-        "new": percs["new"].visible(pose[0], pose[1]),  # type: ignore[attr-defined]
-        "prev": percs["prev"].visible(pose[0], pose[1]),  # type: ignore[attr-defined]
-        "r2": percs["r2"].visible(pose[0], pose[1]),  # type: ignore[attr-defined]
+        # the models' noise-free frames ("old" had no noise-free frame: its noise was the model)
+        **{m: percs[m].visible(pose[0], pose[1]) for m in MODELS if m != "old"},  # type: ignore[attr-defined]
     }
     noisy = {k: draws(task, p, pose, n, rng) for k, p in percs.items()}
     cam = percs["rendered"].camera
@@ -226,7 +224,7 @@ def main() -> None:
     rendered = RenderedPerception(cam)
     percs: dict[str, Perception] = {
         "rendered": rendered,
-        "old": AnalyticPerception(cam, OLD),
+        "old": AnalyticPerception(cam, OLD_MODEL),
         "prev": AnalyticPerception(cam, SIZE_BIAS_MODEL),
         "r2": AnalyticPerception(cam, ROW_SNAP_MODEL),
         "new": AnalyticPerception(cam),

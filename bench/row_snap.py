@@ -33,9 +33,10 @@ from typing import Any
 
 import numpy as np
 from fit_analytic_perception import sample_pose
-from perception_poses import OLD, rollout_poses
+from perception_poses import rollout_poses
 
 from dockrl.evaluation.envs.docking.analytic import (
+    OLD_MODEL,
     ROW_SNAP_MODEL,
     SIZE_BIAS_MODEL,
     AnalyticModel,
@@ -45,7 +46,7 @@ from dockrl.evaluation.envs.docking.aruco import RenderedPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.perception import LEFT_ID, RIGHT_ID
 
-MODELS = {"new": AnalyticModel(), "r2": ROW_SNAP_MODEL, "prev": SIZE_BIAS_MODEL, "old": OLD}
+MODELS = {"new": AnalyticModel(), "r2": ROW_SNAP_MODEL, "prev": SIZE_BIAS_MODEL, "old": OLD_MODEL}
 #: side ranges (px) of the refinement windows 1..4 (``AnalyticPerception._snapped``)
 WINDOWS = ((0.0, 30.0), (30.0, 50.0), (50.0, 70.0), (70.0, 90.0))
 

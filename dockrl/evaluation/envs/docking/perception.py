@@ -312,6 +312,18 @@ def markers_bearing(pose: Pose, markers: tuple[Marker, ...] = MARKERS) -> float:
     return (ang + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def centred_pan(pose: Pose, markers: tuple[Marker, ...] = MARKERS) -> float:
+    """The head pan (rad) that centres the small markers' midpoint, within the joint's
+    limit (ground truth: a perfect tracker, for the tele-operator, benches and tests).
+
+    >>> round(centred_pan((0.4, 0.0, math.pi)), 6)
+    0.0
+    >>> abs(centred_pan((0.4, 0.0, 0.0))) == HEAD_PAN_LIMIT  # behind: the joint's limit
+    True
+    """
+    return max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, markers_bearing(pose, markers)))
+
+
 def tracked_bearing(det: Mapping[int, NDArray[np.float64]], camera: CameraModel) -> float | None:
     """Image bearing (rad, left positive) of what the head tracker follows.
 

@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from dockrl.errors import EvaluationError
 from dockrl.evaluation.envs.docking.camera import CameraModel
-from dockrl.evaluation.envs.docking.perception import HEAD_PAN_LIMIT, markers_bearing
+from dockrl.evaluation.envs.docking.perception import centred_pan
 from dockrl.evaluation.envs.docking.robot import (
     ACTIONS,
     NOMINAL,
@@ -124,8 +124,7 @@ class ExpertOperator:
         """Both small markers inside the camera's view (the head tracks in backward docking)."""
         pan = 0.0
         if self.scenario.head_tracking:
-            bearing = markers_bearing(pose, self.scenario.markers)
-            pan = max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, bearing))
+            pan = centred_pan(pose, self.scenario.markers)
         half = self.hfov / 2.0 - self.view_margin
         for m in self.scenario.markers:
             if m.marker_id not in (LEFT_ID, RIGHT_ID):

@@ -22,11 +22,10 @@ from dockrl.evaluation.envs.docking.aruco import RenderedPerception
 from dockrl.evaluation.envs.docking.camera import CameraModel
 from dockrl.evaluation.envs.docking.perception import (
     DETECTOR_MAX_VIEW_DEG,
-    HEAD_PAN_LIMIT,
     backward_state,
+    centred_pan,
     drop_oblique,
     forward_state,
-    markers_bearing,
     view_angle_deg,
 )
 from dockrl.evaluation.envs.docking.scenario import FORWARD, MARKER_FACE_OFFSET_M, MARKERS
@@ -55,7 +54,6 @@ def rendered() -> RenderedPerception:
     r.close()
 
 
-#: the pre-issue-22 surrogate: fresh 0.5 px corner noise every frame, no size bias
 #: the first issue-22 attempt: size bias, but no aliasing (too clean along a rollout)
 NO_ALIASING = replace(SIZE_BIAS_MODEL, aliasing_px=0.0)
 
@@ -114,9 +112,7 @@ def test_surrogate_draws_the_renderers_heights_pose_by_pose(rendered: RenderedPe
     decides phi at frontal views (both markers snap alike, phi ≈ 0, unlike two independent
     draws)."""
     cam = rendered.camera
-    poses = [(p, 0.0) for p in APPROACH[:32]] + [
-        (p, max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, markers_bearing(p)))) for p in BACKWARD_POSES
-    ]
+    poses = [(p, 0.0) for p in APPROACH[:32]] + [(p, centred_pan(p)) for p in BACKWARD_POSES]
 
     def close_rate(model: AnalyticModel) -> float:
         analytic = AnalyticPerception(cam, model)
@@ -181,7 +177,7 @@ def test_surrogate_heights_from_the_start_to_the_contacts(
     for _ in range(60):
         x, y = float(rng.uniform(near, far)), float(rng.uniform(-0.02, 0.02))
         pose = (x, y, math.pi / 2 + float(rng.uniform(-0.1, 0.1)))
-        poses.append((pose, max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, markers_bearing(pose)))))
+        poses.append((pose, centred_pan(pose)))
     assert _height_rms(rendered, AnalyticModel(), poses) < 0.1
     assert _height_rms(rendered, ROW_SNAP_MODEL, poses) > 0.12
 
@@ -200,7 +196,7 @@ def test_rendered_and_analytic_agree_backward(rendered: RenderedPerception) -> N
     cam = rendered.camera
     analytic = AnalyticPerception(cam)
     for pose in BACKWARD_POSES:
-        pan = max(-HEAD_PAN_LIMIT, min(HEAD_PAN_LIMIT, markers_bearing(pose)))
+        pan = centred_pan(pose)
         s_r = backward_state(rendered.detect(pose, pan, None), cam, pan)
         s_a = backward_state(analytic.visible(pose, pan), cam, pan)
         np.testing.assert_allclose(s_r, s_a, rtol=0.07, err_msg=str(pose))
